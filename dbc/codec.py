@@ -1,0 +1,239 @@
+"""The one codec both ends use: DBC frames <-> raw signal values.
+
+The message and signal layout (start bit, length, sign, scale, offset,
+minimum, maximum) comes from the DBC through cantools, which stays the
+source of truth: tests check every message against ``cantools`` encode and
+decode over its whole range.  For speed the codec packs and unpacks Intel
+(little-endian) signals with integer shifts on ``int.from_bytes``; nothing
+else in the project packs bytes.
+
+Raw values are the integers on the wire (``physical = raw * scale +
+offset``).  The TCU works on raw values; the plant uses the physical
+helpers.  Alive counter and CRC (see :mod:`dbc.e2e`) are filled by
+:meth:`Codec.pack_raw` and checked by :class:`dbc.receive.Receiver`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cantools.database
+
+from dbc import load_database
+from dbc.e2e import COUNTER_MODULO, frame_crc
+
+
+class EncodeError(ValueError):
+    """A value cannot be put in a frame (unknown signal, not a number)."""
+
+
+@dataclass(frozen=True, slots=True)
+class SignalSpec:
+    name: str
+    start: int
+    length: int
+    signed: bool
+    scale: float
+    offset: float
+    raw_min: int
+    raw_max: int
+    unit: str
+    choices: Mapping[int, str] | None
+
+    @property
+    def mask(self) -> int:
+        return (1 << self.length) - 1
+
+    def to_physical(self, raw: int) -> float:
+        return raw * self.scale + self.offset
+
+    def to_raw(self, value: float) -> int:
+        """Physical value to raw, rounded to nearest and saturated to the range."""
+        raw = round((value - self.offset) / self.scale)
+        if raw < self.raw_min:
+            return self.raw_min
+        if raw > self.raw_max:
+            return self.raw_max
+        return int(raw)
+
+
+@dataclass(frozen=True, slots=True)
+class MessageSpec:
+    name: str
+    frame_id: int
+    length: int
+    cycle_time_ms: int | None
+    senders: tuple[str, ...]
+    receivers: tuple[str, ...]
+    #: the application signals, without CRC and counter, in DBC order
+    signals: tuple[SignalSpec, ...]
+    counter: SignalSpec | None
+    crc: SignalSpec | None
+
+    @property
+    def protected(self) -> bool:
+        return self.counter is not None and self.crc is not None
+
+    def index(self, signal_name: str) -> int:
+        for i, sig in enumerate(self.signals):
+            if sig.name == signal_name:
+                return i
+        raise KeyError(f"{self.name} has no signal {signal_name}")
+
+
+def _raw_bounds(sig: cantools.database.can.Signal) -> tuple[int, int]:
+    lo_bits = -(1 << (sig.length - 1)) if sig.is_signed else 0
+    hi_bits = (1 << (sig.length - 1)) - 1 if sig.is_signed else (1 << sig.length) - 1
+    lo, hi = lo_bits, hi_bits
+    if sig.minimum is not None:
+        lo = max(lo, round((sig.minimum - sig.offset) / sig.scale))
+    if sig.maximum is not None:
+        hi = min(hi, round((sig.maximum - sig.offset) / sig.scale))
+    return int(lo), int(hi)
+
+
+def _signal_spec(sig: cantools.database.can.Signal) -> SignalSpec:
+    if sig.byte_order != "little_endian":
+        raise ValueError(f"signal {sig.name}: only Intel (little-endian) signals are supported")
+    lo, hi = _raw_bounds(sig)
+    choices = {int(k): str(v) for k, v in sig.choices.items()} if sig.choices else None
+    return SignalSpec(
+        name=sig.name,
+        start=sig.start,
+        length=sig.length,
+        signed=sig.is_signed,
+        scale=float(sig.scale),
+        offset=float(sig.offset),
+        raw_min=lo,
+        raw_max=hi,
+        unit=sig.unit or "",
+        choices=choices,
+    )
+
+
+def _message_spec(msg: cantools.database.can.Message) -> MessageSpec:
+    counter = crc = None
+    signals = []
+    for sig in msg.signals:
+        spec = _signal_spec(sig)
+        if sig.name == f"{msg.name}_Counter":
+            counter = spec
+        elif sig.name == f"{msg.name}_CRC":
+            crc = spec
+        else:
+            signals.append(spec)
+    if crc is not None and (crc.start != 0 or crc.length != 8):
+        raise ValueError(f"{msg.name}: the CRC must be byte 0")
+    if counter is not None and (counter.start != 8 or counter.length != 4):
+        raise ValueError(f"{msg.name}: the alive counter must be bits 8..11")
+    return MessageSpec(
+        name=msg.name,
+        frame_id=msg.frame_id,
+        length=msg.length,
+        cycle_time_ms=msg.cycle_time,
+        senders=tuple(msg.senders),
+        receivers=tuple(sorted({r for s in msg.signals for r in s.receivers})),
+        signals=tuple(signals),
+        counter=counter,
+        crc=crc,
+    )
+
+
+class Codec:
+    """Pack and unpack the DBC's frames on raw values."""
+
+    def __init__(self, db: cantools.database.Database | None = None) -> None:
+        self.db = db if db is not None else load_database()
+        self.by_name: dict[str, MessageSpec] = {}
+        self.by_id: dict[int, MessageSpec] = {}
+        for msg in self.db.messages:
+            spec = _message_spec(msg)
+            self.by_name[spec.name] = spec
+            self.by_id[spec.frame_id] = spec
+        # per message: tuple of (start, mask, signed, sign_bit) for fast unpacking
+        self._layout: dict[int, tuple[tuple[int, int, bool, int], ...]] = {
+            spec.frame_id: tuple(
+                (s.start, s.mask, s.signed, 1 << (s.length - 1)) for s in spec.signals
+            )
+            for spec in self.by_id.values()
+        }
+
+    def message(self, name: str) -> MessageSpec:
+        try:
+            return self.by_name[name]
+        except KeyError:
+            raise KeyError(f"no message {name!r} in the DBC") from None
+
+    # -- packing ---------------------------------------------------------------
+    def pack_raw(self, spec: MessageSpec, raws: Sequence[int], counter: int = 0) -> bytes:
+        """Pack raw values (in ``spec.signals`` order), counter and CRC.
+
+        Raw values are saturated to their DBC range: a sender never puts an
+        out-of-range value on the bus.
+        """
+        value = 0
+        for sig, raw in zip(spec.signals, raws, strict=True):
+            raw = int(raw)
+            if raw < sig.raw_min:
+                raw = sig.raw_min
+            elif raw > sig.raw_max:
+                raw = sig.raw_max
+            value |= (raw & ((1 << sig.length) - 1)) << sig.start
+        if spec.counter is not None:
+            value |= (counter % COUNTER_MODULO) << 8
+        payload = bytearray(value.to_bytes(spec.length, "little"))
+        if spec.crc is not None:
+            payload[0] = frame_crc(spec.frame_id, payload)
+        return bytes(payload)
+
+    def pack_physical(
+        self, spec: MessageSpec, values: Mapping[str, float], counter: int = 0
+    ) -> bytes:
+        """Pack physical values by signal name; missing signals are 0 raw."""
+        unknown = set(values) - {s.name for s in spec.signals}
+        if unknown:
+            raise EncodeError(f"{spec.name} has no signal {sorted(unknown)[0]}")
+        raws = [s.to_raw(float(values[s.name])) if s.name in values else 0 for s in spec.signals]
+        return self.pack_raw(spec, raws, counter)
+
+    @staticmethod
+    def seal(spec: MessageSpec, payload: bytearray) -> None:
+        """Recompute the CRC of an edited payload in place (fault injection, tests)."""
+        if spec.crc is not None:
+            payload[0] = frame_crc(spec.frame_id, payload)
+
+    # -- unpacking ------------------------------------------------------------
+    def unpack_raw(self, spec: MessageSpec, data: bytes | bytearray) -> list[int]:
+        """Raw values in ``spec.signals`` order; no checks (see Receiver)."""
+        value = int.from_bytes(data, "little")
+        out = []
+        for start, mask, signed, sign_bit in self._layout[spec.frame_id]:
+            raw = (value >> start) & mask
+            if signed and raw & sign_bit:
+                raw -= mask + 1
+            out.append(raw)
+        return out
+
+    def unpack_into(self, spec: MessageSpec, data: bytes | bytearray, out: list[int]) -> None:
+        """Like :meth:`unpack_raw` but into a preallocated list."""
+        value = int.from_bytes(data, "little")
+        for i, (start, mask, signed, sign_bit) in enumerate(self._layout[spec.frame_id]):
+            raw = (value >> start) & mask
+            if signed and raw & sign_bit:
+                raw -= mask + 1
+            out[i] = raw
+
+    @staticmethod
+    def counter_of(data: bytes | bytearray) -> int:
+        return data[1] & 0x0F
+
+    def physical(self, spec: MessageSpec, raws: Sequence[int]) -> dict[str, float]:
+        return {s.name: r * s.scale + s.offset for s, r in zip(spec.signals, raws, strict=True)}
+
+
+@lru_cache(maxsize=1)
+def default_codec() -> Codec:
+    """The codec for the shipped DBC (built once)."""
+    return Codec()

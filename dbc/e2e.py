@@ -1,0 +1,73 @@
+"""End-to-end protection of periodic frames: CRC8 and alive counter.
+
+Layout (every periodic frame of the DBC):
+
+* byte 0: CRC8, SAE J1850 polynomial 0x1D, initial value 0xFF, final XOR 0xFF
+  (``crccheck.crc.Crc8SaeJ1850``; check value of ASCII ``123456789`` is 0x4B).
+  It covers the 16-bit *data ID* (the frame's arbitration ID, low byte first,
+  then high byte) followed by payload bytes 1..DLC-1, so a frame that lands
+  on the wrong ID fails its CRC.
+* bits 8..11: alive counter, 0..15, +1 per transmitted frame, wrapping.
+
+``crccheck`` is the source of truth; for speed the codec uses a 256-entry
+table derived from it once at import (a test checks both agree on random
+data).
+
+Receiver rule for the counter (delta = (new - last) mod 16):
+
+* delta 0: repeated frame, rejected (``counter``).
+* delta 1: in sequence.
+* delta 2..MAX_COUNTER_JUMP: accepted, ``delta - 1`` frames counted as lost.
+  MAX_COUNTER_JUMP = 5 allows up to four lost frames, which is what fits in
+  the receive timeout (4.5 cycle times) anyway.
+* larger delta: rejected (``counter``); the receiver re-synchronises on it,
+  so the next in-sequence frame is accepted.
+* The first frame, and the first after a timeout, re-synchronise without a
+  check.
+"""
+
+from __future__ import annotations
+
+from crccheck.crc import Crc8SaeJ1850
+
+CRC_INIT = 0xFF
+CRC_XOR_OUT = 0xFF
+CRC_POLY = 0x1D
+COUNTER_MODULO = 16
+MAX_COUNTER_JUMP = 5
+
+
+class _Crc8SaeJ1850Raw(Crc8SaeJ1850):
+    """Same polynomial with no initial value and no final XOR: one table entry."""
+
+    _initvalue = 0x00
+    _xor_output = 0x00
+
+
+#: CRC of each single byte value from a zero register, derived from crccheck.
+CRC_TABLE: tuple[int, ...] = tuple(_Crc8SaeJ1850Raw.calc(bytes([i])) for i in range(256))
+
+
+def crc8(data: bytes | bytearray) -> int:
+    """CRC8 SAE J1850 of ``data`` via the table (equals ``Crc8SaeJ1850.calc``)."""
+    crc = CRC_INIT
+    table = CRC_TABLE
+    for byte in data:
+        crc = table[crc ^ byte]
+    return crc ^ CRC_XOR_OUT
+
+
+def frame_crc(frame_id: int, payload: bytes | bytearray) -> int:
+    """The CRC byte for a frame: data ID (LE, 16 bit) then bytes 1..end."""
+    table = CRC_TABLE
+    crc = table[CRC_INIT ^ (frame_id & 0xFF)]
+    crc = table[crc ^ ((frame_id >> 8) & 0xFF)]
+    for i in range(1, len(payload)):
+        crc = table[crc ^ payload[i]]
+    return crc ^ CRC_XOR_OUT
+
+
+def frame_crc_reference(frame_id: int, payload: bytes | bytearray) -> int:
+    """The same CRC computed by crccheck directly (slow; for tests)."""
+    data = bytes([frame_id & 0xFF, (frame_id >> 8) & 0xFF]) + bytes(payload[1:])
+    return int(Crc8SaeJ1850.calc(data))

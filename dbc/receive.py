@@ -1,0 +1,177 @@
+"""Receive checks and supervision for one bus node.
+
+:class:`Receiver` takes every frame a node sees and either accepts it
+(storing its raw values) or rejects it with a reason, counting each reason:
+
+``unknown_id``  the arbitration ID is not in the DBC (or is extended/remote/FD)
+``length``      DLC differs from the DBC's
+``crc``         CRC byte wrong (see :mod:`dbc.e2e`)
+``counter``     alive counter repeated or jumped too far
+``range``       a raw value outside the signal's DBC minimum..maximum
+
+Frames in the DBC that are not addressed to this node are ignored and
+counted as ``ignored`` (they belong on the bus).  Nothing here raises on any
+frame content.
+
+Supervision: a message is *fresh* while the last accepted frame is at most
+``TIMEOUT_CYCLES`` (4.5) cycle times old.  Half a cycle more than four means
+that up to four frames in a row may be lost without a timeout at 10 ms,
+while a silent sender is detected 40..45 ms after its last frame: within
+the 50 ms budget of the TCU.  Each fresh -> stale transition counts one
+``timeout``.  :meth:`Receiver.all_fresh` is the validity of the inputs: only
+true once every required message has arrived and is fresh.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from dbc.codec import Codec, MessageSpec
+from dbc.e2e import COUNTER_MODULO, MAX_COUNTER_JUMP, frame_crc
+
+TIMEOUT_CYCLES = 4.5
+
+REJECT_REASONS = ("unknown_id", "length", "crc", "counter", "range")
+
+
+@dataclass
+class RxCounts:
+    accepted: int = 0
+    ignored: int = 0
+    lost_frames: int = 0
+    timeouts: int = 0
+    unknown_id: int = 0
+    length: int = 0
+    crc: int = 0
+    counter: int = 0
+    range: int = 0
+
+    @property
+    def rejected(self) -> int:
+        return self.unknown_id + self.length + self.crc + self.counter + self.range
+
+    def as_dict(self) -> dict[str, int]:
+        return {
+            "accepted": self.accepted,
+            "ignored": self.ignored,
+            "lost_frames": self.lost_frames,
+            "timeouts": self.timeouts,
+            "unknown_id": self.unknown_id,
+            "length": self.length,
+            "crc": self.crc,
+            "counter": self.counter,
+            "range": self.range,
+            "rejected": self.rejected,
+        }
+
+
+@dataclass
+class _Slot:
+    spec: MessageSpec
+    raw: list[int]
+    timeout_s: float
+    last_time_s: float = float("-inf")
+    last_counter: int = -1
+    fresh: bool = False
+    received: bool = False
+    per_reason: dict[str, int] = field(default_factory=dict)
+
+
+class Receiver:
+    """Checks and stores the frames one node receives."""
+
+    def __init__(self, codec: Codec, node: str, required: Iterable[str] = ()) -> None:
+        self.codec = codec
+        self.node = node
+        self.counts = RxCounts()
+        self.slots: dict[int, _Slot] = {}
+        for spec in codec.by_id.values():
+            if node in spec.receivers:
+                cycle_s = (spec.cycle_time_ms or 100) / 1000.0
+                self.slots[spec.frame_id] = _Slot(
+                    spec=spec, raw=[0] * len(spec.signals), timeout_s=TIMEOUT_CYCLES * cycle_s
+                )
+        self.required = tuple(codec.message(name).frame_id for name in required)
+        for frame_id in self.required:
+            if frame_id not in self.slots:
+                raise ValueError(f"{node} does not receive frame 0x{frame_id:X}")
+        self.last_reject: tuple[float, int, str] | None = None
+
+    def _reject(self, reason: str, frame_id: int, now_s: float) -> None:
+        setattr(self.counts, reason, getattr(self.counts, reason) + 1)
+        self.last_reject = (now_s, frame_id, reason)
+
+    def receive(
+        self,
+        frame_id: int,
+        data: bytes | bytearray,
+        now_s: float,
+        is_extended: bool = False,
+        is_remote: bool = False,
+    ) -> MessageSpec | None:
+        """Check one frame; on acceptance store its raw values and return its spec."""
+        slot = self.slots.get(frame_id)
+        if slot is None or is_extended or is_remote:
+            if not is_extended and not is_remote and frame_id in self.codec.by_id:
+                self.counts.ignored += 1
+                return None
+            self._reject("unknown_id", frame_id, now_s)
+            return None
+        spec = slot.spec
+        if len(data) != spec.length:
+            self._reject("length", frame_id, now_s)
+            return None
+        if spec.crc is not None and data[0] != frame_crc(frame_id, data):
+            self._reject("crc", frame_id, now_s)
+            return None
+        raw = slot.raw
+        # range check before committing anything
+        values = self.codec.unpack_raw(spec, data)
+        for sig, value in zip(spec.signals, values, strict=True):
+            if value < sig.raw_min or value > sig.raw_max:
+                self._reject("range", frame_id, now_s)
+                return None
+        if spec.counter is not None:
+            counter = data[1] & 0x0F
+            stale = not slot.fresh or now_s - slot.last_time_s > slot.timeout_s
+            if slot.last_counter >= 0 and not stale:
+                delta = (counter - slot.last_counter) % COUNTER_MODULO
+                if delta == 0:
+                    self._reject("counter", frame_id, now_s)
+                    return None
+                if delta > MAX_COUNTER_JUMP:
+                    slot.last_counter = counter  # resynchronise on it
+                    self._reject("counter", frame_id, now_s)
+                    return None
+                self.counts.lost_frames += delta - 1
+            slot.last_counter = counter
+        raw[:] = values
+        slot.last_time_s = now_s
+        slot.fresh = True
+        slot.received = True
+        self.counts.accepted += 1
+        return spec
+
+    def update(self, now_s: float) -> None:
+        """Advance supervision to ``now_s``: count timeouts of stale messages."""
+        for slot in self.slots.values():
+            if slot.fresh and now_s - slot.last_time_s > slot.timeout_s:
+                slot.fresh = False
+                self.counts.timeouts += 1
+
+    def is_fresh(self, name: str, now_s: float) -> bool:
+        slot = self.slots[self.codec.message(name).frame_id]
+        return slot.fresh and now_s - slot.last_time_s <= slot.timeout_s
+
+    def all_fresh(self, now_s: float) -> bool:
+        """True when every required message has arrived and is fresh at ``now_s``."""
+        self.update(now_s)
+        for frame_id in self.required:
+            if not self.slots[frame_id].fresh:
+                return False
+        return True
+
+    def raw(self, name: str) -> list[int]:
+        """The last accepted raw values of a message (a live list, do not keep)."""
+        return self.slots[self.codec.message(name).frame_id].raw

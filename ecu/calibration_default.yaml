@@ -1,0 +1,32 @@
+# placeholder until cvtbench calibrate writes it
+lines:
+  pedal_breakpoints_raw: [0, 50, 100, 150, 200, 250, 300, 350, 400, 450, 500, 550, 600, 650, 700, 750, 800, 850, 900, 950, 1000]
+  sporty_engine_speed_rpm: [700, 900, 1100, 1300, 1500, 1650, 1800, 1950, 2100, 2200, 2300, 2300, 2300, 2300, 2300, 2300, 2300, 2300, 2300, 2300, 2300]
+  economy_engine_speed_rpm: [700, 720, 750, 800, 850, 900, 950, 1000, 1050, 1100, 1150, 1200, 1300, 1400, 1500, 1650, 1800, 1950, 2100, 2200, 2300]
+classifier:
+  window_ms: 3000
+  rise_threshold_raw: 200
+  rise_time_ms: 800
+  sporty_pedal_above_raw: 800
+  economy_pedal_min_raw: 100
+  economy_pedal_max_raw: 800
+  economy_max_change_raw: 100
+  dwell_ms: 3000
+probability:
+  time_constant_ms: 1500
+  initial_raw: 500
+ratio:
+  min_raw: 974
+  max_raw: 4714
+  rate_limit_raw_per_step: 15
+  initial_raw: 4714
+  launch_raw: 4714
+  launch_output_speed_raw: 200
+pi:
+  kp_q8: 64
+  ki_q16_per_step: 328
+  integral_limit_raw: 500
+states:
+  degraded_hold_ms: 500
+  recovery_qualification_ms: 1000
+  safe_ratio_raw: 2341

@@ -1,0 +1,161 @@
+"""The TCU on the bus: received frames -> step inputs, step outputs -> TCU frames.
+
+No clock and no bus here (the runner owns both).  Every 10 ms the runner
+calls :meth:`EcuNode.tick`: supervision decides input validity (all of
+``PLANT_Driver`` and ``PLANT_Powertrain`` fresh, see :mod:`dbc.receive`),
+the last accepted raw values go into the pure :func:`ecu.core.step`, and
+its outputs are packed into ``TCU_Command`` and ``TCU_Target`` (every tick)
+and ``TCU_Status`` / ``TCU_RxErrors`` (every 100 ms).
+
+Overrides: ``force_mode`` / ``probability_raw`` given at start (command-line
+``--mode`` / ``--probability``) always apply; the ``TESTER_Bench`` frame is
+obeyed only with ``bench_mode`` and only while it is fresh.
+"""
+
+from __future__ import annotations
+
+import can
+
+from dbc.codec import Codec, MessageSpec
+from dbc.receive import Receiver
+from ecu.calibration import Calibration
+from ecu.core import TcuInputs, TcuOutputs, new_state, step
+
+REQUIRED = ("PLANT_Driver", "PLANT_Powertrain")
+MODE_CODES = {"auto": 0, "economy": 1, "sporty": 2}
+
+
+def _check(spec: MessageSpec, names: tuple[str, ...]) -> None:
+    got = tuple(sig.name for sig in spec.signals)
+    if got != names:
+        raise ValueError(f"DBC message {spec.name}: expected signals {names}, got {got}")
+
+
+class EcuNode:
+    """Bus side of the TCU."""
+
+    def __init__(
+        self,
+        codec: Codec,
+        calibration: Calibration,
+        bench_mode: bool = False,
+        force_mode: int = 0,
+        probability_raw: int = -1,
+    ) -> None:
+        self.codec = codec
+        self.calibration = calibration
+        self.bench_mode = bench_mode
+        self.force_mode = force_mode
+        self.probability_raw = probability_raw
+        self.rx = Receiver(codec, "TCU", required=REQUIRED)
+        self.state = new_state(calibration)
+        self.inputs = TcuInputs()
+        self.outputs = TcuOutputs()
+        self.overruns = 0
+        self.deadline_misses = 0
+        self.ticks = 0
+        self._driver = codec.message("PLANT_Driver")
+        self._powertrain = codec.message("PLANT_Powertrain")
+        self._bench = codec.message("TESTER_Bench")
+        self._command = codec.message("TCU_Command")
+        self._target = codec.message("TCU_Target")
+        self._status = codec.message("TCU_Status")
+        self._rx_errors = codec.message("TCU_RxErrors")
+        _check(self._driver, ("PedalPosition", "BrakePosition", "VehicleSpeed"))
+        _check(
+            self._powertrain,
+            ("EngineSpeed", "ActualRatio", "OutputSpeed", "Gear", "TransmissionType"),
+        )
+        _check(
+            self._bench,
+            ("ForceMode", "ProbabilityOverrideEnable", "ProbabilityOverride", "LimpHomeRequest"),
+        )
+        _check(
+            self._command, ("RatioCommand", "TargetRatio", "TcuState", "DriveMode")
+        )
+        _check(
+            self._target,
+            ("TargetEngineSpeed", "TargetProbability", "SportyEngineSpeed", "EconomyEngineSpeed"),
+        )
+        self._driver_raw = self.rx.raw("PLANT_Driver")
+        self._powertrain_raw = self.rx.raw("PLANT_Powertrain")
+        self._bench_raw = self.rx.raw("TESTER_Bench")
+        self._counters: dict[int, int] = {}
+        self._slow_every = (self._status.cycle_time_ms or 100) // (self._command.cycle_time_ms or 10)
+
+    def on_frame(self, msg: can.Message, now_s: float) -> None:
+        self.rx.receive(
+            msg.arbitration_id, msg.data, now_s, msg.is_extended_id, msg.is_remote_frame
+        )
+
+    def _message(self, spec: MessageSpec, raws: list[int], now_s: float) -> can.Message:
+        counter = self._counters.get(spec.frame_id, -1) + 1
+        self._counters[spec.frame_id] = counter
+        return can.Message(
+            timestamp=now_s,
+            arbitration_id=spec.frame_id,
+            is_extended_id=False,
+            data=self.codec.pack_raw(spec, raws, counter),
+        )
+
+    def update_inputs(self, now_s: float) -> TcuInputs:
+        """Fill the step inputs from the receiver at ``now_s``."""
+        inp = self.inputs
+        inp.inputs_valid = self.rx.all_fresh(now_s)
+        d = self._driver_raw
+        w = self._powertrain_raw
+        inp.pedal_raw = d[0]
+        inp.brake_raw = d[1]
+        inp.vehicle_speed_raw = d[2]
+        inp.engine_speed_raw = w[0]
+        inp.actual_ratio_raw = w[1]
+        inp.output_speed_raw = w[2]
+        inp.force_mode = self.force_mode
+        inp.probability_override_raw = self.probability_raw
+        inp.limp_home_request = False
+        if self.bench_mode and self.rx.is_fresh("TESTER_Bench", now_s):
+            b = self._bench_raw
+            if self.force_mode == 0:
+                inp.force_mode = b[0]
+            if self.probability_raw < 0 and b[1]:
+                inp.probability_override_raw = b[2]
+            inp.limp_home_request = bool(b[3])
+        return inp
+
+    def tick(self, now_s: float) -> list[can.Message]:
+        """One 10 ms cycle: inputs, step, frames."""
+        step(self.state, self.update_inputs(now_s), self.calibration, self.outputs)
+        out = self.outputs
+        frames = [
+            self._message(
+                self._command,
+                [out.ratio_command_raw, out.target_ratio_raw, out.tcu_state, out.drive_mode],
+                now_s,
+            ),
+            self._message(
+                self._target,
+                [
+                    out.target_engine_speed_raw,
+                    out.target_probability_raw,
+                    out.sporty_engine_speed_raw,
+                    out.economy_engine_speed_raw,
+                ],
+                now_s,
+            ),
+        ]
+        if self.ticks % self._slow_every == 0:
+            c = self.rx.counts
+            frames.append(
+                self._message(
+                    self._status,
+                    [self.overruns, self.deadline_misses, c.timeouts, int(self.bench_mode)],
+                    now_s,
+                )
+            )
+            frames.append(
+                self._message(
+                    self._rx_errors, [c.crc, c.counter, c.length, c.range, c.unknown_id], now_s
+                )
+            )
+        self.ticks += 1
+        return frames

@@ -1,0 +1,134 @@
+"""The plant on the bus: plant attributes -> PLANT frames, TCU frames -> plant inputs.
+
+No clock and no bus here (the runner owns both): :meth:`PlantNode.on_frame`
+takes each received frame with its time, :meth:`PlantNode.frames_due` builds
+the frames due at a 10 ms tick.  The plant uses the TCU's ratio command
+while ``TCU_Command`` is fresh (see :mod:`dbc.receive`); without one, the
+CVT follows its own shift map, as with ``--no-tcu``.
+"""
+
+from __future__ import annotations
+
+import can
+
+from dbc.codec import Codec, MessageSpec
+from dbc.receive import Receiver
+from plant_emulator.plant import Plant
+
+#: 10 ms frames, then the 100 ms frame (every ``SLOW_EVERY`` ticks)
+FAST_FRAMES = ("PLANT_Driver", "PLANT_Powertrain")
+SLOW_FRAME = "PLANT_Status"
+
+
+def _expect_layout(spec: MessageSpec, names: tuple[str, ...]) -> None:
+    got = tuple(sig.name for sig in spec.signals)
+    if got != names:
+        raise ValueError(f"DBC message {spec.name}: expected signals {names}, got {got}")
+
+
+class PlantNode:
+    """Bus side of the plant emulator."""
+
+    def __init__(self, plant: Plant, codec: Codec, use_tcu: bool = True) -> None:
+        self.plant = plant
+        self.codec = codec
+        self.use_tcu = use_tcu
+        self.rx = Receiver(codec, "PLANT", required=("TCU_Command",) if use_tcu else ())
+        self._driver = codec.message("PLANT_Driver")
+        self._powertrain = codec.message("PLANT_Powertrain")
+        self._status = codec.message("PLANT_Status")
+        self._command = codec.message("TCU_Command")
+        _expect_layout(self._driver, ("PedalPosition", "BrakePosition", "VehicleSpeed"))
+        _expect_layout(
+            self._powertrain,
+            ("EngineSpeed", "ActualRatio", "OutputSpeed", "Gear", "TransmissionType"),
+        )
+        _expect_layout(self._status, ("EngineTorque", "FuelRate", "TurbineSpeed", "WheelForce"))
+        self._ratio_index = self._command.index("RatioCommand")
+        self._ratio_scale = self._command.signals[self._ratio_index].scale
+        self._counters: dict[int, int] = {}
+        self._is_at = plant.transmission == "at"
+        self._slow_period_ms = self._status.cycle_time_ms or 100
+        self._fast_period_ms = self._driver.cycle_time_ms or 10
+        self.tcu_commanding = False
+        #: (time_s, frame_id, reason) of the last rejected frame
+        self.last_reject: tuple[float, int, str] | None = None
+
+    # -- receive ----------------------------------------------------------------
+    def on_frame(self, msg: can.Message, now_s: float) -> None:
+        self.rx.receive(
+            msg.arbitration_id, msg.data, now_s, msg.is_extended_id, msg.is_remote_frame
+        )
+
+    def apply_inputs(self, now_s: float) -> None:
+        """Set the plant's ratio command from the freshest TCU frame (or none)."""
+        if self._is_at or not self.use_tcu:
+            return
+        if self.rx.is_fresh("TCU_Command", now_s):
+            raw = self.rx.raw("TCU_Command")[self._ratio_index]
+            self.plant.ratio_command = raw * self._ratio_scale
+            self.tcu_commanding = True
+        else:
+            self.plant.ratio_command = None
+            self.tcu_commanding = False
+
+    # -- transmit ---------------------------------------------------------------
+    def _next_counter(self, spec: MessageSpec) -> int:
+        counter = self._counters.get(spec.frame_id, -1) + 1
+        self._counters[spec.frame_id] = counter
+        return counter
+
+    def _frame(self, spec: MessageSpec, raws: list[int], now_s: float) -> can.Message:
+        return can.Message(
+            timestamp=now_s,
+            arbitration_id=spec.frame_id,
+            is_extended_id=False,
+            data=self.codec.pack_raw(spec, raws, self._next_counter(spec)),
+        )
+
+    def frames_due(self, tick_ms: int, now_s: float) -> list[can.Message]:
+        """Frames due at integer millisecond ``tick_ms`` (a multiple of 10 for any)."""
+        if tick_ms % self._fast_period_ms:
+            return []
+        p = self.plant
+        d = self._driver.signals
+        frames = [
+            self._frame(
+                self._driver,
+                [
+                    d[0].to_raw(p.pedal_pct),
+                    d[1].to_raw(p.brake_pct),
+                    d[2].to_raw(p.vehicle_speed_kmh),
+                ],
+                now_s,
+            )
+        ]
+        w = self._powertrain.signals
+        frames.append(
+            self._frame(
+                self._powertrain,
+                [
+                    w[0].to_raw(p.engine_speed_rpm),
+                    w[1].to_raw(p.ratio),
+                    w[2].to_raw(p.output_speed_rpm),
+                    int(p.gear),
+                    1 if self._is_at else 0,
+                ],
+                now_s,
+            )
+        )
+        if tick_ms % self._slow_period_ms == 0:
+            s = self._status.signals
+            frames.append(
+                self._frame(
+                    self._status,
+                    [
+                        s[0].to_raw(p.engine_torque_nm),
+                        s[1].to_raw(p.fuel_rate_gps),
+                        s[2].to_raw(p.turbine_speed_rpm),
+                        s[3].to_raw(p.wheel_force_n),
+                    ],
+                    now_s,
+                )
+            )
+        return frames

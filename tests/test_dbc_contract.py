@@ -1,0 +1,109 @@
+"""The DBC holds SPEC contract 1 and the E2E layout on every periodic frame."""
+
+from __future__ import annotations
+
+import cantools
+import pytest
+
+from dbc import dbc_path, load_database
+
+CONTRACT = {
+    "PLANT": {
+        "PedalPosition": "%",
+        "BrakePosition": "%",
+        "VehicleSpeed": "km/h",
+        "EngineSpeed": "rpm",
+        "ActualRatio": "",
+    },
+    "TCU": {
+        "RatioCommand": "",
+        "TargetEngineSpeed": "rpm",
+        "TargetProbability": "",
+        "DriveMode": "",
+        "TcuState": "",
+    },
+}
+
+
+def _signal(db: cantools.database.Database, name: str) -> tuple:
+    for msg in db.messages:
+        for sig in msg.signals:
+            if sig.name == name:
+                return msg, sig
+    raise AssertionError(f"signal {name} missing")
+
+
+def test_dbc_loads_strictly_from_the_installed_package() -> None:
+    assert dbc_path().is_file()
+    db = cantools.database.load_file(str(dbc_path()), strict=True)
+    assert {n.name for n in db.nodes} == {"PLANT", "TCU", "TESTER"}
+
+
+@pytest.mark.parametrize(
+    "sender,name,unit", [(s, n, u) for s, sigs in CONTRACT.items() for n, u in sigs.items()]
+)
+def test_every_contract_signal_is_sent_by_its_node_with_its_unit(
+    sender: str, name: str, unit: str
+) -> None:
+    msg, sig = _signal(load_database(), name)
+    assert sender in msg.senders
+    assert (sig.unit or "") == unit
+
+
+def test_value_tables_of_drive_mode_and_tcu_state() -> None:
+    db = load_database()
+    _, mode = _signal(db, "DriveMode")
+    assert {int(k): str(v) for k, v in mode.choices.items()} == {
+        0: "NONE",
+        1: "ECONOMY",
+        2: "SPORTY",
+    }
+    _, state = _signal(db, "TcuState")
+    assert {"INIT", "RUN", "DEGRADED"} <= {str(v) for v in state.choices.values()}
+
+
+def test_contract_ranges_cover_the_physical_ranges() -> None:
+    db = load_database()
+    for name, lo, hi in [
+        ("PedalPosition", 0, 100),
+        ("BrakePosition", 0, 100),
+        ("TargetProbability", 0, 1),
+        ("ActualRatio", 0.974, 4.714),
+        ("RatioCommand", 0.974, 4.714),
+    ]:
+        _, sig = _signal(db, name)
+        assert sig.minimum <= lo and sig.maximum >= hi, name
+
+
+def test_every_periodic_frame_has_counter_crc_and_cycle_time() -> None:
+    db = load_database()
+    for msg in db.messages:
+        assert msg.cycle_time, f"{msg.name} has no GenMsgCycleTime"
+        names = {s.name for s in msg.signals}
+        assert f"{msg.name}_Counter" in names and f"{msg.name}_CRC" in names, msg.name
+        crc = msg.get_signal_by_name(f"{msg.name}_CRC")
+        counter = msg.get_signal_by_name(f"{msg.name}_Counter")
+        assert (crc.start, crc.length) == (0, 8)
+        assert (counter.start, counter.length) == (8, 4)
+
+
+def test_control_and_input_frames_run_every_10_ms() -> None:
+    db = load_database()
+    for name in ("TCU_Command", "TCU_Target", "PLANT_Driver", "PLANT_Powertrain"):
+        assert db.get_message_by_name(name).cycle_time == 10
+
+
+def test_status_and_tester_frames_exist() -> None:
+    db = load_database()
+    status = db.get_message_by_name("TCU_Status")
+    assert status.cycle_time == 100
+    assert "LoopOverrunCount" in {s.name for s in status.signals}
+    errors = db.get_message_by_name("TCU_RxErrors")
+    assert {"RxCrcErrorCount", "RxCounterErrorCount", "RxUnknownIdCount"} <= {
+        s.name for s in errors.signals
+    }
+    tester = db.get_message_by_name("TESTER_Bench")
+    assert "TESTER" in tester.senders
+    assert {"ForceMode", "ProbabilityOverride", "LimpHomeRequest"} <= {
+        s.name for s in tester.signals
+    }

@@ -1,0 +1,133 @@
+"""Every rejection reason is produced by a crafted frame and counted; supervision."""
+
+from __future__ import annotations
+
+import pytest
+
+from dbc.codec import default_codec
+from dbc.receive import REJECT_REASONS, TIMEOUT_CYCLES, Receiver
+
+
+@pytest.fixture
+def rx() -> Receiver:
+    return Receiver(default_codec(), "TCU", required=("PLANT_Driver", "PLANT_Powertrain"))
+
+
+def _driver(counter: int, pedal_raw: int = 200) -> bytes:
+    codec = default_codec()
+    return codec.pack_raw(codec.message("PLANT_Driver"), [pedal_raw, 0, 1234], counter)
+
+
+def _only(rx: Receiver, reason: str) -> None:
+    counts = rx.counts.as_dict()
+    assert counts[reason] == 1
+    for other in REJECT_REASONS:
+        if other != reason:
+            assert counts[other] == 0, other
+
+
+def test_good_frame_is_accepted_and_stored(rx: Receiver) -> None:
+    assert rx.receive(0x110, _driver(0), 0.0) is not None
+    assert rx.raw("PLANT_Driver") == [200, 0, 1234]
+    assert rx.counts.accepted == 1
+
+
+def test_unknown_id_is_rejected(rx: Receiver) -> None:
+    assert rx.receive(0x123, bytes(8), 0.0) is None
+    _only(rx, "unknown_id")
+
+
+def test_extended_id_is_rejected_as_unknown(rx: Receiver) -> None:
+    assert rx.receive(0x110, _driver(0), 0.0, is_extended=True) is None
+    _only(rx, "unknown_id")
+
+
+def test_wrong_length_is_rejected(rx: Receiver) -> None:
+    assert rx.receive(0x110, _driver(0)[:5], 0.0) is None
+    _only(rx, "length")
+
+
+def test_bad_crc_is_rejected(rx: Receiver) -> None:
+    data = bytearray(_driver(0))
+    data[0] ^= 0x01
+    assert rx.receive(0x110, bytes(data), 0.0) is None
+    _only(rx, "crc")
+
+
+def test_frame_under_another_id_fails_its_crc(rx: Receiver) -> None:
+    codec = default_codec()
+    powertrain = codec.pack_raw(codec.message("PLANT_Powertrain"), [1000, 2000, 400, 0, 0], 0)
+    assert rx.receive(0x110, powertrain, 0.0) is None
+    _only(rx, "crc")
+
+
+def test_repeated_counter_is_rejected(rx: Receiver) -> None:
+    rx.receive(0x110, _driver(3), 0.00)
+    assert rx.receive(0x110, _driver(3), 0.01) is None
+    _only(rx, "counter")
+
+
+def test_counter_jump_within_limit_is_accepted_and_counts_lost_frames(rx: Receiver) -> None:
+    rx.receive(0x110, _driver(3), 0.00)
+    assert rx.receive(0x110, _driver(8), 0.01) is not None  # delta 5: 4 lost
+    assert rx.counts.lost_frames == 4
+    assert rx.counts.counter == 0
+
+
+def test_counter_jump_too_far_is_rejected_then_resynchronises(rx: Receiver) -> None:
+    rx.receive(0x110, _driver(3), 0.00)
+    assert rx.receive(0x110, _driver(9), 0.01) is None  # delta 6
+    _only(rx, "counter")
+    assert rx.receive(0x110, _driver(10), 0.02) is not None
+
+
+def test_counter_wraps_from_15_to_0(rx: Receiver) -> None:
+    rx.receive(0x110, _driver(15), 0.00)
+    assert rx.receive(0x110, _driver(0), 0.01) is not None
+    assert rx.counts.rejected == 0
+
+
+def test_raw_value_out_of_range_is_rejected(rx: Receiver) -> None:
+    codec = default_codec()
+    spec = codec.message("PLANT_Driver")
+    data = bytearray(codec.pack_raw(spec, [0, 0, 0], 0))
+    value = int.from_bytes(data, "little") | (1023 << 12)  # pedal raw 1023 > 1000
+    data = bytearray(value.to_bytes(8, "little"))
+    codec.seal(spec, data)
+    assert rx.receive(0x110, bytes(data), 0.0) is None
+    _only(rx, "range")
+
+
+def test_frames_for_other_nodes_are_ignored_not_rejected(rx: Receiver) -> None:
+    codec = default_codec()
+    spec = codec.message("TCU_Command")
+    assert rx.receive(spec.frame_id, codec.pack_raw(spec, [1000, 1000, 1, 0], 0), 0.0) is None
+    assert rx.counts.ignored == 1
+    assert rx.counts.rejected == 0
+
+
+def test_inputs_valid_only_once_every_required_frame_is_fresh(rx: Receiver) -> None:
+    codec = default_codec()
+    assert not rx.all_fresh(0.0)
+    rx.receive(0x110, _driver(0), 0.0)
+    assert not rx.all_fresh(0.0)
+    rx.receive(0x111, codec.pack_raw(codec.message("PLANT_Powertrain"), [1, 1000, 1, 0, 0], 0), 0.0)
+    assert rx.all_fresh(0.0)
+
+
+def test_timeout_is_four_and_a_half_cycles_and_counted_once(rx: Receiver) -> None:
+    codec = default_codec()
+    rx.receive(0x110, _driver(0), 0.0)
+    rx.receive(0x111, codec.pack_raw(codec.message("PLANT_Powertrain"), [1, 1000, 1, 0, 0], 0), 0.0)
+    limit = TIMEOUT_CYCLES * 0.010
+    assert rx.all_fresh(limit - 1e-6)
+    assert not rx.all_fresh(limit + 1e-6)
+    assert not rx.all_fresh(limit + 0.5)
+    assert rx.counts.timeouts == 2  # both messages, once each
+
+
+def test_first_frame_after_a_timeout_resynchronises_the_counter(rx: Receiver) -> None:
+    rx.receive(0x110, _driver(3), 0.0)
+    rx.update(1.0)
+    assert rx.receive(0x110, _driver(3), 1.0) is not None  # same counter, but after timeout
+    assert rx.counts.counter == 0

@@ -1,0 +1,98 @@
+"""The ``cvtbench`` console command.
+
+One module per subcommand under :mod:`tools.commands`, each with
+``add_subparser(subparsers)`` that registers its parser and sets ``handler``.
+A subcommand whose optional dependency is missing fails alone, with a clear
+line; the others keep working.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+from collections.abc import Sequence
+
+from tools.errors import InputError
+
+#: subcommand name -> module under tools.commands (imported when parsing)
+SUBCOMMANDS: dict[str, str] = {
+    "sim": "sim",
+    "compare": "compare",
+    "plant": "plant",
+    "ecu": "ecu",
+    "calibrate": "calibrate",
+    "sweep": "sweep",
+    "hil": "hil",
+    "replay": "replay",
+    "analyze": "analyze",
+    "bus-server": "bus_server",
+}
+
+EXIT_USER_ERROR = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors as one line with exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="cvtbench",
+        description="CVT transmission control bench: TCU, plant emulator and the CAN bus between them.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for name, module_name in SUBCOMMANDS.items():
+        try:
+            module = importlib.import_module(f"tools.commands.{module_name}")
+        except ModuleNotFoundError as exc:
+            if exc.name and exc.name.startswith("tools.commands"):
+                continue  # not built yet
+            raise
+        module.add_subparser(sub)
+    return parser
+
+
+def _sigterm_as_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    except ValueError:
+        pass  # not the main thread (tests)
+    try:
+        result = args.handler(args)
+    except InputError as exc:
+        if debug:
+            raise
+        print(f"cvtbench {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print(f"cvtbench {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - last line of defence, one readable line
+        if debug:
+            raise
+        print(
+            f"cvtbench {args.command}: internal error: {type(exc).__name__}: {exc} "
+            "(run with --debug for a traceback)",
+            file=sys.stderr,
+        )
+        return 1
+    return int(result or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

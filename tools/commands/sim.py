@@ -1,0 +1,125 @@
+"""``cvtbench sim``: the closed loop in simulated time on a python-can virtual bus."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from tools.errors import InputError
+from tools.outputs import OutputDir, write_json
+from tools.progress import terminal_progress
+from tools.scenario import (
+    add_driver_arguments,
+    add_vehicle_arguments,
+    load_driver,
+    load_vehicle,
+    positive_float,
+    probability,
+)
+
+HELP = "closed loop (plant + TCU) in simulated time on a virtual bus"
+
+
+def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    parser = sub.add_parser(
+        "sim",
+        help=HELP,
+        description=HELP + ". Writes DIR/bus.log (candump -L), DIR/signals.csv, "
+        "DIR/summary.json and, with matplotlib, PNG plots.",
+    )
+    parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_driver_arguments(parser)
+    add_vehicle_arguments(parser)
+    parser.add_argument(
+        "--transmission", choices=("cvt", "at"), default="cvt", help="transmission (default: cvt)"
+    )
+    parser.add_argument(
+        "--no-tcu", action="store_true", help="CVT follows its own interpolated shift map"
+    )
+    parser.add_argument(
+        "--mode",
+        choices=("auto", "sporty", "economy"),
+        default="auto",
+        help="force the classifier's output (default: auto)",
+    )
+    parser.add_argument("--probability", type=probability, metavar="P", help="fix p (0..1)")
+    parser.add_argument("--calibration", metavar="YAML", help="TCU calibration (default: shipped)")
+    parser.add_argument("--duration", type=positive_float, metavar="S", help="simulated seconds")
+    parser.add_argument("--dt", type=positive_float, metavar="S", help="plant step (default 0.001)")
+    parser.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="KIND@START-END[:ARG]",
+        help="inject a fault between plant and bus (repeatable): silence, drop:P, delay:MS, "
+        "crc, counter, range, dlc, babble:HZ",
+    )
+    parser.add_argument("--seed", type=int, default=1, help="seed of random faults (default 1)")
+    parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ecu.calibration import load_calibration
+    from ecu.node import MODE_CODES
+    from tools.faults import parse_faults
+    from tools.sil import SilConfig, run_sil
+    from tools.summary import sil_summary, write_signals_csv
+
+    use_tcu = args.transmission == "cvt" and not args.no_tcu
+    if args.transmission == "at" and (args.mode != "auto" or args.probability is not None):
+        raise InputError("--mode and --probability need the TCU (--transmission cvt)")
+    if args.no_tcu and (args.mode != "auto" or args.probability is not None):
+        raise InputError("--mode and --probability need the TCU (drop --no-tcu)")
+    params = load_vehicle(args)
+    driver, cycle = load_driver(args, params)
+    calibration = load_calibration(args.calibration) if use_tcu else None
+    faults = parse_faults(args.fault, seed=args.seed)
+    config = SilConfig(
+        transmission=args.transmission,
+        use_tcu=use_tcu,
+        force_mode=MODE_CODES[args.mode],
+        probability_raw=-1 if args.probability is None else round(args.probability * 1000),
+        duration_s=args.duration,
+        dt_s=args.dt,
+    )
+    progress = None if args.quiet else terminal_progress("sim")
+    with OutputDir(args.out) as out:
+        wall_start = time.perf_counter()
+        result = run_sil(
+            params,
+            driver,
+            calibration,
+            config,
+            log_path=out.path("bus.log"),
+            progress=progress,
+            frame_filter=faults,
+        )
+        wall_s = time.perf_counter() - wall_start
+        summary = sil_summary(result, params, cycle)
+        summary["wall_time_s"] = wall_s
+        summary["real_time_factor"] = summary["duration_s"] / wall_s if wall_s > 0 else None
+        write_signals_csv(out.path("signals.csv"), result.columns)
+        write_json(out.path("summary.json"), summary)
+        if not args.no_plots:
+            _plots(out, result, use_tcu)
+    print(
+        f"sim: {summary['duration_s']:.1f} s simulated in {wall_s:.1f} s, "
+        f"{summary['distance_km']:.2f} km, {summary['fuel_g']:.0f} g fuel -> {Path(args.out)}"
+    )
+    return 0
+
+
+def _plots(out: OutputDir, result: object, use_tcu: bool) -> None:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print("sim: matplotlib not installed, no plots (pip install 'cvtbench[plot]')",
+              file=sys.stderr)
+        return
+    from tools.plots_sim import plot_run
+
+    plot_run(out.path("overview.png"), result.columns, use_tcu)  # type: ignore[attr-defined]

@@ -1,0 +1,184 @@
+"""Fault injection between the plant and the bus (``cvtbench sim --fault``).
+
+Syntax ``KIND@START-END[:ARG]``, times in simulated seconds, repeatable:
+
+==========  ======================================================================
+silence     plant frames stop
+drop:P      each plant frame is lost with probability P (seeded)
+delay:MS    each plant frame is held back MS milliseconds (released at the first
+            10 ms tick at or after its due time, timestamped then)
+crc         the CRC byte is inverted
+counter     the alive counter is frozen at its value when the fault starts
+            (CRC recomputed, so only the counter check can catch it)
+range       a signal of each 10 ms frame is set above its DBC maximum (CRC
+            recomputed): PedalPosition, ActualRatio
+dlc         frames are cut to 4 bytes
+babble:HZ   HZ extra frames per second with IDs unknown to the DBC, most of them
+            higher priority (lower ID) than any real frame
+==========  ======================================================================
+
+Seeded with ``--seed``: the same command gives the same faults.  Only
+frames are changed; the plant and the TCU run as they are.
+"""
+
+from __future__ import annotations
+
+import random
+import re
+from dataclasses import dataclass
+
+import can
+
+from dbc.codec import Codec, default_codec
+from tools.errors import InputError
+
+KINDS_WITH_ARG = {"drop": float, "delay": float, "babble": float}
+KINDS = ("silence", "drop", "delay", "crc", "counter", "range", "dlc", "babble")
+_SYNTAX = re.compile(r"^([a-z]+)@([0-9.]+)-([0-9.]+)(?::(.+))?$")
+#: frame -> signal set out of range by the ``range`` fault
+RANGE_TARGETS = {"PLANT_Driver": "PedalPosition", "PLANT_Powertrain": "ActualRatio"}
+#: IDs used by ``babble``: none of them in the DBC
+BABBLE_IDS = (0x000, 0x001, 0x010, 0x05F, 0x09F, 0x200, 0x7FF)
+
+
+@dataclass(frozen=True)
+class Fault:
+    kind: str
+    start_s: float
+    end_s: float
+    arg: float | None = None
+
+    def active(self, now_s: float) -> bool:
+        return self.start_s <= now_s < self.end_s
+
+
+def parse_fault(text: str) -> Fault:
+    m = _SYNTAX.match(text.strip())
+    if not m:
+        raise InputError(
+            f"--fault {text!r}: expected KIND@START-END[:ARG], e.g. silence@10-11 or drop@5-20:0.2"
+        )
+    kind, start, end, arg = m.group(1), m.group(2), m.group(3), m.group(4)
+    if kind not in KINDS:
+        raise InputError(f"--fault {text!r}: unknown kind {kind!r} (known: {', '.join(KINDS)})")
+    try:
+        start_s, end_s = float(start), float(end)
+    except ValueError:
+        raise InputError(f"--fault {text!r}: START and END must be seconds") from None
+    if not end_s > start_s:
+        raise InputError(f"--fault {text!r}: END must be after START")
+    value: float | None = None
+    if kind in KINDS_WITH_ARG:
+        if arg is None:
+            raise InputError(f"--fault {text!r}: {kind} needs :ARG")
+        try:
+            value = float(arg)
+        except ValueError:
+            raise InputError(f"--fault {text!r}: ARG must be a number, got {arg!r}") from None
+        if kind == "drop" and not 0.0 <= value <= 1.0:
+            raise InputError(f"--fault {text!r}: drop probability must be 0..1")
+        if kind in ("delay", "babble") and not value > 0:
+            raise InputError(f"--fault {text!r}: {kind} needs a positive ARG")
+    elif arg is not None:
+        raise InputError(f"--fault {text!r}: {kind} takes no :ARG")
+    return Fault(kind, start_s, end_s, value)
+
+
+class FaultInjector:
+    """A frame filter for :func:`tools.sil.run_sil`."""
+
+    def __init__(self, faults: list[Fault], seed: int = 1, codec: Codec | None = None) -> None:
+        self.faults = faults
+        self.codec = codec or default_codec()
+        self.rng = random.Random(seed)
+        self._held: list[tuple[float, can.Message]] = []
+        self._frozen: dict[tuple[int, int], int] = {}
+        self._babble_credit = 0.0
+        self._last_s: float | None = None
+        self.counts = {kind: 0 for kind in KINDS}
+
+    def _mutate(self, msg: can.Message, kind: str, fault_index: int) -> can.Message:
+        spec = self.codec.by_id.get(msg.arbitration_id)
+        data = bytearray(msg.data)
+        if kind == "crc":
+            data[0] ^= 0xFF
+        elif kind == "counter" and spec is not None:
+            key = (fault_index, msg.arbitration_id)
+            frozen = self._frozen.setdefault(key, data[1] & 0x0F)
+            data[1] = (data[1] & 0xF0) | frozen
+            self.codec.seal(spec, data)
+        elif kind == "range" and spec is not None and spec.name in RANGE_TARGETS:
+            sig = spec.signals[spec.index(RANGE_TARGETS[spec.name])]
+            value = int.from_bytes(data, "little")
+            value &= ~(sig.mask << sig.start)
+            value |= sig.mask << sig.start  # all ones: above the DBC maximum
+            data = bytearray(value.to_bytes(len(data), "little"))
+            self.codec.seal(spec, data)
+        elif kind == "dlc":
+            data = data[:4]
+        else:
+            return msg
+        self.counts[kind] += 1
+        return can.Message(
+            timestamp=msg.timestamp,
+            arbitration_id=msg.arbitration_id,
+            is_extended_id=msg.is_extended_id,
+            data=bytes(data),
+        )
+
+    def process(self, frames: list[can.Message], now_s: float) -> list[can.Message]:
+        dt_s = 0.0 if self._last_s is None else now_s - self._last_s
+        self._last_s = now_s
+        out: list[can.Message] = []
+        # frames held back by ``delay`` whose time has come go first
+        if self._held:
+            keep = []
+            for due_s, msg in self._held:
+                if due_s <= now_s + 1e-9:
+                    msg.timestamp = now_s
+                    out.append(msg)
+                else:
+                    keep.append((due_s, msg))
+            self._held = keep
+        for msg in frames:
+            dropped = False
+            for index, fault in enumerate(self.faults):
+                if not fault.active(now_s):
+                    continue
+                if fault.kind == "silence":
+                    dropped = True
+                elif fault.kind == "drop" and self.rng.random() < (fault.arg or 0.0):
+                    dropped = True
+                elif fault.kind == "delay":
+                    self._held.append((now_s + (fault.arg or 0.0) / 1000.0, msg))
+                    dropped = True
+                else:
+                    msg = self._mutate(msg, fault.kind, index)
+                if dropped:
+                    self.counts[fault.kind] += 1
+                    break
+            if not dropped:
+                out.append(msg)
+        for fault in self.faults:
+            if fault.kind == "babble" and fault.active(now_s):
+                self._babble_credit += (fault.arg or 0.0) * dt_s
+                while self._babble_credit >= 1.0:
+                    self._babble_credit -= 1.0
+                    self.counts["babble"] += 1
+                    length = self.rng.randint(0, 8)
+                    out.insert(
+                        0,
+                        can.Message(
+                            timestamp=now_s,
+                            arbitration_id=self.rng.choice(BABBLE_IDS),
+                            is_extended_id=False,
+                            data=bytes(self.rng.getrandbits(8) for _ in range(length)),
+                        ),
+                    )
+        return out
+
+
+def parse_faults(texts: list[str], seed: int = 1) -> FaultInjector | None:
+    if not texts:
+        return None
+    return FaultInjector([parse_fault(t) for t in texts], seed=seed)

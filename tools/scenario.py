@@ -1,0 +1,89 @@
+"""Inputs shared by the run subcommands: vehicle, calibration, driver, cycles.
+
+``--cycle`` and ``--pedal`` take a CSV path, or the name of a built-in
+drive cycle (``manhattan_bus``, ``cbd_bus``, ``nycc``, ``new_york_bus``),
+shipped under ``tools/cycles`` with their provenance.
+"""
+
+from __future__ import annotations
+
+import argparse
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from tools.errors import InputError
+
+DEFAULT_CYCLE = "manhattan_bus"
+
+
+def builtin_cycles() -> dict[str, Path]:
+    folder = Path(str(resources.files("tools").joinpath("cycles")))
+    return {p.stem: p for p in sorted(folder.glob("*.csv"))}
+
+
+def resolve_csv(value: str) -> Path:
+    """A CSV path, or a built-in cycle name."""
+    path = Path(value)
+    if path.exists() or path.suffix.lower() == ".csv" or "/" in value:
+        return path
+    cycles = builtin_cycles()
+    if value in cycles:
+        return cycles[value]
+    raise InputError(
+        f"{value}: no such file, and not a built-in cycle (built-in: {', '.join(cycles)})"
+    )
+
+
+def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--vehicle", metavar="YAML", help="vehicle parameters (default: Table I)")
+
+
+def add_driver_arguments(parser: argparse.ArgumentParser, default_cycle: bool = True) -> None:
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument(
+        "--pedal", metavar="CSV", help="open-loop pedal trace, header time_s,pedal_pct[,brake_pct]"
+    )
+    group.add_argument(
+        "--cycle",
+        metavar="CSV",
+        help="drive cycle, header time_s,speed_kmh, followed by a driver model; or a built-in "
+        f"cycle name (default: {DEFAULT_CYCLE})" if default_cycle else
+        "drive cycle, header time_s,speed_kmh; or a built-in cycle name",
+    )
+
+
+def load_vehicle(args: argparse.Namespace) -> Any:
+    from plant_emulator.params import load_vehicle_params
+
+    return load_vehicle_params(getattr(args, "vehicle", None))
+
+
+def load_driver(args: argparse.Namespace, params: Any) -> tuple[Any, Any]:
+    """The driver and, with a cycle, the cycle follower (for cycle metrics)."""
+    from plant_emulator.drivers import CycleFollower, PedalTrace
+
+    if args.pedal:
+        return PedalTrace.from_csv(resolve_csv(args.pedal)), None
+    follower = CycleFollower.from_csv(resolve_csv(args.cycle or DEFAULT_CYCLE), params)
+    return follower, follower
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def probability(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a probability 0..1, got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a probability 0..1, got {text!r}")
+    return value
