@@ -48,6 +48,11 @@ from ecu.classifier import (
 )
 from ecu.fixed import Q16_ONE, div_round, sat, shift_round, table_interp, table_segment
 
+__all__ = [
+    "DEGRADED", "INIT", "LIMP_HOME", "MODE_ECONOMY", "MODE_NONE", "MODE_SPORTY", "RUN",
+    "TcuInputs", "TcuOutputs", "TcuState", "new_state", "step",
+]
+
 INIT = 0
 RUN = 1
 DEGRADED = 2
@@ -170,10 +175,9 @@ def _update_probability(state: TcuState, inputs: TcuInputs, cal: Calibration) ->
     state.probability_q16 = sat(p + delta, 0, Q16_ONE)
 
 
-def _target_ratio(state: TcuState, inputs: TcuInputs, cal: Calibration) -> int:
+def _target_ratio(state: TcuState, pedal_raw: int, inputs: TcuInputs, cal: Calibration) -> int:
     """Blend the lines at the pedal, convert to a ratio, limit range and rate."""
     lines = cal.lines
-    pedal_raw = sat(inputs.pedal_raw, 0, PEDAL_RAW_MAX)
     xs = lines.pedal_breakpoints_raw
     seg = table_segment(pedal_raw, xs)
     sporty_rpm = table_interp(pedal_raw, xs, lines.sporty_engine_speed_rpm, seg)
@@ -215,8 +219,8 @@ def _pi(state: TcuState, target_raw: int, actual_raw: int, entering: bool,
     # anti-windup: the integral may only take what keeps u within the ratio range
     i_lo = rc.min_raw - target_raw - p_term
     i_hi = rc.max_raw - target_raw - p_term
-    if i_term < i_lo or i_term > i_hi:
-        i_term = sat(i_term, i_lo, i_hi)
+    if i_term < i_lo or i_term > i_hi:  # the integral limit wins over the range
+        i_term = sat(sat(i_term, i_lo, i_hi), -limit, limit)
         integral = i_term * Q16_ONE
     u = sat(target_raw + p_term + i_term, rc.min_raw, rc.max_raw)
     rate = rc.rate_limit_raw_per_step
@@ -242,11 +246,11 @@ def step(state: TcuState, inputs: TcuInputs, cal: Calibration, outputs: TcuOutpu
         entering = old_state != RUN
         if entering:
             state.target_ratio_raw = last
-        mode = classify(state.classifier, inputs.pedal_raw, inputs.force_mode,
-                        state.drive_mode, cal.classifier)
-        state.drive_mode = mode
+        pedal_raw = sat(inputs.pedal_raw, 0, PEDAL_RAW_MAX)
+        state.drive_mode = classify(state.classifier, pedal_raw, inputs.force_mode,
+                                    state.drive_mode, cal.classifier)
         _update_probability(state, inputs, cal)
-        target_raw = _target_ratio(state, inputs, cal)
+        target_raw = _target_ratio(state, pedal_raw, inputs, cal)
         command = _pi(state, target_raw, inputs.actual_ratio_raw, entering, cal, outputs)
     else:
         _update_probability(state, inputs, cal)

@@ -54,6 +54,8 @@ class EcuNode:
         self.overruns = 0
         self.deadline_misses = 0
         self.ticks = 0
+        #: ticks spent in each TcuState (INIT, RUN, DEGRADED, LIMP_HOME)
+        self.state_ticks = [0, 0, 0, 0]
         self._driver = codec.message("PLANT_Driver")
         self._powertrain = codec.message("PLANT_Powertrain")
         self._bench = codec.message("TESTER_Bench")
@@ -126,6 +128,7 @@ class EcuNode:
         """One 10 ms cycle: inputs, step, frames."""
         step(self.state, self.update_inputs(now_s), self.calibration, self.outputs)
         out = self.outputs
+        self.state_ticks[out.tcu_state] += 1
         frames = [
             self._message(
                 self._command,

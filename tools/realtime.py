@@ -14,6 +14,8 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+import can
+
 
 class Ratekeeper:
     def __init__(
@@ -56,3 +58,58 @@ class Ratekeeper:
         if remaining > 0:
             self.sleep(remaining)
         return next_deadline
+
+
+class NodeLoop:
+    """Runs one bus node in real time on a 10 ms (or other) Ratekeeper.
+
+    Each cycle: ``on_tick(now_s, cycle)`` returns frames to send; they are
+    sent; then, until the next deadline, received frames are handed to
+    ``on_frame(msg, now_s)`` (the wait *is* the receive loop, so input
+    latency is not tied to the cycle).  ``now_s`` counts from the start.
+    """
+
+    def __init__(
+        self,
+        bus: can.BusABC,
+        period_s: float,
+        on_tick: Callable[[float, int], list[can.Message]],
+        on_frame: Callable[[can.Message, float], None],
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.bus = bus
+        self.on_tick = on_tick
+        self.on_frame = on_frame
+        self.clock = clock
+        self.origin_s = clock()
+        self.ratekeeper = Ratekeeper(period_s, clock=clock, sleep=self._receive_for,
+                                     start_s=self.origin_s)
+        self.frames_sent = 0
+        self.frames_received = 0
+        self.send_errors = 0
+        self.stopped = False
+
+    def _receive_for(self, seconds: float) -> None:
+        end = self.clock() + seconds
+        while True:
+            remaining = end - self.clock()
+            if remaining <= 0:
+                return
+            msg = self.bus.recv(timeout=remaining)
+            if msg is not None:
+                self.frames_received += 1
+                self.on_frame(msg, self.clock() - self.origin_s)
+
+    def run(self, duration_s: float | None = None) -> None:
+        rk = self.ratekeeper
+        while not self.stopped:
+            now_s = rk.deadline_s - self.origin_s
+            if duration_s is not None and now_s >= duration_s:
+                return
+            for msg in self.on_tick(now_s, rk.cycle):
+                try:
+                    self.bus.send(msg)
+                    self.frames_sent += 1
+                except can.CanError:
+                    self.send_errors += 1
+            rk.wait()

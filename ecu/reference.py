@@ -1,0 +1,248 @@
+"""Float reference of the TCU step: the same algorithm in physical units.
+
+Same structure and the same :class:`~ecu.calibration.Calibration` as
+:mod:`ecu.core`, but float math in %, rpm and plain ratios, exact ``dt / tau``
+and gains as real numbers, and a brute-force classifier (plain lists scanned
+every step instead of monotonic queues).  It is the yardstick for the
+fixed-point step: ``tests/test_tcu_reference_agreement.py`` requires the
+ratio command within 0.005 and identical drive modes.
+
+Pedal thresholds are compared with a tolerance of ``PEDAL_EPS_PCT``: a value
+exactly at a threshold (say a rise of 200 raw = 20 %) is judged as the
+integer step judges it, although ``0.1 %`` steps are not exact in binary.
+Not for the real-time loop (it allocates and is slower).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ecu.calibration import STEP_MS, Calibration
+from ecu.classifier import MODE_ECONOMY, MODE_NONE, MODE_SPORTY
+from ecu.core import DEGRADED, INIT, LIMP_HOME, RUN, TcuInputs
+
+PEDAL_EPS_PCT = 1e-9
+PCT_PER_PEDAL_RAW = 0.1
+RATIO_PER_RAW = 0.001
+RPM_PER_OUTPUT_SPEED_RAW = 0.25
+
+
+def _clamp(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else hi if x > hi else x
+
+
+def _interp(x: float, xs: list[float], ys: list[float]) -> float:
+    if x <= xs[0]:
+        return ys[0]
+    for i in range(1, len(xs)):
+        if x <= xs[i]:
+            return ys[i - 1] + (ys[i] - ys[i - 1]) * (x - xs[i - 1]) / (xs[i] - xs[i - 1])
+    return ys[-1]
+
+
+@dataclass
+class ReferenceOutputs:
+    ratio_command: float = 0.0
+    target_ratio: float = 0.0
+    target_engine_speed_rpm: float = 0.0
+    sporty_engine_speed_rpm: float = 0.0
+    economy_engine_speed_rpm: float = 0.0
+    target_probability: float = 0.0
+    drive_mode: int = MODE_NONE
+    tcu_state: int = INIT
+    p_term: float = 0.0
+    i_term: float = 0.0
+
+
+class ReferenceClassifier:
+    """Brute force over the last ``window_steps + 1`` pedal samples."""
+
+    def __init__(self, cal: Calibration) -> None:
+        self.cal = cal.classifier
+        self.history: list[float] = []
+        self.rise_start_age: int | None = None
+        self.dwell_age = self.cal.dwell_steps
+
+    def reset(self) -> None:
+        self.history = []
+        self.rise_start_age = None
+
+    def classify(self, pedal_pct: float, force_mode: int, mode: int) -> int:
+        cc = self.cal
+        window = cc.window_steps
+        self.history.append(pedal_pct)
+        if len(self.history) > window + 1:
+            del self.history[0]
+        hist = self.history
+        if self.rise_start_age is not None:
+            self.rise_start_age += 1
+        recent = hist[-(cc.rise_steps + 1):]
+        low_recent = min(recent)
+        if pedal_pct - low_recent > cc.rise_threshold_raw * PCT_PER_PEDAL_RAW + PEDAL_EPS_PCT:
+            # latest position of the minimum of the last rise time
+            last_pos = max(i for i, v in enumerate(recent) if v == low_recent)
+            age = len(recent) - 1 - last_pos
+            if self.rise_start_age is None or age < self.rise_start_age:
+                self.rise_start_age = age
+        if self.rise_start_age is not None and self.rise_start_age > window:
+            self.rise_start_age = None
+        low, high = min(hist), max(hist)
+        sporty_above = cc.sporty_pedal_above_raw * PCT_PER_PEDAL_RAW
+        if self.rise_start_age is not None or high > sporty_above + PEDAL_EPS_PCT:
+            candidate = MODE_SPORTY
+        elif (len(hist) > window
+              and high - low <= cc.economy_max_change_raw * PCT_PER_PEDAL_RAW + PEDAL_EPS_PCT
+              and low >= cc.economy_pedal_min_raw * PCT_PER_PEDAL_RAW - PEDAL_EPS_PCT
+              and high <= cc.economy_pedal_max_raw * PCT_PER_PEDAL_RAW + PEDAL_EPS_PCT):
+            candidate = MODE_ECONOMY
+        else:
+            candidate = MODE_NONE
+        self.dwell_age = min(self.dwell_age + 1, cc.dwell_steps)
+        if force_mode in (MODE_ECONOMY, MODE_SPORTY):
+            new_mode = force_mode
+        elif candidate != MODE_NONE and self.dwell_age >= cc.dwell_steps:
+            new_mode = candidate
+        else:
+            new_mode = mode
+        if new_mode != mode:
+            self.dwell_age = 0
+        return new_mode
+
+
+class ReferenceTcu:
+    """The TCU algorithm in floats; ``step(inputs)`` returns :class:`ReferenceOutputs`."""
+
+    def __init__(self, cal: Calibration) -> None:
+        self.cal = cal
+        rc = cal.ratio
+        self.ratio_min = rc.min_raw * RATIO_PER_RAW
+        self.ratio_max = rc.max_raw * RATIO_PER_RAW
+        self.rate = rc.rate_limit_raw_per_step * RATIO_PER_RAW
+        self.pedal_pct = [x * PCT_PER_PEDAL_RAW for x in cal.lines.pedal_breakpoints_raw]
+        self.sporty_rpm = [float(y) for y in cal.lines.sporty_engine_speed_rpm]
+        self.economy_rpm = [float(y) for y in cal.lines.economy_engine_speed_rpm]
+        self.alpha = STEP_MS / cal.probability.time_constant_ms
+        self.kp = cal.pi.kp_q8 / 256.0
+        self.ki = cal.pi.ki_q16_per_step / 65536.0
+        self.integral_limit = cal.pi.integral_limit_raw * RATIO_PER_RAW
+        self.state = INIT
+        self.last_command = rc.initial_raw * RATIO_PER_RAW
+        self.target_ratio = self.last_command
+        self.integral = 0.0
+        self.probability = cal.probability.initial_raw / 1000.0
+        self.drive_mode = MODE_NONE
+        self.classifier = ReferenceClassifier(cal)
+        self.valid_steps = 0
+        self.degraded_steps = 0
+        self.out = ReferenceOutputs()
+
+    def _next_state(self, inputs: TcuInputs) -> int:
+        st = self.cal.states
+        valid = inputs.inputs_valid
+        self.valid_steps = min(self.valid_steps + 1, st.recovery_steps) if valid else 0
+        qualified = valid and self.valid_steps >= st.recovery_steps
+        old = self.state
+        if inputs.limp_home_request:
+            new = LIMP_HOME
+        elif old == INIT:
+            new = RUN if valid else INIT
+        elif old == RUN:
+            new = RUN if valid else DEGRADED
+        else:
+            new = RUN if qualified else DEGRADED
+        if new != old:
+            if new == DEGRADED:
+                self.degraded_steps = 0 if old == RUN else st.degraded_hold_steps
+            elif new == RUN:
+                self.classifier.reset()
+        return new
+
+    def _update_probability(self, inputs: TcuInputs) -> None:
+        if inputs.probability_override_raw >= 0:
+            self.probability = _clamp(inputs.probability_override_raw / 1000.0, 0.0, 1.0)
+            return
+        if self.drive_mode == MODE_NONE or self.state != RUN:
+            return
+        goal = 1.0 if self.drive_mode == MODE_SPORTY else 0.0
+        self.probability += self.alpha * (goal - self.probability)
+
+    def _target_ratio(self, inputs: TcuInputs) -> float:
+        pedal_pct = _clamp(inputs.pedal_raw * PCT_PER_PEDAL_RAW, 0.0, 100.0)
+        sporty = _interp(pedal_pct, self.pedal_pct, self.sporty_rpm)
+        economy = _interp(pedal_pct, self.pedal_pct, self.economy_rpm)
+        target_rpm = self.probability * sporty + (1.0 - self.probability) * economy
+        self.out.sporty_engine_speed_rpm = sporty
+        self.out.economy_engine_speed_rpm = economy
+        self.out.target_engine_speed_rpm = target_rpm
+        rc = self.cal.ratio
+        output_speed_raw = min(max(inputs.output_speed_raw, 0), 40000)
+        if output_speed_raw < rc.launch_output_speed_raw:
+            ratio = rc.launch_raw * RATIO_PER_RAW
+        else:
+            ratio = target_rpm / (output_speed_raw * RPM_PER_OUTPUT_SPEED_RAW)
+        ratio = _clamp(ratio, self.ratio_min, self.ratio_max)
+        ratio = _clamp(ratio, self.target_ratio - self.rate, self.target_ratio + self.rate)
+        self.target_ratio = ratio
+        return ratio
+
+    def _pi(self, target: float, actual: float, entering: bool) -> float:
+        limit = self.integral_limit
+        error = target - actual
+        p_term = self.kp * error
+        if entering:
+            i_term = _clamp(self.last_command - target - p_term, -limit, limit)
+        else:
+            i_term = _clamp(self.integral + self.ki * error, -limit, limit)
+        i_lo = self.ratio_min - target - p_term
+        i_hi = self.ratio_max - target - p_term
+        if i_term < i_lo or i_term > i_hi:
+            i_term = _clamp(_clamp(i_term, i_lo, i_hi), -limit, limit)
+        u = _clamp(target + p_term + i_term, self.ratio_min, self.ratio_max)
+        command = _clamp(u, self.last_command - self.rate, self.last_command + self.rate)
+        if command != u:
+            i_term = _clamp(command - target - p_term, -limit, limit)
+        self.integral = i_term
+        self.out.p_term = p_term
+        self.out.i_term = i_term
+        return command
+
+    def step(self, inputs: TcuInputs) -> ReferenceOutputs:
+        old = self.state
+        new = self._next_state(inputs)
+        self.state = new
+        last = self.last_command
+        out = self.out
+        if new == RUN:
+            entering = old != RUN
+            if entering:
+                self.target_ratio = last
+            pedal_pct = _clamp(inputs.pedal_raw * PCT_PER_PEDAL_RAW, 0.0, 100.0)
+            self.drive_mode = self.classifier.classify(pedal_pct, inputs.force_mode,
+                                                       self.drive_mode)
+            self._update_probability(inputs)
+            target = self._target_ratio(inputs)
+            actual = _clamp(inputs.actual_ratio_raw * RATIO_PER_RAW, 0.0, 5.0)
+            command = self._pi(target, actual, entering)
+        else:
+            self._update_probability(inputs)
+            safe = self.cal.states.safe_ratio_raw * RATIO_PER_RAW
+            if new == INIT:
+                command = last
+            elif new == DEGRADED and self.degraded_steps < self.cal.states.degraded_hold_steps:
+                self.degraded_steps += 1
+                command = last
+            else:
+                command = _clamp(safe, last - self.rate, last + self.rate)
+            self.target_ratio = command
+            self.integral = 0.0
+            target = command
+            out.p_term = 0.0
+            out.i_term = 0.0
+        command = _clamp(command, self.ratio_min, self.ratio_max)
+        self.last_command = command
+        out.ratio_command = command
+        out.target_ratio = target
+        out.target_probability = self.probability
+        out.drive_mode = self.drive_mode
+        out.tcu_state = new
+        return out

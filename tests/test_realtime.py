@@ -1,0 +1,50 @@
+"""The rate timer keeps absolute deadlines and counts overruns (injected clock)."""
+
+from __future__ import annotations
+
+from tools.realtime import Ratekeeper
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 100.0
+        self.sleeps: list[float] = []
+
+    def __call__(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.sleeps.append(seconds)
+        self.now += seconds
+
+
+def test_deadlines_do_not_drift_with_work_time() -> None:
+    clock = FakeClock()
+    rk = Ratekeeper(0.010, clock=clock, sleep=clock.sleep)
+    for _ in range(1000):
+        clock.now += 0.0037  # work
+        rk.wait()
+    assert abs(clock.now - (100.0 + 1000 * 0.010)) < 1e-9
+    assert rk.overruns == 0 and rk.deadline_misses == 0
+
+
+def test_late_cycle_counts_an_overrun_but_keeps_the_grid() -> None:
+    clock = FakeClock()
+    rk = Ratekeeper(0.010, clock=clock, sleep=clock.sleep)
+    clock.now += 0.012  # overruns the first deadline by 2 ms
+    rk.wait()
+    assert rk.overruns == 1 and rk.deadline_misses == 0
+    clock.now += 0.001
+    rk.wait()
+    assert abs(clock.now - 100.020) < 1e-9  # back on the grid
+
+
+def test_cycles_skipped_when_more_than_a_period_late_are_deadline_misses() -> None:
+    clock = FakeClock()
+    rk = Ratekeeper(0.010, clock=clock, sleep=clock.sleep)
+    clock.now += 0.035
+    rk.wait()
+    assert rk.overruns == 1
+    assert rk.deadline_misses == 2  # the 10 and 20 ms cycles are skipped
+    assert abs(rk.deadline_s - 100.030) < 1e-9  # the 30 ms cycle runs at once, late
+    assert clock.sleeps == []
