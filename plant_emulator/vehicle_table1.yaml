@@ -68,13 +68,13 @@ at:
   oil_pump_torque_nm: 4.0               # engine-driven pump, ~1 kW at 2300 rpm
   input_inertia_kgm2: 0.2               # turbine + input shaft + clutch drums
   # Shift lines (Fig. 4a) over pedal: upshift at ~1000 rpm turbine speed at pedal 0
-  # up to ~2300 rpm at full pedal (engine ~2450 rpm, before the governor);
+  # up to ~2100 rpm at full pedal (engine ~2300-2400 rpm with converter slip, rated power);
   # downshift lines ~1.5..3 km/h lower (hysteresis).
   shift_pedal_pct: [0, 25, 50, 75, 100]
-  upshift_12_kmh:   [3.1, 4.0, 5.1, 6.1, 7.1]
-  upshift_23_kmh:   [6.2, 8.0, 10.2, 12.4, 14.2]
+  upshift_12_kmh:   [3.1, 4.0, 4.9, 5.7, 6.5]
+  upshift_23_kmh:   [6.2, 8.0, 9.8, 11.4, 13.0]
   downshift_21_kmh: [2.0, 2.5, 3.0, 4.0, 5.0]
-  downshift_32_kmh: [4.5, 5.5, 7.0, 9.0, 11.5]
+  downshift_32_kmh: [4.5, 5.5, 7.0, 8.5, 10.5]
   min_time_in_gear_s: 1.0               # no shift hunting
   torque_phase_s: 0.15                  # clutch-to-clutch hand-over (torque dip)
   inertia_phase_s: 0.35                 # on-coming clutch slips the input to the new speed
@@ -85,13 +85,13 @@ at:
 cvt:
   ratio_min: 0.974                      # ratio range taken from the AT (paper, Sec. II)
   ratio_max: 4.714
-  time_constant_s: 0.2                  # hydraulic ratio control, first-order lag 0.1..0.3 s
-  max_ratio_rate_per_s: 1.5             # pulley actuator limit (kickdown ~2 s over the full range)
+  time_constant_s: 0.15                 # hydraulic ratio control, first-order lag 0.1..0.3 s
+  max_ratio_rate_per_s: 3.0             # pulley actuator limit: full range in ~1.25 s (a 2 m/s2 launch needs ~3 /s at 6 km/h)
   efficiency: 0.93                      # chain/belt variator, clamping losses; 0.90..0.95 at this load
   oil_pump_torque_nm: 6.0               # higher line pressure for the clamping force than the AT
   input_inertia_kgm2: 0.25              # turbine + primary pulley
-  lockup_on_kmh: 10.0
-  lockup_off_kmh: 7.0
+  lockup_on_kmh: 6.0                    # CVTs lock up early: the variator keeps the engine off lugging
+  lockup_off_kmh: 4.0
 
 driver:
   lookahead_s: 1.0                      # a driver reads the road ~1 s ahead

@@ -69,7 +69,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        # Ctrl-C and SIGTERM both end a run cleanly (logs flushed and closed),
+        # even when started from a script that ignores SIGINT in background jobs.
         signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     except ValueError:
         pass  # not the main thread (tests)
     try:

@@ -67,7 +67,7 @@ def sil_summary(result: Any, params: Any, cycle: Any = None) -> dict[str, Any]:
         "distance_km": plant.distance_m / 1000.0,
         "max_speed_kmh": float(np.max(cols["vehicle_speed_kmh"])),
         "fuel_g": plant.fuel_g,
-        "fuel_Nm3": plant.fuel_g / 1000.0 / params.engine.gas_density_kg_per_nm3,
+        "fuel_Nm3": plant.fuel_g / 1000.0 / params.engine.fuel_density_kg_per_nm3,
         "wheel_energy_pos_kWh": plant.wheel_energy_pos_j / 3.6e6,
         "transmission": plant.transmission,
         "tcu": result.tcu is not None,

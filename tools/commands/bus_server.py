@@ -50,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
           f"ws://{args.host}:{server.server_port}/  (Ctrl-C to stop)", flush=True)
     try:
         server.serve_forever()
+    except KeyboardInterrupt:
+        pass  # Ctrl-C / SIGTERM is the normal way to stop a server
     finally:
         server.server_close()
         print("bus-server: stopped", file=sys.stderr)

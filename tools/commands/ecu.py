@@ -47,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
         probability_raw=-1 if args.probability is None else round(args.probability * 1000),
     )
     bus = open_bus(args)
+    print(f"ecu: running on {args.interface} {args.channel}", flush=True)
     loop = NodeLoop(bus, 0.010, lambda now_s, cycle: _tick(node, loop, now_s), node.on_frame)
     interrupted = False
     try:

@@ -63,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
         return frames
 
     bus = open_bus(args)
+    print(f"plant: running on {args.interface} {args.channel}", flush=True)
     loop = NodeLoop(bus, 0.010, on_tick, node.on_frame)
     interrupted = False
     try:

@@ -1,0 +1,388 @@
+"""The vehicle plant: engine, torque converter, CVT or 3-speed AT, road loads.
+
+Usage (the lock-step simulator and the real-time runner drive it the same way)::
+
+    plant = Plant(load_vehicle_params(), transmission="cvt")
+    plant.reset()
+    while ...:
+        plant.pedal_pct, plant.brake_pct = driver.command(plant.time_s, plant.vehicle_speed_kmh)
+        plant.ratio_command = tcu_ratio  # or None: the CVT's own shift map
+        plant.step()                     # fixed step, params.sim.dt_s unless given
+        frame = plant.vehicle_speed_kmh, plant.engine_speed_rpm, plant.ratio, ...
+
+Dynamics (explicit Euler, deterministic, no I/O):
+
+* Vehicle (eq. 2): ``m a = F_x - D_A - R_x - W sin(theta) - F_brake`` with
+  ``D_A = 0.5 rho Cd A v^2`` and ``R_x = f_r W cos(theta)``.  Rolling
+  resistance and brake act as static friction at standstill: the bus never
+  rolls backwards (no reverse), it stays held until the drive force exceeds
+  them.
+* Powertrain (eq. 1): wheel, differential (``N_f^2 I_d``), transmission input
+  and, with the lock-up closed, engine inertia (``N_tf^2 (I_e + I_t)``) are
+  reflected to the wheel; a changing CVT ratio adds ``I N_f^2 r r' w_w``.
+  Mechanical losses: the oil pump as a drag torque on the engine, and the
+  gear/variator and final-drive efficiencies on the source torque (divided
+  instead of multiplied when the wheels drive the engine).
+* Torque converter unlocked: the engine speed is its own state,
+  ``I_e w_e' = T_e - T_pump - T_pump_loss - T_lockup``; the lock-up clutch
+  transmits its (ramping) capacity while slipping and locks when the slip
+  crosses zero; it opens when the torque it must carry exceeds its capacity.
+* AT shifts: upshift = torque phase (torque hands over from the old to the new
+  ratio: the torque dip) then inertia phase (the on-coming clutch slips the
+  input down to the new speed: input shaft is a free state, the engine-speed
+  drop and the torque overshoot); downshift = inertia phase (the input is run
+  up) then torque phase.  The lock-up opens for every shift.
+* ``neutral = True`` decouples the transmission output (coast-down tests).
+"""
+
+from __future__ import annotations
+
+import math
+
+from plant_emulator.engine import Engine
+from plant_emulator.params import VehicleParams
+from plant_emulator.shift_maps import AtShiftLines, CvtShiftMap
+from plant_emulator.torque_converter import TorqueConverter
+
+RPM_PER_RAD_S = 30.0 / math.pi
+KMH_PER_MPS = 3.6
+TRANSMISSIONS = ("cvt", "at")
+SHIFT_NONE, SHIFT_UP_TORQUE, SHIFT_INERTIA, SHIFT_DOWN_TORQUE = 0, 1, 2, 3
+SHIFT_TIMEOUT_FACTOR = 3.0
+MIN_ENGINE_SPEED_RAD_S = 300.0 / RPM_PER_RAD_S  # the idle governor keeps it far above
+
+
+class Plant:
+    """Step-by-step vehicle model; inputs and outputs are plain attributes."""
+
+    def __init__(self, params: VehicleParams, transmission: str = "cvt", dt_s: float | None = None) -> None:
+        if transmission not in TRANSMISSIONS:
+            raise ValueError(f"transmission must be one of {TRANSMISSIONS}, got {transmission!r}")
+        self.params = params
+        self.transmission = transmission
+        self.is_cvt = transmission == "cvt"
+        self.dt_s = params.sim.dt_s if dt_s is None else float(dt_s)
+        self.engine = Engine(params.engine)
+        self.converter = TorqueConverter(params.torque_converter)
+        self.at_lines = AtShiftLines(params.at)
+        self.cvt_map = CvtShiftMap(params.at, params.cvt, params.vehicle)
+        body = params.vehicle
+        self._r_w = body.tyre_radius_m
+        self._n_f = body.final_drive_ratio
+        self._eta_fd = body.final_drive_efficiency
+        self._mass = body.mass_kg
+        self._j_out = body.mass_kg * self._r_w**2 + body.wheel_inertia_kgm2 \
+            + body.differential_inertia_kgm2 * self._n_f**2
+        self._j_rot_out = self._j_out - body.mass_kg * self._r_w**2
+        self._aero = 0.5 * body.air_density_kg_per_m3 * body.drag_coefficient * body.frontal_area_m2
+        self._weight = body.mass_kg * body.gravity_mps2
+        self._brake_per_pct = body.max_brake_force_n * 0.01
+        self._i_e = params.engine.inertia_kgm2
+        tc = params.torque_converter
+        self._lockup_cap_max = tc.lockup_capacity_nm
+        self._lockup_rate = tc.lockup_capacity_nm / tc.lockup_engage_time_s
+        if self.is_cvt:
+            cvt = params.cvt
+            self._i_in = cvt.input_inertia_kgm2
+            self._pump_loss = cvt.oil_pump_torque_nm
+            self._lu_on_kmh, self._lu_off_kmh = cvt.lockup_on_kmh, cvt.lockup_off_kmh
+        else:
+            at = params.at
+            self._i_in = at.input_inertia_kgm2
+            self._pump_loss = at.oil_pump_torque_nm
+            self._lu_on_kmh, self._lu_off_kmh = at.lockup_on_kmh, at.lockup_off_kmh
+        self._ratios = (0.0,) + params.at.gear_ratios
+        self._gear_eta = (1.0,) + params.at.gear_efficiency
+        self.reset()
+
+    # ------------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to standstill, engine at idle, 1st gear / lowest CVT ratio, inputs cleared."""
+        p = self.params
+        # inputs
+        self.pedal_pct = 0.0
+        self.brake_pct = 0.0
+        self.ratio_command: float | None = None
+        self.grade_pct = p.vehicle.grade_pct
+        self.neutral = False
+        # states
+        self._v = 0.0
+        self._w_e = p.engine.idle_speed_rpm / RPM_PER_RAD_S
+        self._w_in = 0.0
+        self._r = p.cvt.ratio_max if self.is_cvt else p.at.gear_ratios[0]
+        self._gear = 0 if self.is_cvt else 1
+        self._shift = SHIFT_NONE
+        self._shift_to = 1
+        self._shift_t = 0.0
+        self._shift_rate = 0.0
+        self._time_in_gear = 0.0
+        self._lu_cmd = False
+        self._lu_cap = 0.0
+        self._locked = False
+        # outputs
+        self.time_s = 0.0
+        self.vehicle_speed_kmh = 0.0
+        self.engine_speed_rpm = self._w_e * RPM_PER_RAD_S
+        self.turbine_speed_rpm = 0.0
+        self.output_speed_rpm = 0.0
+        self.ratio = self._r
+        self.gear = self._gear
+        self.engine_torque_nm = 0.0
+        self.trans_output_torque_nm = 0.0
+        self.fuel_rate_gps = 0.0
+        self.wheel_force_n = 0.0
+        self.accel_mps2 = 0.0
+        self.distance_m = 0.0
+        self.fuel_g = 0.0
+        self.wheel_energy_pos_j = 0.0
+        self.lockup_engaged = False
+
+    # ------------------------------------------------------------------
+    def _at_schedule(self, dt: float, pedal: float, v_kmh: float, w_out: float) -> None:
+        """Start, advance and finish AT shifts (no dynamics here)."""
+        shift = self._shift
+        if shift == SHIFT_NONE:
+            self._time_in_gear += dt
+            if self._time_in_gear < self.params.at.min_time_in_gear_s or self.neutral:
+                return
+            gear = self._gear
+            target = self.at_lines.desired_gear(gear, pedal, v_kmh)
+            if target == gear:
+                return
+            self._shift_to = target
+            self._shift_t = 0.0
+            self._lu_cmd = False
+            if target > gear:
+                self._shift = SHIFT_UP_TORQUE
+            else:
+                self._start_inertia_phase(w_out)
+            return
+        self._shift_t += dt
+        at = self.params.at
+        if shift == SHIFT_UP_TORQUE:
+            if self._shift_t >= at.torque_phase_s:
+                self._start_inertia_phase(w_out)
+        elif shift == SHIFT_INERTIA:
+            sync = w_out * self._ratios[self._shift_to]
+            up = self._shift_to > self._gear
+            done = (self._w_in <= sync) if up else (self._w_in >= sync)
+            if done or self._shift_t > SHIFT_TIMEOUT_FACTOR * at.inertia_phase_s:
+                self._w_in = sync
+                if up:
+                    self._finish_shift()
+                else:
+                    self._shift = SHIFT_DOWN_TORQUE
+                    self._shift_t = 0.0
+        elif self._shift_t >= at.torque_phase_s:
+            self._finish_shift()
+
+    def _start_inertia_phase(self, w_out: float) -> None:
+        self._shift = SHIFT_INERTIA
+        self._shift_t = 0.0
+        self._w_in = w_out * self._ratios[self._gear]
+        delta = abs(self._w_in - w_out * self._ratios[self._shift_to])
+        self._shift_rate = delta / self.params.at.inertia_phase_s
+
+    def _finish_shift(self) -> None:
+        self._gear = self._shift_to
+        self._shift = SHIFT_NONE
+        self._time_in_gear = 0.0
+
+    def _lockup_command(self, dt: float, v_kmh: float) -> None:
+        if self._lu_cmd:
+            off = v_kmh < self._lu_off_kmh or self.neutral
+            if not self.is_cvt:
+                off = off or self._shift != SHIFT_NONE or self._gear < self.params.at.lockup_min_gear
+            if off:
+                self._lu_cmd = False
+        else:
+            on = v_kmh > self._lu_on_kmh and not self.neutral
+            if not self.is_cvt:
+                on = on and self._shift == SHIFT_NONE and self._gear >= self.params.at.lockup_min_gear
+            self._lu_cmd = on
+        if self._lu_cmd:
+            cap = self._lu_cap + self._lockup_rate * dt
+            self._lu_cap = cap if cap < self._lockup_cap_max else self._lockup_cap_max
+        else:
+            self._lu_cap = 0.0
+            self._locked = False
+
+    # ------------------------------------------------------------------
+    def step(self, dt_s: float | None = None) -> None:
+        """Advance the model by one fixed step (default ``dt_s`` of the plant)."""
+        dt = self.dt_s if dt_s is None else dt_s
+        pedal = self.pedal_pct
+        pedal = 0.0 if pedal < 0.0 else (100.0 if pedal > 100.0 else pedal)
+        brake = self.brake_pct
+        brake = 0.0 if brake < 0.0 else (100.0 if brake > 100.0 else brake)
+        r_w = self._r_w
+        n_f = self._n_f
+        v = self._v
+        v_kmh = v * KMH_PER_MPS
+        w_w = v / r_w
+        w_out = w_w * n_f
+        w_e = self._w_e
+        neutral = self.neutral
+
+        # -- transmission kinematics --------------------------------------
+        free_input = False
+        r_dot = 0.0
+        if self.is_cvt:
+            cvt = self.params.cvt
+            target = self.ratio_command
+            if target is None:
+                target = self.cvt_map.ratio(pedal, v_kmh)
+            target = cvt.ratio_min if target < cvt.ratio_min else (
+                cvt.ratio_max if target > cvt.ratio_max else target)
+            r = self._r
+            rate = (target - r) / cvt.time_constant_s
+            lim = cvt.max_ratio_rate_per_s
+            rate = lim if rate > lim else (-lim if rate < -lim else rate)
+            r_new = r + rate * dt
+            r_dot = rate
+            r_kin = r_torque = r
+            eta = cvt.efficiency
+        else:
+            self._at_schedule(dt, pedal, v_kmh, w_out)
+            shift = self._shift
+            ratios = self._ratios
+            gear = self._gear
+            r_kin = r_torque = ratios[gear]
+            eta = self._gear_eta[gear]
+            if shift == SHIFT_UP_TORQUE or shift == SHIFT_DOWN_TORQUE:
+                x = self._shift_t / self.params.at.torque_phase_s
+                x = 1.0 if x > 1.0 else x
+                r_to = ratios[self._shift_to]
+                r_torque = r_torque + (r_to - r_torque) * x
+                if shift == SHIFT_DOWN_TORQUE:
+                    r_kin = r_to
+            elif shift == SHIFT_INERTIA:
+                free_input = True
+            r_new = r_kin
+        self._lockup_command(dt, v_kmh)
+
+        # -- engine ---------------------------------------------------------
+        torque_e, fuel = self.engine.torque_and_fuel(w_e * RPM_PER_RAD_S, pedal)
+        torque_src = torque_e - self._pump_loss
+        eta_total = eta * self._eta_fd
+        i_e = self._i_e
+        i_in = self._i_in
+
+        # -- road loads -----------------------------------------------------
+        grade = math.atan(self.grade_pct * 0.01)
+        weight = self._weight
+        f_fixed = self._aero * v * v + weight * math.sin(grade)
+        f_friction = self.params.vehicle.rolling_resistance_coefficient * weight * math.cos(grade) \
+            + brake * self._brake_per_pct
+
+        locked = self._locked
+        j = self._j_out
+        drive_wheel = 0.0   # torque at the wheels from the transmission, Nm
+        ratio_term = 0.0    # CVT ratio-change inertia torque at the wheel
+        alpha_e = 0.0
+        w_in = self._w_in
+        if neutral:
+            alpha_e = torque_src / (i_e + i_in)
+            trans_torque = 0.0
+        elif free_input:
+            pump_t, turb_t = self.converter.torques(w_e, w_in)
+            alpha_e = (torque_src - pump_t) / i_e
+            r_i = self._ratios[self._gear]
+            r_j = self._ratios[self._shift_to]
+            rate = self._shift_rate
+            if r_j < r_i:  # upshift: on-coming clutch drags the input down
+                clutch = turb_t + i_in * rate
+                clutch = clutch if clutch > 0.0 else 0.0
+                r_cl = r_j
+                alpha_in = -rate if clutch > 0.0 else turb_t / i_in
+            else:  # downshift: off-going (or on-coming) clutch lets it run up
+                clutch = turb_t - i_in * rate
+                r_cl = r_i if clutch >= 0.0 else r_j
+                alpha_in = rate
+            trans_torque = clutch * r_cl * (eta if clutch > 0.0 else 1.0 / eta)
+            drive_wheel = trans_torque * n_f * (self._eta_fd if trans_torque > 0.0 else 1.0 / self._eta_fd)
+        else:
+            if locked:
+                src = torque_src
+                i_tot = i_e + i_in
+            else:
+                pump_t, turb_t = self.converter.torques(w_e, w_out * r_kin)
+                cap = self._lu_cap
+                slip = w_e - w_out * r_kin
+                lu = cap if slip > 0.0 else (-cap if slip < 0.0 else 0.0)
+                alpha_e = (torque_src - pump_t - lu) / i_e
+                src = turb_t + lu
+                i_tot = i_in
+            gain = r_torque * n_f
+            drive_wheel = src * gain * (eta_total if src > 0.0 else 1.0 / eta_total)
+            k_in = i_tot * n_f * n_f * r_kin
+            j += k_in * r_kin
+            ratio_term = k_in * r_dot * w_w
+            trans_torque = 0.0  # set below, needs the acceleration
+
+        # -- wheel ----------------------------------------------------------
+        net = drive_wheel - ratio_term - f_fixed * r_w
+        resist = f_friction * r_w
+        if v <= 0.0:
+            alpha_w = (net - resist) / j if net > resist else 0.0
+        else:
+            alpha_w = (net - resist) / j
+        v_new = v + alpha_w * r_w * dt
+        if v_new < 0.0:
+            v_new = 0.0
+        w_out_new = v_new / r_w * n_f
+
+        # -- speeds after the step ------------------------------------------
+        if neutral:
+            w_e_new = w_e + alpha_e * dt
+            w_in_new = w_e_new
+        elif free_input:
+            w_e_new = w_e + alpha_e * dt
+            w_in_new = w_in + alpha_in * dt
+        else:
+            w_in_new = w_out_new * r_new
+            alpha_in = n_f * (r_kin * alpha_w + r_dot * w_w)
+            if locked:
+                w_e_new = w_in_new
+                clutch_torque = torque_src - i_e * alpha_in
+                if abs(clutch_torque) > self._lu_cap:
+                    self._locked = False
+                src_in = torque_src - (i_e + i_in) * alpha_in
+            else:
+                w_e_new = w_e + alpha_e * dt
+                if self._lu_cap > 0.0 and (w_e - w_out * r_kin) * (w_e_new - w_in_new) <= 0.0:
+                    self._locked = True
+                    w_e_new = w_in_new
+                src_in = src - i_in * alpha_in
+            trans_torque = src_in * r_torque * (eta if src_in > 0.0 else 1.0 / eta)
+        if w_e_new < MIN_ENGINE_SPEED_RAD_S:
+            w_e_new = MIN_ENGINE_SPEED_RAD_S
+
+        # -- commit state and outputs ---------------------------------------
+        self._v = v_new
+        self._w_e = w_e_new
+        self._w_in = w_in_new
+        self._r = r_new
+        f_x = (net + f_fixed * r_w - self._j_rot_out * alpha_w
+               - (j - self._j_out) * alpha_w) / r_w if v > 0.0 or alpha_w > 0.0 else drive_wheel / r_w
+        self.time_s += dt
+        self.vehicle_speed_kmh = v_new * KMH_PER_MPS
+        self.engine_speed_rpm = w_e_new * RPM_PER_RAD_S
+        self.turbine_speed_rpm = w_in_new * RPM_PER_RAD_S
+        self.output_speed_rpm = w_out_new * RPM_PER_RAD_S
+        if self.is_cvt:
+            self.ratio = r_new
+        else:
+            self.ratio = w_in_new / w_out_new if (free_input and w_out_new > 1.0) else r_new
+            self.gear = self._gear
+        self.engine_torque_nm = torque_e
+        self.trans_output_torque_nm = trans_torque
+        self.fuel_rate_gps = fuel
+        self.wheel_force_n = f_x
+        self.accel_mps2 = (v_new - v) / dt
+        self.distance_m += 0.5 * (v + v_new) * dt
+        self.fuel_g += fuel * dt
+        power = f_x * v
+        if power > 0.0:
+            self.wheel_energy_pos_j += power * dt
+        self.lockup_engaged = self._locked

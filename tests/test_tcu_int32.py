@@ -1,0 +1,215 @@
+"""Every intermediate of the step fits int32, over the whole input range.
+
+The step runs on :class:`Int32`, an ``int`` whose every arithmetic result is
+checked against the int32 range (and which refuses floats and true
+division).  The calibration and the state are converted to it before the
+run, so every value the step computes derives from checked operands and is
+checked in turn.  Inputs cover the full raw range of their DBC signals, the
+calibration gains and tables their full declared bounds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ecu.calibration import Calibration, load_calibration
+from ecu.classifier import ClassifierState
+from ecu.core import TcuInputs, TcuOutputs, TcuState, new_state, step
+from ecu.fixed import INT32_MAX, INT32_MIN
+from ecu.rolling import RollingExtreme
+
+CAL = load_calibration()
+
+
+class Int32(int):
+    """An int whose arithmetic results must stay within int32."""
+
+    @staticmethod
+    def _wrap(value: Any) -> Int32:
+        if isinstance(value, float) or not isinstance(value, int):
+            raise TypeError(f"non-integer result {value!r} in the step")
+        if not INT32_MIN <= value <= INT32_MAX:
+            raise OverflowError(f"intermediate {value} leaves int32")
+        return Int32(value)
+
+    @staticmethod
+    def _other(other: Any) -> int:
+        if isinstance(other, float) or not isinstance(other, int):
+            raise TypeError(f"float operand {other!r} in the step")
+        return int(other)
+
+
+def _binary(name: str, reflected: bool = False) -> Any:
+    op = getattr(int, name)
+
+    def method(self: Int32, other: Any) -> Any:
+        if isinstance(other, (list, tuple)):
+            return NotImplemented  # sequence repetition (buffer allocation in new_state)
+        return Int32._wrap(op(int(self), Int32._other(other)))
+
+    method.__name__ = name
+    return method
+
+
+for _name in ("add", "sub", "mul", "floordiv", "mod", "lshift", "rshift", "and", "or", "xor"):
+    setattr(Int32, f"__{_name}__", _binary(f"__{_name}__"))
+    setattr(Int32, f"__r{_name}__", _binary(f"__r{_name}__"))
+for _name in ("neg", "abs", "pos"):
+    setattr(Int32, f"__{_name}__", lambda self, _op=getattr(int, f"__{_name}__"):
+            Int32._wrap(_op(int(self))))
+
+
+def _refuse(self: Any, other: Any) -> Any:
+    raise TypeError("true division or power in the step")
+
+
+Int32.__truediv__ = Int32.__rtruediv__ = Int32.__pow__ = Int32.__rpow__ = _refuse  # type: ignore[method-assign,assignment]
+
+
+def checked(value: Any) -> Any:
+    """``value`` with every int inside (tuples, lists, dataclasses, slots) as Int32."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int):
+        return Int32(value)
+    if isinstance(value, tuple):
+        return tuple(checked(v) for v in value)
+    if isinstance(value, list):
+        value[:] = [checked(v) for v in value]
+        return value
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        for f in dataclasses.fields(value):
+            object.__setattr__(value, f.name, checked(getattr(value, f.name)))
+        return value
+    if isinstance(value, (ClassifierState, RollingExtreme)):
+        for slot in type(value).__slots__:
+            setattr(value, slot, checked(getattr(value, slot)))
+        return value
+    return value
+
+
+def checked_run(cal: Calibration, sequence: list[tuple[TcuInputs, int]]) -> TcuOutputs:
+    cal = checked(dataclasses.replace(cal))
+    state: TcuState = checked(new_state(cal))
+    out = TcuOutputs()
+    for inputs, repeat in sequence:
+        inputs = checked(dataclasses.replace(inputs))
+        for _ in range(repeat):
+            step(state, inputs, cal, out)
+            for f in dataclasses.fields(out):
+                v = getattr(out, f.name)
+                assert INT32_MIN <= v <= INT32_MAX
+    _assert_all_checked(state)
+    return out
+
+
+def _assert_all_checked(value: Any) -> None:
+    """Everything in the state fits int32.
+
+    Plain ints may appear where the step assigns a literal (a timer reset to 0,
+    a term set to 0 outside RUN); an operation on two such literals escapes
+    the checker, which is why the step only counts them up by one under a
+    saturation.  Every value derived from an input, a calibration value or a
+    state value is Int32 and was checked.
+    """
+    if isinstance(value, bool):
+        return
+    if isinstance(value, int):
+        assert INT32_MIN <= value <= INT32_MAX, value
+    elif isinstance(value, (list, tuple)):
+        for v in value:
+            _assert_all_checked(v)
+    elif dataclasses.is_dataclass(value):
+        for f in dataclasses.fields(value):
+            _assert_all_checked(getattr(value, f.name))
+    elif isinstance(value, (ClassifierState, RollingExtreme)):
+        for slot in type(value).__slots__:
+            _assert_all_checked(getattr(value, slot))
+
+
+# full raw ranges of the DBC signals feeding each input
+inputs_strategy = st.builds(
+    TcuInputs,
+    pedal_raw=st.integers(0, 1023),
+    brake_raw=st.integers(0, 1023),
+    vehicle_speed_raw=st.integers(0, 65535),
+    engine_speed_raw=st.integers(0, 16383),
+    actual_ratio_raw=st.integers(0, 8191),
+    output_speed_raw=st.integers(0, 65535),
+    inputs_valid=st.booleans(),
+    force_mode=st.integers(0, 3),
+    probability_override_raw=st.one_of(st.just(-1), st.integers(0, 1023)),
+    limp_home_request=st.booleans(),
+)
+sequence_strategy = st.lists(st.tuples(inputs_strategy, st.integers(1, 400)), min_size=1,
+                             max_size=8)
+
+
+def _meta_range(cls: type, name: str) -> st.SearchStrategy[int]:
+    meta = {f.name: f.metadata for f in dataclasses.fields(cls)}[name]
+    return st.integers(meta["min"], meta["max"])
+
+
+@st.composite
+def calibration_strategy(draw: st.DrawFn) -> Calibration:
+    """The shipped calibration with gains, limits and tables anywhere in their bounds."""
+    pi = CAL.pi
+    n = len(CAL.lines.pedal_breakpoints_raw)
+    rpm = st.lists(st.integers(0, 8000), min_size=n, max_size=n).map(tuple)
+    return dataclasses.replace(
+        CAL,
+        pi=dataclasses.replace(
+            pi,
+            kp_q8=draw(_meta_range(type(pi), "kp_q8")),
+            ki_q16_per_step=draw(_meta_range(type(pi), "ki_q16_per_step")),
+            integral_limit_raw=draw(_meta_range(type(pi), "integral_limit_raw")),
+        ),
+        ratio=dataclasses.replace(
+            CAL.ratio, rate_limit_raw_per_step=draw(st.integers(1, 500)),
+            launch_output_speed_raw=draw(st.integers(1, 40000)),
+        ),
+        probability=dataclasses.replace(
+            CAL.probability, time_constant_ms=10 * draw(st.integers(10, 60000)),
+        ),
+        lines=dataclasses.replace(
+            CAL.lines, sporty_engine_speed_rpm=draw(rpm), economy_engine_speed_rpm=draw(rpm),
+        ),
+    )
+
+
+@settings(max_examples=150, deadline=None)
+@given(cal=calibration_strategy(), sequence=sequence_strategy)
+def test_every_intermediate_of_the_step_fits_int32(
+    cal: Calibration, sequence: list[tuple[TcuInputs, int]]
+) -> None:
+    checked_run(cal, sequence)
+
+
+def test_int32_checker_catches_an_overflowing_product() -> None:
+    with pytest.raises(OverflowError):
+        Int32(1 << 20) * (1 << 12)
+    with pytest.raises(OverflowError):
+        (1 << 12) * Int32(1 << 20)  # reflected, plain int on the left
+
+
+def test_int32_checker_catches_an_overflow_inside_the_step() -> None:
+    # a proportional gain far beyond its declared bound: Kp * error leaves int32
+    pi = dataclasses.replace(CAL.pi)
+    object.__setattr__(pi, "kp_q8", 1 << 24)
+    bad = dataclasses.replace(CAL, pi=pi)
+    run_in = TcuInputs(inputs_valid=True, pedal_raw=500, output_speed_raw=4000,
+                       actual_ratio_raw=8191)
+    with pytest.raises(OverflowError):
+        checked_run(bad, [(run_in, 5)])
+
+
+def test_int32_checker_refuses_floats_in_the_step() -> None:
+    with pytest.raises(TypeError):
+        Int32(3) / 2
+    with pytest.raises(TypeError):
+        Int32(3) + 0.5
