@@ -1,8 +1,13 @@
-# placeholder until cvtbench calibrate writes it
+# TCU calibration, written by `cvtbench calibrate` (do not edit by hand:
+# change the vehicle or tools/commands/calibrate.py and regenerate).
+# Lines: engine speed (rpm) over pedal (raw 0.1 %), from the engine maps of
+# vehicle_table1.yaml: sporty = lowest speed with the requested power P = pedal x rated
+# power at <= 0.6 of full-load torque; economy = least fuel rate for P;
+# both made feasible (idle..governor, monotone, <= 300 rpm per 5 % pedal).
 lines:
   pedal_breakpoints_raw: [0, 50, 100, 150, 200, 250, 300, 350, 400, 450, 500, 550, 600, 650, 700, 750, 800, 850, 900, 950, 1000]
-  sporty_engine_speed_rpm: [700, 900, 1100, 1300, 1500, 1650, 1800, 1950, 2100, 2200, 2300, 2300, 2300, 2300, 2300, 2300, 2300, 2300, 2300, 2300, 2300]
-  economy_engine_speed_rpm: [700, 720, 750, 800, 850, 900, 950, 1000, 1050, 1100, 1150, 1200, 1300, 1400, 1500, 1650, 1800, 1950, 2100, 2200, 2300]
+  sporty_engine_speed_rpm: [700, 700, 700, 725, 850, 970, 1085, 1210, 1335, 1485, 1675, 1932, 2232, 2300, 2300, 2300, 2300, 2300, 2300, 2300, 2300]
+  economy_engine_speed_rpm: [700, 700, 700, 700, 700, 725, 800, 900, 945, 1015, 1085, 1160, 1235, 1305, 1395, 1485, 1580, 1685, 1815, 1990, 2290]
 classifier:
   window_ms: 3000
   rise_threshold_raw: 200

@@ -101,6 +101,7 @@ class CycleFollower:
         self._force_low = peak_torque * params.at.gear_ratios[0] * body.final_drive_ratio \
             / body.tyre_radius_m * 0.85
         self._power = e.rated_power_kw * 1000.0 * 0.8
+        self._inv_progression = 1.0 / e.throttle_progression_exponent
         self.reset()
 
     @classmethod
@@ -142,7 +143,8 @@ class CycleFollower:
         force = force_ff + self._kp * error + self._ki * self._integral
         available = min(self._force_low, self._power / max(v, 0.5))
         if force >= 0.0:
-            pedal = 100.0 * force / available
+            # the driver's feel for the progressive pedal: force ~ throttle ~ pedal^gamma
+            pedal = 100.0 * min(force / available, 1.01) ** self._inv_progression
             brake = 0.0
         else:
             pedal = 0.0

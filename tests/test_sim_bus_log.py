@@ -1,0 +1,66 @@
+"""``cvtbench sim`` puts real frames on the bus and records a real candump log."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import can
+import numpy as np
+import pytest
+
+from dbc import load_database
+from tools.csvio import read_columns
+
+
+@pytest.mark.parametrize("variant", [("--transmission", "at"), ("--no-tcu",), ()])
+def test_bus_log_is_read_by_python_can_and_vehicle_speed_matches_signals_csv(
+    sim_run, variant
+) -> None:  # type: ignore[no-untyped-def]
+    out, _ = sim_run("--cycle", "cbd_bus", "--duration", "40", *variant)
+    db = load_database()
+    times, speeds = [], []
+    n = 0
+    with can.LogReader(str(out / "bus.log")) as reader:
+        for msg in reader:
+            n += 1
+            if msg.arbitration_id == 0x110:
+                times.append(msg.timestamp)
+                speeds.append(db.decode_message(0x110, msg.data)["VehicleSpeed"])
+    assert n > 8000
+    cols = read_columns(out / "signals.csv", ("time_s", "vehicle_speed_kmh"))
+    logged = np.interp(cols["time_s"], np.array(times), np.array(speeds))
+    assert np.max(np.abs(logged - cols["vehicle_speed_kmh"])) <= 0.005 + 1e-9  # resolution 0.01
+
+
+def test_bus_log_is_a_candump_log_for_can_utils(sim_run) -> None:  # type: ignore[no-untyped-def]
+    if shutil.which("log2long") is None:
+        pytest.skip("can-utils not installed (apt-get install can-utils)")
+    out, _ = sim_run("--cycle", "cbd_bus", "--duration", "40")
+    text = (out / "bus.log").read_text()
+    result = subprocess.run(["log2long"], input=text, capture_output=True, text=True, check=True)
+    lines = result.stdout.strip().splitlines()
+    assert len(lines) == len(text.strip().splitlines())
+    assert "vcan0" in lines[0] and "[8]" in lines[0]
+
+
+def test_tcu_frames_only_with_the_tcu(sim_run) -> None:  # type: ignore[no-untyped-def]
+    ids = {}
+    for variant in (("--no-tcu",), ()):
+        out, _ = sim_run("--cycle", "cbd_bus", "--duration", "40", *variant)
+        with can.LogReader(str(out / "bus.log")) as reader:
+            ids[variant] = {msg.arbitration_id for msg in reader}
+    assert 0xA0 not in ids[("--no-tcu",)]
+    assert {0xA0, 0xA1, 0x110, 0x111, 0x310, 0x3A0, 0x3A1} <= ids[()]
+
+
+def test_rerun_gives_a_byte_identical_bus_log(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from tools.cli import main
+
+    logs = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        assert main(["sim", "--out", str(out), "--cycle", "cbd_bus", "--duration", "30",
+                     "--no-plots", "--quiet"]) == 0
+        logs.append((out / "bus.log").read_bytes())
+    assert logs[0] == logs[1] and len(logs[0]) > 100_000

@@ -1,0 +1,117 @@
+"""The fixed-point step agrees with the float reference: ratio within 0.005, same modes.
+
+Each TCU drives its own copy of a synthetic response: the output speed
+follows the pedal open loop (first order, 4 s), the actual ratio follows that
+TCU's own command (first order, 0.2 s, quantised to 0.001 like the bus).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from ecu.calibration import load_calibration
+from ecu.core import TcuInputs, TcuOutputs, new_state, step
+from ecu.reference import ReferenceTcu
+
+CAL = load_calibration()
+DT_S = 0.01
+RATIO_TOLERANCE = 0.005
+
+
+def pedal_trace(points: list[tuple[float, float]], duration_s: float) -> list[float]:
+    """Piecewise-linear pedal (%) through ``(time_s, pedal_pct)`` points."""
+    out = []
+    for k in range(int(round(duration_s / DT_S))):
+        t = k * DT_S
+        pct = points[-1][1]
+        for (t0, p0), (t1, p1) in zip(points, points[1:], strict=False):
+            if t0 <= t < t1:
+                pct = p0 + (p1 - p0) * (t - t0) / (t1 - t0)
+                break
+        out.append(pct)
+    return out
+
+
+class Response:
+    """Output speed from the pedal, actual ratio from the command."""
+
+    def __init__(self) -> None:
+        self.output_speed_rpm = 0.0
+        self.actual_ratio = CAL.ratio.initial_raw / 1000.0
+
+    def inputs(self, pedal_pct: float, valid: bool) -> TcuInputs:
+        return TcuInputs(
+            pedal_raw=round(pedal_pct * 10),
+            output_speed_raw=round(self.output_speed_rpm * 4),
+            actual_ratio_raw=round(self.actual_ratio * 1000),
+            vehicle_speed_raw=round(self.output_speed_rpm * 0.5),
+            inputs_valid=valid,
+        )
+
+    def advance(self, pedal_pct: float, command: float) -> None:
+        self.output_speed_rpm += (pedal_pct * 25.0 - self.output_speed_rpm) * DT_S / 4.0
+        self.actual_ratio += (command - self.actual_ratio) * DT_S / 0.2
+
+
+def compare(pedals: list[float], valid: list[bool] | None = None) -> tuple[float, int, int]:
+    """Run both; return (max ratio difference, mode mismatches, sporty steps)."""
+    state, out = new_state(CAL), TcuOutputs()
+    reference = ReferenceTcu(CAL)
+    fixed_plant, float_plant = Response(), Response()
+    worst, mismatches, sporty = 0.0, 0, 0
+    for k, pedal in enumerate(pedals):
+        ok = valid[k] if valid else True
+        step(state, fixed_plant.inputs(pedal, ok), CAL, out)
+        ref = reference.step(float_plant.inputs(pedal, ok))
+        fixed_cmd = out.ratio_command_raw / 1000.0
+        worst = max(worst, abs(fixed_cmd - ref.ratio_command))
+        mismatches += out.drive_mode != ref.drive_mode or out.tcu_state != ref.tcu_state
+        sporty += out.drive_mode == 2
+        fixed_plant.advance(pedal, fixed_cmd)
+        float_plant.advance(pedal, ref.ratio_command)
+    return worst, mismatches, sporty
+
+
+SCENARIOS = {
+    "launch_and_steady": [(0, 0), (1, 0), (2, 35), (60, 35)],
+    "tip_ins": [(0, 20), (5, 20), (5.3, 60), (12, 60), (12.2, 25), (20, 25), (20.4, 90),
+                (24, 90), (25, 40), (40, 40)],
+    "slow_ramps": [(0, 10), (20, 75), (30, 75), (50, 12), (60, 12)],
+    "pedal_edges": [(0, 10), (4, 10), (4.01, 30.1), (8, 30.1), (8.8, 50.2), (14, 80),
+                    (20, 80), (20.01, 80.1), (25, 50)],
+}
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_fixed_point_ratio_within_0_005_and_modes_identical(name: str) -> None:
+    pedals = pedal_trace(SCENARIOS[name], SCENARIOS[name][-1][0])
+    worst, mismatches, _ = compare(pedals)
+    assert mismatches == 0
+    assert worst <= RATIO_TOLERANCE
+
+
+def test_agreement_through_input_loss_and_recovery() -> None:
+    pedals = pedal_trace(SCENARIOS["tip_ins"], 40.0)
+    valid = [not (1000 <= k < 1150 or 2500 <= k < 2504) for k in range(len(pedals))]
+    worst, mismatches, sporty = compare(pedals, valid)
+    assert mismatches == 0
+    assert worst <= RATIO_TOLERANCE
+    assert sporty > 0
+
+
+def test_comparison_detects_a_different_algorithm() -> None:
+    # a reference with another PI gain must fail the tolerance: the check has teeth
+    other = dataclasses.replace(CAL, pi=dataclasses.replace(CAL.pi, kp_q8=CAL.pi.kp_q8 * 8))
+    state, out = new_state(CAL), TcuOutputs()
+    reference = ReferenceTcu(other)
+    fixed_plant, float_plant = Response(), Response()
+    worst = 0.0
+    for pedal in pedal_trace(SCENARIOS["tip_ins"], 25.0):
+        step(state, fixed_plant.inputs(pedal, True), CAL, out)
+        ref = reference.step(float_plant.inputs(pedal, True))
+        worst = max(worst, abs(out.ratio_command_raw / 1000.0 - ref.ratio_command))
+        fixed_plant.advance(pedal, out.ratio_command_raw / 1000.0)
+        float_plant.advance(pedal, ref.ratio_command)
+    assert worst > RATIO_TOLERANCE

@@ -1,0 +1,188 @@
+"""State machine, fallback ratio handling, PI loop and the command invariants."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ecu.calibration import load_calibration
+from ecu.core import (
+    DEGRADED,
+    INIT,
+    LIMP_HOME,
+    RUN,
+    TcuInputs,
+    TcuOutputs,
+    TcuState,
+    new_state,
+    step,
+)
+
+CAL = load_calibration()
+RATE = CAL.ratio.rate_limit_raw_per_step
+SAFE = CAL.states.safe_ratio_raw
+HOLD = CAL.states.degraded_hold_steps
+RECOVERY = CAL.states.recovery_steps
+
+
+class Bench:
+    """The step with a crude CVT: the actual ratio follows the command at once."""
+
+    def __init__(self) -> None:
+        self.state: TcuState = new_state(CAL)
+        self.out = TcuOutputs()
+        self.inp = TcuInputs(pedal_raw=300, output_speed_raw=2000, actual_ratio_raw=4714)
+
+    def run(self, steps: int, **changes: object) -> list[TcuOutputs]:
+        for name, value in changes.items():
+            setattr(self.inp, name, value)
+        history = []
+        for _ in range(steps):
+            step(self.state, self.inp, CAL, self.out)
+            self.inp.actual_ratio_raw = self.out.ratio_command_raw
+            history.append(dataclasses.replace(self.out))
+        return history
+
+
+def test_init_until_inputs_valid_then_run_at_once() -> None:
+    bench = Bench()
+    assert [o.tcu_state for o in bench.run(5)] == [INIT] * 5
+    assert all(o.ratio_command_raw == CAL.ratio.initial_raw for o in bench.run(1))
+    assert bench.run(1, inputs_valid=True)[0].tcu_state == RUN
+
+
+def test_first_run_command_equals_last_command_bumpless() -> None:
+    bench = Bench()
+    bench.run(3)
+    first = bench.run(1, inputs_valid=True, actual_ratio_raw=4000)[0]
+    assert first.ratio_command_raw == CAL.ratio.initial_raw
+    assert first.p_term_raw + first.i_term_raw + first.target_ratio_raw == first.ratio_command_raw
+
+
+def test_invalid_inputs_give_degraded_in_the_same_step() -> None:
+    bench = Bench()
+    bench.run(500, inputs_valid=True)
+    assert bench.run(1, inputs_valid=False)[0].tcu_state == DEGRADED
+
+
+def test_degraded_holds_the_last_command_then_ramps_to_the_safe_ratio() -> None:
+    bench = Bench()
+    before = bench.run(800, inputs_valid=True)[-1].ratio_command_raw
+    assert abs(before - SAFE) > 10 * RATE  # so the ramp is visible
+    degraded = bench.run(HOLD + 400, inputs_valid=False)
+    assert all(o.ratio_command_raw == before for o in degraded[:HOLD])
+    ramp = [o.ratio_command_raw for o in degraded[HOLD:]]
+    direction = 1 if SAFE > before else -1
+    expected = before
+    for cmd in ramp:
+        expected = expected + direction * RATE
+        expected = min(expected, SAFE) if direction > 0 else max(expected, SAFE)
+        assert cmd == expected
+    assert ramp[-1] == SAFE
+
+
+def test_run_again_only_after_inputs_valid_for_the_recovery_time() -> None:
+    bench = Bench()
+    bench.run(500, inputs_valid=True)
+    bench.run(10, inputs_valid=False)
+    states = [o.tcu_state for o in bench.run(RECOVERY + 1, inputs_valid=True)]
+    assert states[: RECOVERY - 1] == [DEGRADED] * (RECOVERY - 1)
+    assert states[RECOVERY - 1] == RUN
+
+
+def test_a_glitch_restarts_the_recovery_qualification() -> None:
+    bench = Bench()
+    bench.run(500, inputs_valid=True)
+    bench.run(10, inputs_valid=False)
+    bench.run(RECOVERY - 1, inputs_valid=True)
+    bench.run(1, inputs_valid=False)
+    states = [o.tcu_state for o in bench.run(RECOVERY, inputs_valid=True)]
+    assert states[-2] == DEGRADED and states[-1] == RUN
+
+
+def test_recovery_is_bumpless() -> None:
+    bench = Bench()
+    bench.run(800, inputs_valid=True)
+    bench.run(HOLD + 20, inputs_valid=False)
+    history = bench.run(RECOVERY + 5, inputs_valid=True)
+    first_run = [o.tcu_state for o in history].index(RUN)
+    assert history[first_run].ratio_command_raw == history[first_run - 1].ratio_command_raw
+
+
+def test_limp_home_ramps_to_the_safe_ratio_and_stays_while_requested() -> None:
+    bench = Bench()
+    bench.run(800, inputs_valid=True)
+    limp = bench.run(600, limp_home_request=True)
+    assert all(o.tcu_state == LIMP_HOME for o in limp)
+    assert limp[-1].ratio_command_raw == SAFE
+    assert bench.run(1, limp_home_request=False)[0].tcu_state == RUN
+
+
+def test_limp_home_released_with_invalid_inputs_goes_degraded_at_the_safe_ratio() -> None:
+    bench = Bench()
+    bench.run(100, inputs_valid=True)
+    bench.run(600, limp_home_request=True, inputs_valid=False)
+    after = bench.run(5, limp_home_request=False)
+    assert all(o.tcu_state == DEGRADED and o.ratio_command_raw == SAFE for o in after)
+
+
+def test_pi_integral_removes_a_steady_ratio_offset() -> None:
+    # a CVT whose actual ratio sits 50 raw below the command: the I term makes up for it
+    bench = Bench()
+    bench.inp.inputs_valid = True
+    for _ in range(3000):
+        step(bench.state, bench.inp, CAL, bench.out)
+        bench.inp.actual_ratio_raw = bench.out.ratio_command_raw - 50
+    out = bench.out
+    assert abs(out.target_ratio_raw - bench.inp.actual_ratio_raw) <= 2
+    assert out.i_term_raw > 40
+
+
+def test_integral_is_clamped_so_the_command_stays_in_range() -> None:
+    # actual stuck far below a target at the top of the range: no windup beyond the limit
+    bench = Bench()
+    bench.inp.inputs_valid = True
+    bench.inp.output_speed_raw = 0  # launch: target 4714
+    for _ in range(2000):
+        step(bench.state, bench.inp, CAL, bench.out)
+        bench.inp.actual_ratio_raw = 1000
+    out = bench.out
+    assert out.ratio_command_raw == CAL.ratio.max_raw
+    # 20 s of positive error, yet no positive integral: P alone already saturates
+    assert out.p_term_raw > 0
+    assert out.i_term_raw <= 0
+
+
+inputs_strategy = st.builds(
+    TcuInputs,
+    pedal_raw=st.integers(0, 1023),
+    vehicle_speed_raw=st.integers(0, 65535),
+    engine_speed_raw=st.integers(0, 16383),
+    actual_ratio_raw=st.integers(0, 8191),
+    output_speed_raw=st.integers(0, 65535),
+    inputs_valid=st.booleans(),
+    force_mode=st.integers(0, 3),
+    probability_override_raw=st.one_of(st.just(-1), st.integers(0, 1023)),
+    limp_home_request=st.booleans(),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(inputs_strategy, st.integers(1, 200)), min_size=1, max_size=12))
+def test_command_always_in_range_and_within_the_rate_limit(
+    sequence: list[tuple[TcuInputs, int]],
+) -> None:
+    state = new_state(CAL)
+    out = TcuOutputs()
+    last = CAL.ratio.initial_raw
+    for inputs, repeat in sequence:
+        for _ in range(repeat):
+            step(state, inputs, CAL, out)
+            cmd = out.ratio_command_raw
+            assert CAL.ratio.min_raw <= cmd <= CAL.ratio.max_raw
+            assert abs(cmd - last) <= RATE
+            assert CAL.ratio.min_raw <= out.target_ratio_raw <= CAL.ratio.max_raw
+            assert 0 <= out.target_probability_raw <= 1000
+            last = cmd

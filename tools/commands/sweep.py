@@ -1,0 +1,167 @@
+"""``cvtbench sweep``: the fuel / performance trade-off over the target probability p.
+
+For each p (fixed with ``--probability`` in the TCU), two closed-loop runs in
+simulated time, in parallel worker processes:
+
+* the drive cycle: fuel in g/km and Nm^3/100 km, and the mean acceleration
+  reserve: over samples above 5 km/h with the pedal pressed, the extra
+  acceleration the engine could give at its current speed and the current
+  ratio, ``(T_full(n) - T_e) * ratio * final_drive / r / m`` in m/s^2;
+* a full-pedal launch from standstill: the time from 0 to 30 km/h.
+
+Writes DIR/sweep.csv, DIR/sweep.json and, with matplotlib, DIR/sweep.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tools.errors import InputError
+from tools.outputs import OutputDir, write_json
+from tools.scenario import DEFAULT_CYCLE, add_vehicle_arguments, resolve_csv
+
+HELP = "fuel vs performance over the target probability p"
+LAUNCH_TARGET_KMH = 30.0
+LAUNCH_DURATION_S = 60.0
+
+
+def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    parser = sub.add_parser("sweep", help=HELP, description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--cycle", default=DEFAULT_CYCLE, metavar="CSV",
+                        help=f"drive cycle CSV or built-in name (default {DEFAULT_CYCLE})")
+    parser.add_argument("--probability", default="0,0.25,0.5,0.75,1", metavar="P,P,...",
+                        help="comma-separated values of p (default 0,0.25,0.5,0.75,1)")
+    parser.add_argument("--out", default=None, metavar="DIR", help="output folder (default out/sweep)")
+    parser.add_argument("--calibration", metavar="YAML", help="TCU calibration")
+    parser.add_argument("--duration", type=float, metavar="S", help="limit the cycle to S seconds")
+    parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPUs)")
+    add_vehicle_arguments(parser)
+    parser.set_defaults(handler=run)
+
+
+def parse_probabilities(text: str) -> list[float]:
+    values = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            value = float(part)
+        except ValueError:
+            raise InputError(f"--probability: {part!r} is not a number (expected e.g. 0,0.5,1)") from None
+        if not 0.0 <= value <= 1.0:
+            raise InputError(f"--probability: {value:g} is outside 0..1")
+        values.append(value)
+    if not values:
+        raise InputError("--probability: give at least one value")
+    return values
+
+
+def _one(job: dict[str, Any]) -> dict[str, Any]:
+    """One value of p: cycle run and launch run (in a worker process)."""
+    from ecu.calibration import load_calibration
+    from plant_emulator.drivers import CycleFollower, PedalTrace
+    from plant_emulator.engine import Engine
+    from plant_emulator.params import load_vehicle_params
+    from tools.sil import SilConfig, run_sil
+    from tools.summary import sil_summary
+
+    params = load_vehicle_params(job["vehicle"])
+    cal = load_calibration(job["calibration"])
+    p_raw = round(job["p"] * 1000)
+    cycle = CycleFollower.from_csv(job["cycle"], params)
+    result = run_sil(params, cycle, cal,
+                     SilConfig(probability_raw=p_raw, duration_s=job["duration"]))
+    summary = sil_summary(result, params, cycle)
+    cols = result.columns
+    engine = Engine(params.engine)
+    body = params.vehicle
+    mask = (cols["vehicle_speed_kmh"] > 5.0) & (cols["pedal_pct"] > 1.0)
+    full = np.array([engine.full_load_torque_nm(n) for n in cols["engine_speed_rpm"][mask]])
+    reserve = ((full - cols["engine_torque_nm"][mask]) * cols["ratio"][mask]
+               * body.final_drive_ratio / body.tyre_radius_m / body.mass_kg)
+    launch = PedalTrace(np.array([0.0, 1.0, 1.001, LAUNCH_DURATION_S]),
+                        np.array([0.0, 0.0, 100.0, 100.0]))
+    lrun = run_sil(params, launch, cal, SilConfig(probability_raw=p_raw))
+    t, v = lrun.columns["time_s"], lrun.columns["vehicle_speed_kmh"]
+    reached = np.nonzero(v >= LAUNCH_TARGET_KMH)[0]
+    return {
+        "probability": job["p"],
+        "fuel_g": summary["fuel_g"],
+        "distance_km": summary["distance_km"],
+        "fuel_g_per_km": summary.get("fuel_g_per_km"),
+        "fuel_Nm3_per_100km": summary.get("fuel_Nm3_per_100km"),
+        "accel_reserve_mean_mps2": float(np.mean(reserve)) if reserve.size else float("nan"),
+        "time_0_30_kmh_s": float(t[reached[0]] - 1.0) if reached.size else float("nan"),
+        "speed_pearson_r": summary.get("speed_pearson_r"),
+        "ratio_tracking_rmse": summary.get("ratio_tracking_rmse"),
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    from ecu.calibration import load_calibration
+    from plant_emulator.params import load_vehicle_params
+
+    values = parse_probabilities(args.probability)
+    cycle = resolve_csv(args.cycle)
+    load_vehicle_params(args.vehicle)  # fail early, in this process, with one line
+    load_calibration(args.calibration)
+    from plant_emulator.drivers import CycleFollower
+
+    CycleFollower.from_csv(cycle, load_vehicle_params(args.vehicle))
+    jobs = [{"p": p, "cycle": str(cycle), "vehicle": args.vehicle,
+             "calibration": args.calibration, "duration": args.duration} for p in values]
+    workers = max(1, min(len(jobs), args.jobs or os.cpu_count() or 1))
+    print(f"sweep: {len(jobs)} values of p on {cycle.name}, {workers} processes", file=sys.stderr)
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        rows = list(pool.map(_one, jobs))
+    out_dir = Path(args.out or "out/sweep")
+    with OutputDir(out_dir) as out:
+        with out.path("sweep.csv").open("w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+        write_json(out.path("sweep.json"), {"cycle": cycle.name, "rows": rows})  # type: ignore[dict-item]
+        _plot(out.path("sweep.png"), rows)
+    print(f"{'p':>5} {'g/km':>8} {'Nm3/100km':>10} {'0-30 s':>7} {'reserve m/s2':>13}")
+    for row in rows:
+        print(f"{row['probability']:5.2f} {row['fuel_g_per_km']:8.1f} "
+              f"{row['fuel_Nm3_per_100km']:10.2f} {row['time_0_30_kmh_s']:7.2f} "
+              f"{row['accel_reserve_mean_mps2']:13.3f}")
+    return 0
+
+
+def _plot(path: Path, rows: list[dict[str, Any]]) -> None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("sweep: matplotlib not installed, no plot", file=sys.stderr)
+        return
+    p = [r["probability"] for r in rows]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    axes[0].plot(p, [r["fuel_g_per_km"] for r in rows], "o-")
+    axes[0].set_ylabel("fuel [g/km]")
+    axes[1].plot(p, [r["time_0_30_kmh_s"] for r in rows], "o-", color="tab:red")
+    axes[1].set_ylabel("0-30 km/h at full pedal [s]")
+    axes[2].plot([r["fuel_g_per_km"] for r in rows], [r["accel_reserve_mean_mps2"] for r in rows],
+                 "o-", color="tab:green")
+    for r in rows:
+        axes[2].annotate(f"p={r['probability']:g}", (r["fuel_g_per_km"], r["accel_reserve_mean_mps2"]))
+    axes[2].set_xlabel("fuel [g/km]")
+    axes[2].set_ylabel("mean acceleration reserve [m/s2]")
+    for ax in axes[:2]:
+        ax.set_xlabel("target probability p")
+    fig.suptitle("economy (p = 0) vs sporty (p = 1)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

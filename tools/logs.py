@@ -1,0 +1,356 @@
+"""Read recorded bus logs into numpy arrays.
+
+candump -L text (``(1436509052.249713) vcan0 110#0011223344556677`` with an
+optional trailing ``R``/``T``, as ``candump -L`` and python-can's ``.log``
+writer produce it) is parsed by a vectorised reader of our own: the whole
+file is one ``uint8`` array; line, space and ``#`` positions are found with
+numpy, and timestamps, IDs and data bytes are decoded column-wise.  Lines
+the vectorised path cannot take (remote frames, CAN FD ``##``, anything
+unusual) go through a per-line parser that either reads them or reports them
+as malformed with their line number.  Every other format (``.asc``,
+``.blf``, ``.csv``, ``.trc``, ... whatever :class:`can.LogReader` supports)
+is read by python-can and converted to the same arrays.
+
+Malformed lines (candump text only):
+
+* a malformed line before the last one stops the read with
+  :class:`~tools.errors.LogError` naming file and line, unless
+  ``skip_bad_lines``: then it is skipped and counted (``LogReport.bad_lines``);
+* an unterminated last line (no newline) that does not parse is a file cut
+  short while being written: it is dropped with a warning
+  (``LogReport.warnings``), never an error.
+
+Timestamps are parsed with the same correctly rounded decimal conversion
+as ``float()`` (numpy's string-to-float), so they equal python-can's.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dbc.codec import Codec
+from tools.errors import LogError
+
+#: widest timestamp field (between the parentheses) the vectorised path takes
+_TS_MAX_CHARS = 24
+_CAN_ERR_FLAG = 0x20000000
+
+_HEX_LUT = np.full(256, 255, dtype=np.uint8)
+for _i, _c in enumerate(b"0123456789ABCDEF"):
+    _HEX_LUT[_c] = _i
+for _i, _c in enumerate(b"abcdef"):
+    _HEX_LUT[_c] = 10 + _i
+
+_LINE = re.compile(
+    r"^\((?P<ts>\d+(?:\.\d*)?)\)\s+(?P<chan>\S+)\s+(?P<id>[0-9A-Fa-f]{1,8})#"
+    r"(?P<fd>#[0-9A-Fa-f])?(?P<data>(?:[0-9A-Fa-f]{2})*|[Rr]\d*)(?:\s+(?P<dir>[RrTt]))?$"
+)
+
+
+@dataclass
+class FrameArrays:
+    """Frames as columns, in log order (one row per frame)."""
+
+    timestamp_s: np.ndarray  # float64 (n,)
+    arbitration_id: np.ndarray  # uint32 (n,)
+    dlc: np.ndarray  # uint8 (n,): number of data bytes present (<= 8)
+    data: np.ndarray  # uint8 (n, 8), zero padded beyond dlc
+    is_extended: np.ndarray  # bool (n,)
+    is_remote: np.ndarray  # bool (n,)
+
+    def __len__(self) -> int:
+        return int(self.timestamp_s.size)
+
+    def take(self, rows: np.ndarray) -> FrameArrays:
+        """The frames at ``rows`` (index or boolean mask), in that order."""
+        return FrameArrays(
+            self.timestamp_s[rows],
+            self.arbitration_id[rows],
+            self.dlc[rows],
+            self.data[rows],
+            self.is_extended[rows],
+            self.is_remote[rows],
+        )
+
+
+@dataclass
+class LogReport:
+    """What reading a log skipped or tolerated."""
+
+    path: str
+    lines: int = 0
+    #: 1-based numbers of malformed lines skipped (with skip_bad_lines)
+    bad_lines: list[int] = field(default_factory=list)
+    #: frames whose ID is not in the DBC (or extended/remote/error/FD), skipped
+    unknown_id_frames: int = 0
+    warnings: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "log_path": self.path,
+            "log_lines": self.lines,
+            "bad_lines_skipped": len(self.bad_lines),
+            "first_bad_line": self.bad_lines[0] if self.bad_lines else None,
+            "unknown_id_frames": self.unknown_id_frames,
+            "warnings": list(self.warnings),
+        }
+
+
+def empty_frames() -> FrameArrays:
+    return FrameArrays(
+        np.zeros(0, np.float64),
+        np.zeros(0, np.uint32),
+        np.zeros(0, np.uint8),
+        np.zeros((0, 8), np.uint8),
+        np.zeros(0, bool),
+        np.zeros(0, bool),
+    )
+
+
+# -- candump -L text -------------------------------------------------------------
+def _parse_line(text: str) -> tuple[float, int, bytes, bool, bool, int] | None:
+    """One candump -L line -> (t, id, data, extended, remote, dlc); None if malformed."""
+    m = _LINE.match(text.strip())
+    if m is None:
+        return None
+    can_id = int(m["id"], 16)
+    data_text = m["data"]
+    extended = len(m["id"]) > 3
+    if m["fd"] is not None:
+        return None  # CAN FD: not in this DBC, treated as malformed for a classic bus
+    if data_text[:1] in ("R", "r"):
+        dlc = int(data_text[1:]) if len(data_text) > 1 else 0
+        if dlc > 8:
+            return None
+        return float(m["ts"]), can_id, b"", extended, True, dlc
+    data = bytes.fromhex(data_text)
+    if len(data) > 8:
+        return None
+    return float(m["ts"]), can_id, data, extended, False, len(data)
+
+
+def _no_fast_lines(n: int) -> tuple[np.ndarray, ...]:
+    f = empty_frames()
+    return np.zeros(n, bool), f.timestamp_s, f.arbitration_id, f.dlc, f.data, f.is_extended
+
+
+def _fast_lines(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Vectorised parse of the common line shape; returns the ok mask and the columns."""
+    n = starts.size
+    ok = ends > starts
+    spaces = np.flatnonzero(buf == 32)
+    line_of_space = np.searchsorted(starts, spaces, side="right") - 1
+    n_spaces = np.bincount(line_of_space, minlength=n)[:n] if spaces.size else np.zeros(n, int)
+    ok &= (n_spaces == 2) | (n_spaces == 3)
+    if spaces.size < 2:
+        return _no_fast_lines(n)
+    first = np.minimum(np.cumsum(n_spaces) - n_spaces, spaces.size - 1)
+    s1 = spaces[first]
+    s2 = spaces[np.minimum(first + 1, spaces.size - 1)]
+    s3 = spaces[np.minimum(first + 2, spaces.size - 1)]
+    token_end = np.where(n_spaces == 3, s3, ends)
+    safe_start = np.minimum(starts, buf.size - 1)
+    ok &= buf[safe_start] == 40  # "("
+    ok &= buf[np.maximum(s1 - 1, 0)] == 41  # ")"
+    # direction flag: one character R/T after the third space
+    flag = buf[np.minimum(s3 + 1, buf.size - 1)] | 0x20
+    ok &= (n_spaces == 2) | (((flag == ord("r")) | (flag == ord("t"))) & (ends - s3 == 2))
+    # the frame token: ID#DATA, exactly one '#'
+    hashes = np.flatnonzero(buf == 35)
+    line_of_hash = np.searchsorted(starts, hashes, side="right") - 1
+    n_hash = np.bincount(line_of_hash, minlength=n)[:n] if hashes.size else np.zeros(n, int)
+    ok &= n_hash == 1
+    if not hashes.size:
+        return _no_fast_lines(n)
+    h = hashes[np.minimum(np.cumsum(n_hash) - n_hash, hashes.size - 1)]
+    id_len = h - s2 - 1
+    data_len = token_end - h - 1
+    ok &= (h > s2) & (h < token_end)
+    ok &= (id_len == 3) | (id_len == 8)
+    ok &= (data_len >= 0) & (data_len <= 16) & (data_len % 2 == 0)
+    ts_len = s1 - 1 - (starts + 1)
+    ok &= (ts_len >= 1) & (ts_len <= _TS_MAX_CHARS)
+    rows = np.flatnonzero(ok)
+    starts, s1, s2, h = starts[rows], s1[rows], s2[rows], h[rows]
+    id_len, data_len, ts_len = id_len[rows], data_len[rows], ts_len[rows]
+    # timestamps: copy each field into a fixed-width byte string, let numpy parse
+    width = int(ts_len.max()) if rows.size else 1
+    cols = np.arange(width)
+    idx = starts[:, None] + 1 + cols
+    inside = cols < ts_len[:, None]
+    ts_bytes = np.where(inside, buf[np.minimum(idx, buf.size - 1)], 0).astype(np.uint8)
+    digit = (ts_bytes >= 48) & (ts_bytes <= 57)
+    dot = ts_bytes == 46
+    good_ts = np.all(digit | dot | ~inside, axis=1) & (dot.sum(axis=1) <= 1) & digit[:, 0]
+    # IDs: right-align into 8 nibbles
+    cols8 = np.arange(8)
+    id_idx = h[:, None] - 8 + cols8
+    id_inside = cols8 >= (8 - id_len[:, None])
+    nib = np.where(id_inside, _HEX_LUT[buf[np.maximum(id_idx, 0)]], 0)
+    good_id = np.all(nib != 255, axis=1)
+    weights = (np.uint64(1) << (np.uint64(4) * (7 - cols8).astype(np.uint64))).astype(np.uint64)
+    can_id = (nib.astype(np.uint64) * weights).sum(axis=1)
+    # data: up to 16 nibbles after '#'
+    cols16 = np.arange(16)
+    d_idx = h[:, None] + 1 + cols16
+    d_inside = cols16 < data_len[:, None]
+    dnib = np.where(d_inside, _HEX_LUT[buf[np.minimum(d_idx, buf.size - 1)]], 0)
+    good_data = np.all(dnib != 255, axis=1)
+    data = (dnib[:, 0::2] << 4 | dnib[:, 1::2]).astype(np.uint8)
+    good = good_ts & good_id & good_data & ((can_id & _CAN_ERR_FLAG) == 0)
+    ok[rows[~good]] = False
+    keep = good
+    timestamps = ts_bytes[keep].view(f"S{width}").ravel().astype(np.float64)
+    return (
+        ok,
+        timestamps,
+        can_id[keep].astype(np.uint32),
+        (data_len[keep] // 2).astype(np.uint8),
+        data[keep],
+        id_len[keep] == 8,
+    )
+
+
+def read_candump(path: Path, skip_bad_lines: bool = False) -> tuple[FrameArrays, LogReport]:
+    """Read a candump -L text log (see the module doc for malformed lines)."""
+    report = LogReport(str(path))
+    raw = _read_bytes(path)
+    buf = np.frombuffer(raw, dtype=np.uint8)
+    newlines = np.flatnonzero(buf == 10)
+    unterminated = buf.size > 0 and (newlines.size == 0 or newlines[-1] != buf.size - 1)
+    ends = newlines if not unterminated else np.append(newlines, buf.size)
+    starts = np.concatenate(([0], newlines + 1))[: ends.size]
+    # strip a trailing CR (CRLF files)
+    if ends.size:
+        cr = (ends > starts) & (buf[np.maximum(ends - 1, 0)] == 13)
+        ends = ends - cr
+    report.lines = int(ends.size)
+    ok, ts, ids, dlc, data, ext = _fast_lines(buf, starts, ends)
+    remote = np.zeros(ts.size, bool)
+    slow = np.flatnonzero(~ok & (ends > starts))
+    if slow.size:
+        extra: list[tuple[int, float, int, bytes, bool, bool, int]] = []
+        last = ends.size - 1
+        for line_index in slow.tolist():
+            text = raw[starts[line_index] : ends[line_index]].decode("ascii", "replace")
+            if not text.strip():
+                continue
+            parsed = _parse_line(text)
+            if parsed is None:
+                if line_index == last and unterminated:
+                    report.warnings.append(
+                        f"{path}: line {line_index + 1}: last line cut short (no newline), ignored"
+                    )
+                    continue
+                if not skip_bad_lines:
+                    raise LogError(
+                        f"{path}: line {line_index + 1}: not a candump -L frame line: "
+                        f"{text.strip()[:60]!r} (expected '(TIME) CHANNEL ID#DATA')"
+                    )
+                report.bad_lines.append(line_index + 1)
+                continue
+            extra.append((line_index, *parsed))
+        if report.bad_lines:
+            report.warnings.append(
+                f"{path}: skipped {len(report.bad_lines)} malformed line(s), "
+                f"first at line {report.bad_lines[0]}"
+            )
+        if extra:
+            fast_lines = np.flatnonzero(ok)
+            order_key = np.concatenate((fast_lines, np.array([e[0] for e in extra])))
+            order = np.argsort(order_key, kind="stable")
+            ts = np.concatenate((ts, np.array([e[1] for e in extra], np.float64)))[order]
+            ids = np.concatenate((ids, np.array([e[2] for e in extra], np.uint32)))[order]
+            dlc = np.concatenate((dlc, np.array([e[6] for e in extra], np.uint8)))[order]
+            extra_data = np.zeros((len(extra), 8), np.uint8)
+            for i, e in enumerate(extra):
+                extra_data[i, : len(e[3])] = np.frombuffer(e[3], np.uint8)
+            data = np.concatenate((data, extra_data))[order]
+            ext = np.concatenate((ext, np.array([e[4] for e in extra], bool)))[order]
+            remote = np.concatenate((remote, np.array([e[5] for e in extra], bool)))[order]
+    frames = FrameArrays(ts, ids, dlc, np.ascontiguousarray(data), ext, remote)
+    return frames, report
+
+
+# -- other formats through python-can --------------------------------------------
+def read_with_python_can(path: Path) -> tuple[FrameArrays, LogReport]:
+    """Any format :class:`can.LogReader` reads, by suffix, converted to arrays."""
+    import can
+
+    report = LogReport(str(path))
+    ts: list[float] = []
+    ids: list[int] = []
+    dlcs: list[int] = []
+    ext: list[bool] = []
+    remote: list[bool] = []
+    payload = bytearray()
+    try:
+        with can.LogReader(str(path)) as reader:
+            for msg in reader:
+                if msg.is_error_frame or msg.is_fd:
+                    report.unknown_id_frames += 1
+                    continue
+                data = bytes(msg.data or b"")[:8]
+                ts.append(float(msg.timestamp))
+                ids.append(int(msg.arbitration_id))
+                dlcs.append(len(data) if not msg.is_remote_frame else int(msg.dlc))
+                ext.append(bool(msg.is_extended_id))
+                remote.append(bool(msg.is_remote_frame))
+                payload += data.ljust(8, b"\0")
+    except ValueError as exc:  # unknown suffix or a parse error inside the reader
+        raise LogError(f"{path}: cannot read as a bus log ({exc})") from None
+    except Exception as exc:  # noqa: BLE001 - python-can readers raise many kinds
+        raise LogError(f"{path}: cannot read as a bus log ({type(exc).__name__}: {exc})") from None
+    n = len(ts)
+    frames = FrameArrays(
+        np.asarray(ts, np.float64),
+        np.asarray(ids, np.uint32),
+        np.asarray(dlcs, np.uint8),
+        np.frombuffer(bytes(payload), np.uint8).reshape(n, 8).copy(),
+        np.asarray(ext, bool),
+        np.asarray(remote, bool),
+    )
+    report.lines = n
+    return frames, report
+
+
+def _read_bytes(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise LogError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise LogError(f"{path}: is a folder, expected a bus log file") from None
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read ({exc.strerror})") from None
+
+
+def read_log(path: str | Path, skip_bad_lines: bool = False) -> tuple[FrameArrays, LogReport]:
+    """Read a bus log by suffix (``.log``: candump -L; else python-can's readers).
+
+    Raises :class:`LogError` for a missing, empty or unreadable file.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise LogError(f"{path}: no such file")
+    if path.is_dir():
+        raise LogError(f"{path}: is a folder, expected a bus log file")
+    if path.suffix.lower() in (".log", ".txt", ".candump", ""):
+        frames, report = read_candump(path, skip_bad_lines)
+    else:
+        frames, report = read_with_python_can(path)
+    if len(frames) == 0:
+        raise LogError(f"{path}: no CAN frames in the log")
+    return frames, report
+
+
+def known_frames(frames: FrameArrays, codec: Codec, report: LogReport) -> FrameArrays:
+    """Only frames whose standard ID is in the DBC; the rest counted in ``report``."""
+    known_ids = np.array(sorted(codec.by_id), dtype=np.uint32)
+    keep = np.isin(frames.arbitration_id, known_ids) & ~frames.is_extended & ~frames.is_remote
+    report.unknown_id_frames += int(np.count_nonzero(~keep))
+    return frames.take(keep) if not np.all(keep) else frames
