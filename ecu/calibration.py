@@ -104,7 +104,10 @@ class RatioCal:
 
     min_raw: int = field(metadata=_RATIO)
     max_raw: int = field(metadata=_RATIO)
+    #: command rate limit (the actuator's)
     rate_limit_raw_per_step: int = field(metadata={"min": 1, "max": 500})
+    #: set-point rate limit, below the command's so the feedback keeps headroom
+    target_rate_limit_raw_per_step: int = field(metadata={"min": 1, "max": 500})
     initial_raw: int = field(metadata=_RATIO)
     launch_raw: int = field(metadata=_RATIO)
     launch_output_speed_raw: int = field(metadata={"min": 1, "max": 40000})

@@ -24,6 +24,7 @@ ratio:
   min_raw: 974
   max_raw: 4714
   rate_limit_raw_per_step: 15
+  target_rate_limit_raw_per_step: 10
   initial_raw: 4714
   launch_raw: 4714
   launch_output_speed_raw: 200

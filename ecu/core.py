@@ -16,11 +16,13 @@ One step, in RUN:
    calibrated lines at the pedal;
 4. target ratio ``target_rpm / (0.25 * output_speed_raw)`` (raw: ``rpm * 4000 /
    output_speed_raw``); below the launch output speed the launch ratio;
-   limited to the ratio range and the rate limit;
+   limited to the ratio range and the set-point rate limit (below the
+   command's, so the feedback keeps headroom);
 5. PI on ``e = target - actual`` with the target as feed-forward:
    ``u = target + Kp e + Ki sum(e)``; the integral is clamped so ``u`` stays in
-   the ratio range, and set back (back-calculation) when the rate limit cuts
-   ``u``; bumpless on entering RUN (first command = last command);
+   the ratio range, and does not integrate in a step where the rate limit
+   cuts ``u`` (clamping anti-windup); bumpless on entering RUN (the integral
+   is set so that ``u`` equals the last command);
 6. command rate-limited against the last command.
 
 States: INIT (command = initial ratio) -> RUN once inputs are valid ->
@@ -193,7 +195,7 @@ def _target_ratio(state: TcuState, pedal_raw: int, inputs: TcuInputs, cal: Calib
     else:
         ratio_raw = div_round(target_rpm * RATIO_PER_RPM_PER_OUTPUT_RAW, output_speed_raw)
     ratio_raw = sat(ratio_raw, rc.min_raw, rc.max_raw)
-    rate = rc.rate_limit_raw_per_step
+    rate = rc.target_rate_limit_raw_per_step
     last = state.target_ratio_raw
     ratio_raw = sat(ratio_raw, last - rate, last + rate)
     state.target_ratio_raw = ratio_raw
@@ -209,12 +211,13 @@ def _pi(state: TcuState, target_raw: int, actual_raw: int, entering: bool,
     limit = pc.integral_limit_raw
     error = target_raw - sat(actual_raw, 0, RATIO_RAW_MAX)
     p_term = shift_round(pc.kp_q8 * error, 8)
+    held = state.integral_q16
     if entering:  # bumpless: the integral takes what makes u equal the last command
         i_term = sat(last - target_raw - p_term, -limit, limit)
         integral = i_term * Q16_ONE
+        held = integral
     else:
-        integral = sat(state.integral_q16 + pc.ki_q16_per_step * error,
-                       -limit * Q16_ONE, limit * Q16_ONE)
+        integral = sat(held + pc.ki_q16_per_step * error, -limit * Q16_ONE, limit * Q16_ONE)
         i_term = shift_round(integral, 16)
     # anti-windup: the integral may only take what keeps u within the ratio range
     i_lo = rc.min_raw - target_raw - p_term
@@ -225,9 +228,9 @@ def _pi(state: TcuState, target_raw: int, actual_raw: int, entering: bool,
     u = sat(target_raw + p_term + i_term, rc.min_raw, rc.max_raw)
     rate = rc.rate_limit_raw_per_step
     command = sat(u, last - rate, last + rate)
-    if command != u:  # back-calculation: the integral follows what was commanded
-        i_term = sat(command - target_raw - p_term, -limit, limit)
-        integral = i_term * Q16_ONE
+    if command != u:  # rate limit active: no integration this step (clamping anti-windup)
+        integral = held
+        i_term = shift_round(integral, 16)
     state.integral_q16 = integral
     outputs.p_term_raw = p_term
     outputs.i_term_raw = i_term

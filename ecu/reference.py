@@ -181,7 +181,8 @@ class ReferenceTcu:
         else:
             ratio = target_rpm / (output_speed_raw * RPM_PER_OUTPUT_SPEED_RAW)
         ratio = _clamp(ratio, self.ratio_min, self.ratio_max)
-        ratio = _clamp(ratio, self.target_ratio - self.rate, self.target_ratio + self.rate)
+        rate = self.cal.ratio.target_rate_limit_raw_per_step * RATIO_PER_RAW
+        ratio = _clamp(ratio, self.target_ratio - rate, self.target_ratio + rate)
         self.target_ratio = ratio
         return ratio
 
@@ -189,8 +190,10 @@ class ReferenceTcu:
         limit = self.integral_limit
         error = target - actual
         p_term = self.kp * error
+        held = self.integral
         if entering:
             i_term = _clamp(self.last_command - target - p_term, -limit, limit)
+            held = i_term
         else:
             i_term = _clamp(self.integral + self.ki * error, -limit, limit)
         i_lo = self.ratio_min - target - p_term
@@ -200,7 +203,7 @@ class ReferenceTcu:
         u = _clamp(target + p_term + i_term, self.ratio_min, self.ratio_max)
         command = _clamp(u, self.last_command - self.rate, self.last_command + self.rate)
         if command != u:
-            i_term = _clamp(command - target - p_term, -limit, limit)
+            i_term = held
         self.integral = i_term
         self.out.p_term = p_term
         self.out.i_term = i_term

@@ -132,8 +132,8 @@ class AtParams:
     torque_phase_s: float = field(metadata=POS)
     inertia_phase_s: float = field(metadata=POS)
     lockup_min_gear: int = field(metadata={"min": 1, "max": 4})
-    lockup_on_kmh: float = field(metadata=NONNEG)
-    lockup_off_kmh: float = field(metadata=NONNEG)
+    lockup_on_kmh: tuple[float, ...] = field(metadata=NONNEG)
+    lockup_off_kmh: tuple[float, ...] = field(metadata=NONNEG)
 
     def __post_init__(self) -> None:
         r1, r2, r3 = self.gear_ratios
@@ -143,6 +143,7 @@ class AtParams:
             "at", "shift_pedal_pct", self.shift_pedal_pct,
             upshift_12_kmh=self.upshift_12_kmh, upshift_23_kmh=self.upshift_23_kmh,
             downshift_21_kmh=self.downshift_21_kmh, downshift_32_kmh=self.downshift_32_kmh,
+            lockup_on_kmh=self.lockup_on_kmh, lockup_off_kmh=self.lockup_off_kmh,
         )
         for i in range(len(self.shift_pedal_pct)):
             if not (self.downshift_21_kmh[i] < self.upshift_12_kmh[i]
@@ -152,7 +153,7 @@ class AtParams:
                     f"at shift lines at shift_pedal_pct[{i}]: expected downshift < upshift "
                     "(hysteresis) and upshift_12 < upshift_23"
                 )
-        if self.lockup_off_kmh >= self.lockup_on_kmh:
+        if any(off >= on for on, off in zip(self.lockup_on_kmh, self.lockup_off_kmh, strict=True)):
             raise ValueError("expected at.lockup_off_kmh < at.lockup_on_kmh (hysteresis)")
 
 

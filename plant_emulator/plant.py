@@ -90,7 +90,7 @@ class Plant:
             at = params.at
             self._i_in = at.input_inertia_kgm2
             self._pump_loss = at.oil_pump_torque_nm
-            self._lu_on_kmh, self._lu_off_kmh = at.lockup_on_kmh, at.lockup_off_kmh
+            self._lu_on_kmh, self._lu_off_kmh = 0.0, 0.0  # from the pedal-dependent schedule
         self._ratios = (0.0,) + params.at.gear_ratios
         self._gear_eta = (1.0,) + params.at.gear_efficiency
         self.reset()
@@ -188,7 +188,11 @@ class Plant:
         self._shift = SHIFT_NONE
         self._time_in_gear = 0.0
 
-    def _lockup_command(self, dt: float, v_kmh: float) -> None:
+    def _lockup_command(self, dt: float, v_kmh: float, pedal: float) -> None:
+        if not self.is_cvt:
+            lines = self.at_lines
+            lines.update(pedal)
+            self._lu_on_kmh, self._lu_off_kmh = lines.lockup_on_kmh, lines.lockup_off_kmh
         if self._lu_cmd:
             off = v_kmh < self._lu_off_kmh or self.neutral
             if not self.is_cvt:
@@ -259,7 +263,7 @@ class Plant:
             elif shift == SHIFT_INERTIA:
                 free_input = True
             r_new = r_kin
-        self._lockup_command(dt, v_kmh)
+        self._lockup_command(dt, v_kmh, pedal)
 
         # -- engine ---------------------------------------------------------
         torque_e, fuel = self.engine.torque_and_fuel(w_e * RPM_PER_RAD_S, pedal)

@@ -30,6 +30,8 @@ class AtShiftLines:
         self._pedal = -1.0
         self.up = (0.0, 0.0, 0.0)   # index: current gear 1..2 -> speed to go up
         self.down = (0.0, 0.0, 0.0)  # index: current gear 2..3 -> speed to go down
+        self.lockup_on_kmh = 0.0
+        self.lockup_off_kmh = 0.0
 
     def update(self, pedal_pct: float) -> None:
         if pedal_pct == self._pedal:
@@ -38,6 +40,8 @@ class AtShiftLines:
         p = at.shift_pedal_pct
         self.up = (0.0, interp(pedal_pct, p, at.upshift_12_kmh), interp(pedal_pct, p, at.upshift_23_kmh))
         self.down = (0.0, interp(pedal_pct, p, at.downshift_21_kmh), interp(pedal_pct, p, at.downshift_32_kmh))
+        self.lockup_on_kmh = interp(pedal_pct, p, at.lockup_on_kmh)
+        self.lockup_off_kmh = interp(pedal_pct, p, at.lockup_off_kmh)
         self._pedal = pedal_pct
 
     def desired_gear(self, gear: int, pedal_pct: float, speed_kmh: float) -> int:

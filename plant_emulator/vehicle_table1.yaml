@@ -79,8 +79,10 @@ at:
   torque_phase_s: 0.15                  # clutch-to-clutch hand-over (torque dip)
   inertia_phase_s: 0.35                 # on-coming clutch slips the input to the new speed
   lockup_min_gear: 2                    # lock-up in 2nd and 3rd, as usual on bus ATs
-  lockup_on_kmh: 10.0
-  lockup_off_kmh: 8.0
+  # Lock-up schedule over shift_pedal_pct: at high pedal the converter stays open
+  # longer for its torque multiplication (3rd gear at 20 km/h is only ~1350 rpm).
+  lockup_on_kmh:  [10.0, 10.0, 12.0, 20.0, 28.0]
+  lockup_off_kmh: [8.0, 8.0, 10.0, 17.0, 25.0]
 
 cvt:
   ratio_min: 0.974                      # ratio range taken from the AT (paper, Sec. II)
@@ -96,8 +98,8 @@ cvt:
 driver:
   lookahead_s: 1.0                      # a driver reads the road ~1 s ahead
   update_period_s: 0.01                 # new pedal/brake command every 10 ms
-  kp_n_per_kmh: 2500.0                  # speed-error feedback (force per km/h)
-  ki_n_per_kmh_s: 600.0
+  kp_n_per_kmh: 8000.0                  # speed-error feedback: 1 km/h behind -> ~0.8 m/s2 more (a brisk bus driver)
+  ki_n_per_kmh_s: 1500.0                # removes the steady error within ~5 s
   standstill_brake_pct: 30.0            # holds the bus against converter creep at stops
   full_pedal_pct: 99.5                  # at or above this the driver has nothing left
 

@@ -113,10 +113,10 @@ def _convert(value: Any, hint: Any, source: str, key: str, meta: dict[str, Any])
     if dataclasses.is_dataclass(hint):
         return build_dataclass(value, hint, source, key)  # type: ignore[arg-type]
     if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        members = [a for a in typing.get_args(hint) if a is not type(None)]
         if value is None:
             return None
-        return _convert(value, args[0], source, key, meta)
+        return _convert(value, members[0], source, key, meta)
     if hint is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{source}: key '{key}': expected true or false, got {_show(value)}")

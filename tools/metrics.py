@@ -65,8 +65,13 @@ def _windows(t: np.ndarray, events: np.ndarray, before_s: float, after_s: float)
     return [np.nonzero((t >= e - before_s) & (t <= e + after_s))[0] for e in events]
 
 
+#: shift windows: a gear signal changes when the shift ends, so look back further
+SHIFT_BEFORE_S = 0.7
+SHIFT_AFTER_S = 0.3
+
+
 def engine_speed_drops_rpm(time_s: ArrayLike, engine_speed_rpm: ArrayLike, events_s: ArrayLike,
-                           before_s: float = 1.0, after_s: float = 0.5) -> list[float]:
+                           before_s: float = SHIFT_BEFORE_S, after_s: float = SHIFT_AFTER_S) -> list[float]:
     """Per shift event: the largest fall of engine speed (peak before -> later minimum)."""
     t = np.asarray(time_s, dtype=float)
     n = np.asarray(engine_speed_rpm, dtype=float)
@@ -81,33 +86,30 @@ def engine_speed_drops_rpm(time_s: ArrayLike, engine_speed_rpm: ArrayLike, event
     return drops
 
 
+def valley_depth(values: ArrayLike) -> float:
+    """Deepest dip of a signal that recovers: max over t of min(highest before t,
+    highest after t) - value(t).  A monotonic signal has depth 0."""
+    q = np.asarray(values, dtype=float)
+    if q.size < 3:
+        return 0.0
+    left = np.maximum.accumulate(q)
+    right = np.maximum.accumulate(q[::-1])[::-1]
+    return float(np.max(np.minimum(left, right) - q))
+
+
 def torque_dips_nm(time_s: ArrayLike, torque_nm: ArrayLike, events_s: ArrayLike,
-                   before_s: float = 1.0, after_s: float = 0.5, baseline_s: float = 0.2) -> list[float]:
-    """Per shift event: how far the torque fell below its level just before the shift window."""
+                   before_s: float = SHIFT_BEFORE_S, after_s: float = SHIFT_AFTER_S) -> list[float]:
+    """Per shift event: depth of the torque hole around it (see :func:`valley_depth`)."""
     t = np.asarray(time_s, dtype=float)
     q = np.asarray(torque_nm, dtype=float)
-    dips = []
-    for e in np.asarray(events_s, dtype=float):
-        w = np.nonzero((t >= e - before_s) & (t <= e + after_s))[0]
-        base = np.nonzero((t >= e - before_s - baseline_s) & (t < e - before_s))[0]
-        if w.size == 0:
-            dips.append(0.0)
-            continue
-        level = float(np.mean(q[base])) if base.size else float(q[w[0]])
-        dips.append(max(0.0, level - float(np.min(q[w]))))
-    return dips
+    return [valley_depth(q[w]) for w in _windows(t, np.asarray(events_s, dtype=float), before_s, after_s)]
 
 
-def largest_dip_nm(torque_nm: ArrayLike, window: int) -> float:
-    """Largest fall of a signal below its running maximum over the last ``window`` samples
-    (how deep the worst short torque hole is, without needing shift events)."""
-    q = np.asarray(torque_nm, dtype=float)
-    if q.size < 2:
-        return 0.0
-    from numpy.lib.stride_tricks import sliding_window_view
-
-    w = max(2, min(window, q.size))
-    view = sliding_window_view(q, w)
-    # dip = max over windows of (max before the minimum) - minimum
-    running = np.maximum.accumulate(view, axis=1)
-    return float(np.max(running - view))
+def peak_jerk_in_windows_mps3(time_s: ArrayLike, accel_mps2: ArrayLike, events_s: ArrayLike,
+                              before_s: float = SHIFT_BEFORE_S, after_s: float = SHIFT_AFTER_S) -> float:
+    """Largest :func:`peak_jerk_mps3` inside the shift windows (0 without events)."""
+    t = np.asarray(time_s, dtype=float)
+    a = np.asarray(accel_mps2, dtype=float)
+    jerks = [peak_jerk_mps3(t[w], a[w]) for w in _windows(t, np.asarray(events_s, dtype=float), before_s, after_s)
+             if w.size >= 3]
+    return max(jerks, default=0.0)

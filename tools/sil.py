@@ -9,8 +9,9 @@ through the DBC.  No wall clock is read: the same inputs give byte-identical
 outputs, as fast as the CPU allows.
 
 Order within a 10 ms tick ``t``: plant frames (time ``t``) -> optional fault
-injector -> bus -> TCU receives, steps, sends (time ``t``) -> the plant
-picks the TCU's frames up at the start of its next 1 ms step.
+injector -> bus -> TCU receives, steps, sends (time ``t``) -> recorder ->
+the plant takes the TCU's frames up and applies them from its next 1 ms step
+on.  (Frames only appear at ticks, so the plant's bus is drained there.)
 """
 
 from __future__ import annotations
@@ -218,6 +219,10 @@ def run_sil(
                 tcu_bus.send(msg)
         if log_bus is not None:
             drain(log_bus, log_frame)
+        # TCU frames only appear at ticks: the plant takes them up here and
+        # applies them from its next step on (the same as draining every step)
+        drain(plant_bus, plant_node.on_frame)
+        plant_node.apply_inputs(now_s)
         sample(now_s)
 
     try:
@@ -227,8 +232,6 @@ def run_sil(
         command = driver.command
         while t_us < end_us:
             now_s = t_us / 1e6
-            drain(plant_bus, plant_node.on_frame)
-            plant_node.apply_inputs(now_s)
             pedal, brake = command(now_s, plant.vehicle_speed_kmh)
             plant.pedal_pct = pedal
             plant.brake_pct = brake

@@ -43,7 +43,8 @@ CONTROL_CALIBRATION: dict[str, dict[str, int]] = {
     "ratio": {
         "min_raw": 974,  # AT range, paper Sec. II
         "max_raw": 4714,
-        "rate_limit_raw_per_step": 15,  # 1.5 /s: the CVT actuator limit of the plant
+        "rate_limit_raw_per_step": 15,  # command: 1.5 /s, the CVT actuator limit of the plant
+        "target_rate_limit_raw_per_step": 10,  # set-point: 1.0 /s, headroom for the PI
         "initial_raw": 4714,  # a CVT rests at the launch ratio
         "launch_raw": 4714,
         "launch_output_speed_raw": 200,  # 50 rpm (~0.7 km/h): below it, launch ratio
