@@ -22,8 +22,9 @@ Receiver rule for the counter (delta = (new - last) mod 16):
   the receive timeout (4.5 cycle times) anyway.
 * larger delta: rejected (``counter``); the receiver re-synchronises on it,
   so the next in-sequence frame is accepted.
-* The first frame, and the first after a timeout, re-synchronise without a
-  check.
+* The first frame, and the first after a timeout, re-synchronise, except
+  that a repeated counter (delta 0) is rejected even after a timeout: a
+  sender whose counter is frozen never becomes valid again.
 """
 
 from __future__ import annotations

@@ -135,12 +135,14 @@ class Receiver:
         if spec.counter is not None:
             counter = data[1] & 0x0F
             stale = not slot.fresh or now_s - slot.last_time_s > slot.timeout_s
-            if slot.last_counter >= 0 and not stale:
+            if slot.last_counter >= 0:
                 delta = (counter - slot.last_counter) % COUNTER_MODULO
-                if delta == 0:
+                if delta == 0:  # repeated, also after a timeout: a frozen sender stays out
                     self._reject("counter", frame_id, now_s)
                     return None
-                if delta > MAX_COUNTER_JUMP:
+                if stale:
+                    delta = 1  # first frame after a timeout: resynchronise on it
+                elif delta > MAX_COUNTER_JUMP:
                     slot.last_counter = counter  # resynchronise on it
                     self._reject("counter", frame_id, now_s)
                     return None

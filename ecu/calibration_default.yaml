@@ -34,5 +34,5 @@ pi:
   integral_limit_raw: 500
 states:
   degraded_hold_ms: 500
-  recovery_qualification_ms: 1000
+  recovery_qualification_ms: 400
   safe_ratio_raw: 2341

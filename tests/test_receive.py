@@ -129,5 +129,13 @@ def test_timeout_is_four_and_a_half_cycles_and_counted_once(rx: Receiver) -> Non
 def test_first_frame_after_a_timeout_resynchronises_the_counter(rx: Receiver) -> None:
     rx.receive(0x110, _driver(3), 0.0)
     rx.update(1.0)
-    assert rx.receive(0x110, _driver(3), 1.0) is not None  # same counter, but after timeout
-    assert rx.counts.counter == 0
+    assert rx.receive(0x110, _driver(12), 1.0) is not None  # any jump after a timeout
+    assert rx.counts.counter == 0 and rx.counts.lost_frames == 0
+
+
+def test_frozen_counter_stays_rejected_after_a_timeout(rx: Receiver) -> None:
+    rx.receive(0x110, _driver(3), 0.0)
+    for i in range(1, 20):
+        assert rx.receive(0x110, _driver(3), i * 0.01) is None
+    assert rx.counts.counter == 19
+    assert not rx.is_fresh("PLANT_Driver", 0.19)

@@ -67,7 +67,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage error (exit 2) or --help (exit 0)
+        return int(exc.code or 0)
     try:
         # Ctrl-C and SIGTERM both end a run cleanly (logs flushed and closed),
         # even when started from a script that ignores SIGINT in background jobs.

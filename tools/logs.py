@@ -138,80 +138,115 @@ def _no_fast_lines(n: int) -> tuple[np.ndarray, ...]:
     return np.zeros(n, bool), f.timestamp_s, f.arbitration_id, f.dlc, f.data, f.is_extended
 
 
+def _first_and_count(positions: np.ndarray, starts: np.ndarray, ends: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Per line: index into ``positions`` of its first entry, and how many it has."""
+    first = np.searchsorted(positions, starts)
+    return first, np.searchsorted(positions, ends) - first
+
+
+def _parse_timestamps(digits: np.ndarray, ts_len: np.ndarray) -> np.ndarray:
+    """Timestamps from (n, W) ASCII fields (NUL padded), equal to ``float(text)``.
+
+    Rows are grouped by field length and dot position; digits form one
+    integer, divided by the power of ten of the fraction: both exact in
+    float64 below 2**53, so the one rounding of the division is the correctly
+    rounded decimal value, as ``float()`` gives.  Longer fields go through
+    numpy's own string-to-float.
+    """
+    out = np.empty(digits.shape[0], np.float64)
+    is_dot = digits == 46
+    has_dot = is_dot.any(axis=1)
+    dot_pos = np.where(has_dot, np.argmax(is_dot, axis=1), ts_len)
+    key = ts_len.astype(np.int64) * 64 + dot_pos
+    for k in np.unique(key).tolist():
+        rows = np.flatnonzero(key == k)
+        length, dot = divmod(k, 64)
+        cols = [c for c in range(length) if c != dot]
+        if len(cols) > 15:
+            width = digits.shape[1]
+            out[rows] = digits[rows].view(f"S{width}").ravel().astype(np.float64)
+            continue
+        value = np.zeros(rows.size, np.int64)
+        block = digits[rows][:, cols].astype(np.int64) - 48
+        for j in range(len(cols)):
+            value = value * 10 + block[:, j]
+        out[rows] = value.astype(np.float64) / float(10 ** (length - 1 - dot if dot < length else 0))
+    return out
+
+
 def _fast_lines(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Vectorised parse of the common line shape; returns the ok mask and the columns."""
+    """Vectorised parse of the common line shape; returns the ok mask and the columns.
+
+    Fields are gathered with one fancy index per field over a sliding-window
+    view of the buffer (``window[offsets]`` copies W bytes per row).
+    """
     n = starts.size
     ok = ends > starts
     spaces = np.flatnonzero(buf == 32)
-    line_of_space = np.searchsorted(starts, spaces, side="right") - 1
-    n_spaces = np.bincount(line_of_space, minlength=n)[:n] if spaces.size else np.zeros(n, int)
-    ok &= (n_spaces == 2) | (n_spaces == 3)
-    if spaces.size < 2:
+    hashes = np.flatnonzero(buf == 35)
+    if spaces.size < 2 or hashes.size == 0:
         return _no_fast_lines(n)
-    first = np.minimum(np.cumsum(n_spaces) - n_spaces, spaces.size - 1)
-    s1 = spaces[first]
-    s2 = spaces[np.minimum(first + 1, spaces.size - 1)]
-    s3 = spaces[np.minimum(first + 2, spaces.size - 1)]
+    first, n_spaces = _first_and_count(spaces, starts, ends)
+    ok &= (n_spaces == 2) | (n_spaces == 3)
+    last_space = spaces.size - 1
+    s1 = spaces[np.minimum(first, last_space)]
+    s2 = spaces[np.minimum(first + 1, last_space)]
+    s3 = spaces[np.minimum(first + 2, last_space)]
     token_end = np.where(n_spaces == 3, s3, ends)
-    safe_start = np.minimum(starts, buf.size - 1)
-    ok &= buf[safe_start] == 40  # "("
-    ok &= buf[np.maximum(s1 - 1, 0)] == 41  # ")"
+    top = buf.size - 1
+    ok &= buf[np.minimum(starts, top)] == 40  # "("
+    ok &= buf[np.clip(s1 - 1, 0, top)] == 41  # ")"
     # direction flag: one character R/T after the third space
-    flag = buf[np.minimum(s3 + 1, buf.size - 1)] | 0x20
+    flag = buf[np.minimum(s3 + 1, top)] | 0x20
     ok &= (n_spaces == 2) | (((flag == ord("r")) | (flag == ord("t"))) & (ends - s3 == 2))
     # the frame token: ID#DATA, exactly one '#'
-    hashes = np.flatnonzero(buf == 35)
-    line_of_hash = np.searchsorted(starts, hashes, side="right") - 1
-    n_hash = np.bincount(line_of_hash, minlength=n)[:n] if hashes.size else np.zeros(n, int)
+    first_hash, n_hash = _first_and_count(hashes, starts, ends)
     ok &= n_hash == 1
-    if not hashes.size:
-        return _no_fast_lines(n)
-    h = hashes[np.minimum(np.cumsum(n_hash) - n_hash, hashes.size - 1)]
+    h = hashes[np.minimum(first_hash, hashes.size - 1)]
     id_len = h - s2 - 1
     data_len = token_end - h - 1
-    ok &= (h > s2) & (h < token_end)
-    ok &= (id_len == 3) | (id_len == 8)
-    ok &= (data_len >= 0) & (data_len <= 16) & (data_len % 2 == 0)
     ts_len = s1 - 1 - (starts + 1)
+    ok &= (h > s2) & (h < token_end) & ((id_len == 3) | (id_len == 8))
+    ok &= (data_len >= 0) & (data_len <= 16) & (data_len % 2 == 0)
     ok &= (ts_len >= 1) & (ts_len <= _TS_MAX_CHARS)
     rows = np.flatnonzero(ok)
-    starts, s1, s2, h = starts[rows], s1[rows], s2[rows], h[rows]
+    if rows.size == 0:
+        return _no_fast_lines(n)
+    starts, h = starts[rows], h[rows]
     id_len, data_len, ts_len = id_len[rows], data_len[rows], ts_len[rows]
-    # timestamps: copy each field into a fixed-width byte string, let numpy parse
-    width = int(ts_len.max()) if rows.size else 1
-    cols = np.arange(width)
-    idx = starts[:, None] + 1 + cols
-    inside = cols < ts_len[:, None]
-    ts_bytes = np.where(inside, buf[np.minimum(idx, buf.size - 1)], 0).astype(np.uint8)
+    padded = np.concatenate((np.zeros(8, np.uint8), buf, np.zeros(_TS_MAX_CHARS + 16, np.uint8)))
+    # timestamps
+    width = int(ts_len.max())
+    ts_bytes = np.lib.stride_tricks.sliding_window_view(padded, width)[starts + 9]
+    inside = np.arange(width) < ts_len[:, None]
+    ts_bytes = np.where(inside, ts_bytes, np.uint8(0))
     digit = (ts_bytes >= 48) & (ts_bytes <= 57)
     dot = ts_bytes == 46
     good_ts = np.all(digit | dot | ~inside, axis=1) & (dot.sum(axis=1) <= 1) & digit[:, 0]
-    # IDs: right-align into 8 nibbles
-    cols8 = np.arange(8)
-    id_idx = h[:, None] - 8 + cols8
-    id_inside = cols8 >= (8 - id_len[:, None])
-    nib = np.where(id_inside, _HEX_LUT[buf[np.maximum(id_idx, 0)]], 0)
-    good_id = np.all(nib != 255, axis=1)
-    weights = (np.uint64(1) << (np.uint64(4) * (7 - cols8).astype(np.uint64))).astype(np.uint64)
-    can_id = (nib.astype(np.uint64) * weights).sum(axis=1)
-    # data: up to 16 nibbles after '#'
-    cols16 = np.arange(16)
-    d_idx = h[:, None] + 1 + cols16
-    d_inside = cols16 < data_len[:, None]
-    dnib = np.where(d_inside, _HEX_LUT[buf[np.minimum(d_idx, buf.size - 1)]], 0)
+    # IDs: the 8 characters before '#', the first 5 blanked for 3-digit IDs
+    id_nib = _HEX_LUT[np.lib.stride_tricks.sliding_window_view(padded, 8)[h]]
+    id_nib[id_len == 3, :5] = 0
+    good_id = np.all(id_nib != 255, axis=1)
+    id_bytes = np.ascontiguousarray((id_nib[:, 0::2] << 4) | id_nib[:, 1::2])
+    can_id = id_bytes.view(">u4").ravel().astype(np.uint32)
+    # data: up to 16 hex characters after '#'
+    dnib = _HEX_LUT[np.lib.stride_tricks.sliding_window_view(padded, 16)[h + 9]]
+    short = data_len < 16
+    if np.any(short):
+        dnib[short] = np.where(np.arange(16) < data_len[short, None], dnib[short], 0)
     good_data = np.all(dnib != 255, axis=1)
-    data = (dnib[:, 0::2] << 4 | dnib[:, 1::2]).astype(np.uint8)
+    data = (dnib[:, 0::2] << 4) | dnib[:, 1::2]
     good = good_ts & good_id & good_data & ((can_id & _CAN_ERR_FLAG) == 0)
     ok[rows[~good]] = False
-    keep = good
-    timestamps = ts_bytes[keep].view(f"S{width}").ravel().astype(np.float64)
+    timestamps = _parse_timestamps(ts_bytes[good], ts_len[good])
     return (
         ok,
         timestamps,
-        can_id[keep].astype(np.uint32),
-        (data_len[keep] // 2).astype(np.uint8),
-        data[keep],
-        id_len[keep] == 8,
+        can_id[good],
+        (data_len[good] // 2).astype(np.uint8),
+        data[good],
+        id_len[good] == 8,
     )
 
 

@@ -56,7 +56,7 @@ CONTROL_CALIBRATION: dict[str, dict[str, int]] = {
     },
     "states": {
         "degraded_hold_ms": 500,  # hold the last command through short bus loss
-        "recovery_qualification_ms": 1000,  # 1 s of clean inputs before RUN
+        "recovery_qualification_ms": 400,  # 0.4 s (~9 supervision timeouts) of clean inputs
         "safe_ratio_raw": 2341,  # the AT's 2nd gear: launches through the converter
     },
 }

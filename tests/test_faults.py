@@ -1,0 +1,71 @@
+"""Fault injection between plant and bus: the TCU's reactions (simulated time).
+
+Requirements: no exception ever; DEGRADED within 50 ms of ``silence``, ``crc``
+or ``counter`` starting (and of ``range`` and ``dlc``, which also reject every
+frame); the ratio command stays in range and within its rate limit; RUN again
+within 500 ms after the fault ends; ``drop:0.2``, ``delay:5`` and ``babble``
+do not degrade the TCU.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from ecu.calibration import load_calibration
+from tools.cli import main
+from tools.fault_report import fault_reaction
+
+RATE = load_calibration().ratio.rate_limit_raw_per_step / 1000.0
+
+
+def _in_limits(r) -> None:  # type: ignore[no-untyped-def]
+    assert 0.974 <= r.ratio_min and r.ratio_max <= 4.714
+    assert r.ratio_max_step <= RATE + 1e-9
+
+
+@pytest.mark.parametrize("kind,reason", [
+    ("silence", "timeouts"), ("crc", "crc"), ("counter", "counter"), ("range", "range"),
+    ("dlc", "length"),
+])
+def test_lost_or_corrupt_input_degrades_within_50_ms_and_recovers_within_500_ms(
+    kind: str, reason: str
+) -> None:
+    r = fault_reaction(kind)
+    assert r.detection_s is not None and r.detection_s <= 0.050 + 1e-9, r
+    assert r.states == ["RUN", "DEGRADED", "RUN"], r.states
+    assert r.recovery_s is not None and r.recovery_s <= 0.500 + 1e-9, r
+    assert r.rejections[reason] > 0
+    _in_limits(r)
+
+
+@pytest.mark.parametrize("kind", ["drop:0.2", "delay:5", "babble:2000"])
+def test_random_loss_delay_and_babble_do_not_degrade(kind: str) -> None:
+    r = fault_reaction(kind)
+    assert r.states == ["RUN"], r.states
+    assert r.injected > 0
+    _in_limits(r)
+
+
+def test_babble_is_counted_as_unknown_ids() -> None:
+    r = fault_reaction("babble:2000")
+    assert r.rejections["unknown_id"] == r.injected
+
+
+def test_faults_are_seeded_and_deterministic() -> None:
+    a = fault_reaction("drop:0.3", seed=5)
+    b = fault_reaction("drop:0.3", seed=5)
+    c = fault_reaction("drop:0.3", seed=6)
+    assert a == b
+    assert a.injected != c.injected or a.rejections != c.rejections
+
+
+@pytest.mark.parametrize("text", [
+    "silence", "silence@5", "silence@5-4", "warp@1-2", "drop@1-2", "drop@1-2:1.5",
+    "delay@1-2:abc", "crc@1-2:3",
+])
+def test_bad_fault_flag_is_one_line_exit_2_and_no_output(tmp_path, capsys, text) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "out"
+    assert main(["sim", "--out", str(out), "--duration", "1", "--fault", text]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--fault" in err
+    assert not any(p.name in ("summary.json", "bus.log") for p in out.rglob("*"))
