@@ -91,6 +91,11 @@ class Plant:
             self._i_in = at.input_inertia_kgm2
             self._pump_loss = at.oil_pump_torque_nm
             self._lu_on_kmh, self._lu_off_kmh = 0.0, 0.0  # from the pedal-dependent schedule
+        cvt = params.cvt
+        self._cvt_limits = (cvt.ratio_min, cvt.ratio_max, 1.0 / cvt.time_constant_s,
+                            cvt.max_ratio_rate_per_s, cvt.efficiency)
+        self._rolling = body.rolling_resistance_coefficient
+        self._grade_cache = (math.nan, 0.0, 0.0)  # grade_pct, weight sin, rolling weight cos
         self._ratios = (0.0,) + params.at.gear_ratios
         self._gear_eta = (1.0,) + params.at.gear_efficiency
         self.reset()
@@ -232,20 +237,17 @@ class Plant:
         free_input = False
         r_dot = 0.0
         if self.is_cvt:
-            cvt = self.params.cvt
+            r_min, r_max, inv_tau, lim, eta = self._cvt_limits
             target = self.ratio_command
             if target is None:
                 target = self.cvt_map.ratio(pedal, v_kmh)
-            target = cvt.ratio_min if target < cvt.ratio_min else (
-                cvt.ratio_max if target > cvt.ratio_max else target)
+            target = r_min if target < r_min else (r_max if target > r_max else target)
             r = self._r
-            rate = (target - r) / cvt.time_constant_s
-            lim = cvt.max_ratio_rate_per_s
+            rate = (target - r) * inv_tau
             rate = lim if rate > lim else (-lim if rate < -lim else rate)
             r_new = r + rate * dt
             r_dot = rate
             r_kin = r_torque = r
-            eta = cvt.efficiency
         else:
             self._at_schedule(dt, pedal, v_kmh, w_out)
             shift = self._shift
@@ -273,11 +275,14 @@ class Plant:
         i_in = self._i_in
 
         # -- road loads -----------------------------------------------------
-        grade = math.atan(self.grade_pct * 0.01)
-        weight = self._weight
-        f_fixed = self._aero * v * v + weight * math.sin(grade)
-        f_friction = self.params.vehicle.rolling_resistance_coefficient * weight * math.cos(grade) \
-            + brake * self._brake_per_pct
+        grade_pct, grade_force, rolling_force = self._grade_cache
+        if grade_pct != self.grade_pct:
+            grade = math.atan(self.grade_pct * 0.01)
+            grade_force = self._weight * math.sin(grade)
+            rolling_force = self._rolling * self._weight * math.cos(grade)
+            self._grade_cache = (self.grade_pct, grade_force, rolling_force)
+        f_fixed = self._aero * v * v + grade_force
+        f_friction = rolling_force + brake * self._brake_per_pct
 
         locked = self._locked
         j = self._j_out

@@ -59,9 +59,19 @@ def _binary(name: str, reflected: bool = False) -> Any:
 for _name in ("add", "sub", "mul", "floordiv", "mod", "lshift", "rshift", "and", "or", "xor"):
     setattr(Int32, f"__{_name}__", _binary(f"__{_name}__"))
     setattr(Int32, f"__r{_name}__", _binary(f"__r{_name}__"))
+
+
+def _unary(name: str) -> Any:
+    op = getattr(int, name)
+
+    def method(self: Int32) -> Int32:
+        return Int32._wrap(op(int(self)))
+
+    return method
+
+
 for _name in ("neg", "abs", "pos"):
-    setattr(Int32, f"__{_name}__", lambda self, _op=getattr(int, f"__{_name}__"):
-            Int32._wrap(_op(int(self))))
+    setattr(Int32, f"__{_name}__", _unary(f"__{_name}__"))
 
 
 def _refuse(self: Any, other: Any) -> Any:

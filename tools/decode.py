@@ -14,12 +14,12 @@ per message the accepted rows and a count of each rejection reason:
 ``crc``      byte 0 is not the CRC8 of data ID + bytes 1..7 (table lookups with
              numpy fancy indexing, one per covered byte)
 ``range``    a raw value outside its signal's DBC minimum..maximum
-``counter``  alive counter repeated or jumped by more than MAX_COUNTER_JUMP
-             against the previous frame that passed the checks above; the
-             first frame, and the first more than TIMEOUT_CYCLES cycle times
-             after the last *accepted* frame, re-synchronise unchecked -- the
-             receiver's rule exactly (vectorised, with a short sequential pass
-             only over runs of counter rejections).
+``counter``  alive counter repeated (always, also after a timeout) or, within
+             TIMEOUT_CYCLES cycle times of the last *accepted* frame, jumped by
+             more than MAX_COUNTER_JUMP, against the previous frame that passed
+             the checks above -- the receiver's rule exactly (vectorised, with
+             a short sequential pass only over runs of counter rejections; see
+             :func:`counter_check`).
 """
 
 from __future__ import annotations
@@ -109,33 +109,37 @@ def counter_check(
 ) -> tuple[np.ndarray, int]:
     """The receiver's alive-counter rule over frames that passed the other checks.
 
-    Returns (accepted mask, lost frames).
+    delta = (counter - previous counter) mod 16 against the previous frame that
+    passed (the receiver's last counter is always that one's: it resynchronises
+    on a big jump, and a repeat leaves it unchanged).  delta 0 is rejected, also
+    after a timeout; a frame more than ``timeout_s`` after the last *accepted*
+    one resynchronises; otherwise delta 1..MAX_COUNTER_JUMP is accepted and
+    ``delta - 1`` frames are counted lost.  Returns (accepted mask, lost frames).
     """
     n = counter.size
     accepted = np.ones(n, dtype=bool)
     if n == 0:
         return accepted, 0
-    delta = np.zeros(n, dtype=np.int64)
+    delta = np.ones(n, dtype=np.int64)  # the first frame is taken as it comes
     delta[1:] = (counter[1:] - counter[:-1]) % COUNTER_MODULO
-    gap_stale = np.ones(n, dtype=bool)
-    gap_stale[1:] = (time_s[1:] - time_s[:-1]) > timeout_s
+    stale = np.zeros(n, dtype=bool)
+    stale[1:] = (time_s[1:] - time_s[:-1]) > timeout_s
     in_seq = (delta >= 1) & (delta <= MAX_COUNTER_JUMP)
-    # assuming the previous frame was accepted (true until the first rejection)
-    assumed = gap_stale | in_seq
+    # verdicts assuming the previous frame was accepted (true until the first rejection)
+    assumed = (delta != 0) & (stale | in_seq)
     bad = np.flatnonzero(~assumed)
-    resync = gap_stale.copy()
     k = 0
     while k < bad.size:
         j = int(bad[k])
         last_accepted_s = float(time_s[j - 1])  # accepted: everything before j was
         while j < n:
-            if time_s[j] - last_accepted_s > timeout_s or in_seq[j]:
-                resync[j] = time_s[j] - last_accepted_s > timeout_s
+            stale[j] = time_s[j] - last_accepted_s > timeout_s
+            if delta[j] != 0 and (stale[j] or in_seq[j]):
                 break  # accepted; the assumption holds again from j + 1
             accepted[j] = False
             j += 1
         k = int(np.searchsorted(bad, j + 1))
-    lost = int(np.sum((delta - 1)[accepted & ~resync & (delta > 1)]))
+    lost = int(np.sum((delta - 1)[accepted & ~stale & (delta > 1)]))
     return accepted, lost
 
 

@@ -145,34 +145,20 @@ def _first_and_count(positions: np.ndarray, starts: np.ndarray, ends: np.ndarray
     return first, np.searchsorted(positions, ends) - first
 
 
-def _parse_timestamps(digits: np.ndarray, ts_len: np.ndarray) -> np.ndarray:
-    """Timestamps from (n, W) ASCII fields (NUL padded), equal to ``float(text)``.
-
-    Rows are grouped by field length and dot position; digits form one
-    integer, divided by the power of ten of the fraction: both exact in
-    float64 below 2**53, so the one rounding of the division is the correctly
-    rounded decimal value, as ``float()`` gives.  Longer fields go through
-    numpy's own string-to-float.
-    """
-    out = np.empty(digits.shape[0], np.float64)
-    is_dot = digits == 46
-    has_dot = is_dot.any(axis=1)
-    dot_pos = np.where(has_dot, np.argmax(is_dot, axis=1), ts_len)
-    key = ts_len.astype(np.int64) * 64 + dot_pos
-    for k in np.unique(key).tolist():
-        rows = np.flatnonzero(key == k)
-        length, dot = divmod(k, 64)
-        cols = [c for c in range(length) if c != dot]
-        if len(cols) > 15:
-            width = digits.shape[1]
-            out[rows] = digits[rows].view(f"S{width}").ravel().astype(np.float64)
-            continue
-        value = np.zeros(rows.size, np.int64)
-        block = digits[rows][:, cols].astype(np.int64) - 48
-        for j in range(len(cols)):
-            value = value * 10 + block[:, j]
-        out[rows] = value.astype(np.float64) / float(10 ** (length - 1 - dot if dot < length else 0))
-    return out
+def _line_spaces(spaces: np.ndarray, starts: np.ndarray, ends: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per line: first, second and third space position and the number of spaces."""
+    n = starts.size
+    for per_line in (3, 2):  # every line alike (with or without R/T): no search needed
+        if spaces.size == per_line * n:
+            grid = spaces.reshape(n, per_line)
+            if np.all((grid[:, 0] >= starts) & (grid[:, -1] < ends)):
+                third = grid[:, 2] if per_line == 3 else ends
+                return grid[:, 0], grid[:, 1], third, np.full(n, per_line)
+    first, count = _first_and_count(spaces, starts, ends)
+    last = spaces.size - 1
+    return (spaces[np.minimum(first, last)], spaces[np.minimum(first + 1, last)],
+            spaces[np.minimum(first + 2, last)], count)
 
 
 def _fast_lines(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -187,12 +173,8 @@ def _fast_lines(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[
     hashes = np.flatnonzero(buf == 35)
     if spaces.size < 2 or hashes.size == 0:
         return _no_fast_lines(n)
-    first, n_spaces = _first_and_count(spaces, starts, ends)
+    s1, s2, s3, n_spaces = _line_spaces(spaces, starts, ends)
     ok &= (n_spaces == 2) | (n_spaces == 3)
-    last_space = spaces.size - 1
-    s1 = spaces[np.minimum(first, last_space)]
-    s2 = spaces[np.minimum(first + 1, last_space)]
-    s3 = spaces[np.minimum(first + 2, last_space)]
     token_end = np.where(n_spaces == 3, s3, ends)
     top = buf.size - 1
     ok &= buf[np.minimum(starts, top)] == 40  # "("
@@ -201,9 +183,12 @@ def _fast_lines(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[
     flag = buf[np.minimum(s3 + 1, top)] | 0x20
     ok &= (n_spaces == 2) | (((flag == ord("r")) | (flag == ord("t"))) & (ends - s3 == 2))
     # the frame token: ID#DATA, exactly one '#'
-    first_hash, n_hash = _first_and_count(hashes, starts, ends)
-    ok &= n_hash == 1
-    h = hashes[np.minimum(first_hash, hashes.size - 1)]
+    if hashes.size == n and np.all((hashes >= starts) & (hashes < ends)):
+        h = hashes  # one '#' per line: the usual case, no search needed
+    else:
+        first_hash, n_hash = _first_and_count(hashes, starts, ends)
+        ok &= n_hash == 1
+        h = hashes[np.minimum(first_hash, hashes.size - 1)]
     id_len = h - s2 - 1
     data_len = token_end - h - 1
     ts_len = s1 - 1 - (starts + 1)
@@ -239,7 +224,8 @@ def _fast_lines(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[
     data = (dnib[:, 0::2] << 4) | dnib[:, 1::2]
     good = good_ts & good_id & good_data & ((can_id & _CAN_ERR_FLAG) == 0)
     ok[rows[~good]] = False
-    timestamps = _parse_timestamps(ts_bytes[good], ts_len[good])
+    # numpy's string-to-float on the NUL-padded fields: correctly rounded, as float()
+    timestamps = ts_bytes[good].view(f"S{width}").ravel().astype(np.float64)
     return (
         ok,
         timestamps,

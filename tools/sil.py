@@ -139,10 +139,13 @@ def run_sil(
     )
 
     channel = f"cvtbench-sil-{next(_run_ids)}"
-    bus_kwargs = {"interface": "virtual", "channel": channel, "preserve_timestamps": True}
-    plant_bus = can.Bus(**bus_kwargs)
-    tcu_bus = can.Bus(**bus_kwargs) if tcu is not None else None
-    log_bus = can.Bus(**bus_kwargs) if log_path is not None else None
+    def virtual_bus() -> can.BusABC:
+        # simulated timestamps are kept as sent (preserve_timestamps)
+        return can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
+
+    plant_bus = virtual_bus()
+    tcu_bus = virtual_bus() if tcu is not None else None
+    log_bus = virtual_bus() if log_path is not None else None
     writer = can.CanutilsLogWriter(str(log_path), channel=LOG_CHANNEL) if log_path else None
 
     n_samples = end_us // TICK_US + 1

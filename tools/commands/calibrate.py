@@ -20,7 +20,7 @@ from typing import Any
 import yaml
 
 from ecu.calibration import Calibration, TargetLines
-from ecu.lines import DerivedLines, derive_lines
+from ecu.lines import SPORTY_TORQUE_FRACTION, DerivedLines, derive_lines
 from tools.config import build_dataclass, dataclass_to_dict, read_yaml
 from tools.errors import InputError
 
@@ -129,7 +129,6 @@ def calibrate(vehicle: str | None, out: Path, base: str | None = None,
     """Derive, write ``out`` (and ``plot``); return the calibration."""
     from plant_emulator.engine import Engine
     from plant_emulator.params import default_vehicle_path, load_vehicle_params
-    from ecu.lines import SPORTY_TORQUE_FRACTION
 
     params = load_vehicle_params(vehicle)
     lines = derive_lines(Engine(params.engine))

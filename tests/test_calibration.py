@@ -1,0 +1,86 @@
+"""Calibration loading (strict, errors name file and key) and the derived lines."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from ecu.calibration import default_calibration_path, load_calibration
+from ecu.lines import derive_lines, is_feasible, make_feasible
+from plant_emulator.engine import Engine
+from plant_emulator.params import load_vehicle_params
+from tools.errors import ConfigError
+
+TEXT = default_calibration_path().read_text(encoding="utf-8")
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "cal.yaml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_shipped_calibration_loads_with_derived_step_counts() -> None:
+    cal = load_calibration()
+    assert cal.classifier.window_steps == 300
+    assert cal.probability.alpha_q16 == round(65536 * 10 / cal.probability.time_constant_ms)
+
+
+def test_unknown_key_names_file_and_key(tmp_path: Path) -> None:
+    path = write(tmp_path, TEXT.replace("  kp_q8:", "  kp_gain: 1\n  kp_q8:"))
+    with pytest.raises(ConfigError, match=r"cal\.yaml.*pi\.kp_gain"):
+        load_calibration(path)
+
+
+def test_value_out_of_bounds_names_the_key(tmp_path: Path) -> None:
+    path = write(tmp_path, TEXT.replace("safe_ratio_raw: 2341", "safe_ratio_raw: 5000"))
+    with pytest.raises(ConfigError, match=r"states\.safe_ratio_raw.*<= 4714"):
+        load_calibration(path)
+
+
+def test_time_not_a_multiple_of_the_step_is_refused(tmp_path: Path) -> None:
+    path = write(tmp_path, TEXT.replace("dwell_ms: 3000", "dwell_ms: 3005"))
+    with pytest.raises(ConfigError, match="dwell_ms = 3005 ms is not a multiple"):
+        load_calibration(path)
+
+
+def test_breakpoints_must_increase(tmp_path: Path) -> None:
+    path = write(tmp_path, TEXT.replace("[0, 50, 100,", "[0, 100, 50,"))
+    with pytest.raises(ConfigError, match="pedal_breakpoints_raw.*strictly increasing"):
+        load_calibration(path)
+
+
+def test_float_gain_is_refused(tmp_path: Path) -> None:
+    path = write(tmp_path, TEXT.replace("kp_q8: 64", "kp_q8: 0.25"))
+    with pytest.raises(ConfigError, match="pi.kp_q8.*expected an integer"):
+        load_calibration(path)
+
+
+def test_make_feasible_limits_rise_and_keeps_monotone() -> None:
+    raw = [700, 700, 1500, 1400, 2300, 3000]
+    out = make_feasible(raw, 700, 2800)
+    assert is_feasible(out, 700, 2800)
+    assert not is_feasible(raw, 700, 2800)
+
+
+def test_derived_lines_are_feasible_and_sporty_above_economy() -> None:
+    engine = Engine(load_vehicle_params().engine)
+    lines = derive_lines(engine)
+    for table in (lines.sporty_rpm, lines.economy_rpm):
+        assert is_feasible(table, engine.idle_speed_rpm, engine.governor_speed_rpm)
+    assert all(s >= e for s, e in zip(lines.sporty_rpm, lines.economy_rpm, strict=True))
+    assert lines.sporty_rpm[-1] == round(engine.rated_speed_rpm)  # full pedal: max power
+    assert lines.economy_rpm[0] == round(engine.idle_speed_rpm)
+
+
+def test_economy_line_burns_less_fuel_than_sporty_for_the_requested_power() -> None:
+    engine = Engine(load_vehicle_params().engine)
+    lines = derive_lines(engine)
+    for pedal_raw, s, e in zip(lines.pedal_raw, lines.sporty_raw_rpm, lines.economy_raw_rpm,
+                               strict=True):
+        power_w = pedal_raw / 1000 * engine.rated_power_kw * 1000
+        if not 0 < pedal_raw < 1000:
+            continue
+        fuel = [engine.fuel_rate_gps(n, power_w / (n * 3.14159265 / 30)) for n in (s, e)]
+        assert fuel[1] <= fuel[0] + 1e-9

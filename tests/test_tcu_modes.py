@@ -1,0 +1,94 @@
+"""Tip-in and steady pedal traces: mode decisions and the target probability."""
+
+from __future__ import annotations
+
+import math
+
+from ecu.calibration import load_calibration
+from ecu.core import MODE_ECONOMY, MODE_SPORTY, TcuInputs, TcuOutputs, new_state, step
+
+CAL = load_calibration()
+TAU_S = CAL.probability.time_constant_ms / 1000.0
+
+
+def run(pedals: list[int], **fixed: int) -> tuple[list[int], list[float], list[TcuOutputs]]:
+    state, out = new_state(CAL), TcuOutputs()
+    inp = TcuInputs(inputs_valid=True, actual_ratio_raw=2000, output_speed_raw=3000, **fixed)
+    modes, probability, outs = [], [], []
+    for pedal in pedals:
+        inp.pedal_raw = pedal
+        step(state, inp, CAL, out)
+        modes.append(out.drive_mode)
+        probability.append(out.target_probability_raw / 1000.0)
+        outs.append(TcuOutputs(**{k: getattr(out, k) for k in out.__slots__}))
+    return modes, probability, outs
+
+
+# 5 s steady 30 %, tip-in to 70 % over 0.3 s at t = 5 s, then 10 s steady 70 %
+TIP_IN = [300] * 500 + [300 + round(400 * i / 30) for i in range(30)] + [700] * 1000
+
+
+def test_steady_pedal_selects_economy_and_p_falls() -> None:
+    modes, p, _ = run([300] * 500)
+    assert modes[300] == MODE_ECONOMY
+    assert p[299] == 0.5 and p[-1] < p[301] < 0.5
+
+
+def test_tip_in_selects_sporty_within_one_window() -> None:
+    modes, _, _ = run(TIP_IN)
+    first = modes.index(MODE_SPORTY)
+    assert 500 <= first <= 530 + 300
+
+
+def test_steady_pedal_after_a_tip_in_brings_economy_back() -> None:
+    modes, _, _ = run(TIP_IN)
+    sporty_at = modes.index(MODE_SPORTY)
+    back = modes.index(MODE_ECONOMY, sporty_at)
+    # the ramp samples below 60 % (up to sample 523) must leave the 3 s window,
+    # and the 3 s dwell after the sporty selection must pass
+    assert back == max(523 + 301, sporty_at + 300)
+
+
+def test_probability_follows_the_mode_as_a_first_order_lag() -> None:
+    modes, p, _ = run(TIP_IN)
+    sporty_at = modes.index(MODE_SPORTY)
+    back = modes.index(MODE_ECONOMY, sporty_at)
+    p0 = p[sporty_at - 1]
+    for k in range(sporty_at, back):
+        t = (k - sporty_at + 1) * 0.01
+        assert abs(p[k] - (1 - (1 - p0) * math.exp(-t / TAU_S))) <= 0.003
+    assert all(b <= a for a, b in zip(p[back:], p[back + 1:], strict=False))
+
+
+def test_target_engine_speed_blends_the_two_lines_by_p() -> None:
+    _, p, outs = run(TIP_IN)
+    for k in (100, 520, 700, 1400):
+        o = outs[k]
+        blend = p[k] * o.sporty_engine_speed_raw + (1 - p[k]) * o.economy_engine_speed_raw
+        assert abs(o.target_engine_speed_raw - blend) <= 1.0
+
+
+def test_probability_override_fixes_p() -> None:
+    modes, p, _ = run(TIP_IN, probability_override_raw=250)
+    assert MODE_SPORTY in modes
+    assert set(p) == {0.25}
+
+
+def test_force_mode_sporty_drives_p_to_one() -> None:
+    modes, p, _ = run([300] * 2000, force_mode=MODE_SPORTY)
+    assert set(modes) == {MODE_SPORTY}
+    assert p[-1] == 1.0
+
+
+def test_launch_below_the_output_speed_threshold_targets_the_launch_ratio() -> None:
+    state, out = new_state(CAL), TcuOutputs()
+    inp = TcuInputs(inputs_valid=True, actual_ratio_raw=4714, pedal_raw=500,
+                    output_speed_raw=CAL.ratio.launch_output_speed_raw - 1)
+    for _ in range(50):
+        step(state, inp, CAL, out)
+    assert out.target_ratio_raw == CAL.ratio.launch_raw
+    inp.output_speed_raw = 4000  # 1000 rpm: the line decides, well below launch
+    for _ in range(400):
+        step(state, inp, CAL, out)
+    expected = round(out.target_engine_speed_raw * 4000 / 4000)
+    assert abs(out.target_ratio_raw - expected) <= 1
