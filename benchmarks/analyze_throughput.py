@@ -96,7 +96,7 @@ def time_cantools_python(log: Path) -> float:
     start = time.perf_counter()
     with can.LogReader(str(log)) as reader:
         for msg in reader:
-            db.decode_message(msg.arbitration_id, msg.data)
+            db.decode_message(msg.arbitration_id, msg.data)  # type: ignore[arg-type]
     return time.perf_counter() - start
 
 
@@ -131,7 +131,7 @@ def main() -> int:
     rows = [
         ("cantools decode --single-line (CLI)", cli),
         ("can.LogReader + cantools decode_message", py),
-        ("cvtbench analyze decode path (best of %d)" % args.repeat, best),
+        (f"cvtbench analyze decode path (best of {args.repeat})", best),
         ("cvtbench analyze --no-plots (whole command)", full),
     ]
     print(f"{'':<46} {'seconds':>9} {'frames/s':>12}")

@@ -154,11 +154,12 @@ def test_truncated_last_line_is_dropped_with_a_warning(sim_run, tmp_path: Path) 
     assert len(report.warnings) == 1 and "cut short" in report.warnings[0]
 
 
-def test_unterminated_but_complete_last_line_is_kept(tmp_path: Path) -> None:
+def test_unterminated_last_line_that_parses_is_kept_with_a_warning(tmp_path: Path) -> None:
     path = tmp_path / "a.log"
     path.write_text("(0.000000) vcan0 110#0011 R\n(0.010000) vcan0 111#22")
     frames, report = read_log(path)
-    assert frames.arbitration_id.tolist() == [0x110, 0x111] and report.warnings == []
+    assert frames.arbitration_id.tolist() == [0x110, 0x111]
+    assert len(report.warnings) == 1 and "line 2: last line has no newline" in report.warnings[0]
 
 
 @pytest.mark.parametrize(

@@ -16,9 +16,9 @@ Malformed lines (candump text only):
 * a malformed line before the last one stops the read with
   :class:`~tools.errors.LogError` naming file and line, unless
   ``skip_bad_lines``: then it is skipped and counted (``LogReport.bad_lines``);
-* an unterminated last line (no newline) that does not parse is a file cut
-  short while being written: it is dropped with a warning
-  (``LogReport.warnings``), never an error.
+* an unterminated last line (no newline: a file cut short while being
+  written) is never an error: dropped with a warning when it does not parse,
+  kept with a warning when it does (``LogReport.warnings``).
 
 Timestamps are parsed with the same correctly rounded decimal conversion
 as ``float()`` (numpy's string-to-float), so they equal python-can's.
@@ -252,6 +252,11 @@ def read_candump(path: Path, skip_bad_lines: bool = False) -> tuple[FrameArrays,
     report.lines = int(ends.size)
     ok, ts, ids, dlc, data, ext = _fast_lines(buf, starts, ends)
     remote = np.zeros(ts.size, bool)
+    if unterminated and ok[-1]:
+        report.warnings.append(
+            f"{path}: line {ends.size}: last line has no newline (file cut short?), "
+            "kept since it parses"
+        )
     slow = np.flatnonzero(~ok & (ends > starts))
     if slow.size:
         extra: list[tuple[int, float, int, bytes, bool, bool, int]] = []

@@ -11,10 +11,15 @@ time.
 
 from __future__ import annotations
 
+import gc
+import os
 import time
 from collections.abc import Callable
 
 import can
+
+#: young-generation garbage collection every this many cycles in NodeLoop
+GC_EVERY_CYCLES = 100
 
 
 class Ratekeeper:
@@ -101,15 +106,50 @@ class NodeLoop:
                 self.on_frame(msg, self.clock() - self.origin_s)
 
     def run(self, duration_s: float | None = None) -> None:
+        """Run until ``duration_s`` (from the start) or until stopped.
+
+        The cyclic garbage collector is paused while the loop runs (its full
+        collections take milliseconds: jitter); young generations are
+        collected right after a cycle's frames are out, once a second.
+        """
         rk = self.ratekeeper
-        while not self.stopped:
-            now_s = rk.deadline_s - self.origin_s
-            if duration_s is not None and now_s >= duration_s:
-                return
-            for msg in self.on_tick(now_s, rk.cycle):
-                try:
-                    self.bus.send(msg)
-                    self.frames_sent += 1
-                except can.CanError:
-                    self.send_errors += 1
-            rk.wait()
+        gc_was_enabled = gc.isenabled()
+        gc.collect()
+        gc.disable()
+        try:
+            while not self.stopped:
+                now_s = rk.deadline_s - self.origin_s
+                if duration_s is not None and now_s >= duration_s:
+                    return
+                for msg in self.on_tick(now_s, rk.cycle):
+                    try:
+                        self.bus.send(msg)
+                        self.frames_sent += 1
+                    except can.CanError:
+                        self.send_errors += 1
+                if rk.cycle % GC_EVERY_CYCLES == 0:
+                    gc.collect(1)
+                rk.wait()
+        finally:
+            if gc_was_enabled:
+                gc.enable()
+
+
+def set_realtime_priority(priority: int, pid: int = 0) -> str | None:
+    """Put a process on the SCHED_FIFO real-time class (Linux, root or CAP_SYS_NICE).
+
+    A bench PC runs its HIL nodes this way so that other load does not add
+    jitter.  Returns None on success, else a one-line reason (the run goes on
+    with normal scheduling).
+    """
+    if priority <= 0:
+        return None
+    if not hasattr(os, "sched_setscheduler"):
+        return "real-time scheduling is not available on this system"
+    try:
+        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(priority))
+    except PermissionError:
+        return "no permission for real-time scheduling (needs root or CAP_SYS_NICE)"
+    except OSError as exc:
+        return f"real-time scheduling refused ({exc.strerror})"
+    return None

@@ -13,6 +13,7 @@ Bound to 127.0.0.1 unless ``--host`` says otherwise.
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
 import sys
 
@@ -46,6 +47,9 @@ def make_server(host: str, port: int, interface: str = "virtual", channel: str =
 
 def run(args: argparse.Namespace) -> int:
     server = make_server(args.host, args.port, args.interface, args.bus_channel)
+    # everything alive now is permanent: later collections stay short (less jitter)
+    gc.collect()
+    gc.freeze()
     print(f"bus-server: serving {args.interface} bus {args.bus_channel!r} on "
           f"ws://{args.host}:{server.server_port}/  (Ctrl-C to stop)", flush=True)
     try:

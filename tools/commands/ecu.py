@@ -28,6 +28,8 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "--bench", action="store_true", help="bench mode: obey the TESTER_Bench frame"
     )
     parser.add_argument("--duration", type=positive_float, metavar="S", help="seconds to run")
+    parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                        help="run on the SCHED_FIFO real-time class at priority N (root)")
     parser.add_argument("--stats-json", metavar="FILE", help="write timing and frame counts at exit")
     parser.set_defaults(handler=run)
 
@@ -46,6 +48,11 @@ def run(args: argparse.Namespace) -> int:
         force_mode=MODE_CODES[args.mode],
         probability_raw=-1 if args.probability is None else round(args.probability * 1000),
     )
+    from tools.realtime import set_realtime_priority
+
+    problem = set_realtime_priority(args.rt_priority)
+    if problem:
+        print(f"ecu: warning: {problem}", file=sys.stderr)
     bus = open_bus(args)
     print(f"ecu: running on {args.interface} {args.channel}", flush=True)
     loop = NodeLoop(bus, 0.010, lambda now_s, cycle: _tick(node, loop, now_s), node.on_frame)

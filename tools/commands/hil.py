@@ -25,6 +25,7 @@ from tools.bus import add_bus_arguments
 from tools.errors import InputError
 from tools.outputs import OutputDir, write_json
 from tools.procs import Child, python_module, start, stop, wait_for_output
+from tools.realtime import set_realtime_priority
 from tools.scenario import (
     DEFAULT_CYCLE,
     add_driver_arguments,
@@ -49,6 +50,11 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--calibration", metavar="YAML", help="TCU calibration")
     parser.add_argument("--mode", choices=("auto", "sporty", "economy"), default="auto")
     parser.add_argument("--probability", type=probability, metavar="P")
+    parser.add_argument(
+        "--rt-priority", type=int, default=10, metavar="N",
+        help="SCHED_FIFO priority for every child process (default 10; 0 = normal "
+        "scheduling). Needs root or CAP_SYS_NICE; without it a warning and normal scheduling.",
+    )
     add_bus_arguments(parser)
     parser.set_defaults(handler=run)
 
@@ -96,6 +102,17 @@ def run(args: argparse.Namespace) -> int:
         scenario += ["--vehicle", args.vehicle]
 
     children: list[Child] = []
+    warned: list[str] = []
+
+    def launch(name: str, argv: list[str], capture_stdout: bool = True) -> Child:
+        child = start(name, argv, work, capture_stdout=capture_stdout)
+        children.append(child)
+        problem_rt = set_realtime_priority(args.rt_priority, child.pid)
+        if problem_rt and not warned:
+            warned.append(problem_rt)
+            print(f"hil: warning: {problem_rt}", file=sys.stderr)
+        return child
+
     problem: str | None = None
     interrupted = False
     interface: str | None = None
@@ -108,21 +125,16 @@ def run(args: argparse.Namespace) -> int:
             elif socketcan_available():
                 interface, channel = "socketcan", "vcan0"
             else:
-                server = start("bus-server", _cli("bus-server", "--port", "0"), work,
-                               capture_stdout=True)
-                children.append(server)
+                server = launch("bus-server", _cli("bus-server", "--port", "0"))
                 line = wait_for_output(server, "serving", START_TIMEOUT_S)
                 channel = line.split(" on ", 1)[1].split()[0]
                 interface = "remote"
             bus = ["--interface", interface, "--channel", channel]
-            recorder = start(
+            recorder = launch(
                 "recorder",
                 python_module("can.logger", "-i", interface, "-c", channel,
                               "-f", str(out.path("bus.log"))),
-                work,
-                capture_stdout=True,
             )
-            children.append(recorder)
             wait_for_output(recorder, "Connected", START_TIMEOUT_S)
             tcu_args = ["ecu", *bus, "--stats-json", str(out.path("tcu_stats.json")),
                         "--mode", args.mode]
@@ -130,17 +142,13 @@ def run(args: argparse.Namespace) -> int:
                 tcu_args += ["--probability", str(args.probability)]
             if args.calibration:
                 tcu_args += ["--calibration", args.calibration]
-            tcu = start("tcu", _cli(*tcu_args), work, capture_stdout=True)
-            children.append(tcu)
+            tcu = launch("tcu", _cli(*tcu_args))
             wait_for_output(tcu, "running", START_TIMEOUT_S)
-            plant = start(
+            plant = launch(
                 "plant",
                 _cli("plant", *bus, *scenario, "--duration", str(duration_s + 30.0),
                      "--stats-json", str(out.path("plant_stats.json"))),
-                work,
-                capture_stdout=True,
             )
-            children.append(plant)
             wait_for_output(plant, "running", START_TIMEOUT_S)
             print(f"hil: running {duration_s:.0f} s on {interface} {channel}", file=sys.stderr)
             end = time.monotonic() + duration_s

@@ -33,6 +33,8 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--transmission", choices=("cvt", "at"), default="cvt")
     parser.add_argument("--no-tcu", action="store_true", help="ignore TCU_Command frames")
     parser.add_argument("--duration", type=positive_float, metavar="S", help="seconds to run")
+    parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                        help="run on the SCHED_FIFO real-time class at priority N (root)")
     parser.add_argument("--stats-json", metavar="FILE", help="write timing and frame counts at exit")
     parser.set_defaults(handler=run)
 
@@ -62,6 +64,11 @@ def run(args: argparse.Namespace) -> int:
             plant.step(dt_s)
         return frames
 
+    from tools.realtime import set_realtime_priority
+
+    problem = set_realtime_priority(args.rt_priority)
+    if problem:
+        print(f"plant: warning: {problem}", file=sys.stderr)
     bus = open_bus(args)
     print(f"plant: running on {args.interface} {args.channel}", flush=True)
     loop = NodeLoop(bus, 0.010, on_tick, node.on_frame)

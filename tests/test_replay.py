@@ -1,0 +1,168 @@
+"""``cvtbench replay``: bit-exact on sim logs, detects behaviour changes, robust input."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ecu.calibration import default_calibration_path
+from tools.cli import main
+
+SIM_ARGS = ("--duration", "20")
+
+
+def _replay(log: Path, out: Path, *extra: str) -> tuple[int, dict]:  # type: ignore[type-arg]
+    code = main(["replay", str(log), "--out", str(out), "--no-plots", *extra])
+    path = out / "replay.json"
+    return code, json.loads(path.read_text()) if path.exists() else {}
+
+
+def _copy_log(sim_dir: Path, tmp_path: Path, summary: dict | None = None) -> Path:  # type: ignore[type-arg]
+    """The log alone (no summary.json beside it unless given)."""
+    folder = tmp_path / "rec"
+    folder.mkdir()
+    shutil.copy(sim_dir / "bus.log", folder / "bus.log")
+    if summary is not None:
+        (folder / "summary.json").write_text(json.dumps(summary))
+    return folder / "bus.log"
+
+
+def test_replay_of_a_sim_log_is_bit_exact(sim_run, tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    sim_dir, _ = sim_run(*SIM_ARGS)
+    code, record = _replay(sim_dir / "bus.log", tmp_path / "r")
+    assert code == 0, capsys.readouterr().out
+    assert record["agrees"] is True
+    assert record["ticks"] == 2001
+    for name, entry in record["signals"].items():
+        assert entry["max_abs_diff"] == 0 and entry["mismatches"] == 0, name
+        assert entry["compared"] == 2001
+    assert "all 8 signals agree" in capsys.readouterr().out
+
+
+def test_a_changed_pi_gain_is_detected_with_where_and_by_how_much(
+    sim_run, tmp_path: Path, capsys  # type: ignore[no-untyped-def]
+) -> None:
+    sim_dir, _ = sim_run(*SIM_ARGS)
+    cal = yaml.safe_load(default_calibration_path().read_text())
+    cal["pi"]["kp_q8"] = cal["pi"]["kp_q8"] * 2 + 16
+    cal_path = tmp_path / "cal.yaml"
+    cal_path.write_text(yaml.safe_dump(cal))
+    code, record = _replay(sim_dir / "bus.log", tmp_path / "r", "--calibration", str(cal_path))
+    out = capsys.readouterr().out
+    assert code == 1
+    ratio = record["signals"]["RatioCommand"]
+    assert ratio["mismatches"] > 0 and ratio["max_abs_diff"] > 0
+    assert ratio["first_mismatch_s"] is not None and 0 < ratio["first_mismatch_s"] <= 20
+    # the targets do not depend on the PI gain: they still agree
+    assert record["signals"]["TargetEngineSpeed"]["mismatches"] == 0
+    assert "RatioCommand" in out.split("replay:")[-1]
+    table_line = next(line for line in out.splitlines() if line.startswith("RatioCommand"))
+    assert f"{ratio['first_mismatch_s']:.3f}" in table_line
+
+
+def test_mismatch_png_is_drawn_with_matplotlib(sim_run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    pytest.importorskip("matplotlib")
+    sim_dir, _ = sim_run(*SIM_ARGS)
+    cal = yaml.safe_load(default_calibration_path().read_text())
+    cal["pi"]["ki_q16_per_step"] = 0
+    (tmp_path / "cal.yaml").write_text(yaml.safe_dump(cal))
+    code = main(["replay", str(sim_dir / "bus.log"), "--out", str(tmp_path / "r"),
+                 "--calibration", str(tmp_path / "cal.yaml")])
+    assert code == 1
+    assert (tmp_path / "r" / "replay_mismatch.png").stat().st_size > 10_000
+
+
+def test_tolerance_flag_accepts_a_bounded_difference(sim_run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    sim_dir, _ = sim_run(*SIM_ARGS)
+    cal = yaml.safe_load(default_calibration_path().read_text())
+    cal["pi"]["kp_q8"] += 8
+    (tmp_path / "cal.yaml").write_text(yaml.safe_dump(cal))
+    code, record = _replay(sim_dir / "bus.log", tmp_path / "r1", "--calibration",
+                           str(tmp_path / "cal.yaml"))
+    assert code == 1
+    worst = record["signals"]["RatioCommand"]["max_abs_diff"]
+    code, _ = _replay(sim_dir / "bus.log", tmp_path / "r2", "--calibration",
+                      str(tmp_path / "cal.yaml"), "--tolerance", f"RatioCommand={worst + 0.0005}")
+    assert code == 0
+
+
+def test_forced_mode_comes_from_summary_json_beside_the_log(
+    sim_run, tmp_path: Path, capsys  # type: ignore[no-untyped-def]
+) -> None:
+    sim_dir, _ = sim_run(*SIM_ARGS, "--mode", "economy", "--probability", "0.3")
+    bare = _copy_log(sim_dir, tmp_path)
+    code, _ = _replay(bare, tmp_path / "r0")
+    assert code == 1  # replayed in auto with a free p: differs
+    code, _ = _replay(bare, tmp_path / "r1", "--mode", "economy", "--probability", "0.3")
+    assert code == 0
+    shutil.rmtree(bare.parent)
+    log = _copy_log(sim_dir, tmp_path, {"force_mode": 1, "probability_raw": 300})
+    capsys.readouterr()
+    code, record = _replay(log, tmp_path / "r2")
+    assert code == 0 and record["force_mode"] == 1 and record["probability_raw"] == 300
+    assert "summary.json" in capsys.readouterr().out.splitlines()[0]
+
+
+def test_a_log_with_an_unknown_id_and_a_corrupted_line_is_handled_as_stated(
+    sim_run, tmp_path: Path, capsys  # type: ignore[no-untyped-def]
+) -> None:
+    sim_dir, _ = sim_run(*SIM_ARGS)
+    lines = (sim_dir / "bus.log").read_text().splitlines(keepends=True)
+    status_line = next(i for i, line in enumerate(lines) if " 3A1#" in line and i > 500)
+    lines[status_line] = lines[status_line][:20] + "#ZZ\n"  # corrupt a TCU_RxErrors line
+    lines.insert(300, "(2.995000) vcan0 7FF#DEADBEEF R\n")  # an ID unknown to the DBC
+    log = tmp_path / "edited.log"
+    log.write_text("".join(lines))
+    code, _ = _replay(log, tmp_path / "r0")
+    err = capsys.readouterr().err
+    assert code == 2 and f"line {status_line + 2}" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r0").exists() or not any((tmp_path / "r0").iterdir())
+    code, record = _replay(log, tmp_path / "r1", "--skip-bad-lines")
+    assert code == 0
+    assert record["unknown_id_frames"] == 1 and record["bad_lines_skipped"] == 1
+    assert record["first_bad_line"] == status_line + 2
+
+
+def test_a_truncated_last_line_is_tolerated_with_a_warning(
+    sim_run, tmp_path: Path, capsys  # type: ignore[no-untyped-def]
+) -> None:
+    sim_dir, _ = sim_run(*SIM_ARGS)
+    text = (sim_dir / "bus.log").read_text()
+    log = tmp_path / "cut.log"
+    log.write_text(text[:-9])
+    code, _ = _replay(log, tmp_path / "r")
+    assert code == 0
+    assert "cut short" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("content", "expected"),
+    [(None, "no such file"), (b"", "no CAN frames"), (b"garbage\x00\x01\n", "line 1")],
+    ids=["missing", "empty", "garbage"],
+)
+def test_bad_input_is_one_line_exit_2_and_no_outputs(
+    tmp_path: Path, capsys, content, expected  # type: ignore[no-untyped-def]
+) -> None:
+    log = tmp_path / "in.log"
+    if content is not None:
+        log.write_bytes(content)
+    assert main(["replay", str(log), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and expected in err[0]
+    assert not (tmp_path / "r").exists() or not any((tmp_path / "r").iterdir())
+
+
+def test_a_log_without_tcu_frames_is_a_user_error(sim_run, tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    sim_dir, _ = sim_run("--duration", "20", "--no-tcu")
+    assert main(["replay", str(sim_dir / "bus.log"), "--out", str(tmp_path / "r")]) == 2
+    assert "no TCU_Command" in capsys.readouterr().err
+
+
+def test_bad_tolerance_flag_is_a_user_error(sim_run, tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    sim_dir, _ = sim_run(*SIM_ARGS)
+    assert main(["replay", str(sim_dir / "bus.log"), "--tolerance", "Nope=1"]) == 2
+    assert "SIGNAL=VALUE" in capsys.readouterr().err
