@@ -22,7 +22,6 @@ only slower.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -43,8 +42,11 @@ else:
  S_TIME_IN_GEAR, S_LU_CMD, S_LU_CAP, S_LOCKED, S_LU_ON, S_LU_OFF,
  S_TIME, S_SPEED_KMH, S_ENGINE_RPM, S_TURBINE_RPM, S_OUTPUT_RPM, S_RATIO, S_GEAR_OUT,
  S_ENGINE_TORQUE, S_TRANS_TORQUE, S_FUEL_RATE, S_WHEEL_FORCE, S_ACCEL,
- S_DISTANCE, S_FUEL_G, S_WHEEL_ENERGY) = range(30)
-N_STATE = 30
+ S_DISTANCE, S_FUEL_G, S_WHEEL_ENERGY,
+ # inputs, held over one call
+ S_IN_PEDAL, S_IN_BRAKE, S_IN_RATIO_COMMAND, S_IN_HAS_COMMAND, S_IN_NEUTRAL,
+ S_IN_GRADE_FORCE, S_IN_ROLLING_FORCE, S_IN_DT, S_IN_STEPS) = range(39)
+N_STATE = 39
 
 # -- parameter vector layout ----------------------------------------------------
 (P_IS_CVT, P_R_W, P_N_F, P_ETA_FD, P_J_OUT, P_J_ROT_OUT, P_AERO, P_BRAKE_PER_PCT, P_I_E,
@@ -53,8 +55,8 @@ N_STATE = 30
  P_TORQUE_PHASE, P_INERTIA_PHASE, P_LU_MIN_GEAR, P_CVT_LU_ON, P_CVT_LU_OFF,
  P_E_IDLE, P_E_GOV, P_E_DROOP, P_E_K, P_E_INV_K, P_E_GAMMA, P_E_X_SCALE,
  P_E_INV_IDLE_BAND, P_E_INV_DROOP, P_E_INV_STEP, P_E_X0, P_TC_INV_STEP, P_TC_OVERRUN,
- P_SHIFT_TIMEOUT, P_MIN_W_E) = range(45)
-N_PARAMS = 45
+ P_SHIFT_TIMEOUT, P_MIN_W_E, P_N_ENGINE, P_N_CONVERTER, P_N_SHIFT) = range(48)
+N_PARAMS = 48
 
 #: rows of the engine table array: values and slopes of each UniformTable
 E_WOT, E_DRAG, E_FRICTION, E_FUEL, E_FULL = 0, 2, 4, 6, 8
@@ -64,18 +66,13 @@ TC_CAP, TC_TR = 0, 2
 SH_PEDAL, SH_UP12, SH_UP23, SH_DN21, SH_DN32, SH_LU_ON, SH_LU_OFF = range(7)
 
 
-@dataclass(frozen=True)
-class KernelData:
-    """Parameters and tables of one plant, as the kernel takes them."""
+def kernel_data(plant: Plant) -> np.ndarray:
+    """A plant's (derived) parameters and tables in one float64 vector, exactly.
 
-    params: np.ndarray
-    engine_tables: np.ndarray
-    converter_tables: np.ndarray
-    shift_tables: np.ndarray
-
-
-def kernel_data(plant: Plant) -> KernelData:
-    """Flatten a plant's (derived) parameters and tables into arrays, exactly."""
+    Layout: the ``P_*`` parameters, then the engine tables (``E_*`` rows),
+    the converter tables (``TC_*`` rows) and the shift tables (``SH_*`` rows),
+    each row-major with its row length in ``P_N_*``.
+    """
     from plant_emulator.plant import MIN_ENGINE_SPEED_RAD_S, SHIFT_TIMEOUT_FACTOR
 
     p = np.zeros(N_PARAMS)
@@ -132,7 +129,11 @@ def kernel_data(plant: Plant) -> KernelData:
     shift_tables = np.array([at.shift_pedal_pct, at.upshift_12_kmh, at.upshift_23_kmh,
                              at.downshift_21_kmh, at.downshift_32_kmh, at.lockup_on_kmh,
                              at.lockup_off_kmh], dtype=float)
-    return KernelData(p, engine_tables, converter_tables, shift_tables)
+    p[P_N_ENGINE] = engine_tables.shape[1]
+    p[P_N_CONVERTER] = converter_tables.shape[1]
+    p[P_N_SHIFT] = shift_tables.shape[1]
+    return np.concatenate((p, engine_tables.ravel(), converter_tables.ravel(),
+                           shift_tables.ravel()))
 
 
 def _jit(fn: Any) -> Any:
@@ -176,16 +177,15 @@ def _uniform(q: float, x0: float, inv_step: float, values: np.ndarray, slopes: n
 
 
 @_jit
-def _engine(speed_rpm: float, pedal_pct: float, p: np.ndarray, et: np.ndarray) -> tuple[float, float]:
-    """:meth:`plant_emulator.engine.Engine.torque_and_fuel`."""
+def _engine(speed_rpm: float, pr: float, pr_gamma: float, p: np.ndarray,
+            et: np.ndarray) -> tuple[float, float]:
+    """:meth:`plant_emulator.engine.Engine.torque_and_fuel`; ``pr`` = clamped pedal
+    / 100 and ``pr_gamma`` = ``pr ** gamma`` (constant while the pedal is held)."""
     x0 = p[P_E_X0]
     inv = p[P_E_INV_STEP]
     n = speed_rpm if speed_rpm > 100.0 else 100.0  # max(speed, MIN_MAP_SPEED_RPM)
-    pc = pedal_pct if pedal_pct > 0.0 else 0.0
-    pc = pc if pc < 100.0 else 100.0
-    pr = pc * 0.01
     if pr > 0.0:
-        x = pr ** p[P_E_GAMMA] * p[P_E_X_SCALE] / n
+        x = pr_gamma * p[P_E_X_SCALE] / n
         load = x / (1.0 + x ** p[P_E_K]) ** p[P_E_INV_K] \
             / _uniform(n, x0, inv, et[E_FULL], et[E_FULL + 1])
     else:
@@ -232,13 +232,12 @@ def _converter(pump: float, turbine: float, p: np.ndarray, tt: np.ndarray) -> tu
 
 
 @_jit
-def _cvt_map_ratio(pedal: float, speed_kmh: float, p: np.ndarray, sh: np.ndarray) -> float:
-    """:meth:`plant_emulator.shift_maps.CvtShiftMap.ratio`."""
+def _cvt_map_ratio(v_a: float, v_b: float, speed_kmh: float, p: np.ndarray) -> float:
+    """:meth:`plant_emulator.shift_maps.CvtShiftMap.ratio`; ``v_a``, ``v_b``: the
+    1-2 and 2-3 upshift speeds at the (held) pedal."""
     r1 = p[P_R1]
     r2 = p[P_R2]
     r3 = p[P_R3]
-    v_a = _interp(pedal, sh[SH_PEDAL], sh[SH_UP12])
-    v_b = _interp(pedal, sh[SH_PEDAL], sh[SH_UP23])
     in_a = v_a * r1
     in_b = v_b * r2
     v_c = in_b / r3
@@ -279,11 +278,38 @@ def _gear_eta(g: int, p: np.ndarray) -> float:
 
 
 @_jit
-def advance(s: np.ndarray, p: np.ndarray, et: np.ndarray, tt: np.ndarray, sh: np.ndarray,
-            pedal_in: float, brake_in: float, ratio_command: float, has_command: bool,
-            neutral: bool, grade_force: float, rolling_force: float, dt: float,
-            n_steps: int) -> None:
-    """Advance state ``s`` by ``n_steps`` steps of ``dt`` (see :meth:`Plant.step`)."""
+def _tables(k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Views of the parameter vector and the tables in ``k`` (see :func:`kernel_data`)."""
+    p = k[:N_PARAMS]
+    n_e = int(p[P_N_ENGINE])
+    n_tc = int(p[P_N_CONVERTER])
+    n_sh = int(p[P_N_SHIFT])
+    a = N_PARAMS
+    et = k[a:a + 10 * n_e].reshape((10, n_e))
+    a += 10 * n_e
+    tt = k[a:a + 4 * n_tc].reshape((4, n_tc))
+    a += 4 * n_tc
+    sh = k[a:a + 7 * n_sh].reshape((7, n_sh))
+    return p, et, tt, sh
+
+
+@_jit
+def advance(s: np.ndarray, k: np.ndarray) -> None:
+    """Advance state ``s`` by ``s[S_IN_STEPS]`` steps with the inputs held in ``s``.
+
+    ``k`` from :func:`kernel_data`.  The arithmetic is :meth:`Plant.step`'s.
+    """
+    p, et, tt, sh = _tables(k)
+    _advance(s, p, et, tt, sh, s[S_IN_PEDAL], s[S_IN_BRAKE], s[S_IN_RATIO_COMMAND],
+             s[S_IN_HAS_COMMAND] != 0.0, s[S_IN_NEUTRAL] != 0.0, s[S_IN_GRADE_FORCE],
+             s[S_IN_ROLLING_FORCE], s[S_IN_DT], int(s[S_IN_STEPS]))
+
+
+@_jit
+def _advance(s: np.ndarray, p: np.ndarray, et: np.ndarray, tt: np.ndarray, sh: np.ndarray,
+             pedal_in: float, brake_in: float, ratio_command: float, has_command: bool,
+             neutral: bool, grade_force: float, rolling_force: float, dt: float,
+             n_steps: int) -> None:
     is_cvt = p[P_IS_CVT] != 0.0
     pedal = 0.0 if pedal_in < 0.0 else (100.0 if pedal_in > 100.0 else pedal_in)
     brake = 0.0 if brake_in < 0.0 else (100.0 if brake_in > 100.0 else brake_in)
@@ -309,6 +335,8 @@ def advance(s: np.ndarray, p: np.ndarray, et: np.ndarray, tt: np.ndarray, sh: np
         lu_on_kmh = _interp(pedal, sh[SH_PEDAL], sh[SH_LU_ON])
         lu_off_kmh = _interp(pedal, sh[SH_PEDAL], sh[SH_LU_OFF])
     f_friction = rolling_force + brake * p[P_BRAKE_PER_PCT]
+    pr = pedal * 0.01  # Engine.load: min(max(pedal, 0), 100) * 0.01 of a clamped pedal
+    pr_gamma = pr ** p[P_E_GAMMA] if pr > 0.0 else 0.0
 
     v = s[S_V]
     w_e = s[S_W_E]
@@ -352,7 +380,7 @@ def advance(s: np.ndarray, p: np.ndarray, et: np.ndarray, tt: np.ndarray, sh: np
             if has_command:
                 target = ratio_command
             else:
-                target = _cvt_map_ratio(pedal, v_kmh, p, sh)
+                target = _cvt_map_ratio(up12, up23, v_kmh, p)
             r_min = p[P_CVT_RMIN]
             r_max = p[P_CVT_RMAX]
             target = r_min if target < r_min else (r_max if target > r_max else target)
@@ -444,7 +472,7 @@ def advance(s: np.ndarray, p: np.ndarray, et: np.ndarray, tt: np.ndarray, sh: np
             locked = False
 
         # -- engine ---------------------------------------------------------
-        torque_e, fuel = _engine(w_e * rpm, pedal, p, et)
+        torque_e, fuel = _engine(w_e * rpm, pr, pr_gamma, p, et)
         torque_src = torque_e - p[P_PUMP_LOSS]
         eta_total = eta * eta_fd
 

@@ -39,6 +39,9 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from plant_emulator import kernel
 from plant_emulator.engine import Engine
 from plant_emulator.params import VehicleParams
 from plant_emulator.shift_maps import AtShiftLines, CvtShiftMap
@@ -98,6 +101,8 @@ class Plant:
         self._grade_cache = (math.nan, 0.0, 0.0)  # grade_pct, weight sin, rolling weight cos
         self._ratios = (0.0,) + params.at.gear_ratios
         self._gear_eta = (1.0,) + params.at.gear_efficiency
+        self._kernel: np.ndarray | None = None
+        self._kernel_state = np.zeros(kernel.N_STATE)
         self.reset()
 
     # ------------------------------------------------------------------
@@ -217,6 +222,57 @@ class Plant:
             self._locked = False
 
     # ------------------------------------------------------------------
+    def advance(self, n_steps: int, dt_s: float | None = None) -> None:
+        """``n_steps`` calls of :meth:`step` with the inputs held, in compiled code.
+
+        Same results as the loop ``for _ in range(n_steps): plant.step(dt_s)``
+        (bit for bit, see ``tests/test_plant_kernel.py``); falls back to that
+        loop where numba is missing.
+        """
+        dt = self.dt_s if dt_s is None else dt_s
+        if not kernel.AVAILABLE:
+            for _ in range(n_steps):
+                self.step(dt)
+            return
+        data = self._kernel
+        if data is None:
+            data = self._kernel = kernel.kernel_data(self)
+        grade_pct, grade_force, rolling_force = self._grade_cache
+        if grade_pct != self.grade_pct:
+            grade = math.atan(self.grade_pct * 0.01)
+            grade_force = self._weight * math.sin(grade)
+            rolling_force = self._rolling * self._weight * math.cos(grade)
+            self._grade_cache = (self.grade_pct, grade_force, rolling_force)
+        s = self._kernel_state
+        command = self.ratio_command
+        s[:] = (self._v, self._w_e, self._w_in, self._r, self._gear, self._shift,
+                self._shift_to, self._shift_t, self._shift_rate, self._time_in_gear,
+                self._lu_cmd, self._lu_cap, self._locked, self._lu_on_kmh, self._lu_off_kmh,
+                self.time_s, self.vehicle_speed_kmh, self.engine_speed_rpm,
+                self.turbine_speed_rpm, self.output_speed_rpm, self.ratio, self.gear,
+                self.engine_torque_nm, self.trans_output_torque_nm, self.fuel_rate_gps,
+                self.wheel_force_n, self.accel_mps2, self.distance_m, self.fuel_g,
+                self.wheel_energy_pos_j,
+                # inputs (kernel.S_IN_*)
+                self.pedal_pct, self.brake_pct, 0.0 if command is None else command,
+                command is not None, self.neutral, grade_force, rolling_force, dt, n_steps)
+        kernel.advance(s, data)
+        (self._v, self._w_e, self._w_in, self._r, gear, shift, shift_to, self._shift_t,
+         self._shift_rate, self._time_in_gear, lu_cmd, self._lu_cap, locked,
+         self._lu_on_kmh, self._lu_off_kmh, self.time_s, self.vehicle_speed_kmh,
+         self.engine_speed_rpm, self.turbine_speed_rpm, self.output_speed_rpm, self.ratio,
+         gear_out, self.engine_torque_nm, self.trans_output_torque_nm, self.fuel_rate_gps,
+         self.wheel_force_n, self.accel_mps2, self.distance_m, self.fuel_g,
+         self.wheel_energy_pos_j) = s[:kernel.S_IN_PEDAL].tolist()
+        self._gear = int(gear)
+        self._shift = int(shift)
+        self._shift_to = int(shift_to)
+        self.gear = int(gear_out)
+        self._lu_cmd = lu_cmd != 0.0
+        self._locked = locked != 0.0
+        if n_steps > 0:
+            self.lockup_engaged = self._locked
+
     def step(self, dt_s: float | None = None) -> None:
         """Advance the model by one fixed step (default ``dt_s`` of the plant)."""
         dt = self.dt_s if dt_s is None else dt_s
