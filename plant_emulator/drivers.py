@@ -89,6 +89,9 @@ class CycleFollower:
         e = params.engine
         self._lookahead = d.lookahead_s
         self._period = d.update_period_s
+        #: the command changes only at multiples of this (from t = 0): callers may
+        #: ask at those times only
+        self.update_period_s = d.update_period_s
         self._kp = d.kp_n_per_kmh * KMH_PER_MPS     # N per m/s
         self._ki = d.ki_n_per_kmh_s * KMH_PER_MPS
         self._hold_brake = d.standstill_brake_pct

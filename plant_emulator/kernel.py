@@ -29,6 +29,7 @@ import numpy as np
 if TYPE_CHECKING:
     from plant_emulator.plant import Plant
 
+njit: Any
 try:
     from numba import njit
 except ImportError:  # pragma: no cover - numba is a dependency; keep the reference usable

@@ -81,8 +81,13 @@ def simulate(
     dt_s: float | None = None,
     sample_dt_s: float = 0.01,
     progress: Callable[[float], None] | None = None,
+    kernel: bool = True,
 ) -> Trace:
-    """Run ``driver`` against a fresh plant for ``duration_s`` (default: the driver's)."""
+    """Run ``driver`` against a fresh plant for ``duration_s`` (default: the driver's).
+
+    ``kernel``: advance the plant in compiled code between driver updates and
+    samples (bit-identical to stepping :meth:`Plant.step`, which ``False`` does).
+    """
     plant = Plant(params, transmission, dt_s)
     dt = plant.dt_s
     if hasattr(driver, "reset"):
@@ -94,9 +99,15 @@ def simulate(
     names = ("time_s", "pedal_pct", "brake_pct") + PLANT_OUTPUTS + ("lockup_engaged",)
     rows: list[tuple[float, ...]] = []
     progress_every = max(1, n_steps // 100)
-    step = plant.step
     command = driver.command
-    for k in range(n_steps + 1):
+    # the driver is asked every ``drive_every`` steps and held in between: with
+    # the kernel the plant advances from one event (driver update, sample) to
+    # the next in one call: the same steps, the same results (see Plant.advance)
+    step = plant.step
+    advance = plant.advance
+    k = 0
+    next_progress = 0
+    while True:
         if k % drive_every == 0:
             plant.pedal_pct, plant.brake_pct = command(plant.time_s, plant.vehicle_speed_kmh)
         if k % sample_every == 0:
@@ -105,9 +116,17 @@ def simulate(
                         + (float(plant.lockup_engaged),))
         if k == n_steps:
             break
-        step()
-        if progress is not None and k % progress_every == 0:
+        if kernel:
+            nxt = min(n_steps, (k // drive_every + 1) * drive_every,
+                      (k // sample_every + 1) * sample_every)
+            advance(nxt - k)
+            k = nxt
+        else:
+            step()
+            k += 1
+        if progress is not None and k >= next_progress:
             progress(k / n_steps)
+            next_progress = k + progress_every
     if progress is not None:
         progress(1.0)
     data = np.asarray(rows, dtype=float)

@@ -40,6 +40,8 @@ class Ratekeeper:
         self.overruns = 0
         self.deadline_misses = 0
         self.max_lateness_s = 0.0
+        #: (cycle, seconds late) of the first overruns, for diagnosis
+        self.late_cycles: list[tuple[int, float]] = []
 
     @property
     def deadline_s(self) -> float:
@@ -53,6 +55,8 @@ class Ratekeeper:
         now = self.clock()
         if now > next_deadline:
             self.overruns += 1
+            if len(self.late_cycles) < 50:
+                self.late_cycles.append((self.cycle, now - next_deadline))
             late_cycles = int((now - next_deadline) // self.period_s)
             if late_cycles:
                 self.deadline_misses += late_cycles
@@ -116,6 +120,9 @@ class NodeLoop:
         gc_was_enabled = gc.isenabled()
         gc.collect()
         gc.disable()
+        # the schedule starts now, after the set-up above
+        self.origin_s = self.clock()
+        rk.start_s = self.origin_s
         try:
             while not self.stopped:
                 now_s = rk.deadline_s - self.origin_s

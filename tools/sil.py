@@ -12,15 +12,35 @@ Order within a 10 ms tick ``t``: plant frames (time ``t``) -> optional fault
 injector -> bus -> TCU receives, steps, sends (time ``t``) -> recorder ->
 the plant takes the TCU's frames up and applies them from its next 1 ms step
 on.  (Frames only appear at ticks, so the plant's bus is drained there.)
+
+Speed (see docs/BENCHMARKS.md, "SIL real-time factor"):
+
+* Between ticks the plant advances its 10 steps in one compiled call
+  (:meth:`Plant.advance`, bit-identical to ten :meth:`Plant.step` calls)
+  when the driver only changes its command at ticks (``update_period_s`` a
+  multiple of 10 ms, as the cycle follower); other drivers are asked every
+  step, as before.  ``SilConfig.plant_kernel=False`` steps the pure-Python
+  reference instead.
+* Frames go on the bus as :class:`SilFrame`: a ``can.Message`` whose
+  ``__deepcopy__`` (the virtual bus deep-copies every frame for every
+  receiver) builds the same independent copy without the generic
+  ``copy.deepcopy`` machinery.
+* Every send reaches every other node's queue synchronously, so each node
+  knows how many frames wait for it and calls ``recv(0)`` exactly that often:
+  no empty polls.
+* The recorder writes the candump -L lines itself, byte for byte what
+  ``can.CanutilsLogWriter`` writes (a test compares them), buffered per tick;
+  any frame kind it does not format itself goes through the writer.
 """
 
 from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
+from copy import deepcopy
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import can
 import numpy as np
@@ -69,9 +89,91 @@ _run_ids = itertools.count()
 
 
 class Driver(Protocol):
+    """``command`` is asked every plant step, or only at ticks when the driver has
+    ``update_period_s`` (a multiple of 10 ms): it then changes its output only
+    at those times."""
+
     duration_s: float
 
     def command(self, time_s: float, vehicle_speed_kmh: float) -> tuple[float, float]: ...
+
+
+class SilFrame(can.Message):
+    """A ``can.Message`` with a cheaper deep copy (same fields, fresh data buffer)."""
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo: dict[int, Any] | None) -> SilFrame:
+        new = SilFrame.__new__(SilFrame)
+        new.timestamp = self.timestamp
+        new.arbitration_id = self.arbitration_id
+        new.is_extended_id = self.is_extended_id
+        new.is_remote_frame = self.is_remote_frame
+        new.is_error_frame = self.is_error_frame
+        channel = self.channel
+        new.channel = channel if channel is None or isinstance(channel, str | int) \
+            else deepcopy(channel, memo)
+        new.dlc = self.dlc
+        new.data = bytearray(self.data)
+        new.is_fd = self.is_fd
+        new.is_rx = self.is_rx
+        new.bitrate_switch = self.bitrate_switch
+        new.error_state_indicator = self.error_state_indicator
+        return new
+
+
+def as_sil_frame(msg: can.Message) -> can.Message:
+    """``msg`` as a :class:`SilFrame` (same object, same slots; plain Messages only)."""
+    if type(msg) is can.Message:
+        msg.__class__ = SilFrame
+    return msg
+
+
+class CandumpRecorder:
+    """Writes received frames as candump -L lines, exactly as ``CanutilsLogWriter``.
+
+    Standard-ID data frames (the SIL's traffic) are formatted here; anything
+    else (extended, remote, error, FD, frames not marked received) and any
+    timestamp the writer would replace go through the writer itself.
+    """
+
+    def __init__(self, path: Path, channel: str = LOG_CHANNEL) -> None:
+        self.writer = can.CanutilsLogWriter(str(path), channel=channel)
+        self.file = self.writer.file
+        self.channel = channel
+        self.frames = 0
+        self._lines: list[str] = []
+        self._first_ts: float | None = None
+        self._prefix_ts = -1.0
+        self._prefix = ""
+        self._ids = {i: f" {i:03X}#" for i in range(0x800)}
+
+    def write(self, msg: can.Message) -> None:
+        self.frames += 1
+        ts = msg.timestamp
+        if self._first_ts is None:
+            self._first_ts = ts or 0.0
+            self.writer.last_timestamp = self._first_ts  # what the writer would keep
+        if (msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd
+                or not msg.is_rx or ts is None or ts < self._first_ts or msg.channel is None):
+            self.flush()
+            msg.channel = self.channel
+            self.writer.on_message_received(msg)
+            return
+        if ts != self._prefix_ts:
+            self._prefix_ts = ts
+            self._prefix = f"({ts:f}) {self.channel}"
+        self._lines.append(f"{self._prefix}{self._ids[msg.arbitration_id]}"
+                           f"{msg.data.hex().upper()} R\n")
+
+    def flush(self) -> None:
+        if self._lines:
+            self.file.write("".join(self._lines))
+            self._lines.clear()
+
+    def stop(self) -> None:
+        self.flush()
+        self.writer.stop()
 
 
 class FrameFilter(Protocol):
@@ -89,6 +191,10 @@ class SilConfig:
     duration_s: float | None = None
     dt_s: float | None = None
     bench_mode: bool = False
+    #: advance the plant in compiled code between ticks (False: the Python reference)
+    plant_kernel: bool = True
+    #: keep the sampled signals (``SilResult.columns``); False for long soaks
+    record_signals: bool = True
 
 
 @dataclass
@@ -101,6 +207,18 @@ class SilResult:
     extra: dict[str, float] = field(default_factory=dict)
 
 
+def _held_over_ticks(driver: object) -> bool:
+    """True when ``driver`` changes its command only at multiples of 10 ms."""
+    period = getattr(driver, "update_period_s", None)
+    if not isinstance(period, float | int) or period <= 0:
+        return False
+    ticks = period * 1e6 / TICK_US
+    return round(ticks) >= 1 and abs(ticks - round(ticks)) < 1e-9
+
+
+Monitor = Callable[[float, Plant, "EcuNode | None"], None]
+
+
 def run_sil(
     params: VehicleParams,
     driver: Driver,
@@ -110,8 +228,13 @@ def run_sil(
     progress: Callable[[float], None] | None = None,
     frame_filter: FrameFilter | None = None,
     codec: Codec | None = None,
+    monitor: Monitor | None = None,
 ) -> SilResult:
-    """Run the closed loop in simulated time; write ``log_path`` (candump -L) if given."""
+    """Run the closed loop in simulated time; write ``log_path`` (candump -L) if given.
+
+    ``monitor(now_s, plant, tcu)`` is called at every tick after the plant took
+    the TCU's frames up (soak checks).
+    """
     codec = codec or default_codec()
     use_tcu = config.use_tcu and config.transmission == "cvt"
     if use_tcu and calibration is None:
@@ -120,6 +243,7 @@ def run_sil(
     dt_us = round(dt_s * 1e6)
     if dt_us <= 0 or TICK_US % dt_us:
         raise ValueError(f"plant step {dt_s} s must divide 10 ms")
+    steps_per_tick = TICK_US // dt_us
     duration_s = config.duration_s if config.duration_s is not None else driver.duration_s
     end_us = round(duration_s * 1e6)
 
@@ -139,6 +263,7 @@ def run_sil(
     )
 
     channel = f"cvtbench-sil-{next(_run_ids)}"
+
     def virtual_bus() -> can.BusABC:
         # simulated timestamps are kept as sent (preserve_timestamps)
         return can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
@@ -146,14 +271,17 @@ def run_sil(
     plant_bus = virtual_bus()
     tcu_bus = virtual_bus() if tcu is not None else None
     log_bus = virtual_bus() if log_path is not None else None
-    writer = can.CanutilsLogWriter(str(log_path), channel=LOG_CHANNEL) if log_path else None
+    recorder = CandumpRecorder(log_path) if log_path is not None else None
 
     n_samples = end_us // TICK_US + 1
     names = PLANT_COLUMNS + (TCU_COLUMNS if tcu is not None else ())
-    data = np.zeros((n_samples, len(names)))
+    record = config.record_signals
+    data = np.zeros((n_samples if record else 0, len(names)))
     row = 0
-    frames_logged = 0
+    n_ticks = 0
     progress_every = max(1, n_samples // 100)
+    # frames waiting in each node's queue (every send reaches all other nodes at once)
+    pending = {"tcu": 0, "log": 0, "plant": 0}
 
     def sample(now_s: float) -> None:
         nonlocal row
@@ -192,63 +320,102 @@ def run_sil(
             ]
         data[row] = values
         row += 1
-        if progress is not None and row % progress_every == 0:
-            progress(row / n_samples)
 
-    def drain(bus: can.BusABC, handler: Callable[[can.Message, float], None]) -> None:
-        while True:
-            msg = bus.recv(0)
-            if msg is None:
-                return
-            handler(msg, msg.timestamp)
+    def send_all(bus: can.BusABC, frames: list[can.Message], sender: str) -> None:
+        send = bus.send
+        for msg in frames:
+            send(as_sil_frame(msg))
+        n = len(frames)
+        for node in pending:
+            if node != sender:
+                pending[node] += n
 
-    def log_frame(msg: can.Message, now_s: float) -> None:
-        nonlocal frames_logged
-        msg.channel = LOG_CHANNEL
-        assert writer is not None
-        writer.on_message_received(msg)
-        frames_logged += 1
+    def take(bus: can.BusABC, node: str) -> list[can.Message]:
+        n = pending[node]
+        pending[node] = 0
+        recv = bus.recv
+        out = []
+        for _ in range(n):
+            msg = recv(0)
+            if msg is None:  # cannot happen on the virtual bus; never loop on empty polls
+                break
+            out.append(msg)
+        return out
 
     def tick(t_us: int) -> None:
+        nonlocal n_ticks
         now_s = t_us / 1e6
         frames = plant_node.frames_due(t_us // 1000, now_s)
         if frame_filter is not None:
             frames = frame_filter.process(frames, now_s)
-        for msg in frames:
-            plant_bus.send(msg)
+        send_all(plant_bus, frames, "plant")
         if tcu is not None and tcu_bus is not None:
-            drain(tcu_bus, tcu.on_frame)
-            for msg in tcu.tick(now_s):
-                tcu_bus.send(msg)
-        if log_bus is not None:
-            drain(log_bus, log_frame)
+            on_frame = tcu.on_frame
+            for msg in take(tcu_bus, "tcu"):
+                on_frame(msg, msg.timestamp)
+            send_all(tcu_bus, tcu.tick(now_s), "tcu")
+        else:
+            pending["tcu"] = 0
+        if log_bus is not None and recorder is not None:
+            write = recorder.write
+            for msg in take(log_bus, "log"):
+                write(msg)
+            recorder.flush()
+        else:
+            pending["log"] = 0
         # TCU frames only appear at ticks: the plant takes them up here and
         # applies them from its next step on (the same as draining every step)
-        drain(plant_bus, plant_node.on_frame)
+        on_plant_frame = plant_node.on_frame
+        for msg in take(plant_bus, "plant"):
+            on_plant_frame(msg, msg.timestamp)
         plant_node.apply_inputs(now_s)
-        sample(now_s)
+        if record:
+            sample(now_s)
+        if monitor is not None:
+            monitor(now_s, plant, tcu)
+        n_ticks += 1
+        if progress is not None and n_ticks % progress_every == 0:
+            progress(n_ticks / n_samples)
 
     try:
         t_us = 0
         tick(0)
-        step = plant.step
         command = driver.command
-        while t_us < end_us:
-            now_s = t_us / 1e6
-            pedal, brake = command(now_s, plant.vehicle_speed_kmh)
-            plant.pedal_pct = pedal
-            plant.brake_pct = brake
-            step(dt_s)
-            t_us += dt_us
-            if t_us % TICK_US == 0:
-                tick(t_us)
+        if config.plant_kernel and _held_over_ticks(driver):
+            advance = plant.advance
+            while t_us < end_us:
+                steps = min(steps_per_tick, -(-(end_us - t_us) // dt_us))
+                plant.pedal_pct, plant.brake_pct = command(t_us / 1e6, plant.vehicle_speed_kmh)
+                advance(steps, dt_s)
+                t_us += steps * dt_us
+                if t_us % TICK_US == 0:
+                    tick(t_us)
+        else:
+            step = plant.advance if config.plant_kernel else None
+            reference = plant.step
+            while t_us < end_us:
+                now_s = t_us / 1e6
+                pedal, brake = command(now_s, plant.vehicle_speed_kmh)
+                plant.pedal_pct = pedal
+                plant.brake_pct = brake
+                if step is not None:
+                    step(1, dt_s)
+                else:
+                    reference(dt_s)
+                t_us += dt_us
+                if t_us % TICK_US == 0:
+                    tick(t_us)
     finally:
-        if writer is not None:
-            writer.stop()
+        if recorder is not None:
+            recorder.stop()
         for bus in (plant_bus, tcu_bus, log_bus):
             if bus is not None:
                 bus.shutdown()
     columns = {name: data[:row, i].copy() for i, name in enumerate(names)}
     return SilResult(
-        columns=columns, plant=plant, tcu=tcu, plant_node=plant_node, frames_logged=frames_logged
+        columns=columns,
+        plant=plant,
+        tcu=tcu,
+        plant_node=plant_node,
+        frames_logged=recorder.frames if recorder is not None else 0,
     )

@@ -251,12 +251,11 @@ def default_out_dir(log: Path) -> Path:
     return log.with_name(f"{log.stem}_analysis")
 
 
-def analyze(
-    log: Path, out_dir: Path, skip_bad_lines: bool = False, plots: bool = True
-) -> dict[str, Any]:
-    """Run the whole analysis; returns the summary written to ``out_dir``."""
+def analyze_log(
+    log: Path, skip_bad_lines: bool = False
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Decode a log into time-aligned columns and its summary (no files written)."""
     codec = default_codec()
-    wall_start = time.perf_counter()
     decoded, report = decode_log(log, codec, skip_bad_lines)
     for warning in report.warnings:
         print(f"cvtbench analyze: warning: {warning}", file=sys.stderr)
@@ -274,6 +273,15 @@ def analyze(
     summary["grid_message"] = next(n for n in GRID_KEYS if n in decoded and
                                    np.any(decoded[n].accepted))
     summary["warnings"] = "; ".join(report.warnings)
+    return cols, summary
+
+
+def analyze(
+    log: Path, out_dir: Path, skip_bad_lines: bool = False, plots: bool = True
+) -> dict[str, Any]:
+    """Run the whole analysis; returns the summary written to ``out_dir``."""
+    wall_start = time.perf_counter()
+    cols, summary = analyze_log(log, skip_bad_lines)
     with OutputDir(out_dir) as out:
         write_columns_csv(out.path("signals.csv"), cols)
         summary["wall_time_s"] = time.perf_counter() - wall_start

@@ -104,14 +104,20 @@ def run(args: argparse.Namespace) -> int:
     children: list[Child] = []
     warned: list[str] = []
 
-    def launch(name: str, argv: list[str], capture_stdout: bool = True) -> Child:
-        child = start(name, argv, work, capture_stdout=capture_stdout)
+    def launch(name: str, argv: list[str], ready: str) -> str:
+        """Start a child, wait for its ready line, then raise its priority.
+
+        The priority comes after start-up on purpose: a child importing its
+        modules at real-time priority would starve the running ones.
+        """
+        child = start(name, argv, work, capture_stdout=True)
         children.append(child)
+        line = wait_for_output(child, ready, START_TIMEOUT_S)
         problem_rt = set_realtime_priority(args.rt_priority, child.pid)
         if problem_rt and not warned:
             warned.append(problem_rt)
             print(f"hil: warning: {problem_rt}", file=sys.stderr)
-        return child
+        return line
 
     problem: str | None = None
     interrupted = False
@@ -125,31 +131,29 @@ def run(args: argparse.Namespace) -> int:
             elif socketcan_available():
                 interface, channel = "socketcan", "vcan0"
             else:
-                server = launch("bus-server", _cli("bus-server", "--port", "0"))
-                line = wait_for_output(server, "serving", START_TIMEOUT_S)
+                line = launch("bus-server", _cli("bus-server", "--port", "0"), "serving")
                 channel = line.split(" on ", 1)[1].split()[0]
                 interface = "remote"
             bus = ["--interface", interface, "--channel", channel]
-            recorder = launch(
+            launch(
                 "recorder",
                 python_module("can.logger", "-i", interface, "-c", channel,
                               "-f", str(out.path("bus.log"))),
+                "Connected",
             )
-            wait_for_output(recorder, "Connected", START_TIMEOUT_S)
             tcu_args = ["ecu", *bus, "--stats-json", str(out.path("tcu_stats.json")),
                         "--mode", args.mode]
             if args.probability is not None:
                 tcu_args += ["--probability", str(args.probability)]
             if args.calibration:
                 tcu_args += ["--calibration", args.calibration]
-            tcu = launch("tcu", _cli(*tcu_args))
-            wait_for_output(tcu, "running", START_TIMEOUT_S)
-            plant = launch(
+            launch("tcu", _cli(*tcu_args), "running")
+            launch(
                 "plant",
                 _cli("plant", *bus, *scenario, "--duration", str(duration_s + 30.0),
                      "--stats-json", str(out.path("plant_stats.json"))),
+                "running",
             )
-            wait_for_output(plant, "running", START_TIMEOUT_S)
             print(f"hil: running {duration_s:.0f} s on {interface} {channel}", file=sys.stderr)
             end = time.monotonic() + duration_s
             while time.monotonic() < end and problem is None:
@@ -204,10 +208,8 @@ def run(args: argparse.Namespace) -> int:
 
 def _summarise(out: OutputDir, log_path: Path) -> dict[str, Any]:
     """signals.csv and summary keys decoded from the recorded log."""
-    from tools.analysis import analyze_log
+    from tools.commands.analyze import analyze_log, write_columns_csv
 
     columns, summary = analyze_log(log_path)
-    from tools.summary import write_signals_csv
-
-    write_signals_csv(out.path("signals.csv"), columns)
+    write_columns_csv(out.path("signals.csv"), columns)
     return summary

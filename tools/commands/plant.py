@@ -86,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
             "overruns": rk.overruns,
             "deadline_misses": rk.deadline_misses,
             "max_lateness_s": rk.max_lateness_s,
+            "late_cycles": [[c, round(late, 6)] for c, late in rk.late_cycles],
             "frames_sent": loop.frames_sent,
             "send_errors": loop.send_errors,
             "frames_received": loop.frames_received,

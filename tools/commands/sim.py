@@ -100,6 +100,8 @@ def run(args: argparse.Namespace) -> int:
         )
         wall_s = time.perf_counter() - wall_start
         summary = sil_summary(result, params, cycle)
+        summary["force_mode"] = config.force_mode
+        summary["probability_raw"] = config.probability_raw
         summary["wall_time_s"] = wall_s
         summary["real_time_factor"] = summary["duration_s"] / wall_s if wall_s > 0 else None
         write_signals_csv(out.path("signals.csv"), result.columns)

@@ -1,0 +1,133 @@
+"""``cvtbench hil``: plant and TCU as two processes in real time on a python-can-remote
+bus (no SocketCAN here), recorded by a third. Real-time by nature: ~20 s of wall time each."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dbc.codec import default_codec
+from tools.logs import read_log
+
+RUN_S = 20.0
+TCU_COMMAND = 0xA0
+RUN = 1
+
+
+def _children(pid: int) -> dict[int, str]:
+    """pid -> command line of the direct children of ``pid`` (from /proc)."""
+    out = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            ppid = int(stat.rsplit(")", 1)[1].split()[1])
+            if ppid == pid:
+                out[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, ValueError, IndexError):
+            continue
+    return out
+
+
+def _hil(out: Path, *extra: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "tools.cli", "hil", "--out", str(out), *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+
+
+def _wait_for_child(proc: subprocess.Popen[str], word: str, timeout_s: float = 30.0) -> int:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        for pid, cmd in _children(proc.pid).items():
+            if f" {word} " in f"{cmd} " and "tools.cli" in cmd:
+                return pid
+        time.sleep(0.1)
+    raise AssertionError(f"no {word} child of hil")
+
+
+def _log_is_complete(path: Path) -> np.ndarray:
+    text = path.read_text()
+    assert text.endswith("\n")
+    frames, report = read_log(path)  # raises on any malformed line
+    assert not report.warnings
+    return frames.arbitration_id
+
+
+@pytest.fixture(scope="module")
+def hil_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("hil")
+    proc = _hil(out, "--duration", str(RUN_S), "--cycle", "manhattan_bus")
+    stdout, stderr = proc.communicate(timeout=RUN_S + 90)
+    assert proc.returncode == 0, stderr
+    return out
+
+
+def test_hil_writes_log_signals_and_summary(hil_run: Path) -> None:
+    for name in ("bus.log", "signals.csv", "summary.json"):
+        assert (hil_run / name).is_file(), name
+    summary = json.loads((hil_run / "summary.json").read_text())
+    assert summary["hil_interface"] == "remote"
+    assert summary["hil_channel"].startswith("ws://127.0.0.1:")
+    assert summary["duration_s"] > RUN_S - 3
+    assert summary["distance_km"] > 0.01
+
+
+def test_hil_tcu_stays_in_run_after_start_up_without_deadline_misses(hil_run: Path) -> None:
+    summary = json.loads((hil_run / "summary.json").read_text())
+    assert summary["tcu_deadline_misses"] == 0
+    frames, _ = read_log(hil_run / "bus.log")
+    codec = default_codec()
+    spec = codec.by_id[TCU_COMMAND]
+    index = spec.index("TcuState")
+    rows = frames.data[frames.arbitration_id == TCU_COMMAND]
+    state = np.array([codec.unpack_raw(spec, bytes(row))[index] for row in rows])
+    first_run = int(np.argmax(state == RUN))
+    assert state[first_run] == RUN
+    assert np.all(state[first_run:] == RUN)
+    assert first_run < 300  # in RUN within 3 s of the TCU's first frame
+
+
+def test_hil_tcu_frame_period_p99_error_under_2_ms(hil_run: Path) -> None:
+    summary = json.loads((hil_run / "summary.json").read_text())
+    assert abs(summary["timing_TCU_Command_median_period_ms"] - 10.0) < 0.2
+    assert summary["timing_TCU_Command_p99_jitter_ms"] < 2.0
+    assert summary["timing_PLANT_Driver_p99_jitter_ms"] < 2.0
+
+
+def test_killed_plant_is_reported_and_the_log_is_complete(tmp_path: Path) -> None:
+    proc = _hil(tmp_path, "--duration", "60")
+    plant = _wait_for_child(proc, "plant")
+    time.sleep(4.0)
+    os.kill(plant, signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    assert "plant process died (signal 9)" in stderr
+    assert len(stderr.strip().splitlines()) <= 3
+    ids = _log_is_complete(tmp_path / "bus.log")
+    assert np.count_nonzero(ids == 0x110) > 200
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert "plant process died" in summary["hil_problem"]
+    assert not _children(proc.pid)
+
+
+def test_sigterm_stops_everything_and_leaves_a_closed_log(tmp_path: Path) -> None:
+    proc = _hil(tmp_path, "--duration", "60")
+    _wait_for_child(proc, "plant")
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    ids = _log_is_complete(tmp_path / "bus.log")
+    assert np.count_nonzero(ids == TCU_COMMAND) > 100
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["hil_interrupted"] is True

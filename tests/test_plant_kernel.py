@@ -1,0 +1,140 @@
+"""The compiled plant kernel (Plant.advance) against the Python reference (Plant.step).
+
+Tolerance: none. The kernel does the reference's arithmetic operation for
+operation, so the traces must be bit-identical (``np.array_equal``), which is
+tighter than any stated tolerance (1e-6 km/h would do for the users).
+"""
+
+from __future__ import annotations
+
+import copy
+import io
+import math
+
+import can
+import numpy as np
+import pytest
+
+from ecu.calibration import load_calibration
+from plant_emulator import kernel
+from plant_emulator.drivers import CycleFollower, PedalTrace
+from plant_emulator.params import load_vehicle_params
+from plant_emulator.plant import Plant
+from plant_emulator.run import simulate
+from tools.scenario import resolve_csv
+from tools.sil import CandumpRecorder, SilConfig, SilFrame, run_sil
+
+pytestmark = pytest.mark.skipif(not kernel.AVAILABLE, reason="numba not installed")
+
+
+@pytest.fixture(scope="module")
+def params():
+    return load_vehicle_params()
+
+
+def _cycle(params):
+    return CycleFollower.from_csv(resolve_csv("manhattan_bus"), params)
+
+
+@pytest.mark.parametrize("transmission", ["cvt", "at"])
+def test_kernel_trace_is_bit_identical_to_python_step_on_manhattan_bus(params, transmission):
+    reference = simulate(params, _cycle(params), transmission, kernel=False)
+    compiled = simulate(params, _cycle(params), transmission, kernel=True)
+    for name, column in reference.columns.items():
+        assert np.array_equal(column, compiled.columns[name]), name
+    assert compiled.fuel_g == reference.fuel_g
+    assert compiled.distance_m == reference.distance_m
+    assert compiled.wheel_energy_pos_j == reference.wheel_energy_pos_j
+
+
+def _attributes(plant: Plant) -> dict[str, object]:
+    return {k: v for k, v in vars(plant).items()
+            if not k.startswith("_kernel") and isinstance(v, float | int | bool | tuple)}
+
+
+def test_advance_equals_step_with_ratio_command_grade_and_neutral(params):
+    a, b = Plant(params, "cvt"), Plant(params, "cvt")
+    for tick in range(3000):
+        for plant in (a, b):
+            plant.pedal_pct = 40.0 + 40.0 * math.sin(tick / 200.0)
+            plant.brake_pct = 30.0 if 1800 <= tick < 1900 else 0.0
+            plant.ratio_command = None if tick < 500 else 1.0 + 3.0 * abs(math.sin(tick / 300.0))
+            plant.grade_pct = 4.0 if tick > 1000 else 0.0
+            plant.neutral = 2500 <= tick < 2700
+        for _ in range(10):
+            a.step()
+        b.advance(10)
+        assert _attributes(a) == _attributes(b), tick
+
+
+def test_advance_zero_steps_changes_nothing(params):
+    plant = Plant(params, "at")
+    plant.pedal_pct = 50.0
+    plant.advance(500)
+    before = _attributes(plant)
+    plant.advance(0)
+    assert _attributes(plant) == before
+
+
+def test_pedal_trace_keeps_its_per_step_command_in_the_sil(params, tmp_path):
+    trace = PedalTrace(np.array([0.0, 2.0, 3.0, 8.0]), np.array([0.0, 0.0, 70.0, 70.0]))
+    config = SilConfig(duration_s=8.0)
+    logs = []
+    for use_kernel in (False, True):
+        config.plant_kernel = use_kernel
+        log = tmp_path / f"bus_{use_kernel}.log"
+        run_sil(params, trace, load_calibration(), config, log_path=log)
+        logs.append(log.read_bytes())
+    assert logs[0] == logs[1]
+
+
+def test_sil_bus_log_is_byte_identical_with_kernel_and_python_plant(params, tmp_path):
+    logs = []
+    for use_kernel in (False, True):
+        log = tmp_path / f"bus_{use_kernel}.log"
+        run_sil(params, _cycle(params), load_calibration(),
+                SilConfig(duration_s=150.0, plant_kernel=use_kernel), log_path=log)
+        logs.append(log.read_bytes())
+    assert len(logs[0]) > 0
+    assert logs[0] == logs[1]
+
+
+def _messages() -> list[can.Message]:
+    out = []
+    for i, ts in enumerate((0.0, 0.0, 0.01, 0.02, 1234.5678915, 0.005)):
+        out.append(can.Message(timestamp=ts, arbitration_id=0x100 + i, is_extended_id=False,
+                               data=bytes(range(i + 1)), is_rx=True, channel="x"))
+    out.append(can.Message(timestamp=2.0, arbitration_id=0x7FF, is_extended_id=False, data=b""))
+    out.append(can.Message(timestamp=2.0, arbitration_id=0x1ABCDE, is_extended_id=True,
+                           data=b"\x01\x02"))
+    out.append(can.Message(timestamp=2.0, arbitration_id=0x123, is_extended_id=False,
+                           is_remote_frame=True, dlc=4))
+    out.append(can.Message(timestamp=2.5, arbitration_id=0x123, is_extended_id=False,
+                           data=b"\xff", is_rx=False))
+    return out
+
+
+def test_recorder_lines_are_byte_identical_to_canutils_log_writer(tmp_path):
+    path = tmp_path / "ours.log"
+    recorder = CandumpRecorder(path)
+    for msg in _messages():
+        recorder.write(copy.copy(msg))
+    recorder.stop()
+    expected = io.StringIO()
+    writer = can.CanutilsLogWriter(expected, channel="vcan0")
+    for msg in _messages():
+        msg = copy.copy(msg)
+        msg.channel = "vcan0"
+        writer.on_message_received(msg)
+    assert path.read_text() == expected.getvalue()
+
+
+def test_sil_frame_deep_copy_is_an_equal_independent_message():
+    frame = SilFrame(timestamp=1.5, arbitration_id=0x123, is_extended_id=False,
+                     data=b"\x01\x02\x03", channel="c", is_rx=False)
+    dup = copy.deepcopy(frame)
+    assert isinstance(dup, can.Message)
+    assert dup.equals(copy.deepcopy(can.Message.__copy__(frame)), timestamp_delta=0.0)
+    assert dup.is_rx == frame.is_rx and dup.channel == frame.channel
+    dup.data[0] = 0xFF
+    assert frame.data[0] == 0x01
