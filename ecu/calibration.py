@@ -122,11 +122,18 @@ class RatioCal:
 
 @dataclass(frozen=True)
 class PiCal:
-    """PI ratio loop: u = target + Kp e + Ki sum(e), e = target - actual."""
+    """PI ratio loop with feed-forward.
+
+    u = target + lead + Kp e + Ki sum(e), e = target - actual, and the lead
+    ``target(now) - target(lead_steps ago)`` (= lead_steps x the mean slope)
+    compensates the actuator's first-order lag (lead_steps = lag / 10 ms): on
+    a set-point ramp the command runs ahead by what the lag takes away.
+    """
 
     kp_q8: int = field(metadata={"min": 0, "max": 4096})
     ki_q16_per_step: int = field(metadata={"min": 0, "max": 6554})
     integral_limit_raw: int = field(metadata={"min": 0, "max": 5000})
+    lead_steps: int = field(metadata={"min": 0, "max": 50})
 
 
 @dataclass(frozen=True)

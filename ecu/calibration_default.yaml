@@ -23,15 +23,16 @@ probability:
 ratio:
   min_raw: 974
   max_raw: 4714
-  rate_limit_raw_per_step: 15
-  target_rate_limit_raw_per_step: 10
+  rate_limit_raw_per_step: 40
+  target_rate_limit_raw_per_step: 20
   initial_raw: 4714
   launch_raw: 4714
   launch_output_speed_raw: 200
 pi:
-  kp_q8: 64
-  ki_q16_per_step: 328
+  kp_q8: 128
+  ki_q16_per_step: 1311
   integral_limit_raw: 500
+  lead_steps: 5
 states:
   degraded_hold_ms: 500
   recovery_qualification_ms: 400

@@ -37,7 +37,7 @@ the command stays in ``[ratio.min_raw, ratio.max_raw]`` and moves at most
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ecu.calibration import Calibration
 from ecu.classifier import (
@@ -48,7 +48,14 @@ from ecu.classifier import (
     classifier_reset,
     classify,
 )
-from ecu.fixed import Q16_ONE, div_round, sat, shift_round, table_interp, table_segment
+from ecu.fixed import (
+    Q16_ONE,
+    div_round,
+    sat,
+    shift_round,
+    table_interp_scaled,
+    table_segment,
+)
 
 __all__ = [
     "DEGRADED", "INIT", "LIMP_HOME", "MODE_ECONOMY", "MODE_NONE", "MODE_SPORTY", "RUN",
@@ -66,6 +73,10 @@ RATIO_RAW_MAX = 5000
 OUTPUT_SPEED_RAW_MAX = 40000
 PEDAL_RAW_MAX = 1000
 PROBABILITY_RAW_ONE = 1000
+
+
+#: ring length for the lead: lead_steps <= 50 (calibration bound)
+LEAD_HISTORY = 51
 
 
 @dataclass(slots=True)
@@ -118,6 +129,11 @@ class TcuState:
     sporty_engine_speed_rpm: int = 0
     economy_engine_speed_rpm: int = 0
     target_engine_speed_rpm: int = 0
+    #: the last LEAD_HISTORY target ratios (ring buffer, raw 0.001), for the lead
+    target_history: list[int] = field(default_factory=list)
+    target_history_index: int = 0
+    #: target ratio now minus ``lead_steps`` steps ago (raw 0.001)
+    target_lead_raw: int = 0
 
 
 def new_state(cal: Calibration) -> TcuState:
@@ -130,6 +146,7 @@ def new_state(cal: Calibration) -> TcuState:
         probability_q16=div_round(cal.probability.initial_raw * Q16_ONE, PROBABILITY_RAW_ONE),
         drive_mode=MODE_NONE,
         classifier=ClassifierState(cal.classifier),
+        target_history=[cal.ratio.initial_raw] * LEAD_HISTORY,
     )
 
 
@@ -182,23 +199,38 @@ def _target_ratio(state: TcuState, pedal_raw: int, inputs: TcuInputs, cal: Calib
     lines = cal.lines
     xs = lines.pedal_breakpoints_raw
     seg = table_segment(pedal_raw, xs)
-    sporty_rpm = table_interp(pedal_raw, xs, lines.sporty_engine_speed_rpm, seg)
-    economy_rpm = table_interp(pedal_raw, xs, lines.economy_engine_speed_rpm, seg)
-    target_rpm = economy_rpm + shift_round(state.probability_q16 * (sporty_rpm - economy_rpm), 16)
-    state.sporty_engine_speed_rpm = sporty_rpm
-    state.economy_engine_speed_rpm = economy_rpm
-    state.target_engine_speed_rpm = target_rpm
+    # engine speeds in Q4 rpm (1/16 rpm) until the division: integer rpm would
+    # put up to 0.5 rpm of rounding into the ratio (0.0014 at ratio 2.8)
+    sporty_q4 = table_interp_scaled(pedal_raw, xs, lines.sporty_engine_speed_rpm, seg, 4)
+    economy_q4 = table_interp_scaled(pedal_raw, xs, lines.economy_engine_speed_rpm, seg, 4)
+    # p in Q12 here: p (<= 4096) x a Q4 speed difference (<= 128000) fits int32
+    p_q12 = shift_round(state.probability_q16, 4)
+    target_q4 = economy_q4 + shift_round(p_q12 * (sporty_q4 - economy_q4), 12)
+    state.sporty_engine_speed_rpm = shift_round(sporty_q4, 4)
+    state.economy_engine_speed_rpm = shift_round(economy_q4, 4)
+    state.target_engine_speed_rpm = shift_round(target_q4, 4)
     rc = cal.ratio
     output_speed_raw = sat(inputs.output_speed_raw, 0, OUTPUT_SPEED_RAW_MAX)
     if output_speed_raw < rc.launch_output_speed_raw:
         ratio_raw = rc.launch_raw
     else:
-        ratio_raw = div_round(target_rpm * RATIO_PER_RPM_PER_OUTPUT_RAW, output_speed_raw)
+        ratio_raw = div_round(target_q4 * (RATIO_PER_RPM_PER_OUTPUT_RAW >> 4), output_speed_raw)
     ratio_raw = sat(ratio_raw, rc.min_raw, rc.max_raw)
     rate = rc.target_rate_limit_raw_per_step
     last = state.target_ratio_raw
     ratio_raw = sat(ratio_raw, last - rate, last + rate)
     state.target_ratio_raw = ratio_raw
+    # lead: the set-point's change over the actuator lag (lead_steps), from the ring
+    hist = state.target_history
+    i = state.target_history_index + 1
+    if i == LEAD_HISTORY:
+        i = 0
+    state.target_history_index = i
+    hist[i] = ratio_raw
+    j = i - cal.pi.lead_steps
+    if j < 0:
+        j += LEAD_HISTORY
+    state.target_lead_raw = ratio_raw - hist[j]
     return ratio_raw
 
 
@@ -211,21 +243,23 @@ def _pi(state: TcuState, target_raw: int, actual_raw: int, entering: bool,
     limit = pc.integral_limit_raw
     error = target_raw - sat(actual_raw, 0, RATIO_RAW_MAX)
     p_term = shift_round(pc.kp_q8 * error, 8)
+    # feed-forward: the target plus a lead for the actuator lag (|lead| <= 50 x rate)
+    feed = target_raw + state.target_lead_raw
     held = state.integral_q16
     if entering:  # bumpless: the integral takes what makes u equal the last command
-        i_term = sat(last - target_raw - p_term, -limit, limit)
+        i_term = sat(last - feed - p_term, -limit, limit)
         integral = i_term * Q16_ONE
         held = integral
     else:
         integral = sat(held + pc.ki_q16_per_step * error, -limit * Q16_ONE, limit * Q16_ONE)
         i_term = shift_round(integral, 16)
     # anti-windup: the integral may only take what keeps u within the ratio range
-    i_lo = rc.min_raw - target_raw - p_term
-    i_hi = rc.max_raw - target_raw - p_term
+    i_lo = rc.min_raw - feed - p_term
+    i_hi = rc.max_raw - feed - p_term
     if i_term < i_lo or i_term > i_hi:  # the integral limit wins over the range
         i_term = sat(sat(i_term, i_lo, i_hi), -limit, limit)
         integral = i_term * Q16_ONE
-    u = sat(target_raw + p_term + i_term, rc.min_raw, rc.max_raw)
+    u = sat(feed + p_term + i_term, rc.min_raw, rc.max_raw)
     rate = rc.rate_limit_raw_per_step
     command = sat(u, last - rate, last + rate)
     if command != u:  # rate limit active: no integration this step (clamping anti-windup)
@@ -254,6 +288,11 @@ def step(state: TcuState, inputs: TcuInputs, cal: Calibration, outputs: TcuOutpu
                                     state.drive_mode, cal.classifier)
         _update_probability(state, inputs, cal)
         target_raw = _target_ratio(state, pedal_raw, inputs, cal)
+        if entering:  # bumpless: no lead from the history before RUN
+            hist = state.target_history
+            for k in range(LEAD_HISTORY):
+                hist[k] = target_raw
+            state.target_lead_raw = 0
         command = _pi(state, target_raw, inputs.actual_ratio_raw, entering, cal, outputs)
     else:
         _update_probability(state, inputs, cal)

@@ -142,6 +142,24 @@ def table_interp(x: int, xs: tuple[int, ...], ys: tuple[int, ...], i: int) -> in
     return y0 + div_round((ys[i + 1] - y0) * (x - x0), x1 - x0)
 
 
+def table_interp_scaled(x: int, xs: tuple[int, ...], ys: tuple[int, ...], i: int,
+                        bits: int) -> int:
+    """Like :func:`table_interp`, the result in units of ``2^-bits`` of ``ys``' unit.
+
+    For a value that is divided later: the interpolation's rounding then costs
+    ``2^-bits`` of a unit instead of half a unit.  Intermediates are at most
+    ``|dy| * dx * 2^bits``.
+    """
+    x0 = xs[i]
+    x1 = xs[i + 1]
+    if x <= x0:
+        return ys[i] << bits
+    if x >= x1:
+        return ys[i + 1] << bits
+    y0 = ys[i]
+    return (y0 << bits) + div_round(((ys[i + 1] - y0) << bits) * (x - x0), x1 - x0)
+
+
 def table_lookup(x: int, xs: tuple[int, ...], ys: tuple[int, ...]) -> int:
     """``ys`` interpolated over integer breakpoints ``xs`` at ``x``."""
     return table_interp(x, xs, ys, table_segment(x, xs))

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 from ecu.calibration import STEP_MS, Calibration
 from ecu.classifier import MODE_ECONOMY, MODE_NONE, MODE_SPORTY
-from ecu.core import DEGRADED, INIT, LIMP_HOME, RUN, TcuInputs
+from ecu.core import DEGRADED, INIT, LEAD_HISTORY, LIMP_HOME, RUN, TcuInputs
 
 PEDAL_EPS_PCT = 1e-9
 PCT_PER_PEDAL_RAW = 0.1
@@ -128,6 +128,9 @@ class ReferenceTcu:
         self.state = INIT
         self.last_command = rc.initial_raw * RATIO_PER_RAW
         self.target_ratio = self.last_command
+        self.target_history = [self.last_command] * LEAD_HISTORY
+        self.target_history_index = 0
+        self.target_lead = 0.0
         self.integral = 0.0
         self.probability = cal.probability.initial_raw / 1000.0
         self.drive_mode = MODE_NONE
@@ -184,23 +187,28 @@ class ReferenceTcu:
         rate = self.cal.ratio.target_rate_limit_raw_per_step * RATIO_PER_RAW
         ratio = _clamp(ratio, self.target_ratio - rate, self.target_ratio + rate)
         self.target_ratio = ratio
+        i = (self.target_history_index + 1) % LEAD_HISTORY
+        self.target_history_index = i
+        self.target_history[i] = ratio
+        self.target_lead = ratio - self.target_history[(i - self.cal.pi.lead_steps) % LEAD_HISTORY]
         return ratio
 
     def _pi(self, target: float, actual: float, entering: bool) -> float:
         limit = self.integral_limit
         error = target - actual
         p_term = self.kp * error
+        feed = target + self.target_lead
         held = self.integral
         if entering:
-            i_term = _clamp(self.last_command - target - p_term, -limit, limit)
+            i_term = _clamp(self.last_command - feed - p_term, -limit, limit)
             held = i_term
         else:
             i_term = _clamp(self.integral + self.ki * error, -limit, limit)
-        i_lo = self.ratio_min - target - p_term
-        i_hi = self.ratio_max - target - p_term
+        i_lo = self.ratio_min - feed - p_term
+        i_hi = self.ratio_max - feed - p_term
         if i_term < i_lo or i_term > i_hi:
             i_term = _clamp(_clamp(i_term, i_lo, i_hi), -limit, limit)
-        u = _clamp(target + p_term + i_term, self.ratio_min, self.ratio_max)
+        u = _clamp(feed + p_term + i_term, self.ratio_min, self.ratio_max)
         command = _clamp(u, self.last_command - self.rate, self.last_command + self.rate)
         if command != u:
             i_term = held
@@ -224,6 +232,9 @@ class ReferenceTcu:
                                                        self.drive_mode)
             self._update_probability(inputs)
             target = self._target_ratio(inputs)
+            if entering:
+                self.target_history = [target] * LEAD_HISTORY
+                self.target_lead = 0.0
             actual = _clamp(inputs.actual_ratio_raw * RATIO_PER_RAW, 0.0, 5.0)
             command = self._pi(target, actual, entering)
         else:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 from pathlib import Path
 
 import pytest
@@ -52,7 +54,9 @@ def test_breakpoints_must_increase(tmp_path: Path) -> None:
 
 
 def test_float_gain_is_refused(tmp_path: Path) -> None:
-    path = write(tmp_path, TEXT.replace("kp_q8: 64", "kp_q8: 0.25"))
+    text = re.sub(r"kp_q8: \d+", "kp_q8: 0.25", TEXT)
+    assert text != TEXT
+    path = write(tmp_path, text)
     with pytest.raises(ConfigError, match="pi.kp_q8.*expected an integer"):
         load_calibration(path)
 

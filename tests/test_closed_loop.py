@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ecu.calibration import load_calibration
 from tools.csvio import read_columns
 
 DATA = Path(__file__).parent / "data"
@@ -14,7 +15,8 @@ TIP_IN = str(DATA / "tip_in.csv")
 SPORTY, ECONOMY = 2, 1
 RUN, DEGRADED = 1, 2
 COLUMNS = (
-    "time_s", "vehicle_speed_kmh", "engine_speed_rpm", "ratio", "ratio_command", "target_ratio",
+    "time_s", "vehicle_speed_kmh", "engine_speed_rpm", "turbine_speed_rpm", "ratio",
+    "ratio_command", "target_ratio",
     "target_engine_speed_rpm", "sporty_engine_speed_rpm", "economy_engine_speed_rpm",
     "target_probability", "drive_mode", "tcu_state",
 )
@@ -24,8 +26,20 @@ def _cols(out: Path) -> dict[str, np.ndarray]:
     return read_columns(out / "signals.csv", COLUMNS)
 
 
+SETPOINT_RATE = load_calibration().ratio.target_rate_limit_raw_per_step / 1000.0
+
+
 def _off_limits(cols: dict[str, np.ndarray]) -> np.ndarray:
     return (cols["ratio"] > 1.0) & (cols["ratio"] < 4.65) & (cols["vehicle_speed_kmh"] > 3.0)
+
+
+def _ratio_free(cols: dict[str, np.ndarray]) -> np.ndarray:
+    """The ratio sets the engine speed and is on none of its limits: inside its range,
+    its set-point not held by the rate limit, and the torque converter locked (while it
+    slips, the converter and not the ratio sets the engine speed)."""
+    moving = np.abs(np.diff(cols["target_ratio"], prepend=cols["target_ratio"][0]))
+    locked = np.abs(cols["engine_speed_rpm"] - cols["turbine_speed_rpm"]) < 5.0
+    return _off_limits(cols) & (moving < SETPOINT_RATE - 0.0005) & locked
 
 
 def test_sporty_runs_the_engine_300_rpm_faster_than_economy_on_a_steady_50_pct_pedal(
@@ -33,8 +47,9 @@ def test_sporty_runs_the_engine_300_rpm_faster_than_economy_on_a_steady_50_pct_p
 ) -> None:  # type: ignore[no-untyped-def]
     sporty = _cols(sim_run("--pedal", STEADY_50, "--mode", "sporty")[0])
     economy = _cols(sim_run("--pedal", STEADY_50, "--mode", "economy")[0])
-    both = _off_limits(sporty) & _off_limits(economy)
-    assert np.count_nonzero(both) > 200  # at least 2 s of acceleration with the ratio free
+    both = _ratio_free(sporty) & _ratio_free(economy)
+    assert np.count_nonzero(both) >= 50  # at least 0.5 s of acceleration with the ratio free
+    assert np.all(np.diff(sporty["vehicle_speed_kmh"][both]) >= 0)  # accelerating
     gap = sporty["engine_speed_rpm"][both] - economy["engine_speed_rpm"][both]
     assert np.min(gap) >= 300.0, f"smallest gap {np.min(gap):.0f} rpm"
 
@@ -109,5 +124,6 @@ def test_input_loss_degrades_within_5_cycles_and_recovers(sim_run) -> None:  # t
     back = t[(t > 31.0) & (state == RUN)]
     assert back.size and back[0] <= 31.0 + 0.5
     assert np.all((cmd >= 0.974) & (cmd <= 4.714))
-    assert np.max(np.abs(np.diff(cmd))) <= 0.015 + 1e-9  # the rate limit per 10 ms
+    rate = load_calibration().ratio.rate_limit_raw_per_step / 1000.0
+    assert np.max(np.abs(np.diff(cmd))) <= rate + 1e-9  # the rate limit per 10 ms
     assert summary["rx_timeouts"] >= 2

@@ -43,16 +43,17 @@ CONTROL_CALIBRATION: dict[str, dict[str, int]] = {
     "ratio": {
         "min_raw": 974,  # AT range, paper Sec. II
         "max_raw": 4714,
-        "rate_limit_raw_per_step": 15,  # command: 1.5 /s, the CVT actuator limit of the plant
-        "target_rate_limit_raw_per_step": 10,  # set-point: 1.0 /s, headroom for the PI
+        "rate_limit_raw_per_step": 40,  # command: 4.0 /s, the CVT actuator limit of the plant
+        "target_rate_limit_raw_per_step": 20,  # set-point: 2.0 /s, headroom for lead and PI
         "initial_raw": 4714,  # a CVT rests at the launch ratio
         "launch_raw": 4714,
         "launch_output_speed_raw": 200,  # 50 rpm (~0.7 km/h): below it, launch ratio
     },
     "pi": {
-        "kp_q8": 64,  # Kp 0.25: the feed-forward does most of the work
-        "ki_q16_per_step": 328,  # Ki 0.5 /s (328 / 65536 per 10 ms)
+        "kp_q8": 128,  # Kp 0.5: the lead does the ramps; P only trims (closed loop ~ 67 ms)
+        "ki_q16_per_step": 1311,  # Ki 2 /s (1311 / 65536 per 10 ms): removes the offset in ~0.5 s
         "integral_limit_raw": 500,  # the I term corrects at most 0.5 of ratio
+        "lead_steps": 5,  # lead over half the actuator lag (0.05 s of 0.10 s): more amplifies ratio noise
     },
     "states": {
         "degraded_hold_ms": 500,  # hold the last command through short bus loss
