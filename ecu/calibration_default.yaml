@@ -23,7 +23,7 @@ probability:
 ratio:
   min_raw: 974
   max_raw: 4714
-  rate_limit_raw_per_step: 40
+  rate_limit_raw_per_step: 30
   target_rate_limit_raw_per_step: 20
   initial_raw: 4714
   launch_raw: 4714

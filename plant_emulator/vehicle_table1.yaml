@@ -88,7 +88,7 @@ cvt:
   ratio_min: 0.974                      # ratio range taken from the AT (paper, Sec. II)
   ratio_max: 4.714                      # (same)
   time_constant_s: 0.10                 # electro-hydraulic ratio valve + pulley, first-order lag (0.1..0.3 s in the literature)
-  max_ratio_rate_per_s: 4.0             # pulley actuator limit: full range 4.714 -> 0.974 in ~0.95 s (launches need ~3 /s near 6 km/h)
+  max_ratio_rate_per_s: 3.0             # pulley actuator limit: full range 4.714 -> 0.974 in ~1.25 s (launches need ~3 /s near 6 km/h)
   efficiency: 0.93                      # chain/belt variator, clamping losses; 0.90..0.95 at this load
   oil_pump_torque_nm: 6.0               # higher line pressure for the clamping force than the AT
   input_inertia_kgm2: 0.25              # turbine + primary pulley

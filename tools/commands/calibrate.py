@@ -43,7 +43,7 @@ CONTROL_CALIBRATION: dict[str, dict[str, int]] = {
     "ratio": {
         "min_raw": 974,  # AT range, paper Sec. II
         "max_raw": 4714,
-        "rate_limit_raw_per_step": 40,  # command: 4.0 /s, the CVT actuator limit of the plant
+        "rate_limit_raw_per_step": 30,  # command: 3.0 /s, the CVT actuator limit of the plant
         "target_rate_limit_raw_per_step": 20,  # set-point: 2.0 /s, headroom for lead and PI
         "initial_raw": 4714,  # a CVT rests at the launch ratio
         "launch_raw": 4714,
