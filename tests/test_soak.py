@@ -42,7 +42,7 @@ def repeated_cycle(params, total_s: float) -> CycleFollower:
     reps = int(np.ceil(total_s / period))
     times = np.concatenate([t + k * period for k in range(reps)])
     speeds = np.tile(v, reps)
-    return CycleFollower(times, speeds, params, source="manhattan_bus x%d" % reps)
+    return CycleFollower(times, speeds, params, source=f"manhattan_bus x{reps}")
 
 
 def random_faults(seed: int, total_s: float) -> list[str]:

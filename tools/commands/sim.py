@@ -122,6 +122,9 @@ def _plots(out: OutputDir, result: object, use_tcu: bool) -> None:
         print("sim: matplotlib not installed, no plots (pip install 'cvtbench[plot]')",
               file=sys.stderr)
         return
-    from tools.plots_sim import plot_run
+    from tools.plots_sim import plot_run, plot_tracking
 
-    plot_run(out.path("overview.png"), result.columns, use_tcu)  # type: ignore[attr-defined]
+    columns = result.columns  # type: ignore[attr-defined]
+    plot_run(out.path("overview.png"), columns, use_tcu)  # like Fig. 10
+    if use_tcu:  # like one panel of Fig. 9: target vs actual, with both lines
+        plot_tracking(out.path("tracking.png"), {"engine speed: target vs actual": columns})

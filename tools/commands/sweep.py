@@ -9,7 +9,10 @@ simulated time, in parallel worker processes:
   ratio, ``(T_full(n) - T_e) * ratio * final_drive / r / m`` in m/s^2;
 * a full-pedal launch from standstill: the time from 0 to 30 km/h.
 
-Writes DIR/sweep.csv, DIR/sweep.json and, with matplotlib, DIR/sweep.png.
+Writes DIR/sweep.csv, DIR/sweep.json and, with matplotlib, DIR/sweep.png (the
+trade-off) and DIR/fig9.png (like the paper's Fig. 9: target vs actual engine
+speed for p = 1 (sporty line), p = 0 (economy line) and p = 0.5, whichever of
+them the sweep ran, over the cycle's first 150 s).
 """
 
 from __future__ import annotations
@@ -31,6 +34,9 @@ from tools.scenario import DEFAULT_CYCLE, add_vehicle_arguments, resolve_csv
 HELP = "fuel vs performance over the target probability p"
 LAUNCH_TARGET_KMH = 30.0
 LAUNCH_DURATION_S = 60.0
+FIG9_SECONDS = 150.0
+FIG9_COLUMNS = ("time_s", "engine_speed_rpm", "target_engine_speed_rpm",
+                "sporty_engine_speed_rpm", "economy_engine_speed_rpm")
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -92,7 +98,10 @@ def _one(job: dict[str, Any]) -> dict[str, Any]:
     lrun = run_sil(params, launch, cal, SilConfig(probability_raw=p_raw))
     t, v = lrun.columns["time_s"], lrun.columns["vehicle_speed_kmh"]
     reached = np.nonzero(v >= LAUNCH_TARGET_KMH)[0]
+    keep = cols["time_s"] <= FIG9_SECONDS
+    trace = {name: cols[name][keep] for name in FIG9_COLUMNS}
     return {
+        "trace": trace,
         "probability": job["p"],
         "fuel_g": summary["fuel_g"],
         "distance_km": summary["distance_km"],
@@ -122,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"sweep: {len(jobs)} values of p on {cycle.name}, {workers} processes", file=sys.stderr)
     with ProcessPoolExecutor(max_workers=workers) as pool:
         rows = list(pool.map(_one, jobs))
+    traces = {row["probability"]: row.pop("trace") for row in rows}
     out_dir = Path(args.out or "out/sweep")
     with OutputDir(out_dir) as out:
         with out.path("sweep.csv").open("w", newline="") as handle:
@@ -130,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
             writer.writerows(rows)
         write_json(out.path("sweep.json"), {"cycle": cycle.name, "rows": rows})  # type: ignore[dict-item]
         _plot(out.path("sweep.png"), rows)
+        _plot_fig9(out.path("fig9.png"), traces)
     print(f"{'p':>5} {'g/km':>8} {'Nm3/100km':>10} {'0-30 s':>7} {'reserve m/s2':>13}")
     for row in rows:
         print(f"{row['probability']:5.2f} {row['fuel_g_per_km']:8.1f} "
@@ -165,3 +176,17 @@ def _plot(path: Path, rows: list[dict[str, Any]]) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _plot_fig9(path: Path, traces: dict[float, dict[str, np.ndarray]]) -> None:
+    names = {1.0: "sporty line (p = 1)", 0.0: "economy line (p = 0)", 0.5: "p = 0.5"}
+    runs = {label: traces[p] for p, label in names.items() if p in traces}
+    if not runs:
+        return
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return
+    from tools.plots_sim import plot_tracking
+
+    plot_tracking(path, runs)
