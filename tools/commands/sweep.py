@@ -7,7 +7,9 @@ simulated time, in parallel worker processes:
   reserve: over samples above 5 km/h with the pedal pressed, the extra
   acceleration the engine could give at its current speed and the current
   ratio, ``(T_full(n) - T_e) * ratio * final_drive / r / m`` in m/s^2;
-* a full-pedal launch from standstill: the time from 0 to 30 km/h.
+* launches from standstill, the time from 0 to 30 km/h: at full pedal (where
+  both target lines sit at the speed of maximum power, so p changes little)
+  and at half pedal (where the lines are furthest apart).
 
 Writes DIR/sweep.csv, DIR/sweep.json and, with matplotlib, DIR/sweep.png (the
 trade-off) and DIR/fig9.png (like the paper's Fig. 9: target vs actual engine
@@ -70,10 +72,23 @@ def parse_probabilities(text: str) -> list[float]:
     return values
 
 
+def _launch_time_s(params: Any, cal: Any, p_raw: int, pedal_pct: float) -> float:
+    """0 to 30 km/h from standstill with the pedal stepped to ``pedal_pct`` at 1 s."""
+    from plant_emulator.drivers import PedalTrace
+    from tools.sil import SilConfig, run_sil
+
+    launch = PedalTrace(np.array([0.0, 1.0, 1.001, LAUNCH_DURATION_S]),
+                        np.array([0.0, 0.0, pedal_pct, pedal_pct]))
+    run = run_sil(params, launch, cal, SilConfig(probability_raw=p_raw))
+    t, v = run.columns["time_s"], run.columns["vehicle_speed_kmh"]
+    reached = np.nonzero(v >= LAUNCH_TARGET_KMH)[0]
+    return float(t[reached[0]] - 1.0) if reached.size else float("nan")
+
+
 def _one(job: dict[str, Any]) -> dict[str, Any]:
     """One value of p: cycle run and launch run (in a worker process)."""
     from ecu.calibration import load_calibration
-    from plant_emulator.drivers import CycleFollower, PedalTrace
+    from plant_emulator.drivers import CycleFollower
     from plant_emulator.engine import Engine
     from plant_emulator.params import load_vehicle_params
     from tools.sil import SilConfig, run_sil
@@ -93,11 +108,7 @@ def _one(job: dict[str, Any]) -> dict[str, Any]:
     full = np.array([engine.full_load_torque_nm(n) for n in cols["engine_speed_rpm"][mask]])
     reserve = ((full - cols["engine_torque_nm"][mask]) * cols["ratio"][mask]
                * body.final_drive_ratio / body.tyre_radius_m / body.mass_kg)
-    launch = PedalTrace(np.array([0.0, 1.0, 1.001, LAUNCH_DURATION_S]),
-                        np.array([0.0, 0.0, 100.0, 100.0]))
-    lrun = run_sil(params, launch, cal, SilConfig(probability_raw=p_raw))
-    t, v = lrun.columns["time_s"], lrun.columns["vehicle_speed_kmh"]
-    reached = np.nonzero(v >= LAUNCH_TARGET_KMH)[0]
+    launch_s = {pedal: _launch_time_s(params, cal, p_raw, pedal) for pedal in (100.0, 50.0)}
     keep = cols["time_s"] <= FIG9_SECONDS
     trace = {name: cols[name][keep] for name in FIG9_COLUMNS}
     return {
@@ -108,7 +119,8 @@ def _one(job: dict[str, Any]) -> dict[str, Any]:
         "fuel_g_per_km": summary.get("fuel_g_per_km"),
         "fuel_Nm3_per_100km": summary.get("fuel_Nm3_per_100km"),
         "accel_reserve_mean_mps2": float(np.mean(reserve)) if reserve.size else float("nan"),
-        "time_0_30_kmh_s": float(t[reached[0]] - 1.0) if reached.size else float("nan"),
+        "time_0_30_kmh_s": launch_s[100.0],
+        "time_0_30_kmh_half_pedal_s": launch_s[50.0],
         "speed_pearson_r": summary.get("speed_pearson_r"),
         "ratio_tracking_rmse": summary.get("ratio_tracking_rmse"),
     }
@@ -141,11 +153,12 @@ def run(args: argparse.Namespace) -> int:
         write_json(out.path("sweep.json"), {"cycle": cycle.name, "rows": rows})  # type: ignore[dict-item]
         _plot(out.path("sweep.png"), rows)
         _plot_fig9(out.path("fig9.png"), traces)
-    print(f"{'p':>5} {'g/km':>8} {'Nm3/100km':>10} {'0-30 s':>7} {'reserve m/s2':>13}")
+    print(f"{'p':>5} {'g/km':>8} {'Nm3/100km':>10} {'0-30 s':>7} {'0-30 s at 50%':>14} "
+          f"{'reserve m/s2':>13}")
     for row in rows:
         print(f"{row['probability']:5.2f} {row['fuel_g_per_km']:8.1f} "
               f"{row['fuel_Nm3_per_100km']:10.2f} {row['time_0_30_kmh_s']:7.2f} "
-              f"{row['accel_reserve_mean_mps2']:13.3f}")
+              f"{row['time_0_30_kmh_half_pedal_s']:14.2f} {row['accel_reserve_mean_mps2']:13.3f}")
     return 0
 
 
@@ -162,8 +175,12 @@ def _plot(path: Path, rows: list[dict[str, Any]]) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
     axes[0].plot(p, [r["fuel_g_per_km"] for r in rows], "o-")
     axes[0].set_ylabel("fuel [g/km]")
-    axes[1].plot(p, [r["time_0_30_kmh_s"] for r in rows], "o-", color="tab:red")
-    axes[1].set_ylabel("0-30 km/h at full pedal [s]")
+    axes[1].plot(p, [r["time_0_30_kmh_s"] for r in rows], "o-", color="tab:red",
+                 label="full pedal")
+    axes[1].plot(p, [r["time_0_30_kmh_half_pedal_s"] for r in rows], "s--", color="tab:purple",
+                 label="half pedal")
+    axes[1].set_ylabel("0-30 km/h [s]")
+    axes[1].legend(fontsize=8)
     axes[2].plot([r["fuel_g_per_km"] for r in rows], [r["accel_reserve_mean_mps2"] for r in rows],
                  "o-", color="tab:green")
     for r in rows:
