@@ -3,7 +3,8 @@
 Keys (SI-ish units in the names): ``duration_s``, ``distance_km``,
 ``max_speed_kmh``, ``fuel_g``, ``fuel_Nm3``, ``wheel_energy_pos_kWh``
 (integral of max(F_x v, 0) dt); with a cycle ``speed_max_error_kmh`` and
-``speed_pearson_r`` (eq. 3, cycle vs achieved, at the 10 ms samples); with
+``speed_pearson_r`` (eq. 3, cycle vs achieved at the cycle's own time
+points), ``speed_max_error_followable_kmh`` (outside full pedal), with
 the TCU ``mode_share_sporty``, ``mode_share_economy``,
 ``ratio_tracking_rmse``, ``engine_speed_tracking_rmse_rpm``,
 ``deadline_misses``, ``invalid_frames`` (frames rejected by the TCU's
@@ -18,7 +19,6 @@ from typing import Any
 
 import numpy as np
 
-from tools.metrics import pearson_r
 from tools.tcu_metrics import tcu_metrics
 
 CSV_FORMATS = {
@@ -41,43 +41,33 @@ def write_signals_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
             writer.writerow([fmt.format(col[i]) for fmt, col in zip(fmts, arrays, strict=True)])
 
 
-def cycle_metrics(time_s: np.ndarray, speed_kmh: np.ndarray, cycle: Any) -> dict[str, float]:
-    ref = np.interp(time_s, cycle.time_s, cycle.speed_kmh)
-    out: dict[str, float] = {
-        "speed_max_error_kmh": float(np.max(np.abs(ref - speed_kmh))),
-        "speed_pearson_r": pearson_r(ref, speed_kmh),
-        "cycle_distance_km": float(np.trapezoid(ref, time_s) / 3600.0),
-    }
-    followable = getattr(cycle, "followable_mask", None)
-    if callable(followable):
-        mask = followable(time_s, speed_kmh)
-        if np.any(mask):
-            out["speed_max_error_followable_kmh"] = float(
-                np.max(np.abs(ref[mask] - speed_kmh[mask]))
-            )
-    return out
-
-
 def sil_summary(result: Any, params: Any, cycle: Any = None) -> dict[str, Any]:
+    """Contract-3 keys of a SIL run; the plant and cycle keys are computed by
+    :func:`plant_emulator.run.summary`, the same as for a plant-only run."""
+    from plant_emulator.run import Trace
+    from plant_emulator.run import summary as plant_summary
+
     cols = result.columns
     plant = result.plant
-    t = cols["time_s"]
-    summary: dict[str, Any] = {
-        "duration_s": float(t[-1] - t[0]) if t.size else 0.0,
-        "distance_km": plant.distance_m / 1000.0,
-        "max_speed_kmh": float(np.max(cols["vehicle_speed_kmh"])),
-        "fuel_g": plant.fuel_g,
-        "fuel_Nm3": plant.fuel_g / 1000.0 / params.engine.fuel_density_kg_per_nm3,
-        "wheel_energy_pos_kWh": plant.wheel_energy_pos_j / 3.6e6,
-        "transmission": plant.transmission,
-        "tcu": result.tcu is not None,
-        "frames_logged": result.frames_logged,
-    }
-    if summary["distance_km"] > 0:
-        summary["fuel_g_per_km"] = summary["fuel_g"] / summary["distance_km"]
-        summary["fuel_Nm3_per_100km"] = summary["fuel_Nm3"] / summary["distance_km"] * 100.0
-    if cycle is not None:
-        summary.update(cycle_metrics(t, cols["vehicle_speed_kmh"], cycle))
+    trace = Trace(
+        columns=cols,
+        transmission=plant.transmission,
+        dt_s=float(cols["time_s"][1] - cols["time_s"][0]) if cols["time_s"].size > 1 else 0.0,
+        distance_m=plant.distance_m,
+        fuel_g=plant.fuel_g,
+        fuel_density_kg_per_nm3=params.engine.fuel_density_kg_per_nm3,
+        wheel_energy_pos_j=plant.wheel_energy_pos_j,
+        full_pedal_pct=params.driver.full_pedal_pct,
+    )
+    summary_out: dict[str, Any] = plant_summary(trace, cycle)
+    summary_out["sample_dt_s"] = summary_out.pop("dt_s")
+    summary_out["tcu"] = result.tcu is not None
+    summary_out["frames_logged"] = result.frames_logged
+    if summary_out["distance_km"] > 0:
+        summary_out["fuel_g_per_km"] = summary_out["fuel_g"] / summary_out["distance_km"]
+        summary_out["fuel_Nm3_per_100km"] = (summary_out["fuel_Nm3"] / summary_out["distance_km"]
+                                             * 100.0)
+    summary: dict[str, Any] = summary_out
     tcu = result.tcu
     if tcu is not None:
         summary.update(
