@@ -14,12 +14,21 @@ counted as ``ignored`` (they belong on the bus).  Nothing here raises on any
 frame content.
 
 Supervision: a message is *fresh* while the last accepted frame is at most
-``TIMEOUT_CYCLES`` (4.5) cycle times old.  Half a cycle more than four means
-that up to four frames in a row may be lost without a timeout at 10 ms,
-while a silent sender is detected 40..45 ms after its last frame: within
-the 50 ms budget of the TCU.  Each fresh -> stale transition counts one
-``timeout``.  :meth:`Receiver.all_fresh` is the validity of the inputs: only
-true once every required message has arrived and is fresh.
+``TIMEOUT_CYCLES`` (4.5) cycle times old: up to four frames in a row may be
+lost, and a silent sender is seen 40..45 ms after its last frame.  Each
+fresh -> stale transition counts one ``timeout``.
+
+Validity of the inputs (:meth:`Receiver.inputs_valid`) has two levels:
+
+* all required messages stale at once (the sender, its bus or its E2E
+  protection has failed: a common cause) -> invalid after 4.5 cycle times:
+  within the TCU's 50 ms budget;
+* any single required message older than ``SINGLE_TIMEOUT_CYCLES`` (10)
+  cycle times -> invalid.  Random loss of single frames (20 % and more) then
+  never degrades the TCU, since it does not stop all messages at once, while
+  a lost message still does, 100 ms after its last frame.
+
+Before every required message has arrived once, the inputs are invalid.
 """
 
 from __future__ import annotations
@@ -31,6 +40,7 @@ from dbc.codec import Codec, MessageSpec
 from dbc.e2e import COUNTER_MODULO, MAX_COUNTER_JUMP, frame_crc
 
 TIMEOUT_CYCLES = 4.5
+SINGLE_TIMEOUT_CYCLES = 10.0
 
 REJECT_REASONS = ("unknown_id", "length", "crc", "counter", "range")
 
@@ -71,6 +81,7 @@ class _Slot:
     spec: MessageSpec
     raw: list[int]
     timeout_s: float
+    single_timeout_s: float
     last_time_s: float = float("-inf")
     last_counter: int = -1
     fresh: bool = False
@@ -90,7 +101,10 @@ class Receiver:
             if node in spec.receivers:
                 cycle_s = (spec.cycle_time_ms or 100) / 1000.0
                 self.slots[spec.frame_id] = _Slot(
-                    spec=spec, raw=[0] * len(spec.signals), timeout_s=TIMEOUT_CYCLES * cycle_s
+                    spec=spec,
+                    raw=[0] * len(spec.signals),
+                    timeout_s=TIMEOUT_CYCLES * cycle_s,
+                    single_timeout_s=SINGLE_TIMEOUT_CYCLES * cycle_s,
                 )
         self.required = tuple(codec.message(name).frame_id for name in required)
         for frame_id in self.required:
@@ -173,6 +187,18 @@ class Receiver:
             if not self.slots[frame_id].fresh:
                 return False
         return True
+
+    def inputs_valid(self, now_s: float) -> bool:
+        """The two-level validity of the required inputs (see the module doc)."""
+        self.update(now_s)
+        any_fresh = False
+        for frame_id in self.required:
+            slot = self.slots[frame_id]
+            if not slot.received or now_s - slot.last_time_s > slot.single_timeout_s:
+                return False
+            if slot.fresh:
+                any_fresh = True
+        return any_fresh or not self.required
 
     def raw(self, name: str) -> list[int]:
         """The last accepted raw values of a message (a live list, do not keep)."""

@@ -1,8 +1,9 @@
 """The TCU on the bus: received frames -> step inputs, step outputs -> TCU frames.
 
 No clock and no bus here (the runner owns both).  Every 10 ms the runner
-calls :meth:`EcuNode.tick`: supervision decides input validity (all of
-``PLANT_Driver`` and ``PLANT_Powertrain`` fresh, see :mod:`dbc.receive`),
+calls :meth:`EcuNode.tick`: supervision decides input validity (both
+``PLANT_Driver`` and ``PLANT_Powertrain`` received, neither lost for 100 ms,
+not both stale for 45 ms: see :mod:`dbc.receive`),
 the last accepted raw values go into the pure :func:`ecu.core.step`, and
 its outputs are packed into ``TCU_Command`` and ``TCU_Target`` (every tick)
 and ``TCU_Status`` / ``TCU_RxErrors`` (every 100 ms).
@@ -103,7 +104,7 @@ class EcuNode:
     def update_inputs(self, now_s: float) -> TcuInputs:
         """Fill the step inputs from the receiver at ``now_s``."""
         inp = self.inputs
-        inp.inputs_valid = self.rx.all_fresh(now_s)
+        inp.inputs_valid = self.rx.inputs_valid(now_s)
         d = self._driver_raw
         w = self._powertrain_raw
         inp.pedal_raw = d[0]

@@ -46,6 +46,13 @@ def test_random_loss_delay_and_babble_do_not_degrade(kind: str) -> None:
     _in_limits(r)
 
 
+def test_20_pct_random_loss_over_three_minutes_never_degrades() -> None:
+    r = fault_reaction("drop:0.2", start_s=10.0, end_s=190.0, duration_s=200.0)
+    assert r.states == ["RUN"]
+    assert r.rejections["timeouts"] > 0  # single messages did go stale now and then
+    _in_limits(r)
+
+
 def test_babble_is_counted_as_unknown_ids() -> None:
     r = fault_reaction("babble:2000")
     assert r.rejections["unknown_id"] == r.injected

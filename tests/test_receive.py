@@ -139,3 +139,30 @@ def test_frozen_counter_stays_rejected_after_a_timeout(rx: Receiver) -> None:
         assert rx.receive(0x110, _driver(3), i * 0.01) is None
     assert rx.counts.counter == 19
     assert not rx.is_fresh("PLANT_Driver", 0.19)
+
+
+def _powertrain(counter: int) -> bytes:
+    codec = default_codec()
+    return codec.pack_raw(codec.message("PLANT_Powertrain"), [1, 1000, 1, 0, 0], counter)
+
+
+def test_inputs_invalid_until_every_required_message_arrived(rx: Receiver) -> None:
+    rx.receive(0x110, _driver(0), 0.0)
+    assert not rx.inputs_valid(0.0)
+    rx.receive(0x111, _powertrain(0), 0.0)
+    assert rx.inputs_valid(0.0)
+
+
+def test_all_inputs_stale_at_once_invalid_after_45_ms(rx: Receiver) -> None:
+    rx.receive(0x110, _driver(0), 0.0)
+    rx.receive(0x111, _powertrain(0), 0.0)
+    assert rx.inputs_valid(0.045 - 1e-6)
+    assert not rx.inputs_valid(0.045 + 1e-6)
+
+
+def test_one_message_lost_invalid_after_100_ms_only(rx: Receiver) -> None:
+    rx.receive(0x111, _powertrain(0), 0.0)
+    for k in range(0, 15):  # PLANT_Driver keeps coming, PLANT_Powertrain is gone
+        rx.receive(0x110, _driver(k), k * 0.01)
+        now = k * 0.01
+        assert rx.inputs_valid(now) == (now <= 0.100 + 1e-9), now
