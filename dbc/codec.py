@@ -204,6 +204,33 @@ class Codec:
         if spec.crc is not None:
             payload[0] = frame_crc(spec.frame_id, payload)
 
+    # -- editing packed frames (fault injection, tests) ---------------------------
+    @staticmethod
+    def corrupt_crc(spec: MessageSpec, payload: bytearray) -> None:
+        """Invert the CRC byte in place: a frame that must fail its check."""
+        if spec.crc is not None:
+            payload[spec.crc.start // 8] ^= spec.crc.mask
+
+    @classmethod
+    def with_counter(cls, spec: MessageSpec, payload: bytearray, counter: int) -> None:
+        """Set the alive counter in place and re-seal the CRC."""
+        if spec.counter is not None:
+            cls._set_bits(payload, spec.counter, counter % COUNTER_MODULO)
+            cls.seal(spec, payload)
+
+    @classmethod
+    def with_raw(cls, spec: MessageSpec, payload: bytearray, signal: str, raw: int) -> None:
+        """Set one signal's raw bits in place (no range check) and re-seal the CRC."""
+        cls._set_bits(payload, spec.signals[spec.index(signal)], raw)
+        cls.seal(spec, payload)
+
+    @staticmethod
+    def _set_bits(payload: bytearray, sig: SignalSpec, raw: int) -> None:
+        value = int.from_bytes(payload, "little")
+        value &= ~(sig.mask << sig.start)
+        value |= (raw & sig.mask) << sig.start
+        payload[:] = value.to_bytes(len(payload), "little")
+
     # -- unpacking ------------------------------------------------------------
     def unpack_raw(self, spec: MessageSpec, data: bytes | bytearray) -> list[int]:
         """Raw values in ``spec.signals`` order; no checks (see Receiver)."""
@@ -226,8 +253,11 @@ class Codec:
             out[i] = raw
 
     @staticmethod
-    def counter_of(data: bytes | bytearray) -> int:
-        return data[1] & 0x0F
+    def counter_of(spec: MessageSpec, data: bytes | bytearray) -> int:
+        """The alive counter of a packed frame (-1 for a frame without one)."""
+        if spec.counter is None:
+            return -1
+        return (int.from_bytes(data, "little") >> spec.counter.start) & spec.counter.mask
 
     def physical(self, spec: MessageSpec, raws: Sequence[int]) -> dict[str, float]:
         return {s.name: r * s.scale + s.offset for s, r in zip(spec.signals, raws, strict=True)}

@@ -131,3 +131,17 @@ def test_sigterm_stops_everything_and_leaves_a_closed_log(tmp_path: Path) -> Non
     assert np.count_nonzero(ids == TCU_COMMAND) > 100
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["hil_interrupted"] is True
+
+
+def test_hil_tcu_reports_its_loop_timing_in_tcu_status(hil_run: Path) -> None:
+    summary = json.loads((hil_run / "summary.json").read_text())
+    frames, _ = read_log(hil_run / "bus.log")
+    codec = default_codec()
+    spec = codec.message("TCU_Status")
+    rows = frames.data[frames.arbitration_id == spec.frame_id]
+    assert len(rows) > RUN_S * 10 * 0.9
+    last = codec.unpack_raw(spec, bytes(rows[-1]))
+    overruns = last[spec.index("LoopOverrunCount")]
+    misses = last[spec.index("DeadlineMissCount")]
+    assert overruns <= summary["tcu_overruns"]
+    assert misses <= summary["tcu_deadline_misses"]

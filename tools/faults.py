@@ -100,20 +100,17 @@ class FaultInjector:
     def _mutate(self, msg: can.Message, kind: str, fault_index: int) -> can.Message:
         spec = self.codec.by_id.get(msg.arbitration_id)
         data = bytearray(msg.data)
+        if spec is None:
+            return msg
         if kind == "crc":
-            data[0] ^= 0xFF
-        elif kind == "counter" and spec is not None:
+            self.codec.corrupt_crc(spec, data)
+        elif kind == "counter":
             key = (fault_index, msg.arbitration_id)
-            frozen = self._frozen.setdefault(key, data[1] & 0x0F)
-            data[1] = (data[1] & 0xF0) | frozen
-            self.codec.seal(spec, data)
-        elif kind == "range" and spec is not None and spec.name in RANGE_TARGETS:
+            frozen = self._frozen.setdefault(key, self.codec.counter_of(spec, data))
+            self.codec.with_counter(spec, data, frozen)
+        elif kind == "range" and spec.name in RANGE_TARGETS:
             sig = spec.signals[spec.index(RANGE_TARGETS[spec.name])]
-            value = int.from_bytes(data, "little")
-            value &= ~(sig.mask << sig.start)
-            value |= sig.mask << sig.start  # all ones: above the DBC maximum
-            data = bytearray(value.to_bytes(len(data), "little"))
-            self.codec.seal(spec, data)
+            self.codec.with_raw(spec, data, sig.name, sig.mask)  # all ones: above the maximum
         elif kind == "dlc":
             data = data[:4]
         else:
