@@ -74,3 +74,20 @@ def test_codec_rejects_non_intel_signals() -> None:
     db.refresh()
     with pytest.raises(ValueError, match="Intel"):
         Codec(db)
+
+
+def test_frame_editing_helpers_keep_or_break_the_crc_as_named() -> None:
+    from dbc.receive import Receiver
+
+    codec = default_codec()
+    spec = codec.message("PLANT_Driver")
+    data = bytearray(codec.pack_raw(spec, [100, 0, 500], 3))
+    codec.with_counter(spec, data, 9)
+    assert codec.counter_of(spec, data) == 9
+    codec.with_raw(spec, data, "VehicleSpeed", 777)
+    assert codec.unpack_raw(spec, data) == [100, 0, 777]
+    rx = Receiver(codec, "TCU")
+    assert rx.receive(spec.frame_id, bytes(data), 0.0) is not None  # re-sealed: valid
+    codec.corrupt_crc(spec, data)
+    assert rx.receive(spec.frame_id, bytes(data), 0.01) is None
+    assert rx.counts.crc == 1

@@ -93,3 +93,33 @@ def sil_summary(result: Any, params: Any, cycle: Any = None) -> dict[str, Any]:
     plant_counts = result.plant_node.rx.counts
     summary["plant_invalid_frames"] = plant_counts.rejected
     return summary
+
+
+def cannot_follow_intervals(
+    cols: dict[str, np.ndarray], cycle: Any, full_pedal_pct: float
+) -> list[tuple[float, float, float]]:
+    """Where the vehicle could not follow the cycle: (start_s, end_s, max shortfall km/h).
+
+    The same rule as ``cannot_follow_s``: the driver was at full pedal within
+    the last ``RECOVERY_S`` (see :func:`plant_emulator.run.cannot_follow_mask`).
+    """
+    from plant_emulator.run import RECOVERY_S
+
+    t = cols["time_s"]
+    full = cols["pedal_pct"] >= full_pedal_pct
+    counts = np.concatenate(([0], np.cumsum(full)))
+    lo = np.searchsorted(t, t - RECOVERY_S, side="left")
+    blocked = (counts[np.arange(1, t.size + 1)] - counts[lo]) > 0
+    shortfall = np.interp(t, cycle.time_s, cycle.speed_kmh) - cols["vehicle_speed_kmh"]
+    edges = np.diff(np.concatenate(([0], blocked.astype(np.int8), [0])))
+    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+    return [(float(t[a]), float(t[b - 1]), float(np.max(shortfall[a:b])))
+            for a, b in zip(starts, ends, strict=True)]
+
+
+def write_cannot_follow_csv(path: Path, intervals: list[tuple[float, float, float]]) -> None:
+    with path.open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["start_s", "end_s", "max_shortfall_kmh"])
+        for start, end, short in intervals:
+            writer.writerow([f"{start:.2f}", f"{end:.2f}", f"{short:.2f}"])

@@ -67,7 +67,12 @@ def run(args: argparse.Namespace) -> int:
     from ecu.node import MODE_CODES
     from tools.faults import parse_faults
     from tools.sil import SilConfig, run_sil
-    from tools.summary import sil_summary, write_signals_csv
+    from tools.summary import (
+        cannot_follow_intervals,
+        sil_summary,
+        write_cannot_follow_csv,
+        write_signals_csv,
+    )
 
     use_tcu = args.transmission == "cvt" and not args.no_tcu
     if args.transmission == "at" and (args.mode != "auto" or args.probability is not None):
@@ -105,6 +110,11 @@ def run(args: argparse.Namespace) -> int:
         summary["wall_time_s"] = wall_s
         summary["real_time_factor"] = summary["duration_s"] / wall_s if wall_s > 0 else None
         write_signals_csv(out.path("signals.csv"), result.columns)
+        if cycle is not None:
+            intervals = cannot_follow_intervals(result.columns, cycle,
+                                                params.driver.full_pedal_pct)
+            write_cannot_follow_csv(out.path("cannot_follow.csv"), intervals)
+            summary["cannot_follow_intervals"] = len(intervals)
         write_json(out.path("summary.json"), summary)
         if not args.no_plots:
             _plots(out, result, use_tcu)
@@ -112,6 +122,10 @@ def run(args: argparse.Namespace) -> int:
         f"sim: {summary['duration_s']:.1f} s simulated in {wall_s:.1f} s, "
         f"{summary['distance_km']:.2f} km, {summary['fuel_g']:.0f} g fuel -> {Path(args.out)}"
     )
+    if summary.get("cannot_follow_intervals"):
+        print(f"sim: the vehicle could not follow the cycle in {summary['cannot_follow_intervals']}"
+              f" intervals ({summary['cannot_follow_s']:.0f} s at full pedal), see "
+              "cannot_follow.csv")
     return 0
 
 
