@@ -33,8 +33,8 @@ def launch(params) -> dict[str, Trace]:  # type: ignore[no-untyped-def]
 @pytest.mark.parametrize("transmission", ["cvt", "at"])
 def test_halving_the_step_changes_the_speed_trace_by_less_than_0_1_kmh(params, transmission) -> None:  # type: ignore[no-untyped-def]
     cycle = CycleFollower.from_csv(MANHATTAN, params)
-    coarse = simulate(params, cycle, transmission, duration_s=250.0, dt_s=0.001)
-    fine = simulate(params, cycle, transmission, duration_s=250.0, dt_s=0.0005)
+    coarse = simulate(params, cycle, transmission, dt_s=0.001)  # the whole cycle
+    fine = simulate(params, cycle, transmission, dt_s=0.0005)
     assert np.array_equal(coarse.time_s, fine.time_s)
     assert np.max(np.abs(coarse["vehicle_speed_kmh"] - fine["vehicle_speed_kmh"])) < 0.1
 
