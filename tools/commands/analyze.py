@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from dbc import load_database
 from dbc.codec import Codec, default_codec
 from tools.decode import REASONS, DecodedMessage, decode_frames, rejection_totals
 from tools.errors import InputError
@@ -81,8 +82,35 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "--skip-bad-lines", action="store_true",
         help="skip malformed lines (counted, with a warning) instead of stopping",
     )
+    add_dbc_argument(parser)
     parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
     parser.set_defaults(handler=run)
+
+
+def add_dbc_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--dbc", metavar="FILE",
+        help="decode the log with this DBC (e.g. an older version or a vendor's; "
+        "default: the shipped DBC)",
+    )
+
+
+def load_codec(dbc: str | None) -> Codec:
+    """The codec of ``--dbc`` (None: the shipped DBC); a bad DBC is an InputError naming it."""
+    if dbc is None:
+        return default_codec()
+    if Path(dbc).is_file() and Path(dbc).stat().st_size == 0:
+        raise InputError(f"{dbc}: empty file, expected a DBC")
+    try:
+        codec = Codec(load_database(dbc))
+    except InputError as exc:  # one printable line, whatever the parser quoted from the file
+        text = "".join(c if c.isprintable() else " " for c in str(exc))
+        raise InputError(" ".join(text.split())) from None
+    except ValueError as exc:  # a layout the codec does not take (Motorola, CRC placement)
+        raise InputError(f"{dbc}: DBC not supported ({exc})") from None
+    if not codec.by_id:
+        raise InputError(f"{dbc}: no messages in the DBC")
+    return codec
 
 
 # -- decoding into columns --------------------------------------------------------
@@ -150,6 +178,17 @@ def _integral_hold_tail(t: np.ndarray, y: np.ndarray, end_s: float) -> float:
     return body + float(y[-1]) * max(end_s - float(t[-1]), 0.0)
 
 
+def _with_signals(
+    decoded: dict[str, DecodedMessage], name: str, *signals: str
+) -> DecodedMessage | None:
+    """Message ``name`` if it has accepted frames and every one of ``signals`` (another
+    DBC may lack some), else None."""
+    msg = decoded.get(name)
+    if msg is None or not np.any(msg.accepted) or not all(s in msg.raw for s in signals):
+        return None
+    return msg
+
+
 def log_metrics(decoded: dict[str, DecodedMessage], cols: dict[str, np.ndarray]) -> dict[str, Any]:
     """Contract-3 keys the log allows.
 
@@ -164,14 +203,14 @@ def log_metrics(decoded: dict[str, DecodedMessage], cols: dict[str, np.ndarray])
     t = cols["time_s"]
     out: dict[str, Any] = {"duration_s": float(t[-1] - t[0]) if t.size else 0.0}
     end_s = float(t[-1]) if t.size else 0.0
-    driver = decoded.get("PLANT_Driver")
-    if driver is not None and np.any(driver.accepted):
+    driver = _with_signals(decoded, "PLANT_Driver", "VehicleSpeed")
+    if driver is not None:
         ts = driver.accepted_time_s()
         v = driver.physical("VehicleSpeed")
         out["distance_km"] = (float(np.trapezoid(v, ts)) if ts.size > 1 else 0.0) / 3600.0
         out["max_speed_kmh"] = float(np.max(v))
-    status = decoded.get("PLANT_Status")
-    if status is not None and np.any(status.accepted):
+    status = _with_signals(decoded, "PLANT_Status", "FuelRate")
+    if status is not None:
         ts = status.accepted_time_s()
         fuel_g = _integral_hold_tail(ts, status.physical("FuelRate"), end_s)
         density, source = gas_density_kg_per_nm3()
@@ -179,7 +218,7 @@ def log_metrics(decoded: dict[str, DecodedMessage], cols: dict[str, np.ndarray])
         out["fuel_Nm3"] = fuel_g / 1000.0 / density
         out["gas_density_kg_per_nm3"] = density
         out["gas_density_source"] = source
-        if driver is not None and np.any(driver.accepted):
+        if driver is not None and "WheelForce" in status.raw:
             v_mps = np.interp(ts, driver.accepted_time_s(), driver.physical("VehicleSpeed")) / 3.6
             power_w = np.maximum(status.physical("WheelForce") * v_mps, 0.0)
             out["wheel_energy_pos_kWh"] = _integral_hold_tail(ts, power_w, end_s) / 3.6e6
@@ -202,15 +241,16 @@ def log_metrics(decoded: dict[str, DecodedMessage], cols: dict[str, np.ndarray])
         ("TCU_Status", "LoopOverrunCount", "loop_overruns"),
         ("TCU_Status", "RxTimeoutCount", "rx_timeouts"),
     ):
-        msg = decoded.get(name)
-        if msg is not None and np.any(msg.accepted):
+        msg = _with_signals(decoded, name, signal)
+        if msg is not None:
             out[key] = int(msg.physical(signal)[-1])
-    errors = decoded.get("TCU_RxErrors")
-    if errors is not None and np.any(errors.accepted):
+    reasons = (("crc", "RxCrcErrorCount"), ("counter", "RxCounterErrorCount"),
+               ("length", "RxLengthErrorCount"), ("range", "RxRangeErrorCount"),
+               ("unknown_id", "RxUnknownIdCount"))
+    errors = _with_signals(decoded, "TCU_RxErrors", *(signal for _, signal in reasons))
+    if errors is not None:
         total = 0
-        for reason, signal in (("crc", "RxCrcErrorCount"), ("counter", "RxCounterErrorCount"),
-                               ("length", "RxLengthErrorCount"), ("range", "RxRangeErrorCount"),
-                               ("unknown_id", "RxUnknownIdCount")):
+        for reason, signal in reasons:
             value = int(errors.physical(signal)[-1])
             out[f"invalid_frames_{reason}"] = value
             total += value
@@ -252,17 +292,20 @@ def default_out_dir(log: Path) -> Path:
 
 
 def analyze_log(
-    log: Path, skip_bad_lines: bool = False
+    log: Path, skip_bad_lines: bool = False, codec: Codec | None = None
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Decode a log into time-aligned columns and its summary (no files written)."""
-    codec = default_codec()
+    codec = codec or default_codec()
     decoded, report = decode_log(log, codec, skip_bad_lines)
     for warning in report.warnings:
         print(f"cvtbench analyze: warning: {warning}", file=sys.stderr)
     if not decoded:
         raise InputError(f"{log}: no frame of the DBC in the log ({report.unknown_id_frames} "
                          "frames with unknown IDs skipped)")
-    grid = grid_time_s(decoded)
+    try:
+        grid = grid_time_s(decoded)
+    except InputError as exc:
+        raise InputError(f"{log}: {exc}") from None
     cols = grid_columns(decoded, grid)
     summary: dict[str, Any] = log_metrics(decoded, cols)
     summary.update(e2e_summary(decoded))
@@ -277,11 +320,12 @@ def analyze_log(
 
 
 def analyze(
-    log: Path, out_dir: Path, skip_bad_lines: bool = False, plots: bool = True
+    log: Path, out_dir: Path, skip_bad_lines: bool = False, plots: bool = True,
+    codec: Codec | None = None,
 ) -> dict[str, Any]:
     """Run the whole analysis; returns the summary written to ``out_dir``."""
     wall_start = time.perf_counter()
-    cols, summary = analyze_log(log, skip_bad_lines)
+    cols, summary = analyze_log(log, skip_bad_lines, codec)
     with OutputDir(out_dir) as out:
         write_columns_csv(out.path("signals.csv"), cols)
         summary["wall_time_s"] = time.perf_counter() - wall_start
@@ -314,7 +358,8 @@ def _plots(out: OutputDir, cols: dict[str, np.ndarray], with_tcu: bool) -> None:
 def run(args: argparse.Namespace) -> int:
     log = Path(args.log)
     out_dir = Path(args.out) if args.out else default_out_dir(log)
-    summary = analyze(log, out_dir, args.skip_bad_lines, plots=not args.no_plots)
+    codec = load_codec(args.dbc)
+    summary = analyze(log, out_dir, args.skip_bad_lines, not args.no_plots, codec)
     print(
         f"analyze: {summary['frames_decoded']} frames, {summary['duration_s']:.1f} s, "
         f"{summary['e2e_rejected']} E2E rejections, {summary['unknown_id_frames']} unknown-ID "

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -110,7 +111,14 @@ def calibration_yaml(cal: Calibration, vehicle_name: str, fraction: float) -> st
     return "".join(out)
 
 
-def write_atomic(path: Path, text: str) -> None:
+def write_atomic(path: Path, text: str, before_replace: Callable[[], None] | None = None) -> None:
+    """Write ``text`` to ``path`` through a temporary file beside it.
+
+    ``before_replace`` (other outputs of the run) is called once the text is
+    written; if anything fails, ``path`` keeps whatever it had before.
+    """
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, expected a calibration file to write")
     folder = path.parent if str(path.parent) else Path(".")
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=folder)
@@ -119,10 +127,13 @@ def write_atomic(path: Path, text: str) -> None:
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
+        if before_replace is not None:
+            before_replace()
         os.replace(tmp, path)
-    except BaseException:
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write ({exc.strerror})") from None
+    finally:
         Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def calibrate(vehicle: str | None, out: Path, base: str | None = None,
@@ -142,11 +153,19 @@ def calibrate(vehicle: str | None, out: Path, base: str | None = None,
         build_dataclass({**control, "lines": _lines_dict(lines)}, Calibration, str(base))
     cal = build_calibration(lines, control)
     vehicle_name = Path(vehicle).name if vehicle else default_vehicle_path().name
-    write_atomic(out, calibration_yaml(cal, vehicle_name, SPORTY_TORQUE_FRACTION))
-    if plot is not None:
+
+    def draw_plot() -> None:
+        if plot is None:
+            return
         from tools.plots_calibration import plot_fig8
 
-        plot_fig8(lines, plot)
+        try:
+            plot_fig8(lines, plot)
+        except OSError as exc:
+            raise InputError(f"{plot}: cannot write the plot ({exc.strerror})") from None
+
+    # the calibration is moved into place only once the plot is written
+    write_atomic(out, calibration_yaml(cal, vehicle_name, SPORTY_TORQUE_FRACTION), draw_plot)
     return cal
 
 

@@ -40,7 +40,9 @@ from typing import Any
 import can
 import numpy as np
 
-from dbc.codec import Codec, default_codec
+from dbc import dbc_path
+from dbc.codec import Codec
+from tools.commands.analyze import add_dbc_argument, load_codec
 from tools.decode import decode_frames
 from tools.errors import InputError
 from tools.logs import FrameArrays, known_frames, read_log
@@ -95,6 +97,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "--skip-bad-lines", action="store_true",
         help="skip malformed log lines (counted, with a warning) instead of stopping",
     )
+    add_dbc_argument(parser)
     parser.add_argument("--no-plots", action="store_true", help="do not draw the mismatch PNG")
     parser.set_defaults(handler=run)
 
@@ -271,14 +274,9 @@ def run(args: argparse.Namespace) -> int:
     from ecu.calibration import load_calibration
     from ecu.node import EcuNode
 
-    codec = default_codec()
+    codec = load_codec(args.dbc)
     log = Path(args.log)
-    tolerances = parse_tolerances(args.tolerance, codec)
     calibration = load_calibration(args.calibration)
-    frames, report = read_log(log, skip_bad_lines=args.skip_bad_lines)
-    for warning in report.warnings:
-        print(f"cvtbench replay: warning: {warning}", file=sys.stderr)
-    known = known_frames(frames, codec, report)
     mode, prob_raw, source = overrides_from_summary(log)
     if args.mode is not None:
         mode, mode_source = MODE_CODES[args.mode], "--mode"
@@ -290,14 +288,27 @@ def run(args: argparse.Namespace) -> int:
         prob_source = source if prob_raw is not None else "default"
     force_mode = mode or 0
     probability_raw = -1 if prob_raw is None else prob_raw
+    try:
+        node = EcuNode(codec, calibration, force_mode=force_mode, probability_raw=probability_raw)
+    except (KeyError, ValueError) as exc:  # the DBC lacks a message or signal the TCU needs
+        raise InputError(f"{args.dbc or dbc_path()}: not the layout the TCU needs "
+                         f"({exc.args[0] if exc.args else exc})") from None
+    tolerances = parse_tolerances(args.tolerance, codec)
+    frames, report = read_log(log, skip_bad_lines=args.skip_bad_lines)
+    for warning in report.warnings:
+        print(f"cvtbench replay: warning: {warning}", file=sys.stderr)
+    known = known_frames(frames, codec, report)
     print(f"replay: mode {MODE_NAMES[force_mode]} ({mode_source}), probability "
           f"{'none' if probability_raw < 0 else probability_raw / 1000} ({prob_source})")
-    node = EcuNode(codec, calibration, force_mode=force_mode, probability_raw=probability_raw)
-    result = replay_frames(known, node, codec, tolerances)
+    try:
+        result = replay_frames(known, node, codec, tolerances)
+    except InputError as exc:
+        raise InputError(f"{log}: {exc}") from None
     out_dir = Path(args.out) if args.out else log.with_name(f"{log.stem}_replay")
     record: dict[str, Any] = {
         "agrees": result.agrees,
         "calibration": str(args.calibration) if args.calibration else "shipped default",
+        "dbc": str(args.dbc) if args.dbc else "shipped default",
         "force_mode": force_mode,
         "force_mode_source": mode_source,
         "probability_raw": probability_raw,
