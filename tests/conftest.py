@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import fcntl
 import gc
 import json
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -41,3 +45,35 @@ def sim_run(tmp_path_factory: pytest.TempPathFactory) -> Any:
         return cache[args]
 
     return run
+
+
+#: one lock file for every pytest process on this machine (xdist workers included)
+MACHINE_LOCK = Path(tempfile.gettempdir()) / "cvtbench-tests-machine.lock"
+
+
+@contextmanager
+def machine(exclusive: bool) -> Iterator[None]:
+    """Real-time tests measure timing: they hold the machine alone (exclusive lock),
+    every other test shares it. Under ``pytest -n 2`` the other worker's simulation
+    would otherwise compete for the CPU with the processes being timed."""
+    with MACHINE_LOCK.open("a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+@pytest.fixture(autouse=True)
+def _share_the_machine(request: pytest.FixtureRequest) -> Iterator[None]:
+    if request.node.get_closest_marker("realtime"):
+        yield  # the test or its fixture takes the machine itself
+        return
+    with machine(exclusive=False):
+        yield
+
+
+@pytest.fixture
+def whole_machine() -> Iterator[None]:
+    with machine(exclusive=True):
+        yield

@@ -192,10 +192,16 @@ def test_other_formats_give_arrays_or_a_log_error_naming_the_file(
     _check_frames(*result)
 
 
-@pytest.mark.xfail(strict=True, reason="tools/logs.py: the per-line parser keeps what the "
-                   "vectorised path rejects (CAN_ERR_FLAG), python-can reads an error frame")
 def test_an_error_flag_id_is_not_read_as_a_data_frame(tmp_path: Path) -> None:
     path = tmp_path / "err.log"
     path.write_bytes(b"(0.000000) vcan0 20000080#0000000000000000\n(0.1) vcan0 110#11\n")
-    frames, _ = read_log(path)
+    frames, report = read_log(path)
     assert frames.arbitration_id.tolist() == [0x110]
+    assert report.error_frames == 1
+
+
+def test_an_infinite_timestamp_is_a_malformed_line(tmp_path: Path) -> None:
+    path = tmp_path / "inf.log"
+    path.write_bytes(b"(0.1) vcan0 110#11\n(" + b"9" * 400 + b".0) vcan0 110#11\n(0.3) vcan0 110#11\n")
+    with pytest.raises(LogError, match="line 2"):
+        read_log(path)

@@ -13,9 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import machine
 
 from dbc.codec import default_codec
 from tools.logs import read_log
+
+pytestmark = pytest.mark.realtime
 
 RUN_S = 20.0
 TCU_COMMAND = 0xA0
@@ -66,8 +69,9 @@ def _log_is_complete(path: Path) -> np.ndarray:
 @pytest.fixture(scope="module")
 def hil_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("hil")
-    proc = _hil(out, "--duration", str(RUN_S), "--cycle", "manhattan_bus")
-    stdout, stderr = proc.communicate(timeout=RUN_S + 90)
+    with machine(exclusive=True):
+        proc = _hil(out, "--duration", str(RUN_S), "--cycle", "manhattan_bus")
+        stdout, stderr = proc.communicate(timeout=RUN_S + 90)
     assert proc.returncode == 0, stderr
     return out
 
@@ -104,7 +108,7 @@ def test_hil_tcu_frame_period_p99_error_under_2_ms(hil_run: Path) -> None:
     assert summary["timing_PLANT_Driver_p99_jitter_ms"] < 2.0
 
 
-def test_killed_plant_is_reported_and_the_log_is_complete(tmp_path: Path) -> None:
+def test_killed_plant_is_reported_and_the_log_is_complete(tmp_path: Path, whole_machine) -> None:  # type: ignore[no-untyped-def]
     proc = _hil(tmp_path, "--duration", "60")
     plant = _wait_for_child(proc, "plant")
     time.sleep(4.0)
@@ -120,7 +124,7 @@ def test_killed_plant_is_reported_and_the_log_is_complete(tmp_path: Path) -> Non
     assert not _children(proc.pid)
 
 
-def test_sigterm_stops_everything_and_leaves_a_closed_log(tmp_path: Path) -> None:
+def test_sigterm_stops_everything_and_leaves_a_closed_log(tmp_path: Path, whole_machine) -> None:  # type: ignore[no-untyped-def]
     proc = _hil(tmp_path, "--duration", "60")
     _wait_for_child(proc, "plant")
     time.sleep(3.0)

@@ -20,6 +20,8 @@ from tools.commands.bus_server import make_server
 from tools.procs import python_module, start, stop, wait_for_output
 from tools.realtime import set_realtime_priority
 
+pytestmark = pytest.mark.realtime
+
 RUN_S = 10.0
 
 
@@ -33,7 +35,7 @@ def remote_bus(tmp_path: Path):  # type: ignore[no-untyped-def]
     stop(server)
 
 
-def test_make_server_binds_loopback_by_default() -> None:
+def test_make_server_binds_loopback_by_default(whole_machine) -> None:  # type: ignore[no-untyped-def]
     server = make_server("127.0.0.1", 0)
     try:
         assert server.server_address[0] == "127.0.0.1"
@@ -41,7 +43,9 @@ def test_make_server_binds_loopback_by_default() -> None:
         server.server_close()
 
 
-def test_plant_frames_keep_their_cycle_time_on_a_remote_bus(tmp_path: Path, remote_bus: str) -> None:
+def test_plant_frames_keep_their_cycle_time_on_a_remote_bus(
+    whole_machine, tmp_path: Path, remote_bus: str  # type: ignore[no-untyped-def]
+) -> None:
     log = tmp_path / "plant.log"
     logger = start("logger", python_module("can.logger", "-i", "remote", "-c", remote_bus,
                                            "-f", str(log)), tmp_path, capture_stdout=True)
@@ -71,5 +75,4 @@ def test_plant_frames_keep_their_cycle_time_on_a_remote_bus(tmp_path: Path, remo
         periods = np.diff(t)
         assert abs(np.median(periods) - cycle_s) <= 0.0002, (name, np.median(periods))
         p99 = np.percentile(np.abs(periods - cycle_s), 99)
-        print(name, "median", np.median(periods), "p99", p99, "worst", np.sort(np.abs(periods - cycle_s))[-12:].round(4))
         assert p99 < 0.002, (name, p99)

@@ -26,6 +26,7 @@ as ``float()`` (numpy's string-to-float), so they equal python-can's.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,6 +45,11 @@ for _i, _c in enumerate(b"0123456789ABCDEF"):
     _HEX_LUT[_c] = _i
 for _i, _c in enumerate(b"abcdef"):
     _HEX_LUT[_c] = 10 + _i
+
+#: extended IDs have 29 bits; anything above carries candump's flags (error frame)
+CAN_EFF_MASK = 0x1FFFFFFF
+#: what the line parser returns for an error frame
+ERROR_FRAME = (0.0, -1, b"", False, False, 0)
 
 _LINE = re.compile(
     r"^\((?P<ts>\d+(?:\.\d*)?)\)\s+(?P<chan>\S+)\s+(?P<id>[0-9A-Fa-f]{1,8})#"
@@ -87,6 +93,8 @@ class LogReport:
     bad_lines: list[int] = field(default_factory=list)
     #: frames whose ID is not in the DBC (or extended/remote/error/FD), skipped
     unknown_id_frames: int = 0
+    #: error frames (CAN_ERR_FLAG and other flags in the ID), skipped
+    error_frames: int = 0
     warnings: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, object]:
@@ -96,6 +104,7 @@ class LogReport:
             "bad_lines_skipped": len(self.bad_lines),
             "first_bad_line": self.bad_lines[0] if self.bad_lines else None,
             "unknown_id_frames": self.unknown_id_frames,
+            "error_frames": self.error_frames,
             "warnings": list(self.warnings),
         }
 
@@ -120,17 +129,22 @@ def _parse_line(text: str) -> tuple[float, int, bytes, bool, bool, int] | None:
     can_id = int(m["id"], 16)
     data_text = m["data"]
     extended = len(m["id"]) > 3
+    if can_id > CAN_EFF_MASK:
+        return ERROR_FRAME  # error (or flag-carrying) frame: no data frame to decode
+    ts = float(m["ts"])
+    if not math.isfinite(ts):
+        return None
     if m["fd"] is not None:
         return None  # CAN FD: not in this DBC, treated as malformed for a classic bus
     if data_text[:1] in ("R", "r"):
         dlc = int(data_text[1:]) if len(data_text) > 1 else 0
         if dlc > 8:
             return None
-        return float(m["ts"]), can_id, b"", extended, True, dlc
+        return ts, can_id, b"", extended, True, dlc
     data = bytes.fromhex(data_text)
     if len(data) > 8:
         return None
-    return float(m["ts"]), can_id, data, extended, False, len(data)
+    return ts, can_id, data, extended, False, len(data)
 
 
 def _no_fast_lines(n: int) -> tuple[np.ndarray, ...]:
@@ -266,6 +280,9 @@ def read_candump(path: Path, skip_bad_lines: bool = False) -> tuple[FrameArrays,
             if not text.strip():
                 continue
             parsed = _parse_line(text)
+            if parsed is ERROR_FRAME:
+                report.error_frames += 1
+                continue
             if parsed is None:
                 if line_index == last and unterminated:
                     report.warnings.append(
