@@ -56,6 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
                 continue  # not built yet
             raise
         module.add_subparser(sub)
+    for command in sub.choices.values():  # module docstrings quote code as ``x``
+        if command.description:
+            command.description = command.description.replace("``", "")
     return parser
 
 

@@ -104,11 +104,13 @@ def _data_line(rows: list[list[str]], data_index: int) -> int:
 def check_range(
     path: str | Path, columns: dict[str, np.ndarray], name: str, lo: float, hi: float
 ) -> None:
-    """Every value of column ``name`` must lie in [lo, hi]."""
+    """Every value of column ``name`` must lie in [lo, hi]; the error names the file line."""
     values = columns[name]
     bad = np.nonzero((values < lo) | (values > hi))[0]
     if bad.size:
+        with Path(path).open(newline="", encoding="utf-8") as handle:
+            line = _data_line(list(csv.reader(handle)), int(bad[0]))
         raise CsvError(
-            f"{path}: data row {int(bad[0]) + 1}: column '{name}': value {values[bad[0]]:g} "
+            f"{path}: line {line}: column '{name}': value {values[bad[0]]:g} "
             f"outside {lo:g}..{hi:g}"
         )

@@ -308,6 +308,12 @@ def analyze_log(
         raise InputError(f"{log}: {exc}") from None
     cols = grid_columns(decoded, grid)
     summary: dict[str, Any] = log_metrics(decoded, cols)
+    # time_s counts from the log's first frame (a HIL log has epoch timestamps);
+    # log_time_s keeps the log's own clock
+    start_s = float(min(m.time_s[0] for m in decoded.values() if m.time_s.size))
+    cols["log_time_s"] = cols["time_s"]
+    cols["time_s"] = cols["time_s"] - start_s
+    summary["log_start_time_s"] = start_s
     summary.update(e2e_summary(decoded))
     summary.update(timing_summary(decoded, codec))
     summary.update(report.as_dict())

@@ -206,6 +206,7 @@ def replay_frames(
                 now_s,
             )
             fed += 1
+    log_start_s = float(times[0]) if times else 0.0
     diffs: list[SignalDiff] = []
     rec_cols: dict[str, np.ndarray] = {}
     rep_cols: dict[str, np.ndarray] = {}
@@ -227,19 +228,21 @@ def replay_frames(
             raw_diff = np.abs(recorded.raw[sig.name][valid] - rep[k, j])
             tol = tolerances.get(sig.name, 0.0)
             bad = raw_diff > 0 if tol == 0.0 else np.abs(rec - got) > tol + 1e-12
-            first = float(rec_t[np.argmax(bad)]) if np.any(bad) else None
+            # times in the report count from the log's first frame (a HIL log is epoch time)
+            first = float(rec_t[np.argmax(bad)] - log_start_s) if np.any(bad) else None
             r = pearson_r(rec, got) if rec.size >= 2 else float("nan")
             diffs.append(SignalDiff(
                 name, sig.name, tol, int(rec.size), int(np.count_nonzero(bad)),
                 float(np.max(raw_diff) * abs(sig.scale)) if rec.size else 0.0, r, first,
             ))
-            rec_cols[sig.name], rep_cols[sig.name], time_cols[sig.name] = rec, got, rec_t
+            rec_cols[sig.name], rep_cols[sig.name] = rec, got
+            time_cols[sig.name] = rec_t - log_start_s
     info = {"frames_fed": fed, "ticks": len(replayed_time["TCU_Command"])}
     return ReplayResult(diffs, time_cols, rec_cols, rep_cols, info)
 
 
 def diff_table(result: ReplayResult) -> str:
-    header = f"{'signal':<20} {'max |diff|':>11} {'tolerance':>10} {'mismatch':>9} " \
+    header = f"{'signal':<20} {'max |diff|':>11} {'tolerance':>10} {'frames off':>10} " \
              f"{'first at [s]':>12} {'pearson r':>10}"
     lines = [header, "-" * len(header)]
     rows = sorted(result.diffs, key=lambda d: (d.agrees, d.message, d.signal))
@@ -247,7 +250,7 @@ def diff_table(result: ReplayResult) -> str:
         first = f"{d.first_mismatch_s:.3f}" if d.first_mismatch_s is not None else "-"
         r = f"{d.pearson_r:.6f}" if np.isfinite(d.pearson_r) else "n/a"
         lines.append(f"{d.signal:<20} {d.max_abs_diff:>11.6g} {d.tolerance:>10.4g} "
-                     f"{d.mismatches:>9d} {first:>12} {r:>10}")
+                     f"{d.mismatches:>10d} {first:>12} {r:>10}")
     return "\n".join(lines)
 
 

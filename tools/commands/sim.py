@@ -79,6 +79,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--mode and --probability need the TCU (--transmission cvt)")
     if args.no_tcu and (args.mode != "auto" or args.probability is not None):
         raise InputError("--mode and --probability need the TCU (drop --no-tcu)")
+    if args.calibration and not use_tcu:
+        raise InputError("--calibration is for the TCU, which this run does not have "
+                         "(--transmission at or --no-tcu)")
     params = load_vehicle(args)
     driver, cycle = load_driver(args, params)
     calibration = load_calibration(args.calibration) if use_tcu else None
