@@ -14,6 +14,11 @@ vector (layout ``S_*`` below, integers stored exactly as floats); the
 parameters and the resampled tables in arrays built once per plant by
 :func:`kernel_data`.
 
+:func:`run_driven` is :func:`plant_emulator.run.simulate`'s whole loop in
+compiled code: the cycle follower's (or the pedal trace's) ``command`` every
+driver update, the plant advanced between events, the sample rows written
+into a preallocated array; bit-identical to the Python loop (same tests).
+
 Without numba (``import numba`` fails) :data:`AVAILABLE` is False and
 :meth:`Plant.advance` steps the Python reference instead: same results,
 only slower.
@@ -617,3 +622,155 @@ def _advance(s: np.ndarray, p: np.ndarray, et: np.ndarray, tt: np.ndarray, sh: n
     s[S_DISTANCE] = distance
     s[S_FUEL_G] = fuel_g
     s[S_WHEEL_ENERGY] = wheel_energy
+
+
+# -- whole run: driver + plant + samples (plant_emulator.run.simulate) ----------
+#: driver kinds of :func:`run_driven`
+DRIVER_CYCLE, DRIVER_PEDAL = 1, 2
+#: cycle-follower constants (``c``): CycleFollower's derived attributes
+(C_LOOKAHEAD, C_PERIOD, C_KP, C_KI, C_HOLD_BRAKE, C_FULL_PEDAL, C_MASS, C_AERO, C_ROLL,
+ C_BRAKE_MAX, C_FORCE_LOW, C_POWER, C_INV_PROGRESSION) = range(13)
+N_DRIVER_CONST = 13
+#: driver state (``d``): hints (indices stored exactly as floats), PI integral,
+#: next update time, last update time (and whether there is one), held output,
+#: number of full-pedal times written, the sample's lockup flag and row count
+(D_HINT, D_HINT_AHEAD, D_INTEGRAL, D_NEXT_UPDATE, D_HAS_LAST, D_LAST_TIME, D_OUT_PEDAL,
+ D_OUT_BRAKE, D_N_FULL, D_LOCKUP, D_N_ROWS) = range(11)
+N_DRIVER_STATE = 11
+#: columns of the sample rows written by :func:`run_driven`
+N_ROW = 15
+
+
+@_jit
+def _hint_interp(t: float, ts: np.ndarray, ys: np.ndarray, d: np.ndarray, h: int) -> float:
+    """:func:`plant_emulator.drivers._interp` with the hint in ``d[h]``."""
+    n = ts.shape[0]
+    if t <= ts[0]:
+        return ys[0]
+    if t >= ts[n - 1]:
+        return ys[n - 1]
+    i = int(d[h])
+    if i >= n - 1 or ts[i] > t:
+        i = 0
+    while ts[i + 1] < t:
+        i += 1
+    d[h] = i
+    return ys[i] + (ys[i + 1] - ys[i]) * (t - ts[i]) / (ts[i + 1] - ts[i])
+
+
+@_jit
+def _cycle_command(time_s: float, vehicle_speed_kmh: float, c: np.ndarray, d: np.ndarray,
+                   ts: np.ndarray, vs: np.ndarray, full_times: np.ndarray) -> None:
+    """:meth:`plant_emulator.drivers.CycleFollower.command`, same arithmetic; the
+    output in ``d[D_OUT_*]``, full-pedal times appended to ``full_times``."""
+    if time_s < d[D_NEXT_UPDATE]:
+        return
+    dt = c[C_PERIOD] if d[D_HAS_LAST] == 0.0 else time_s - d[D_LAST_TIME]
+    d[D_HAS_LAST] = 1.0
+    d[D_LAST_TIME] = time_s
+    d[D_NEXT_UPDATE] = time_s + c[C_PERIOD] - 1e-9
+    v = vehicle_speed_kmh / 3.6
+    v_now = _hint_interp(time_s, ts, vs, d, D_HINT)
+    la = c[C_LOOKAHEAD]
+    v_ahead = _hint_interp(time_s + la, ts, vs, d, D_HINT_AHEAD)
+    if v_now <= 0.0 and v_ahead <= 0.0:
+        d[D_INTEGRAL] = 0.0
+        d[D_OUT_PEDAL] = 0.0
+        d[D_OUT_BRAKE] = c[C_HOLD_BRAKE] if v < 0.5 else 2.0 * c[C_HOLD_BRAKE]
+        return
+    accel = (v_ahead - v_now) / la if la > 0.0 else 0.0
+    v_ref = 0.5 * (v_now + v_ahead) if la > 0.0 else v_now
+    force_ff = c[C_MASS] * accel + c[C_AERO] * v_ref * v_ref + c[C_ROLL]
+    error = v_now - v
+    force = force_ff + c[C_KP] * error + c[C_KI] * d[D_INTEGRAL]
+    v_min = 0.5 if 0.5 > v else v                     # max(v, 0.5)
+    p_avail = c[C_POWER] / v_min
+    available = p_avail if p_avail < c[C_FORCE_LOW] else c[C_FORCE_LOW]  # min(low, p)
+    if force >= 0.0:
+        x = force / available
+        x = 1.01 if 1.01 < x else x                   # min(x, 1.01)
+        pedal = 100.0 * x ** c[C_INV_PROGRESSION]
+        brake = 0.0
+    else:
+        pedal = 0.0
+        brake = -100.0 * force / c[C_BRAKE_MAX]
+    saturated = pedal >= 100.0 or brake >= 100.0
+    pedal = 100.0 if 100.0 < pedal else pedal
+    brake = 100.0 if 100.0 < brake else brake
+    if not (saturated and error * force > 0.0):
+        d[D_INTEGRAL] += error * dt
+    if pedal >= c[C_FULL_PEDAL]:
+        n = int(d[D_N_FULL])
+        full_times[n] = time_s
+        d[D_N_FULL] = n + 1
+    d[D_OUT_PEDAL] = pedal
+    d[D_OUT_BRAKE] = brake
+
+
+@_jit
+def run_driven(s: np.ndarray, k: np.ndarray, kind: int, c: np.ndarray, d: np.ndarray,
+               ts: np.ndarray, ys: np.ndarray, zs: np.ndarray, full_times: np.ndarray,
+               rows: np.ndarray, k_start: int, k_stop: int, n_steps: int, drive_every: int,
+               sample_every: int) -> int:
+    """:func:`plant_emulator.run.simulate`'s loop from step ``k_start``, driver included.
+
+    ``s``: the packed plant state (:meth:`Plant.advance` with 0 steps leaves it
+    in ``Plant._kernel_state``); ``kind``: :data:`DRIVER_CYCLE` (``ts``, ``ys``:
+    the cycle's time and speed in m/s, ``c``: its constants) or
+    :data:`DRIVER_PEDAL` (``ts``, ``ys``, ``zs``: time, pedal, brake); ``d``:
+    the driver state and counters (``D_*``).  Asks the driver every
+    ``drive_every`` steps, writes a sample row every ``sample_every`` steps into
+    ``rows`` and advances the plant in between, exactly as the Python loop does.
+    Returns the step it stopped at: the first event step at or after
+    ``k_stop`` (its driver update and sample not done yet: resume from it), or
+    ``n_steps`` when the run is complete.
+    """
+    p, et, tt, sh = _tables(k)
+    dt = s[S_IN_DT]
+    has_command = s[S_IN_HAS_COMMAND] != 0.0
+    neutral = s[S_IN_NEUTRAL] != 0.0
+    step = k_start
+    while True:
+        if step >= k_stop and step < n_steps:
+            return step
+        if step % drive_every == 0:
+            if kind == DRIVER_CYCLE:
+                _cycle_command(s[S_TIME], s[S_SPEED_KMH], c, d, ts, ys, full_times)
+                s[S_IN_PEDAL] = d[D_OUT_PEDAL]
+                s[S_IN_BRAKE] = d[D_OUT_BRAKE]
+            else:
+                t = s[S_TIME]
+                s[S_IN_PEDAL] = _hint_interp(t, ts, ys, d, D_HINT)
+                s[S_IN_BRAKE] = _hint_interp(t, ts, zs, d, D_HINT)
+        if step % sample_every == 0:
+            row = int(d[D_N_ROWS])
+            out = rows[row]
+            out[0] = step * dt
+            out[1] = s[S_IN_PEDAL]
+            out[2] = s[S_IN_BRAKE]
+            out[3] = s[S_SPEED_KMH]
+            out[4] = s[S_ENGINE_RPM]
+            out[5] = s[S_TURBINE_RPM]
+            out[6] = s[S_RATIO]
+            out[7] = s[S_GEAR_OUT]
+            out[8] = s[S_ENGINE_TORQUE]
+            out[9] = s[S_TRANS_TORQUE]
+            out[10] = s[S_FUEL_RATE]
+            out[11] = s[S_WHEEL_FORCE]
+            out[12] = s[S_ACCEL]
+            out[13] = s[S_DISTANCE]
+            out[14] = d[D_LOCKUP]
+            d[D_N_ROWS] = row + 1
+        if step == n_steps:
+            return step
+        nxt = (step // drive_every + 1) * drive_every
+        nxt_sample = (step // sample_every + 1) * sample_every
+        if nxt_sample < nxt:
+            nxt = nxt_sample
+        if n_steps < nxt:
+            nxt = n_steps
+        _advance(s, p, et, tt, sh, s[S_IN_PEDAL], s[S_IN_BRAKE], s[S_IN_RATIO_COMMAND],
+                 has_command, neutral, s[S_IN_GRADE_FORCE], s[S_IN_ROLLING_FORCE], dt,
+                 nxt - step)
+        d[D_LOCKUP] = s[S_LOCKED]
+        step = nxt

@@ -16,7 +16,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from plant_emulator.drivers import CycleFollower
+from plant_emulator import kernel as plant_kernel
+from plant_emulator.drivers import CycleFollower, PedalTrace
 from plant_emulator.params import VehicleParams
 from plant_emulator.plant import Plant
 from tools.metrics import max_abs_error, pearson_r
@@ -86,7 +87,10 @@ def simulate(
     """Run ``driver`` against a fresh plant for ``duration_s`` (default: the driver's).
 
     ``kernel``: advance the plant in compiled code between driver updates and
-    samples (bit-identical to stepping :meth:`Plant.step`, which ``False`` does).
+    samples (bit-identical to stepping :meth:`Plant.step`, which ``False`` does);
+    with a :class:`CycleFollower` or a :class:`PedalTrace` the driver runs in
+    compiled code too, for the whole run (:func:`plant_emulator.kernel.run_driven`,
+    bit-identical as well, the driver's state written back at the end).
     """
     plant = Plant(params, transmission, dt_s)
     dt = plant.dt_s
@@ -97,8 +101,98 @@ def simulate(
     sample_every = max(1, int(round(sample_dt_s / dt)))
     drive_every = max(1, int(round(params.driver.update_period_s / dt)))
     names = ("time_s", "pedal_pct", "brake_pct") + PLANT_OUTPUTS + ("lockup_engaged",)
-    rows: list[tuple[float, ...]] = []
     progress_every = max(1, n_steps // 100)
+    if kernel and plant_kernel.AVAILABLE and type(driver) in (CycleFollower, PedalTrace):
+        data = _simulate_compiled(plant, driver, n_steps, sample_every, drive_every,
+                                  progress_every, progress)
+    else:
+        data = _simulate_loop(plant, driver, n_steps, sample_every, drive_every,
+                              progress_every, progress, kernel)
+    if progress is not None:
+        progress(1.0)
+    columns = {name: data[:, i].copy() for i, name in enumerate(names)}
+    return Trace(
+        columns=columns, transmission=transmission, dt_s=dt, distance_m=plant.distance_m,
+        fuel_g=plant.fuel_g, fuel_density_kg_per_nm3=params.engine.fuel_density_kg_per_nm3,
+        wheel_energy_pos_j=plant.wheel_energy_pos_j, full_pedal_pct=params.driver.full_pedal_pct,
+        extra={"full_pedal_time_s": list(getattr(driver, "full_pedal_time_s", []))},
+    )
+
+
+def _simulate_compiled(plant: Plant, driver: Driver, n_steps: int, sample_every: int,
+                       drive_every: int, progress_every: int,
+                       progress: Callable[[float], None] | None) -> np.ndarray:
+    """The loop of :func:`_simulate_loop` with the driver in compiled code
+    (:func:`plant_emulator.kernel.run_driven`): the same steps in the same
+    order, bit-identical rows; the driver's and the plant's state are written
+    back at the end (``full_pedal_time_s``, totals)."""
+    k = plant_kernel
+    plant.advance(0)  # builds the tables and packs the state (inputs included)
+    data = plant._kernel
+    assert data is not None
+    s = plant._kernel_state
+    d = np.zeros(k.N_DRIVER_STATE)
+    d[k.D_LOCKUP] = float(plant.lockup_engaged)
+    n_commands = n_steps // drive_every + 1
+    full_times = np.zeros(n_commands if isinstance(driver, CycleFollower) else 0)
+    rows = np.zeros((n_steps // sample_every + 1, k.N_ROW))
+    if isinstance(driver, CycleFollower):
+        kind = k.DRIVER_CYCLE
+        c = np.zeros(k.N_DRIVER_CONST)
+        (c[k.C_LOOKAHEAD], c[k.C_PERIOD], c[k.C_KP], c[k.C_KI], c[k.C_HOLD_BRAKE],
+         c[k.C_FULL_PEDAL], c[k.C_MASS], c[k.C_AERO], c[k.C_ROLL], c[k.C_BRAKE_MAX],
+         c[k.C_FORCE_LOW], c[k.C_POWER], c[k.C_INV_PROGRESSION]) = (
+            driver._lookahead, driver._period, driver._kp, driver._ki, driver._hold_brake,
+            driver._full_pedal, driver._mass, driver._aero, driver._roll, driver._brake_max,
+            driver._force_low, driver._power, driver._inv_progression)
+        d[k.D_HINT] = driver._hint[0]
+        d[k.D_HINT_AHEAD] = driver._hint_ahead[0]
+        d[k.D_INTEGRAL] = driver._integral
+        d[k.D_NEXT_UPDATE] = driver._next_update
+        d[k.D_HAS_LAST] = driver._last_time is not None
+        d[k.D_LAST_TIME] = 0.0 if driver._last_time is None else driver._last_time
+        d[k.D_OUT_PEDAL], d[k.D_OUT_BRAKE] = driver._out
+        ts, ys, zs = np.array(driver._t), np.array(driver._v), np.zeros(0)
+    else:
+        assert isinstance(driver, PedalTrace)
+        kind = k.DRIVER_PEDAL
+        c = np.zeros(k.N_DRIVER_CONST)
+        d[k.D_HINT] = driver._hint[0]
+        ts, ys, zs = np.array(driver._t), np.array(driver._p), np.array(driver._b)
+    step = 0
+    while True:
+        stop = min(n_steps, step + progress_every) if progress is not None else n_steps
+        step = k.run_driven(s, data, kind, c, d, ts, ys, zs, full_times, rows, step, stop,
+                            n_steps, drive_every, sample_every)
+        if step == n_steps:
+            break
+        if progress is not None:
+            progress(step / n_steps)
+    # the run totals (the plant is simulate's own and not used further)
+    plant.distance_m = float(s[k.S_DISTANCE])
+    plant.fuel_g = float(s[k.S_FUEL_G])
+    plant.wheel_energy_pos_j = float(s[k.S_WHEEL_ENERGY])
+    # the driver's state as its own command() calls would have left it
+    if isinstance(driver, CycleFollower):
+        driver._hint[0] = int(d[k.D_HINT])
+        driver._hint_ahead[0] = int(d[k.D_HINT_AHEAD])
+        driver._integral = float(d[k.D_INTEGRAL])
+        driver._next_update = float(d[k.D_NEXT_UPDATE])
+        driver._last_time = float(d[k.D_LAST_TIME]) if d[k.D_HAS_LAST] else None
+        driver._out = (float(d[k.D_OUT_PEDAL]), float(d[k.D_OUT_BRAKE]))
+        driver.full_pedal_time_s = full_times[:int(d[k.D_N_FULL])].tolist()
+    else:
+        driver._hint[0] = int(d[k.D_HINT])
+    return rows
+
+
+def _simulate_loop(plant: Plant, driver: Driver, n_steps: int, sample_every: int,
+                   drive_every: int, progress_every: int,
+                   progress: Callable[[float], None] | None, kernel: bool) -> np.ndarray:
+    """The reference loop: the driver in Python, the plant stepped (``kernel``:
+    advanced in compiled code from one event to the next)."""
+    dt = plant.dt_s
+    rows: list[tuple[float, ...]] = []
     command = driver.command
     # the driver is asked every ``drive_every`` steps and held in between: with
     # the kernel the plant advances from one event (driver update, sample) to
@@ -127,16 +221,7 @@ def simulate(
         if progress is not None and k >= next_progress:
             progress(k / n_steps)
             next_progress = k + progress_every
-    if progress is not None:
-        progress(1.0)
-    data = np.asarray(rows, dtype=float)
-    columns = {name: data[:, i].copy() for i, name in enumerate(names)}
-    return Trace(
-        columns=columns, transmission=transmission, dt_s=dt, distance_m=plant.distance_m,
-        fuel_g=plant.fuel_g, fuel_density_kg_per_nm3=params.engine.fuel_density_kg_per_nm3,
-        wheel_energy_pos_j=plant.wheel_energy_pos_j, full_pedal_pct=params.driver.full_pedal_pct,
-        extra={"full_pedal_time_s": list(getattr(driver, "full_pedal_time_s", []))},
-    )
+    return np.asarray(rows, dtype=float)
 
 
 def cannot_follow_mask(trace: Trace, times_s: np.ndarray) -> np.ndarray:

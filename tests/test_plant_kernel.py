@@ -1,4 +1,6 @@
-"""The compiled plant kernel (Plant.advance) against the Python reference (Plant.step).
+"""The compiled plant kernel (Plant.advance, and the whole-run kernel with the
+driver that simulate() uses) against the Python reference (Plant.step and the
+drivers' command()).
 
 Tolerance: none. The kernel does the reference's arithmetic operation for
 operation, so the traces must be bit-identical (``np.array_equal``), which is
@@ -20,7 +22,7 @@ from plant_emulator import kernel
 from plant_emulator.drivers import CycleFollower, PedalTrace
 from plant_emulator.params import load_vehicle_params
 from plant_emulator.plant import Plant
-from plant_emulator.run import simulate
+from plant_emulator.run import simulate, summary
 from tools.scenario import resolve_csv
 from tools.sil import CandumpRecorder, SilConfig, SilFrame, run_sil
 
@@ -45,6 +47,71 @@ def test_kernel_trace_is_bit_identical_to_python_step_on_manhattan_bus(params, t
     assert compiled.fuel_g == reference.fuel_g
     assert compiled.distance_m == reference.distance_m
     assert compiled.wheel_energy_pos_j == reference.wheel_energy_pos_j
+
+
+def _driver_state(driver):
+    names = ("full_pedal_time_s", "_integral", "_next_update", "_last_time", "_out", "_hint",
+             "_hint_ahead")
+    return {n: getattr(driver, n) for n in names if hasattr(driver, n)}
+
+
+def _assert_same_trace(reference, compiled):
+    assert reference.columns.keys() == compiled.columns.keys()
+    for name, column in reference.columns.items():
+        assert np.array_equal(column, compiled.columns[name]), name
+    assert compiled.fuel_g == reference.fuel_g
+    assert compiled.distance_m == reference.distance_m
+    assert compiled.wheel_energy_pos_j == reference.wheel_energy_pos_j
+    assert compiled.extra == reference.extra
+
+
+@pytest.mark.parametrize("transmission", ["cvt", "at"])
+def test_compiled_driver_run_is_bit_identical_to_python_on_manhattan_bus(params, transmission):
+    """The whole-run kernel (driver in compiled code) against the pure-Python loop:
+    trace, totals, the driver's bookkeeping (full-pedal times, PI state) and the
+    summary figures (cannot-follow included) all equal."""
+    ref_driver, driver = _cycle(params), _cycle(params)
+    reference = simulate(params, ref_driver, transmission, kernel=False)
+    calls: list[float] = []
+    compiled = simulate(params, driver, transmission, kernel=True, progress=calls.append)
+    _assert_same_trace(reference, compiled)
+    assert len(ref_driver.full_pedal_time_s) > 0
+    assert _driver_state(driver) == _driver_state(ref_driver)
+    assert summary(compiled, driver) == summary(reference, ref_driver)
+    assert len(calls) >= 100 and calls == sorted(calls) and calls[-1] == 1.0
+    # the driver keeps going from where the compiled run left it
+    t, v = compiled.time_s[-1], compiled["vehicle_speed_kmh"][-1]
+    assert driver.command(t + 0.01, v) == ref_driver.command(t + 0.01, v)
+
+
+@pytest.mark.parametrize("dt_s, duration_s", [(0.0005, 40.0), (0.001, 30.004), (0.003, 60.0)])
+def test_compiled_driver_run_other_steps_and_durations(params, dt_s, duration_s):
+    for transmission in ("cvt", "at"):
+        ref_driver, driver = _cycle(params), _cycle(params)
+        reference = simulate(params, ref_driver, transmission, duration_s, dt_s, kernel=False)
+        compiled = simulate(params, driver, transmission, duration_s, dt_s)
+        _assert_same_trace(reference, compiled)
+        assert _driver_state(driver) == _driver_state(ref_driver)
+
+
+def test_compiled_pedal_trace_run_is_bit_identical(params):
+    times = np.array([0.0, 2.0, 3.0, 20.0, 21.5, 30.0, 31.0, 45.0])
+    pedal = np.array([0.0, 0.0, 70.0, 100.0, 0.0, 0.0, 40.0, 40.0])
+    brake = np.array([10.0, 0.0, 0.0, 0.0, 0.0, 60.0, 0.0, 0.0])
+    for transmission in ("cvt", "at"):
+        ref_driver, driver = PedalTrace(times, pedal, brake), PedalTrace(times, pedal, brake)
+        reference = simulate(params, ref_driver, transmission, duration_s=50.0, kernel=False)
+        compiled = simulate(params, driver, transmission, duration_s=50.0)
+        _assert_same_trace(reference, compiled)
+        assert driver._hint == ref_driver._hint
+
+
+def test_simulate_without_numba_falls_back_to_the_python_loop(params, monkeypatch):
+    reference = simulate(params, _cycle(params), "at", duration_s=20.0, kernel=False)
+    monkeypatch.setattr(kernel, "AVAILABLE", False)
+    driver = _cycle(params)
+    fallback = simulate(params, driver, "at", duration_s=20.0)
+    _assert_same_trace(reference, fallback)
 
 
 def _attributes(plant: Plant) -> dict[str, object]:
