@@ -160,3 +160,20 @@ def set_realtime_priority(priority: int, pid: int = 0) -> str | None:
     except OSError as exc:
         return f"real-time scheduling refused ({exc.strerror})"
     return None
+
+
+def loop_stats(loop: NodeLoop, node_name: str, interrupted: bool) -> dict[str, object]:
+    """Timing and frame counts of a finished :class:`NodeLoop` (for --stats-json)."""
+    rk = loop.ratekeeper
+    return {
+        "node": node_name,
+        "cycles": rk.cycle,
+        "overruns": rk.overruns,
+        "deadline_misses": rk.deadline_misses,
+        "max_lateness_s": rk.max_lateness_s,
+        "late_cycles": [[c, round(late, 6)] for c, late in rk.late_cycles],
+        "frames_sent": loop.frames_sent,
+        "send_errors": loop.send_errors,
+        "frames_received": loop.frames_received,
+        "interrupted": interrupted,
+    }

@@ -207,7 +207,7 @@ class SilResult:
     extra: dict[str, float] = field(default_factory=dict)
 
 
-def _held_over_ticks(driver: object) -> bool:
+def holds_over_ticks(driver: object) -> bool:
     """True when ``driver`` changes its command only at multiples of 10 ms."""
     period = getattr(driver, "update_period_s", None)
     if not isinstance(period, float | int) or period <= 0:
@@ -381,7 +381,7 @@ def run_sil(
         t_us = 0
         tick(0)
         command = driver.command
-        if config.plant_kernel and _held_over_ticks(driver):
+        if config.plant_kernel and holds_over_ticks(driver):
             advance = plant.advance
             while t_us < end_us:
                 steps = min(steps_per_tick, -(-(end_us - t_us) // dt_us))

@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     from dbc.codec import default_codec
     from ecu.calibration import load_calibration
     from ecu.node import MODE_CODES, EcuNode
-    from tools.realtime import NodeLoop
+    from tools.realtime import NodeLoop, loop_stats
 
     calibration = load_calibration(args.calibration)
     node = EcuNode(
@@ -64,20 +64,10 @@ def run(args: argparse.Namespace) -> int:
     finally:
         bus.shutdown()
         rk = loop.ratekeeper
-        stats = {
-            "node": "tcu",
-            "cycles": rk.cycle,
-            "overruns": rk.overruns,
-            "deadline_misses": rk.deadline_misses,
-            "max_lateness_s": rk.max_lateness_s,
-            "late_cycles": [[c, round(late, 6)] for c, late in rk.late_cycles],
-            "frames_sent": loop.frames_sent,
-            "send_errors": loop.send_errors,
-            "frames_received": loop.frames_received,
-            "rx": node.rx.counts.as_dict(),
-            "state_ticks": dict(zip(("INIT", "RUN", "DEGRADED", "LIMP_HOME"), node.state_ticks, strict=True)),
-            "interrupted": interrupted,
-        }
+        stats = loop_stats(loop, "tcu", interrupted)
+        stats["rx"] = node.rx.counts.as_dict()
+        stats["state_ticks"] = dict(zip(("INIT", "RUN", "DEGRADED", "LIMP_HOME"),
+                                        node.state_ticks, strict=True))
         if args.stats_json:
             Path(args.stats_json).write_text(json.dumps(stats, indent=2) + "\n")
         print(

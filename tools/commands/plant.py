@@ -43,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
     from dbc.codec import default_codec
     from plant_emulator.node import PlantNode
     from plant_emulator.plant import Plant
-    from tools.realtime import NodeLoop
+    from tools.realtime import NodeLoop, loop_stats
+    from tools.sil import holds_over_ticks
 
     params = load_vehicle(args)
     driver, _ = load_driver(args, params)
@@ -54,14 +55,21 @@ def run(args: argparse.Namespace) -> int:
     dt_s = params.sim.dt_s
     substeps = max(1, round(0.010 / dt_s))
 
+    held = holds_over_ticks(driver)  # a cycle follower decides every 10 ms
+
     def on_tick(now_s: float, cycle: int) -> list:  # type: ignore[type-arg]
         frames = node.frames_due(cycle * 10, now_s)
         node.apply_inputs(now_s)
+        if held:  # one compiled call for the tick's 1 ms steps
+            plant.pedal_pct, plant.brake_pct = driver.command(plant.time_s,
+                                                              plant.vehicle_speed_kmh)
+            plant.advance(substeps, dt_s)
+            return frames
         for _ in range(substeps):
             pedal, brake = driver.command(plant.time_s, plant.vehicle_speed_kmh)
             plant.pedal_pct = pedal
             plant.brake_pct = brake
-            plant.step(dt_s)
+            plant.advance(1, dt_s)
         return frames
 
     from tools.realtime import set_realtime_priority
@@ -69,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
     problem = set_realtime_priority(args.rt_priority)
     if problem:
         print(f"plant: warning: {problem}", file=sys.stderr)
+    plant.advance(0, dt_s)  # load (or compile) the plant kernel before the clock starts
     bus = open_bus(args)
     print(f"plant: running on {args.interface} {args.channel}", flush=True)
     loop = NodeLoop(bus, 0.010, on_tick, node.on_frame)
@@ -80,20 +89,9 @@ def run(args: argparse.Namespace) -> int:
     finally:
         bus.shutdown()
         rk = loop.ratekeeper
-        stats = {
-            "node": "plant",
-            "cycles": rk.cycle,
-            "overruns": rk.overruns,
-            "deadline_misses": rk.deadline_misses,
-            "max_lateness_s": rk.max_lateness_s,
-            "late_cycles": [[c, round(late, 6)] for c, late in rk.late_cycles],
-            "frames_sent": loop.frames_sent,
-            "send_errors": loop.send_errors,
-            "frames_received": loop.frames_received,
-            "rx": node.rx.counts.as_dict(),
-            "simulated_s": plant.time_s,
-            "interrupted": interrupted,
-        }
+        stats = loop_stats(loop, "plant", interrupted)
+        stats["rx"] = node.rx.counts.as_dict()
+        stats["simulated_s"] = plant.time_s
         if args.stats_json:
             Path(args.stats_json).write_text(json.dumps(stats, indent=2) + "\n")
         print(

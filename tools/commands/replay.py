@@ -48,6 +48,7 @@ from tools.errors import InputError
 from tools.logs import FrameArrays, known_frames, read_log
 from tools.metrics import pearson_r
 from tools.outputs import OutputDir, write_json
+from tools.scenario import probability
 
 HELP = "rerun the TCU on a recorded log and diff its outputs against the recording"
 
@@ -56,16 +57,6 @@ MODE_NAMES = {0: "auto", 1: "economy", 2: "sporty"}
 MODE_CODES = {name: code for code, name in MODE_NAMES.items()}
 #: at most this many rows in the stdout diff table
 TABLE_ROWS = 20
-
-
-def _probability(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number 0..1, got {text!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a number 0..1, got {text!r}")
-    return value
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -86,7 +77,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "beside the log, else auto)",
     )
     parser.add_argument(
-        "--probability", type=_probability, metavar="P",
+        "--probability", type=probability, metavar="P",
         help="fixed p the log was made with (default: from summary.json beside the log, else none)",
     )
     parser.add_argument(

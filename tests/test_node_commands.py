@@ -1,0 +1,52 @@
+"""``cvtbench plant`` and ``cvtbench ecu`` stop cleanly on SIGTERM and Ctrl-C, and say how
+they ran; progress lines on a terminal."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tools.progress import terminal_progress
+
+
+@pytest.mark.parametrize("command", ["plant", "ecu"])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_node_stops_cleanly_on_a_signal_and_writes_its_stats(
+    tmp_path: Path, command: str, sig: int
+) -> None:
+    stats = tmp_path / "stats.json"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tools.cli", command, "--interface", "virtual", "--channel",
+         "solo", "--stats-json", str(stats)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    assert proc.stdout is not None
+    assert "running" in proc.stdout.readline()
+    time.sleep(0.5)
+    proc.send_signal(sig)
+    _, stderr = proc.communicate(timeout=20)
+    assert proc.returncode == 0, stderr
+    assert "Traceback" not in stderr
+    data = json.loads(stats.read_text())
+    assert data["interrupted"] is True
+    assert data["cycles"] >= 20  # about 50 cycles in 0.5 s
+    assert data["frames_sent"] > 0
+
+
+def test_progress_line_counts_up_to_100_percent(capsys: pytest.CaptureFixture[str]) -> None:
+    report = terminal_progress("sim", enabled=True)
+    assert report is not None
+    for k in range(0, 101, 25):
+        report(k / 100)
+    err = capsys.readouterr().err
+    assert "sim   0%" in err and "sim 100%" in err and err.endswith("\n")
+
+
+def test_no_progress_line_when_not_a_terminal() -> None:
+    assert terminal_progress("sim", enabled=False) is None
