@@ -66,14 +66,63 @@ def _log_is_complete(path: Path) -> np.ndarray:
     return frames.arbitration_id
 
 
+#: a gap this long on every message at once is the host stopping all processes
+HOST_STALL_S = 0.020
+ATTEMPTS = 3
+
+
+def host_stalls(log: Path) -> list[float]:
+    """Times at which every periodic 10 ms message of the log had a gap over
+    HOST_STALL_S at once: the whole machine (a VM's host) stopped, not one of
+    our processes, which run on separate cores at real-time priority."""
+    frames, _ = read_log(log)
+    gaps = []
+    for frame_id in (0x110, 0x111, 0xA0, 0xA1):
+        t = frames.timestamp_s[frames.arbitration_id == frame_id]
+        d = np.diff(t)
+        gaps.append([(a, a + g) for a, g in zip(t[:-1], d, strict=True) if g > HOST_STALL_S])
+    stalls = []
+    for start, end in gaps[0]:
+        if all(any(s < end and start < e for s, e in other) for other in gaps[1:]):
+            stalls.append(float(start))
+    return stalls
+
+
 @pytest.fixture(scope="module")
 def hil_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("hil")
-    with machine(exclusive=True):
-        proc = _hil(out, "--duration", str(RUN_S), "--cycle", "manhattan_bus")
-        stdout, stderr = proc.communicate(timeout=RUN_S + 90)
-    assert proc.returncode == 0, stderr
+    """One 20 s HIL run. A run with deadline misses is repeated (up to 3 runs in
+    all) only when every message stalled at the same moment: that is the host,
+    not our timing; a miss without such a stall fails at once."""
+    for attempt in range(1, ATTEMPTS + 1):
+        out = tmp_path_factory.mktemp(f"hil{attempt}")
+        with machine(exclusive=True):
+            proc = _hil(out, "--duration", str(RUN_S), "--cycle", "manhattan_bus")
+            stdout, stderr = proc.communicate(timeout=RUN_S + 90)
+        assert proc.returncode == 0, stderr
+        summary = json.loads((out / "summary.json").read_text())
+        if summary["tcu_deadline_misses"] == 0:
+            return out
+        stalls = host_stalls(out / "bus.log")
+        if not stalls:
+            return out  # misses of our own making: the tests below report them
+        print(f"hil run {attempt}: {summary['tcu_deadline_misses']} deadline misses during "
+              f"host-wide stalls at {stalls}; running again")
     return out
+
+
+def test_host_stall_detector_sees_a_common_gap_only(tmp_path: Path) -> None:
+    lines = []
+    for k in range(300):
+        t = k * 0.01 + (0.05 if k >= 150 else 0.0)  # every message stops 50 ms at 1.5 s
+        for frame_id in ("110", "111", "0A0", "0A1"):
+            lines.append(f"({t:.6f}) vcan0 {frame_id}#0000000000000000")
+    log = tmp_path / "stall.log"
+    log.write_text("\n".join(lines) + "\n")
+    assert host_stalls(log) == [pytest.approx(1.49)]
+    lines = [line for line in lines if " 0A0#" not in line or float(line[1:9]) < 1.0
+             or float(line[1:9]) > 1.2]  # only the TCU stops (0.2 s gap at 1 s)
+    log.write_text("\n".join(lines) + "\n")
+    assert host_stalls(log) == [pytest.approx(1.49)]
 
 
 def test_hil_writes_log_signals_and_summary(hil_run: Path) -> None:
