@@ -11,10 +11,14 @@ time.
 
 from __future__ import annotations
 
+import argparse
 import gc
+import json
 import os
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import can
 
@@ -160,6 +164,51 @@ def set_realtime_priority(priority: int, pid: int = 0) -> str | None:
     except OSError as exc:
         return f"real-time scheduling refused ({exc.strerror})"
     return None
+
+
+def add_node_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags every real-time node command has (after the bus flags)."""
+    parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                        help="run on the SCHED_FIFO real-time class at priority N (root)")
+    parser.add_argument("--stats-json", metavar="FILE", help="write timing and frame counts at exit")
+
+
+def run_node(
+    args: argparse.Namespace,
+    name: str,
+    on_tick: Callable[[float, int], list[can.Message]],
+    on_frame: Callable[[can.Message, float], None],
+    duration_s: float | None,
+    stats: Callable[[NodeLoop, bool], dict[str, object]],
+    before_run: Callable[[NodeLoop], None] | None = None,
+) -> NodeLoop:
+    """The whole life of a real-time node command: priority, bus, 10 ms loop until
+    ``duration_s``, Ctrl-C or SIGTERM, bus closed, ``--stats-json`` written."""
+    from tools.bus import open_bus
+
+    problem = set_realtime_priority(args.rt_priority)
+    if problem:
+        print(f"{name}: warning: {problem}", file=sys.stderr)
+    bus = open_bus(args)
+    print(f"{name}: running on {args.interface} {args.channel}", flush=True)
+    loop = NodeLoop(bus, 0.010, on_tick, on_frame)
+    if before_run is not None:
+        before_run(loop)
+    interrupted = False
+    try:
+        loop.run(duration_s)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bus.shutdown()
+        data = stats(loop, interrupted)
+        if args.stats_json:
+            Path(args.stats_json).write_text(json.dumps(data, indent=2) + "\n")
+        rk = loop.ratekeeper
+        print(f"{name}: {rk.cycle} cycles, {loop.frames_sent} frames sent, {rk.overruns} "
+              f"overruns, {rk.deadline_misses} deadline misses"
+              + (" (interrupted)" if interrupted else ""), file=sys.stderr)
+    return loop
 
 
 def loop_stats(loop: NodeLoop, node_name: str, interrupted: bool) -> dict[str, object]:

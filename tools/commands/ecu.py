@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 
-from tools.bus import add_bus_arguments, open_bus
+import can
+
+from tools.bus import add_bus_arguments
+from tools.realtime import add_node_arguments
 from tools.scenario import positive_float, probability
 
 HELP = "TCU alone in real time on a CAN bus"
@@ -28,9 +29,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "--bench", action="store_true", help="bench mode: obey the TESTER_Bench frame"
     )
     parser.add_argument("--duration", type=positive_float, metavar="S", help="seconds to run")
-    parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
-                        help="run on the SCHED_FIFO real-time class at priority N (root)")
-    parser.add_argument("--stats-json", metavar="FILE", help="write timing and frame counts at exit")
+    add_node_arguments(parser)
     parser.set_defaults(handler=run)
 
 
@@ -38,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from dbc.codec import default_codec
     from ecu.calibration import load_calibration
     from ecu.node import MODE_CODES, EcuNode
-    from tools.realtime import NodeLoop, loop_stats
+    from tools.realtime import NodeLoop, loop_stats, run_node
 
     calibration = load_calibration(args.calibration)
     node = EcuNode(
@@ -48,38 +47,22 @@ def run(args: argparse.Namespace) -> int:
         force_mode=MODE_CODES[args.mode],
         probability_raw=-1 if args.probability is None else round(args.probability * 1000),
     )
-    from tools.realtime import set_realtime_priority
+    running: list[NodeLoop] = []
 
-    problem = set_realtime_priority(args.rt_priority)
-    if problem:
-        print(f"ecu: warning: {problem}", file=sys.stderr)
-    bus = open_bus(args)
-    print(f"ecu: running on {args.interface} {args.channel}", flush=True)
-    loop = NodeLoop(bus, 0.010, lambda now_s, cycle: _tick(node, loop, now_s), node.on_frame)
-    interrupted = False
-    try:
-        loop.run(args.duration)
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        bus.shutdown()
-        rk = loop.ratekeeper
-        stats = loop_stats(loop, "tcu", interrupted)
-        stats["rx"] = node.rx.counts.as_dict()
-        stats["state_ticks"] = dict(zip(("INIT", "RUN", "DEGRADED", "LIMP_HOME"),
-                                        node.state_ticks, strict=True))
-        if args.stats_json:
-            Path(args.stats_json).write_text(json.dumps(stats, indent=2) + "\n")
-        print(
-            f"ecu: {rk.cycle} cycles, {rk.overruns} overruns, {rk.deadline_misses} deadline "
-            f"misses, {node.rx.counts.rejected} frames rejected"
-            + (" (interrupted)" if interrupted else ""),
-            file=sys.stderr,
-        )
+    def tick(now_s: float, cycle: int) -> list[can.Message]:
+        rk = running[0].ratekeeper  # the TCU reports its own loop timing in TCU_Status
+        node.overruns = rk.overruns
+        node.deadline_misses = rk.deadline_misses
+        return node.tick(now_s)
+
+    def stats(loop: NodeLoop, interrupted: bool) -> dict[str, object]:
+        data = loop_stats(loop, "tcu", interrupted)
+        data["rx"] = node.rx.counts.as_dict()
+        data["state_ticks"] = dict(zip(("INIT", "RUN", "DEGRADED", "LIMP_HOME"),
+                                       node.state_ticks, strict=True))
+        return data
+
+    run_node(args, "ecu", tick, node.on_frame, args.duration, stats, before_run=running.append)
+    print(f"ecu: {node.rx.counts.rejected} frames rejected", file=sys.stderr)
     return 0
 
-
-def _tick(node, loop, now_s: float) -> list:  # type: ignore[no-untyped-def, type-arg]
-    node.overruns = loop.ratekeeper.overruns
-    node.deadline_misses = loop.ratekeeper.deadline_misses
-    return node.tick(now_s)

@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
-from pathlib import Path
 
-from tools.bus import add_bus_arguments, open_bus
+from tools.bus import add_bus_arguments
+from tools.realtime import add_node_arguments
 from tools.scenario import (
     add_driver_arguments,
     add_vehicle_arguments,
@@ -33,9 +31,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--transmission", choices=("cvt", "at"), default="cvt")
     parser.add_argument("--no-tcu", action="store_true", help="ignore TCU_Command frames")
     parser.add_argument("--duration", type=positive_float, metavar="S", help="seconds to run")
-    parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
-                        help="run on the SCHED_FIFO real-time class at priority N (root)")
-    parser.add_argument("--stats-json", metavar="FILE", help="write timing and frame counts at exit")
+    add_node_arguments(parser)
     parser.set_defaults(handler=run)
 
 
@@ -43,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     from dbc.codec import default_codec
     from plant_emulator.node import PlantNode
     from plant_emulator.plant import Plant
-    from tools.realtime import NodeLoop, loop_stats
+    from tools.realtime import NodeLoop, loop_stats, run_node
     from tools.sil import holds_over_ticks
 
     params = load_vehicle(args)
@@ -72,32 +68,12 @@ def run(args: argparse.Namespace) -> int:
             plant.advance(1, dt_s)
         return frames
 
-    from tools.realtime import set_realtime_priority
+    def stats(loop: NodeLoop, interrupted: bool) -> dict[str, object]:
+        data = loop_stats(loop, "plant", interrupted)
+        data["rx"] = node.rx.counts.as_dict()
+        data["simulated_s"] = plant.time_s
+        return data
 
-    problem = set_realtime_priority(args.rt_priority)
-    if problem:
-        print(f"plant: warning: {problem}", file=sys.stderr)
     plant.advance(0, dt_s)  # load (or compile) the plant kernel before the clock starts
-    bus = open_bus(args)
-    print(f"plant: running on {args.interface} {args.channel}", flush=True)
-    loop = NodeLoop(bus, 0.010, on_tick, node.on_frame)
-    interrupted = False
-    try:
-        loop.run(duration_s)
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        bus.shutdown()
-        rk = loop.ratekeeper
-        stats = loop_stats(loop, "plant", interrupted)
-        stats["rx"] = node.rx.counts.as_dict()
-        stats["simulated_s"] = plant.time_s
-        if args.stats_json:
-            Path(args.stats_json).write_text(json.dumps(stats, indent=2) + "\n")
-        print(
-            f"plant: {plant.time_s:.1f} s, {loop.frames_sent} frames sent, "
-            f"{rk.overruns} overruns, {rk.deadline_misses} deadline misses"
-            + (" (interrupted)" if interrupted else ""),
-            file=sys.stderr,
-        )
+    run_node(args, "plant", on_tick, node.on_frame, duration_s, stats)
     return 0
