@@ -2,15 +2,14 @@
 
 Simulated time only: one loop advances an integer microsecond clock, steps
 the plant every ``dt`` and, at every 10 ms boundary, lets the plant send its
-frames, the TCU receive them and step, and a third bus node (the recorder)
-write what crossed the bus to ``bus.log``.  Every exchange between plant and
+frames, the TCU receive them and step, and the recorder write every frame
+put on the bus to ``bus.log``.  Every exchange between plant and
 TCU is a real python-can frame on a ``virtual`` bus, encoded and checked
 through the DBC.  No wall clock is read: the same inputs give byte-identical
 outputs, as fast as the CPU allows.
 
 Order within a 10 ms tick ``t``: plant frames (time ``t``) -> optional fault
-injector -> bus -> TCU receives, steps, sends (time ``t``) -> recorder ->
-the plant takes the TCU's frames up and applies them from its next 1 ms step
+injector -> bus -> TCU receives, steps, sends (time ``t``) -> the plant takes the TCU's frames up and applies them from its next 1 ms step
 on.  (Frames only appear at ticks, so the plant's bus is drained there.)
 
 Speed (see docs/BENCHMARKS.md, "SIL real-time factor"):
@@ -28,9 +27,13 @@ Speed (see docs/BENCHMARKS.md, "SIL real-time factor"):
 * Every send reaches every other node's queue synchronously, so each node
   knows how many frames wait for it and calls ``recv(0)`` exactly that often:
   no empty polls.
-* The recorder writes the candump -L lines itself, byte for byte what
-  ``can.CanutilsLogWriter`` writes (a test compares them), buffered per tick;
-  any frame kind it does not format itself goes through the writer.
+* The recorder taps each transmission onto the bus (in send order: the
+  virtual bus delivers synchronously, so that is what a listening node would
+  receive) instead of being a third bus node, which cost a third copy of
+  every frame. It writes the candump -L lines itself, byte for byte what
+  ``can.CanutilsLogWriter`` writes for a listener (a test compares them),
+  buffered per tick; any frame kind it does not format itself goes through
+  the writer.
 """
 
 from __future__ import annotations
@@ -166,6 +169,33 @@ class CandumpRecorder:
         self._lines.append(f"{self._prefix}{self._ids[msg.arbitration_id]}"
                            f"{msg.data.hex().upper()} R\n")
 
+    def write_sent(self, msg: can.Message) -> None:
+        """A frame as a passive listener on the bus logs it (``R``, channel label).
+
+        The SIL's recorder taps the nodes' transmissions instead of being a
+        third bus node: the virtual bus delivers every frame synchronously, in
+        send order, so this is line for line what a listener would receive,
+        without a third copy of every frame.
+        """
+        if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:
+            heard = msg.__copy__()
+            heard.is_rx = True
+            heard.channel = self.channel
+            self.write(heard)
+            return
+        self.frames += 1
+        ts = msg.timestamp
+        if self._first_ts is None:
+            self._first_ts = ts or 0.0
+            self.writer.last_timestamp = self._first_ts
+        if ts is None or ts < self._first_ts:
+            ts = self._first_ts  # as the writer clamps it
+        if ts != self._prefix_ts:
+            self._prefix_ts = ts
+            self._prefix = f"({ts:f}) {self.channel}"
+        self._lines.append(f"{self._prefix}{self._ids[msg.arbitration_id]}"
+                           f"{msg.data.hex().upper()} R\n")
+
     def flush(self) -> None:
         if self._lines:
             self.file.write("".join(self._lines))
@@ -270,8 +300,8 @@ def run_sil(
 
     plant_bus = virtual_bus()
     tcu_bus = virtual_bus() if tcu is not None else None
-    log_bus = virtual_bus() if log_path is not None else None
     recorder = CandumpRecorder(log_path) if log_path is not None else None
+    tap = recorder.write_sent if recorder is not None else None
 
     n_samples = end_us // TICK_US + 1
     names = PLANT_COLUMNS + (TCU_COLUMNS if tcu is not None else ())
@@ -281,7 +311,7 @@ def run_sil(
     n_ticks = 0
     progress_every = max(1, n_samples // 100)
     # frames waiting in each node's queue (every send reaches all other nodes at once)
-    pending = {"tcu": 0, "log": 0, "plant": 0}
+    pending = {"tcu": 0, "plant": 0}
 
     def sample(now_s: float) -> None:
         nonlocal row
@@ -325,6 +355,8 @@ def run_sil(
         send = bus.send
         for msg in frames:
             send(as_sil_frame(msg))
+            if tap is not None:
+                tap(msg)
         n = len(frames)
         for node in pending:
             if node != sender:
@@ -356,13 +388,8 @@ def run_sil(
             send_all(tcu_bus, tcu.tick(now_s), "tcu")
         else:
             pending["tcu"] = 0
-        if log_bus is not None and recorder is not None:
-            write = recorder.write
-            for msg in take(log_bus, "log"):
-                write(msg)
+        if recorder is not None:
             recorder.flush()
-        else:
-            pending["log"] = 0
         # TCU frames only appear at ticks: the plant takes them up here and
         # applies them from its next step on (the same as draining every step)
         on_plant_frame = plant_node.on_frame
@@ -408,7 +435,7 @@ def run_sil(
     finally:
         if recorder is not None:
             recorder.stop()
-        for bus in (plant_bus, tcu_bus, log_bus):
+        for bus in (plant_bus, tcu_bus):
             if bus is not None:
                 bus.shutdown()
     columns = {name: data[:row, i].copy() for i, name in enumerate(names)}
