@@ -152,6 +152,11 @@ class Codec:
             spec = _message_spec(msg)
             self.by_name[spec.name] = spec
             self.by_id[spec.frame_id] = spec
+        # per message: (start, mask, raw min, raw max) for packing
+        self._pack_layout: dict[int, tuple[tuple[int, int, int, int], ...]] = {
+            spec.frame_id: tuple((s.start, s.mask, s.raw_min, s.raw_max) for s in spec.signals)
+            for spec in self.by_id.values()
+        }
         # per message: tuple of (start, mask, signed, sign_bit) for fast unpacking
         self._layout: dict[int, tuple[tuple[int, int, bool, int], ...]] = {
             spec.frame_id: tuple(
@@ -174,13 +179,14 @@ class Codec:
         out-of-range value on the bus.
         """
         value = 0
-        for sig, raw in zip(spec.signals, raws, strict=True):
+        for (start, mask, lo, hi), raw in zip(self._pack_layout[spec.frame_id], raws,
+                                              strict=True):
             raw = int(raw)
-            if raw < sig.raw_min:
-                raw = sig.raw_min
-            elif raw > sig.raw_max:
-                raw = sig.raw_max
-            value |= (raw & ((1 << sig.length) - 1)) << sig.start
+            if raw < lo:
+                raw = lo
+            elif raw > hi:
+                raw = hi
+            value |= (raw & mask) << start
         if spec.counter is not None:
             value |= (counter % COUNTER_MODULO) << 8
         payload = bytearray(value.to_bytes(spec.length, "little"))

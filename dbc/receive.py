@@ -87,6 +87,16 @@ class _Slot:
     fresh: bool = False
     received: bool = False
     per_reason: dict[str, int] = field(default_factory=dict)
+    #: per signal (start, mask, signed, sign bit, raw min, raw max), for receive()
+    layout: tuple[tuple[int, int, bool, int, int, int], ...] = ()
+    scratch: list[int] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.layout = tuple(
+            (s.start, s.mask, s.signed, 1 << (s.length - 1), s.raw_min, s.raw_max)
+            for s in self.spec.signals
+        )
+        self.scratch = [0] * len(self.spec.signals)
 
 
 class Receiver:
@@ -139,15 +149,19 @@ class Receiver:
         if spec.crc is not None and data[0] != frame_crc(frame_id, data):
             self._reject("crc", frame_id, now_s)
             return None
-        raw = slot.raw
-        # range check before committing anything
-        values = self.codec.unpack_raw(spec, data)
-        for sig, value in zip(spec.signals, values, strict=True):
-            if value < sig.raw_min or value > sig.raw_max:
+        # unpack into scratch with the range check, before committing anything
+        word = int.from_bytes(data, "little")
+        values = slot.scratch
+        for i, (start, mask, signed, sign_bit, lo, hi) in enumerate(slot.layout):
+            value = (word >> start) & mask
+            if signed and value & sign_bit:
+                value -= mask + 1
+            if value < lo or value > hi:
                 self._reject("range", frame_id, now_s)
                 return None
+            values[i] = value
         if spec.counter is not None:
-            counter = data[1] & 0x0F
+            counter = (word >> 8) & 0x0F
             stale = not slot.fresh or now_s - slot.last_time_s > slot.timeout_s
             if slot.last_counter >= 0:
                 delta = (counter - slot.last_counter) % COUNTER_MODULO
@@ -162,7 +176,7 @@ class Receiver:
                     return None
                 self.counts.lost_frames += delta - 1
             slot.last_counter = counter
-        raw[:] = values
+        slot.raw[:] = values
         slot.last_time_s = now_s
         slot.fresh = True
         slot.received = True
