@@ -64,3 +64,32 @@ def test_rerun_gives_a_byte_identical_bus_log(tmp_path) -> None:  # type: ignore
                      "--no-plots", "--quiet"]) == 0
         logs.append((out / "bus.log").read_bytes())
     assert logs[0] == logs[1] and len(logs[0]) > 100_000
+
+
+def test_recorder_tap_writes_what_a_listening_node_receives(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from dbc.codec import default_codec
+    from tools.sil import CandumpRecorder
+
+    codec = default_codec()
+    sender = can.Bus(interface="virtual", channel="tap-test", preserve_timestamps=True)
+    listener = can.Bus(interface="virtual", channel="tap-test", preserve_timestamps=True)
+    heard = CandumpRecorder(tmp_path / "listener.log")
+    tapped = CandumpRecorder(tmp_path / "tap.log")
+    try:
+        for k in range(50):
+            spec = codec.by_id[sorted(codec.by_id)[k % len(codec.by_id)]]
+            raws = [(k * 7 + i) % (s.raw_max + 1) for i, s in enumerate(spec.signals)]
+            for data in (codec.pack_raw(spec, raws, k), bytes(range(k % 9))):
+                msg = can.Message(timestamp=k * 0.01, arbitration_id=spec.frame_id,
+                                  is_extended_id=False, data=data)
+                sender.send(msg)
+                tapped.write_sent(msg)
+                heard.write(listener.recv(0))
+    finally:
+        heard.stop()
+        tapped.stop()
+        sender.shutdown()
+        listener.shutdown()
+    listened = (tmp_path / "listener.log").read_bytes()
+    assert listened == (tmp_path / "tap.log").read_bytes()
+    assert listened.count(b"\n") == 100
