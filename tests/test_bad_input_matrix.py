@@ -90,3 +90,11 @@ def test_bad_calibration_names_the_file(tmp_path, capsys, command) -> None:  # t
 def test_unknown_or_bad_flag_values(tmp_path, capsys, argv) -> None:  # type: ignore[no-untyped-def]
     out = tmp_path / "out"
     _check(capsys, [a.replace("{out}", str(out)) for a in argv], out)
+
+
+def test_debug_shows_the_traceback_before_or_after_the_subcommand(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from tools.errors import CsvError
+
+    for argv in (["--debug", "sim"], ["sim", "--debug"]):
+        with pytest.raises(CsvError):
+            main([*argv, "--out", str(tmp_path / "o"), "--pedal", str(tmp_path / "none.csv")])

@@ -56,9 +56,11 @@ def build_parser() -> argparse.ArgumentParser:
                 continue  # not built yet
             raise
         module.add_subparser(sub)
-    for command in sub.choices.values():  # module docstrings quote code as ``x``
-        if command.description:
+    for command in sub.choices.values():
+        if command.description:  # module docstrings quote code as ``x``
             command.description = command.description.replace("``", "")
+        command.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                             help="show tracebacks on errors")
     return parser
 
 
