@@ -10,6 +10,7 @@ silent default from ``~/.canrc``.
 from __future__ import annotations
 
 import argparse
+import socket
 from typing import Any
 
 import can
@@ -64,10 +65,22 @@ def open_bus_kwargs(**kwargs: Any) -> can.BusABC:
         import importlib
 
         cls = getattr(importlib.import_module(module_name), class_name)
-        return cls(channel=channel, **kwargs)  # type: ignore[no-any-return]
+        bus = cls(channel=channel, **kwargs)
+        no_delay(getattr(bus, "socket", None))
+        return bus  # type: ignore[no-any-return]
     except InputError:
         raise
     except ImportError as exc:
         raise InputError(f"interface {interface!r} is not available here ({exc})") from None
     except (can.CanError, OSError, ValueError) as exc:
         raise InputError(f"cannot open {interface} bus {channel!r}: {exc}") from None
+
+
+def no_delay(sock: object) -> None:
+    """Switch Nagle's algorithm off on a TCP socket (python-can-remote's websocket).
+
+    With it on, the third of three small frames written back to back waits for
+    the peer's delayed ACK: up to 40 ms on Linux, in a 10 ms schedule.
+    """
+    if isinstance(sock, socket.socket) and sock.family in (socket.AF_INET, socket.AF_INET6):
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)

@@ -39,8 +39,18 @@ def make_server(host: str, port: int, interface: str = "virtual", channel: str =
 
     logging.getLogger("can_remote").setLevel(logging.WARNING)
     logging.getLogger("can.remote").setLevel(logging.WARNING)
+    from tools.bus import no_delay
+
+    class Server(RemoteServer):  # type: ignore[misc]
+        """RemoteServer whose client sockets send small frames at once (no Nagle)."""
+
+        def get_request(self):  # type: ignore[no-untyped-def]
+            sock, address = super().get_request()
+            no_delay(sock)
+            return sock, address
+
     try:
-        return RemoteServer(host, port, bustype=interface, channel=channel)
+        return Server(host, port, bustype=interface, channel=channel)
     except OSError as exc:
         raise InputError(f"cannot listen on {host}:{port} ({exc.strerror})") from None
 
