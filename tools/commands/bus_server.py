@@ -61,8 +61,8 @@ def run(args: argparse.Namespace) -> int:
     gc.collect()
     gc.freeze()
     # the server relays between a receive and a send thread per client: hand the
-    # GIL over every 0.5 ms instead of 5 ms, or a frame waits for the other thread
-    sys.setswitchinterval(0.0005)
+    # GIL over every 0.1 ms instead of 5 ms, or a frame waits for the other thread
+    sys.setswitchinterval(0.0001)
     print(f"bus-server: serving {args.interface} bus {args.bus_channel!r} on "
           f"ws://{args.host}:{server.server_port}/  (Ctrl-C to stop)", flush=True)
     try:
