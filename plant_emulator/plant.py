@@ -222,6 +222,16 @@ class Plant:
             self._locked = False
 
     # ------------------------------------------------------------------
+    def _road_forces(self) -> tuple[float, float]:
+        """(grade force, rolling resistance) in N for the current grade, cached."""
+        grade_pct, grade_force, rolling_force = self._grade_cache
+        if grade_pct != self.grade_pct:
+            grade = math.atan(self.grade_pct * 0.01)
+            grade_force = self._weight * math.sin(grade)
+            rolling_force = self._rolling * self._weight * math.cos(grade)
+            self._grade_cache = (self.grade_pct, grade_force, rolling_force)
+        return grade_force, rolling_force
+
     def advance(self, n_steps: int, dt_s: float | None = None) -> None:
         """``n_steps`` calls of :meth:`step` with the inputs held, in compiled code.
 
@@ -237,12 +247,7 @@ class Plant:
         data = self._kernel
         if data is None:
             data = self._kernel = kernel.kernel_data(self)
-        grade_pct, grade_force, rolling_force = self._grade_cache
-        if grade_pct != self.grade_pct:
-            grade = math.atan(self.grade_pct * 0.01)
-            grade_force = self._weight * math.sin(grade)
-            rolling_force = self._rolling * self._weight * math.cos(grade)
-            self._grade_cache = (self.grade_pct, grade_force, rolling_force)
+        grade_force, rolling_force = self._road_forces()
         s = self._kernel_state
         command = self.ratio_command
         s[:] = (self._v, self._w_e, self._w_in, self._r, self._gear, self._shift,
@@ -331,12 +336,7 @@ class Plant:
         i_in = self._i_in
 
         # -- road loads -----------------------------------------------------
-        grade_pct, grade_force, rolling_force = self._grade_cache
-        if grade_pct != self.grade_pct:
-            grade = math.atan(self.grade_pct * 0.01)
-            grade_force = self._weight * math.sin(grade)
-            rolling_force = self._rolling * self._weight * math.cos(grade)
-            self._grade_cache = (self.grade_pct, grade_force, rolling_force)
+        grade_force, rolling_force = self._road_forces()
         f_fixed = self._aero * v * v + grade_force
         f_friction = rolling_force + brake * self._brake_per_pct
 
