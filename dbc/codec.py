@@ -15,14 +15,24 @@ helpers.  Alive counter and CRC (see :mod:`dbc.e2e`) are filled by
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import cantools.database
 
 from dbc import load_database
-from dbc.e2e import COUNTER_MODULO, frame_crc
+from dbc.e2e import COUNTER_MODULO, CRC_TABLE, CRC_TABLE16, crc_source, frame_crc, id_seed
+
+#: result codes of a generated checker (:meth:`Codec.checker`)
+CHECK_OK = 0
+CHECK_LENGTH = 1
+CHECK_CRC = 2
+CHECK_RANGE = 3
+
+Packer = Callable[..., bytes]
+Checker = Callable[[bytes | bytearray, list[int]], int]
 
 
 class EncodeError(ValueError):
@@ -164,6 +174,9 @@ class Codec:
             )
             for spec in self.by_id.values()
         }
+        self._packers: dict[int, Packer] = {}
+        self._checkers: dict[int, Checker] = {}
+        self._physical_packers: dict[int, Packer] = {}
 
     def message(self, name: str) -> MessageSpec:
         try:
@@ -237,6 +250,47 @@ class Codec:
         value |= (raw & sig.mask) << sig.start
         payload[:] = value.to_bytes(len(payload), "little")
 
+    # -- generated per-message functions (the hot path) ---------------------------
+    def packer(self, spec: MessageSpec) -> Packer:
+        """``pack(raw0, ..., rawN, counter) -> bytes``: :meth:`pack_raw` for one message.
+
+        Generated once per message as straight-line Python (saturation, shifts,
+        counter, CRC with :data:`dbc.e2e.CRC_TABLE16`), about three times
+        faster than the generic loop and byte-identical to it for integer raw
+        values (a test checks every message over random values).  Raw values
+        must be ``int``; the generic :meth:`pack_raw` also takes floats.
+        """
+        fn = self._packers.get(spec.frame_id)
+        if fn is None:
+            fn = self._packers[spec.frame_id] = _compile(_packer_source(spec), spec, "pack")
+        return fn
+
+    def physical_packer(self, spec: MessageSpec) -> Packer:
+        """``pack(value0, ..., valueN, counter) -> bytes`` from physical values.
+
+        Each value goes through :meth:`SignalSpec.to_raw` (round to nearest,
+        saturate), written out per signal, then as :meth:`packer`: the same
+        bytes as ``pack_raw(spec, [s.to_raw(v) ...], counter)``.
+        """
+        fn = self._physical_packers.get(spec.frame_id)
+        if fn is None:
+            fn = self._physical_packers[spec.frame_id] = _compile(
+                _packer_source(spec, physical=True), spec, "pack")
+        return fn
+
+    def checker(self, spec: MessageSpec) -> Checker:
+        """``check(data, out) -> code``: length, CRC and range checks with unpacking.
+
+        Returns :data:`CHECK_OK` (the raw values are in ``out``), else
+        :data:`CHECK_LENGTH`, :data:`CHECK_CRC` or :data:`CHECK_RANGE`, checked
+        in that order; ``out`` is partly written on a failed range check.  The
+        alive counter is left to :class:`dbc.receive.Receiver`.
+        """
+        fn = self._checkers.get(spec.frame_id)
+        if fn is None:
+            fn = self._checkers[spec.frame_id] = _compile(_checker_source(spec), spec, "check")
+        return fn
+
     # -- unpacking ------------------------------------------------------------
     def unpack_raw(self, spec: MessageSpec, data: bytes | bytearray) -> list[int]:
         """Raw values in ``spec.signals`` order; no checks (see Receiver)."""
@@ -267,6 +321,75 @@ class Codec:
 
     def physical(self, spec: MessageSpec, raws: Sequence[int]) -> dict[str, float]:
         return {s.name: r * s.scale + s.offset for s, r in zip(spec.signals, raws, strict=True)}
+
+
+def _crc_free(spec: MessageSpec) -> bool:
+    """True when no application signal or counter touches the CRC byte."""
+    if spec.crc is None:
+        return True
+    sigs = spec.signals + ((spec.counter,) if spec.counter is not None else ())
+    return all(s.start >= 8 for s in sigs)
+
+
+def _packer_source(spec: MessageSpec, physical: bool = False) -> str:
+    args = [f"r{i}" for i in range(len(spec.signals))]
+    lines = [f"def pack({', '.join([*args, 'counter'])}):"]
+    terms = []
+    for i, sig in enumerate(spec.signals):
+        if physical:  # SignalSpec.to_raw, operation for operation
+            shifted = f"(r{i} - {sig.offset!r})" if sig.offset != 0.0 else f"r{i}"
+            scaled = f"{shifted} / {sig.scale!r}" if sig.scale != 1.0 else shifted
+            lines.append(f"    r{i} = round({scaled})")
+        lines.append(f"    if r{i} < {sig.raw_min}: r{i} = {sig.raw_min}")
+        lines.append(f"    elif r{i} > {sig.raw_max}: r{i} = {sig.raw_max}")
+        full = sig.raw_min >= 0 and sig.raw_max <= sig.mask
+        terms.append(f"(r{i} << {sig.start})" if full else f"((r{i} & {sig.mask}) << {sig.start})")
+    if spec.counter is not None:
+        terms.append(f"((counter & {COUNTER_MODULO - 1}) << {spec.counter.start})")
+    lines.append(f"    v = {' | '.join(terms) or '0'}")
+    if spec.crc is not None and _crc_free(spec):
+        lines.append(f"    b = v.to_bytes({spec.length}, 'little')")
+        lines += ["    " + line for line in crc_source(id_seed(spec.frame_id), "b", spec.length)]
+        lines.append(f"    return (v | crc).to_bytes({spec.length}, 'little')")
+    elif spec.crc is not None:  # a layout the fast CRC does not cover: the generic one
+        lines.append(f"    b = bytearray(v.to_bytes({spec.length}, 'little'))")
+        lines.append(f"    b[0] = frame_crc({spec.frame_id}, b)")
+        lines.append("    return bytes(b)")
+    else:
+        lines.append(f"    return v.to_bytes({spec.length}, 'little')")
+    return "\n".join(lines) + "\n"
+
+
+def _checker_source(spec: MessageSpec) -> str:
+    lines = ["def check(data, out):", f"    if len(data) != {spec.length}: return {CHECK_LENGTH}"]
+    if spec.crc is not None:
+        lines += ["    " + line for line in crc_source(id_seed(spec.frame_id), "data", spec.length)]
+        lines.append(f"    if data[0] != crc: return {CHECK_CRC}")
+    lines.append("    w = int.from_bytes(data, 'little')")
+    for i, sig in enumerate(spec.signals):
+        lines.append(f"    v = (w >> {sig.start}) & {sig.mask}")
+        lo_bits = -(1 << (sig.length - 1)) if sig.signed else 0
+        hi_bits = (1 << (sig.length - 1)) - 1 if sig.signed else sig.mask
+        if sig.signed:
+            lines.append(f"    if v & {1 << (sig.length - 1)}: v -= {sig.mask + 1}")
+        tests = []
+        if sig.raw_min > lo_bits:
+            tests.append(f"v < {sig.raw_min}")
+        if sig.raw_max < hi_bits:
+            tests.append(f"v > {sig.raw_max}")
+        if tests:
+            lines.append(f"    if {' or '.join(tests)}: return {CHECK_RANGE}")
+        lines.append(f"    out[{i}] = v")
+    lines.append(f"    return {CHECK_OK}")
+    return "\n".join(lines) + "\n"
+
+
+def _compile(source: str, spec: MessageSpec, kind: str) -> Callable[..., Any]:
+    namespace: dict[str, Any] = {"T8": CRC_TABLE, "T16": CRC_TABLE16, "frame_crc": frame_crc}
+    exec(compile(source, f"<dbc.codec {kind} {spec.name}>", "exec"), namespace)  # noqa: S102
+    fn = namespace[kind]
+    fn.__doc__ = f"Generated {kind} for {spec.name} (0x{spec.frame_id:X}):\n\n{source}"
+    return fn
 
 
 @lru_cache(maxsize=1)

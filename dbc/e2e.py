@@ -72,3 +72,39 @@ def frame_crc_reference(frame_id: int, payload: bytes | bytearray) -> int:
     """The same CRC computed by crccheck directly (slow; for tests)."""
     data = bytes([frame_id & 0xFF, (frame_id >> 8) & 0xFF]) + bytes(payload[1:])
     return int(Crc8SaeJ1850.calc(data))
+
+
+#: Two table steps at once: ``CRC_TABLE16[(c << 8) | b] == CRC_TABLE[CRC_TABLE[c] ^ b]``,
+#: i.e. the register after feeding two bytes ``x, b`` is ``CRC_TABLE16[((c ^ x) << 8) | b]``.
+#: The generated packers and checkers of :mod:`dbc.codec` use it (64 KiB, built at import).
+CRC_TABLE16: tuple[int, ...] = tuple(
+    CRC_TABLE[CRC_TABLE[i >> 8] ^ (i & 0xFF)] for i in range(1 << 16)
+)
+
+
+def id_seed(frame_id: int) -> int:
+    """The CRC register after the 16-bit data ID (the same for every frame of an ID)."""
+    return CRC_TABLE[CRC_TABLE[CRC_INIT ^ (frame_id & 0xFF)] ^ ((frame_id >> 8) & 0xFF)]
+
+
+def crc_source(seed: int, data: str, length: int, target: str = "crc") -> list[str]:
+    """Python source lines computing the frame CRC of ``data`` (a bytes-like name).
+
+    Straight-line table lookups over bytes 1..length-1, two bytes per lookup,
+    for the generated codec functions; ``target`` ends as the CRC byte.
+    """
+    lines: list[str] = []
+    reg = str(seed)
+    i = 1
+    while i < length:
+        if i + 1 < length:
+            lines.append(f"{target} = T16[(({reg} ^ {data}[{i}]) << 8) | {data}[{i + 1}]]")
+            i += 2
+        else:
+            lines.append(f"{target} = T8[{reg} ^ {data}[{i}]]")
+            i += 1
+        reg = target
+    if not lines:
+        lines.append(f"{target} = {seed}")
+    lines.append(f"{target} ^= {CRC_XOR_OUT}")
+    return lines

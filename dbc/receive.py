@@ -36,13 +36,14 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-from dbc.codec import Codec, MessageSpec
-from dbc.e2e import COUNTER_MODULO, MAX_COUNTER_JUMP, frame_crc
+from dbc.codec import CHECK_CRC, CHECK_LENGTH, CHECK_RANGE, Checker, Codec, MessageSpec
+from dbc.e2e import COUNTER_MODULO, MAX_COUNTER_JUMP
 
 TIMEOUT_CYCLES = 4.5
 SINGLE_TIMEOUT_CYCLES = 10.0
 
 REJECT_REASONS = ("unknown_id", "length", "crc", "counter", "range")
+_CHECK_REASONS = {CHECK_LENGTH: "length", CHECK_CRC: "crc", CHECK_RANGE: "range"}
 
 
 @dataclass
@@ -82,20 +83,16 @@ class _Slot:
     raw: list[int]
     timeout_s: float
     single_timeout_s: float
+    #: the message's generated length/CRC/range check (:meth:`Codec.checker`)
+    check: Checker
     last_time_s: float = float("-inf")
     last_counter: int = -1
     fresh: bool = False
     received: bool = False
     per_reason: dict[str, int] = field(default_factory=dict)
-    #: per signal (start, mask, signed, sign bit, raw min, raw max), for receive()
-    layout: tuple[tuple[int, int, bool, int, int, int], ...] = ()
     scratch: list[int] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self.layout = tuple(
-            (s.start, s.mask, s.signed, 1 << (s.length - 1), s.raw_min, s.raw_max)
-            for s in self.spec.signals
-        )
         self.scratch = [0] * len(self.spec.signals)
 
 
@@ -115,6 +112,7 @@ class Receiver:
                     raw=[0] * len(spec.signals),
                     timeout_s=TIMEOUT_CYCLES * cycle_s,
                     single_timeout_s=SINGLE_TIMEOUT_CYCLES * cycle_s,
+                    check=codec.checker(spec),
                 )
         self.required = tuple(codec.message(name).frame_id for name in required)
         for frame_id in self.required:
@@ -143,25 +141,15 @@ class Receiver:
             self._reject("unknown_id", frame_id, now_s)
             return None
         spec = slot.spec
-        if len(data) != spec.length:
-            self._reject("length", frame_id, now_s)
-            return None
-        if spec.crc is not None and data[0] != frame_crc(frame_id, data):
-            self._reject("crc", frame_id, now_s)
-            return None
-        # unpack into scratch with the range check, before committing anything
-        word = int.from_bytes(data, "little")
         values = slot.scratch
-        for i, (start, mask, signed, sign_bit, lo, hi) in enumerate(slot.layout):
-            value = (word >> start) & mask
-            if signed and value & sign_bit:
-                value -= mask + 1
-            if value < lo or value > hi:
-                self._reject("range", frame_id, now_s)
-                return None
-            values[i] = value
+        # length, CRC, unpack with the range check (generated per message),
+        # into scratch before committing anything
+        code = slot.check(data, values)
+        if code:
+            self._reject(_CHECK_REASONS[code], frame_id, now_s)
+            return None
         if spec.counter is not None:
-            counter = (word >> 8) & 0x0F
+            counter = data[1] & 0x0F  # bits 8..11 (the codec enforces the layout)
             stale = not slot.fresh or now_s - slot.last_time_s > slot.timeout_s
             if slot.last_counter >= 0:
                 delta = (counter - slot.last_counter) % COUNTER_MODULO

@@ -84,6 +84,12 @@ class EcuNode:
         self._powertrain_raw = self.rx.raw("PLANT_Powertrain")
         self._bench_raw = self.rx.raw("TESTER_Bench")
         self._counters: dict[int, int] = {}
+        # generated packers (dbc.codec.Codec.packer) and alive counters of the fast frames
+        self._pack_command = codec.packer(self._command)
+        self._pack_target = codec.packer(self._target)
+        self._command_id = self._command.frame_id
+        self._target_id = self._target.frame_id
+        self._fast_counter = -1
         self._slow_every = (self._status.cycle_time_ms or 100) // (self._command.cycle_time_ms or 10)
 
     def on_frame(self, msg: can.Message, now_s: float) -> None:
@@ -98,7 +104,7 @@ class EcuNode:
             timestamp=now_s,
             arbitration_id=spec.frame_id,
             is_extended_id=False,
-            data=self.codec.pack_raw(spec, raws, counter),
+            data=self.codec.packer(spec)(*raws, counter),
         )
 
     def update_inputs(self, now_s: float) -> TcuInputs:
@@ -130,21 +136,23 @@ class EcuNode:
         step(self.state, self.update_inputs(now_s), self.calibration, self.outputs)
         out = self.outputs
         self.state_ticks[out.tcu_state] += 1
+        # TCU_Command and TCU_Target go out every tick, so they share one counter
+        counter = self._fast_counter = self._fast_counter + 1
         frames = [
-            self._message(
-                self._command,
-                [out.ratio_command_raw, out.target_ratio_raw, out.tcu_state, out.drive_mode],
-                now_s,
+            can.Message(
+                timestamp=now_s,
+                arbitration_id=self._command_id,
+                is_extended_id=False,
+                data=self._pack_command(out.ratio_command_raw, out.target_ratio_raw,
+                                        out.tcu_state, out.drive_mode, counter),
             ),
-            self._message(
-                self._target,
-                [
-                    out.target_engine_speed_raw,
-                    out.target_probability_raw,
-                    out.sporty_engine_speed_raw,
-                    out.economy_engine_speed_raw,
-                ],
-                now_s,
+            can.Message(
+                timestamp=now_s,
+                arbitration_id=self._target_id,
+                is_extended_id=False,
+                data=self._pack_target(out.target_engine_speed_raw, out.target_probability_raw,
+                                       out.sporty_engine_speed_raw,
+                                       out.economy_engine_speed_raw, counter),
             ),
         ]
         if self.ticks % self._slow_every == 0:

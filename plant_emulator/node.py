@@ -47,6 +47,14 @@ class PlantNode:
         self._ratio_index = self._command.index("RatioCommand")
         self._ratio_scale = self._command.signals[self._ratio_index].scale
         self._counters: dict[int, int] = {}
+        # generated packers from physical values (dbc.codec.Codec.physical_packer)
+        self._pack_driver = codec.physical_packer(self._driver)
+        self._pack_powertrain = codec.physical_packer(self._powertrain)
+        self._pack_status = codec.physical_packer(self._status)
+        self._driver_id = self._driver.frame_id
+        self._powertrain_id = self._powertrain.frame_id
+        self._status_id = self._status.frame_id
+        self._fast_counter = -1
         self._is_at = plant.transmission == "at"
         self._slow_period_ms = self._status.cycle_time_ms or 100
         self._fast_period_ms = self._driver.cycle_time_ms or 10
@@ -78,57 +86,37 @@ class PlantNode:
         self._counters[spec.frame_id] = counter
         return counter
 
-    def _frame(self, spec: MessageSpec, raws: list[int], now_s: float) -> can.Message:
-        return can.Message(
-            timestamp=now_s,
-            arbitration_id=spec.frame_id,
-            is_extended_id=False,
-            data=self.codec.pack_raw(spec, raws, self._next_counter(spec)),
-        )
-
     def frames_due(self, tick_ms: int, now_s: float) -> list[can.Message]:
         """Frames due at integer millisecond ``tick_ms`` (a multiple of 10 for any)."""
         if tick_ms % self._fast_period_ms:
             return []
         p = self.plant
-        d = self._driver.signals
+        # PLANT_Driver and PLANT_Powertrain go out together, so they share one counter
+        counter = self._fast_counter = self._fast_counter + 1
         frames = [
-            self._frame(
-                self._driver,
-                [
-                    d[0].to_raw(p.pedal_pct),
-                    d[1].to_raw(p.brake_pct),
-                    d[2].to_raw(p.vehicle_speed_kmh),
-                ],
-                now_s,
-            )
+            can.Message(
+                timestamp=now_s,
+                arbitration_id=self._driver_id,
+                is_extended_id=False,
+                data=self._pack_driver(p.pedal_pct, p.brake_pct, p.vehicle_speed_kmh, counter),
+            ),
+            can.Message(
+                timestamp=now_s,
+                arbitration_id=self._powertrain_id,
+                is_extended_id=False,
+                data=self._pack_powertrain(p.engine_speed_rpm, p.ratio, p.output_speed_rpm,
+                                           int(p.gear), 1 if self._is_at else 0, counter),
+            ),
         ]
-        w = self._powertrain.signals
-        frames.append(
-            self._frame(
-                self._powertrain,
-                [
-                    w[0].to_raw(p.engine_speed_rpm),
-                    w[1].to_raw(p.ratio),
-                    w[2].to_raw(p.output_speed_rpm),
-                    int(p.gear),
-                    1 if self._is_at else 0,
-                ],
-                now_s,
-            )
-        )
         if tick_ms % self._slow_period_ms == 0:
-            s = self._status.signals
             frames.append(
-                self._frame(
-                    self._status,
-                    [
-                        s[0].to_raw(p.engine_torque_nm),
-                        s[1].to_raw(p.fuel_rate_gps),
-                        s[2].to_raw(p.turbine_speed_rpm),
-                        s[3].to_raw(p.wheel_force_n),
-                    ],
-                    now_s,
+                can.Message(
+                    timestamp=now_s,
+                    arbitration_id=self._status_id,
+                    is_extended_id=False,
+                    data=self._pack_status(p.engine_torque_nm, p.fuel_rate_gps,
+                                           p.turbine_speed_rpm, p.wheel_force_n,
+                                           self._next_counter(self._status)),
                 )
             )
         return frames
