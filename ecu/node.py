@@ -84,6 +84,8 @@ class EcuNode:
         self._powertrain_raw = self.rx.raw("PLANT_Powertrain")
         self._bench_raw = self.rx.raw("TESTER_Bench")
         self._counters: dict[int, int] = {}
+        #: the class of the frames built (the SIL sets a cheaper-to-copy subclass)
+        self.frame_class: type[can.Message] = can.Message
         # generated packers (dbc.codec.Codec.packer) and alive counters of the fast frames
         self._pack_command = codec.packer(self._command)
         self._pack_target = codec.packer(self._target)
@@ -100,7 +102,7 @@ class EcuNode:
     def _message(self, spec: MessageSpec, raws: list[int], now_s: float) -> can.Message:
         counter = self._counters.get(spec.frame_id, -1) + 1
         self._counters[spec.frame_id] = counter
-        return can.Message(
+        return self.frame_class(
             timestamp=now_s,
             arbitration_id=spec.frame_id,
             is_extended_id=False,
@@ -139,14 +141,14 @@ class EcuNode:
         # TCU_Command and TCU_Target go out every tick, so they share one counter
         counter = self._fast_counter = self._fast_counter + 1
         frames = [
-            can.Message(
+            self.frame_class(
                 timestamp=now_s,
                 arbitration_id=self._command_id,
                 is_extended_id=False,
                 data=self._pack_command(out.ratio_command_raw, out.target_ratio_raw,
                                         out.tcu_state, out.drive_mode, counter),
             ),
-            can.Message(
+            self.frame_class(
                 timestamp=now_s,
                 arbitration_id=self._target_id,
                 is_extended_id=False,

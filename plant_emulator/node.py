@@ -47,6 +47,8 @@ class PlantNode:
         self._ratio_index = self._command.index("RatioCommand")
         self._ratio_scale = self._command.signals[self._ratio_index].scale
         self._counters: dict[int, int] = {}
+        #: the class of the frames built (the SIL sets a cheaper-to-copy subclass)
+        self.frame_class: type[can.Message] = can.Message
         # generated packers from physical values (dbc.codec.Codec.physical_packer)
         self._pack_driver = codec.physical_packer(self._driver)
         self._pack_powertrain = codec.physical_packer(self._powertrain)
@@ -94,13 +96,13 @@ class PlantNode:
         # PLANT_Driver and PLANT_Powertrain go out together, so they share one counter
         counter = self._fast_counter = self._fast_counter + 1
         frames = [
-            can.Message(
+            self.frame_class(
                 timestamp=now_s,
                 arbitration_id=self._driver_id,
                 is_extended_id=False,
                 data=self._pack_driver(p.pedal_pct, p.brake_pct, p.vehicle_speed_kmh, counter),
             ),
-            can.Message(
+            self.frame_class(
                 timestamp=now_s,
                 arbitration_id=self._powertrain_id,
                 is_extended_id=False,
@@ -110,7 +112,7 @@ class PlantNode:
         ]
         if tick_ms % self._slow_period_ms == 0:
             frames.append(
-                can.Message(
+                self.frame_class(
                     timestamp=now_s,
                     arbitration_id=self._status_id,
                     is_extended_id=False,

@@ -244,13 +244,25 @@ class Plant:
             for _ in range(n_steps):
                 self.step(dt)
             return
-        data = self._kernel
-        if data is None:
-            data = self._kernel = kernel.kernel_data(self)
+        self._pack_kernel_state(n_steps, dt)
+        kernel.advance(self._kernel_state, self._kernel)
+        self._unpack_kernel_state(n_steps)
+
+    def held_run(self, dt_s: float | None = None) -> HeldRun:
+        """Many :meth:`advance` calls with the state kept in compiled form (the SIL).
+
+        See :class:`HeldRun`; falls back to :meth:`advance` where numba is missing.
+        """
+        return HeldRun(self, self.dt_s if dt_s is None else dt_s)
+
+    def _pack_kernel_state(self, n_steps: int, dt: float) -> None:
+        """The plant's state and held inputs into ``_kernel_state`` (``kernel.S_*``)."""
+        if self._kernel is None:
+            self._kernel = kernel.kernel_data(self)
         grade_force, rolling_force = self._road_forces()
-        s = self._kernel_state
         command = self.ratio_command
-        s[:] = (self._v, self._w_e, self._w_in, self._r, self._gear, self._shift,
+        self._kernel_state[:] = (
+                self._v, self._w_e, self._w_in, self._r, self._gear, self._shift,
                 self._shift_to, self._shift_t, self._shift_rate, self._time_in_gear,
                 self._lu_cmd, self._lu_cap, self._locked, self._lu_on_kmh, self._lu_off_kmh,
                 self.time_s, self.vehicle_speed_kmh, self.engine_speed_rpm,
@@ -261,14 +273,16 @@ class Plant:
                 # inputs (kernel.S_IN_*)
                 self.pedal_pct, self.brake_pct, 0.0 if command is None else command,
                 command is not None, self.neutral, grade_force, rolling_force, dt, n_steps)
-        kernel.advance(s, data)
+
+    def _unpack_kernel_state(self, n_steps: int) -> None:
+        """``_kernel_state`` back into the plant's attributes (after ``n_steps`` steps)."""
         (self._v, self._w_e, self._w_in, self._r, gear, shift, shift_to, self._shift_t,
          self._shift_rate, self._time_in_gear, lu_cmd, self._lu_cap, locked,
          self._lu_on_kmh, self._lu_off_kmh, self.time_s, self.vehicle_speed_kmh,
          self.engine_speed_rpm, self.turbine_speed_rpm, self.output_speed_rpm, self.ratio,
          gear_out, self.engine_torque_nm, self.trans_output_torque_nm, self.fuel_rate_gps,
          self.wheel_force_n, self.accel_mps2, self.distance_m, self.fuel_g,
-         self.wheel_energy_pos_j) = s[:kernel.S_IN_PEDAL].tolist()
+         self.wheel_energy_pos_j) = self._kernel_state[:kernel.S_IN_PEDAL].tolist()
         self._gear = int(gear)
         self._shift = int(shift)
         self._shift_to = int(shift_to)
@@ -451,3 +465,65 @@ class Plant:
         if power > 0.0:
             self.wheel_energy_pos_j += power * dt
         self.lockup_engaged = self._locked
+
+
+class HeldRun:
+    """A run of :meth:`Plant.advance` calls with the state kept in the kernel vector.
+
+    :meth:`Plant.advance` packs the whole state into the kernel's vector and
+    unpacks it again on every call (~30 attributes each way).  In a held run
+    the vector stays the authority between calls: :meth:`advance` takes the
+    inputs from the plant (``pedal_pct``, ``brake_pct``, ``ratio_command``,
+    ``grade_pct``, ``neutral``), runs the kernel and writes back only the
+    public outputs (``time_s`` .. ``wheel_energy_pos_j``, ``gear``);
+    :meth:`close` writes everything back.  Results are bit-identical to the
+    same :meth:`Plant.advance` calls (``tests/test_plant_kernel.py``).  While
+    it is open, the plant's other attributes are stale and :meth:`Plant.step`
+    / :meth:`Plant.advance` must not be called (the SIL does neither).
+    """
+
+    def __init__(self, plant: Plant, dt_s: float) -> None:
+        self.plant = plant
+        self.dt_s = dt_s
+        self.compiled = kernel.AVAILABLE
+        self.steps = 0
+        if self.compiled:
+            plant._pack_kernel_state(0, dt_s)
+            self._state = plant._kernel_state
+            self._data = plant._kernel
+            self._grade = (plant.grade_pct, plant.neutral)
+
+    def advance(self, n_steps: int) -> None:
+        """``n_steps`` plant steps with the plant's current inputs held."""
+        p = self.plant
+        if not self.compiled:
+            p.advance(n_steps, self.dt_s)
+            return
+        s = self._state
+        if (p.grade_pct, p.neutral) != self._grade:
+            self._grade = (p.grade_pct, p.neutral)
+            s[kernel.S_IN_GRADE_FORCE], s[kernel.S_IN_ROLLING_FORCE] = p._road_forces()
+            s[kernel.S_IN_NEUTRAL] = p.neutral
+        command = p.ratio_command
+        s[kernel.S_IN_PEDAL] = p.pedal_pct
+        s[kernel.S_IN_BRAKE] = p.brake_pct
+        if command is None:
+            s[kernel.S_IN_HAS_COMMAND] = 0.0
+            s[kernel.S_IN_RATIO_COMMAND] = 0.0
+        else:
+            s[kernel.S_IN_HAS_COMMAND] = 1.0
+            s[kernel.S_IN_RATIO_COMMAND] = command
+        s[kernel.S_IN_STEPS] = n_steps
+        kernel.advance(s, self._data)
+        (p.time_s, p.vehicle_speed_kmh, p.engine_speed_rpm, p.turbine_speed_rpm,
+         p.output_speed_rpm, p.ratio, gear_out, p.engine_torque_nm, p.trans_output_torque_nm,
+         p.fuel_rate_gps, p.wheel_force_n, p.accel_mps2, p.distance_m, p.fuel_g,
+         p.wheel_energy_pos_j) = s[kernel.S_TIME:kernel.S_IN_PEDAL].tolist()
+        p.gear = int(gear_out)
+        self.steps += n_steps
+
+    def close(self) -> None:
+        """Write the whole state back into the plant (idempotent)."""
+        if self.compiled and self.steps >= 0:
+            self.plant._unpack_kernel_state(self.steps)
+            self.steps = -1

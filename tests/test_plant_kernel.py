@@ -134,6 +134,48 @@ def test_advance_equals_step_with_ratio_command_grade_and_neutral(params):
         assert _attributes(a) == _attributes(b), tick
 
 
+PUBLIC_OUTPUTS = ("time_s", "vehicle_speed_kmh", "engine_speed_rpm", "turbine_speed_rpm",
+                  "output_speed_rpm", "ratio", "gear", "engine_torque_nm",
+                  "trans_output_torque_nm", "fuel_rate_gps", "wheel_force_n", "accel_mps2",
+                  "distance_m", "fuel_g", "wheel_energy_pos_j")
+
+
+@pytest.mark.parametrize("transmission", ["cvt", "at"])
+def test_held_run_equals_advance_calls(params, transmission):
+    a, b = Plant(params, transmission), Plant(params, transmission)
+    held = b.held_run()
+    for tick in range(3000):
+        for plant in (a, b):
+            plant.pedal_pct = 40.0 + 40.0 * math.sin(tick / 200.0)
+            plant.brake_pct = 30.0 if 1800 <= tick < 1900 else 0.0
+            plant.ratio_command = None if tick < 500 else 1.0 + 3.0 * abs(math.sin(tick / 300.0))
+            plant.grade_pct = 4.0 if tick > 1000 else 0.0
+            plant.neutral = 2500 <= tick < 2700
+        a.advance(10)
+        held.advance(10)
+        # the public outputs are current at every call, the rest at close()
+        assert [getattr(a, k) for k in PUBLIC_OUTPUTS] == [getattr(b, k) for k in PUBLIC_OUTPUTS]
+        assert type(b.gear) is int
+    held.close()
+    assert _attributes(a) == _attributes(b)
+    held.close()  # idempotent
+    assert _attributes(a) == _attributes(b)
+
+
+def test_held_run_without_numba_is_advance(params, monkeypatch):
+    monkeypatch.setattr(kernel, "AVAILABLE", False)
+    a, b = Plant(params, "cvt"), Plant(params, "cvt")
+    held = b.held_run()
+    for plant in (a, b):
+        plant.pedal_pct = 60.0
+    for _ in range(100):
+        for _ in range(10):
+            a.step()
+        held.advance(10)
+    held.close()
+    assert _attributes(a) == _attributes(b)
+
+
 def test_advance_zero_steps_changes_nothing(params):
     plant = Plant(params, "at")
     plant.pedal_pct = 50.0

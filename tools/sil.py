@@ -310,8 +310,6 @@ def run_sil(
     row = 0
     n_ticks = 0
     progress_every = max(1, n_samples // 100)
-    # frames waiting in each node's queue (every send reaches all other nodes at once)
-    pending = {"tcu": 0, "plant": 0}
 
     def sample(now_s: float) -> None:
         nonlocal row
@@ -351,51 +349,64 @@ def run_sil(
         data[row] = values
         row += 1
 
-    def send_all(bus: can.BusABC, frames: list[can.Message], sender: str) -> None:
-        send = bus.send
-        for msg in frames:
-            send(as_sil_frame(msg))
-            if tap is not None:
-                tap(msg)
-        n = len(frames)
-        for node in pending:
-            if node != sender:
-                pending[node] += n
+    plant_send = plant_bus.send
+    plant_recv = plant_bus.recv
+    plant_receive = plant_node.rx.receive
+    frames_due = plant_node.frames_due
+    apply_inputs = plant_node.apply_inputs
+    # (without a TCU only tcu_tick is looked at)
+    tcu_send = tcu_bus.send if tcu_bus is not None else plant_send
+    tcu_recv = tcu_bus.recv if tcu_bus is not None else plant_recv
+    tcu_receive = tcu.rx.receive if tcu is not None else plant_receive
+    tcu_tick = tcu.tick if tcu is not None else None
 
-    def take(bus: can.BusABC, node: str) -> list[can.Message]:
-        n = pending[node]
-        pending[node] = 0
-        recv = bus.recv
-        out = []
-        for _ in range(n):
-            msg = recv(0)
-            if msg is None:  # cannot happen on the virtual bus; never loop on empty polls
-                break
-            out.append(msg)
-        return out
+    def lost() -> None:
+        raise RuntimeError("the virtual bus did not deliver a frame it was sent")
+    # the nodes build SilFrames (cheaper copies on the virtual bus)
+    plant_node.frame_class = SilFrame
+    if tcu is not None:
+        tcu.frame_class = SilFrame
 
     def tick(t_us: int) -> None:
+        # Every send reaches the other node's queue at once (the virtual bus is
+        # synchronous), so each node calls recv(0) exactly as often as frames
+        # wait for it: no empty polls.
         nonlocal n_ticks
         now_s = t_us / 1e6
-        frames = plant_node.frames_due(t_us // 1000, now_s)
+        frames = frames_due(t_us // 1000, now_s)
         if frame_filter is not None:
-            frames = frame_filter.process(frames, now_s)
-        send_all(plant_bus, frames, "plant")
-        if tcu is not None and tcu_bus is not None:
-            on_frame = tcu.on_frame
-            for msg in take(tcu_bus, "tcu"):
-                on_frame(msg, msg.timestamp)
-            send_all(tcu_bus, tcu.tick(now_s), "tcu")
-        else:
-            pending["tcu"] = 0
-        if recorder is not None:
+            frames = [as_sil_frame(msg) for msg in frame_filter.process(frames, now_s)]
+        for msg in frames:
+            plant_send(msg)
+            if tap is not None:
+                tap(msg)
+        if tcu_tick is not None:
+            for _ in frames:
+                got = tcu_recv(0)
+                if got is None:
+                    lost()
+                else:
+                    tcu_receive(got.arbitration_id, got.data, got.timestamp,
+                                got.is_extended_id, got.is_remote_frame)
+            replies = tcu_tick(now_s)
+            for msg in replies:
+                tcu_send(msg)
+                if tap is not None:
+                    tap(msg)
+            if recorder is not None:
+                recorder.flush()
+            # TCU frames only appear at ticks: the plant takes them up here and
+            # applies them from its next step on (the same as draining every step)
+            for _ in replies:
+                got = plant_recv(0)
+                if got is None:
+                    lost()
+                else:
+                    plant_receive(got.arbitration_id, got.data, got.timestamp,
+                                  got.is_extended_id, got.is_remote_frame)
+        elif recorder is not None:
             recorder.flush()
-        # TCU frames only appear at ticks: the plant takes them up here and
-        # applies them from its next step on (the same as draining every step)
-        on_plant_frame = plant_node.on_frame
-        for msg in take(plant_bus, "plant"):
-            on_plant_frame(msg, msg.timestamp)
-        plant_node.apply_inputs(now_s)
+        apply_inputs(now_s)
         if record:
             sample(now_s)
         if monitor is not None:
@@ -404,35 +415,37 @@ def run_sil(
         if progress is not None and n_ticks % progress_every == 0:
             progress(n_ticks / n_samples)
 
+    held = plant.held_run(dt_s) if config.plant_kernel else None
     try:
         t_us = 0
         tick(0)
         command = driver.command
-        if config.plant_kernel and holds_over_ticks(driver):
-            advance = plant.advance
+        if held is not None and holds_over_ticks(driver):
+            advance = held.advance
             while t_us < end_us:
                 steps = min(steps_per_tick, -(-(end_us - t_us) // dt_us))
                 plant.pedal_pct, plant.brake_pct = command(t_us / 1e6, plant.vehicle_speed_kmh)
-                advance(steps, dt_s)
+                advance(steps)
                 t_us += steps * dt_us
                 if t_us % TICK_US == 0:
                     tick(t_us)
         else:
-            step = plant.advance if config.plant_kernel else None
             reference = plant.step
             while t_us < end_us:
                 now_s = t_us / 1e6
                 pedal, brake = command(now_s, plant.vehicle_speed_kmh)
                 plant.pedal_pct = pedal
                 plant.brake_pct = brake
-                if step is not None:
-                    step(1, dt_s)
+                if held is not None:
+                    held.advance(1)
                 else:
                     reference(dt_s)
                 t_us += dt_us
                 if t_us % TICK_US == 0:
                     tick(t_us)
     finally:
+        if held is not None:
+            held.close()
         if recorder is not None:
             recorder.stop()
         for bus in (plant_bus, tcu_bus):
