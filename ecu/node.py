@@ -19,8 +19,9 @@ import can
 
 from dbc.codec import Codec, MessageSpec
 from dbc.receive import Receiver
+from ecu import kernel
 from ecu.calibration import Calibration
-from ecu.core import TcuInputs, TcuOutputs, new_state, step
+from ecu.core import TcuInputs, TcuOutputs, TcuState, new_state, step
 
 REQUIRED = ("PLANT_Driver", "PLANT_Powertrain")
 MODE_CODES = {"auto": 0, "economy": 1, "sporty": 2}
@@ -42,6 +43,7 @@ class EcuNode:
         bench_mode: bool = False,
         force_mode: int = 0,
         probability_raw: int = -1,
+        compiled: bool | None = None,
     ) -> None:
         self.codec = codec
         self.calibration = calibration
@@ -49,7 +51,11 @@ class EcuNode:
         self.force_mode = force_mode
         self.probability_raw = probability_raw
         self.rx = Receiver(codec, "TCU", required=REQUIRED)
-        self.state = new_state(calibration)
+        self._state = new_state(calibration)
+        #: the step compiled (:mod:`ecu.kernel`, the same integer code) or None:
+        #: :func:`ecu.core.step` itself.  Default: compiled where numba is installed.
+        use_kernel = kernel.AVAILABLE if compiled is None else compiled and kernel.AVAILABLE
+        self.compiled = kernel.CompiledStep(calibration, self._state) if use_kernel else None
         self.inputs = TcuInputs()
         self.outputs = TcuOutputs()
         self.overruns = 0
@@ -94,6 +100,11 @@ class EcuNode:
         self._fast_counter = -1
         self._slow_every = (self._status.cycle_time_ms or 100) // (self._command.cycle_time_ms or 10)
 
+    @property
+    def state(self) -> TcuState:
+        """The step's state (with the compiled step: a copy taken now)."""
+        return self.compiled.state() if self.compiled is not None else self._state
+
     def on_frame(self, msg: can.Message, now_s: float) -> None:
         self.rx.receive(
             msg.arbitration_id, msg.data, now_s, msg.is_extended_id, msg.is_remote_frame
@@ -135,7 +146,10 @@ class EcuNode:
 
     def tick(self, now_s: float) -> list[can.Message]:
         """One 10 ms cycle: inputs, step, frames."""
-        step(self.state, self.update_inputs(now_s), self.calibration, self.outputs)
+        if self.compiled is not None:
+            self.compiled.run(self.update_inputs(now_s), self.outputs)
+        else:
+            step(self._state, self.update_inputs(now_s), self.calibration, self.outputs)
         out = self.outputs
         self.state_ticks[out.tcu_state] += 1
         # TCU_Command and TCU_Target go out every tick, so they share one counter
