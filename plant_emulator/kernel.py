@@ -774,3 +774,55 @@ def run_driven(s: np.ndarray, k: np.ndarray, kind: int, c: np.ndarray, d: np.nda
                  nxt - step)
         d[D_LOCKUP] = s[S_LOCKED]
         step = nxt
+
+
+# -- the SIL: driver command + plant advance per tick (tools.sil) ----------------
+@_jit
+def drive_advance(s: np.ndarray, k: np.ndarray, c: np.ndarray, d: np.ndarray,
+                  ts: np.ndarray, ys: np.ndarray, full_times: np.ndarray, time_s: float,
+                  n_steps: int) -> None:
+    """The cycle follower's command at ``time_s``, then ``n_steps`` plant steps.
+
+    What the SIL's Python loop does per tick (``plant.pedal_pct, plant.brake_pct
+    = driver.command(time_s, plant.vehicle_speed_kmh)``, then
+    :meth:`~plant_emulator.plant.HeldRun.advance`) in one call; the other
+    inputs are held in ``s`` as :meth:`HeldRun.advance` leaves them.
+    """
+    p, et, tt, sh = _tables(k)
+    _cycle_command(time_s, s[S_SPEED_KMH], c, d, ts, ys, full_times)
+    s[S_IN_PEDAL] = d[D_OUT_PEDAL]
+    s[S_IN_BRAKE] = d[D_OUT_BRAKE]
+    _advance(s, p, et, tt, sh, s[S_IN_PEDAL], s[S_IN_BRAKE], s[S_IN_RATIO_COMMAND],
+             s[S_IN_HAS_COMMAND] != 0.0, s[S_IN_NEUTRAL] != 0.0, s[S_IN_GRADE_FORCE],
+             s[S_IN_ROLLING_FORCE], s[S_IN_DT], n_steps)
+
+
+def cycle_driver_arrays(driver: Any, d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A :class:`~plant_emulator.drivers.CycleFollower`'s constants ``c`` and its
+    cycle (time, m/s) as arrays; its state into ``d`` (``D_*``)."""
+    c = np.zeros(N_DRIVER_CONST)
+    (c[C_LOOKAHEAD], c[C_PERIOD], c[C_KP], c[C_KI], c[C_HOLD_BRAKE], c[C_FULL_PEDAL],
+     c[C_MASS], c[C_AERO], c[C_ROLL], c[C_BRAKE_MAX], c[C_FORCE_LOW], c[C_POWER],
+     c[C_INV_PROGRESSION]) = (
+        driver._lookahead, driver._period, driver._kp, driver._ki, driver._hold_brake,
+        driver._full_pedal, driver._mass, driver._aero, driver._roll, driver._brake_max,
+        driver._force_low, driver._power, driver._inv_progression)
+    d[D_HINT] = driver._hint[0]
+    d[D_HINT_AHEAD] = driver._hint_ahead[0]
+    d[D_INTEGRAL] = driver._integral
+    d[D_NEXT_UPDATE] = driver._next_update
+    d[D_HAS_LAST] = driver._last_time is not None
+    d[D_LAST_TIME] = 0.0 if driver._last_time is None else driver._last_time
+    d[D_OUT_PEDAL], d[D_OUT_BRAKE] = driver._out
+    return c, np.array(driver._t), np.array(driver._v)
+
+
+def cycle_driver_write_back(driver: Any, d: np.ndarray, full_times: np.ndarray) -> None:
+    """The driver's state as its own ``command()`` calls would have left it."""
+    driver._hint[0] = int(d[D_HINT])
+    driver._hint_ahead[0] = int(d[D_HINT_AHEAD])
+    driver._integral = float(d[D_INTEGRAL])
+    driver._next_update = float(d[D_NEXT_UPDATE])
+    driver._last_time = float(d[D_LAST_TIME]) if d[D_HAS_LAST] else None
+    driver._out = (float(d[D_OUT_PEDAL]), float(d[D_OUT_BRAKE]))
+    driver.full_pedal_time_s.extend(full_times[:int(d[D_N_FULL])].tolist())

@@ -38,6 +38,7 @@ Dynamics (explicit Euler, deterministic, no I/O):
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -482,16 +483,37 @@ class HeldRun:
     / :meth:`Plant.advance` must not be called (the SIL does neither).
     """
 
+    #: full-pedal times kept in compiled form before they go to the driver's list
+    FULL_TIMES_CHUNK = 4096
+
     def __init__(self, plant: Plant, dt_s: float) -> None:
         self.plant = plant
         self.dt_s = dt_s
         self.compiled = kernel.AVAILABLE
         self.steps = 0
+        self._driver: Any = None
         if self.compiled:
             plant._pack_kernel_state(0, dt_s)
             self._state = plant._kernel_state
             self._data = plant._kernel
             self._grade = (plant.grade_pct, plant.neutral)
+
+    def _held_inputs(self) -> np.ndarray:
+        """The plant's current inputs into the vector (grade and neutral when changed)."""
+        p = self.plant
+        s = self._state
+        if (p.grade_pct, p.neutral) != self._grade:
+            self._grade = (p.grade_pct, p.neutral)
+            s[kernel.S_IN_GRADE_FORCE], s[kernel.S_IN_ROLLING_FORCE] = p._road_forces()
+            s[kernel.S_IN_NEUTRAL] = p.neutral
+        command = p.ratio_command
+        if command is None:
+            s[kernel.S_IN_HAS_COMMAND] = 0.0
+            s[kernel.S_IN_RATIO_COMMAND] = 0.0
+        else:
+            s[kernel.S_IN_HAS_COMMAND] = 1.0
+            s[kernel.S_IN_RATIO_COMMAND] = command
+        return s
 
     def advance(self, n_steps: int) -> None:
         """``n_steps`` plant steps with the plant's current inputs held."""
@@ -499,20 +521,9 @@ class HeldRun:
         if not self.compiled:
             p.advance(n_steps, self.dt_s)
             return
-        s = self._state
-        if (p.grade_pct, p.neutral) != self._grade:
-            self._grade = (p.grade_pct, p.neutral)
-            s[kernel.S_IN_GRADE_FORCE], s[kernel.S_IN_ROLLING_FORCE] = p._road_forces()
-            s[kernel.S_IN_NEUTRAL] = p.neutral
-        command = p.ratio_command
+        s = self._held_inputs()
         s[kernel.S_IN_PEDAL] = p.pedal_pct
         s[kernel.S_IN_BRAKE] = p.brake_pct
-        if command is None:
-            s[kernel.S_IN_HAS_COMMAND] = 0.0
-            s[kernel.S_IN_RATIO_COMMAND] = 0.0
-        else:
-            s[kernel.S_IN_HAS_COMMAND] = 1.0
-            s[kernel.S_IN_RATIO_COMMAND] = command
         s[kernel.S_IN_STEPS] = n_steps
         kernel.advance(s, self._data)
         (p.time_s, p.vehicle_speed_kmh, p.engine_speed_rpm, p.turbine_speed_rpm,
@@ -522,8 +533,55 @@ class HeldRun:
         p.gear = int(gear_out)
         self.steps += n_steps
 
+    def attach_driver(self, driver: object) -> bool:
+        """Run ``driver`` in compiled code too, if it is exactly a ``CycleFollower``.
+
+        Then :meth:`drive` replaces ``plant.pedal_pct, plant.brake_pct =
+        driver.command(t, plant.vehicle_speed_kmh)`` followed by
+        :meth:`advance` (bit-identical); the driver's own state is stale until
+        :meth:`close` writes it back.  False (nothing attached) for any other
+        driver or without numba.
+        """
+        from plant_emulator.drivers import CycleFollower
+
+        if not self.compiled or type(driver) is not CycleFollower or self.steps < 0:
+            return False
+        self._driver = driver
+        self._d = np.zeros(kernel.N_DRIVER_STATE)
+        self._c, self._ts, self._ys = kernel.cycle_driver_arrays(driver, self._d)
+        self._full = np.zeros(self.FULL_TIMES_CHUNK)  # emptied into the driver when full
+        self._calls = 0
+        return True
+
+    def drive(self, time_s: float, n_steps: int) -> None:
+        """The attached driver's command at ``time_s``, then ``n_steps`` steps."""
+        if self._calls == len(self._full):  # at most one full-pedal time per call
+            self._flush_full_times()
+        self._calls += 1
+        p = self.plant
+        s = self._held_inputs()
+        kernel.drive_advance(s, self._data, self._c, self._d, self._ts, self._ys, self._full,
+                             time_s, n_steps)
+        (p.time_s, p.vehicle_speed_kmh, p.engine_speed_rpm, p.turbine_speed_rpm,
+         p.output_speed_rpm, p.ratio, gear_out, p.engine_torque_nm, p.trans_output_torque_nm,
+         p.fuel_rate_gps, p.wheel_force_n, p.accel_mps2, p.distance_m, p.fuel_g,
+         p.wheel_energy_pos_j, p.pedal_pct,
+         p.brake_pct) = s[kernel.S_TIME:kernel.S_IN_RATIO_COMMAND].tolist()
+        p.gear = int(gear_out)
+        self.steps += n_steps
+
+    def _flush_full_times(self) -> None:
+        n = int(self._d[kernel.D_N_FULL])
+        self._driver.full_pedal_time_s.extend(self._full[:n].tolist())
+        self._d[kernel.D_N_FULL] = 0
+        self._calls = 0
+
     def close(self) -> None:
-        """Write the whole state back into the plant (idempotent)."""
+        """Write the whole state back into the plant and the driver (idempotent)."""
+        if self._driver is not None:
+            self._flush_full_times()
+            kernel.cycle_driver_write_back(self._driver, self._d, self._full[:0])
+            self._driver = None
         if self.compiled and self.steps >= 0:
             self.plant._unpack_kernel_state(self.steps)
             self.steps = -1

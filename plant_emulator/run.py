@@ -138,21 +138,8 @@ def _simulate_compiled(plant: Plant, driver: Driver, n_steps: int, sample_every:
     rows = np.zeros((n_steps // sample_every + 1, k.N_ROW))
     if isinstance(driver, CycleFollower):
         kind = k.DRIVER_CYCLE
-        c = np.zeros(k.N_DRIVER_CONST)
-        (c[k.C_LOOKAHEAD], c[k.C_PERIOD], c[k.C_KP], c[k.C_KI], c[k.C_HOLD_BRAKE],
-         c[k.C_FULL_PEDAL], c[k.C_MASS], c[k.C_AERO], c[k.C_ROLL], c[k.C_BRAKE_MAX],
-         c[k.C_FORCE_LOW], c[k.C_POWER], c[k.C_INV_PROGRESSION]) = (
-            driver._lookahead, driver._period, driver._kp, driver._ki, driver._hold_brake,
-            driver._full_pedal, driver._mass, driver._aero, driver._roll, driver._brake_max,
-            driver._force_low, driver._power, driver._inv_progression)
-        d[k.D_HINT] = driver._hint[0]
-        d[k.D_HINT_AHEAD] = driver._hint_ahead[0]
-        d[k.D_INTEGRAL] = driver._integral
-        d[k.D_NEXT_UPDATE] = driver._next_update
-        d[k.D_HAS_LAST] = driver._last_time is not None
-        d[k.D_LAST_TIME] = 0.0 if driver._last_time is None else driver._last_time
-        d[k.D_OUT_PEDAL], d[k.D_OUT_BRAKE] = driver._out
-        ts, ys, zs = np.array(driver._t), np.array(driver._v), np.zeros(0)
+        c, ts, ys = k.cycle_driver_arrays(driver, d)
+        zs = np.zeros(0)
     else:
         assert isinstance(driver, PedalTrace)
         kind = k.DRIVER_PEDAL
@@ -174,13 +161,7 @@ def _simulate_compiled(plant: Plant, driver: Driver, n_steps: int, sample_every:
     plant.wheel_energy_pos_j = float(s[k.S_WHEEL_ENERGY])
     # the driver's state as its own command() calls would have left it
     if isinstance(driver, CycleFollower):
-        driver._hint[0] = int(d[k.D_HINT])
-        driver._hint_ahead[0] = int(d[k.D_HINT_AHEAD])
-        driver._integral = float(d[k.D_INTEGRAL])
-        driver._next_update = float(d[k.D_NEXT_UPDATE])
-        driver._last_time = float(d[k.D_LAST_TIME]) if d[k.D_HAS_LAST] else None
-        driver._out = (float(d[k.D_OUT_PEDAL]), float(d[k.D_OUT_BRAKE]))
-        driver.full_pedal_time_s = full_times[:int(d[k.D_N_FULL])].tolist()
+        k.cycle_driver_write_back(driver, d, full_times)
     else:
         driver._hint[0] = int(d[k.D_HINT])
     return rows

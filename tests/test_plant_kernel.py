@@ -21,7 +21,7 @@ from ecu.calibration import load_calibration
 from plant_emulator import kernel
 from plant_emulator.drivers import CycleFollower, PedalTrace
 from plant_emulator.params import load_vehicle_params
-from plant_emulator.plant import Plant
+from plant_emulator.plant import HeldRun, Plant
 from plant_emulator.run import simulate, summary
 from tools.scenario import resolve_csv
 from tools.sil import CandumpRecorder, SilConfig, SilFrame, run_sil
@@ -160,6 +160,41 @@ def test_held_run_equals_advance_calls(params, transmission):
     assert _attributes(a) == _attributes(b)
     held.close()  # idempotent
     assert _attributes(a) == _attributes(b)
+
+
+def test_held_run_with_the_compiled_driver_equals_python_driver_and_advance(params,
+                                                                            monkeypatch):
+    monkeypatch.setattr(HeldRun, "FULL_TIMES_CHUNK", 7)  # many flushes of full-pedal times
+    a, b = Plant(params, "cvt"), Plant(params, "cvt")
+    driver_a, driver_b = _cycle(params), _cycle(params)
+    held = b.held_run()
+    assert held.attach_driver(driver_b)
+    for tick in range(30000):
+        t = tick / 100
+        ratio = None if tick < 300 else 0.9 + 2.0 * abs(math.sin(tick / 500.0))
+        a.ratio_command = b.ratio_command = ratio
+        a.pedal_pct, a.brake_pct = driver_a.command(t, a.vehicle_speed_kmh)
+        a.advance(10)
+        held.drive(t, 10)
+        assert [getattr(a, k) for k in PUBLIC_OUTPUTS + ("pedal_pct", "brake_pct")] == \
+            [getattr(b, k) for k in PUBLIC_OUTPUTS + ("pedal_pct", "brake_pct")], tick
+    held.close()
+    assert _attributes(a) == _attributes(b)
+    assert len(driver_a.full_pedal_time_s) > 7
+    assert _driver_state(driver_a) == _driver_state(driver_b)
+
+
+def test_attach_driver_only_takes_a_cycle_follower(params):
+    plant = Plant(params, "cvt")
+    held = plant.held_run()
+    trace = PedalTrace(np.array([0.0, 1.0]), np.array([10.0, 10.0]))
+    assert not held.attach_driver(trace)
+
+    class Custom(CycleFollower):
+        pass
+
+    assert not held.attach_driver(Custom(np.array([0.0, 9.0]), np.array([0.0, 9.0]), params))
+    held.close()
 
 
 def test_held_run_without_numba_is_advance(params, monkeypatch):

@@ -420,7 +420,16 @@ def run_sil(
         t_us = 0
         tick(0)
         command = driver.command
-        if held is not None and holds_over_ticks(driver):
+        if held is not None and holds_over_ticks(driver) and held.attach_driver(driver):
+            # the cycle follower's command and the plant's steps in one compiled call
+            drive = held.drive
+            while t_us < end_us:
+                steps = min(steps_per_tick, -(-(end_us - t_us) // dt_us))
+                drive(t_us / 1e6, steps)
+                t_us += steps * dt_us
+                if t_us % TICK_US == 0:
+                    tick(t_us)
+        elif held is not None and holds_over_ticks(driver):
             advance = held.advance
             while t_us < end_us:
                 steps = min(steps_per_tick, -(-(end_us - t_us) // dt_us))
