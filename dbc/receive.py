@@ -78,7 +78,7 @@ class RxCounts:
 
 
 @dataclass
-class _Slot:
+class RxSlot:
     spec: MessageSpec
     raw: list[int]
     timeout_s: float
@@ -103,11 +103,11 @@ class Receiver:
         self.codec = codec
         self.node = node
         self.counts = RxCounts()
-        self.slots: dict[int, _Slot] = {}
+        self.slots: dict[int, RxSlot] = {}
         for spec in codec.by_id.values():
             if node in spec.receivers:
                 cycle_s = (spec.cycle_time_ms or 100) / 1000.0
-                self.slots[spec.frame_id] = _Slot(
+                self.slots[spec.frame_id] = RxSlot(
                     spec=spec,
                     raw=[0] * len(spec.signals),
                     timeout_s=TIMEOUT_CYCLES * cycle_s,
@@ -150,19 +150,23 @@ class Receiver:
             return None
         if spec.counter is not None:
             counter = data[1] & 0x0F  # bits 8..11 (the codec enforces the layout)
-            stale = not slot.fresh or now_s - slot.last_time_s > slot.timeout_s
-            if slot.last_counter >= 0:
-                delta = (counter - slot.last_counter) % COUNTER_MODULO
-                if delta == 0:  # repeated, also after a timeout: a frozen sender stays out
-                    self._reject("counter", frame_id, now_s)
-                    return None
-                if stale:
-                    delta = 1  # first frame after a timeout: resynchronise on it
-                elif delta > MAX_COUNTER_JUMP:
-                    slot.last_counter = counter  # resynchronise on it
-                    self._reject("counter", frame_id, now_s)
-                    return None
-                self.counts.lost_frames += delta - 1
+            last = slot.last_counter
+            if not (slot.fresh and (counter - last) % COUNTER_MODULO == 1
+                    and now_s - slot.last_time_s <= slot.timeout_s):
+                # anything but the next frame in sequence of a fresh message
+                stale = not slot.fresh or now_s - slot.last_time_s > slot.timeout_s
+                if last >= 0:
+                    delta = (counter - last) % COUNTER_MODULO
+                    if delta == 0:  # repeated, also after a timeout: a frozen sender stays out
+                        self._reject("counter", frame_id, now_s)
+                        return None
+                    if stale:
+                        delta = 1  # first frame after a timeout: resynchronise on it
+                    elif delta > MAX_COUNTER_JUMP:
+                        slot.last_counter = counter  # resynchronise on it
+                        self._reject("counter", frame_id, now_s)
+                        return None
+                    self.counts.lost_frames += delta - 1
             slot.last_counter = counter
         slot.raw[:] = values
         slot.last_time_s = now_s
@@ -177,6 +181,10 @@ class Receiver:
             if slot.fresh and now_s - slot.last_time_s > slot.timeout_s:
                 slot.fresh = False
                 self.counts.timeouts += 1
+
+    def slot(self, name: str) -> RxSlot:
+        """The receive slot of a message (its ``raw`` values, ``fresh``, times)."""
+        return self.slots[self.codec.message(name).frame_id]
 
     def is_fresh(self, name: str, now_s: float) -> bool:
         slot = self.slots[self.codec.message(name).frame_id]

@@ -45,6 +45,7 @@ class PlantNode:
         )
         _expect_layout(self._status, ("EngineTorque", "FuelRate", "TurbineSpeed", "WheelForce"))
         self._ratio_index = self._command.index("RatioCommand")
+        self._command_slot = self.rx.slot("TCU_Command")
         self._ratio_scale = self._command.signals[self._ratio_index].scale
         self._counters: dict[int, int] = {}
         #: the class of the frames built (the SIL sets a cheaper-to-copy subclass)
@@ -74,8 +75,9 @@ class PlantNode:
         """Set the plant's ratio command from the freshest TCU frame (or none)."""
         if self._is_at or not self.use_tcu:
             return
-        if self.rx.is_fresh("TCU_Command", now_s):
-            raw = self.rx.raw("TCU_Command")[self._ratio_index]
+        slot = self._command_slot  # Receiver.is_fresh("TCU_Command"), without the lookups
+        if slot.fresh and now_s - slot.last_time_s <= slot.timeout_s:
+            raw = slot.raw[self._ratio_index]
             self.plant.ratio_command = raw * self._ratio_scale
             self.tcu_commanding = True
         else:

@@ -39,6 +39,7 @@ Speed (see docs/BENCHMARKS.md, "SIL real-time factor"):
 from __future__ import annotations
 
 import itertools
+from array import array
 from collections.abc import Callable
 from copy import deepcopy
 from dataclasses import dataclass, field
@@ -146,12 +147,15 @@ class CandumpRecorder:
         self.channel = channel
         self.frames = 0
         self._lines: list[str] = []
+        self._sent: list[can.Message] = []
         self._first_ts: float | None = None
         self._prefix_ts = -1.0
         self._prefix = ""
         self._ids = {i: f" {i:03X}#" for i in range(0x800)}
 
     def write(self, msg: can.Message) -> None:
+        if self._sent:  # keep the order with tapped frames not formatted yet
+            self._format_sent()
         self.frames += 1
         ts = msg.timestamp
         if self._first_ts is None:
@@ -175,28 +179,38 @@ class CandumpRecorder:
         The SIL's recorder taps the nodes' transmissions instead of being a
         third bus node: the virtual bus delivers every frame synchronously, in
         send order, so this is line for line what a listener would receive,
-        without a third copy of every frame.
+        without a third copy of every frame.  Kept until :meth:`flush` (once
+        per tick), which formats them in order.
         """
-        if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:
-            heard = msg.__copy__()
-            heard.is_rx = True
-            heard.channel = self.channel
-            self.write(heard)
-            return
-        self.frames += 1
-        ts = msg.timestamp
-        if self._first_ts is None:
-            self._first_ts = ts or 0.0
-            self.writer.last_timestamp = self._first_ts
-        if ts is None or ts < self._first_ts:
-            ts = self._first_ts  # as the writer clamps it
-        if ts != self._prefix_ts:
-            self._prefix_ts = ts
-            self._prefix = f"({ts:f}) {self.channel}"
-        self._lines.append(f"{self._prefix}{self._ids[msg.arbitration_id]}"
-                           f"{msg.data.hex().upper()} R\n")
+        self._sent.append(msg)
+
+    def _format_sent(self) -> None:
+        sent = self._sent
+        self._sent = []
+        lines = self._lines
+        ids = self._ids
+        for msg in sent:
+            if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:
+                heard = msg.__copy__()
+                heard.is_rx = True
+                heard.channel = self.channel
+                self.write(heard)
+                continue
+            self.frames += 1
+            ts = msg.timestamp
+            if self._first_ts is None:
+                self._first_ts = ts or 0.0
+                self.writer.last_timestamp = self._first_ts
+            if ts is None or ts < self._first_ts:
+                ts = self._first_ts  # as the writer clamps it
+            if ts != self._prefix_ts:
+                self._prefix_ts = ts
+                self._prefix = f"({ts:f}) {self.channel}"
+            lines.append(f"{self._prefix}{ids[msg.arbitration_id]}{msg.data.hex().upper()} R\n")
 
     def flush(self) -> None:
+        if self._sent:
+            self._format_sent()
         if self._lines:
             self.file.write("".join(self._lines))
             self._lines.clear()
@@ -306,13 +320,12 @@ def run_sil(
     n_samples = end_us // TICK_US + 1
     names = PLANT_COLUMNS + (TCU_COLUMNS if tcu is not None else ())
     record = config.record_signals
-    data = np.zeros((n_samples if record else 0, len(names)))
-    row = 0
+    # sample rows, flat (array.extend of a row is cheaper than a numpy row store)
+    rows = array("d")
     n_ticks = 0
     progress_every = max(1, n_samples // 100)
 
     def sample(now_s: float) -> None:
-        nonlocal row
         p = plant
         values = [
             now_s,
@@ -346,8 +359,7 @@ def run_sil(
                 i.actual_ratio_raw * 0.001,
                 i.vehicle_speed_raw * 0.01,
             ]
-        data[row] = values
-        row += 1
+        rows.extend(values)
 
     plant_send = plant_bus.send
     plant_recv = plant_bus.recv
@@ -460,7 +472,8 @@ def run_sil(
         for bus in (plant_bus, tcu_bus):
             if bus is not None:
                 bus.shutdown()
-    columns = {name: data[:row, i].copy() for i, name in enumerate(names)}
+    data = np.frombuffer(rows, dtype=np.float64).reshape(-1, len(names))
+    columns = {name: data[:, i].copy() for i, name in enumerate(names)}
     return SilResult(
         columns=columns,
         plant=plant,
