@@ -282,3 +282,15 @@ def test_sil_frame_deep_copy_is_an_equal_independent_message():
     assert dup.is_rx == frame.is_rx and dup.channel == frame.channel
     dup.data[0] = 0xFF
     assert frame.data[0] == 0x01
+
+
+@pytest.mark.parametrize("data", [b"", b"\x01\x02\x03", bytearray(8), None])
+def test_sil_frame_constructor_sets_what_can_message_sets(data):
+    slots = [s for cls in can.Message.__mro__ for s in getattr(cls, "__slots__", ())]
+    for kwargs in ({}, {"channel": "x", "is_rx": False}):
+        mine = SilFrame(timestamp=2.5, arbitration_id=0x110, is_extended_id=False, data=data,
+                        **kwargs)
+        theirs = can.Message(timestamp=2.5, arbitration_id=0x110, is_extended_id=False,
+                             data=data, **kwargs)
+        assert {s: getattr(mine, s) for s in slots} == {s: getattr(theirs, s) for s in slots}
+        assert type(mine.data) is bytearray and (mine.data is data) == (theirs.data is data)

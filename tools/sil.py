@@ -107,6 +107,30 @@ class SilFrame(can.Message):
 
     __slots__ = ()
 
+    def __init__(self, timestamp: float = 0.0, arbitration_id: int = 0,
+                 is_extended_id: bool = True, data: bytes | bytearray | None = None,
+                 **kwargs: Any) -> None:
+        """``can.Message(timestamp=, arbitration_id=, is_extended_id=, data=)``, the
+        same fields set directly; any other argument goes to ``can.Message``."""
+        if kwargs:
+            super().__init__(timestamp=timestamp, arbitration_id=arbitration_id,
+                             is_extended_id=is_extended_id, data=data, **kwargs)
+            return
+        self.timestamp = timestamp
+        self.arbitration_id = arbitration_id
+        self.is_extended_id = is_extended_id
+        self.is_remote_frame = False
+        self.is_error_frame = False
+        self.channel = None
+        # as can.Message: a bytearray is kept, anything else copied into one
+        self.data = data if type(data) is bytearray else \
+            bytearray() if data is None else bytearray(data)
+        self.dlc = len(self.data)
+        self.is_fd = False
+        self.is_rx = True
+        self.bitrate_switch = False
+        self.error_state_indicator = False
+
     def __deepcopy__(self, memo: dict[int, Any] | None) -> SilFrame:
         new = SilFrame.__new__(SilFrame)
         new.timestamp = self.timestamp
