@@ -511,15 +511,22 @@ class CompiledStep:
     def run(self, inputs: TcuInputs, outputs: TcuOutputs) -> TcuOutputs:
         """One step (as :func:`ecu.core.step`), outputs written into ``outputs``."""
         i = inputs
-        self.inp[:] = (i.pedal_raw, i.brake_raw, i.vehicle_speed_raw, i.engine_speed_raw,
-                       i.actual_ratio_raw, i.output_speed_raw, i.inputs_valid, i.force_mode,
-                       i.probability_override_raw, i.limp_home_request)
+        self.run_values((i.pedal_raw, i.brake_raw, i.vehicle_speed_raw, i.engine_speed_raw,
+                         i.actual_ratio_raw, i.output_speed_raw, i.inputs_valid, i.force_mode,
+                         i.probability_override_raw, i.limp_home_request), outputs)
+        return outputs
+
+    def run_values(self, values: tuple[int, ...], outputs: TcuOutputs) -> list[int]:
+        """:meth:`run` with the inputs as a tuple in ``IN_*`` order; returns the
+        outputs in ``OUT_*`` order too (also written into ``outputs``)."""
+        self.inp[:] = values
         step(self.mem, self.calv)
+        out = self.out.tolist()
         o = outputs
         (o.ratio_command_raw, o.target_ratio_raw, o.target_engine_speed_raw,
          o.sporty_engine_speed_raw, o.economy_engine_speed_raw, o.target_probability_raw,
-         o.drive_mode, o.tcu_state, o.p_term_raw, o.i_term_raw) = self.out.tolist()
-        return o
+         o.drive_mode, o.tcu_state, o.p_term_raw, o.i_term_raw) = out
+        return out
 
 
 def _load_queue(queue: RollingExtreme, head: int, size: int, steps: list[int],

@@ -122,54 +122,56 @@ class EcuNode:
 
     def update_inputs(self, now_s: float) -> TcuInputs:
         """Fill the step inputs from the receiver at ``now_s``."""
-        inp = self.inputs
-        inp.inputs_valid = self.rx.inputs_valid(now_s)
+        self._input_values(now_s)
+        return self.inputs
+
+    def _input_values(self, now_s: float) -> tuple[int, ...]:
+        """The step inputs at ``now_s`` into ``self.inputs``, also as a tuple
+        in :mod:`ecu.kernel`'s ``IN_*`` order."""
+        valid = self.rx.inputs_valid(now_s)
         d = self._driver_raw
         w = self._powertrain_raw
-        inp.pedal_raw = d[0]
-        inp.brake_raw = d[1]
-        inp.vehicle_speed_raw = d[2]
-        inp.engine_speed_raw = w[0]
-        inp.actual_ratio_raw = w[1]
-        inp.output_speed_raw = w[2]
-        inp.force_mode = self.force_mode
-        inp.probability_override_raw = self.probability_raw
-        inp.limp_home_request = False
+        force_mode = self.force_mode
+        probability = self.probability_raw
+        limp = False
         if self.bench_mode and self.rx.is_fresh("TESTER_Bench", now_s):
             b = self._bench_raw
             if self.force_mode == 0:
-                inp.force_mode = b[0]
+                force_mode = b[0]
             if self.probability_raw < 0 and b[1]:
-                inp.probability_override_raw = b[2]
-            inp.limp_home_request = bool(b[3])
-        return inp
+                probability = b[2]
+            limp = bool(b[3])
+        values = (d[0], d[1], d[2], w[0], w[1], w[2], valid, force_mode, probability, limp)
+        inp = self.inputs
+        (inp.pedal_raw, inp.brake_raw, inp.vehicle_speed_raw, inp.engine_speed_raw,
+         inp.actual_ratio_raw, inp.output_speed_raw, inp.inputs_valid, inp.force_mode,
+         inp.probability_override_raw, inp.limp_home_request) = values
+        return values
 
     def tick(self, now_s: float) -> list[can.Message]:
         """One 10 ms cycle: inputs, step, frames."""
         if self.compiled is not None:
-            self.compiled.run(self.update_inputs(now_s), self.outputs)
+            (ratio_command, target_ratio, target_rpm, sporty_rpm, economy_rpm, probability,
+             drive_mode, tcu_state, _, _) = self.compiled.run_values(
+                 self._input_values(now_s), self.outputs)
         else:
-            step(self._state, self.update_inputs(now_s), self.calibration, self.outputs)
-        out = self.outputs
-        self.state_ticks[out.tcu_state] += 1
+            out = step(self._state, self.update_inputs(now_s), self.calibration, self.outputs)
+            (ratio_command, target_ratio, target_rpm, sporty_rpm, economy_rpm, probability,
+             drive_mode, tcu_state) = (
+                out.ratio_command_raw, out.target_ratio_raw, out.target_engine_speed_raw,
+                out.sporty_engine_speed_raw, out.economy_engine_speed_raw,
+                out.target_probability_raw, out.drive_mode, out.tcu_state)
+        self.state_ticks[tcu_state] += 1
         # TCU_Command and TCU_Target go out every tick, so they share one counter
         counter = self._fast_counter = self._fast_counter + 1
+        frame = self.frame_class
         frames = [
-            self.frame_class(
-                timestamp=now_s,
-                arbitration_id=self._command_id,
-                is_extended_id=False,
-                data=self._pack_command(out.ratio_command_raw, out.target_ratio_raw,
-                                        out.tcu_state, out.drive_mode, counter),
-            ),
-            self.frame_class(
-                timestamp=now_s,
-                arbitration_id=self._target_id,
-                is_extended_id=False,
-                data=self._pack_target(out.target_engine_speed_raw, out.target_probability_raw,
-                                       out.sporty_engine_speed_raw,
-                                       out.economy_engine_speed_raw, counter),
-            ),
+            frame(timestamp=now_s, arbitration_id=self._command_id, is_extended_id=False,
+                  data=self._pack_command(ratio_command, target_ratio, tcu_state, drive_mode,
+                                          counter)),
+            frame(timestamp=now_s, arbitration_id=self._target_id, is_extended_id=False,
+                  data=self._pack_target(target_rpm, probability, sporty_rpm, economy_rpm,
+                                         counter)),
         ]
         if self.ticks % self._slow_every == 0:
             c = self.rx.counts

@@ -213,7 +213,12 @@ class CandumpRecorder:
         self._sent = []
         lines = self._lines
         ids = self._ids
+        # the payloads of the tick in hex at once, then one slice per frame
+        hexes = b"".join([msg.data for msg in sent]).hex().upper()
+        end = 0
         for msg in sent:
+            start = end
+            end += 2 * len(msg.data)
             if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:
                 heard = msg.__copy__()
                 heard.is_rx = True
@@ -230,7 +235,7 @@ class CandumpRecorder:
             if ts != self._prefix_ts:
                 self._prefix_ts = ts
                 self._prefix = f"({ts:f}) {self.channel}"
-            lines.append(f"{self._prefix}{ids[msg.arbitration_id]}{msg.data.hex().upper()} R\n")
+            lines.append(f"{self._prefix}{ids[msg.arbitration_id]}{hexes[start:end]} R\n")
 
     def flush(self) -> None:
         if self._sent:
