@@ -468,6 +468,9 @@ class CompiledStep:
         self.q_steps = self.mem[M_QUEUES:M_QUEUES + 3 * cap].reshape((3, cap))
         self.q_values = self.mem[M_QUEUES + 3 * cap:].reshape((3, cap))
         self.load(state)
+        # compile (or load from numba's cache) now, on a scratch copy, not in the
+        # first real-time cycle
+        step(self.mem.copy(), self.calv)
 
     def load(self, state: TcuState) -> None:
         """Take ``state`` (a :class:`ecu.core.TcuState`) as the current state."""
