@@ -243,6 +243,20 @@ def test_sil_bus_log_is_byte_identical_with_kernel_and_python_plant(params, tmp_
     assert logs[0] == logs[1]
 
 
+def test_sil_columns_are_identical_with_compiled_and_python_sampling(params, tmp_path):
+    results = []
+    for use_kernel in (True, False):
+        results.append(run_sil(params, _cycle(params), load_calibration(),
+                               SilConfig(duration_s=90.0, plant_kernel=use_kernel),
+                               log_path=tmp_path / f"bus_{use_kernel}.log"))
+    compiled, python = results
+    assert compiled.tcu is not None and compiled.tcu.compiled is not None
+    assert compiled.columns.keys() == python.columns.keys()
+    assert len(compiled.columns["time_s"]) == 9001
+    for name, column in python.columns.items():
+        assert np.array_equal(compiled.columns[name], column), name
+
+
 def _messages() -> list[can.Message]:
     out = []
     for i, ts in enumerate((0.0, 0.0, 0.01, 0.02, 1234.5678915, 0.005)):

@@ -237,6 +237,17 @@ class CandumpRecorder:
                 self._prefix = f"({ts:f}) {self.channel}"
             lines.append(f"{self._prefix}{ids[msg.arbitration_id]}{hexes[start:end]} R\n")
 
+    #: formatted lines kept before one write to the file (the SIL's ticks)
+    BATCH_LINES = 2048
+
+    def end_tick(self) -> None:
+        """Format the frames tapped this tick; write to the file every
+        :attr:`BATCH_LINES` lines (and at :meth:`flush` / :meth:`stop`)."""
+        if self._sent:
+            self._format_sent()
+        if len(self._lines) >= self.BATCH_LINES:
+            self.flush()
+
     def flush(self) -> None:
         if self._sent:
             self._format_sent()
@@ -435,7 +446,7 @@ def run_sil(
                 if tap is not None:
                     tap(msg)
             if recorder is not None:
-                recorder.flush()
+                recorder.end_tick()
             # TCU frames only appear at ticks: the plant takes them up here and
             # applies them from its next step on (the same as draining every step)
             for _ in replies:
@@ -446,7 +457,7 @@ def run_sil(
                     plant_receive(got.arbitration_id, got.data, got.timestamp,
                                   got.is_extended_id, got.is_remote_frame)
         elif recorder is not None:
-            recorder.flush()
+            recorder.end_tick()
         apply_inputs(now_s)
         if record:
             sample(now_s)
