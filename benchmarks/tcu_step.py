@@ -1,4 +1,4 @@
-"""Cost of one TCU step: median and p99 per call, fixed-point step and float reference.
+"""Cost of one TCU step: median and p99 per call, fixed-point step, float reference, compiled.
 
     /tmp/venv/bin/python benchmarks/tcu_step.py [--calls N]
 
@@ -13,6 +13,7 @@ import time
 
 from ecu.calibration import load_calibration
 from ecu.core import TcuInputs, TcuOutputs, new_state, step
+from ecu.kernel import CompiledStep
 from ecu.reference import ReferenceTcu
 
 
@@ -53,7 +54,18 @@ def main() -> None:
         reference.step(inp)
         ref_ns.append(clock() - t0)
 
-    for name, samples in (("fixed-point step", fixed_ns), ("float reference", ref_ns)):
+    compiled = CompiledStep(cal, new_state(cal))  # compiles (or loads) here
+    out_c = TcuOutputs()
+    compiled_ns = []
+    for inp in trace:
+        t0 = clock()
+        compiled.run(inp, out_c)
+        compiled_ns.append(clock() - t0)
+    if out_c != out:
+        raise SystemExit("the compiled step's last outputs differ from ecu.core.step's")
+
+    for name, samples in (("fixed-point step", fixed_ns), ("float reference", ref_ns),
+                          ("compiled step", compiled_ns)):
         median_us, p99_us = _percentiles(samples)
         print(f"{name:17s} calls {len(samples):7d}  median {median_us:6.2f} us  p99 {p99_us:6.2f} us")
 
