@@ -31,14 +31,19 @@ CSV_FORMATS = {
 
 
 def write_signals_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
+    """One row per sample, ``CSV_FORMATS`` per column (``{:.6g}`` otherwise).
+
+    The bytes of ``csv.writer`` with its defaults (``\\r\\n`` line ends; numbers
+    need no quoting), written a row per ``str.format`` call on Python floats:
+    several times faster than a ``writerow`` of formatted cells.
+    """
     names = list(columns)
-    fmts = [CSV_FORMATS.get(name, "{:.6g}") for name in names]
-    arrays = [columns[name] for name in names]
+    line = ",".join(CSV_FORMATS.get(name, "{:.6g}") for name in names) + "\r\n"
+    lists = [columns[name].tolist() for name in names]
     with path.open("w", newline="", encoding="utf-8") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(names)
-        for i in range(len(arrays[0]) if arrays else 0):
-            writer.writerow([fmt.format(col[i]) for fmt, col in zip(fmts, arrays, strict=True)])
+        csv.writer(handle).writerow(names)
+        fmt = line.format
+        handle.writelines(fmt(*row) for row in zip(*lists, strict=True))
 
 
 def sil_summary(result: Any, params: Any, cycle: Any = None) -> dict[str, Any]:

@@ -280,10 +280,15 @@ def timing_summary(decoded: dict[str, DecodedMessage], codec: Codec) -> dict[str
 
 
 def write_columns_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
+    """The bytes ``np.savetxt(path, matrix, fmt=fmts, delimiter=",", header=...,
+    comments="")`` writes, formatted a row per ``%`` on Python floats (savetxt
+    formats numpy rows one at a time, which made it most of analyze's time)."""
     names = list(cols)
-    fmts = ["%.3f" if name == "time_s" else "%.10g" for name in names]
-    matrix = np.column_stack([cols[name] for name in names])
-    np.savetxt(path, matrix, fmt=fmts, delimiter=",", header=",".join(names), comments="")
+    line = ",".join("%.3f" if name == "time_s" else "%.10g" for name in names) + "\n"
+    lists = [np.asarray(cols[name], dtype=float).tolist() for name in names]
+    with path.open("w", encoding="utf-8", newline="") as handle:
+        handle.write(",".join(names) + "\n")
+        handle.writelines(line % row for row in zip(*lists, strict=True))
 
 
 # -- the command ----------------------------------------------------------------------
