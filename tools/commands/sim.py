@@ -98,10 +98,10 @@ def run(args: argparse.Namespace) -> int:
     )
     progress = None if args.quiet else terminal_progress("sim")
     with OutputDir(args.out) as out:
-        # load the compiled kernels (numba's cache) outside the timed run: a 20 ms run
+        # load the compiled kernels (numba's cache) outside the timed run: a 0.5 s run
         # on copies, so summary.json's real_time_factor is the loop's own
         run_sil(params, copy.deepcopy(driver), calibration,
-                dataclasses.replace(config, duration_s=0.02, record_signals=False))
+                dataclasses.replace(config, duration_s=0.5, record_signals=False))
         wall_start = time.perf_counter()
         result = run_sil(
             params,
