@@ -3,8 +3,10 @@
 candump -L text (``(1436509052.249713) vcan0 110#0011223344556677`` with an
 optional trailing ``R``/``T``, as ``candump -L`` and python-can's ``.log``
 writer produce it) is parsed by a vectorised reader of our own: the whole
-file is one ``uint8`` array; line, space and ``#`` positions are found with
-numpy, and timestamps, IDs and data bytes are decoded column-wise.  Lines
+file is one ``uint8`` array; line positions are found with numpy, and the
+common line shape is parsed in one compiled pass (:mod:`tools.logs_kernel`;
+without numba: space and ``#`` positions found with numpy and timestamps,
+IDs and data bytes decoded column-wise, the same results).  Lines
 the vectorised path cannot take (remote frames, CAN FD ``##``, anything
 unusual) go through a per-line parser that either reads them or reports them
 as malformed with their line number.  Every other format (``.asc``,
@@ -34,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from dbc.codec import Codec
+from tools import logs_kernel
 from tools.errors import LogError
 
 #: widest timestamp field (between the parentheses) the vectorised path takes
@@ -45,6 +48,15 @@ for _i, _c in enumerate(b"0123456789ABCDEF"):
     _HEX_LUT[_c] = _i
 for _i, _c in enumerate(b"abcdef"):
     _HEX_LUT[_c] = 10 + _i
+#: two hex characters at once: index ``first | second << 8`` (the little-endian
+#: uint16 of the two bytes) -> the byte they spell, 0xFFFF where either is not hex
+_HEX_PAIR = np.full(1 << 16, 0xFFFF, dtype=np.uint16)
+_HEX_CHARS = np.flatnonzero(_HEX_LUT != 255)
+_HEX_PAIR[(_HEX_CHARS[:, None] | (_HEX_CHARS[None, :] << 8)).ravel()] = (
+    (_HEX_LUT[_HEX_CHARS][:, None].astype(np.uint16) << 4) | _HEX_LUT[_HEX_CHARS][None, :]).ravel()
+#: bytes before and after the file's bytes in the parse buffer (windows never leave it)
+_PAD_FRONT = 8
+_PAD_BACK = _TS_MAX_CHARS + 16
 
 #: extended IDs have 29 bits; anything above carries candump's flags (error frame)
 CAN_EFF_MASK = 0x1FFFFFFF
@@ -175,12 +187,17 @@ def _line_spaces(spaces: np.ndarray, starts: np.ndarray, ends: np.ndarray
             spaces[np.minimum(first + 2, last)], count)
 
 
-def _fast_lines(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, ...]:
+def _fast_lines(padded: np.ndarray, starts: np.ndarray, ends: np.ndarray
+                ) -> tuple[np.ndarray, ...]:
     """Vectorised parse of the common line shape; returns the ok mask and the columns.
 
+    ``padded``: the file's bytes with :data:`_PAD_FRONT` zero bytes before and
+    :data:`_PAD_BACK` after (``starts``/``ends`` index the file's bytes).
     Fields are gathered with one fancy index per field over a sliding-window
-    view of the buffer (``window[offsets]`` copies W bytes per row).
+    view of the buffer (``window[offsets]`` copies W bytes per row); hex is
+    decoded two characters at a time (:data:`_HEX_PAIR`).
     """
+    buf = padded[_PAD_FRONT:padded.size - _PAD_BACK]
     n = starts.size
     ok = ends > starts
     spaces = np.flatnonzero(buf == 32)
@@ -214,31 +231,43 @@ def _fast_lines(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[
         return _no_fast_lines(n)
     starts, h = starts[rows], h[rows]
     id_len, data_len, ts_len = id_len[rows], data_len[rows], ts_len[rows]
-    padded = np.concatenate((np.zeros(8, np.uint8), buf, np.zeros(_TS_MAX_CHARS + 16, np.uint8)))
     # timestamps
     width = int(ts_len.max())
     ts_bytes = np.lib.stride_tricks.sliding_window_view(padded, width)[starts + 9]
-    inside = np.arange(width) < ts_len[:, None]
-    ts_bytes = np.where(inside, ts_bytes, np.uint8(0))
     digit = (ts_bytes >= 48) & (ts_bytes <= 57)
     dot = ts_bytes == 46
-    good_ts = np.all(digit | dot | ~inside, axis=1) & (dot.sum(axis=1) <= 1) & digit[:, 0]
-    # IDs: the 8 characters before '#', the first 5 blanked for 3-digit IDs
-    id_nib = _HEX_LUT[np.lib.stride_tricks.sliding_window_view(padded, 8)[h]]
-    id_nib[id_len == 3, :5] = 0
-    good_id = np.all(id_nib != 255, axis=1)
-    id_bytes = np.ascontiguousarray((id_nib[:, 0::2] << 4) | id_nib[:, 1::2])
-    can_id = id_bytes.view(">u4").ravel().astype(np.uint32)
-    # data: up to 16 hex characters after '#'
-    dnib = _HEX_LUT[np.lib.stride_tricks.sliding_window_view(padded, 16)[h + 9]]
+    if int(ts_len.min()) == width:  # every field the same width: nothing to blank
+        good_ts = np.all(digit | dot, axis=1)
+    else:
+        inside = np.arange(width) < ts_len[:, None]
+        ts_bytes = np.where(inside, ts_bytes, np.uint8(0))
+        digit &= inside
+        dot &= inside
+        good_ts = np.all(digit | dot | ~inside, axis=1)
+    good_ts &= (dot.sum(axis=1) <= 1) & digit[:, 0]
+    # IDs: the 8 characters before '#', the first 5 set to '0' for 3-digit IDs
+    id_chars = np.lib.stride_tricks.sliding_window_view(padded, 8)[h]
+    id_chars[id_len == 3, :5] = 48
+    id_pairs = _HEX_PAIR[id_chars.view("<u2")]
+    good_id = np.all(id_pairs != 0xFFFF, axis=1)
+    id_pairs = id_pairs.astype(np.uint32)
+    can_id = (id_pairs[:, 0] << 24) | (id_pairs[:, 1] << 16) | (id_pairs[:, 2] << 8) | id_pairs[:, 3]
+    # data: up to 16 hex characters after '#', those past the data set to '0'
+    data_chars = np.lib.stride_tricks.sliding_window_view(padded, 16)[h + 9]
     short = data_len < 16
     if np.any(short):
-        dnib[short] = np.where(np.arange(16) < data_len[short, None], dnib[short], 0)
-    good_data = np.all(dnib != 255, axis=1)
-    data = (dnib[:, 0::2] << 4) | dnib[:, 1::2]
-    good = good_ts & good_id & good_data & ((can_id & _CAN_ERR_FLAG) == 0)
-    ok[rows[~good]] = False
+        data_chars[short] = np.where(np.arange(16) < data_len[short, None], data_chars[short],
+                                     np.uint8(48))
+    data_pairs = _HEX_PAIR[data_chars.view("<u2")]
+    good_data = np.all(data_pairs != 0xFFFF, axis=1)
+    data = data_pairs.astype(np.uint8)
+    # an ID above 29 bits carries candump's flags (error frame): the line parser's
+    good = good_ts & good_id & good_data & (can_id <= CAN_EFF_MASK)
     # numpy's string-to-float on the NUL-padded fields: correctly rounded, as float()
+    if good.all():  # the usual case: no row to drop, no copies
+        timestamps = ts_bytes.view(f"S{width}").ravel().astype(np.float64)
+        return ok, timestamps, can_id, (data_len // 2).astype(np.uint8), data, id_len == 8
+    ok[rows[~good]] = False
     timestamps = ts_bytes[good].view(f"S{width}").ravel().astype(np.float64)
     return (
         ok,
@@ -253,8 +282,8 @@ def _fast_lines(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[
 def read_candump(path: Path, skip_bad_lines: bool = False) -> tuple[FrameArrays, LogReport]:
     """Read a candump -L text log (see the module doc for malformed lines)."""
     report = LogReport(str(path))
-    raw = _read_bytes(path)
-    buf = np.frombuffer(raw, dtype=np.uint8)
+    padded = _read_padded(path)
+    buf = padded[_PAD_FRONT:padded.size - _PAD_BACK]
     newlines = np.flatnonzero(buf == 10)
     unterminated = buf.size > 0 and (newlines.size == 0 or newlines[-1] != buf.size - 1)
     ends = newlines if not unterminated else np.append(newlines, buf.size)
@@ -264,7 +293,10 @@ def read_candump(path: Path, skip_bad_lines: bool = False) -> tuple[FrameArrays,
         cr = (ends > starts) & (buf[np.maximum(ends - 1, 0)] == 13)
         ends = ends - cr
     report.lines = int(ends.size)
-    ok, ts, ids, dlc, data, ext = _fast_lines(buf, starts, ends)
+    if logs_kernel.AVAILABLE:  # the same lines and values, one compiled pass
+        ok, ts, ids, dlc, data, ext = logs_kernel.fast_lines(padded, _PAD_FRONT, starts, ends)
+    else:
+        ok, ts, ids, dlc, data, ext = _fast_lines(padded, starts, ends)
     remote = np.zeros(ts.size, bool)
     if unterminated and ok[-1]:
         report.warnings.append(
@@ -276,7 +308,7 @@ def read_candump(path: Path, skip_bad_lines: bool = False) -> tuple[FrameArrays,
         extra: list[tuple[int, float, int, bytes, bool, bool, int]] = []
         last = ends.size - 1
         for line_index in slow.tolist():
-            text = raw[starts[line_index] : ends[line_index]].decode("ascii", "replace")
+            text = buf[starts[line_index] : ends[line_index]].tobytes().decode("ascii", "replace")
             if not text.strip():
                 continue
             parsed = _parse_line(text)
@@ -359,6 +391,35 @@ def read_with_python_can(path: Path) -> tuple[FrameArrays, LogReport]:
     )
     report.lines = n
     return frames, report
+
+
+def _read_padded(path: Path) -> np.ndarray:
+    """The file's bytes in a zero-padded buffer for :func:`_fast_lines`, read in place
+    (no copy of a large log)."""
+    size = _file_size(path)
+    out = np.zeros(_PAD_FRONT + size + _PAD_BACK, dtype=np.uint8)
+    try:
+        with path.open("rb") as handle:
+            got = handle.readinto(out[_PAD_FRONT:_PAD_FRONT + size].data)
+            grown = handle.read(1)
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read ({exc.strerror})") from None
+    if got != size or grown:  # the file changed while read: take it as it is now
+        raw = _read_bytes(path)
+        out = np.zeros(_PAD_FRONT + len(raw) + _PAD_BACK, dtype=np.uint8)
+        out[_PAD_FRONT:_PAD_FRONT + len(raw)] = np.frombuffer(raw, dtype=np.uint8)
+    return out
+
+
+def _file_size(path: Path) -> int:
+    try:
+        if path.is_dir():
+            raise LogError(f"{path}: is a folder, expected a bus log file")
+        return path.stat().st_size
+    except FileNotFoundError:
+        raise LogError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read ({exc.strerror})") from None
 
 
 def _read_bytes(path: Path) -> bytes:
