@@ -31,6 +31,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from dbc.kernel import COUNTERS, pack_physical
+
 if TYPE_CHECKING:
     from plant_emulator.plant import Plant
 
@@ -826,3 +828,29 @@ def cycle_driver_write_back(driver: Any, d: np.ndarray, full_times: np.ndarray) 
     driver._last_time = float(d[D_LAST_TIME]) if d[D_HAS_LAST] else None
     driver._out = (float(d[D_OUT_PEDAL]), float(d[D_OUT_BRAKE]))
     driver.full_pedal_time_s.extend(full_times[:int(d[D_N_FULL])].tolist())
+
+
+#: rows of the SIL plant's frame layout (``PlantNode.compiled_frames``), in send order
+TX_DRIVER, TX_POWERTRAIN, TX_STATUS = 0, 1, 2
+
+
+@_jit
+def drive_pack(s: np.ndarray, k: np.ndarray, c: np.ndarray, d: np.ndarray, ts: np.ndarray,
+               ys: np.ndarray, full_times: np.ndarray, time_s: float, n_steps: int,
+               tx_i: np.ndarray, tx_f: np.ndarray, out: np.ndarray, frames: int) -> None:
+    """:func:`drive_advance`, then (``frames`` 1) PLANT_Driver and PLANT_Powertrain,
+    (2) also PLANT_Status, packed from the new state into ``out`` (8 bytes each,
+    :func:`dbc.kernel.pack_physical`): what ``PlantNode.frames_due`` packs at the
+    next tick.  The fast frames share the alive counter in ``tx_i``'s counter
+    column 0, PLANT_Status has column 1."""
+    drive_advance(s, k, c, d, ts, ys, full_times, time_s, n_steps)
+    if frames:
+        row = tx_i.shape[0] - 1
+        counter = tx_i[row, COUNTERS] + 1
+        tx_i[row, COUNTERS] = counter
+        pack_physical(tx_i, tx_f, TX_DRIVER, s, counter, out[0:8])
+        pack_physical(tx_i, tx_f, TX_POWERTRAIN, s, counter, out[8:16])
+        if frames == 2:
+            counter = tx_i[row, COUNTERS + 1] + 1
+            tx_i[row, COUNTERS + 1] = counter
+            pack_physical(tx_i, tx_f, TX_STATUS, s, counter, out[16:24])

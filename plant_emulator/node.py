@@ -10,10 +10,11 @@ CVT follows its own shift map, as with ``--no-tcu``.
 from __future__ import annotations
 
 import can
+import numpy as np
 
 from dbc.codec import Codec, MessageSpec
 from dbc.receive import Receiver
-from plant_emulator.plant import Plant
+from plant_emulator.plant import HeldRun, Plant
 
 #: 10 ms frames, then the 100 ms frame (every ``SLOW_EVERY`` ticks)
 FAST_FRAMES = ("PLANT_Driver", "PLANT_Powertrain")
@@ -124,3 +125,68 @@ class PlantNode:
                 )
             )
         return frames
+
+
+class CompiledFrames:
+    """The plant's frames packed in compiled code, in the held run's drive call.
+
+    :meth:`PlantNode.frames_due` reads the plant's attributes and packs each
+    frame in Python; with the state already in compiled form (a
+    :class:`~plant_emulator.plant.HeldRun` with its driver attached), the
+    same bytes are packed by :func:`plant_emulator.kernel.drive_pack` at the
+    end of each drive call and :meth:`frames` only wraps them.  The node's
+    alive counters live in the layout meanwhile; :meth:`close` writes them
+    back.  Bit-identical bus logs: ``tests/test_plant_kernel.py``.
+    """
+
+    def __init__(self, node: PlantNode, held: HeldRun) -> None:
+        from dbc import kernel as dbc_kernel
+        from plant_emulator import kernel
+
+        self.node = node
+        transmission = 1.0 if node._is_at else 0.0
+        self.tx_i, self.tx_f = dbc_kernel.tx_layout(
+            node.codec, (node._driver.name, node._powertrain.name, node._status.name),
+            ((kernel.S_IN_PEDAL, kernel.S_IN_BRAKE, kernel.S_SPEED_KMH),
+             (kernel.S_ENGINE_RPM, kernel.S_RATIO, kernel.S_OUTPUT_RPM, kernel.S_GEAR_OUT,
+              transmission),
+             (kernel.S_ENGINE_TORQUE, kernel.S_FUEL_RATE, kernel.S_TURBINE_RPM,
+              kernel.S_WHEEL_FORCE)))
+        self._counters = (self.tx_i.shape[0] - 1, dbc_kernel.COUNTERS)
+        row, col = self._counters
+        self.tx_i[row, col] = node._fast_counter
+        self.tx_i[row, col + 1] = node._counters.get(node._status.frame_id, -1)
+        self.out = np.zeros(24, dtype=np.uint8)
+        self._view = self.out.data
+        self._ids = (node._driver.frame_id, node._powertrain.frame_id, node._status.frame_id)
+        self.status_every_ms = node._slow_period_ms
+        held.attach_frames(self.tx_i, self.tx_f, self.out)
+
+    def code(self, tick_ms: int) -> int:
+        """What :meth:`HeldRun.drive` packs for the tick at ``tick_ms``: 1 or 2."""
+        return 2 if tick_ms % self.status_every_ms == 0 else 1
+
+    def frames(self, now_s: float, tick_ms: int) -> list[can.Message]:
+        """The frames packed for the tick at ``tick_ms`` (time ``now_s``)."""
+        frame = self.node.frame_class
+        v = self._view
+        ids = self._ids
+        frames = [
+            frame(timestamp=now_s, arbitration_id=ids[0], is_extended_id=False,
+                  data=bytearray(v[0:8])),
+            frame(timestamp=now_s, arbitration_id=ids[1], is_extended_id=False,
+                  data=bytearray(v[8:16])),
+        ]
+        if tick_ms % self.status_every_ms == 0:
+            frames.append(frame(timestamp=now_s, arbitration_id=ids[2], is_extended_id=False,
+                                data=bytearray(v[16:24])))
+        return frames
+
+    def close(self) -> None:
+        """The alive counters back into the node."""
+        row, col = self._counters
+        node = self.node
+        node._fast_counter = int(self.tx_i[row, col])
+        status = int(self.tx_i[row, col + 1])
+        if status >= 0:
+            node._counters[node._status.frame_id] = status

@@ -492,6 +492,7 @@ class HeldRun:
         self.compiled = kernel.AVAILABLE
         self.steps = 0
         self._driver: Any = None
+        self._tx: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         if self.compiled:
             plant._pack_kernel_state(0, dt_s)
             self._state = plant._kernel_state
@@ -553,15 +554,27 @@ class HeldRun:
         self._calls = 0
         return True
 
-    def drive(self, time_s: float, n_steps: int) -> None:
-        """The attached driver's command at ``time_s``, then ``n_steps`` steps."""
+    def attach_frames(self, tx_i: np.ndarray, tx_f: np.ndarray, out: np.ndarray) -> None:
+        """Pack the plant's frames in the same compiled call as :meth:`drive`
+        (``PlantNode.compiled_frames`` sets this up)."""
+        self._tx = (tx_i, tx_f, out)
+
+    def drive(self, time_s: float, n_steps: int, frames: int = 0) -> None:
+        """The attached driver's command at ``time_s``, then ``n_steps`` steps; with
+        ``frames`` (1: the 10 ms frames, 2: and the 100 ms one) and attached frames,
+        those frames packed from the new state (:func:`kernel.drive_pack`)."""
         if self._calls == len(self._full):  # at most one full-pedal time per call
             self._flush_full_times()
         self._calls += 1
         p = self.plant
         s = self._held_inputs()
-        kernel.drive_advance(s, self._data, self._c, self._d, self._ts, self._ys, self._full,
-                             time_s, n_steps)
+        if self._tx is not None:
+            tx_i, tx_f, out = self._tx
+            kernel.drive_pack(s, self._data, self._c, self._d, self._ts, self._ys, self._full,
+                              time_s, n_steps, tx_i, tx_f, out, frames)
+        else:
+            kernel.drive_advance(s, self._data, self._c, self._d, self._ts, self._ys,
+                                 self._full, time_s, n_steps)
         (p.time_s, p.vehicle_speed_kmh, p.engine_speed_rpm, p.turbine_speed_rpm,
          p.output_speed_rpm, p.ratio, gear_out, p.engine_torque_nm, p.trans_output_torque_nm,
          p.fuel_rate_gps, p.wheel_force_n, p.accel_mps2, p.distance_m, p.fuel_g,

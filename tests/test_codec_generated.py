@@ -109,3 +109,30 @@ def test_generated_source_is_kept_for_reading() -> None:
     spec = codec.message("TCU_Command")
     assert "def pack(r0, r1, r2, r3, counter):" in (codec.packer(spec).__doc__ or "")
     assert "def check(data, out):" in (codec.checker(spec).__doc__ or "")
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_compiled_physical_packer_equals_the_generated_one(name: str) -> None:
+    import numpy as np
+
+    from dbc import kernel
+
+    if not kernel.AVAILABLE:
+        pytest.skip("numba is not installed")
+    codec = default_codec()
+    spec = codec.message(name)
+    n = len(spec.signals)
+    # the last signal from a constant, the others from the value vector
+    sources = (*range(n - 1), 7.0)
+    tx_i, tx_f = kernel.tx_layout(codec, (name,), (sources,))
+    pack = codec.physical_packer(spec)
+    rng = random.Random(name + "compiled")
+    for counter in range(3000):
+        values = np.array([rng.choice([
+            rng.uniform(s.to_physical(s.raw_min) - 3 * s.scale,
+                        s.to_physical(s.raw_max) + 3 * s.scale),
+            s.to_physical(rng.randint(s.raw_min, s.raw_max))
+            + rng.choice([0.0, 0.5, -0.5]) * s.scale,  # exact ties: round half to even
+            rng.uniform(-1e6, 1e6)]) for s in spec.signals])
+        expected = pack(*values[:n - 1].tolist(), 7.0, counter)
+        assert kernel.pack(tx_i, tx_f, 0, values, counter) == expected, (counter, values)

@@ -251,6 +251,10 @@ def test_sil_columns_are_identical_with_compiled_and_python_sampling(params, tmp
                                log_path=tmp_path / f"bus_{use_kernel}.log"))
     compiled, python = results
     assert compiled.tcu is not None and compiled.tcu.compiled is not None
+    # the nodes' counters and receive state end the same (written back from arrays)
+    for attr in ("_fast_counter", "_counters", "tcu_commanding"):
+        assert getattr(compiled.plant_node, attr) == getattr(python.plant_node, attr), attr
+    assert compiled.plant_node.rx.counts == python.plant_node.rx.counts
     assert compiled.columns.keys() == python.columns.keys()
     assert len(compiled.columns["time_s"]) == 9001
     for name, column in python.columns.items():

@@ -52,7 +52,7 @@ import numpy as np
 from dbc.codec import Codec, default_codec
 from ecu.calibration import Calibration
 from ecu.node import EcuNode
-from plant_emulator.node import PlantNode
+from plant_emulator.node import CompiledFrames, PlantNode
 from plant_emulator.params import VehicleParams
 from plant_emulator.plant import Plant
 
@@ -425,7 +425,10 @@ def run_sil(
         # wait for it: no empty polls.
         nonlocal n_ticks
         now_s = t_us / 1e6
-        frames = frames_due(t_us // 1000, now_s)
+        if packed is not None and t_us > 0:  # packed in the compiled drive call
+            frames = packed.frames(now_s, t_us // 1000)
+        else:
+            frames = frames_due(t_us // 1000, now_s)
         if frame_filter is not None:
             frames = [as_sil_frame(msg) for msg in frame_filter.process(frames, now_s)]
         for msg in frames:
@@ -468,17 +471,22 @@ def run_sil(
             progress(n_ticks / n_samples)
 
     held = plant.held_run(dt_s) if config.plant_kernel else None
+    packed: CompiledFrames | None = None
     try:
         t_us = 0
         tick(0)
         command = driver.command
         if held is not None and holds_over_ticks(driver) and held.attach_driver(driver):
-            # the cycle follower's command and the plant's steps in one compiled call
+            # the cycle follower's command, the plant's steps and the plant's next
+            # frames in one compiled call
+            packed = CompiledFrames(plant_node, held)
             drive = held.drive
+            code = packed.code
             while t_us < end_us:
                 steps = min(steps_per_tick, -(-(end_us - t_us) // dt_us))
-                drive(t_us / 1e6, steps)
-                t_us += steps * dt_us
+                after = t_us + steps * dt_us
+                drive(t_us / 1e6, steps, code(after // 1000) if after % TICK_US == 0 else 0)
+                t_us = after
                 if t_us % TICK_US == 0:
                     tick(t_us)
         elif held is not None and holds_over_ticks(driver):
@@ -505,6 +513,8 @@ def run_sil(
                 if t_us % TICK_US == 0:
                     tick(t_us)
     finally:
+        if packed is not None:
+            packed.close()
         if held is not None:
             held.close()
         if recorder is not None:
