@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from dbc.kernel import pack_physical
 from ecu.calibration import Calibration
 from ecu.classifier import ClassifierState
 from ecu.core import LEAD_HISTORY, TcuInputs, TcuOutputs, TcuState
@@ -374,6 +375,18 @@ def step(mem: np.ndarray, calv: np.ndarray) -> None:
 
 
 @_jit
+def step_pack(mem: np.ndarray, calv: np.ndarray, tx_i: np.ndarray, tx_f: np.ndarray,
+              out: np.ndarray, counter: int) -> None:
+    """:func:`step`, then TCU_Command and TCU_Target packed from its outputs into
+    ``out`` (8 bytes each) with the alive counter ``counter``: the node's
+    generated packers' bytes (:func:`dbc.kernel.pack_physical`, here on raw
+    values: a layout of scale 1 and offset 0, see :meth:`CompiledStep.attach_frames`)."""
+    step(mem, calv)
+    pack_physical(tx_i, tx_f, 0, mem, counter, out[0:8])
+    pack_physical(tx_i, tx_f, 1, mem, counter, out[8:16])
+
+
+@_jit
 def _step(st: np.ndarray, hist: np.ndarray, q_steps: np.ndarray, q_values: np.ndarray,
           inp: np.ndarray, cal: np.ndarray, xs: np.ndarray, sporty: np.ndarray,
           economy: np.ndarray, out: np.ndarray) -> None:
@@ -510,6 +523,47 @@ class CompiledStep:
             target_engine_speed_rpm=st[ST_TARGET_RPM],
             target_history=self.hist.tolist(), target_history_index=st[ST_HISTORY_INDEX],
             target_lead_raw=st[ST_LEAD])
+
+    def attach_frames(self, codec: Any, command: str, target: str) -> None:
+        """Pack ``command`` and ``target`` (TCU_Command, TCU_Target) in the step's
+        call (:meth:`run_pack`): their signals from the outputs, in DBC order
+        (ratio command, target ratio, state, mode; target engine speed,
+        probability, sporty and economy speeds), as raw values."""
+        from dbc import kernel as dbc_kernel
+
+        def raw_layout(name: str, outputs: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+            tx_i, tx_f = dbc_kernel.tx_layout(codec, (name,), (tuple(M_OUT + o for o in outputs),))
+            tx_f[0, dbc_kernel.TF_SCALE::dbc_kernel.N_TF] = 1.0  # raw values in, raw out
+            tx_f[0, dbc_kernel.TF_OFFSET::dbc_kernel.N_TF] = 0.0
+            return tx_i, tx_f
+
+        ci, cf = raw_layout(command, (OUT_RATIO_COMMAND, OUT_TARGET_RATIO, OUT_TCU_STATE,
+                                      OUT_DRIVE_MODE))
+        ti, tf = raw_layout(target, (OUT_TARGET_RPM, OUT_PROBABILITY, OUT_SPORTY_RPM,
+                                     OUT_ECONOMY_RPM))
+        width = max(ci.shape[1], ti.shape[1])
+        self.tx_i = np.zeros((3, width), dtype=np.int64)
+        self.tx_i[0, :ci.shape[1]] = ci[0]
+        self.tx_i[1, :ti.shape[1]] = ti[0]
+        self.tx_i[2, :ci.shape[1]] = ci[1]  # the CRC table row
+        self.tx_f = np.zeros((2, max(cf.shape[1], tf.shape[1])))
+        self.tx_f[0, :cf.shape[1]] = cf[0]
+        self.tx_f[1, :tf.shape[1]] = tf[0]
+        self.frames_out = np.zeros(16, dtype=np.uint8)
+        self.frames_view = self.frames_out.data
+        step_pack(self.mem.copy(), self.calv, self.tx_i, self.tx_f, self.frames_out.copy(), 0)
+
+    def run_pack(self, values: tuple[int, ...], outputs: TcuOutputs,
+                 counter: int) -> list[int]:
+        """:meth:`run_values`, and the two frames packed into ``frames_out``."""
+        self.inp[:] = values
+        step_pack(self.mem, self.calv, self.tx_i, self.tx_f, self.frames_out, counter)
+        out = self.out.tolist()
+        o = outputs
+        (o.ratio_command_raw, o.target_ratio_raw, o.target_engine_speed_raw,
+         o.sporty_engine_speed_raw, o.economy_engine_speed_raw, o.target_probability_raw,
+         o.drive_mode, o.tcu_state, o.p_term_raw, o.i_term_raw) = out
+        return out
 
     def run(self, inputs: TcuInputs, outputs: TcuOutputs) -> TcuOutputs:
         """One step (as :func:`ecu.core.step`), outputs written into ``outputs``."""

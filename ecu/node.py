@@ -56,6 +56,8 @@ class EcuNode:
         #: :func:`ecu.core.step` itself.  Default: compiled where numba is installed.
         use_kernel = kernel.AVAILABLE if compiled is None else compiled and kernel.AVAILABLE
         self.compiled = kernel.CompiledStep(calibration, self._state) if use_kernel else None
+        if self.compiled is not None:
+            self.compiled.attach_frames(codec, "TCU_Command", "TCU_Target")
         self.inputs = TcuInputs()
         self.outputs = TcuOutputs()
         self.overruns = 0
@@ -150,29 +152,34 @@ class EcuNode:
 
     def tick(self, now_s: float) -> list[can.Message]:
         """One 10 ms cycle: inputs, step, frames."""
-        if self.compiled is not None:
-            (ratio_command, target_ratio, target_rpm, sporty_rpm, economy_rpm, probability,
-             drive_mode, tcu_state, _, _) = self.compiled.run_values(
-                 self._input_values(now_s), self.outputs)
-        else:
-            out = step(self._state, self.update_inputs(now_s), self.calibration, self.outputs)
-            (ratio_command, target_ratio, target_rpm, sporty_rpm, economy_rpm, probability,
-             drive_mode, tcu_state) = (
-                out.ratio_command_raw, out.target_ratio_raw, out.target_engine_speed_raw,
-                out.sporty_engine_speed_raw, out.economy_engine_speed_raw,
-                out.target_probability_raw, out.drive_mode, out.tcu_state)
-        self.state_ticks[tcu_state] += 1
         # TCU_Command and TCU_Target go out every tick, so they share one counter
         counter = self._fast_counter = self._fast_counter + 1
         frame = self.frame_class
-        frames = [
-            frame(timestamp=now_s, arbitration_id=self._command_id, is_extended_id=False,
-                  data=self._pack_command(ratio_command, target_ratio, tcu_state, drive_mode,
-                                          counter)),
-            frame(timestamp=now_s, arbitration_id=self._target_id, is_extended_id=False,
-                  data=self._pack_target(target_rpm, probability, sporty_rpm, economy_rpm,
-                                         counter)),
-        ]
+        compiled = self.compiled
+        if compiled is not None:  # step and both frames in one compiled call
+            tcu_state = compiled.run_pack(self._input_values(now_s), self.outputs,
+                                          counter)[kernel.OUT_TCU_STATE]
+            v = compiled.frames_view
+            frames = [
+                frame(timestamp=now_s, arbitration_id=self._command_id, is_extended_id=False,
+                      data=bytearray(v[0:8])),
+                frame(timestamp=now_s, arbitration_id=self._target_id, is_extended_id=False,
+                      data=bytearray(v[8:16])),
+            ]
+        else:
+            out = step(self._state, self.update_inputs(now_s), self.calibration, self.outputs)
+            tcu_state = out.tcu_state
+            frames = [
+                frame(timestamp=now_s, arbitration_id=self._command_id, is_extended_id=False,
+                      data=self._pack_command(out.ratio_command_raw, out.target_ratio_raw,
+                                              tcu_state, out.drive_mode, counter)),
+                frame(timestamp=now_s, arbitration_id=self._target_id, is_extended_id=False,
+                      data=self._pack_target(out.target_engine_speed_raw,
+                                             out.target_probability_raw,
+                                             out.sporty_engine_speed_raw,
+                                             out.economy_engine_speed_raw, counter)),
+            ]
+        self.state_ticks[tcu_state] += 1
         if self.ticks % self._slow_every == 0:
             c = self.rx.counts
             frames.append(
