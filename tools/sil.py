@@ -55,6 +55,8 @@ from ecu.node import EcuNode
 from plant_emulator.node import CompiledFrames, PlantNode
 from plant_emulator.params import VehicleParams
 from plant_emulator.plant import Plant
+from tools import sil_kernel
+from tools.sil_kernel import sample_row
 
 LOG_CHANNEL = "vcan0"
 TICK_US = 10_000
@@ -365,7 +367,20 @@ def run_sil(
     n_ticks = 0
     progress_every = max(1, n_samples // 100)
 
+    # compiled sampling (tools.sil_kernel) once the plant runs held with its driver
+    # and the TCU compiled: set up in the loop below
+    table: np.ndarray | None = None
+    n_rows = 0
+    plant_state: np.ndarray = np.zeros(0)
+    tcu_memory: np.ndarray = np.zeros(0, dtype=np.int64)
+    sources = sil_kernel.PLANT_SOURCES
+
     def sample(now_s: float) -> None:
+        nonlocal n_rows
+        if table is not None:
+            sample_row(plant_state, tcu_memory, sources, table, n_rows, now_s)
+            n_rows += 1
+            return
         p = plant
         values = [
             now_s,
@@ -480,6 +495,10 @@ def run_sil(
             # the cycle follower's command, the plant's steps and the plant's next
             # frames in one compiled call
             packed = CompiledFrames(plant_node, held)
+            if record and sil_kernel.AVAILABLE and tcu is not None and tcu.compiled is not None:
+                plant_state = held._state
+                tcu_memory = tcu.compiled.mem
+                table = np.zeros((n_samples - len(rows) // len(names), len(names)))
             drive = held.drive
             code = packed.code
             while t_us < end_us:
@@ -523,6 +542,8 @@ def run_sil(
             if bus is not None:
                 bus.shutdown()
     data = np.frombuffer(rows, dtype=np.float64).reshape(-1, len(names))
+    if table is not None:
+        data = np.concatenate((data, table[:n_rows]))
     columns = {name: data[:, i].copy() for i, name in enumerate(names)}
     return SilResult(
         columns=columns,
