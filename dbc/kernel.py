@@ -22,7 +22,7 @@ from dbc.e2e import COUNTER_MODULO, CRC_TABLE, id_seed
 njit: Any
 try:
     from numba import njit
-except ImportError:  # pragma: no cover - numba is a dependency
+except ImportError:  # pragma: no cover - numba is a dependency; the Python paths still run
     AVAILABLE = False
     njit = None
 else:
@@ -72,13 +72,17 @@ def tx_layout(codec: Codec, names: tuple[str, ...],
     return tx_i, tx_f
 
 
-def _jit(fn: Any) -> Any:
+def jit(fn: Any) -> Any:
+    """The project's numba options for every compiled kernel (``cache=True``: compiled
+    once per machine; numpy's error model; no fastmath, so IEEE results equal the
+    Python references'); ``fn`` itself without numba (:data:`AVAILABLE` False)."""
     if njit is None:
         return fn
-    return njit(cache=True, error_model="numpy", nogil=True)(fn)
+    return njit(cache=True, error_model="numpy", fastmath=False, nogil=True)(fn)
 
 
-@_jit
+
+@jit
 def pack_physical(tx_i: np.ndarray, tx_f: np.ndarray, m: int, values: np.ndarray,
                   counter: int, out: np.ndarray) -> None:
     """Message ``m`` of the layout packed from ``values`` into ``out[:length]``."""

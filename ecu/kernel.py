@@ -36,20 +36,16 @@ from typing import Any
 
 import numpy as np
 
+from dbc import kernel as dbc_kernel
+from dbc.kernel import jit as _jit
 from dbc.kernel import pack_physical
 from ecu.calibration import Calibration
 from ecu.classifier import ClassifierState
 from ecu.core import LEAD_HISTORY, TcuInputs, TcuOutputs, TcuState
 from ecu.rolling import RollingExtreme
 
-njit: Any
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - numba is a dependency; the Python step still runs
-    AVAILABLE = False
-    njit = None
-else:
-    AVAILABLE = True
+#: numba is there to compile this module (monkeypatched False by the tests of the fallback)
+AVAILABLE: bool = dbc_kernel.AVAILABLE
 
 # -- scalar state ----------------------------------------------------------------
 (ST_TCU_STATE, ST_LAST_COMMAND, ST_TARGET_RATIO, ST_INTEGRAL, ST_PROBABILITY, ST_DRIVE_MODE,
@@ -91,10 +87,6 @@ PROBABILITY_RAW_ONE = 1000
 N_HISTORY = LEAD_HISTORY
 
 
-def _jit(fn: Any) -> Any:
-    if njit is None:
-        return fn
-    return njit(cache=True, error_model="numpy", nogil=True)(fn)
 
 
 # -- ecu.fixed ---------------------------------------------------------------------
@@ -558,12 +550,7 @@ class CompiledStep:
         """:meth:`run_values`, and the two frames packed into ``frames_out``."""
         self.inp[:] = values
         step_pack(self.mem, self.calv, self.tx_i, self.tx_f, self.frames_out, counter)
-        out = self.out.tolist()
-        o = outputs
-        (o.ratio_command_raw, o.target_ratio_raw, o.target_engine_speed_raw,
-         o.sporty_engine_speed_raw, o.economy_engine_speed_raw, o.target_probability_raw,
-         o.drive_mode, o.tcu_state, o.p_term_raw, o.i_term_raw) = out
-        return out
+        return self._store_outputs(outputs)
 
     def run(self, inputs: TcuInputs, outputs: TcuOutputs) -> TcuOutputs:
         """One step (as :func:`ecu.core.step`), outputs written into ``outputs``."""
@@ -578,6 +565,10 @@ class CompiledStep:
         outputs in ``OUT_*`` order too (also written into ``outputs``)."""
         self.inp[:] = values
         step(self.mem, self.calv)
+        return self._store_outputs(outputs)
+
+    def _store_outputs(self, outputs: TcuOutputs) -> list[int]:
+        """The step's outputs into ``outputs``; also returned in ``OUT_*`` order."""
         out = self.out.tolist()
         o = outputs
         (o.ratio_command_raw, o.target_ratio_raw, o.target_engine_speed_raw,

@@ -31,19 +31,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from dbc import kernel as dbc_kernel
 from dbc.kernel import COUNTERS, pack_physical
+from dbc.kernel import jit as _jit
+
+#: numba is there to compile this module (monkeypatched False by the tests of the fallback)
+AVAILABLE: bool = dbc_kernel.AVAILABLE
 
 if TYPE_CHECKING:
     from plant_emulator.plant import Plant
 
-njit: Any
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - numba is a dependency; keep the reference usable
-    AVAILABLE = False
-    njit = None
-else:
-    AVAILABLE = True
 
 # -- state vector layout --------------------------------------------------------
 (S_V, S_W_E, S_W_IN, S_R, S_GEAR, S_SHIFT, S_SHIFT_TO, S_SHIFT_T, S_SHIFT_RATE,
@@ -144,10 +141,6 @@ def kernel_data(plant: Plant) -> np.ndarray:
                            shift_tables.ravel()))
 
 
-def _jit(fn: Any) -> Any:
-    if njit is None:
-        return fn
-    return njit(cache=True, error_model="numpy", fastmath=False, nogil=True)(fn)
 
 
 @_jit
@@ -830,7 +823,7 @@ def cycle_driver_write_back(driver: Any, d: np.ndarray, full_times: np.ndarray) 
     driver.full_pedal_time_s.extend(full_times[:int(d[D_N_FULL])].tolist())
 
 
-#: rows of the SIL plant's frame layout (``PlantNode.compiled_frames``), in send order
+#: rows of the SIL plant's frame layout (``plant_emulator.node.CompiledFrames``), in send order
 TX_DRIVER, TX_POWERTRAIN, TX_STATUS = 0, 1, 2
 
 

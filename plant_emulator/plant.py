@@ -527,10 +527,20 @@ class HeldRun:
         s[kernel.S_IN_BRAKE] = p.brake_pct
         s[kernel.S_IN_STEPS] = n_steps
         kernel.advance(s, self._data)
+        self._store_outputs(n_steps, with_pedals=False)
+
+    def _store_outputs(self, n_steps: int, with_pedals: bool) -> None:
+        """The public outputs (``time_s`` .. ``wheel_energy_pos_j``, ``gear``; with
+        ``with_pedals`` also the driver's pedal and brake) from the vector."""
+        p = self.plant
+        end = kernel.S_IN_RATIO_COMMAND if with_pedals else kernel.S_IN_PEDAL
+        values = self._state[kernel.S_TIME:end].tolist()
         (p.time_s, p.vehicle_speed_kmh, p.engine_speed_rpm, p.turbine_speed_rpm,
          p.output_speed_rpm, p.ratio, gear_out, p.engine_torque_nm, p.trans_output_torque_nm,
          p.fuel_rate_gps, p.wheel_force_n, p.accel_mps2, p.distance_m, p.fuel_g,
-         p.wheel_energy_pos_j) = s[kernel.S_TIME:kernel.S_IN_PEDAL].tolist()
+         p.wheel_energy_pos_j) = values[:kernel.S_IN_PEDAL - kernel.S_TIME]
+        if with_pedals:
+            p.pedal_pct, p.brake_pct = values[kernel.S_IN_PEDAL - kernel.S_TIME:]
         p.gear = int(gear_out)
         self.steps += n_steps
 
@@ -556,7 +566,7 @@ class HeldRun:
 
     def attach_frames(self, tx_i: np.ndarray, tx_f: np.ndarray, out: np.ndarray) -> None:
         """Pack the plant's frames in the same compiled call as :meth:`drive`
-        (``PlantNode.compiled_frames`` sets this up)."""
+        (:class:`plant_emulator.node.CompiledFrames` sets this up)."""
         self._tx = (tx_i, tx_f, out)
 
     def drive(self, time_s: float, n_steps: int, frames: int = 0) -> None:
@@ -566,7 +576,6 @@ class HeldRun:
         if self._calls == len(self._full):  # at most one full-pedal time per call
             self._flush_full_times()
         self._calls += 1
-        p = self.plant
         s = self._held_inputs()
         if self._tx is not None:
             tx_i, tx_f, out = self._tx
@@ -575,13 +584,7 @@ class HeldRun:
         else:
             kernel.drive_advance(s, self._data, self._c, self._d, self._ts, self._ys,
                                  self._full, time_s, n_steps)
-        (p.time_s, p.vehicle_speed_kmh, p.engine_speed_rpm, p.turbine_speed_rpm,
-         p.output_speed_rpm, p.ratio, gear_out, p.engine_torque_nm, p.trans_output_torque_nm,
-         p.fuel_rate_gps, p.wheel_force_n, p.accel_mps2, p.distance_m, p.fuel_g,
-         p.wheel_energy_pos_j, p.pedal_pct,
-         p.brake_pct) = s[kernel.S_TIME:kernel.S_IN_RATIO_COMMAND].tolist()
-        p.gear = int(gear_out)
-        self.steps += n_steps
+        self._store_outputs(n_steps, with_pedals=True)
 
     def _flush_full_times(self) -> None:
         n = int(self._d[kernel.D_N_FULL])

@@ -19,18 +19,13 @@ path runs.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
-njit: Any
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - numba is a dependency
-    AVAILABLE = False
-    njit = None
-else:
-    AVAILABLE = True
+from dbc import kernel as dbc_kernel
+from dbc.kernel import jit as _jit
+
+#: numba is there to compile this module (monkeypatched False by the tests of the fallback)
+AVAILABLE: bool = dbc_kernel.AVAILABLE
 
 TS_MAX_CHARS = 24
 CAN_EFF_MASK = 0x1FFFFFFF
@@ -44,10 +39,6 @@ for _i, _c in enumerate(b"abcdef"):
     HEX[_c] = 10 + _i
 
 
-def _jit(fn: Any) -> Any:
-    if njit is None:
-        return fn
-    return njit(cache=True, error_model="numpy", nogil=True)(fn)
 
 
 @_jit

@@ -427,8 +427,21 @@ def run_sil(
     tcu_receive = tcu.rx.receive if tcu is not None else plant_receive
     tcu_tick = tcu.tick if tcu is not None else None
 
-    def lost() -> None:
-        raise RuntimeError("the virtual bus did not deliver a frame it was sent")
+    def transmit(send: Callable[[can.Message], None], frames: list[can.Message]) -> None:
+        for msg in frames:
+            send(msg)
+            if tap is not None:
+                tap(msg)
+
+    def deliver(recv: Callable[[float], can.Message | None],
+                receive: Callable[..., object], n: int) -> None:
+        """The ``n`` frames waiting in a node's queue through its receive checks."""
+        for _ in range(n):
+            got = recv(0)
+            if got is None:
+                raise RuntimeError("the virtual bus did not deliver a frame it was sent")
+            receive(got.arbitration_id, got.data, got.timestamp, got.is_extended_id,
+                    got.is_remote_frame)
     # the nodes build SilFrames (cheaper copies on the virtual bus)
     plant_node.frame_class = SilFrame
     if tcu is not None:
@@ -446,34 +459,16 @@ def run_sil(
             frames = frames_due(t_us // 1000, now_s)
         if frame_filter is not None:
             frames = [as_sil_frame(msg) for msg in frame_filter.process(frames, now_s)]
-        for msg in frames:
-            plant_send(msg)
-            if tap is not None:
-                tap(msg)
+        transmit(plant_send, frames)
         if tcu_tick is not None:
-            for _ in frames:
-                got = tcu_recv(0)
-                if got is None:
-                    lost()
-                else:
-                    tcu_receive(got.arbitration_id, got.data, got.timestamp,
-                                got.is_extended_id, got.is_remote_frame)
+            deliver(tcu_recv, tcu_receive, len(frames))
             replies = tcu_tick(now_s)
-            for msg in replies:
-                tcu_send(msg)
-                if tap is not None:
-                    tap(msg)
+            transmit(tcu_send, replies)
             if recorder is not None:
                 recorder.end_tick()
             # TCU frames only appear at ticks: the plant takes them up here and
             # applies them from its next step on (the same as draining every step)
-            for _ in replies:
-                got = plant_recv(0)
-                if got is None:
-                    lost()
-                else:
-                    plant_receive(got.arbitration_id, got.data, got.timestamp,
-                                  got.is_extended_id, got.is_remote_frame)
+            deliver(plant_recv, plant_receive, len(replies))
         elif recorder is not None:
             recorder.end_tick()
         apply_inputs(now_s)

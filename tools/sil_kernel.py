@@ -11,21 +11,15 @@ Python path's.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
+from dbc import kernel as dbc_kernel
+from dbc.kernel import jit as _jit
 from ecu import kernel as tk
 from plant_emulator import kernel as pk
 
-njit: Any
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - numba is a dependency
-    AVAILABLE = False
-    njit = None
-else:
-    AVAILABLE = True
+#: numba is there to compile this module (monkeypatched False by the tests of the fallback)
+AVAILABLE: bool = dbc_kernel.AVAILABLE
 
 #: the plant columns of tools.sil.PLANT_COLUMNS after time_s, as kernel vector indices
 PLANT_SOURCES = np.array([pk.S_IN_PEDAL, pk.S_IN_BRAKE, pk.S_SPEED_KMH, pk.S_ENGINE_RPM,
@@ -37,10 +31,6 @@ OUT = tk.M_OUT
 INP = tk.M_IN
 
 
-def _jit(fn: Any) -> Any:
-    if njit is None:
-        return fn
-    return njit(cache=True, error_model="numpy", nogil=True)(fn)
 
 
 @_jit
