@@ -1,0 +1,95 @@
+"""Golden-log scenarios, in the style of openpilot's process_replay.
+
+Each scenario is one ``cvtbench sim`` command line. Its ``bus.log`` and
+``signals.csv`` are hashed (SHA-256) and the hashes kept in ``hashes.json``
+beside this file. ``tests/system/test_golden.py`` reruns every scenario and
+names the ones whose outputs changed.
+
+A change that alters behaviour on purpose updates the hashes in the same
+commit, with the reason in the commit message:
+
+    python -m tests.golden.scenarios --update
+
+The hashes in the first version of ``hashes.json`` were taken on the code
+before the one-source-per-algorithm refactor (commit f2fab9a), so the
+refactor is proven behaviour-preserving.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+HASHES = HERE / "hashes.json"
+
+#: name -> arguments of ``cvtbench sim`` (paths relative to the repository root)
+SCENARIOS: dict[str, list[str]] = {
+    "pedal_tip_in_auto": ["--pedal", "tests/data/tip_in.csv"],
+    "pedal_steady_sporty": ["--pedal", "tests/data/steady_50.csv", "--duration", "30",
+                            "--mode", "sporty"],
+    "cycle_manhattan_60s": ["--cycle", "manhattan_bus", "--duration", "60"],
+    "cycle_nycc_p050": ["--cycle", "nycc", "--duration", "90", "--probability", "0.5"],
+    "faults_cbd": ["--cycle", "cbd_bus", "--duration", "40",
+                   "--fault", "drop@5-12:0.2", "--fault", "crc@14-15",
+                   "--fault", "counter@17-18", "--fault", "range@20-21",
+                   "--fault", "dlc@23-24", "--fault", "delay@26-27:30",
+                   "--fault", "babble@28-29:500", "--fault", "silence@30-32"],
+    "at_manhattan_60s": ["--cycle", "manhattan_bus", "--duration", "60",
+                         "--transmission", "at"],
+    "cvt_no_tcu_pedal": ["--pedal", "tests/data/steady_50.csv", "--duration", "30",
+                         "--no-tcu"],
+}
+
+FILES = ("bus.log", "signals.csv")
+
+
+def digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def run_scenario(name: str, out: Path) -> dict[str, str]:
+    """Run one scenario into ``out``; return ``{file: sha256}``."""
+    from tools.cli import main
+
+    args = [a if not a.startswith("tests/") else str(ROOT / a) for a in SCENARIOS[name]]
+    code = main(["sim", "--out", str(out), "--no-plots", "--quiet", *args])
+    if code != 0:
+        raise RuntimeError(f"golden scenario {name}: cvtbench sim exited {code}")
+    return {f: digest(out / f) for f in FILES}
+
+
+def load_hashes() -> dict[str, dict[str, str]]:
+    return json.loads(HASHES.read_text())
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--update", action="store_true", help="rewrite hashes.json")
+    parser.add_argument("names", nargs="*", help="scenarios (default: all)")
+    args = parser.parse_args(argv)
+    names = args.names or list(SCENARIOS)
+    old = load_hashes() if HASHES.exists() else {}
+    new = dict(old)
+    changed = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in names:
+            out = Path(tmp) / name
+            new[name] = run_scenario(name, out)
+            status = "same" if old.get(name) == new[name] else "CHANGED"
+            if status != "same":
+                changed.append(name)
+            print(f"{name:24s} {status}")
+    if args.update:
+        HASHES.write_text(json.dumps(new, indent=2, sort_keys=True) + "\n")
+        print(f"wrote {HASHES}")
+    return 1 if changed and not args.update else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
