@@ -6,7 +6,7 @@ idle machine, once with a CPU-burning process pinned to the last core
 (started and stopped here, and ending by itself after S + 60 s at the
 latest).  From each recorded DIR/bus.log prints, per DBC message, the count,
 the median period and the p99 period error (|interval - GenMsgCycleTime|,
-:func:`tools.timing.message_timing`), and from DIR/summary.json the TCU's
+:func:`tools.analysis.timing.message_timing`), and from DIR/summary.json the TCU's
 overruns and deadline misses.  Usage::
 
     /tmp/venv/bin/python benchmarks/hil_timing.py [--duration 60] [--keep DIR]
@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from dbc.codec import default_codec  # noqa: E402
-from tools.timing import message_timing  # noqa: E402
+from tools.analysis.timing import message_timing  # noqa: E402
 
 BURN = "import time\nend = time.monotonic() + {limit}\nwhile time.monotonic() < end:\n    pass\n"
 

@@ -35,7 +35,7 @@ from plant_emulator.drivers import CycleFollower  # noqa: E402
 from plant_emulator.params import load_vehicle_params  # noqa: E402
 from plant_emulator.plant import Plant  # noqa: E402
 from plant_emulator.run import Trace, simulate  # noqa: E402
-from tools.scenario import resolve_csv  # noqa: E402
+from tools.sim.scenario import resolve_csv  # noqa: E402
 
 
 class PythonCycleFollower(CycleFollower):

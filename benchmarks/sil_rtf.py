@@ -43,8 +43,8 @@ from plant_emulator.drivers import CycleFollower  # noqa: E402
 from plant_emulator.node import PlantNode  # noqa: E402
 from plant_emulator.params import VehicleParams, load_vehicle_params  # noqa: E402
 from plant_emulator.plant import Plant  # noqa: E402
-from tools.scenario import resolve_csv  # noqa: E402
-from tools.sil import SilConfig, run_sil  # noqa: E402
+from tools.sim.scenario import resolve_csv  # noqa: E402
+from tools.sim.sil import SilConfig, run_sil  # noqa: E402
 
 
 def baseline_loop(params: VehicleParams, driver: CycleFollower, calibration: Calibration,

@@ -20,7 +20,7 @@ def dbc_path() -> Path:
 @lru_cache(maxsize=4)
 def load_database(path: str | None = None) -> cantools.database.Database:
     """Load the DBC strictly (cantools ``strict=True``)."""
-    from tools.errors import InputError
+    from cvtbase.errors import InputError
 
     target = path or str(dbc_path())
     try:

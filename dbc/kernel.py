@@ -12,21 +12,11 @@ Classic frames (up to 8 bytes) only.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
+from cvtbase.jit import AVAILABLE, jit  # noqa: F401  (re-exported for the kernels)
 from dbc.codec import Codec, _crc_free
 from dbc.e2e import COUNTER_MODULO, CRC_TABLE, id_seed
-
-njit: Any
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - numba is a dependency; the Python paths still run
-    AVAILABLE = False
-    njit = None
-else:
-    AVAILABLE = True
 
 #: ``tx_i`` columns: per message a header, then ``N_TS`` per signal; the CRC
 #: table follows the message rows (row ``n_messages``, 256 entries), then in
@@ -72,13 +62,6 @@ def tx_layout(codec: Codec, names: tuple[str, ...],
     return tx_i, tx_f
 
 
-def jit(fn: Any) -> Any:
-    """The project's numba options for every compiled kernel (``cache=True``: compiled
-    once per machine; numpy's error model; no fastmath, so IEEE results equal the
-    Python references'); ``fn`` itself without numba (:data:`AVAILABLE` False)."""
-    if njit is None:
-        return fn
-    return njit(cache=True, error_model="numpy", fastmath=False, nogil=True)(fn)
 
 
 

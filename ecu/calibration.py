@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from tools.config import load_dataclass
+from cvtbase.config import load_dataclass
 
 #: the TCU step period
 STEP_MS = 10
@@ -179,6 +179,6 @@ def default_calibration_path() -> Path:
 def load_calibration(path: str | Path | None = None) -> Calibration:
     """Load a calibration YAML (``None``: the shipped default).
 
-    Raises :class:`tools.errors.ConfigError` naming the file and the key.
+    Raises :class:`cvtbase.errors.ConfigError` naming the file and the key.
     """
     return load_dataclass(default_calibration_path() if path is None else path, Calibration)

@@ -36,16 +36,14 @@ from typing import Any
 
 import numpy as np
 
+from cvtbase.jit import AVAILABLE as AVAILABLE  # numba is installed
+from cvtbase.jit import jit as _jit
 from dbc import kernel as dbc_kernel
-from dbc.kernel import jit as _jit
 from dbc.kernel import pack_physical
 from ecu.calibration import Calibration
 from ecu.classifier import ClassifierState
 from ecu.core import LEAD_HISTORY, TcuInputs, TcuOutputs, TcuState
 from ecu.rolling import RollingExtreme
-
-#: numba is there to compile this module (monkeypatched False by the tests of the fallback)
-AVAILABLE: bool = dbc_kernel.AVAILABLE
 
 # -- scalar state ----------------------------------------------------------------
 (ST_TCU_STATE, ST_LAST_COMMAND, ST_TARGET_RATIO, ST_INTEGRAL, ST_PROBABILITY, ST_DRIVE_MODE,
@@ -521,7 +519,6 @@ class CompiledStep:
         call (:meth:`run_pack`): their signals from the outputs, in DBC order
         (ratio command, target ratio, state, mode; target engine speed,
         probability, sporty and economy speeds), as raw values."""
-        from dbc import kernel as dbc_kernel
 
         def raw_layout(name: str, outputs: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
             tx_i, tx_f = dbc_kernel.tx_layout(codec, (name,), (tuple(M_OUT + o for o in outputs),))

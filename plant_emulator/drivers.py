@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cvtbase.csvio import check_range, read_columns
 from plant_emulator.params import VehicleParams
-from tools.csvio import check_range, read_columns
 
 KMH_PER_MPS = 3.6
 

@@ -31,12 +31,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dbc import kernel as dbc_kernel
+from cvtbase.jit import AVAILABLE as AVAILABLE  # numba is installed
+from cvtbase.jit import jit as _jit
 from dbc.kernel import COUNTERS, pack_physical
-from dbc.kernel import jit as _jit
-
-#: numba is there to compile this module (monkeypatched False by the tests of the fallback)
-AVAILABLE: bool = dbc_kernel.AVAILABLE
 
 if TYPE_CHECKING:
     from plant_emulator.plant import Plant
@@ -771,7 +768,7 @@ def run_driven(s: np.ndarray, k: np.ndarray, kind: int, c: np.ndarray, d: np.nda
         step = nxt
 
 
-# -- the SIL: driver command + plant advance per tick (tools.sil) ----------------
+# -- the SIL: driver command + plant advance per tick (tools.sim.sil) ----------------
 @_jit
 def drive_advance(s: np.ndarray, k: np.ndarray, c: np.ndarray, d: np.ndarray,
                   ts: np.ndarray, ys: np.ndarray, full_times: np.ndarray, time_s: float,

@@ -2,7 +2,7 @@
 
 ``load_vehicle_params(path)`` reads a vehicle file (default: the shipped
 ``vehicle_table1.yaml``, the paper's Table I bus) strictly: unknown, missing
-or out-of-range keys raise :class:`tools.errors.ConfigError` naming the file,
+or out-of-range keys raise :class:`cvtbase.errors.ConfigError` naming the file,
 the key, the value and what was expected.  Cross-field checks (table lengths,
 ordering) run in ``__post_init__`` and are reported the same way.
 """
@@ -14,7 +14,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from tools.config import build_dataclass, read_yaml
+from cvtbase.config import build_dataclass, read_yaml
 
 POS: dict[str, Any] = {"min": 0.0, "min_exclusive": True}
 NONNEG: dict[str, Any] = {"min": 0.0}

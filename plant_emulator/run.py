@@ -16,11 +16,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from cvtbase.metrics import max_abs_error, pearson_r
 from plant_emulator import kernel as plant_kernel
 from plant_emulator.drivers import CycleFollower, PedalTrace
 from plant_emulator.params import VehicleParams
 from plant_emulator.plant import Plant
-from tools.metrics import max_abs_error, pearson_r
 
 SIGNAL_COLUMNS = (
     "time_s", "pedal_pct", "brake_pct", "vehicle_speed_kmh", "engine_speed_rpm",

@@ -93,7 +93,7 @@ def test_unknown_or_bad_flag_values(tmp_path, capsys, argv) -> None:  # type: ig
 
 
 def test_debug_shows_the_traceback_before_or_after_the_subcommand(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    from tools.errors import CsvError
+    from cvtbase.errors import CsvError
 
     for argv in (["--debug", "sim"], ["sim", "--debug"]):
         with pytest.raises(CsvError):

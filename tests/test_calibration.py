@@ -7,11 +7,11 @@ from pathlib import Path
 
 import pytest
 
+from cvtbase.errors import ConfigError
 from ecu.calibration import default_calibration_path, load_calibration
 from ecu.lines import derive_lines, is_feasible, make_feasible
 from plant_emulator.engine import Engine
 from plant_emulator.params import load_vehicle_params
-from tools.errors import ConfigError
 
 TEXT = default_calibration_path().read_text(encoding="utf-8")
 

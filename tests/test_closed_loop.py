@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cvtbase.csvio import read_columns
 from ecu.calibration import load_calibration
-from tools.csvio import read_columns
 
 DATA = Path(__file__).parent / "data"
 STEADY_50 = str(DATA / "steady_50.csv")

@@ -47,7 +47,7 @@ def test_compare_json_shows_the_fig5_findings(compared: Path) -> None:
 
 def test_compare_without_matplotlib_says_so_once_and_writes_the_rest(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    monkeypatch.setitem(sys.modules, "tools.plots", None)  # import fails like a missing package
+    monkeypatch.setitem(sys.modules, "tools.report.plots", None)  # import fails like a missing package
     pedal = tmp_path / "pedal.csv"
     pedal.write_text(PEDAL, encoding="utf-8")
     out = tmp_path / "out"

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from cvtbase.errors import ConfigError
 from plant_emulator.params import default_vehicle_path, load_vehicle_params
-from tools.errors import ConfigError
 
 
 def test_default_vehicle_is_the_table_i_bus() -> None:

@@ -1,4 +1,4 @@
-"""tools.decode: vectorised decoding equals cantools; E2E checks equal the receiver."""
+"""tools.logio.decode: vectorised decoding equals cantools; E2E checks equal the receiver."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 from dbc.codec import default_codec
 from dbc.e2e import frame_crc
 from dbc.receive import Receiver
-from tools.decode import all_signals, crc_ok, decode_frames, decode_raw, to_physical
-from tools.logs import FrameArrays, known_frames, read_log
+from tools.logio.decode import all_signals, crc_ok, decode_frames, decode_raw, to_physical
+from tools.logio.logs import FrameArrays, known_frames, read_log
 
 
 def _frames(rows: list[tuple[float, int, bytes]]) -> FrameArrays:

@@ -13,7 +13,7 @@ import pytest
 
 from ecu.calibration import load_calibration
 from tools.cli import main
-from tools.fault_report import fault_reaction
+from tools.sim.fault_report import fault_reaction
 
 RATE = load_calibration().ratio.rate_limit_raw_per_step / 1000.0
 

@@ -17,10 +17,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from cvtbase.errors import InputError, LogError
 from dbc.codec import default_codec
-from tools.decode import decode_frames
-from tools.errors import InputError, LogError
-from tools.logs import FrameArrays, LogReport, known_frames, read_log
+from tools.logio.decode import decode_frames
+from tools.logio.logs import FrameArrays, LogReport, known_frames, read_log
 
 CODEC = default_codec()
 KNOWN_IDS = sorted(CODEC.by_id)

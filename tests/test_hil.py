@@ -16,7 +16,7 @@ import pytest
 from conftest import machine
 
 from dbc.codec import default_codec
-from tools.logs import read_log
+from tools.logio.logs import read_log
 
 pytestmark = pytest.mark.realtime
 

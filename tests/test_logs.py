@@ -1,4 +1,4 @@
-"""tools.logs: the vectorised candump reader, other formats, bad lines."""
+"""tools.logio.logs: the vectorised candump reader, other formats, bad lines."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import can
 import numpy as np
 import pytest
 
+from cvtbase.errors import LogError
 from dbc.codec import default_codec
-from tools.errors import LogError
-from tools.logs import FrameArrays, LogReport, known_frames, read_log
+from tools.logio.logs import FrameArrays, LogReport, known_frames, read_log
 
 SIM_ARGS = ("--duration", "20")
 

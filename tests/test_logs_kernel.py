@@ -1,4 +1,4 @@
-"""The compiled candump parser (tools.logs_kernel) equals the numpy path line for line.
+"""The compiled candump parser (tools.logio.logs_kernel) equals the numpy path line for line.
 
 Both get the same buffers: valid lines of every shape the fuzz tests use
 (timestamps with and without fraction, up to 16+ digits, 3- and 8-digit IDs,
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tools import logs, logs_kernel
+from tools.logio import logs, logs_kernel
 
 pytestmark = pytest.mark.skipif(not logs_kernel.AVAILABLE, reason="numba is not installed")
 

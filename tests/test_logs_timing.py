@@ -1,4 +1,4 @@
-"""tools.timing: per-message count, median period, p99 jitter, max gap."""
+"""tools.analysis.timing: per-message count, median period, p99 jitter, max gap."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from dbc.codec import default_codec
-from tools.logs import read_log
-from tools.timing import message_timing
+from tools.analysis.timing import message_timing
+from tools.logio.logs import read_log
 
 
 def test_timing_of_a_regular_10ms_message_with_one_late_frame_and_one_gap() -> None:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from tools.progress import terminal_progress
+from tools.report.progress import terminal_progress
 
 
 @pytest.mark.parametrize("command", ["plant", "ecu"])

@@ -26,8 +26,8 @@ def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_wheel_carries_the_dbc_vehicle_calibration_and_cycles(wheel: Path) -> None:
     names = set(zipfile.ZipFile(wheel).namelist())
     for needed in ("dbc/cvtbench.dbc", "plant_emulator/vehicle_table1.yaml",
-                   "ecu/calibration_default.yaml", "tools/cycles/manhattan_bus.csv",
-                   "tools/cycles/README.md", "tools/cli.py"):
+                   "ecu/calibration_default.yaml", "plant_emulator/cycles/manhattan_bus.csv",
+                   "plant_emulator/cycles/README.md", "tools/cli.py"):
         assert needed in names, needed
 
 
@@ -36,7 +36,7 @@ def test_installed_package_loads_its_dbc_outside_the_checkout(wheel: Path, tmp_p
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target",
                     str(target), str(wheel)], check=True, timeout=300)
     code = (
-        "import dbc, ecu.calibration as c, plant_emulator.params as p, tools.scenario as s;"
+        "import dbc, ecu.calibration as c, plant_emulator.params as p, tools.sim.scenario as s;"
         "print(dbc.dbc_path()); dbc.load_database(); c.load_calibration(); "
         "p.load_vehicle_params(); print(sorted(s.builtin_cycles()))"
     )

@@ -23,8 +23,8 @@ from plant_emulator.drivers import CycleFollower, PedalTrace
 from plant_emulator.params import load_vehicle_params
 from plant_emulator.plant import HeldRun, Plant
 from plant_emulator.run import simulate, summary
-from tools.scenario import resolve_csv
-from tools.sil import CandumpRecorder, SilConfig, SilFrame, run_sil
+from tools.sim.scenario import resolve_csv
+from tools.sim.sil import CandumpRecorder, SilConfig, SilFrame, run_sil
 
 pytestmark = pytest.mark.skipif(not kernel.AVAILABLE, reason="numba not installed")
 

@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cvtbase import metrics
 from plant_emulator.drivers import CycleFollower, PedalTrace
 from plant_emulator.params import load_vehicle_params
 from plant_emulator.plant import Plant
 from plant_emulator.run import Trace, simulate
-from tools import metrics
 
-MANHATTAN = Path(__file__).resolve().parents[1] / "tools" / "cycles" / "manhattan_bus.csv"
+MANHATTAN = Path(__file__).resolve().parents[1] / "plant_emulator" / "cycles" / "manhattan_bus.csv"
 
 
 @pytest.fixture(scope="module")

@@ -17,8 +17,8 @@ import pytest
 
 from dbc.codec import default_codec
 from tools.commands.bus_server import make_server
-from tools.procs import python_module, start, stop, wait_for_output
-from tools.realtime import set_realtime_priority
+from tools.rt.procs import python_module, start, stop, wait_for_output
+from tools.rt.realtime import set_realtime_priority
 
 pytestmark = pytest.mark.realtime
 

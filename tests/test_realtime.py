@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tools.realtime import Ratekeeper
+from tools.rt.realtime import Ratekeeper
 
 
 class FakeClock:

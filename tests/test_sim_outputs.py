@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cvtbase.csvio import read_columns
 from tools.cli import main
-from tools.csvio import read_columns
 
 CONTRACT_KEYS = {"duration_s", "distance_km", "max_speed_kmh", "fuel_g", "fuel_Nm3",
                  "wheel_energy_pos_kWh"}

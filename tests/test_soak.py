@@ -18,13 +18,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cvtbase.csvio import read_columns
 from ecu.calibration import load_calibration
 from plant_emulator.drivers import CycleFollower
 from plant_emulator.params import load_vehicle_params
-from tools.csvio import read_columns
-from tools.faults import KINDS, FaultInjector, parse_fault
-from tools.scenario import resolve_csv
-from tools.sil import SilConfig, run_sil
+from tools.sim.faults import KINDS, FaultInjector, parse_fault
+from tools.sim.scenario import resolve_csv
+from tools.sim.sil import SilConfig, run_sil
 
 SOAK_S = 2 * 3600.0
 WARM_UP_S = 600.0

@@ -26,8 +26,8 @@ from ecu.core import TcuInputs, TcuOutputs, TcuState, new_state, step
 from ecu.node import EcuNode
 from plant_emulator.drivers import CycleFollower
 from plant_emulator.params import load_vehicle_params
-from tools.scenario import resolve_csv
-from tools.sil import SilConfig, run_sil
+from tools.sim.scenario import resolve_csv
+from tools.sim.sil import SilConfig, run_sil
 
 pytestmark = pytest.mark.skipif(not kernel.AVAILABLE, reason="numba is not installed")
 CAL = load_calibration()

@@ -14,7 +14,7 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from tools.errors import InputError
+from cvtbase.errors import InputError
 
 #: subcommand name -> module under tools.commands (imported when parsing)
 SUBCOMMANDS: dict[str, str] = {

@@ -1,6 +1,6 @@
 """``cvtbench analyze LOG``: decode a recorded bus log and compute what it allows.
 
-Every frame goes through the DBC (:mod:`tools.decode`, vectorised, E2E
+Every frame goes through the DBC (:mod:`tools.logio.decode`, vectorised, E2E
 checked like the receiver does); unknown IDs are skipped and counted.
 Outputs, in ``--out DIR`` (default ``<log stem>_analysis/`` beside the log):
 
@@ -26,14 +26,14 @@ from typing import Any
 
 import numpy as np
 
+from cvtbase.errors import InputError
 from dbc import load_database
 from dbc.codec import Codec, default_codec
-from tools.decode import REASONS, DecodedMessage, decode_frames, rejection_totals
-from tools.errors import InputError
-from tools.logs import LogReport, known_frames, read_log
-from tools.outputs import OutputDir, write_json
-from tools.tcu_metrics import tcu_metrics
-from tools.timing import message_timing
+from tools.analysis.tcu_metrics import tcu_metrics
+from tools.analysis.timing import message_timing
+from tools.logio.decode import REASONS, DecodedMessage, decode_frames, rejection_totals
+from tools.logio.logs import LogReport, known_frames, read_log
+from tools.report.outputs import OutputDir, write_json
 
 HELP = "decode a recorded bus log through the DBC: signals.csv, summary.json, plots"
 
@@ -197,7 +197,7 @@ def log_metrics(decoded: dict[str, DecodedMessage], cols: dict[str, np.ndarray])
     to the end of the grid) and ``fuel_Nm3`` with the gas density stated in
     ``gas_density_source``; ``wheel_energy_pos_kWh`` from WheelForce x
     VehicleSpeed at the PLANT_Status frames; the TCU keys through
-    :func:`tools.tcu_metrics.tcu_metrics` on the grid columns (ActualRatio and
+    :func:`tools.analysis.tcu_metrics.tcu_metrics` on the grid columns (ActualRatio and
     VehicleSpeed as the TCU received them, EngineSpeed at 1 rpm).
     """
     t = cols["time_s"]
@@ -353,7 +353,7 @@ def _plots(out: OutputDir, cols: dict[str, np.ndarray], with_tcu: bool) -> None:
         print("cvtbench analyze: matplotlib not installed, no plots "
               "(pip install 'cvtbench[plot]')", file=sys.stderr)
         return
-    from tools.plots_sim import plot_run, plot_tracking
+    from tools.report.plots_sim import plot_run, plot_tracking
 
     plant = ("pedal_pct", "brake_pct", "vehicle_speed_kmh", "engine_speed_rpm", "ratio")
     tcu = ("target_engine_speed_rpm", "target_ratio", "ratio_command", "target_probability",

@@ -35,11 +35,11 @@ def make_server(host: str, port: int, interface: str = "virtual", channel: str =
     """A RemoteServer bound to ``host:port``; ``.server_port`` holds the port."""
     from can_remote.server import RemoteServer
 
-    from tools.errors import InputError
+    from cvtbase.errors import InputError
 
     logging.getLogger("can_remote").setLevel(logging.WARNING)
     logging.getLogger("can.remote").setLevel(logging.WARNING)
-    from tools.bus import no_delay
+    from tools.rt.bus import no_delay
 
     class Server(RemoteServer):  # type: ignore[misc]
         """RemoteServer whose client sockets send small frames at once (no Nagle)."""

@@ -20,10 +20,10 @@ from typing import Any
 
 import yaml
 
+from cvtbase.config import build_dataclass, dataclass_to_dict, read_yaml
+from cvtbase.errors import InputError
 from ecu.calibration import Calibration, TargetLines
 from ecu.lines import SPORTY_TORQUE_FRACTION, DerivedLines, derive_lines
-from tools.config import build_dataclass, dataclass_to_dict, read_yaml
-from tools.errors import InputError
 
 #: Controller choices (raw units of the DBC; ms are multiples of the 10 ms step).
 CONTROL_CALIBRATION: dict[str, dict[str, int]] = {
@@ -157,7 +157,7 @@ def calibrate(vehicle: str | None, out: Path, base: str | None = None,
     def draw_plot() -> None:
         if plot is None:
             return
-        from tools.plots_calibration import plot_fig8
+        from tools.report.plots_calibration import plot_fig8
 
         try:
             plot_fig8(lines, plot)

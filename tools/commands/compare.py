@@ -14,12 +14,12 @@ from typing import Any
 
 import numpy as np
 
+from cvtbase import metrics
+from cvtbase.errors import InputError
 from plant_emulator.drivers import PedalTrace
 from plant_emulator.params import load_vehicle_params
 from plant_emulator.run import Trace, simulate, summary
-from tools import metrics
-from tools.errors import InputError
-from tools.outputs import OutputDir, write_json
+from tools.report.outputs import OutputDir, write_json
 
 #: a sample-to-sample ratio change above this (per 10 ms) is a step
 RATIO_STEP_THRESHOLD = 0.1
@@ -105,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
         for name, trace in traces.items():
             trace.write_csv(out.path(f"signals_{name}.csv"))
         try:
-            from tools.plots import plot_fig5
+            from tools.report.plots import plot_fig5
         except ImportError:
             print("cvtbench compare: matplotlib is not installed, compare.png not written "
                   "(pip install cvtbench[plot])", file=sys.stderr)

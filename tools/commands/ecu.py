@@ -7,9 +7,9 @@ import sys
 
 import can
 
-from tools.bus import add_bus_arguments
-from tools.realtime import add_node_arguments
-from tools.scenario import positive_float, probability
+from tools.rt.bus import add_bus_arguments
+from tools.rt.realtime import add_node_arguments
+from tools.sim.scenario import positive_float, probability
 
 HELP = "TCU alone in real time on a CAN bus"
 
@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from dbc.codec import default_codec
     from ecu.calibration import load_calibration
     from ecu.node import MODE_CODES, EcuNode
-    from tools.realtime import NodeLoop, loop_stats, run_node
+    from tools.rt.realtime import NodeLoop, loop_stats, run_node
 
     calibration = load_calibration(args.calibration)
     node = EcuNode(

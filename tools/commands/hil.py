@@ -21,12 +21,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tools.bus import add_bus_arguments
-from tools.errors import InputError
-from tools.outputs import OutputDir, write_json
-from tools.procs import Child, python_module, start, stop, wait_for_output
-from tools.realtime import set_realtime_priority
-from tools.scenario import (
+from cvtbase.errors import InputError
+from tools.report.outputs import OutputDir, write_json
+from tools.rt.bus import add_bus_arguments
+from tools.rt.procs import Child, python_module, start, stop, wait_for_output
+from tools.rt.realtime import set_realtime_priority
+from tools.sim.scenario import (
     DEFAULT_CYCLE,
     add_driver_arguments,
     add_vehicle_arguments,

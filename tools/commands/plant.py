@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from tools.bus import add_bus_arguments
-from tools.realtime import add_node_arguments
-from tools.scenario import (
+from tools.rt.bus import add_bus_arguments
+from tools.rt.realtime import add_node_arguments
+from tools.sim.scenario import (
     add_driver_arguments,
     add_vehicle_arguments,
     load_driver,
@@ -39,8 +39,8 @@ def run(args: argparse.Namespace) -> int:
     from dbc.codec import default_codec
     from plant_emulator.node import PlantNode
     from plant_emulator.plant import Plant
-    from tools.realtime import NodeLoop, loop_stats, run_node
-    from tools.sil import holds_over_ticks
+    from tools.rt.realtime import NodeLoop, loop_stats, run_node
+    from tools.sim.sil import holds_over_ticks
 
     params = load_vehicle(args)
     driver, _ = load_driver(args, params)

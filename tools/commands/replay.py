@@ -40,15 +40,15 @@ from typing import Any
 import can
 import numpy as np
 
+from cvtbase.errors import InputError
+from cvtbase.metrics import pearson_r
 from dbc import dbc_path
 from dbc.codec import Codec
 from tools.commands.analyze import add_dbc_argument, load_codec
-from tools.decode import decode_frames
-from tools.errors import InputError
-from tools.logs import FrameArrays, known_frames, read_log
-from tools.metrics import pearson_r
-from tools.outputs import OutputDir, write_json
-from tools.scenario import probability
+from tools.logio.decode import decode_frames
+from tools.logio.logs import FrameArrays, known_frames, read_log
+from tools.report.outputs import OutputDir, write_json
+from tools.sim.scenario import probability
 
 HELP = "rerun the TCU on a recorded log and diff its outputs against the recording"
 
@@ -246,7 +246,7 @@ def diff_table(result: ReplayResult) -> str:
 
 
 def _plot(path: Path, result: ReplayResult) -> None:
-    from tools.plots_sim import _pyplot
+    from tools.report.plots_sim import _pyplot
 
     bad = [d for d in result.diffs if not d.agrees]
     plt = _pyplot()

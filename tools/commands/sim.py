@@ -9,10 +9,10 @@ import sys
 import time
 from pathlib import Path
 
-from tools.errors import InputError
-from tools.outputs import OutputDir, write_json
-from tools.progress import terminal_progress
-from tools.scenario import (
+from cvtbase.errors import InputError
+from tools.report.outputs import OutputDir, write_json
+from tools.report.progress import terminal_progress
+from tools.sim.scenario import (
     add_driver_arguments,
     add_vehicle_arguments,
     load_driver,
@@ -67,9 +67,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 def run(args: argparse.Namespace) -> int:
     from ecu.calibration import load_calibration
     from ecu.node import MODE_CODES
-    from tools.faults import parse_faults
-    from tools.sil import SilConfig, run_sil
-    from tools.summary import (
+    from tools.sim.faults import parse_faults
+    from tools.sim.sil import SilConfig, run_sil
+    from tools.sim.summary import (
         cannot_follow_intervals,
         sil_summary,
         write_cannot_follow_csv,
@@ -145,7 +145,7 @@ def _plots(out: OutputDir, result: object, use_tcu: bool) -> None:
         print("sim: matplotlib not installed, no plots (pip install 'cvtbench[plot]')",
               file=sys.stderr)
         return
-    from tools.plots_sim import plot_run, plot_tracking
+    from tools.report.plots_sim import plot_run, plot_tracking
 
     columns = result.columns  # type: ignore[attr-defined]
     plot_run(out.path("overview.png"), columns, use_tcu)  # like Fig. 10

@@ -29,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from tools.errors import InputError
-from tools.outputs import OutputDir, write_json
-from tools.scenario import DEFAULT_CYCLE, add_vehicle_arguments, resolve_csv
+from cvtbase.errors import InputError
+from tools.report.outputs import OutputDir, write_json
+from tools.sim.scenario import DEFAULT_CYCLE, add_vehicle_arguments, resolve_csv
 
 HELP = "fuel vs performance over the target probability p"
 LAUNCH_TARGET_KMH = 30.0
@@ -75,7 +75,7 @@ def parse_probabilities(text: str) -> list[float]:
 def _launch_time_s(params: Any, cal: Any, p_raw: int, pedal_pct: float) -> float:
     """0 to 30 km/h from standstill with the pedal stepped to ``pedal_pct`` at 1 s."""
     from plant_emulator.drivers import PedalTrace
-    from tools.sil import SilConfig, run_sil
+    from tools.sim.sil import SilConfig, run_sil
 
     launch = PedalTrace(np.array([0.0, 1.0, 1.001, LAUNCH_DURATION_S]),
                         np.array([0.0, 0.0, pedal_pct, pedal_pct]))
@@ -91,8 +91,8 @@ def _one(job: dict[str, Any]) -> dict[str, Any]:
     from plant_emulator.drivers import CycleFollower
     from plant_emulator.engine import Engine
     from plant_emulator.params import load_vehicle_params
-    from tools.sil import SilConfig, run_sil
-    from tools.summary import sil_summary
+    from tools.sim.sil import SilConfig, run_sil
+    from tools.sim.summary import sil_summary
 
     params = load_vehicle_params(job["vehicle"])
     cal = load_calibration(job["calibration"])
@@ -204,6 +204,6 @@ def _plot_fig9(path: Path, traces: dict[float, dict[str, np.ndarray]]) -> None:
         import matplotlib  # noqa: F401
     except ImportError:
         return
-    from tools.plots_sim import plot_tracking
+    from tools.report.plots_sim import plot_tracking
 
     plot_tracking(path, runs)

@@ -18,7 +18,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from tools.errors import InputError
+from cvtbase.errors import InputError
 
 
 class OutputDir:

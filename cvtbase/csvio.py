@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.errors import CsvError
+from cvtbase.errors import CsvError
 
 
 def read_columns(

@@ -23,7 +23,7 @@ from typing import Any, TypeVar
 
 import yaml
 
-from tools.errors import ConfigError
+from cvtbase.errors import ConfigError
 
 T = TypeVar("T")
 

@@ -1,6 +1,6 @@
 """Fault reactions of the TCU in the loop, measured: the table in docs/FAULTS.md.
 
-``python -m tools.fault_report`` runs every fault kind once on the CBD bus
+``python -m tools.sim.fault_report`` runs every fault kind once on the CBD bus
 cycle (simulated time, fault from 30 s to 32 s) and prints a Markdown table:
 detection time (fault start -> first DEGRADED tick), the TCU state sequence,
 the ratio command's range and largest step, recovery time (fault end ->
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from tools.faults import FaultInjector, parse_fault
+from tools.sim.faults import FaultInjector, parse_fault
 
 STATE_NAMES = {0: "INIT", 1: "RUN", 2: "DEGRADED", 3: "LIMP_HOME"}
 FAULT_START_S = 30.0
@@ -52,8 +52,8 @@ def fault_reaction(kind: str, seed: int = 1, start_s: float = FAULT_START_S,
     from ecu.calibration import load_calibration
     from plant_emulator.drivers import CycleFollower
     from plant_emulator.params import load_vehicle_params
-    from tools.scenario import builtin_cycles
-    from tools.sil import SilConfig, run_sil
+    from tools.sim.scenario import builtin_cycles
+    from tools.sim.sil import SilConfig, run_sil
 
     base, _, arg = kind.partition(":")
     text = f"{base}@{start_s}-{end_s}" + (f":{arg}" if arg else "")

@@ -55,8 +55,8 @@ from ecu.node import EcuNode
 from plant_emulator.node import CompiledFrames, PlantNode
 from plant_emulator.params import VehicleParams
 from plant_emulator.plant import Plant
-from tools import sil_kernel
-from tools.sil_kernel import sample_row
+from tools.sim import sil_kernel
+from tools.sim.sil_kernel import sample_row
 
 LOG_CHANNEL = "vcan0"
 TICK_US = 10_000
@@ -367,7 +367,7 @@ def run_sil(
     n_ticks = 0
     progress_every = max(1, n_samples // 100)
 
-    # compiled sampling (tools.sil_kernel) once the plant runs held with its driver
+    # compiled sampling (tools.sim.sil_kernel) once the plant runs held with its driver
     # and the TCU compiled: set up in the loop below
     table: np.ndarray | None = None
     n_rows = 0

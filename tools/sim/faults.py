@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import can
 
+from cvtbase.errors import InputError
 from dbc.codec import Codec, default_codec
-from tools.errors import InputError
 
 KINDS_WITH_ARG = {"drop": float, "delay": float, "babble": float}
 KINDS = ("silence", "drop", "delay", "crc", "counter", "range", "dlc", "babble")
@@ -85,7 +85,7 @@ def parse_fault(text: str) -> Fault:
 
 
 class FaultInjector:
-    """A frame filter for :func:`tools.sil.run_sil`."""
+    """A frame filter for :func:`tools.sim.sil.run_sil`."""
 
     def __init__(self, faults: list[Fault], seed: int = 1, codec: Codec | None = None) -> None:
         self.faults = faults

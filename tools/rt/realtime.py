@@ -184,7 +184,7 @@ def run_node(
 ) -> NodeLoop:
     """The whole life of a real-time node command: priority, bus, 10 ms loop until
     ``duration_s``, Ctrl-C or SIGTERM, bus closed, ``--stats-json`` written."""
-    from tools.bus import open_bus
+    from tools.rt.bus import open_bus
 
     problem = set_realtime_priority(args.rt_priority)
     if problem:

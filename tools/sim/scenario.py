@@ -2,7 +2,7 @@
 
 ``--cycle`` and ``--pedal`` take a CSV path, or the name of a built-in
 drive cycle (``manhattan_bus``, ``cbd_bus``, ``nycc``, ``new_york_bus``),
-shipped under ``tools/cycles`` with their provenance.
+shipped under ``plant_emulator/cycles`` with their provenance.
 """
 
 from __future__ import annotations
@@ -12,13 +12,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from tools.errors import InputError
+from cvtbase.errors import InputError
 
 DEFAULT_CYCLE = "manhattan_bus"
 
 
 def builtin_cycles() -> dict[str, Path]:
-    folder = Path(str(resources.files("tools").joinpath("cycles")))
+    folder = Path(str(resources.files("plant_emulator").joinpath("cycles")))
     return {p.stem: p for p in sorted(folder.glob("*.csv"))}
 
 

@@ -1,5 +1,5 @@
 """Figures.  matplotlib is optional: import this module only when plotting
-(``import tools.plots`` raises ImportError without matplotlib)."""
+(``import tools.report.plots`` raises ImportError without matplotlib)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """The SIL's sample row from the compiled plant and TCU state, in compiled code.
 
-:func:`sample_row` writes what ``tools.sil``'s Python ``sample()`` builds
+:func:`sample_row` writes what ``tools.sim.sil``'s Python ``sample()`` builds
 from the plant's and the TCU's attributes (the same columns, the same
 arithmetic) straight from the plant's kernel vector
 (:mod:`plant_emulator.kernel`) and the compiled TCU step's memory
@@ -13,15 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from dbc import kernel as dbc_kernel
-from dbc.kernel import jit as _jit
+from cvtbase.jit import AVAILABLE as AVAILABLE  # numba is installed
+from cvtbase.jit import jit as _jit
 from ecu import kernel as tk
 from plant_emulator import kernel as pk
 
-#: numba is there to compile this module (monkeypatched False by the tests of the fallback)
-AVAILABLE: bool = dbc_kernel.AVAILABLE
-
-#: the plant columns of tools.sil.PLANT_COLUMNS after time_s, as kernel vector indices
+#: the plant columns of tools.sim.sil.PLANT_COLUMNS after time_s, as kernel vector indices
 PLANT_SOURCES = np.array([pk.S_IN_PEDAL, pk.S_IN_BRAKE, pk.S_SPEED_KMH, pk.S_ENGINE_RPM,
                           pk.S_TURBINE_RPM, pk.S_OUTPUT_RPM, pk.S_RATIO, pk.S_GEAR_OUT,
                           pk.S_ENGINE_TORQUE, pk.S_TRANS_TORQUE, pk.S_FUEL_RATE,

@@ -31,7 +31,7 @@ import numpy as np
 from dbc.codec import Codec, MessageSpec, SignalSpec
 from dbc.e2e import COUNTER_MODULO, CRC_INIT, CRC_TABLE, CRC_XOR_OUT, MAX_COUNTER_JUMP
 from dbc.receive import TIMEOUT_CYCLES
-from tools.logs import FrameArrays
+from tools.logio.logs import FrameArrays
 
 REASONS = ("length", "crc", "range", "counter")
 _CRC_TABLE = np.array(CRC_TABLE, dtype=np.uint8)
@@ -181,7 +181,7 @@ def check_frames(
 def decode_frames(frames: FrameArrays, codec: Codec) -> dict[str, DecodedMessage]:
     """Decode and check every frame of a known ID, grouped per message name.
 
-    ``frames`` should hold only DBC IDs (see :func:`tools.logs.known_frames`);
+    ``frames`` should hold only DBC IDs (see :func:`tools.logio.logs.known_frames`);
     other IDs are ignored here.
     """
     out: dict[str, DecodedMessage] = {}

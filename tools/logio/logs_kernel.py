@@ -1,11 +1,11 @@
 """The common candump -L line shape parsed in compiled code (numba), one line at a time.
 
 The same acceptance rules and results as the vectorised numpy path
-(:func:`tools.logs._fast_lines`): ``(TS) CHANNEL ID#DATA`` with an optional
+(:func:`tools.logio.logs._fast_lines`): ``(TS) CHANNEL ID#DATA`` with an optional
 `` R``/`` T``, exactly two or three spaces and one ``#`` in the line, the
 timestamp 1..24 characters of digits with at most one dot and a digit first,
 a 3- or 8-digit hex ID without candump's error flag, 0..8 data bytes in hex.
-Lines it does not take go to :func:`tools.logs._parse_line`, as from the
+Lines it does not take go to :func:`tools.logio.logs._parse_line`, as from the
 numpy path; ``tests/test_logs_kernel.py`` checks both paths give the same
 arrays on generated and fuzzed logs.
 
@@ -21,11 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dbc import kernel as dbc_kernel
-from dbc.kernel import jit as _jit
-
-#: numba is there to compile this module (monkeypatched False by the tests of the fallback)
-AVAILABLE: bool = dbc_kernel.AVAILABLE
+from cvtbase.jit import AVAILABLE as AVAILABLE  # numba is installed
+from cvtbase.jit import jit as _jit
 
 TS_MAX_CHARS = 24
 CAN_EFF_MASK = 0x1FFFFFFF
@@ -157,7 +154,7 @@ def parse_lines(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, hexv: np.
 
 def fast_lines(padded: np.ndarray, pad_front: int, starts: np.ndarray,
                ends: np.ndarray) -> tuple[np.ndarray, ...]:
-    """:func:`tools.logs._fast_lines`'s results (ok mask and columns), compiled.
+    """:func:`tools.logio.logs._fast_lines`'s results (ok mask and columns), compiled.
 
     ``padded``: the file's bytes after ``pad_front`` zero bytes, and at least
     :data:`TS_MAX_CHARS` zero bytes after them.  Timestamps of more than 15

@@ -10,8 +10,8 @@ import os
 import tempfile
 from pathlib import Path
 
+from cvtbase.errors import InputError
 from ecu.lines import DerivedLines
-from tools.errors import InputError
 
 
 def plot_fig8(lines: DerivedLines, path: Path) -> None:

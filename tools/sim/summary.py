@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from tools.tcu_metrics import tcu_metrics
+from tools.analysis.tcu_metrics import tcu_metrics
 
 CSV_FORMATS = {
     "time_s": "{:.3f}",

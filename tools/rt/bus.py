@@ -15,7 +15,7 @@ from typing import Any
 
 import can
 
-from tools.errors import InputError
+from cvtbase.errors import InputError
 
 
 def add_bus_arguments(

@@ -4,7 +4,7 @@ candump -L text (``(1436509052.249713) vcan0 110#0011223344556677`` with an
 optional trailing ``R``/``T``, as ``candump -L`` and python-can's ``.log``
 writer produce it) is parsed by a vectorised reader of our own: the whole
 file is one ``uint8`` array; line positions are found with numpy, and the
-common line shape is parsed in one compiled pass (:mod:`tools.logs_kernel`;
+common line shape is parsed in one compiled pass (:mod:`tools.logio.logs_kernel`;
 without numba: space and ``#`` positions found with numpy and timestamps,
 IDs and data bytes decoded column-wise, the same results).  Lines
 the vectorised path cannot take (remote frames, CAN FD ``##``, anything
@@ -16,7 +16,7 @@ is read by python-can and converted to the same arrays.
 Malformed lines (candump text only):
 
 * a malformed line before the last one stops the read with
-  :class:`~tools.errors.LogError` naming file and line, unless
+  :class:`~cvtbase.errors.LogError` naming file and line, unless
   ``skip_bad_lines``: then it is skipped and counted (``LogReport.bad_lines``);
 * an unterminated last line (no newline: a file cut short while being
   written) is never an error: dropped with a warning when it does not parse,
@@ -35,9 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
+from cvtbase.errors import LogError
 from dbc.codec import Codec
-from tools import logs_kernel
-from tools.errors import LogError
+from tools.logio import logs_kernel
 
 #: widest timestamp field (between the parentheses) the vectorised path takes
 _TS_MAX_CHARS = 24
