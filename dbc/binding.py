@@ -53,9 +53,9 @@ class Binding:
         return len(self.names)
 
     def index(self, name: str) -> int:
-        """Position of ``name`` (as asked for, or qualified) in this binding."""
+        """Position of ``name`` (as asked for, qualified, or the bare signal name)."""
         for i, (n, q) in enumerate(zip(self.names, self.qualified, strict=True)):
-            if name in (n, q):
+            if name in (n, q, q.partition(".")[2]):
                 return i
         raise BindingError(f"{name!r} is not bound (bound: {', '.join(self.names)})")
 
