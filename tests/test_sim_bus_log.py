@@ -68,7 +68,7 @@ def test_rerun_gives_a_byte_identical_bus_log(tmp_path) -> None:  # type: ignore
 
 def test_recorder_tap_writes_what_a_listening_node_receives(tmp_path) -> None:  # type: ignore[no-untyped-def]
     from dbc.codec import default_codec
-    from tools.sim.sil import CandumpRecorder
+    from tools.logio.recorder import CandumpRecorder
 
     codec = default_codec()
     sender = can.Bus(interface="virtual", channel="tap-test", preserve_timestamps=True)
