@@ -1,39 +1,51 @@
-# TCU calibration, written by `cvtbench calibrate` (do not edit by hand:
-# change the vehicle or tools/commands/calibrate.py and regenerate).
-# Lines: engine speed (rpm) over pedal (raw 0.1 %), from the engine maps of
-# vehicle_table1.yaml: sporty = lowest speed with the requested power P = pedal x rated
-# power at <= 0.6 of full-load torque; economy = least fuel rate for P;
-# both made feasible (idle..governor, monotone, <= 300 rpm per 5 % pedal).
-lines:
-  pedal_breakpoints_raw: [0, 50, 100, 150, 200, 250, 300, 350, 400, 450, 500, 550, 600, 650, 700, 750, 800, 850, 900, 950, 1000]
-  sporty_engine_speed_rpm: [700, 700, 700, 725, 850, 970, 1085, 1210, 1335, 1485, 1675, 1932, 2232, 2300, 2300, 2300, 2300, 2300, 2300, 2300, 2300]
-  economy_engine_speed_rpm: [700, 700, 700, 700, 700, 725, 800, 900, 945, 1015, 1085, 1160, 1235, 1305, 1395, 1485, 1580, 1685, 1815, 1990, 2290]
-classifier:
-  window_ms: 3000
-  rise_threshold_raw: 200
-  rise_time_ms: 800
-  sporty_pedal_above_raw: 800
-  economy_pedal_min_raw: 100
+# TCU calibration: the controller's gains and limits, edited by hand.
+#
+# Loaded strictly by ecu.calibration.load_calibration: every key below must be
+# present, no other key is accepted, and each value must be an integer within
+# the bounds declared in ecu/calibration.py (errors name this file and the
+# key).  Units are the raw units of the CAN contract (pedal 0.1 %, ratio
+# 0.001, output speed 0.25 rpm), rpm, or milliseconds (multiples of the 10 ms
+# step); gains carry their Q format in the name.
+#
+# The target lines (engine speed over pedal) are not here: `cvtbench
+# calibrate` derives them from the vehicle's engine maps into
+# ecu/target_lines.yaml, and load_calibration joins the two files.
+#
+# To try other values without editing this file, pass a YAML with only the
+# keys to change, e.g. `cvtbench sim --calibration kp.yaml` with kp.yaml
+# holding `pi: {kp_q8: 256}` (same groups and keys as here; a `lines` group
+# replaces target lines).
+
+classifier:  # the paper, Sec. III
+  window_ms: 3000  # the driver's pedal over the last 3 s is classified
+  rise_threshold_raw: 200  # 20 %-points ...
+  rise_time_ms: 800  # ... within 0.8 s: sporty
+  sporty_pedal_above_raw: 800  # above 80 %: sporty
+  economy_pedal_min_raw: 100  # 10 % .. 80 % ...
   economy_pedal_max_raw: 800
-  economy_max_change_raw: 100
-  dwell_ms: 3000
+  economy_max_change_raw: 100  # ... moving less than 10 %-points over the window: economy
+  dwell_ms: 3000  # next selection at least 3 s later
+
 probability:
-  time_constant_ms: 1500
-  initial_raw: 500
+  time_constant_ms: 1500  # p moves 63 % of the way in 1.5 s: 3 s ~ 86 %
+  initial_raw: 500  # no mode yet: half way between the lines
+
 ratio:
-  min_raw: 974
+  min_raw: 974  # AT range, paper Sec. II
   max_raw: 4714
-  rate_limit_raw_per_step: 30
-  target_rate_limit_raw_per_step: 20
-  initial_raw: 4714
+  rate_limit_raw_per_step: 30  # command: 3.0 /s, the CVT actuator limit of the plant
+  target_rate_limit_raw_per_step: 20  # set-point: 2.0 /s, headroom for lead and PI
+  initial_raw: 4714  # a CVT rests at the launch ratio
   launch_raw: 4714
-  launch_output_speed_raw: 200
+  launch_output_speed_raw: 200  # 50 rpm (~0.7 km/h): below it, launch ratio
+
 pi:
-  kp_q8: 128
-  ki_q16_per_step: 1311
-  integral_limit_raw: 500
-  lead_steps: 5
+  kp_q8: 128  # Kp 0.5: the lead does the ramps; P only trims (closed loop ~ 67 ms)
+  ki_q16_per_step: 1311  # Ki 2 /s (1311 / 65536 per 10 ms): removes the offset in ~0.5 s
+  integral_limit_raw: 500  # the I term corrects at most 0.5 of ratio
+  lead_steps: 5  # lead over half the actuator lag (0.05 s of 0.10 s): more amplifies ratio noise
+
 states:
-  degraded_hold_ms: 500
-  recovery_qualification_ms: 400
-  safe_ratio_raw: 2341
+  degraded_hold_ms: 500  # hold the last command through short bus loss
+  recovery_qualification_ms: 400  # 0.4 s (~9 supervision timeouts) of clean inputs
+  safe_ratio_raw: 2341  # the AT's 2nd gear: launches through the converter

@@ -8,12 +8,14 @@ from pathlib import Path
 import pytest
 
 from cvtbase.errors import ConfigError
-from ecu.calibration import default_calibration_path, load_calibration
+from ecu.calibration import default_calibration_path, load_calibration, target_lines_path
 from ecu.lines import derive_lines, is_feasible, make_feasible
 from plant_emulator.engine import Engine
 from plant_emulator.params import load_vehicle_params
 
-TEXT = default_calibration_path().read_text(encoding="utf-8")
+#: a complete calibration in one file: the gains and limits, then the lines
+TEXT = default_calibration_path().read_text(encoding="utf-8") + target_lines_path().read_text(
+    encoding="utf-8")
 
 
 def write(tmp_path: Path, text: str) -> Path:

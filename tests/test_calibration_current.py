@@ -1,20 +1,20 @@
-"""The shipped calibration is what ``cvtbench calibrate`` writes today."""
+"""The shipped target lines are what ``cvtbench calibrate`` writes today."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from ecu.calibration import default_calibration_path, load_calibration
+from ecu.calibration import load_calibration, target_lines_path
 from tools.cli import main
 
 
 def test_shipped_calibration_is_current(tmp_path: Path) -> None:
-    out = tmp_path / "calibration.yaml"
+    out = tmp_path / "target_lines.yaml"
     assert main(["calibrate", "--out", str(out)]) == 0
-    shipped = default_calibration_path().read_text(encoding="utf-8")
+    shipped = target_lines_path().read_text(encoding="utf-8")
     assert out.read_text(encoding="utf-8") == shipped, (
-        "ecu/calibration_default.yaml is stale: run "
-        "`cvtbench calibrate --out ecu/calibration_default.yaml`"
+        "ecu/target_lines.yaml is stale: run "
+        "`cvtbench calibrate --out ecu/target_lines.yaml`"
     )
     assert load_calibration(out) == load_calibration()
 

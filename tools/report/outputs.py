@@ -14,6 +14,7 @@ import math
 import os
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -77,3 +78,30 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
     """Write a flat JSON object, NaN/inf as null, keys sorted."""
     clean = {key: _json_value(val) for key, val in data.items()}
     path.write_text(json.dumps(clean, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+
+
+def write_atomic(path: Path, text: str, before_replace: Callable[[], None] | None = None,
+                 what: str = "file") -> None:
+    """Write ``text`` to ``path`` through a temporary file beside it.
+
+    ``before_replace`` (other outputs of the run) is called once the text is
+    written; if anything fails, ``path`` keeps whatever it had before.
+    ``what`` names the file in the error for a folder in its place.
+    """
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, expected a {what} to write")
+    folder = path.parent if str(path.parent) else Path(".")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=folder)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write ({exc.strerror})") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        if before_replace is not None:
+            before_replace()
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write ({exc.strerror})") from None
+    finally:
+        Path(tmp).unlink(missing_ok=True)
