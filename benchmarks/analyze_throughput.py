@@ -8,7 +8,7 @@ traces, correct counters and CRCs), then times on the same file:
 1. ``cantools decode --single-line dbc/cvtbench.dbc < LOG`` (the cantools CLI,
    output to /dev/null), wall clock, process start included;
 2. cantools in Python: ``can.LogReader`` + ``db.decode_message`` per frame;
-3. the decode path of ``cvtbench analyze`` (:func:`tools.commands.analyze.decode_log`:
+3. the decode path of ``cvtbench analyze`` (:func:`tools.analysis.analyze.decode_log`:
    read, drop unknown IDs, decode every signal, E2E checks), in process;
 4. the whole ``cvtbench analyze --no-plots`` (decode + grid + metrics + CSV).
 
@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from dbc.codec import default_codec  # noqa: E402
-from tools.commands.analyze import analyze, decode_log  # noqa: E402
+from tools.analysis.analyze import analyze, decode_log  # noqa: E402
 
 FAST = ("PLANT_Driver", "PLANT_Powertrain", "TCU_Command", "TCU_Target")
 SLOW = ("PLANT_Status", "TCU_Status", "TCU_RxErrors")

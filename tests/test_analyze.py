@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from dbc.codec import default_codec
+from tools.analysis.analyze import SIM_COLUMNS, decode_log, grid_columns, grid_time_s
 from tools.cli import main
-from tools.commands.analyze import SIM_COLUMNS, decode_log, grid_columns, grid_time_s
 
 SIM_ARGS = ("--duration", "20")
 TCU_KEYS = ("mode_share_sporty", "mode_share_economy", "ratio_tracking_rmse",

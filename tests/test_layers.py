@@ -6,9 +6,14 @@
     dbc                            the contract: DBC, codec, E2E, receive checks
     cvtbase                        errors, strict YAML/CSV, the jit helper
 
+Inside tools, the subcommands (``tools.commands.X``: parse, call the
+library, print) never import each other: what two commands share is library
+code, below them.
+
 Every import counts, at module level or inside a function, so a lazy import
 can't hide an upward one.  ``check_tree`` is also run on a made-up tree with
-an upward import, to show that the check can fail.
+an upward import, a cycle and one command importing another, to show that
+the check can fail.
 """
 
 from __future__ import annotations
@@ -27,6 +32,8 @@ ALLOWED: dict[str, set[str]] = {
     "tools": {"cvtbase", "dbc", "ecu", "plant_emulator", "tools"},
     "cvtbench": {"cvtbase", "dbc", "ecu", "plant_emulator", "tools", "cvtbench"},
 }
+#: the subcommands' package: its modules may not import one another
+COMMANDS = "tools.commands"
 
 
 def module_name(root: Path, path: Path) -> str:
@@ -58,7 +65,8 @@ def imports_of(root: Path, path: Path) -> set[str]:
 
 
 def check_tree(root: Path) -> list[str]:
-    """Every upward import and every import cycle under ``root``, one line each."""
+    """Every upward import, every command importing another and every import cycle
+    under ``root``, one line each."""
     modules = {module_name(root, p): p for pkg in ALLOWED if (root / pkg).is_dir()
                for p in sorted((root / pkg).rglob("*.py"))}
     problems: list[str] = []
@@ -69,6 +77,10 @@ def check_tree(root: Path) -> list[str]:
         for dep in sorted(deps):
             if dep.split(".")[0] not in ALLOWED[layer]:
                 problems.append(f"{path.relative_to(root)}: {layer} imports {dep} (upward)")
+            if name.startswith(COMMANDS + ".") and dep.startswith(COMMANDS + ".") \
+                    and dep != name and not dep.startswith(name + "."):
+                problems.append(f"{path.relative_to(root)}: command {name} imports {dep} "
+                                "(commands do not import each other)")
         graph[name] = {d for d in deps if d in modules and d != name}
     # cycles between modules (a package's __init__ importing its own modules is fine)
     state: dict[str, int] = {}
@@ -106,7 +118,8 @@ def test_layers_import_only_downward_and_without_cycles() -> None:
 
 
 def test_the_check_fails_on_an_upward_import_and_a_cycle(tmp_path: Path) -> None:
-    for pkg in ("cvtbase", "dbc", "ecu", "plant_emulator"):
+    for pkg in ("cvtbase", "dbc", "ecu", "plant_emulator", "tools", "tools/commands",
+                "tools/analysis"):
         (tmp_path / pkg).mkdir()
         (tmp_path / pkg / "__init__.py").write_text("")
     (tmp_path / "cvtbase" / "errors.py").write_text("from tools.cli import main\n")
@@ -114,8 +127,19 @@ def test_the_check_fails_on_an_upward_import_and_a_cycle(tmp_path: Path) -> None
     (tmp_path / "plant_emulator" / "a.py").write_text("from plant_emulator import b\n")
     (tmp_path / "plant_emulator" / "b.py").write_text("from . import a\n")
     (tmp_path / "dbc" / "codec.py").write_text("from cvtbase import errors\n")
+    (tmp_path / "tools" / "commands" / "hil.py").write_text(
+        "def run():\n    from tools.commands.analyze import analyze_log\n")
+    (tmp_path / "tools" / "commands" / "replay.py").write_text("from . import analyze\n")
+    (tmp_path / "tools" / "commands" / "analyze.py").write_text(
+        "from tools.analysis.analyze import analyze\n")
+    (tmp_path / "tools" / "analysis" / "analyze.py").write_text("def analyze():\n    pass\n")
     problems = check_tree(tmp_path)
     assert any("cvtbase imports tools.cli" in p for p in problems), problems
     assert any("ecu imports plant_emulator.plant" in p for p in problems), problems
     assert any(p.startswith("import cycle: plant_emulator.a -> plant_emulator.b") for p in problems)
     assert not any("dbc/codec.py" in p for p in problems)
+    assert any("command tools.commands.hil imports tools.commands.analyze" in p
+               for p in problems), problems
+    assert any("command tools.commands.replay imports tools.commands.analyze" in p
+               for p in problems), problems
+    assert not any("tools/commands/analyze.py" in p for p in problems), problems

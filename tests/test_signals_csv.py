@@ -47,7 +47,7 @@ def test_no_rows_writes_the_header_only(tmp_path: Path) -> None:
 
 
 def test_analyze_writer_equals_numpy_savetxt(tmp_path: Path) -> None:
-    from tools.commands.analyze import write_columns_csv
+    from tools.analysis.analyze import write_columns_csv
 
     rng = np.random.default_rng(9)
     n = 3000

@@ -10,7 +10,7 @@ import time
 import can
 import pytest
 
-from tools.commands.hil import socketcan_available
+from tools.rt.hil import socketcan_available
 
 pytestmark = [
     pytest.mark.socketcan,

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import argparse
 import gc
-import logging
 import sys
+
+from tools.rt.bus import make_server
 
 HELP = "serve a virtual CAN bus over a loopback WebSocket (python-can-remote)"
 DEFAULT_PORT = 54701
@@ -29,30 +30,6 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--interface", default="virtual",
                         help="python-can interface the server relays (default virtual)")
     parser.set_defaults(handler=run)
-
-
-def make_server(host: str, port: int, interface: str = "virtual", channel: str = "cvtbench"):  # type: ignore[no-untyped-def]
-    """A RemoteServer bound to ``host:port``; ``.server_port`` holds the port."""
-    from can_remote.server import RemoteServer
-
-    from cvtbase.errors import InputError
-
-    logging.getLogger("can_remote").setLevel(logging.WARNING)
-    logging.getLogger("can.remote").setLevel(logging.WARNING)
-    from tools.rt.bus import no_delay
-
-    class Server(RemoteServer):  # type: ignore[misc]
-        """RemoteServer whose client sockets send small frames at once (no Nagle)."""
-
-        def get_request(self):  # type: ignore[no-untyped-def]
-            sock, address = super().get_request()
-            no_delay(sock)
-            return sock, address
-
-    try:
-        return Server(host, port, bustype=interface, channel=channel)
-    except OSError as exc:
-        raise InputError(f"cannot listen on {host}:{port} ({exc.strerror})") from None
 
 
 def run(args: argparse.Namespace) -> int:

@@ -10,6 +10,7 @@ silent default from ``~/.canrc``.
 from __future__ import annotations
 
 import argparse
+import logging
 import socket
 from typing import Any
 
@@ -84,3 +85,24 @@ def no_delay(sock: object) -> None:
     """
     if isinstance(sock, socket.socket) and sock.family in (socket.AF_INET, socket.AF_INET6):
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
+
+def make_server(host: str, port: int, interface: str = "virtual", channel: str = "cvtbench"):  # type: ignore[no-untyped-def]
+    """A RemoteServer bound to ``host:port``; ``.server_port`` holds the port."""
+    from can_remote.server import RemoteServer
+
+    logging.getLogger("can_remote").setLevel(logging.WARNING)
+    logging.getLogger("can.remote").setLevel(logging.WARNING)
+
+    class Server(RemoteServer):  # type: ignore[misc]
+        """RemoteServer whose client sockets send small frames at once (no Nagle)."""
+
+        def get_request(self):  # type: ignore[no-untyped-def]
+            sock, address = super().get_request()
+            no_delay(sock)
+            return sock, address
+
+    try:
+        return Server(host, port, bustype=interface, channel=channel)
+    except OSError as exc:
+        raise InputError(f"cannot listen on {host}:{port} ({exc.strerror})") from None

@@ -1,0 +1,342 @@
+"""The analysis of a recorded bus log (``cvtbench analyze``, ``cvtbench hil``).
+
+Every frame goes through the DBC (:mod:`tools.logio.decode`, vectorised, E2E
+checked like the receiver does); unknown IDs are skipped and counted.
+:func:`analyze` writes, in ``out_dir``:
+
+``signals.csv``   one row per accepted ``TCU_Command`` frame (the 10 ms TCU
+                  tick; ``PLANT_Driver`` when the log has no TCU), each signal
+                  the last accepted value at or before that time (NaN before
+                  its first frame).  Signals that have a column in
+                  ``cvtbench sim``'s signals.csv use that name
+                  (:data:`SIM_COLUMNS`); all others keep their DBC name.
+``summary.json``  the contract-3 keys a log allows (see :func:`log_metrics`),
+                  E2E rejections per reason and message timing, flat.
+``*.png``         with matplotlib: the run overview (paper Fig. 10) and the
+                  engine speed tracking (Fig. 9).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cvtbase.errors import InputError
+from dbc import load_database
+from dbc.codec import Codec, default_codec
+from tools.analysis.tcu_metrics import tcu_metrics
+from tools.analysis.timing import message_timing
+from tools.logio.decode import REASONS, DecodedMessage, decode_frames, rejection_totals
+from tools.logio.logs import LogReport, known_frames, read_log
+from tools.report.outputs import OutputDir, write_json
+
+#: DBC signal -> column name of ``cvtbench sim``'s signals.csv
+SIM_COLUMNS: dict[str, str] = {
+    "PedalPosition": "pedal_pct",
+    "BrakePosition": "brake_pct",
+    "VehicleSpeed": "vehicle_speed_kmh",
+    "EngineSpeed": "engine_speed_rpm",
+    "ActualRatio": "ratio",
+    "OutputSpeed": "output_speed_rpm",
+    "Gear": "gear",
+    "EngineTorque": "engine_torque_nm",
+    "FuelRate": "fuel_rate_gps",
+    "TurbineSpeed": "turbine_speed_rpm",
+    "WheelForce": "wheel_force_n",
+    "RatioCommand": "ratio_command",
+    "TargetRatio": "target_ratio",
+    "TcuState": "tcu_state",
+    "DriveMode": "drive_mode",
+    "TargetEngineSpeed": "target_engine_speed_rpm",
+    "TargetProbability": "target_probability",
+    "SportyEngineSpeed": "sporty_engine_speed_rpm",
+    "EconomyEngineSpeed": "economy_engine_speed_rpm",
+}
+#: messages that key the 10 ms grid, first present wins
+GRID_KEYS = ("TCU_Command", "PLANT_Driver", "PLANT_Powertrain")
+#: natural gas at 0 degC / 101.325 kPa when the plant parameters cannot be read
+FALLBACK_GAS_DENSITY_KG_PER_NM3 = 0.75
+
+
+def add_dbc_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--dbc", metavar="FILE",
+        help="decode the log with this DBC (e.g. an older version or a vendor's; "
+        "default: the shipped DBC)",
+    )
+
+
+def load_codec(dbc: str | None) -> Codec:
+    """The codec of ``--dbc`` (None: the shipped DBC); a bad DBC is an InputError naming it."""
+    if dbc is None:
+        return default_codec()
+    if Path(dbc).is_file() and Path(dbc).stat().st_size == 0:
+        raise InputError(f"{dbc}: empty file, expected a DBC")
+    try:
+        codec = Codec(load_database(dbc))
+    except InputError as exc:  # one printable line, whatever the parser quoted from the file
+        text = "".join(c if c.isprintable() else " " for c in str(exc))
+        raise InputError(" ".join(text.split())) from None
+    except ValueError as exc:  # a layout the codec does not take (Motorola, CRC placement)
+        raise InputError(f"{dbc}: DBC not supported ({exc})") from None
+    if not codec.by_id:
+        raise InputError(f"{dbc}: no messages in the DBC")
+    return codec
+
+
+# -- decoding into columns --------------------------------------------------------
+def decode_log(
+    path: str | Path, codec: Codec | None = None, skip_bad_lines: bool = False
+) -> tuple[dict[str, DecodedMessage], LogReport]:
+    """The decode path: read, drop unknown IDs, decode and check every message."""
+    codec = codec or default_codec()
+    frames, report = read_log(path, skip_bad_lines=skip_bad_lines)
+    known = known_frames(frames, codec, report)
+    return decode_frames(known, codec), report
+
+
+def grid_time_s(decoded: dict[str, DecodedMessage]) -> np.ndarray:
+    """The 10 ms grid: accepted frame times of the first present of GRID_KEYS."""
+    for name in GRID_KEYS:
+        msg = decoded.get(name)
+        if msg is not None and np.any(msg.accepted):
+            return msg.accepted_time_s()
+    raise InputError(
+        "the log has no accepted TCU_Command, PLANT_Driver or PLANT_Powertrain frame "
+        "to build the 10 ms grid on"
+    )
+
+
+def grid_columns(decoded: dict[str, DecodedMessage], time_s: np.ndarray) -> dict[str, np.ndarray]:
+    """Every application signal held at each grid time (last accepted value, NaN before)."""
+    cols: dict[str, np.ndarray] = {"time_s": time_s}
+    for msg in decoded.values():
+        t = msg.accepted_time_s()
+        idx = np.searchsorted(t, time_s, side="right") - 1
+        before = idx < 0
+        idx = np.maximum(idx, 0)
+        for sig in msg.spec.signals:
+            values = msg.physical(sig.name)
+            if values.size == 0:
+                col = np.full(time_s.size, np.nan)
+            else:
+                col = values[idx]
+                col = np.where(before, np.nan, col)
+            cols[SIM_COLUMNS.get(sig.name, sig.name)] = col
+    return cols
+
+
+# -- metrics ------------------------------------------------------------------------
+def gas_density_kg_per_nm3() -> tuple[float, str]:
+    """Fuel gas density from the plant parameters, else the stated fallback."""
+    try:
+        from plant_emulator.params import load_vehicle_params
+
+        engine = load_vehicle_params().engine
+        for name in ("fuel_density_kg_per_nm3", "gas_density_kg_per_nm3"):
+            if hasattr(engine, name):
+                return float(getattr(engine, name)), f"plant_emulator vehicle params engine.{name}"
+    except Exception:  # noqa: BLE001 - optional source; the fallback is stated in the output
+        pass
+    return FALLBACK_GAS_DENSITY_KG_PER_NM3, "fallback: natural gas 0.75 kg/Nm3 (0 degC, 1 atm)"
+
+
+def _integral_hold_tail(t: np.ndarray, y: np.ndarray, end_s: float) -> float:
+    """Trapezoid over the samples plus the last value held to ``end_s``."""
+    if t.size == 0:
+        return 0.0
+    body = float(np.trapezoid(y, t)) if t.size > 1 else 0.0
+    return body + float(y[-1]) * max(end_s - float(t[-1]), 0.0)
+
+
+def _with_signals(
+    decoded: dict[str, DecodedMessage], name: str, *signals: str
+) -> DecodedMessage | None:
+    """Message ``name`` if it has accepted frames and every one of ``signals`` (another
+    DBC may lack some), else None."""
+    msg = decoded.get(name)
+    if msg is None or not np.any(msg.accepted) or not all(s in msg.raw for s in signals):
+        return None
+    return msg
+
+
+def log_metrics(decoded: dict[str, DecodedMessage], cols: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Contract-3 keys the log allows.
+
+    ``distance_km``/``max_speed_kmh`` from VehicleSpeed (trapezoid over its
+    frames); ``fuel_g`` from FuelRate (PLANT_Status, trapezoid, last value held
+    to the end of the grid) and ``fuel_Nm3`` with the gas density stated in
+    ``gas_density_source``; ``wheel_energy_pos_kWh`` from WheelForce x
+    VehicleSpeed at the PLANT_Status frames; the TCU keys through
+    :func:`tools.analysis.tcu_metrics.tcu_metrics` on the grid columns (ActualRatio and
+    VehicleSpeed as the TCU received them, EngineSpeed at 1 rpm).
+    """
+    t = cols["time_s"]
+    out: dict[str, Any] = {"duration_s": float(t[-1] - t[0]) if t.size else 0.0}
+    end_s = float(t[-1]) if t.size else 0.0
+    driver = _with_signals(decoded, "PLANT_Driver", "VehicleSpeed")
+    if driver is not None:
+        ts = driver.accepted_time_s()
+        v = driver.physical("VehicleSpeed")
+        out["distance_km"] = (float(np.trapezoid(v, ts)) if ts.size > 1 else 0.0) / 3600.0
+        out["max_speed_kmh"] = float(np.max(v))
+    status = _with_signals(decoded, "PLANT_Status", "FuelRate")
+    if status is not None:
+        ts = status.accepted_time_s()
+        fuel_g = _integral_hold_tail(ts, status.physical("FuelRate"), end_s)
+        density, source = gas_density_kg_per_nm3()
+        out["fuel_g"] = fuel_g
+        out["fuel_Nm3"] = fuel_g / 1000.0 / density
+        out["gas_density_kg_per_nm3"] = density
+        out["gas_density_source"] = source
+        if driver is not None and "WheelForce" in status.raw:
+            v_mps = np.interp(ts, driver.accepted_time_s(), driver.physical("VehicleSpeed")) / 3.6
+            power_w = np.maximum(status.physical("WheelForce") * v_mps, 0.0)
+            out["wheel_energy_pos_kWh"] = _integral_hold_tail(ts, power_w, end_s) / 3.6e6
+        if out.get("distance_km"):
+            out["fuel_g_per_km"] = fuel_g / out["distance_km"]
+    command = decoded.get("TCU_Command")
+    out["tcu"] = command is not None
+    needed = ("drive_mode", "tcu_state", "target_ratio", "ratio", "target_engine_speed_rpm",
+              "engine_speed_rpm", "vehicle_speed_kmh")
+    if command is not None and all(name in cols for name in needed):
+        out.update(
+            tcu_metrics(
+                cols["drive_mode"], cols["tcu_state"], cols["target_ratio"], cols["ratio"],
+                cols["target_engine_speed_rpm"], cols["engine_speed_rpm"],
+                cols["vehicle_speed_kmh"],
+            )
+        )
+    for name, signal, key in (
+        ("TCU_Status", "DeadlineMissCount", "deadline_misses"),
+        ("TCU_Status", "LoopOverrunCount", "loop_overruns"),
+        ("TCU_Status", "RxTimeoutCount", "rx_timeouts"),
+    ):
+        msg = _with_signals(decoded, name, signal)
+        if msg is not None:
+            out[key] = int(msg.physical(signal)[-1])
+    reasons = (("crc", "RxCrcErrorCount"), ("counter", "RxCounterErrorCount"),
+               ("length", "RxLengthErrorCount"), ("range", "RxRangeErrorCount"),
+               ("unknown_id", "RxUnknownIdCount"))
+    errors = _with_signals(decoded, "TCU_RxErrors", *(signal for _, signal in reasons))
+    if errors is not None:
+        total = 0
+        for reason, signal in reasons:
+            value = int(errors.physical(signal)[-1])
+            out[f"invalid_frames_{reason}"] = value
+            total += value
+        out["invalid_frames"] = total  # as the TCU counted them (saturating per reason)
+    return out
+
+
+def e2e_summary(decoded: dict[str, DecodedMessage]) -> dict[str, int]:
+    totals = rejection_totals(decoded)
+    out = {f"e2e_rejected_{reason}": totals[reason] for reason in REASONS}
+    out["e2e_rejected"] = sum(totals.values())
+    for name, msg in decoded.items():
+        out[f"e2e_{name}_frames"] = msg.counts["frames"]
+        out[f"e2e_{name}_rejected"] = msg.counts["rejected"]
+        out[f"e2e_{name}_lost_frames"] = msg.counts["lost_frames"]
+    return out
+
+
+def timing_summary(decoded: dict[str, DecodedMessage], codec: Codec) -> dict[str, Any]:
+    ids = np.concatenate([np.full(m.time_s.size, m.spec.frame_id) for m in decoded.values()])
+    times = np.concatenate([m.time_s for m in decoded.values()])
+    out: dict[str, Any] = {}
+    for name, entry in message_timing(times, ids, codec).items():
+        for key, value in entry.items():
+            out[f"timing_{name}_{key}"] = value
+    return out
+
+
+def write_columns_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
+    """The bytes ``np.savetxt(path, matrix, fmt=fmts, delimiter=",", header=...,
+    comments="")`` writes, formatted a row per ``%`` on Python floats (savetxt
+    formats numpy rows one at a time, which made it most of analyze's time)."""
+    names = list(cols)
+    line = ",".join("%.3f" if name == "time_s" else "%.10g" for name in names) + "\n"
+    lists = [np.asarray(cols[name], dtype=float).tolist() for name in names]
+    with path.open("w", encoding="utf-8", newline="") as handle:
+        handle.write(",".join(names) + "\n")
+        handle.writelines(line % row for row in zip(*lists, strict=True))
+
+
+# -- the whole analysis ----------------------------------------------------------------
+def default_out_dir(log: Path) -> Path:
+    return log.with_name(f"{log.stem}_analysis")
+
+
+def analyze_log(
+    log: Path, skip_bad_lines: bool = False, codec: Codec | None = None
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Decode a log into time-aligned columns and its summary (no files written)."""
+    codec = codec or default_codec()
+    decoded, report = decode_log(log, codec, skip_bad_lines)
+    for warning in report.warnings:
+        print(f"cvtbench analyze: warning: {warning}", file=sys.stderr)
+    if not decoded:
+        raise InputError(f"{log}: no frame of the DBC in the log ({report.unknown_id_frames} "
+                         "frames with unknown IDs skipped)")
+    try:
+        grid = grid_time_s(decoded)
+    except InputError as exc:
+        raise InputError(f"{log}: {exc}") from None
+    cols = grid_columns(decoded, grid)
+    summary: dict[str, Any] = log_metrics(decoded, cols)
+    # time_s counts from the log's first frame (a HIL log has epoch timestamps);
+    # log_time_s keeps the log's own clock
+    start_s = float(min(m.time_s[0] for m in decoded.values() if m.time_s.size))
+    cols["log_time_s"] = cols["time_s"]
+    cols["time_s"] = cols["time_s"] - start_s
+    summary["log_start_time_s"] = start_s
+    summary.update(e2e_summary(decoded))
+    summary.update(timing_summary(decoded, codec))
+    summary.update(report.as_dict())
+    summary["log_path"] = str(log)
+    summary["frames_decoded"] = int(sum(m.counts["frames"] for m in decoded.values()))
+    summary["grid_message"] = next(n for n in GRID_KEYS if n in decoded and
+                                   np.any(decoded[n].accepted))
+    summary["warnings"] = "; ".join(report.warnings)
+    return cols, summary
+
+
+def analyze(
+    log: Path, out_dir: Path, skip_bad_lines: bool = False, plots: bool = True,
+    codec: Codec | None = None,
+) -> dict[str, Any]:
+    """Run the whole analysis; returns the summary written to ``out_dir``."""
+    wall_start = time.perf_counter()
+    cols, summary = analyze_log(log, skip_bad_lines, codec)
+    with OutputDir(out_dir) as out:
+        write_columns_csv(out.path("signals.csv"), cols)
+        summary["wall_time_s"] = time.perf_counter() - wall_start
+        write_json(out.path("summary.json"), summary)
+        if plots:
+            _plots(out, cols, bool(summary["tcu"]))
+    return summary
+
+
+def _plots(out: OutputDir, cols: dict[str, np.ndarray], with_tcu: bool) -> None:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print("cvtbench analyze: matplotlib not installed, no plots "
+              "(pip install 'cvtbench[plot]')", file=sys.stderr)
+        return
+    from tools.report.plots_sim import plot_run, plot_tracking
+
+    plant = ("pedal_pct", "brake_pct", "vehicle_speed_kmh", "engine_speed_rpm", "ratio")
+    tcu = ("target_engine_speed_rpm", "target_ratio", "ratio_command", "target_probability",
+           "drive_mode", "tcu_state", "sporty_engine_speed_rpm", "economy_engine_speed_rpm")
+    if not all(name in cols for name in plant):
+        return
+    with_tcu = with_tcu and all(name in cols for name in tcu)
+    plot_run(out.path("overview.png"), cols, with_tcu)
+    if with_tcu:
+        plot_tracking(out.path("tracking.png"), {"engine speed tracking (from log)": cols})
