@@ -3,15 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import copy
-import dataclasses
-import sys
-import time
 from pathlib import Path
 
 from cvtbase.errors import InputError
-from tools.report.outputs import OutputDir, write_json
 from tools.report.progress import terminal_progress
+from tools.sim.closed_loop import run_closed_loop
 from tools.sim.scenario import (
     add_driver_arguments,
     add_vehicle_arguments,
@@ -68,13 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from ecu.calibration import load_calibration
     from ecu.node import MODE_CODES
     from tools.sim.faults import parse_faults
-    from tools.sim.sil import SilConfig, run_sil
-    from tools.sim.summary import (
-        cannot_follow_intervals,
-        sil_summary,
-        write_cannot_follow_csv,
-        write_signals_csv,
-    )
+    from tools.sim.sil import SilConfig
 
     use_tcu = args.transmission == "cvt" and not args.no_tcu
     if args.transmission == "at" and (args.mode != "auto" or args.probability is not None):
@@ -97,36 +87,9 @@ def run(args: argparse.Namespace) -> int:
         dt_s=args.dt,
     )
     progress = None if args.quiet else terminal_progress("sim")
-    with OutputDir(args.out) as out:
-        # load the compiled kernels (numba's cache) outside the timed run: a 0.5 s run
-        # on copies, so summary.json's real_time_factor is the loop's own
-        run_sil(params, copy.deepcopy(driver), calibration,
-                dataclasses.replace(config, duration_s=0.5, record_signals=False))
-        wall_start = time.perf_counter()
-        result = run_sil(
-            params,
-            driver,
-            calibration,
-            config,
-            log_path=out.path("bus.log"),
-            progress=progress,
-            frame_filter=faults,
-        )
-        wall_s = time.perf_counter() - wall_start
-        summary = sil_summary(result, params, cycle)
-        summary["force_mode"] = config.force_mode
-        summary["probability_raw"] = config.probability_raw
-        summary["wall_time_s"] = wall_s
-        summary["real_time_factor"] = summary["duration_s"] / wall_s if wall_s > 0 else None
-        write_signals_csv(out.path("signals.csv"), result.columns)
-        if cycle is not None:
-            intervals = cannot_follow_intervals(result.columns, cycle,
-                                                params.driver.full_pedal_pct)
-            write_cannot_follow_csv(out.path("cannot_follow.csv"), intervals)
-            summary["cannot_follow_intervals"] = len(intervals)
-        write_json(out.path("summary.json"), summary)
-        if not args.no_plots:
-            _plots(out, result, use_tcu)
+    summary = run_closed_loop(params, driver, cycle, calibration, config, Path(args.out),
+                              frame_filter=faults, progress=progress, plots=not args.no_plots)
+    wall_s = summary["wall_time_s"]
     print(
         f"sim: {summary['duration_s']:.1f} s simulated in {wall_s:.1f} s, "
         f"{summary['distance_km']:.2f} km, {summary['fuel_g']:.0f} g fuel -> {Path(args.out)}"
@@ -136,18 +99,3 @@ def run(args: argparse.Namespace) -> int:
               f" intervals ({summary['cannot_follow_s']:.0f} s at full pedal), see "
               "cannot_follow.csv")
     return 0
-
-
-def _plots(out: OutputDir, result: object, use_tcu: bool) -> None:
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        print("sim: matplotlib not installed, no plots (pip install 'cvtbench[plot]')",
-              file=sys.stderr)
-        return
-    from tools.report.plots_sim import plot_run, plot_tracking
-
-    columns = result.columns  # type: ignore[attr-defined]
-    plot_run(out.path("overview.png"), columns, use_tcu)  # like Fig. 10
-    if use_tcu:  # like one panel of Fig. 9: target vs actual, with both lines
-        plot_tracking(out.path("tracking.png"), {"engine speed: target vs actual": columns})
