@@ -1,56 +1,22 @@
-"""Fixed-point helpers for the TCU step: saturation, rounding division, tables.
+"""Fixed-point helpers of the TCU step: saturation, rounding division, tables.
 
-Everything here works on Python ints that stand for C ``int32_t`` values.
-The helpers are written so that a C port is line-for-line: no floor
-division of negative numbers (C truncates, Python floors), rounding is
-explicit, and every result is saturated where it could leave its range.
+Each helper stands for C on ``int32_t`` values and is compiled by
+:func:`cvtbase.jit.jit` (plain Python without numba or with
+``NUMBA_DISABLE_JIT=1``): integers only, no floor division of negative
+numbers (C truncates, Python floors), explicit rounding, saturation wherever
+a result could leave its range.  Rounding rule throughout: to nearest,
+halves away from zero (``+2.5 -> 3``, ``-2.5 -> -3``), in C
+``(|n| + d/2) / d`` with the sign put back.
 
-Rounding rule used throughout: :func:`div_round` rounds to the nearest
-integer, halves away from zero (``+2.5 -> 3``, ``-2.5 -> -3``), the same in C
-as ``(|n| + d/2) / d`` with the sign put back.
-
-Scaling of every internal quantity of :mod:`ecu.core` (also in
-``docs/FIXED_POINT.md``):
-
-=============================  ==========================  =================
-quantity                       unit of one LSB             range
-=============================  ==========================  =================
-pedal_raw, brake_raw           0.1 %                       0 .. 1000
-vehicle_speed_raw              0.01 km/h                   0 .. 25000
-engine_speed_raw               1 rpm                       0 .. 10000
-output_speed_raw               0.25 rpm                    0 .. 40000
-*_ratio_raw, ratio_command     0.001 (CVT ratio)           0 .. 5000
-*_engine_speed_rpm             1 rpm                       0 .. 8000
-probability_q16                2^-16 (65536 = 1.0)         0 .. 65536
-probability_alpha_q16          2^-16 per 10 ms step        1 .. 6554
-target_probability_raw         0.001                       0 .. 1000
-ratio_kp_q8                    2^-8 (256 = gain 1.0)       0 .. 4096
-ratio_ki_q16_per_step          2^-16 per 10 ms step        0 .. 6554
-integral_q16                   2^-16 ratio LSB             +-(5000 << 16)
-p_term_raw, i_term_raw         0.001 (ratio)               +-5000
-step / sample counters         10 ms                       0 .. 2^30 - 1
-timers (hold, dwell, valid)    10 ms, saturating           0 .. limit
-=============================  ==========================  =================
-
-Largest products (all below 2^31 - 1 = 2147483647):
-
-* probability filter: ``65536 * 6554 = 4.3e8``
-* blend: ``65536 * 8000 = 5.2e8``
-* PI integral: ``6554 * 5000 = 3.3e7`` added to ``|integral_q16| <= 3.3e8``
-* P term: ``4096 * 5000 = 2.0e7``
-* target ratio: ``8000 * 4000 = 3.2e7``
-* table interpolation: ``8000 * 1000 = 8.0e6``
-
-``tests/test_tcu_int32.py`` runs the step on int32-checked integers and fails
-if any intermediate leaves the int32 range.
+Scaling of every quantity and the worst-case products: ``docs/FIXED_POINT.md``.
 """
 
 from __future__ import annotations
 
-from bisect import bisect_right
+from typing import Any
 
-INT16_MIN = -32768
-INT16_MAX = 32767
+from cvtbase.jit import jit
+
 INT32_MIN = -2147483648
 INT32_MAX = 2147483647
 
@@ -62,6 +28,7 @@ Q8_ONE = 256
 COUNTER_MASK = (1 << 30) - 1
 
 
+@jit
 def sat(x: int, lo: int, hi: int) -> int:
     """``x`` limited to ``[lo, hi]`` (``lo <= hi``)."""
     if x < lo:
@@ -71,84 +38,54 @@ def sat(x: int, lo: int, hi: int) -> int:
     return x
 
 
-def sat_int16(x: int) -> int:
-    """``x`` limited to the int16 range."""
-    return sat(x, INT16_MIN, INT16_MAX)
-
-
-def sat_int32(x: int) -> int:
-    """``x`` limited to the int32 range."""
-    return sat(x, INT32_MIN, INT32_MAX)
-
-
+@jit
 def div_round(num: int, den: int) -> int:
-    """``num / den`` rounded to nearest, halves away from zero; ``den > 0``.
-
-    The same result as C ``(abs(num) + den / 2) / den`` with the sign of
-    ``num`` (no floor division of negative numbers).
-    """
+    """``num / den`` rounded to nearest, halves away from zero; ``den > 0``."""
     if num >= 0:
         return (num + (den >> 1)) // den
     return -((-num + (den >> 1)) // den)
 
 
+@jit
 def shift_round(num: int, bits: int) -> int:
-    """``num / 2^bits`` rounded to nearest, halves away from zero."""
+    """``num / 2^bits`` rounded to nearest, halves away from zero; ``bits >= 1``."""
     half = 1 << (bits - 1)
     if num >= 0:
         return (num + half) >> bits
     return -((-num + half) >> bits)
 
 
-def rate_limit(new: int, last: int, max_step: int) -> int:
-    """``new`` moved at most ``max_step`` away from ``last``."""
-    return sat(new, last - max_step, last + max_step)
-
-
+@jit
 def counter_age(now: int, then: int) -> int:
     """Steps from ``then`` to ``now`` on counters wrapping at :data:`COUNTER_MASK`."""
     return (now - then) & COUNTER_MASK
 
 
-def table_segment(x: int, xs: tuple[int, ...]) -> int:
-    """Index ``i`` of the segment ``xs[i] <= x < xs[i+1]`` (clamped to the ends).
+@jit
+def table_segment(x: int, xs: Any) -> int:
+    """Index ``i`` of the segment ``xs[i] <= x < xs[i+1]``, clamped to ``0 .. len - 2``.
 
-    ``xs`` strictly increasing, at least two points.  Binary search (C:
-    the usual ``lo/hi`` loop); returns ``0 .. len(xs) - 2``.
+    ``xs`` strictly increasing integer breakpoints, at least two; binary
+    search (``bisect_right(xs, x) - 1``).
     """
-    i = bisect_right(xs, x) - 1
-    last = len(xs) - 2
-    if i < 0:
-        return 0
-    if i > last:
-        return last
-    return i
+    lo = 0
+    hi = len(xs)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < xs[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return sat(lo - 1, 0, len(xs) - 2)
 
 
-def table_interp(x: int, xs: tuple[int, ...], ys: tuple[int, ...], i: int) -> int:
-    """Linear interpolation of ``ys`` over ``xs`` at ``x`` in segment ``i``.
+@jit
+def table_interp_scaled(x: int, xs: Any, ys: Any, i: int, bits: int) -> int:
+    """``ys`` over ``xs`` at ``x`` in segment ``i``, in units of ``2^-bits`` of ``ys``.
 
-    ``x`` outside the table gives the end value (no extrapolation).  The
-    fraction is rounded by :func:`div_round`; intermediates are at most
-    ``|dy| * dx``.
-    """
-    x0 = xs[i]
-    x1 = xs[i + 1]
-    if x <= x0:
-        return ys[i]
-    if x >= x1:
-        return ys[i + 1]
-    y0 = ys[i]
-    return y0 + div_round((ys[i + 1] - y0) * (x - x0), x1 - x0)
-
-
-def table_interp_scaled(x: int, xs: tuple[int, ...], ys: tuple[int, ...], i: int,
-                        bits: int) -> int:
-    """Like :func:`table_interp`, the result in units of ``2^-bits`` of ``ys``' unit.
-
-    For a value that is divided later: the interpolation's rounding then costs
-    ``2^-bits`` of a unit instead of half a unit.  Intermediates are at most
-    ``|dy| * dx * 2^bits``.
+    End values outside the table (no extrapolation); the fraction rounded by
+    :func:`div_round`, so the rounding costs ``2^-bits`` of a unit where the
+    value is divided later.  Intermediates at most ``|dy| * dx * 2^bits``.
     """
     x0 = xs[i]
     x1 = xs[i + 1]
@@ -160,6 +97,6 @@ def table_interp_scaled(x: int, xs: tuple[int, ...], ys: tuple[int, ...], i: int
     return (y0 << bits) + div_round(((ys[i + 1] - y0) << bits) * (x - x0), x1 - x0)
 
 
-def table_lookup(x: int, xs: tuple[int, ...], ys: tuple[int, ...]) -> int:
-    """``ys`` interpolated over integer breakpoints ``xs`` at ``x``."""
-    return table_interp(x, xs, ys, table_segment(x, xs))
+def table_lookup(x: int, xs: Any, ys: Any) -> int:
+    """``ys`` interpolated over integer breakpoints ``xs`` at ``x`` (a whole unit)."""
+    return int(table_interp_scaled(x, xs, ys, table_segment(x, xs), 0))

@@ -3,10 +3,13 @@
 No clock and no bus here (the runner owns both).  Every 10 ms the runner
 calls :meth:`EcuNode.tick`: supervision decides input validity (both
 ``PLANT_Driver`` and ``PLANT_Powertrain`` received, neither lost for 100 ms,
-not both stale for 45 ms: see :mod:`dbc.receive`),
-the last accepted raw values go into the pure :func:`ecu.core.step`, and
-its outputs are packed into ``TCU_Command`` and ``TCU_Target`` (every tick)
-and ``TCU_Status`` / ``TCU_RxErrors`` (every 100 ms).
+not both stale for 45 ms: see :mod:`dbc.receive`), the last accepted raw
+values go into the step (:func:`ecu.core.tcu_step`), and its outputs are
+packed into ``TCU_Command`` and ``TCU_Target`` in the same call
+(:func:`step_pack`, every tick), ``TCU_Status`` / ``TCU_RxErrors`` every
+100 ms.  Every signal is bound by name (:mod:`dbc.binding`) at start-up: the
+step's inputs from :data:`ecu.core.INPUT_SIGNALS`, its outputs to
+:data:`ecu.core.OUTPUT_SIGNALS`, the bench and status signals below.
 
 Overrides: ``force_mode`` / ``probability_raw`` given at start (command-line
 ``--mode`` / ``--probability``) always apply; the ``TESTER_Bench`` frame is
@@ -15,22 +18,68 @@ obeyed only with ``bench_mode`` and only while it is fresh.
 
 from __future__ import annotations
 
-import can
+from typing import Any
 
-from dbc.codec import Codec, MessageSpec
+import can
+import numpy as np
+
+from cvtbase.jit import COMPILED, jit
+from dbc import kernel as dbc_kernel
+from dbc.binding import bind, bind_message
+from dbc.codec import Codec, Packer
+from dbc.kernel import pack_physical
 from dbc.receive import Receiver
-from ecu import kernel
 from ecu.calibration import Calibration
-from ecu.core import TcuInputs, TcuOutputs, TcuState, new_state, step
+from ecu.core import (
+    INPUT_SIGNALS,
+    M_OUT,
+    OUT_TCU_STATE,
+    OUTPUT_SIGNALS,
+    TcuInputs,
+    TcuOutputs,
+    TcuState,
+    new_state,
+    tcu_step,
+)
 
 REQUIRED = ("PLANT_Driver", "PLANT_Powertrain")
 MODE_CODES = {"auto": 0, "economy": 1, "sporty": 2}
+#: the frames the step packs, in the order of :func:`step_pack`'s output
+STEP_FRAMES = ("TCU_Command", "TCU_Target")
+BENCH = ("ForceMode", "ProbabilityOverrideEnable", "ProbabilityOverride", "LimpHomeRequest")
+STATUS = ("LoopOverrunCount", "DeadlineMissCount", "RxTimeoutCount", "BenchMode")
+RX_ERRORS = ("RxCrcErrorCount", "RxCounterErrorCount", "RxLengthErrorCount",
+             "RxRangeErrorCount", "RxUnknownIdCount")
+#: a slow frame: id, packer, positions of its signals (in the order above), counter cell
+SlowFrame = tuple[int, Packer, tuple[int, ...], list[int]]
 
 
-def _check(spec: MessageSpec, names: tuple[str, ...]) -> None:
-    got = tuple(sig.name for sig in spec.signals)
-    if got != names:
-        raise ValueError(f"DBC message {spec.name}: expected signals {names}, got {got}")
+@jit
+def step_pack(mem: Any, calv: Any, tx_i: Any, tx_f: Any, out: Any, counter: int) -> None:
+    """:func:`ecu.core.tcu_step`, then the :data:`STEP_FRAMES` packed from its outputs
+    into ``out`` (8 bytes each) with the alive counter ``counter``: the bytes of the
+    generated packers (:func:`dbc.kernel.pack_physical` on raw values: a layout of
+    scale 1 and offset 0, see :func:`step_frames_layout`)."""
+    tcu_step(mem, calv)
+    pack_physical(tx_i, tx_f, 0, mem, counter, out[0:8])
+    pack_physical(tx_i, tx_f, 1, mem, counter, out[8:16])
+
+
+def step_frames_layout(codec: Codec) -> tuple[np.ndarray, np.ndarray]:
+    """``tx_i``, ``tx_f`` of :data:`STEP_FRAMES` with every signal from its output in
+    the step's memory, bound by name (:data:`ecu.core.OUTPUT_SIGNALS`), as raw values."""
+    outputs = bind(codec, OUTPUT_SIGNALS)
+    sources = []
+    for name in STEP_FRAMES:
+        mine = [k for k, m in enumerate(outputs.messages) if m == name]
+        # every signal of the frame comes from an output
+        spec = bind_message(codec, name, (outputs.specs[k].name for k in mine))
+        by_position = {outputs.positions[k]: M_OUT + k for k in mine}
+        sources.append(tuple(by_position[p] for p in range(len(spec))))
+    tx_i, tx_f = dbc_kernel.tx_layout(codec, STEP_FRAMES, tuple(sources))
+    tx_f[:, dbc_kernel.TF_SCALE::dbc_kernel.N_TF] = 1.0  # raw values in, raw out
+    tx_f[:, dbc_kernel.TF_OFFSET::dbc_kernel.N_TF] = 0.0
+    return tx_i, tx_f
 
 
 class EcuNode:
@@ -43,7 +92,6 @@ class EcuNode:
         bench_mode: bool = False,
         force_mode: int = 0,
         probability_raw: int = -1,
-        compiled: bool | None = None,
     ) -> None:
         self.codec = codec
         self.calibration = calibration
@@ -51,148 +99,123 @@ class EcuNode:
         self.force_mode = force_mode
         self.probability_raw = probability_raw
         self.rx = Receiver(codec, "TCU", required=REQUIRED)
-        self._state = new_state(calibration)
-        #: the step compiled (:mod:`ecu.kernel`, the same integer code) or None:
-        #: :func:`ecu.core.step` itself.  Default: compiled where numba is installed.
-        use_kernel = kernel.AVAILABLE if compiled is None else compiled and kernel.AVAILABLE
-        self.compiled = kernel.CompiledStep(calibration, self._state) if use_kernel else None
-        if self.compiled is not None:
-            self.compiled.attach_frames(codec, "TCU_Command", "TCU_Target")
-        self.inputs = TcuInputs()
-        self.outputs = TcuOutputs()
+        #: the step's memory (state, inputs, outputs) and calibration vector
+        self.core: TcuState = new_state(calibration)
         self.overruns = 0
         self.deadline_misses = 0
         self.ticks = 0
         #: ticks spent in each TcuState (INIT, RUN, DEGRADED, LIMP_HOME)
         self.state_ticks = [0, 0, 0, 0]
-        self._driver = codec.message("PLANT_Driver")
-        self._powertrain = codec.message("PLANT_Powertrain")
-        self._bench = codec.message("TESTER_Bench")
-        self._command = codec.message("TCU_Command")
-        self._target = codec.message("TCU_Target")
-        self._status = codec.message("TCU_Status")
-        self._rx_errors = codec.message("TCU_RxErrors")
-        _check(self._driver, ("PedalPosition", "BrakePosition", "VehicleSpeed"))
-        _check(
-            self._powertrain,
-            ("EngineSpeed", "ActualRatio", "OutputSpeed", "Gear", "TransmissionType"),
-        )
-        _check(
-            self._bench,
-            ("ForceMode", "ProbabilityOverrideEnable", "ProbabilityOverride", "LimpHomeRequest"),
-        )
-        _check(
-            self._command, ("RatioCommand", "TargetRatio", "TcuState", "DriveMode")
-        )
-        _check(
-            self._target,
-            ("TargetEngineSpeed", "TargetProbability", "SportyEngineSpeed", "EconomyEngineSpeed"),
-        )
-        self._driver_raw = self.rx.raw("PLANT_Driver")
-        self._powertrain_raw = self.rx.raw("PLANT_Powertrain")
-        self._bench_raw = self.rx.raw("TESTER_Bench")
-        self._counters: dict[int, int] = {}
         #: the class of the frames built (the SIL sets a cheaper-to-copy subclass)
         self.frame_class: type[can.Message] = can.Message
-        # generated packers (dbc.codec.Codec.packer) and alive counters of the fast frames
-        self._pack_command = codec.packer(self._command)
-        self._pack_target = codec.packer(self._target)
-        self._command_id = self._command.frame_id
-        self._target_id = self._target.frame_id
+        # bus inputs: (live raw list, position) per signal, in IN_* order
+        inputs = bind(codec, INPUT_SIGNALS)
+        self._input_sources = [(self.rx.raw(m), p)
+                               for m, p in zip(inputs.messages, inputs.positions, strict=True)]
+        self._bench_raw = self.rx.raw("TESTER_Bench")
+        self._bench = bind_message(codec, "TESTER_Bench", BENCH).positions
+        self._status = self._slow_frame("TCU_Status", STATUS)
+        self._rx_errors = self._slow_frame("TCU_RxErrors", RX_ERRORS)
+        # the fast frames: packed in the step's call
+        self._tx_i, self._tx_f = step_frames_layout(codec)
+        self._frame_ids = [codec.message(name).frame_id for name in STEP_FRAMES]
+        self._frames = np.zeros(16, dtype=np.uint8)
+        self._frames_view = self._frames.data
         self._fast_counter = -1
-        self._slow_every = (self._status.cycle_time_ms or 100) // (self._command.cycle_time_ms or 10)
+        command = codec.message(STEP_FRAMES[0])
+        self._slow_every = ((codec.message("TCU_Status").cycle_time_ms or 100)
+                            // (command.cycle_time_ms or 10))
+        # compile (or load from numba's cache) now, on scratch copies, not in the
+        # first real-time cycle
+        step_pack(self.core.mem.copy(), self.core.calv, self._tx_i, self._tx_f,
+                  self._frames.copy(), 0)
+
+    def _slow_frame(self, name: str, signals: tuple[str, ...]) -> SlowFrame:
+        """Frame id, packer, the positions of ``signals`` and the alive counter cell."""
+        spec = self.codec.message(name)
+        return (spec.frame_id, self.codec.packer(spec),
+                bind_message(self.codec, name, signals).positions, [-1])
 
     @property
     def state(self) -> TcuState:
-        """The step's state (with the compiled step: a copy taken now)."""
-        return self.compiled.state() if self.compiled is not None else self._state
+        """The step's state (:class:`ecu.core.TcuState`, live)."""
+        return self.core
+
+    @property
+    def compiled(self) -> TcuState | None:
+        """The step's state where the step runs compiled, else None."""
+        return self.core if COMPILED else None
+
+    @property
+    def inputs(self) -> TcuInputs:
+        """The last step's inputs (a copy taken now)."""
+        return self.core.inputs()
+
+    @property
+    def outputs(self) -> TcuOutputs:
+        """The last step's outputs (a copy taken now)."""
+        return self.core.outputs()
 
     def on_frame(self, msg: can.Message, now_s: float) -> None:
         self.rx.receive(
             msg.arbitration_id, msg.data, now_s, msg.is_extended_id, msg.is_remote_frame
         )
 
-    def _message(self, spec: MessageSpec, raws: list[int], now_s: float) -> can.Message:
-        counter = self._counters.get(spec.frame_id, -1) + 1
-        self._counters[spec.frame_id] = counter
+    def _slow_message(self, frame: SlowFrame, values: tuple[int, ...],
+                      now_s: float) -> can.Message:
+        frame_id, packer, positions, counter = frame
+        counter[0] += 1
+        raws = [0] * len(positions)
+        for p, v in zip(positions, values, strict=True):
+            raws[p] = v
         return self.frame_class(
             timestamp=now_s,
-            arbitration_id=spec.frame_id,
+            arbitration_id=frame_id,
             is_extended_id=False,
-            data=self.codec.packer(spec)(*raws, counter),
+            data=packer(*raws, counter[0]),
         )
 
-    def update_inputs(self, now_s: float) -> TcuInputs:
-        """Fill the step inputs from the receiver at ``now_s``."""
-        self._input_values(now_s)
-        return self.inputs
-
-    def _input_values(self, now_s: float) -> tuple[int, ...]:
-        """The step inputs at ``now_s`` into ``self.inputs``, also as a tuple
-        in :mod:`ecu.kernel`'s ``IN_*`` order."""
+    def _input_values(self, now_s: float) -> list[int]:
+        """The step inputs at ``now_s``, in ``IN_*`` order."""
         valid = self.rx.inputs_valid(now_s)
-        d = self._driver_raw
-        w = self._powertrain_raw
+        values = [raw[p] for raw, p in self._input_sources]
         force_mode = self.force_mode
         probability = self.probability_raw
-        limp = False
+        limp = 0
         if self.bench_mode and self.rx.is_fresh("TESTER_Bench", now_s):
             b = self._bench_raw
+            force, enable, override, limp_request = self._bench
             if self.force_mode == 0:
-                force_mode = b[0]
-            if self.probability_raw < 0 and b[1]:
-                probability = b[2]
-            limp = bool(b[3])
-        values = (d[0], d[1], d[2], w[0], w[1], w[2], valid, force_mode, probability, limp)
-        inp = self.inputs
-        (inp.pedal_raw, inp.brake_raw, inp.vehicle_speed_raw, inp.engine_speed_raw,
-         inp.actual_ratio_raw, inp.output_speed_raw, inp.inputs_valid, inp.force_mode,
-         inp.probability_override_raw, inp.limp_home_request) = values
+                force_mode = b[force]
+            if self.probability_raw < 0 and b[enable]:
+                probability = b[override]
+            limp = b[limp_request]
+        values += (valid, force_mode, probability, limp)
         return values
 
     def tick(self, now_s: float) -> list[can.Message]:
-        """One 10 ms cycle: inputs, step, frames."""
+        """One 10 ms cycle: inputs, step and both fast frames in one call, slow frames."""
         # TCU_Command and TCU_Target go out every tick, so they share one counter
         counter = self._fast_counter = self._fast_counter + 1
+        core = self.core
+        core.inp[:] = self._input_values(now_s)
+        step_pack(core.mem, core.calv, self._tx_i, self._tx_f, self._frames, counter)
+        self.state_ticks[core.out[OUT_TCU_STATE]] += 1
         frame = self.frame_class
-        compiled = self.compiled
-        if compiled is not None:  # step and both frames in one compiled call
-            tcu_state = compiled.run_pack(self._input_values(now_s), self.outputs,
-                                          counter)[kernel.OUT_TCU_STATE]
-            v = compiled.frames_view
-            frames = [
-                frame(timestamp=now_s, arbitration_id=self._command_id, is_extended_id=False,
-                      data=bytearray(v[0:8])),
-                frame(timestamp=now_s, arbitration_id=self._target_id, is_extended_id=False,
-                      data=bytearray(v[8:16])),
-            ]
-        else:
-            out = step(self._state, self.update_inputs(now_s), self.calibration, self.outputs)
-            tcu_state = out.tcu_state
-            frames = [
-                frame(timestamp=now_s, arbitration_id=self._command_id, is_extended_id=False,
-                      data=self._pack_command(out.ratio_command_raw, out.target_ratio_raw,
-                                              tcu_state, out.drive_mode, counter)),
-                frame(timestamp=now_s, arbitration_id=self._target_id, is_extended_id=False,
-                      data=self._pack_target(out.target_engine_speed_raw,
-                                             out.target_probability_raw,
-                                             out.sporty_engine_speed_raw,
-                                             out.economy_engine_speed_raw, counter)),
-            ]
-        self.state_ticks[tcu_state] += 1
+        v = self._frames_view
+        command_id, target_id = self._frame_ids
+        frames = [
+            frame(timestamp=now_s, arbitration_id=command_id, is_extended_id=False,
+                  data=bytearray(v[0:8])),
+            frame(timestamp=now_s, arbitration_id=target_id, is_extended_id=False,
+                  data=bytearray(v[8:16])),
+        ]
         if self.ticks % self._slow_every == 0:
             c = self.rx.counts
-            frames.append(
-                self._message(
-                    self._status,
-                    [self.overruns, self.deadline_misses, c.timeouts, int(self.bench_mode)],
-                    now_s,
-                )
-            )
-            frames.append(
-                self._message(
-                    self._rx_errors, [c.crc, c.counter, c.length, c.range, c.unknown_id], now_s
-                )
-            )
+            frames.append(self._slow_message(
+                self._status, (self.overruns, self.deadline_misses, c.timeouts,
+                               int(self.bench_mode)), now_s))
+            frames.append(self._slow_message(
+                self._rx_errors, (c.crc, c.counter, c.length, c.range, c.unknown_id), now_s))
         self.ticks += 1
         return frames

@@ -4,7 +4,7 @@
 from the plant's and the TCU's attributes (the same columns, the same
 arithmetic) straight from the plant's kernel vector
 (:mod:`plant_emulator.kernel`) and the compiled TCU step's memory
-(:mod:`ecu.kernel`); the SIL uses it when both run compiled, and
+(:mod:`ecu.core`); the SIL uses it when both run compiled, and
 ``tests/test_plant_kernel.py`` checks the columns are bit-identical to the
 Python path's.
 """
@@ -15,7 +15,7 @@ import numpy as np
 
 from cvtbase.jit import AVAILABLE as AVAILABLE  # numba is installed
 from cvtbase.jit import jit as _jit
-from ecu import kernel as tk
+from ecu import core as tk
 from plant_emulator import kernel as pk
 
 #: the plant columns of tools.sim.sil.PLANT_COLUMNS after time_s, as kernel vector indices
