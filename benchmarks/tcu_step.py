@@ -1,20 +1,30 @@
-"""Cost of one TCU step: median and p99 per call, fixed-point step, float reference, compiled.
+"""Cost of one TCU step: median and p99 per call, interpreted and compiled, float reference.
 
-    /tmp/venv/bin/python benchmarks/tcu_step.py [--calls N]
+    python benchmarks/tcu_step.py [--calls N]
 
 A varying pedal and speed trace keeps the classifier queues and the PI busy.
+"compiled step" is :func:`ecu.core.step` (objects in and out, as the Python
+callers use it), "compiled memory step" the bare :func:`ecu.core.tcu_step` on
+the memory vector (as the node calls it, inputs written into the vector);
+"interpreted step" the same source with the jit off.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
+from operator import attrgetter
+from pathlib import Path
 
+from ecu import core
 from ecu.calibration import load_calibration
 from ecu.core import TcuInputs, TcuOutputs, new_state, step
-from ecu.kernel import CompiledStep
 from ecu.reference import ReferenceTcu
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from tcu_interpreted import interpreted_core  # noqa: E402
 
 
 def _inputs(calls: int) -> list[TcuInputs]:
@@ -40,12 +50,16 @@ def main() -> None:
     trace = _inputs(args.calls)
     clock = time.perf_counter_ns
 
-    state, out = new_state(cal), TcuOutputs()
-    fixed_ns = []
-    for inp in trace:
+    plain = interpreted_core()
+    calv = core.calibration_vector(cal)
+    mem = plain.new_memory(calv)
+    values = [attrgetter(*core.INPUT_FIELDS)(inp) for inp in trace]
+    plain_ns = []
+    for v in values:
         t0 = clock()
-        step(state, inp, cal, out)
-        fixed_ns.append(clock() - t0)
+        mem[core.M_IN:core.M_OUT] = v
+        plain.tcu_step(mem, calv)
+        plain_ns.append(clock() - t0)
 
     reference = ReferenceTcu(cal)
     ref_ns = []
@@ -54,20 +68,29 @@ def main() -> None:
         reference.step(inp)
         ref_ns.append(clock() - t0)
 
-    compiled = CompiledStep(cal, new_state(cal))  # compiles (or loads) here
-    out_c = TcuOutputs()
+    state, out = new_state(cal), TcuOutputs()
+    step(state, trace[0], cal, TcuOutputs())  # compiles (or loads) here
+    state = new_state(cal)
     compiled_ns = []
     for inp in trace:
         t0 = clock()
-        compiled.run(inp, out_c)
+        step(state, inp, cal, out)
         compiled_ns.append(clock() - t0)
-    if out_c != out:
-        raise SystemExit("the compiled step's last outputs differ from ecu.core.step's")
+    if state.out.tolist() != mem[core.M_OUT:core.M_HIST].tolist():
+        raise SystemExit("the compiled step's last outputs differ from the interpreted step's")
 
-    for name, samples in (("fixed-point step", fixed_ns), ("float reference", ref_ns),
-                          ("compiled step", compiled_ns)):
+    mem_c = core.new_memory(calv)
+    memory_ns = []
+    for v in values:
+        t0 = clock()
+        mem_c[core.M_IN:core.M_OUT] = v
+        core.tcu_step(mem_c, calv)
+        memory_ns.append(clock() - t0)
+
+    for name, samples in (("interpreted step", plain_ns), ("float reference", ref_ns),
+                          ("compiled step", compiled_ns), ("compiled memory step", memory_ns)):
         median_us, p99_us = _percentiles(samples)
-        print(f"{name:17s} calls {len(samples):7d}  median {median_us:6.2f} us  p99 {p99_us:6.2f} us")
+        print(f"{name:20s} calls {len(samples):7d}  median {median_us:6.2f} us  p99 {p99_us:6.2f} us")
 
 
 if __name__ == "__main__":

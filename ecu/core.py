@@ -51,6 +51,8 @@ step for Python callers.
 
 from __future__ import annotations
 
+import struct
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from operator import attrgetter
 from typing import Any
@@ -438,12 +440,17 @@ INPUT_FIELDS = tuple(f.name for f in fields(TcuInputs))
 OUTPUT_FIELDS = tuple(f.name for f in fields(TcuOutputs))
 assert len(INPUT_FIELDS) == N_IN and len(OUTPUT_FIELDS) == N_OUT
 _input_values = attrgetter(*INPUT_FIELDS)
+_set_outputs = TcuOutputs.__init__
+#: the inputs' cells in ``mem`` as C ``int64_t[N_IN]``: writing a tuple of ints there
+#: with ``struct`` costs half of a numpy slice assignment
+_INPUTS = struct.Struct(f"@{N_IN}q")
+_pack_inputs = _INPUTS.pack_into
 
 
 class TcuState:
     """The step's memory and calibration vector for one :class:`Calibration`."""
 
-    __slots__ = ("cal", "calv", "mem", "inp", "out")
+    __slots__ = ("cal", "calv", "mem", "inp", "out", "buffer")
 
     def __init__(self, cal: Calibration) -> None:
         self.cal = cal
@@ -452,6 +459,11 @@ class TcuState:
         #: views into mem
         self.inp = self.mem[M_IN:M_OUT]
         self.out = self.mem[M_OUT:M_HIST]
+        self.buffer = self.mem.data
+
+    def write_inputs(self, values: Sequence[int]) -> None:
+        """The inputs of the next step, in ``IN_*`` order (ints or bools)."""
+        _pack_inputs(self.buffer, M_IN * 8, *values)
 
     def inputs(self) -> TcuInputs:
         """The inputs of the last step (a new object)."""
@@ -463,13 +475,6 @@ class TcuState:
     def outputs(self) -> TcuOutputs:
         """The outputs of the last step (a new object)."""
         return TcuOutputs(*self.out.tolist())
-
-    def store_outputs(self, outputs: TcuOutputs) -> list[int]:
-        """The last step's outputs into ``outputs``; also returned in ``OUT_*`` order."""
-        values = self.out.tolist()
-        for name, value in zip(OUTPUT_FIELDS, values, strict=True):
-            setattr(outputs, name, value)
-        return values
 
 
 def new_state(cal: Calibration) -> TcuState:
@@ -483,7 +488,7 @@ def step(state: TcuState, inputs: TcuInputs, cal: Calibration,
     written into ``outputs``, which is returned."""
     if cal is not state.cal:
         raise ValueError("the state was made for another calibration")
-    state.inp[:] = _input_values(inputs)
+    _pack_inputs(state.buffer, M_IN * 8, *_input_values(inputs))
     tcu_step(state.mem, state.calv)
-    state.store_outputs(outputs)
+    _set_outputs(outputs, *state.out.tolist())
     return outputs

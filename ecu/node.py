@@ -198,7 +198,7 @@ class EcuNode:
         # TCU_Command and TCU_Target go out every tick, so they share one counter
         counter = self._fast_counter = self._fast_counter + 1
         core = self.core
-        core.inp[:] = self._input_values(now_s)
+        core.write_inputs(self._input_values(now_s))
         step_pack(core.mem, core.calv, self._tx_i, self._tx_f, self._frames, counter)
         self.state_ticks[core.out[OUT_TCU_STATE]] += 1
         frame = self.frame_class

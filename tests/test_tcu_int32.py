@@ -1,29 +1,33 @@
 """Every intermediate of the step fits int32, over the whole input range.
 
-The step runs on :class:`Int32`, an ``int`` whose every arithmetic result is
-checked against the int32 range (and which refuses floats and true
-division).  The calibration and the state are converted to it before the
-run, so every value the step computes derives from checked operands and is
-checked in turn.  Inputs cover the full raw range of their DBC signals, the
-calibration gains and tables their full declared bounds.
+The step's source runs as plain Python (:mod:`tcu_interpreted`, the jit
+off) on :class:`Int32`, an ``int`` whose every arithmetic result is checked
+against the int32 range (and which refuses floats and true division): the
+calibration vector and the memory are numpy object arrays of Int32, so every
+value the step computes derives from checked operands and is checked in turn.
+Inputs cover the full raw range of their DBC signals, the calibration gains
+and tables their full declared bounds.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from operator import attrgetter
 from typing import Any
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tcu_interpreted import interpreted_core
 
 from ecu.calibration import Calibration, load_calibration
-from ecu.classifier import ClassifierState
-from ecu.core import TcuInputs, TcuOutputs, TcuState, new_state, step
+from ecu.core import INPUT_FIELDS, M_HIST, M_IN, M_OUT, TcuInputs
 from ecu.fixed import INT32_MAX, INT32_MIN
-from ecu.rolling import RollingExtreme
 
 CAL = load_calibration()
+PLAIN = interpreted_core()
+_values = attrgetter(*INPUT_FIELDS)
 
 
 class Int32(int):
@@ -48,8 +52,6 @@ def _binary(name: str, reflected: bool = False) -> Any:
     op = getattr(int, name)
 
     def method(self: Int32, other: Any) -> Any:
-        if isinstance(other, (list, tuple)):
-            return NotImplemented  # sequence repetition (buffer allocation in new_state)
         return Int32._wrap(op(int(self), Int32._other(other)))
 
     method.__name__ = name
@@ -81,65 +83,42 @@ def _refuse(self: Any, other: Any) -> Any:
 Int32.__truediv__ = Int32.__rtruediv__ = Int32.__pow__ = Int32.__rpow__ = _refuse  # type: ignore[method-assign,assignment]
 
 
-def checked(value: Any) -> Any:
-    """``value`` with every int inside (tuples, lists, dataclasses, slots) as Int32."""
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, int):
-        return Int32(value)
-    if isinstance(value, tuple):
-        return tuple(checked(v) for v in value)
-    if isinstance(value, list):
-        value[:] = [checked(v) for v in value]
-        return value
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        for f in dataclasses.fields(value):
-            object.__setattr__(value, f.name, checked(getattr(value, f.name)))
-        return value
-    if isinstance(value, (ClassifierState, RollingExtreme)):
-        for slot in type(value).__slots__:
-            setattr(value, slot, checked(getattr(value, slot)))
-        return value
-    return value
-
-
-def checked_run(cal: Calibration, sequence: list[tuple[TcuInputs, int]]) -> TcuOutputs:
-    cal = checked(dataclasses.replace(cal))
-    state: TcuState = checked(new_state(cal))
-    out = TcuOutputs()
-    for inputs, repeat in sequence:
-        inputs = checked(dataclasses.replace(inputs))
-        for _ in range(repeat):
-            step(state, inputs, cal, out)
-            for f in dataclasses.fields(out):
-                v = getattr(out, f.name)
-                assert INT32_MIN <= v <= INT32_MAX
-    _assert_all_checked(state)
+def checked(values: Any) -> np.ndarray:
+    """``values`` (ints) as a numpy object array of :class:`Int32`."""
+    out = np.empty(len(values), dtype=object)
+    out[:] = [Int32(int(v)) for v in values]
     return out
 
 
-def _assert_all_checked(value: Any) -> None:
-    """Everything in the state fits int32.
+def checked_run(cal: Calibration, sequence: list[tuple[TcuInputs, int]]) -> list[int]:
+    """The interpreted step on Int32 memory; the last outputs."""
+    calv = checked(PLAIN.calibration_vector(cal))
+    mem = checked([0] * PLAIN.memory_size(calv))
+    PLAIN.init(mem, calv)
+    for inputs, repeat in sequence:
+        values = checked(_values(inputs))
+        for _ in range(repeat):
+            mem[M_IN:M_OUT] = values
+            PLAIN.tcu_step(mem, calv)
+            for v in mem[M_OUT:M_HIST]:
+                assert INT32_MIN <= v <= INT32_MAX
+    _assert_all_checked(mem)
+    return list(mem[M_OUT:M_HIST])
+
+
+def _assert_all_checked(mem: np.ndarray) -> None:
+    """Every memory cell is an integer within int32.
 
     Plain ints may appear where the step assigns a literal (a timer reset to 0,
     a term set to 0 outside RUN); an operation on two such literals escapes
     the checker, which is why the step only counts them up by one under a
     saturation.  Every value derived from an input, a calibration value or a
-    state value is Int32 and was checked.
+    memory value is Int32 and was checked.
     """
-    if isinstance(value, bool):
-        return
-    if isinstance(value, int):
+    assert mem.dtype == object
+    for value in mem:
+        assert isinstance(value, int) and not isinstance(value, bool | float), value
         assert INT32_MIN <= value <= INT32_MAX, value
-    elif isinstance(value, (list, tuple)):
-        for v in value:
-            _assert_all_checked(v)
-    elif dataclasses.is_dataclass(value):
-        for f in dataclasses.fields(value):
-            _assert_all_checked(getattr(value, f.name))
-    elif isinstance(value, (ClassifierState, RollingExtreme)):
-        for slot in type(value).__slots__:
-            _assert_all_checked(getattr(value, slot))
 
 
 # full raw ranges of the DBC signals feeding each input
