@@ -54,7 +54,7 @@ def baseline_loop(params: VehicleParams, driver: CycleFollower, calibration: Cal
     plant = Plant(params, "cvt")
     plant.reset()
     plant_node = PlantNode(plant, codec, use_tcu=True)
-    tcu = EcuNode(codec, calibration, compiled=False)  # the Python step, as before
+    tcu = EcuNode(codec, calibration)  # one step source: compiled unless NUMBA_DISABLE_JIT=1
     channel = "cvtbench-baseline"
     buses = [can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
              for _ in range(3)]
