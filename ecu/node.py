@@ -73,9 +73,9 @@ def step_frames_layout(codec: Codec) -> tuple[np.ndarray, np.ndarray]:
     for name in STEP_FRAMES:
         mine = [k for k, m in enumerate(outputs.messages) if m == name]
         # every signal of the frame comes from an output
-        spec = bind_message(codec, name, (outputs.specs[k].name for k in mine))
+        frame = bind_message(codec, name, (outputs.specs[k].name for k in mine))
         by_position = {outputs.positions[k]: M_OUT + k for k in mine}
-        sources.append(tuple(by_position[p] for p in range(len(spec))))
+        sources.append(tuple(by_position[p] for p in range(len(frame))))
     tx_i, tx_f = dbc_kernel.tx_layout(codec, STEP_FRAMES, tuple(sources))
     tx_f[:, dbc_kernel.TF_SCALE::dbc_kernel.N_TF] = 1.0  # raw values in, raw out
     tx_f[:, dbc_kernel.TF_OFFSET::dbc_kernel.N_TF] = 0.0

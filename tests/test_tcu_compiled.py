@@ -126,6 +126,27 @@ def test_python_callers_step_is_the_memory_step() -> None:
         step(state, inputs, dataclasses.replace(CAL), out)
 
 
+def test_the_objects_fields_follow_the_vector_layout() -> None:
+    assert [core.INPUT_FIELDS.index(n) for n in (
+        "pedal_raw", "brake_raw", "vehicle_speed_raw", "engine_speed_raw", "actual_ratio_raw",
+        "output_speed_raw", "inputs_valid", "force_mode", "probability_override_raw",
+        "limp_home_request")] == [
+        core.IN_PEDAL, core.IN_BRAKE, core.IN_VEHICLE_SPEED, core.IN_ENGINE_SPEED,
+        core.IN_ACTUAL_RATIO, core.IN_OUTPUT_SPEED, core.IN_VALID, core.IN_FORCE_MODE,
+        core.IN_PROBABILITY_OVERRIDE, core.IN_LIMP_HOME]
+    assert [core.OUTPUT_FIELDS.index(n) for n in (
+        "ratio_command_raw", "target_ratio_raw", "target_engine_speed_raw",
+        "sporty_engine_speed_raw", "economy_engine_speed_raw", "target_probability_raw",
+        "drive_mode", "tcu_state", "p_term_raw", "i_term_raw")] == [
+        core.OUT_RATIO_COMMAND, core.OUT_TARGET_RATIO, core.OUT_TARGET_RPM, core.OUT_SPORTY_RPM,
+        core.OUT_ECONOMY_RPM, core.OUT_PROBABILITY, core.OUT_DRIVE_MODE, core.OUT_TCU_STATE,
+        core.OUT_P_TERM, core.OUT_I_TERM]
+    signal = [s.partition(".")[2] for s in core.INPUT_SIGNALS + core.OUTPUT_SIGNALS]
+    assert signal[core.IN_PEDAL] == "PedalPosition"
+    assert signal[core.IN_OUTPUT_SPEED] == "OutputSpeed"
+    assert signal[len(core.INPUT_SIGNALS) + core.OUT_TCU_STATE] == "TcuState"
+
+
 def test_node_runs_the_compiled_step() -> None:
     node = EcuNode(default_codec(), CAL)
     assert node.compiled is node.state is node.core
