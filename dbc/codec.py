@@ -3,9 +3,10 @@
 The message and signal layout (start bit, length, sign, scale, offset,
 minimum, maximum) comes from the DBC through cantools, which stays the
 source of truth: tests check every message against ``cantools`` encode and
-decode over its whole range.  For speed the codec packs and unpacks Intel
-(little-endian) signals with integer shifts on ``int.from_bytes``; nothing
-else in the project packs bytes.
+decode over its whole range.  Packing, checking and unpacking of Intel
+(little-endian) signals is :mod:`dbc.frame`, written once in the subset of
+Python numba compiles; the methods here are thin wrappers over it, and
+nothing else in the project packs bytes.
 
 Raw values are the integers on the wire (``physical = raw * scale +
 offset``).  The TCU works on raw values; the plant uses the physical
@@ -18,18 +19,14 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
 
 import cantools.database
+import numpy as np
 
 from dbc import load_database
-from dbc.e2e import COUNTER_MODULO, CRC_TABLE, CRC_TABLE16, crc_source, frame_crc, id_seed
-
-#: result codes of a generated checker (:meth:`Codec.checker`)
-CHECK_OK = 0
-CHECK_LENGTH = 1
-CHECK_CRC = 2
-CHECK_RANGE = 3
+from dbc import frame as _frame
+from dbc.e2e import COUNTER_MODULO, frame_crc
+from dbc.frame import CHECK_CRC, CHECK_LENGTH, CHECK_OK, CHECK_RANGE  # noqa: F401 (re-exported)
 
 Packer = Callable[..., bytes]
 Checker = Callable[[bytes | bytearray, list[int]], int]
@@ -60,13 +57,10 @@ class SignalSpec:
         return raw * self.scale + self.offset
 
     def to_raw(self, value: float) -> int:
-        """Physical value to raw, rounded to nearest and saturated to the range."""
-        raw = round((value - self.offset) / self.scale)
-        if raw < self.raw_min:
-            return self.raw_min
-        if raw > self.raw_max:
-            return self.raw_max
-        return int(raw)
+        """Physical value to raw, rounded half to even and saturated to the range."""
+        x = (value - self.offset) / self.scale
+        _raise_not_finite(x)
+        return int(_frame.to_raw(x, self.raw_min, self.raw_max))
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,8 +145,23 @@ def _message_spec(msg: cantools.database.can.Message) -> MessageSpec:
     )
 
 
+def _raise_not_finite(x: float) -> None:
+    """What ``round()`` raises for a value that is not finite."""
+    if x != x:
+        raise ValueError("cannot convert float NaN to integer")
+    if x in (float("inf"), float("-inf")):
+        raise OverflowError("cannot convert float infinity to integer")
+
+
+def _raise_pack(code: int) -> None:
+    if code == _frame.PACK_NAN:
+        _raise_not_finite(float("nan"))
+    if code == _frame.PACK_INF:
+        _raise_not_finite(float("inf"))
+
+
 class Codec:
-    """Pack and unpack the DBC's frames on raw values."""
+    """Pack and unpack the DBC's frames on raw values (see :mod:`dbc.frame`)."""
 
     def __init__(self, db: cantools.database.Database | None = None) -> None:
         self.db = db if db is not None else load_database()
@@ -162,18 +171,12 @@ class Codec:
             spec = _message_spec(msg)
             self.by_name[spec.name] = spec
             self.by_id[spec.frame_id] = spec
-        # per message: (start, mask, raw min, raw max) for packing
-        self._pack_layout: dict[int, tuple[tuple[int, int, int, int], ...]] = {
-            spec.frame_id: tuple((s.start, s.mask, s.raw_min, s.raw_max) for s in spec.signals)
-            for spec in self.by_id.values()
-        }
-        # per message: tuple of (start, mask, signed, sign_bit) for fast unpacking
-        self._layout: dict[int, tuple[tuple[int, int, bool, int], ...]] = {
-            spec.frame_id: tuple(
-                (s.start, s.mask, s.signed, 1 << (s.length - 1)) for s in spec.signals
-            )
-            for spec in self.by_id.values()
-        }
+        specs = list(self.by_id.values())
+        #: every message's layout (:func:`dbc.frame.layout`), signals from values 0..n-1
+        self.tx_i, self.tx_f = _frame.layout(
+            specs, [tuple(range(len(spec.signals))) for spec in specs])
+        #: the layout row of each frame ID
+        self.row: dict[int, int] = {spec.frame_id: m for m, spec in enumerate(specs)}
         self._packers: dict[int, Packer] = {}
         self._checkers: dict[int, Checker] = {}
         self._physical_packers: dict[int, Packer] = {}
@@ -185,27 +188,24 @@ class Codec:
             raise KeyError(f"no message {name!r} in the DBC") from None
 
     # -- packing ---------------------------------------------------------------
+    def _pack(self, spec: MessageSpec, values: Sequence[float], counter: int,
+              physical: bool) -> bytes:
+        if len(values) != len(spec.signals):
+            raise ValueError(f"{spec.name}: {len(spec.signals)} values expected, "
+                             f"got {len(values)}")
+        out = np.zeros(spec.length, dtype=np.uint8)
+        code = _frame.pack_frame(self.tx_i, self.tx_f, self.row[spec.frame_id],
+                                 np.array(values, dtype=np.float64), counter, out, physical)
+        _raise_pack(code)
+        return out.tobytes()
+
     def pack_raw(self, spec: MessageSpec, raws: Sequence[int], counter: int = 0) -> bytes:
         """Pack raw values (in ``spec.signals`` order), counter and CRC.
 
         Raw values are saturated to their DBC range: a sender never puts an
         out-of-range value on the bus.
         """
-        value = 0
-        for (start, mask, lo, hi), raw in zip(self._pack_layout[spec.frame_id], raws,
-                                              strict=True):
-            raw = int(raw)
-            if raw < lo:
-                raw = lo
-            elif raw > hi:
-                raw = hi
-            value |= (raw & mask) << start
-        if spec.counter is not None:
-            value |= (counter % COUNTER_MODULO) << 8
-        payload = bytearray(value.to_bytes(spec.length, "little"))
-        if spec.crc is not None:
-            payload[0] = frame_crc(spec.frame_id, payload)
-        return bytes(payload)
+        return self._pack(spec, raws, counter, False)
 
     def pack_physical(
         self, spec: MessageSpec, values: Mapping[str, float], counter: int = 0
@@ -214,16 +214,76 @@ class Codec:
         unknown = set(values) - {s.name for s in spec.signals}
         if unknown:
             raise EncodeError(f"{spec.name} has no signal {sorted(unknown)[0]}")
-        raws = [s.to_raw(float(values[s.name])) if s.name in values else 0 for s in spec.signals]
-        return self.pack_raw(spec, raws, counter)
+        # a missing signal at its offset: 0 raw
+        return self._pack(spec, [float(values[s.name]) if s.name in values else s.offset
+                                 for s in spec.signals], counter, True)
 
+    def packer(self, spec: MessageSpec) -> Packer:
+        """``pack(raw0, ..., rawN, counter) -> bytes``: :meth:`pack_raw` for one message,
+        with the message looked up once."""
+        fn = self._packers.get(spec.frame_id)
+        if fn is None:
+            fn = self._packers[spec.frame_id] = self._bound_packer(spec, False)
+        return fn
+
+    def physical_packer(self, spec: MessageSpec) -> Packer:
+        """``pack(value0, ..., valueN, counter) -> bytes`` from physical values: each
+        rounded half to even and saturated (:meth:`SignalSpec.to_raw`), then as
+        :meth:`packer`."""
+        fn = self._physical_packers.get(spec.frame_id)
+        if fn is None:
+            fn = self._physical_packers[spec.frame_id] = self._bound_packer(spec, True)
+        return fn
+
+    def _bound_packer(self, spec: MessageSpec, physical: bool) -> Packer:
+        tx_i, tx_f, m, n = self.tx_i, self.tx_f, self.row[spec.frame_id], len(spec.signals)
+        pack_frame, array, f64, u8 = _frame.pack_frame, np.array, np.float64, np.uint8
+        length = spec.length
+
+        def pack(*args: float) -> bytes:
+            if len(args) != n + 1:
+                raise TypeError(f"pack() of {spec.name} takes {n + 1} arguments "
+                                f"({len(args)} given)")
+            out = np.empty(length, u8)
+            code = pack_frame(tx_i, tx_f, m, array(args[:n], f64), args[n], out, physical)
+            if code:
+                _raise_pack(code)
+            return out.tobytes()
+
+        pack.__doc__ = f"pack({', '.join(s.name for s in spec.signals)}, counter) -> bytes " \
+            f"of {spec.name} (0x{spec.frame_id:X})"
+        return pack
+
+    def checker(self, spec: MessageSpec) -> Checker:
+        """``check(data, out) -> code``: length, CRC and range checks with unpacking.
+
+        Returns :data:`CHECK_OK` (the raw values are in ``out``), else
+        :data:`CHECK_LENGTH`, :data:`CHECK_CRC` or :data:`CHECK_RANGE`, checked
+        in that order.  The alive counter is left to
+        :class:`dbc.receive.Receiver`.
+        """
+        fn = self._checkers.get(spec.frame_id)
+        if fn is None:
+            tx_i, m = self.tx_i, self.row[spec.frame_id]
+            buf = np.zeros(len(spec.signals), dtype=np.int64)
+            check_frame = _frame.check_frame
+
+            def check(data: bytes | bytearray, out: list[int]) -> int:
+                code = int(check_frame(tx_i, m, data, buf, True))
+                if code == CHECK_OK:
+                    out[:] = buf.tolist()
+                return code
+
+            fn = self._checkers[spec.frame_id] = check
+        return fn
+
+    # -- editing packed frames (fault injection, tests) ---------------------------
     @staticmethod
     def seal(spec: MessageSpec, payload: bytearray) -> None:
         """Recompute the CRC of an edited payload in place (fault injection, tests)."""
         if spec.crc is not None:
             payload[0] = frame_crc(spec.frame_id, payload)
 
-    # -- editing packed frames (fault injection, tests) ---------------------------
     @staticmethod
     def corrupt_crc(spec: MessageSpec, payload: bytearray) -> None:
         """Invert the CRC byte in place: a frame that must fail its check."""
@@ -245,151 +305,29 @@ class Codec:
 
     @staticmethod
     def _set_bits(payload: bytearray, sig: SignalSpec, raw: int) -> None:
-        value = int.from_bytes(payload, "little")
-        value &= ~(sig.mask << sig.start)
-        value |= (raw & sig.mask) << sig.start
-        payload[:] = value.to_bytes(len(payload), "little")
-
-    # -- generated per-message functions (the hot path) ---------------------------
-    def packer(self, spec: MessageSpec) -> Packer:
-        """``pack(raw0, ..., rawN, counter) -> bytes``: :meth:`pack_raw` for one message.
-
-        Generated once per message as straight-line Python (saturation, shifts,
-        counter, CRC with :data:`dbc.e2e.CRC_TABLE16`), about three times
-        faster than the generic loop and byte-identical to it for integer raw
-        values (a test checks every message over random values).  Raw values
-        must be ``int``; the generic :meth:`pack_raw` also takes floats.
-        """
-        fn = self._packers.get(spec.frame_id)
-        if fn is None:
-            fn = self._packers[spec.frame_id] = _compile(_packer_source(spec), spec, "pack")
-        return fn
-
-    def physical_packer(self, spec: MessageSpec) -> Packer:
-        """``pack(value0, ..., valueN, counter) -> bytes`` from physical values.
-
-        Each value goes through :meth:`SignalSpec.to_raw` (round to nearest,
-        saturate), written out per signal, then as :meth:`packer`: the same
-        bytes as ``pack_raw(spec, [s.to_raw(v) ...], counter)``.
-        """
-        fn = self._physical_packers.get(spec.frame_id)
-        if fn is None:
-            fn = self._physical_packers[spec.frame_id] = _compile(
-                _packer_source(spec, physical=True), spec, "pack")
-        return fn
-
-    def checker(self, spec: MessageSpec) -> Checker:
-        """``check(data, out) -> code``: length, CRC and range checks with unpacking.
-
-        Returns :data:`CHECK_OK` (the raw values are in ``out``), else
-        :data:`CHECK_LENGTH`, :data:`CHECK_CRC` or :data:`CHECK_RANGE`, checked
-        in that order; ``out`` is partly written on a failed range check.  The
-        alive counter is left to :class:`dbc.receive.Receiver`.
-        """
-        fn = self._checkers.get(spec.frame_id)
-        if fn is None:
-            fn = self._checkers[spec.frame_id] = _compile(_checker_source(spec), spec, "check")
-        return fn
+        _frame.put_bits(np.frombuffer(payload, dtype=np.uint8), sig.start, sig.length,
+                        int(raw) & sig.mask)
 
     # -- unpacking ------------------------------------------------------------
     def unpack_raw(self, spec: MessageSpec, data: bytes | bytearray) -> list[int]:
         """Raw values in ``spec.signals`` order; no checks (see Receiver)."""
-        value = int.from_bytes(data, "little")
-        out = []
-        for start, mask, signed, sign_bit in self._layout[spec.frame_id]:
-            raw = (value >> start) & mask
-            if signed and raw & sign_bit:
-                raw -= mask + 1
-            out.append(raw)
-        return out
+        out = np.zeros(len(spec.signals), dtype=np.int64)
+        _frame.check_frame(self.tx_i, self.row[spec.frame_id], bytes(data), out, False)
+        return out.tolist()
 
     def unpack_into(self, spec: MessageSpec, data: bytes | bytearray, out: list[int]) -> None:
         """Like :meth:`unpack_raw` but into a preallocated list."""
-        value = int.from_bytes(data, "little")
-        for i, (start, mask, signed, sign_bit) in enumerate(self._layout[spec.frame_id]):
-            raw = (value >> start) & mask
-            if signed and raw & sign_bit:
-                raw -= mask + 1
-            out[i] = raw
+        out[:] = self.unpack_raw(spec, data)
 
     @staticmethod
     def counter_of(spec: MessageSpec, data: bytes | bytearray) -> int:
         """The alive counter of a packed frame (-1 for a frame without one)."""
         if spec.counter is None:
             return -1
-        return (int.from_bytes(data, "little") >> spec.counter.start) & spec.counter.mask
+        return int(_frame.get_bits(bytes(data), spec.counter.start, spec.counter.length))
 
     def physical(self, spec: MessageSpec, raws: Sequence[int]) -> dict[str, float]:
         return {s.name: r * s.scale + s.offset for s, r in zip(spec.signals, raws, strict=True)}
-
-
-def _crc_free(spec: MessageSpec) -> bool:
-    """True when no application signal or counter touches the CRC byte."""
-    if spec.crc is None:
-        return True
-    sigs = spec.signals + ((spec.counter,) if spec.counter is not None else ())
-    return all(s.start >= 8 for s in sigs)
-
-
-def _packer_source(spec: MessageSpec, physical: bool = False) -> str:
-    args = [f"r{i}" for i in range(len(spec.signals))]
-    lines = [f"def pack({', '.join([*args, 'counter'])}):"]
-    terms = []
-    for i, sig in enumerate(spec.signals):
-        if physical:  # SignalSpec.to_raw, operation for operation
-            shifted = f"(r{i} - {sig.offset!r})" if sig.offset != 0.0 else f"r{i}"
-            scaled = f"{shifted} / {sig.scale!r}" if sig.scale != 1.0 else shifted
-            lines.append(f"    r{i} = round({scaled})")
-        lines.append(f"    if r{i} < {sig.raw_min}: r{i} = {sig.raw_min}")
-        lines.append(f"    elif r{i} > {sig.raw_max}: r{i} = {sig.raw_max}")
-        full = sig.raw_min >= 0 and sig.raw_max <= sig.mask
-        terms.append(f"(r{i} << {sig.start})" if full else f"((r{i} & {sig.mask}) << {sig.start})")
-    if spec.counter is not None:
-        terms.append(f"((counter & {COUNTER_MODULO - 1}) << {spec.counter.start})")
-    lines.append(f"    v = {' | '.join(terms) or '0'}")
-    if spec.crc is not None and _crc_free(spec):
-        lines.append(f"    b = v.to_bytes({spec.length}, 'little')")
-        lines += ["    " + line for line in crc_source(id_seed(spec.frame_id), "b", spec.length)]
-        lines.append(f"    return (v | crc).to_bytes({spec.length}, 'little')")
-    elif spec.crc is not None:  # a layout the fast CRC does not cover: the generic one
-        lines.append(f"    b = bytearray(v.to_bytes({spec.length}, 'little'))")
-        lines.append(f"    b[0] = frame_crc({spec.frame_id}, b)")
-        lines.append("    return bytes(b)")
-    else:
-        lines.append(f"    return v.to_bytes({spec.length}, 'little')")
-    return "\n".join(lines) + "\n"
-
-
-def _checker_source(spec: MessageSpec) -> str:
-    lines = ["def check(data, out):", f"    if len(data) != {spec.length}: return {CHECK_LENGTH}"]
-    if spec.crc is not None:
-        lines += ["    " + line for line in crc_source(id_seed(spec.frame_id), "data", spec.length)]
-        lines.append(f"    if data[0] != crc: return {CHECK_CRC}")
-    lines.append("    w = int.from_bytes(data, 'little')")
-    for i, sig in enumerate(spec.signals):
-        lines.append(f"    v = (w >> {sig.start}) & {sig.mask}")
-        lo_bits = -(1 << (sig.length - 1)) if sig.signed else 0
-        hi_bits = (1 << (sig.length - 1)) - 1 if sig.signed else sig.mask
-        if sig.signed:
-            lines.append(f"    if v & {1 << (sig.length - 1)}: v -= {sig.mask + 1}")
-        tests = []
-        if sig.raw_min > lo_bits:
-            tests.append(f"v < {sig.raw_min}")
-        if sig.raw_max < hi_bits:
-            tests.append(f"v > {sig.raw_max}")
-        if tests:
-            lines.append(f"    if {' or '.join(tests)}: return {CHECK_RANGE}")
-        lines.append(f"    out[{i}] = v")
-    lines.append(f"    return {CHECK_OK}")
-    return "\n".join(lines) + "\n"
-
-
-def _compile(source: str, spec: MessageSpec, kind: str) -> Callable[..., Any]:
-    namespace: dict[str, Any] = {"T8": CRC_TABLE, "T16": CRC_TABLE16, "frame_crc": frame_crc}
-    exec(compile(source, f"<dbc.codec {kind} {spec.name}>", "exec"), namespace)  # noqa: S102
-    fn = namespace[kind]
-    fn.__doc__ = f"Generated {kind} for {spec.name} (0x{spec.frame_id:X}):\n\n{source}"
-    return fn
 
 
 @lru_cache(maxsize=1)

@@ -9,9 +9,9 @@ Layout (every periodic frame of the DBC):
   on the wrong ID fails its CRC.
 * bits 8..11: alive counter, 0..15, +1 per transmitted frame, wrapping.
 
-``crccheck`` is the source of truth; for speed the codec uses a 256-entry
-table derived from it once at import (a test checks both agree on random
-data).
+``crccheck`` is the source of truth; for speed every CRC in the project
+runs :func:`crc_run` over a 256-entry table derived from it once at import
+(a test checks both agree on random data).
 
 Receiver rule for the counter (delta = (new - last) mod 16):
 
@@ -29,7 +29,10 @@ Receiver rule for the counter (delta = (new - last) mod 16):
 
 from __future__ import annotations
 
+import numpy as np
 from crccheck.crc import Crc8SaeJ1850
+
+from cvtbase.jit import jit
 
 CRC_INIT = 0xFF
 CRC_XOR_OUT = 0xFF
@@ -47,64 +50,36 @@ class _Crc8SaeJ1850Raw(Crc8SaeJ1850):
 
 #: CRC of each single byte value from a zero register, derived from crccheck.
 CRC_TABLE: tuple[int, ...] = tuple(_Crc8SaeJ1850Raw.calc(bytes([i])) for i in range(256))
+#: the same table as an array, for :func:`crc_run`
+CRC_TABLE_ARRAY = np.array(CRC_TABLE, dtype=np.int64)
+
+
+@jit
+def crc_run(table: np.ndarray, reg: int, data: np.ndarray, start: int, stop: int) -> int:
+    """The CRC register after feeding ``data[start:stop]`` to register ``reg``: the one
+    CRC8 loop of the project (frames, checks, log decoding)."""
+    for i in range(start, stop):
+        reg = table[reg ^ data[i]]
+    return reg
 
 
 def crc8(data: bytes | bytearray) -> int:
     """CRC8 SAE J1850 of ``data`` via the table (equals ``Crc8SaeJ1850.calc``)."""
-    crc = CRC_INIT
-    table = CRC_TABLE
-    for byte in data:
-        crc = table[crc ^ byte]
-    return crc ^ CRC_XOR_OUT
+    return int(crc_run(CRC_TABLE_ARRAY, CRC_INIT, data, 0, len(data))) ^ CRC_XOR_OUT
+
+
+def id_seed(frame_id: int) -> int:
+    """The CRC register after the 16-bit data ID (the same for every frame of an ID)."""
+    data = bytes([frame_id & 0xFF, (frame_id >> 8) & 0xFF])
+    return int(crc_run(CRC_TABLE_ARRAY, CRC_INIT, data, 0, 2))
 
 
 def frame_crc(frame_id: int, payload: bytes | bytearray) -> int:
     """The CRC byte for a frame: data ID (LE, 16 bit) then bytes 1..end."""
-    table = CRC_TABLE
-    crc = table[CRC_INIT ^ (frame_id & 0xFF)]
-    crc = table[crc ^ ((frame_id >> 8) & 0xFF)]
-    for i in range(1, len(payload)):
-        crc = table[crc ^ payload[i]]
-    return crc ^ CRC_XOR_OUT
+    return int(crc_run(CRC_TABLE_ARRAY, id_seed(frame_id), payload, 1, len(payload))) ^ CRC_XOR_OUT
 
 
 def frame_crc_reference(frame_id: int, payload: bytes | bytearray) -> int:
     """The same CRC computed by crccheck directly (slow; for tests)."""
     data = bytes([frame_id & 0xFF, (frame_id >> 8) & 0xFF]) + bytes(payload[1:])
     return int(Crc8SaeJ1850.calc(data))
-
-
-#: Two table steps at once: ``CRC_TABLE16[(c << 8) | b] == CRC_TABLE[CRC_TABLE[c] ^ b]``,
-#: i.e. the register after feeding two bytes ``x, b`` is ``CRC_TABLE16[((c ^ x) << 8) | b]``.
-#: The generated packers and checkers of :mod:`dbc.codec` use it (64 KiB, built at import).
-CRC_TABLE16: tuple[int, ...] = tuple(
-    CRC_TABLE[CRC_TABLE[i >> 8] ^ (i & 0xFF)] for i in range(1 << 16)
-)
-
-
-def id_seed(frame_id: int) -> int:
-    """The CRC register after the 16-bit data ID (the same for every frame of an ID)."""
-    return CRC_TABLE[CRC_TABLE[CRC_INIT ^ (frame_id & 0xFF)] ^ ((frame_id >> 8) & 0xFF)]
-
-
-def crc_source(seed: int, data: str, length: int, target: str = "crc") -> list[str]:
-    """Python source lines computing the frame CRC of ``data`` (a bytes-like name).
-
-    Straight-line table lookups over bytes 1..length-1, two bytes per lookup,
-    for the generated codec functions; ``target`` ends as the CRC byte.
-    """
-    lines: list[str] = []
-    reg = str(seed)
-    i = 1
-    while i < length:
-        if i + 1 < length:
-            lines.append(f"{target} = T16[(({reg} ^ {data}[{i}]) << 8) | {data}[{i + 1}]]")
-            i += 2
-        else:
-            lines.append(f"{target} = T8[{reg} ^ {data}[{i}]]")
-            i += 1
-        reg = target
-    if not lines:
-        lines.append(f"{target} = {seed}")
-    lines.append(f"{target} ^= {CRC_XOR_OUT}")
-    return lines

@@ -36,8 +36,11 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-from dbc.codec import CHECK_CRC, CHECK_LENGTH, CHECK_RANGE, Checker, Codec, MessageSpec
+import numpy as np
+
+from dbc.codec import Codec, MessageSpec
 from dbc.e2e import COUNTER_MODULO, MAX_COUNTER_JUMP
+from dbc.frame import CHECK_CRC, CHECK_LENGTH, CHECK_RANGE, check_frame
 
 TIMEOUT_CYCLES = 4.5
 SINGLE_TIMEOUT_CYCLES = 10.0
@@ -83,17 +86,18 @@ class RxSlot:
     raw: list[int]
     timeout_s: float
     single_timeout_s: float
-    #: the message's generated length/CRC/range check (:meth:`Codec.checker`)
-    check: Checker
+    #: the message's row in the codec's layout (:func:`dbc.frame.check_frame`)
+    row: int
     last_time_s: float = float("-inf")
     last_counter: int = -1
     fresh: bool = False
     received: bool = False
     per_reason: dict[str, int] = field(default_factory=dict)
-    scratch: list[int] = field(default_factory=list)
+    #: the checked values before they are committed to ``raw``
+    scratch: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     def __post_init__(self) -> None:
-        self.scratch = [0] * len(self.spec.signals)
+        self.scratch = np.zeros(len(self.spec.signals), dtype=np.int64)
 
 
 class Receiver:
@@ -112,13 +116,14 @@ class Receiver:
                     raw=[0] * len(spec.signals),
                     timeout_s=TIMEOUT_CYCLES * cycle_s,
                     single_timeout_s=SINGLE_TIMEOUT_CYCLES * cycle_s,
-                    check=codec.checker(spec),
+                    row=codec.row[spec.frame_id],
                 )
         self.required = tuple(codec.message(name).frame_id for name in required)
         for frame_id in self.required:
             if frame_id not in self.slots:
                 raise ValueError(f"{node} does not receive frame 0x{frame_id:X}")
         self.last_reject: tuple[float, int, str] | None = None
+        self._tx_i = codec.tx_i
 
     def _reject(self, reason: str, frame_id: int, now_s: float) -> None:
         setattr(self.counts, reason, getattr(self.counts, reason) + 1)
@@ -142,9 +147,9 @@ class Receiver:
             return None
         spec = slot.spec
         values = slot.scratch
-        # length, CRC, unpack with the range check (generated per message),
+        # length, CRC, unpack with the range check (dbc.frame, compiled),
         # into scratch before committing anything
-        code = slot.check(data, values)
+        code = check_frame(self._tx_i, slot.row, data, values, True)
         if code:
             self._reject(_CHECK_REASONS[code], frame_id, now_s)
             return None
@@ -168,7 +173,7 @@ class Receiver:
                         return None
                     self.counts.lost_frames += delta - 1
             slot.last_counter = counter
-        slot.raw[:] = values
+        slot.raw[:] = values.tolist()
         slot.last_time_s = now_s
         slot.fresh = True
         slot.received = True

@@ -1,10 +1,11 @@
-"""The generated per-message packers and checkers equal the generic codec.
+"""The per-message packers and checkers, compiled and interpreted, against the oracles.
 
-``Codec.packer`` / ``physical_packer`` / ``checker`` are the hot path of the
-SIL and the nodes; ``pack_raw`` / ``to_raw`` / ``unpack_raw`` + ``frame_crc``
-are the reference they must equal byte for byte and code for code, over
-every message of the DBC, in-range and out-of-range values, every counter,
-corrupted CRCs, wrong lengths and random payloads.
+``Codec.packer`` / ``physical_packer`` / ``checker`` / ``pack_raw`` and
+``dbc.kernel.pack_physical`` all run :mod:`dbc.frame`; here they must agree
+with each other, with cantools (unpacking) and crccheck (CRC) byte for byte
+and code for code, over every message of the DBC, in-range and out-of-range
+values, every counter, corrupted CRCs, wrong lengths and random payloads; and
+the compiled functions must equal the same source run as plain Python.
 """
 
 from __future__ import annotations
@@ -15,36 +16,28 @@ import pytest
 
 from dbc import load_database
 from dbc.codec import CHECK_CRC, CHECK_LENGTH, CHECK_OK, CHECK_RANGE, Codec, default_codec
-from dbc.e2e import CRC_TABLE, CRC_TABLE16, crc_source, frame_crc, id_seed
+from dbc.e2e import frame_crc, frame_crc_reference
 
 NAMES = [m.name for m in load_database().messages]
 
 
-def test_two_byte_table_is_two_single_byte_steps() -> None:
-    rng = random.Random(3)
-    for _ in range(2000):
-        reg, x, b = rng.randrange(256), rng.randrange(256), rng.randrange(256)
-        assert CRC_TABLE16[((reg ^ x) << 8) | b] == CRC_TABLE[CRC_TABLE[reg ^ x] ^ b]
-
-
 @pytest.mark.parametrize("length", range(0, 9))
-def test_generated_crc_equals_frame_crc_for_every_length(length: int) -> None:
+def test_frame_crc_equals_crccheck_for_every_length(length: int) -> None:
     rng = random.Random(length)
-    source = "\n".join(["def f(data):", *("    " + s for s in crc_source(
-        id_seed(0x123), "data", length)), "    return crc"])
-    namespace = {"T8": CRC_TABLE, "T16": CRC_TABLE16}
-    exec(source, namespace)  # noqa: S102
     for _ in range(200):
         data = bytes(rng.randrange(256) for _ in range(length))
-        assert namespace["f"](data) == frame_crc(0x123, data)
+        assert frame_crc(0x123, data) == frame_crc_reference(0x123, data)
 
 
 def _reference_check(codec: Codec, spec, data: bytes) -> tuple[int, list[int] | None]:  # type: ignore[no-untyped-def]
+    """The checks with cantools (unpacking) and crccheck (CRC) as the oracles."""
     if len(data) != spec.length:
         return CHECK_LENGTH, None
-    if spec.crc is not None and data[0] != frame_crc(spec.frame_id, data):
+    if spec.crc is not None and data[0] != frame_crc_reference(spec.frame_id, data):
         return CHECK_CRC, None
-    raws = codec.unpack_raw(spec, data)
+    decoded = codec.db.get_message_by_frame_id(spec.frame_id).decode(
+        data, decode_choices=False, scaling=False)
+    raws = [int(decoded[s.name]) for s in spec.signals]
     for sig, raw in zip(spec.signals, raws, strict=True):
         if raw < sig.raw_min or raw > sig.raw_max:
             return CHECK_RANGE, None
@@ -104,13 +97,6 @@ def test_checker_equals_the_generic_checks(name: str) -> None:
     assert CHECK_OK in seen and CHECK_CRC in seen and CHECK_LENGTH in seen
 
 
-def test_generated_source_is_kept_for_reading() -> None:
-    codec = default_codec()
-    spec = codec.message("TCU_Command")
-    assert "def pack(r0, r1, r2, r3, counter):" in (codec.packer(spec).__doc__ or "")
-    assert "def check(data, out):" in (codec.checker(spec).__doc__ or "")
-
-
 @pytest.mark.parametrize("name", NAMES)
 def test_compiled_physical_packer_equals_the_generated_one(name: str) -> None:
     import numpy as np
@@ -136,3 +122,39 @@ def test_compiled_physical_packer_equals_the_generated_one(name: str) -> None:
             rng.uniform(-1e6, 1e6)]) for s in spec.signals])
         expected = pack(*values[:n - 1].tolist(), 7.0, counter)
         assert kernel.pack(tx_i, tx_f, 0, values, counter) == expected, (counter, values)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_compiled_frame_functions_equal_the_interpreted_source(name: str) -> None:
+    """pack_frame and check_frame compiled vs their own source run as plain Python."""
+    import numpy as np
+
+    from dbc import frame
+
+    if not hasattr(frame.pack_frame, "py_func"):
+        pytest.skip("numba is not installed or disabled")
+    codec = default_codec()
+    spec = codec.message(name)
+    m = codec.row[spec.frame_id]
+    rng = random.Random(name + "interpreted")
+    for i in range(400):
+        values = np.array([rng.choice([rng.uniform(-1e6, 1e6), float(rng.randint(
+            s.raw_min - 3, s.raw_max + 3)), s.to_physical(rng.randint(s.raw_min, s.raw_max))
+            + 0.5 * s.scale, float("nan"), float("inf")]) for s in spec.signals])
+        for physical in (False, True):
+            a = np.zeros(spec.length, np.uint8)
+            b = np.zeros(spec.length, np.uint8)
+            code_a = frame.pack_frame(codec.tx_i, codec.tx_f, m, values, i, a, physical)
+            code_b = frame.pack_frame.py_func(codec.tx_i, codec.tx_f, m, values, i, b, physical)
+            assert code_a == code_b and bytes(a) == bytes(b)
+        data = bytes(rng.randrange(256) for _ in range(rng.choice([spec.length, 3, 9])))
+        if rng.random() < 0.5 and len(data) == spec.length:
+            buf = bytearray(data)
+            codec.seal(spec, buf)
+            data = bytes(buf)
+        for checks in (False, True):
+            a = np.zeros(len(spec.signals), np.int64)
+            b = np.zeros(len(spec.signals), np.int64)
+            assert (frame.check_frame(codec.tx_i, m, data, a, checks)
+                    == frame.check_frame.py_func(codec.tx_i, m, data, b, checks))
+            assert np.array_equal(a, b)

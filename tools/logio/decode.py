@@ -11,8 +11,8 @@ E2E checks, in the order :class:`dbc.receive.Receiver` applies them, give
 per message the accepted rows and a count of each rejection reason:
 
 ``length``   DLC differs from the DBC's
-``crc``      byte 0 is not the CRC8 of data ID + bytes 1..7 (table lookups with
-             numpy fancy indexing, one per covered byte)
+``crc``      byte 0 is not the CRC8 of data ID + bytes 1..7 (:func:`dbc.frame.crc_rows`,
+             compiled)
 ``range``    a raw value outside its signal's DBC minimum..maximum
 ``counter``  alive counter repeated (always, also after a timeout) or, within
              TIMEOUT_CYCLES cycle times of the last *accepted* frame, jumped by
@@ -29,12 +29,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dbc.codec import Codec, MessageSpec, SignalSpec
-from dbc.e2e import COUNTER_MODULO, CRC_INIT, CRC_TABLE, CRC_XOR_OUT, MAX_COUNTER_JUMP
+from dbc.e2e import COUNTER_MODULO, CRC_TABLE_ARRAY, MAX_COUNTER_JUMP, id_seed
+from dbc.frame import crc_rows
 from dbc.receive import TIMEOUT_CYCLES
 from tools.logio.logs import FrameArrays
 
 REASONS = ("length", "crc", "range", "counter")
-_CRC_TABLE = np.array(CRC_TABLE, dtype=np.uint8)
 
 
 @dataclass
@@ -96,12 +96,12 @@ def to_physical(spec: MessageSpec, raw: dict[str, np.ndarray]) -> dict[str, np.n
 
 
 def crc_ok(frame_id: int, data: np.ndarray, length: int) -> np.ndarray:
-    """Per row: byte 0 equals the CRC8 over data ID (LE) and bytes 1..length-1."""
-    crc0 = CRC_TABLE[CRC_TABLE[CRC_INIT ^ (frame_id & 0xFF)] ^ ((frame_id >> 8) & 0xFF)]
-    crc = np.full(data.shape[0], crc0, dtype=np.uint8)
-    for i in range(1, length):
-        crc = _CRC_TABLE[crc ^ data[:, i]]
-    return (crc ^ CRC_XOR_OUT) == data[:, 0]
+    """Per row: byte 0 equals the CRC8 over data ID (LE) and bytes 1..length-1
+    (:func:`dbc.frame.crc_rows`, the one CRC)."""
+    out = np.zeros(data.shape[0], dtype=bool)
+    crc_rows(CRC_TABLE_ARRAY, id_seed(frame_id), length,
+             np.ascontiguousarray(data, dtype=np.uint8), out)
+    return out
 
 
 def counter_check(
