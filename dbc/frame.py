@@ -23,15 +23,12 @@ scale, the offset and the constant used where the signal's source is -1.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from cvtbase.jit import jit
 from dbc.e2e import COUNTER_MODULO, CRC_TABLE_ARRAY, CRC_XOR_OUT, crc_run, id_seed
-
-if TYPE_CHECKING:
-    from dbc.codec import MessageSpec
 
 TM_FRAME_ID, TM_LENGTH, TM_N_SIGNALS, TM_SEED, TM_HAS_COUNTER, TM_HAS_CRC = range(6)
 N_TM = 6
@@ -49,9 +46,9 @@ PACK_OK, PACK_NAN, PACK_INF = 0, 1, 2
 CHECK_OK, CHECK_LENGTH, CHECK_CRC, CHECK_RANGE = 0, 1, 2, 3
 
 
-def layout(specs: Sequence[MessageSpec],
+def layout(specs: Sequence[Any],
            sources: Sequence[Sequence[int | float]]) -> tuple[np.ndarray, np.ndarray]:
-    """``tx_i``, ``tx_f`` for the messages ``specs``.
+    """``tx_i``, ``tx_f`` for the messages ``specs`` (:class:`dbc.codec.MessageSpec`).
 
     ``sources[m][i]``: for signal ``i`` of message ``m`` an ``int`` index into
     the value vector given to :func:`pack_frame`, or a ``float`` constant.
