@@ -1,20 +1,24 @@
-"""The common candump -L line shape parsed in compiled code (numba), one line at a time.
+"""The candump -L line parser, written once, compiled (numba) or run as plain Python.
 
-The same acceptance rules and results as the vectorised numpy path
-(:func:`tools.logio.logs._fast_lines`): ``(TS) CHANNEL ID#DATA`` with an optional
-`` R``/`` T``, exactly two or three spaces and one ``#`` in the line, the
-timestamp 1..24 characters of digits with at most one dot and a digit first,
-a 3- or 8-digit hex ID without candump's error flag, 0..8 data bytes in hex.
-Lines it does not take go to :func:`tools.logio.logs._parse_line`, as from the
-numpy path; ``tests/test_logs_kernel.py`` checks both paths give the same
-arrays on generated and fuzzed logs.
+A line (``buf[a:b]``, newline and a trailing CR already cut off) is, after
+leading and trailing white space, ``(TS)``, white space, a channel (no white
+space), white space, the frame ``ID#DATA``, and optionally white space and a
+one-character direction ``R``/``T`` (either case):
 
-Timestamps equal ``float(text)``: with up to 15 digits the field is an
-integer ``N < 2^53`` over ``10^k`` (``k`` digits after the dot), both exact
-doubles, and one IEEE division gives the correctly rounded value of the
-decimal, which is what ``float()`` returns.  A longer field is left to the
-per-line parser.  Without numba, :data:`AVAILABLE` is False and the numpy
-path runs.
+* ``TS``: digits, optionally a dot and more digits (``7.`` too);
+* ``ID``: 1..8 hex digits, extended when more than 3; above 29 bits it
+  carries candump's flags: an error frame (:data:`ERROR_FRAME`), whatever
+  the data's length;
+* ``DATA``: 0..8 bytes in hex, or ``R`` / ``r`` with an optional decimal
+  DLC up to 8 (a remote frame); CAN FD (``##`` and a flags digit) and
+  anything else is malformed.
+
+White space is what Python's ``str.isspace`` takes among ASCII (tab, LF,
+VT, FF, CR, 0x1C..0x1F, space).  Timestamps of up to 15 digits are an integer
+``N < 2^53`` over ``10^k``, both exact doubles, so one IEEE division gives
+the correctly rounded value, which is what ``float()`` returns; a longer
+field is marked :data:`LONG_TS` for the caller to convert with ``float()``
+(:func:`tools.logio.logs.read_candump`).
 """
 
 from __future__ import annotations
@@ -22,164 +26,172 @@ from __future__ import annotations
 import numpy as np
 
 from cvtbase.jit import AVAILABLE as AVAILABLE  # numba is installed
-from cvtbase.jit import jit as _jit
+from cvtbase.jit import jit
 
-TS_MAX_CHARS = 24
+#: per-line results of :func:`parse_lines`
+FRAME, BLANK, ERROR_FRAME, MALFORMED, LONG_TS = range(5)
 CAN_EFF_MASK = 0x1FFFFFFF
 #: 10^k for k = 0..22, each an exact double
 POW10 = np.array([10.0 ** k for k in range(23)])
-#: hex digit values, 255 for anything else
-HEX = np.full(256, 255, dtype=np.uint8)
+#: per byte: hex digit value, 16 for white space, 17 for anything else
+CLASS = np.full(256, 17, dtype=np.uint8)
 for _i, _c in enumerate(b"0123456789ABCDEF"):
-    HEX[_c] = _i
+    CLASS[_c] = _i
 for _i, _c in enumerate(b"abcdef"):
-    HEX[_c] = 10 + _i
+    CLASS[_c] = 10 + _i
+for _c in (9, 10, 11, 12, 13, 28, 29, 30, 31, 32):
+    CLASS[_c] = 16
+SPACE = 16
 
 
+@jit
+def parse_line(buf: np.ndarray, a: int, b: int, cls: np.ndarray, pow10: np.ndarray,
+               n: int, ts: np.ndarray, ids: np.ndarray, dlc: np.ndarray, data: np.ndarray,
+               ext: np.ndarray, remote: np.ndarray, ts_field: np.ndarray) -> int:
+    """One line into row ``n`` of the outputs; returns :data:`FRAME`, :data:`LONG_TS`
+    (a frame whose timestamp ``buf[ts_field[n, 0]:ts_field[n, 1]]`` is left to the
+    caller), :data:`BLANK`, :data:`ERROR_FRAME` or :data:`MALFORMED`."""
+    while a < b and cls[buf[a]] == SPACE:
+        a += 1
+    while b > a and cls[buf[b - 1]] == SPACE:
+        b -= 1
+    if a == b:
+        return BLANK
+    # "(TS)" and white space
+    if buf[a] != 40:  # "("
+        return MALFORMED
+    j = a + 1
+    value = np.int64(0)
+    digits = 0
+    frac = 0
+    while j < b and 48 <= buf[j] <= 57:
+        if digits < 18:
+            value = value * 10 + (buf[j] - 48)
+        digits += 1
+        j += 1
+    if digits == 0:
+        return MALFORMED
+    if j < b and buf[j] == 46:  # "."
+        j += 1
+        while j < b and 48 <= buf[j] <= 57:
+            if digits < 18:
+                value = value * 10 + (buf[j] - 48)
+            digits += 1
+            frac += 1
+            j += 1
+    ts_end = j
+    if j >= b or buf[j] != 41:  # ")"
+        return MALFORMED
+    j += 1
+    if j >= b or cls[buf[j]] != SPACE:
+        return MALFORMED
+    # the channel: anything but white space, then white space
+    while j < b and cls[buf[j]] == SPACE:
+        j += 1
+    while j < b and cls[buf[j]] != SPACE:
+        j += 1
+    if j >= b:
+        return MALFORMED
+    while j < b and cls[buf[j]] == SPACE:
+        j += 1
+    # the frame token, then an optional direction
+    t = j
+    while j < b and cls[buf[j]] != SPACE:
+        j += 1
+    token_end = j
+    if j < b:
+        while j < b and cls[buf[j]] == SPACE:
+            j += 1
+        f = buf[j] | 0x20
+        if b - j != 1 or (f != 114 and f != 116):  # r, t
+            return MALFORMED
+    # ID
+    can_id = np.int64(0)
+    k = t
+    while k < token_end and cls[buf[k]] < 16:
+        if k - t < 8:
+            can_id = (can_id << 4) | cls[buf[k]]
+        k += 1
+    id_len = k - t
+    if id_len < 1 or id_len > 8 or k >= token_end or buf[k] != 35:  # "#"
+        return MALFORMED
+    k += 1
+    # the data's syntax first: an error frame is one whatever the lengths
+    fd = False
+    if k < token_end and buf[k] == 35:  # "##" and a flags digit: CAN FD
+        if k + 1 >= token_end or cls[buf[k + 1]] > 15:
+            return MALFORMED
+        fd = True
+        k += 2
+    is_remote = k < token_end and (buf[k] | 0x20) == 114  # R, r: remote, optional DLC
+    length = 0
+    if is_remote:
+        k += 1
+        while k < token_end and 48 <= buf[k] <= 57:
+            length = min(length * 10 + (buf[k] - 48), 9)
+            k += 1
+        if k != token_end:
+            return MALFORMED
+    else:
+        if (token_end - k) % 2:
+            return MALFORMED
+        for i in range(k, token_end):
+            if cls[buf[i]] > 15:
+                return MALFORMED
+        length = (token_end - k) // 2
+    if can_id > CAN_EFF_MASK:
+        return ERROR_FRAME
+    if fd or length > 8:
+        return MALFORMED
+    for i in range(8):
+        data[n, i] = 0
+    if not is_remote:
+        for i in range(length):
+            data[n, i] = (cls[buf[k + 2 * i]] << 4) | cls[buf[k + 2 * i + 1]]
+    ids[n] = can_id
+    dlc[n] = length
+    ext[n] = id_len > 3
+    remote[n] = is_remote
+    if digits > 15:
+        ts_field[n, 0] = a + 1
+        ts_field[n, 1] = ts_end
+        return LONG_TS
+    ts[n] = value / pow10[frac]
+    return FRAME
 
 
-@_jit
-def parse_lines(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, hexv: np.ndarray,
-                pow10: np.ndarray, ok: np.ndarray, ts: np.ndarray, ids: np.ndarray,
-                dlc: np.ndarray, data: np.ndarray, ext: np.ndarray, line_of: np.ndarray,
-                ts_chars: np.ndarray) -> int:
-    """Parse lines ``buf[starts[i]:ends[i]]``; ``ok[i]`` tells which were taken.
-
-    The taken lines' fields go to rows ``0..n-1`` of the outputs, in line
-    order; returns ``n``.
-    """
+@jit
+def parse_lines(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, cls: np.ndarray,
+                pow10: np.ndarray, status: np.ndarray, line_of: np.ndarray, ts: np.ndarray,
+                ids: np.ndarray, dlc: np.ndarray, data: np.ndarray, ext: np.ndarray,
+                remote: np.ndarray, ts_field: np.ndarray) -> int:
+    """Every line ``buf[starts[i]:ends[i]]`` through :func:`parse_line`: ``status[i]``
+    per line, the frames in rows ``0..n-1`` in line order (``line_of``); returns ``n``."""
     n = 0
     for i in range(starts.shape[0]):
-        a = starts[i]
-        b = ends[i]
-        ok[i] = False
-        if b - a < 4 or buf[a] != 40:  # "("
-            continue
-        # spaces and '#': exactly two or three spaces, one '#'
-        s1 = -1
-        s2 = -1
-        s3 = -1
-        n_sp = 0
-        h = -1
-        n_hash = 0
-        for j in range(a, b):
-            c = buf[j]
-            if c == 32:
-                n_sp += 1
-                if n_sp == 1:
-                    s1 = j
-                elif n_sp == 2:
-                    s2 = j
-                elif n_sp == 3:
-                    s3 = j
-            elif c == 35:
-                n_hash += 1
-                h = j
-        if (n_sp != 2 and n_sp != 3) or n_hash != 1:
-            continue
-        if buf[s1 - 1] != 41:  # ")"
-            continue
-        token_end = b
-        if n_sp == 3:
-            if b - s3 != 2:
-                continue
-            f = buf[s3 + 1] | 0x20
-            if f != 114 and f != 116:  # r, t
-                continue
-            token_end = s3
-        if not (s2 < h < token_end):
-            continue
-        id_len = h - s2 - 1
-        data_len = token_end - h - 1
-        ts_len = s1 - 1 - (a + 1)
-        if (id_len != 3 and id_len != 8) or data_len < 0 or data_len > 16 or data_len % 2:
-            continue
-        if ts_len < 1 or ts_len > TS_MAX_CHARS:
-            continue
-        # timestamp: digits, at most one dot, a digit first, up to 15 digits
-        if buf[a + 1] < 48 or buf[a + 1] > 57:
-            continue
-        value = np.int64(0)
-        digits = 0
-        dot_at = -1
-        good = True
-        for j in range(a + 1, s1 - 1):
-            c = buf[j]
-            if 48 <= c <= 57:
-                value = value * 10 + (c - 48)
-                digits += 1
-            elif c == 46 and dot_at < 0:
-                dot_at = j
-            else:
-                good = False
-                break
-        if not good:
-            continue
-        frac = 0 if dot_at < 0 else s1 - 2 - dot_at
-        # ID
-        can_id = np.int64(0)
-        for j in range(s2 + 1, h):
-            v = hexv[buf[j]]
-            if v == 255:
-                good = False
-                break
-            can_id = (can_id << 4) | v
-        if not good or can_id > CAN_EFF_MASK:  # flags: an error frame, the line parser's
-            continue
-        # data
-        for k in range(data_len // 2):
-            hi = hexv[buf[h + 1 + 2 * k]]
-            lo = hexv[buf[h + 2 + 2 * k]]
-            if hi == 255 or lo == 255:
-                good = False
-                break
-            data[n, k] = (hi << 4) | lo
-        if not good:
-            for k in range(8):
-                data[n, k] = 0
-            continue
-        for k in range(data_len // 2, 8):
-            data[n, k] = 0
-        # over 15 digits: -1, converted afterwards from the text (fast_lines)
-        ts[n] = value / pow10[frac] if digits <= 15 else -1.0
-        line_of[n] = i
-        ts_chars[n] = ts_len
-        ids[n] = can_id
-        dlc[n] = data_len // 2
-        ext[n] = id_len == 8
-        ok[i] = True
-        n += 1
+        s = parse_line(buf, starts[i], ends[i], cls, pow10, n, ts, ids, dlc, data, ext,
+                       remote, ts_field)
+        status[i] = s
+        if s == FRAME or s == LONG_TS:
+            line_of[n] = i
+            n += 1
     return n
 
 
-def fast_lines(padded: np.ndarray, pad_front: int, starts: np.ndarray,
-               ends: np.ndarray) -> tuple[np.ndarray, ...]:
-    """:func:`tools.logio.logs._fast_lines`'s results (ok mask and columns), compiled.
-
-    ``padded``: the file's bytes after ``pad_front`` zero bytes, and at least
-    :data:`TS_MAX_CHARS` zero bytes after them.  Timestamps of more than 15
-    digits are converted as the numpy path converts them (numpy's
-    string-to-float on the field, correctly rounded as ``float()``).
-    """
-    buf = padded[pad_front:]
+def read_lines(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, ...]:
+    """:func:`parse_lines` with its output arrays: ``status`` per line, then per frame
+    ``line_of``, ``ts``, ``ids``, ``dlc``, ``data``, ``ext``, ``remote``, ``ts_field``."""
     m = starts.size
-    ok = np.zeros(m, dtype=np.bool_)
+    status = np.empty(m, dtype=np.int8)
+    line_of = np.empty(m, dtype=np.int64)
     ts = np.empty(m)
     ids = np.empty(m, dtype=np.uint32)
     dlc = np.empty(m, dtype=np.uint8)
     data = np.empty((m, 8), dtype=np.uint8)
     ext = np.empty(m, dtype=np.bool_)
-    line_of = np.empty(m, dtype=np.int64)
-    ts_chars = np.empty(m, dtype=np.int64)
-    n = parse_lines(buf, starts.astype(np.int64), ends.astype(np.int64), HEX, POW10, ok, ts,
-                    ids, dlc, data, ext, line_of, ts_chars)
-    ts = ts[:n]
-    long = np.flatnonzero(ts < 0.0)
-    if long.size:
-        lens = ts_chars[long]
-        width = int(lens.max())
-        fields = np.lib.stride_tricks.sliding_window_view(padded, width)[
-            starts[line_of[long]] + pad_front + 1]
-        fields = np.where(np.arange(width) < lens[:, None], fields, np.uint8(0))
-        ts[long] = np.ascontiguousarray(fields).view(f"S{width}").ravel().astype(np.float64)
-    return ok, ts, ids[:n], dlc[:n], data[:n], ext[:n]
+    remote = np.empty(m, dtype=np.bool_)
+    ts_field = np.zeros((m, 2), dtype=np.int64)
+    n = parse_lines(buf, starts.astype(np.int64), ends.astype(np.int64), CLASS, POW10, status,
+                    line_of, ts, ids, dlc, data, ext, remote, ts_field)
+    return (status, line_of[:n], ts[:n], ids[:n], dlc[:n], data[:n], ext[:n], remote[:n],
+            ts_field[:n])
