@@ -23,8 +23,8 @@ from functools import lru_cache
 import cantools.database
 import numpy as np
 
-from dbc import load_database
 from dbc import frame as _frame
+from dbc import load_database
 from dbc.e2e import COUNTER_MODULO, frame_crc
 from dbc.frame import CHECK_CRC, CHECK_LENGTH, CHECK_OK, CHECK_RANGE  # noqa: F401 (re-exported)
 

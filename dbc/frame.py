@@ -88,22 +88,22 @@ def to_raw(x: float, lo: int, hi: int) -> int:
         return lo
     if raw > hi:
         return hi
-    return raw
+    return int(raw)
 
 
 @jit
 def put_bits(out: np.ndarray, start: int, length: int, value: int) -> None:
     """Set bits ``start..start+length-1`` (Intel order) of ``out`` to ``value``'s low bits."""
     mask = (np.int64(1) << length) - 1
-    value = np.int64(value) & mask
+    bits = np.int64(value) & mask
     for k in range(start >> 3, ((start + length - 1) >> 3) + 1):
         shift = 8 * k - start
         if shift >= 0:
             field = (mask >> shift) & 0xFF
-            part = (value >> shift) & 0xFF
+            part = (bits >> shift) & 0xFF
         else:
             field = (mask << -shift) & 0xFF
-            part = (value << -shift) & 0xFF
+            part = (bits << -shift) & 0xFF
         out[k] = (out[k] & ~field & 0xFF) | part
 
 
@@ -118,7 +118,7 @@ def get_bits(data: np.ndarray, start: int, length: int) -> int:
             value |= np.int64(data[k]) << shift
         else:
             value |= np.int64(data[k]) >> -shift
-    return value & ((np.int64(1) << length) - 1)
+    return int(value & ((np.int64(1) << length) - 1))
 
 
 @jit

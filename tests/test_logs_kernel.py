@@ -15,12 +15,10 @@ import re
 from pathlib import Path
 
 import can
-
 import numpy as np
 import pytest
 
 from tools.logio import logs, logs_kernel
-
 
 
 def _line(rng: random.Random) -> bytes:

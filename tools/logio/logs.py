@@ -36,6 +36,7 @@ from cvtbase.errors import LogError
 from dbc.codec import Codec
 from tools.logio import logs_kernel
 
+
 @dataclass
 class FrameArrays:
     """Frames as columns, in log order (one row per frame)."""
