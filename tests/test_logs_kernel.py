@@ -128,34 +128,26 @@ def test_parser_equals_the_line_grammar(seed: int, tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("seed", range(3))
 def test_compiled_parser_equals_the_interpreted_source(seed: int) -> None:
-    if not hasattr(logs_kernel.parse_line, "py_func"):
+    if not hasattr(logs_kernel.parse_lines, "py_func"):
         pytest.skip("numba is not installed or disabled")
     buf, starts, ends = _buffer(_lines(seed), crlf=seed % 2 == 1)
     compiled = logs_kernel.read_lines(buf, starts, ends)
     m = starts.size
-    outputs = (np.empty(m), np.empty(m, np.uint32), np.empty(m, np.uint8),
-               np.empty((m, 8), np.uint8), np.empty(m, np.bool_), np.empty(m, np.bool_),
-               np.zeros((m, 2), np.int64))
-    status = np.empty(m, np.int8)
-    n = 0
-    rows = []
-    for i in range(m):  # the plain-Python source of the same parser
-        status[i] = logs_kernel.parse_line.py_func(buf, int(starts[i]), int(ends[i]),
-                                                   logs_kernel.CLASS, logs_kernel.POW10, n,
-                                                   *outputs)
-        if status[i] in (logs_kernel.FRAME, logs_kernel.LONG_TS):
-            rows.append(i)
-            n += 1
-    assert np.array_equal(compiled[0], status)
-    assert np.array_equal(compiled[1], np.array(rows))
-    for have, want in zip(compiled[2:], outputs, strict=True):
-        short = compiled[0][compiled[1]] == logs_kernel.FRAME
-        if want.ndim == 1 and want.dtype == np.float64:  # timestamps: only FRAME rows are set
+    outputs = (np.empty(m, np.int8), np.empty(m, np.int64), np.empty(m),
+               np.empty(m, np.uint32), np.empty(m, np.uint8), np.empty((m, 8), np.uint8),
+               np.empty(m, np.bool_), np.empty(m, np.bool_), np.zeros((m, 2), np.int64))
+    n = logs_kernel.parse_lines.py_func(buf, starts, ends, logs_kernel.HEX, logs_kernel.POW10,
+                                        *outputs)  # the same source as plain Python
+    assert np.array_equal(compiled[0], outputs[0])
+    short = compiled[0][compiled[1]] == logs_kernel.FRAME
+    for k, (have, want) in enumerate(zip(compiled[1:], outputs[1:], strict=True)):
+        if k == 1:  # timestamps: set on FRAME rows only
             assert np.array_equal(have[short], want[:n][short])
-        elif want.shape[-1:] == (2,):  # ts fields: only LONG_TS rows are set
+        elif k == 7:  # timestamp fields: set on LONG_TS rows only
             assert np.array_equal(have[~short], want[:n][~short])
         else:
             assert np.array_equal(have, want[:n])
+    assert (~short).sum() > 10
 
 
 def test_valid_logs_read_as_python_can_reads_them(tmp_path: Path) -> None:
