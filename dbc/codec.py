@@ -4,7 +4,7 @@ The message and signal layout (start bit, length, sign, scale, offset,
 minimum, maximum) comes from the DBC through cantools, which stays the
 source of truth: tests check every message against ``cantools`` encode and
 decode over its whole range.  Packing, checking and unpacking of Intel
-(little-endian) signals is :mod:`dbc.frame`, written once in the subset of
+(little-endian) signals is :mod:`dbc.kernel`, written once in the subset of
 Python numba compiles; the methods here are thin wrappers over it, and
 nothing else in the project packs bytes.
 
@@ -16,6 +16,7 @@ helpers.  Alive counter and CRC (see :mod:`dbc.e2e`) are filled by
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -23,10 +24,10 @@ from functools import lru_cache
 import cantools.database
 import numpy as np
 
-from dbc import frame as _frame
+from dbc import kernel as _frame
 from dbc import load_database
 from dbc.e2e import COUNTER_MODULO, frame_crc
-from dbc.frame import CHECK_CRC, CHECK_LENGTH, CHECK_OK, CHECK_RANGE  # noqa: F401 (re-exported)
+from dbc.kernel import CHECK_CRC, CHECK_LENGTH, CHECK_OK, CHECK_RANGE  # noqa: F401 (re-exported)
 
 Packer = Callable[..., bytes]
 Checker = Callable[[bytes | bytearray, list[int]], int]
@@ -59,8 +60,7 @@ class SignalSpec:
     def to_raw(self, value: float) -> int:
         """Physical value to raw, rounded half to even and saturated to the range."""
         x = (value - self.offset) / self.scale
-        _raise_not_finite(x)
-        return int(_frame.to_raw(x, self.raw_min, self.raw_max))
+        return int(_frame.to_raw(x, self.raw_min, self.raw_max)) if math.isfinite(x) else round(x)
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,23 +145,14 @@ def _message_spec(msg: cantools.database.can.Message) -> MessageSpec:
     )
 
 
-def _raise_not_finite(x: float) -> None:
-    """What ``round()`` raises for a value that is not finite."""
-    if x != x:
-        raise ValueError("cannot convert float NaN to integer")
-    if x in (float("inf"), float("-inf")):
-        raise OverflowError("cannot convert float infinity to integer")
-
-
-def _raise_pack(code: int) -> None:
-    if code == _frame.PACK_NAN:
-        _raise_not_finite(float("nan"))
-    if code == _frame.PACK_INF:
-        _raise_not_finite(float("inf"))
+def _raise_not_finite(code: int) -> None:
+    """Raise what ``round()`` raises for a value that is not finite (:func:`pack_frame`'s code)."""
+    if code:
+        round(float("nan") if code == _frame.PACK_NAN else float("inf"))
 
 
 class Codec:
-    """Pack and unpack the DBC's frames on raw values (see :mod:`dbc.frame`)."""
+    """Pack and unpack the DBC's frames on raw values (see :mod:`dbc.kernel`)."""
 
     def __init__(self, db: cantools.database.Database | None = None) -> None:
         self.db = db if db is not None else load_database()
@@ -172,14 +163,13 @@ class Codec:
             self.by_name[spec.name] = spec
             self.by_id[spec.frame_id] = spec
         specs = list(self.by_id.values())
-        #: every message's layout (:func:`dbc.frame.layout`), signals from values 0..n-1
+        #: every message's layout (:func:`dbc.kernel.layout`), signals from values 0..n-1
         self.tx_i, self.tx_f = _frame.layout(
             specs, [tuple(range(len(spec.signals))) for spec in specs])
         #: the layout row of each frame ID
         self.row: dict[int, int] = {spec.frame_id: m for m, spec in enumerate(specs)}
-        self._packers: dict[int, Packer] = {}
+        self._packers: dict[tuple[int, bool], Packer] = {}
         self._checkers: dict[int, Checker] = {}
-        self._physical_packers: dict[int, Packer] = {}
 
     def message(self, name: str) -> MessageSpec:
         try:
@@ -193,10 +183,10 @@ class Codec:
         if len(values) != len(spec.signals):
             raise ValueError(f"{spec.name}: {len(spec.signals)} values expected, "
                              f"got {len(values)}")
-        out = np.zeros(spec.length, dtype=np.uint8)
-        code = _frame.pack_frame(self.tx_i, self.tx_f, self.row[spec.frame_id],
-                                 np.array(values, dtype=np.float64), counter, out, physical)
-        _raise_pack(code)
+        out = np.empty(spec.length, dtype=np.uint8)
+        _raise_not_finite(_frame.pack_frame(self.tx_i, self.tx_f, self.row[spec.frame_id],
+                                            np.array(values, dtype=np.float64), counter, out,
+                                            physical))
         return out.tobytes()
 
     def pack_raw(self, spec: MessageSpec, raws: Sequence[int], counter: int = 0) -> bytes:
@@ -219,40 +209,22 @@ class Codec:
                                  for s in spec.signals], counter, True)
 
     def packer(self, spec: MessageSpec) -> Packer:
-        """``pack(raw0, ..., rawN, counter) -> bytes``: :meth:`pack_raw` for one message,
-        with the message looked up once."""
-        fn = self._packers.get(spec.frame_id)
-        if fn is None:
-            fn = self._packers[spec.frame_id] = self._bound_packer(spec, False)
-        return fn
+        """``pack(raw0, ..., rawN, counter) -> bytes``: :meth:`pack_raw` for one message."""
+        return self._packer(spec, False)
 
     def physical_packer(self, spec: MessageSpec) -> Packer:
         """``pack(value0, ..., valueN, counter) -> bytes`` from physical values: each
-        rounded half to even and saturated (:meth:`SignalSpec.to_raw`), then as
-        :meth:`packer`."""
-        fn = self._physical_packers.get(spec.frame_id)
+        rounded half to even and saturated (:meth:`SignalSpec.to_raw`), then packed."""
+        return self._packer(spec, True)
+
+    def _packer(self, spec: MessageSpec, physical: bool) -> Packer:
+        fn = self._packers.get((spec.frame_id, physical))
         if fn is None:
-            fn = self._physical_packers[spec.frame_id] = self._bound_packer(spec, True)
+            def fn(*args: float) -> bytes:
+                return self._pack(spec, args[:-1], int(args[-1]), physical)
+
+            self._packers[(spec.frame_id, physical)] = fn
         return fn
-
-    def _bound_packer(self, spec: MessageSpec, physical: bool) -> Packer:
-        tx_i, tx_f, m, n = self.tx_i, self.tx_f, self.row[spec.frame_id], len(spec.signals)
-        pack_frame, array, f64, u8 = _frame.pack_frame, np.array, np.float64, np.uint8
-        length = spec.length
-
-        def pack(*args: float) -> bytes:
-            if len(args) != n + 1:
-                raise TypeError(f"pack() of {spec.name} takes {n + 1} arguments "
-                                f"({len(args)} given)")
-            out = np.empty(length, u8)
-            code = pack_frame(tx_i, tx_f, m, array(args[:n], f64), args[n], out, physical)
-            if code:
-                _raise_pack(code)
-            return out.tobytes()
-
-        pack.__doc__ = f"pack({', '.join(s.name for s in spec.signals)}, counter) -> bytes " \
-            f"of {spec.name} (0x{spec.frame_id:X})"
-        return pack
 
     def checker(self, spec: MessageSpec) -> Checker:
         """``check(data, out) -> code``: length, CRC and range checks with unpacking.
@@ -264,17 +236,15 @@ class Codec:
         """
         fn = self._checkers.get(spec.frame_id)
         if fn is None:
-            tx_i, m = self.tx_i, self.row[spec.frame_id]
-            buf = np.zeros(len(spec.signals), dtype=np.int64)
-            check_frame = _frame.check_frame
+            tx_i, m, buf = self.tx_i, self.row[spec.frame_id], np.zeros(len(spec.signals), np.int64)
 
-            def check(data: bytes | bytearray, out: list[int]) -> int:
-                code = int(check_frame(tx_i, m, data, buf, True))
+            def fn(data: bytes | bytearray, out: list[int]) -> int:
+                code = int(_frame.check_frame(tx_i, m, data, buf, True))
                 if code == CHECK_OK:
                     out[:] = buf.tolist()
                 return code
 
-            fn = self._checkers[spec.frame_id] = check
+            self._checkers[spec.frame_id] = fn
         return fn
 
     # -- editing packed frames (fault injection, tests) ---------------------------

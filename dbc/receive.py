@@ -40,7 +40,7 @@ import numpy as np
 
 from dbc.codec import Codec, MessageSpec
 from dbc.e2e import COUNTER_MODULO, MAX_COUNTER_JUMP
-from dbc.frame import CHECK_CRC, CHECK_LENGTH, CHECK_RANGE, check_frame
+from dbc.kernel import CHECK_CRC, CHECK_LENGTH, CHECK_RANGE, check_frame
 
 TIMEOUT_CYCLES = 4.5
 SINGLE_TIMEOUT_CYCLES = 10.0
@@ -86,18 +86,15 @@ class RxSlot:
     raw: list[int]
     timeout_s: float
     single_timeout_s: float
-    #: the message's row in the codec's layout (:func:`dbc.frame.check_frame`)
+    #: the message's row in the codec's layout (:func:`dbc.kernel.check_frame`)
     row: int
+    #: the checked values before they are committed to ``raw``
+    scratch: np.ndarray
     last_time_s: float = float("-inf")
     last_counter: int = -1
     fresh: bool = False
     received: bool = False
     per_reason: dict[str, int] = field(default_factory=dict)
-    #: the checked values before they are committed to ``raw``
-    scratch: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
-
-    def __post_init__(self) -> None:
-        self.scratch = np.zeros(len(self.spec.signals), dtype=np.int64)
 
 
 class Receiver:
@@ -117,6 +114,7 @@ class Receiver:
                     timeout_s=TIMEOUT_CYCLES * cycle_s,
                     single_timeout_s=SINGLE_TIMEOUT_CYCLES * cycle_s,
                     row=codec.row[spec.frame_id],
+                    scratch=np.zeros(len(spec.signals), dtype=np.int64),
                 )
         self.required = tuple(codec.message(name).frame_id for name in required)
         for frame_id in self.required:
@@ -147,7 +145,7 @@ class Receiver:
             return None
         spec = slot.spec
         values = slot.scratch
-        # length, CRC, unpack with the range check (dbc.frame, compiled),
+        # length, CRC, unpack with the range check (dbc.kernel, compiled),
         # into scratch before committing anything
         code = check_frame(self._tx_i, slot.row, data, values, True)
         if code:

@@ -1,7 +1,7 @@
 """The per-message packers and checkers, compiled and interpreted, against the oracles.
 
 ``Codec.packer`` / ``physical_packer`` / ``checker`` / ``pack_raw`` and
-``dbc.kernel.pack_physical`` all run :mod:`dbc.frame`; here they must agree
+``dbc.kernel.pack_physical`` all run :mod:`dbc.kernel`; here they must agree
 with each other, with cantools (unpacking) and crccheck (CRC) byte for byte
 and code for code, over every message of the DBC, in-range and out-of-range
 values, every counter, corrupted CRCs, wrong lengths and random payloads; and
@@ -129,7 +129,7 @@ def test_compiled_frame_functions_equal_the_interpreted_source(name: str) -> Non
     """pack_frame and check_frame compiled vs their own source run as plain Python."""
     import numpy as np
 
-    from dbc import frame
+    from dbc import kernel as frame
 
     if not hasattr(frame.pack_frame, "py_func"):
         pytest.skip("numba is not installed or disabled")

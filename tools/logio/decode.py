@@ -11,7 +11,7 @@ E2E checks, in the order :class:`dbc.receive.Receiver` applies them, give
 per message the accepted rows and a count of each rejection reason:
 
 ``length``   DLC differs from the DBC's
-``crc``      byte 0 is not the CRC8 of data ID + bytes 1..7 (:func:`dbc.frame.crc_rows`,
+``crc``      byte 0 is not the CRC8 of data ID + bytes 1..7 (:func:`dbc.kernel.crc_rows`,
              compiled)
 ``range``    a raw value outside its signal's DBC minimum..maximum
 ``counter``  alive counter repeated (always, also after a timeout) or, within
@@ -30,7 +30,7 @@ import numpy as np
 
 from dbc.codec import Codec, MessageSpec, SignalSpec
 from dbc.e2e import COUNTER_MODULO, CRC_TABLE_ARRAY, MAX_COUNTER_JUMP, id_seed
-from dbc.frame import crc_rows
+from dbc.kernel import crc_rows
 from dbc.receive import TIMEOUT_CYCLES
 from tools.logio.logs import FrameArrays
 
@@ -97,7 +97,7 @@ def to_physical(spec: MessageSpec, raw: dict[str, np.ndarray]) -> dict[str, np.n
 
 def crc_ok(frame_id: int, data: np.ndarray, length: int) -> np.ndarray:
     """Per row: byte 0 equals the CRC8 over data ID (LE) and bytes 1..length-1
-    (:func:`dbc.frame.crc_rows`, the one CRC)."""
+    (:func:`dbc.kernel.crc_rows`, the one CRC)."""
     out = np.zeros(data.shape[0], dtype=bool)
     crc_rows(CRC_TABLE_ARRAY, id_seed(frame_id), length,
              np.ascontiguousarray(data, dtype=np.uint8), out)
