@@ -1,17 +1,11 @@
 """Frame packing and checking, written once, compiled and interpreted alike.
 
-Every path that puts signal values into a frame or takes them out (the
-codec's :meth:`~dbc.codec.Codec.pack_raw`, :meth:`~dbc.codec.Codec.packer`,
-:meth:`~dbc.codec.Codec.checker`, the receiver, and the compiled TCU and
-plant kernels through :func:`pack_physical` / :func:`tx_layout`) runs the
-functions here, on one layout array per set of messages (:func:`layout`).
-They are in the subset of Python numba compiles (numbers and numpy arrays):
-with numba they are compiled (:func:`cvtbase.jit.jit`), without it, or with
-``NUMBA_DISABLE_JIT=1``, the same source runs as plain Python.
-
-Intel (little-endian) signals of up to 62 bits, frames of up to 64 bytes;
-bits are moved byte by byte, so a signal may cross any byte boundary.  The
-CRC is :func:`dbc.e2e.crc_run` over bytes 1..DLC-1 from the ID's seed.
+Every path that packs or unpacks a frame (:class:`dbc.codec.Codec`'s methods,
+the receiver, the TCU and plant kernels through :func:`pack_physical` /
+:func:`tx_layout`) runs the functions here, in the subset of Python numba
+compiles: compiled by :func:`cvtbase.jit.jit`, or as plain Python without
+numba or with ``NUMBA_DISABLE_JIT=1``.  Intel signals of up to 62 bits, moved
+byte by byte; the CRC is :func:`dbc.e2e.crc_run` from the ID's seed.
 
 Layout (``tx_i``, int64): one row per message, a header of ``N_TM``
 columns, then ``N_TS`` per signal; the last row holds the CRC table
@@ -216,10 +210,3 @@ def pack_physical(tx_i: np.ndarray, tx_f: np.ndarray, m: int, values: np.ndarray
     (for compiled callers: the TCU and plant kernels)."""
     pack_frame(tx_i, tx_f, m, values, counter, out, True)
 
-
-def pack(tx_i: np.ndarray, tx_f: np.ndarray, m: int, values: np.ndarray,
-         counter: int) -> bytes:
-    """:func:`pack_physical` into new bytes (tests)."""
-    out = np.zeros(tx_i[m, TM_LENGTH], dtype=np.uint8)
-    pack_physical(tx_i, tx_f, m, values, counter, out)
-    return bytes(out)

@@ -121,7 +121,9 @@ def test_compiled_physical_packer_equals_the_generated_one(name: str) -> None:
             + rng.choice([0.0, 0.5, -0.5]) * s.scale,  # exact ties: round half to even
             rng.uniform(-1e6, 1e6)]) for s in spec.signals])
         expected = pack(*values[:n - 1].tolist(), 7.0, counter)
-        assert kernel.pack(tx_i, tx_f, 0, values, counter) == expected, (counter, values)
+        out = np.zeros(8, np.uint8)
+        kernel.pack_physical(tx_i, tx_f, 0, values, counter, out)
+        assert bytes(out) == expected, (counter, values)
 
 
 @pytest.mark.parametrize("name", NAMES)
