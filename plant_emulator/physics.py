@@ -1,0 +1,720 @@
+"""The plant's physics, written once: engine, torque converter, CVT / 3-speed AT,
+vehicle dynamics, fuel.
+
+Everything here is in the subset of Python numba compiles (numbers and numpy
+arrays, no objects); :func:`cvtbase.jit.jit` compiles it where numba is
+installed and leaves it plain Python where it is not (or with
+``NUMBA_DISABLE_JIT=1``): one source, run both ways; the tests compare them.
+The Python-facing classes (:class:`plant_emulator.plant.Plant`,
+:class:`plant_emulator.engine.Engine`,
+:class:`plant_emulator.torque_converter.TorqueConverter`) only pack their
+parameters with :func:`pack_plant` / :func:`pack_engine` /
+:func:`pack_converter` (the one place where parameters become arrays) and
+call these functions.
+
+State: a flat float64 vector (layout ``S_*``, integers stored exactly as
+floats), inputs included (``S_IN_*``, held over one :func:`advance` call).
+Parameters and the resampled tables: one float64 vector (``P_*``, then the
+engine parameters ``EP_*`` and tables ``E_*``, the converter tables ``TC_*``,
+the shift tables ``SH_*``), views of it from :func:`tables`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from cvtbase.jit import jit
+from plant_emulator.params import EngineParams, TorqueConverterParams, VehicleParams
+
+RPM_PER_RAD_S = 30.0 / math.pi
+KMH_PER_MPS = 3.6
+SHIFT_NONE, SHIFT_UP_TORQUE, SHIFT_INERTIA, SHIFT_DOWN_TORQUE = 0, 1, 2, 3
+SHIFT_TIMEOUT_FACTOR = 3.0
+MIN_ENGINE_SPEED_RAD_S = 300.0 / RPM_PER_RAD_S  # the idle governor keeps it far above
+MIN_MAP_SPEED_RPM = 100.0
+ENGINE_GRID_STEP_RPM = 10.0
+SR_GRID_STEP = 0.0025
+RAD_S_PER_RPM = math.pi / 30.0
+
+# -- state vector layout --------------------------------------------------------
+(S_V, S_W_E, S_W_IN, S_R, S_GEAR, S_SHIFT, S_SHIFT_TO, S_SHIFT_T, S_SHIFT_RATE,
+ S_TIME_IN_GEAR, S_LU_CMD, S_LU_CAP, S_LOCKED, S_LU_ON, S_LU_OFF,
+ S_TIME, S_SPEED_KMH, S_ENGINE_RPM, S_TURBINE_RPM, S_OUTPUT_RPM, S_RATIO, S_GEAR_OUT,
+ S_ENGINE_TORQUE, S_TRANS_TORQUE, S_FUEL_RATE, S_WHEEL_FORCE, S_ACCEL,
+ S_DISTANCE, S_FUEL_G, S_WHEEL_ENERGY,
+ # inputs, held over one call
+ S_IN_PEDAL, S_IN_BRAKE, S_IN_RATIO_COMMAND, S_IN_HAS_COMMAND, S_IN_NEUTRAL,
+ S_IN_GRADE_FORCE, S_IN_ROLLING_FORCE, S_IN_DT) = range(38)
+N_STATE = 38
+
+# -- parameter vector layout ----------------------------------------------------
+(P_IS_CVT, P_R_W, P_N_F, P_ETA_FD, P_J_OUT, P_J_ROT_OUT, P_AERO, P_BRAKE_PER_PCT, P_I_E,
+ P_I_IN, P_PUMP_LOSS, P_LU_CAP_MAX, P_LU_RATE, P_CVT_RMIN, P_CVT_RMAX, P_CVT_INV_TAU,
+ P_CVT_LIM, P_CVT_ETA, P_R1, P_R2, P_R3, P_ETA1, P_ETA2, P_ETA3, P_MIN_TIME_IN_GEAR,
+ P_TORQUE_PHASE, P_INERTIA_PHASE, P_LU_MIN_GEAR, P_CVT_LU_ON, P_CVT_LU_OFF,
+ P_TC_INV_STEP, P_TC_OVERRUN, P_N_ENGINE, P_N_CONVERTER, P_N_SHIFT) = range(35)
+N_PARAMS = 35
+#: engine parameters (their own vector for :class:`Engine`; after ``P_*`` in the plant's)
+(EP_IDLE, EP_GOV, EP_DROOP, EP_K, EP_INV_K, EP_GAMMA, EP_X_SCALE, EP_INV_IDLE_BAND,
+ EP_INV_DROOP, EP_INV_STEP, EP_X0) = range(11)
+N_ENGINE_PARAMS = 11
+#: rows of the engine table array: values and slopes of each table
+E_WOT, E_DRAG, E_FRICTION, E_FUEL, E_FULL = 0, 2, 4, 6, 8
+N_ENGINE_ROWS = 10
+#: rows of the converter table array
+TC_CAP, TC_TR = 0, 2
+#: rows of the shift table array (row 0 is the pedal axis)
+SH_PEDAL, SH_UP12, SH_UP23, SH_DN21, SH_DN32, SH_LU_ON, SH_LU_OFF = range(7)
+
+
+# -- packing: the one place where parameters become arrays ------------------------
+def pack_engine(e: EngineParams) -> tuple[np.ndarray, np.ndarray]:
+    """The engine's parameters (``EP_*``) and tables (``E_*`` rows, one grid)."""
+    speeds = e.map_speed_rpm
+    n_grid = int(math.ceil(speeds[-1] / ENGINE_GRID_STEP_RPM)) + 2
+    pe = np.zeros(N_ENGINE_PARAMS)
+    k = e.throttle_transition_exponent
+    pe[EP_IDLE] = e.idle_speed_rpm
+    pe[EP_GOV] = e.governor_speed_rpm
+    pe[EP_DROOP] = e.governor_droop_start_rpm
+    pe[EP_K] = k
+    pe[EP_INV_K] = 1.0 / k
+    pe[EP_GAMMA] = e.throttle_progression_exponent
+    pe[EP_X_SCALE] = e.throttle_flow_margin * e.governor_speed_rpm
+    pe[EP_INV_IDLE_BAND] = 1.0 / e.idle_governor_band_rpm
+    pe[EP_INV_DROOP] = 1.0 / (e.governor_speed_rpm - e.governor_droop_start_rpm)
+    pe[EP_INV_STEP] = 1.0 / ENGINE_GRID_STEP_RPM
+    pe[EP_X0] = 0.0
+    grid = [k_ * ENGINE_GRID_STEP_RPM for k_ in range(n_grid)]
+    drag = [-(f + p) for f, p in zip(e.friction_torque_nm, e.closed_throttle_pumping_torque_nm,
+                                     strict=True)]
+    joule_per_g = e.fuel_lower_heating_value_mj_per_kg * 1000.0
+    fuel = [1.0 / (eta * joule_per_g) for eta in e.indicated_efficiency]
+    full = [smooth_min(pe[EP_X_SCALE] / max(n, MIN_MAP_SPEED_RPM), k, pe[EP_INV_K])
+            for n in grid]
+    rows = []
+    for values in (uniform_table(grid, speeds, e.full_load_torque_nm),
+                   uniform_table(grid, speeds, drag),
+                   uniform_table(grid, speeds, e.friction_torque_nm),
+                   uniform_table(grid, speeds, fuel),
+                   np.array(full)):
+        rows += [values, np.append(np.diff(values), 0.0)]
+    return pe, np.array(rows)
+
+
+def pack_converter(tc: TorqueConverterParams) -> tuple[np.ndarray, float, float]:
+    """The converter's tables (``TC_*`` rows on a uniform speed-ratio grid, the
+    capacity in Nm/(rad/s)^2 with its zero at SR = 1), the grid's inverse step
+    and the overrun scale."""
+    capacity = [1.0 / (k * RAD_S_PER_RPM) ** 2 for k in tc.k_factor_rpm_per_sqrt_nm] + [0.0]
+    xs = list(tc.speed_ratio) + [1.0]
+    n = int(round(1.0 / SR_GRID_STEP)) + 1
+    grid = [k * SR_GRID_STEP for k in range(n)]
+    cap = uniform_table(grid, xs, capacity)
+    tr = uniform_table(grid, xs, list(tc.torque_ratio) + [tc.torque_ratio[-1]])
+    rows = [cap, np.append(np.diff(cap), 0.0), tr, np.append(np.diff(tr), 0.0)]
+    return np.array(rows), 1.0 / SR_GRID_STEP, tc.overrun_capacity_scale
+
+
+def pack_plant(params: VehicleParams, is_cvt: bool) -> np.ndarray:
+    """A plant's (derived) parameters and tables in one float64 vector: the ``P_*``
+    parameters, the engine's ``EP_*``, then the engine, converter and shift
+    tables row-major (row lengths in ``P_N_*``); views from :func:`tables`."""
+    p = np.zeros(N_PARAMS)
+    body, at, cvt, tc = params.vehicle, params.at, params.cvt, params.torque_converter
+    r_w = body.tyre_radius_m
+    n_f = body.final_drive_ratio
+    p[P_IS_CVT] = 1.0 if is_cvt else 0.0
+    p[P_R_W] = r_w
+    p[P_N_F] = n_f
+    p[P_ETA_FD] = body.final_drive_efficiency
+    j_out = body.mass_kg * r_w**2 + body.wheel_inertia_kgm2 \
+        + body.differential_inertia_kgm2 * n_f**2
+    p[P_J_OUT] = j_out
+    p[P_J_ROT_OUT] = j_out - body.mass_kg * r_w**2
+    p[P_AERO] = 0.5 * body.air_density_kg_per_m3 * body.drag_coefficient * body.frontal_area_m2
+    p[P_BRAKE_PER_PCT] = body.max_brake_force_n * 0.01
+    p[P_I_E] = params.engine.inertia_kgm2
+    p[P_I_IN] = cvt.input_inertia_kgm2 if is_cvt else at.input_inertia_kgm2
+    p[P_PUMP_LOSS] = cvt.oil_pump_torque_nm if is_cvt else at.oil_pump_torque_nm
+    p[P_LU_CAP_MAX] = tc.lockup_capacity_nm
+    p[P_LU_RATE] = tc.lockup_capacity_nm / tc.lockup_engage_time_s
+    (p[P_CVT_RMIN], p[P_CVT_RMAX], p[P_CVT_INV_TAU], p[P_CVT_LIM], p[P_CVT_ETA]) = (
+        cvt.ratio_min, cvt.ratio_max, 1.0 / cvt.time_constant_s, cvt.max_ratio_rate_per_s,
+        cvt.efficiency)
+    p[P_R1], p[P_R2], p[P_R3] = at.gear_ratios
+    p[P_ETA1], p[P_ETA2], p[P_ETA3] = at.gear_efficiency
+    p[P_MIN_TIME_IN_GEAR] = at.min_time_in_gear_s
+    p[P_TORQUE_PHASE] = at.torque_phase_s
+    p[P_INERTIA_PHASE] = at.inertia_phase_s
+    p[P_LU_MIN_GEAR] = at.lockup_min_gear
+    p[P_CVT_LU_ON] = cvt.lockup_on_kmh
+    p[P_CVT_LU_OFF] = cvt.lockup_off_kmh
+    pe, et = pack_engine(params.engine)
+    tt, p[P_TC_INV_STEP], p[P_TC_OVERRUN] = pack_converter(tc)
+    sh = np.array([at.shift_pedal_pct, at.upshift_12_kmh, at.upshift_23_kmh,
+                   at.downshift_21_kmh, at.downshift_32_kmh, at.lockup_on_kmh,
+                   at.lockup_off_kmh], dtype=float)
+    p[P_N_ENGINE] = et.shape[1]
+    p[P_N_CONVERTER] = tt.shape[1]
+    p[P_N_SHIFT] = sh.shape[1]
+    return np.concatenate((p, pe, et.ravel(), tt.ravel(), sh.ravel()))
+
+
+@jit
+def tables(k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                   np.ndarray]:
+    """Views ``(p, pe, et, tt, sh)`` of a :func:`pack_plant` vector."""
+    p = k[:N_PARAMS]
+    n_e = int(p[P_N_ENGINE])
+    n_tc = int(p[P_N_CONVERTER])
+    n_sh = int(p[P_N_SHIFT])
+    a = N_PARAMS
+    pe = k[a:a + N_ENGINE_PARAMS]
+    a += N_ENGINE_PARAMS
+    et = k[a:a + N_ENGINE_ROWS * n_e].reshape((N_ENGINE_ROWS, n_e))
+    a += N_ENGINE_ROWS * n_e
+    tt = k[a:a + 4 * n_tc].reshape((4, n_tc))
+    a += 4 * n_tc
+    sh = k[a:a + 7 * n_sh].reshape((7, n_sh))
+    return p, pe, et, tt, sh
+
+
+# -- tables -----------------------------------------------------------------------
+@jit
+def interp(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
+    """Linear interpolation in ``(xs, ys)`` (bisect_right), held constant outside."""
+    n = xs.shape[0]
+    if x <= xs[0]:
+        return ys[0]
+    if x >= xs[n - 1]:
+        return ys[n - 1]
+    lo = 0
+    hi = n
+    while lo < hi:  # bisect_right
+        mid = (lo + hi) // 2
+        if x < xs[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    i = lo - 1
+    f = (x - xs[i]) / (xs[i + 1] - xs[i])
+    return ys[i] + f * (ys[i + 1] - ys[i])
+
+
+@jit
+def uniform(q: float, x0: float, inv_step: float, values: np.ndarray,
+            slopes: np.ndarray) -> float:
+    """A table on a uniform grid from ``x0``: linear in between, clamped outside."""
+    x = (q - x0) * inv_step
+    if x <= 0.0:
+        return values[0]
+    i = int(x)
+    last = values.shape[0] - 1
+    if i >= last:
+        return values[last]
+    return values[i] + (x - i) * slopes[i]
+
+
+def uniform_table(grid: list[float], xs: Sequence[float], ys: Sequence[float]) -> np.ndarray:
+    """``(xs, ys)`` resampled at the ``grid`` points (:func:`interp`): exact when
+    the grid contains the knots."""
+    x_arr = np.asarray(xs, dtype=float)
+    y_arr = np.asarray(ys, dtype=float)
+    return np.array([interp(x, x_arr, y_arr) for x in grid])
+
+
+# -- engine -----------------------------------------------------------------------
+@jit
+def smooth_min(x: float, k: float, inv_k: float) -> float:
+    """``x / (1 + x^k)^(1/k)``: the throttle's choked-flow transition."""
+    return x / (1.0 + x ** k) ** inv_k
+
+
+@jit
+def engine_table(row: int, speed_rpm: float, pe: np.ndarray, et: np.ndarray) -> float:
+    """Engine table ``row`` (``E_*``) at this speed."""
+    return uniform(speed_rpm, pe[EP_X0], pe[EP_INV_STEP], et[row], et[row + 1])
+
+
+@jit
+def pedal_ratio(pedal_pct: float, pe: np.ndarray) -> tuple[float, float]:
+    """(pedal / 100 clamped, its ``gamma`` power): constant while the pedal is held."""
+    pr = (0.0 if pedal_pct < 0.0 else (100.0 if pedal_pct > 100.0 else pedal_pct)) * 0.01
+    return pr, pr ** pe[EP_GAMMA] if pr > 0.0 else 0.0
+
+
+@jit
+def engine_load(speed_rpm: float, pr: float, pr_gamma: float, pe: np.ndarray,
+                et: np.ndarray) -> float:
+    """Air charge 0..1 at this speed and pedal (:func:`pedal_ratio`), governors included."""
+    n = speed_rpm if speed_rpm > MIN_MAP_SPEED_RPM else MIN_MAP_SPEED_RPM
+    if pr > 0.0:
+        load = smooth_min(pr_gamma * pe[EP_X_SCALE] / n, pe[EP_K], pe[EP_INV_K]) \
+            / engine_table(E_FULL, n, pe, et)
+    else:
+        load = 0.0
+    idle = (pe[EP_IDLE] - n) * pe[EP_INV_IDLE_BAND]
+    if idle > load:
+        load = idle if idle < 1.0 else 1.0
+    if n > pe[EP_DROOP]:
+        cap = (pe[EP_GOV] - n) * pe[EP_INV_DROOP]
+        cap = cap if cap > 0.0 else 0.0
+        if load > cap:
+            load = cap
+    return load
+
+
+@jit
+def engine_fuel(speed_rpm: float, load: float, wot: float, pe: np.ndarray,
+                et: np.ndarray) -> float:
+    """Fuel flow g/s: indicated power / (indicated efficiency * LHV)."""
+    indicated = load * (wot + engine_table(E_FRICTION, speed_rpm, pe, et))
+    return indicated * speed_rpm / RPM_PER_RAD_S * engine_table(E_FUEL, speed_rpm, pe, et)
+
+
+@jit
+def engine_torque_fuel(speed_rpm: float, pr: float, pr_gamma: float, pe: np.ndarray,
+                       et: np.ndarray) -> tuple[float, float]:
+    """(brake torque Nm, fuel flow g/s); no fuel at zero load (fuel cut)."""
+    load = engine_load(speed_rpm, pr, pr_gamma, pe, et)
+    drag = engine_table(E_DRAG, speed_rpm, pe, et)
+    wot = engine_table(E_WOT, speed_rpm, pe, et)
+    torque = drag + load * (wot - drag)
+    if load <= 0.0:
+        return torque, 0.0
+    return torque, engine_fuel(speed_rpm, load, wot, pe, et)
+
+
+# -- torque converter ---------------------------------------------------------------
+@jit
+def converter_torques(pump: float, turbine: float, inv_step: float, overrun: float,
+                      tt: np.ndarray) -> tuple[float, float]:
+    """(pump torque, turbine torque) in Nm at these speeds (rad/s); positive = the
+    engine drives the vehicle; overrun: the mirror image on the turbine speed."""
+    if pump <= 0.0:
+        return 0.0, 0.0
+    if turbine <= pump:
+        x = (turbine / pump) * inv_step
+        if x <= 0.0:
+            x = 0.0
+        i = int(x)
+        f = x - i
+        c = tt[TC_CAP, i] + f * tt[TC_CAP + 1, i]
+        pt = c * pump * pump
+        return pt, pt * (tt[TC_TR, i] + f * tt[TC_TR + 1, i])
+    x = (pump / turbine) * inv_step
+    i = int(x)
+    c = tt[TC_CAP, i] + (x - i) * tt[TC_CAP + 1, i]
+    pt = -overrun * c * turbine * turbine
+    return pt, pt
+
+
+# -- transmission --------------------------------------------------------------------
+@jit
+def cvt_map_ratio(v_a: float, v_b: float, speed_kmh: float, p: np.ndarray) -> float:
+    """The CVT's own target ratio: the engine held where the AT would upshift.
+    ``v_a``, ``v_b``: the 1-2 and 2-3 upshift speeds at the pedal."""
+    r1 = p[P_R1]
+    r2 = p[P_R2]
+    r3 = p[P_R3]
+    in_a = v_a * r1  # input speed in units of (km/h x ratio)
+    in_b = v_b * r2
+    v_c = in_b / r3
+    if speed_kmh <= v_a:
+        r = r1
+    elif speed_kmh < v_b:
+        r = (in_a + (in_b - in_a) * (speed_kmh - v_a) / (v_b - v_a)) / speed_kmh
+    elif speed_kmh < v_c:
+        r = in_b / speed_kmh
+    else:
+        r = r3
+    lo = p[P_CVT_RMIN]
+    hi = p[P_CVT_RMAX]
+    r = lo if lo > r else r  # min(max(r, lo), hi)
+    return hi if hi < r else r
+
+
+@jit
+def cvt_kinematics(r: float, target: float, dt: float, p: np.ndarray) -> tuple[float, float]:
+    """(new ratio, ratio rate): first-order towards the clamped target, rate-limited."""
+    r_min = p[P_CVT_RMIN]
+    r_max = p[P_CVT_RMAX]
+    target = r_min if target < r_min else (r_max if target > r_max else target)
+    lim = p[P_CVT_LIM]
+    rate = (target - r) * p[P_CVT_INV_TAU]
+    rate = lim if rate > lim else (-lim if rate < -lim else rate)
+    return r + rate * dt, rate
+
+
+@jit
+def gear_ratio(g: int, p: np.ndarray) -> float:
+    if g == 1:
+        return p[P_R1]
+    if g == 2:
+        return p[P_R2]
+    if g == 3:
+        return p[P_R3]
+    return 0.0
+
+
+@jit
+def gear_eta(g: int, p: np.ndarray) -> float:
+    if g == 1:
+        return p[P_ETA1]
+    if g == 2:
+        return p[P_ETA2]
+    if g == 3:
+        return p[P_ETA3]
+    return 1.0
+
+
+@jit
+def _inertia_phase_start(gear: int, shift_to: int, w_out: float,
+                         p: np.ndarray) -> tuple[float, float]:
+    """(input speed, its slip rate) as the inertia phase starts."""
+    w_in = w_out * gear_ratio(gear, p)
+    delta = abs(w_in - w_out * gear_ratio(shift_to, p))
+    return w_in, delta / p[P_INERTIA_PHASE]
+
+
+@jit
+def at_schedule(gear: int, shift: int, shift_to: int, shift_t: float, shift_rate: float,
+                time_in_gear: float, lu_cmd: bool, w_in: float, v_kmh: float, w_out: float,
+                up: float, down: float, neutral: bool, dt: float,
+                p: np.ndarray) -> tuple[int, int, int, float, float, float, bool, float]:
+    """Start, advance and finish AT shifts (no dynamics here).  ``up``, ``down``: the
+    shift speeds out of the current gear at the pedal.  Upshift = torque phase,
+    inertia phase; downshift = inertia phase, torque phase; the lock-up opens."""
+    if shift == SHIFT_NONE:
+        time_in_gear += dt
+        if not (time_in_gear < p[P_MIN_TIME_IN_GEAR] or neutral):
+            target = gear
+            if gear < 3 and v_kmh > up:
+                target = gear + 1
+            elif gear > 1 and v_kmh < down:
+                target = gear - 1
+            if target != gear:
+                shift_to = target
+                shift_t = 0.0
+                lu_cmd = False
+                if target > gear:
+                    shift = SHIFT_UP_TORQUE
+                else:
+                    shift = SHIFT_INERTIA
+                    w_in, shift_rate = _inertia_phase_start(gear, shift_to, w_out, p)
+        return gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in
+    shift_t += dt
+    if shift == SHIFT_UP_TORQUE:
+        if shift_t >= p[P_TORQUE_PHASE]:
+            shift = SHIFT_INERTIA
+            shift_t = 0.0
+            w_in, shift_rate = _inertia_phase_start(gear, shift_to, w_out, p)
+    elif shift == SHIFT_INERTIA:
+        sync = w_out * gear_ratio(shift_to, p)
+        upshift = shift_to > gear
+        done = (w_in <= sync) if upshift else (w_in >= sync)
+        if done or shift_t > SHIFT_TIMEOUT_FACTOR * p[P_INERTIA_PHASE]:
+            w_in = sync
+            if upshift:
+                gear = shift_to
+                shift = SHIFT_NONE
+                time_in_gear = 0.0
+            else:
+                shift = SHIFT_DOWN_TORQUE
+                shift_t = 0.0
+    elif shift_t >= p[P_TORQUE_PHASE]:
+        gear = shift_to
+        shift = SHIFT_NONE
+        time_in_gear = 0.0
+    return gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in
+
+
+@jit
+def at_ratios(gear: int, shift: int, shift_to: int, shift_t: float,
+              p: np.ndarray) -> tuple[float, float, float, bool]:
+    """(kinematic ratio, torque ratio, efficiency, input shaft free): the torque
+    phases blend the torque ratio, the inertia phase frees the input shaft."""
+    r_kin = gear_ratio(gear, p)
+    r_torque = r_kin
+    eta = gear_eta(gear, p)
+    free_input = False
+    if shift == SHIFT_UP_TORQUE or shift == SHIFT_DOWN_TORQUE:
+        x = shift_t / p[P_TORQUE_PHASE]
+        x = 1.0 if x > 1.0 else x
+        r_to = gear_ratio(shift_to, p)
+        r_torque = r_torque + (r_to - r_torque) * x
+        if shift == SHIFT_DOWN_TORQUE:
+            r_kin = r_to
+    elif shift == SHIFT_INERTIA:
+        free_input = True
+    return r_kin, r_torque, eta, free_input
+
+
+@jit
+def lockup_command(lu_cmd: bool, lu_cap: float, locked: bool, v_kmh: float, lu_on: float,
+                   lu_off: float, neutral: bool, is_cvt: bool, shift: int, gear: int,
+                   dt: float, p: np.ndarray) -> tuple[bool, float, bool]:
+    """(lock-up commanded, its ramping capacity, locked) after this step's schedule."""
+    if lu_cmd:
+        off = v_kmh < lu_off or neutral
+        if not is_cvt:
+            off = off or shift != SHIFT_NONE or gear < p[P_LU_MIN_GEAR]
+        if off:
+            lu_cmd = False
+    else:
+        on = v_kmh > lu_on and not neutral
+        if not is_cvt:
+            on = on and shift == SHIFT_NONE and gear >= p[P_LU_MIN_GEAR]
+        lu_cmd = on
+    if lu_cmd:
+        cap = lu_cap + p[P_LU_RATE] * dt
+        lu_cap = cap if cap < p[P_LU_CAP_MAX] else p[P_LU_CAP_MAX]
+    else:
+        lu_cap = 0.0
+        locked = False
+    return lu_cmd, lu_cap, locked
+
+
+@jit
+def inertia_phase_torques(torque_src: float, w_e: float, w_in: float, gear: int,
+                          shift_to: int, shift_rate: float, eta: float, p: np.ndarray,
+                          tt: np.ndarray) -> tuple[float, float, float, float]:
+    """AT inertia phase, input shaft free: (wheel torque, transmission output
+    torque, engine and input accelerations); the slipping clutch carries it."""
+    i_in = p[P_I_IN]
+    pump_t, turb_t = converter_torques(w_e, w_in, p[P_TC_INV_STEP], p[P_TC_OVERRUN], tt)
+    alpha_e = (torque_src - pump_t) / p[P_I_E]
+    r_i = gear_ratio(gear, p)
+    r_j = gear_ratio(shift_to, p)
+    if r_j < r_i:  # upshift: on-coming clutch drags the input down
+        clutch = turb_t + i_in * shift_rate
+        clutch = clutch if clutch > 0.0 else 0.0
+        r_cl = r_j
+        alpha_in = -shift_rate if clutch > 0.0 else turb_t / i_in
+    else:  # downshift: off-going (or on-coming) clutch lets it run up
+        clutch = turb_t - i_in * shift_rate
+        r_cl = r_i if clutch >= 0.0 else r_j
+        alpha_in = shift_rate
+    trans_torque = clutch * r_cl * (eta if clutch > 0.0 else 1.0 / eta)
+    eta_fd = p[P_ETA_FD]
+    drive_wheel = trans_torque * p[P_N_F] * (eta_fd if trans_torque > 0.0 else 1.0 / eta_fd)
+    return drive_wheel, trans_torque, alpha_e, alpha_in
+
+
+@jit
+def coupled_torques(torque_src: float, w_e: float, w_w: float, w_out: float, r_kin: float,
+                    r_torque: float, r_dot: float, eta: float, lu_cap: float, locked: bool,
+                    p: np.ndarray, tt: np.ndarray) -> tuple[float, float, float, float, float]:
+    """Input shaft tied to the wheels: (wheel torque, ratio-change torque, inertia
+    at the wheel, engine acceleration, source torque at the input); through the
+    converter and the slipping lock-up, or the locked engine's inertia."""
+    n_f = p[P_N_F]
+    i_in = p[P_I_IN]
+    alpha_e = 0.0
+    if locked:
+        src = torque_src
+        i_tot = p[P_I_E] + i_in
+    else:
+        pump_t, turb_t = converter_torques(w_e, w_out * r_kin, p[P_TC_INV_STEP],
+                                           p[P_TC_OVERRUN], tt)
+        slip = w_e - w_out * r_kin
+        lu = lu_cap if slip > 0.0 else (-lu_cap if slip < 0.0 else 0.0)
+        alpha_e = (torque_src - pump_t - lu) / p[P_I_E]
+        src = turb_t + lu
+        i_tot = i_in
+    eta_total = eta * p[P_ETA_FD]
+    gain = r_torque * n_f
+    drive_wheel = src * gain * (eta_total if src > 0.0 else 1.0 / eta_total)
+    k_in = i_tot * n_f * n_f * r_kin
+    j = p[P_J_OUT] + k_in * r_kin
+    return drive_wheel, k_in * r_dot * w_w, j, alpha_e, src
+
+
+@jit
+def wheel(v: float, net: float, resist: float, j: float, dt: float,
+          r_w: float) -> tuple[float, float]:
+    """(wheel acceleration, new speed); friction holds the vehicle at standstill."""
+    if v <= 0.0:
+        alpha_w = (net - resist) / j if net > resist else 0.0
+    else:
+        alpha_w = (net - resist) / j
+    v_new = v + alpha_w * r_w * dt
+    return alpha_w, 0.0 if v_new < 0.0 else v_new
+
+
+@jit
+def coupled_speeds(torque_src: float, src: float, w_e: float, alpha_e: float,
+                   w_slip: float, w_in_new: float, alpha_in: float, r_torque: float,
+                   eta: float, lu_cap: float, locked: bool, dt: float,
+                   p: np.ndarray) -> tuple[float, bool, float]:
+    """(new engine speed, locked, transmission output torque) with the input shaft
+    tied to the wheels; the lock-up locks when the slip ``w_slip`` changes sign and
+    opens when the torque it must carry exceeds its capacity."""
+    i_e = p[P_I_E]
+    i_in = p[P_I_IN]
+    if locked:
+        w_e_new = w_in_new
+        if abs(torque_src - i_e * alpha_in) > lu_cap:
+            locked = False
+        src_in = torque_src - (i_e + i_in) * alpha_in
+    else:
+        w_e_new = w_e + alpha_e * dt
+        if lu_cap > 0.0 and w_slip * (w_e_new - w_in_new) <= 0.0:
+            locked = True
+            w_e_new = w_in_new
+        src_in = src - i_in * alpha_in
+    return w_e_new, locked, src_in * r_torque * (eta if src_in > 0.0 else 1.0 / eta)
+
+
+# -- one step, and n steps with the inputs held ---------------------------------------
+@jit
+def step(x: tuple, c: tuple, p: np.ndarray, pe: np.ndarray, et: np.ndarray,
+         tt: np.ndarray) -> tuple:
+    """One explicit-Euler step: state ``x`` (see :func:`advance`) -> new ``x``;
+    ``c``: the inputs and the pedal-only values, constant over a call."""
+    (v, w_e, w_in, r, gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd,
+     lu_cap, locked, time_s, distance, fuel_g, wheel_energy, out) = x
+    (is_cvt, ratio_command, has_command, neutral, grade_force, f_friction, dt, pr, pr_gamma,
+     up12, up23, dn21, dn32, lu_on, lu_off) = c
+    r_w = p[P_R_W]
+    n_f = p[P_N_F]
+    v_kmh = v * KMH_PER_MPS
+    w_w = v / r_w
+    w_out = w_w * n_f
+
+    # -- transmission kinematics ----------------------------------------------------
+    free_input = False
+    r_dot = 0.0
+    if is_cvt:
+        eta = p[P_CVT_ETA]
+        target = ratio_command if has_command else cvt_map_ratio(up12, up23, v_kmh, p)
+        r_new, r_dot = cvt_kinematics(r, target, dt, p)
+        r_kin = r
+        r_torque = r
+    else:
+        (gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in) = at_schedule(
+            gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in, v_kmh,
+            w_out, up12 if gear == 1 else up23, dn21 if gear == 2 else dn32, neutral, dt, p)
+        r_kin, r_torque, eta, free_input = at_ratios(gear, shift, shift_to, shift_t, p)
+        r_new = r_kin
+    lu_cmd, lu_cap, locked = lockup_command(lu_cmd, lu_cap, locked, v_kmh, lu_on, lu_off,
+                                            neutral, is_cvt, shift, gear, dt, p)
+
+    # -- engine, converter and transmission torques ------------------------------------
+    torque_e, fuel = engine_torque_fuel(w_e * RPM_PER_RAD_S, pr, pr_gamma, pe, et)
+    torque_src = torque_e - p[P_PUMP_LOSS]
+    f_fixed = p[P_AERO] * v * v + grade_force
+    j = p[P_J_OUT]
+    drive_wheel = 0.0   # torque at the wheels from the transmission, Nm
+    ratio_term = 0.0    # CVT ratio-change inertia torque at the wheel
+    alpha_e = 0.0
+    alpha_in = 0.0
+    src = 0.0
+    trans_torque = 0.0  # coupled: set below, needs the acceleration
+    if neutral:
+        alpha_e = torque_src / (p[P_I_E] + p[P_I_IN])
+    elif free_input:
+        drive_wheel, trans_torque, alpha_e, alpha_in = inertia_phase_torques(
+            torque_src, w_e, w_in, gear, shift_to, shift_rate, eta, p, tt)
+    else:
+        drive_wheel, ratio_term, j, alpha_e, src = coupled_torques(
+            torque_src, w_e, w_w, w_out, r_kin, r_torque, r_dot, eta, lu_cap, locked, p, tt)
+
+    # -- vehicle ----------------------------------------------------------------------
+    net = drive_wheel - ratio_term - f_fixed * r_w
+    alpha_w, v_new = wheel(v, net, f_friction * r_w, j, dt, r_w)
+    w_out_new = v_new / r_w * n_f
+
+    # -- speeds after the step ----------------------------------------------------------
+    if neutral:
+        w_e_new = w_e + alpha_e * dt
+        w_in_new = w_e_new
+    elif free_input:
+        w_e_new = w_e + alpha_e * dt
+        w_in_new = w_in + alpha_in * dt
+    else:
+        w_in_new = w_out_new * r_new
+        alpha_in = n_f * (r_kin * alpha_w + r_dot * w_w)
+        w_e_new, locked, trans_torque = coupled_speeds(
+            torque_src, src, w_e, alpha_e, w_e - w_out * r_kin, w_in_new, alpha_in, r_torque,
+            eta, lu_cap, locked, dt, p)
+    if w_e_new < MIN_ENGINE_SPEED_RAD_S:
+        w_e_new = MIN_ENGINE_SPEED_RAD_S
+
+    # -- outputs and totals -------------------------------------------------------------
+    if v > 0.0 or alpha_w > 0.0:
+        f_x = (net + f_fixed * r_w - p[P_J_ROT_OUT] * alpha_w - (j - p[P_J_OUT]) * alpha_w) / r_w
+    else:
+        f_x = drive_wheel / r_w
+    if is_cvt or not (free_input and w_out_new > 1.0):
+        ratio_out = r_new
+    else:
+        ratio_out = w_in_new / w_out_new
+    distance += 0.5 * (v + v_new) * dt
+    fuel_g += fuel * dt
+    power = f_x * v
+    if power > 0.0:
+        wheel_energy += power * dt
+    out = (v_new * KMH_PER_MPS, w_e_new * RPM_PER_RAD_S, w_in_new * RPM_PER_RAD_S,
+           w_out_new * RPM_PER_RAD_S, ratio_out, torque_e, trans_torque, fuel, f_x,
+           (v_new - v) / dt)
+    return (v_new, w_e_new, w_in_new, r_new, gear, shift, shift_to, shift_t, shift_rate,
+            time_in_gear, lu_cmd, lu_cap, locked, time_s + dt, distance, fuel_g, wheel_energy,
+            out)
+
+
+@jit
+def held_inputs(s: np.ndarray, p: np.ndarray, pe: np.ndarray, sh: np.ndarray) -> tuple:
+    """The inputs held in ``s`` and what depends on the pedal only, for :func:`step`."""
+    is_cvt = p[P_IS_CVT] != 0.0
+    pedal_in = s[S_IN_PEDAL]
+    brake_in = s[S_IN_BRAKE]
+    pedal = 0.0 if pedal_in < 0.0 else (100.0 if pedal_in > 100.0 else pedal_in)
+    brake = 0.0 if brake_in < 0.0 else (100.0 if brake_in > 100.0 else brake_in)
+    axis = sh[SH_PEDAL]
+    if is_cvt:
+        lu_on = p[P_CVT_LU_ON]
+        lu_off = p[P_CVT_LU_OFF]
+    else:
+        lu_on = interp(pedal, axis, sh[SH_LU_ON])
+        lu_off = interp(pedal, axis, sh[SH_LU_OFF])
+    pr = pedal * 0.01
+    pr_gamma = pr ** pe[EP_GAMMA] if pr > 0.0 else 0.0
+    return (is_cvt, s[S_IN_RATIO_COMMAND], s[S_IN_HAS_COMMAND] != 0.0,
+            s[S_IN_NEUTRAL] != 0.0, s[S_IN_GRADE_FORCE],
+            s[S_IN_ROLLING_FORCE] + brake * p[P_BRAKE_PER_PCT], s[S_IN_DT], pr, pr_gamma,
+            interp(pedal, axis, sh[SH_UP12]), interp(pedal, axis, sh[SH_UP23]),
+            interp(pedal, axis, sh[SH_DN21]), interp(pedal, axis, sh[SH_DN32]), lu_on, lu_off)
+
+
+@jit
+def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
+    """Advance state ``s`` by ``n_steps`` steps of ``s[S_IN_DT]`` with the inputs held
+    in ``s``; ``k`` from :func:`pack_plant`."""
+    p, pe, et, tt, sh = tables(k)
+    c = held_inputs(s, p, pe, sh)
+    out = (s[S_SPEED_KMH], s[S_ENGINE_RPM], s[S_TURBINE_RPM], s[S_OUTPUT_RPM], s[S_RATIO],
+           s[S_ENGINE_TORQUE], s[S_TRANS_TORQUE], s[S_FUEL_RATE], s[S_WHEEL_FORCE], s[S_ACCEL])
+    x = (s[S_V], s[S_W_E], s[S_W_IN], s[S_R], int(s[S_GEAR]), int(s[S_SHIFT]),
+         int(s[S_SHIFT_TO]), s[S_SHIFT_T], s[S_SHIFT_RATE], s[S_TIME_IN_GEAR],
+         s[S_LU_CMD] != 0.0, s[S_LU_CAP], s[S_LOCKED] != 0.0, s[S_TIME], s[S_DISTANCE],
+         s[S_FUEL_G], s[S_WHEEL_ENERGY], out)
+    for _ in range(n_steps):
+        x = step(x, c, p, pe, et, tt)
+    (s[S_V], s[S_W_E], s[S_W_IN], s[S_R], s[S_GEAR], s[S_SHIFT], s[S_SHIFT_TO], s[S_SHIFT_T],
+     s[S_SHIFT_RATE], s[S_TIME_IN_GEAR], lu_cmd, s[S_LU_CAP], locked, s[S_TIME], s[S_DISTANCE],
+     s[S_FUEL_G], s[S_WHEEL_ENERGY], out) = x
+    s[S_LU_CMD] = 1.0 if lu_cmd else 0.0
+    s[S_LOCKED] = 1.0 if locked else 0.0
+    s[S_LU_ON] = c[13]
+    s[S_LU_OFF] = c[14]
+    if n_steps > 0:
+        (s[S_SPEED_KMH], s[S_ENGINE_RPM], s[S_TURBINE_RPM], s[S_OUTPUT_RPM], s[S_RATIO],
+         s[S_ENGINE_TORQUE], s[S_TRANS_TORQUE], s[S_FUEL_RATE], s[S_WHEEL_FORCE],
+         s[S_ACCEL]) = out
+        if not c[0]:
+            s[S_GEAR_OUT] = s[S_GEAR]
