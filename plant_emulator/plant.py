@@ -97,6 +97,7 @@ class Plant:
         s[ph.S_ENGINE_RPM] = w_e * RPM_PER_RAD_S
         s[ph.S_RATIO] = r
         s[ph.S_GEAR_OUT] = gear
+        s[ph.S_IN_DT] = self.dt_s
         self._grade_pct = math.nan
         self.grade_pct = p.vehicle.grade_pct
 
@@ -165,7 +166,8 @@ class Plant:
 
     # -- stepping ------------------------------------------------------------------
     def advance(self, n_steps: int, dt_s: float | None = None) -> None:
-        """``n_steps`` fixed steps with the inputs held (compiled where numba is)."""
+        """``n_steps`` fixed steps with the inputs held (compiled where numba is);
+        ``dt_s`` (default the plant's) is kept for later calls on :attr:`state`."""
         self.state[ph.S_IN_DT] = self.dt_s if dt_s is None else dt_s
         ph.advance(self.state, self.data, n_steps)
 

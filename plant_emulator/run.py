@@ -12,13 +12,15 @@ import csv
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
+from cvtbase.jit import jit
 from cvtbase.metrics import max_abs_error, pearson_r
-from plant_emulator import kernel as plant_kernel
-from plant_emulator.drivers import CycleFollower, PedalTrace
+from plant_emulator import drivers as dr
+from plant_emulator import physics as ph
+from plant_emulator.drivers import CycleFollower, Driver
 from plant_emulator.params import VehicleParams
 from plant_emulator.plant import Plant
 
@@ -31,12 +33,6 @@ EXTRA_COLUMNS = ("accel_mps2", "distance_m", "lockup_engaged")
 PLANT_OUTPUTS = SIGNAL_COLUMNS[3:] + EXTRA_COLUMNS[:2]
 #: after a full-pedal moment the driver needs this long to catch up again
 RECOVERY_S = 1.0
-
-
-class Driver(Protocol):
-    duration_s: float
-
-    def command(self, time_s: float, vehicle_speed_kmh: float) -> tuple[float, float]: ...
 
 
 @dataclass
@@ -74,6 +70,13 @@ def _fmt(x: float) -> str:
     return repr(float(x)) if x != int(x) else str(int(x))
 
 
+#: the plant state values of a sample row after time, pedal and brake (PLANT_OUTPUTS)
+ROW_SOURCES = np.array([ph.S_SPEED_KMH, ph.S_ENGINE_RPM, ph.S_TURBINE_RPM, ph.S_RATIO,
+                        ph.S_GEAR_OUT, ph.S_ENGINE_TORQUE, ph.S_TRANS_TORQUE, ph.S_FUEL_RATE,
+                        ph.S_WHEEL_FORCE, ph.S_ACCEL, ph.S_DISTANCE], dtype=np.int64)
+N_ROW = 4 + len(ROW_SOURCES)
+
+
 def simulate(
     params: VehicleParams,
     driver: Driver,
@@ -82,16 +85,11 @@ def simulate(
     dt_s: float | None = None,
     sample_dt_s: float = 0.01,
     progress: Callable[[float], None] | None = None,
-    kernel: bool = True,
 ) -> Trace:
-    """Run ``driver`` against a fresh plant for ``duration_s`` (default: the driver's).
-
-    ``kernel``: advance the plant in compiled code between driver updates and
-    samples (bit-identical to stepping :meth:`Plant.step`, which ``False`` does);
-    with a :class:`CycleFollower` or a :class:`PedalTrace` the driver runs in
-    compiled code too, for the whole run (:func:`plant_emulator.kernel.run_driven`,
-    bit-identical as well, the driver's state written back at the end).
-    """
+    """Run ``driver`` against a fresh plant for ``duration_s`` (default: the driver's):
+    the plant steps at its fixed step, the driver is asked every
+    ``params.driver.update_period_s`` and the outputs sampled every ``sample_dt_s``,
+    all in :func:`run_driven` (compiled where numba is)."""
     plant = Plant(params, transmission, dt_s)
     dt = plant.dt_s
     if hasattr(driver, "reset"):
@@ -101,108 +99,71 @@ def simulate(
     sample_every = max(1, int(round(sample_dt_s / dt)))
     drive_every = max(1, int(round(params.driver.update_period_s / dt)))
     names = ("time_s", "pedal_pct", "brake_pct") + PLANT_OUTPUTS + ("lockup_engaged",)
-    progress_every = max(1, n_steps // 100)
-    if kernel and plant_kernel.AVAILABLE and type(driver) in (CycleFollower, PedalTrace):
-        data = _simulate_compiled(plant, driver, n_steps, sample_every, drive_every,
-                                  progress_every, progress)
-    else:
-        data = _simulate_loop(plant, driver, n_steps, sample_every, drive_every,
-                              progress_every, progress, kernel)
-    if progress is not None:
-        progress(1.0)
-    columns = {name: data[:, i].copy() for i, name in enumerate(names)}
-    return Trace(
-        columns=columns, transmission=transmission, dt_s=dt, distance_m=plant.distance_m,
-        fuel_g=plant.fuel_g, fuel_density_kg_per_nm3=params.engine.fuel_density_kg_per_nm3,
-        wheel_energy_pos_j=plant.wheel_energy_pos_j, full_pedal_pct=params.driver.full_pedal_pct,
-        extra={"full_pedal_time_s": list(getattr(driver, "full_pedal_time_s", []))},
-    )
-
-
-def _simulate_compiled(plant: Plant, driver: Driver, n_steps: int, sample_every: int,
-                       drive_every: int, progress_every: int,
-                       progress: Callable[[float], None] | None) -> np.ndarray:
-    """The loop of :func:`_simulate_loop` with the driver in compiled code
-    (:func:`plant_emulator.kernel.run_driven`): the same steps in the same
-    order, bit-identical rows; the driver's and the plant's state are written
-    back at the end (``full_pedal_time_s``, totals)."""
-    k = plant_kernel
-    plant.advance(0)  # builds the tables and packs the state (inputs included)
-    data = plant._kernel
-    assert data is not None
-    s = plant._kernel_state
-    d = np.zeros(k.N_DRIVER_STATE)
-    d[k.D_LOCKUP] = float(plant.lockup_engaged)
-    n_commands = n_steps // drive_every + 1
-    full_times = np.zeros(n_commands if isinstance(driver, CycleFollower) else 0)
-    rows = np.zeros((n_steps // sample_every + 1, k.N_ROW))
-    if isinstance(driver, CycleFollower):
-        kind = k.DRIVER_CYCLE
-        c, ts, ys = k.cycle_driver_arrays(driver, d)
-        zs = np.zeros(0)
-    else:
-        assert isinstance(driver, PedalTrace)
-        kind = k.DRIVER_PEDAL
-        c = np.zeros(k.N_DRIVER_CONST)
-        d[k.D_HINT] = driver._hint[0]
-        ts, ys, zs = np.array(driver._t), np.array(driver._p), np.array(driver._b)
+    progress_every = max(1, n_steps // 100) if progress is not None else n_steps
+    plant.state[ph.S_IN_DT] = dt
+    driver.reserve(n_steps // drive_every + 1)
+    rows = np.zeros((n_steps // sample_every + 1, N_ROW))
     step = 0
     while True:
-        stop = min(n_steps, step + progress_every) if progress is not None else n_steps
-        step = k.run_driven(s, data, kind, c, d, ts, ys, zs, full_times, rows, step, stop,
-                            n_steps, drive_every, sample_every)
+        step = run_driven(plant.state, plant.data, driver.kind, driver.consts, driver.state,
+                          driver.ts, driver.ys, driver.zs, driver.full_times, rows, ROW_SOURCES,
+                          step, min(n_steps, step + progress_every), n_steps,
+                          drive_every, sample_every)
         if step == n_steps:
             break
         if progress is not None:
             progress(step / n_steps)
-    # the run totals (the plant is simulate's own and not used further)
-    plant.distance_m = float(s[k.S_DISTANCE])
-    plant.fuel_g = float(s[k.S_FUEL_G])
-    plant.wheel_energy_pos_j = float(s[k.S_WHEEL_ENERGY])
-    # the driver's state as its own command() calls would have left it
-    if isinstance(driver, CycleFollower):
-        k.cycle_driver_write_back(driver, d, full_times)
-    else:
-        driver._hint[0] = int(d[k.D_HINT])
-    return rows
+    if progress is not None:
+        progress(1.0)
+    columns = {name: rows[:, i].copy() for i, name in enumerate(names)}
+    return Trace(
+        columns=columns, transmission=transmission, dt_s=dt, distance_m=plant.distance_m,
+        fuel_g=plant.fuel_g, fuel_density_kg_per_nm3=params.engine.fuel_density_kg_per_nm3,
+        wheel_energy_pos_j=plant.wheel_energy_pos_j, full_pedal_pct=params.driver.full_pedal_pct,
+        extra={"full_pedal_time_s": driver.full_pedal_time_s},
+    )
 
 
-def _simulate_loop(plant: Plant, driver: Driver, n_steps: int, sample_every: int,
-                   drive_every: int, progress_every: int,
-                   progress: Callable[[float], None] | None, kernel: bool) -> np.ndarray:
-    """The reference loop: the driver in Python, the plant stepped (``kernel``:
-    advanced in compiled code from one event to the next)."""
-    dt = plant.dt_s
-    rows: list[tuple[float, ...]] = []
-    command = driver.command
-    # the driver is asked every ``drive_every`` steps and held in between: with
-    # the kernel the plant advances from one event (driver update, sample) to
-    # the next in one call: the same steps, the same results (see Plant.advance)
-    step = plant.step
-    advance = plant.advance
-    k = 0
-    next_progress = 0
+@jit
+def run_driven(s: np.ndarray, k: np.ndarray, kind: int, c: np.ndarray, d: np.ndarray,
+               ts: np.ndarray, ys: np.ndarray, zs: np.ndarray, full_times: np.ndarray,
+               rows: np.ndarray, sources: np.ndarray, k_start: int, k_stop: int,
+               n_steps: int, drive_every: int, sample_every: int) -> int:
+    """:func:`simulate`'s loop from step ``k_start``: the driver asked every
+    ``drive_every`` steps, a row (time, pedal, brake, the ``sources`` of the plant
+    state, the lock-up flag) written every
+    ``sample_every`` steps, the plant advanced from one event to the next.
+    Returns the step it stopped at: the first event step at or after ``k_stop``
+    (its driver update and sample not done yet: resume from it), or ``n_steps``."""
+    dt = s[ph.S_IN_DT]
+    step = k_start
+    n_rows = (step + sample_every - 1) // sample_every
     while True:
-        if k % drive_every == 0:
-            plant.pedal_pct, plant.brake_pct = command(plant.time_s, plant.vehicle_speed_kmh)
-        if k % sample_every == 0:
-            rows.append((k * dt, plant.pedal_pct, plant.brake_pct)
-                        + tuple(getattr(plant, n) for n in PLANT_OUTPUTS)
-                        + (float(plant.lockup_engaged),))
-        if k == n_steps:
-            break
-        if kernel:
-            nxt = min(n_steps, (k // drive_every + 1) * drive_every,
-                      (k // sample_every + 1) * sample_every)
-            advance(nxt - k)
-            k = nxt
-        else:
-            step()
-            k += 1
-        if progress is not None and k >= next_progress:
-            progress(k / n_steps)
-            next_progress = k + progress_every
-    return np.asarray(rows, dtype=float)
+        if step >= k_stop and step < n_steps:
+            return step
+        if step % drive_every == 0:
+            dr.command(kind, s[ph.S_TIME], s[ph.S_SPEED_KMH], c, d, ts, ys, zs, full_times)
+            s[ph.S_IN_PEDAL] = d[dr.D_OUT_PEDAL]
+            s[ph.S_IN_BRAKE] = d[dr.D_OUT_BRAKE]
+        if step % sample_every == 0:
+            out = rows[n_rows]
+            out[0] = step * dt
+            out[1] = s[ph.S_IN_PEDAL]
+            out[2] = s[ph.S_IN_BRAKE]
+            for j in range(sources.shape[0]):
+                out[3 + j] = s[sources[j]]
+            out[3 + sources.shape[0]] = s[ph.S_LOCKED]
+            n_rows += 1
+        if step == n_steps:
+            return step
+        nxt = (step // drive_every + 1) * drive_every
+        nxt_sample = (step // sample_every + 1) * sample_every
+        if nxt_sample < nxt:
+            nxt = nxt_sample
+        if n_steps < nxt:
+            nxt = n_steps
+        ph.advance(s, k, nxt - step)
+        step = nxt
 
 
 def cannot_follow_mask(trace: Trace, times_s: np.ndarray) -> np.ndarray:

@@ -95,9 +95,7 @@ def check_tree(root: Path) -> list[str]:
 
 
 #: known problems being removed (must end empty)
-KNOWN: set[str] = {
-    "import cycle: plant_emulator.plant -> plant_emulator.kernel -> plant_emulator.plant",
-}
+KNOWN: set[str] = set()
 
 
 def test_layers_import_only_downward_and_without_cycles() -> None:

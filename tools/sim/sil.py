@@ -14,12 +14,12 @@ on.  (Frames only appear at ticks, so the plant's bus is drained there.)
 
 Speed (see docs/BENCHMARKS.md, "SIL real-time factor"):
 
-* Between ticks the plant advances its 10 steps in one compiled call
-  (:meth:`Plant.advance`, bit-identical to ten :meth:`Plant.step` calls)
-  when the driver only changes its command at ticks (``update_period_s`` a
-  multiple of 10 ms, as the cycle follower); other drivers are asked every
-  step, as before.  ``SilConfig.plant_kernel=False`` steps the pure-Python
-  reference instead.
+* Between ticks the driver's command and the plant's 10 steps are one
+  compiled call (:meth:`plant_emulator.drivers.Driver.drive`) when the
+  driver only changes its command at ticks (``update_period_s`` a multiple
+  of 10 ms, as the cycle follower); other drivers are asked every step.
+  The plant's frames are packed from its state vector, the sample rows
+  written from it and the TCU's outputs (:class:`tools.sim.sil_kernel.Sampler`).
 * Frames go on the bus as :class:`SilFrame`: a ``can.Message`` whose
   ``__deepcopy__`` (the virtual bus deep-copies every frame for every
   receiver) builds the same independent copy without the generic
@@ -39,7 +39,6 @@ Speed (see docs/BENCHMARKS.md, "SIL real-time factor"):
 from __future__ import annotations
 
 import itertools
-from array import array
 from collections.abc import Callable
 from copy import deepcopy
 from dataclasses import dataclass, field
@@ -52,11 +51,11 @@ import numpy as np
 from dbc.codec import Codec, default_codec
 from ecu.calibration import Calibration
 from ecu.node import EcuNode
-from plant_emulator.node import CompiledFrames, PlantNode
+from plant_emulator.drivers import Driver as ArrayDriver
+from plant_emulator.node import PlantNode
 from plant_emulator.params import VehicleParams
 from plant_emulator.plant import Plant
-from tools.sim import sil_kernel
-from tools.sim.sil_kernel import sample_row
+from tools.sim.sil_kernel import Sampler
 
 LOG_CHANNEL = "vcan0"
 TICK_US = 10_000
@@ -277,8 +276,6 @@ class SilConfig:
     duration_s: float | None = None
     dt_s: float | None = None
     bench_mode: bool = False
-    #: advance the plant in compiled code between ticks (False: the Python reference)
-    plant_kernel: bool = True
     #: keep the sampled signals (``SilResult.columns``); False for long soaks
     record_signals: bool = True
 
@@ -362,59 +359,9 @@ def run_sil(
     n_samples = end_us // TICK_US + 1
     names = PLANT_COLUMNS + (TCU_COLUMNS if tcu is not None else ())
     record = config.record_signals
-    # sample rows, flat (array.extend of a row is cheaper than a numpy row store)
-    rows = array("d")
+    sampler = Sampler(plant.state, tcu, codec, n_samples if record else 0)
     n_ticks = 0
     progress_every = max(1, n_samples // 100)
-
-    # compiled sampling (tools.sim.sil_kernel) once the plant runs held with its driver
-    # and the TCU compiled: set up in the loop below
-    table: np.ndarray | None = None
-    n_rows = 0
-    plant_state: np.ndarray = np.zeros(0)
-    tcu_memory: np.ndarray = np.zeros(0, dtype=np.int64)
-    sources = sil_kernel.PLANT_SOURCES
-
-    def sample(now_s: float) -> None:
-        nonlocal n_rows
-        if table is not None:
-            sample_row(plant_state, tcu_memory, sources, table, n_rows, now_s)
-            n_rows += 1
-            return
-        p = plant
-        values = [
-            now_s,
-            p.pedal_pct,
-            p.brake_pct,
-            p.vehicle_speed_kmh,
-            p.engine_speed_rpm,
-            p.turbine_speed_rpm,
-            p.output_speed_rpm,
-            p.ratio,
-            p.gear,
-            p.engine_torque_nm,
-            p.trans_output_torque_nm,
-            p.fuel_rate_gps,
-            p.wheel_force_n,
-            p.accel_mps2,
-        ]
-        if tcu is not None:
-            o = tcu.outputs
-            i = tcu.inputs
-            values += [
-                o.ratio_command_raw * 0.001,
-                o.target_ratio_raw * 0.001,
-                o.target_engine_speed_raw,
-                o.sporty_engine_speed_raw,
-                o.economy_engine_speed_raw,
-                o.target_probability_raw * 0.001,
-                o.drive_mode,
-                o.tcu_state,
-                1.0 if i.inputs_valid else 0.0,
-                i.actual_ratio_raw * 0.001,
-                i.vehicle_speed_raw * 0.01,
-            ]
-        rows.extend(values)
 
     plant_send = plant_bus.send
     plant_recv = plant_bus.recv
@@ -453,10 +400,7 @@ def run_sil(
         # wait for it: no empty polls.
         nonlocal n_ticks
         now_s = t_us / 1e6
-        if packed is not None and t_us > 0:  # packed in the compiled drive call
-            frames = packed.frames(now_s, t_us // 1000)
-        else:
-            frames = frames_due(t_us // 1000, now_s)
+        frames = frames_due(t_us // 1000, now_s)
         if frame_filter is not None:
             frames = [as_sil_frame(msg) for msg in frame_filter.process(frames, now_s)]
         transmit(plant_send, frames)
@@ -473,72 +417,33 @@ def run_sil(
             recorder.end_tick()
         apply_inputs(now_s)
         if record:
-            sample(now_s)
+            sampler.sample(now_s)
         if monitor is not None:
             monitor(now_s, plant, tcu)
         n_ticks += 1
         if progress is not None and n_ticks % progress_every == 0:
             progress(n_ticks / n_samples)
 
-    held = plant.held_run(dt_s) if config.plant_kernel else None
-    packed: CompiledFrames | None = None
+    # the driver is asked once per tick when it only changes its command at ticks
+    # (the cycle follower), else every step; then the plant steps to the next call
+    steps_per_call = steps_per_tick if holds_over_ticks(driver) else 1
+    drive = _driving(driver, plant)
     try:
         t_us = 0
         tick(0)
-        command = driver.command
-        if held is not None and holds_over_ticks(driver) and held.attach_driver(driver):
-            # the cycle follower's command, the plant's steps and the plant's next
-            # frames in one compiled call
-            packed = CompiledFrames(plant_node, held)
-            if record and sil_kernel.AVAILABLE and tcu is not None and tcu.compiled is not None:
-                plant_state = held._state
-                tcu_memory = tcu.compiled.mem
-                table = np.zeros((n_samples - len(rows) // len(names), len(names)))
-            drive = held.drive
-            code = packed.code
-            while t_us < end_us:
-                steps = min(steps_per_tick, -(-(end_us - t_us) // dt_us))
-                after = t_us + steps * dt_us
-                drive(t_us / 1e6, steps, code(after // 1000) if after % TICK_US == 0 else 0)
-                t_us = after
-                if t_us % TICK_US == 0:
-                    tick(t_us)
-        elif held is not None and holds_over_ticks(driver):
-            advance = held.advance
-            while t_us < end_us:
-                steps = min(steps_per_tick, -(-(end_us - t_us) // dt_us))
-                plant.pedal_pct, plant.brake_pct = command(t_us / 1e6, plant.vehicle_speed_kmh)
-                advance(steps)
-                t_us += steps * dt_us
-                if t_us % TICK_US == 0:
-                    tick(t_us)
-        else:
-            reference = plant.step
-            while t_us < end_us:
-                now_s = t_us / 1e6
-                pedal, brake = command(now_s, plant.vehicle_speed_kmh)
-                plant.pedal_pct = pedal
-                plant.brake_pct = brake
-                if held is not None:
-                    held.advance(1)
-                else:
-                    reference(dt_s)
-                t_us += dt_us
-                if t_us % TICK_US == 0:
-                    tick(t_us)
+        while t_us < end_us:
+            steps = min(steps_per_call, -(-(end_us - t_us) // dt_us))
+            drive(t_us / 1e6, steps)
+            t_us += steps * dt_us
+            if t_us % TICK_US == 0:
+                tick(t_us)
     finally:
-        if packed is not None:
-            packed.close()
-        if held is not None:
-            held.close()
         if recorder is not None:
             recorder.stop()
         for bus in (plant_bus, tcu_bus):
             if bus is not None:
                 bus.shutdown()
-    data = np.frombuffer(rows, dtype=np.float64).reshape(-1, len(names))
-    if table is not None:
-        data = np.concatenate((data, table[:n_rows]))
+    data = sampler.table[:sampler.rows, :len(names)]
     columns = {name: data[:, i].copy() for i, name in enumerate(names)}
     return SilResult(
         columns=columns,
@@ -547,3 +452,20 @@ def run_sil(
         plant_node=plant_node,
         frames_logged=recorder.frames if recorder is not None else 0,
     )
+
+
+def _driving(driver: Driver, plant: Plant) -> Callable[[float, int], None]:
+    """``drive(time_s, n_steps)``: the driver's command into the plant, then the
+    plant's steps; one compiled call for the project's drivers."""
+    if isinstance(driver, ArrayDriver):
+        state, data = plant.state, plant.data
+        driver.reserve(1)
+        return lambda time_s, n_steps: driver.drive(state, data, time_s, n_steps)
+    command = driver.command
+    advance = plant.advance
+
+    def drive(time_s: float, n_steps: int) -> None:
+        plant.pedal_pct, plant.brake_pct = command(time_s, plant.vehicle_speed_kmh)
+        advance(n_steps)
+
+    return drive

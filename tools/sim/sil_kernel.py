@@ -1,52 +1,125 @@
-"""The SIL's sample row from the compiled plant and TCU state, in compiled code.
+"""The SIL's sample rows, written once (compiled where numba is).
 
-:func:`sample_row` writes what ``tools.sim.sil``'s Python ``sample()`` builds
-from the plant's and the TCU's attributes (the same columns, the same
-arithmetic) straight from the plant's kernel vector
-(:mod:`plant_emulator.kernel`) and the compiled TCU step's memory
-(:mod:`ecu.kernel`); the SIL uses it when both run compiled, and
-``tests/test_plant_kernel.py`` checks the columns are bit-identical to the
-Python path's.
+:class:`Sampler` writes a row per tick: the time, the plant's columns straight
+from its state vector (:mod:`plant_emulator.physics`) and the TCU's columns,
+raw values times the DBC scale of the signal that carries them (bound by name
+through :mod:`dbc.binding`, no scale copied here).
+
+The one place that knows the compiled TCU's memory layout (``ecu.kernel``'s
+``M_OUT``/``OUT_*``, ``M_IN``/``IN_*``) is :func:`tcu_source`; a TCU without
+a compiled step is read through its public ``outputs`` and ``inputs``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
-from cvtbase.jit import AVAILABLE as AVAILABLE  # numba is installed
-from cvtbase.jit import jit as _jit
-from ecu import kernel as tk
-from plant_emulator import kernel as pk
+from cvtbase.jit import jit
+from dbc.binding import bind
+from dbc.codec import Codec
+from plant_emulator import physics as ph
 
-#: the plant columns of tools.sim.sil.PLANT_COLUMNS after time_s, as kernel vector indices
-PLANT_SOURCES = np.array([pk.S_IN_PEDAL, pk.S_IN_BRAKE, pk.S_SPEED_KMH, pk.S_ENGINE_RPM,
-                          pk.S_TURBINE_RPM, pk.S_OUTPUT_RPM, pk.S_RATIO, pk.S_GEAR_OUT,
-                          pk.S_ENGINE_TORQUE, pk.S_TRANS_TORQUE, pk.S_FUEL_RATE,
-                          pk.S_WHEEL_FORCE, pk.S_ACCEL], dtype=np.int64)
-N_PLANT = 13
-OUT = tk.M_OUT
-INP = tk.M_IN
+#: the plant columns of tools.sim.sil.PLANT_COLUMNS after time_s, as state vector indices
+PLANT_SOURCES = np.array([ph.S_IN_PEDAL, ph.S_IN_BRAKE, ph.S_SPEED_KMH, ph.S_ENGINE_RPM,
+                          ph.S_TURBINE_RPM, ph.S_OUTPUT_RPM, ph.S_RATIO, ph.S_GEAR_OUT,
+                          ph.S_ENGINE_TORQUE, ph.S_TRANS_TORQUE, ph.S_FUEL_RATE,
+                          ph.S_WHEEL_FORCE, ph.S_ACCEL], dtype=np.int64)
+#: tools.sim.sil.TCU_COLUMNS: (the TCU's output or input, the DBC signal carrying it;
+#: None: a flag, 1.0 or 0.0)
+TCU_SIGNALS: tuple[tuple[str, str | None], ...] = (
+    ("ratio_command_raw", "TCU_Command.RatioCommand"),
+    ("target_ratio_raw", "TCU_Command.TargetRatio"),
+    ("target_engine_speed_raw", "TCU_Target.TargetEngineSpeed"),
+    ("sporty_engine_speed_raw", "TCU_Target.SportyEngineSpeed"),
+    ("economy_engine_speed_raw", "TCU_Target.EconomyEngineSpeed"),
+    ("target_probability_raw", "TCU_Target.TargetProbability"),
+    ("drive_mode", "TCU_Command.DriveMode"),
+    ("tcu_state", "TCU_Command.TcuState"),
+    ("inputs_valid", None),
+    ("actual_ratio_raw", "PLANT_Powertrain.ActualRatio"),
+    ("vehicle_speed_raw", "PLANT_Driver.VehicleSpeed"),
+)
+#: of which the TCU's inputs (the rest are outputs)
+TCU_INPUTS = ("inputs_valid", "actual_ratio_raw", "vehicle_speed_raw")
 
 
+def tcu_source(tcu: Any) -> tuple[np.ndarray, np.ndarray, Callable[[], None] | None]:
+    """``(values, indices, refresh)``: where the TCU's :data:`TCU_SIGNALS` values are
+    (``values[indices[j]]``) and what to call before each sample (None: the
+    compiled TCU's memory is always current).  The SIL's only dependency on
+    ``ecu.kernel``'s layout."""
+    compiled = getattr(tcu, "compiled", None)
+    if compiled is not None:
+        from ecu import kernel as tk
+
+        where = {"ratio_command_raw": tk.M_OUT + tk.OUT_RATIO_COMMAND,
+                 "target_ratio_raw": tk.M_OUT + tk.OUT_TARGET_RATIO,
+                 "target_engine_speed_raw": tk.M_OUT + tk.OUT_TARGET_RPM,
+                 "sporty_engine_speed_raw": tk.M_OUT + tk.OUT_SPORTY_RPM,
+                 "economy_engine_speed_raw": tk.M_OUT + tk.OUT_ECONOMY_RPM,
+                 "target_probability_raw": tk.M_OUT + tk.OUT_PROBABILITY,
+                 "drive_mode": tk.M_OUT + tk.OUT_DRIVE_MODE,
+                 "tcu_state": tk.M_OUT + tk.OUT_TCU_STATE,
+                 "inputs_valid": tk.M_IN + tk.IN_VALID,
+                 "actual_ratio_raw": tk.M_IN + tk.IN_ACTUAL_RATIO,
+                 "vehicle_speed_raw": tk.M_IN + tk.IN_VEHICLE_SPEED}
+        return (compiled.mem, np.array([where[n] for n, _ in TCU_SIGNALS], dtype=np.int64),
+                None)
+    values = np.zeros(len(TCU_SIGNALS), dtype=np.int64)
+    getters = [(j, name, name in TCU_INPUTS) for j, (name, _) in enumerate(TCU_SIGNALS)]
+
+    def refresh() -> None:
+        o = tcu.outputs
+        i = tcu.inputs
+        for j, name, is_input in getters:
+            values[j] = getattr(i if is_input else o, name)
+
+    return values, np.arange(len(TCU_SIGNALS), dtype=np.int64), refresh
 
 
-@_jit
-def sample_row(s: np.ndarray, mem: np.ndarray, sources: np.ndarray, data: np.ndarray,
-               row: int, now_s: float) -> None:
-    """Row ``row`` of ``data``: time, the plant's columns, the TCU's columns."""
-    out = data[row]
+@jit
+def sample_row(s: np.ndarray, sources: np.ndarray, tcu: np.ndarray, tcu_sources: np.ndarray,
+               scales: np.ndarray, table: np.ndarray, row: int, now_s: float) -> None:
+    """Row ``row`` of ``table``: time, the plant's columns, the TCU's columns
+    (``scales[j]`` 0: a flag, 1.0 when nonzero)."""
+    out = table[row]
     out[0] = now_s
-    for j in range(N_PLANT):
+    n = sources.shape[0]
+    for j in range(n):
         out[1 + j] = s[sources[j]]
-    b = 1 + N_PLANT
-    out[b] = mem[OUT + tk.OUT_RATIO_COMMAND] * 0.001
-    out[b + 1] = mem[OUT + tk.OUT_TARGET_RATIO] * 0.001
-    out[b + 2] = mem[OUT + tk.OUT_TARGET_RPM]
-    out[b + 3] = mem[OUT + tk.OUT_SPORTY_RPM]
-    out[b + 4] = mem[OUT + tk.OUT_ECONOMY_RPM]
-    out[b + 5] = mem[OUT + tk.OUT_PROBABILITY] * 0.001
-    out[b + 6] = mem[OUT + tk.OUT_DRIVE_MODE]
-    out[b + 7] = mem[OUT + tk.OUT_TCU_STATE]
-    out[b + 8] = 1.0 if mem[INP + tk.IN_VALID] != 0 else 0.0
-    out[b + 9] = mem[INP + tk.IN_ACTUAL_RATIO] * 0.001
-    out[b + 10] = mem[INP + tk.IN_VEHICLE_SPEED] * 0.01
+    for j in range(tcu_sources.shape[0]):
+        raw = tcu[tcu_sources[j]]
+        if scales[j] == 0.0:
+            out[1 + n + j] = 1.0 if raw != 0 else 0.0
+        else:
+            out[1 + n + j] = raw * scales[j]
+
+
+class Sampler:
+    """The SIL's sample table: :meth:`sample` writes one row per tick."""
+
+    def __init__(self, plant_state: np.ndarray, tcu: Any, codec: Codec, n_rows: int) -> None:
+        self.state = plant_state
+        if tcu is not None:
+            self.tcu, self.tcu_sources, self.refresh = tcu_source(tcu)
+            binding = bind(codec, [sig for _, sig in TCU_SIGNALS if sig is not None])
+            scale = iter(binding.scales)
+            self.scales = np.array([0.0 if sig is None else next(scale)
+                                    for _, sig in TCU_SIGNALS])
+        else:
+            self.tcu = np.zeros(0, dtype=np.int64)
+            self.tcu_sources = np.zeros(0, dtype=np.int64)
+            self.scales = np.zeros(0)
+            self.refresh = None
+        self.table = np.zeros((n_rows, 1 + len(PLANT_SOURCES) + len(self.tcu_sources)))
+        self.rows = 0
+
+    def sample(self, now_s: float) -> None:
+        if self.refresh is not None:
+            self.refresh()
+        sample_row(self.state, PLANT_SOURCES, self.tcu, self.tcu_sources, self.scales,
+                   self.table, self.rows, now_s)
+        self.rows += 1
