@@ -1,32 +1,39 @@
-"""The compiled plant kernel (Plant.advance, and the whole-run kernel with the
-driver that simulate() uses) against the Python reference (Plant.step and the
-drivers' command()).
+"""The plant's physics, the drivers, the frames and the SIL samples: one source,
+compiled (numba) and interpreted (the same functions as plain Python, in a
+subprocess with ``NUMBA_DISABLE_JIT=1``).
 
-Tolerance: none. The kernel does the reference's arithmetic operation for
-operation, so the traces must be bit-identical (``np.array_equal``), which is
-tighter than any stated tolerance (1e-6 km/h would do for the users).
+Tolerance: none. The compiled code runs the same arithmetic as the
+interpreted source, so the traces must be bit-identical, which is tighter
+than any stated tolerance (1e-6 km/h would do for the users).
 """
 
 from __future__ import annotations
 
 import copy
+import hashlib
 import io
+import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import can
 import numpy as np
 import pytest
 
+from cvtbase.jit import COMPILED
 from ecu.calibration import load_calibration
-from plant_emulator import kernel
+from plant_emulator import physics
 from plant_emulator.drivers import CycleFollower, PedalTrace
 from plant_emulator.params import load_vehicle_params
-from plant_emulator.plant import HeldRun, Plant
+from plant_emulator.plant import Plant
 from plant_emulator.run import simulate, summary
 from tools.sim.scenario import resolve_csv
 from tools.sim.sil import CandumpRecorder, SilConfig, SilFrame, run_sil
 
-pytestmark = pytest.mark.skipif(not kernel.AVAILABLE, reason="numba not installed")
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -38,225 +45,218 @@ def _cycle(params):
     return CycleFollower.from_csv(resolve_csv("manhattan_bus"), params)
 
 
+def _digest(*arrays: object) -> str:
+    h = hashlib.sha256()
+    for a in arrays:
+        h.update(np.ascontiguousarray(np.asarray(a, dtype=float)).tobytes())
+    return h.hexdigest()
+
+
+def _held_plant_digest(transmission: str) -> str:
+    """A plant driven through ratio commands, grade, brake and neutral, 10 steps a call."""
+    plant = Plant(load_vehicle_params(), transmission)
+    states = []
+    for tick in range(1500):
+        plant.pedal_pct = 40.0 + 40.0 * math.sin(tick / 200.0)
+        plant.brake_pct = 30.0 if 900 <= tick < 950 else 0.0
+        plant.ratio_command = None if tick < 300 else 1.0 + 3.0 * abs(math.sin(tick / 300.0))
+        plant.grade_pct = 4.0 if tick > 500 else 0.0
+        plant.neutral = 1250 <= tick < 1350
+        plant.advance(10)
+        states.append(plant.state.copy())
+    return _digest(np.array(states))
+
+
+def _simulate_digest(transmission: str, duration_s: float) -> str:
+    params = load_vehicle_params()
+    driver = _cycle(params)
+    trace = simulate(params, driver, transmission, duration_s=duration_s)
+    return _digest(*trace.columns.values(), [trace.fuel_g, trace.distance_m],
+                   driver.full_pedal_time_s, driver.state)
+
+
+def _sil_digest(duration_s: float) -> str:
+    params = load_vehicle_params()
+    result = run_sil(params, _cycle(params), load_calibration(),
+                     SilConfig(duration_s=duration_s))
+    return _digest(*result.columns.values(), result.plant.state)
+
+
+def digests() -> dict[str, str]:
+    """What :func:`test_compiled_equals_interpreted` compares across the two runs."""
+    return {
+        "held_cvt": _held_plant_digest("cvt"),
+        "held_at": _held_plant_digest("at"),
+        "simulate_cvt": _simulate_digest("cvt", 120.0),
+        "simulate_at": _simulate_digest("at", 120.0),
+        "sil": _sil_digest(20.0),
+    }
+
+
+@pytest.mark.skipif(not COMPILED, reason="numba not installed or disabled")
+def test_compiled_equals_interpreted() -> None:
+    """The same source run compiled here and interpreted in a subprocess
+    (NUMBA_DISABLE_JIT=1): plant, drivers, simulate() and the SIL, bit for bit."""
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    proc = subprocess.run([sys.executable, "-c", "import json, tests.test_plant_kernel as t; "
+                           "print(json.dumps(t.digests()))"],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    interpreted = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert digests() == interpreted
+
+
+def test_the_compiled_functions_are_the_plain_ones_compiled() -> None:
+    """The step functions are numba dispatchers over this module's source (or that
+    source itself, interpreted); py_func of one step equals the compiled step."""
+    if not COMPILED:
+        assert not hasattr(physics.advance, "py_func")
+        return
+    params = load_vehicle_params()
+    for transmission in ("cvt", "at"):
+        a, b = Plant(params, transmission), Plant(params, transmission)
+        for plant in (a, b):
+            plant.pedal_pct = 80.0
+            plant.advance(3000)
+        for _ in range(200):
+            physics.advance(a.state, a.data, 1)
+            physics.advance.py_func(b.state, b.data, 1)
+            assert np.array_equal(a.state, b.state)
+
+
 @pytest.mark.parametrize("transmission", ["cvt", "at"])
-def test_kernel_trace_is_bit_identical_to_python_step_on_manhattan_bus(params, transmission):
-    reference = simulate(params, _cycle(params), transmission, kernel=False)
-    compiled = simulate(params, _cycle(params), transmission, kernel=True)
-    for name, column in reference.columns.items():
-        assert np.array_equal(column, compiled.columns[name]), name
-    assert compiled.fuel_g == reference.fuel_g
-    assert compiled.distance_m == reference.distance_m
-    assert compiled.wheel_energy_pos_j == reference.wheel_energy_pos_j
-
-
-def _driver_state(driver):
-    names = ("full_pedal_time_s", "_integral", "_next_update", "_last_time", "_out", "_hint",
-             "_hint_ahead")
-    return {n: getattr(driver, n) for n in names if hasattr(driver, n)}
-
-
-def _assert_same_trace(reference, compiled):
-    assert reference.columns.keys() == compiled.columns.keys()
-    for name, column in reference.columns.items():
-        assert np.array_equal(column, compiled.columns[name]), name
-    assert compiled.fuel_g == reference.fuel_g
-    assert compiled.distance_m == reference.distance_m
-    assert compiled.wheel_energy_pos_j == reference.wheel_energy_pos_j
-    assert compiled.extra == reference.extra
-
-
-@pytest.mark.parametrize("transmission", ["cvt", "at"])
-def test_compiled_driver_run_is_bit_identical_to_python_on_manhattan_bus(params, transmission):
-    """The whole-run kernel (driver in compiled code) against the pure-Python loop:
-    trace, totals, the driver's bookkeeping (full-pedal times, PI state) and the
-    summary figures (cannot-follow included) all equal."""
+def test_simulate_progress_chunks_do_not_change_the_trace(params, transmission):
+    """simulate() resumed from progress chunks: the same trace, totals, driver
+    bookkeeping and summary as one uninterrupted call."""
     ref_driver, driver = _cycle(params), _cycle(params)
-    reference = simulate(params, ref_driver, transmission, kernel=False)
+    reference = simulate(params, ref_driver, transmission)
     calls: list[float] = []
-    compiled = simulate(params, driver, transmission, kernel=True, progress=calls.append)
-    _assert_same_trace(reference, compiled)
+    chunked = simulate(params, driver, transmission, progress=calls.append)
+    for name, column in reference.columns.items():
+        assert np.array_equal(column, chunked.columns[name]), name
+    assert (chunked.fuel_g, chunked.distance_m, chunked.wheel_energy_pos_j, chunked.extra) == \
+        (reference.fuel_g, reference.distance_m, reference.wheel_energy_pos_j, reference.extra)
     assert len(ref_driver.full_pedal_time_s) > 0
-    assert _driver_state(driver) == _driver_state(ref_driver)
-    assert summary(compiled, driver) == summary(reference, ref_driver)
+    assert np.array_equal(driver.state, ref_driver.state)
+    assert summary(chunked, driver) == summary(reference, ref_driver)
     assert len(calls) >= 100 and calls == sorted(calls) and calls[-1] == 1.0
-    # the driver keeps going from where the compiled run left it
-    t, v = compiled.time_s[-1], compiled["vehicle_speed_kmh"][-1]
+    # the driver keeps going from where the run left it
+    t, v = chunked.time_s[-1], chunked["vehicle_speed_kmh"][-1]
     assert driver.command(t + 0.01, v) == ref_driver.command(t + 0.01, v)
 
 
+def _by_hand(params, driver, transmission, duration_s, dt_s):
+    """simulate()'s definition from the public API: the driver asked every update
+    period, the plant stepped one step at a time, a sample every 10 ms."""
+    plant = Plant(params, transmission, dt_s)
+    n_steps = int(round(duration_s / dt_s))
+    drive_every = max(1, int(round(params.driver.update_period_s / dt_s)))
+    sample_every = max(1, int(round(0.01 / dt_s)))
+    rows = []
+    for k in range(n_steps + 1):
+        if k % drive_every == 0:
+            plant.pedal_pct, plant.brake_pct = driver.command(plant.time_s,
+                                                              plant.vehicle_speed_kmh)
+        if k % sample_every == 0:
+            rows.append((k * dt_s, plant.pedal_pct, plant.brake_pct, plant.vehicle_speed_kmh,
+                         plant.ratio, plant.gear, plant.fuel_rate_gps, plant.distance_m,
+                         float(plant.lockup_engaged)))
+        if k < n_steps:
+            plant.step()
+    return np.array(rows), plant
+
+
+def _assert_simulate_is_by_hand(params, make_driver, transmission, duration_s, dt_s):
+    ref_driver, driver = make_driver(), make_driver()
+    trace = simulate(params, driver, transmission, duration_s, dt_s)
+    got, plant = _by_hand(params, ref_driver, transmission, duration_s, dt_s)
+    for j, name in enumerate(("time_s", "pedal_pct", "brake_pct", "vehicle_speed_kmh",
+                              "ratio", "gear", "fuel_rate_gps", "distance_m",
+                              "lockup_engaged")):
+        assert np.array_equal(trace[name], got[:, j]), name
+    assert trace.fuel_g == plant.fuel_g
+    assert trace.wheel_energy_pos_j == plant.wheel_energy_pos_j
+    assert driver.full_pedal_time_s == ref_driver.full_pedal_time_s
+    assert np.array_equal(driver.state, ref_driver.state)
+
+
 @pytest.mark.parametrize("dt_s, duration_s", [(0.0005, 40.0), (0.001, 30.004), (0.003, 60.0)])
-def test_compiled_driver_run_other_steps_and_durations(params, dt_s, duration_s):
+def test_simulate_equals_the_driver_and_plant_stepped_by_hand(params, dt_s, duration_s):
     for transmission in ("cvt", "at"):
-        ref_driver, driver = _cycle(params), _cycle(params)
-        reference = simulate(params, ref_driver, transmission, duration_s, dt_s, kernel=False)
-        compiled = simulate(params, driver, transmission, duration_s, dt_s)
-        _assert_same_trace(reference, compiled)
-        assert _driver_state(driver) == _driver_state(ref_driver)
+        _assert_simulate_is_by_hand(params, lambda: _cycle(params), transmission, duration_s,
+                                    dt_s)
 
 
-def test_compiled_pedal_trace_run_is_bit_identical(params):
+def test_pedal_trace_in_simulate_equals_its_commands_by_hand(params):
     times = np.array([0.0, 2.0, 3.0, 20.0, 21.5, 30.0, 31.0, 45.0])
     pedal = np.array([0.0, 0.0, 70.0, 100.0, 0.0, 0.0, 40.0, 40.0])
     brake = np.array([10.0, 0.0, 0.0, 0.0, 0.0, 60.0, 0.0, 0.0])
     for transmission in ("cvt", "at"):
-        ref_driver, driver = PedalTrace(times, pedal, brake), PedalTrace(times, pedal, brake)
-        reference = simulate(params, ref_driver, transmission, duration_s=50.0, kernel=False)
-        compiled = simulate(params, driver, transmission, duration_s=50.0)
-        _assert_same_trace(reference, compiled)
-        assert driver._hint == ref_driver._hint
+        _assert_simulate_is_by_hand(params, lambda: PedalTrace(times, pedal, brake),
+                                    transmission, 50.0, 0.001)
 
 
-def test_simulate_without_numba_falls_back_to_the_python_loop(params, monkeypatch):
-    reference = simulate(params, _cycle(params), "at", duration_s=20.0, kernel=False)
-    monkeypatch.setattr(kernel, "AVAILABLE", False)
-    driver = _cycle(params)
-    fallback = simulate(params, driver, "at", duration_s=20.0)
-    _assert_same_trace(reference, fallback)
-
-
-def _attributes(plant: Plant) -> dict[str, object]:
-    return {k: v for k, v in vars(plant).items()
-            if not k.startswith("_kernel") and isinstance(v, float | int | bool | tuple)}
-
-
-def test_advance_equals_step_with_ratio_command_grade_and_neutral(params):
-    a, b = Plant(params, "cvt"), Plant(params, "cvt")
-    for tick in range(3000):
-        for plant in (a, b):
-            plant.pedal_pct = 40.0 + 40.0 * math.sin(tick / 200.0)
-            plant.brake_pct = 30.0 if 1800 <= tick < 1900 else 0.0
-            plant.ratio_command = None if tick < 500 else 1.0 + 3.0 * abs(math.sin(tick / 300.0))
-            plant.grade_pct = 4.0 if tick > 1000 else 0.0
-            plant.neutral = 2500 <= tick < 2700
-        for _ in range(10):
-            a.step()
-        b.advance(10)
-        assert _attributes(a) == _attributes(b), tick
-
-
-PUBLIC_OUTPUTS = ("time_s", "vehicle_speed_kmh", "engine_speed_rpm", "turbine_speed_rpm",
-                  "output_speed_rpm", "ratio", "gear", "engine_torque_nm",
-                  "trans_output_torque_nm", "fuel_rate_gps", "wheel_force_n", "accel_mps2",
-                  "distance_m", "fuel_g", "wheel_energy_pos_j")
-
-
-@pytest.mark.parametrize("transmission", ["cvt", "at"])
-def test_held_run_equals_advance_calls(params, transmission):
-    a, b = Plant(params, transmission), Plant(params, transmission)
-    held = b.held_run()
-    for tick in range(3000):
-        for plant in (a, b):
-            plant.pedal_pct = 40.0 + 40.0 * math.sin(tick / 200.0)
-            plant.brake_pct = 30.0 if 1800 <= tick < 1900 else 0.0
-            plant.ratio_command = None if tick < 500 else 1.0 + 3.0 * abs(math.sin(tick / 300.0))
-            plant.grade_pct = 4.0 if tick > 1000 else 0.0
-            plant.neutral = 2500 <= tick < 2700
-        a.advance(10)
-        held.advance(10)
-        # the public outputs are current at every call, the rest at close()
-        assert [getattr(a, k) for k in PUBLIC_OUTPUTS] == [getattr(b, k) for k in PUBLIC_OUTPUTS]
-        assert type(b.gear) is int
-    held.close()
-    assert _attributes(a) == _attributes(b)
-    held.close()  # idempotent
-    assert _attributes(a) == _attributes(b)
-
-
-def test_held_run_with_the_compiled_driver_equals_python_driver_and_advance(params,
-                                                                            monkeypatch):
-    monkeypatch.setattr(HeldRun, "FULL_TIMES_CHUNK", 7)  # many flushes of full-pedal times
-    a, b = Plant(params, "cvt"), Plant(params, "cvt")
-    driver_a, driver_b = _cycle(params), _cycle(params)
-    held = b.held_run()
-    assert held.attach_driver(driver_b)
-    for tick in range(30000):
-        t = tick / 100
-        ratio = None if tick < 300 else 0.9 + 2.0 * abs(math.sin(tick / 500.0))
-        a.ratio_command = b.ratio_command = ratio
-        a.pedal_pct, a.brake_pct = driver_a.command(t, a.vehicle_speed_kmh)
-        a.advance(10)
-        held.drive(t, 10)
-        assert [getattr(a, k) for k in PUBLIC_OUTPUTS + ("pedal_pct", "brake_pct")] == \
-            [getattr(b, k) for k in PUBLIC_OUTPUTS + ("pedal_pct", "brake_pct")], tick
-    held.close()
-    assert _attributes(a) == _attributes(b)
-    assert len(driver_a.full_pedal_time_s) > 7
-    assert _driver_state(driver_a) == _driver_state(driver_b)
-
-
-def test_attach_driver_only_takes_a_cycle_follower(params):
-    plant = Plant(params, "cvt")
-    held = plant.held_run()
-    trace = PedalTrace(np.array([0.0, 1.0]), np.array([10.0, 10.0]))
-    assert not held.attach_driver(trace)
-
-    class Custom(CycleFollower):
-        pass
-
-    assert not held.attach_driver(Custom(np.array([0.0, 9.0]), np.array([0.0, 9.0]), params))
-    held.close()
-
-
-def test_held_run_without_numba_is_advance(params, monkeypatch):
-    monkeypatch.setattr(kernel, "AVAILABLE", False)
-    a, b = Plant(params, "cvt"), Plant(params, "cvt")
-    held = b.held_run()
-    for plant in (a, b):
-        plant.pedal_pct = 60.0
-    for _ in range(100):
-        for _ in range(10):
-            a.step()
-        held.advance(10)
-    held.close()
-    assert _attributes(a) == _attributes(b)
-
-
-def test_advance_zero_steps_changes_nothing(params):
-    plant = Plant(params, "at")
-    plant.pedal_pct = 50.0
-    plant.advance(500)
-    before = _attributes(plant)
-    plant.advance(0)
-    assert _attributes(plant) == before
+def test_advance_equals_steps_and_zero_steps_change_nothing(params):
+    for transmission in ("cvt", "at"):
+        a, b = Plant(params, transmission), Plant(params, transmission)
+        for tick in range(600):
+            for plant in (a, b):
+                plant.pedal_pct = 40.0 + 40.0 * math.sin(tick / 50.0)
+                plant.ratio_command = None if tick < 100 else 1.0 + abs(math.sin(tick / 70.0))
+                plant.neutral = 500 <= tick < 550
+            for _ in range(10):
+                a.step()
+            b.advance(10)
+            assert np.array_equal(a.state, b.state), tick
+        before = a.state.copy()
+        a.advance(0)
+        assert np.array_equal(a.state, before)
 
 
 def test_pedal_trace_keeps_its_per_step_command_in_the_sil(params, tmp_path):
-    trace = PedalTrace(np.array([0.0, 2.0, 3.0, 8.0]), np.array([0.0, 0.0, 70.0, 70.0]))
-    config = SilConfig(duration_s=8.0)
+    """A driver without a 10 ms update period is asked every plant step: the same
+    bus log as a Python driver object doing the same."""
+    times, pedal = np.array([0.0, 2.0, 3.0, 8.0]), np.array([0.0, 0.0, 70.0, 70.0])
+
+    class Wrapped:  # not a plant_emulator.drivers.Driver: run_sil calls command()
+        def __init__(self) -> None:
+            self.trace = PedalTrace(times, pedal)
+            self.duration_s = self.trace.duration_s
+
+        def command(self, time_s: float, speed: float) -> tuple[float, float]:
+            return self.trace.command(time_s, speed)
+
     logs = []
-    for use_kernel in (False, True):
-        config.plant_kernel = use_kernel
-        log = tmp_path / f"bus_{use_kernel}.log"
-        run_sil(params, trace, load_calibration(), config, log_path=log)
+    for driver in (PedalTrace(times, pedal), Wrapped()):
+        log = tmp_path / f"bus_{len(logs)}.log"
+        run_sil(params, driver, load_calibration(), SilConfig(duration_s=8.0), log_path=log)
         logs.append(log.read_bytes())
-    assert logs[0] == logs[1]
+    assert len(logs[0]) > 0 and logs[0] == logs[1]
 
 
-def test_sil_bus_log_is_byte_identical_with_kernel_and_python_plant(params, tmp_path):
-    logs = []
-    for use_kernel in (False, True):
-        log = tmp_path / f"bus_{use_kernel}.log"
-        run_sil(params, _cycle(params), load_calibration(),
-                SilConfig(duration_s=150.0, plant_kernel=use_kernel), log_path=log)
-        logs.append(log.read_bytes())
-    assert len(logs[0]) > 0
-    assert logs[0] == logs[1]
+def test_sil_columns_are_identical_with_compiled_and_python_tcu(params, tmp_path):
+    """The samples of the compiled TCU's memory and of the Python TCU's outputs
+    (tools.sim.sil_kernel.tcu_source), with the same plant."""
+    from ecu import node as ecu_node
 
+    results = [run_sil(params, _cycle(params), load_calibration(), SilConfig(duration_s=30.0))]
+    original = ecu_node.EcuNode.__init__
 
-def test_sil_columns_are_identical_with_compiled_and_python_sampling(params, tmp_path):
-    results = []
-    for use_kernel in (True, False):
+    def python_step(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+        kwargs["compiled"] = False
+        original(self, *args, **kwargs)
+
+    try:
+        ecu_node.EcuNode.__init__ = python_step  # type: ignore[method-assign]
         results.append(run_sil(params, _cycle(params), load_calibration(),
-                               SilConfig(duration_s=90.0, plant_kernel=use_kernel),
-                               log_path=tmp_path / f"bus_{use_kernel}.log"))
+                               SilConfig(duration_s=30.0)))
+    finally:
+        ecu_node.EcuNode.__init__ = original  # type: ignore[method-assign]
     compiled, python = results
     assert compiled.tcu is not None and compiled.tcu.compiled is not None
-    # the nodes' counters and receive state end the same (written back from arrays)
-    for attr in ("_fast_counter", "_counters", "tcu_commanding"):
-        assert getattr(compiled.plant_node, attr) == getattr(python.plant_node, attr), attr
-    assert compiled.plant_node.rx.counts == python.plant_node.rx.counts
-    assert compiled.columns.keys() == python.columns.keys()
-    assert len(compiled.columns["time_s"]) == 9001
+    assert python.tcu is not None and python.tcu.compiled is None
+    assert compiled.plant_node.counters == python.plant_node.counters
+    assert len(compiled.columns["time_s"]) == 3001
     for name, column in python.columns.items():
         assert np.array_equal(compiled.columns[name], column), name
 
