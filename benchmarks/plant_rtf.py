@@ -1,23 +1,13 @@
-"""Plant alone on manhattan_bus at 1 ms: compiled whole run vs the pure-Python plant.
+"""Plant alone on manhattan_bus at 1 ms: the compiled whole run.
 
 For CVT (own shift map) and AT, times :func:`plant_emulator.run.simulate`
-(cycle follower every 10 ms, samples every 10 ms) three ways, in this one
-process:
+(cycle follower every 10 ms, samples every 10 ms: driver, plant and samples
+in one compiled loop, ``run.run_driven``), best of 3, and checks the runs
+are bit-identical.  Also prints the kernel's own ceiling: ``Plant.advance``
+in 10 s chunks with a fixed pedal (no driver, no sampling).  Interpreted
+(the same source as plain Python): ``NUMBA_DISABLE_JIT=1``.  Usage::
 
-* ``python``: ``kernel=False``, the reference (``Plant.step`` every 1 ms,
-  the driver's ``command`` every 10 ms);
-* ``plant kernel``: ``kernel=True`` with the driver kept in Python (a
-  trivial ``CycleFollower`` subclass, which ``simulate`` does not compile):
-  ``Plant.advance`` between driver updates and samples;
-* ``whole run``: ``kernel=True`` with the ``CycleFollower`` itself: driver,
-  plant and samples in one compiled loop (``kernel.run_driven``), the default.
-
-Checks both compiled traces are bit-identical to the reference and prints
-the real-time factors and the ratio to the reference (compiled runs: best of
-3).  Also prints the kernel's own ceiling: ``Plant.advance`` in 10 s chunks
-with a fixed pedal (no driver, no sampling).  Usage::
-
-    /tmp/venv/bin/python benchmarks/plant_rtf.py
+    python benchmarks/plant_rtf.py
 """
 
 from __future__ import annotations
@@ -38,10 +28,6 @@ from plant_emulator.run import Trace, simulate  # noqa: E402
 from tools.sim.scenario import resolve_csv  # noqa: E402
 
 
-class PythonCycleFollower(CycleFollower):
-    """The same driver; ``simulate`` runs subclasses in Python."""
-
-
 def _same(a: Trace, b: Trace) -> bool:
     return (all(np.array_equal(a.columns[n], b.columns[n]) for n in a.columns)
             and (a.fuel_g, a.distance_m, a.wheel_energy_pos_j, a.extra)
@@ -56,28 +42,19 @@ def main() -> int:
     simulate(params, CycleFollower.from_csv(cycle, params), duration_s=0.1)
     print(f"kernel load/compile (first calls in this process): {time.perf_counter() - start:.2f} s")
     ok = True
-    ways = (("python", CycleFollower, False, 1), ("plant kernel", PythonCycleFollower, True, 3),
-            ("whole run", CycleFollower, True, 3))
     for transmission in ("cvt", "at"):
-        walls: dict[str, float] = {}
-        traces: dict[str, Trace] = {}
-        for name, cls, use_kernel, repeats in ways:
-            best = float("inf")
-            for _ in range(repeats):
-                driver = cls.from_csv(cycle, params)
-                start = time.perf_counter()
-                traces[name] = simulate(params, driver, transmission, kernel=use_kernel)
-                best = min(best, time.perf_counter() - start)
-            walls[name] = best
-        duration = float(traces["python"].time_s[-1])
-        line = f"{transmission}: {duration:.0f} s simulated"
-        for name, _, _, _ in ways:
-            line += f" | {name} {walls[name]:6.3f} s ({duration / walls[name]:6.0f}x)"
-            if name != "python":
-                same = _same(traces["python"], traces[name])
-                ok = ok and same
-                line += f" ratio {walls['python'] / walls[name]:5.1f} bit-identical {same}"
-        print(line)
+        best = float("inf")
+        traces: list[Trace] = []
+        for _ in range(3):
+            driver = CycleFollower.from_csv(cycle, params)
+            start = time.perf_counter()
+            traces.append(simulate(params, driver, transmission))
+            best = min(best, time.perf_counter() - start)
+        duration = float(traces[0].time_s[-1])
+        same = all(_same(traces[0], t) for t in traces[1:])
+        ok = ok and same
+        print(f"{transmission}: {duration:.0f} s simulated | whole run {best:6.3f} s "
+              f"({duration / best:6.0f}x) repeatable {same}")
         plant = Plant(params, transmission)
         plant.pedal_pct = 35.0
         start = time.perf_counter()

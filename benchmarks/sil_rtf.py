@@ -5,13 +5,11 @@ Times in one run, on the same cycle and calibration, each writing bus.log:
 1. ``run_sil`` as ``cvtbench sim`` runs it (driver and plant compiled per
    tick, compiled TCU step, generated codec functions, SilFrame, counted
    drains, own candump formatting), best of ``--repeat`` runs;
-2. ``run_sil`` with the pure-Python plant (``SilConfig(plant_kernel=False)``):
-   what the kernel buys;
-3. the unoptimised loop, kept here as it was before the speed work (plain
+2. the unoptimised loop, kept here as it was before the speed work (plain
    ``can.Message``, ``recv(0)`` until empty, a third bus node with
    ``CanutilsLogWriter``, ``Plant.step`` every 1 ms, the Python TCU step;
    only the codec functions inside the nodes are today's): the baseline;
-4. the whole command ``cvtbench sim --quiet --no-plots`` (its summary's
+3. the whole command ``cvtbench sim --quiet --no-plots`` (its summary's
    ``real_time_factor``, and wall time with start-up, CSV and summary).
 
 Checks that all bus.logs are byte-identical, prints simulated s / wall s of
@@ -122,16 +120,15 @@ def main() -> int:
             rows.append((label, time.perf_counter() - start))
             logs[label] = log.read_bytes()
 
-        def sil(log: Path, kernel: bool) -> None:
+        def sil(log: Path) -> None:
             run_sil(params, CycleFollower.from_csv(cycle, params), calibration,
-                    SilConfig(duration_s=duration, plant_kernel=kernel), log_path=log)
+                    SilConfig(duration_s=duration), log_path=log)
 
         for _ in range(max(1, args.repeat)):
-            timed("run_sil (compiled)", lambda log: sil(log, True))
+            timed("run_sil (compiled)", sil)
         best = min(seconds for label, seconds in rows)
         rows[:] = [(f"run_sil, best of {max(1, args.repeat)}", best)]
         if not args.skip_baseline:
-            timed("run_sil, Python plant and driver", lambda log: sil(log, False))
             timed("baseline loop (before)", lambda log: baseline_loop(
                 params, CycleFollower.from_csv(cycle, params), calibration, duration, log))
         out = Path(tmp) / "sim"
@@ -152,9 +149,8 @@ def main() -> int:
     print(f"{'cvtbench sim (run_sil only)':<34} {summary['wall_time_s']:>8.2f} "
           f"{summary['real_time_factor']:>7.1f}x")
     print(f"{'cvtbench sim (whole command)':<34} {whole:>8.2f} {duration / whole:>7.1f}x")
-    if len(rows) == 3:
-        print(f"vs Python plant and driver:    {rows[1][1] / rows[0][1]:5.2f} x")
-        print(f"optimised vs baseline loop:    {rows[2][1] / rows[0][1]:5.2f} x")
+    if len(rows) == 2:
+        print(f"optimised vs baseline loop:    {rows[1][1] / rows[0][1]:5.2f} x")
     print(f"bus.log byte-identical across all runs: {identical} "
           f"({len(logs['cvtbench sim'])} bytes)")
     return 0 if identical else 1

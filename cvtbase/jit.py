@@ -26,10 +26,15 @@ AVAILABLE: bool = njit is not None
 COMPILED: bool = AVAILABLE and os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
 
 
-def jit(fn: Any) -> Any:
+def jit(fn: Any = None, *, inline: bool = False) -> Any:
     """The project's numba options for every compiled kernel (``cache=True``: compiled
     once per machine; numpy's error model; no fastmath, so IEEE results equal the
-    interpreted run's); ``fn`` itself without numba."""
+    interpreted run's); ``fn`` itself without numba.  ``@jit(inline=True)``: inlined
+    into its compiled callers (numba IR inlining), for the small parts of a hot
+    loop split out for reading."""
+    if fn is None:
+        return lambda f: jit(f, inline=inline)
     if njit is None:
         return fn
-    return njit(cache=True, error_model="numpy", fastmath=False, nogil=True)(fn)
+    return njit(cache=True, error_model="numpy", fastmath=False, nogil=True,
+                inline="always" if inline else "never")(fn)

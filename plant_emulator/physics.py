@@ -61,6 +61,10 @@ N_PARAMS = 35
 (EP_IDLE, EP_GOV, EP_DROOP, EP_K, EP_INV_K, EP_GAMMA, EP_X_SCALE, EP_INV_IDLE_BAND,
  EP_INV_DROOP, EP_INV_STEP, EP_X0) = range(11)
 N_ENGINE_PARAMS = 11
+#: the AT's and the drivetrain's constants (:func:`at_constants`, :func:`drivetrain_constants`)
+(AT_R1, AT_R2, AT_R3, AT_ETA1, AT_ETA2, AT_ETA3, AT_MIN_TIME_IN_GEAR, AT_TORQUE_PHASE,
+ AT_INERTIA_PHASE, AT_LU_MIN_GEAR) = range(10)
+DT_N_F, DT_ETA_FD, DT_I_E, DT_I_IN, DT_J_OUT = range(5)
 #: rows of the engine table array: values and slopes of each table
 E_WOT, E_DRAG, E_FRICTION, E_FUEL, E_FULL = 0, 2, 4, 6, 8
 N_ENGINE_ROWS = 10
@@ -351,47 +355,63 @@ def cvt_kinematics(r: float, target: float, dt: float, p: np.ndarray) -> tuple[f
 
 
 @jit
-def gear_ratio(g: int, p: np.ndarray) -> float:
+def at_constants(p: np.ndarray) -> tuple[float, float, float, float, float, float, float,
+                                         float, float, float]:
+    """The AT's parameters as a tuple (``AT_*``), taken once per call: passed to the
+    step's parts by value."""
+    return (p[P_R1], p[P_R2], p[P_R3], p[P_ETA1], p[P_ETA2], p[P_ETA3], p[P_MIN_TIME_IN_GEAR],
+            p[P_TORQUE_PHASE], p[P_INERTIA_PHASE], p[P_LU_MIN_GEAR])
+
+
+@jit
+def drivetrain_constants(p: np.ndarray) -> tuple[float, float, float, float, float]:
+    """Final drive ratio and efficiency, engine and input inertia, output inertia
+    (``DT_*``), as :func:`at_constants`."""
+    return p[P_N_F], p[P_ETA_FD], p[P_I_E], p[P_I_IN], p[P_J_OUT]
+
+
+@jit
+def gear_ratio(g: int, at: tuple) -> float:
     if g == 1:
-        return p[P_R1]
+        return at[AT_R1]
     if g == 2:
-        return p[P_R2]
+        return at[AT_R2]
     if g == 3:
-        return p[P_R3]
+        return at[AT_R3]
     return 0.0
 
 
 @jit
-def gear_eta(g: int, p: np.ndarray) -> float:
+def gear_eta(g: int, at: tuple) -> float:
     if g == 1:
-        return p[P_ETA1]
+        return at[AT_ETA1]
     if g == 2:
-        return p[P_ETA2]
+        return at[AT_ETA2]
     if g == 3:
-        return p[P_ETA3]
+        return at[AT_ETA3]
     return 1.0
 
 
 @jit
 def _inertia_phase_start(gear: int, shift_to: int, w_out: float,
-                         p: np.ndarray) -> tuple[float, float]:
+                         at: tuple) -> tuple[float, float]:
     """(input speed, its slip rate) as the inertia phase starts."""
-    w_in = w_out * gear_ratio(gear, p)
-    delta = abs(w_in - w_out * gear_ratio(shift_to, p))
-    return w_in, delta / p[P_INERTIA_PHASE]
+    w_in = w_out * gear_ratio(gear, at)
+    delta = abs(w_in - w_out * gear_ratio(shift_to, at))
+    return w_in, delta / at[AT_INERTIA_PHASE]
 
 
 @jit
 def at_schedule(gear: int, shift: int, shift_to: int, shift_t: float, shift_rate: float,
                 time_in_gear: float, lu_cmd: bool, w_in: float, v_kmh: float, w_out: float,
                 up: float, down: float, neutral: bool, dt: float,
-                p: np.ndarray) -> tuple[int, int, int, float, float, float, bool, float]:
+                at: tuple) -> tuple[int, int, int, float, float, float, bool, float]:
     """Start, advance and finish AT shifts (no dynamics here).  ``up``, ``down``: the
     shift speeds out of the current gear at the pedal.  Upshift = torque phase,
     inertia phase; downshift = inertia phase, torque phase; the lock-up opens."""
     if shift == SHIFT_NONE:
         time_in_gear += dt
-        if not (time_in_gear < p[P_MIN_TIME_IN_GEAR] or neutral):
+        if not (time_in_gear < at[AT_MIN_TIME_IN_GEAR] or neutral):
             target = gear
             if gear < 3 and v_kmh > up:
                 target = gear + 1
@@ -405,19 +425,19 @@ def at_schedule(gear: int, shift: int, shift_to: int, shift_t: float, shift_rate
                     shift = SHIFT_UP_TORQUE
                 else:
                     shift = SHIFT_INERTIA
-                    w_in, shift_rate = _inertia_phase_start(gear, shift_to, w_out, p)
+                    w_in, shift_rate = _inertia_phase_start(gear, shift_to, w_out, at)
         return gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in
     shift_t += dt
     if shift == SHIFT_UP_TORQUE:
-        if shift_t >= p[P_TORQUE_PHASE]:
+        if shift_t >= at[AT_TORQUE_PHASE]:
             shift = SHIFT_INERTIA
             shift_t = 0.0
-            w_in, shift_rate = _inertia_phase_start(gear, shift_to, w_out, p)
+            w_in, shift_rate = _inertia_phase_start(gear, shift_to, w_out, at)
     elif shift == SHIFT_INERTIA:
-        sync = w_out * gear_ratio(shift_to, p)
+        sync = w_out * gear_ratio(shift_to, at)
         upshift = shift_to > gear
         done = (w_in <= sync) if upshift else (w_in >= sync)
-        if done or shift_t > SHIFT_TIMEOUT_FACTOR * p[P_INERTIA_PHASE]:
+        if done or shift_t > SHIFT_TIMEOUT_FACTOR * at[AT_INERTIA_PHASE]:
             w_in = sync
             if upshift:
                 gear = shift_to
@@ -426,7 +446,7 @@ def at_schedule(gear: int, shift: int, shift_to: int, shift_t: float, shift_rate
             else:
                 shift = SHIFT_DOWN_TORQUE
                 shift_t = 0.0
-    elif shift_t >= p[P_TORQUE_PHASE]:
+    elif shift_t >= at[AT_TORQUE_PHASE]:
         gear = shift_to
         shift = SHIFT_NONE
         time_in_gear = 0.0
@@ -435,17 +455,17 @@ def at_schedule(gear: int, shift: int, shift_to: int, shift_t: float, shift_rate
 
 @jit
 def at_ratios(gear: int, shift: int, shift_to: int, shift_t: float,
-              p: np.ndarray) -> tuple[float, float, float, bool]:
+              at: tuple) -> tuple[float, float, float, bool]:
     """(kinematic ratio, torque ratio, efficiency, input shaft free): the torque
     phases blend the torque ratio, the inertia phase frees the input shaft."""
-    r_kin = gear_ratio(gear, p)
+    r_kin = gear_ratio(gear, at)
     r_torque = r_kin
-    eta = gear_eta(gear, p)
+    eta = gear_eta(gear, at)
     free_input = False
     if shift == SHIFT_UP_TORQUE or shift == SHIFT_DOWN_TORQUE:
-        x = shift_t / p[P_TORQUE_PHASE]
+        x = shift_t / at[AT_TORQUE_PHASE]
         x = 1.0 if x > 1.0 else x
-        r_to = gear_ratio(shift_to, p)
+        r_to = gear_ratio(shift_to, at)
         r_torque = r_torque + (r_to - r_torque) * x
         if shift == SHIFT_DOWN_TORQUE:
             r_kin = r_to
@@ -480,16 +500,16 @@ def lockup_command(lu_cmd: bool, lu_cap: float, locked: bool, v_kmh: float, lu_o
 
 
 @jit
-def inertia_phase_torques(torque_src: float, w_e: float, w_in: float, gear: int,
-                          shift_to: int, shift_rate: float, eta: float, p: np.ndarray,
-                          tt: np.ndarray) -> tuple[float, float, float, float]:
-    """AT inertia phase, input shaft free: (wheel torque, transmission output
-    torque, engine and input accelerations); the slipping clutch carries it."""
-    i_in = p[P_I_IN]
-    pump_t, turb_t = converter_torques(w_e, w_in, p[P_TC_INV_STEP], p[P_TC_OVERRUN], tt)
-    alpha_e = (torque_src - pump_t) / p[P_I_E]
-    r_i = gear_ratio(gear, p)
-    r_j = gear_ratio(shift_to, p)
+def inertia_phase_torques(torque_src: float, pump_t: float, turb_t: float, gear: int,
+                          shift_to: int, shift_rate: float, eta: float, at: tuple,
+                          dtc: tuple) -> tuple[float, float, float, float]:
+    """AT inertia phase, input shaft free, converter torques ``pump_t``, ``turb_t``:
+    (wheel torque, transmission output torque, engine and input accelerations);
+    the slipping clutch carries it."""
+    i_in = dtc[DT_I_IN]
+    alpha_e = (torque_src - pump_t) / dtc[DT_I_E]
+    r_i = gear_ratio(gear, at)
+    r_j = gear_ratio(shift_to, at)
     if r_j < r_i:  # upshift: on-coming clutch drags the input down
         clutch = turb_t + i_in * shift_rate
         clutch = clutch if clutch > 0.0 else 0.0
@@ -500,37 +520,37 @@ def inertia_phase_torques(torque_src: float, w_e: float, w_in: float, gear: int,
         r_cl = r_i if clutch >= 0.0 else r_j
         alpha_in = shift_rate
     trans_torque = clutch * r_cl * (eta if clutch > 0.0 else 1.0 / eta)
-    eta_fd = p[P_ETA_FD]
-    drive_wheel = trans_torque * p[P_N_F] * (eta_fd if trans_torque > 0.0 else 1.0 / eta_fd)
+    eta_fd = dtc[DT_ETA_FD]
+    drive_wheel = trans_torque * dtc[DT_N_F] * (eta_fd if trans_torque > 0.0 else 1.0 / eta_fd)
     return drive_wheel, trans_torque, alpha_e, alpha_in
 
 
 @jit
-def coupled_torques(torque_src: float, w_e: float, w_w: float, w_out: float, r_kin: float,
-                    r_torque: float, r_dot: float, eta: float, lu_cap: float, locked: bool,
-                    p: np.ndarray, tt: np.ndarray) -> tuple[float, float, float, float, float]:
+def coupled_torques(torque_src: float, pump_t: float, turb_t: float, w_e: float, w_w: float,
+                    w_out: float, r_kin: float, r_torque: float, r_dot: float, eta: float,
+                    lu_cap: float, locked: bool,
+                    dtc: tuple) -> tuple[float, float, float, float, float]:
     """Input shaft tied to the wheels: (wheel torque, ratio-change torque, inertia
     at the wheel, engine acceleration, source torque at the input); through the
-    converter and the slipping lock-up, or the locked engine's inertia."""
-    n_f = p[P_N_F]
-    i_in = p[P_I_IN]
+    converter (torques ``pump_t``, ``turb_t``) and the slipping lock-up, or the
+    locked engine's inertia."""
+    n_f = dtc[DT_N_F]
+    i_in = dtc[DT_I_IN]
     alpha_e = 0.0
     if locked:
         src = torque_src
-        i_tot = p[P_I_E] + i_in
+        i_tot = dtc[DT_I_E] + i_in
     else:
-        pump_t, turb_t = converter_torques(w_e, w_out * r_kin, p[P_TC_INV_STEP],
-                                           p[P_TC_OVERRUN], tt)
         slip = w_e - w_out * r_kin
         lu = lu_cap if slip > 0.0 else (-lu_cap if slip < 0.0 else 0.0)
-        alpha_e = (torque_src - pump_t - lu) / p[P_I_E]
+        alpha_e = (torque_src - pump_t - lu) / dtc[DT_I_E]
         src = turb_t + lu
         i_tot = i_in
-    eta_total = eta * p[P_ETA_FD]
+    eta_total = eta * dtc[DT_ETA_FD]
     gain = r_torque * n_f
     drive_wheel = src * gain * (eta_total if src > 0.0 else 1.0 / eta_total)
     k_in = i_tot * n_f * n_f * r_kin
-    j = p[P_J_OUT] + k_in * r_kin
+    j = dtc[DT_J_OUT] + k_in * r_kin
     return drive_wheel, k_in * r_dot * w_w, j, alpha_e, src
 
 
@@ -550,12 +570,12 @@ def wheel(v: float, net: float, resist: float, j: float, dt: float,
 def coupled_speeds(torque_src: float, src: float, w_e: float, alpha_e: float,
                    w_slip: float, w_in_new: float, alpha_in: float, r_torque: float,
                    eta: float, lu_cap: float, locked: bool, dt: float,
-                   p: np.ndarray) -> tuple[float, bool, float]:
+                   dtc: tuple) -> tuple[float, bool, float]:
     """(new engine speed, locked, transmission output torque) with the input shaft
     tied to the wheels; the lock-up locks when the slip ``w_slip`` changes sign and
     opens when the torque it must carry exceeds its capacity."""
-    i_e = p[P_I_E]
-    i_in = p[P_I_IN]
+    i_e = dtc[DT_I_E]
+    i_in = dtc[DT_I_IN]
     if locked:
         w_e_new = w_in_new
         if abs(torque_src - i_e * alpha_in) > lu_cap:
@@ -570,113 +590,20 @@ def coupled_speeds(torque_src: float, src: float, w_e: float, alpha_e: float,
     return w_e_new, locked, src_in * r_torque * (eta if src_in > 0.0 else 1.0 / eta)
 
 
-# -- one step, and n steps with the inputs held ---------------------------------------
+# -- n steps with the inputs held -------------------------------------------------------
 @jit
-def step(x: tuple, c: tuple, p: np.ndarray, pe: np.ndarray, et: np.ndarray,
-         tt: np.ndarray) -> tuple:
-    """One explicit-Euler step: state ``x`` (see :func:`advance`) -> new ``x``;
-    ``c``: the inputs and the pedal-only values, constant over a call."""
-    (v, w_e, w_in, r, gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd,
-     lu_cap, locked, time_s, distance, fuel_g, wheel_energy, out) = x
-    (is_cvt, ratio_command, has_command, neutral, grade_force, f_friction, dt, pr, pr_gamma,
-     up12, up23, dn21, dn32, lu_on, lu_off) = c
-    r_w = p[P_R_W]
-    n_f = p[P_N_F]
-    v_kmh = v * KMH_PER_MPS
-    w_w = v / r_w
-    w_out = w_w * n_f
-
-    # -- transmission kinematics ----------------------------------------------------
-    free_input = False
-    r_dot = 0.0
-    if is_cvt:
-        eta = p[P_CVT_ETA]
-        target = ratio_command if has_command else cvt_map_ratio(up12, up23, v_kmh, p)
-        r_new, r_dot = cvt_kinematics(r, target, dt, p)
-        r_kin = r
-        r_torque = r
-    else:
-        (gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in) = at_schedule(
-            gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in, v_kmh,
-            w_out, up12 if gear == 1 else up23, dn21 if gear == 2 else dn32, neutral, dt, p)
-        r_kin, r_torque, eta, free_input = at_ratios(gear, shift, shift_to, shift_t, p)
-        r_new = r_kin
-    lu_cmd, lu_cap, locked = lockup_command(lu_cmd, lu_cap, locked, v_kmh, lu_on, lu_off,
-                                            neutral, is_cvt, shift, gear, dt, p)
-
-    # -- engine, converter and transmission torques ------------------------------------
-    torque_e, fuel = engine_torque_fuel(w_e * RPM_PER_RAD_S, pr, pr_gamma, pe, et)
-    torque_src = torque_e - p[P_PUMP_LOSS]
-    f_fixed = p[P_AERO] * v * v + grade_force
-    j = p[P_J_OUT]
-    drive_wheel = 0.0   # torque at the wheels from the transmission, Nm
-    ratio_term = 0.0    # CVT ratio-change inertia torque at the wheel
-    alpha_e = 0.0
-    alpha_in = 0.0
-    src = 0.0
-    trans_torque = 0.0  # coupled: set below, needs the acceleration
-    if neutral:
-        alpha_e = torque_src / (p[P_I_E] + p[P_I_IN])
-    elif free_input:
-        drive_wheel, trans_torque, alpha_e, alpha_in = inertia_phase_torques(
-            torque_src, w_e, w_in, gear, shift_to, shift_rate, eta, p, tt)
-    else:
-        drive_wheel, ratio_term, j, alpha_e, src = coupled_torques(
-            torque_src, w_e, w_w, w_out, r_kin, r_torque, r_dot, eta, lu_cap, locked, p, tt)
-
-    # -- vehicle ----------------------------------------------------------------------
-    net = drive_wheel - ratio_term - f_fixed * r_w
-    alpha_w, v_new = wheel(v, net, f_friction * r_w, j, dt, r_w)
-    w_out_new = v_new / r_w * n_f
-
-    # -- speeds after the step ----------------------------------------------------------
-    if neutral:
-        w_e_new = w_e + alpha_e * dt
-        w_in_new = w_e_new
-    elif free_input:
-        w_e_new = w_e + alpha_e * dt
-        w_in_new = w_in + alpha_in * dt
-    else:
-        w_in_new = w_out_new * r_new
-        alpha_in = n_f * (r_kin * alpha_w + r_dot * w_w)
-        w_e_new, locked, trans_torque = coupled_speeds(
-            torque_src, src, w_e, alpha_e, w_e - w_out * r_kin, w_in_new, alpha_in, r_torque,
-            eta, lu_cap, locked, dt, p)
-    if w_e_new < MIN_ENGINE_SPEED_RAD_S:
-        w_e_new = MIN_ENGINE_SPEED_RAD_S
-
-    # -- outputs and totals -------------------------------------------------------------
-    if v > 0.0 or alpha_w > 0.0:
-        f_x = (net + f_fixed * r_w - p[P_J_ROT_OUT] * alpha_w - (j - p[P_J_OUT]) * alpha_w) / r_w
-    else:
-        f_x = drive_wheel / r_w
-    if is_cvt or not (free_input and w_out_new > 1.0):
-        ratio_out = r_new
-    else:
-        ratio_out = w_in_new / w_out_new
-    distance += 0.5 * (v + v_new) * dt
-    fuel_g += fuel * dt
-    power = f_x * v
-    if power > 0.0:
-        wheel_energy += power * dt
-    out = (v_new * KMH_PER_MPS, w_e_new * RPM_PER_RAD_S, w_in_new * RPM_PER_RAD_S,
-           w_out_new * RPM_PER_RAD_S, ratio_out, torque_e, trans_torque, fuel, f_x,
-           (v_new - v) / dt)
-    return (v_new, w_e_new, w_in_new, r_new, gear, shift, shift_to, shift_t, shift_rate,
-            time_in_gear, lu_cmd, lu_cap, locked, time_s + dt, distance, fuel_g, wheel_energy,
-            out)
-
-
-@jit
-def held_inputs(s: np.ndarray, p: np.ndarray, pe: np.ndarray, sh: np.ndarray) -> tuple:
-    """The inputs held in ``s`` and what depends on the pedal only, for :func:`step`."""
-    is_cvt = p[P_IS_CVT] != 0.0
+def held_inputs(s: np.ndarray, p: np.ndarray, pe: np.ndarray,
+                sh: np.ndarray) -> tuple[float, float, float, float, float, float, float,
+                                         float, float]:
+    """What depends on the held pedal and brake only: (friction force, pedal ratio and
+    its power, the AT's 1-2, 2-3 upshift and 2-1, 3-2 downshift speeds, the lock-up
+    on and off speeds)."""
     pedal_in = s[S_IN_PEDAL]
     brake_in = s[S_IN_BRAKE]
     pedal = 0.0 if pedal_in < 0.0 else (100.0 if pedal_in > 100.0 else pedal_in)
     brake = 0.0 if brake_in < 0.0 else (100.0 if brake_in > 100.0 else brake_in)
     axis = sh[SH_PEDAL]
-    if is_cvt:
+    if p[P_IS_CVT] != 0.0:
         lu_on = p[P_CVT_LU_ON]
         lu_off = p[P_CVT_LU_OFF]
     else:
@@ -684,37 +611,166 @@ def held_inputs(s: np.ndarray, p: np.ndarray, pe: np.ndarray, sh: np.ndarray) ->
         lu_off = interp(pedal, axis, sh[SH_LU_OFF])
     pr = pedal * 0.01
     pr_gamma = pr ** pe[EP_GAMMA] if pr > 0.0 else 0.0
-    return (is_cvt, s[S_IN_RATIO_COMMAND], s[S_IN_HAS_COMMAND] != 0.0,
-            s[S_IN_NEUTRAL] != 0.0, s[S_IN_GRADE_FORCE],
-            s[S_IN_ROLLING_FORCE] + brake * p[P_BRAKE_PER_PCT], s[S_IN_DT], pr, pr_gamma,
+    return (s[S_IN_ROLLING_FORCE] + brake * p[P_BRAKE_PER_PCT], pr, pr_gamma,
             interp(pedal, axis, sh[SH_UP12]), interp(pedal, axis, sh[SH_UP23]),
             interp(pedal, axis, sh[SH_DN21]), interp(pedal, axis, sh[SH_DN32]), lu_on, lu_off)
 
 
 @jit
 def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
-    """Advance state ``s`` by ``n_steps`` steps of ``s[S_IN_DT]`` with the inputs held
-    in ``s``; ``k`` from :func:`pack_plant`."""
+    """Advance state ``s`` by ``n_steps`` explicit-Euler steps of ``s[S_IN_DT]`` with
+    the inputs held in ``s``; ``k`` from :func:`pack_plant`."""
     p, pe, et, tt, sh = tables(k)
-    c = held_inputs(s, p, pe, sh)
-    out = (s[S_SPEED_KMH], s[S_ENGINE_RPM], s[S_TURBINE_RPM], s[S_OUTPUT_RPM], s[S_RATIO],
-           s[S_ENGINE_TORQUE], s[S_TRANS_TORQUE], s[S_FUEL_RATE], s[S_WHEEL_FORCE], s[S_ACCEL])
-    x = (s[S_V], s[S_W_E], s[S_W_IN], s[S_R], int(s[S_GEAR]), int(s[S_SHIFT]),
-         int(s[S_SHIFT_TO]), s[S_SHIFT_T], s[S_SHIFT_RATE], s[S_TIME_IN_GEAR],
-         s[S_LU_CMD] != 0.0, s[S_LU_CAP], s[S_LOCKED] != 0.0, s[S_TIME], s[S_DISTANCE],
-         s[S_FUEL_G], s[S_WHEEL_ENERGY], out)
+    f_friction, pr, pr_gamma, up12, up23, dn21, dn32, lu_on, lu_off = held_inputs(s, p, pe, sh)
+    at = at_constants(p)
+    dtc = drivetrain_constants(p)
+    is_cvt = p[P_IS_CVT] != 0.0
+    has_command = s[S_IN_HAS_COMMAND] != 0.0
+    neutral = s[S_IN_NEUTRAL] != 0.0
+    dt = s[S_IN_DT]
+    r_w = p[P_R_W]
+    n_f = p[P_N_F]
+    v = s[S_V]
+    w_e = s[S_W_E]
+    w_in = s[S_W_IN]
+    r = s[S_R]
+    gear = int(s[S_GEAR])
+    shift = int(s[S_SHIFT])
+    shift_to = int(s[S_SHIFT_TO])
+    shift_t = s[S_SHIFT_T]
+    shift_rate = s[S_SHIFT_RATE]
+    time_in_gear = s[S_TIME_IN_GEAR]
+    lu_cmd = s[S_LU_CMD] != 0.0
+    lu_cap = s[S_LU_CAP]
+    locked = s[S_LOCKED] != 0.0
+    ratio_command = s[S_IN_RATIO_COMMAND]
+    grade_force = s[S_IN_GRADE_FORCE]
+    time_s = s[S_TIME]
+    distance = s[S_DISTANCE]
+    fuel_g = s[S_FUEL_G]
+    wheel_energy = s[S_WHEEL_ENERGY]
+    # the last step's outputs (written to ``s`` after the loop: no stores in it)
+    v_new = w_e_new = w_in_new = w_out_new = ratio_out = 0.0
+    torque_e = trans_torque = fuel = f_x = 0.0
     for _ in range(n_steps):
-        x = step(x, c, p, pe, et, tt)
-    (s[S_V], s[S_W_E], s[S_W_IN], s[S_R], s[S_GEAR], s[S_SHIFT], s[S_SHIFT_TO], s[S_SHIFT_T],
-     s[S_SHIFT_RATE], s[S_TIME_IN_GEAR], lu_cmd, s[S_LU_CAP], locked, s[S_TIME], s[S_DISTANCE],
-     s[S_FUEL_G], s[S_WHEEL_ENERGY], out) = x
+        v_kmh = v * KMH_PER_MPS
+        w_w = v / r_w
+        w_out = w_w * n_f
+        # -- transmission kinematics ------------------------------------------------
+        free_input = False
+        r_dot = 0.0
+        if is_cvt:
+            eta = p[P_CVT_ETA]
+            target = ratio_command if has_command else cvt_map_ratio(up12, up23, v_kmh, p)
+            r_new, r_dot = cvt_kinematics(r, target, dt, p)
+            r_kin = r
+            r_torque = r
+        else:
+            gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in = at_schedule(
+                gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in, v_kmh,
+                w_out, up12 if gear == 1 else up23, dn21 if gear == 2 else dn32, neutral, dt, at)
+            r_kin, r_torque, eta, free_input = at_ratios(gear, shift, shift_to, shift_t, at)
+            r_new = r_kin
+        lu_cmd, lu_cap, locked = lockup_command(lu_cmd, lu_cap, locked, v_kmh, lu_on, lu_off,
+                                                neutral, is_cvt, shift, gear, dt, p)
+        # -- engine, converter and transmission torques --------------------------------
+        torque_e, fuel = engine_torque_fuel(w_e * RPM_PER_RAD_S, pr, pr_gamma, pe, et)
+        torque_src = torque_e - p[P_PUMP_LOSS]
+        f_fixed = p[P_AERO] * v * v + grade_force
+        j = p[P_J_OUT]
+        drive_wheel = 0.0   # torque at the wheels from the transmission, Nm
+        ratio_term = 0.0    # CVT ratio-change inertia torque at the wheel
+        alpha_e = 0.0
+        alpha_in = 0.0
+        src = 0.0
+        trans_torque = 0.0  # coupled: set below, needs the acceleration
+        if neutral:
+            alpha_e = torque_src / (p[P_I_E] + p[P_I_IN])
+        elif free_input:
+            pump_t, turb_t = converter_torques(w_e, w_in, p[P_TC_INV_STEP], p[P_TC_OVERRUN], tt)
+            drive_wheel, trans_torque, alpha_e, alpha_in = inertia_phase_torques(
+                torque_src, pump_t, turb_t, gear, shift_to, shift_rate, eta, at, dtc)
+        else:
+            pump_t, turb_t = (0.0, 0.0) if locked else converter_torques(
+                w_e, w_out * r_kin, p[P_TC_INV_STEP], p[P_TC_OVERRUN], tt)
+            drive_wheel, ratio_term, j, alpha_e, src = coupled_torques(
+                torque_src, pump_t, turb_t, w_e, w_w, w_out, r_kin, r_torque, r_dot, eta,
+                lu_cap, locked, dtc)
+        # -- vehicle ------------------------------------------------------------------
+        net = drive_wheel - ratio_term - f_fixed * r_w
+        alpha_w, v_new = wheel(v, net, f_friction * r_w, j, dt, r_w)
+        w_out_new = v_new / r_w * n_f
+        # -- speeds after the step ------------------------------------------------------
+        if neutral:
+            w_e_new = w_e + alpha_e * dt
+            w_in_new = w_e_new
+        elif free_input:
+            w_e_new = w_e + alpha_e * dt
+            w_in_new = w_in + alpha_in * dt
+        else:
+            w_in_new = w_out_new * r_new
+            alpha_in = n_f * (r_kin * alpha_w + r_dot * w_w)
+            w_e_new, locked, trans_torque = coupled_speeds(
+                torque_src, src, w_e, alpha_e, w_e - w_out * r_kin, w_in_new, alpha_in,
+                r_torque, eta, lu_cap, locked, dt, dtc)
+        if w_e_new < MIN_ENGINE_SPEED_RAD_S:
+            w_e_new = MIN_ENGINE_SPEED_RAD_S
+        # -- outputs and totals ---------------------------------------------------------
+        f_x = wheel_force(v, net, f_fixed, alpha_w, j, drive_wheel, p)
+        if is_cvt or not (free_input and w_out_new > 1.0):
+            ratio_out = r_new
+        else:
+            ratio_out = w_in_new / w_out_new
+        time_s += dt
+        distance += 0.5 * (v + v_new) * dt
+        fuel_g += fuel * dt
+        power = f_x * v
+        if power > 0.0:
+            wheel_energy += power * dt
+        accel = (v_new - v) / dt
+        v = v_new
+        w_e = w_e_new
+        w_in = w_in_new
+        r = r_new
+    s[S_V] = v
+    s[S_W_E] = w_e
+    s[S_W_IN] = w_in
+    s[S_R] = r
+    s[S_GEAR] = gear
+    s[S_SHIFT] = shift
+    s[S_SHIFT_TO] = shift_to
+    s[S_SHIFT_T] = shift_t
+    s[S_SHIFT_RATE] = shift_rate
+    s[S_TIME_IN_GEAR] = time_in_gear
     s[S_LU_CMD] = 1.0 if lu_cmd else 0.0
+    s[S_LU_CAP] = lu_cap
     s[S_LOCKED] = 1.0 if locked else 0.0
-    s[S_LU_ON] = c[13]
-    s[S_LU_OFF] = c[14]
+    s[S_LU_ON] = lu_on
+    s[S_LU_OFF] = lu_off
+    s[S_TIME] = time_s
+    s[S_DISTANCE] = distance
+    s[S_FUEL_G] = fuel_g
+    s[S_WHEEL_ENERGY] = wheel_energy
     if n_steps > 0:
-        (s[S_SPEED_KMH], s[S_ENGINE_RPM], s[S_TURBINE_RPM], s[S_OUTPUT_RPM], s[S_RATIO],
-         s[S_ENGINE_TORQUE], s[S_TRANS_TORQUE], s[S_FUEL_RATE], s[S_WHEEL_FORCE],
-         s[S_ACCEL]) = out
-        if not c[0]:
-            s[S_GEAR_OUT] = s[S_GEAR]
+        s[S_SPEED_KMH] = v_new * KMH_PER_MPS
+        s[S_ENGINE_RPM] = w_e_new * RPM_PER_RAD_S
+        s[S_TURBINE_RPM] = w_in_new * RPM_PER_RAD_S
+        s[S_OUTPUT_RPM] = w_out_new * RPM_PER_RAD_S
+        s[S_RATIO] = ratio_out
+        s[S_ENGINE_TORQUE] = torque_e
+        s[S_TRANS_TORQUE] = trans_torque
+        s[S_FUEL_RATE] = fuel
+        s[S_WHEEL_FORCE] = f_x
+        s[S_ACCEL] = accel
+        if not is_cvt:
+            s[S_GEAR_OUT] = gear
+
+
+@jit
+def wheel_force(v: float, net: float, f_fixed: float, alpha_w: float, j: float,
+                drive_wheel: float, p: np.ndarray) -> float:
+    """The tractive force at the tyre, N (the drive torque alone at standstill)."""
+    r_w = p[P_R_W]
+    if v > 0.0 or alpha_w > 0.0:
+        return (net + f_fixed * r_w - p[P_J_ROT_OUT] * alpha_w - (j - p[P_J_OUT]) * alpha_w) / r_w
+    return drive_wheel / r_w
