@@ -64,7 +64,9 @@ N_ENGINE_PARAMS = 11
 #: the AT's and the drivetrain's constants (:func:`at_constants`, :func:`drivetrain_constants`)
 (AT_R1, AT_R2, AT_R3, AT_ETA1, AT_ETA2, AT_ETA3, AT_MIN_TIME_IN_GEAR, AT_TORQUE_PHASE,
  AT_INERTIA_PHASE, AT_LU_MIN_GEAR) = range(10)
-DT_N_F, DT_ETA_FD, DT_I_E, DT_I_IN, DT_J_OUT = range(5)
+(DT_N_F, DT_ETA_FD, DT_I_E, DT_I_IN, DT_J_OUT, DT_R_W, DT_J_ROT_OUT, DT_LU_RATE, DT_LU_CAP_MAX,
+ DT_LU_MIN_GEAR, DT_PUMP_LOSS) = range(11)
+CVT_R1, CVT_R2, CVT_R3, CVT_RMIN, CVT_RMAX, CVT_INV_TAU, CVT_LIM, CVT_ETA = range(8)
 #: rows of the engine table array: values and slopes of each table
 E_WOT, E_DRAG, E_FRICTION, E_FUEL, E_FULL = 0, 2, 4, 6, 8
 N_ENGINE_ROWS = 10
@@ -189,46 +191,46 @@ def tables(k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
 
 # -- tables -----------------------------------------------------------------------
 @jit
-def interp(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
-    """Linear interpolation in ``(xs, ys)`` (bisect_right), held constant outside."""
-    n = xs.shape[0]
-    if x <= xs[0]:
-        return ys[0]
-    if x >= xs[n - 1]:
-        return ys[n - 1]
+def interp(x: float, table: np.ndarray, xs: int, ys: int) -> float:
+    """Linear interpolation in rows ``xs`` (ascending) and ``ys`` of ``table``
+    (bisect_right), held constant outside."""
+    n = table.shape[1]
+    if x <= table[xs, 0]:
+        return table[ys, 0]
+    if x >= table[xs, n - 1]:
+        return table[ys, n - 1]
     lo = 0
     hi = n
     while lo < hi:  # bisect_right
         mid = (lo + hi) // 2
-        if x < xs[mid]:
+        if x < table[xs, mid]:
             hi = mid
         else:
             lo = mid + 1
     i = lo - 1
-    f = (x - xs[i]) / (xs[i + 1] - xs[i])
-    return ys[i] + f * (ys[i + 1] - ys[i])
+    f = (x - table[xs, i]) / (table[xs, i + 1] - table[xs, i])
+    return table[ys, i] + f * (table[ys, i + 1] - table[ys, i])
 
 
 @jit
-def uniform(q: float, x0: float, inv_step: float, values: np.ndarray,
-            slopes: np.ndarray) -> float:
-    """A table on a uniform grid from ``x0``: linear in between, clamped outside."""
+def uniform(q: float, x0: float, inv_step: float, table: np.ndarray, row: int) -> float:
+    """A table on a uniform grid from ``x0``: values in ``table[row]``, the slopes of
+    the cells in ``table[row + 1]``; linear in between, clamped outside."""
     x = (q - x0) * inv_step
     if x <= 0.0:
-        return values[0]
+        return table[row, 0]
     i = int(x)
-    last = values.shape[0] - 1
+    last = table.shape[1] - 1
     if i >= last:
-        return values[last]
-    return values[i] + (x - i) * slopes[i]
+        return table[row, last]
+    return table[row, i] + (x - i) * table[row + 1, i]
 
 
 def uniform_table(grid: list[float], xs: Sequence[float], ys: Sequence[float]) -> np.ndarray:
     """``(xs, ys)`` resampled at the ``grid`` points (:func:`interp`): exact when
     the grid contains the knots."""
-    x_arr = np.asarray(xs, dtype=float)
-    y_arr = np.asarray(ys, dtype=float)
-    return np.array([interp(x, x_arr, y_arr) for x in grid])
+    table = np.array([xs, ys], dtype=float)
+    return np.array([interp(x, table, 0, 1) for x in grid])
 
 
 # -- engine -----------------------------------------------------------------------
@@ -241,7 +243,7 @@ def smooth_min(x: float, k: float, inv_k: float) -> float:
 @jit
 def engine_table(row: int, speed_rpm: float, pe: np.ndarray, et: np.ndarray) -> float:
     """Engine table ``row`` (``E_*``) at this speed."""
-    return uniform(speed_rpm, pe[EP_X0], pe[EP_INV_STEP], et[row], et[row + 1])
+    return uniform(speed_rpm, pe[EP_X0], pe[EP_INV_STEP], et, row)
 
 
 @jit
@@ -319,12 +321,12 @@ def converter_torques(pump: float, turbine: float, inv_step: float, overrun: flo
 
 # -- transmission --------------------------------------------------------------------
 @jit
-def cvt_map_ratio(v_a: float, v_b: float, speed_kmh: float, p: np.ndarray) -> float:
+def cvt_map_ratio(v_a: float, v_b: float, speed_kmh: float, cvt: tuple) -> float:
     """The CVT's own target ratio: the engine held where the AT would upshift.
     ``v_a``, ``v_b``: the 1-2 and 2-3 upshift speeds at the pedal."""
-    r1 = p[P_R1]
-    r2 = p[P_R2]
-    r3 = p[P_R3]
+    r1 = cvt[CVT_R1]
+    r2 = cvt[CVT_R2]
+    r3 = cvt[CVT_R3]
     in_a = v_a * r1  # input speed in units of (km/h x ratio)
     in_b = v_b * r2
     v_c = in_b / r3
@@ -336,20 +338,20 @@ def cvt_map_ratio(v_a: float, v_b: float, speed_kmh: float, p: np.ndarray) -> fl
         r = in_b / speed_kmh
     else:
         r = r3
-    lo = p[P_CVT_RMIN]
-    hi = p[P_CVT_RMAX]
+    lo = cvt[CVT_RMIN]
+    hi = cvt[CVT_RMAX]
     r = lo if lo > r else r  # min(max(r, lo), hi)
     return hi if hi < r else r
 
 
 @jit
-def cvt_kinematics(r: float, target: float, dt: float, p: np.ndarray) -> tuple[float, float]:
+def cvt_kinematics(r: float, target: float, dt: float, cvt: tuple) -> tuple[float, float]:
     """(new ratio, ratio rate): first-order towards the clamped target, rate-limited."""
-    r_min = p[P_CVT_RMIN]
-    r_max = p[P_CVT_RMAX]
+    r_min = cvt[CVT_RMIN]
+    r_max = cvt[CVT_RMAX]
     target = r_min if target < r_min else (r_max if target > r_max else target)
-    lim = p[P_CVT_LIM]
-    rate = (target - r) * p[P_CVT_INV_TAU]
+    lim = cvt[CVT_LIM]
+    rate = (target - r) * cvt[CVT_INV_TAU]
     rate = lim if rate > lim else (-lim if rate < -lim else rate)
     return r + rate * dt, rate
 
@@ -364,10 +366,21 @@ def at_constants(p: np.ndarray) -> tuple[float, float, float, float, float, floa
 
 
 @jit
-def drivetrain_constants(p: np.ndarray) -> tuple[float, float, float, float, float]:
-    """Final drive ratio and efficiency, engine and input inertia, output inertia
-    (``DT_*``), as :func:`at_constants`."""
-    return p[P_N_F], p[P_ETA_FD], p[P_I_E], p[P_I_IN], p[P_J_OUT]
+def cvt_constants(p: np.ndarray) -> tuple[float, float, float, float, float, float, float,
+                                          float]:
+    """The CVT's parameters (``CVT_*``), as :func:`at_constants`."""
+    return (p[P_R1], p[P_R2], p[P_R3], p[P_CVT_RMIN], p[P_CVT_RMAX], p[P_CVT_INV_TAU],
+            p[P_CVT_LIM], p[P_CVT_ETA])
+
+
+@jit
+def drivetrain_constants(p: np.ndarray) -> tuple[float, float, float, float, float, float,
+                                                 float, float, float, float, float]:
+    """Final drive ratio and efficiency, engine and input inertia, output inertia,
+    tyre radius, rotating output inertia, lock-up rate and capacity (``DT_*``), as
+    :func:`at_constants`."""
+    return (p[P_N_F], p[P_ETA_FD], p[P_I_E], p[P_I_IN], p[P_J_OUT], p[P_R_W], p[P_J_ROT_OUT],
+            p[P_LU_RATE], p[P_LU_CAP_MAX], p[P_LU_MIN_GEAR], p[P_PUMP_LOSS])
 
 
 @jit
@@ -402,31 +415,34 @@ def _inertia_phase_start(gear: int, shift_to: int, w_out: float,
 
 
 @jit
-def at_schedule(gear: int, shift: int, shift_to: int, shift_t: float, shift_rate: float,
-                time_in_gear: float, lu_cmd: bool, w_in: float, v_kmh: float, w_out: float,
-                up: float, down: float, neutral: bool, dt: float,
-                at: tuple) -> tuple[int, int, int, float, float, float, bool, float]:
-    """Start, advance and finish AT shifts (no dynamics here).  ``up``, ``down``: the
-    shift speeds out of the current gear at the pedal.  Upshift = torque phase,
-    inertia phase; downshift = inertia phase, torque phase; the lock-up opens."""
-    if shift == SHIFT_NONE:
-        time_in_gear += dt
-        if not (time_in_gear < at[AT_MIN_TIME_IN_GEAR] or neutral):
-            target = gear
-            if gear < 3 and v_kmh > up:
-                target = gear + 1
-            elif gear > 1 and v_kmh < down:
-                target = gear - 1
-            if target != gear:
-                shift_to = target
-                shift_t = 0.0
-                lu_cmd = False
-                if target > gear:
-                    shift = SHIFT_UP_TORQUE
-                else:
-                    shift = SHIFT_INERTIA
-                    w_in, shift_rate = _inertia_phase_start(gear, shift_to, w_out, at)
-        return gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in
+def at_desired_gear(gear: int, v_kmh: float, up: float, down: float) -> int:
+    """The next gear, one step at a time; ``up``, ``down``: the shift speeds out of
+    the current gear at the pedal."""
+    if gear < 3 and v_kmh > up:
+        return gear + 1
+    if gear > 1 and v_kmh < down:
+        return gear - 1
+    return gear
+
+
+@jit
+def at_shift_start(gear: int, target: int, w_in: float, w_out: float, shift_rate: float,
+                   at: tuple) -> tuple[int, float, float, float]:
+    """A shift to ``target`` starts: (phase, phase time, input speed, slip rate).
+    Upshift: torque phase first; downshift: inertia phase first."""
+    if target > gear:
+        return SHIFT_UP_TORQUE, 0.0, w_in, shift_rate
+    w_in, shift_rate = _inertia_phase_start(gear, target, w_out, at)
+    return SHIFT_INERTIA, 0.0, w_in, shift_rate
+
+
+@jit
+def at_shift_phase(gear: int, shift: int, shift_to: int, shift_t: float, shift_rate: float,
+                   time_in_gear: float, w_in: float, w_out: float, dt: float,
+                   at: tuple) -> tuple[int, int, float, float, float, float]:
+    """A shift in progress, one step on: (gear, phase, phase time, slip rate, time in
+    gear, input speed); upshift = torque phase, inertia phase; downshift = inertia
+    phase, torque phase; the inertia phase ends at the new gear's speed."""
     shift_t += dt
     if shift == SHIFT_UP_TORQUE:
         if shift_t >= at[AT_TORQUE_PHASE]:
@@ -450,7 +466,7 @@ def at_schedule(gear: int, shift: int, shift_to: int, shift_t: float, shift_rate
         gear = shift_to
         shift = SHIFT_NONE
         time_in_gear = 0.0
-    return gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in
+    return gear, shift, shift_t, shift_rate, time_in_gear, w_in
 
 
 @jit
@@ -477,22 +493,22 @@ def at_ratios(gear: int, shift: int, shift_to: int, shift_t: float,
 @jit
 def lockup_command(lu_cmd: bool, lu_cap: float, locked: bool, v_kmh: float, lu_on: float,
                    lu_off: float, neutral: bool, is_cvt: bool, shift: int, gear: int,
-                   dt: float, p: np.ndarray) -> tuple[bool, float, bool]:
+                   dt: float, dtc: tuple) -> tuple[bool, float, bool]:
     """(lock-up commanded, its ramping capacity, locked) after this step's schedule."""
     if lu_cmd:
         off = v_kmh < lu_off or neutral
         if not is_cvt:
-            off = off or shift != SHIFT_NONE or gear < p[P_LU_MIN_GEAR]
+            off = off or shift != SHIFT_NONE or gear < dtc[DT_LU_MIN_GEAR]
         if off:
             lu_cmd = False
     else:
         on = v_kmh > lu_on and not neutral
         if not is_cvt:
-            on = on and shift == SHIFT_NONE and gear >= p[P_LU_MIN_GEAR]
+            on = on and shift == SHIFT_NONE and gear >= dtc[DT_LU_MIN_GEAR]
         lu_cmd = on
     if lu_cmd:
-        cap = lu_cap + p[P_LU_RATE] * dt
-        lu_cap = cap if cap < p[P_LU_CAP_MAX] else p[P_LU_CAP_MAX]
+        cap = lu_cap + dtc[DT_LU_RATE] * dt
+        lu_cap = cap if cap < dtc[DT_LU_CAP_MAX] else dtc[DT_LU_CAP_MAX]
     else:
         lu_cap = 0.0
         locked = False
@@ -602,18 +618,18 @@ def held_inputs(s: np.ndarray, p: np.ndarray, pe: np.ndarray,
     brake_in = s[S_IN_BRAKE]
     pedal = 0.0 if pedal_in < 0.0 else (100.0 if pedal_in > 100.0 else pedal_in)
     brake = 0.0 if brake_in < 0.0 else (100.0 if brake_in > 100.0 else brake_in)
-    axis = sh[SH_PEDAL]
     if p[P_IS_CVT] != 0.0:
         lu_on = p[P_CVT_LU_ON]
         lu_off = p[P_CVT_LU_OFF]
     else:
-        lu_on = interp(pedal, axis, sh[SH_LU_ON])
-        lu_off = interp(pedal, axis, sh[SH_LU_OFF])
+        lu_on = interp(pedal, sh, SH_PEDAL, SH_LU_ON)
+        lu_off = interp(pedal, sh, SH_PEDAL, SH_LU_OFF)
     pr = pedal * 0.01
     pr_gamma = pr ** pe[EP_GAMMA] if pr > 0.0 else 0.0
     return (s[S_IN_ROLLING_FORCE] + brake * p[P_BRAKE_PER_PCT], pr, pr_gamma,
-            interp(pedal, axis, sh[SH_UP12]), interp(pedal, axis, sh[SH_UP23]),
-            interp(pedal, axis, sh[SH_DN21]), interp(pedal, axis, sh[SH_DN32]), lu_on, lu_off)
+            interp(pedal, sh, SH_PEDAL, SH_UP12), interp(pedal, sh, SH_PEDAL, SH_UP23),
+            interp(pedal, sh, SH_PEDAL, SH_DN21), interp(pedal, sh, SH_PEDAL, SH_DN32), lu_on,
+            lu_off)
 
 
 @jit
@@ -621,9 +637,20 @@ def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
     """Advance state ``s`` by ``n_steps`` explicit-Euler steps of ``s[S_IN_DT]`` with
     the inputs held in ``s``; ``k`` from :func:`pack_plant`."""
     p, pe, et, tt, sh = tables(k)
+    advance_on(s, p, pe, et, tt, sh, n_steps)
+
+
+@jit
+def advance_on(s: np.ndarray, p: np.ndarray, pe: np.ndarray, et: np.ndarray, tt: np.ndarray,
+               sh: np.ndarray, n_steps: int) -> None:
+    """:func:`advance` on the views of :func:`tables` (loops that call it often)."""
     f_friction, pr, pr_gamma, up12, up23, dn21, dn32, lu_on, lu_off = held_inputs(s, p, pe, sh)
     at = at_constants(p)
+    cvt = cvt_constants(p)
     dtc = drivetrain_constants(p)
+    aero = p[P_AERO]
+    tc_inv_step = p[P_TC_INV_STEP]
+    tc_overrun = p[P_TC_OVERRUN]
     is_cvt = p[P_IS_CVT] != 0.0
     has_command = s[S_IN_HAS_COMMAND] != 0.0
     neutral = s[S_IN_NEUTRAL] != 0.0
@@ -660,24 +687,35 @@ def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
         free_input = False
         r_dot = 0.0
         if is_cvt:
-            eta = p[P_CVT_ETA]
-            target = ratio_command if has_command else cvt_map_ratio(up12, up23, v_kmh, p)
-            r_new, r_dot = cvt_kinematics(r, target, dt, p)
+            eta = cvt[CVT_ETA]
+            target = ratio_command if has_command else cvt_map_ratio(up12, up23, v_kmh, cvt)
+            r_new, r_dot = cvt_kinematics(r, target, dt, cvt)
             r_kin = r
             r_torque = r
         else:
-            gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in = at_schedule(
-                gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in, v_kmh,
-                w_out, up12 if gear == 1 else up23, dn21 if gear == 2 else dn32, neutral, dt, at)
+            # shift schedule: start, advance and finish shifts (no dynamics here)
+            if shift == SHIFT_NONE:
+                time_in_gear += dt
+                if not (time_in_gear < at[AT_MIN_TIME_IN_GEAR] or neutral):
+                    target = at_desired_gear(gear, v_kmh, up12 if gear == 1 else up23,
+                                             dn21 if gear == 2 else dn32)
+                    if target != gear:  # the lock-up opens for every shift
+                        shift_to = target
+                        lu_cmd = False
+                        shift, shift_t, w_in, shift_rate = at_shift_start(
+                            gear, target, w_in, w_out, shift_rate, at)
+            else:
+                gear, shift, shift_t, shift_rate, time_in_gear, w_in = at_shift_phase(
+                    gear, shift, shift_to, shift_t, shift_rate, time_in_gear, w_in, w_out, dt, at)
             r_kin, r_torque, eta, free_input = at_ratios(gear, shift, shift_to, shift_t, at)
             r_new = r_kin
         lu_cmd, lu_cap, locked = lockup_command(lu_cmd, lu_cap, locked, v_kmh, lu_on, lu_off,
-                                                neutral, is_cvt, shift, gear, dt, p)
+                                                neutral, is_cvt, shift, gear, dt, dtc)
         # -- engine, converter and transmission torques --------------------------------
         torque_e, fuel = engine_torque_fuel(w_e * RPM_PER_RAD_S, pr, pr_gamma, pe, et)
-        torque_src = torque_e - p[P_PUMP_LOSS]
-        f_fixed = p[P_AERO] * v * v + grade_force
-        j = p[P_J_OUT]
+        torque_src = torque_e - dtc[DT_PUMP_LOSS]
+        f_fixed = aero * v * v + grade_force
+        j = dtc[DT_J_OUT]
         drive_wheel = 0.0   # torque at the wheels from the transmission, Nm
         ratio_term = 0.0    # CVT ratio-change inertia torque at the wheel
         alpha_e = 0.0
@@ -685,14 +723,14 @@ def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
         src = 0.0
         trans_torque = 0.0  # coupled: set below, needs the acceleration
         if neutral:
-            alpha_e = torque_src / (p[P_I_E] + p[P_I_IN])
+            alpha_e = torque_src / (dtc[DT_I_E] + dtc[DT_I_IN])
         elif free_input:
-            pump_t, turb_t = converter_torques(w_e, w_in, p[P_TC_INV_STEP], p[P_TC_OVERRUN], tt)
+            pump_t, turb_t = converter_torques(w_e, w_in, tc_inv_step, tc_overrun, tt)
             drive_wheel, trans_torque, alpha_e, alpha_in = inertia_phase_torques(
                 torque_src, pump_t, turb_t, gear, shift_to, shift_rate, eta, at, dtc)
         else:
             pump_t, turb_t = (0.0, 0.0) if locked else converter_torques(
-                w_e, w_out * r_kin, p[P_TC_INV_STEP], p[P_TC_OVERRUN], tt)
+                w_e, w_out * r_kin, tc_inv_step, tc_overrun, tt)
             drive_wheel, ratio_term, j, alpha_e, src = coupled_torques(
                 torque_src, pump_t, turb_t, w_e, w_w, w_out, r_kin, r_torque, r_dot, eta,
                 lu_cap, locked, dtc)
@@ -716,7 +754,7 @@ def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
         if w_e_new < MIN_ENGINE_SPEED_RAD_S:
             w_e_new = MIN_ENGINE_SPEED_RAD_S
         # -- outputs and totals ---------------------------------------------------------
-        f_x = wheel_force(v, net, f_fixed, alpha_w, j, drive_wheel, p)
+        f_x = wheel_force(v, net, f_fixed, alpha_w, j, drive_wheel, dtc)
         if is_cvt or not (free_input and w_out_new > 1.0):
             ratio_out = r_new
         else:
@@ -768,9 +806,10 @@ def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
 
 @jit
 def wheel_force(v: float, net: float, f_fixed: float, alpha_w: float, j: float,
-                drive_wheel: float, p: np.ndarray) -> float:
+                drive_wheel: float, dtc: tuple) -> float:
     """The tractive force at the tyre, N (the drive torque alone at standstill)."""
-    r_w = p[P_R_W]
+    r_w = dtc[DT_R_W]
     if v > 0.0 or alpha_w > 0.0:
-        return (net + f_fixed * r_w - p[P_J_ROT_OUT] * alpha_w - (j - p[P_J_OUT]) * alpha_w) / r_w
+        return (net + f_fixed * r_w - dtc[DT_J_ROT_OUT] * alpha_w
+                - (j - dtc[DT_J_OUT]) * alpha_w) / r_w
     return drive_wheel / r_w

@@ -31,7 +31,6 @@ class TorqueConverter:
 
     def k_factor_rpm_per_sqrt_nm(self, speed_ratio: float) -> float:
         """Capacity factor at this speed ratio (inf at SR = 1)."""
-        t = self.tables
-        c = ph.uniform(min(max(speed_ratio, 0.0), 1.0), 0.0, self.inv_step, t[ph.TC_CAP],
-                       t[ph.TC_CAP + 1])
+        c = ph.uniform(min(max(speed_ratio, 0.0), 1.0), 0.0, self.inv_step, self.tables,
+                       ph.TC_CAP)
         return math.inf if c <= 0.0 else 1.0 / math.sqrt(c) / ph.RAD_S_PER_RPM
