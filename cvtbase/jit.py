@@ -11,7 +11,9 @@ the two.
 
 from __future__ import annotations
 
+import hashlib
 import os
+from pathlib import Path
 from typing import Any
 
 njit: Any
@@ -26,15 +28,61 @@ AVAILABLE: bool = njit is not None
 COMPILED: bool = AVAILABLE and os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
 
 
-def jit(fn: Any = None, *, inline: bool = False) -> Any:
+#: the packages whose kernels call each other (a kernel's compiled code includes its
+#: callees from other modules)
+_KERNEL_PACKAGES = ("cvtbase", "dbc", "ecu", "plant_emulator", "tools")
+_ROOT = Path(__file__).resolve().parents[1]
+
+
+def _kernel_sources_stamp() -> str:
+    """One stamp over every project module that defines a kernel (name, mtime, size)."""
+    h = hashlib.sha256()
+    for package in _KERNEL_PACKAGES:
+        for path in sorted((_ROOT / package).rglob("*.py")):
+            try:
+                if "@jit" not in path.read_text(encoding="utf-8"):
+                    continue
+                st = path.stat()
+            except OSError:
+                continue
+            h.update(f"{path.relative_to(_ROOT)}:{st.st_mtime_ns}:{st.st_size};".encode())
+    return h.hexdigest()
+
+
+def _install_cache_locator() -> None:
+    """numba's on-disk cache (``cache=True``) checks only the stamp of a kernel's own
+    file, but a kernel's machine code includes the kernels it calls from other
+    modules (``plant_emulator.run.run_driven`` inlines ``physics.advance``): after
+    an edit of the callee a stale caller would be loaded.  This locator stamps the
+    project's kernels with :func:`_kernel_sources_stamp` instead, so any edit of any
+    kernel module recompiles them all."""
+    from numba.core import caching
+
+    stamp = _kernel_sources_stamp()
+
+    class ProjectLocator(caching.InTreeCacheLocator):
+        def get_source_stamp(self) -> Any:
+            return stamp
+
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str) -> Any:
+            try:
+                Path(py_file).resolve().relative_to(_ROOT)
+            except ValueError:
+                return None
+            return super().from_function(py_func, py_file)
+
+    caching.CacheImpl._locator_classes.insert(0, ProjectLocator)
+
+
+if njit is not None:
+    _install_cache_locator()
+
+
+def jit(fn: Any) -> Any:
     """The project's numba options for every compiled kernel (``cache=True``: compiled
     once per machine; numpy's error model; no fastmath, so IEEE results equal the
-    interpreted run's); ``fn`` itself without numba.  ``@jit(inline=True)``: inlined
-    into its compiled callers (numba IR inlining), for the small parts of a hot
-    loop split out for reading."""
-    if fn is None:
-        return lambda f: jit(f, inline=inline)
+    interpreted run's); ``fn`` itself without numba."""
     if njit is None:
         return fn
-    return njit(cache=True, error_model="numpy", fastmath=False, nogil=True,
-                inline="always" if inline else "never")(fn)
+    return njit(cache=True, error_model="numpy", fastmath=False, nogil=True)(fn)

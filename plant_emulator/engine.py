@@ -39,16 +39,16 @@ class Engine:
         self.rated_speed_rpm = params.rated_speed_rpm
         self.rated_power_kw = params.rated_power_kw
         self.inertia_kgm2 = params.inertia_kgm2
-        self.data, self.tables = ph.pack_engine(params)
+        self.data = ph.pack_engine(params)
 
     def _table(self, row: int, speed_rpm: float) -> float:
-        return float(ph.engine_table(row, float(speed_rpm), self.data, self.tables))
+        return float(ph.engine_table(row, float(speed_rpm), self.data, 0))
 
     # -- load ---------------------------------------------------------------
     def load(self, speed_rpm: float, pedal_pct: float) -> float:
         """Air charge 0..1 at this speed and pedal, governors included."""
-        pr, pr_gamma = ph.pedal_ratio(float(pedal_pct), self.data)
-        return float(ph.engine_load(float(speed_rpm), pr, pr_gamma, self.data, self.tables))
+        pr, pr_gamma = ph.pedal_ratio(float(pedal_pct), self.data, 0)
+        return float(ph.engine_load(float(speed_rpm), pr, pr_gamma, self.data, 0))
 
     # -- public maps ----------------------------------------------------------
     def full_load_torque_nm(self, speed_rpm: float) -> float:
@@ -65,9 +65,8 @@ class Engine:
 
     def torque_and_fuel(self, speed_rpm: float, pedal_pct: float) -> tuple[float, float]:
         """(brake torque Nm, fuel flow g/s) at this speed and pedal: one lookup."""
-        pr, pr_gamma = ph.pedal_ratio(float(pedal_pct), self.data)
-        torque, fuel = ph.engine_torque_fuel(float(speed_rpm), pr, pr_gamma, self.data,
-                                             self.tables)
+        pr, pr_gamma = ph.pedal_ratio(float(pedal_pct), self.data, 0)
+        torque, fuel = ph.engine_torque_fuel(float(speed_rpm), pr, pr_gamma, self.data, 0)
         return float(torque), float(fuel)
 
     def load_for_torque(self, speed_rpm: float, torque_nm: float) -> float:
@@ -86,7 +85,7 @@ class Engine:
         if math.isnan(load) or load <= 0.0:
             return load if math.isnan(load) else 0.0
         wot = self._table(ph.E_WOT, speed_rpm)
-        return float(ph.engine_fuel(float(speed_rpm), load, wot, self.data, self.tables))
+        return float(ph.engine_fuel(float(speed_rpm), load, wot, self.data, 0))
 
     def bsfc_g_per_kwh(self, speed_rpm: float, torque_nm: float) -> float:
         """Brake-specific fuel consumption in g/kWh (NaN for torque <= 0 or above full load)."""

@@ -55,30 +55,32 @@ N_STATE = 38
  P_I_IN, P_PUMP_LOSS, P_LU_CAP_MAX, P_LU_RATE, P_CVT_RMIN, P_CVT_RMAX, P_CVT_INV_TAU,
  P_CVT_LIM, P_CVT_ETA, P_R1, P_R2, P_R3, P_ETA1, P_ETA2, P_ETA3, P_MIN_TIME_IN_GEAR,
  P_TORQUE_PHASE, P_INERTIA_PHASE, P_LU_MIN_GEAR, P_CVT_LU_ON, P_CVT_LU_OFF,
- P_TC_INV_STEP, P_TC_OVERRUN, P_N_ENGINE, P_N_CONVERTER, P_N_SHIFT) = range(35)
-N_PARAMS = 35
+ P_TC_INV_STEP, P_TC_OVERRUN, P_N_CONVERTER, P_N_SHIFT, P_OFF_ENGINE, P_OFF_CONVERTER,
+ P_OFF_SHIFT) = range(37)
+N_PARAMS = 37
 #: engine parameters (their own vector for :class:`Engine`; after ``P_*`` in the plant's)
 (EP_IDLE, EP_GOV, EP_DROOP, EP_K, EP_INV_K, EP_GAMMA, EP_X_SCALE, EP_INV_IDLE_BAND,
- EP_INV_DROOP, EP_INV_STEP, EP_X0) = range(11)
-N_ENGINE_PARAMS = 11
+ EP_INV_DROOP, EP_INV_STEP, EP_X0, EP_N) = range(12)
+N_ENGINE_PARAMS = 12
 #: the AT's and the drivetrain's constants (:func:`at_constants`, :func:`drivetrain_constants`)
 (AT_R1, AT_R2, AT_R3, AT_ETA1, AT_ETA2, AT_ETA3, AT_MIN_TIME_IN_GEAR, AT_TORQUE_PHASE,
  AT_INERTIA_PHASE, AT_LU_MIN_GEAR) = range(10)
 (DT_N_F, DT_ETA_FD, DT_I_E, DT_I_IN, DT_J_OUT, DT_R_W, DT_J_ROT_OUT, DT_LU_RATE, DT_LU_CAP_MAX,
  DT_LU_MIN_GEAR, DT_PUMP_LOSS) = range(11)
 CVT_R1, CVT_R2, CVT_R3, CVT_RMIN, CVT_RMAX, CVT_INV_TAU, CVT_LIM, CVT_ETA = range(8)
-#: rows of the engine table array: values and slopes of each table
+#: rows of the engine tables after the ``EP_*`` parameters: values and slopes of each
+#: table, ``EP_N`` long
 E_WOT, E_DRAG, E_FRICTION, E_FUEL, E_FULL = 0, 2, 4, 6, 8
 N_ENGINE_ROWS = 10
-#: rows of the converter table array
+#: rows of the converter tables (``P_N_CONVERTER`` long)
 TC_CAP, TC_TR = 0, 2
-#: rows of the shift table array (row 0 is the pedal axis)
+#: rows of the shift tables (``P_N_SHIFT`` long; row 0 is the pedal axis)
 SH_PEDAL, SH_UP12, SH_UP23, SH_DN21, SH_DN32, SH_LU_ON, SH_LU_OFF = range(7)
 
 
 # -- packing: the one place where parameters become arrays ------------------------
-def pack_engine(e: EngineParams) -> tuple[np.ndarray, np.ndarray]:
-    """The engine's parameters (``EP_*``) and tables (``E_*`` rows, one grid)."""
+def pack_engine(e: EngineParams) -> np.ndarray:
+    """The engine's parameters (``EP_*``), then its tables (``E_*`` rows, one grid)."""
     speeds = e.map_speed_rpm
     n_grid = int(math.ceil(speeds[-1] / ENGINE_GRID_STEP_RPM)) + 2
     pe = np.zeros(N_ENGINE_PARAMS)
@@ -94,6 +96,7 @@ def pack_engine(e: EngineParams) -> tuple[np.ndarray, np.ndarray]:
     pe[EP_INV_DROOP] = 1.0 / (e.governor_speed_rpm - e.governor_droop_start_rpm)
     pe[EP_INV_STEP] = 1.0 / ENGINE_GRID_STEP_RPM
     pe[EP_X0] = 0.0
+    pe[EP_N] = n_grid
     grid = [k_ * ENGINE_GRID_STEP_RPM for k_ in range(n_grid)]
     drag = [-(f + p) for f, p in zip(e.friction_torque_nm, e.closed_throttle_pumping_torque_nm,
                                      strict=True)]
@@ -108,13 +111,13 @@ def pack_engine(e: EngineParams) -> tuple[np.ndarray, np.ndarray]:
                    uniform_table(grid, speeds, fuel),
                    np.array(full)):
         rows += [values, np.append(np.diff(values), 0.0)]
-    return pe, np.array(rows)
+    return np.concatenate([pe] + rows)
 
 
-def pack_converter(tc: TorqueConverterParams) -> tuple[np.ndarray, float, float]:
+def pack_converter(tc: TorqueConverterParams) -> tuple[np.ndarray, int, float, float]:
     """The converter's tables (``TC_*`` rows on a uniform speed-ratio grid, the
-    capacity in Nm/(rad/s)^2 with its zero at SR = 1), the grid's inverse step
-    and the overrun scale."""
+    capacity in Nm/(rad/s)^2 with its zero at SR = 1, concatenated), the row
+    length, the grid's inverse step and the overrun scale."""
     capacity = [1.0 / (k * RAD_S_PER_RPM) ** 2 for k in tc.k_factor_rpm_per_sqrt_nm] + [0.0]
     xs = list(tc.speed_ratio) + [1.0]
     n = int(round(1.0 / SR_GRID_STEP)) + 1
@@ -122,13 +125,13 @@ def pack_converter(tc: TorqueConverterParams) -> tuple[np.ndarray, float, float]
     cap = uniform_table(grid, xs, capacity)
     tr = uniform_table(grid, xs, list(tc.torque_ratio) + [tc.torque_ratio[-1]])
     rows = [cap, np.append(np.diff(cap), 0.0), tr, np.append(np.diff(tr), 0.0)]
-    return np.array(rows), 1.0 / SR_GRID_STEP, tc.overrun_capacity_scale
+    return np.concatenate(rows), n, 1.0 / SR_GRID_STEP, tc.overrun_capacity_scale
 
 
 def pack_plant(params: VehicleParams, is_cvt: bool) -> np.ndarray:
     """A plant's (derived) parameters and tables in one float64 vector: the ``P_*``
-    parameters, the engine's ``EP_*``, then the engine, converter and shift
-    tables row-major (row lengths in ``P_N_*``); views from :func:`tables`."""
+    parameters, then the engine's block (:func:`pack_engine`), the converter's and
+    the shift tables, row after row (offsets ``P_OFF_*``, row lengths ``P_N_*``)."""
     p = np.zeros(N_PARAMS)
     body, at, cvt, tc = params.vehicle, params.at, params.cvt, params.torque_converter
     r_w = body.tyre_radius_m
@@ -159,78 +162,58 @@ def pack_plant(params: VehicleParams, is_cvt: bool) -> np.ndarray:
     p[P_LU_MIN_GEAR] = at.lockup_min_gear
     p[P_CVT_LU_ON] = cvt.lockup_on_kmh
     p[P_CVT_LU_OFF] = cvt.lockup_off_kmh
-    pe, et = pack_engine(params.engine)
-    tt, p[P_TC_INV_STEP], p[P_TC_OVERRUN] = pack_converter(tc)
-    sh = np.array([at.shift_pedal_pct, at.upshift_12_kmh, at.upshift_23_kmh,
-                   at.downshift_21_kmh, at.downshift_32_kmh, at.lockup_on_kmh,
-                   at.lockup_off_kmh], dtype=float)
-    p[P_N_ENGINE] = et.shape[1]
-    p[P_N_CONVERTER] = tt.shape[1]
-    p[P_N_SHIFT] = sh.shape[1]
-    return np.concatenate((p, pe, et.ravel(), tt.ravel(), sh.ravel()))
-
-
-@jit
-def tables(k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                   np.ndarray]:
-    """Views ``(p, pe, et, tt, sh)`` of a :func:`pack_plant` vector."""
-    p = k[:N_PARAMS]
-    n_e = int(p[P_N_ENGINE])
-    n_tc = int(p[P_N_CONVERTER])
-    n_sh = int(p[P_N_SHIFT])
-    a = N_PARAMS
-    pe = k[a:a + N_ENGINE_PARAMS]
-    a += N_ENGINE_PARAMS
-    et = k[a:a + N_ENGINE_ROWS * n_e].reshape((N_ENGINE_ROWS, n_e))
-    a += N_ENGINE_ROWS * n_e
-    tt = k[a:a + 4 * n_tc].reshape((4, n_tc))
-    a += 4 * n_tc
-    sh = k[a:a + 7 * n_sh].reshape((7, n_sh))
-    return p, pe, et, tt, sh
+    engine = pack_engine(params.engine)
+    converter, p[P_N_CONVERTER], p[P_TC_INV_STEP], p[P_TC_OVERRUN] = pack_converter(tc)
+    shift = np.array([at.shift_pedal_pct, at.upshift_12_kmh, at.upshift_23_kmh,
+                      at.downshift_21_kmh, at.downshift_32_kmh, at.lockup_on_kmh,
+                      at.lockup_off_kmh], dtype=float)
+    p[P_N_SHIFT] = shift.shape[1]
+    p[P_OFF_ENGINE] = N_PARAMS
+    p[P_OFF_CONVERTER] = N_PARAMS + len(engine)
+    p[P_OFF_SHIFT] = p[P_OFF_CONVERTER] + len(converter)
+    return np.concatenate((p, engine, converter, shift.ravel()))
 
 
 # -- tables -----------------------------------------------------------------------
 @jit
-def interp(x: float, table: np.ndarray, xs: int, ys: int) -> float:
-    """Linear interpolation in rows ``xs`` (ascending) and ``ys`` of ``table``
+def interp(x: float, k: np.ndarray, xs: int, ys: int, n: int) -> float:
+    """Linear interpolation in ``k[xs:xs + n]`` (ascending) -> ``k[ys:ys + n]``
     (bisect_right), held constant outside."""
-    n = table.shape[1]
-    if x <= table[xs, 0]:
-        return table[ys, 0]
-    if x >= table[xs, n - 1]:
-        return table[ys, n - 1]
+    if x <= k[xs]:
+        return k[ys]
+    if x >= k[xs + n - 1]:
+        return k[ys + n - 1]
     lo = 0
     hi = n
     while lo < hi:  # bisect_right
         mid = (lo + hi) // 2
-        if x < table[xs, mid]:
+        if x < k[xs + mid]:
             hi = mid
         else:
             lo = mid + 1
     i = lo - 1
-    f = (x - table[xs, i]) / (table[xs, i + 1] - table[xs, i])
-    return table[ys, i] + f * (table[ys, i + 1] - table[ys, i])
+    f = (x - k[xs + i]) / (k[xs + i + 1] - k[xs + i])
+    return k[ys + i] + f * (k[ys + i + 1] - k[ys + i])
 
 
 @jit
-def uniform(q: float, x0: float, inv_step: float, table: np.ndarray, row: int) -> float:
-    """A table on a uniform grid from ``x0``: values in ``table[row]``, the slopes of
-    the cells in ``table[row + 1]``; linear in between, clamped outside."""
+def uniform(q: float, x0: float, inv_step: float, k: np.ndarray, at: int, n: int) -> float:
+    """A table on a uniform grid from ``x0``: ``n`` values at ``k[at]``, the slopes
+    of the cells right after them; linear in between, clamped outside."""
     x = (q - x0) * inv_step
     if x <= 0.0:
-        return table[row, 0]
+        return k[at]
     i = int(x)
-    last = table.shape[1] - 1
-    if i >= last:
-        return table[row, last]
-    return table[row, i] + (x - i) * table[row + 1, i]
+    if i >= n - 1:
+        return k[at + n - 1]
+    return k[at + i] + (x - i) * k[at + n + i]
 
 
 def uniform_table(grid: list[float], xs: Sequence[float], ys: Sequence[float]) -> np.ndarray:
     """``(xs, ys)`` resampled at the ``grid`` points (:func:`interp`): exact when
     the grid contains the knots."""
-    table = np.array([xs, ys], dtype=float)
-    return np.array([interp(x, table, 0, 1) for x in grid])
+    table = np.concatenate((np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)))
+    return np.array([interp(x, table, 0, len(xs), len(xs)) for x in grid])
 
 
 # -- engine -----------------------------------------------------------------------
@@ -241,33 +224,34 @@ def smooth_min(x: float, k: float, inv_k: float) -> float:
 
 
 @jit
-def engine_table(row: int, speed_rpm: float, pe: np.ndarray, et: np.ndarray) -> float:
-    """Engine table ``row`` (``E_*``) at this speed."""
-    return uniform(speed_rpm, pe[EP_X0], pe[EP_INV_STEP], et, row)
+def engine_table(row: int, speed_rpm: float, k: np.ndarray, e: int) -> float:
+    """Engine table ``row`` (``E_*``) at this speed; ``k[e:]``: the engine's block."""
+    n = int(k[e + EP_N])
+    return uniform(speed_rpm, k[e + EP_X0], k[e + EP_INV_STEP], k, e + N_ENGINE_PARAMS + row * n,
+                   n)
 
 
 @jit
-def pedal_ratio(pedal_pct: float, pe: np.ndarray) -> tuple[float, float]:
+def pedal_ratio(pedal_pct: float, k: np.ndarray, e: int) -> tuple[float, float]:
     """(pedal / 100 clamped, its ``gamma`` power): constant while the pedal is held."""
     pr = (0.0 if pedal_pct < 0.0 else (100.0 if pedal_pct > 100.0 else pedal_pct)) * 0.01
-    return pr, pr ** pe[EP_GAMMA] if pr > 0.0 else 0.0
+    return pr, pr ** k[e + EP_GAMMA] if pr > 0.0 else 0.0
 
 
 @jit
-def engine_load(speed_rpm: float, pr: float, pr_gamma: float, pe: np.ndarray,
-                et: np.ndarray) -> float:
+def engine_load(speed_rpm: float, pr: float, pr_gamma: float, k: np.ndarray, e: int) -> float:
     """Air charge 0..1 at this speed and pedal (:func:`pedal_ratio`), governors included."""
     n = speed_rpm if speed_rpm > MIN_MAP_SPEED_RPM else MIN_MAP_SPEED_RPM
     if pr > 0.0:
-        load = smooth_min(pr_gamma * pe[EP_X_SCALE] / n, pe[EP_K], pe[EP_INV_K]) \
-            / engine_table(E_FULL, n, pe, et)
+        load = smooth_min(pr_gamma * k[e + EP_X_SCALE] / n, k[e + EP_K], k[e + EP_INV_K]) \
+            / engine_table(E_FULL, n, k, e)
     else:
         load = 0.0
-    idle = (pe[EP_IDLE] - n) * pe[EP_INV_IDLE_BAND]
+    idle = (k[e + EP_IDLE] - n) * k[e + EP_INV_IDLE_BAND]
     if idle > load:
         load = idle if idle < 1.0 else 1.0
-    if n > pe[EP_DROOP]:
-        cap = (pe[EP_GOV] - n) * pe[EP_INV_DROOP]
+    if n > k[e + EP_DROOP]:
+        cap = (k[e + EP_GOV] - n) * k[e + EP_INV_DROOP]
         cap = cap if cap > 0.0 else 0.0
         if load > cap:
             load = cap
@@ -275,32 +259,34 @@ def engine_load(speed_rpm: float, pr: float, pr_gamma: float, pe: np.ndarray,
 
 
 @jit
-def engine_fuel(speed_rpm: float, load: float, wot: float, pe: np.ndarray,
-                et: np.ndarray) -> float:
+def engine_fuel(speed_rpm: float, load: float, wot: float, k: np.ndarray, e: int) -> float:
     """Fuel flow g/s: indicated power / (indicated efficiency * LHV)."""
-    indicated = load * (wot + engine_table(E_FRICTION, speed_rpm, pe, et))
-    return indicated * speed_rpm / RPM_PER_RAD_S * engine_table(E_FUEL, speed_rpm, pe, et)
+    indicated = load * (wot + engine_table(E_FRICTION, speed_rpm, k, e))
+    return indicated * speed_rpm / RPM_PER_RAD_S * engine_table(E_FUEL, speed_rpm, k, e)
 
 
 @jit
-def engine_torque_fuel(speed_rpm: float, pr: float, pr_gamma: float, pe: np.ndarray,
-                       et: np.ndarray) -> tuple[float, float]:
+def engine_torque_fuel(speed_rpm: float, pr: float, pr_gamma: float, k: np.ndarray,
+                       e: int) -> tuple[float, float]:
     """(brake torque Nm, fuel flow g/s); no fuel at zero load (fuel cut)."""
-    load = engine_load(speed_rpm, pr, pr_gamma, pe, et)
-    drag = engine_table(E_DRAG, speed_rpm, pe, et)
-    wot = engine_table(E_WOT, speed_rpm, pe, et)
+    load = engine_load(speed_rpm, pr, pr_gamma, k, e)
+    drag = engine_table(E_DRAG, speed_rpm, k, e)
+    wot = engine_table(E_WOT, speed_rpm, k, e)
     torque = drag + load * (wot - drag)
     if load <= 0.0:
         return torque, 0.0
-    return torque, engine_fuel(speed_rpm, load, wot, pe, et)
+    return torque, engine_fuel(speed_rpm, load, wot, k, e)
 
 
 # -- torque converter ---------------------------------------------------------------
 @jit
 def converter_torques(pump: float, turbine: float, inv_step: float, overrun: float,
-                      tt: np.ndarray) -> tuple[float, float]:
+                      k: np.ndarray, c: int, n: int) -> tuple[float, float]:
     """(pump torque, turbine torque) in Nm at these speeds (rad/s); positive = the
-    engine drives the vehicle; overrun: the mirror image on the turbine speed."""
+    engine drives the vehicle; overrun: the mirror image on the turbine speed.
+    ``k[c:]``: the ``TC_*`` rows, ``n`` long."""
+    cap = c + TC_CAP * n
+    tr = c + TC_TR * n
     if pump <= 0.0:
         return 0.0, 0.0
     if turbine <= pump:
@@ -309,13 +295,13 @@ def converter_torques(pump: float, turbine: float, inv_step: float, overrun: flo
             x = 0.0
         i = int(x)
         f = x - i
-        c = tt[TC_CAP, i] + f * tt[TC_CAP + 1, i]
-        pt = c * pump * pump
-        return pt, pt * (tt[TC_TR, i] + f * tt[TC_TR + 1, i])
+        cc = k[cap + i] + f * k[cap + n + i]
+        pt = cc * pump * pump
+        return pt, pt * (k[tr + i] + f * k[tr + n + i])
     x = (pump / turbine) * inv_step
     i = int(x)
-    c = tt[TC_CAP, i] + (x - i) * tt[TC_CAP + 1, i]
-    pt = -overrun * c * turbine * turbine
+    cc = k[cap + i] + (x - i) * k[cap + n + i]
+    pt = -overrun * cc * turbine * turbine
     return pt, pt
 
 
@@ -608,9 +594,8 @@ def coupled_speeds(torque_src: float, src: float, w_e: float, alpha_e: float,
 
 # -- n steps with the inputs held -------------------------------------------------------
 @jit
-def held_inputs(s: np.ndarray, p: np.ndarray, pe: np.ndarray,
-                sh: np.ndarray) -> tuple[float, float, float, float, float, float, float,
-                                         float, float]:
+def held_inputs(s: np.ndarray, k: np.ndarray) -> tuple[float, float, float, float, float,
+                                                       float, float, float, float]:
     """What depends on the held pedal and brake only: (friction force, pedal ratio and
     its power, the AT's 1-2, 2-3 upshift and 2-1, 3-2 downshift speeds, the lock-up
     on and off speeds)."""
@@ -618,33 +603,31 @@ def held_inputs(s: np.ndarray, p: np.ndarray, pe: np.ndarray,
     brake_in = s[S_IN_BRAKE]
     pedal = 0.0 if pedal_in < 0.0 else (100.0 if pedal_in > 100.0 else pedal_in)
     brake = 0.0 if brake_in < 0.0 else (100.0 if brake_in > 100.0 else brake_in)
-    if p[P_IS_CVT] != 0.0:
-        lu_on = p[P_CVT_LU_ON]
-        lu_off = p[P_CVT_LU_OFF]
+    n = int(k[P_N_SHIFT])
+    sh = int(k[P_OFF_SHIFT])
+    if k[P_IS_CVT] != 0.0:
+        lu_on = k[P_CVT_LU_ON]
+        lu_off = k[P_CVT_LU_OFF]
     else:
-        lu_on = interp(pedal, sh, SH_PEDAL, SH_LU_ON)
-        lu_off = interp(pedal, sh, SH_PEDAL, SH_LU_OFF)
+        lu_on = interp(pedal, k, sh, sh + SH_LU_ON * n, n)
+        lu_off = interp(pedal, k, sh, sh + SH_LU_OFF * n, n)
     pr = pedal * 0.01
-    pr_gamma = pr ** pe[EP_GAMMA] if pr > 0.0 else 0.0
-    return (s[S_IN_ROLLING_FORCE] + brake * p[P_BRAKE_PER_PCT], pr, pr_gamma,
-            interp(pedal, sh, SH_PEDAL, SH_UP12), interp(pedal, sh, SH_PEDAL, SH_UP23),
-            interp(pedal, sh, SH_PEDAL, SH_DN21), interp(pedal, sh, SH_PEDAL, SH_DN32), lu_on,
-            lu_off)
+    pr_gamma = pr ** k[int(k[P_OFF_ENGINE]) + EP_GAMMA] if pr > 0.0 else 0.0
+    return (s[S_IN_ROLLING_FORCE] + brake * k[P_BRAKE_PER_PCT], pr, pr_gamma,
+            interp(pedal, k, sh, sh + SH_UP12 * n, n), interp(pedal, k, sh, sh + SH_UP23 * n, n),
+            interp(pedal, k, sh, sh + SH_DN21 * n, n), interp(pedal, k, sh, sh + SH_DN32 * n, n),
+            lu_on, lu_off)
 
 
 @jit
 def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
     """Advance state ``s`` by ``n_steps`` explicit-Euler steps of ``s[S_IN_DT]`` with
     the inputs held in ``s``; ``k`` from :func:`pack_plant`."""
-    p, pe, et, tt, sh = tables(k)
-    advance_on(s, p, pe, et, tt, sh, n_steps)
-
-
-@jit
-def advance_on(s: np.ndarray, p: np.ndarray, pe: np.ndarray, et: np.ndarray, tt: np.ndarray,
-               sh: np.ndarray, n_steps: int) -> None:
-    """:func:`advance` on the views of :func:`tables` (loops that call it often)."""
-    f_friction, pr, pr_gamma, up12, up23, dn21, dn32, lu_on, lu_off = held_inputs(s, p, pe, sh)
+    p = k
+    f_friction, pr, pr_gamma, up12, up23, dn21, dn32, lu_on, lu_off = held_inputs(s, k)
+    engine = int(k[P_OFF_ENGINE])
+    converter = int(k[P_OFF_CONVERTER])
+    n_tc = int(k[P_N_CONVERTER])
     at = at_constants(p)
     cvt = cvt_constants(p)
     dtc = drivetrain_constants(p)
@@ -712,7 +695,7 @@ def advance_on(s: np.ndarray, p: np.ndarray, pe: np.ndarray, et: np.ndarray, tt:
         lu_cmd, lu_cap, locked = lockup_command(lu_cmd, lu_cap, locked, v_kmh, lu_on, lu_off,
                                                 neutral, is_cvt, shift, gear, dt, dtc)
         # -- engine, converter and transmission torques --------------------------------
-        torque_e, fuel = engine_torque_fuel(w_e * RPM_PER_RAD_S, pr, pr_gamma, pe, et)
+        torque_e, fuel = engine_torque_fuel(w_e * RPM_PER_RAD_S, pr, pr_gamma, k, engine)
         torque_src = torque_e - dtc[DT_PUMP_LOSS]
         f_fixed = aero * v * v + grade_force
         j = dtc[DT_J_OUT]
@@ -725,12 +708,13 @@ def advance_on(s: np.ndarray, p: np.ndarray, pe: np.ndarray, et: np.ndarray, tt:
         if neutral:
             alpha_e = torque_src / (dtc[DT_I_E] + dtc[DT_I_IN])
         elif free_input:
-            pump_t, turb_t = converter_torques(w_e, w_in, tc_inv_step, tc_overrun, tt)
+            pump_t, turb_t = converter_torques(w_e, w_in, tc_inv_step, tc_overrun, k, converter,
+                                               n_tc)
             drive_wheel, trans_torque, alpha_e, alpha_in = inertia_phase_torques(
                 torque_src, pump_t, turb_t, gear, shift_to, shift_rate, eta, at, dtc)
         else:
             pump_t, turb_t = (0.0, 0.0) if locked else converter_torques(
-                w_e, w_out * r_kin, tc_inv_step, tc_overrun, tt)
+                w_e, w_out * r_kin, tc_inv_step, tc_overrun, k, converter, n_tc)
             drive_wheel, ratio_term, j, alpha_e, src = coupled_torques(
                 torque_src, pump_t, turb_t, w_e, w_w, w_out, r_kin, r_torque, r_dot, eta,
                 lu_cap, locked, dtc)

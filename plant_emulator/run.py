@@ -135,7 +135,6 @@ def run_driven(s: np.ndarray, k: np.ndarray, kind: int, c: np.ndarray, d: np.nda
     ``sample_every`` steps, the plant advanced from one event to the next.
     Returns the step it stopped at: the first event step at or after ``k_stop``
     (its driver update and sample not done yet: resume from it), or ``n_steps``."""
-    p, pe, et, tt, sh = ph.tables(k)
     dt = s[ph.S_IN_DT]
     step = k_start
     n_rows = (step + sample_every - 1) // sample_every
@@ -163,7 +162,7 @@ def run_driven(s: np.ndarray, k: np.ndarray, kind: int, c: np.ndarray, d: np.nda
             nxt = nxt_sample
         if n_steps < nxt:
             nxt = n_steps
-        ph.advance_on(s, p, pe, et, tt, sh, nxt - step)
+        ph.advance(s, k, nxt - step)
         step = nxt
 
 

@@ -21,16 +21,17 @@ from plant_emulator.params import TorqueConverterParams
 class TorqueConverter:
     def __init__(self, params: TorqueConverterParams) -> None:
         self.params = params
-        self.tables, self.inv_step, self.overrun_scale = ph.pack_converter(params)
+        self.tables, self.n, self.inv_step, self.overrun_scale = ph.pack_converter(params)
 
     def torques(self, pump_rad_s: float, turbine_rad_s: float) -> tuple[float, float]:
         """(pump torque, turbine torque) in Nm; positive = engine drives the vehicle."""
         pump, turbine = ph.converter_torques(float(pump_rad_s), float(turbine_rad_s),
-                                             self.inv_step, self.overrun_scale, self.tables)
+                                             self.inv_step, self.overrun_scale, self.tables, 0,
+                                             self.n)
         return float(pump), float(turbine)
 
     def k_factor_rpm_per_sqrt_nm(self, speed_ratio: float) -> float:
         """Capacity factor at this speed ratio (inf at SR = 1)."""
         c = ph.uniform(min(max(speed_ratio, 0.0), 1.0), 0.0, self.inv_step, self.tables,
-                       ph.TC_CAP)
+                       ph.TC_CAP * self.n, self.n)
         return math.inf if c <= 0.0 else 1.0 / math.sqrt(c) / ph.RAD_S_PER_RPM
