@@ -456,6 +456,30 @@ def at_shift_phase(gear: int, shift: int, shift_to: int, shift_t: float, shift_r
 
 
 @jit
+def at_schedule(gear: int, shift: int, shift_to: int, shift_t: float, shift_rate: float,
+                time_in_gear: float, lu_cmd: bool, w_in: float, v_kmh: float, w_out: float,
+                up: float, down: float, neutral: bool, dt: float,
+                at: tuple) -> tuple[int, int, int, float, float, float, bool, float]:
+    """Start, advance and finish AT shifts (no dynamics here): (gear, phase, target
+    gear, phase time, slip rate, time in gear, lock-up commanded, input speed).
+    ``up``, ``down``: the shift speeds out of the current gear at the pedal; the
+    lock-up opens for every shift."""
+    if shift != SHIFT_NONE:
+        gear, shift, shift_t, shift_rate, time_in_gear, w_in = at_shift_phase(
+            gear, shift, shift_to, shift_t, shift_rate, time_in_gear, w_in, w_out, dt, at)
+        return gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in
+    time_in_gear += dt
+    if not (time_in_gear < at[AT_MIN_TIME_IN_GEAR] or neutral):
+        target = at_desired_gear(gear, v_kmh, up, down)
+        if target != gear:
+            shift_to = target
+            lu_cmd = False
+            shift, shift_t, w_in, shift_rate = at_shift_start(gear, target, w_in, w_out,
+                                                              shift_rate, at)
+    return gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in
+
+
+@jit
 def at_ratios(gear: int, shift: int, shift_to: int, shift_t: float,
               at: tuple) -> tuple[float, float, float, bool]:
     """(kinematic ratio, torque ratio, efficiency, input shaft free): the torque
@@ -623,42 +647,26 @@ def held_inputs(s: np.ndarray, k: np.ndarray) -> tuple[float, float, float, floa
 def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
     """Advance state ``s`` by ``n_steps`` explicit-Euler steps of ``s[S_IN_DT]`` with
     the inputs held in ``s``; ``k`` from :func:`pack_plant`."""
-    p = k
     f_friction, pr, pr_gamma, up12, up23, dn21, dn32, lu_on, lu_off = held_inputs(s, k)
     engine = int(k[P_OFF_ENGINE])
     converter = int(k[P_OFF_CONVERTER])
     n_tc = int(k[P_N_CONVERTER])
-    at = at_constants(p)
-    cvt = cvt_constants(p)
-    dtc = drivetrain_constants(p)
-    aero = p[P_AERO]
-    tc_inv_step = p[P_TC_INV_STEP]
-    tc_overrun = p[P_TC_OVERRUN]
-    is_cvt = p[P_IS_CVT] != 0.0
+    at = at_constants(k)
+    cvt = cvt_constants(k)
+    dtc = drivetrain_constants(k)
+    aero = k[P_AERO]
+    tc_inv_step = k[P_TC_INV_STEP]
+    tc_overrun = k[P_TC_OVERRUN]
+    is_cvt = k[P_IS_CVT] != 0.0
     has_command = s[S_IN_HAS_COMMAND] != 0.0
     neutral = s[S_IN_NEUTRAL] != 0.0
     dt = s[S_IN_DT]
-    r_w = p[P_R_W]
-    n_f = p[P_N_F]
-    v = s[S_V]
-    w_e = s[S_W_E]
-    w_in = s[S_W_IN]
-    r = s[S_R]
-    gear = int(s[S_GEAR])
-    shift = int(s[S_SHIFT])
-    shift_to = int(s[S_SHIFT_TO])
-    shift_t = s[S_SHIFT_T]
-    shift_rate = s[S_SHIFT_RATE]
-    time_in_gear = s[S_TIME_IN_GEAR]
-    lu_cmd = s[S_LU_CMD] != 0.0
-    lu_cap = s[S_LU_CAP]
-    locked = s[S_LOCKED] != 0.0
+    r_w = dtc[DT_R_W]
+    n_f = dtc[DT_N_F]
     ratio_command = s[S_IN_RATIO_COMMAND]
     grade_force = s[S_IN_GRADE_FORCE]
-    time_s = s[S_TIME]
-    distance = s[S_DISTANCE]
-    fuel_g = s[S_FUEL_G]
-    wheel_energy = s[S_WHEEL_ENERGY]
+    (v, w_e, w_in, r, gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, lu_cap,
+     locked, time_s, distance, fuel_g, wheel_energy) = load_state(s)
     # the last step's outputs (written to ``s`` after the loop: no stores in it)
     v_new = w_e_new = w_in_new = w_out_new = ratio_out = 0.0
     torque_e = trans_torque = fuel = f_x = 0.0
@@ -676,20 +684,9 @@ def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
             r_kin = r
             r_torque = r
         else:
-            # shift schedule: start, advance and finish shifts (no dynamics here)
-            if shift == SHIFT_NONE:
-                time_in_gear += dt
-                if not (time_in_gear < at[AT_MIN_TIME_IN_GEAR] or neutral):
-                    target = at_desired_gear(gear, v_kmh, up12 if gear == 1 else up23,
-                                             dn21 if gear == 2 else dn32)
-                    if target != gear:  # the lock-up opens for every shift
-                        shift_to = target
-                        lu_cmd = False
-                        shift, shift_t, w_in, shift_rate = at_shift_start(
-                            gear, target, w_in, w_out, shift_rate, at)
-            else:
-                gear, shift, shift_t, shift_rate, time_in_gear, w_in = at_shift_phase(
-                    gear, shift, shift_to, shift_t, shift_rate, time_in_gear, w_in, w_out, dt, at)
+            gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in = at_schedule(
+                gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, w_in, v_kmh,
+                w_out, up12 if gear == 1 else up23, dn21 if gear == 2 else dn32, neutral, dt, at)
             r_kin, r_torque, eta, free_input = at_ratios(gear, shift, shift_to, shift_t, at)
             r_new = r_kin
         lu_cmd, lu_cap, locked = lockup_command(lu_cmd, lu_cap, locked, v_kmh, lu_on, lu_off,
@@ -731,29 +728,46 @@ def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
             w_in_new = w_in + alpha_in * dt
         else:
             w_in_new = w_out_new * r_new
-            alpha_in = n_f * (r_kin * alpha_w + r_dot * w_w)
             w_e_new, locked, trans_torque = coupled_speeds(
-                torque_src, src, w_e, alpha_e, w_e - w_out * r_kin, w_in_new, alpha_in,
-                r_torque, eta, lu_cap, locked, dt, dtc)
-        if w_e_new < MIN_ENGINE_SPEED_RAD_S:
-            w_e_new = MIN_ENGINE_SPEED_RAD_S
+                torque_src, src, w_e, alpha_e, w_e - w_out * r_kin, w_in_new,
+                n_f * (r_kin * alpha_w + r_dot * w_w), r_torque, eta, lu_cap, locked, dt, dtc)
+        w_e_new = MIN_ENGINE_SPEED_RAD_S if w_e_new < MIN_ENGINE_SPEED_RAD_S else w_e_new
         # -- outputs and totals ---------------------------------------------------------
         f_x = wheel_force(v, net, f_fixed, alpha_w, j, drive_wheel, dtc)
         if is_cvt or not (free_input and w_out_new > 1.0):
             ratio_out = r_new
-        else:
+        else:  # the slipping input over the output speed
             ratio_out = w_in_new / w_out_new
-        time_s += dt
-        distance += 0.5 * (v + v_new) * dt
-        fuel_g += fuel * dt
-        power = f_x * v
-        if power > 0.0:
-            wheel_energy += power * dt
+        time_s, distance, fuel_g, wheel_energy = totals(time_s, distance, fuel_g, wheel_energy,
+                                                        v, v_new, fuel, f_x, dt)
         accel = (v_new - v) / dt
         v = v_new
         w_e = w_e_new
         w_in = w_in_new
         r = r_new
+    store_state(s, v, w_e, w_in, r, gear, shift, shift_to, shift_t, shift_rate, time_in_gear,
+                lu_cmd, lu_cap, locked, lu_on, lu_off, time_s, distance, fuel_g, wheel_energy)
+    if n_steps > 0:
+        store_outputs(s, v_new, w_e_new, w_in_new, w_out_new, ratio_out, torque_e, trans_torque,
+                      fuel, f_x, accel, gear, is_cvt)
+
+
+@jit
+def load_state(s: np.ndarray) -> tuple:
+    """The state in ``s`` (speeds, ratio, AT shift, lock-up, time, totals)."""
+    return (s[S_V], s[S_W_E], s[S_W_IN], s[S_R], int(s[S_GEAR]), int(s[S_SHIFT]),
+            int(s[S_SHIFT_TO]), s[S_SHIFT_T], s[S_SHIFT_RATE], s[S_TIME_IN_GEAR],
+            s[S_LU_CMD] != 0.0, s[S_LU_CAP], s[S_LOCKED] != 0.0, s[S_TIME], s[S_DISTANCE],
+            s[S_FUEL_G], s[S_WHEEL_ENERGY])
+
+
+@jit
+def store_state(s: np.ndarray, v: float, w_e: float, w_in: float, r: float, gear: int,
+                shift: int, shift_to: int, shift_t: float, shift_rate: float,
+                time_in_gear: float, lu_cmd: bool, lu_cap: float, locked: bool, lu_on: float,
+                lu_off: float, time_s: float, distance: float, fuel_g: float,
+                wheel_energy: float) -> None:
+    """:func:`load_state`'s values (and the lock-up speeds used) back into ``s``."""
     s[S_V] = v
     s[S_W_E] = w_e
     s[S_W_IN] = w_in
@@ -773,19 +787,34 @@ def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
     s[S_DISTANCE] = distance
     s[S_FUEL_G] = fuel_g
     s[S_WHEEL_ENERGY] = wheel_energy
-    if n_steps > 0:
-        s[S_SPEED_KMH] = v_new * KMH_PER_MPS
-        s[S_ENGINE_RPM] = w_e_new * RPM_PER_RAD_S
-        s[S_TURBINE_RPM] = w_in_new * RPM_PER_RAD_S
-        s[S_OUTPUT_RPM] = w_out_new * RPM_PER_RAD_S
-        s[S_RATIO] = ratio_out
-        s[S_ENGINE_TORQUE] = torque_e
-        s[S_TRANS_TORQUE] = trans_torque
-        s[S_FUEL_RATE] = fuel
-        s[S_WHEEL_FORCE] = f_x
-        s[S_ACCEL] = accel
-        if not is_cvt:
-            s[S_GEAR_OUT] = gear
+
+
+@jit
+def store_outputs(s: np.ndarray, v: float, w_e: float, w_in: float, w_out: float,
+                  ratio: float, torque_e: float, trans_torque: float, fuel: float, f_x: float,
+                  accel: float, gear: int, is_cvt: bool) -> None:
+    """The last step's outputs into ``s``."""
+    s[S_SPEED_KMH] = v * KMH_PER_MPS
+    s[S_ENGINE_RPM] = w_e * RPM_PER_RAD_S
+    s[S_TURBINE_RPM] = w_in * RPM_PER_RAD_S
+    s[S_OUTPUT_RPM] = w_out * RPM_PER_RAD_S
+    s[S_RATIO] = ratio
+    s[S_ENGINE_TORQUE] = torque_e
+    s[S_TRANS_TORQUE] = trans_torque
+    s[S_FUEL_RATE] = fuel
+    s[S_WHEEL_FORCE] = f_x
+    s[S_ACCEL] = accel
+    if not is_cvt:
+        s[S_GEAR_OUT] = gear
+
+
+@jit
+def totals(time_s: float, distance: float, fuel_g: float, wheel_energy: float, v: float,
+           v_new: float, fuel: float, f_x: float, dt: float) -> tuple[float, float, float, float]:
+    """Time, distance, fuel and positive wheel energy after a step."""
+    power = f_x * v
+    return (time_s + dt, distance + 0.5 * (v + v_new) * dt, fuel_g + fuel * dt,
+            wheel_energy + power * dt if power > 0.0 else wheel_energy)
 
 
 @jit
