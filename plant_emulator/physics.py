@@ -371,24 +371,14 @@ def drivetrain_constants(p: np.ndarray) -> tuple[float, float, float, float, flo
 
 @jit
 def gear_ratio(g: int, at: tuple) -> float:
-    if g == 1:
-        return at[AT_R1]
-    if g == 2:
-        return at[AT_R2]
-    if g == 3:
-        return at[AT_R3]
-    return 0.0
+    """The ratio of AT gear ``g`` (1..3; 0 otherwise)."""
+    return at[AT_R1 + g - 1] if 1 <= g <= 3 else 0.0
 
 
 @jit
 def gear_eta(g: int, at: tuple) -> float:
-    if g == 1:
-        return at[AT_ETA1]
-    if g == 2:
-        return at[AT_ETA2]
-    if g == 3:
-        return at[AT_ETA3]
-    return 1.0
+    """The efficiency of AT gear ``g`` (1..3; 1 otherwise)."""
+    return at[AT_ETA1 + g - 1] if 1 <= g <= 3 else 1.0
 
 
 @jit
