@@ -35,13 +35,13 @@ _ROOT = Path(__file__).resolve().parents[1]
 
 
 def _kernel_sources_stamp() -> str:
-    """One stamp over every project module that defines a kernel (name, mtime, size)."""
+    """One stamp over every project module that uses this helper (name, mtime, size)."""
     h = hashlib.sha256()
     for package in _KERNEL_PACKAGES:
         for path in sorted((_ROOT / package).rglob("*.py")):
             try:
-                if "@jit" not in path.read_text(encoding="utf-8"):
-                    continue
+                if "cvtbase.jit" not in path.read_text(encoding="utf-8"):
+                    continue  # defines no kernel
                 st = path.stat()
             except OSError:
                 continue
@@ -67,9 +67,11 @@ def _install_cache_locator() -> None:
         @classmethod
         def from_function(cls, py_func: Any, py_file: str) -> Any:
             try:
-                Path(py_file).resolve().relative_to(_ROOT)
-            except ValueError:
+                package = Path(py_file).resolve().relative_to(_ROOT).parts[0]
+            except (ValueError, IndexError):
                 return None
+            if package not in _KERNEL_PACKAGES:
+                return None  # not ours: numba's own locators
             return super().from_function(py_func, py_file)
 
     caching.CacheImpl._locator_classes.insert(0, ProjectLocator)

@@ -312,3 +312,21 @@ def test_sil_frame_constructor_sets_what_can_message_sets(data):
                              data=data, **kwargs)
         assert {s: getattr(mine, s) for s in slots} == {s: getattr(theirs, s) for s in slots}
         assert type(mine.data) is bytearray and (mine.data is data) == (theirs.data is data)
+
+
+@pytest.mark.skipif(not COMPILED, reason="numba not installed or disabled")
+def test_kernel_cache_is_stamped_over_every_kernel_module() -> None:
+    """A kernel's cached machine code includes its callees from other modules
+    (run.run_driven inlines physics.advance): its cache entry must go stale when
+    any kernel module changes, not only its own file."""
+    import numba
+    from numba.core import caching
+
+    from cvtbase import jit as jit_module
+    from plant_emulator import run
+
+    locator = caching.CacheImpl._locator_classes[0]
+    mine = locator.from_function(run.run_driven.py_func, run.__file__)
+    assert mine is not None
+    assert mine.get_source_stamp() == jit_module._kernel_sources_stamp()
+    assert locator.from_function(numba.njit.__call__, numba.__file__) is None
