@@ -11,7 +11,9 @@ the two.
 
 from __future__ import annotations
 
+import hashlib
 import os
+from pathlib import Path
 from typing import Any
 
 njit: Any
@@ -24,6 +26,59 @@ except ImportError:  # pragma: no cover - numba is a dependency; the Python path
 AVAILABLE: bool = njit is not None
 #: kernels really run compiled: numba is installed and not disabled
 COMPILED: bool = AVAILABLE and os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
+
+
+#: the packages whose kernels call each other (a kernel's compiled code includes its
+#: callees from other modules)
+_KERNEL_PACKAGES = ("cvtbase", "dbc", "ecu", "plant_emulator", "tools")
+_ROOT = Path(__file__).resolve().parents[1]
+
+
+def _kernel_sources_stamp() -> str:
+    """One stamp over every project module that uses this helper (name, mtime, size)."""
+    h = hashlib.sha256()
+    for package in _KERNEL_PACKAGES:
+        for path in sorted((_ROOT / package).rglob("*.py")):
+            try:
+                if "cvtbase.jit" not in path.read_text(encoding="utf-8"):
+                    continue  # defines no kernel
+                st = path.stat()
+            except OSError:
+                continue
+            h.update(f"{path.relative_to(_ROOT)}:{st.st_mtime_ns}:{st.st_size};".encode())
+    return h.hexdigest()
+
+
+def _install_cache_locator() -> None:
+    """numba's on-disk cache (``cache=True``) checks only the stamp of a kernel's own
+    file, but a kernel's machine code includes the kernels it calls from other
+    modules (``plant_emulator.run.run_driven`` inlines ``physics.advance``): after
+    an edit of the callee a stale caller would be loaded.  This locator stamps the
+    project's kernels with :func:`_kernel_sources_stamp` instead, so any edit of any
+    kernel module recompiles them all."""
+    from numba.core import caching
+
+    stamp = _kernel_sources_stamp()
+
+    class ProjectLocator(caching.InTreeCacheLocator):
+        def get_source_stamp(self) -> Any:
+            return stamp
+
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str) -> Any:
+            try:
+                package = Path(py_file).resolve().relative_to(_ROOT).parts[0]
+            except (ValueError, IndexError):
+                return None
+            if package not in _KERNEL_PACKAGES:
+                return None  # not ours: numba's own locators
+            return super().from_function(py_func, py_file)
+
+    caching.CacheImpl._locator_classes.insert(0, ProjectLocator)
+
+
+if njit is not None:
+    _install_cache_locator()
 
 
 def jit(fn: Any) -> Any:
