@@ -23,8 +23,8 @@ from ecu.calibration import load_calibration
 from ecu.core import TcuInputs, TcuOutputs, new_state, step
 from ecu.reference import ReferenceTcu
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from tcu_interpreted import interpreted_core  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tests.tcu_interpreted import interpreted_core  # noqa: E402
 
 
 def _inputs(calls: int) -> list[TcuInputs]:

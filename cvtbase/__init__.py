@@ -6,6 +6,6 @@
 * :mod:`cvtbase.jit`: the one numba helper every compiled kernel uses;
 * :mod:`cvtbase.metrics`: small numeric measures of traces.
 
-Layers (``tests/test_layers.py`` enforces them): ``cvtbase`` <- ``dbc`` <-
+Layers (``tests/meta/test_layers.py`` enforces them): ``cvtbase`` <- ``dbc`` <-
 ``ecu``, ``plant_emulator`` (never each other) <- ``tools`` <- ``cvtbench``.
 """

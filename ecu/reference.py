@@ -4,7 +4,7 @@ Same structure and the same :class:`~ecu.calibration.Calibration` as
 :mod:`ecu.core`, but float math in %, rpm and plain ratios, exact ``dt / tau``
 and gains as real numbers, and a brute-force classifier (plain lists scanned
 every step instead of monotonic queues).  It is the yardstick for the
-fixed-point step: ``tests/test_tcu_reference_agreement.py`` requires the
+fixed-point step: ``tests/equivalence/test_tcu_reference_agreement.py`` requires the
 ratio command within 0.005 and identical drive modes.
 
 Pedal thresholds are compared with a tolerance of ``PEDAL_EPS_PCT``: a value

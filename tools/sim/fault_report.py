@@ -5,7 +5,7 @@ cycle (simulated time, fault from 30 s to 32 s) and prints a Markdown table:
 detection time (fault start -> first DEGRADED tick), the TCU state sequence,
 the ratio command's range and largest step, recovery time (fault end ->
 RUN again) and the rejections counted by reason.  The tests in
-``tests/test_faults.py`` check the same figures against the requirements.
+``tests/unit/tools/test_faults.py`` check the same figures against the requirements.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ from plant_emulator.drivers import CycleFollower
 from plant_emulator.params import load_vehicle_params
 from plant_emulator.run import simulate, summary
 
-MANHATTAN = Path(__file__).resolve().parents[1] / "plant_emulator" / "cycles" / "manhattan_bus.csv"
+MANHATTAN = Path(__file__).resolve().parents[3] / "plant_emulator" / "cycles" / "manhattan_bus.csv"
 
 
 @pytest.fixture(scope="module", params=["cvt", "at"])

@@ -11,7 +11,7 @@ from cvtbase.errors import CsvError
 from plant_emulator.drivers import CycleFollower, PedalTrace
 from plant_emulator.params import load_vehicle_params
 
-MANHATTAN = Path(__file__).resolve().parents[1] / "plant_emulator" / "cycles" / "manhattan_bus.csv"
+MANHATTAN = Path(__file__).resolve().parents[3] / "plant_emulator" / "cycles" / "manhattan_bus.csv"
 
 
 def write(tmp_path: Path, name: str, text: str) -> Path:

@@ -13,7 +13,7 @@ from plant_emulator.params import load_vehicle_params
 from plant_emulator.plant import Plant
 from plant_emulator.run import Trace, simulate
 
-MANHATTAN = Path(__file__).resolve().parents[1] / "plant_emulator" / "cycles" / "manhattan_bus.csv"
+MANHATTAN = Path(__file__).resolve().parents[3] / "plant_emulator" / "cycles" / "manhattan_bus.csv"
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ limp-home requests; calibrations anywhere in their declared bounds) and on a
 pedal trace through every state; the whole memory (state, classifier and its
 rolling queues, the lead's ring, inputs and outputs) must be equal after
 every step.  The SIL's bus.log with the step interpreted
-(``NUMBA_DISABLE_JIT=1``) is checked by ``tests/test_golden.py``.
+(``NUMBA_DISABLE_JIT=1``) is checked by ``tests/system/test_golden.py``.
 """
 
 from __future__ import annotations
@@ -21,8 +21,6 @@ from operator import attrgetter
 import numpy as np
 import pytest
 from hypothesis import given, settings
-from tcu_interpreted import interpreted_core
-from test_tcu_int32 import calibration_strategy, sequence_strategy
 
 from cvtbase.jit import AVAILABLE, COMPILED
 from dbc.codec import default_codec
@@ -30,6 +28,8 @@ from ecu import core
 from ecu.calibration import Calibration, load_calibration
 from ecu.core import TcuInputs, TcuOutputs, new_state, step
 from ecu.node import EcuNode
+from tests.strategies import calibration_strategy, sequence_strategy
+from tests.tcu_interpreted import interpreted_core
 
 pytestmark = pytest.mark.skipif(not COMPILED, reason="numba is not installed or disabled")
 CAL = load_calibration()

@@ -19,6 +19,7 @@ from ecu.core import (
     new_state,
     step,
 )
+from tests.strategies import inputs_strategy
 
 CAL = load_calibration()
 RATE = CAL.ratio.rate_limit_raw_per_step
@@ -153,20 +154,6 @@ def test_integral_is_clamped_so_the_command_stays_in_range() -> None:
     # 20 s of positive error, yet no positive integral: P alone already saturates
     assert out.p_term_raw > 0
     assert out.i_term_raw <= 0
-
-
-inputs_strategy = st.builds(
-    TcuInputs,
-    pedal_raw=st.integers(0, 1023),
-    vehicle_speed_raw=st.integers(0, 65535),
-    engine_speed_raw=st.integers(0, 16383),
-    actual_ratio_raw=st.integers(0, 8191),
-    output_speed_raw=st.integers(0, 65535),
-    inputs_valid=st.booleans(),
-    force_mode=st.integers(0, 3),
-    probability_override_raw=st.one_of(st.just(-1), st.integers(0, 1023)),
-    limp_home_request=st.booleans(),
-)
 
 
 @settings(max_examples=200, deadline=None)

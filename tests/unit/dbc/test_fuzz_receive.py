@@ -15,13 +15,13 @@ from ecu.node import EcuNode
 from plant_emulator.node import PlantNode
 from plant_emulator.params import load_vehicle_params
 from plant_emulator.plant import Plant
+from tests.strategies import frame_ids
 
 CODEC = default_codec()
 KNOWN_IDS = sorted(CODEC.by_id)
 FRAMES_PER_EXAMPLE = 500
 EXAMPLES = 120  # x 500 frames x 2 nodes > 100k frames
 
-frame_ids = st.one_of(st.sampled_from(KNOWN_IDS), st.integers(0, 0x7FF), st.integers(0, 0x1FFFFFFF))
 
 
 def _random_frames(seed: int, n: int) -> list[can.Message]:

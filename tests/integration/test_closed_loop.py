@@ -9,7 +9,7 @@ import numpy as np
 from cvtbase.csvio import read_columns
 from ecu.calibration import load_calibration
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 STEADY_50 = str(DATA / "steady_50.csv")
 TIP_IN = str(DATA / "tip_in.csv")
 SPORTY, ECONOMY = 2, 1

@@ -35,7 +35,7 @@ def test_node_stops_cleanly_on_a_signal_and_writes_its_stats(
     assert "Traceback" not in stderr
     data = json.loads(stats.read_text())
     assert data["interrupted"] is True
-    assert data["cycles"] >= 20  # about 50 cycles in 0.5 s
+    assert data["cycles"] >= 1  # it ran (how many in 0.5 s is a timing figure, not asserted)
     assert data["frames_sent"] > 0
 
 

@@ -33,7 +33,7 @@ from plant_emulator.run import simulate, summary
 from tools.sim.scenario import resolve_csv
 from tools.sim.sil import CandumpRecorder, SilConfig, SilFrame, run_sil
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +98,7 @@ def test_compiled_equals_interpreted() -> None:
     """The same source run compiled here and interpreted in a subprocess
     (NUMBA_DISABLE_JIT=1): plant, drivers, simulate() and the SIL, bit for bit."""
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    proc = subprocess.run([sys.executable, "-c", "import json, tests.test_plant_kernel as t; "
+    proc = subprocess.run([sys.executable, "-c", "import json, tests.equivalence.test_plant_compiled as t; "
                            "print(json.dumps(t.digests()))"],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr

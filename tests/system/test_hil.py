@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import machine
 
 from dbc.codec import default_codec
+from tests.conftest import machine
 from tools.logio.logs import read_log
 
 pytestmark = pytest.mark.realtime

@@ -1,0 +1,74 @@
+"""Hypothesis strategies shared by the tests: TCU inputs and calibrations, CAN IDs.
+
+One definition each, so the property tests of the step, its compiled run, its
+int32 proof and the fuzzers all draw from the same ranges.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from hypothesis import strategies as st
+
+from dbc.codec import default_codec
+from ecu.calibration import Calibration, load_calibration
+from ecu.core import TcuInputs
+
+CAL = load_calibration()
+CODEC = default_codec()
+#: every frame ID of the DBC
+KNOWN_IDS = sorted(CODEC.by_id)
+
+# full raw ranges of the DBC signals feeding each input
+inputs_strategy = st.builds(
+    TcuInputs,
+    pedal_raw=st.integers(0, 1023),
+    brake_raw=st.integers(0, 1023),
+    vehicle_speed_raw=st.integers(0, 65535),
+    engine_speed_raw=st.integers(0, 16383),
+    actual_ratio_raw=st.integers(0, 8191),
+    output_speed_raw=st.integers(0, 65535),
+    inputs_valid=st.booleans(),
+    force_mode=st.integers(0, 3),
+    probability_override_raw=st.one_of(st.just(-1), st.integers(0, 1023)),
+    limp_home_request=st.booleans(),
+)
+sequence_strategy = st.lists(st.tuples(inputs_strategy, st.integers(1, 400)), min_size=1,
+                             max_size=8)
+
+
+def _meta_range(cls: type, name: str) -> st.SearchStrategy[int]:
+    meta = {f.name: f.metadata for f in dataclasses.fields(cls)}[name]
+    return st.integers(meta["min"], meta["max"])
+
+
+@st.composite
+def calibration_strategy(draw: st.DrawFn) -> Calibration:
+    """The shipped calibration with gains, limits and tables anywhere in their bounds."""
+    pi = CAL.pi
+    n = len(CAL.lines.pedal_breakpoints_raw)
+    rpm = st.lists(st.integers(0, 8000), min_size=n, max_size=n).map(tuple)
+    return dataclasses.replace(
+        CAL,
+        pi=dataclasses.replace(
+            pi,
+            kp_q8=draw(_meta_range(type(pi), "kp_q8")),
+            ki_q16_per_step=draw(_meta_range(type(pi), "ki_q16_per_step")),
+            integral_limit_raw=draw(_meta_range(type(pi), "integral_limit_raw")),
+        ),
+        ratio=dataclasses.replace(
+            CAL.ratio, rate_limit_raw_per_step=draw(st.integers(1, 500)),
+            launch_output_speed_raw=draw(st.integers(1, 40000)),
+        ),
+        probability=dataclasses.replace(
+            CAL.probability, time_constant_ms=10 * draw(st.integers(10, 60000)),
+        ),
+        lines=dataclasses.replace(
+            CAL.lines, sporty_engine_speed_rpm=draw(rpm), economy_engine_speed_rpm=draw(rpm),
+        ),
+    )
+
+
+#: the DBC's IDs, any standard ID, any extended ID
+frame_ids = st.one_of(st.sampled_from(KNOWN_IDS), st.integers(0, 0x7FF),
+                      st.integers(0, 0x1FFFFFFF))
