@@ -31,32 +31,13 @@ from dbc import load_database
 from dbc.codec import Codec, default_codec
 from tools.analysis.tcu_metrics import tcu_metrics
 from tools.analysis.timing import message_timing
+from tools.logio.columns import column_of_signal
 from tools.logio.decode import REASONS, DecodedMessage, decode_frames, rejection_totals
 from tools.logio.logs import LogReport, known_frames, read_log
 from tools.report.outputs import OutputDir, write_json
 
-#: DBC signal -> column name of ``cvtbench sim``'s signals.csv
-SIM_COLUMNS: dict[str, str] = {
-    "PedalPosition": "pedal_pct",
-    "BrakePosition": "brake_pct",
-    "VehicleSpeed": "vehicle_speed_kmh",
-    "EngineSpeed": "engine_speed_rpm",
-    "ActualRatio": "ratio",
-    "OutputSpeed": "output_speed_rpm",
-    "Gear": "gear",
-    "EngineTorque": "engine_torque_nm",
-    "FuelRate": "fuel_rate_gps",
-    "TurbineSpeed": "turbine_speed_rpm",
-    "WheelForce": "wheel_force_n",
-    "RatioCommand": "ratio_command",
-    "TargetRatio": "target_ratio",
-    "TcuState": "tcu_state",
-    "DriveMode": "drive_mode",
-    "TargetEngineSpeed": "target_engine_speed_rpm",
-    "TargetProbability": "target_probability",
-    "SportyEngineSpeed": "sporty_engine_speed_rpm",
-    "EconomyEngineSpeed": "economy_engine_speed_rpm",
-}
+#: DBC signal -> column name of ``cvtbench sim``'s signals.csv (one table for both)
+SIM_COLUMNS: dict[str, str] = column_of_signal()
 #: messages that key the 10 ms grid, first present wins
 GRID_KEYS = ("TCU_Command", "PLANT_Driver", "PLANT_Powertrain")
 #: natural gas at 0 degC / 101.325 kPa when the plant parameters cannot be read

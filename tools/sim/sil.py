@@ -55,40 +55,15 @@ from plant_emulator.drivers import Driver as ArrayDriver
 from plant_emulator.node import PlantNode
 from plant_emulator.params import VehicleParams
 from plant_emulator.plant import Plant
+from tools.logio import columns
 from tools.logio.recorder import CandumpRecorder
 from tools.sim.sil_kernel import Sampler
 
 TICK_US = 10_000
 
-PLANT_COLUMNS = (
-    "time_s",
-    "pedal_pct",
-    "brake_pct",
-    "vehicle_speed_kmh",
-    "engine_speed_rpm",
-    "turbine_speed_rpm",
-    "output_speed_rpm",
-    "ratio",
-    "gear",
-    "engine_torque_nm",
-    "trans_output_torque_nm",
-    "fuel_rate_gps",
-    "wheel_force_n",
-    "accel_mps2",
-)
-TCU_COLUMNS = (
-    "ratio_command",
-    "target_ratio",
-    "target_engine_speed_rpm",
-    "sporty_engine_speed_rpm",
-    "economy_engine_speed_rpm",
-    "target_probability",
-    "drive_mode",
-    "tcu_state",
-    "tcu_inputs_valid",
-    "tcu_actual_ratio",
-    "tcu_vehicle_speed_kmh",
-)
+#: signals.csv's columns (:mod:`tools.logio.columns`, the one table)
+PLANT_COLUMNS = ("time_s", *(column for column, _, _ in columns.PLANT_COLUMNS))
+TCU_COLUMNS = tuple(column for column, _, _ in columns.TCU_COLUMNS)
 
 _run_ids = itertools.count()
 

@@ -19,27 +19,15 @@ from cvtbase.jit import jit
 from dbc.binding import bind
 from dbc.codec import Codec
 from plant_emulator import physics as ph
+from tools.logio import columns
 
-#: the plant columns of tools.sim.sil.PLANT_COLUMNS after time_s, as state vector indices
-PLANT_SOURCES = np.array([ph.S_IN_PEDAL, ph.S_IN_BRAKE, ph.S_SPEED_KMH, ph.S_ENGINE_RPM,
-                          ph.S_TURBINE_RPM, ph.S_OUTPUT_RPM, ph.S_RATIO, ph.S_GEAR_OUT,
-                          ph.S_ENGINE_TORQUE, ph.S_TRANS_TORQUE, ph.S_FUEL_RATE,
-                          ph.S_WHEEL_FORCE, ph.S_ACCEL], dtype=np.int64)
-#: tools.sim.sil.TCU_COLUMNS: (the TCU's output or input, the DBC signal carrying it;
-#: None: a flag, 1.0 or 0.0)
-TCU_SIGNALS: tuple[tuple[str, str | None], ...] = (
-    ("ratio_command_raw", "TCU_Command.RatioCommand"),
-    ("target_ratio_raw", "TCU_Command.TargetRatio"),
-    ("target_engine_speed_raw", "TCU_Target.TargetEngineSpeed"),
-    ("sporty_engine_speed_raw", "TCU_Target.SportyEngineSpeed"),
-    ("economy_engine_speed_raw", "TCU_Target.EconomyEngineSpeed"),
-    ("target_probability_raw", "TCU_Target.TargetProbability"),
-    ("drive_mode", "TCU_Command.DriveMode"),
-    ("tcu_state", "TCU_Command.TcuState"),
-    ("inputs_valid", None),
-    ("actual_ratio_raw", "PLANT_Powertrain.ActualRatio"),
-    ("vehicle_speed_raw", "PLANT_Driver.VehicleSpeed"),
-)
+#: the plant columns after time_s (:data:`tools.logio.columns.PLANT_COLUMNS`) as
+#: state vector indices
+PLANT_SOURCES = np.array([getattr(ph, source) for _, source, _ in columns.PLANT_COLUMNS],
+                         dtype=np.int64)
+#: (the TCU's output or input field, the DBC signal whose scale applies; None: a flag)
+TCU_SIGNALS: tuple[tuple[str, str | None], ...] = tuple(
+    (source, signal) for _, source, signal in columns.TCU_COLUMNS)
 
 
 def tcu_source(tcu: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,62 @@
+"""The columns of signals.csv, bound by name: one table for the SIL and for ``analyze``.
+
+Each column names where its value comes from: the plant's state (a
+:mod:`plant_emulator.physics` ``S_*`` index name), or the TCU's step (an
+output or input field of :class:`ecu.core.TcuOutputs` / ``TcuInputs``), and
+the DBC signal that carries the same value on the bus (None: not on the
+bus).  The SIL samples its columns from these sources, scaling the TCU's raw
+values by that signal's DBC scale (:mod:`tools.sim.sil_kernel`); ``cvtbench
+analyze`` names each decoded signal by the column it feeds
+(:func:`column_of_signal`), so a sim's and a log's signals.csv line up.
+Adding a column: one row here (and the DBC signal, if it is new).
+"""
+
+from __future__ import annotations
+
+#: (column, plant state index name in plant_emulator.physics, DBC signal or None)
+PLANT_COLUMNS: tuple[tuple[str, str, str | None], ...] = (
+    ("pedal_pct", "S_IN_PEDAL", "PLANT_Driver.PedalPosition"),
+    ("brake_pct", "S_IN_BRAKE", "PLANT_Driver.BrakePosition"),
+    ("vehicle_speed_kmh", "S_SPEED_KMH", "PLANT_Driver.VehicleSpeed"),
+    ("engine_speed_rpm", "S_ENGINE_RPM", "PLANT_Powertrain.EngineSpeed"),
+    ("turbine_speed_rpm", "S_TURBINE_RPM", "PLANT_Status.TurbineSpeed"),
+    ("output_speed_rpm", "S_OUTPUT_RPM", "PLANT_Powertrain.OutputSpeed"),
+    ("ratio", "S_RATIO", "PLANT_Powertrain.ActualRatio"),
+    ("gear", "S_GEAR_OUT", "PLANT_Powertrain.Gear"),
+    ("engine_torque_nm", "S_ENGINE_TORQUE", "PLANT_Status.EngineTorque"),
+    ("trans_output_torque_nm", "S_TRANS_TORQUE", None),
+    ("fuel_rate_gps", "S_FUEL_RATE", "PLANT_Status.FuelRate"),
+    ("wheel_force_n", "S_WHEEL_FORCE", "PLANT_Status.WheelForce"),
+    ("accel_mps2", "S_ACCEL", None),
+)
+
+#: (column, the TCU step's output or input field, DBC signal whose scale applies;
+#: None: a flag, 1.0 or 0.0).  The TCU's own outputs first, then what it read.
+TCU_COLUMNS: tuple[tuple[str, str, str | None], ...] = (
+    ("ratio_command", "ratio_command_raw", "TCU_Command.RatioCommand"),
+    ("target_ratio", "target_ratio_raw", "TCU_Command.TargetRatio"),
+    ("target_engine_speed_rpm", "target_engine_speed_raw", "TCU_Target.TargetEngineSpeed"),
+    ("sporty_engine_speed_rpm", "sporty_engine_speed_raw", "TCU_Target.SportyEngineSpeed"),
+    ("economy_engine_speed_rpm", "economy_engine_speed_raw", "TCU_Target.EconomyEngineSpeed"),
+    ("target_probability", "target_probability_raw", "TCU_Target.TargetProbability"),
+    ("drive_mode", "drive_mode", "TCU_Command.DriveMode"),
+    ("tcu_state", "tcu_state", "TCU_Command.TcuState"),
+    ("tcu_inputs_valid", "inputs_valid", None),
+    ("tcu_actual_ratio", "actual_ratio_raw", "PLANT_Powertrain.ActualRatio"),
+    ("tcu_vehicle_speed_kmh", "vehicle_speed_raw", "PLANT_Driver.VehicleSpeed"),
+)
+
+#: the TCU_COLUMNS fields that are the step's inputs (the others are outputs)
+TCU_INPUT_FIELDS = ("inputs_valid", "actual_ratio_raw", "vehicle_speed_raw")
+
+
+def column_of_signal() -> dict[str, str]:
+    """DBC signal name -> the signals.csv column of the value its sender put on the bus
+    (the plant's columns and the TCU's outputs; the TCU's view of its inputs is not
+    a signal of its own)."""
+    out: dict[str, str] = {}
+    for column, source, signal in PLANT_COLUMNS + TCU_COLUMNS:
+        if signal is None or source in TCU_INPUT_FIELDS:
+            continue
+        out.setdefault(signal.partition(".")[2], column)
+    return out
