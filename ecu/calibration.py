@@ -37,7 +37,9 @@ RATIO_MAX_RAW = 4714
 
 _PEDAL = {"min": 0, "max": 1000}
 _RPM = {"min": 0, "max": 8000}
-_RATIO = {"min": RATIO_MIN_RAW, "max": RATIO_MAX_RAW}
+#: ratio values the calibration may hold: what the DBC's ratio signals carry (0.001 .. 5),
+#: so a vehicle with a wider CVT (an overdrive 0.5) can widen min_raw below the AT's range
+_RATIO = {"min": 1, "max": 5000}
 
 
 def _steps(name: str, value_ms: int) -> int:

@@ -24,6 +24,7 @@ SUBCOMMANDS: dict[str, str] = {
     "ecu": "ecu",
     "calibrate": "calibrate",
     "sweep": "sweep",
+    "study": "study",
     "hil": "hil",
     "replay": "replay",
     "analyze": "analyze",

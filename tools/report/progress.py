@@ -27,3 +27,29 @@ def terminal_progress(label: str, enabled: bool | None = None) -> Callable[[floa
         sys.stderr.flush()
 
     return report
+
+
+def case_progress(label: str, tty: bool | None = None) -> Callable[[object, float | None], None]:
+    """A callback ``f(stats, eta_s)`` for case runs: ``label: 12/40 cases, 1 failed,
+    ~35 s left``; one updating line on a TTY, else one line per tenth of the cases."""
+    if tty is None:
+        tty = sys.stderr.isatty()
+    last = [-1]
+
+    def report(stats: object, eta_s: float | None) -> None:
+        done = getattr(stats, "done", 0) + getattr(stats, "skipped", 0)
+        total = getattr(stats, "total", 0)
+        failed = getattr(stats, "failed", 0)
+        eta = f", ~{eta_s:.0f} s left" if eta_s is not None and done < total else ""
+        text = f"{label}: {done}/{total} cases, {failed} failed{eta}"
+        if tty:
+            sys.stderr.write(f"\r{text}   " + ("\n" if done >= total else ""))
+        else:
+            tenth = done * 10 // max(total, 1)
+            if tenth == last[0] and done < total:
+                return
+            last[0] = tenth
+            sys.stderr.write(text + "\n")
+        sys.stderr.flush()
+
+    return report

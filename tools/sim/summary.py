@@ -128,3 +128,57 @@ def write_cannot_follow_csv(path: Path, intervals: list[tuple[float, float, floa
         writer.writerow(["start_s", "end_s", "max_shortfall_kmh"])
         for start, end, short in intervals:
             writer.writerow([f"{start:.2f}", f"{end:.2f}", f"{short:.2f}"])
+
+
+#: launch figures: 0 to this speed, the pedal stepped at LAUNCH_STEP_S
+LAUNCH_TARGET_KMH = 30.0
+LAUNCH_STEP_S = 1.0
+
+
+def launch_key(pedal_pct: float) -> str:
+    """The results column of a launch at ``pedal_pct``: ``time_0_30_kmh_s_pedal_50``."""
+    return f"time_0_30_kmh_s_pedal_{pedal_pct:g}"
+
+
+def time_to_speed_s(columns: dict[str, np.ndarray], target_kmh: float = LAUNCH_TARGET_KMH,
+                    start_s: float = LAUNCH_STEP_S) -> float:
+    """Seconds from ``start_s`` until the vehicle first reaches ``target_kmh`` (NaN: never)."""
+    t, v = columns["time_s"], columns["vehicle_speed_kmh"]
+    reached = np.nonzero((v >= target_kmh) & (t >= start_s))[0]
+    return float(t[reached[0]] - start_s) if reached.size else float("nan")
+
+
+def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], params: Any,
+                     launches: dict[float, dict[str, np.ndarray]]) -> dict[str, float]:
+    """The fuel / performance figures of one run that ``summary`` has not got.
+
+    * ``fuel_g_per_wheel_kWh``: fuel burnt per kWh of positive work at the
+      wheels (``fuel_g / wheel_energy_pos_kWh``): how dearly the powertrain
+      bought the traction the drive asked for, comparable across drives;
+    * ``accel_reserve_mean_mps2``: over samples above 5 km/h with the pedal
+      pressed, the extra acceleration the engine could give at its current
+      speed and the current ratio, ``(T_full(n) - T_e) * ratio * i_final / r / m``;
+    * per launch run (pedal % -> its columns, from standstill with the pedal
+      stepped at 1 s): the time from then to 30 km/h (:func:`launch_key`).
+    """
+    from plant_emulator.engine import Engine
+
+    out: dict[str, float] = {}
+    wheel_kwh = summary.get("wheel_energy_pos_kWh") or 0.0
+    out["fuel_g_per_wheel_kWh"] = summary["fuel_g"] / wheel_kwh if wheel_kwh > 0 else float("nan")
+    mask = (columns["vehicle_speed_kmh"] > 5.0) & (columns["pedal_pct"] > 1.0)
+    if mask.any():
+        engine = Engine(params.engine)
+        speeds = columns["engine_speed_rpm"][mask]
+        # full-load torque on a 5 rpm grid over the speeds seen, then interpolated
+        grid = np.arange(np.floor(speeds.min() / 5.0) * 5.0, speeds.max() + 10.0, 5.0)
+        full = np.interp(speeds, grid, [engine.full_load_torque_nm(float(n)) for n in grid])
+        body = params.vehicle
+        reserve = ((full - columns["engine_torque_nm"][mask]) * columns["ratio"][mask]
+                   * body.final_drive_ratio / body.tyre_radius_m / body.mass_kg)
+        out["accel_reserve_mean_mps2"] = float(np.mean(reserve))
+    else:
+        out["accel_reserve_mean_mps2"] = float("nan")
+    for pedal, launch in launches.items():
+        out[launch_key(pedal)] = time_to_speed_s(launch)
+    return out

@@ -1,0 +1,66 @@
+"""``cvtbench study STUDY.yaml --out DIR``: every case of a calibration study, on Dask.
+
+The study file lists the axes (cycles, pedal traces, vehicles, calibrations,
+p values or modes, transmissions, faults, durations) whose product is the
+cases, or an explicit list of cases (docs/OUTPUTS.md, "cvtbench study").
+Each case is a Dask task: on a LocalCluster of one single-threaded worker
+per CPU by default, or on an existing cluster with --scheduler
+tcp://HOST:PORT (or $DASK_SCHEDULER_ADDRESS; the workers need the project
+installed).  Every result is stored as it finishes (DIR/cases/), so a rerun
+skips finished cases and runs failed ones again; Ctrl-C stops with what is
+done.  Writes DIR/results.csv (and results.parquet with pyarrow), one row per
+case, DIR/tradeoff.png (fuel per wheel energy against the 0-30 km/h time, the
+Pareto front marked) and DIR/report.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from tools.report.progress import case_progress
+from tools.sim.study import ResultStore, load_study, run_cases, write_outputs
+
+HELP = "run a calibration study (many cases) on Dask"
+
+
+def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    parser = sub.add_parser("study", help=HELP, description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("study", metavar="STUDY.yaml", help="the study file")
+    parser.add_argument("--out", metavar="DIR", help="output folder (default out/study/NAME)")
+    parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                        help="an existing Dask scheduler (default: $DASK_SCHEDULER_ADDRESS, "
+                        "else a local cluster)")
+    parser.add_argument("--workers", type=int, metavar="N",
+                        help="local cluster: N worker processes (default: CPUs)")
+    parser.add_argument("--no-plots", action="store_true", help="no trade-off plot")
+    parser.add_argument("--quiet", action="store_true", help="no progress")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from cvtbase.errors import InputError
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers: expected at least 1, got {args.workers}")
+    study = load_study(args.study)
+    out = Path(args.out or f"out/study/{study.name}")
+    store = ResultStore(out)
+
+    def say(text: str) -> None:
+        print(f"study: {text}", file=sys.stderr)
+
+    progress = None if args.quiet else case_progress("study")
+    stats = run_cases(study.cases, store, scheduler=args.scheduler, workers=args.workers,
+                      progress=progress, info=None if args.quiet else say)
+    rows = write_outputs(study, out, store, stats, plots=not args.no_plots,
+                         warn=lambda text: say(f"warning: {text}"))
+    ok = sum(r["status"] == "ok" for r in rows)
+    print(f"study {study.name}: {ok} of {len(study.cases)} cases finished, "
+          f"{len(rows) - ok} failed ({stats.done} run now, {stats.skipped} done before) "
+          f"-> {out}/results.csv, {out}/report.md")
+    if stats.interrupted:
+        raise KeyboardInterrupt
+    return 1 if len(rows) - ok else 0
