@@ -1,7 +1,9 @@
 """``cvtbench sweep``: the fuel / performance trade-off over the target probability p.
 
-For each p (fixed with ``--probability`` in the TCU), two closed-loop runs in
-simulated time, in parallel worker processes:
+A small study (see ``cvtbench study``): one case per value of p (fixed with
+``--probability`` in the TCU), as Dask tasks on a local cluster (or
+--scheduler), each stored as it finishes in DIR/cases/ so a rerun skips the
+finished ones.  Each case gives:
 
 * the drive cycle: fuel in g/km and Nm^3/100 km, and the mean acceleration
   reserve: over samples above 5 km/h with the pedal pressed, the extra
@@ -20,12 +22,17 @@ them the sweep ran, over the cycle's first 150 s).
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 from pathlib import Path
+from typing import Any
 
 from cvtbase.errors import InputError
-from tools.sim.scenario import DEFAULT_CYCLE, add_vehicle_arguments, resolve_csv
-from tools.sim.sweep import run_sweep, sweep_jobs, worker_count, write_sweep
+from tools.report.progress import case_progress
+from tools.sim.scenario import DEFAULT_CYCLE, add_vehicle_arguments, positive_float, resolve_csv
+from tools.sim.study import ResultStore, run_cases
+from tools.sim.sweep import sweep_rows, sweep_study, write_sweep
 
 HELP = "fuel vs performance over the target probability p"
 
@@ -39,8 +46,13 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
                         help="comma-separated values of p (default 0,0.25,0.5,0.75,1)")
     parser.add_argument("--out", default=None, metavar="DIR", help="output folder (default out/sweep)")
     parser.add_argument("--calibration", metavar="YAML", help="TCU calibration")
-    parser.add_argument("--duration", type=float, metavar="S", help="limit the cycle to S seconds")
-    parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPUs)")
+    parser.add_argument("--duration", type=positive_float, metavar="S",
+                        help="limit the cycle to S seconds")
+    parser.add_argument("--jobs", type=int, default=None,
+                        help="local worker processes (default: CPUs, at most one per value of p)")
+    parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                        help="an existing Dask scheduler (default: $DASK_SCHEDULER_ADDRESS, "
+                        "else a local cluster)")
     add_vehicle_arguments(parser)
     parser.set_defaults(handler=run)
 
@@ -61,25 +73,39 @@ def parse_probabilities(text: str) -> list[float]:
     return values
 
 
-def run(args: argparse.Namespace) -> int:
-    from ecu.calibration import load_calibration
-    from plant_emulator.drivers import CycleFollower
-    from plant_emulator.params import load_vehicle_params
+def _fmt(value: Any, width: int, digits: int) -> str:
+    if not isinstance(value, int | float) or not math.isfinite(value):
+        return f"{'-':>{width}}"
+    return f"{value:{width}.{digits}f}"
 
+
+def run(args: argparse.Namespace) -> int:
     values = parse_probabilities(args.probability)
+    if args.jobs is not None and args.jobs < 1:
+        raise InputError(f"--jobs: expected at least 1, got {args.jobs}")
     cycle = resolve_csv(args.cycle)
-    load_vehicle_params(args.vehicle)  # fail early, in this process, with one line
-    load_calibration(args.calibration)
-    CycleFollower.from_csv(cycle, load_vehicle_params(args.vehicle))
-    jobs = sweep_jobs(values, cycle, args.vehicle, args.calibration, args.duration)
-    workers = worker_count(len(jobs), args.jobs)
-    print(f"sweep: {len(jobs)} values of p on {cycle.name}, {workers} processes", file=sys.stderr)
-    rows, traces = run_sweep(jobs, workers)
-    write_sweep(Path(args.out or "out/sweep"), cycle.name, rows, traces)
+    study = sweep_study(values, cycle, args.vehicle, args.calibration, args.duration)
+    out = Path(args.out or "out/sweep")
+    store = ResultStore(out)
+    workers = max(1, min(len(study.cases), args.jobs or os.cpu_count() or 1))
+
+    def say(text: str) -> None:
+        print(f"sweep: {text}", file=sys.stderr)
+
+    say(f"{len(study.cases)} values of p on {cycle.name}")
+    stats = run_cases(study.cases, store, scheduler=args.scheduler, workers=workers,
+                      progress=case_progress("sweep"), info=say)
+    rows, failed, traces = sweep_rows(study, store)
+    write_sweep(out, cycle.name, rows, traces, warn=lambda text: say(f"warning: {text}"))
     print(f"{'p':>5} {'g/km':>8} {'Nm3/100km':>10} {'0-30 s':>7} {'0-30 s at 50%':>14} "
           f"{'reserve m/s2':>13}")
     for row in rows:
-        print(f"{row['probability']:5.2f} {row['fuel_g_per_km']:8.1f} "
-              f"{row['fuel_Nm3_per_100km']:10.2f} {row['time_0_30_kmh_s']:7.2f} "
-              f"{row['time_0_30_kmh_half_pedal_s']:14.2f} {row['accel_reserve_mean_mps2']:13.3f}")
-    return 0
+        print(f"{row['probability']:5.2f} {_fmt(row['fuel_g_per_km'], 8, 1)} "
+              f"{_fmt(row['fuel_Nm3_per_100km'], 10, 2)} {_fmt(row['time_0_30_kmh_s'], 7, 2)} "
+              f"{_fmt(row['time_0_30_kmh_half_pedal_s'], 14, 2)} "
+              f"{_fmt(row['accel_reserve_mean_mps2'], 13, 3)}")
+    for row in failed:
+        say(f"p = {row['p']} failed: {row['error']}")
+    if stats.interrupted:
+        raise KeyboardInterrupt
+    return 1 if failed else 0

@@ -460,6 +460,7 @@ def case_key(case: dict[str, Any], version: str) -> str:
     content = {k: v for k, v in case.items()
                if k not in ("key", "files_dir", "vehicle_source", "calibration_source",
                             "version")}
+    content["params"] = {k: v for k, v in case["params"].items() if k != "case"}
     text = json.dumps({"version": version, "case": content}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -563,9 +564,11 @@ def open_client(scheduler: str | None, workers: int | None, processes: bool = Tr
         except ValueError as exc:
             raise InputError(f"--scheduler {address}: {exc}") from None
     n = workers or os.cpu_count() or 1
+    # worker processes listen on 127.0.0.1 only; threads in this process talk in-process
+    where = {"host": "127.0.0.1"} if processes else {}
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes,
-                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                           silence_logs=logging.ERROR)
+                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                           **where)
     return Client(cluster), cluster
 
 

@@ -1,0 +1,104 @@
+"""``cvtbench study``: cases as Dask tasks, stored as they finish, resumable, failures kept."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tools.cli import main
+from tools.sim.study import ResultStore, load_study, run_cases, write_outputs
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def bad_step_vehicle(tmp_path: Path) -> Path:
+    """A valid vehicle file whose plant step does not divide the 10 ms tick: the YAML
+    checks pass, the run fails (in the worker)."""
+    path = tmp_path / "bad_step.yaml"
+    text = (ROOT / "plant_emulator" / "vehicle_table1.yaml").read_text()
+    path.write_text(text.replace("dt_s: 0.001 ", "dt_s: 0.003 "))
+    return path
+
+
+def write_study(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "study.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_study_writes_table_plot_and_report_and_keeps_a_failing_case(tmp_path: Path) -> None:
+    bad = bad_step_vehicle(tmp_path)
+    path = write_study(tmp_path, f"name: small\ncycles: [manhattan_bus]\n"
+                       f"vehicles: [table1, {bad}]\np: [0, 1]\ndurations: [15]\n"
+                       "launch_pedal_pct: [50]\n")
+    out = tmp_path / "out"
+    assert main(["study", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 1
+    rows = list(csv.DictReader((out / "results.csv").open()))
+    assert len(rows) == 4
+    good = [r for r in rows if r["vehicle"] == "table1"]
+    failed = [r for r in rows if r["vehicle"] == "bad_step"]
+    assert [r["status"] for r in good] == ["ok", "ok"]
+    assert [r["status"] for r in failed] == ["error", "error"]
+    assert all("must divide 10 ms" in r["error"] for r in failed)
+    for r in good:
+        assert float(r["duration_s"]) == pytest.approx(15.0)
+        assert float(r["simulated_s"]) == pytest.approx(15.0 + 60.0)
+        assert float(r["fuel_g"]) > 0 and float(r["fuel_g_per_wheel_kWh"]) > 0
+        assert float(r["time_0_30_kmh_s_pedal_50"]) > 5.0
+        assert r["worker"].startswith("tcp://127.0.0.1:")
+        assert r["frames_logged"] == "0"  # no bus.log
+        assert r["pareto"] in ("True", "False")
+    assert {r["p"] for r in good} == {"0", "1"}
+    assert not list((out / "cases").glob("*/bus.log"))
+    report = (out / "report.md").read_text()
+    assert "2 finished, 2 failed" in report and "must divide 10 ms" in report
+    assert (out / "tradeoff.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    pq = pytest.importorskip("pyarrow.parquet")
+    table = pq.read_table(out / "results.parquet")
+    assert table.num_rows == 4 and "fuel_g_per_wheel_kWh" in table.column_names
+
+
+def test_interrupted_study_resumes_without_redoing_finished_cases(tmp_path: Path) -> None:
+    path = write_study(tmp_path, "cycles: [nycc]\np: [0, 0.5, 1]\ndurations: [10]\n"
+                       "launch_pedal_pct: [100]\nwrite: [signals]\n")
+    study = load_study(path)
+    out = tmp_path / "out"
+    store = ResultStore(out)
+
+    def ctrl_c_after_first(stats: Any, eta: float | None) -> None:
+        raise KeyboardInterrupt  # as Ctrl-C arriving while the client waits
+
+    first = run_cases(study.cases, store, workers=1, processes=False,
+                      progress=ctrl_c_after_first)
+    assert first.interrupted and first.done == 1
+    done = [c["key"] for c in study.cases if store.finished(c["key"])]
+    assert len(done) == 1
+    stamp = {key: store.path(key).stat().st_mtime_ns for key in done}
+    rows = write_outputs(study, out, store, first, plots=False)
+    assert len(rows) == 1  # the results so far are a table
+    assert (out / "cases" / done[0] / "signals.csv").is_file()  # asked for
+    second = run_cases(study.cases, store, workers=1, processes=False)
+    assert (second.skipped, second.done, second.failed) == (1, 2, 0)
+    assert {key: store.path(key).stat().st_mtime_ns for key in done} == stamp
+    assert all(store.finished(c["key"]) for c in study.cases)
+    third = run_cases(study.cases, store, workers=1, processes=False)
+    assert (third.skipped, third.done) == (3, 0)
+    record = json.loads(store.path(done[0]).read_text())
+    assert record["status"] == "ok" and record["params"]["drive"] == "nycc"
+
+
+def test_sweep_reruns_from_its_stored_cases(tmp_path: Path) -> None:
+    out = tmp_path / "sweep"
+    args = ["sweep", "--cycle", "nycc", "--duration", "5", "--probability", "0,1",
+            "--out", str(out), "--jobs", "1"]
+    assert main(args) == 0
+    stamps = {p: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")}
+    assert len(stamps) == 2
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert [float(r["probability"]) for r in rows] == [0.0, 1.0]
+    assert main(args) == 0
+    assert {p: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")} == stamps

@@ -1,0 +1,160 @@
+"""Study files: strict checking, expansion into cases, case keys, the Pareto front and the
+trade-off figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cvtbase.errors import ConfigError
+from tools.cli import main
+from tools.sim.study import case_key, load_study, pareto_front, study_from_mapping
+from tools.sim.summary import launch_key, time_to_speed_s, tradeoff_figures
+
+ROOT = Path(__file__).resolve().parents[3]
+EXAMPLE = ROOT / "examples" / "study_tradeoff.yaml"
+
+
+def study(tmp_path: Path, text: str):  # type: ignore[no-untyped-def]
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    return load_study(path)
+
+
+def test_the_shipped_study_is_4_cycles_by_2_vehicles_by_5_p_with_the_overdrive_widened() -> None:
+    from plant_emulator.params import load_vehicle_params
+
+    s = load_study(EXAMPLE)
+    assert len(s.cases) == 40
+    assert len({c["key"] for c in s.cases}) == 40
+    assert {c["params"]["drive"] for c in s.cases} == {"manhattan_bus", "cbd_bus", "nycc",
+                                                       "new_york_bus"}
+    over = [c for c in s.cases if c["params"]["vehicle"] == "overdrive"]
+    table = [c for c in s.cases if c["params"]["vehicle"] == "table1"]
+    assert len(over) == len(table) == 20
+    assert {c["vehicle_data"]["cvt"]["ratio_min"] for c in over} == {0.5}
+    assert {c["calibration_data"]["ratio"]["min_raw"] for c in over} == {500}
+    assert {c["calibration_data"]["ratio"]["min_raw"] for c in table} == {974}
+    params = load_vehicle_params(ROOT / "examples" / "vehicle_overdrive.yaml")
+    assert (params.cvt.ratio_min, params.cvt.ratio_max) == (0.5, 4.714)
+    assert s.tradeoff_launch_pedal_pct == 50.0
+
+
+def test_case_keys_follow_content_and_version_not_order(tmp_path: Path) -> None:
+    a = study(tmp_path, "cycles: [nycc]\np: [0, 1]\n")
+    b = study(tmp_path, "cycles: [nycc]\np: [1, 0]\n")
+    assert {c["key"] for c in a.cases} == {c["key"] for c in b.cases}
+    case = dict(a.cases[0])
+    assert case_key(case, case["version"]) == case["key"]
+    assert case_key(case, "9.9.9") != case["key"]
+    vehicle = tmp_path / "v.yaml"
+    vehicle.write_text((ROOT / "plant_emulator" / "vehicle_table1.yaml").read_text())
+    c1 = study(tmp_path, f"cycles: [nycc]\nvehicles: [{vehicle}]\n").cases[0]["key"]
+    vehicle.write_text(vehicle.read_text().replace("mass_kg: 9930.0", "mass_kg: 9000.0"))
+    c2 = study(tmp_path, f"cycles: [nycc]\nvehicles: [{vehicle}]\n").cases[0]["key"]
+    assert c1 != c2  # the file's content, not its name, makes the case
+
+
+def test_calibration_axis_sets_single_values_and_the_at_has_no_p(tmp_path: Path) -> None:
+    s = study(tmp_path, "cycles: [nycc]\ncalibrations: [default, {name: fast, set: "
+              "{probability.time_constant_ms: 500, pi.kp_q8: 256}}]\np: [0, sporty]\n"
+              "transmissions: [cvt, at]\n")
+    cvt = [c for c in s.cases if c["transmission"] == "cvt"]
+    at = [c for c in s.cases if c["transmission"] == "at"]
+    assert len(cvt) == 4 and len(at) == 1  # the AT ignores p and calibration: one case
+    fast = [c for c in cvt if c["params"]["calibration"] == "fast"]
+    assert {c["calibration_data"]["pi"]["kp_q8"] for c in fast} == {256}
+    assert {c["calibration_data"]["probability"]["time_constant_ms"] for c in fast} == {500}
+    modes = {(c["params"]["p"], c["force_mode"], c["probability_raw"]) for c in cvt}
+    assert modes == {("0", 0, 0), ("sporty", 2, -1)}
+
+
+@pytest.mark.parametrize("text, message", [
+    ("cycles: [nycc]\nspeed: 3\n", r"s\.yaml: unknown key 'speed'"),
+    ("cycles: [nycc]\np: [1.5]\n", r"s\.yaml: key 'p\[0\]': value 1.5 must lie within 0 .. 1"),
+    ("cycles: [nycc]\np: [fast]\n", r"key 'p\[0\]': 'fast' is not a probability"),
+    ("cycles: [nowhere]\n", r"key 'cycles\[0\]': 'nowhere' is not a CSV path nor a built-in"),
+    ("cycles: [nycc]\ndurations: [-1]\n", r"key 'durations\[0\]': value -1 must be > 0"),
+    ("cycles: [nycc]\ntransmissions: [dct]\n", r"key 'transmissions\[0\]': 'dct' is not one"),
+    ("cycles: [nycc]\nfaults: ['melt@1-2']\n", r"key 'faults\[0\]'"),
+    ("cycles: [nycc]\ncalibrations: [{set: {pi.kp_q8: -3}}]\n",
+     r"s\.yaml: calibrations\[0\]\.set: key 'pi\.kp_q8'"),
+    ("cycles: [nycc]\nvehicles: [{path: table1, calibration: {ratio: {min_raw: 0}}}]\n",
+     r"vehicle's calibration\): key 'ratio\.min_raw'"),
+    ("p: [0]\n", r"give at least one drive"),
+    ("cycles: [nycc]\ncases: [{cycle: nycc}]\n", r"key 'cycles': give either the axes or"),
+    ("cases: [{cycle: nycc, pedal: x.csv}]\n", r"key 'cases\[0\]': give exactly one of"),
+    ("cycles: [nycc]\nvehicles: [bus.yaml]\n", r"'bus.yaml': no such file, and not a built-in"),
+])
+def test_bad_studies_are_one_line_naming_file_and_key(tmp_path: Path, text: str,
+                                                      message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        study(tmp_path, text)
+
+
+def test_a_bad_study_exits_2_with_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                           ) -> None:
+    path = tmp_path / "s.yaml"
+    path.write_text("cycles: [nycc]\np: [2]\n")
+    assert main(["study", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "p[0]" in err[0]
+
+
+def test_explicit_cases_list(tmp_path: Path) -> None:
+    pedal = tmp_path / "pedal.csv"
+    pedal.write_text("time_s,pedal_pct\n0,0\n10,40\n")
+    s = study(tmp_path, "cases:\n  - {cycle: nycc, p: 0.5, duration: 30}\n"
+              "  - {pedal: pedal.csv, p: economy}\n")
+    assert [(c["params"]["drive"], c["params"]["p"], c["duration_s"]) for c in s.cases] == [
+        ("nycc", "0.5", 30.0), ("pedal", "economy", None)]
+    assert s.cases[1]["drive_kind"] == "pedal"
+
+
+def test_pareto_front_keeps_the_points_nothing_beats_in_both() -> None:
+    x = np.array([1.0, 2.0, 3.0, 2.0, 1.0, np.nan, 0.5])
+    y = np.array([5.0, 3.0, 1.0, 4.0, 5.0, 0.0, 9.0])
+    # (2, 4) is beaten by (2, 3); the duplicate (1, 5) points are both on it; NaN never
+    assert pareto_front(x, y).tolist() == [True, True, True, False, True, False, True]
+
+
+def test_tradeoff_figures_from_known_columns() -> None:
+    from plant_emulator.engine import Engine
+    from plant_emulator.params import load_vehicle_params
+
+    params = load_vehicle_params()
+    t = np.arange(0.0, 20.0, 0.01)
+    v = np.clip((t - 1.0) * 3.0, 0.0, None)  # 3 km/h per s from 1 s: 30 km/h at 11 s
+    cols = {"time_s": t, "vehicle_speed_kmh": v, "pedal_pct": np.full(t.size, 50.0),
+            "engine_speed_rpm": np.full(t.size, 1500.0), "engine_torque_nm": np.full(t.size, 92.0),
+            "ratio": np.full(t.size, 2.0)}
+    figures = tradeoff_figures({"fuel_g": 50.0, "wheel_energy_pos_kWh": 0.25}, cols, params,
+                               {50.0: cols})
+    assert figures["fuel_g_per_wheel_kWh"] == pytest.approx(200.0)
+    assert figures[launch_key(50.0)] == pytest.approx(10.0, abs=0.011)
+    body = params.vehicle
+    full = Engine(params.engine).full_load_torque_nm(1500.0)
+    expected = (full - 92.0) * 2.0 * body.final_drive_ratio / body.tyre_radius_m / body.mass_kg
+    assert figures["accel_reserve_mean_mps2"] == pytest.approx(expected, rel=1e-6)
+    never = {"time_s": t, "vehicle_speed_kmh": np.zeros(t.size)}
+    assert np.isnan(time_to_speed_s(never))
+    assert np.isnan(tradeoff_figures({"fuel_g": 1.0, "wheel_energy_pos_kWh": 0.0}, never | {
+        "pedal_pct": np.zeros(t.size)}, params, {})["fuel_g_per_wheel_kWh"])
+
+
+def test_sweep_as_a_study_keeps_its_flags_and_rejects_bad_durations(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from tools.sim.sweep import sweep_study
+    from tools.sim.scenario import resolve_csv
+
+    s = sweep_study([0.0, 0.5], resolve_csv("nycc"), None, None, 20.0)
+    assert [c["params"]["p"] for c in s.cases] == ["0", "0.5"]
+    assert {c["duration_s"] for c in s.cases} == {20.0}
+    for bad in ("-1", "0", "x"):
+        assert main(["sweep", "--duration", bad, "--out", str(tmp_path)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--duration" in err[0]
+    with pytest.raises(ConfigError):
+        study_from_mapping({"cycles": ["nycc"], "durations": [-1]}, "x", tmp_path)
