@@ -22,7 +22,7 @@ def write_report(path: Path, study: Any, rows: list[dict[str, Any]], stats: Any,
     failed = [r for r in rows if r["status"] != "ok"]
     simulated = sum(r.get("simulated_s") or 0.0 for r in ok)
     case_wall = sum(r.get("case_wall_time_s") or 0.0 for r in ok)
-    workers = sorted({r.get("worker") for r in ok if r.get("worker")})
+    workers = sorted({str(r["worker"]) for r in ok if r.get("worker")})
     lines = [
         f"# Study {study.name}",
         "",

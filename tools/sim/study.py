@@ -291,14 +291,17 @@ def study_from_mapping(data: dict[str, Any], source: str, folder: Path,
     name = data.get("name", default_name)
     if not isinstance(name, str) or not name:
         raise spec.fail("name", f"expected a string, got {name!r}")
+    launch_list = data.get("launch_pedal_pct", list(DEFAULT_LAUNCHES))
+    if not isinstance(launch_list, list):
+        raise spec.fail("launch_pedal_pct", f"expected a list, got {launch_list!r}")
     launches = tuple(spec.number(v, f"launch_pedal_pct[{i}]", 1.0, 100.0)
-                     for i, v in enumerate(spec.items(data, "launch_pedal_pct",
-                                                      list(DEFAULT_LAUNCHES))))
-    tradeoff = data.get("tradeoff_launch_pedal_pct", min(launches))
-    tradeoff = spec.number(tradeoff, "tradeoff_launch_pedal_pct", 1.0, 100.0)
-    if tradeoff not in launches:
-        raise spec.fail("tradeoff_launch_pedal_pct",
-                        f"{tradeoff:g} is not one of launch_pedal_pct ({launches})")
+                     for i, v in enumerate(launch_list))
+    tradeoff = data.get("tradeoff_launch_pedal_pct", min(launches) if launches else None)
+    if tradeoff is not None:  # (no launches: no 0-30 km/h time, no trade-off plot)
+        tradeoff = spec.number(tradeoff, "tradeoff_launch_pedal_pct", 1.0, 100.0)
+        if tradeoff not in launches:
+            raise spec.fail("tradeoff_launch_pedal_pct",
+                            f"{tradeoff:g} is not one of launch_pedal_pct ({launches})")
     seed = data.get("seed", 1)
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise spec.fail("seed", f"expected an integer, got {seed!r}")
@@ -501,8 +504,8 @@ class ResultStore:
         if result.get("trace") is not None:
             tmp = self.folder / f".{case['key']}.trace.npz"
             with tmp.open("wb") as handle:
-                np.savez_compressed(handle, **{k: np.asarray(v)
-                                               for k, v in result["trace"].items()})
+                arrays: dict[str, Any] = {k: np.asarray(v) for k, v in result["trace"].items()}
+                np.savez_compressed(handle, **arrays)
             os.replace(tmp, self.folder / f"{case['key']}.trace.npz")
         tmp = self.folder / f".{case['key']}.json"
         tmp.write_text(json.dumps(record, indent=1, sort_keys=True, allow_nan=False) + "\n")
@@ -539,6 +542,8 @@ class RunStats:
     workers: list[str] = field(default_factory=list)
     dashboard: str | None = None
     wall_s: float = 0.0
+    #: from the first submission to the last result (without cluster start and warm-up)
+    cases_s: float = 0.0
 
 
 Progress = Callable[[RunStats, float | None], None]
@@ -610,6 +615,10 @@ def run_cases(cases: list[dict[str, Any]], store: ResultStore, scheduler: str | 
         from distributed import as_completed
 
         stats.dashboard = client.dashboard_link
+        try:
+            import bokeh  # noqa: F401 - Dask serves its dashboard with it
+        except ImportError:
+            stats.dashboard += " (served only with bokeh: pip install 'cvtbench[dashboard]')"
         stats.workers = sorted(client.scheduler_info()["workers"])
         if info is not None:
             where = "local cluster" if cluster is not None else f"scheduler {client.scheduler.address}"
@@ -617,12 +626,12 @@ def run_cases(cases: list[dict[str, Any]], store: ResultStore, scheduler: str | 
                  f"{len(stats.workers)} workers; dashboard {stats.dashboard}")
         client.run(warm_up)
         by_key = {case["key"]: case for case in todo}
+        run_start = time.perf_counter()
         token = uuid.uuid4().hex[:8]
         futures = [client.submit(run_case, case, key=f"cvtbench-case-{case['key']}-{token}",
                                  pure=False, priority=-i)
                    for i, case in enumerate(todo)]
         keys = {fut.key: case["key"] for fut, case in zip(futures, todo, strict=True)}
-        run_start = time.perf_counter()
         for fut in as_completed(futures):
             case = by_key[keys[fut.key]]
             if fut.status == "finished":
@@ -636,6 +645,7 @@ def run_cases(cases: list[dict[str, Any]], store: ResultStore, scheduler: str | 
             stats.failed += result["status"] != "ok"
             elapsed = time.perf_counter() - run_start
             eta = elapsed / stats.done * (len(todo) - stats.done)
+            stats.cases_s = elapsed
             if progress is not None:
                 progress(stats, eta)
     except KeyboardInterrupt:
@@ -741,7 +751,7 @@ def write_outputs(study: Study, out_dir: Path, store: ResultStore, stats: RunSta
     mark_pareto(study, rows)
     write_table(out_dir, rows)
     plot_name = None
-    if plots:
+    if plots and study.tradeoff_launch_pedal_pct is not None:
         try:
             from tools.report.plots_study import plot_tradeoff
 

@@ -72,7 +72,6 @@ def launch_columns(params: Any, cal: Any, case: dict[str, Any],
     """A launch from standstill: pedal stepped to ``pedal_pct`` at 1 s, 60 s, no faults."""
     from plant_emulator.drivers import PedalTrace
     from tools.sim.sil import run_sil
-
     from tools.sim.summary import LAUNCH_STEP_S as step
 
     launch = PedalTrace(np.array([0.0, step, step + 0.001, LAUNCH_DURATION_S]),

@@ -94,10 +94,11 @@ def write_sweep(out_dir: Path, cycle_name: str, rows: list[dict[str, Any]],
     if not rows:
         return
     plot_rows = [{k: (float("nan") if v is None else v) for k, v in row.items()} for row in rows]
-    for name, plot, data in (("sweep.png", plot_sweep, plot_rows),
-                             ("fig9.png", plot_fig9, traces)):
+    plots: list[tuple[str, Any, Any]] = [("sweep.png", plot_sweep, plot_rows),
+                                         ("fig9.png", plot_fig9, traces)]
+    for name, plot, data in plots:
         try:
-            plot(out_dir / name, data)  # type: ignore[operator]
+            plot(out_dir / name, data)
         except Exception as exc:  # noqa: BLE001 - the tables are written; say what failed
             if warn is not None:
                 warn(f"{name} failed ({type(exc).__name__}: {exc}); sweep.csv is complete")

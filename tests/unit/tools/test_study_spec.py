@@ -146,8 +146,8 @@ def test_tradeoff_figures_from_known_columns() -> None:
 
 def test_sweep_as_a_study_keeps_its_flags_and_rejects_bad_durations(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from tools.sim.sweep import sweep_study
     from tools.sim.scenario import resolve_csv
+    from tools.sim.sweep import sweep_study
 
     s = sweep_study([0.0, 0.5], resolve_csv("nycc"), None, None, 20.0)
     assert [c["params"]["p"] for c in s.cases] == ["0", "0.5"]
