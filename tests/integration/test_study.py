@@ -102,3 +102,25 @@ def test_sweep_reruns_from_its_stored_cases(tmp_path: Path) -> None:
     assert [float(r["probability"]) for r in rows] == [0.0, 1.0]
     assert main(args) == 0
     assert {p: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")} == stamps
+
+
+def test_the_overdrive_vehicle_needs_its_widened_tcu_ratio_limit() -> None:
+    """With the vehicle entry's calibration (ratio.min_raw 500) the TCU commands into the
+    overdrive; without it the TCU stops at the AT's 0.974 and the wider CVT is unused."""
+    from tools.sim.study import study_from_mapping
+    from tools.sim.study_case import run_case
+
+    vehicle = str(ROOT / "examples" / "vehicle_overdrive.yaml")
+    study = study_from_mapping({
+        "cycles": ["manhattan_bus"], "p": [0], "durations": [200], "launch_pedal_pct": [],
+        "vehicles": [{"name": "widened", "path": vehicle,
+                      "calibration": {"ratio": {"min_raw": 500}}},
+                     {"name": "as_shipped", "path": vehicle}],
+        "trace": {"every_s": 0.1, "columns": ["ratio", "ratio_command"]}}, "test", ROOT)
+    low = {}
+    for case in study.cases:
+        result = run_case(case)
+        assert result["status"] == "ok", result["error"]
+        low[case["params"]["vehicle"]] = min(result["trace"]["ratio_command"])
+    assert low["widened"] < 0.6
+    assert low["as_shipped"] == pytest.approx(0.974)
