@@ -29,6 +29,7 @@ import json
 import logging
 import math
 import os
+import signal
 import time
 import uuid
 from collections.abc import Callable
@@ -571,9 +572,19 @@ def open_client(scheduler: str | None, workers: int | None, processes: bool = Tr
     n = workers or os.cpu_count() or 1
     # worker processes listen on 127.0.0.1 only; threads in this process talk in-process
     where = {"host": "127.0.0.1"} if processes else {}
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes,
-                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
-                           **where)
+    # Ctrl-C reaches the whole process group: the worker processes start with SIGINT
+    # ignored (inherited), so only this process reacts, cancels and closes the cluster
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        previous = None
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes,
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                               **where)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
 
 
