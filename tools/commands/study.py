@@ -45,6 +45,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers: expected at least 1, got {args.workers}")
+    if args.workers is not None and args.scheduler:
+        raise InputError("--workers sizes the local cluster; with --scheduler the cluster "
+                         "has its own workers")
     study = load_study(args.study)
     out = Path(args.out or f"out/study/{study.name}")
     store = ResultStore(out)

@@ -635,7 +635,17 @@ def run_cases(cases: list[dict[str, Any]], store: ResultStore, scheduler: str | 
             where = "local cluster" if cluster is not None else f"scheduler {client.scheduler.address}"
             info(f"{len(todo)} cases to run ({stats.skipped} already done) on {where}, "
                  f"{len(stats.workers)} workers; dashboard {stats.dashboard}")
-        client.run(warm_up)
+        if not stats.workers:
+            try:
+                client.wait_for_workers(1, timeout=60)
+            except TimeoutError:
+                raise InputError(f"the Dask scheduler {client.scheduler.address} has no "
+                                 "workers (start some: dask worker ADDRESS)") from None
+        try:
+            client.run(warm_up)
+        except Exception as exc:  # noqa: BLE001 - one line: the workers cannot run a case
+            raise InputError(f"the Dask workers cannot run a case ({type(exc).__name__}: "
+                             f"{exc}); is cvtbench installed there?") from None
         by_key = {case["key"]: case for case in todo}
         run_start = time.perf_counter()
         token = uuid.uuid4().hex[:8]
@@ -647,6 +657,8 @@ def run_cases(cases: list[dict[str, Any]], store: ResultStore, scheduler: str | 
             case = by_key[keys[fut.key]]
             if fut.status == "finished":
                 result = fut.result()
+            elif fut.status == "cancelled":  # not run: stays to do
+                continue
             else:  # the task itself died (worker lost, unpicklable result, ...)
                 exc = fut.exception()
                 result = {"key": case["key"], "status": "error",
