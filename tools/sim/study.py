@@ -660,9 +660,9 @@ def run_cases(cases: list[dict[str, Any]], store: ResultStore, scheduler: str | 
             elif fut.status == "cancelled":  # not run: stays to do
                 continue
             else:  # the task itself died (worker lost, unpicklable result, ...)
-                exc = fut.exception()
+                died = fut.exception()
                 result = {"key": case["key"], "status": "error",
-                          "error": f"{type(exc).__name__}: {exc}", "row": {}, "trace": None}
+                          "error": f"{type(died).__name__}: {died}", "row": {}, "trace": None}
             store.save(case, result)
             stats.done += 1
             stats.failed += result["status"] != "ok"
