@@ -91,19 +91,6 @@ def test_interrupted_study_resumes_without_redoing_finished_cases(tmp_path: Path
     assert record["status"] == "ok" and record["params"]["drive"] == "nycc"
 
 
-def test_sweep_reruns_from_its_stored_cases(tmp_path: Path) -> None:
-    out = tmp_path / "sweep"
-    args = ["sweep", "--cycle", "nycc", "--duration", "5", "--probability", "0,1",
-            "--out", str(out), "--jobs", "1"]
-    assert main(args) == 0
-    stamps = {p: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")}
-    assert len(stamps) == 2
-    rows = list(csv.DictReader((out / "sweep.csv").open()))
-    assert [float(r["probability"]) for r in rows] == [0.0, 1.0]
-    assert main(args) == 0
-    assert {p: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")} == stamps
-
-
 def test_the_overdrive_vehicle_needs_its_widened_tcu_ratio_limit() -> None:
     """With the vehicle entry's calibration (ratio.min_raw 500) the TCU commands into the
     overdrive; without it the TCU stops at the AT's 0.974 and the wider CVT is unused."""

@@ -1,4 +1,4 @@
-"""``cvtbench sweep``: the trade-off over p, in parallel processes."""
+"""``cvtbench sweep``: the trade-off over p, a small study on Dask, resumable."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from tools.cli import main
 
 def test_sweep_shows_fuel_rising_and_half_pedal_launch_time_falling_with_p(tmp_path: Path) -> None:
     out = tmp_path / "sweep"
-    code = main(["sweep", "--cycle", "manhattan_bus", "--duration", "300",
-                 "--probability", "0,0.5,1", "--out", str(out), "--jobs", "2"])
-    assert code == 0
+    args = ["sweep", "--cycle", "manhattan_bus", "--duration", "300",
+            "--probability", "0,0.5,1", "--out", str(out), "--jobs", "2"]
+    assert main(args) == 0
     rows = list(csv.DictReader((out / "sweep.csv").open()))
     assert [float(r["probability"]) for r in rows] == [0.0, 0.5, 1.0]
     fuel = [float(r["fuel_g_per_km"]) for r in rows]
@@ -29,3 +29,10 @@ def test_sweep_shows_fuel_rising_and_half_pedal_launch_time_falling_with_p(tmp_p
     assert data["cycle"] == "manhattan_bus.csv"
     for name in ("sweep.png", "fig9.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # each value of p is a stored case: a rerun skips them and writes the same table
+    stamps = {p: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")}
+    assert len(stamps) == 3
+    before = (out / "sweep.csv").read_text()
+    assert main(args) == 0
+    assert {p: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")} == stamps
+    assert (out / "sweep.csv").read_text() == before
