@@ -37,8 +37,8 @@ def test_unknown_key_names_file_and_key(tmp_path: Path) -> None:
 
 
 def test_value_out_of_bounds_names_the_key(tmp_path: Path) -> None:
-    path = write(tmp_path, TEXT.replace("safe_ratio_raw: 2341", "safe_ratio_raw: 5000"))
-    with pytest.raises(ConfigError, match=r"states\.safe_ratio_raw.*<= 4714"):
+    path = write(tmp_path, TEXT.replace("safe_ratio_raw: 2341", "safe_ratio_raw: 5001"))
+    with pytest.raises(ConfigError, match=r"states\.safe_ratio_raw.*<= 5000"):
         load_calibration(path)
 
 
