@@ -1,50 +1,292 @@
-"""The SocketCAN path, on a real vcan0. Runs where the kernel has AF_CAN and vcan0 is up
-(``sudo tools/setup_vcan.sh``); skipped elsewhere with that reason."""
+"""The SocketCAN path, on a real vcan0: python-can ``socketcan``, candump, ``setup_vcan.sh``,
+``cvtbench hil`` on vcan0, and the bus going down and up under a running plant and TCU.
+
+Runs where the kernel has AF_CAN and vcan0 is up (``sudo tools/setup_vcan.sh``, or inside
+``tools/vcan_vm.sh``); skipped elsewhere with that reason.  With
+``CVTBENCH_REQUIRE_SOCKETCAN=1`` (set by ``tools/vcan_vm.sh`` in its guest) a missing
+SocketCAN is a failure, not a skip.
+
+Timing: under ``tools/vcan_vm.sh`` with software emulation (``VCAN_VM_ACCEL=tcg``)
+Python runs about ten times slower, so start-up waits and the frame-count floors are
+relaxed there (:data:`SLOW`); what the frames say (IDs, CRCs, TCU states) is checked the
+same everywhere.
+"""
 
 from __future__ import annotations
 
+import json
+import os
+import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import can
 import pytest
 
 from tools.rt.hil import socketcan_available
 
+ROOT = Path(__file__).resolve().parents[2]
+DBC = ROOT / "dbc" / "cvtbench.dbc"
+REQUIRED = os.environ.get("CVTBENCH_REQUIRE_SOCKETCAN", "") not in ("", "0")
+#: software-emulated guest (tools/vcan_vm.sh under TCG): about 10x slower Python
+SLOW = os.environ.get("VCAN_VM_ACCEL") == "tcg"
+#: seconds a node process may take to import, load its kernels and print "running"
+START_S = 150.0 if SLOW else 20.0
+TCU_STATES = {0: "INIT", 1: "RUN", 2: "DEGRADED", 3: "LIMP_HOME"}
+HAVE = socketcan_available("vcan0")
+
 pytestmark = [
     pytest.mark.socketcan,
     pytest.mark.skipif(
-        not socketcan_available("vcan0"),
+        not HAVE and not REQUIRED,
         reason="no SocketCAN here: the kernel has no AF_CAN or vcan0 is not up "
-        "(run tools/setup_vcan.sh on a machine with vcan)",
+        "(run tools/setup_vcan.sh on a machine with vcan, or tools/vcan_vm.sh)",
     ),
 ]
 
 
+@pytest.fixture(autouse=True)
+def _socketcan_required() -> None:
+    if not HAVE:
+        pytest.fail("CVTBENCH_REQUIRE_SOCKETCAN is set but vcan0 is not usable here")
+
+
+def _codec():  # type: ignore[no-untyped-def]
+    import cantools
+
+    return cantools.database.load_file(str(DBC))
+
+
+def _tcu_state(db, msg: can.Message) -> str:  # type: ignore[no-untyped-def]
+    return str(db.decode_message(msg.arbitration_id, msg.data)["TcuState"])
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "tools.cli", *args]
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def _wait_line(proc: subprocess.Popen[str], text: str, timeout_s: float) -> None:
+    """Read proc's stdout until a line containing ``text``."""
+    assert proc.stdout is not None
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        line = proc.stdout.readline()
+        if text in line:
+            return
+        if not line and proc.poll() is not None:
+            raise AssertionError(f"{proc.args} exited ({proc.returncode}) before {text!r}")
+    raise AssertionError(f"{proc.args}: no {text!r} within {timeout_s:.0f} s")
+
+
+def _stop(proc: subprocess.Popen[str], timeout_s: float = 60.0) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        return proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True)
+
+
+# -- the kernel's SocketCAN, python-can, setup_vcan.sh ------------------------------------
+
+
+def test_python_can_socketcan_sends_and_receives_on_vcan0() -> None:
+    a = can.Bus(interface="socketcan", channel="vcan0", receive_own_messages=True)
+    b = can.Bus(interface="socketcan", channel="vcan0")
+    try:
+        sent = can.Message(arbitration_id=0x123, data=bytes(range(8)), is_extended_id=False)
+        a.send(sent)
+        for bus in (b, a):  # the other socket, and our own (receive_own_messages)
+            got = bus.recv(5.0)
+            assert got is not None
+            assert got.arbitration_id == 0x123 and bytes(got.data) == bytes(range(8))
+            assert got.channel == "vcan0"
+    finally:
+        a.shutdown()
+        b.shutdown()
+
+
+@pytest.mark.skipif(os.geteuid() != 0 and not REQUIRED, reason="creating an interface needs root")
+def test_setup_vcan_creates_and_brings_up_an_interface() -> None:
+    name = "vcan9"
+    subprocess.run(["ip", "link", "del", name], capture_output=True)
+    try:
+        done = subprocess.run([str(ROOT / "tools" / "setup_vcan.sh"), name],
+                              capture_output=True, text=True, timeout=60)
+        assert done.returncode == 0, done.stderr
+        assert f"{name} is up" in done.stderr
+        shown = subprocess.run(["ip", "-details", "link", "show", name],
+                               capture_output=True, text=True, check=True).stdout
+        assert "vcan" in shown.split("\n", 2)[-1] and ",UP" in shown
+        assert socketcan_available(name)
+        # run again on the existing interface: still 0, nothing created twice
+        again = subprocess.run([str(ROOT / "tools" / "setup_vcan.sh"), name],
+                               capture_output=True, text=True, timeout=60)
+        assert again.returncode == 0, again.stderr
+    finally:
+        subprocess.run(["ip", "link", "del", name], capture_output=True)
+    assert not socketcan_available(name)
+
+
 def test_plant_sends_its_frames_on_vcan0() -> None:
+    db = _codec()
     listener = can.Bus(interface="socketcan", channel="vcan0")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "tools.cli", "plant", "--interface", "socketcan",
-         "--channel", "vcan0", "--duration", "2", "--no-tcu"],
+        _cli("plant", "--interface", "socketcan", "--channel", "vcan0", "--duration", "2",
+             "--no-tcu"), env=_env(), stdout=subprocess.PIPE, text=True,
     )
-    seen: dict[int, int] = {}
-    end = time.monotonic() + 4
-    while time.monotonic() < end:
-        msg = listener.recv(0.1)
-        if msg is not None:
-            seen[msg.arbitration_id] = seen.get(msg.arbitration_id, 0) + 1
-    proc.wait(timeout=10)
-    listener.shutdown()
-    assert proc.returncode == 0
-    assert seen.get(0x110, 0) > 150 and seen.get(0x111, 0) > 150
+    try:
+        _wait_line(proc, "running", START_S)
+        seen: dict[int, int] = {}
+        while proc.poll() is None:
+            msg = listener.recv(0.1)
+            if msg is not None:
+                seen[msg.arbitration_id] = seen.get(msg.arbitration_id, 0) + 1
+                db.decode_message(msg.arbitration_id, msg.data)  # every frame decodes
+        assert proc.wait(timeout=30) == 0
+    finally:
+        listener.shutdown()
+        if proc.poll() is None:
+            _stop(proc)
+    # 200 per ID in 2 s at 10 ms; a slow guest misses deadlines (counted, cycles skipped)
+    floor = 100 if SLOW else 150
+    assert seen.get(0x110, 0) > floor and seen.get(0x111, 0) > floor, seen
 
 
-def test_hil_defaults_to_vcan0_where_socketcan_exists(tmp_path) -> None:  # type: ignore[no-untyped-def]
+# -- cvtbench hil on vcan0, recorded twice: by hil's recorder and by candump ---------------
+
+
+def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
     from tools.cli import main
+    from tools.rt import hil
 
-    assert main(["hil", "--out", str(tmp_path), "--duration", "5"]) == 0
-    import json
+    monkeypatch.setattr(hil, "START_TIMEOUT_S", START_S)
+    out = tmp_path / "hil"
+    candump_log = tmp_path / "candump.log"
+    with candump_log.open("w") as f:
+        candump = subprocess.Popen(["candump", "-L", "vcan0"], stdout=f)
+    try:
+        duration = "8" if SLOW else "5"
+        assert main(["hil", "--out", str(out), "--duration", duration,
+                     "--interface", "socketcan", "--channel", "vcan0"]) == 0
+    finally:
+        candump.send_signal(signal.SIGINT)
+        candump.wait(timeout=10)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["hil_interface"] == "socketcan" and summary["hil_channel"] == "vcan0"
+    assert summary["hil_problem"] is None
+    print("hil timing:", {k: v for k, v in summary.items()
+                          if k.startswith(("tcu_", "plant_", "deadline"))})
 
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["hil_interface"] == "socketcan"
+    bus_log = (out / "bus.log").read_text().splitlines()
+    assert bus_log and all(" vcan0 " in line for line in bus_log)
+
+    # can-utils reads it
+    long = subprocess.run(["log2long"], input="\n".join(bus_log) + "\n",
+                          capture_output=True, text=True, check=True).stdout
+    assert "vcan0" in long and len(long.splitlines()) == len(bus_log)
+
+    # cantools decodes it; the TCU is in RUN after start-up and at the end
+    decoded = subprocess.run(
+        [sys.executable, "-m", "cantools", "decode", "--single-line", str(DBC)],
+        input="\n".join(bus_log) + "\n", capture_output=True, text=True, check=True,
+    ).stdout.splitlines()
+    states = [line.split("TcuState: ", 1)[1].split(",")[0].strip()
+              for line in decoded if "TCU_Command(" in line]
+    assert len(states) > 100, decoded[:5]
+    assert "RUN" in states and states[-1] == "RUN", states[-20:]
+
+    # candump, a separate process, saw both nodes' frames with the same contents
+    dumped = candump_log.read_text().splitlines()
+    ids = {line.split()[2].split("#")[0] for line in dumped if line.strip()}
+    assert {"110", "111", "0A0", "0A1"} <= ids, ids
+    logged = {line.split(" ", 1)[1] for line in bus_log}
+    assert logged <= {line.split(" ", 1)[1] for line in dumped}
+
+
+# -- the bus going down and up under a running plant and TCU ---------------------------------
+
+
+def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
+    tmp_path: Path,
+) -> None:
+    if os.geteuid() != 0 and not REQUIRED:
+        pytest.skip("ip link set down/up needs root")
+    db = _codec()
+    tcu = subprocess.Popen(
+        _cli("ecu", "--interface", "socketcan", "--channel", "vcan0",
+             "--stats-json", str(tmp_path / "tcu.json")),
+        env=_env(), stdout=subprocess.PIPE, text=True,
+    )
+    plant = subprocess.Popen(
+        _cli("plant", "--interface", "socketcan", "--channel", "vcan0", "--duration", "600",
+             "--stats-json", str(tmp_path / "plant.json")),
+        env=_env(), stdout=subprocess.PIPE, text=True,
+    )
+    listener = can.Bus(interface="socketcan", channel="vcan0")
+    phases: dict[str, list[str]] = {"before": [], "after": []}
+
+    def watch(phase: str, seconds: float, until: str | None = None) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            try:
+                msg = listener.recv(0.1)
+            except can.CanOperationError:
+                continue  # ENETDOWN while the link is down
+            if msg is not None and msg.arbitration_id == 0xA0:
+                phases[phase].append(_tcu_state(db, msg))
+                if until is not None and phases[phase][-1] == until:
+                    return
+
+    try:
+        _wait_line(tcu, "running", START_S)
+        _wait_line(plant, "running", START_S)
+        watch("before", 60.0 if SLOW else 10.0, until="RUN")
+        assert phases["before"] and phases["before"][-1] == "RUN", phases["before"][-20:]
+        watch("before", 1.0)
+
+        _ip("link", "set", "down", "vcan0")
+        time.sleep(1.5)  # > degraded_hold_ms: the TCU gives up the last command
+        _ip("link", "set", "up", "vcan0")
+        watch("after", 60.0 if SLOW else 10.0, until="RUN")
+        watch("after", 1.0)
+        assert tcu.poll() is None and plant.poll() is None, "a node died with the link"
+    finally:
+        subprocess.run(["ip", "link", "set", "up", "vcan0"], capture_output=True)
+        listener.shutdown()
+        codes = [_stop(p) for p in (tcu, plant)]
+    assert codes == [0, 0]
+
+    after = phases["after"]
+    # after the link comes back, the TCU reports DEGRADED first, then qualifies back to RUN
+    assert after and after[0] == "DEGRADED", after[:10]
+    assert "RUN" in after and after[-1] == "RUN", after[-10:]
+    assert after.index("RUN") > after.index("DEGRADED")
+
+    tcu_stats = json.loads((tmp_path / "tcu.json").read_text())
+    plant_stats = json.loads((tmp_path / "plant.json").read_text())
+    print("link down/up:", {"tcu_state_ticks": tcu_stats["state_ticks"],
+                            "tcu_rx": tcu_stats["rx"], "plant_rx": plant_stats["rx"],
+                            "tcu_send_errors": tcu_stats["send_errors"],
+                            "plant_send_errors": plant_stats["send_errors"]})
+    assert tcu_stats["state_ticks"]["DEGRADED"] > 0
+    assert tcu_stats["rx"]["timeouts"] > 0       # the TCU saw its inputs go stale
+    assert plant_stats["rx"]["timeouts"] > 0     # the plant saw TCU_Command go stale
+    # both tried to send into the downed link and were refused (ENETDOWN), not killed
+    assert tcu_stats["send_errors"] > 0 and plant_stats["send_errors"] > 0
