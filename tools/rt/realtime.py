@@ -100,6 +100,8 @@ class NodeLoop:
         self.frames_sent = 0
         self.frames_received = 0
         self.send_errors = 0
+        self.receive_errors = 0
+        self.sleep_on_error: Callable[[float], None] = time.sleep
         self.stopped = False
 
     def _receive_for(self, seconds: float) -> None:
@@ -108,7 +110,14 @@ class NodeLoop:
             remaining = end - self.clock()
             if remaining <= 0:
                 return
-            msg = self.bus.recv(timeout=remaining)
+            try:
+                msg = self.bus.recv(timeout=remaining)
+            except can.CanError:
+                # e.g. ENETDOWN when the interface goes down: counted, the loop goes on
+                # (the receiver's timeouts then take the node to its no-input state)
+                self.receive_errors += 1
+                self.sleep_on_error(min(remaining, 0.001))
+                continue
             if msg is not None:
                 self.frames_received += 1
                 self.on_frame(msg, self.clock() - self.origin_s)
@@ -223,6 +232,7 @@ def loop_stats(loop: NodeLoop, node_name: str, interrupted: bool) -> dict[str, o
         "late_cycles": [[c, round(late, 6)] for c, late in rk.late_cycles],
         "frames_sent": loop.frames_sent,
         "send_errors": loop.send_errors,
+        "receive_errors": loop.receive_errors,
         "frames_received": loop.frames_received,
         "interrupted": interrupted,
     }

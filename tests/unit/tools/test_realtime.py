@@ -48,3 +48,35 @@ def test_cycles_skipped_when_more_than_a_period_late_are_deadline_misses() -> No
     assert rk.deadline_misses == 2  # the 10 and 20 ms cycles are skipped
     assert abs(rk.deadline_s - 100.030) < 1e-9  # the 30 ms cycle runs at once, late
     assert clock.sleeps == []
+
+
+def test_node_loop_counts_a_receive_error_and_keeps_running() -> None:
+    """A bus whose recv raises (SocketCAN's ENETDOWN when the interface goes down)
+    is counted in receive_errors; the loop goes on ticking and receiving."""
+    import can
+
+    from tools.rt.realtime import NodeLoop
+
+    class FlakyBus(can.BusABC):
+        def __init__(self) -> None:
+            super().__init__(channel="flaky")
+            self.calls = 0
+            self.sent: list[can.Message] = []
+
+        def send(self, msg: can.Message, timeout: float | None = None) -> None:
+            self.sent.append(msg)
+
+        def _recv_internal(self, timeout: float | None):  # type: ignore[no-untyped-def]
+            self.calls += 1
+            if self.calls <= 3:
+                raise can.CanOperationError("Error receiving: Network is down", 100)
+            return can.Message(arbitration_id=0x110), False
+
+    bus = FlakyBus()
+    frames: list[can.Message] = []
+    loop = NodeLoop(bus, 0.002, lambda now, cycle: [can.Message(arbitration_id=0xA0)],
+                    lambda msg, now: frames.append(msg))
+    loop.run(0.02)
+    assert loop.receive_errors == 3
+    assert frames and loop.frames_received == len(frames)
+    assert loop.ratekeeper.cycle >= 5 and bus.sent
