@@ -14,6 +14,7 @@ same everywhere.
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -210,7 +211,18 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
     states = [line.split("TcuState: ", 1)[1].split(",")[0].strip()
               for line in decoded if "TCU_Command(" in line]
     assert len(states) > 100, decoded[:5]
-    assert "RUN" in states and states[-1] == "RUN", states[-20:]
+    assert states[0] == "INIT" and "RUN" in states, states[:20]
+    after_start = states[states.index("RUN"):]
+    share = after_start.count("RUN") / len(after_start)
+    print(f"hil TCU states after the first RUN: {share:.1%} RUN of {len(after_start)} frames,",
+          {s: after_start.count(s) for s in TCU_STATES.values() if s in after_start})
+    assert "LIMP_HOME" not in states
+    if SLOW:
+        # emulated: the plant misses deadlines, its frames go stale (> 45 ms) now and then
+        # and the TCU goes DEGRADED until they are fresh again, as it must
+        assert share > 0.5, share
+    else:
+        assert states[-1] == "RUN" and share > 0.95, (share, states[-20:])
 
     # candump, a separate process, saw both nodes' frames with the same contents
     dumped = candump_log.read_text().splitlines()
@@ -275,9 +287,13 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
 
     after = phases["after"]
     # after the link comes back, the TCU reports DEGRADED first, then qualifies back to RUN
+    print("link down/up: TCU states after the link came back:",
+          [(s, len(list(g))) for s, g in itertools.groupby(after)])
     assert after and after[0] == "DEGRADED", after[:10]
-    assert "RUN" in after and after[-1] == "RUN", after[-10:]
-    assert after.index("RUN") > after.index("DEGRADED")
+    assert "RUN" in after and after.index("RUN") > after.index("DEGRADED")
+    assert "LIMP_HOME" not in after
+    if not SLOW:  # emulated, stale plant frames make the TCU DEGRADED now and then
+        assert after[-1] == "RUN", after[-10:]
 
     tcu_stats = json.loads((tmp_path / "tcu.json").read_text())
     plant_stats = json.loads((tmp_path / "plant.json").read_text())
