@@ -1,5 +1,5 @@
 """The SocketCAN path, on a real vcan0: python-can ``socketcan``, candump, ``setup_vcan.sh``,
-``cvtbench hil`` on vcan0, and the bus going down and up under a running plant and TCU.
+``cvtbench hil`` on vcan0 (plant, TCU, recorder as processes; candump beside them), and the bus going down and up under a running plant and TCU.
 
 Runs where the kernel has AF_CAN and vcan0 is up (``sudo tools/setup_vcan.sh``, or inside
 ``tools/vcan_vm.sh``); skipped elsewhere with that reason.  With
@@ -143,31 +143,6 @@ def test_setup_vcan_creates_and_brings_up_an_interface() -> None:
     assert not socketcan_available(name)
 
 
-def test_plant_sends_its_frames_on_vcan0() -> None:
-    db = _codec()
-    listener = can.Bus(interface="socketcan", channel="vcan0")
-    proc = subprocess.Popen(
-        _cli("plant", "--interface", "socketcan", "--channel", "vcan0", "--duration", "2",
-             "--no-tcu"), env=_env(), stdout=subprocess.PIPE, text=True,
-    )
-    try:
-        _wait_line(proc, "running", START_S)
-        seen: dict[int, int] = {}
-        while proc.poll() is None:
-            msg = listener.recv(0.1)
-            if msg is not None:
-                seen[msg.arbitration_id] = seen.get(msg.arbitration_id, 0) + 1
-                db.decode_message(msg.arbitration_id, msg.data)  # every frame decodes
-        assert proc.wait(timeout=30) == 0
-    finally:
-        listener.shutdown()
-        if proc.poll() is None:
-            _stop(proc)
-    # 200 per ID in 2 s at 10 ms; a slow guest misses deadlines (counted, cycles skipped)
-    floor = 100 if SLOW else 150
-    assert seen.get(0x110, 0) > floor and seen.get(0x111, 0) > floor, seen
-
-
 # -- cvtbench hil on vcan0, recorded twice: by hil's recorder and by candump ---------------
 
 
@@ -208,6 +183,10 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
         [sys.executable, "-m", "cantools", "decode", "--single-line", str(DBC)],
         input="\n".join(bus_log) + "\n", capture_output=True, text=True, check=True,
     ).stdout.splitlines()
+    assert len(decoded) == len(bus_log)
+    names = {line.split(" :: ", 1)[1].split("(", 1)[0] for line in decoded}
+    assert names == {"PLANT_Driver", "PLANT_Powertrain", "PLANT_Status", "TCU_Command",
+                     "TCU_Target", "TCU_Status", "TCU_RxErrors"}, names  # every frame decodes
     states = [line.split("TcuState: ", 1)[1].split(",")[0].strip()
               for line in decoded if "TCU_Command(" in line]
     assert len(states) > 100, decoded[:5]
@@ -228,8 +207,14 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
     dumped = candump_log.read_text().splitlines()
     ids = {line.split()[2].split("#")[0] for line in dumped if line.strip()}
     assert {"110", "111", "0A0", "0A1"} <= ids, ids
-    logged = {line.split(" ", 1)[1] for line in bus_log}
-    assert logged <= {line.split(" ", 1)[1] for line in dumped}
+    logged = {line.split()[2] for line in bus_log}  # ID#DATA
+    assert logged <= {line.split()[2] for line in dumped if line.strip()}
+    # the plant's 10 ms frames at their rate: duration / 10 ms each, less the cycles a
+    # slow guest skips (deadline misses, counted in the summary)
+    counts = {i: sum(1 for line in dumped if f" {i}#" in line) for i in ("110", "111")}
+    floor = (0.5 if SLOW else 0.9) * float(duration) * 100
+    print("candump frames per plant ID:", counts, "floor", floor)
+    assert min(counts.values()) >= floor, counts
 
 
 # -- the bus going down and up under a running plant and TCU ---------------------------------
