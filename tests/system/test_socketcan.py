@@ -156,12 +156,14 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
     out = tmp_path / "hil"
     candump_log = tmp_path / "candump.log"
     with candump_log.open("w") as f:
-        candump = subprocess.Popen(["candump", "-L", "vcan0"], stdout=f)
+        # line-buffered: nothing is left in candump's stdio buffer when it is stopped
+        candump = subprocess.Popen(["stdbuf", "-oL", "candump", "-L", "vcan0"], stdout=f)
     try:
         duration = "8" if SLOW else "5"
         assert main(["hil", "--out", str(out), "--duration", duration,
                      "--interface", "socketcan", "--channel", "vcan0"]) == 0
     finally:
+        time.sleep(0.5)
         candump.send_signal(signal.SIGINT)
         candump.wait(timeout=10)
     summary = json.loads((out / "summary.json").read_text())
@@ -285,9 +287,12 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
     print("link down/up:", {"tcu_state_ticks": tcu_stats["state_ticks"],
                             "tcu_rx": tcu_stats["rx"], "plant_rx": plant_stats["rx"],
                             "tcu_send_errors": tcu_stats["send_errors"],
-                            "plant_send_errors": plant_stats["send_errors"]})
+                            "plant_send_errors": plant_stats["send_errors"],
+                            "tcu_receive_errors": tcu_stats["receive_errors"],
+                            "plant_receive_errors": plant_stats["receive_errors"]})
     assert tcu_stats["state_ticks"]["DEGRADED"] > 0
     assert tcu_stats["rx"]["timeouts"] > 0       # the TCU saw its inputs go stale
-    assert plant_stats["rx"]["timeouts"] > 0     # the plant saw TCU_Command go stale
-    # both tried to send into the downed link and were refused (ENETDOWN), not killed
-    assert tcu_stats["send_errors"] > 0 and plant_stats["send_errors"] > 0
+    # both saw the link go: their sockets reported ENETDOWN on receive, and their sends
+    # into the downed link were refused; counted in their stats, neither process died
+    for stats in (tcu_stats, plant_stats):
+        assert stats["receive_errors"] >= 1 and stats["send_errors"] > 0, stats
