@@ -7,33 +7,75 @@ processes on a shared virtual bus served over a loopback WebSocket::
     cvtbench plant --interface remote --channel ws://127.0.0.1:54701/
     cvtbench ecu   --interface remote --channel ws://127.0.0.1:54701/
 
-Bound to 127.0.0.1 unless ``--host`` says otherwise.
+It serves the bus and nothing else: a plain HTTP request gets 404, a
+WebSocket handshake from a web page (one with an ``Origin`` header) 403.
+It listens on loopback only (``--host`` 127.0.0.1 or ::1); ``--allow-remote``
+lets it listen on other addresses, with a warning and a token it prints,
+which every client gives as the path of its channel URL::
+
+    cvtbench bus-server --host 0.0.0.0 --port 54701 --allow-remote
+    cvtbench plant --interface remote --channel ws://BENCH:54701/TOKEN/
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
+import re
 import sys
 
+from cvtbase.errors import InputError
 from tools.rt.bus import make_server
+from tools.rt.bus_server import new_token
 
 HELP = "serve a virtual CAN bus over a loopback WebSocket (python-can-remote)"
 DEFAULT_PORT = 54701
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    parser = sub.add_parser("bus-server", help=HELP, description=HELP + ".")
-    parser.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
-    parser.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"TCP port (default {DEFAULT_PORT}; 0 = any free)")
+    parser = sub.add_parser("bus-server", help=HELP, description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address to bind (default 127.0.0.1; other than loopback only "
+                        "with --allow-remote)")
+    parser.add_argument("--port", type=port_number, default=DEFAULT_PORT,
+                        help=f"TCP port (default {DEFAULT_PORT}; 0 = any free)")
+    parser.add_argument("--allow-remote", action="store_true",
+                        help="allow a non-loopback --host; clients must then give the printed "
+                        "token in their URL (ws://HOST:PORT/TOKEN/)")
+    parser.add_argument("--token", default=None, metavar="TOKEN",
+                        help="with --allow-remote: the token (default: a new random one)")
     parser.add_argument("--bus-channel", default="cvtbench", help="name of the served virtual bus")
     parser.add_argument("--interface", default="virtual",
                         help="python-can interface the server relays (default virtual)")
     parser.set_defaults(handler=run)
 
 
+def port_number(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a TCP port 0..65535, got {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a TCP port 0..65535, got {text!r}")
+    return value
+
+
 def run(args: argparse.Namespace) -> int:
-    server = make_server(args.host, args.port, args.interface, args.bus_channel)
+    token = None
+    if args.token is not None and not args.allow_remote:
+        raise InputError("--token is for --allow-remote (a loopback server needs none)")
+    if args.allow_remote:
+        token = args.token or new_token()
+        if not re.fullmatch(r"[A-Za-z0-9_-]{16,}", token):
+            raise InputError("--token: expected at least 16 characters of A-Z a-z 0-9 - _")
+    server = make_server(args.host, args.port, args.interface, args.bus_channel,
+                         token=token, allow_remote=args.allow_remote)
+    path = f"{token}/" if token else ""
+    if args.allow_remote:
+        print(f"bus-server: warning: listening on {args.host}, not loopback only: anyone who "
+              "can reach this port and has the token can read and send frames on the bus",
+              file=sys.stderr)
     # everything alive now is permanent: later collections stay short (less jitter)
     gc.collect()
     gc.freeze()
@@ -41,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     # GIL over every 0.1 ms instead of 5 ms, or a frame waits for the other thread
     sys.setswitchinterval(0.0001)
     print(f"bus-server: serving {args.interface} bus {args.bus_channel!r} on "
-          f"ws://{args.host}:{server.server_port}/  (Ctrl-C to stop)", flush=True)
+          f"ws://{_url_host(args.host)}:{server.server_port}/{path}  (Ctrl-C to stop)", flush=True)
     try:
         server.serve_forever()
     except KeyboardInterrupt:
@@ -50,3 +92,7 @@ def run(args: argparse.Namespace) -> int:
         server.server_close()
         print("bus-server: stopped", file=sys.stderr)
     return 0
+
+
+def _url_host(host: str) -> str:
+    return f"[{host}]" if ":" in host else host

@@ -87,22 +87,24 @@ def no_delay(sock: object) -> None:
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
 
 
-def make_server(host: str, port: int, interface: str = "virtual", channel: str = "cvtbench"):  # type: ignore[no-untyped-def]
-    """A RemoteServer bound to ``host:port``; ``.server_port`` holds the port."""
-    from can_remote.server import RemoteServer
+def make_server(host: str, port: int, interface: str = "virtual", channel: str = "cvtbench",
+                token: str | None = None, allow_remote: bool = False):  # type: ignore[no-untyped-def]
+    """The bus server (:class:`tools.rt.bus_server.BusServer`) bound to ``host:port``.
 
+    Loopback only unless ``allow_remote``; ``token`` (required with
+    ``allow_remote``) is the path clients must give: ``ws://HOST:PORT/TOKEN/``.
+    ``.server_port`` holds the port.
+    """
+    from tools.rt.bus_server import BusServer, check_bind_host
+
+    check_bind_host(host, allow_remote)
+    if allow_remote and not token:
+        raise InputError("a bus server open to other machines needs a token")
+    if not 0 <= port <= 65535:
+        raise InputError(f"--port {port}: expected 0..65535")
     logging.getLogger("can_remote").setLevel(logging.WARNING)
     logging.getLogger("can.remote").setLevel(logging.WARNING)
-
-    class Server(RemoteServer):  # type: ignore[misc]
-        """RemoteServer whose client sockets send small frames at once (no Nagle)."""
-
-        def get_request(self):  # type: ignore[no-untyped-def]
-            sock, address = super().get_request()
-            no_delay(sock)
-            return sock, address
-
     try:
-        return Server(host, port, bustype=interface, channel=channel)
+        return BusServer(host, port, {"interface": interface, "channel": channel}, token=token)
     except OSError as exc:
-        raise InputError(f"cannot listen on {host}:{port} ({exc.strerror})") from None
+        raise InputError(f"cannot listen on {host}:{port} ({exc.strerror or exc})") from None
