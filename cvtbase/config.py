@@ -23,16 +23,66 @@ from typing import Any, TypeVar
 
 import yaml
 
+from cvtbase.bounds import MAX_YAML_BYTES, MAX_YAML_DEPTH, check_file_size
 from cvtbase.errors import ConfigError
 
 T = TypeVar("T")
 
 
+class _StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a key given twice in one mapping."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, Any] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)  # type: ignore[no-untyped-call]
+            try:
+                earlier = seen.get(key)
+            except TypeError:
+                continue  # an unhashable key: the base class reports it
+            if earlier is not None:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (first on line {earlier.line + 1})",
+                    key_node.start_mark)
+            seen[key] = key_node.start_mark
+        return super().construct_mapping(node, deep=deep)  # type: ignore[no-any-return]
+
+
+def _check_structure(text: str, p: Path) -> None:
+    """Before building anything: no deeper than MAX_YAML_DEPTH, no aliases
+    (a few lines of them expand to gigabytes), from the parser's flat events."""
+    depth = 0
+    for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > MAX_YAML_DEPTH:
+                mark = event.start_mark
+                raise ConfigError(f"{p}: line {mark.line + 1}: nested deeper than "
+                                  f"{MAX_YAML_DEPTH} levels")
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+        elif isinstance(event, yaml.AliasEvent):
+            mark = event.start_mark
+            raise ConfigError(f"{p}: line {mark.line + 1}: YAML aliases (*name) are not "
+                              "accepted in a configuration; write the value out")
+
+
 def read_yaml(path: str | Path) -> Any:
-    """Parse a YAML file; errors name the file and the line."""
+    """Parse a YAML file; errors name the file and the line.
+
+    Strict beyond YAML itself: a key given twice in a mapping, nesting deeper
+    than MAX_YAML_DEPTH, aliases and files over MAX_YAML_BYTES are errors.
+    """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        size = p.stat().st_size
+    except OSError:
+        size = 0  # the read below gives the readable error
+    check_file_size(p, size, MAX_YAML_BYTES, "a YAML file")
+    try:
+        with p.open(encoding="utf-8") as handle:
+            text = handle.read(MAX_YAML_BYTES + 1)
+        check_file_size(p, len(text), MAX_YAML_BYTES, "a YAML file")
     except FileNotFoundError:
         raise ConfigError(f"{p}: file not found") from None
     except OSError as exc:
@@ -40,7 +90,8 @@ def read_yaml(path: str | Path) -> Any:
     except UnicodeDecodeError:
         raise ConfigError(f"{p}: not a UTF-8 text file") from None
     try:
-        data = yaml.safe_load(text)
+        _check_structure(text, p)
+        data = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "?"

@@ -24,7 +24,7 @@ from cvtbase.config import dataclass_to_dict
 from cvtbase.errors import InputError
 from ecu.calibration import Calibration, TargetLines, load_calibration
 from ecu.lines import SPORTY_TORQUE_FRACTION, DerivedLines, derive_lines
-from tools.report.outputs import write_atomic
+from tools.report.outputs import check_output_file, write_atomic
 
 #: calibration groups in file order (``lines`` first, as the TCU reads them)
 GROUPS = ("lines", "classifier", "probability", "ratio", "pi", "states")
@@ -83,6 +83,9 @@ def calibrate(vehicle: str | None, out: Path, base: str | None = None,
     """
     from plant_emulator.params import default_vehicle_path
 
+    check_output_file(out, "--out", "calibration file", inputs=[vehicle, base])
+    if plot is not None:
+        check_output_file(plot, "--plot", "PNG file", inputs=[vehicle, base, out])
     derived = derive_vehicle_lines(vehicle)
     cal = dataclasses.replace(load_calibration(base), lines=target_lines(derived))
     vehicle_name = Path(vehicle).name if vehicle else default_vehicle_path().name

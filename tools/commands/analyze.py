@@ -11,6 +11,7 @@ import argparse
 from pathlib import Path
 
 from tools.analysis.analyze import add_dbc_argument, analyze, default_out_dir, load_codec
+from tools.report.outputs import OutputDir, output_path
 
 HELP = "decode a recorded bus log through the DBC: signals.csv, summary.json, plots"
 
@@ -26,7 +27,8 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     )
     parser.add_argument("log", metavar="LOG", help="recorded bus log")
     parser.add_argument(
-        "--out", metavar="DIR", help="output folder (default: <log stem>_analysis beside LOG)"
+        "--out", metavar="DIR", type=output_path,
+        help="output folder (default: <log stem>_analysis beside LOG)"
     )
     parser.add_argument(
         "--skip-bad-lines", action="store_true",
@@ -40,6 +42,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 def run(args: argparse.Namespace) -> int:
     log = Path(args.log)
     out_dir = Path(args.out) if args.out else default_out_dir(log)
+    OutputDir(out_dir, [log, args.dbc]).check_inputs()
     codec = load_codec(args.dbc)
     summary = analyze(log, out_dir, args.skip_bad_lines, not args.no_plots, codec)
     print(

@@ -13,10 +13,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from cvtbase.bounds import duration, plant_step
 from cvtbase.errors import InputError
 from plant_emulator.drivers import PedalTrace
 from plant_emulator.params import load_vehicle_params
 from tools.analysis.compare import compare_runs, compare_traces, write_compare
+from tools.report.outputs import OutputDir, output_path
 
 
 def add_subparser(sub: Any) -> None:
@@ -28,10 +30,11 @@ def add_subparser(sub: Any) -> None:
     )
     parser.add_argument("--pedal", required=True, metavar="CSV",
                         help="pedal trace, header time_s,pedal_pct[,brake_pct]")
-    parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    parser.add_argument("--out", required=True, type=output_path, metavar="DIR", help="output folder")
     parser.add_argument("--vehicle", metavar="YAML", help="vehicle parameters (default: Table I bus)")
-    parser.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default: the trace's)")
-    parser.add_argument("--dt", type=float, metavar="S", help="integration step (default from the vehicle file)")
+    parser.add_argument("--duration", type=duration, metavar="S", help="simulated seconds (default: the trace's)")
+    parser.add_argument("--dt", type=plant_step, metavar="S",
+                        help="integration step dividing 10 ms (default from the vehicle file)")
     parser.set_defaults(handler=run)
 
 
@@ -47,6 +50,7 @@ def _progress(label: str) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
+    OutputDir(args.out, [args.pedal, args.vehicle]).check_inputs()
     params = load_vehicle_params(args.vehicle)
     driver = PedalTrace.from_csv(args.pedal)
     if args.duration is not None and not args.duration > 0.0:

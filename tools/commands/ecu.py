@@ -7,9 +7,10 @@ import sys
 
 import can
 
+from cvtbase.bounds import duration
 from tools.rt.bus import add_bus_arguments
 from tools.rt.realtime import add_node_arguments
-from tools.sim.scenario import positive_float, probability
+from tools.sim.scenario import probability
 
 HELP = "TCU alone in real time on a CAN bus"
 
@@ -28,7 +29,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument(
         "--bench", action="store_true", help="bench mode: obey the TESTER_Bench frame"
     )
-    parser.add_argument("--duration", type=positive_float, metavar="S", help="seconds to run")
+    parser.add_argument("--duration", type=duration, metavar="S", help="seconds to run")
     add_node_arguments(parser)
     parser.set_defaults(handler=run)
 

@@ -17,16 +17,18 @@ import argparse
 import sys
 from pathlib import Path
 
+from cvtbase.bounds import duration
 from cvtbase.errors import InputError
+from tools.report.outputs import OutputDir, output_path
 from tools.rt.bus import add_bus_arguments
 from tools.rt.hil import HilSetup, run_hil
 from tools.sim.scenario import (
     DEFAULT_CYCLE,
     add_driver_arguments,
     add_vehicle_arguments,
+    input_files,
     load_driver,
     load_vehicle,
-    positive_float,
     probability,
 )
 
@@ -36,10 +38,10 @@ HELP = "plant and TCU as two processes on a real bus in real time, recorded"
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     parser = sub.add_parser("hil", help=HELP, description=__doc__,
                             formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    parser.add_argument("--out", required=True, type=output_path, metavar="DIR", help="output folder")
     add_driver_arguments(parser)
     add_vehicle_arguments(parser)
-    parser.add_argument("--duration", type=positive_float, metavar="S", help="wall seconds to run")
+    parser.add_argument("--duration", type=duration, metavar="S", help="wall seconds to run")
     parser.add_argument("--calibration", metavar="YAML", help="TCU calibration")
     parser.add_argument("--mode", choices=("auto", "sporty", "economy"), default="auto")
     parser.add_argument("--probability", type=probability, metavar="P")
@@ -53,6 +55,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
+    OutputDir(args.out, input_files(args)).check_inputs()
     params = load_vehicle(args)  # validate inputs before starting anything
     driver, _ = load_driver(args, params)
     duration_s = args.duration if args.duration is not None else driver.duration_s

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from cvtbase.bounds import duration
 from tools.rt.bus import add_bus_arguments
 from tools.rt.realtime import add_node_arguments
 from tools.sim.scenario import (
@@ -11,7 +12,6 @@ from tools.sim.scenario import (
     add_vehicle_arguments,
     load_driver,
     load_vehicle,
-    positive_float,
 )
 
 HELP = "plant emulator alone in real time on a CAN bus"
@@ -30,7 +30,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     add_vehicle_arguments(parser)
     parser.add_argument("--transmission", choices=("cvt", "at"), default="cvt")
     parser.add_argument("--no-tcu", action="store_true", help="ignore TCU_Command frames")
-    parser.add_argument("--duration", type=positive_float, metavar="S", help="seconds to run")
+    parser.add_argument("--duration", type=duration, metavar="S", help="seconds to run")
     add_node_arguments(parser)
     parser.set_defaults(handler=run)
 

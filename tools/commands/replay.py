@@ -45,6 +45,7 @@ from tools.analysis.replay import (
     resolve_setup,
     write_replay,
 )
+from tools.report.outputs import OutputDir, output_path
 from tools.sim.scenario import probability
 
 HELP = "rerun the TCU on a recorded log and diff its outputs against the recording"
@@ -60,7 +61,8 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("log", metavar="LOG", help="recorded bus log (candump -L .log, .asc, ...)")
     parser.add_argument("--calibration", metavar="YAML", help="TCU calibration (default: shipped)")
     parser.add_argument(
-        "--out", metavar="DIR", help="output folder (default: <log stem>_replay beside LOG)"
+        "--out", metavar="DIR", type=output_path,
+        help="output folder (default: <log stem>_replay beside LOG)"
     )
     parser.add_argument(
         "--mode", choices=tuple(MODE_CODES),
@@ -87,8 +89,10 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 def run(args: argparse.Namespace) -> int:
     from ecu.calibration import load_calibration
 
-    codec = load_codec(args.dbc)
     log = Path(args.log)
+    out_dir = Path(args.out) if args.out else log.with_name(f"{log.stem}_replay")
+    OutputDir(out_dir, [log, args.dbc, args.calibration]).check_inputs()
+    codec = load_codec(args.dbc)
     calibration = load_calibration(args.calibration)
     setup = resolve_setup(log, args.mode, args.probability)
     node = replay_node(codec, calibration, setup, args.dbc)
@@ -96,7 +100,6 @@ def run(args: argparse.Namespace) -> int:
     frames, report = read_known_frames(log, codec, args.skip_bad_lines)
     print(f"replay: {setup.describe()}")
     result = replay_log(log, frames, node, codec, tolerances)
-    out_dir = Path(args.out) if args.out else log.with_name(f"{log.stem}_replay")
     write_replay(out_dir, replay_record(result, report, setup, args.calibration, args.dbc),
                  result, plots=not args.no_plots)
     print(diff_table(result))

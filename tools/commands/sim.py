@@ -5,15 +5,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from cvtbase.bounds import duration, plant_step
 from cvtbase.errors import InputError
+from tools.report.outputs import OutputDir, output_path
 from tools.report.progress import terminal_progress
 from tools.sim.closed_loop import run_closed_loop
 from tools.sim.scenario import (
     add_driver_arguments,
     add_vehicle_arguments,
+    input_files,
     load_driver,
     load_vehicle,
-    positive_float,
     probability,
 )
 
@@ -27,7 +29,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         description=HELP + ". Writes DIR/bus.log (candump -L), DIR/signals.csv, "
         "DIR/summary.json and, with matplotlib, PNG plots.",
     )
-    parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    parser.add_argument("--out", required=True, type=output_path, metavar="DIR", help="output folder")
     add_driver_arguments(parser)
     add_vehicle_arguments(parser)
     parser.add_argument(
@@ -44,8 +46,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     )
     parser.add_argument("--probability", type=probability, metavar="P", help="fix p (0..1)")
     parser.add_argument("--calibration", metavar="YAML", help="TCU calibration (default: shipped)")
-    parser.add_argument("--duration", type=positive_float, metavar="S", help="simulated seconds")
-    parser.add_argument("--dt", type=positive_float, metavar="S", help="plant step (default 0.001)")
+    parser.add_argument("--duration", type=duration, metavar="S", help="simulated seconds")
+    parser.add_argument("--dt", type=plant_step, metavar="S",
+                        help="plant step dividing 10 ms (default 0.001)")
     parser.add_argument(
         "--fault",
         action="append",
@@ -74,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
     if args.calibration and not use_tcu:
         raise InputError("--calibration is for the TCU, which this run does not have "
                          "(--transmission at or --no-tcu)")
+    OutputDir(args.out, input_files(args)).check_inputs()
     params = load_vehicle(args)
     driver, cycle = load_driver(args, params)
     calibration = load_calibration(args.calibration) if use_tcu else None

@@ -27,11 +27,14 @@ as ``float()``, so they equal python-can's.
 from __future__ import annotations
 
 import math
+import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from cvtbase.bounds import MAX_LOG_BYTES, check_file_size
 from cvtbase.errors import LogError
 from dbc.codec import Codec
 from tools.logio import logs_kernel
@@ -150,8 +153,29 @@ def read_candump(path: Path, skip_bad_lines: bool = False) -> tuple[FrameArrays,
         )
     if not keep.all():
         ts, ids, dlc, data, ext, remote = (x[keep] for x in (ts, ids, dlc, data, ext, remote))
+        line_of = line_of[keep]
+    back = first_step_back(ts)
+    if back is not None:
+        raise LogError(f"{path}: line {int(line_of[back]) + 1}: timestamp {ts[back]:.6f} is "
+                       f"{ts[:back].max() - ts[back]:.3f} s before an earlier line's; "
+                       "expected time that does not run backwards")
     frames = FrameArrays(ts, ids, dlc, np.ascontiguousarray(data), ext, remote)
     return frames, report
+
+
+#: how far a timestamp may lie before an earlier one: two senders on one
+#: python-can virtual bus stamp their frames before they queue them, so a log
+#: recorded from it can hold pairs a few microseconds out of order
+MAX_STEP_BACK_S = 0.005
+
+
+def first_step_back(ts: np.ndarray) -> int | None:
+    """Index of the first timestamp over MAX_STEP_BACK_S before the latest so far."""
+    if ts.size < 2:
+        return None
+    latest = np.maximum.accumulate(ts)
+    bad = np.flatnonzero(ts[1:] < latest[:-1] - MAX_STEP_BACK_S)
+    return int(bad[0]) + 1 if bad.size else None
 
 
 # -- other formats through python-can --------------------------------------------
@@ -184,6 +208,10 @@ def read_with_python_can(path: Path) -> tuple[FrameArrays, LogReport]:
     except Exception as exc:  # noqa: BLE001 - python-can readers raise many kinds
         raise LogError(f"{path}: cannot read as a bus log ({type(exc).__name__}: {exc})") from None
     n = len(ts)
+    back = first_step_back(np.asarray(ts, np.float64))
+    if back is not None:
+        raise LogError(f"{path}: frame {back + 1}: timestamp {ts[back]:.6f} runs backwards; "
+                       "expected time that does not run backwards")
     frames = FrameArrays(
         np.asarray(ts, np.float64),
         np.asarray(ids, np.uint32),
@@ -197,18 +225,39 @@ def read_with_python_can(path: Path) -> tuple[FrameArrays, LogReport]:
 
 
 def _read_buffer(path: Path) -> np.ndarray:
-    """The file's bytes as a ``uint8`` array, read in place (no copy of a large log)."""
-    size = _file_size(path)
-    out = np.zeros(size, dtype=np.uint8)
+    """The file's bytes as a ``uint8`` array, read once through one handle.
+
+    A regular file is read in place (no copy of a large log); a pipe or a
+    device (``analyze <(cat bus.log)``) is read to its end.  Either way at
+    most :data:`cvtbase.bounds.MAX_LOG_BYTES`: more is a LogError before the
+    memory runs out (``/dev/zero``).
+    """
+    limit = MAX_LOG_BYTES
+    _file_size(path)  # the readable errors: missing, a folder
     try:
         with path.open("rb") as handle:
-            got = handle.readinto(out.data)
-            grown = handle.read(1)
+            info = os.fstat(handle.fileno())
+            if stat.S_ISREG(info.st_mode):
+                check_file_size(path, info.st_size, limit, "a bus log")
+                out = np.zeros(info.st_size, dtype=np.uint8)
+                got = handle.readinto(out.data)
+                if got == info.st_size and not handle.read(1):
+                    return out
+                handle.seek(0)  # the file changed while read: take it as it is now
+            chunks: list[bytes] = []
+            total = 0
+            while True:
+                chunk = handle.read(1 << 20)
+                if not chunk:
+                    break
+                total += len(chunk)
+                if total > limit:
+                    raise LogError(f"{path}: more than {limit / 2**20:.0f} MiB, the limit for "
+                                   "a bus log")
+                chunks.append(chunk)
     except OSError as exc:
         raise LogError(f"{path}: cannot read ({exc.strerror})") from None
-    if got != size or grown:  # the file changed while read: take it as it is now
-        out = np.frombuffer(_read_bytes(path), dtype=np.uint8).copy()
-    return out
+    return np.frombuffer(b"".join(chunks), dtype=np.uint8).copy()
 
 
 def _file_size(path: Path) -> int:
@@ -246,6 +295,7 @@ def read_log(path: str | Path, skip_bad_lines: bool = False) -> tuple[FrameArray
     if path.suffix.lower() in (".log", ".txt", ".candump", ""):
         frames, report = read_candump(path, skip_bad_lines)
     else:
+        check_file_size(path, _file_size(path), MAX_LOG_BYTES, "a bus log")
         frames, report = read_with_python_can(path)
     if len(frames) == 0:
         raise LogError(f"{path}: no CAN frames in the log")

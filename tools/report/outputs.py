@@ -1,53 +1,144 @@
-"""Output directories that never hold partial results.
+"""Output folders and files that are complete or absent.
 
-:class:`OutputDir` stages every file in a hidden folder inside ``DIR`` and
-moves them into place (``os.replace``) only when the run finishes or is
-interrupted on purpose (Ctrl-C, SIGTERM: the files written so far are
-complete and closed).  On an error the staging folder is removed and ``DIR``
-keeps whatever it had before.
+:class:`OutputDir` stages every file of a run in a hidden folder inside
+``DIR`` and moves them into place (``os.replace``, with SIGINT and SIGTERM
+held back meanwhile) only when the run finishes.  On an error or an
+interruption (Ctrl-C, SIGTERM: ``KeyboardInterrupt``) the staging folder is
+removed and ``DIR`` keeps exactly what it had; a runner that wants to keep
+what an interrupted run recorded (``hil``) catches the interruption itself
+and writes a complete set with ``"interrupted": true`` in ``summary.json``.
+
+Each commit records the names it put in place in ``DIR/.cvtbench-outputs``;
+the next run into ``DIR`` removes those of them it does not write again, so
+``DIR`` never mixes two runs.  Files it did not write are never touched.
+
+An output that is an input is refused before any work: an input file
+directly in ``DIR`` (it would be replaced or removed), ``DIR`` itself an
+input, or an empty path.  A full disk (or any other OS error while writing)
+is one :class:`InputError` naming ``DIR``.
 """
 
 from __future__ import annotations
 
+import argparse
+import errno
 import json
 import math
 import os
 import shutil
+import signal
 import tempfile
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 from cvtbase.errors import InputError
 
+MANIFEST = ".cvtbench-outputs"
+STAGING_PREFIX = ".partial-"
+
+
+def output_path(text: str) -> str:
+    """argparse type for ``--out``: a non-empty path."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a path, got an empty one")
+    return text
+
+
+@contextmanager
+def signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM wait (pending) until the block ends: for a step that
+    must not stop halfway, like moving a run's files into place."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _same_or_inside(path: Path, folder: Path) -> bool:
+    try:
+        rp, rf = path.resolve(), folder.resolve()
+    except OSError:
+        return False
+    return rp == rf or rp.parent == rf
+
+
+def _write_error(where: Path, exc: OSError) -> InputError:
+    return InputError(f"{where}: cannot write ({exc.strerror or exc})")
+
 
 class OutputDir:
-    def __init__(self, path: str | Path) -> None:
+    """``with OutputDir(DIR, inputs=[...]) as out: write to out.path(name)``."""
+
+    def __init__(self, path: str | Path, inputs: Iterable[str | Path | None] = ()) -> None:
+        if not str(path).strip():
+            raise InputError("the output folder is an empty path")
         self.final = Path(path)
+        self.inputs = [Path(p) for p in inputs if p is not None and str(p) != ""]
         self.staging: Path | None = None
 
+    def check_inputs(self) -> None:
+        for item in self.inputs:
+            if _same_or_inside(item, self.final):
+                raise InputError(
+                    f"{item}: an input of this run is in its output folder {self.final}, whose "
+                    "outputs the run replaces; give another --out"
+                )
+
     def __enter__(self) -> OutputDir:
+        self.check_inputs()
         try:
             self.final.mkdir(parents=True, exist_ok=True)
+        except FileExistsError:
+            raise InputError(f"{self.final}: not a folder") from None
         except OSError as exc:
             raise InputError(f"{self.final}: cannot create output folder ({exc.strerror})") from None
         if not self.final.is_dir():
             raise InputError(f"{self.final}: not a folder")
-        self.staging = Path(tempfile.mkdtemp(prefix=".partial-", dir=self.final))
+        try:
+            self.staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=self.final))
+        except OSError as exc:
+            raise _write_error(self.final, exc) from None
         return self
 
     def path(self, name: str) -> Path:
         assert self.staging is not None, "OutputDir used outside its with-block"
         return self.staging / name
 
+    def _previous(self) -> list[str]:
+        try:
+            names = (self.final / MANIFEST).read_text(encoding="utf-8").splitlines()
+        except (OSError, UnicodeDecodeError):
+            return []
+        return [n for n in names if n and "/" not in n and n not in (".", "..", MANIFEST)]
+
     def commit(self) -> None:
         if self.staging is None:
             return
-        for item in sorted(self.staging.iterdir()):
-            os.replace(item, self.final / item.name)
-        shutil.rmtree(self.staging, ignore_errors=True)
-        self.staging = None
+        with signals_held():
+            new = sorted(item.name for item in self.staging.iterdir())
+            previous = self._previous()
+            for name in new:
+                os.replace(self.staging / name, self.final / name)
+            for name in previous:
+                if name not in new:
+                    stale = self.final / name
+                    if stale.is_file() or stale.is_symlink():
+                        stale.unlink(missing_ok=True)
+            manifest = self.final / MANIFEST
+            tmp = self.staging / MANIFEST
+            tmp.write_text("".join(f"{n}\n" for n in new), encoding="utf-8")
+            os.replace(tmp, manifest)
+            shutil.rmtree(self.staging, ignore_errors=True)
+            self.staging = None
 
     def discard(self) -> None:
         if self.staging is not None:
@@ -60,10 +151,39 @@ class OutputDir:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        if exc_type is None or issubclass(exc_type, KeyboardInterrupt):
-            self.commit()
-        else:
-            self.discard()
+        if exc_type is None:
+            try:
+                self.commit()
+            except OSError as err:
+                self.discard()
+                raise _write_error(self.final, err) from None
+            return
+        self.discard()
+        if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS,
+                                                      errno.EACCES, errno.EFBIG):
+            raise _write_error(self.final, exc) from None
+
+
+def check_output_file(path: str | Path, flag: str, what: str = "file",
+                      inputs: Iterable[str | Path | None] = ()) -> None:
+    """Before any work: ``path`` can be written as a ``what`` and is not an input."""
+    p = Path(path)
+    if not str(path).strip():
+        raise InputError(f"{flag}: expected a path, got an empty one")
+    if p.is_dir():
+        raise InputError(f"{flag} {p}: is a folder, expected a {what} to write")
+    folder = p.parent if str(p.parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(f"{flag} {p}: folder {folder} does not exist")
+    for item in inputs:
+        if item is None or str(item) == "":
+            continue
+        try:
+            same = Path(item).resolve() == p.resolve()
+        except OSError:
+            same = False
+        if same:
+            raise InputError(f"{flag} {p}: is also an input of this run; give another path")
 
 
 def _json_value(value: Any) -> Any:
@@ -96,6 +216,7 @@ def write_atomic(path: Path, text: str, before_replace: Callable[[], None] | Non
     except OSError as exc:
         raise InputError(f"{path}: cannot write ({exc.strerror})") from None
     try:
+        os.fchmod(fd, _file_mode(path))
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         if before_replace is not None:
@@ -105,3 +226,15 @@ def write_atomic(path: Path, text: str, before_replace: Callable[[], None] | Non
         raise InputError(f"{path}: cannot write ({exc.strerror})") from None
     finally:
         Path(tmp).unlink(missing_ok=True)
+
+
+def _file_mode(path: Path) -> int:
+    """The mode ``open(path, "w")`` would give: an existing file's own, else
+    0o666 less the umask (mkstemp alone makes it 0o600)."""
+    try:
+        return path.stat().st_mode & 0o7777
+    except OSError:
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask

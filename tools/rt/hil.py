@@ -7,7 +7,13 @@ into ``bus.log``), the TCU and the plant (each ``python -m tools.cli ...``),
 raises each to real-time priority once it is ready, watches them for the
 run's duration, and stops them TCU first (so the log ends with it in RUN),
 then plant, recorder, server.  A child that dies is reported and the others
-are stopped; Ctrl-C stops everything.  The folder then gets ``signals.csv``
+are stopped; Ctrl-C or SIGTERM stops everything.  While it runs, SIGINT and
+SIGTERM are only noted (:class:`StopSignals`), never raised into the middle
+of a step: the run loop and the start-up waits look at them every 50 ms, and
+signals during the stop and the summary are counted and otherwise ignored, so
+every child is stopped and reaped, the log is closed and ``summary.json``
+(``"interrupted": true``) is written whatever arrives when.  Children run in
+process groups of their own (:mod:`tools.rt.procs`).  The folder then gets ``signals.csv``
 and ``summary.json`` decoded from the log (:mod:`tools.analysis.analyze`)
 with the children's loop statistics.
 """
@@ -15,15 +21,19 @@ with the children's loop statistics.
 from __future__ import annotations
 
 import json
+import os
+import signal
 import socket
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cvtbase.errors import InputError
 from tools.report.outputs import OutputDir, write_json
-from tools.rt.procs import Child, python_module, start, stop, wait_for_output
+from tools.rt.procs import Child, Interrupted, python_module, start, stop, wait_for_output
 from tools.rt.realtime import set_realtime_priority
 
 START_TIMEOUT_S = 20.0
@@ -84,7 +94,47 @@ def _read_json(path: Path) -> dict[str, Any]:
         return {}
 
 
+class StopSignals:
+    """While installed (main thread only), SIGINT and SIGTERM are counted, never raised."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.count = 0
+        self._old: dict[int, Any] = {}
+
+    def _note(self, signum: int, frame: object) -> None:
+        self.count += 1
+        if self.count == 1:
+            os.write(2, b"hil: stopping (TCU, plant, recorder, server), then the summary\n")
+
+    def requested(self) -> bool:
+        return self.count > 0
+
+    def __enter__(self) -> StopSignals:
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._old[sig] = signal.signal(sig, self._note)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
 def run_hil(setup: HilSetup) -> HilOutcome:
+    """Run, record and summarise; progress and warnings go to stderr.
+
+    Catches no signal itself (see :class:`StopSignals`): SIGINT/SIGTERM end
+    the run as "interrupted"; nothing is left running when it returns.
+    """
+    with StopSignals() as signals:
+        outcome = _run_hil(setup, signals)
+        outcome.interrupted = outcome.interrupted or signals.requested()
+        return outcome
+
+
+def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
     """Run, record and summarise; progress and warnings go to stderr."""
     children: list[Child] = []
     warned: list[str] = []
@@ -96,9 +146,11 @@ def run_hil(setup: HilSetup) -> HilOutcome:
         The priority comes after start-up on purpose: a child importing its
         modules at real-time priority would starve the running ones.
         """
+        if signals.requested():
+            raise Interrupted
         child = start(name, argv, work, capture_stdout=True)
         children.append(child)
-        line = wait_for_output(child, ready, START_TIMEOUT_S)
+        line = wait_for_output(child, ready, START_TIMEOUT_S, signals.requested)
         problem_rt = set_realtime_priority(setup.rt_priority, child.pid)
         if problem_rt and not warned:
             warned.append(problem_rt)
@@ -142,32 +194,39 @@ def run_hil(setup: HilSetup) -> HilOutcome:
                   file=sys.stderr)
             end = time.monotonic() + setup.duration_s
             while time.monotonic() < end and outcome.problem is None:
+                if signals.requested():
+                    raise Interrupted
                 time.sleep(0.05)
                 for child in children:
                     if not child.alive():
-                        code = child.proc.returncode
-                        how = f"signal {-code}" if code < 0 else f"exit code {code}"
-                        outcome.problem = f"{child.name} process died ({how})"
+                        outcome.problem = f"{child.name} process died ({child.exit_description()})"
                         tail = child.stderr_tail()
                         if tail:
                             outcome.problem += f": {tail}"
                         break
-        except KeyboardInterrupt:
+        except (Interrupted, KeyboardInterrupt):
             outcome.interrupted = True
         except RuntimeError as exc:
             outcome.problem = str(exc)
         finally:
+            # signals are only counted from here on: each child is stopped and reaped
             for child in sorted(children, key=lambda c: STOP_ORDER.get(c.name, 9)):
                 stop(child)
+            for child in children:
+                child.stderr_path.unlink(missing_ok=True)
         log_path = out.path("bus.log")
+        summary: dict[str, Any] = {}
         if log_path.exists() and log_path.stat().st_size > 0:
-            summary = summarise_log(out, log_path)
-        else:
-            summary = {}
+            try:
+                summary = summarise_log(out, log_path)
+            except InputError as exc:  # the recorded log stays, with the reason
+                summary = {"analysis_error": str(exc)}
         summary["hil_interface"] = interface
         summary["hil_channel"] = channel
         summary["hil_duration_s"] = setup.duration_s
+        outcome.interrupted = outcome.interrupted or signals.requested()
         summary["hil_interrupted"] = outcome.interrupted
+        summary["interrupted"] = outcome.interrupted
         summary["hil_problem"] = outcome.problem
         for name in ("tcu", "plant"):
             stats = _read_json(out.path(f"{name}_stats.json"))
@@ -178,8 +237,6 @@ def run_hil(setup: HilSetup) -> HilOutcome:
             summary["deadline_misses"] = summary["tcu_deadline_misses"]
         write_json(out.path("summary.json"), summary)
         outcome.summary = summary
-        for child in children:
-            child.stderr_path.unlink(missing_ok=True)
     return outcome
 
 

@@ -184,8 +184,11 @@ def run_node(
 ) -> NodeLoop:
     """The whole life of a real-time node command: priority, bus, 10 ms loop until
     ``duration_s``, Ctrl-C or SIGTERM, bus closed, ``--stats-json`` written."""
+    from tools.report.outputs import check_output_file, write_atomic
     from tools.rt.bus import open_bus
 
+    if args.stats_json is not None:
+        check_output_file(args.stats_json, "--stats-json", "JSON file")
     problem = set_realtime_priority(args.rt_priority)
     if problem:
         print(f"{name}: warning: {problem}", file=sys.stderr)
@@ -203,7 +206,8 @@ def run_node(
         bus.shutdown()
         data = stats(loop, interrupted)
         if args.stats_json:
-            Path(args.stats_json).write_text(json.dumps(data, indent=2) + "\n")
+            write_atomic(Path(args.stats_json), json.dumps(data, indent=2) + "\n",
+                         what="JSON file")
         rk = loop.ratekeeper
         print(f"{name}: {rk.cycle} cycles, {loop.frames_sent} frames sent, {rk.overruns} "
               f"overruns, {rk.deadline_misses} deadline misses"

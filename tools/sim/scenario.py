@@ -12,6 +12,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from cvtbase.bounds import check_duration
 from cvtbase.errors import InputError
 
 DEFAULT_CYCLE = "manhattan_bus"
@@ -64,9 +65,26 @@ def load_driver(args: argparse.Namespace, params: Any) -> tuple[Any, Any]:
     from plant_emulator.drivers import CycleFollower, PedalTrace
 
     if args.pedal:
-        return PedalTrace.from_csv(resolve_csv(args.pedal)), None
+        trace = PedalTrace.from_csv(resolve_csv(args.pedal))
+        check_duration(trace.duration_s, f"{args.pedal}: the trace's time span")
+        return trace, None
     follower = CycleFollower.from_csv(resolve_csv(args.cycle or DEFAULT_CYCLE), params)
+    check_duration(follower.duration_s, f"{args.cycle or DEFAULT_CYCLE}: the cycle's time span")
     return follower, follower
+
+
+def input_files(args: argparse.Namespace) -> list[Path]:
+    """The files a run reads (driver CSV, vehicle, calibration), for the output checks."""
+    files: list[Path] = []
+    for name in ("pedal", "cycle"):
+        value = getattr(args, name, None)
+        if value and Path(value).exists():
+            files.append(Path(value))
+    for name in ("vehicle", "calibration"):
+        value = getattr(args, name, None)
+        if value:
+            files.append(Path(value))
+    return files
 
 
 def positive_float(text: str) -> float:
