@@ -29,8 +29,8 @@ MAX_CSV_ROWS = 1_000_000
 #: the largest YAML input, bytes, and its deepest nesting
 MAX_YAML_BYTES = 1024 * 1024
 MAX_YAML_DEPTH = 16
-#: the largest bus log ``analyze`` / ``replay`` read, bytes
-MAX_LOG_BYTES = 2 * 1024 * 1024 * 1024
+#: the largest bus log ``analyze`` / ``replay`` read, bytes (~18 h of the bench's 10 ms traffic)
+MAX_LOG_BYTES = 1024 * 1024 * 1024
 #: frames per second a CAN bus can carry at 1 Mbit/s is under 20 000
 MAX_FRAME_RATE_HZ = 20_000.0
 

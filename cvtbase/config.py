@@ -56,15 +56,18 @@ def _check_structure(text: str, p: Path) -> None:
         if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
             depth += 1
             if depth > MAX_YAML_DEPTH:
-                mark = event.start_mark
-                raise ConfigError(f"{p}: line {mark.line + 1}: nested deeper than "
+                raise ConfigError(f"{p}: line {_line(event)}: nested deeper than "
                                   f"{MAX_YAML_DEPTH} levels")
         elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
             depth -= 1
         elif isinstance(event, yaml.AliasEvent):
-            mark = event.start_mark
-            raise ConfigError(f"{p}: line {mark.line + 1}: YAML aliases (*name) are not "
+            raise ConfigError(f"{p}: line {_line(event)}: YAML aliases (*name) are not "
                               "accepted in a configuration; write the value out")
+
+
+def _line(event: yaml.Event) -> str:
+    mark = event.start_mark
+    return str(mark.line + 1) if mark is not None else "?"
 
 
 def read_yaml(path: str | Path) -> Any:

@@ -9,6 +9,7 @@ line; the others keep working.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import signal
 import sys
@@ -31,6 +32,8 @@ SUBCOMMANDS: dict[str, str] = {
 }
 
 EXIT_USER_ERROR = 2
+#: OS errors that are the machine's state, not a bug: one line and exit 2
+DISK_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -96,6 +99,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # noqa: BLE001 - last line of defence, one readable line
         if debug:
             raise
+        if isinstance(exc, OSError) and exc.errno in DISK_ERRNOS:
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"cvtbench {args.command}: error: {where}cannot write ({exc.strerror})",
+                  file=sys.stderr)
+            return EXIT_USER_ERROR
         print(
             f"cvtbench {args.command}: internal error: {type(exc).__name__}: {exc} "
             "(run with --debug for a traceback)",

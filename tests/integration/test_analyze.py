@@ -134,7 +134,8 @@ def test_without_matplotlib_one_line_says_so_and_the_rest_is_written(
     assert main(["analyze", str(sim_dir / "bus.log"), "--out", str(tmp_path / "a")]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "matplotlib not installed" in err[0]
-    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["signals.csv", "summary.json"]
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()
+                  if not p.name.startswith(".")) == ["signals.csv", "summary.json"]
 
 
 @pytest.mark.parametrize(

@@ -25,7 +25,7 @@ def compared(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_compare_writes_json_both_signal_csvs_and_the_figure(compared: Path) -> None:
-    names = sorted(p.name for p in compared.iterdir())
+    names = sorted(p.name for p in compared.iterdir() if not p.name.startswith("."))
     assert names == ["compare.json", "compare.png", "signals_at.csv", "signals_cvt.csv"]
     header = (compared / "signals_cvt.csv").read_text().splitlines()[0].split(",")
     for column in ("time_s", "pedal_pct", "brake_pct", "vehicle_speed_kmh", "engine_speed_rpm",
@@ -54,7 +54,7 @@ def test_compare_without_matplotlib_says_so_once_and_writes_the_rest(
     assert main(["compare", "--pedal", str(pedal), "--out", str(out), "--duration", "3"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "matplotlib" in err[0]
-    assert sorted(p.name for p in out.iterdir()) == ["compare.json", "signals_at.csv", "signals_cvt.csv"]
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["compare.json", "signals_at.csv", "signals_cvt.csv"]
 
 
 def _assert_user_error(capsys: pytest.CaptureFixture[str], code: int, out: Path, *needles: str) -> None:

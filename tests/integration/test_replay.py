@@ -114,7 +114,8 @@ def test_a_log_with_an_unknown_id_and_a_corrupted_line_is_handled_as_stated(
     lines = (sim_dir / "bus.log").read_text().splitlines(keepends=True)
     status_line = next(i for i, line in enumerate(lines) if " 3A1#" in line and i > 500)
     lines[status_line] = lines[status_line][:20] + "#ZZ\n"  # corrupt a TCU_RxErrors line
-    lines.insert(300, "(2.995000) vcan0 7FF#DEADBEEF R\n")  # an ID unknown to the DBC
+    stamp = lines[299].split(")", 1)[0] + ")"  # in time order: a log's time never runs back
+    lines.insert(300, f"{stamp} vcan0 7FF#DEADBEEF R\n")  # an ID unknown to the DBC
     log = tmp_path / "edited.log"
     log.write_text("".join(lines))
     code, _ = _replay(log, tmp_path / "r0")

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from dbc.codec import default_codec
-from tools.rt.bus import make_server
+from tools.rt.bus_server import make_server
 from tools.rt.procs import python_module, start, stop, wait_for_output
 from tools.rt.realtime import set_realtime_priority
 

@@ -19,6 +19,7 @@ checked like the receiver does); unknown IDs are skipped and counted.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -32,7 +33,7 @@ from dbc.codec import Codec, default_codec
 from tools.analysis.tcu_metrics import tcu_metrics
 from tools.analysis.timing import message_timing
 from tools.logio.decode import REASONS, DecodedMessage, decode_frames, rejection_totals
-from tools.logio.logs import LogReport, known_frames, read_log
+from tools.logio.logs import LogReport, check_time_order, known_frames, read_log
 from tools.report.outputs import OutputDir, write_json
 
 #: DBC signal -> column name of ``cvtbench sim``'s signals.csv
@@ -78,7 +79,9 @@ def load_codec(dbc: str | None) -> Codec:
     if Path(dbc).is_file() and Path(dbc).stat().st_size == 0:
         raise InputError(f"{dbc}: empty file, expected a DBC")
     try:
-        codec = Codec(load_database(dbc))
+        db = load_database(dbc)
+        check_database(db, dbc)
+        codec = Codec(db)
     except InputError as exc:  # one printable line, whatever the parser quoted from the file
         text = "".join(c if c.isprintable() else " " for c in str(exc))
         raise InputError(" ".join(text.split())) from None
@@ -89,6 +92,25 @@ def load_codec(dbc: str | None) -> Codec:
     return codec
 
 
+def check_database(db: Any, dbc: str) -> None:
+    """What the codec and the bus take: classic CAN frames (0..8 bytes), finite
+    non-zero scales and offsets; else one InputError naming message and signal."""
+    for msg in db.messages:
+        if not 0 <= msg.length <= 8:
+            raise InputError(f"{dbc}: message {msg.name}: {msg.length} bytes; expected a "
+                             "classic CAN frame of 0..8 bytes")
+        for sig in msg.signals:
+            scale, offset = float(sig.scale), float(sig.offset)
+            if not (math.isfinite(scale) and scale != 0.0 and math.isfinite(offset)):
+                raise InputError(f"{dbc}: signal {msg.name}.{sig.name}: scale {sig.scale} and "
+                                 f"offset {sig.offset}; expected a finite non-zero scale and a "
+                                 "finite offset")
+            if sig.start + sig.length > 8 * max(msg.length, 0) and sig.byte_order == "little_endian":
+                raise InputError(f"{dbc}: signal {msg.name}.{sig.name}: bits {sig.start}.."
+                                 f"{sig.start + sig.length - 1} outside the {msg.length}-byte "
+                                 "frame")
+
+
 # -- decoding into columns --------------------------------------------------------
 def decode_log(
     path: str | Path, codec: Codec | None = None, skip_bad_lines: bool = False
@@ -96,6 +118,7 @@ def decode_log(
     """The decode path: read, drop unknown IDs, decode and check every message."""
     codec = codec or default_codec()
     frames, report = read_log(path, skip_bad_lines=skip_bad_lines)
+    check_time_order(report)
     known = known_frames(frames, codec, report)
     return decode_frames(known, codec), report
 

@@ -51,9 +51,9 @@ FULL_HEADER = """\
 def derive_vehicle_lines(vehicle: str | Path | None = None) -> DerivedLines:
     """The target lines of ``vehicle`` (a vehicle YAML; ``None``: the shipped one)."""
     from plant_emulator.engine import Engine
-    from plant_emulator.params import load_vehicle_params
+    from tools.sim.scenario import load_checked_vehicle
 
-    return derive_lines(Engine(load_vehicle_params(vehicle).engine))
+    return derive_lines(Engine(load_checked_vehicle(vehicle).engine))
 
 
 def target_lines(lines: DerivedLines) -> TargetLines:

@@ -32,7 +32,13 @@ from dbc import dbc_path
 from dbc.codec import Codec
 from ecu.calibration import Calibration
 from tools.logio.decode import decode_frames
-from tools.logio.logs import FrameArrays, LogReport, known_frames, read_log
+from tools.logio.logs import (
+    FrameArrays,
+    LogReport,
+    check_time_order,
+    known_frames,
+    read_log,
+)
 from tools.report.outputs import OutputDir, write_json
 
 COMPARED_MESSAGES = ("TCU_Command", "TCU_Target")
@@ -262,6 +268,7 @@ def read_known_frames(log: Path, codec: Codec,
                       skip_bad_lines: bool = False) -> tuple[FrameArrays, LogReport]:
     """The frames of ``log`` with DBC IDs (warnings printed to stderr)."""
     frames, report = read_log(log, skip_bad_lines=skip_bad_lines)
+    check_time_order(report)
     for warning in report.warnings:
         print(f"cvtbench replay: warning: {warning}", file=sys.stderr)
     return known_frames(frames, codec, report), report

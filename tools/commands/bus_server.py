@@ -25,8 +25,7 @@ import re
 import sys
 
 from cvtbase.errors import InputError
-from tools.rt.bus import make_server
-from tools.rt.bus_server import new_token
+from tools.rt.bus_server import make_server, new_token
 
 HELP = "serve a virtual CAN bus over a loopback WebSocket (python-can-remote)"
 DEFAULT_PORT = 54701

@@ -16,9 +16,9 @@ from typing import Any
 from cvtbase.bounds import duration, plant_step
 from cvtbase.errors import InputError
 from plant_emulator.drivers import PedalTrace
-from plant_emulator.params import load_vehicle_params
 from tools.analysis.compare import compare_runs, compare_traces, write_compare
 from tools.report.outputs import OutputDir, output_path
+from tools.sim.scenario import load_checked_vehicle
 
 
 def add_subparser(sub: Any) -> None:
@@ -51,7 +51,7 @@ def _progress(label: str) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     OutputDir(args.out, [args.pedal, args.vehicle]).check_inputs()
-    params = load_vehicle_params(args.vehicle)
+    params = load_checked_vehicle(args.vehicle)
     driver = PedalTrace.from_csv(args.pedal)
     if args.duration is not None and not args.duration > 0.0:
         raise InputError(f"--duration: expected a positive number of seconds, got {args.duration:g}")

@@ -65,6 +65,10 @@ def run(args: argparse.Namespace) -> int:
         load_calibration(args.calibration)
     if (args.interface is None) != (args.channel is None):
         raise InputError("give both --interface and --channel, or neither")
+    if args.interface is not None:  # a bus that cannot be opened: one line, nothing started
+        from tools.rt.bus import open_bus
+
+        open_bus(args).shutdown()
     scenario = ["--pedal", args.pedal] if args.pedal else ["--cycle", args.cycle or DEFAULT_CYCLE]
     if args.vehicle:
         scenario += ["--vehicle", args.vehicle]

@@ -79,6 +79,9 @@ class LogReport:
     #: error frames (CAN_ERR_FLAG and other flags in the ID), skipped
     error_frames: int = 0
     warnings: list[str] = field(default_factory=list)
+    #: where time first runs backwards (more than MAX_STEP_BACK_S), else None;
+    #: :func:`check_time_order` makes it an error for analysis
+    time_back: str | None = None
 
     def as_dict(self) -> dict[str, object]:
         return {
@@ -156,9 +159,9 @@ def read_candump(path: Path, skip_bad_lines: bool = False) -> tuple[FrameArrays,
         line_of = line_of[keep]
     back = first_step_back(ts)
     if back is not None:
-        raise LogError(f"{path}: line {int(line_of[back]) + 1}: timestamp {ts[back]:.6f} is "
-                       f"{ts[:back].max() - ts[back]:.3f} s before an earlier line's; "
-                       "expected time that does not run backwards")
+        report.time_back = (f"{path}: line {int(line_of[back]) + 1}: timestamp {ts[back]:.6f} is "
+                            f"{ts[:back].max() - ts[back]:.3f} s before an earlier line's; "
+                            "expected time that does not run backwards")
     frames = FrameArrays(ts, ids, dlc, np.ascontiguousarray(data), ext, remote)
     return frames, report
 
@@ -167,6 +170,13 @@ def read_candump(path: Path, skip_bad_lines: bool = False) -> tuple[FrameArrays,
 #: python-can virtual bus stamp their frames before they queue them, so a log
 #: recorded from it can hold pairs a few microseconds out of order
 MAX_STEP_BACK_S = 0.005
+
+
+def check_time_order(report: LogReport) -> None:
+    """A LogError where the log's time runs backwards (periods, timing and
+    replay all assume it does not)."""
+    if report.time_back is not None:
+        raise LogError(report.time_back)
 
 
 def first_step_back(ts: np.ndarray) -> int | None:
@@ -210,8 +220,8 @@ def read_with_python_can(path: Path) -> tuple[FrameArrays, LogReport]:
     n = len(ts)
     back = first_step_back(np.asarray(ts, np.float64))
     if back is not None:
-        raise LogError(f"{path}: frame {back + 1}: timestamp {ts[back]:.6f} runs backwards; "
-                       "expected time that does not run backwards")
+        report.time_back = (f"{path}: frame {back + 1}: timestamp {ts[back]:.6f} runs "
+                            "backwards; expected time that does not run backwards")
     frames = FrameArrays(
         np.asarray(ts, np.float64),
         np.asarray(ids, np.uint32),
@@ -237,6 +247,9 @@ def _read_buffer(path: Path) -> np.ndarray:
     try:
         with path.open("rb") as handle:
             info = os.fstat(handle.fileno())
+            if not (stat.S_ISREG(info.st_mode) or stat.S_ISFIFO(info.st_mode)
+                    or stat.S_ISSOCK(info.st_mode)):
+                raise LogError(f"{path}: a device, expected a bus log file or a pipe")
             if stat.S_ISREG(info.st_mode):
                 check_file_size(path, info.st_size, limit, "a bus log")
                 out = np.zeros(info.st_size, dtype=np.uint8)

@@ -65,7 +65,15 @@ def open_bus_kwargs(**kwargs: Any) -> can.BusABC:
         module_name, class_name = BACKENDS[interface]
         import importlib
 
-        cls = getattr(importlib.import_module(module_name), class_name)
+        # a backend without its driver library says so on import through python-can's
+        # logger (a second line); the error below says it once
+        can_log = logging.getLogger("can")
+        level = can_log.level
+        can_log.setLevel(logging.CRITICAL)
+        try:
+            cls = getattr(importlib.import_module(module_name), class_name)
+        finally:
+            can_log.setLevel(level)
         bus = cls(channel=channel, **kwargs)
         no_delay(getattr(bus, "socket", None))
         return bus  # type: ignore[no-any-return]
@@ -75,6 +83,10 @@ def open_bus_kwargs(**kwargs: Any) -> can.BusABC:
         raise InputError(f"interface {interface!r} is not available here ({exc})") from None
     except (can.CanError, OSError, ValueError) as exc:
         raise InputError(f"cannot open {interface} bus {channel!r}: {exc}") from None
+    except (NameError, AttributeError, TypeError) as exc:
+        # python-can backends whose vendor library is missing fail on first use of it
+        raise InputError(f"cannot open {interface} bus {channel!r}: its driver library is "
+                         f"missing or does not work here ({type(exc).__name__}: {exc})") from None
 
 
 def no_delay(sock: object) -> None:
@@ -85,26 +97,3 @@ def no_delay(sock: object) -> None:
     """
     if isinstance(sock, socket.socket) and sock.family in (socket.AF_INET, socket.AF_INET6):
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-
-
-def make_server(host: str, port: int, interface: str = "virtual", channel: str = "cvtbench",
-                token: str | None = None, allow_remote: bool = False):  # type: ignore[no-untyped-def]
-    """The bus server (:class:`tools.rt.bus_server.BusServer`) bound to ``host:port``.
-
-    Loopback only unless ``allow_remote``; ``token`` (required with
-    ``allow_remote``) is the path clients must give: ``ws://HOST:PORT/TOKEN/``.
-    ``.server_port`` holds the port.
-    """
-    from tools.rt.bus_server import BusServer, check_bind_host
-
-    check_bind_host(host, allow_remote)
-    if allow_remote and not token:
-        raise InputError("a bus server open to other machines needs a token")
-    if not 0 <= port <= 65535:
-        raise InputError(f"--port {port}: expected 0..65535")
-    logging.getLogger("can_remote").setLevel(logging.WARNING)
-    logging.getLogger("can.remote").setLevel(logging.WARNING)
-    try:
-        return BusServer(host, port, {"interface": interface, "channel": channel}, token=token)
-    except OSError as exc:
-        raise InputError(f"cannot listen on {host}:{port} ({exc.strerror or exc})") from None

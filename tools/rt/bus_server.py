@@ -29,12 +29,14 @@ import hmac
 import ipaddress
 import logging
 import secrets
+import socket
 import threading
 from http.server import BaseHTTPRequestHandler, HTTPServer
 from socketserver import ThreadingMixIn
 from typing import Any
 
 from cvtbase.errors import InputError
+from tools.rt.bus import no_delay, open_bus_kwargs
 
 logger = logging.getLogger("cvtbench.bus_server")
 
@@ -82,8 +84,6 @@ def _protocol_classes() -> tuple[type, type, type, Any]:
 
         def __init__(self, config: dict[str, Any], websocket: Any) -> None:
             from can_remote.protocol import RemoteProtocolBase
-
-            from tools.rt.bus import open_bus_kwargs
 
             RemoteProtocolBase.__init__(self, websocket)
             event = self.recv(5.0)
@@ -173,8 +173,6 @@ class BusServer(ThreadingMixIn, HTTPServer):
         self.clients: list[Any] = []
         self.lock = threading.Lock()
         if ":" in host:
-            import socket
-
             self.address_family = socket.AF_INET6
         HTTPServer.__init__(self, (host, port), BusRequestHandler)
 
@@ -186,8 +184,27 @@ class BusServer(ThreadingMixIn, HTTPServer):
         return hmac.compare_digest(got.encode("utf-8", "replace"), wanted.encode())
 
     def get_request(self):  # type: ignore[no-untyped-def]
-        from tools.rt.bus import no_delay
-
         sock, address = super().get_request()
         no_delay(sock)
         return sock, address
+
+
+def make_server(host: str, port: int, interface: str = "virtual", channel: str = "cvtbench",
+                token: str | None = None, allow_remote: bool = False):  # type: ignore[no-untyped-def]
+    """The bus server (:class:`tools.rt.bus_server.BusServer`) bound to ``host:port``.
+
+    Loopback only unless ``allow_remote``; ``token`` (required with
+    ``allow_remote``) is the path clients must give: ``ws://HOST:PORT/TOKEN/``.
+    ``.server_port`` holds the port.
+    """
+    check_bind_host(host, allow_remote)
+    if allow_remote and not token:
+        raise InputError("a bus server open to other machines needs a token")
+    if not 0 <= port <= 65535:
+        raise InputError(f"--port {port}: expected 0..65535")
+    logging.getLogger("can_remote").setLevel(logging.WARNING)
+    logging.getLogger("can.remote").setLevel(logging.WARNING)
+    try:
+        return BusServer(host, port, {"interface": interface, "channel": channel}, token=token)
+    except OSError as exc:
+        raise InputError(f"cannot listen on {host}:{port} ({exc.strerror or exc})") from None

@@ -23,6 +23,7 @@ frames are changed; the plant and the TCU run as they are.
 
 from __future__ import annotations
 
+import math
 import random
 import re
 from dataclasses import dataclass
@@ -81,7 +82,29 @@ def parse_fault(text: str) -> Fault:
             raise InputError(f"--fault {text!r}: {kind} needs a positive ARG")
     elif arg is not None:
         raise InputError(f"--fault {text!r}: {kind} takes no :ARG")
+    check_fault_bounds(text, kind, start_s, end_s, value)
     return Fault(kind, start_s, end_s, value)
+
+
+#: input bounds of a fault (issue 12): a babble rate a CAN bus can carry, a
+#: delay under the receive timeouts' scale, times within a run
+MAX_DELAY_MS = 10_000.0
+
+
+def check_fault_bounds(text: str, kind: str, start_s: float, end_s: float,
+                       value: float | None) -> None:
+    from cvtbase.bounds import MAX_DURATION_S, MAX_FRAME_RATE_HZ
+
+    if not (math.isfinite(start_s) and math.isfinite(end_s)) or start_s < 0 \
+            or end_s > MAX_DURATION_S:
+        raise InputError(f"--fault {text!r}: START and END must lie in 0..{MAX_DURATION_S:g} s")
+    if value is not None and not math.isfinite(value):
+        raise InputError(f"--fault {text!r}: ARG must be a finite number")
+    if kind == "babble" and value is not None and value > MAX_FRAME_RATE_HZ:
+        raise InputError(f"--fault {text!r}: babble rate over {MAX_FRAME_RATE_HZ:g} Hz, more "
+                         "frames than a 1 Mbit/s CAN bus carries")
+    if kind == "delay" and value is not None and value > MAX_DELAY_MS:
+        raise InputError(f"--fault {text!r}: delay over {MAX_DELAY_MS:g} ms")
 
 
 class FaultInjector:

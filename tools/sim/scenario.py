@@ -55,9 +55,15 @@ def add_driver_arguments(parser: argparse.ArgumentParser, default_cycle: bool = 
 
 
 def load_vehicle(args: argparse.Namespace) -> Any:
-    from plant_emulator.params import load_vehicle_params
+    return load_checked_vehicle(getattr(args, "vehicle", None))
 
-    return load_vehicle_params(getattr(args, "vehicle", None))
+
+def load_checked_vehicle(path: str | Path | None) -> Any:
+    """The vehicle parameters of ``path`` (None: the shipped ones), physically possible."""
+    from plant_emulator.params import default_vehicle_path, load_vehicle_params
+    from tools.sim.plausibility import check_vehicle
+
+    return check_vehicle(load_vehicle_params(path), str(path or default_vehicle_path()))
 
 
 def load_driver(args: argparse.Namespace, params: Any) -> tuple[Any, Any]:

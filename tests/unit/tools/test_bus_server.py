@@ -18,7 +18,7 @@ import pytest
 
 from cvtbase.errors import InputError
 from tools.cli import main
-from tools.rt.bus import make_server
+from tools.rt.bus_server import make_server
 
 
 @pytest.fixture
