@@ -50,17 +50,35 @@ def output_path(text: str) -> str:
 
 @contextmanager
 def signals_held() -> Iterator[None]:
-    """SIGINT and SIGTERM wait (pending) until the block ends: for a step that
-    must not stop halfway, like moving a run's files into place."""
+    """SIGINT and SIGTERM wait until the block ends, then act as they would have:
+    for a step that must not stop halfway, like moving a run's files into place.
+
+    (Python handlers, not a signal mask: a process-directed signal goes to any
+    thread that does not block it, and the handler then runs in the main thread
+    anyway.)
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    held = {signal.SIGINT, signal.SIGTERM}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    pending: list[int] = []
+
+    def note(signum: int, frame: object) -> None:
+        pending.append(signum)
+
+    old: dict[int, Any] = {}
     try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old[sig] = signal.signal(sig, note)
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+        if pending:
+            handler = old.get(pending[0])
+            if callable(handler):
+                handler(pending[0], None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(pending[0])
 
 
 def _same_or_inside(path: Path, folder: Path) -> bool:
