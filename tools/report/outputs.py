@@ -67,12 +67,12 @@ def signals_held() -> Iterator[None]:
 
     old: dict[int, Any] = {}
     try:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            old[sig] = signal.signal(sig, note)
+        for held in (signal.SIGINT, signal.SIGTERM):
+            old[held] = signal.signal(held, note)
         yield
     finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
+        for restored, previous in old.items():
+            signal.signal(restored, previous)
         if pending:
             handler = old.get(pending[0])
             if callable(handler):
