@@ -168,8 +168,9 @@ def read_candump(path: Path, skip_bad_lines: bool = False) -> tuple[FrameArrays,
 
 #: how far a timestamp may lie before an earlier one: two senders on one
 #: python-can virtual bus stamp their frames before they queue them, so a log
-#: recorded from it can hold pairs a few microseconds out of order
-MAX_STEP_BACK_S = 0.005
+#: recorded from it can hold pairs out of order by the time one thread waits
+#: for the other (microseconds, a few ms on a loaded machine)
+MAX_STEP_BACK_S = 0.020
 
 
 def check_time_order(report: LogReport) -> None:

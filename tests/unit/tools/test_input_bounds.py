@@ -16,6 +16,7 @@ import pytest
 from cvtbase.csvio import read_columns
 from cvtbase.errors import CsvError, InputError
 from tools.cli import main
+from tools.logio.logs import MAX_STEP_BACK_S
 
 REPO = Path(__file__).resolve().parents[3]
 PEDAL = REPO / "tests" / "data" / "tip_in.csv"
@@ -277,7 +278,7 @@ def test_a_log_whose_time_runs_backwards_is_an_error(sim_dir, capsys, tmp_path) 
     err = _one_line_exit_2(capsys, ["analyze", str(log), "--out", str(tmp_path / "a"),
                                     "--no-plots"])
     stamps = [float(line[1:].split(")", 1)[0]) for line in reversed(lines)]
-    first_back = next(i for i, t in enumerate(stamps) if t < stamps[0] - 0.005)
+    first_back = next(i for i, t in enumerate(stamps) if t < stamps[0] - MAX_STEP_BACK_S)
     assert f"line {first_back + 1}:" in err and "backwards" in err
 
 
