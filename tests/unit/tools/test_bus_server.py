@@ -158,3 +158,27 @@ def test_bad_port_is_one_line(capsys: pytest.CaptureFixture[str], port: str) -> 
 def test_allow_remote_needs_a_token() -> None:
     with pytest.raises(InputError, match="token"):
         make_server("127.0.0.1", 0, allow_remote=True)
+
+
+def test_allow_remote_warns_and_prints_the_token_clients_need(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from tools.rt.procs import python_module, start, stop, wait_for_output
+
+    # loopback still (tests stay off the network); --allow-remote turns the token on
+    server = start("bus-server", python_module("tools.cli", "bus-server", "--host", "127.0.0.1",
+                                               "--port", "0", "--allow-remote"),
+                   tmp_path, capture_stdout=True)
+    try:
+        line = wait_for_output(server, "serving", 30)
+        url = line.split(" on ", 1)[1].split()[0]
+        port = int(url.split(":")[2].split("/")[0])
+        token = url.rstrip("/").rsplit("/", 1)[1]
+        assert len(token) >= 16
+        assert "warning" in server.stderr_path.read_text()
+        assert _status(_raw(port, _handshake("/"))) == 403
+        with can.Bus(interface="remote", channel=url) as a, \
+                can.Bus(interface="remote", channel=url) as b:
+            a.send(can.Message(arbitration_id=0x42, data=[7], is_extended_id=False))
+            msg = b.recv(5)
+            assert msg is not None and msg.arbitration_id == 0x42
+    finally:
+        stop(server)
