@@ -75,6 +75,7 @@ def test_a_rerun_removes_the_previous_runs_files(tmp_path) -> None:  # type: ign
 
 
 def test_files_the_run_did_not_write_are_kept(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The other side of removing the previous run's files: nothing else goes."""
     out = tmp_path / "o"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
@@ -103,7 +104,8 @@ def test_a_signal_during_the_commit_waits_until_it_is_done(tmp_path) -> None:  #
                 staged.commit()
             finally:
                 os.replace = real_replace  # type: ignore[assignment]
-    # the interrupt came once the whole set was in place
+    # the interrupt came once the whole set was in place, not after the first file
+    assert {"a.txt", "b.txt", "c.txt"} <= {Path(c).name for c in calls}
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == \
         ["a.txt", "b.txt", "c.txt"]
 
