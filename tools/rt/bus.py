@@ -65,7 +65,15 @@ def open_bus_kwargs(**kwargs: Any) -> can.BusABC:
         module_name, class_name = BACKENDS[interface]
         import importlib
 
-        cls = getattr(importlib.import_module(module_name), class_name)
+        # a backend without its driver library says so on import through python-can's
+        # logger (a second line); the error below says it once
+        can_log = logging.getLogger("can")
+        level = can_log.level
+        can_log.setLevel(logging.CRITICAL)
+        try:
+            cls = getattr(importlib.import_module(module_name), class_name)
+        finally:
+            can_log.setLevel(level)
         bus = cls(channel=channel, **kwargs)
         no_delay(getattr(bus, "socket", None))
         return bus  # type: ignore[no-any-return]
@@ -75,6 +83,10 @@ def open_bus_kwargs(**kwargs: Any) -> can.BusABC:
         raise InputError(f"interface {interface!r} is not available here ({exc})") from None
     except (can.CanError, OSError, ValueError) as exc:
         raise InputError(f"cannot open {interface} bus {channel!r}: {exc}") from None
+    except (NameError, AttributeError, TypeError) as exc:
+        # python-can backends whose vendor library is missing fail on first use of it
+        raise InputError(f"cannot open {interface} bus {channel!r}: its driver library is "
+                         f"missing or does not work here ({type(exc).__name__}: {exc})") from None
 
 
 def no_delay(sock: object) -> None:
@@ -85,24 +97,3 @@ def no_delay(sock: object) -> None:
     """
     if isinstance(sock, socket.socket) and sock.family in (socket.AF_INET, socket.AF_INET6):
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-
-
-def make_server(host: str, port: int, interface: str = "virtual", channel: str = "cvtbench"):  # type: ignore[no-untyped-def]
-    """A RemoteServer bound to ``host:port``; ``.server_port`` holds the port."""
-    from can_remote.server import RemoteServer
-
-    logging.getLogger("can_remote").setLevel(logging.WARNING)
-    logging.getLogger("can.remote").setLevel(logging.WARNING)
-
-    class Server(RemoteServer):  # type: ignore[misc]
-        """RemoteServer whose client sockets send small frames at once (no Nagle)."""
-
-        def get_request(self):  # type: ignore[no-untyped-def]
-            sock, address = super().get_request()
-            no_delay(sock)
-            return sock, address
-
-    try:
-        return Server(host, port, bustype=interface, channel=channel)
-    except OSError as exc:
-        raise InputError(f"cannot listen on {host}:{port} ({exc.strerror})") from None
