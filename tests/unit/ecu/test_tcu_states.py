@@ -19,6 +19,7 @@ from ecu.core import (
     new_state,
     step,
 )
+from tests.plausible import make_plausible
 from tests.strategies import inputs_strategy
 
 CAL = load_calibration()
@@ -41,7 +42,7 @@ class Bench:
             setattr(self.inp, name, value)
         history = []
         for _ in range(steps):
-            step(self.state, self.inp, CAL, self.out)
+            step(self.state, make_plausible(self.inp), CAL, self.out)
             self.inp.actual_ratio_raw = self.out.ratio_command_raw
             history.append(dataclasses.replace(self.out))
         return history
@@ -134,7 +135,7 @@ def test_pi_integral_removes_a_steady_ratio_offset() -> None:
     bench = Bench()
     bench.inp.inputs_valid = True
     for _ in range(3000):
-        step(bench.state, bench.inp, CAL, bench.out)
+        step(bench.state, make_plausible(bench.inp), CAL, bench.out)
         bench.inp.actual_ratio_raw = bench.out.ratio_command_raw - 50
     out = bench.out
     assert abs(out.target_ratio_raw - bench.inp.actual_ratio_raw) <= 2
@@ -143,11 +144,15 @@ def test_pi_integral_removes_a_steady_ratio_offset() -> None:
 
 def test_integral_is_clamped_so_the_command_stays_in_range() -> None:
     # actual stuck far below a target at the top of the range: no windup beyond the limit
+    # (the ratio-vs-command check would call that actuator implausible: widened here)
+    cal = dataclasses.replace(CAL, plausibility=dataclasses.replace(
+        CAL.plausibility, ratio_tolerance_raw=5000))
     bench = Bench()
+    bench.state = new_state(cal)
     bench.inp.inputs_valid = True
     bench.inp.output_speed_raw = 0  # launch: target 4714
     for _ in range(2000):
-        step(bench.state, bench.inp, CAL, bench.out)
+        step(bench.state, make_plausible(bench.inp), cal, bench.out)
         bench.inp.actual_ratio_raw = 1000
     out = bench.out
     assert out.ratio_command_raw == CAL.ratio.max_raw
