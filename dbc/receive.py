@@ -8,6 +8,15 @@
 ``crc``         CRC byte wrong (see :mod:`dbc.e2e`)
 ``counter``     alive counter repeated or jumped too far
 ``range``       a raw value outside the signal's DBC minimum..maximum
+``own_id``      a message this node sends, from someone else: a node does not
+                receive its own frames (python-can's ``receive_own_messages``
+                off, as on SocketCAN and in the SIL), so any such frame is an
+                impostor's; the time of the last one is kept
+                (:attr:`Receiver.own_id_last_s`)
+``early``       (messages named ``exclusive``) a frame less than half a cycle
+                time after the last accepted one of its message: a second
+                sender interleaving its frames with the one the receiver is
+                locked onto; the first sender keeps the message
 
 Frames in the DBC that are not addressed to this node are ignored and
 counted as ``ignored`` (they belong on the bus).  Nothing here raises on any
@@ -45,7 +54,9 @@ from dbc.kernel import CHECK_CRC, CHECK_LENGTH, CHECK_RANGE, check_frame
 TIMEOUT_CYCLES = 4.5
 SINGLE_TIMEOUT_CYCLES = 10.0
 
-REJECT_REASONS = ("unknown_id", "length", "crc", "counter", "range")
+REJECT_REASONS = ("unknown_id", "length", "crc", "counter", "range", "own_id", "early")
+#: ``early``: a frame this soon (in cycle times) after the last accepted one
+EXCLUSIVE_MIN_CYCLES = 0.5
 _CHECK_REASONS = {CHECK_LENGTH: "length", CHECK_CRC: "crc", CHECK_RANGE: "range"}
 
 
@@ -60,10 +71,13 @@ class RxCounts:
     crc: int = 0
     counter: int = 0
     range: int = 0
+    own_id: int = 0
+    early: int = 0
 
     @property
     def rejected(self) -> int:
-        return self.unknown_id + self.length + self.crc + self.counter + self.range
+        return (self.unknown_id + self.length + self.crc + self.counter + self.range
+                + self.own_id + self.early)
 
     def as_dict(self) -> dict[str, int]:
         return {
@@ -76,6 +90,8 @@ class RxCounts:
             "crc": self.crc,
             "counter": self.counter,
             "range": self.range,
+            "own_id": self.own_id,
+            "early": self.early,
             "rejected": self.rejected,
         }
 
@@ -94,16 +110,25 @@ class RxSlot:
     last_counter: int = -1
     fresh: bool = False
     received: bool = False
+    #: reject frames closer than this to the last accepted one (``early``); 0: off
+    min_interval_s: float = 0.0
     per_reason: dict[str, int] = field(default_factory=dict)
 
 
 class Receiver:
     """Checks and stores the frames one node receives."""
 
-    def __init__(self, codec: Codec, node: str, required: Iterable[str] = ()) -> None:
+    def __init__(self, codec: Codec, node: str, required: Iterable[str] = (),
+                 exclusive: Iterable[str] = ()) -> None:
         self.codec = codec
         self.node = node
         self.counts = RxCounts()
+        #: IDs of the messages this node sends: received, they are an impostor's
+        self.own_ids = frozenset(spec.frame_id for spec in codec.by_id.values()
+                                 if node in spec.senders)
+        #: when the last frame with one of :attr:`own_ids` arrived (None: never)
+        self.own_id_last_s: float | None = None
+        self.own_id_first_s: float | None = None
         self.slots: dict[int, RxSlot] = {}
         for spec in codec.by_id.values():
             if node in spec.receivers:
@@ -116,6 +141,9 @@ class Receiver:
                     row=codec.row[spec.frame_id],
                     scratch=np.zeros(len(spec.signals), dtype=np.int64),
                 )
+        for name in exclusive:
+            slot = self.slots[codec.message(name).frame_id]
+            slot.min_interval_s = EXCLUSIVE_MIN_CYCLES * slot.timeout_s / TIMEOUT_CYCLES
         self.required = tuple(codec.message(name).frame_id for name in required)
         for frame_id in self.required:
             if frame_id not in self.slots:
@@ -138,6 +166,12 @@ class Receiver:
         """Check one frame; on acceptance store its raw values and return its spec."""
         slot = self.slots.get(frame_id)
         if slot is None or is_extended or is_remote:
+            if not is_extended and not is_remote and frame_id in self.own_ids:
+                self.own_id_last_s = now_s
+                if self.own_id_first_s is None:
+                    self.own_id_first_s = now_s
+                self._reject("own_id", frame_id, now_s)
+                return None
             if not is_extended and not is_remote and frame_id in self.codec.by_id:
                 self.counts.ignored += 1
                 return None
@@ -150,6 +184,9 @@ class Receiver:
         code = check_frame(self._tx_i, slot.row, data, values, True)
         if code:
             self._reject(_CHECK_REASONS[code], frame_id, now_s)
+            return None
+        if slot.min_interval_s and slot.fresh and now_s - slot.last_time_s < slot.min_interval_s:
+            self._reject("early", frame_id, now_s)
             return None
         if spec.counter is not None:
             counter = data[1] & 0x0F  # bits 8..11 (the codec enforces the layout)

@@ -489,12 +489,14 @@ def supervise(st: Any, inp: Any, cmd: Any, calv: Any) -> int:
 def _protection(st: Any, inp: Any, failing: int, calv: Any) -> None:
     """The engine-protection window ``[ST_RATIO_LO, ST_RATIO_HI]`` for this step.
 
-    The output speed it is computed for: with valid inputs that pass every
-    check, the higher (for the over-speed limit) and the lower (for the lug
-    limit) of the output speed and the vehicle speed's; with valid inputs
-    that fail a check, the last plausible ones widened by the new values
-    (the higher only rises, the lower only falls: whichever signal lies, the
-    engine is protected); with invalid inputs the last ones, held.
+    The output speed it is computed for: with inputs that have passed every
+    check for the recovery time (``ST_VALID_STEPS``, as the state machine
+    counts them), the higher (for the over-speed limit) and the lower (for the
+    lug limit) of the output speed and the vehicle speed's; with valid inputs
+    that fail a check or are not qualified again yet, the last plausible ones
+    widened by the new values (the higher only rises, the lower only falls:
+    whichever signal lies, stale or replayed, the engine is protected); with
+    invalid inputs the last ones, held.
 
     ``hi = limit_rpm / output``, ``lo = min_rpm / output`` as raw ratios, in the
     ratio range (``lo`` only above ``min_speed_above_output``); where both cannot
@@ -507,7 +509,7 @@ def _protection(st: Any, inp: Any, failing: int, calv: Any) -> None:
                            OUTPUT_SPEED_RAW_MAX)
         high = output_raw if output_raw > expected_raw else expected_raw
         low = output_raw if output_raw < expected_raw else expected_raw
-        if failing == 0 and st[ST_FAULTS] == 0:
+        if failing == 0 and st[ST_FAULTS] == 0 and st[ST_VALID_STEPS] >= calv[K_RECOVERY]:
             st[ST_PROTECT_HIGH] = high
             st[ST_PROTECT_LOW] = low
         else:

@@ -202,7 +202,8 @@ class ReferenceTcu:
             vehicle_kmh = _clamp(inputs.vehicle_speed_raw, 0, 25000) * KMH_PER_VEHICLE_SPEED_RAW
             expected_rpm = min(vehicle_kmh * self.rpm_per_kmh, 10000.0)
             high, low = max(output_rpm, expected_rpm), min(output_rpm, expected_rpm)
-            if failing == 0 and self.faults == 0:
+            if (failing == 0 and self.faults == 0
+                    and self.valid_steps >= self.cal.states.recovery_steps):
                 self.protect_high_rpm, self.protect_low_rpm = high, low
             else:
                 self.protect_high_rpm = max(self.protect_high_rpm, high)

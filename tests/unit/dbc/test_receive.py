@@ -18,9 +18,9 @@ def _driver(counter: int, pedal_raw: int = 200) -> bytes:
     return codec.pack_raw(codec.message("PLANT_Driver"), [pedal_raw, 0, 1234], counter)
 
 
-def _only(rx: Receiver, reason: str) -> None:
+def _only(rx: Receiver, reason: str, n: int = 1) -> None:
     counts = rx.counts.as_dict()
-    assert counts[reason] == 1
+    assert counts[reason] == n
     for other in REJECT_REASONS:
         if other != reason:
             assert counts[other] == 0, other
@@ -98,12 +98,40 @@ def test_raw_value_out_of_range_is_rejected(rx: Receiver) -> None:
     _only(rx, "range")
 
 
-def test_frames_for_other_nodes_are_ignored_not_rejected(rx: Receiver) -> None:
+def test_frames_for_other_nodes_are_ignored_not_rejected() -> None:
+    codec = default_codec()
+    plant = Receiver(codec, "PLANT")
+    spec = codec.message("TESTER_Bench")  # for the TCU only
+    assert plant.receive(spec.frame_id, codec.pack_raw(spec, [0, 0, 0, 0], 0), 0.0) is None
+    assert plant.counts.ignored == 1
+    assert plant.counts.rejected == 0
+
+
+def test_a_frame_with_the_nodes_own_id_is_an_impostors(rx: Receiver) -> None:
+    # a node does not receive its own frames: a TCU_Command reaching the TCU is foreign
     codec = default_codec()
     spec = codec.message("TCU_Command")
-    assert rx.receive(spec.frame_id, codec.pack_raw(spec, [1000, 1000, 1, 0], 0), 0.0) is None
-    assert rx.counts.ignored == 1
-    assert rx.counts.rejected == 0
+    assert rx.own_id_first_s is None
+    assert rx.receive(spec.frame_id, codec.pack_raw(spec, [1000, 1000, 1, 0], 0), 2.5) is None
+    assert rx.receive(spec.frame_id, codec.pack_raw(spec, [1000, 1000, 1, 0], 1), 2.6) is None
+    _only(rx, "own_id", 2)
+    assert rx.own_id_first_s == 2.5 and rx.own_id_last_s == 2.6
+
+
+def test_an_exclusive_message_keeps_the_sender_it_is_locked_onto() -> None:
+    # a second sender right after each genuine frame, with the counter + 1 and a valid
+    # CRC: rejected as early; the genuine sequence goes on being accepted
+    codec = default_codec()
+    plant = Receiver(codec, "PLANT", required=("TCU_Command",), exclusive=("TCU_Command",))
+    spec = codec.message("TCU_Command")
+    for k in range(50):
+        t = k * 0.01
+        assert plant.receive(spec.frame_id, codec.pack_raw(spec, [1000, 1000, 1, 0], k), t)
+        assert plant.receive(spec.frame_id, codec.pack_raw(spec, [4714, 4714, 1, 0], k + 1),
+                             t) is None
+        assert plant.raw("TCU_Command")[0] == 1000
+    assert plant.counts.early == 50 and plant.counts.counter == 0
+    assert plant.counts.accepted == 50
 
 
 def test_inputs_valid_only_once_every_required_frame_is_fresh(rx: Receiver) -> None:
