@@ -241,6 +241,8 @@ class EcuNode:
                 self._status, (self.overruns, self.deadline_misses, c.timeouts,
                                int(self.bench_mode), int(conflict)), now_s))
             frames.append(self._slow_message(
-                self._rx_errors, (c.crc, c.counter, c.length, c.range, c.unknown_id), now_s))
+                # a stale frame is an alive-counter error (it does not move with time)
+                self._rx_errors, (c.crc, c.counter + c.stale, c.length, c.range, c.unknown_id),
+                now_s))
         self.ticks += 1
         return frames

@@ -122,7 +122,8 @@ def test_frames_replayed_from_50_s_earlier_degrade_within_100_ms() -> None:
     assert injector.counts["replay"] > 0
     detection = first_degraded_s(result, 55.0)
     assert detection is not None and detection <= 0.100  # was: RUN throughout
-    assert result.tcu is not None and sum(result.tcu.plausibility_counts.values()) >= 1
+    # their counters do not move with time: the receiver rejects them (was: none)
+    assert result.tcu is not None and result.tcu.rx.counts.stale > 0
     assert_engine_and_command_safe(result)  # was 6231 rpm
 
 

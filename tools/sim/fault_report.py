@@ -60,9 +60,11 @@ def _sequence(states: np.ndarray) -> list[str]:
 
 
 def fault_reaction(kind: str, seed: int = 1, start_s: float = FAULT_START_S,
-                   end_s: float = FAULT_END_S, duration_s: float = RUN_TO_S) -> Reaction:
+                   end_s: float = FAULT_END_S, duration_s: float = RUN_TO_S,
+                   cycle: str | None = "cbd_bus") -> Reaction:
+    """One fault on ``cycle`` (None: full pedal from standstill, 40 km/h from ~40 s)."""
     from ecu.calibration import load_calibration
-    from plant_emulator.drivers import CycleFollower
+    from plant_emulator.drivers import CycleFollower, PedalTrace
     from plant_emulator.params import load_vehicle_params
     from tools.sim.scenario import builtin_cycles
     from tools.sim.sil import SilConfig, run_sil
@@ -71,7 +73,8 @@ def fault_reaction(kind: str, seed: int = 1, start_s: float = FAULT_START_S,
     text = f"{base}@{start_s}-{end_s}" + (f":{arg}" if arg else "")
     injector = FaultInjector([parse_fault(text)], seed=seed)
     params = load_vehicle_params()
-    driver = CycleFollower.from_csv(builtin_cycles()["cbd_bus"], params)
+    driver = (CycleFollower.from_csv(builtin_cycles()[cycle], params) if cycle else
+              PedalTrace(np.array([0.0, duration_s]), np.array([100.0, 100.0])))
     result = run_sil(params, driver, load_calibration(), SilConfig(duration_s=duration_s),
                      frame_filter=injector)
     cols = result.columns
@@ -130,12 +133,18 @@ def markdown_table(reactions: list[Reaction]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    kinds = list(argv if argv is not None else sys.argv[1:]) or list(MATRIX)
+    """``[--full-pedal] [KIND ...]``: the CBD bus cycle, fault 30-32 s; or full pedal at
+    40 km/h, fault 50-55 s."""
+    args = list(argv if argv is not None else sys.argv[1:])
+    full = "--full-pedal" in args
+    kinds = [a for a in args if a != "--full-pedal"] or list(MATRIX)
     reactions: list[Any] = []
     for kind in kinds:
         print(f"fault_report: {kind}", file=sys.stderr)
-        reactions.append(fault_reaction(kind))
-    print(markdown_table(reactions))
+        reactions.append(fault_reaction(kind, start_s=50.0, end_s=55.0, duration_s=60.0,
+                                        cycle=None) if full else fault_reaction(kind))
+    table = markdown_table(reactions)
+    print(table.replace("fault (30-32 s)", "fault (50-55 s)") if full else table)
     return 0
 
 

@@ -108,7 +108,7 @@ def parse_fault(text: str) -> Fault:
             raise InputError(f"--fault {text!r}: ARG must be finite")
         if kind == "replay" and not 0.0 < value <= REPLAY_MAX_S:
             raise InputError(f"--fault {text!r}: replay needs 0 < S <= {REPLAY_MAX_S:g}")
-        if kind == "replay" and value >= start_s:
+        if kind == "replay" and value > start_s:
             raise InputError(f"--fault {text!r}: nothing was sent {value:g} s before START")
         if kind == "spoof" and not 0.0 <= value <= 5.0:
             raise InputError(f"--fault {text!r}: spoof ratio must be 0..5")

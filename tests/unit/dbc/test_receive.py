@@ -69,16 +69,16 @@ def test_repeated_counter_is_rejected(rx: Receiver) -> None:
 
 def test_counter_jump_within_limit_is_accepted_and_counts_lost_frames(rx: Receiver) -> None:
     rx.receive(0x110, _driver(3), 0.00)
-    assert rx.receive(0x110, _driver(8), 0.01) is not None  # delta 5: 4 lost
+    assert rx.receive(0x110, _driver(8), 0.03) is not None  # delta 5: 4 lost
     assert rx.counts.lost_frames == 4
     assert rx.counts.counter == 0
 
 
 def test_counter_jump_too_far_is_rejected_then_resynchronises(rx: Receiver) -> None:
     rx.receive(0x110, _driver(3), 0.00)
-    assert rx.receive(0x110, _driver(9), 0.01) is None  # delta 6
+    assert rx.receive(0x110, _driver(9), 0.04) is None  # delta 6
     _only(rx, "counter")
-    assert rx.receive(0x110, _driver(10), 0.02) is not None
+    assert rx.receive(0x110, _driver(10), 0.05) is not None
 
 
 def test_counter_wraps_from_15_to_0(rx: Receiver) -> None:
@@ -157,15 +157,48 @@ def test_timeout_is_four_and_a_half_cycles_and_counted_once(rx: Receiver) -> Non
 def test_first_frame_after_a_timeout_resynchronises_the_counter(rx: Receiver) -> None:
     rx.receive(0x110, _driver(3), 0.0)
     rx.update(1.0)
-    assert rx.receive(0x110, _driver(12), 1.0) is not None  # any jump after a timeout
+    # the sender counted on while its frames were lost: 100 cycles later, 3 + 100 (mod 16)
+    assert rx.receive(0x110, _driver(7), 1.0) is not None
     assert rx.counts.counter == 0 and rx.counts.lost_frames == 0
+
+
+def test_frames_held_back_are_stale_until_the_senders_time_base_returns(
+        rx: Receiver) -> None:
+    # 1 s of silence, then the frames of that second, one by one: the counter goes on at
+    # + 1 as if no time had passed (it does not move with time): rejected as stale
+    for k in range(10):
+        assert rx.receive(0x110, _driver(k), k * 0.01) is not None
+    for k in range(10, 60):
+        assert rx.receive(0x110, _driver(k), 0.9 + k * 0.01) is None
+    _only(rx, "stale", 50)
+    # the frames of now (the counter moved with time) are taken again at once
+    assert rx.receive(0x110, _driver(150), 1.5) is not None
+    assert rx.receive(0x110, _driver(151), 1.51) is not None
+
+
+def test_replayed_frames_are_never_taken_a_restarted_sender_after_a_while(
+        rx: Receiver) -> None:
+    from dbc.receive import RELOCK_S
+
+    for k in range(100):
+        rx.receive(0x110, _driver(k), k * 0.01)
+    # replayed in place of the real frames (no silence): rejected for as long as it lasts
+    for k in range(100, 100 + round(2 * RELOCK_S / 0.01)):
+        assert rx.receive(0x110, _driver(k - 8), k * 0.01) is None
+    # a sender that restarted after a silence: its new time base is taken after RELOCK_S
+    t0 = 10.0
+    steps = round(RELOCK_S / 0.01)
+    accepted = [rx.receive(0x110, _driver(k + 5), t0 + k * 0.01) is not None
+                for k in range(steps + 5)]
+    assert not any(accepted[:steps - 1]) and all(accepted[steps + 1:])
 
 
 def test_frozen_counter_stays_rejected_after_a_timeout(rx: Receiver) -> None:
     rx.receive(0x110, _driver(3), 0.0)
     for i in range(1, 20):
         assert rx.receive(0x110, _driver(3), i * 0.01) is None
-    assert rx.counts.counter == 19
+    # repeated, then (a counter that does not move with time) stale
+    assert rx.counts.counter >= 1 and rx.counts.counter + rx.counts.stale == 19
     assert not rx.is_fresh("PLANT_Driver", 0.19)
 
 
