@@ -212,6 +212,9 @@ class PlausibilityCal:
     ratio_window_ms: int = field(metadata={"min": 10, "max": 500})
     #: a check must fail this long without a break before it counts
     debounce_ms: int = field(metadata={"min": 10, "max": 1000})
+    #: the fastest the output speed can rise (raw 0.25 rpm per 10 ms step): while the
+    #: speed is unknown, the over-speed limit assumes it did
+    max_output_speed_rise_raw_per_step: int = field(metadata={"min": 0, "max": 1000})
     ratio_window_steps: int = field(init=False)
     debounce_steps: int = field(init=False)
 

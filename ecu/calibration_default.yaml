@@ -64,3 +64,4 @@ plausibility:  # cross-checks of frames whose CRC and counter are right
   ratio_tolerance_raw: 50  # actual ratio within 0.05 of ...
   ratio_window_ms: 300  # ... the commands of the last 0.3 s (actuator lag 0.1 s; fault-free 0.001)
   debounce_ms: 30  # 3 steps in a row: DEGRADED within 30 ms of a lasting fault
+  max_output_speed_rise_raw_per_step: 25  # 2.5 m/s2 at the wheel (full-pedal launch peaks at 2.23)

@@ -28,9 +28,18 @@ One step, in RUN:
    equals the last command);
 6. command rate-limited against the last command.
 
+Supervision first (:func:`supervise`): plausibility of the inputs whose frames
+passed every receive check (output vs vehicle speed, engine speed vs ratio x
+output speed, actual ratio vs the last commands), each debounced; a fault
+counts as invalid inputs.  Then the engine-protection window
+(:func:`_protection`): in every state the command keeps the turbine speed at
+most ``engine.limit_rpm`` and (above crawl speed) at least
+``engine.min_speed_rpm`` at the last plausible output speed.
+
 States: INIT (command = initial ratio) -> RUN once inputs are valid ->
 DEGRADED in the same step the inputs turn invalid (hold the last command for
-``degraded_hold_ms``, then ramp to ``safe_ratio_raw``) -> RUN after the inputs
+``degraded_hold_ms``, then ramp to ``safe_ratio_raw``, both taken into the
+protection window) -> RUN after the inputs
 were valid for ``recovery_qualification_ms`` without a break.  LIMP_HOME while
 ``limp_home_request``: ramp to the safe ratio; when released, RUN if the
 inputs are qualified, else DEGRADED (hold time already spent).  In every state
@@ -154,8 +163,8 @@ M_QUEUES = M_CMD + LEAD_HISTORY   # classifier queues: steps then values, N_Q x 
  K_PROBABILITY_INITIAL, K_ALPHA, K_KP, K_KI, K_INTEGRAL_LIMIT, K_LEAD_STEPS, K_HOLD,
  K_RECOVERY, K_SAFE, K_QCAP, K_N_POINTS, K_ENGINE_LIMIT, K_ENGINE_MIN, K_OUT_PER_VS,
  K_SPEED_TOL, K_ENGINE_BELOW, K_ENGINE_ABOVE, K_RATIO_TOL, K_RATIO_WINDOW, K_DEBOUNCE,
- K_ENGINE_MIN_OUTPUT) = range(28)
-N_K = 28
+ K_ENGINE_MIN_OUTPUT, K_OUTPUT_RISE) = range(29)
+N_K = 29
 #: the classifier's calibration (ecu.classifier KC_*), then the lines' three tables
 K_CLASSIFIER = N_K
 K_TABLES = K_CLASSIFIER + N_KC
@@ -183,6 +192,7 @@ def calibration_vector(cal: Calibration) -> np.ndarray:
     k[K_ENGINE_BELOW], k[K_ENGINE_ABOVE] = pl.engine_speed_below_rpm, pl.engine_speed_above_rpm
     k[K_RATIO_TOL], k[K_RATIO_WINDOW] = pl.ratio_tolerance_raw, pl.ratio_window_steps
     k[K_DEBOUNCE] = pl.debounce_steps
+    k[K_OUTPUT_RISE] = pl.max_output_speed_rise_raw_per_step
     k[K_N_POINTS] = len(lines.pedal_breakpoints_raw)
     return np.concatenate((k, np.array(
         classifier_calibration(cal.classifier) + lines.pedal_breakpoints_raw
@@ -363,7 +373,7 @@ def _run(mem: Any, calv: Any, entering: bool) -> int:
     """The RUN step: classifier, probability, lines, target ratio, lead, PI."""
     st = mem[M_ST:M_CS]
     inp = mem[M_IN:M_OUT]
-    hist = mem[M_HIST:M_QUEUES]
+    hist = mem[M_HIST:M_CMD]
     cap = calv[K_QCAP]
     q_steps = mem[M_QUEUES:M_QUEUES + N_Q * cap].reshape((N_Q, cap))
     q_values = mem[M_QUEUES + N_Q * cap:M_QUEUES + 2 * N_Q * cap].reshape((N_Q, cap))
@@ -496,12 +506,15 @@ def _protection(st: Any, inp: Any, failing: int, calv: Any) -> None:
     that fail a check or are not qualified again yet, the last plausible ones
     widened by the new values (the higher only rises, the lower only falls:
     whichever signal lies, stale or replayed, the engine is protected); with
-    invalid inputs the last ones, held.
+    invalid inputs the last ones, held.  Whenever the speed is not known, the
+    higher one rises by what the vehicle can gain in a step
+    (``max_output_speed_rise``): the vehicle may be accelerating meanwhile.
 
     ``hi = limit_rpm / output``, ``lo = min_rpm / output`` as raw ratios, in the
     ratio range (``lo`` only above ``min_speed_above_output``); where both cannot
     hold, the over-speed limit wins.
     """
+    trusted = False
     if inp[IN_VALID] != 0:
         output_raw = sat(inp[IN_OUTPUT_SPEED], 0, OUTPUT_SPEED_RAW_MAX)
         vehicle_raw = sat(inp[IN_VEHICLE_SPEED], 0, VEHICLE_SPEED_RAW_MAX)
@@ -510,6 +523,7 @@ def _protection(st: Any, inp: Any, failing: int, calv: Any) -> None:
         high = output_raw if output_raw > expected_raw else expected_raw
         low = output_raw if output_raw < expected_raw else expected_raw
         if failing == 0 and st[ST_FAULTS] == 0 and st[ST_VALID_STEPS] >= calv[K_RECOVERY]:
+            trusted = True
             st[ST_PROTECT_HIGH] = high
             st[ST_PROTECT_LOW] = low
         else:
@@ -517,6 +531,10 @@ def _protection(st: Any, inp: Any, failing: int, calv: Any) -> None:
                 st[ST_PROTECT_HIGH] = high
             if low < st[ST_PROTECT_LOW]:
                 st[ST_PROTECT_LOW] = low
+    if not trusted:
+        # unknown speed: it may have risen at most as fast as the vehicle accelerates
+        st[ST_PROTECT_HIGH] = sat(st[ST_PROTECT_HIGH] + calv[K_OUTPUT_RISE], 0,
+                                  OUTPUT_SPEED_RAW_MAX)
     ratio_min = calv[K_RATIO_MIN]
     ratio_max = calv[K_RATIO_MAX]
     high = st[ST_PROTECT_HIGH]

@@ -153,7 +153,7 @@ class ReferenceTcu:
         self.degraded_steps = 0
         self.out = ReferenceOutputs()
         # supervision and engine protection
-        pl, en = cal.plausibility, cal.engine
+        pl = cal.plausibility
         self.rpm_per_kmh = (pl.output_per_vehicle_speed_q12 / 4096.0 * RPM_PER_OUTPUT_SPEED_RAW
                             / KMH_PER_VEHICLE_SPEED_RAW)
         self.commands = [self.last_command] * pl.ratio_window_steps
@@ -197,6 +197,7 @@ class ReferenceTcu:
     def _protection(self, inputs: TcuInputs, failing: int) -> None:
         """The engine-protection window (see :func:`ecu.core._protection`)."""
         en = self.cal.engine
+        trusted = False
         if inputs.inputs_valid:
             output_rpm = _clamp(inputs.output_speed_raw, 0, 40000) * RPM_PER_OUTPUT_SPEED_RAW
             vehicle_kmh = _clamp(inputs.vehicle_speed_raw, 0, 25000) * KMH_PER_VEHICLE_SPEED_RAW
@@ -204,10 +205,15 @@ class ReferenceTcu:
             high, low = max(output_rpm, expected_rpm), min(output_rpm, expected_rpm)
             if (failing == 0 and self.faults == 0
                     and self.valid_steps >= self.cal.states.recovery_steps):
+                trusted = True
                 self.protect_high_rpm, self.protect_low_rpm = high, low
             else:
                 self.protect_high_rpm = max(self.protect_high_rpm, high)
                 self.protect_low_rpm = min(self.protect_low_rpm, low)
+        if not trusted:  # the vehicle may be accelerating meanwhile
+            self.protect_high_rpm = min(
+                self.protect_high_rpm + self.cal.plausibility.max_output_speed_rise_raw_per_step
+                * RPM_PER_OUTPUT_SPEED_RAW, 10000.0)
         hi = self.ratio_max
         if self.protect_high_rpm > 0.0:
             hi = _clamp(en.limit_rpm / self.protect_high_rpm, self.ratio_min, self.ratio_max)

@@ -71,7 +71,8 @@ def calibration_strategy(draw: st.DrawFn) -> Calibration:
         plausibility=dataclasses.replace(CAL.plausibility, **{
             name: draw(_meta_range(type(CAL.plausibility), name)) for name in (
                 "output_per_vehicle_speed_q12", "output_speed_tolerance_raw",
-                "engine_speed_below_rpm", "engine_speed_above_rpm", "ratio_tolerance_raw")},
+                "engine_speed_below_rpm", "engine_speed_above_rpm", "ratio_tolerance_raw",
+                "max_output_speed_rise_raw_per_step")},
             ratio_window_ms=10 * draw(st.integers(1, 50)),
             debounce_ms=10 * draw(st.integers(1, 100))),
     )

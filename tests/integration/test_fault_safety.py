@@ -205,3 +205,12 @@ def test_the_engine_check_can_fail() -> None:
     result = run_sil(PARAMS, full_pedal(60.0), cal, SilConfig(duration_s=60.0),
                      frame_filter=injector)
     assert result.columns["engine_speed_rpm"].max() > ENGINE_MAX_RPM
+
+
+def test_the_golden_fault_sequence_keeps_the_engine_safe() -> None:
+    # faults back to back (tests/golden/scenarios.py faults_cbd): the vehicle accelerates
+    # while the TCU does not know its speed; the over-speed limit assumes it does
+    faults = ["drop@5-12:0.2", "crc@14-15", "counter@17-18", "range@20-21", "dlc@23-24",
+              "delay@26-27:30", "babble@28-29:500", "silence@30-32"]
+    result, _ = run(faults, duration_s=40.0, cycle="cbd_bus")
+    assert_engine_and_command_safe(result)
