@@ -10,6 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dbc.codec import default_codec
+from dbc.receive import Receiver
+from ecu import node as ecu_node
 from ecu.calibration import load_calibration
 from ecu.node import EcuNode
 from plant_emulator.node import PlantNode
@@ -94,7 +96,7 @@ def test_plant_receive_path_never_raises_and_ratio_command_stays_in_range(seed: 
 def test_any_single_frame_is_accepted_or_counted_as_rejected(
     frame_id: int, data: bytes, extended: bool, remote: bool
 ) -> None:
-    node = EcuNode(CODEC, load_calibration())
-    node.rx.receive(frame_id, data, 0.0, extended, remote)
-    c = node.rx.counts
+    rx = Receiver(CODEC, "TCU", required=ecu_node.REQUIRED)  # the TCU's receiver, fresh
+    rx.receive(frame_id, data, 0.0, extended, remote)
+    c = rx.counts
     assert c.accepted + c.rejected + c.ignored == 1

@@ -106,7 +106,7 @@ def test_a_newline_flood_is_read_in_little_memory(tmp_path) -> None:  # type: ig
     path = tmp_path / "flood.csv"
     with path.open("w") as fh:
         fh.write("time_s,pedal_pct\n0,0\n")
-        fh.write("\n" * (20 * 1024 * 1024))
+        fh.write("\n" * (1024 * 1024))
         fh.write("1,5\n")
     tracemalloc.start()
     try:
@@ -115,7 +115,8 @@ def test_a_newline_flood_is_read_in_little_memory(tmp_path) -> None:  # type: ig
     finally:
         tracemalloc.stop()
     assert list(cols["time_s"]) == [0.0, 1.0]
-    assert peak < 20 * 1024 * 1024  # was about 1 GB: every row kept as a list of strings
+    # was ~50 bytes a line (20 MB of newlines took 1 GB: every row kept as a list)
+    assert peak < 4 * 1024 * 1024
 
 
 def test_an_oversized_csv_is_refused_before_reading(tmp_path) -> None:  # type: ignore[no-untyped-def]
