@@ -41,6 +41,9 @@
 # 0600: run as root then), and inside the guest every file is seen with the
 # permissions the caller has on the host.
 set -euo pipefail
+# modprobe, ip and friends live in sbin, which a non-login PATH may lack
+for d in /usr/sbin /sbin; do case ":$PATH:" in *":$d:"*) ;; *) PATH="$PATH:$d" ;; esac; done
+export PATH
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 checkout="$(cd "$here/.." && pwd)"
