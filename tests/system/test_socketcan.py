@@ -273,11 +273,12 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
     assert codes == [0, 0]
 
     after = phases["after"]
-    # after the link comes back, the TCU reports DEGRADED first, then qualifies back to RUN
+    # after the link comes back, the TCU reports DEGRADED, then qualifies back to RUN
     print("link down/up: TCU states after the link came back:",
           [(s, len(list(g))) for s, g in itertools.groupby(after)])
-    assert after and after[0] == "DEGRADED", after[:10]
-    assert "RUN" in after and after.index("RUN") > after.index("DEGRADED")
+    # (frames the TCU queued before the link went down may come out first, still RUN)
+    assert "DEGRADED" in after, after[:10]
+    assert "RUN" in after[after.index("DEGRADED"):], after[:10]
     assert "LIMP_HOME" not in after
     if not SLOW:  # emulated, stale plant frames make the TCU DEGRADED now and then
         assert after[-1] == "RUN", after[-10:]
