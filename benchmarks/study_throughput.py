@@ -15,10 +15,17 @@ is exactly one closed-loop run, timed in one run of this script as
    the cases alone (first submission to last result), and the per-case overhead
    (case wall time minus its SIL loop).
 
+3. the 1-worker study once more with Dask's statistical profiler on (the
+   study's default is off), to show what it costs.
+
+With ``--rounds N`` the runs alternate N times (sim, study 1, study 1 with
+the profiler, study 2, then again) and each keeps its best round, so a
+machine whose load changes during the run weighs on every kind alike.
+
 Prints a table and the goals: 2 workers >= 1.8 x 1 worker, 1 worker within
 10 % of the loop's real-time factor.  Usage::
 
-    PYTHONPATH=. python benchmarks/study_throughput.py [--duration S] [--skip-sim]
+    PYTHONPATH=. python benchmarks/study_throughput.py [--duration S] [--skip-sim] [--rounds N]
 """
 
 from __future__ import annotations
@@ -78,9 +85,10 @@ def sim_one_after_another(cases: list[dict], folder: Path) -> dict[str, float]:
             "loop_rtf": statistics.fmean(rtfs)}
 
 
-def study(cases: list[dict], folder: Path, workers: int) -> dict[str, float]:
+def study(cases: list[dict], folder: Path, workers: int,
+          profile: bool = False) -> dict[str, float]:
     store = ResultStore(folder)
-    stats = run_cases([dict(c) for c in cases], store, workers=workers)
+    stats = run_cases([dict(c) for c in cases], store, workers=workers, profile=profile)
     rows = store.rows(cases)
     assert len(rows) == len(cases) and all(r["status"] == "ok" for r in rows), rows[:1]
     simulated = sum(r["simulated_s"] for r in rows)
@@ -97,16 +105,28 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=None,
                         help="limit each case (default: the whole cycle, 1089 s)")
     parser.add_argument("--skip-sim", action="store_true", help="no cvtbench sim reference")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="alternate the runs this many times, keep each one's best")
     args = parser.parse_args()
     cases = the_study(args.duration)
-    print(f"{len(cases)} cases on manhattan_bus, {os.cpu_count()} CPUs")
+    print(f"{len(cases)} cases on manhattan_bus, {os.cpu_count()} CPUs, "
+          f"{args.rounds} round(s)")
     results: dict[str, dict[str, float]] = {}
+
+    def keep(name: str, r: dict[str, float]) -> None:
+        print(f"  {name}: {r['throughput']:.1f} sim s per wall s", flush=True)
+        if name not in results or r["throughput"] > results[name]["throughput"]:
+            results[name] = r
+
     with tempfile.TemporaryDirectory(prefix="cvtbench-study-bench-") as tmp:
-        folder = Path(tmp)
-        if not args.skip_sim:
-            results["cvtbench sim x24"] = sim_one_after_another(cases, folder)
-        results["study, 1 worker"] = study(cases, folder / "one", 1)
-        results["study, 2 workers"] = study(cases, folder / "two", 2)
+        for k in range(args.rounds):
+            folder = Path(tmp) / f"round{k}"
+            folder.mkdir()
+            if not args.skip_sim:
+                keep("cvtbench sim x24", sim_one_after_another(cases, folder))
+            keep("study, 1 worker", study(cases, folder / "one", 1))
+            keep("1 worker, profiler", study(cases, folder / "prof", 1, profile=True))
+            keep("study, 2 workers", study(cases, folder / "two", 2))
     print(f"{'run':<20} {'sim s':>8} {'wall s':>8} {'sim s/wall s':>13} {'cases only':>11} "
           f"{'loop RTF':>9} {'overhead/case s':>16}")
     for name, r in results.items():
@@ -120,6 +140,9 @@ def main() -> int:
     print(f"1 worker against the loop's own real-time factor ({reference:.1f}x, "
           f"cvtbench sim): {one['throughput'] / reference:.2f} whole run, "
           f"{one['throughput_cases'] / reference:.2f} cases only (goal >= 0.90)")
+    prof = results["1 worker, profiler"]
+    print(f"Dask's profiler on / off, 1 worker: {prof['throughput'] / one['throughput']:.3f} "
+          f"whole run, {prof['loop_rtf'] / one['loop_rtf']:.3f} loop RTF inside the cases")
     if "cvtbench sim x24" in results:
         print(f"1 worker against 24 cvtbench sim one after another: "
               f"{one['throughput'] / results['cvtbench sim x24']['throughput']:.2f}x")

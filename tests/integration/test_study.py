@@ -111,3 +111,21 @@ def test_the_overdrive_vehicle_needs_its_widened_tcu_ratio_limit() -> None:
         low[case["params"]["vehicle"]] = min(result["trace"]["ratio_command"])
     assert low["widened"] < 0.6
     assert low["as_shipped"] == pytest.approx(0.974)
+
+
+def _profiler_enabled() -> bool:
+    import dask
+
+    return bool(dask.config.get("distributed.worker.profile.enabled"))
+
+
+@pytest.mark.parametrize("profile", [False, True])
+def test_local_workers_run_the_profiler_only_when_asked(profile: bool) -> None:
+    from tools.sim.study import open_client
+
+    client, cluster = open_client(None, 1, processes=True, profile=profile)
+    try:
+        assert list(client.run(_profiler_enabled).values()) == [profile]
+    finally:
+        client.close()
+        cluster.close()

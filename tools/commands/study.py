@@ -35,6 +35,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
                         "else a local cluster)")
     parser.add_argument("--workers", type=int, metavar="N",
                         help="local cluster: N worker processes (default: CPUs)")
+    parser.add_argument("--profile", action="store_true",
+                        help="local cluster: keep Dask's statistical profiler on (the "
+                        "dashboard's Profile page; it slows the cases a few per cent)")
     parser.add_argument("--no-plots", action="store_true", help="no trade-off plot")
     parser.add_argument("--quiet", action="store_true", help="no progress")
     parser.set_defaults(handler=run)
@@ -57,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
 
     progress = None if args.quiet else case_progress("study")
     stats = run_cases(study.cases, store, scheduler=args.scheduler, workers=args.workers,
-                      progress=progress, info=None if args.quiet else say)
+                      progress=progress, info=None if args.quiet else say,
+                      profile=args.profile)
     rows = write_outputs(study, out, store, stats, plots=not args.no_plots,
                          warn=lambda text: say(f"warning: {text}"))
     ok = sum(r["status"] == "ok" for r in rows)

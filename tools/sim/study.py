@@ -551,11 +551,14 @@ Progress = Callable[[RunStats, float | None], None]
 Info = Callable[[str], None]
 
 
-def open_client(scheduler: str | None, workers: int | None, processes: bool = True) -> tuple[
-        Any, Any]:
+def open_client(scheduler: str | None, workers: int | None, processes: bool = True,
+                profile: bool = False) -> tuple[Any, Any]:
     """(client, cluster or None): connect to ``scheduler`` (or $DASK_SCHEDULER_ADDRESS),
     else start a LocalCluster on 127.0.0.1 with ``workers`` single-threaded workers
-    (default: one per CPU)."""
+    (default: one per CPU).  The local workers run without Dask's statistical
+    profiler unless ``profile``: it samples every worker thread's stack every
+    10 ms for the dashboard's Profile page, which the cases' loop pays for
+    (docs/BENCHMARKS.md, "Study throughput")."""
     try:
         from distributed import Client, LocalCluster
     except ImportError:
@@ -579,9 +582,13 @@ def open_client(scheduler: str | None, workers: int | None, processes: bool = Tr
     except ValueError:  # not the main thread
         previous = None
     try:
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes,
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
-                               **where)
+        import dask
+
+        # the Nannies hand this configuration to the worker processes they start
+        with dask.config.set({"distributed.worker.profile.enabled": profile}):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes,
+                                   dashboard_address="127.0.0.1:0",
+                                   silence_logs=logging.ERROR, **where)
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
@@ -604,7 +611,7 @@ def warm_up() -> str:
 def run_cases(cases: list[dict[str, Any]], store: ResultStore, scheduler: str | None = None,
               workers: int | None = None, processes: bool = True,
               progress: Progress | None = None, info: Info | None = None,
-              client: Any = None) -> RunStats:
+              client: Any = None, profile: bool = False) -> RunStats:
     """Run the cases ``store`` has not finished, as Dask tasks; store each result as
     it arrives.  Ctrl-C (KeyboardInterrupt) cancels the rest and returns with
     ``interrupted`` set; what finished is stored."""
@@ -620,7 +627,7 @@ def run_cases(cases: list[dict[str, Any]], store: ResultStore, scheduler: str | 
     own = client is None
     cluster = None
     if own:
-        client, cluster = open_client(scheduler, workers, processes)
+        client, cluster = open_client(scheduler, workers, processes, profile)
     futures: list[Any] = []
     try:
         from distributed import as_completed
