@@ -16,6 +16,7 @@ import sys
 from collections.abc import Sequence
 
 from cvtbase.errors import InputError
+from tools.version import project_version
 
 #: subcommand name -> module under tools.commands (imported when parsing)
 SUBCOMMANDS: dict[str, str] = {
@@ -50,6 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="CVT transmission control bench: TCU, plant emulator and the CAN bus between them.",
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    parser.add_argument("--version", action="version", version=f"cvtbench {project_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for module_name in SUBCOMMANDS.values():
@@ -87,6 +89,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGINT, signal.default_int_handler)
     except ValueError:
         pass  # not the main thread (tests)
+    args.command_line = ["cvtbench", *argv]  # recorded by the runs (summary.json "run")
     try:
         result = args.handler(args)
     except InputError as exc:

@@ -3,21 +3,12 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+import time
 
 from cvtbase.bounds import duration, plant_step
-from cvtbase.errors import InputError
-from tools.report.outputs import OutputDir, output_path
+from tools.report.outputs import OutputDir, output_path, result_line
 from tools.report.progress import terminal_progress
-from tools.sim.closed_loop import run_closed_loop
-from tools.sim.scenario import (
-    add_driver_arguments,
-    add_vehicle_arguments,
-    input_files,
-    load_driver,
-    load_vehicle,
-    probability,
-)
+from tools.sim.scenario import add_driver_arguments, add_vehicle_arguments, input_files, probability
 
 HELP = "closed loop (plant + TCU) in simulated time on a virtual bus"
 
@@ -64,40 +55,23 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
-    from ecu.calibration import load_calibration
-    from ecu.node import MODE_CODES
-    from tools.sim.faults import parse_faults
-    from tools.sim.sil import SilConfig
+    from tools.sim.simulate import simulate
 
-    use_tcu = args.transmission == "cvt" and not args.no_tcu
-    if args.transmission == "at" and (args.mode != "auto" or args.probability is not None):
-        raise InputError("--mode and --probability need the TCU (--transmission cvt)")
-    if args.no_tcu and (args.mode != "auto" or args.probability is not None):
-        raise InputError("--mode and --probability need the TCU (drop --no-tcu)")
-    if args.calibration and not use_tcu:
-        raise InputError("--calibration is for the TCU, which this run does not have "
-                         "(--transmission at or --no-tcu)")
+    start = time.perf_counter()
     OutputDir(args.out, input_files(args)).check_inputs()
-    params = load_vehicle(args)
-    driver, cycle = load_driver(args, params)
-    calibration = load_calibration(args.calibration) if use_tcu else None
-    faults = parse_faults(args.fault, seed=args.seed)
-    config = SilConfig(
-        transmission=args.transmission,
-        use_tcu=use_tcu,
-        force_mode=MODE_CODES[args.mode],
-        probability_raw=-1 if args.probability is None else round(args.probability * 1000),
-        duration_s=args.duration,
-        dt_s=args.dt,
+    result = simulate(
+        cycle=args.cycle, pedal=args.pedal, mode=args.mode, probability=args.probability,
+        transmission=args.transmission, tcu=not args.no_tcu, vehicle=args.vehicle,
+        calibration=args.calibration, faults=args.fault, seed=args.seed,
+        duration=args.duration, dt=args.dt,
+        progress=None if args.quiet else terminal_progress("sim"),
+        command=getattr(args, "command_line", None),
     )
-    progress = None if args.quiet else terminal_progress("sim")
-    summary = run_closed_loop(params, driver, cycle, calibration, config, Path(args.out),
-                              frame_filter=faults, progress=progress, plots=not args.no_plots)
-    wall_s = summary["wall_time_s"]
-    print(
-        f"sim: {summary['duration_s']:.1f} s simulated in {wall_s:.1f} s, "
-        f"{summary['distance_km']:.2f} km, {summary['fuel_g']:.0f} g fuel -> {Path(args.out)}"
-    )
+    names = result.write(args.out, plots=not args.no_plots)
+    summary = result.summary
+    print(result_line("sim", args.out, names, time.perf_counter() - start,
+                      f"{summary['duration_s']:.1f} s simulated, {summary['distance_km']:.2f} km, "
+                      f"{summary['fuel_g']:.0f} g fuel"))
     if summary.get("cannot_follow_intervals"):
         print(f"sim: the vehicle could not follow the cycle in {summary['cannot_follow_intervals']}"
               f" intervals ({summary['cannot_follow_s']:.0f} s at full pedal), see "

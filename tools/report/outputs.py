@@ -102,6 +102,8 @@ class OutputDir:
         self.final = Path(path)
         self.inputs = [Path(p) for p in inputs if p is not None and str(p) != ""]
         self.staging: Path | None = None
+        #: the names the commit put in place
+        self.written: list[str] = []
 
     def check_inputs(self) -> None:
         for item in self.inputs:
@@ -155,6 +157,7 @@ class OutputDir:
             tmp = self.staging / MANIFEST
             tmp.write_text("".join(f"{n}\n" for n in new), encoding="utf-8")
             os.replace(tmp, manifest)
+            self.written = new
             shutil.rmtree(self.staging, ignore_errors=True)
             self.staging = None
 
@@ -207,15 +210,54 @@ def check_output_file(path: str | Path, flag: str, what: str = "file",
 def _json_value(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
-    if hasattr(value, "item"):  # numpy scalar
+    if isinstance(value, dict):
+        return {str(key): _json_value(val) for key, val in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_value(val) for val in value]
+    if isinstance(value, Path):
+        return str(value)
+    if hasattr(value, "item") and getattr(value, "ndim", 0) == 0:  # numpy scalar
         return _json_value(value.item())
     return value
 
 
+def json_clean(data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` as ``write_json`` writes it and ``json.load`` reads it back: NaN and
+    inf as None, numpy scalars as Python numbers, tuples as lists (nested too)."""
+    return {str(key): _json_value(val) for key, val in data.items()}
+
+
 def write_json(path: Path, data: dict[str, Any]) -> None:
-    """Write a flat JSON object, NaN/inf as null, keys sorted."""
-    clean = {key: _json_value(val) for key, val in data.items()}
-    path.write_text(json.dumps(clean, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    """Write a JSON object, NaN/inf as null, keys sorted (:func:`json_clean`)."""
+    path.write_text(json.dumps(json_clean(data), indent=2, sort_keys=True) + "\n",
+                    encoding="utf-8")
+
+
+def describe_files(folder: str | Path, names: Iterable[str]) -> str:
+    """``bus.log 19.6 MB, signals.csv, summary.json, 2 plots``: the files of a run,
+    the big ones (over 1 MB) with their size, the PNGs counted."""
+    parts: list[str] = []
+    names = sorted(names, key=lambda n: (n.endswith(".png"), n != "bus.log", n))
+    pngs = [n for n in names if n.endswith(".png")]
+    for name in names:
+        if name.endswith(".png"):
+            continue
+        try:
+            size = (Path(folder) / name).stat().st_size
+        except OSError:
+            size = 0
+        parts.append(f"{name} {size / 1e6:.1f} MB" if size >= 1e6 else name)
+    if pngs:
+        parts.append(f"{len(pngs)} plot{'s' if len(pngs) != 1 else ''}")
+    return ", ".join(parts)
+
+
+def result_line(command: str, folder: str | Path, names: Iterable[str], seconds: float,
+                detail: str = "") -> str:
+    """The one line a command prints on success:
+    ``sim: wrote out/demo (bus.log 19.6 MB, signals.csv, summary.json, 2 plots) in 5.9 s``."""
+    tail = f"; {detail}" if detail else ""
+    return f"{command}: wrote {folder} ({describe_files(folder, names)}) in {seconds:.1f} s{tail}"
 
 
 def write_atomic(path: Path, text: str, before_replace: Callable[[], None] | None = None,

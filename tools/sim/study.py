@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from cvtbase.errors import ConfigError, InputError
+from tools.version import project_version
 
 #: study keys and what they hold (for the error messages)
 AXES = ("cycles", "pedals", "vehicles", "calibrations", "p", "transmissions", "faults",
@@ -57,22 +58,6 @@ PARAM_COLUMNS = ("case", "drive", "drive_kind", "vehicle", "calibration", "p", "
 RESULT_COLUMNS = ("status", "error", "worker", "case_wall_time_s", "simulated_s")
 DEFAULT_LAUNCHES = (100.0, 50.0)
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
-
-
-def project_version() -> str:
-    """The installed cvtbench version, else the one in pyproject.toml."""
-    from importlib import metadata
-
-    try:
-        return metadata.version("cvtbench")
-    except metadata.PackageNotFoundError:
-        import tomllib
-
-        pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
-        try:
-            return str(tomllib.loads(pyproject.read_text())["project"]["version"])
-        except (OSError, KeyError, tomllib.TOMLDecodeError):
-            return "unknown"
 
 
 def builtin_vehicles() -> dict[str, Path]:

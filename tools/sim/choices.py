@@ -1,0 +1,332 @@
+"""The inputs of a run as Python values: drive, vehicle, calibration, faults.
+
+One resolver per choice, shared by ``cvtbench sim`` / ``compare`` and the
+Python API (:mod:`cvtbench`).  Each returns what the run needs and a record
+of where it came from (name, path, SHA-256 of the content), which
+``summary.json`` keeps under ``run`` (docs/OUTPUTS.md).  A bad value is an
+:class:`~cvtbase.errors.InputError` naming the argument (``cycle``,
+``calibration``, ...).
+
+Hashes: a file's SHA-256 is over its bytes (``sha256sum FILE``); a drive
+given as arrays is hashed over its float64 columns' bytes (``time_s`` first,
+then the values, each little-endian).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cvtbase.bounds import MAX_DT_S, MAX_DURATION_S, MIN_DT_S, TICK_US, check_duration
+from cvtbase.errors import InputError
+
+#: built-in vehicle names (besides YAML paths)
+DEFAULT_VEHICLE = "table1"
+#: the columns of a drive given as arrays: kind -> (required, optional)
+DRIVE_COLUMNS = {"cycle": (("time_s", "speed_kmh"), ()),
+                 "pedal": (("time_s", "pedal_pct"), ("brake_pct",))}
+DRIVE_RANGES = {"speed_kmh": (0.0, 200.0), "pedal_pct": (0.0, 100.0), "brake_pct": (0.0, 100.0)}
+
+
+def file_sha256(path: str | Path) -> str:
+    digest = hashlib.sha256()
+    with Path(path).open("rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _is_path(value: Any) -> bool:
+    return isinstance(value, str | Path)
+
+
+@dataclass
+class Drive:
+    """The driver model of a run, and, for a cycle, the follower (for cycle metrics)."""
+
+    kind: str  # "cycle" or "pedal"
+    driver: Any
+    cycle: Any
+    record: dict[str, Any]
+    path: Path | None = None  # the input file, if any
+
+
+def drive_columns(value: Any, kind: str) -> dict[str, np.ndarray]:
+    """Arrays of a drive: a mapping (dict, pandas DataFrame, numpy structured array)
+    with the columns of :data:`DRIVE_COLUMNS`, or a tuple ``(time_s, values[, brake])``;
+    checked like a CSV file (finite, time from 0 strictly increasing, values in range)."""
+    required, optional = DRIVE_COLUMNS[kind]
+    names = required + optional
+    if isinstance(value, tuple | list):
+        if not 2 <= len(value) <= len(names):
+            raise InputError(f"{kind}: expected ({', '.join(names)}) arrays, got "
+                             f"{len(value)} of them")
+        source = dict(zip(names, value, strict=False))
+    else:
+        fields = getattr(getattr(value, "dtype", None), "names", None)
+        keys = set(fields) if fields else set(value.keys()) if hasattr(value, "keys") else None
+        if keys is None:
+            raise InputError(f"{kind}: expected a built-in name, a CSV path, a mapping of "
+                             f"arrays ({', '.join(required)}) or a tuple of arrays, got "
+                             f"{type(value).__name__}")
+        missing = [name for name in required if name not in keys]
+        if missing:
+            raise InputError(f"{kind}: missing column '{missing[0]}' (expected "
+                             f"{', '.join(required)}; got {', '.join(map(str, sorted(keys)))})")
+        source = {name: value[name] for name in names if name in keys}
+    cols: dict[str, np.ndarray] = {}
+    for name, column in source.items():
+        try:
+            array = np.asarray(column, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"{kind}: column '{name}': expected numbers") from None
+        if array.ndim != 1:
+            raise InputError(f"{kind}: column '{name}': expected a 1-D array, got shape "
+                             f"{array.shape}")
+        if not np.all(np.isfinite(array)):
+            bad = int(np.nonzero(~np.isfinite(array))[0][0])
+            raise InputError(f"{kind}: column '{name}': row {bad}: expected a finite number, "
+                             f"got {array[bad]}")
+        cols[name] = array.copy()
+    t = cols["time_s"]
+    for name, array in cols.items():
+        if array.size != t.size:
+            raise InputError(f"{kind}: column '{name}' has {array.size} values, time_s has "
+                             f"{t.size}")
+    if t.size < 2:
+        raise InputError(f"{kind}: {t.size} row(s); a trace needs at least two (a start and "
+                         "an end)")
+    if t[0] < 0.0:
+        raise InputError(f"{kind}: time_s starts at {t[0]:g} s; expected a time from 0 on")
+    back = np.nonzero(np.diff(t) <= 0)[0]
+    if back.size:
+        i = int(back[0])
+        raise InputError(f"{kind}: time_s goes backwards or repeats at row {i + 1} "
+                         f"({t[i]:g} then {t[i + 1]:g}); expected strictly increasing time")
+    if t[-1] > MAX_DURATION_S:
+        raise InputError(f"{kind}: time_s ends at {t[-1]:g} s, over the {MAX_DURATION_S:g} s "
+                         "limit for a run")
+    for name, (lo, hi) in DRIVE_RANGES.items():
+        if name in cols:
+            out = np.nonzero((cols[name] < lo) | (cols[name] > hi))[0]
+            if out.size:
+                i = int(out[0])
+                raise InputError(f"{kind}: column '{name}': row {i}: value {cols[name][i]:g} "
+                                 f"outside {lo:g}..{hi:g}")
+    return cols
+
+
+def arrays_sha256(cols: dict[str, np.ndarray]) -> str:
+    digest = hashlib.sha256()
+    for array in cols.values():
+        digest.update(np.ascontiguousarray(array, dtype="<f8").tobytes())
+    return digest.hexdigest()
+
+
+def resolve_drive(cycle: Any, pedal: Any, params: Any, default_cycle: str | None) -> Drive:
+    """The drive of a run: ``cycle`` or ``pedal`` (not both), each a built-in cycle
+    name, a CSV path or arrays (:func:`drive_columns`); neither: ``default_cycle``."""
+    from plant_emulator.drivers import CycleFollower, PedalTrace
+    from tools.sim.scenario import builtin_cycles, resolve_csv
+
+    if cycle is not None and pedal is not None:
+        raise InputError("give cycle or pedal, not both")
+    if cycle is None and pedal is None:
+        if default_cycle is None:
+            raise InputError("pedal: a pedal trace is needed (a CSV path or arrays)")
+        cycle = default_cycle
+    kind, value = ("cycle", cycle) if cycle is not None else ("pedal", pedal)
+    path: Path | None = None
+    if _is_path(value):
+        if not str(value).strip():
+            raise InputError(f"{kind}: expected a name or a path, got an empty one")
+        path = resolve_csv(str(value))
+        builtin = builtin_cycles().get(str(value)) == path
+        if kind == "cycle":
+            driver: Any = CycleFollower.from_csv(path, params)
+        else:
+            driver = PedalTrace.from_csv(path)
+        record = {"kind": kind, "name": str(value) if builtin else path.stem,
+                  "path": str(path), "sha256": file_sha256(path), "builtin": builtin}
+    else:
+        cols = drive_columns(value, kind)
+        if kind == "cycle":
+            driver = CycleFollower(cols["time_s"], cols["speed_kmh"], params, "<cycle arrays>")
+        else:
+            driver = PedalTrace(cols["time_s"], cols["pedal_pct"], cols.get("brake_pct"),
+                                "<pedal arrays>")
+        record = {"kind": kind, "name": "<arrays>", "path": None,
+                  "sha256": arrays_sha256(cols), "builtin": False, "samples": int(cols["time_s"].size)}
+    check_duration(driver.duration_s, f"{kind} {record['name']}: the {kind}'s time span"
+                   if kind == "cycle" else f"{kind} {record['name']}: the trace's time span")
+    return Drive(kind, driver, driver if kind == "cycle" else None, record, path)
+
+
+def resolve_vehicle(vehicle: Any) -> tuple[Any, dict[str, Any], Path | None]:
+    """(vehicle parameters, record, input file): ``None`` or ``"table1"`` (the shipped
+    Table I bus) or a YAML path."""
+    from plant_emulator.params import default_vehicle_path
+    from tools.sim.scenario import load_checked_vehicle
+
+    if vehicle is None or vehicle == DEFAULT_VEHICLE:
+        path, name, given = Path(default_vehicle_path()), DEFAULT_VEHICLE, None
+    elif _is_path(vehicle):
+        if not str(vehicle).strip():
+            raise InputError("vehicle: expected a YAML path, got an empty one")
+        path = Path(vehicle)
+        name, given = path.stem, path
+        if not path.is_file():
+            raise InputError(f"vehicle: {path}: no such file (expected a vehicle YAML, or "
+                             f"{DEFAULT_VEHICLE!r})")
+    else:
+        raise InputError(f"vehicle: expected a YAML path or {DEFAULT_VEHICLE!r}, got "
+                         f"{type(vehicle).__name__}")
+    params = load_checked_vehicle(given)
+    return params, {"name": name, "path": str(path), "sha256": file_sha256(path)}, given
+
+
+def dotted_to_nested(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """``{"pi.kp_q8": 256}`` -> ``{"pi": {"kp_q8": 256}}``; nested groups pass as given."""
+    out: dict[str, Any] = {}
+    for key, value in overrides.items():
+        if not isinstance(key, str):
+            raise InputError(f"calibration: key {key!r}: expected a string")
+        group, dot, name = key.partition(".")
+        if dot:
+            target = out.setdefault(group, {})
+            if not isinstance(target, dict):
+                raise InputError(f"calibration: key {key!r}: group {group!r} given twice")
+            target[name] = value
+        elif isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            out[key].update(value)
+        else:
+            out[key] = dict(value) if isinstance(value, Mapping) else value
+    return out
+
+
+def resolve_calibration(calibration: Any) -> tuple[Any, dict[str, Any], Path | None]:
+    """(Calibration, record, input file): ``None`` (the shipped one), a YAML path
+    (keys over the shipped calibration, as ``--calibration``) or a mapping of
+    overrides, by group (``{"pi": {"kp_q8": 256}}``) or dotted key (``{"pi.kp_q8": 256}``).
+
+    The record keeps the complete values the TCU ran with (``values``), so
+    ``cvtbench replay`` can rebuild the same TCU."""
+    from cvtbase.config import build_dataclass, read_yaml
+    from ecu.calibration import (
+        Calibration,
+        default_calibration_data,
+        default_calibration_path,
+        overlay,
+    )
+
+    base = default_calibration_data()
+    path: Path | None = None
+    overrides: dict[str, Any] | None = None
+    if calibration is None:
+        data, source = base, str(default_calibration_path())
+    elif _is_path(calibration):
+        if not str(calibration).strip():
+            raise InputError("calibration: expected a YAML path, got an empty one")
+        path = Path(calibration)
+        data, source = overlay(base, read_yaml(path)), str(path)
+    elif isinstance(calibration, Mapping):
+        overrides = dotted_to_nested(calibration)
+        data, source = overlay(base, overrides), "calibration (overrides)"
+    else:
+        raise InputError(f"calibration: expected a YAML path or a mapping of overrides, got "
+                         f"{type(calibration).__name__}")
+    cal = build_dataclass(data, Calibration, source)
+    record = {
+        "source": "shipped" if calibration is None else "file" if path else "overrides",
+        "path": str(path) if path else None,
+        "sha256": file_sha256(path) if path else None,
+        "overrides": overrides,
+        "values": data,
+    }
+    return cal, record, path
+
+
+def fault_text(fault: Any) -> str:
+    """A fault in the ``--fault`` syntax (``KIND@START-END[:ARG]``)."""
+    if isinstance(fault, str):
+        return fault.strip()
+    kind, start, end = getattr(fault, "kind", None), getattr(fault, "start_s", None), \
+        getattr(fault, "end_s", None)
+    if not isinstance(kind, str) or start is None or end is None:
+        raise InputError(f"faults: expected 'KIND@START-END[:ARG]' strings or Fault objects, "
+                         f"got {fault!r}")
+    arg = getattr(fault, "arg", None)
+    return f"{kind}@{start:g}-{end:g}" + (f":{arg:g}" if arg is not None else "")
+
+
+def resolve_faults(faults: Any, seed: Any) -> tuple[Any, list[str]]:
+    """(fault injector or None, the faults as strings): strings in the ``--fault``
+    syntax or :class:`tools.sim.faults.Fault` objects; one string alone is one fault."""
+    from tools.sim.faults import parse_faults
+
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise InputError(f"seed: expected an integer, got {seed!r}")
+    if faults is None:
+        faults = []
+    elif isinstance(faults, str) or not hasattr(faults, "__iter__"):
+        faults = [faults]
+    texts = [fault_text(f) for f in faults]
+    return parse_faults(texts, seed=int(seed)), texts
+
+
+@dataclass
+class RunChoices:
+    """The TCU settings of a run, checked."""
+
+    transmission: str = "cvt"
+    tcu: bool = True
+    mode: str = "auto"
+    probability: float | None = None
+    duration: float | None = None
+    dt: float | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def use_tcu(self) -> bool:
+        return self.transmission == "cvt" and self.tcu
+
+
+MODES = ("auto", "sporty", "economy")
+
+
+def check_choices(transmission: Any, tcu: Any, mode: Any, probability: Any, duration: Any,
+                  dt: Any) -> RunChoices:
+    if transmission not in ("cvt", "at"):
+        raise InputError(f"transmission: expected 'cvt' or 'at', got {transmission!r}")
+    if not isinstance(tcu, bool):
+        raise InputError(f"tcu: expected True or False, got {tcu!r}")
+    if mode not in MODES:
+        raise InputError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
+    if probability is not None:
+        if isinstance(probability, bool) or not isinstance(probability, int | float) or \
+                not 0.0 <= probability <= 1.0:
+            raise InputError(f"probability: expected a number 0..1, got {probability!r}")
+        probability = float(probability)
+    if transmission == "at" and (mode != "auto" or probability is not None):
+        raise InputError("mode and probability need the TCU (transmission cvt)")
+    if not tcu and (mode != "auto" or probability is not None):
+        raise InputError("mode and probability need the TCU (drop --no-tcu / tcu=False)")
+    if duration is not None:
+        if isinstance(duration, bool) or not isinstance(duration, int | float):
+            raise InputError(f"duration: expected seconds, got {duration!r}")
+        duration = check_duration(float(duration), "duration")
+    if dt is not None:
+        whole = round(dt * 1e6) if isinstance(dt, int | float) and math.isfinite(dt) else 0
+        if isinstance(dt, bool) or not isinstance(dt, int | float) or \
+                not MIN_DT_S <= dt <= MAX_DT_S or abs(dt * 1e6 - whole) > 1e-6 or \
+                TICK_US % whole:
+            raise InputError(f"dt: expected a step of {MIN_DT_S:g}..{MAX_DT_S:g} s that divides "
+                             f"10 ms (e.g. 0.001, 0.0005, 0.002, 0.005), got {dt!r}")
+        dt = float(dt)
+    return RunChoices(transmission, tcu, mode, probability, duration, dt)

@@ -1,0 +1,255 @@
+"""One closed-loop run: the choices of ``cvtbench sim`` as keyword arguments.
+
+:func:`simulate` is the one implementation behind ``cvtbench sim`` and the
+Python API ``cvtbench.simulate``: it checks the choices
+(:mod:`tools.sim.choices`), warms the compiled kernels up on a short run of
+copies (so ``real_time_factor`` is the loop's own), runs the SIL
+(:func:`tools.sim.sil.run_sil`) recording the bus into a temporary
+``bus.log``, and returns a :class:`SimulationResult`: the signals, the
+summary (exactly what ``summary.json`` holds, with the run's description
+under ``run``), the frames, and :meth:`SimulationResult.write`, which writes
+``bus.log``, ``signals.csv``, ``summary.json``, with a cycle
+``cannot_follow.csv``, and with matplotlib ``overview.png`` and
+``tracking.png`` (docs/OUTPUTS.md) through :class:`tools.report.outputs.OutputDir`.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import shlex
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cvtbase.errors import InputError
+from tools.report.outputs import OutputDir, json_clean, write_json
+from tools.sim.choices import (
+    check_choices,
+    resolve_calibration,
+    resolve_drive,
+    resolve_faults,
+    resolve_vehicle,
+)
+from tools.version import project_version
+
+DEFAULT_CYCLE = "manhattan_bus"
+
+
+class SimulationResult:
+    """A finished run, in memory (the bus log in a temporary file until the
+    object is gone).
+
+    ``signals``  the sampled signals, ``{column: 1-D float64 array}`` in
+                 signals.csv's column order (one sample per 10 ms; the
+                 columns of docs/OUTPUTS.md);
+    ``summary``  exactly the mapping ``summary.json`` holds (NaN as None),
+                 ``summary["run"]`` describing the run;
+    ``frames``   every frame that crossed the bus, in order, as columns
+                 (:class:`tools.logio.logs.FrameArrays`: ``timestamp_s``,
+                 ``arbitration_id``, ``dlc``, ``data`` (n x 8 bytes),
+                 ``is_extended``, ``is_remote``; ``frames.as_messages()`` gives
+                 ``can.Message`` objects), read back from ``bus.log``;
+    ``write(dir)`` the files of ``cvtbench sim --out dir``.
+    """
+
+    def __init__(self, signals: dict[str, np.ndarray], summary: dict[str, Any],
+                 log_dir: tempfile.TemporaryDirectory[str], cannot_follow: list[Any] | None,
+                 use_tcu: bool, inputs: list[Path]) -> None:
+        self.signals = signals
+        self.summary = summary
+        self._log_dir = log_dir
+        self._cannot_follow = cannot_follow
+        self._use_tcu = use_tcu
+        self._inputs = inputs
+        self._frames: Any = None
+
+    @property
+    def log_path(self) -> Path:
+        """The temporary ``bus.log`` (candump -L) of the run."""
+        return Path(self._log_dir.name) / "bus.log"
+
+    @property
+    def frames(self) -> Any:
+        if self._frames is None:
+            from tools.logio.logs import read_log
+
+            self._frames = read_log(self.log_path)[0]
+        return self._frames
+
+    def write(self, out: str | Path, plots: bool = True) -> list[str]:
+        """Write the run's files into ``out`` (complete or absent, like ``cvtbench sim
+        --out``); returns the names written."""
+        from tools.sim.summary import write_cannot_follow_csv, write_signals_csv
+
+        with OutputDir(out, self._inputs) as folder:
+            shutil.copyfile(self.log_path, folder.path("bus.log"))
+            write_signals_csv(folder.path("signals.csv"), self.signals)
+            if self._cannot_follow is not None:
+                write_cannot_follow_csv(folder.path("cannot_follow.csv"), self._cannot_follow)
+            write_json(folder.path("summary.json"), self.summary)
+            if plots:
+                _plots(folder, self.signals, self._use_tcu)
+        return folder.written
+
+    def __repr__(self) -> str:
+        s = self.summary
+        return (f"<SimulationResult {s['run']['drive']['name']}: {s['duration_s']:.1f} s, "
+                f"{s.get('distance_km', 0.0):.2f} km, {s.get('fuel_g', 0.0):.0f} g fuel, "
+                f"{len(self.signals)} signals, {s['frames_logged']} frames>")
+
+
+def api_call(name: str, given: dict[str, Any]) -> str:
+    """``cvtbench.simulate(cycle='nycc', duration=30)``: the call with the arguments
+    given (arrays and mappings shown by kind)."""
+    def show(value: Any) -> str:
+        if value is None or isinstance(value, str | int | float | bool):
+            return repr(value)
+        if isinstance(value, Path):
+            return repr(str(value))
+        if isinstance(value, list | tuple) and all(isinstance(v, str) for v in value):
+            return repr(list(value))
+        if isinstance(value, dict) and all(isinstance(v, str | int | float | bool | dict)
+                                           for v in value.values()):
+            return repr(value)
+        return f"<{type(value).__name__}>"
+
+    return f"cvtbench.{name}(" + ", ".join(f"{k}={show(v)}" for k, v in given.items()) + ")"
+
+
+def simulate(
+    *,
+    cycle: Any = None,
+    pedal: Any = None,
+    mode: str = "auto",
+    probability: float | None = None,
+    transmission: str = "cvt",
+    tcu: bool = True,
+    vehicle: Any = None,
+    calibration: Any = None,
+    faults: Any = None,
+    seed: int = 1,
+    duration: float | None = None,
+    dt: float | None = None,
+    progress: Callable[[float], None] | None = None,
+    command: Sequence[str] | None = None,
+) -> SimulationResult:
+    """Run plant and TCU in closed loop in simulated time on a python-can virtual bus.
+
+    ``cycle``         a built-in drive cycle name (``manhattan_bus``, ``cbd_bus``,
+                      ``nycc``, ``new_york_bus``), a CSV path (``time_s,speed_kmh``) or
+                      arrays: a mapping ``{"time_s": ..., "speed_kmh": ...}`` (a dict, a
+                      pandas DataFrame, a numpy structured array) or a tuple
+                      ``(time_s, speed_kmh)``; followed by the driver model.  Default
+                      ``manhattan_bus`` when no ``pedal`` is given.
+    ``pedal``         instead of a cycle, an open-loop pedal trace: a CSV path
+                      (``time_s,pedal_pct[,brake_pct]``) or arrays of those columns.
+    ``mode``          ``auto`` (the classifier decides), ``sporty`` or ``economy`` (forced).
+    ``probability``   fix the target probability p (0..1); None: the TCU's own.
+    ``transmission``  ``cvt`` (with the TCU) or ``at`` (no TCU).
+    ``tcu``           False: the CVT follows its own shift map (``--no-tcu``).
+    ``vehicle``       a vehicle YAML path, or None / ``"table1"`` (the shipped bus).
+    ``calibration``   a calibration YAML path (keys over the shipped calibration) or a
+                      mapping of overrides (``{"pi": {"kp_q8": 256}}`` or
+                      ``{"pi.kp_q8": 256}``); None: the shipped calibration.
+    ``faults``        faults between plant and bus: strings ``KIND@START-END[:ARG]``
+                      (as ``--fault``; docs/FAULTS.md) or ``Fault`` objects.
+    ``seed``          seed of random faults.
+    ``duration``      simulated seconds (default: the drive's length).
+    ``dt``            plant step dividing 10 ms (default: the vehicle's, 0.001 s).
+    ``progress``      called with the fraction done (0..1) during the run.
+    ``command``       the command line to record in ``summary["run"]["command"]``
+                      (``cvtbench sim`` passes its own); default: this call.
+
+    Bad arguments raise :class:`cvtbase.errors.InputError` naming the argument.
+    """
+    from ecu.node import MODE_CODES
+    from tools.sim.sil import SilConfig, run_sil
+    from tools.sim.summary import cannot_follow_intervals, sil_summary
+
+    given = {k: v for k, v in (("cycle", cycle), ("pedal", pedal), ("mode", mode),
+                               ("probability", probability), ("transmission", transmission),
+                               ("tcu", tcu), ("vehicle", vehicle),
+                               ("calibration", calibration), ("faults", faults),
+                               ("seed", seed), ("duration", duration), ("dt", dt))
+             if v is not None and v != DEFAULTS.get(k)}
+    choices = check_choices(transmission, tcu, mode, probability, duration, dt)
+    if calibration is not None and not choices.use_tcu:
+        raise InputError("calibration is for the TCU, which this run does not have "
+                         "(transmission at or no TCU)")
+    params, vehicle_record, vehicle_file = resolve_vehicle(vehicle)
+    drive = resolve_drive(cycle, pedal, params, DEFAULT_CYCLE)
+    cal, cal_record, cal_file = (resolve_calibration(calibration) if choices.use_tcu
+                                 else (None, None, None))
+    injector, fault_texts = resolve_faults(faults, seed)
+    config = SilConfig(
+        transmission=choices.transmission,
+        use_tcu=choices.use_tcu,
+        force_mode=MODE_CODES[choices.mode],
+        probability_raw=-1 if choices.probability is None else round(choices.probability * 1000),
+        duration_s=choices.duration,
+        dt_s=choices.dt,
+    )
+    log_dir = tempfile.TemporaryDirectory(prefix="cvtbench-sim-")
+    log_path = Path(log_dir.name) / "bus.log"
+    # load the compiled kernels (numba's cache) outside the timed run: a 0.5 s run on
+    # copies, so real_time_factor is the loop's own
+    run_sil(params, copy.deepcopy(drive.driver), cal,
+            dataclasses.replace(config, duration_s=0.5, record_signals=False))
+    wall_start = time.perf_counter()
+    result = run_sil(params, drive.driver, cal, config, log_path=log_path, progress=progress,
+                     frame_filter=injector)
+    wall_s = time.perf_counter() - wall_start
+    summary = sil_summary(result, params, drive.cycle)
+    summary["force_mode"] = config.force_mode
+    summary["probability_raw"] = config.probability_raw
+    summary["wall_time_s"] = wall_s
+    summary["real_time_factor"] = summary["duration_s"] / wall_s if wall_s > 0 else None
+    intervals = None
+    if drive.cycle is not None:
+        intervals = cannot_follow_intervals(result.columns, drive.cycle,
+                                            params.driver.full_pedal_pct)
+        summary["cannot_follow_intervals"] = len(intervals)
+    summary["run"] = {
+        "version": project_version(),
+        "command": shlex.join(command) if command is not None else api_call("simulate", given),
+        "drive": drive.record,
+        "vehicle": vehicle_record,
+        "calibration": cal_record,
+        "transmission": choices.transmission,
+        "tcu": choices.use_tcu,
+        "mode": choices.mode,
+        "probability": choices.probability,
+        "faults": fault_texts,
+        "seed": int(seed),
+        "duration_s": choices.duration,
+        "dt_s": config.dt_s if config.dt_s is not None else params.sim.dt_s,
+    }
+    inputs = [p for p in (drive.path if drive.record.get("builtin") is False else None,
+                          vehicle_file, cal_file) if p is not None]
+    return SimulationResult(result.columns, json_clean(summary), log_dir, intervals,
+                            choices.use_tcu, inputs)
+
+
+#: the defaults of :func:`simulate` (not repeated in the recorded call)
+DEFAULTS: dict[str, Any] = {"mode": "auto", "transmission": "cvt", "tcu": True, "seed": 1}
+
+
+def _plots(out: OutputDir, columns: dict[str, np.ndarray], use_tcu: bool) -> None:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print("sim: matplotlib not installed, no plots (pip install 'cvtbench[plot]')",
+              file=sys.stderr)
+        return
+    from tools.report.plots_sim import plot_run, plot_tracking
+
+    plot_run(out.path("overview.png"), columns, use_tcu)  # like Fig. 10
+    if use_tcu:  # like one panel of Fig. 9: target vs actual, with both lines
+        plot_tracking(out.path("tracking.png"), {"engine speed: target vs actual": columns})
