@@ -35,7 +35,7 @@ from tools.analysis.timing import message_timing
 from tools.logio.columns import column_of_signal
 from tools.logio.decode import REASONS, DecodedMessage, decode_frames, rejection_totals
 from tools.logio.logs import LogReport, check_time_order, known_frames, read_log
-from tools.report.outputs import OutputDir, write_json
+from tools.report.outputs import OutputDir, json_clean, write_json
 
 #: DBC signal -> column name of ``cvtbench sim``'s signals.csv (one table for both)
 SIM_COLUMNS: dict[str, str] = column_of_signal()
@@ -310,6 +310,47 @@ def analyze_log(
     return cols, summary
 
 
+class AnalysisResult:
+    """A decoded log.
+
+    ``signals``  the 10 ms grid columns ``{column: 1-D array}`` (signals.csv: sim's
+                 column names where a signal has one, else the DBC name; ``time_s``
+                 from the first frame, ``log_time_s`` the log's own clock);
+    ``summary``  exactly what ``summary.json`` holds;
+    ``write(dir)`` the files of ``cvtbench analyze LOG --out dir``.
+    """
+
+    def __init__(self, log: Path, signals: dict[str, np.ndarray], summary: dict[str, Any],
+                 inputs: list[Path]) -> None:
+        self.log, self.signals, self.summary, self._inputs = log, signals, summary, inputs
+
+    def write(self, out: str | Path, plots: bool = True) -> list[str]:
+        with OutputDir(out, self._inputs) as folder:
+            write_columns_csv(folder.path("signals.csv"), self.signals)
+            write_json(folder.path("summary.json"), self.summary)
+            if plots:
+                _plots(folder, self.signals, bool(self.summary["tcu"]))
+        return folder.written
+
+    def __repr__(self) -> str:
+        return (f"<AnalysisResult {self.log}: {self.summary['frames_decoded']} frames, "
+                f"{self.summary['duration_s']:.1f} s>")
+
+
+def analysis(log: str | Path, *, dbc: str | Path | None = None,
+             skip_bad_lines: bool = False) -> AnalysisResult:
+    """Decode ``log`` (candump -L ``.log``, or ``.asc``, ``.blf``, ``.trc``, ... through
+    python-can) with the DBC (``dbc``: a DBC path, default the shipped one): its
+    signals on the 10 ms grid and the summary the log allows."""
+    wall_start = time.perf_counter()
+    log = Path(log)
+    codec = load_codec(None if dbc is None else str(dbc))
+    cols, summary = analyze_log(log, skip_bad_lines, codec)
+    summary["wall_time_s"] = time.perf_counter() - wall_start
+    inputs = [log] + ([Path(dbc)] if dbc is not None else [])
+    return AnalysisResult(log, cols, json_clean(summary), inputs)
+
+
 def analyze(
     log: Path, out_dir: Path, skip_bad_lines: bool = False, plots: bool = True,
     codec: Codec | None = None,
@@ -317,13 +358,10 @@ def analyze(
     """Run the whole analysis; returns the summary written to ``out_dir``."""
     wall_start = time.perf_counter()
     cols, summary = analyze_log(log, skip_bad_lines, codec)
-    with OutputDir(out_dir) as out:
-        write_columns_csv(out.path("signals.csv"), cols)
-        summary["wall_time_s"] = time.perf_counter() - wall_start
-        write_json(out.path("summary.json"), summary)
-        if plots:
-            _plots(out, cols, bool(summary["tcu"]))
-    return summary
+    summary["wall_time_s"] = time.perf_counter() - wall_start
+    result = AnalysisResult(log, cols, json_clean(summary), [])
+    result.write(out_dir, plots)
+    return result.summary
 
 
 def _plots(out: OutputDir, cols: dict[str, np.ndarray], with_tcu: bool) -> None:

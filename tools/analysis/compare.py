@@ -10,16 +10,18 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from cvtbase import metrics
+from cvtbase.errors import InputError
 from plant_emulator.drivers import PedalTrace
 from plant_emulator.params import VehicleParams
 from plant_emulator.run import Trace, simulate, summary
-from tools.report.outputs import OutputDir, write_json
+from tools.report.outputs import OutputDir, json_clean, write_json
 
 #: a sample-to-sample ratio change above this (per 10 ms) is a step
 RATIO_STEP_THRESHOLD = 0.1
@@ -71,16 +73,84 @@ def compare_runs(
     }
 
 
-def write_compare(out_dir: Path, traces: dict[str, Trace], result: dict[str, Any]) -> None:
-    """compare.json, the two signals CSVs and, with matplotlib, compare.png."""
-    with OutputDir(out_dir) as out:
+def write_compare(out_dir: Path, traces: dict[str, Trace], result: dict[str, Any],
+                  plots: bool = True, inputs: list[Path] | None = None) -> list[str]:
+    """compare.json, the two signals CSVs and, with matplotlib, compare.png; returns
+    the names written."""
+    with OutputDir(out_dir, inputs or []) as out:
         write_json(out.path("compare.json"), result)
         for name, trace in traces.items():
             trace.write_csv(out.path(f"signals_{name}.csv"))
-        try:
-            from tools.report.plots import plot_fig5
-        except ImportError:
-            print("cvtbench compare: matplotlib is not installed, compare.png not written "
-                  "(pip install cvtbench[plot])", file=sys.stderr)
-        else:
-            plot_fig5(traces, out.path("compare.png"))
+        if plots:
+            try:
+                from tools.report.plots import plot_fig5
+            except ImportError:
+                print("cvtbench compare: matplotlib is not installed, compare.png not written "
+                      "(pip install cvtbench[plot])", file=sys.stderr)
+            else:
+                plot_fig5(traces, out.path("compare.png"))
+    return out.written
+
+
+@dataclass
+class CompareResult:
+    """The AT and the CVT (own shift map, no TCU) on the same pedal input.
+
+    ``summary``  exactly what ``compare.json`` holds (``run`` describes the run);
+    ``signals``  ``{"at": columns, "cvt": columns}``, each ``{column: 1-D array}``
+                 (the columns of signals.csv without the TCU's);
+    ``write(dir)`` the files of ``cvtbench compare --out dir``.
+    """
+
+    traces: dict[str, Trace]
+    summary: dict[str, Any]
+    inputs: list[Path]
+
+    @property
+    def signals(self) -> dict[str, dict[str, np.ndarray]]:
+        return {name: trace.columns for name, trace in self.traces.items()}
+
+    def write(self, out: str | Path, plots: bool = True) -> list[str]:
+        return write_compare(Path(out), self.traces, self.summary, plots, self.inputs)
+
+
+def compare(
+    *,
+    pedal: Any,
+    vehicle: Any = None,
+    duration: float | None = None,
+    dt: float | None = None,
+    progress: Callable[[str], Callable[[float], None] | None] = lambda name: None,
+    command: list[str] | None = None,
+) -> CompareResult:
+    """Run the AT and the CVT on its own shift map (no TCU) on the same pedal trace
+    (``pedal``: a CSV path ``time_s,pedal_pct[,brake_pct]`` or arrays of those
+    columns) and compare speed, distance and shift shock (paper Fig. 5).
+    ``vehicle``: a YAML path or None (the shipped bus); ``duration``: simulated
+    seconds (default: the trace's); ``dt``: plant step dividing 10 ms.  Bad
+    arguments raise :class:`cvtbase.errors.InputError` naming the argument."""
+    import shlex
+
+    from tools.sim.choices import check_choices, resolve_drive, resolve_vehicle
+    from tools.sim.simulate import api_call
+    from tools.version import project_version
+
+    if pedal is None:
+        raise InputError("pedal: a pedal trace is needed (a CSV path or arrays)")
+    choices = check_choices("cvt", True, "auto", None, duration, dt)
+    params, vehicle_record, vehicle_file = resolve_vehicle(vehicle)
+    drive = resolve_drive(None, pedal, params, None)
+    traces = compare_runs(params, drive.driver, choices.duration, choices.dt, progress=progress)
+    result = compare_traces(traces["at"], traces["cvt"])
+    result["pedal_file"] = drive.record["path"] or drive.record["name"]
+    result["vehicle_file"] = str(vehicle_file) if vehicle_file else "default (Table I)"
+    given = {k: v for k, v in (("pedal", pedal), ("vehicle", vehicle), ("duration", duration),
+                               ("dt", dt)) if v is not None}
+    result["run"] = {
+        "version": project_version(),
+        "command": shlex.join(command) if command is not None else api_call("compare", given),
+        "drive": drive.record, "vehicle": vehicle_record, "duration_s": choices.duration,
+        "dt_s": choices.dt if choices.dt is not None else params.sim.dt_s,
+    }
+    inputs = [p for p in (drive.path, vehicle_file) if p is not None]
+    return CompareResult(traces, json_clean(result), inputs)

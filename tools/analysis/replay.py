@@ -228,11 +228,17 @@ class ReplaySetup:
     mode_source: str
     probability_raw: int
     probability_source: str
+    calibration_source: str = "shipped default"
+    #: the version the log's run was made with (summary.json "run"), if known
+    recorded_version: str | None = None
 
     def describe(self) -> str:
         p = "none" if self.probability_raw < 0 else self.probability_raw / 1000
-        return (f"mode {MODE_NAMES[self.force_mode]} ({self.mode_source}), probability "
-                f"{p} ({self.probability_source})")
+        text = (f"mode {MODE_NAMES[self.force_mode]} ({self.mode_source}), probability "
+                f"{p} ({self.probability_source}), calibration {self.calibration_source}")
+        if self.recorded_version is not None:
+            text += f"; the log was made with cvtbench {self.recorded_version}"
+        return text
 
 
 def resolve_setup(log: Path, mode: str | None, probability: float | None) -> ReplaySetup:
@@ -249,6 +255,41 @@ def resolve_setup(log: Path, mode: str | None, probability: float | None) -> Rep
         prob_raw = -1 if summary_prob is None else summary_prob
         prob_source = source if summary_prob is not None else "default"
     return ReplaySetup(force_mode, mode_source, prob_raw, prob_source)
+
+
+def recorded_run(log: Path) -> tuple[dict[str, Any] | None, Path]:
+    """``summary.json``'s ``run`` object beside the log (None: no such file or key)."""
+    path = log.with_name("summary.json")
+    if not path.is_file():
+        return None, path
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: not a readable JSON summary ({exc})") from None
+    run = data.get("run") if isinstance(data, dict) else None
+    return (run if isinstance(run, dict) else None), path
+
+
+def replay_calibration(log: Path, calibration: Any = None) -> tuple[Calibration, str]:
+    """The TCU calibration of a replay and where it came from: ``calibration`` if given
+    (a YAML path or a mapping of overrides), else the complete calibration the run
+    recorded in summary.json beside the log (``run.calibration.values``), else the
+    shipped one."""
+    from cvtbase.config import build_dataclass
+    from tools.sim.choices import resolve_calibration
+
+    if calibration is not None:
+        cal, record, _ = resolve_calibration(calibration)
+        return cal, str(record["path"] or "(overrides)")
+    run, path = recorded_run(log)
+    recorded = run.get("calibration") if run is not None else None
+    if isinstance(recorded, dict) and isinstance(recorded.get("values"), dict):
+        where = f"{path}: run.calibration.values"
+        cal = build_dataclass(recorded["values"], Calibration, where)
+        origin = recorded.get("path") or recorded.get("source") or "?"
+        return cal, f"the run's, from {path} (run.calibration: {origin})"
+    cal, _, _ = resolve_calibration(None)
+    return cal, "shipped default"
 
 
 def replay_node(codec: Codec, calibration: Calibration, setup: ReplaySetup,
@@ -288,7 +329,7 @@ def replay_record(result: ReplayResult, report: LogReport, setup: ReplaySetup,
     """The content of ``replay.json``."""
     return {
         "agrees": result.agrees,
-        "calibration": str(calibration) if calibration else "shipped default",
+        "calibration": str(calibration) if calibration else setup.calibration_source,
         "dbc": str(dbc) if dbc else "shipped default",
         "force_mode": setup.force_mode,
         "force_mode_source": setup.mode_source,
@@ -309,9 +350,10 @@ def replay_record(result: ReplayResult, report: LogReport, setup: ReplaySetup,
 
 
 def write_replay(out_dir: Path, record: dict[str, Any], result: ReplayResult,
-                 plots: bool = True) -> None:
-    """``replay.json`` and, on a mismatch with matplotlib, ``replay_mismatch.png``."""
-    with OutputDir(out_dir) as out:
+                 plots: bool = True, inputs: list[Path] | None = None) -> list[str]:
+    """``replay.json`` and, on a mismatch with matplotlib, ``replay_mismatch.png``;
+    returns the names written."""
+    with OutputDir(out_dir, inputs or []) as out:
         write_json(out.path("replay.json"), record)
         if not result.agrees and plots:
             try:
@@ -320,3 +362,88 @@ def write_replay(out_dir: Path, record: dict[str, Any], result: ReplayResult,
                 print("cvtbench replay: matplotlib not installed, no plot", file=sys.stderr)
             else:
                 plot_mismatch(out.path("replay_mismatch.png"), result)
+    return out.written
+
+
+class ReplayRun:
+    """A replay: the TCU rerun on a log, its frames compared with the recorded ones.
+
+    ``agrees``   every compared signal within its tolerance;
+    ``diffs``    one :class:`SignalDiff` per signal (max |diff|, mismatches, first
+                 mismatch time, Pearson r);
+    ``record``   exactly what ``replay.json`` holds;
+    ``signals``  ``{signal: (time_s, recorded, replayed)}`` arrays;
+    ``setup``    the mode, p and calibration used and where each came from;
+    ``table()``  the diff table ``cvtbench replay`` prints;
+    ``write(dir)`` the files of ``cvtbench replay LOG --out dir``.
+    """
+
+    def __init__(self, result: ReplayResult, record: dict[str, Any], setup: ReplaySetup,
+                 inputs: list[Path]) -> None:
+        from tools.report.outputs import json_clean
+
+        self.result, self.setup, self._inputs = result, setup, inputs
+        self.record = json_clean(record)
+
+    @property
+    def agrees(self) -> bool:
+        return self.result.agrees
+
+    @property
+    def diffs(self) -> list[SignalDiff]:
+        return self.result.diffs
+
+    @property
+    def signals(self) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        r = self.result
+        return {name: (r.time_s[name], r.recorded[name], r.replayed[name]) for name in r.time_s}
+
+    def table(self) -> str:
+        return diff_table(self.result)
+
+    def write(self, out: str | Path, plots: bool = True) -> list[str]:
+        return write_replay(Path(out), self.record, self.result, plots, self._inputs)
+
+    def __repr__(self) -> str:
+        bad = [d.signal for d in self.diffs if not d.agrees]
+        return (f"<ReplayRun {self.result.info['ticks']} ticks, "
+                + ("all signals agree>" if not bad else f"differ: {', '.join(bad)}>"))
+
+
+def replay(log: str | Path, *, calibration: Any = None, mode: str | None = None,
+           probability: float | None = None, tolerances: Any = None,
+           dbc: str | Path | None = None, skip_bad_lines: bool = False) -> ReplayRun:
+    """Rerun the TCU on a recorded log and compare its TCU_Command / TCU_Target
+    frames with the recorded ones.
+
+    Unless given, the mode, p and calibration are the run's own, from
+    ``summary.json`` beside the log (``force_mode``, ``probability_raw`` and
+    ``run.calibration.values``); ``calibration`` a YAML path or a mapping of
+    overrides; ``tolerances`` ``{signal: allowed |diff|}`` in physical units or
+    ``["SIGNAL=VALUE", ...]`` (default exact); ``dbc`` another DBC."""
+    from tools.analysis.analyze import load_codec
+
+    if mode is not None and mode not in MODE_CODES:
+        raise InputError(f"mode: expected one of {', '.join(MODE_CODES)}, got {mode!r}")
+    if probability is not None and (isinstance(probability, bool) or not isinstance(
+            probability, int | float) or not 0.0 <= probability <= 1.0):
+        raise InputError(f"probability: expected a number 0..1, got {probability!r}")
+    log = Path(log)
+    dbc_text = None if dbc is None else str(dbc)
+    codec = load_codec(dbc_text)
+    cal, cal_source = replay_calibration(log, calibration)
+    setup = resolve_setup(log, mode, probability)
+    setup.calibration_source = cal_source
+    run, _ = recorded_run(log)
+    if run is not None and isinstance(run.get("version"), str):
+        setup.recorded_version = run["version"]
+    node = replay_node(codec, cal, setup, dbc_text)
+    if isinstance(tolerances, dict):
+        tolerances = [f"{k}={v}" for k, v in tolerances.items()]
+    limits = parse_tolerances(list(tolerances or []), codec)
+    frames, report = read_known_frames(log, codec, skip_bad_lines)
+    result = replay_log(log, frames, node, codec, limits)
+    record = replay_record(result, report, setup, None, dbc_text)
+    inputs = [log] + ([Path(dbc)] if dbc is not None else []) + \
+        ([Path(calibration)] if isinstance(calibration, str | Path) else [])
+    return ReplayRun(result, record, setup, inputs)

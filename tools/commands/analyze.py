@@ -8,10 +8,11 @@ Outputs, in ``--out DIR`` (default ``<log stem>_analysis/`` beside the log):
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
-from tools.analysis.analyze import add_dbc_argument, analyze, default_out_dir, load_codec
-from tools.report.outputs import OutputDir, output_path
+from tools.analysis.analyze import add_dbc_argument, analysis, default_out_dir
+from tools.report.outputs import OutputDir, output_path, result_line
 
 HELP = "decode a recorded bus log through the DBC: signals.csv, summary.json, plots"
 
@@ -40,14 +41,16 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
+    start = time.perf_counter()
     log = Path(args.log)
     out_dir = Path(args.out) if args.out else default_out_dir(log)
     OutputDir(out_dir, [log, args.dbc]).check_inputs()
-    codec = load_codec(args.dbc)
-    summary = analyze(log, out_dir, args.skip_bad_lines, not args.no_plots, codec)
-    print(
-        f"analyze: {summary['frames_decoded']} frames, {summary['duration_s']:.1f} s, "
+    result = analysis(log, dbc=args.dbc, skip_bad_lines=args.skip_bad_lines)
+    names = result.write(out_dir, plots=not args.no_plots)
+    summary = result.summary
+    print(result_line(
+        "analyze", out_dir, names, time.perf_counter() - start,
+        f"{summary['frames_decoded']} frames, {summary['duration_s']:.1f} s, "
         f"{summary['e2e_rejected']} E2E rejections, {summary['unknown_id_frames']} unknown-ID "
-        f"frames skipped -> {out_dir}"
-    )
+        "frames skipped"))
     return 0

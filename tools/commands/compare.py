@@ -10,15 +10,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
+import time
 from typing import Any
 
 from cvtbase.bounds import duration, plant_step
-from cvtbase.errors import InputError
-from plant_emulator.drivers import PedalTrace
-from tools.analysis.compare import compare_runs, compare_traces, write_compare
-from tools.report.outputs import OutputDir, output_path
-from tools.sim.scenario import load_checked_vehicle
+from tools.analysis.compare import compare
+from tools.report.outputs import OutputDir, output_path, result_line
 
 
 def add_subparser(sub: Any) -> None:
@@ -50,17 +47,14 @@ def _progress(label: str) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
+    start = time.perf_counter()
     OutputDir(args.out, [args.pedal, args.vehicle]).check_inputs()
-    params = load_checked_vehicle(args.vehicle)
-    driver = PedalTrace.from_csv(args.pedal)
-    if args.duration is not None and not args.duration > 0.0:
-        raise InputError(f"--duration: expected a positive number of seconds, got {args.duration:g}")
-    if args.dt is not None and not 0.0 < args.dt <= 0.01:
-        raise InputError(f"--dt: expected a step in (0, 0.01] s, got {args.dt:g}")
-    traces = compare_runs(params, driver, args.duration, args.dt,
-                          progress=lambda name: _progress(f"compare {name}"))
-    result = compare_traces(traces["at"], traces["cvt"])
-    result["pedal_file"] = str(args.pedal)
-    result["vehicle_file"] = str(args.vehicle) if args.vehicle else "default (Table I)"
-    write_compare(Path(args.out), traces, result)
+    result = compare(pedal=args.pedal, vehicle=args.vehicle, duration=args.duration, dt=args.dt,
+                     progress=lambda name: _progress(f"compare {name}"),
+                     command=getattr(args, "command_line", None))
+    names = result.write(args.out)
+    s = result.summary
+    print(result_line("compare", args.out, names, time.perf_counter() - start,
+                      f"AT {s['at_distance_km']:.2f} km, CVT {s['cvt_distance_km']:.2f} km, "
+                      f"speed r = {s['speed_pearson_r']:.3f}"))
     return 0

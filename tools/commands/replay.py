@@ -18,10 +18,12 @@ Exit 0 when every signal agrees, 1 when one does not (diff table on stdout),
 2 for a user error.  Writes ``DIR/replay.json`` and, with matplotlib,
 ``DIR/replay_mismatch.png`` (recorded vs replayed of the mismatching signals).
 
-``--mode``/``--probability`` must be those the log was made with.  Unless
-given, they come from ``summary.json`` beside the log (keys ``force_mode``
-and ``probability_raw``, as ``cvtbench sim`` records them); otherwise
-``auto`` and no fixed p.  The source is printed.
+``--mode``/``--probability`` and the calibration must be those the log was
+made with.  Unless given, they come from ``summary.json`` beside the log
+(keys ``force_mode`` and ``probability_raw``, and the complete calibration
+the run used, ``run.calibration.values``, as ``cvtbench sim`` records them);
+otherwise ``auto``, no fixed p and the shipped calibration.  Where each came
+from is printed (and the version the log was made with).
 
 Frames with IDs unknown to the DBC are skipped and counted (so the replayed
 TCU's ``RxUnknownIdCount`` may differ; TCU_Status and TCU_RxErrors are not
@@ -31,21 +33,12 @@ compared).
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
-from tools.analysis.analyze import add_dbc_argument, load_codec
-from tools.analysis.replay import (
-    MODE_CODES,
-    diff_table,
-    parse_tolerances,
-    read_known_frames,
-    replay_log,
-    replay_node,
-    replay_record,
-    resolve_setup,
-    write_replay,
-)
-from tools.report.outputs import OutputDir, output_path
+from tools.analysis.analyze import add_dbc_argument
+from tools.analysis.replay import MODE_CODES, replay
+from tools.report.outputs import OutputDir, output_path, result_line
 from tools.sim.scenario import probability
 
 HELP = "rerun the TCU on a recorded log and diff its outputs against the recording"
@@ -59,7 +52,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "(default exact), 1 when one does not, 2 on bad input.",
     )
     parser.add_argument("log", metavar="LOG", help="recorded bus log (candump -L .log, .asc, ...)")
-    parser.add_argument("--calibration", metavar="YAML", help="TCU calibration (default: shipped)")
+    parser.add_argument("--calibration", metavar="YAML",
+                        help="TCU calibration (default: the run's, from summary.json beside "
+                        "the log, else shipped)")
     parser.add_argument(
         "--out", metavar="DIR", type=output_path,
         help="output folder (default: <log stem>_replay beside LOG)"
@@ -87,27 +82,21 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
-    from ecu.calibration import load_calibration
-
+    start = time.perf_counter()
     log = Path(args.log)
     out_dir = Path(args.out) if args.out else log.with_name(f"{log.stem}_replay")
     OutputDir(out_dir, [log, args.dbc, args.calibration]).check_inputs()
-    codec = load_codec(args.dbc)
-    calibration = load_calibration(args.calibration)
-    setup = resolve_setup(log, args.mode, args.probability)
-    node = replay_node(codec, calibration, setup, args.dbc)
-    tolerances = parse_tolerances(args.tolerance, codec)
-    frames, report = read_known_frames(log, codec, args.skip_bad_lines)
-    print(f"replay: {setup.describe()}")
-    result = replay_log(log, frames, node, codec, tolerances)
-    write_replay(out_dir, replay_record(result, report, setup, args.calibration, args.dbc),
-                 result, plots=not args.no_plots)
-    print(diff_table(result))
-    if result.agrees:
-        print(f"replay: {result.info['ticks']} ticks, all {len(result.diffs)} signals agree "
-              f"-> {out_dir}")
+    run = replay(log, calibration=args.calibration, mode=args.mode,
+                 probability=args.probability, tolerances=args.tolerance, dbc=args.dbc,
+                 skip_bad_lines=args.skip_bad_lines)
+    print(f"replay: {run.setup.describe()}")
+    names = run.write(out_dir, plots=not args.no_plots)
+    print(run.table())
+    ticks = run.result.info["ticks"]
+    if run.agrees:
+        print(result_line("replay", out_dir, names, time.perf_counter() - start,
+                          f"{ticks} ticks, all {len(run.diffs)} signals agree"))
         return 0
-    bad = [d.signal for d in result.diffs if not d.agrees]
-    print(f"replay: {result.info['ticks']} ticks, {len(bad)} signal(s) differ: {', '.join(bad)} "
-          f"-> {out_dir}")
+    bad = [d.signal for d in run.diffs if not d.agrees]
+    print(f"replay: {ticks} ticks, {len(bad)} signal(s) differ: {', '.join(bad)} -> {out_dir}")
     return 1

@@ -23,16 +23,15 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
-from pathlib import Path
+import time
 from typing import Any
 
 from cvtbase.errors import InputError
+from tools.report.outputs import result_line
 from tools.report.progress import case_progress
-from tools.sim.scenario import DEFAULT_CYCLE, add_vehicle_arguments, positive_float, resolve_csv
-from tools.sim.study import ResultStore, run_cases
-from tools.sim.sweep import sweep_rows, sweep_study, write_sweep
+from tools.sim.scenario import DEFAULT_CYCLE, add_vehicle_arguments, positive_float
+from tools.sim.sweep import sweep
 
 HELP = "fuel vs performance over the target probability p"
 
@@ -80,23 +79,17 @@ def _fmt(value: Any, width: int, digits: int) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    values = parse_probabilities(args.probability)
-    if args.jobs is not None and args.jobs < 1:
-        raise InputError(f"--jobs: expected at least 1, got {args.jobs}")
-    cycle = resolve_csv(args.cycle)
-    study = sweep_study(values, cycle, args.vehicle, args.calibration, args.duration)
-    out = Path(args.out or "out/sweep")
-    store = ResultStore(out)
-    workers = max(1, min(len(study.cases), args.jobs or os.cpu_count() or 1))
+    start = time.perf_counter()
 
     def say(text: str) -> None:
         print(f"sweep: {text}", file=sys.stderr)
 
-    say(f"{len(study.cases)} values of p on {cycle.name}")
-    stats = run_cases(study.cases, store, scheduler=args.scheduler, workers=workers,
-                      progress=case_progress("sweep"), info=say)
-    rows, failed, traces = sweep_rows(study, store)
-    write_sweep(out, cycle.name, rows, traces, warn=lambda text: say(f"warning: {text}"))
+    result = sweep(probabilities=parse_probabilities(args.probability), cycle=args.cycle,
+                   vehicle=args.vehicle, calibration=args.calibration, duration=args.duration,
+                   out=args.out or "out/sweep", jobs=args.jobs, scheduler=args.scheduler,
+                   progress=case_progress("sweep"), info=say,
+                   warn=lambda text: say(f"warning: {text}"))
+    rows = result.rows
     print(f"{'p':>5} {'g/km':>8} {'Nm3/100km':>10} {'0-30 s':>7} {'0-30 s at 50%':>14} "
           f"{'reserve m/s2':>13}")
     for row in rows:
@@ -104,8 +97,13 @@ def run(args: argparse.Namespace) -> int:
               f"{_fmt(row['fuel_Nm3_per_100km'], 10, 2)} {_fmt(row['time_0_30_kmh_s'], 7, 2)} "
               f"{_fmt(row['time_0_30_kmh_half_pedal_s'], 14, 2)} "
               f"{_fmt(row['accel_reserve_mean_mps2'], 13, 3)}")
-    for row in failed:
+    for row in result.failed:
         say(f"p = {row['p']} failed: {row['error']}")
-    if stats.interrupted:
+    if result.interrupted:
         raise KeyboardInterrupt
-    return 1 if failed else 0
+    names = [p.name for p in sorted(result.out.iterdir())
+             if p.is_file() and p.name.startswith(("sweep.", "fig9."))]
+    print(result_line("sweep", result.out, names, time.perf_counter() - start,
+                      f"{len(rows)} values of p" + (f", {len(result.failed)} failed"
+                                                    if result.failed else "")))
+    return 1 if result.failed else 0

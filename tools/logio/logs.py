@@ -32,6 +32,7 @@ import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import can
 import numpy as np
 
 from cvtbase.bounds import MAX_LOG_BYTES, check_file_size
@@ -53,6 +54,20 @@ class FrameArrays:
 
     def __len__(self) -> int:
         return int(self.timestamp_s.size)
+
+    def as_messages(self) -> list[can.Message]:
+        """The frames as ``can.Message`` objects (received, no channel)."""
+        ts, ids, dlcs = self.timestamp_s.tolist(), self.arbitration_id.tolist(), self.dlc.tolist()
+        ext, rtr, data = self.is_extended.tolist(), self.is_remote.tolist(), self.data
+        return [can.Message(timestamp=ts[i], arbitration_id=ids[i], is_extended_id=ext[i],
+                            is_remote_frame=rtr[i], dlc=dlcs[i],
+                            data=None if rtr[i] else data[i, :dlcs[i]].tobytes())
+                for i in range(len(ts))]
+
+    def __repr__(self) -> str:
+        span = (f", {self.timestamp_s[0]:.3f} .. {self.timestamp_s[-1]:.3f} s"
+                if len(self) else "")
+        return f"<FrameArrays {len(self)} frames{span}>"
 
     def take(self, rows: np.ndarray) -> FrameArrays:
         """The frames at ``rows`` (index or boolean mask), in that order."""
@@ -322,3 +337,15 @@ def known_frames(frames: FrameArrays, codec: Codec, report: LogReport) -> FrameA
     keep = np.isin(frames.arbitration_id, known_ids) & ~frames.is_extended & ~frames.is_remote
     report.unknown_id_frames += int(np.count_nonzero(~keep))
     return frames.take(keep) if not np.all(keep) else frames
+
+
+def load_log(path: str | Path, skip_bad_lines: bool = False) -> FrameArrays:
+    """Every frame of a bus log (candump -L ``.log``; ``.asc``, ``.blf``, ``.trc``, ...
+    through python-can), in log order, as :class:`FrameArrays`; warnings (an
+    unterminated last line) go to stderr."""
+    import sys
+
+    frames, report = read_log(path, skip_bad_lines=skip_bad_lines)
+    for warning in report.warnings:
+        print(f"cvtbench: warning: {warning}", file=sys.stderr)
+    return frames

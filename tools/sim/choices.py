@@ -146,7 +146,10 @@ def resolve_drive(cycle: Any, pedal: Any, params: Any, default_cycle: str | None
     if _is_path(value):
         if not str(value).strip():
             raise InputError(f"{kind}: expected a name or a path, got an empty one")
-        path = resolve_csv(str(value))
+        try:
+            path = resolve_csv(str(value))
+        except InputError as exc:
+            raise InputError(f"{kind}: {exc}") from None
         builtin = builtin_cycles().get(str(value)) == path
         if kind == "cycle":
             driver: Any = CycleFollower.from_csv(path, params)

@@ -18,6 +18,7 @@ cycle, one vehicle and calibration, one case per value of p (fixed with
 from __future__ import annotations
 
 import csv
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -102,3 +103,79 @@ def write_sweep(out_dir: Path, cycle_name: str, rows: list[dict[str, Any]],
         except Exception as exc:  # noqa: BLE001 - the tables are written; say what failed
             if warn is not None:
                 warn(f"{name} failed ({type(exc).__name__}: {exc}); sweep.csv is complete")
+
+
+@dataclass
+class SweepResult:
+    """A finished sweep (its files are in ``out``, written as it ran).
+
+    ``rows``     one dict per finished value of p, the columns of sweep.csv;
+    ``failed``   the rows of cases that failed (with ``error``);
+    ``traces``   p -> the first 150 s of ``time_s``, ``engine_speed_rpm`` and its
+                 target and lines (Fig. 9), ``{column: 1-D array}``;
+    ``out``      the folder (sweep.csv, sweep.json, sweep.png, fig9.png, cases/).
+    """
+
+    rows: list[dict[str, Any]]
+    failed: list[dict[str, Any]]
+    traces: dict[float, dict[str, np.ndarray]]
+    out: Path
+    interrupted: bool = False
+
+
+def sweep(
+    *,
+    probabilities: Any = (0.0, 0.25, 0.5, 0.75, 1.0),
+    cycle: str | Path = "manhattan_bus",
+    vehicle: str | Path | None = None,
+    calibration: str | Path | None = None,
+    duration: float | None = None,
+    out: str | Path = "out/sweep",
+    jobs: int | None = None,
+    scheduler: str | None = None,
+    progress: Any = None,
+    info: Any = None,
+    warn: Any = None,
+) -> SweepResult:
+    """The fuel / performance trade-off over p: one closed-loop case per value of
+    ``probabilities`` (each 0..1) on ``cycle`` (a built-in name or a CSV path), as
+    Dask tasks on a local cluster of ``jobs`` processes (or ``scheduler``), stored
+    in ``out`` as they finish (a rerun skips finished values); then sweep.csv,
+    sweep.json and the plots.  ``vehicle`` / ``calibration``: YAML paths."""
+    import os
+
+    from cvtbase.errors import InputError
+    from tools.sim.scenario import resolve_csv
+    from tools.sim.study import run_cases
+
+    if isinstance(probabilities, int | float):
+        probabilities = [probabilities]
+    values = []
+    for value in probabilities:
+        if isinstance(value, bool) or not isinstance(value, int | float) or \
+                not 0.0 <= value <= 1.0:
+            raise InputError(f"probabilities: {value!r} is not a number 0..1")
+        values.append(float(value))
+    if not values:
+        raise InputError("probabilities: give at least one value")
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise InputError(f"jobs: expected at least 1, got {jobs!r}")
+    if duration is not None and (isinstance(duration, bool) or not isinstance(
+            duration, int | float) or not duration > 0):
+        raise InputError(f"duration: expected a positive number of seconds, got {duration!r}")
+    for name, value in (("vehicle", vehicle), ("calibration", calibration)):
+        if value is not None and not isinstance(value, str | Path):
+            raise InputError(f"{name}: expected a YAML path, got {type(value).__name__}")
+    cycle_path = resolve_csv(str(cycle))
+    study = sweep_study(values, cycle_path, None if vehicle is None else str(vehicle),
+                        None if calibration is None else str(calibration), duration)
+    folder = Path(out)
+    store = ResultStore(folder)
+    workers = max(1, min(len(study.cases), jobs or os.cpu_count() or 1))
+    if info is not None:
+        info(f"{len(study.cases)} values of p on {cycle_path.name}")
+    stats = run_cases(study.cases, store, scheduler=scheduler, workers=workers,
+                      progress=progress, info=info)
+    rows, failed, traces = sweep_rows(study, store)
+    write_sweep(folder, cycle_path.name, rows, traces, warn=warn)
+    return SweepResult(rows, failed, traces, folder, stats.interrupted)
