@@ -16,6 +16,8 @@ CONTRACT_KEYS = {"duration_s", "distance_km", "max_speed_kmh", "fuel_g", "fuel_N
 CYCLE_KEYS = {"speed_max_error_kmh", "speed_pearson_r"}
 TCU_KEYS = {"mode_share_sporty", "mode_share_economy", "ratio_tracking_rmse",
             "engine_speed_tracking_rmse_rpm", "deadline_misses", "invalid_frames"}
+RUN_KEYS = {"version", "command", "drive", "vehicle", "calibration", "transmission", "tcu",
+            "mode", "probability", "faults", "seed", "duration_s", "dt_s"}
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
@@ -26,7 +28,10 @@ def test_summary_has_every_contract_key_for_each_kind_of_run(sim_run) -> None:  
         _, summary = sim_run(*args)
         missing = (CONTRACT_KEYS | extra) - set(summary)
         assert not missing, (args, missing)
-        assert all(isinstance(v, (int, float, str, bool)) or v is None for v in summary.values())
+        # flat, but for the one object describing the run (docs/OUTPUTS.md, "run")
+        assert all(isinstance(v, (int, float, str, bool)) or v is None
+                   for k, v in summary.items() if k != "run")
+        assert set(summary["run"]) == RUN_KEYS, args
 
 
 def test_cannot_follow_intervals_are_where_the_driver_was_at_full_pedal(sim_run) -> None:  # type: ignore[no-untyped-def]
