@@ -14,6 +14,7 @@ calibration instead: those gains over the shipped ones, and the lines.
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 from typing import Any
 
@@ -37,8 +38,10 @@ def add_subparser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    start = time.perf_counter()
     out = Path(args.out)
     plot = Path(args.plot) if args.plot else None
     calibrate(args.vehicle, out, args.base, plot)
-    print(f"wrote {out}" + (f" and {plot}" if plot else ""))
+    print(f"calibrate: wrote {out}" + (f" and {plot}" if plot else "")
+          + f" in {time.perf_counter() - start:.1f} s")
     return 0

@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 from cvtbase.bounds import duration
 from cvtbase.errors import InputError
-from tools.report.outputs import OutputDir, output_path
+from tools.report.outputs import OutputDir, output_path, result_line
 from tools.rt.bus import add_bus_arguments
 from tools.rt.hil import HilSetup, run_hil
 from tools.sim.scenario import (
@@ -55,6 +56,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
+    start = time.perf_counter()
     OutputDir(args.out, input_files(args)).check_inputs()
     params = load_vehicle(args)  # validate inputs before starting anything
     driver, _ = load_driver(args, params)
@@ -83,5 +85,8 @@ def run(args: argparse.Namespace) -> int:
         return 1
     if outcome.interrupted:
         return 130
-    print(f"hil: done, log and summary in {args.out}")
+    names = [p.name for p in sorted(Path(args.out).iterdir()) if p.is_file()
+             and not p.name.startswith(".")]
+    print(result_line("hil", args.out, names, time.perf_counter() - start,
+                      f"{duration_s:.0f} s on the bus"))
     return 0
