@@ -117,7 +117,7 @@ def test_layers_import_only_downward_and_without_cycles() -> None:
 
 def test_the_check_fails_on_an_upward_import_and_a_cycle(tmp_path: Path) -> None:
     for pkg in ("cvtbase", "dbc", "ecu", "plant_emulator", "tools", "tools/commands",
-                "tools/analysis"):
+                "tools/analysis", "cvtbench"):
         (tmp_path / pkg).mkdir()
         (tmp_path / pkg / "__init__.py").write_text("")
     (tmp_path / "cvtbase" / "errors.py").write_text("from tools.cli import main\n")
@@ -131,6 +131,9 @@ def test_the_check_fails_on_an_upward_import_and_a_cycle(tmp_path: Path) -> None
     (tmp_path / "tools" / "commands" / "analyze.py").write_text(
         "from tools.analysis.analyze import analyze\n")
     (tmp_path / "tools" / "analysis" / "analyze.py").write_text("def analyze():\n    pass\n")
+    (tmp_path / "tools" / "analysis" / "api.py").write_text("import cvtbench\n")
+    (tmp_path / "cvtbench" / "__init__.py").write_text(
+        "from tools.analysis.analyze import analyze\n")
     problems = check_tree(tmp_path)
     assert any("cvtbase imports tools.cli" in p for p in problems), problems
     assert any("ecu imports plant_emulator.plant" in p for p in problems), problems
@@ -141,3 +144,13 @@ def test_the_check_fails_on_an_upward_import_and_a_cycle(tmp_path: Path) -> None
     assert any("command tools.commands.replay imports tools.commands.analyze" in p
                for p in problems), problems
     assert not any("tools/commands/analyze.py" in p for p in problems), problems
+    assert any("tools imports cvtbench" in p for p in problems), problems
+    assert not any(p.startswith("cvtbench/") for p in problems), problems
+
+
+def test_the_api_package_exists_and_the_commands_do_not_import_it() -> None:
+    """``cvtbench`` (the Python API) is on top; the commands reach the same
+    functions in ``tools`` (checked above: nothing in tools imports cvtbench)."""
+    assert (ROOT / "cvtbench" / "__init__.py").is_file()
+    deps = imports_of(ROOT, ROOT / "cvtbench" / "__init__.py")
+    assert "tools.sim.simulate.simulate" in deps
