@@ -1,5 +1,5 @@
-"""docs/API.md runs as written, and its first run gives the summary ``cvtbench sim``
-gives for the same arguments."""
+"""docs/API.md (and the README's example) runs as written, and its first run gives the
+summary ``cvtbench sim`` gives for the same arguments."""
 
 from __future__ import annotations
 
@@ -75,3 +75,13 @@ def test_the_doc_run_gives_the_summary_and_files_of_cvtbench_sim(
     assert json.loads((api / "summary.json").read_text()) == run.summary
     for name in ("bus.log", "signals.csv", "cannot_follow.csv"):
         assert (api / name).read_bytes() == (cli / name).read_bytes(), name
+
+
+def test_the_readme_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    blocks = python_blocks((ROOT / "README.md").read_text(encoding="utf-8"))
+    assert len(blocks) == 1
+    monkeypatch.chdir(tmp_path)
+    namespace: dict[str, Any] = {}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)
+    assert (tmp_path / "out" / "cbd" / "overview.png").is_file()
+    assert namespace["run"].summary["run"]["drive"]["name"] == "cbd_bus"
