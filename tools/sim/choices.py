@@ -317,9 +317,11 @@ def check_choices(transmission: Any, tcu: Any, mode: Any, probability: Any, dura
             raise InputError(f"probability: expected a number 0..1, got {probability!r}")
         probability = float(probability)
     if transmission == "at" and (mode != "auto" or probability is not None):
-        raise InputError("mode and probability need the TCU (transmission cvt)")
+        raise InputError("mode and probability need the TCU, which the AT does not have "
+                         "(transmission 'at', --transmission at)")
     if not tcu and (mode != "auto" or probability is not None):
-        raise InputError("mode and probability need the TCU (drop --no-tcu / tcu=False)")
+        raise InputError("mode and probability need the TCU, which this run does not have "
+                         "(tcu=False, --no-tcu)")
     if duration is not None:
         if isinstance(duration, bool) or not isinstance(duration, int | float):
             raise InputError(f"duration: expected seconds, got {duration!r}")

@@ -182,7 +182,7 @@ def simulate(
     choices = check_choices(transmission, tcu, mode, probability, duration, dt)
     if calibration is not None and not choices.use_tcu:
         raise InputError("calibration is for the TCU, which this run does not have "
-                         "(transmission at or no TCU)")
+                         "(transmission 'at' or tcu=False: --transmission at, --no-tcu)")
     params, vehicle_record, vehicle_file = resolve_vehicle(vehicle)
     drive = resolve_drive(cycle, pedal, params, DEFAULT_CYCLE)
     cal, cal_record, cal_file = (resolve_calibration(calibration) if choices.use_tcu
