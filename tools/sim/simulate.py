@@ -22,6 +22,7 @@ import shutil
 import sys
 import tempfile
 import time
+import weakref
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -60,11 +61,13 @@ class SimulationResult:
     """
 
     def __init__(self, signals: dict[str, np.ndarray], summary: dict[str, Any],
-                 log_dir: tempfile.TemporaryDirectory[str], cannot_follow: list[Any] | None,
+                 log_dir: Path, cannot_follow: list[Any] | None,
                  use_tcu: bool, inputs: list[Path]) -> None:
         self.signals = signals
         self.summary = summary
         self._log_dir = log_dir
+        # the temporary bus.log goes with the object
+        weakref.finalize(self, shutil.rmtree, str(log_dir), True)
         self._cannot_follow = cannot_follow
         self._use_tcu = use_tcu
         self._inputs = inputs
@@ -73,7 +76,7 @@ class SimulationResult:
     @property
     def log_path(self) -> Path:
         """The temporary ``bus.log`` (candump -L) of the run."""
-        return Path(self._log_dir.name) / "bus.log"
+        return self._log_dir / "bus.log"
 
     @property
     def frames(self) -> Any:
@@ -196,16 +199,19 @@ def simulate(
         duration_s=choices.duration,
         dt_s=choices.dt,
     )
-    log_dir = tempfile.TemporaryDirectory(prefix="cvtbench-sim-")
-    log_path = Path(log_dir.name) / "bus.log"
     # load the compiled kernels (numba's cache) outside the timed run: a 0.5 s run on
     # copies, so real_time_factor is the loop's own
     run_sil(params, copy.deepcopy(drive.driver), cal,
             dataclasses.replace(config, duration_s=0.5, record_signals=False))
-    wall_start = time.perf_counter()
-    result = run_sil(params, drive.driver, cal, config, log_path=log_path, progress=progress,
-                     frame_filter=injector)
-    wall_s = time.perf_counter() - wall_start
+    log_dir = Path(tempfile.mkdtemp(prefix="cvtbench-sim-"))
+    try:
+        wall_start = time.perf_counter()
+        result = run_sil(params, drive.driver, cal, config, log_path=log_dir / "bus.log",
+                         progress=progress, frame_filter=injector)
+        wall_s = time.perf_counter() - wall_start
+    except BaseException:
+        shutil.rmtree(log_dir, ignore_errors=True)
+        raise
     summary = sil_summary(result, params, drive.cycle)
     summary["force_mode"] = config.force_mode
     summary["probability_raw"] = config.probability_raw
