@@ -52,10 +52,13 @@ def test_cycles_skipped_when_more_than_a_period_late_are_deadline_misses() -> No
 
 def test_node_loop_counts_a_receive_error_and_keeps_running() -> None:
     """A bus whose recv raises (SocketCAN's ENETDOWN when the interface goes down)
-    is counted in receive_errors; the loop goes on ticking and receiving."""
+    is counted in receive_errors; the loop goes on ticking and receiving
+    (on an injected clock: each receive call takes 1 ms of it)."""
     import can
 
     from tools.rt.realtime import NodeLoop
+
+    clock = FakeClock()
 
     class FlakyBus(can.BusABC):
         def __init__(self) -> None:
@@ -68,6 +71,7 @@ def test_node_loop_counts_a_receive_error_and_keeps_running() -> None:
 
         def _recv_internal(self, timeout: float | None):  # type: ignore[no-untyped-def]
             self.calls += 1
+            clock.now += 0.001
             if self.calls <= 3:
                 raise can.CanOperationError("Error receiving: Network is down", 100)
             return can.Message(arbitration_id=0x110), False
@@ -75,8 +79,9 @@ def test_node_loop_counts_a_receive_error_and_keeps_running() -> None:
     bus = FlakyBus()
     frames: list[can.Message] = []
     loop = NodeLoop(bus, 0.002, lambda now, cycle: [can.Message(arbitration_id=0xA0)],
-                    lambda msg, now: frames.append(msg))
+                    lambda msg, now: frames.append(msg), clock=clock)
+    loop.sleep_on_error = clock.sleep
     loop.run(0.02)
     assert loop.receive_errors == 3
     assert frames and loop.frames_received == len(frames)
-    assert loop.ratekeeper.cycle >= 5 and bus.sent
+    assert loop.ratekeeper.cycle >= 9 and len(bus.sent) == loop.frames_sent >= 9
