@@ -7,6 +7,7 @@ from pathlib import Path
 
 from cvtbase.bounds import duration, plant_step
 from cvtbase.errors import InputError
+from tools.logio.recorder import LOG_FORMATS, check_log_format
 from tools.report.outputs import OutputDir, output_path
 from tools.report.progress import terminal_progress
 from tools.sim.closed_loop import run_closed_loop
@@ -26,8 +27,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser = sub.add_parser(
         "sim",
         help=HELP,
-        description=HELP + ". Writes DIR/bus.log (candump -L), DIR/signals.csv, "
-        "DIR/summary.json and, with matplotlib, PNG plots.",
+        description=HELP + ". Writes DIR/bus.log (candump -L; --log-format for .asc, .blf, "
+        ".mf4; timestamps are simulated time from 2000-01-01T00:00:00Z), DIR/signals.csv "
+        "(time_s from 0), DIR/summary.json and, with matplotlib, PNG plots.",
     )
     parser.add_argument("--out", required=True, type=output_path, metavar="DIR", help="output folder")
     add_driver_arguments(parser)
@@ -58,6 +60,14 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "crc, counter, range, dlc, babble:HZ",
     )
     parser.add_argument("--seed", type=int, default=1, help="seed of random faults (default 1)")
+    parser.add_argument(
+        "--log-format", choices=LOG_FORMATS, default="log",
+        help="bus log format: log (candump -L, default), asc, blf or mf4 (needs asammdf: "
+        "pip install 'cvtbench[mf4]'); written as DIR/bus.FORMAT, timestamps from "
+        "2000-01-01T00:00:00Z (946684800 s)",
+    )
+    parser.add_argument("--no-log", action="store_true", help="do not write the bus log")
+    parser.add_argument("--no-csv", action="store_true", help="do not write signals.csv")
     parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.set_defaults(handler=run)
@@ -77,6 +87,10 @@ def run(args: argparse.Namespace) -> int:
     if args.calibration and not use_tcu:
         raise InputError("--calibration is for the TCU, which this run does not have "
                          "(--transmission at or --no-tcu)")
+    if args.no_log and args.log_format != "log":
+        raise InputError("--log-format is for the bus log, which --no-log leaves out")
+    if not args.no_log:
+        check_log_format(args.log_format)
     OutputDir(args.out, input_files(args)).check_inputs()
     params = load_vehicle(args)
     driver, cycle = load_driver(args, params)
@@ -92,7 +106,9 @@ def run(args: argparse.Namespace) -> int:
     )
     progress = None if args.quiet else terminal_progress("sim")
     summary = run_closed_loop(params, driver, cycle, calibration, config, Path(args.out),
-                              frame_filter=faults, progress=progress, plots=not args.no_plots)
+                              frame_filter=faults, progress=progress, plots=not args.no_plots,
+                              log_format=None if args.no_log else args.log_format,
+                              write_csv=not args.no_csv)
     wall_s = summary["wall_time_s"]
     print(
         f"sim: {summary['duration_s']:.1f} s simulated in {wall_s:.1f} s, "

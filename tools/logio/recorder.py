@@ -1,20 +1,119 @@
-"""The candump -L recorder: a ``can.Listener`` writing ``bus.log``.
+"""Recorders: ``can.Listener``s writing the bus log (``bus.log``, ``.asc``, ``.blf``, ``.mf4``).
 
-Byte for byte what ``can.CanutilsLogWriter`` writes for a listener (tests
-compare them), faster: standard-ID data frames are formatted here, buffered,
-and written in batches.  The SIL taps the nodes' transmissions into it
+The candump -L recorder (:class:`CandumpRecorder`) writes byte for byte what
+``can.CanutilsLogWriter`` writes for a listener (tests compare them),
+faster: standard-ID data frames are formatted here, buffered, and written in
+batches.  The other formats go through python-can's own writers
+(:class:`WriterRecorder`: ``can.ASCWriter``, ``can.BLFWriter``,
+``can.MF4Writer``, the last needing asammdf, ``pip install 'cvtbench[mf4]'``).
+The SIL taps the nodes' transmissions into a recorder
 (:meth:`CandumpRecorder.write_sent`) instead of adding a third bus node; the
 log readers are beside it in :mod:`tools.logio.logs`.
+
+Time in a simulated run's log: simulated time plus :data:`SIM_EPOCH_S`
+(2000-01-01T00:00:00Z), so the log reads as absolute time, as a recorded one
+does (can-utils' ``log2asc`` and other converters take timestamps as
+seconds since 1970: from 0 they write a date header per frame for the first
+second).  ``signals.csv``'s ``time_s`` stays simulated time from 0.
 """
 
 from __future__ import annotations
 
+from datetime import datetime
 from pathlib import Path
 
 import can
 
 #: the channel label written in every line
 LOG_CHANNEL = "vcan0"
+
+#: the time a simulated run's log starts at: 2000-01-01T00:00:00Z in seconds since 1970
+SIM_EPOCH_S = 946_684_800.0
+
+#: ``--log-format`` choices: file suffixes python-can writes (``log`` is candump -L)
+LOG_FORMATS = ("log", "asc", "blf", "mf4")
+
+
+def log_name(log_format: str) -> str:
+    """The bus log's file name in an output folder: ``bus.log``, ``bus.blf``, ..."""
+    return f"bus.{log_format}"
+
+
+def check_log_format(log_format: str) -> None:
+    """InputError when ``log_format`` cannot be written here (mf4 without asammdf)."""
+    from cvtbase.errors import InputError
+
+    if log_format not in LOG_FORMATS:
+        raise InputError(f"--log-format {log_format!r}: expected one of {', '.join(LOG_FORMATS)}")
+    if log_format == "mf4":
+        try:
+            import asammdf  # noqa: F401
+        except ImportError:
+            raise InputError("--log-format mf4 needs asammdf (pip install 'cvtbench[mf4]')"
+                             ) from None
+
+
+def log_writer(path: Path) -> can.Listener:
+    """python-can's writer for ``path``'s suffix (``can.Logger``), as ``can.logger`` uses."""
+    check_log_format(path.suffix.lstrip(".").lower())
+    return can.Logger(str(path))  # type: ignore[no-any-return]
+
+
+def open_recorder(path: Path, time_offset_s: float = 0.0) -> CandumpRecorder | WriterRecorder:
+    """The SIL's recorder for ``path``: candump -L for ``.log``, else python-can's writer."""
+    if path.suffix.lower() == ".log":
+        return CandumpRecorder(path, time_offset_s=time_offset_s)
+    return WriterRecorder(path, time_offset_s=time_offset_s)
+
+
+class _DatedAscWriter(can.ASCWriter):
+    """``can.ASCWriter`` whose ``date`` header line is ``start_s`` (the simulated
+    run's start), not the wall clock: the same run gives the same file."""
+
+    def __init__(self, file: str, start_s: float) -> None:
+        self._start_s: float | None = start_s
+        super().__init__(file)
+
+    def _format_header_datetime(self, dt: datetime) -> str:
+        if self._start_s is not None:  # the first call: the header's date
+            dt = datetime.fromtimestamp(self._start_s)
+            self._start_s = None
+        return super()._format_header_datetime(dt)  # type: ignore[no-any-return]
+
+
+class WriterRecorder(can.Listener):
+    """The SIL's recorder interface (:meth:`write_sent`, :meth:`end_tick`, :meth:`stop`)
+    on a python-can writer: frames as a listening node receives them (``is_rx``),
+    timestamps plus ``time_offset_s``."""
+
+    def __init__(self, path: Path, time_offset_s: float = 0.0) -> None:
+        if path.suffix.lower() == ".asc" and time_offset_s:
+            self.writer = _DatedAscWriter(str(path), start_s=time_offset_s)
+        else:
+            self.writer = log_writer(path)
+        self.offset = time_offset_s
+        self.frames = 0
+
+    def on_message_received(self, msg: can.Message) -> None:
+        self.write_sent(msg)
+
+    def write_sent(self, msg: can.Message) -> None:
+        self.frames += 1
+        self.writer.on_message_received(can.Message(
+            timestamp=(msg.timestamp or 0.0) + self.offset, arbitration_id=msg.arbitration_id,
+            is_extended_id=msg.is_extended_id, is_remote_frame=msg.is_remote_frame,
+            is_error_frame=msg.is_error_frame, dlc=msg.dlc, data=bytes(msg.data),
+            is_fd=msg.is_fd, is_rx=True, bitrate_switch=msg.bitrate_switch,
+            error_state_indicator=msg.error_state_indicator))
+
+    def end_tick(self) -> None:
+        pass
+
+    def flush(self) -> None:
+        pass
+
+    def stop(self) -> None:
+        self.writer.stop()
 
 
 class CandumpRecorder(can.Listener):
@@ -30,8 +129,10 @@ class CandumpRecorder(can.Listener):
     tick (no third copy of every frame), the same lines byte for byte.
     """
 
-    def __init__(self, path: Path, channel: str = LOG_CHANNEL) -> None:
+    def __init__(self, path: Path, channel: str = LOG_CHANNEL, time_offset_s: float = 0.0) -> None:
         self.writer = can.CanutilsLogWriter(str(path), channel=channel)
+        #: added to every timestamp (a simulated run's :data:`SIM_EPOCH_S`)
+        self.offset = time_offset_s
         self.file = self.writer.file
         self.channel = channel
         self.frames = 0
@@ -51,8 +152,12 @@ class CandumpRecorder(can.Listener):
             self._format_sent()
         self.frames += 1
         ts = msg.timestamp
+        if self.offset and ts is not None:
+            ts += self.offset
+            msg = msg.__copy__()
+            msg.timestamp = ts
         if self._first_ts is None:
-            self._first_ts = ts or 0.0
+            self._first_ts = ts or self.offset
             self.writer.last_timestamp = self._first_ts  # what the writer would keep
         if (msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd
                 or not msg.is_rx or ts is None or ts < self._first_ts or msg.channel is None):
@@ -96,8 +201,10 @@ class CandumpRecorder(can.Listener):
                 continue
             self.frames += 1
             ts = msg.timestamp
+            if ts is not None:
+                ts += self.offset
             if self._first_ts is None:
-                self._first_ts = ts or 0.0
+                self._first_ts = ts or self.offset
                 self.writer.last_timestamp = self._first_ts
             if ts is None or ts < self._first_ts:
                 ts = self._first_ts  # as the writer clamps it

@@ -194,15 +194,16 @@ def run_node(
     """The whole life of a real-time node command: priority, bus, 10 ms loop until
     ``duration_s``, Ctrl-C or SIGTERM, bus closed, ``--stats-json`` written."""
     from tools.report.outputs import check_output_file, write_atomic
-    from tools.rt.bus import open_bus
+    from tools.rt.bus import open_bus_kwargs, resolved_bus_config
 
     if args.stats_json is not None:
         check_output_file(args.stats_json, "--stats-json", "JSON file")
     problem = set_realtime_priority(args.rt_priority)
     if problem:
         print(f"{name}: warning: {problem}", file=sys.stderr)
-    bus = open_bus(args)
-    print(f"{name}: running on {args.interface} {args.channel}", flush=True)
+    config = resolved_bus_config(args)
+    bus = open_bus_kwargs(**dict(config))
+    print(f"{name}: running on {config['interface']} {config['channel']}", flush=True)
     loop = NodeLoop(bus, 0.010, on_tick, on_frame)
     if before_run is not None:
         before_run(loop)

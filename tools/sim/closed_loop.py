@@ -34,8 +34,15 @@ def run_closed_loop(
     frame_filter: Any = None,
     progress: Callable[[float], None] | None = None,
     plots: bool = True,
+    log_format: str | None = "log",
+    write_csv: bool = True,
 ) -> dict[str, Any]:
-    """Run and write everything; returns the summary (with ``wall_time_s``)."""
+    """Run and write everything; returns the summary (with ``wall_time_s``).
+
+    ``log_format``: ``log`` (candump -L, ``bus.log``), ``asc``, ``blf`` or ``mf4``
+    (``bus.asc``, ...), None for no log; ``write_csv`` False: no ``signals.csv``.
+    """
+    from tools.logio.recorder import log_name
     from tools.sim.sil import run_sil
     from tools.sim.summary import (
         cannot_follow_intervals,
@@ -55,7 +62,7 @@ def run_closed_loop(
             driver,
             calibration,
             config,
-            log_path=out.path("bus.log"),
+            log_path=out.path(log_name(log_format)) if log_format else None,
             progress=progress,
             frame_filter=frame_filter,
         )
@@ -65,7 +72,8 @@ def run_closed_loop(
         summary["probability_raw"] = config.probability_raw
         summary["wall_time_s"] = wall_s
         summary["real_time_factor"] = summary["duration_s"] / wall_s if wall_s > 0 else None
-        write_signals_csv(out.path("signals.csv"), result.columns)
+        if write_csv:
+            write_signals_csv(out.path("signals.csv"), result.columns)
         if cycle is not None:
             intervals = cannot_follow_intervals(result.columns, cycle,
                                                 params.driver.full_pedal_pct)

@@ -56,7 +56,7 @@ from plant_emulator.node import PlantNode
 from plant_emulator.params import VehicleParams
 from plant_emulator.plant import Plant
 from tools.logio import columns
-from tools.logio.recorder import CandumpRecorder
+from tools.logio.recorder import SIM_EPOCH_S, open_recorder
 from tools.sim.sil_kernel import Sampler
 
 TICK_US = 10_000
@@ -185,7 +185,9 @@ def run_sil(
     codec: Codec | None = None,
     monitor: Monitor | None = None,
 ) -> SilResult:
-    """Run the closed loop in simulated time; write ``log_path`` (candump -L) if given.
+    """Run the closed loop in simulated time; write ``log_path`` if given (candump -L
+    for ``.log``, else python-can's writer for the suffix: ``.asc``, ``.blf``, ``.mf4``),
+    its timestamps simulated time plus :data:`tools.logio.recorder.SIM_EPOCH_S`.
 
     ``monitor(now_s, plant, tcu)`` is called at every tick after the plant took
     the TCU's frames up (soak checks).
@@ -220,12 +222,16 @@ def run_sil(
     channel = f"cvtbench-sil-{next(_run_ids)}"
 
     def virtual_bus() -> can.BusABC:
-        # simulated timestamps are kept as sent (preserve_timestamps)
-        return can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
+        # simulated timestamps are kept as sent (preserve_timestamps); the class itself,
+        # not can.Bus(...), which would merge ~/.canrc and CAN_* variables into it
+        from can.interfaces.virtual import VirtualBus
+
+        return VirtualBus(channel=channel, preserve_timestamps=True)
 
     plant_bus = virtual_bus()
     tcu_bus = virtual_bus() if tcu is not None else None
-    recorder = CandumpRecorder(log_path) if log_path is not None else None
+    # the log's time is simulated time from SIM_EPOCH_S (2000-01-01T00:00:00Z)
+    recorder = open_recorder(log_path, SIM_EPOCH_S) if log_path is not None else None
     tap = recorder.write_sent if recorder is not None else None
 
     n_samples = end_us // TICK_US + 1
