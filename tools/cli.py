@@ -30,6 +30,7 @@ SUBCOMMANDS: dict[str, str] = {
     "replay": "replay",
     "analyze": "analyze",
     "bus-server": "bus_server",
+    "tester": "tester",
 }
 
 EXIT_USER_ERROR = 2

@@ -11,6 +11,7 @@ import pytest
 
 from cvtbase.csvio import read_columns
 from dbc import load_database
+from tools.logio.recorder import SIM_EPOCH_S
 
 
 @pytest.mark.parametrize("variant", [("--transmission", "at"), ("--no-tcu",), ()])
@@ -25,7 +26,7 @@ def test_bus_log_is_read_by_python_can_and_vehicle_speed_matches_signals_csv(
         for msg in reader:
             n += 1
             if msg.arbitration_id == 0x110:
-                times.append(msg.timestamp)
+                times.append(msg.timestamp - SIM_EPOCH_S)  # the log's time from 2000
                 speeds.append(db.decode_message(0x110, msg.data)["VehicleSpeed"])
     assert n > 8000
     cols = read_columns(out / "signals.csv", ("time_s", "vehicle_speed_kmh"))
