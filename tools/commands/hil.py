@@ -1,10 +1,15 @@
 """``cvtbench hil``: plant and TCU as two OS processes on a real bus, in real time.
 
-A third process (``python -m can.logger``) records the bus into
-``DIR/bus.log`` (candump -L); ``signals.csv`` and ``summary.json`` are then
-decoded from that log, with a timing report per message.  Default bus:
-SocketCAN ``vcan0`` where the kernel has it, else a python-can-remote server
-on 127.0.0.1 that this command starts and stops itself.
+A third process records the bus into ``DIR/bus.log`` (candump -L; or
+``bus.asc`` / ``bus.blf`` / ``bus.mf4`` with ``--log-format``, python-can's
+writers); ``signals.csv`` and ``summary.json`` are then decoded from that
+log, with a timing report per message.  Default bus: SocketCAN ``vcan0``
+where the kernel has it, else a python-can-remote server on 127.0.0.1 that
+this command starts and stops itself.  Any other bus: python-can's flags
+(``-i remote -c ws://127.0.0.1:PORT/``, ``-i socketcan -c can0 -b 500000``,
+``--bus-kwargs``, ``--can-config FILE``), given to every process; not
+``-i virtual``, which joins only the buses of one process.  An empty
+recording (no frame reached the recorder) is a failure: exit 1.
 
 A child that dies is reported and the others are stopped; Ctrl-C or SIGTERM
 stops everything (TCU first, then plant, recorder, server), leaving a
@@ -20,7 +25,8 @@ from pathlib import Path
 from cvtbase.bounds import duration
 from cvtbase.errors import InputError
 from tools.report.outputs import OutputDir, output_path
-from tools.rt.bus import add_bus_arguments
+from tools.logio.recorder import LOG_FORMATS, check_log_format
+from tools.rt.bus import BUS_DESTS, add_bus_arguments
 from tools.rt.hil import HilSetup, run_hil
 from tools.sim.scenario import (
     DEFAULT_CYCLE,
@@ -50,6 +56,11 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         help="SCHED_FIFO priority for every child process (default 10; 0 = normal "
         "scheduling). Needs root or CAP_SYS_NICE; without it a warning and normal scheduling.",
     )
+    parser.add_argument(
+        "--log-format", choices=LOG_FORMATS, default="log",
+        help="recording format: log (candump -L, default), asc, blf or mf4 (needs asammdf: "
+        "pip install 'cvtbench[mf4]'); written as DIR/bus.FORMAT",
+    )
     add_bus_arguments(parser)
     parser.set_defaults(handler=run)
 
@@ -63,19 +74,30 @@ def run(args: argparse.Namespace) -> int:
         from ecu.calibration import load_calibration
 
         load_calibration(args.calibration)
-    if (args.interface is None) != (args.channel is None):
-        raise InputError("give both --interface and --channel, or neither")
-    if args.interface is not None:  # a bus that cannot be opened: one line, nothing started
-        from tools.rt.bus import open_bus
+    check_log_format(args.log_format)
+    interface = channel = None
+    bus_args: list[str] = []
+    if any(getattr(args, key) not in (None, False) for key in BUS_DESTS):
+        from tools.rt.bus import bus_argv, open_bus_kwargs, resolved_bus_config
 
-        open_bus(args).shutdown()
+        config = resolved_bus_config(args)
+        interface, channel = str(config["interface"]), str(config["channel"])
+        if interface == "virtual":
+            raise InputError("-i virtual connects only the buses of one process; hil runs the "
+                             "plant, the TCU and the recorder as three: leave the bus flags out "
+                             "(vcan0 or a bus server of its own), or give -i socketcan -c vcan0 "
+                             "or -i remote -c ws://127.0.0.1:PORT/ (cvtbench bus-server)")
+        # a bus that cannot be opened: one line, nothing started
+        open_bus_kwargs(**dict(config)).shutdown()
+        bus_args = bus_argv(args)
     scenario = ["--pedal", args.pedal] if args.pedal else ["--cycle", args.cycle or DEFAULT_CYCLE]
     if args.vehicle:
         scenario += ["--vehicle", args.vehicle]
     outcome = run_hil(HilSetup(
         out=Path(args.out), duration_s=duration_s, scenario=scenario, mode=args.mode,
         probability=args.probability, calibration=args.calibration,
-        rt_priority=args.rt_priority, interface=args.interface, channel=args.channel,
+        rt_priority=args.rt_priority, interface=interface, channel=channel, bus_args=bus_args,
+        log_format=args.log_format,
     ))
     if outcome.problem:
         print(f"hil: {outcome.problem}; stopped the others. Log and summary in {args.out}",

@@ -40,6 +40,10 @@ from dbc.codec import Codec
 from tools.logio import logs_kernel
 
 
+class EmptyLogError(LogError):
+    """A log file without a single CAN frame."""
+
+
 @dataclass
 class FrameArrays:
     """Frames as columns, in log order (one row per frame)."""
@@ -312,7 +316,7 @@ def read_log(path: str | Path, skip_bad_lines: bool = False) -> tuple[FrameArray
         check_file_size(path, _file_size(path), MAX_LOG_BYTES, "a bus log")
         frames, report = read_with_python_can(path)
     if len(frames) == 0:
-        raise LogError(f"{path}: no CAN frames in the log")
+        raise EmptyLogError(f"{path}: no CAN frames in the log")
     return frames, report
 
 

@@ -2,8 +2,9 @@
 processes on a real bus, a third recording it, then the log analysed.
 
 :func:`run_hil` starts (in order) a python-can-remote server when there is no
-bus given and no SocketCAN ``vcan0``, the recorder (``python -m can.logger``
-into ``bus.log``), the TCU and the plant (each ``python -m tools.cli ...``),
+bus given and no SocketCAN ``vcan0``, the recorder (``python -m tools.rt.record``
+into ``bus.log``, or ``.asc`` / ``.blf`` / ``.mf4``: python-can's writers, as
+``can.logger`` uses them), the TCU and the plant (each ``python -m tools.cli ...``),
 raises each to real-time priority once it is ready, watches them for the
 run's duration, and stops them TCU first (so the log ends with it in RUN),
 then plant, recorder, server.  A child that dies is reported and the others
@@ -32,6 +33,8 @@ from pathlib import Path
 from typing import Any
 
 from cvtbase.errors import InputError
+from tools.logio.logs import EmptyLogError
+from tools.logio.recorder import log_name
 from tools.report.outputs import OutputDir, write_json
 from tools.rt.procs import Child, Interrupted, python_module, start, stop, wait_for_output
 from tools.rt.realtime import set_realtime_priority
@@ -73,6 +76,11 @@ class HilSetup:
     #: both or neither: None starts on vcan0, else on a bus server of its own
     interface: str | None = None
     channel: str | None = None
+    #: the bus flags every child gets (:func:`tools.rt.bus.bus_argv`); default
+    #: ``--interface INTERFACE --channel CHANNEL``
+    bus_args: list[str] = field(default_factory=list)
+    #: the recording's format: ``bus.log`` (candump -L), ``bus.asc``, ``bus.blf``, ``bus.mf4``
+    log_format: str = "log"
 
 
 @dataclass
@@ -161,6 +169,7 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
     channel: str | None = None
     with OutputDir(setup.out) as out:
         work = out.path("")
+        log_path = out.path(log_name(setup.log_format))
         try:
             if setup.interface:
                 interface, channel = setup.interface, setup.channel
@@ -170,13 +179,9 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                 line = launch("bus-server", _cli("bus-server", "--port", "0"), "serving")
                 channel = line.split(" on ", 1)[1].split()[0]
                 interface = "remote"
-            bus = ["--interface", str(interface), "--channel", str(channel)]
-            launch(
-                "recorder",
-                python_module("can.logger", "-i", str(interface), "-c", str(channel),
-                              "-f", str(out.path("bus.log"))),
-                "Connected",
-            )
+            bus = setup.bus_args or ["--interface", str(interface), "--channel", str(channel)]
+            launch("recorder", python_module("tools.rt.record", "--out", str(log_path), *bus),
+                   "recording")
             tcu_args = ["ecu", *bus, "--stats-json", str(out.path("tcu_stats.json")),
                         "--mode", setup.mode]
             if setup.probability is not None:
@@ -214,13 +219,19 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                 stop(child)
             for child in children:
                 child.stderr_path.unlink(missing_ok=True)
-        log_path = out.path("bus.log")
         summary: dict[str, Any] = {}
-        if log_path.exists() and log_path.stat().st_size > 0:
+        empty = not log_path.exists() or log_path.stat().st_size == 0
+        if not empty:
             try:
                 summary = summarise_log(out, log_path)
+            except EmptyLogError:
+                empty = True
             except InputError as exc:  # the recorded log stays, with the reason
                 summary = {"analysis_error": str(exc)}
+        if empty and outcome.problem is None and not outcome.interrupted:
+            outcome.problem = (f"nothing was recorded: no frame reached the recorder on "
+                               f"{interface} {channel}")
+        summary["log_file"] = log_path.name
         summary["hil_interface"] = interface
         summary["hil_channel"] = channel
         summary["hil_duration_s"] = setup.duration_s

@@ -39,5 +39,6 @@ def test_sim_log_timing_is_exactly_periodic(sim_run) -> None:  # type: ignore[no
     timing = message_timing(frames.timestamp_s, frames.arbitration_id, default_codec())
     for name in ("PLANT_Driver", "PLANT_Powertrain", "TCU_Command", "TCU_Target"):
         assert timing[name]["count"] == 2001
-        assert timing[name]["p99_jitter_ms"] == pytest.approx(0.0, abs=1e-6)
+        # 0 within the resolution of the timestamps (µs, and a double at 2000-01-01)
+        assert timing[name]["p99_jitter_ms"] == pytest.approx(0.0, abs=1e-3)
     assert timing["PLANT_Status"]["median_period_ms"] == pytest.approx(100.0)

@@ -1,0 +1,63 @@
+"""``python -m tools.rt.record --out FILE BUS-FLAGS``: record a bus into a log file.
+
+``cvtbench hil``'s recorder process: the bus opened from the same flags as
+the nodes (:mod:`tools.rt.bus`, nothing read from home files unless asked),
+every received frame written by python-can's writer for ``FILE``'s suffix
+(``can.Logger``: candump -L for ``.log``, ``.asc``, ``.blf``, ``.mf4``), as
+``python -m can.logger -f FILE`` does.  Prints ``recording`` once the bus is
+open; stops on SIGINT or SIGTERM with the file complete and closed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from cvtbase.errors import InputError
+
+
+def _stop(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from tools.logio.recorder import log_writer
+    from tools.rt.bus import add_bus_arguments, open_bus
+
+    parser = argparse.ArgumentParser(prog="python -m tools.rt.record")
+    parser.add_argument("--out", required=True, metavar="FILE", help="log file (by suffix)")
+    add_bus_arguments(parser)
+    args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, _stop)
+    try:
+        writer = log_writer(Path(args.out))
+        try:
+            bus = open_bus(args)
+        except BaseException:
+            writer.stop()
+            raise
+    except InputError as exc:
+        print(f"record: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"record: recording {bus.channel_info} into {args.out}", flush=True)
+    frames = 0
+    try:
+        while True:
+            msg = bus.recv(0.5)
+            if msg is not None:
+                writer.on_message_received(msg)
+                frames += 1
+    except KeyboardInterrupt:
+        pass
+    finally:
+        bus.shutdown()
+        writer.stop()
+        print(f"record: {frames} frames", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
