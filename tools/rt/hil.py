@@ -219,15 +219,7 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                 stop(child)
             for child in children:
                 child.stderr_path.unlink(missing_ok=True)
-        summary: dict[str, Any] = {}
-        empty = not log_path.exists() or log_path.stat().st_size == 0
-        if not empty:
-            try:
-                summary = summarise_log(out, log_path)
-            except EmptyLogError:
-                empty = True
-            except InputError as exc:  # the recorded log stays, with the reason
-                summary = {"analysis_error": str(exc)}
+        summary, empty = summarise_recording(out, log_path)
         if empty and outcome.problem is None and not outcome.interrupted:
             outcome.problem = (f"nothing was recorded: no frame reached the recorder on "
                                f"{interface} {channel}")
@@ -249,6 +241,20 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         write_json(out.path("summary.json"), summary)
         outcome.summary = summary
     return outcome
+
+
+def summarise_recording(out: OutputDir, log_path: Path) -> tuple[dict[str, Any], bool]:
+    """:func:`summarise_log` of the recording, and whether it holds no frame at all
+    (missing, 0 bytes, or a format's header alone); a log that cannot be analysed
+    gives ``analysis_error``."""
+    if not log_path.exists() or log_path.stat().st_size == 0:
+        return {}, True
+    try:
+        return summarise_log(out, log_path), False
+    except EmptyLogError:
+        return {}, True
+    except InputError as exc:  # the recorded log stays, with the reason
+        return {"analysis_error": str(exc)}, False
 
 
 def summarise_log(out: OutputDir, log_path: Path) -> dict[str, Any]:

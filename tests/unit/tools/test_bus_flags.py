@@ -1,0 +1,121 @@
+"""python-can's bus flags (tools.rt.bus): parsed as python-can's CLI parses them,
+python-can's configuration read only when asked, errors as one line."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import can
+import pytest
+
+from cvtbase.errors import InputError
+from tools.cli import main
+from tools.logio.logs import EmptyLogError, read_log
+from tools.report.outputs import OutputDir
+from tools.rt.bus import add_bus_arguments, bus_argv, bus_config, open_bus
+from tools.rt.hil import summarise_recording
+
+
+def _parse(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    add_bus_arguments(parser)
+    return parser.parse_args(list(argv))
+
+
+def test_short_and_long_flags_and_bus_kwargs_as_can_logger_takes_them() -> None:
+    args = _parse("-i", "virtual", "-c", "x", "-b", "500000", "--fd", "--data-bitrate",
+                  "2000000", "--bus-kwargs", "receive_own_messages=True", "rx_queue_size=7")
+    assert bus_config(args) == {"interface": "virtual", "channel": "x", "bitrate": 500000,
+                                "fd": True, "data_bitrate": 2000000,
+                                "receive_own_messages": True, "rx_queue_size": 7}
+    long = _parse("--interface", "virtual", "--channel", "x", "--bitrate", "500000")
+    assert bus_config(long) == {"interface": "virtual", "channel": "x", "bitrate": 500000}
+    again = _parse(*bus_argv(args))  # what a child process is given
+    assert bus_config(again) == bus_config(args)
+
+
+def test_timing_goes_to_a_child_unchanged() -> None:
+    args = _parse("-i", "virtual", "-c", "x", "--timing", "f_clock=8000000", "brp=1",
+                  "tseg1=5", "tseg2=2", "sjw=1", "nof_samples=1")
+    assert isinstance(args.timing, can.BitTiming)
+    assert _parse(*bus_argv(args)).timing == args.timing
+
+
+def test_home_files_and_environment_are_not_read_unless_asked(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setenv("HOME", str(tmp_path))
+    (tmp_path / ".canrc").write_text("[default]\ninterface = virtual\nchannel = from-canrc\n"
+                                     "receive_own_messages = True\n")
+    monkeypatch.setenv("CAN_BITRATE", "250000")
+    assert bus_config(_parse()) == {}
+    with pytest.raises(InputError, match="a bus needs --interface and --channel"):
+        open_bus(_parse())
+    asked = bus_config(_parse("--canrc"))
+    assert asked["channel"] == "from-canrc" and asked["bitrate"] == 250000
+    assert asked["receive_own_messages"] is True
+    flags_win = bus_config(_parse("--canrc", "-c", "mine"))
+    assert flags_win["channel"] == "mine" and flags_win["interface"] == "virtual"
+    bus = open_bus(_parse("--canrc"))
+    try:
+        assert isinstance(bus, can.interfaces.virtual.VirtualBus)
+        assert bus.channel_info == "Virtual bus channel from-canrc"
+    finally:
+        bus.shutdown()
+
+
+def test_can_config_file_and_context(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("CAN_CHANNEL", "from-env")  # never read with --can-config
+    conf = tmp_path / "bench.conf"
+    conf.write_text("[default]\nbustype = virtual\nchannel = a\n\n[bench]\ninterface = virtual\n"
+                    "channel = b\nbitrate = 125000\n")
+    assert bus_config(_parse("--can-config", str(conf)))["channel"] == "a"
+    assert bus_config(_parse("--can-config", str(conf)))["interface"] == "virtual"
+    bench = bus_config(_parse("--can-config", str(conf), "--can-context", "bench"))
+    assert (bench["channel"], bench["bitrate"]) == ("b", 125000)
+    with pytest.raises(InputError, match="no such file"):
+        bus_config(_parse("--can-config", str(tmp_path / "none.conf")))
+    conf.write_text("[default]\ninterface = nosuch\nchannel = a\n")
+    with pytest.raises(InputError, match="--can-config"):
+        bus_config(_parse("--can-config", str(conf)))
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["ecu", "-i", "nosuchbus", "-c", "x"], "invalid choice"),
+    (["ecu", "-i", "pcan", "-c", "PCAN_USBBUS1", "--duration", "0.1"], "cannot open pcan bus"),
+    (["ecu", "-i", "kvaser", "-c", "0", "--duration", "0.1"], "kvaser"),
+    (["plant", "-i", "slcan", "-c", "/dev/nosuchtty", "--duration", "0.1"], "slcan"),
+    (["ecu", "-i", "remote", "-c", "ws://127.0.0.1:1/", "--duration", "0.1"], "remote"),
+    (["tester", "-i", "socketcan", "-c", "nosuchcan0"], "socketcan"),
+    (["ecu", "--bus-kwargs", "not a kwarg"], "bus keyword"),
+    (["hil", "--out", "{tmp}/h", "-i", "virtual", "-c", "x"], "one process"),
+    (["hil", "--out", "{tmp}/h", "-b", "500000"], "a bus needs"),
+    (["sim", "--out", "{tmp}/s", "--no-log", "--log-format", "blf"], "--no-log"),
+])
+def test_a_bus_that_cannot_be_opened_is_one_line_and_exit_2(
+    argv: list[str], words: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+) -> None:
+    if argv[:3] == ["ecu", "-i", "kvaser"]:
+        try:
+            import canlib  # noqa: F401
+            pytest.skip("Kvaser canlib is installed here")
+        except ImportError:
+            pass
+    assert main([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "internal error" not in err and "Traceback" not in err, err
+    assert words in err
+    assert not (tmp_path / "h").exists()
+
+
+def test_an_empty_recording_is_told_apart(tmp_path: Path) -> None:
+    with OutputDir(tmp_path / "out") as out:
+        assert summarise_recording(out, out.path("bus.log")) == ({}, True)  # never written
+        out.path("bus.log").write_text("")
+        assert summarise_recording(out, out.path("bus.log")) == ({}, True)
+        writer = can.BLFWriter(str(out.path("bus.blf")))  # a header, no frame
+        writer.stop()
+        with pytest.raises(EmptyLogError):
+            read_log(out.path("bus.blf"))
+        assert summarise_recording(out, out.path("bus.blf")) == ({}, True)
