@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 
@@ -26,7 +27,7 @@ def test_bus_log_is_read_by_python_can_and_vehicle_speed_matches_signals_csv(
         for msg in reader:
             n += 1
             if msg.arbitration_id == 0x110:
-                times.append(msg.timestamp - SIM_EPOCH_S)  # the log's time from 2000
+                times.append(round(msg.timestamp - SIM_EPOCH_S, 6))  # the log's time is from 2000
                 speeds.append(db.decode_message(0x110, msg.data)["VehicleSpeed"])
     assert n > 8000
     cols = read_columns(out / "signals.csv", ("time_s", "vehicle_speed_kmh"))
@@ -94,3 +95,106 @@ def test_recorder_tap_writes_what_a_listening_node_receives(tmp_path) -> None:  
     listened = (tmp_path / "listener.log").read_bytes()
     assert listened == (tmp_path / "tap.log").read_bytes()
     assert listened.count(b"\n") == 100
+
+
+# -- --log-format, --no-log, --no-csv ------------------------------------------------
+FORMAT_ARGS = ("--cycle", "cbd_bus", "--duration", "20", "--fault", "crc@5-6")
+#: a timestamp's resolution in each format (asc: 6 decimals; blf: 10 µs or 1 ns ticks;
+#: mf4: float seconds), plus a double's rounding at 2000-01-01 (~1.2e-7 s)
+RESOLUTION_S = {"asc": 1e-6 + 3e-7, "blf": 1e-5 + 3e-7, "mf4": 1e-6 + 3e-7}
+
+
+def _needs(log_format: str) -> None:
+    if log_format == "mf4":
+        pytest.importorskip("asammdf", reason="--log-format mf4 needs asammdf "
+                            "(pip install 'cvtbench[mf4]')")
+
+
+def _frames(path) -> list[can.Message]:  # type: ignore[no-untyped-def]
+    kwargs = {"relative_timestamp": False} if path.suffix == ".asc" else {}
+    with can.LogReader(str(path), **kwargs) as reader:
+        return list(reader)
+
+
+@pytest.mark.parametrize("log_format", ["blf", "asc", "mf4"])
+def test_every_log_format_holds_the_frames_of_the_candump_log(sim_run, log_format) -> None:  # type: ignore[no-untyped-def]
+    _needs(log_format)
+    ref_dir, ref_summary = sim_run(*FORMAT_ARGS)
+    out, summary = sim_run(*FORMAT_ARGS, "--log-format", log_format)
+    assert not (out / "bus.log").exists()
+    assert (out / "signals.csv").read_bytes() == (ref_dir / "signals.csv").read_bytes()
+    ref = _frames(ref_dir / "bus.log")
+    got = _frames(out / f"bus.{log_format}")
+    assert len(got) == len(ref) > 8000
+    assert ref[0].timestamp == SIM_EPOCH_S
+    for a, b in zip(ref, got, strict=True):
+        assert (b.arbitration_id, bytes(b.data), b.dlc, b.is_extended_id, b.is_remote_frame,
+                b.is_error_frame) == \
+            (a.arbitration_id, bytes(a.data), a.dlc, a.is_extended_id, a.is_remote_frame,
+             a.is_error_frame)
+        assert b.is_rx == a.is_rx is True
+        assert abs(b.timestamp - a.timestamp) <= RESOLUTION_S[log_format], (a, b)
+
+
+@pytest.mark.parametrize("log_format", ["blf", "asc", "mf4"])
+def test_analyze_and_replay_read_every_log_format(sim_run, tmp_path, log_format) -> None:  # type: ignore[no-untyped-def]
+    from tools.cli import main
+
+    _needs(log_format)
+    ref_dir, _ = sim_run(*FORMAT_ARGS)
+    out, _ = sim_run(*FORMAT_ARGS, "--log-format", log_format)
+    summaries = []
+    for log in (ref_dir / "bus.log", out / f"bus.{log_format}"):
+        dest = tmp_path / log.suffix.lstrip(".")
+        assert main(["analyze", str(log), "--out", str(dest), "--no-plots"]) == 0
+        summaries.append(json.loads((dest / "summary.json").read_text()))
+        assert main(["replay", str(log), "--out", str(dest / "replay"), "--no-plots"]) == 0
+        record = json.loads((dest / "replay" / "replay.json").read_text())
+        assert record["agrees"] is True and record["ticks"] == 2001
+    keys = ("frames_decoded", "e2e_rejected", "unknown_id_frames")
+    assert {k: summaries[1][k] for k in keys} == {k: summaries[0][k] for k in keys}
+    for key in ("distance_km", "fuel_g"):  # integrals over time: the formats' own resolution
+        assert summaries[1][key] == pytest.approx(summaries[0][key], rel=1e-6)
+    assert summaries[0]["e2e_rejected"] > 0  # the crc fault's frames, rejected in both
+    assert summaries[1]["duration_s"] == pytest.approx(summaries[0]["duration_s"], abs=1e-4)
+
+
+def test_the_same_run_gives_the_same_asc_and_blf(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from tools.cli import main
+
+    for log_format in ("asc", "blf"):
+        files = []
+        for name in ("a", "b"):
+            out = tmp_path / f"{log_format}{name}"
+            assert main(["sim", "--out", str(out), "--duration", "5", "--no-plots", "--quiet",
+                         "--log-format", log_format]) == 0
+            files.append((out / f"bus.{log_format}").read_bytes())
+        assert files[0] == files[1]
+    text = (tmp_path / "asca" / "bus.asc").read_text().splitlines()
+    assert text[0].startswith("date Sat Jan 01 00:00:00") and text[0].endswith("2000")
+
+
+def test_no_log_and_no_csv(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from tools.cli import main
+
+    out = tmp_path / "quiet"
+    assert main(["sim", "--out", str(out), "--duration", "20", "--no-plots", "--quiet",
+                 "--no-log", "--no-csv"]) == 0
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == \
+        ["cannot_follow.csv", "summary.json"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["distance_km"] > 0
+
+
+def test_mf4_without_asammdf_is_one_line(tmp_path, monkeypatch, capsys) -> None:  # type: ignore[no-untyped-def]
+    import sys
+
+    from tools.cli import main
+
+    monkeypatch.setitem(sys.modules, "asammdf", None)  # as if not installed: ImportError
+    assert main(["sim", "--out", str(tmp_path / "m"), "--duration", "1", "--log-format",
+                 "mf4"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "cvtbench sim: error: --log-format mf4 needs asammdf " \
+        "(pip install 'cvtbench[mf4]')"
+    assert not (tmp_path / "m").exists()
