@@ -11,8 +11,8 @@ from __future__ import annotations
 import itertools
 
 import can
-from can.interfaces.virtual import VirtualBus
 import pytest
+from can.interfaces.virtual import VirtualBus
 
 from dbc.codec import default_codec
 from ecu.calibration import load_calibration

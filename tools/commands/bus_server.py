@@ -4,8 +4,13 @@ Where there is no SocketCAN (no vcan0), run the plant and the TCU as two
 processes on a shared virtual bus served over a loopback WebSocket::
 
     cvtbench bus-server --port 54701 &
-    cvtbench plant --interface remote --channel ws://127.0.0.1:54701/
-    cvtbench ecu   --interface remote --channel ws://127.0.0.1:54701/
+    cvtbench plant -i remote -c ws://127.0.0.1:54701/
+    cvtbench ecu   -i remote -c ws://127.0.0.1:54701/
+
+The served bus is python-can's ``virtual`` bus ``cvtbench`` unless the bus
+flags name another (``-i socketcan -c can0``: every client then gets its
+own handle on that bus); python-can's tools join it too
+(``python -m can.viewer -i remote -c ws://127.0.0.1:54701/``).
 
 It serves the bus and nothing else: a plain HTTP request gets 404, a
 WebSocket handshake from a web page (one with an ``Origin`` header) 403.
@@ -25,6 +30,7 @@ import re
 import sys
 
 from cvtbase.errors import InputError
+from tools.rt.bus import add_bus_arguments, open_bus_kwargs, resolved_bus_config
 from tools.rt.bus_server import make_server, new_token
 
 HELP = "serve a virtual CAN bus over a loopback WebSocket (python-can-remote)"
@@ -44,9 +50,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
                         "token in their URL (ws://HOST:PORT/TOKEN/)")
     parser.add_argument("--token", default=None, metavar="TOKEN",
                         help="with --allow-remote: the token (default: a new random one)")
-    parser.add_argument("--bus-channel", default="cvtbench", help="name of the served virtual bus")
-    parser.add_argument("--interface", default="virtual",
-                        help="python-can interface the server relays (default virtual)")
+    add_bus_arguments(parser, default_interface="virtual", default_channel="cvtbench")
+    parser.add_argument("--bus-channel", dest="channel", metavar="CHANNEL",
+                        help="the same as -c/--channel: the served bus (default cvtbench)")
     parser.set_defaults(handler=run)
 
 
@@ -68,8 +74,12 @@ def run(args: argparse.Namespace) -> int:
         token = args.token or new_token()
         if not re.fullmatch(r"[A-Za-z0-9_-]{16,}", token):
             raise InputError("--token: expected at least 16 characters of A-Z a-z 0-9 - _")
-    server = make_server(args.host, args.port, args.interface, args.bus_channel,
-                         token=token, allow_remote=args.allow_remote)
+    config = resolved_bus_config(args)
+    interface, channel = str(config.pop("interface")), config.pop("channel")
+    if interface != "virtual":  # an adapter that cannot be opened: one line, before serving
+        open_bus_kwargs(interface=interface, channel=channel, **config).shutdown()
+    server = make_server(args.host, args.port, interface, channel, token=token,
+                         allow_remote=args.allow_remote, bus_kwargs=config)
     path = f"{token}/" if token else ""
     if args.allow_remote:
         print(f"bus-server: warning: listening on {args.host}, not loopback only: anyone who "
@@ -81,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     # the server relays between a receive and a send thread per client: hand the
     # GIL over every 0.1 ms instead of 5 ms, or a frame waits for the other thread
     sys.setswitchinterval(0.0001)
-    print(f"bus-server: serving {args.interface} bus {args.bus_channel!r} on "
+    print(f"bus-server: serving {interface} bus {channel!r} on "
           f"ws://{_url_host(args.host)}:{server.server_port}/{path}  (Ctrl-C to stop)", flush=True)
     try:
         server.serve_forever()

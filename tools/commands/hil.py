@@ -24,8 +24,8 @@ from pathlib import Path
 
 from cvtbase.bounds import duration
 from cvtbase.errors import InputError
-from tools.report.outputs import OutputDir, output_path
 from tools.logio.recorder import LOG_FORMATS, check_log_format
+from tools.report.outputs import OutputDir, output_path
 from tools.rt.bus import BUS_DESTS, add_bus_arguments
 from tools.rt.hil import HilSetup, run_hil
 from tools.sim.scenario import (

@@ -87,6 +87,7 @@ class WriterRecorder(can.Listener):
     timestamps plus ``time_offset_s``."""
 
     def __init__(self, path: Path, time_offset_s: float = 0.0) -> None:
+        self.writer: can.Listener
         if path.suffix.lower() == ".asc" and time_offset_s:
             self.writer = _DatedAscWriter(str(path), start_s=time_offset_s)
         else:

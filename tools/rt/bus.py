@@ -163,6 +163,7 @@ def bus_argv(args: argparse.Namespace) -> list[str]:
 
 def timing_words(timing: Any) -> list[str]:
     """``--timing`` words that give ``timing`` (a can.BitTiming or can.BitTimingFd) back."""
+    keys: tuple[str, ...]
     if isinstance(timing, can.BitTimingFd):
         keys = ("f_clock", "nom_brp", "nom_tseg1", "nom_tseg2", "nom_sjw",
                 "data_brp", "data_tseg1", "data_tseg2", "data_sjw")

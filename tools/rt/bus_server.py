@@ -190,12 +190,14 @@ class BusServer(ThreadingMixIn, HTTPServer):
 
 
 def make_server(host: str, port: int, interface: str = "virtual", channel: str = "cvtbench",
-                token: str | None = None, allow_remote: bool = False):  # type: ignore[no-untyped-def]
+                token: str | None = None, allow_remote: bool = False,
+                bus_kwargs: dict[str, Any] | None = None):  # type: ignore[no-untyped-def]
     """The bus server (:class:`tools.rt.bus_server.BusServer`) bound to ``host:port``.
 
     Loopback only unless ``allow_remote``; ``token`` (required with
     ``allow_remote``) is the path clients must give: ``ws://HOST:PORT/TOKEN/``.
-    ``.server_port`` holds the port.
+    ``.server_port`` holds the port.  ``bus_kwargs`` (bitrate, fd, ...) go to
+    the served bus, opened once per client.
     """
     check_bind_host(host, allow_remote)
     if allow_remote and not token:
@@ -205,6 +207,7 @@ def make_server(host: str, port: int, interface: str = "virtual", channel: str =
     logging.getLogger("can_remote").setLevel(logging.WARNING)
     logging.getLogger("can.remote").setLevel(logging.WARNING)
     try:
-        return BusServer(host, port, {"interface": interface, "channel": channel}, token=token)
+        return BusServer(host, port, {**(bus_kwargs or {}), "interface": interface,
+                                      "channel": channel}, token=token)
     except OSError as exc:
         raise InputError(f"cannot listen on {host}:{port} ({exc.strerror or exc})") from None
