@@ -30,8 +30,9 @@ from plant_emulator.drivers import CycleFollower, PedalTrace
 from plant_emulator.params import load_vehicle_params
 from plant_emulator.plant import Plant
 from plant_emulator.run import simulate, summary
+from tools.logio.recorder import SIM_EPOCH_S, CandumpRecorder
 from tools.sim.scenario import resolve_csv
-from tools.sim.sil import CandumpRecorder, SilConfig, SilFrame, run_sil
+from tools.sim.sil import SilConfig, SilFrame, run_sil
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -260,6 +261,23 @@ def test_recorder_lines_are_byte_identical_to_canutils_log_writer(tmp_path):
     for msg in _messages():
         msg = copy.copy(msg)
         msg.channel = "vcan0"
+        writer.on_message_received(msg)
+    assert path.read_text() == expected.getvalue()
+
+
+def test_recorder_with_the_sim_epoch_writes_the_writers_lines_of_shifted_frames(tmp_path):
+    path = tmp_path / "ours.log"
+    recorder = CandumpRecorder(path, time_offset_s=SIM_EPOCH_S)
+    for msg in _messages():
+        recorder.write(copy.copy(msg))
+    recorder.stop()
+    expected = io.StringIO()
+    writer = can.CanutilsLogWriter(expected, channel="vcan0")
+    for msg in _messages():
+        msg = copy.copy(msg)
+        msg.channel = "vcan0"
+        if msg.timestamp is not None:
+            msg.timestamp += SIM_EPOCH_S
         writer.on_message_received(msg)
     assert path.read_text() == expected.getvalue()
 
