@@ -6,6 +6,8 @@ import argparse
 import time
 
 from cvtbase.bounds import duration, plant_step
+from cvtbase.errors import InputError
+from tools.logio.recorder import LOG_FORMATS
 from tools.report.outputs import OutputDir, output_path, result_line
 from tools.report.progress import terminal_progress
 from tools.sim.scenario import add_driver_arguments, add_vehicle_arguments, input_files, probability
@@ -17,8 +19,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser = sub.add_parser(
         "sim",
         help=HELP,
-        description=HELP + ". Writes DIR/bus.log (candump -L), DIR/signals.csv, "
-        "DIR/summary.json and, with matplotlib, PNG plots.",
+        description=HELP + ". Writes DIR/bus.log (candump -L; --log-format for .asc, .blf, "
+        ".mf4; timestamps are simulated time from 2000-01-01T00:00:00Z), DIR/signals.csv "
+        "(time_s from 0), DIR/summary.json and, with matplotlib, PNG plots.",
     )
     parser.add_argument("--out", required=True, type=output_path, metavar="DIR", help="output folder")
     add_driver_arguments(parser)
@@ -49,6 +52,14 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "crc, counter, range, dlc, babble:HZ",
     )
     parser.add_argument("--seed", type=int, default=1, help="seed of random faults (default 1)")
+    parser.add_argument(
+        "--log-format", choices=LOG_FORMATS, default="log",
+        help="bus log format: log (candump -L, default), asc, blf or mf4 (needs asammdf: "
+        "pip install 'cvtbench[mf4]'); written as DIR/bus.FORMAT, timestamps from "
+        "2000-01-01T00:00:00Z (946684800 s)",
+    )
+    parser.add_argument("--no-log", action="store_true", help="do not write the bus log")
+    parser.add_argument("--no-csv", action="store_true", help="do not write signals.csv")
     parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.set_defaults(handler=run)
@@ -57,6 +68,8 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 def run(args: argparse.Namespace) -> int:
     from tools.sim.simulate import simulate
 
+    if args.no_log and args.log_format != "log":
+        raise InputError("--log-format is for the bus log, which --no-log leaves out")
     start = time.perf_counter()
     OutputDir(args.out, input_files(args)).check_inputs()
     result = simulate(
@@ -65,9 +78,10 @@ def run(args: argparse.Namespace) -> int:
         calibration=args.calibration, faults=args.fault, seed=args.seed,
         duration=args.duration, dt=args.dt,
         progress=None if args.quiet else terminal_progress("sim"),
-        command=getattr(args, "command_line", None),
+        command=getattr(args, "command_line", None), log_format=args.log_format,
     )
-    names = result.write(args.out, plots=not args.no_plots)
+    names = result.write(args.out, plots=not args.no_plots, log=not args.no_log,
+                         csv=not args.no_csv)
     summary = result.summary
     print(result_line("sim", args.out, names, time.perf_counter() - start,
                       f"{summary['duration_s']:.1f} s simulated, {summary['distance_km']:.2f} km, "

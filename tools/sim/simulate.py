@@ -56,13 +56,13 @@ class SimulationResult:
                  (:class:`tools.logio.logs.FrameArrays`: ``timestamp_s``,
                  ``arbitration_id``, ``dlc``, ``data`` (n x 8 bytes),
                  ``is_extended``, ``is_remote``; ``frames.as_messages()`` gives
-                 ``can.Message`` objects), read back from ``bus.log``;
+                 ``can.Message`` objects), read back from the bus log;
     ``write(dir)`` the files of ``cvtbench sim --out dir``.
     """
 
     def __init__(self, signals: dict[str, np.ndarray], summary: dict[str, Any],
                  log_dir: Path, cannot_follow: list[Any] | None,
-                 use_tcu: bool, inputs: list[Path]) -> None:
+                 use_tcu: bool, inputs: list[Path], log_format: str = "log") -> None:
         self.signals = signals
         self.summary = summary
         self._log_dir = log_dir
@@ -72,11 +72,15 @@ class SimulationResult:
         self._use_tcu = use_tcu
         self._inputs = inputs
         self._frames: Any = None
+        self.log_format = log_format
 
     @property
     def log_path(self) -> Path:
-        """The temporary ``bus.log`` (candump -L) of the run."""
-        return self._log_dir / "bus.log"
+        """The temporary bus log of the run: ``bus.log`` (candump -L), or ``bus.asc``,
+        ``bus.blf``, ``bus.mf4`` for the other ``log_format``."""
+        from tools.logio.recorder import log_name
+
+        return self._log_dir / log_name(self.log_format)
 
     @property
     def frames(self) -> Any:
@@ -86,14 +90,18 @@ class SimulationResult:
             self._frames = read_log(self.log_path)[0]
         return self._frames
 
-    def write(self, out: str | Path, plots: bool = True) -> list[str]:
+    def write(self, out: str | Path, plots: bool = True, log: bool = True,
+              csv: bool = True) -> list[str]:
         """Write the run's files into ``out`` (complete or absent, like ``cvtbench sim
-        --out``); returns the names written."""
+        --out``); ``log`` / ``csv`` False leave out the bus log / signals.csv (``--no-log``,
+        ``--no-csv``); returns the names written."""
         from tools.sim.summary import write_cannot_follow_csv, write_signals_csv
 
         with OutputDir(out, self._inputs) as folder:
-            shutil.copyfile(self.log_path, folder.path("bus.log"))
-            write_signals_csv(folder.path("signals.csv"), self.signals)
+            if log:
+                shutil.copyfile(self.log_path, folder.path(self.log_path.name))
+            if csv:
+                write_signals_csv(folder.path("signals.csv"), self.signals)
             if self._cannot_follow is not None:
                 write_cannot_follow_csv(folder.path("cannot_follow.csv"), self._cannot_follow)
             write_json(folder.path("summary.json"), self.summary)
@@ -142,6 +150,7 @@ def simulate(
     dt: float | None = None,
     progress: Callable[[float], None] | None = None,
     command: Sequence[str] | None = None,
+    log_format: str = "log",
 ) -> SimulationResult:
     """Run plant and TCU in closed loop in simulated time on a python-can virtual bus.
 
@@ -169,6 +178,9 @@ def simulate(
     ``progress``      called with the fraction done (0..1) during the run.
     ``command``       the command line to record in ``summary["run"]["command"]``
                       (``cvtbench sim`` passes its own); default: this call.
+    ``log_format``    the bus log's format: ``log`` (candump -L), ``asc``, ``blf`` or
+                      ``mf4`` (needs asammdf); timestamps are simulated time from
+                      2000-01-01T00:00:00Z (:data:`tools.logio.recorder.SIM_EPOCH_S`).
 
     Bad arguments raise :class:`cvtbase.errors.InputError` naming the argument.
     """
@@ -180,8 +192,15 @@ def simulate(
                                ("probability", probability), ("transmission", transmission),
                                ("tcu", tcu), ("vehicle", vehicle),
                                ("calibration", calibration), ("faults", faults),
-                               ("seed", seed), ("duration", duration), ("dt", dt))
+                               ("seed", seed), ("duration", duration), ("dt", dt),
+                               ("log_format", log_format))
              if v is not None and v != DEFAULTS.get(k)}
+    from tools.logio.recorder import LOG_FORMATS, check_log_format, log_name
+
+    if log_format not in LOG_FORMATS:
+        raise InputError(f"log_format: expected one of {', '.join(LOG_FORMATS)}, "
+                         f"got {log_format!r}")
+    check_log_format(log_format)
     choices = check_choices(transmission, tcu, mode, probability, duration, dt)
     if calibration is not None and not choices.use_tcu:
         raise InputError("calibration is for the TCU, which this run does not have "
@@ -206,7 +225,7 @@ def simulate(
     log_dir = Path(tempfile.mkdtemp(prefix="cvtbench-sim-"))
     try:
         wall_start = time.perf_counter()
-        result = run_sil(params, drive.driver, cal, config, log_path=log_dir / "bus.log",
+        result = run_sil(params, drive.driver, cal, config, log_path=log_dir / log_name(log_format),
                          progress=progress, frame_filter=injector)
         wall_s = time.perf_counter() - wall_start
     except BaseException:
@@ -240,11 +259,12 @@ def simulate(
     inputs = [p for p in (drive.path if drive.record.get("builtin") is False else None,
                           vehicle_file, cal_file) if p is not None]
     return SimulationResult(result.columns, json_clean(summary), log_dir, intervals,
-                            choices.use_tcu, inputs)
+                            choices.use_tcu, inputs, log_format)
 
 
 #: the defaults of :func:`simulate` (not repeated in the recorded call)
-DEFAULTS: dict[str, Any] = {"mode": "auto", "transmission": "cvt", "tcu": True, "seed": 1}
+DEFAULTS: dict[str, Any] = {"mode": "auto", "transmission": "cvt", "tcu": True, "seed": 1,
+                            "log_format": "log"}
 
 
 def _plots(out: OutputDir, columns: dict[str, np.ndarray], use_tcu: bool) -> None:
