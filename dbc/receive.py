@@ -8,6 +8,31 @@
 ``crc``         CRC byte wrong (see :mod:`dbc.e2e`)
 ``counter``     alive counter repeated or jumped too far
 ``range``       a raw value outside the signal's DBC minimum..maximum
+``own_id``      a message this node sends, from someone else: a node does not
+                receive its own frames (python-can's ``receive_own_messages``
+                off, as on SocketCAN and in the SIL), so any such frame is an
+                impostor's; the time of the last one is kept
+                (:attr:`Receiver.own_id_last_s`)
+``stale``       the alive counter does not move with time: a sender's counter
+                advances one per cycle time, so ``counter - now / cycle``
+                (mod 16, its *phase* against this node's clock) stays put,
+                within ``PHASE_TOLERANCE`` frames of jitter, and follows slow
+                clock drift; a frame whose phase jumped is an old frame
+                (held back, delayed, replayed) and is rejected, and so is
+                every frame after it at that phase, until frames arrive at
+                the old phase again or -- if the jump came after a silence
+                longer than the timeout, as when a sender restarts -- the
+                new phase has lasted ``RELOCK_S`` (a restart, or a delay
+                that never ends: beyond what a counter can tell; frames
+                back at the first phase are then taken at once).  A jump
+                without a silence (frames replayed in place of the real
+                ones) is never taken.  A shift by a
+                multiple of 16 frames looks like none (the counter's
+                limit; the TCU's plausibility checks see what it means)
+``early``       (messages named ``exclusive``) a frame less than half a cycle
+                time after the last accepted one of its message: a second
+                sender interleaving its frames with the one the receiver is
+                locked onto; the first sender keeps the message
 
 Frames in the DBC that are not addressed to this node are ignored and
 counted as ``ignored`` (they belong on the bus).  Nothing here raises on any
@@ -45,7 +70,14 @@ from dbc.kernel import CHECK_CRC, CHECK_LENGTH, CHECK_RANGE, check_frame
 TIMEOUT_CYCLES = 4.5
 SINGLE_TIMEOUT_CYCLES = 10.0
 
-REJECT_REASONS = ("unknown_id", "length", "crc", "counter", "range")
+REJECT_REASONS = ("unknown_id", "length", "crc", "counter", "range", "own_id", "early",
+                  "stale")
+#: ``stale``: the phase may move this many frames (jitter, drift) ...
+PHASE_TOLERANCE = 2
+#: ... and a new phase is taken after it lasted this long (s)
+RELOCK_S = 2.0
+#: ``early``: a frame this soon (in cycle times) after the last accepted one
+EXCLUSIVE_MIN_CYCLES = 0.5
 _CHECK_REASONS = {CHECK_LENGTH: "length", CHECK_CRC: "crc", CHECK_RANGE: "range"}
 
 
@@ -60,10 +92,14 @@ class RxCounts:
     crc: int = 0
     counter: int = 0
     range: int = 0
+    own_id: int = 0
+    early: int = 0
+    stale: int = 0
 
     @property
     def rejected(self) -> int:
-        return self.unknown_id + self.length + self.crc + self.counter + self.range
+        return (self.unknown_id + self.length + self.crc + self.counter + self.range
+                + self.own_id + self.early + self.stale)
 
     def as_dict(self) -> dict[str, int]:
         return {
@@ -76,6 +112,9 @@ class RxCounts:
             "crc": self.crc,
             "counter": self.counter,
             "range": self.range,
+            "own_id": self.own_id,
+            "early": self.early,
+            "stale": self.stale,
             "rejected": self.rejected,
         }
 
@@ -94,16 +133,46 @@ class RxSlot:
     last_counter: int = -1
     fresh: bool = False
     received: bool = False
+    #: reject frames closer than this to the last accepted one (``early``); 0: off
+    min_interval_s: float = 0.0
+    #: the counter's phase against this node's clock (``stale``); -1: none yet
+    phase: int = -1
+    #: a jumped phase seen since (None: none), and that phase
+    suspect_since_s: float | None = None
+    suspect_phase: int = -1
+    #: the jump came after a silence (a restart): it may be taken after RELOCK_S
+    suspect_after_gap: bool = False
+    #: the phase before the last one taken that way: frames back at it are taken
+    #: at once (the end of a delay); -1: none
+    previous_phase: int = -1
+    #: the last frame of this message that passed its length, CRC and range checks
+    last_seen_s: float = float("-inf")
     per_reason: dict[str, int] = field(default_factory=dict)
+
+
+def _near(a: int, b: int) -> bool:
+    """Two counter phases within ``PHASE_TOLERANCE`` of each other (mod 16)."""
+    d = (a - b) % COUNTER_MODULO
+    return d <= PHASE_TOLERANCE or d >= COUNTER_MODULO - PHASE_TOLERANCE
 
 
 class Receiver:
     """Checks and stores the frames one node receives."""
 
-    def __init__(self, codec: Codec, node: str, required: Iterable[str] = ()) -> None:
+    def __init__(self, codec: Codec, node: str, required: Iterable[str] = (),
+                 exclusive: Iterable[str] = (), time_check: bool = True) -> None:
         self.codec = codec
         self.node = node
+        #: the ``stale`` check (counter against this node's clock); off: the checks
+        #: of a log decoder (:mod:`tools.logio.decode`), which has no such rule
+        self.time_check = time_check
         self.counts = RxCounts()
+        #: IDs of the messages this node sends: received, they are an impostor's
+        self.own_ids = frozenset(spec.frame_id for spec in codec.by_id.values()
+                                 if node in spec.senders)
+        #: when the last frame with one of :attr:`own_ids` arrived (None: never)
+        self.own_id_last_s: float | None = None
+        self.own_id_first_s: float | None = None
         self.slots: dict[int, RxSlot] = {}
         for spec in codec.by_id.values():
             if node in spec.receivers:
@@ -116,6 +185,9 @@ class Receiver:
                     row=codec.row[spec.frame_id],
                     scratch=np.zeros(len(spec.signals), dtype=np.int64),
                 )
+        for name in exclusive:
+            slot = self.slots[codec.message(name).frame_id]
+            slot.min_interval_s = EXCLUSIVE_MIN_CYCLES * slot.timeout_s / TIMEOUT_CYCLES
         self.required = tuple(codec.message(name).frame_id for name in required)
         for frame_id in self.required:
             if frame_id not in self.slots:
@@ -138,6 +210,12 @@ class Receiver:
         """Check one frame; on acceptance store its raw values and return its spec."""
         slot = self.slots.get(frame_id)
         if slot is None or is_extended or is_remote:
+            if not is_extended and not is_remote and frame_id in self.own_ids:
+                self.own_id_last_s = now_s
+                if self.own_id_first_s is None:
+                    self.own_id_first_s = now_s
+                self._reject("own_id", frame_id, now_s)
+                return None
             if not is_extended and not is_remote and frame_id in self.codec.by_id:
                 self.counts.ignored += 1
                 return None
@@ -151,8 +229,30 @@ class Receiver:
         if code:
             self._reject(_CHECK_REASONS[code], frame_id, now_s)
             return None
+        if slot.min_interval_s and slot.fresh and now_s - slot.last_time_s < slot.min_interval_s:
+            self._reject("early", frame_id, now_s)
+            return None
+        seen_s, slot.last_seen_s = slot.last_seen_s, now_s
         if spec.counter is not None:
             counter = data[1] & 0x0F  # bits 8..11 (the codec enforces the layout)
+            phase = (counter - round(now_s * TIMEOUT_CYCLES / slot.timeout_s)) % COUNTER_MODULO
+            if not self.time_check:
+                pass
+            elif slot.previous_phase >= 0 and _near(phase, slot.previous_phase):
+                slot.phase = slot.previous_phase  # back on the sender's first time base
+                slot.previous_phase = -1
+            elif slot.phase >= 0 and not _near(phase, slot.phase):
+                if slot.suspect_since_s is None or not _near(phase, slot.suspect_phase):
+                    # after a silence (no frame at all), not after rejected ones
+                    slot.suspect_after_gap = now_s - seen_s > slot.timeout_s
+                    slot.suspect_since_s = now_s
+                    slot.suspect_phase = phase
+                if not slot.suspect_after_gap or now_s - slot.suspect_since_s < RELOCK_S:
+                    self._reject("stale", frame_id, now_s)
+                    return None
+                if slot.previous_phase < 0:
+                    slot.previous_phase = slot.phase
+            slot.suspect_since_s = None
             last = slot.last_counter
             if not (slot.fresh and (counter - last) % COUNTER_MODULO == 1
                     and now_s - slot.last_time_s <= slot.timeout_s):
@@ -171,6 +271,7 @@ class Receiver:
                         return None
                     self.counts.lost_frames += delta - 1
             slot.last_counter = counter
+            slot.phase = phase
         slot.raw[:] = values.tolist()
         slot.last_time_s = now_s
         slot.fresh = True

@@ -168,6 +168,64 @@ class StatesCal:
 
 
 @dataclass(frozen=True)
+class EngineCal:
+    """Engine protection: the speed window every ratio command keeps the engine in.
+
+    The command is limited, in every state, to the ratios that keep the
+    turbine speed (``ratio x output speed``; the engine's when the converter
+    is locked or overrunning) at most ``max_speed_rpm - overspeed_margin_rpm``
+    and, where that allows it, at least ``min_speed_rpm``, at the last
+    plausible output speed.
+    """
+
+    #: the engine's maximum speed (governor, high idle)
+    max_speed_rpm: int = field(metadata={"min": 1000, "max": 8000})
+    #: the TCU keeps this far below it: actuator lag, rounding
+    overspeed_margin_rpm: int = field(metadata={"min": 0, "max": 1000})
+    #: the lowest turbine speed the TCU commands ...
+    min_speed_rpm: int = field(metadata={"min": 0, "max": 4000})
+    #: ... above this output speed (raw 0.25 rpm): below it the converter is open
+    min_speed_above_output_raw: int = field(metadata={"min": 1, "max": 40000})
+    #: the speed the TCU limits to: max_speed_rpm - overspeed_margin_rpm
+    limit_rpm: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        _set(self, "limit_rpm", self.max_speed_rpm - self.overspeed_margin_rpm)
+        if self.min_speed_rpm >= self.limit_rpm:
+            raise ValueError("engine min_speed_rpm must be below max_speed_rpm - "
+                             "overspeed_margin_rpm")
+
+
+@dataclass(frozen=True)
+class PlausibilityCal:
+    """Cross-checks between redundant inputs (each debounced, then DEGRADED)."""
+
+    #: output speed (raw 0.25 rpm) per vehicle speed (raw 0.01 km/h), Q12:
+    #: final drive / tyre radius (the vehicle's)
+    output_per_vehicle_speed_q12: int = field(metadata={"min": 1, "max": 65536})
+    #: |output speed - the vehicle speed's| above this (raw 0.25 rpm) is implausible
+    output_speed_tolerance_raw: int = field(metadata={"min": 1, "max": 40000})
+    #: engine speed below ratio x output speed by more than this (overrun slip)
+    engine_speed_below_rpm: int = field(metadata={"min": 1, "max": 10000})
+    #: engine speed above ratio x output speed by more than this (converter stall slip)
+    engine_speed_above_rpm: int = field(metadata={"min": 1, "max": 10000})
+    #: actual ratio outside the commands of the last ``ratio_window_ms`` by more than this
+    ratio_tolerance_raw: int = field(metadata={"min": 1, "max": 5000})
+    ratio_window_ms: int = field(metadata={"min": 10, "max": 500})
+    #: a check must fail this long without a break before it counts
+    debounce_ms: int = field(metadata={"min": 10, "max": 1000})
+    #: the fastest the output speed can rise (raw 0.25 rpm per 10 ms step): while the
+    #: speed is unknown, the over-speed limit assumes it did
+    max_output_speed_rise_raw_per_step: int = field(metadata={"min": 0, "max": 1000})
+    ratio_window_steps: int = field(init=False)
+    debounce_steps: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        _set(self, "ratio_window_steps", _steps("ratio_window_ms", self.ratio_window_ms))
+        _set(self, "debounce_steps", _steps("debounce_ms", self.debounce_ms))
+
+
+@dataclass(frozen=True)
 class Calibration:
     """Everything the TCU step reads, besides its inputs."""
 
@@ -177,6 +235,8 @@ class Calibration:
     ratio: RatioCal
     pi: PiCal
     states: StatesCal
+    engine: EngineCal
+    plausibility: PlausibilityCal
 
     def __post_init__(self) -> None:
         if not self.ratio.min_raw <= self.states.safe_ratio_raw <= self.ratio.max_raw:

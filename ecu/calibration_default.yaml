@@ -49,3 +49,19 @@ states:
   degraded_hold_ms: 500  # hold the last command through short bus loss
   recovery_qualification_ms: 400  # 0.4 s (~9 supervision timeouts) of clean inputs
   safe_ratio_raw: 2341  # the AT's 2nd gear: launches through the converter
+
+engine:  # protection: no state, fault or input may command what over-speeds or lugs the engine
+  max_speed_rpm: 2800  # the governor's high idle (plant_emulator/vehicle_table1.yaml)
+  overspeed_margin_rpm: 50  # the command keeps the turbine <= 2750 rpm (fault-free maximum 2698)
+  min_speed_rpm: 600  # idle 700 less the idle governor's 100 rpm band (fault-free minimum ~680) ...
+  min_speed_above_output_raw: 1100  # ... above 275 rpm output (4 km/h): below it lock-up is off, the converter slips
+
+plausibility:  # cross-checks of frames whose CRC and counter are right
+  output_per_vehicle_speed_q12: 11315  # 69.0588 rpm per km/h (10.544 / 0.405 m): x 0.04 / 0.25 x 4096
+  output_speed_tolerance_raw: 200  # 50 rpm (0.7 km/h); fault-free: within the signals' resolution
+  engine_speed_below_rpm: 300  # overrun: engine at most 300 rpm below the turbine (fault-free 21)
+  engine_speed_above_rpm: 2000  # drive: converter slip up to stall (~1850 rpm at 0 km/h)
+  ratio_tolerance_raw: 50  # actual ratio within 0.05 of ...
+  ratio_window_ms: 300  # ... the commands of the last 0.3 s (actuator lag 0.1 s; fault-free 0.001)
+  debounce_ms: 30  # 3 steps in a row: DEGRADED within 30 ms of a lasting fault
+  max_output_speed_rise_raw_per_step: 25  # 2.5 m/s2 at the wheel (full-pedal launch peaks at 2.23)

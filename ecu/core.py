@@ -28,9 +28,18 @@ One step, in RUN:
    equals the last command);
 6. command rate-limited against the last command.
 
+Supervision first (:func:`supervise`): plausibility of the inputs whose frames
+passed every receive check (output vs vehicle speed, engine speed vs ratio x
+output speed, actual ratio vs the last commands), each debounced; a fault
+counts as invalid inputs.  Then the engine-protection window
+(:func:`_protection`): in every state the command keeps the turbine speed at
+most ``engine.limit_rpm`` and (above crawl speed) at least
+``engine.min_speed_rpm`` at the last plausible output speed.
+
 States: INIT (command = initial ratio) -> RUN once inputs are valid ->
 DEGRADED in the same step the inputs turn invalid (hold the last command for
-``degraded_hold_ms``, then ramp to ``safe_ratio_raw``) -> RUN after the inputs
+``degraded_hold_ms``, then ramp to ``safe_ratio_raw``, both taken into the
+protection window) -> RUN after the inputs
 were valid for ``recovery_qualification_ms`` without a break.  LIMP_HOME while
 ``limp_home_request``: ramp to the safe ratio; when released, RUN if the
 inputs are qualified, else DEGRADED (hold time already spent).  In every state
@@ -91,6 +100,8 @@ LIMP_HOME = 3
 RATIO_PER_RPM_PER_OUTPUT_RAW = 4000
 RATIO_RAW_MAX = 5000
 OUTPUT_SPEED_RAW_MAX = 40000
+VEHICLE_SPEED_RAW_MAX = 25000
+ENGINE_SPEED_RPM_MAX = 10000
 PEDAL_RAW_MAX = 1000
 PROBABILITY_RAW_ONE = 1000
 #: ring length for the lead: lead_steps <= 50 (calibration bound)
@@ -108,10 +119,21 @@ INPUT_SIGNALS = (
     "PLANT_Powertrain.OutputSpeed",
 )
 
-# -- outputs (raw DBC units, then the PI terms for logging) --------------------------
+# -- outputs (raw DBC units, then the PI terms, supervision and limits for logging) --
 (OUT_RATIO_COMMAND, OUT_TARGET_RATIO, OUT_TARGET_RPM, OUT_SPORTY_RPM, OUT_ECONOMY_RPM,
- OUT_PROBABILITY, OUT_DRIVE_MODE, OUT_TCU_STATE, OUT_P_TERM, OUT_I_TERM) = range(10)
-N_OUT = 10
+ OUT_PROBABILITY, OUT_DRIVE_MODE, OUT_TCU_STATE, OUT_P_TERM, OUT_I_TERM, OUT_IMPLAUSIBLE,
+ OUT_RATIO_LIMIT_MIN, OUT_RATIO_LIMIT_MAX) = range(13)
+N_OUT = 13
+
+# -- plausibility checks (bits of OUT_IMPLAUSIBLE: each debounced) --------------------
+#: output speed vs vehicle speed
+PLAUSIBILITY_SPEED = 1
+#: engine speed vs actual ratio x output speed
+PLAUSIBILITY_ENGINE = 2
+#: actual ratio vs the commands of the last ``ratio_window_ms``
+PLAUSIBILITY_RATIO = 4
+PLAUSIBILITY_NAMES = ("output_vs_vehicle_speed", "engine_vs_ratio_speed",
+                      "ratio_vs_command")
 #: the DBC signals of the outputs OUT_RATIO_COMMAND .. OUT_TCU_STATE, in that order
 OUTPUT_SIGNALS = (
     "TCU_Command.RatioCommand", "TCU_Command.TargetRatio", "TCU_Target.TargetEngineSpeed",
@@ -122,8 +144,10 @@ OUTPUT_SIGNALS = (
 # -- scalar state ----------------------------------------------------------------------
 (ST_TCU_STATE, ST_LAST_COMMAND, ST_TARGET_RATIO, ST_INTEGRAL, ST_PROBABILITY, ST_DRIVE_MODE,
  ST_VALID_STEPS, ST_DEGRADED_STEPS, ST_SPORTY_RPM, ST_ECONOMY_RPM, ST_TARGET_RPM,
- ST_HISTORY_INDEX, ST_LEAD) = range(13)
-N_ST = 13
+ ST_HISTORY_INDEX, ST_LEAD, ST_FAULTS, ST_DEBOUNCE_SPEED, ST_DEBOUNCE_ENGINE,
+ ST_DEBOUNCE_RATIO, ST_PROTECT_HIGH, ST_PROTECT_LOW, ST_COMMAND_INDEX, ST_RATIO_LO,
+ ST_RATIO_HI) = range(22)
+N_ST = 22
 
 # -- offsets in ``mem`` ---------------------------------------------------------------
 M_ST = 0                          # scalar state, ST_*
@@ -131,13 +155,16 @@ M_CS = M_ST + N_ST                # classifier state, ecu.classifier C_*
 M_IN = M_CS + N_C                 # inputs, IN_*
 M_OUT = M_IN + N_IN               # outputs, OUT_*
 M_HIST = M_OUT + N_OUT            # the last LEAD_HISTORY target ratios (ring)
-M_QUEUES = M_HIST + LEAD_HISTORY  # classifier queues: steps then values, N_Q x K_QCAP each
+M_CMD = M_HIST + LEAD_HISTORY     # the last LEAD_HISTORY ratio commands (ring)
+M_QUEUES = M_CMD + LEAD_HISTORY   # classifier queues: steps then values, N_Q x K_QCAP each
 
 # -- calibration ``calv`` -------------------------------------------------------------
 (K_RATIO_MIN, K_RATIO_MAX, K_RATE, K_TARGET_RATE, K_INITIAL, K_LAUNCH, K_LAUNCH_OUTPUT,
  K_PROBABILITY_INITIAL, K_ALPHA, K_KP, K_KI, K_INTEGRAL_LIMIT, K_LEAD_STEPS, K_HOLD,
- K_RECOVERY, K_SAFE, K_QCAP, K_N_POINTS) = range(18)
-N_K = 18
+ K_RECOVERY, K_SAFE, K_QCAP, K_N_POINTS, K_ENGINE_LIMIT, K_ENGINE_MIN, K_OUT_PER_VS,
+ K_SPEED_TOL, K_ENGINE_BELOW, K_ENGINE_ABOVE, K_RATIO_TOL, K_RATIO_WINDOW, K_DEBOUNCE,
+ K_ENGINE_MIN_OUTPUT, K_OUTPUT_RISE) = range(29)
+N_K = 29
 #: the classifier's calibration (ecu.classifier KC_*), then the lines' three tables
 K_CLASSIFIER = N_K
 K_TABLES = K_CLASSIFIER + N_KC
@@ -157,6 +184,15 @@ def calibration_vector(cal: Calibration) -> np.ndarray:
     k[K_HOLD], k[K_RECOVERY], k[K_SAFE] = (s.degraded_hold_steps, s.recovery_steps,
                                            s.safe_ratio_raw)
     k[K_QCAP] = queue_columns(cal.classifier)
+    e, pl = cal.engine, cal.plausibility
+    k[K_ENGINE_LIMIT], k[K_ENGINE_MIN] = e.limit_rpm, e.min_speed_rpm
+    k[K_ENGINE_MIN_OUTPUT] = e.min_speed_above_output_raw
+    k[K_OUT_PER_VS], k[K_SPEED_TOL] = (pl.output_per_vehicle_speed_q12,
+                                       pl.output_speed_tolerance_raw)
+    k[K_ENGINE_BELOW], k[K_ENGINE_ABOVE] = pl.engine_speed_below_rpm, pl.engine_speed_above_rpm
+    k[K_RATIO_TOL], k[K_RATIO_WINDOW] = pl.ratio_tolerance_raw, pl.ratio_window_steps
+    k[K_DEBOUNCE] = pl.debounce_steps
+    k[K_OUTPUT_RISE] = pl.max_output_speed_rise_raw_per_step
     k[K_N_POINTS] = len(lines.pedal_breakpoints_raw)
     return np.concatenate((k, np.array(
         classifier_calibration(cal.classifier) + lines.pedal_breakpoints_raw
@@ -185,6 +221,8 @@ def init(mem: Any, calv: Any) -> None:
     st[ST_TARGET_RATIO] = calv[K_INITIAL]
     st[ST_PROBABILITY] = div_round(calv[K_PROBABILITY_INITIAL] * Q16_ONE, PROBABILITY_RAW_ONE)
     st[ST_DRIVE_MODE] = MODE_NONE
+    st[ST_RATIO_LO] = calv[K_RATIO_MIN]
+    st[ST_RATIO_HI] = calv[K_RATIO_MAX]
     mem[M_HIST:M_QUEUES] = calv[K_INITIAL]
     classifier_init(mem[M_CS:M_IN], calv[K_CLASSIFIER:K_TABLES])
 
@@ -193,7 +231,7 @@ def init(mem: Any, calv: Any) -> None:
 @jit
 def _next_state(st: Any, inp: Any, cs: Any, calv: Any) -> int:
     """The state of this step; resets timers and the classifier on a transition."""
-    valid = inp[IN_VALID] != 0
+    valid = inp[IN_VALID] != 0 and st[ST_FAULTS] == 0
     recovery = calv[K_RECOVERY]
     if valid:
         if st[ST_VALID_STEPS] < recovery:
@@ -293,11 +331,13 @@ def _lead(st: Any, hist: Any, ratio_raw: int, calv: Any) -> None:
 @jit
 def _pi(st: Any, target_raw: int, actual_raw: int, entering: bool, calv: Any,
         out: Any) -> int:
-    """PI with feed-forward, anti-windup and bumpless start; returns the command."""
+    """PI with feed-forward, anti-windup and bumpless start; returns the command.
+    ``u`` stays within the engine-protection window (:func:`_protection`), which
+    lies within the ratio range."""
     last = st[ST_LAST_COMMAND]
     limit = calv[K_INTEGRAL_LIMIT]
-    ratio_min = calv[K_RATIO_MIN]
-    ratio_max = calv[K_RATIO_MAX]
+    ratio_min = st[ST_RATIO_LO]
+    ratio_max = st[ST_RATIO_HI]
     error = target_raw - sat(actual_raw, 0, RATIO_RAW_MAX)
     p_term = shift_round(calv[K_KP] * error, 8)
     # feed-forward: the target plus a lead for the actuator lag (|lead| <= 50 x rate)
@@ -333,7 +373,7 @@ def _run(mem: Any, calv: Any, entering: bool) -> int:
     """The RUN step: classifier, probability, lines, target ratio, lead, PI."""
     st = mem[M_ST:M_CS]
     inp = mem[M_IN:M_OUT]
-    hist = mem[M_HIST:M_QUEUES]
+    hist = mem[M_HIST:M_CMD]
     cap = calv[K_QCAP]
     q_steps = mem[M_QUEUES:M_QUEUES + N_Q * cap].reshape((N_Q, cap))
     q_values = mem[M_QUEUES + N_Q * cap:M_QUEUES + 2 * N_Q * cap].reshape((N_Q, cap))
@@ -354,16 +394,22 @@ def _run(mem: Any, calv: Any, entering: bool) -> int:
 
 @jit
 def _fallback(st: Any, out: Any, state: int, calv: Any) -> int:
-    """INIT: hold; DEGRADED: hold, then ramp to the safe ratio; LIMP_HOME: ramp."""
+    """INIT: hold; DEGRADED: hold, then ramp to the safe ratio; LIMP_HOME: ramp.
+    What is held and the safe ratio are taken into the engine-protection window
+    first (:func:`_protection`): the nearest ratio to them that neither
+    over-speeds nor lugs the engine at the last plausible output speed."""
     last = st[ST_LAST_COMMAND]
     rate = calv[K_RATE]
+    lo = st[ST_RATIO_LO]
+    hi = st[ST_RATIO_HI]
     if state == INIT:
-        command = last
+        goal = last
     elif state == DEGRADED and st[ST_DEGRADED_STEPS] < calv[K_HOLD]:
         st[ST_DEGRADED_STEPS] += 1
-        command = last
+        goal = last
     else:
-        command = sat(calv[K_SAFE], last - rate, last + rate)
+        goal = calv[K_SAFE]
+    command = sat(sat(goal, lo, hi), last - rate, last + rate)
     st[ST_TARGET_RATIO] = command
     st[ST_INTEGRAL] = 0
     out[OUT_P_TERM] = 0
@@ -372,11 +418,150 @@ def _fallback(st: Any, out: Any, state: int, calv: Any) -> int:
 
 
 @jit
+def _check(st: Any, cell: int, failing: bool, calv: Any) -> bool:
+    """Debounce of one check: True once it failed ``debounce`` steps in a row."""
+    if failing:
+        if st[cell] < calv[K_DEBOUNCE]:
+            st[cell] += 1
+    else:
+        st[cell] = 0
+    return st[cell] >= calv[K_DEBOUNCE]
+
+
+@jit
+def _ratio_window(st: Any, cmd: Any, calv: Any) -> tuple[int, int]:
+    """(min, max) of the ratio commands of the last ``ratio_window`` steps (ring)."""
+    i = st[ST_COMMAND_INDEX]
+    lo = cmd[i]
+    hi = lo
+    for _ in range(calv[K_RATIO_WINDOW] - 1):
+        i -= 1
+        if i < 0:
+            i += LEAD_HISTORY
+        c = cmd[i]
+        if c < lo:
+            lo = c
+        if c > hi:
+            hi = c
+    return lo, hi
+
+
+@jit
+def supervise(st: Any, inp: Any, cmd: Any, calv: Any) -> int:
+    """Plausibility of inputs whose frames passed every receive check; returns the
+    checks failing in this step (``PLAUSIBILITY_*`` bits, not debounced) and keeps
+    the debounced ones in ``ST_FAULTS`` (any of them: the inputs count as invalid).
+
+    * output speed vs vehicle speed: ``|output - vehicle x K| <= tolerance``;
+    * engine speed vs turbine speed ``ratio x output``: at most ``below`` under it
+      (overrun slip), ``above`` over it (converter slip up to stall);
+    * actual ratio vs the last ``ratio_window`` commands (the actuator follows
+      them within its lag): within ``[min - tol, max + tol]``; stale, replayed,
+      delayed or frozen frames fail it as soon as the command moved.
+
+    With invalid inputs nothing is checked (their frames are missing anyway).
+    """
+    if inp[IN_VALID] == 0:
+        st[ST_DEBOUNCE_SPEED] = 0
+        st[ST_DEBOUNCE_ENGINE] = 0
+        st[ST_DEBOUNCE_RATIO] = 0
+        st[ST_FAULTS] = 0
+        return 0
+    output_raw = sat(inp[IN_OUTPUT_SPEED], 0, OUTPUT_SPEED_RAW_MAX)
+    vehicle_raw = sat(inp[IN_VEHICLE_SPEED], 0, VEHICLE_SPEED_RAW_MAX)
+    engine_rpm = sat(inp[IN_ENGINE_SPEED], 0, ENGINE_SPEED_RPM_MAX)
+    actual_raw = sat(inp[IN_ACTUAL_RATIO], 0, RATIO_RAW_MAX)
+    expected_raw = shift_round(vehicle_raw * calv[K_OUT_PER_VS], 12)
+    # actual ratio (0.001) x output speed (0.25 rpm): turbine rpm
+    turbine_rpm = div_round(actual_raw * output_raw, RATIO_PER_RPM_PER_OUTPUT_RAW)
+    lo, hi = _ratio_window(st, cmd, calv)
+    tol = calv[K_RATIO_TOL]
+    failing = 0
+    if abs(output_raw - expected_raw) > calv[K_SPEED_TOL]:
+        failing |= PLAUSIBILITY_SPEED
+    if (engine_rpm < turbine_rpm - calv[K_ENGINE_BELOW]
+            or engine_rpm > turbine_rpm + calv[K_ENGINE_ABOVE]):
+        failing |= PLAUSIBILITY_ENGINE
+    if actual_raw < lo - tol or actual_raw > hi + tol:
+        failing |= PLAUSIBILITY_RATIO
+    faults = 0
+    if _check(st, ST_DEBOUNCE_SPEED, (failing & PLAUSIBILITY_SPEED) != 0, calv):
+        faults |= PLAUSIBILITY_SPEED
+    if _check(st, ST_DEBOUNCE_ENGINE, (failing & PLAUSIBILITY_ENGINE) != 0, calv):
+        faults |= PLAUSIBILITY_ENGINE
+    if _check(st, ST_DEBOUNCE_RATIO, (failing & PLAUSIBILITY_RATIO) != 0, calv):
+        faults |= PLAUSIBILITY_RATIO
+    st[ST_FAULTS] = faults
+    return failing
+
+
+@jit
+def _protection(st: Any, inp: Any, failing: int, calv: Any) -> None:
+    """The engine-protection window ``[ST_RATIO_LO, ST_RATIO_HI]`` for this step.
+
+    The output speed it is computed for: with inputs that have passed every
+    check for the recovery time (``ST_VALID_STEPS``, as the state machine
+    counts them), the higher (for the over-speed limit) and the lower (for the
+    lug limit) of the output speed and the vehicle speed's; with valid inputs
+    that fail a check or are not qualified again yet, the last plausible ones
+    widened by the new values (the higher only rises, the lower only falls:
+    whichever signal lies, stale or replayed, the engine is protected); with
+    invalid inputs the last ones, held.  Whenever the speed is not known, the
+    higher one rises by what the vehicle can gain in a step
+    (``max_output_speed_rise``): the vehicle may be accelerating meanwhile.
+
+    ``hi = limit_rpm / output``, ``lo = min_rpm / output`` as raw ratios, in the
+    ratio range (``lo`` only above ``min_speed_above_output``); where both cannot
+    hold, the over-speed limit wins.
+    """
+    trusted = False
+    if inp[IN_VALID] != 0:
+        output_raw = sat(inp[IN_OUTPUT_SPEED], 0, OUTPUT_SPEED_RAW_MAX)
+        vehicle_raw = sat(inp[IN_VEHICLE_SPEED], 0, VEHICLE_SPEED_RAW_MAX)
+        expected_raw = sat(shift_round(vehicle_raw * calv[K_OUT_PER_VS], 12), 0,
+                           OUTPUT_SPEED_RAW_MAX)
+        high = output_raw if output_raw > expected_raw else expected_raw
+        low = output_raw if output_raw < expected_raw else expected_raw
+        if failing == 0 and st[ST_FAULTS] == 0 and st[ST_VALID_STEPS] >= calv[K_RECOVERY]:
+            trusted = True
+            st[ST_PROTECT_HIGH] = high
+            st[ST_PROTECT_LOW] = low
+        else:
+            if high > st[ST_PROTECT_HIGH]:
+                st[ST_PROTECT_HIGH] = high
+            if low < st[ST_PROTECT_LOW]:
+                st[ST_PROTECT_LOW] = low
+    if not trusted:
+        # unknown speed: it may have risen at most as fast as the vehicle accelerates
+        st[ST_PROTECT_HIGH] = sat(st[ST_PROTECT_HIGH] + calv[K_OUTPUT_RISE], 0,
+                                  OUTPUT_SPEED_RAW_MAX)
+    ratio_min = calv[K_RATIO_MIN]
+    ratio_max = calv[K_RATIO_MAX]
+    high = st[ST_PROTECT_HIGH]
+    low = st[ST_PROTECT_LOW]
+    hi = ratio_max
+    if high > 0:
+        hi = sat(div_round(calv[K_ENGINE_LIMIT] * RATIO_PER_RPM_PER_OUTPUT_RAW, high),
+                 ratio_min, ratio_max)
+    lo = ratio_min  # at crawl speed the converter is open: no lug limit
+    if low >= calv[K_ENGINE_MIN_OUTPUT]:
+        lo = sat(div_round(calv[K_ENGINE_MIN] * RATIO_PER_RPM_PER_OUTPUT_RAW, low),
+                 ratio_min, ratio_max)
+    if lo > hi:
+        lo = hi
+    st[ST_RATIO_LO] = lo
+    st[ST_RATIO_HI] = hi
+
+
+@jit
 def tcu_step(mem: Any, calv: Any) -> None:
     """One 10 ms step on ``mem`` (state, inputs -> outputs) with calibration ``calv``."""
     st = mem[M_ST:M_CS]
     inp = mem[M_IN:M_OUT]
     out = mem[M_OUT:M_HIST]
+    cmd = mem[M_CMD:M_QUEUES]
+    failing = supervise(st, inp, cmd, calv)
+    _protection(st, inp, failing, calv)
     old_state = st[ST_TCU_STATE]
     new = _next_state(st, inp, mem[M_CS:M_IN], calv)
     st[ST_TCU_STATE] = new
@@ -389,6 +574,11 @@ def tcu_step(mem: Any, calv: Any) -> None:
         target_raw = command
     command = sat(command, calv[K_RATIO_MIN], calv[K_RATIO_MAX])
     st[ST_LAST_COMMAND] = command
+    i = st[ST_COMMAND_INDEX] + 1
+    if i == LEAD_HISTORY:
+        i = 0
+    st[ST_COMMAND_INDEX] = i
+    cmd[i] = command
     out[OUT_RATIO_COMMAND] = command
     out[OUT_TARGET_RATIO] = target_raw
     out[OUT_TARGET_RPM] = st[ST_TARGET_RPM]
@@ -397,6 +587,9 @@ def tcu_step(mem: Any, calv: Any) -> None:
     out[OUT_PROBABILITY] = shift_round(st[ST_PROBABILITY] * PROBABILITY_RAW_ONE, 16)
     out[OUT_DRIVE_MODE] = st[ST_DRIVE_MODE]
     out[OUT_TCU_STATE] = new
+    out[OUT_IMPLAUSIBLE] = st[ST_FAULTS]
+    out[OUT_RATIO_LIMIT_MIN] = st[ST_RATIO_LO]
+    out[OUT_RATIO_LIMIT_MAX] = st[ST_RATIO_HI]
 
 
 # -- the same step for Python callers -------------------------------------------------
@@ -434,6 +627,11 @@ class TcuOutputs:
     tcu_state: int = INIT
     p_term_raw: int = 0
     i_term_raw: int = 0
+    #: the plausibility checks failing (debounced), ``PLAUSIBILITY_*`` bits
+    implausible: int = 0
+    #: the engine-protection window the command was kept in (raw 0.001)
+    ratio_limit_min_raw: int = 0
+    ratio_limit_max_raw: int = 0
 
 
 INPUT_FIELDS = tuple(f.name for f in fields(TcuInputs))

@@ -33,8 +33,10 @@ from ecu.calibration import Calibration
 from ecu.core import (
     INPUT_SIGNALS,
     M_OUT,
+    OUT_IMPLAUSIBLE,
     OUT_TCU_STATE,
     OUTPUT_SIGNALS,
+    PLAUSIBILITY_NAMES,
     TcuInputs,
     TcuOutputs,
     TcuState,
@@ -47,7 +49,10 @@ MODE_CODES = {"auto": 0, "economy": 1, "sporty": 2}
 #: the frames the step packs, in the order of :func:`step_pack`'s output
 STEP_FRAMES = ("TCU_Command", "TCU_Target")
 BENCH = ("ForceMode", "ProbabilityOverrideEnable", "ProbabilityOverride", "LimpHomeRequest")
-STATUS = ("LoopOverrunCount", "DeadlineMissCount", "RxTimeoutCount", "BenchMode")
+STATUS = ("LoopOverrunCount", "DeadlineMissCount", "RxTimeoutCount", "BenchMode",
+          "IdConflict")
+#: IdConflict stays set this long after the last frame with a TCU ID from someone else
+ID_CONFLICT_HOLD_S = 1.0
 RX_ERRORS = ("RxCrcErrorCount", "RxCounterErrorCount", "RxLengthErrorCount",
              "RxRangeErrorCount", "RxUnknownIdCount")
 #: a slow frame: id, packer, positions of its signals (in the order above), counter cell
@@ -106,6 +111,13 @@ class EcuNode:
         self.ticks = 0
         #: ticks spent in each TcuState (INIT, RUN, DEGRADED, LIMP_HOME)
         self.state_ticks = [0, 0, 0, 0]
+        #: plausibility faults detected (debounced check turning on), by reason
+        self.plausibility_counts = dict.fromkeys(PLAUSIBILITY_NAMES, 0)
+        self._implausible = 0
+        #: a frame with one of the TCU's own IDs from someone else: first seen at
+        #: (``rx.own_id_first_s``), reported in TCU_Status.IdConflict from ...
+        self.id_conflict_reported_s: float | None = None
+        self._id_conflict = False
         #: the class of the frames built (the SIL sets a cheaper-to-copy subclass)
         self.frame_class: type[can.Message] = can.Message
         # bus inputs: (live raw list, position) per signal, in IN_* order
@@ -201,6 +213,19 @@ class EcuNode:
         core.write_inputs(self._input_values(now_s))
         step_pack(core.mem, core.calv, self._tx_i, self._tx_f, self._frames, counter)
         self.state_ticks[core.out[OUT_TCU_STATE]] += 1
+        implausible = int(core.out[OUT_IMPLAUSIBLE])
+        if implausible != self._implausible:
+            rising = implausible & ~self._implausible
+            for bit, name in enumerate(PLAUSIBILITY_NAMES):
+                if rising >> bit & 1:
+                    self.plausibility_counts[name] += 1
+            self._implausible = implausible
+        last_own = self.rx.own_id_last_s
+        conflict = last_own is not None and now_s - last_own <= ID_CONFLICT_HOLD_S
+        report_now = conflict and not self._id_conflict
+        self._id_conflict = conflict
+        if report_now and self.id_conflict_reported_s is None:
+            self.id_conflict_reported_s = now_s
         frame = self.frame_class
         v = self._frames_view
         command_id, target_id = self._frame_ids
@@ -210,12 +235,14 @@ class EcuNode:
             frame(timestamp=now_s, arbitration_id=target_id, is_extended_id=False,
                   data=bytearray(v[8:16])),
         ]
-        if self.ticks % self._slow_every == 0:
+        if self.ticks % self._slow_every == 0 or report_now:  # a conflict: at once
             c = self.rx.counts
             frames.append(self._slow_message(
                 self._status, (self.overruns, self.deadline_misses, c.timeouts,
-                               int(self.bench_mode)), now_s))
+                               int(self.bench_mode), int(conflict)), now_s))
             frames.append(self._slow_message(
-                self._rx_errors, (c.crc, c.counter, c.length, c.range, c.unknown_id), now_s))
+                # a stale frame is an alive-counter error (it does not move with time)
+                self._rx_errors, (c.crc, c.counter + c.stale, c.length, c.range, c.unknown_id),
+                now_s))
         self.ticks += 1
         return frames

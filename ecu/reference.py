@@ -19,12 +19,23 @@ from dataclasses import dataclass
 
 from ecu.calibration import STEP_MS, Calibration
 from ecu.classifier import MODE_ECONOMY, MODE_NONE, MODE_SPORTY
-from ecu.core import DEGRADED, INIT, LEAD_HISTORY, LIMP_HOME, RUN, TcuInputs
+from ecu.core import (
+    DEGRADED,
+    INIT,
+    LEAD_HISTORY,
+    LIMP_HOME,
+    PLAUSIBILITY_ENGINE,
+    PLAUSIBILITY_RATIO,
+    PLAUSIBILITY_SPEED,
+    RUN,
+    TcuInputs,
+)
 
 PEDAL_EPS_PCT = 1e-9
 PCT_PER_PEDAL_RAW = 0.1
 RATIO_PER_RAW = 0.001
 RPM_PER_OUTPUT_SPEED_RAW = 0.25
+KMH_PER_VEHICLE_SPEED_RAW = 0.01
 
 
 def _clamp(x: float, lo: float, hi: float) -> float:
@@ -52,6 +63,9 @@ class ReferenceOutputs:
     tcu_state: int = INIT
     p_term: float = 0.0
     i_term: float = 0.0
+    implausible: int = 0
+    ratio_limit_min: float = 0.0
+    ratio_limit_max: float = 0.0
 
 
 class ReferenceClassifier:
@@ -138,10 +152,79 @@ class ReferenceTcu:
         self.valid_steps = 0
         self.degraded_steps = 0
         self.out = ReferenceOutputs()
+        # supervision and engine protection
+        pl = cal.plausibility
+        self.rpm_per_kmh = (pl.output_per_vehicle_speed_q12 / 4096.0 * RPM_PER_OUTPUT_SPEED_RAW
+                            / KMH_PER_VEHICLE_SPEED_RAW)
+        self.commands = [self.last_command] * pl.ratio_window_steps
+        self.debounce = {PLAUSIBILITY_SPEED: 0, PLAUSIBILITY_ENGINE: 0, PLAUSIBILITY_RATIO: 0}
+        self.faults = 0
+        self.protect_high_rpm = 0.0
+        self.protect_low_rpm = 0.0
+        self.ratio_lo = self.ratio_min
+        self.ratio_hi = self.ratio_max
+
+    def _supervise(self, inputs: TcuInputs) -> int:
+        """The plausibility checks (see :func:`ecu.core.supervise`), in rpm and km/h."""
+        pl = self.cal.plausibility
+        if not inputs.inputs_valid:
+            self.debounce = dict.fromkeys(self.debounce, 0)
+            self.faults = 0
+            return 0
+        output_rpm = _clamp(inputs.output_speed_raw, 0, 40000) * RPM_PER_OUTPUT_SPEED_RAW
+        vehicle_kmh = _clamp(inputs.vehicle_speed_raw, 0, 25000) * KMH_PER_VEHICLE_SPEED_RAW
+        engine_rpm = float(_clamp(inputs.engine_speed_raw, 0, 10000))
+        actual = _clamp(inputs.actual_ratio_raw, 0, 5000) * RATIO_PER_RAW
+        turbine_rpm = actual * output_rpm
+        tol = pl.ratio_tolerance_raw * RATIO_PER_RAW
+        failing = 0
+        if (abs(output_rpm - vehicle_kmh * self.rpm_per_kmh)
+                > pl.output_speed_tolerance_raw * RPM_PER_OUTPUT_SPEED_RAW):
+            failing |= PLAUSIBILITY_SPEED
+        if not (turbine_rpm - pl.engine_speed_below_rpm <= engine_rpm
+                <= turbine_rpm + pl.engine_speed_above_rpm):
+            failing |= PLAUSIBILITY_ENGINE
+        if not min(self.commands) - tol <= actual <= max(self.commands) + tol:
+            failing |= PLAUSIBILITY_RATIO
+        self.faults = 0
+        for bit in self.debounce:
+            self.debounce[bit] = min(self.debounce[bit] + 1, pl.debounce_steps) \
+                if failing & bit else 0
+            if self.debounce[bit] >= pl.debounce_steps:
+                self.faults |= bit
+        return failing
+
+    def _protection(self, inputs: TcuInputs, failing: int) -> None:
+        """The engine-protection window (see :func:`ecu.core._protection`)."""
+        en = self.cal.engine
+        trusted = False
+        if inputs.inputs_valid:
+            output_rpm = _clamp(inputs.output_speed_raw, 0, 40000) * RPM_PER_OUTPUT_SPEED_RAW
+            vehicle_kmh = _clamp(inputs.vehicle_speed_raw, 0, 25000) * KMH_PER_VEHICLE_SPEED_RAW
+            expected_rpm = min(vehicle_kmh * self.rpm_per_kmh, 10000.0)
+            high, low = max(output_rpm, expected_rpm), min(output_rpm, expected_rpm)
+            if (failing == 0 and self.faults == 0
+                    and self.valid_steps >= self.cal.states.recovery_steps):
+                trusted = True
+                self.protect_high_rpm, self.protect_low_rpm = high, low
+            else:
+                self.protect_high_rpm = max(self.protect_high_rpm, high)
+                self.protect_low_rpm = min(self.protect_low_rpm, low)
+        if not trusted:  # the vehicle may be accelerating meanwhile
+            self.protect_high_rpm = min(
+                self.protect_high_rpm + self.cal.plausibility.max_output_speed_rise_raw_per_step
+                * RPM_PER_OUTPUT_SPEED_RAW, 10000.0)
+        hi = self.ratio_max
+        if self.protect_high_rpm > 0.0:
+            hi = _clamp(en.limit_rpm / self.protect_high_rpm, self.ratio_min, self.ratio_max)
+        lo = self.ratio_min
+        if self.protect_low_rpm >= en.min_speed_above_output_raw * RPM_PER_OUTPUT_SPEED_RAW:
+            lo = _clamp(en.min_speed_rpm / self.protect_low_rpm, self.ratio_min, self.ratio_max)
+        self.ratio_lo, self.ratio_hi = min(lo, hi), hi
 
     def _next_state(self, inputs: TcuInputs) -> int:
         st = self.cal.states
-        valid = inputs.inputs_valid
+        valid = inputs.inputs_valid and self.faults == 0
         self.valid_steps = min(self.valid_steps + 1, st.recovery_steps) if valid else 0
         qualified = valid and self.valid_steps >= st.recovery_steps
         old = self.state
@@ -204,11 +287,11 @@ class ReferenceTcu:
             held = i_term
         else:
             i_term = _clamp(self.integral + self.ki * error, -limit, limit)
-        i_lo = self.ratio_min - feed - p_term
-        i_hi = self.ratio_max - feed - p_term
+        i_lo = self.ratio_lo - feed - p_term
+        i_hi = self.ratio_hi - feed - p_term
         if i_term < i_lo or i_term > i_hi:
             i_term = _clamp(_clamp(i_term, i_lo, i_hi), -limit, limit)
-        u = _clamp(feed + p_term + i_term, self.ratio_min, self.ratio_max)
+        u = _clamp(feed + p_term + i_term, self.ratio_lo, self.ratio_hi)
         command = _clamp(u, self.last_command - self.rate, self.last_command + self.rate)
         if command != u:
             i_term = held
@@ -218,6 +301,8 @@ class ReferenceTcu:
         return command
 
     def step(self, inputs: TcuInputs) -> ReferenceOutputs:
+        failing = self._supervise(inputs)
+        self._protection(inputs, failing)
         old = self.state
         new = self._next_state(inputs)
         self.state = new
@@ -241,12 +326,14 @@ class ReferenceTcu:
             self._update_probability(inputs)
             safe = self.cal.states.safe_ratio_raw * RATIO_PER_RAW
             if new == INIT:
-                command = last
+                goal = last
             elif new == DEGRADED and self.degraded_steps < self.cal.states.degraded_hold_steps:
                 self.degraded_steps += 1
-                command = last
+                goal = last
             else:
-                command = _clamp(safe, last - self.rate, last + self.rate)
+                goal = safe
+            goal = _clamp(goal, self.ratio_lo, self.ratio_hi)
+            command = _clamp(goal, last - self.rate, last + self.rate)
             self.target_ratio = command
             self.integral = 0.0
             target = command
@@ -254,7 +341,11 @@ class ReferenceTcu:
             out.i_term = 0.0
         command = _clamp(command, self.ratio_min, self.ratio_max)
         self.last_command = command
+        self.commands = self.commands[1:] + [command]
         out.ratio_command = command
+        out.implausible = self.faults
+        out.ratio_limit_min = self.ratio_lo
+        out.ratio_limit_max = self.ratio_hi
         out.target_ratio = target
         out.target_probability = self.probability
         out.drive_mode = self.drive_mode

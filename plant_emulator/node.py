@@ -74,7 +74,11 @@ class PlantNode:
         self.plant = plant
         self.codec = codec
         self.use_tcu = use_tcu
-        self.rx = Receiver(codec, "PLANT", required=("TCU_Command",) if use_tcu else ())
+        # TCU_Command is exclusive: a second sender interleaving its frames with the
+        # TCU's (a spoofer with the counter + 1) is rejected as ``early``; the plant
+        # keeps following the sender it is locked onto (docs/FAULTS.md)
+        self.rx = Receiver(codec, "PLANT", required=("TCU_Command",) if use_tcu else (),
+                           exclusive=("TCU_Command",))
         command = bind(codec, ("TCU_Command.RatioCommand",))
         self._ratio_index = command.positions[0]
         self._ratio_scale = command.scales[0]

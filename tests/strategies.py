@@ -7,6 +7,7 @@ int32 proof and the fuzzers all draw from the same ranges.
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 from hypothesis import strategies as st
 
@@ -66,7 +67,25 @@ def calibration_strategy(draw: st.DrawFn) -> Calibration:
         lines=dataclasses.replace(
             CAL.lines, sporty_engine_speed_rpm=draw(rpm), economy_engine_speed_rpm=draw(rpm),
         ),
+        engine=_engine(draw),
+        plausibility=dataclasses.replace(CAL.plausibility, **{
+            name: draw(_meta_range(type(CAL.plausibility), name)) for name in (
+                "output_per_vehicle_speed_q12", "output_speed_tolerance_raw",
+                "engine_speed_below_rpm", "engine_speed_above_rpm", "ratio_tolerance_raw",
+                "max_output_speed_rise_raw_per_step")},
+            ratio_window_ms=10 * draw(st.integers(1, 50)),
+            debounce_ms=10 * draw(st.integers(1, 100))),
     )
+
+
+def _engine(draw: st.DrawFn) -> Any:
+    e = type(CAL.engine)
+    max_speed = draw(_meta_range(e, "max_speed_rpm"))
+    margin = draw(st.integers(0, min(1000, max_speed - 1)))
+    return dataclasses.replace(
+        CAL.engine, max_speed_rpm=max_speed, overspeed_margin_rpm=margin,
+        min_speed_rpm=draw(st.integers(0, min(4000, max_speed - margin - 1))),
+        min_speed_above_output_raw=draw(_meta_range(e, "min_speed_above_output_raw")))
 
 
 #: the DBC's IDs, any standard ID, any extended ID

@@ -99,8 +99,9 @@ def test_the_twin_comparison_can_fail() -> None:
     other = calv.copy()
     other[core.K_KP] += 1
     a, b = core.new_memory(calv), PLAIN.new_memory(other)
-    run = (500, 0, 0, 0, 1500, 4000, 1, 0, -1, 0)
-    for _ in range(5):
+    # speeds and engine agree; RUN for the 3 steps the ratio check is debounced
+    run = (500, 0, 724, 2250, 4500, 2000, 1, 0, -1, 0)
+    for _ in range(2):
         a[core.M_IN:core.M_OUT] = run
         b[core.M_IN:core.M_OUT] = run
         core.tcu_step(a, calv)

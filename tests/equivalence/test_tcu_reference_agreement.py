@@ -2,7 +2,9 @@
 
 Each TCU drives its own copy of a synthetic response: the output speed
 follows the pedal open loop (first order, 4 s), the actual ratio follows that
-TCU's own command (first order, 0.2 s, quantised to 0.001 like the bus).
+TCU's own command (first order, 0.1 s like the plant's actuator, quantised to
+0.001 like the bus), vehicle and engine speed consistent with them (the
+plausibility checks pass), except where a test makes a signal lie.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from ecu.reference import ReferenceTcu
 CAL = load_calibration()
 DT_S = 0.01
 RATIO_TOLERANCE = 0.005
+RPM_PER_KMH = CAL.plausibility.output_per_vehicle_speed_q12 * 25 / 4096
 
 
 def pedal_trace(points: list[tuple[float, float]], duration_s: float) -> list[float]:
@@ -46,13 +49,14 @@ class Response:
             pedal_raw=round(pedal_pct * 10),
             output_speed_raw=round(self.output_speed_rpm * 4),
             actual_ratio_raw=round(self.actual_ratio * 1000),
-            vehicle_speed_raw=round(self.output_speed_rpm * 0.5),
+            vehicle_speed_raw=round(self.output_speed_rpm / RPM_PER_KMH * 100),
+            engine_speed_raw=round(max(self.actual_ratio * self.output_speed_rpm, 700.0)),
             inputs_valid=valid,
         )
 
     def advance(self, pedal_pct: float, command: float) -> None:
         self.output_speed_rpm += (pedal_pct * 25.0 - self.output_speed_rpm) * DT_S / 4.0
-        self.actual_ratio += (command - self.actual_ratio) * DT_S / 0.2
+        self.actual_ratio += (command - self.actual_ratio) * DT_S / 0.1
 
 
 def compare(pedals: list[float], valid: list[bool] | None = None) -> tuple[float, int, int]:

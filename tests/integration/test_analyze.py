@@ -111,8 +111,12 @@ def test_e2e_rejections_in_the_log_equal_what_the_tcu_rejected(sim_run, tmp_path
     sim_dir, sim_summary = sim_run(*args)
     code, summary = _analyze(sim_dir / "bus.log", tmp_path / "a", "--no-plots")
     assert code == 0
-    for reason in ("crc", "counter", "range", "length"):
+    for reason in ("crc", "range", "length"):
         assert summary[f"e2e_rejected_{reason}"] == sim_summary[f"invalid_frames_{reason}"] > 0
+    # the log decoder's counter rule has no clock: what the TCU calls stale (a frozen
+    # counter that stops moving with time) it counts as repeated counters
+    assert (summary["e2e_rejected_counter"] == sim_summary["invalid_frames_counter"]
+            + sim_summary["invalid_frames_stale"] > 0)
     assert summary["unknown_id_frames"] == sim_summary["invalid_frames_unknown_id"] > 0
     # TCU_RxErrors carries the TCU's own counts
     assert summary["invalid_frames"] == sim_summary["invalid_frames"]

@@ -16,13 +16,17 @@ from typing import Any
 
 import numpy as np
 
+from dbc.receive import REJECT_REASONS
 from tools.sim.faults import FaultInjector, parse_fault
 
 STATE_NAMES = {0: "INIT", 1: "RUN", 2: "DEGRADED", 3: "LIMP_HOME"}
 FAULT_START_S = 30.0
 FAULT_END_S = 32.0
 RUN_TO_S = 40.0
-MATRIX = ("silence", "crc", "counter", "range", "dlc", "drop:0.2", "delay:5", "babble:2000")
+MATRIX = ("silence", "crc", "counter", "range", "dlc", "drop:0.2", "delay:5", "babble:2000",
+          "delay:1000", "value:OutputSpeed=0", "value:VehicleSpeed=20", "value:EngineSpeed=0",
+          "value:ActualRatio=2.5", "stuck:OutputSpeed", "stuck:ActualRatio", "replay:20",
+          "spoof:4.714")
 
 
 @dataclass
@@ -36,6 +40,14 @@ class Reaction:
     ratio_max_step: float
     rejections: dict[str, int]
     injected: int
+    #: the engine's highest speed from the fault's start on, rpm
+    engine_max_rpm: float = 0.0
+    #: plausibility faults detected, by check
+    implausible: dict[str, int] | None = None
+    #: the TCU's first report of its own ID from someone else, after the fault's start
+    id_conflict_s: float | None = None
+    #: TCU_Command frames the plant rejected as a second sender's
+    plant_early: int = 0
 
 
 def _sequence(states: np.ndarray) -> list[str]:
@@ -48,9 +60,11 @@ def _sequence(states: np.ndarray) -> list[str]:
 
 
 def fault_reaction(kind: str, seed: int = 1, start_s: float = FAULT_START_S,
-                   end_s: float = FAULT_END_S, duration_s: float = RUN_TO_S) -> Reaction:
+                   end_s: float = FAULT_END_S, duration_s: float = RUN_TO_S,
+                   cycle: str | None = "cbd_bus") -> Reaction:
+    """One fault on ``cycle`` (None: full pedal from standstill, 40 km/h from ~40 s)."""
     from ecu.calibration import load_calibration
-    from plant_emulator.drivers import CycleFollower
+    from plant_emulator.drivers import CycleFollower, PedalTrace
     from plant_emulator.params import load_vehicle_params
     from tools.sim.scenario import builtin_cycles
     from tools.sim.sil import SilConfig, run_sil
@@ -59,7 +73,8 @@ def fault_reaction(kind: str, seed: int = 1, start_s: float = FAULT_START_S,
     text = f"{base}@{start_s}-{end_s}" + (f":{arg}" if arg else "")
     injector = FaultInjector([parse_fault(text)], seed=seed)
     params = load_vehicle_params()
-    driver = CycleFollower.from_csv(builtin_cycles()["cbd_bus"], params)
+    driver = (CycleFollower.from_csv(builtin_cycles()[cycle], params) if cycle else
+              PedalTrace(np.array([0.0, duration_s]), np.array([100.0, 100.0])))
     result = run_sil(params, driver, load_calibration(), SilConfig(duration_s=duration_s),
                      frame_filter=injector)
     cols = result.columns
@@ -72,8 +87,7 @@ def fault_reaction(kind: str, seed: int = 1, start_s: float = FAULT_START_S,
         back = np.nonzero((t >= end_s) & (state == 1))[0]
         recovery = float(t[back[0]] - end_s) if back.size else None
     counts = result.tcu.rx.counts if result.tcu else None
-    rejections = ({k: getattr(counts, k) for k in ("unknown_id", "length", "crc", "counter", "range")}
-                  if counts else {})
+    rejections = ({k: getattr(counts, k) for k in REJECT_REASONS} if counts else {})
     if counts:
         rejections["timeouts"] = counts.timeouts
     return Reaction(
@@ -86,6 +100,11 @@ def fault_reaction(kind: str, seed: int = 1, start_s: float = FAULT_START_S,
         ratio_max_step=float(np.max(np.abs(np.diff(cmd)))),
         rejections=rejections,
         injected=sum(injector.counts.values()),
+        engine_max_rpm=float(np.max(cols["engine_speed_rpm"][t >= start_s])),
+        implausible=dict(result.tcu.plausibility_counts) if result.tcu else None,
+        id_conflict_s=(result.tcu.id_conflict_reported_s - start_s
+                       if result.tcu and result.tcu.id_conflict_reported_s is not None else None),
+        plant_early=result.plant_node.rx.counts.early,
     )
 
 
@@ -95,26 +114,37 @@ def _ms(value: float | None) -> str:
 
 def markdown_table(reactions: list[Reaction]) -> str:
     lines = [
-        "| fault (30-32 s) | frames hit | detection | TCU states | ratio command | largest step / 10 ms | recovery | rejections counted |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| fault (30-32 s) | frames hit | detection | TCU states | ratio command | largest step / 10 ms | engine max | recovery | rejections and detections counted |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in reactions:
-        rej = ", ".join(f"{k} {v}" for k, v in r.rejections.items() if v) or "none"
+        counted = {**r.rejections, **(r.implausible or {})}
+        if r.plant_early:
+            counted["plant early"] = r.plant_early
+        rej = ", ".join(f"{k} {v}" for k, v in counted.items() if v) or "none"
+        if r.id_conflict_s is not None:
+            rej += f"; IdConflict reported after {_ms(r.id_conflict_s)}"
         lines.append(
             f"| `{r.fault}` | {r.injected} | {_ms(r.detection_s)} | {' -> '.join(r.states)} | "
             f"{r.ratio_min:.3f}..{r.ratio_max:.3f} | {r.ratio_max_step:.3f} | "
-            f"{_ms(r.recovery_s)} | {rej} |"
+            f"{r.engine_max_rpm:.0f} rpm | {_ms(r.recovery_s)} | {rej} |"
         )
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    kinds = list(argv if argv is not None else sys.argv[1:]) or list(MATRIX)
+    """``[--full-pedal] [KIND ...]``: the CBD bus cycle, fault 30-32 s; or full pedal at
+    40 km/h, fault 50-55 s."""
+    args = list(argv if argv is not None else sys.argv[1:])
+    full = "--full-pedal" in args
+    kinds = [a for a in args if a != "--full-pedal"] or list(MATRIX)
     reactions: list[Any] = []
     for kind in kinds:
         print(f"fault_report: {kind}", file=sys.stderr)
-        reactions.append(fault_reaction(kind))
-    print(markdown_table(reactions))
+        reactions.append(fault_reaction(kind, start_s=50.0, end_s=55.0, duration_s=60.0,
+                                        cycle=None) if full else fault_reaction(kind))
+    table = markdown_table(reactions)
+    print(table.replace("fault (30-32 s)", "fault (50-55 s)") if full else table)
     return 0
 
 

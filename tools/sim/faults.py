@@ -15,7 +15,21 @@ range       a signal of each 10 ms frame is set above its DBC maximum (CRC
 dlc         frames are cut to 4 bytes
 babble:HZ   HZ extra frames per second with IDs unknown to the DBC, most of them
             higher priority (lower ID) than any real frame
+value:S=X   signal S (``OutputSpeed`` or ``Message.Signal``) of the plant's frames
+            set to the physical value X: plausible-looking, CRC and counter valid
+stuck:S     signal S frozen at its value when the fault starts (CRC and counter
+            valid)
+replay:S    each plant frame replaced by the one of the same ID sent S seconds
+            earlier, its alive counter included (CRC valid: it is that frame)
+spoof:R     a third node puts TCU_Command frames with ratio R on the bus, right
+            after each genuine one, with the genuine counter + 1 and a valid CRC
 ==========  ======================================================================
+
+``value``, ``stuck`` and ``replay`` pass every receive check by design: only
+the TCU's plausibility checks (:func:`ecu.core.supervise`) can catch them.
+``spoof`` is sent by :meth:`FaultInjector.inject` after the TCU's frames (the
+SIL puts it on the bus as a third sender): the plant must not obey it and
+the TCU must notice its own message ID sent by someone else.
 
 Seeded with ``--seed``: the same command gives the same faults.  Only
 frames are changed; the plant and the TCU run as they are.
@@ -26,6 +40,7 @@ from __future__ import annotations
 import math
 import random
 import re
+from collections import deque
 from dataclasses import dataclass
 
 import can
@@ -33,8 +48,12 @@ import can
 from cvtbase.errors import InputError
 from dbc.codec import Codec, default_codec
 
-KINDS_WITH_ARG = {"drop": float, "delay": float, "babble": float}
-KINDS = ("silence", "drop", "delay", "crc", "counter", "range", "dlc", "babble")
+KINDS_WITH_ARG = {"drop": float, "delay": float, "babble": float, "value": str, "stuck": str,
+                  "replay": float, "spoof": float}
+KINDS = ("silence", "drop", "delay", "crc", "counter", "range", "dlc", "babble", "value",
+         "stuck", "replay", "spoof")
+#: the plant frames a replay keeps (10 ms each): up to 120 s back
+REPLAY_MAX_S = 120.0
 _SYNTAX = re.compile(r"^([a-z]+)@([0-9.]+)-([0-9.]+)(?::(.+))?$")
 #: frame -> signal set out of range by the ``range`` fault
 RANGE_TARGETS = {"PLANT_Driver": "PedalPosition", "PLANT_Powertrain": "ActualRatio"}
@@ -48,6 +67,8 @@ class Fault:
     start_s: float
     end_s: float
     arg: float | None = None
+    #: ``value`` / ``stuck``: the signal (``Message.Signal``)
+    signal: str | None = None
 
     def active(self, now_s: float) -> bool:
         return self.start_s <= now_s < self.end_s
@@ -69,13 +90,29 @@ def parse_fault(text: str) -> Fault:
     if not end_s > start_s:
         raise InputError(f"--fault {text!r}: END must be after START")
     value: float | None = None
+    signal: str | None = None
     if kind in KINDS_WITH_ARG:
         if arg is None:
             raise InputError(f"--fault {text!r}: {kind} needs :ARG")
+        if kind in ("value", "stuck"):
+            name, eq, number = arg.partition("=")
+            signal = _plant_signal(text, name)
+            if (kind == "value") != bool(eq):
+                raise InputError(f"--fault {text!r}: expected " + (
+                    "value:SIGNAL=X" if kind == "value" else "stuck:SIGNAL"))
+            arg = number if kind == "value" else "0"
         try:
             value = float(arg)
         except ValueError:
             raise InputError(f"--fault {text!r}: ARG must be a number, got {arg!r}") from None
+        if value != value or value in (float("inf"), float("-inf")):
+            raise InputError(f"--fault {text!r}: ARG must be finite")
+        if kind == "replay" and not 0.0 < value <= REPLAY_MAX_S:
+            raise InputError(f"--fault {text!r}: replay needs 0 < S <= {REPLAY_MAX_S:g}")
+        if kind == "replay" and value > start_s:
+            raise InputError(f"--fault {text!r}: nothing was sent {value:g} s before START")
+        if kind == "spoof" and not 0.0 <= value <= 5.0:
+            raise InputError(f"--fault {text!r}: spoof ratio must be 0..5")
         if kind == "drop" and not 0.0 <= value <= 1.0:
             raise InputError(f"--fault {text!r}: drop probability must be 0..1")
         if kind in ("delay", "babble") and not value > 0:
@@ -83,7 +120,20 @@ def parse_fault(text: str) -> Fault:
     elif arg is not None:
         raise InputError(f"--fault {text!r}: {kind} takes no :ARG")
     check_fault_bounds(text, kind, start_s, end_s, value)
-    return Fault(kind, start_s, end_s, value)
+    return Fault(kind, start_s, end_s, value, signal)
+
+
+def _plant_signal(text: str, name: str) -> str:
+    """``Message.Signal`` of a signal in a plant frame, for ``value`` and ``stuck``."""
+    from dbc.binding import BindingError, resolve
+
+    try:
+        spec, i = resolve(default_codec(), name)
+    except BindingError as exc:
+        raise InputError(f"--fault {text!r}: {exc}") from None
+    if "PLANT" not in spec.senders:
+        raise InputError(f"--fault {text!r}: {spec.name} is not a plant frame")
+    return f"{spec.name}.{spec.signals[i].name}"
 
 
 #: input bounds of a fault (issue 12): a babble rate a CAN bus can carry, a
@@ -119,6 +169,14 @@ class FaultInjector:
         self._babble_credit = 0.0
         self._last_s: float | None = None
         self.counts = {kind: 0 for kind in KINDS}
+        #: replay: the plant frames sent, per ID, oldest first (10 ms each)
+        self._history: dict[int, deque[tuple[float, bytes]]] = {}
+        self._keep = max((f.arg or 0.0 for f in faults if f.kind == "replay"), default=0.0)
+        self._stuck: dict[int, int] = {}
+        self._spoof_counter: int | None = None
+        command = self.codec.message("TCU_Command")
+        self._command = command
+        self._command_ratio = command.index("RatioCommand")
 
     def _mutate(self, msg: can.Message, kind: str, fault_index: int) -> can.Message:
         spec = self.codec.by_id.get(msg.arbitration_id)
@@ -136,6 +194,24 @@ class FaultInjector:
             self.codec.with_raw(spec, data, sig.name, sig.mask)  # all ones: above the maximum
         elif kind == "dlc":
             data = data[:4]
+        elif kind in ("value", "stuck"):
+            fault = self.faults[fault_index]
+            message, _, name = (fault.signal or "").partition(".")
+            if spec.name != message:
+                return msg
+            sig = spec.signals[spec.index(name)]
+            if kind == "value":
+                raw = sig.to_raw(fault.arg or 0.0)
+            else:
+                current = self.codec.unpack_raw(spec, data)[spec.index(name)]
+                raw = self._stuck.setdefault(fault_index, current)
+            self.codec.with_raw(spec, data, name, raw)
+        elif kind == "replay":
+            old = self._replayed(msg.arbitration_id, msg.timestamp - (
+                self.faults[fault_index].arg or 0.0))
+            if old is None:
+                return msg
+            data = bytearray(old)
         else:
             return msg
         self.counts[kind] += 1
@@ -146,9 +222,51 @@ class FaultInjector:
             data=bytes(data),
         )
 
+    def _replayed(self, frame_id: int, then_s: float) -> bytes | None:
+        """The frame of this ID sent at ``then_s`` (the last one at or before it)."""
+        history = self._history.get(frame_id)
+        if not history:
+            return None
+        found = None
+        for t, data in history:
+            if t > then_s + 1e-9:
+                break
+            found = data
+        return found
+
+    def _remember(self, frames: list[can.Message], now_s: float) -> None:
+        for msg in frames:
+            history = self._history.setdefault(msg.arbitration_id, deque())
+            history.append((now_s, bytes(msg.data)))
+            while history and history[0][0] < now_s - self._keep - 0.1:
+                history.popleft()
+
+    def inject(self, sent: list[can.Message], now_s: float) -> list[can.Message]:
+        """Frames a third node puts on the bus after the TCU sent ``sent``: ``spoof``,
+        a TCU_Command with its own ratio right after each genuine one, the genuine
+        counter + 1, the CRC valid."""
+        out: list[can.Message] = []
+        for fault in self.faults:
+            if fault.kind != "spoof" or not fault.active(now_s):
+                continue
+            for msg in sent:
+                if msg.arbitration_id != self._command.frame_id:
+                    continue
+                raws = self.codec.unpack_raw(self._command, msg.data)
+                raws[self._command_ratio] = self._command.signals[
+                    self._command_ratio].to_raw(fault.arg or 0.0)
+                counter = self.codec.counter_of(self._command, msg.data) + 1
+                out.append(can.Message(
+                    timestamp=now_s, arbitration_id=msg.arbitration_id, is_extended_id=False,
+                    data=self.codec.pack_raw(self._command, raws, counter)))
+                self.counts["spoof"] += 1
+        return out
+
     def process(self, frames: list[can.Message], now_s: float) -> list[can.Message]:
         dt_s = 0.0 if self._last_s is None else now_s - self._last_s
         self._last_s = now_s
+        if self._keep > 0.0:
+            self._remember(frames, now_s)
         out: list[can.Message] = []
         # frames held back by ``delay`` whose time has come go first
         if self._held:

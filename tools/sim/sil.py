@@ -134,7 +134,10 @@ def as_sil_frame(msg: can.Message) -> can.Message:
 
 
 class FrameFilter(Protocol):
-    """Sits between the plant and the bus (fault injection)."""
+    """Sits between the plant and the bus (fault injection).  If it also has
+    ``inject(sent, now_s) -> frames``, those frames go on the bus from a third
+    node right after the TCU's ``sent`` (``spoof``): the plant and the TCU both
+    receive them, as on a real bus, where no node receives its own frames."""
 
     def process(self, frames: list[can.Message], now_s: float) -> list[can.Message]: ...
 
@@ -225,6 +228,9 @@ def run_sil(
 
     plant_bus = virtual_bus()
     tcu_bus = virtual_bus() if tcu is not None else None
+    inject = getattr(frame_filter, "inject", None) if tcu is not None else None
+    # a third sender (spoof faults): its frames reach the plant and the TCU
+    third_bus = virtual_bus() if inject is not None else None
     recorder = CandumpRecorder(log_path) if log_path is not None else None
     tap = recorder.write_sent if recorder is not None else None
 
@@ -280,11 +286,17 @@ def run_sil(
             deliver(tcu_recv, tcu_receive, len(frames))
             replies = tcu_tick(now_s)
             transmit(tcu_send, replies)
+            foreign: list[can.Message] = []
+            if inject is not None and third_bus is not None:
+                foreign = [as_sil_frame(msg) for msg in inject(replies, now_s)]
+                transmit(third_bus.send, foreign)
             if recorder is not None:
                 recorder.end_tick()
             # TCU frames only appear at ticks: the plant takes them up here and
             # applies them from its next step on (the same as draining every step)
-            deliver(plant_recv, plant_receive, len(replies))
+            deliver(plant_recv, plant_receive, len(replies) + len(foreign))
+            if foreign:  # the TCU receives the third node's frames, not its own
+                deliver(tcu_recv, tcu_receive, len(foreign))
         elif recorder is not None:
             recorder.end_tick()
         apply_inputs(now_s)
@@ -312,7 +324,7 @@ def run_sil(
     finally:
         if recorder is not None:
             recorder.stop()
-        for bus in (plant_bus, tcu_bus):
+        for bus in (plant_bus, tcu_bus, third_bus):
             if bus is not None:
                 bus.shutdown()
     data = sampler.table[:sampler.rows, :len(names)]

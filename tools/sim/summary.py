@@ -8,7 +8,12 @@ points), ``speed_max_error_followable_kmh`` (outside full pedal), with
 the TCU ``mode_share_sporty``, ``mode_share_economy``,
 ``ratio_tracking_rmse``, ``engine_speed_tracking_rmse_rpm``,
 ``deadline_misses``, ``invalid_frames`` (frames rejected by the TCU's
-receive checks).  See docs/OUTPUTS.md for every key.
+receive checks, and ``invalid_frames_<reason>``), ``implausible_<check>``
+(plausibility faults detected by the TCU), ``id_conflict_first_s`` /
+``id_conflict_reported_s`` (a frame with a TCU ID from someone else: first
+received, first reported in TCU_Status), ``plant_invalid_frames_<reason>``,
+``engine_speed_max_rpm`` (against ``engine_max_speed_rpm``, the governor's)
+and ``engine_overspeed_s`` (time above it).  See docs/OUTPUTS.md for every key.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from dbc.receive import REJECT_REASONS
 from tools.analysis.tcu_metrics import tcu_metrics
 
 CSV_FORMATS = {
@@ -91,12 +97,23 @@ def sil_summary(result: Any, params: Any, cycle: Any = None) -> dict[str, Any]:
         summary["loop_overruns"] = tcu.overruns
         summary["invalid_frames"] = counts.rejected
         summary["rx_timeouts"] = counts.timeouts
-        for reason in ("unknown_id", "length", "crc", "counter", "range"):
+        for reason in REJECT_REASONS:
             summary[f"invalid_frames_{reason}"] = getattr(counts, reason)
         summary["lost_frames"] = counts.lost_frames
         summary["degraded_share"] = float(np.mean(cols["tcu_state"] == 2))
+        for reason, n in tcu.plausibility_counts.items():
+            summary[f"implausible_{reason}"] = n
+        summary["id_conflict_first_s"] = tcu.rx.own_id_first_s
+        summary["id_conflict_reported_s"] = tcu.id_conflict_reported_s
     plant_counts = result.plant_node.rx.counts
     summary["plant_invalid_frames"] = plant_counts.rejected
+    for reason in REJECT_REASONS:
+        summary[f"plant_invalid_frames_{reason}"] = getattr(plant_counts, reason)
+    engine = cols["engine_speed_rpm"]
+    governor = params.engine.governor_speed_rpm
+    summary["engine_speed_max_rpm"] = float(np.max(engine)) if engine.size else 0.0
+    summary["engine_max_speed_rpm"] = governor
+    summary["engine_overspeed_s"] = float(np.sum(engine > governor) * summary["sample_dt_s"])
     return summary
 
 

@@ -18,9 +18,9 @@ def _driver(counter: int, pedal_raw: int = 200) -> bytes:
     return codec.pack_raw(codec.message("PLANT_Driver"), [pedal_raw, 0, 1234], counter)
 
 
-def _only(rx: Receiver, reason: str) -> None:
+def _only(rx: Receiver, reason: str, n: int = 1) -> None:
     counts = rx.counts.as_dict()
-    assert counts[reason] == 1
+    assert counts[reason] == n
     for other in REJECT_REASONS:
         if other != reason:
             assert counts[other] == 0, other
@@ -69,16 +69,16 @@ def test_repeated_counter_is_rejected(rx: Receiver) -> None:
 
 def test_counter_jump_within_limit_is_accepted_and_counts_lost_frames(rx: Receiver) -> None:
     rx.receive(0x110, _driver(3), 0.00)
-    assert rx.receive(0x110, _driver(8), 0.01) is not None  # delta 5: 4 lost
+    assert rx.receive(0x110, _driver(8), 0.03) is not None  # delta 5: 4 lost
     assert rx.counts.lost_frames == 4
     assert rx.counts.counter == 0
 
 
 def test_counter_jump_too_far_is_rejected_then_resynchronises(rx: Receiver) -> None:
     rx.receive(0x110, _driver(3), 0.00)
-    assert rx.receive(0x110, _driver(9), 0.01) is None  # delta 6
+    assert rx.receive(0x110, _driver(9), 0.04) is None  # delta 6
     _only(rx, "counter")
-    assert rx.receive(0x110, _driver(10), 0.02) is not None
+    assert rx.receive(0x110, _driver(10), 0.05) is not None
 
 
 def test_counter_wraps_from_15_to_0(rx: Receiver) -> None:
@@ -98,12 +98,40 @@ def test_raw_value_out_of_range_is_rejected(rx: Receiver) -> None:
     _only(rx, "range")
 
 
-def test_frames_for_other_nodes_are_ignored_not_rejected(rx: Receiver) -> None:
+def test_frames_for_other_nodes_are_ignored_not_rejected() -> None:
+    codec = default_codec()
+    plant = Receiver(codec, "PLANT")
+    spec = codec.message("TESTER_Bench")  # for the TCU only
+    assert plant.receive(spec.frame_id, codec.pack_raw(spec, [0, 0, 0, 0], 0), 0.0) is None
+    assert plant.counts.ignored == 1
+    assert plant.counts.rejected == 0
+
+
+def test_a_frame_with_the_nodes_own_id_is_an_impostors(rx: Receiver) -> None:
+    # a node does not receive its own frames: a TCU_Command reaching the TCU is foreign
     codec = default_codec()
     spec = codec.message("TCU_Command")
-    assert rx.receive(spec.frame_id, codec.pack_raw(spec, [1000, 1000, 1, 0], 0), 0.0) is None
-    assert rx.counts.ignored == 1
-    assert rx.counts.rejected == 0
+    assert rx.own_id_first_s is None
+    assert rx.receive(spec.frame_id, codec.pack_raw(spec, [1000, 1000, 1, 0], 0), 2.5) is None
+    assert rx.receive(spec.frame_id, codec.pack_raw(spec, [1000, 1000, 1, 0], 1), 2.6) is None
+    _only(rx, "own_id", 2)
+    assert rx.own_id_first_s == 2.5 and rx.own_id_last_s == 2.6
+
+
+def test_an_exclusive_message_keeps_the_sender_it_is_locked_onto() -> None:
+    # a second sender right after each genuine frame, with the counter + 1 and a valid
+    # CRC: rejected as early; the genuine sequence goes on being accepted
+    codec = default_codec()
+    plant = Receiver(codec, "PLANT", required=("TCU_Command",), exclusive=("TCU_Command",))
+    spec = codec.message("TCU_Command")
+    for k in range(50):
+        t = k * 0.01
+        assert plant.receive(spec.frame_id, codec.pack_raw(spec, [1000, 1000, 1, 0], k), t)
+        assert plant.receive(spec.frame_id, codec.pack_raw(spec, [4714, 4714, 1, 0], k + 1),
+                             t) is None
+        assert plant.raw("TCU_Command")[0] == 1000
+    assert plant.counts.early == 50 and plant.counts.counter == 0
+    assert plant.counts.accepted == 50
 
 
 def test_inputs_valid_only_once_every_required_frame_is_fresh(rx: Receiver) -> None:
@@ -129,15 +157,48 @@ def test_timeout_is_four_and_a_half_cycles_and_counted_once(rx: Receiver) -> Non
 def test_first_frame_after_a_timeout_resynchronises_the_counter(rx: Receiver) -> None:
     rx.receive(0x110, _driver(3), 0.0)
     rx.update(1.0)
-    assert rx.receive(0x110, _driver(12), 1.0) is not None  # any jump after a timeout
+    # the sender counted on while its frames were lost: 100 cycles later, 3 + 100 (mod 16)
+    assert rx.receive(0x110, _driver(7), 1.0) is not None
     assert rx.counts.counter == 0 and rx.counts.lost_frames == 0
+
+
+def test_frames_held_back_are_stale_until_the_senders_time_base_returns(
+        rx: Receiver) -> None:
+    # 1 s of silence, then the frames of that second, one by one: the counter goes on at
+    # + 1 as if no time had passed (it does not move with time): rejected as stale
+    for k in range(10):
+        assert rx.receive(0x110, _driver(k), k * 0.01) is not None
+    for k in range(10, 60):
+        assert rx.receive(0x110, _driver(k), 0.9 + k * 0.01) is None
+    _only(rx, "stale", 50)
+    # the frames of now (the counter moved with time) are taken again at once
+    assert rx.receive(0x110, _driver(150), 1.5) is not None
+    assert rx.receive(0x110, _driver(151), 1.51) is not None
+
+
+def test_replayed_frames_are_never_taken_a_restarted_sender_after_a_while(
+        rx: Receiver) -> None:
+    from dbc.receive import RELOCK_S
+
+    for k in range(100):
+        rx.receive(0x110, _driver(k), k * 0.01)
+    # replayed in place of the real frames (no silence): rejected for as long as it lasts
+    for k in range(100, 100 + round(2 * RELOCK_S / 0.01)):
+        assert rx.receive(0x110, _driver(k - 8), k * 0.01) is None
+    # a sender that restarted after a silence: its new time base is taken after RELOCK_S
+    t0 = 10.0
+    steps = round(RELOCK_S / 0.01)
+    accepted = [rx.receive(0x110, _driver(k + 5), t0 + k * 0.01) is not None
+                for k in range(steps + 5)]
+    assert not any(accepted[:steps - 1]) and all(accepted[steps + 1:])
 
 
 def test_frozen_counter_stays_rejected_after_a_timeout(rx: Receiver) -> None:
     rx.receive(0x110, _driver(3), 0.0)
     for i in range(1, 20):
         assert rx.receive(0x110, _driver(3), i * 0.01) is None
-    assert rx.counts.counter == 19
+    # repeated, then (a counter that does not move with time) stale
+    assert rx.counts.counter >= 1 and rx.counts.counter + rx.counts.stale == 19
     assert not rx.is_fresh("PLANT_Driver", 0.19)
 
 

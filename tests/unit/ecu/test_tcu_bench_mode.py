@@ -11,6 +11,7 @@ import pytest
 from dbc.codec import default_codec
 from ecu.calibration import load_calibration
 from ecu.node import EcuNode
+from tests.plausible import engine_speed_raw, vehicle_speed_raw
 
 CODEC = default_codec()
 SPORTY, ECONOMY = 2, 1
@@ -43,8 +44,10 @@ class BenchRig:
 
     def run(self, seconds: float, tester: list[int] | None) -> None:
         for _ in range(round(seconds / 0.01)):
-            self._send("PLANT_Driver", [300, 0, 2000])  # 30 % pedal, 20 km/h
-            self._send("PLANT_Powertrain", [1500, 1500, 4 * 1000, 0, 0])
+            # 30 % pedal, output 1000 rpm (14.5 km/h); the actual ratio follows the command
+            ratio = self.node.outputs.ratio_command_raw if self.counter else 4714
+            self._send("PLANT_Driver", [300, 0, vehicle_speed_raw(4000)])
+            self._send("PLANT_Powertrain", [engine_speed_raw(ratio, 4000), ratio, 4000, 0, 0])
             if tester is not None and self.counter % 10 == 0:
                 self._send("TESTER_Bench", tester)
             while (msg := self.rx.recv(0)) is not None:

@@ -6,6 +6,7 @@ import math
 
 from ecu.calibration import load_calibration
 from ecu.core import MODE_ECONOMY, MODE_SPORTY, TcuInputs, TcuOutputs, new_state, step
+from tests.plausible import make_plausible
 
 CAL = load_calibration()
 TAU_S = CAL.probability.time_constant_ms / 1000.0
@@ -17,7 +18,8 @@ def run(pedals: list[int], **fixed: int) -> tuple[list[int], list[float], list[T
     modes, probability, outs = [], [], []
     for pedal in pedals:
         inp.pedal_raw = pedal
-        step(state, inp, CAL, out)
+        step(state, make_plausible(inp), CAL, out)
+        inp.actual_ratio_raw = out.ratio_command_raw  # an actuator without lag
         modes.append(out.drive_mode)
         probability.append(out.target_probability_raw / 1000.0)
         outs.append(TcuOutputs(**{k: getattr(out, k) for k in out.__slots__}))
@@ -85,10 +87,11 @@ def test_launch_below_the_output_speed_threshold_targets_the_launch_ratio() -> N
     inp = TcuInputs(inputs_valid=True, actual_ratio_raw=4714, pedal_raw=500,
                     output_speed_raw=CAL.ratio.launch_output_speed_raw - 1)
     for _ in range(50):
-        step(state, inp, CAL, out)
+        step(state, make_plausible(inp), CAL, out)
     assert out.target_ratio_raw == CAL.ratio.launch_raw
     inp.output_speed_raw = 4000  # 1000 rpm: the line decides, well below launch
     for _ in range(400):
-        step(state, inp, CAL, out)
+        step(state, make_plausible(inp), CAL, out)
+        inp.actual_ratio_raw = out.ratio_command_raw
     expected = round(out.target_engine_speed_raw * 4000 / 4000)
     assert abs(out.target_ratio_raw - expected) <= 1

@@ -7,7 +7,7 @@ import dataclasses
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ecu.calibration import load_calibration
+from ecu.calibration import Calibration, load_calibration
 from ecu.core import (
     DEGRADED,
     INIT,
@@ -19,6 +19,7 @@ from ecu.core import (
     new_state,
     step,
 )
+from tests.plausible import make_plausible
 from tests.strategies import inputs_strategy
 
 CAL = load_calibration()
@@ -31,8 +32,9 @@ RECOVERY = CAL.states.recovery_steps
 class Bench:
     """The step with a crude CVT: the actual ratio follows the command at once."""
 
-    def __init__(self) -> None:
-        self.state: TcuState = new_state(CAL)
+    def __init__(self, cal: Calibration = CAL) -> None:
+        self.cal = cal
+        self.state: TcuState = new_state(cal)
         self.out = TcuOutputs()
         self.inp = TcuInputs(pedal_raw=300, output_speed_raw=2000, actual_ratio_raw=4714)
 
@@ -41,7 +43,7 @@ class Bench:
             setattr(self.inp, name, value)
         history = []
         for _ in range(steps):
-            step(self.state, self.inp, CAL, self.out)
+            step(self.state, make_plausible(self.inp), self.cal, self.out)
             self.inp.actual_ratio_raw = self.out.ratio_command_raw
             history.append(dataclasses.replace(self.out))
         return history
@@ -68,8 +70,13 @@ def test_invalid_inputs_give_degraded_in_the_same_step() -> None:
     assert bench.run(1, inputs_valid=False)[0].tcu_state == DEGRADED
 
 
+#: the speed known to stay put while the inputs are lost (no rise of its upper bound)
+STEADY = dataclasses.replace(CAL, plausibility=dataclasses.replace(
+    CAL.plausibility, max_output_speed_rise_raw_per_step=0))
+
+
 def test_degraded_holds_the_last_command_then_ramps_to_the_safe_ratio() -> None:
-    bench = Bench()
+    bench = Bench(STEADY)
     before = bench.run(800, inputs_valid=True)[-1].ratio_command_raw
     assert abs(before - SAFE) > 10 * RATE  # so the ramp is visible
     degraded = bench.run(HOLD + 400, inputs_valid=False)
@@ -84,6 +91,19 @@ def test_degraded_holds_the_last_command_then_ramps_to_the_safe_ratio() -> None:
     assert ramp[-1] == SAFE
 
 
+def test_degraded_ramps_no_further_than_the_speed_it_must_assume_allows() -> None:
+    # the inputs lost at 7 km/h: the bus may be accelerating at 2.5 m/s2 meanwhile, so
+    # the over-speed limit narrows, and the command follows it to the long ratios
+    bench = Bench()
+    bench.run(800, inputs_valid=True)
+    degraded = bench.run(HOLD + 400, inputs_valid=False)
+    for o in degraded:
+        assert o.ratio_command_raw <= max(o.ratio_limit_max_raw, degraded[0].ratio_command_raw)
+    limits = [o.ratio_limit_max_raw for o in degraded]
+    assert all(b <= a for a, b in zip(limits, limits[1:], strict=False))
+    assert degraded[-1].ratio_command_raw == degraded[-1].ratio_limit_max_raw < SAFE
+
+
 def test_run_again_only_after_inputs_valid_for_the_recovery_time() -> None:
     bench = Bench()
     bench.run(500, inputs_valid=True)
@@ -94,7 +114,7 @@ def test_run_again_only_after_inputs_valid_for_the_recovery_time() -> None:
 
 
 def test_a_glitch_restarts_the_recovery_qualification() -> None:
-    bench = Bench()
+    bench = Bench(STEADY)
     bench.run(500, inputs_valid=True)
     bench.run(10, inputs_valid=False)
     bench.run(RECOVERY - 1, inputs_valid=True)
@@ -104,7 +124,7 @@ def test_a_glitch_restarts_the_recovery_qualification() -> None:
 
 
 def test_recovery_is_bumpless() -> None:
-    bench = Bench()
+    bench = Bench(STEADY)
     bench.run(800, inputs_valid=True)
     bench.run(HOLD + 20, inputs_valid=False)
     history = bench.run(RECOVERY + 5, inputs_valid=True)
@@ -113,7 +133,7 @@ def test_recovery_is_bumpless() -> None:
 
 
 def test_limp_home_ramps_to_the_safe_ratio_and_stays_while_requested() -> None:
-    bench = Bench()
+    bench = Bench(STEADY)
     bench.run(800, inputs_valid=True)
     limp = bench.run(600, limp_home_request=True)
     assert all(o.tcu_state == LIMP_HOME for o in limp)
@@ -122,7 +142,7 @@ def test_limp_home_ramps_to_the_safe_ratio_and_stays_while_requested() -> None:
 
 
 def test_limp_home_released_with_invalid_inputs_goes_degraded_at_the_safe_ratio() -> None:
-    bench = Bench()
+    bench = Bench(STEADY)
     bench.run(100, inputs_valid=True)
     bench.run(600, limp_home_request=True, inputs_valid=False)
     after = bench.run(5, limp_home_request=False)
@@ -134,7 +154,7 @@ def test_pi_integral_removes_a_steady_ratio_offset() -> None:
     bench = Bench()
     bench.inp.inputs_valid = True
     for _ in range(3000):
-        step(bench.state, bench.inp, CAL, bench.out)
+        step(bench.state, make_plausible(bench.inp), CAL, bench.out)
         bench.inp.actual_ratio_raw = bench.out.ratio_command_raw - 50
     out = bench.out
     assert abs(out.target_ratio_raw - bench.inp.actual_ratio_raw) <= 2
@@ -143,11 +163,15 @@ def test_pi_integral_removes_a_steady_ratio_offset() -> None:
 
 def test_integral_is_clamped_so_the_command_stays_in_range() -> None:
     # actual stuck far below a target at the top of the range: no windup beyond the limit
+    # (the ratio-vs-command check would call that actuator implausible: widened here)
+    cal = dataclasses.replace(CAL, plausibility=dataclasses.replace(
+        CAL.plausibility, ratio_tolerance_raw=5000))
     bench = Bench()
+    bench.state = new_state(cal)
     bench.inp.inputs_valid = True
     bench.inp.output_speed_raw = 0  # launch: target 4714
     for _ in range(2000):
-        step(bench.state, bench.inp, CAL, bench.out)
+        step(bench.state, make_plausible(bench.inp), cal, bench.out)
         bench.inp.actual_ratio_raw = 1000
     out = bench.out
     assert out.ratio_command_raw == CAL.ratio.max_raw

@@ -83,7 +83,8 @@ def test_e2e_verdicts_and_counts_equal_the_receivers_on_faulty_sequences(seed: i
     codec = default_codec()
     rng = random.Random(seed)
     spec = codec.message(rng.choice(["PLANT_Driver", "PLANT_Powertrain", "PLANT_Status"]))
-    receiver = Receiver(codec, "TCU")
+    # the log decoder has the receiver's E2E checks, not its clock check (stale)
+    receiver = Receiver(codec, "TCU", time_check=False)
     rows = []
     t, counter = 0.0, 0
     for _ in range(rng.randint(50, 400)):
