@@ -34,6 +34,19 @@
                 sender interleaving its frames with the one the receiver is
                 locked onto; the first sender keeps the message
 
+With SecOC (a :class:`dbc.secoc.SecOc` given), a secured message's frame is
+held after its stateless checks (length, CRC, range) until its authenticator
+frame arrives, and only then goes through the checks that keep state
+(``early``, ``stale``, ``counter``); it is rejected as
+
+``auth_missing``   no authenticator linked to it within one cycle time (also an
+                   authenticator with nothing to link to)
+``auth_mac``       its authenticator's MAC is wrong (forged, altered, another key)
+``auth_freshness`` the MAC is right, the freshness value is not new (a replay) or
+                   not near this node's clock
+
+(:mod:`dbc.secoc`).  Without SecOC, authenticator frames are ignored.
+
 Frames in the DBC that are not addressed to this node are ignored and
 counted as ``ignored`` (they belong on the bus).  Nothing here raises on any
 frame content.
@@ -66,12 +79,17 @@ import numpy as np
 from dbc.codec import Codec, MessageSpec
 from dbc.e2e import COUNTER_MODULO, MAX_COUNTER_JUMP
 from dbc.kernel import CHECK_CRC, CHECK_LENGTH, CHECK_RANGE, check_frame
+from dbc.secoc import SECURED, VERIFY_FRESHNESS, VERIFY_OK, SecOc
 
 TIMEOUT_CYCLES = 4.5
 SINGLE_TIMEOUT_CYCLES = 10.0
 
 REJECT_REASONS = ("unknown_id", "length", "crc", "counter", "range", "own_id", "early",
-                  "stale")
+                  "stale", "auth_missing", "auth_mac", "auth_freshness")
+#: SecOC: a secured frame waits for its authenticator at most this many cycle times
+AUTH_WAIT_CYCLES = 1.0
+#: ... and at most this many of one message wait at once (the oldest is dropped)
+AUTH_MAX_PENDING = 4
 #: ``stale``: the phase may move this many frames (jitter, drift) ...
 PHASE_TOLERANCE = 2
 #: ... and a new phase is taken after it lasted this long (s)
@@ -95,11 +113,15 @@ class RxCounts:
     own_id: int = 0
     early: int = 0
     stale: int = 0
+    auth_missing: int = 0
+    auth_mac: int = 0
+    auth_freshness: int = 0
 
     @property
     def rejected(self) -> int:
         return (self.unknown_id + self.length + self.crc + self.counter + self.range
-                + self.own_id + self.early + self.stale)
+                + self.own_id + self.early + self.stale + self.auth_missing + self.auth_mac
+                + self.auth_freshness)
 
     def as_dict(self) -> dict[str, int]:
         return {
@@ -115,6 +137,9 @@ class RxCounts:
             "own_id": self.own_id,
             "early": self.early,
             "stale": self.stale,
+            "auth_missing": self.auth_missing,
+            "auth_mac": self.auth_mac,
+            "auth_freshness": self.auth_freshness,
             "rejected": self.rejected,
         }
 
@@ -148,6 +173,13 @@ class RxSlot:
     #: the last frame of this message that passed its length, CRC and range checks
     last_seen_s: float = float("-inf")
     per_reason: dict[str, int] = field(default_factory=dict)
+    #: SecOC: this message is secured (its frames wait for their authenticator)
+    secured: bool = False
+    #: frames waiting: [time_s, bytes, alive counter, an authenticator failed its MAC]
+    pending: list[list] = field(default_factory=list)  # type: ignore[type-arg]
+    #: the last accepted complete freshness value (-1: none yet)
+    last_fv: int = -1
+    cycle_s: float = 0.1
 
 
 def _near(a: int, b: int) -> bool:
@@ -160,7 +192,8 @@ class Receiver:
     """Checks and stores the frames one node receives."""
 
     def __init__(self, codec: Codec, node: str, required: Iterable[str] = (),
-                 exclusive: Iterable[str] = (), time_check: bool = True) -> None:
+                 exclusive: Iterable[str] = (), time_check: bool = True,
+                 secoc: SecOc | None = None) -> None:
         self.codec = codec
         self.node = node
         #: the ``stale`` check (counter against this node's clock); off: the checks
@@ -174,8 +207,10 @@ class Receiver:
         self.own_id_last_s: float | None = None
         self.own_id_first_s: float | None = None
         self.slots: dict[int, RxSlot] = {}
+        self.secoc = secoc
+        auth_names = set(SECURED.values())
         for spec in codec.by_id.values():
-            if node in spec.receivers:
+            if node in spec.receivers and spec.name not in auth_names:
                 cycle_s = (spec.cycle_time_ms or 100) / 1000.0
                 self.slots[spec.frame_id] = RxSlot(
                     spec=spec,
@@ -184,7 +219,20 @@ class Receiver:
                     single_timeout_s=SINGLE_TIMEOUT_CYCLES * cycle_s,
                     row=codec.row[spec.frame_id],
                     scratch=np.zeros(len(spec.signals), dtype=np.int64),
+                    cycle_s=cycle_s,
                 )
+        #: SecOC: authenticator frame ID -> the slot of the message it secures
+        self._auth_slot: dict[int, RxSlot] = {}
+        self._auth_row: dict[int, int] = {}
+        if secoc is not None:
+            for name, auth in SECURED.items():
+                slot = self.slots.get(codec.message(name).frame_id)
+                if slot is not None:
+                    slot.secured = True
+                    auth_id = codec.message(auth).frame_id
+                    self._auth_slot[auth_id] = slot
+                    self._auth_row[auth_id] = codec.row[auth_id]
+            self._auth_scratch = np.zeros(2, dtype=np.int64)
         for name in exclusive:
             slot = self.slots[codec.message(name).frame_id]
             slot.min_interval_s = EXCLUSIVE_MIN_CYCLES * slot.timeout_s / TIMEOUT_CYCLES
@@ -209,6 +257,9 @@ class Receiver:
     ) -> MessageSpec | None:
         """Check one frame; on acceptance store its raw values and return its spec."""
         slot = self.slots.get(frame_id)
+        if slot is None and self._auth_slot and frame_id in self._auth_slot \
+                and not is_extended and not is_remote:
+            return self._authenticate(frame_id, data, now_s)
         if slot is None or is_extended or is_remote:
             if not is_extended and not is_remote and frame_id in self.own_ids:
                 self.own_id_last_s = now_s
@@ -221,7 +272,6 @@ class Receiver:
                 return None
             self._reject("unknown_id", frame_id, now_s)
             return None
-        spec = slot.spec
         values = slot.scratch
         # length, CRC, unpack with the range check (dbc.kernel, compiled),
         # into scratch before committing anything
@@ -229,6 +279,67 @@ class Receiver:
         if code:
             self._reject(_CHECK_REASONS[code], frame_id, now_s)
             return None
+        if slot.secured:  # to wait for its authenticator
+            self._expire(slot, now_s)
+            if len(slot.pending) >= AUTH_MAX_PENDING:
+                slot.pending.pop(0)
+                self._reject("auth_missing", frame_id, now_s)
+            slot.pending.append([now_s, bytearray(data), data[1] & 0x0F, False])
+            return None
+        return self._commit(slot, frame_id, data, now_s)
+
+    def _expire(self, slot: RxSlot, now_s: float) -> None:
+        """Drop the frames that waited too long for their authenticator."""
+        wait_s = AUTH_WAIT_CYCLES * slot.cycle_s + 1e-9
+        while slot.pending and now_s - slot.pending[0][0] > wait_s:
+            _, _, _, failed = slot.pending.pop(0)
+            self._reject("auth_mac" if failed else "auth_missing", slot.spec.frame_id, now_s)
+
+    def _authenticate(self, auth_id: int, data: bytes | bytearray,
+                      now_s: float) -> MessageSpec | None:
+        """An authenticator frame: verify the waiting frame it links to, accept that one."""
+        slot = self._auth_slot[auth_id]
+        frame_id = slot.spec.frame_id
+        self._expire(slot, now_s)
+        fields = self._auth_scratch
+        if check_frame(self._tx_i, self._auth_row[auth_id], data, fields, True):
+            return None  # a damaged authenticator: its frame waits on, or expires
+        link = data[1] & 0x0F
+        secoc = self.secoc
+        assert secoc is not None
+        for k in range(len(slot.pending) - 1, -1, -1):  # the newest first
+            entry = slot.pending[k]
+            if entry[2] != link:
+                continue
+            code, fv = secoc.verify(frame_id, entry[1], int(fields[0]), int(fields[1]),
+                                    now_s, slot.last_fv)
+            if code == VERIFY_OK:
+                del slot.pending[k]
+                # the frames that waited longer than the authentic one were not it
+                for _ in range(k):
+                    _, _, _, failed = slot.pending.pop(0)
+                    self._reject("auth_mac" if failed else "auth_missing", frame_id, now_s)
+                slot.last_fv = fv
+                checked = check_frame(self._tx_i, slot.row, entry[1], slot.scratch, True)
+                if checked:  # cannot happen: it passed these checks when it came
+                    self._reject(_CHECK_REASONS[checked], frame_id, now_s)
+                    return None
+                return self._commit(slot, frame_id, entry[1], entry[0])
+            if code == VERIFY_FRESHNESS:
+                del slot.pending[k]
+                self._reject("auth_freshness", frame_id, now_s)
+                return None
+            entry[3] = True  # a wrong MAC: it may still get its genuine authenticator
+            return None
+        self._reject("auth_missing", frame_id, now_s)  # nothing to authenticate
+        return None
+
+    def _commit(self, slot: RxSlot, frame_id: int, data: bytes | bytearray,
+                now_s: float) -> MessageSpec | None:
+        """The checks that keep state (early, stale, counter), then store the values
+        checked into ``slot.scratch``."""
+        spec = slot.spec
+        values = slot.scratch
         if slot.min_interval_s and slot.fresh and now_s - slot.last_time_s < slot.min_interval_s:
             self._reject("early", frame_id, now_s)
             return None
@@ -280,8 +391,11 @@ class Receiver:
         return spec
 
     def update(self, now_s: float) -> None:
-        """Advance supervision to ``now_s``: count timeouts of stale messages."""
+        """Advance supervision to ``now_s``: count timeouts of stale messages (and with
+        SecOC drop the frames that waited too long for their authenticator)."""
         for slot in self.slots.values():
+            if slot.pending:
+                self._expire(slot, now_s)
             if slot.fresh and now_s - slot.last_time_s > slot.timeout_s:
                 slot.fresh = False
                 self.counts.timeouts += 1
