@@ -11,6 +11,13 @@ packed into ``TCU_Command`` and ``TCU_Target`` in the same call
 step's inputs from :data:`ecu.core.INPUT_SIGNALS`, its outputs to
 :data:`ecu.core.OUTPUT_SIGNALS`, the bench and status signals below.
 
+SecOC (``secoc``, a :class:`dbc.secoc.SecOc`; off by default): the plant's
+frames count only once their authenticator frames verify (else they are
+rejected and counted, and the TCU sees lost frames: DEGRADED as for any lost
+input), each ``TCU_Command`` is followed by its ``TCU_CommandAuth``, and
+``TCU_AuthErrors`` reports the verification failures every 100 ms.  The MAC
+is computed here, around the step, never in it.
+
 Overrides: ``force_mode`` / ``probability_raw`` given at start (command-line
 ``--mode`` / ``--probability``) always apply; the ``TESTER_Bench`` frame is
 obeyed only with ``bench_mode`` and only while it is fresh.
@@ -29,6 +36,7 @@ from dbc.binding import bind, bind_message
 from dbc.codec import Codec, Packer
 from dbc.kernel import pack_physical
 from dbc.receive import Receiver
+from dbc.secoc import SecOc
 from ecu.calibration import Calibration
 from ecu.core import (
     INPUT_SIGNALS,
@@ -55,6 +63,7 @@ STATUS = ("LoopOverrunCount", "DeadlineMissCount", "RxTimeoutCount", "BenchMode"
 ID_CONFLICT_HOLD_S = 1.0
 RX_ERRORS = ("RxCrcErrorCount", "RxCounterErrorCount", "RxLengthErrorCount",
              "RxRangeErrorCount", "RxUnknownIdCount")
+AUTH_ERRORS = ("RxAuthMissingCount", "RxAuthMacCount", "RxAuthFreshnessCount")
 #: a slow frame: id, packer, positions of its signals (in the order above), counter cell
 SlowFrame = tuple[int, Packer, tuple[int, ...], list[int]]
 
@@ -97,13 +106,15 @@ class EcuNode:
         bench_mode: bool = False,
         force_mode: int = 0,
         probability_raw: int = -1,
+        secoc: SecOc | None = None,
     ) -> None:
         self.codec = codec
+        self.secoc = secoc
         self.calibration = calibration
         self.bench_mode = bench_mode
         self.force_mode = force_mode
         self.probability_raw = probability_raw
-        self.rx = Receiver(codec, "TCU", required=REQUIRED)
+        self.rx = Receiver(codec, "TCU", required=REQUIRED, secoc=secoc)
         #: the step's memory (state, inputs, outputs) and calibration vector
         self.core: TcuState = new_state(calibration)
         self.overruns = 0
@@ -128,6 +139,8 @@ class EcuNode:
         self._bench = bind_message(codec, "TESTER_Bench", BENCH).positions
         self._status = self._slow_frame("TCU_Status", STATUS)
         self._rx_errors = self._slow_frame("TCU_RxErrors", RX_ERRORS)
+        self._auth_errors = self._slow_frame("TCU_AuthErrors", AUTH_ERRORS) \
+            if secoc is not None else None
         # the fast frames: packed in the step's call
         self._tx_i, self._tx_f = step_frames_layout(codec)
         self._frame_ids = [codec.message(name).frame_id for name in STEP_FRAMES]
@@ -235,6 +248,10 @@ class EcuNode:
             frame(timestamp=now_s, arbitration_id=target_id, is_extended_id=False,
                   data=bytearray(v[8:16])),
         ]
+        if self.secoc is not None:  # the Secured PDU's authenticator, right after it
+            auth_id, auth = self.secoc.sign(command_id, frames[0].data, now_s)
+            frames.insert(1, frame(timestamp=now_s, arbitration_id=auth_id,
+                                   is_extended_id=False, data=bytearray(auth)))
         if self.ticks % self._slow_every == 0 or report_now:  # a conflict: at once
             c = self.rx.counts
             frames.append(self._slow_message(
@@ -244,5 +261,8 @@ class EcuNode:
                 # a stale frame is an alive-counter error (it does not move with time)
                 self._rx_errors, (c.crc, c.counter + c.stale, c.length, c.range, c.unknown_id),
                 now_s))
+            if self._auth_errors is not None:
+                frames.append(self._slow_message(
+                    self._auth_errors, (c.auth_missing, c.auth_mac, c.auth_freshness), now_s))
         self.ticks += 1
         return frames

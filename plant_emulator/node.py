@@ -5,6 +5,12 @@ takes each received frame with its time, :meth:`PlantNode.frames_due` builds
 the frames due at a 10 ms tick.  The plant uses the TCU's ratio command
 while ``TCU_Command`` is fresh (see :mod:`dbc.receive`); without one, the
 CVT follows its own shift map, as with ``--no-tcu``.
+
+SecOC (``secoc``, a :class:`dbc.secoc.SecOc`; off by default): each PLANT
+frame is followed by its authenticator frame, and a ``TCU_Command`` counts
+only once its ``TCU_CommandAuth`` verifies; a forged or unauthenticated
+command is rejected and counted, so the plant keeps the last genuine command
+while it is fresh and then, the stream lost, its own shift map.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from dbc import kernel as dbc_kernel
 from dbc.binding import bind, bind_message
 from dbc.codec import Codec
 from dbc.receive import Receiver
+from dbc.secoc import SecOc
 from plant_emulator import physics as ph
 from plant_emulator.plant import Plant
 
@@ -70,15 +77,17 @@ def pack_frames(s: np.ndarray, tx_i: np.ndarray, tx_f: np.ndarray, out: np.ndarr
 class PlantNode:
     """Bus side of the plant emulator."""
 
-    def __init__(self, plant: Plant, codec: Codec, use_tcu: bool = True) -> None:
+    def __init__(self, plant: Plant, codec: Codec, use_tcu: bool = True,
+                 secoc: SecOc | None = None) -> None:
         self.plant = plant
         self.codec = codec
+        self.secoc = secoc
         self.use_tcu = use_tcu
         # TCU_Command is exclusive: a second sender interleaving its frames with the
         # TCU's (a spoofer with the counter + 1) is rejected as ``early``; the plant
         # keeps following the sender it is locked onto (docs/FAULTS.md)
         self.rx = Receiver(codec, "PLANT", required=("TCU_Command",) if use_tcu else (),
-                           exclusive=("TCU_Command",))
+                           exclusive=("TCU_Command",), secoc=secoc)
         command = bind(codec, ("TCU_Command.RatioCommand",))
         self._ratio_index = command.positions[0]
         self._ratio_scale = command.scales[0]
@@ -135,6 +144,16 @@ class PlantNode:
         pack_frames(self.plant.state, self._tx_i, self._tx_f, self._out, slow)
         frame = self.frame_class
         v = self._view
-        return [frame(timestamp=now_s, arbitration_id=frame_id, is_extended_id=False,
-                      data=bytearray(v[a:b]))
-                for frame_id, a, b in self._frames[:3 if slow else 2]]
+        frames = [frame(timestamp=now_s, arbitration_id=frame_id, is_extended_id=False,
+                        data=bytearray(v[a:b]))
+                  for frame_id, a, b in self._frames[:3 if slow else 2]]
+        secoc = self.secoc
+        if secoc is None:
+            return frames
+        secured = []  # each frame followed by its authenticator
+        for msg in frames:
+            secured.append(msg)
+            auth_id, auth = secoc.sign(msg.arbitration_id, msg.data, now_s)
+            secured.append(frame(timestamp=now_s, arbitration_id=auth_id, is_extended_id=False,
+                                 data=bytearray(auth)))
+        return secured

@@ -10,7 +10,7 @@ import can
 from cvtbase.bounds import duration
 from tools.rt.bus import add_bus_arguments
 from tools.rt.realtime import add_node_arguments
-from tools.sim.scenario import probability
+from tools.sim.scenario import add_secoc_argument, load_secoc, probability
 
 HELP = "TCU alone in real time on a CAN bus"
 
@@ -30,6 +30,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "--bench", action="store_true", help="bench mode: obey the TESTER_Bench frame"
     )
     parser.add_argument("--duration", type=duration, metavar="S", help="seconds to run")
+    add_secoc_argument(parser)
     add_node_arguments(parser)
     parser.set_defaults(handler=run)
 
@@ -41,12 +42,14 @@ def run(args: argparse.Namespace) -> int:
     from tools.rt.realtime import NodeLoop, loop_stats, run_node
 
     calibration = load_calibration(args.calibration)
+    codec = default_codec()
     node = EcuNode(
-        default_codec(),
+        codec,
         calibration,
         bench_mode=args.bench,
         force_mode=MODE_CODES[args.mode],
         probability_raw=-1 if args.probability is None else round(args.probability * 1000),
+        secoc=load_secoc(args, codec, real_time=True),
     )
     running: list[NodeLoop] = []
 

@@ -25,9 +25,11 @@ from tools.rt.hil import HilSetup, run_hil
 from tools.sim.scenario import (
     DEFAULT_CYCLE,
     add_driver_arguments,
+    add_secoc_argument,
     add_vehicle_arguments,
     input_files,
     load_driver,
+    load_secoc,
     load_vehicle,
     probability,
 )
@@ -50,6 +52,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         help="SCHED_FIFO priority for every child process (default 10; 0 = normal "
         "scheduling). Needs root or CAP_SYS_NICE; without it a warning and normal scheduling.",
     )
+    add_secoc_argument(parser)
     add_bus_arguments(parser)
     parser.set_defaults(handler=run)
 
@@ -63,6 +66,10 @@ def run(args: argparse.Namespace) -> int:
         from ecu.calibration import load_calibration
 
         load_calibration(args.calibration)
+    if args.secoc_key is not None:  # checked here, before any child starts
+        from dbc.codec import default_codec
+
+        load_secoc(args, default_codec(), real_time=True)
     if (args.interface is None) != (args.channel is None):
         raise InputError("give both --interface and --channel, or neither")
     if args.interface is not None:  # a bus that cannot be opened: one line, nothing started
@@ -76,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
         out=Path(args.out), duration_s=duration_s, scenario=scenario, mode=args.mode,
         probability=args.probability, calibration=args.calibration,
         rt_priority=args.rt_priority, interface=args.interface, channel=args.channel,
+        secoc_key=str(Path(args.secoc_key).resolve()) if args.secoc_key else None,
     ))
     if outcome.problem:
         print(f"hil: {outcome.problem}; stopped the others. Log and summary in {args.out}",

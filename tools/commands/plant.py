@@ -9,8 +9,10 @@ from tools.rt.bus import add_bus_arguments
 from tools.rt.realtime import add_node_arguments
 from tools.sim.scenario import (
     add_driver_arguments,
+    add_secoc_argument,
     add_vehicle_arguments,
     load_driver,
+    load_secoc,
     load_vehicle,
 )
 
@@ -31,6 +33,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--transmission", choices=("cvt", "at"), default="cvt")
     parser.add_argument("--no-tcu", action="store_true", help="ignore TCU_Command frames")
     parser.add_argument("--duration", type=duration, metavar="S", help="seconds to run")
+    add_secoc_argument(parser)
     add_node_arguments(parser)
     parser.set_defaults(handler=run)
 
@@ -44,10 +47,12 @@ def run(args: argparse.Namespace) -> int:
 
     params = load_vehicle(args)
     driver, _ = load_driver(args, params)
+    codec = default_codec()
+    secoc = load_secoc(args, codec, real_time=True)
     duration_s = args.duration if args.duration is not None else driver.duration_s
     plant = Plant(params, args.transmission)
     plant.reset()
-    node = PlantNode(plant, default_codec(), use_tcu=not args.no_tcu)
+    node = PlantNode(plant, codec, use_tcu=not args.no_tcu, secoc=secoc)
     dt_s = params.sim.dt_s
     substeps = max(1, round(0.010 / dt_s))
 

@@ -12,9 +12,11 @@ from tools.report.progress import terminal_progress
 from tools.sim.closed_loop import run_closed_loop
 from tools.sim.scenario import (
     add_driver_arguments,
+    add_secoc_argument,
     add_vehicle_arguments,
     input_files,
     load_driver,
+    load_secoc,
     load_vehicle,
     probability,
 )
@@ -55,9 +57,10 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         default=[],
         metavar="KIND@START-END[:ARG]",
         help="inject a fault between plant and bus (repeatable): silence, drop:P, delay:MS, "
-        "crc, counter, range, dlc, babble:HZ",
+        "crc, counter, range, dlc, babble:HZ, value:SIGNAL=X, stuck:SIGNAL, replay:S, spoof:RATIO",
     )
     parser.add_argument("--seed", type=int, default=1, help="seed of random faults (default 1)")
+    add_secoc_argument(parser)
     parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.set_defaults(handler=run)
@@ -82,6 +85,13 @@ def run(args: argparse.Namespace) -> int:
     driver, cycle = load_driver(args, params)
     calibration = load_calibration(args.calibration) if use_tcu else None
     faults = parse_faults(args.fault, seed=args.seed)
+    secoc_key = None
+    if args.secoc_key is not None:  # the key file and the package checked before any work
+        from dbc.codec import default_codec
+        from dbc.secoc import load_key
+
+        load_secoc(args, default_codec(), real_time=False)
+        secoc_key = load_key(args.secoc_key)
     config = SilConfig(
         transmission=args.transmission,
         use_tcu=use_tcu,
@@ -89,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
         probability_raw=-1 if args.probability is None else round(args.probability * 1000),
         duration_s=args.duration,
         dt_s=args.dt,
+        secoc_key=secoc_key,
     )
     progress = None if args.quiet else terminal_progress("sim")
     summary = run_closed_loop(params, driver, cycle, calibration, config, Path(args.out),

@@ -73,6 +73,8 @@ class HilSetup:
     #: both or neither: None starts on vcan0, else on a bus server of its own
     interface: str | None = None
     channel: str | None = None
+    #: SecOC key file, given to both the TCU and the plant (None: off)
+    secoc_key: str | None = None
 
 
 @dataclass
@@ -183,10 +185,13 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                 tcu_args += ["--probability", str(setup.probability)]
             if setup.calibration:
                 tcu_args += ["--calibration", setup.calibration]
+            secoc = ["--secoc-key", setup.secoc_key] if setup.secoc_key else []
+            tcu_args += secoc
             launch("tcu", _cli(*tcu_args), "running")
             launch(
                 "plant",
-                _cli("plant", *bus, *setup.scenario, "--duration", str(setup.duration_s + 30.0),
+                _cli("plant", *bus, *setup.scenario, *secoc,
+                     "--duration", str(setup.duration_s + 30.0),
                      "--stats-json", str(out.path("plant_stats.json"))),
                 "running",
             )
@@ -228,6 +233,7 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         summary["hil_interrupted"] = outcome.interrupted
         summary["interrupted"] = outcome.interrupted
         summary["hil_problem"] = outcome.problem
+        summary["secoc"] = setup.secoc_key is not None
         for name in ("tcu", "plant"):
             stats = _read_json(out.path(f"{name}_stats.json"))
             for key in ("overruns", "deadline_misses", "cycles", "max_lateness_s"):

@@ -63,6 +63,7 @@ def run_closed_loop(
         summary = sil_summary(result, params, cycle)
         summary["force_mode"] = config.force_mode
         summary["probability_raw"] = config.probability_raw
+        summary["secoc"] = getattr(config, "secoc_key", None) is not None
         summary["wall_time_s"] = wall_s
         summary["real_time_factor"] = summary["duration_s"] / wall_s if wall_s > 0 else None
         write_signals_csv(out.path("signals.csv"), result.columns)

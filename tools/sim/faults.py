@@ -22,7 +22,10 @@ stuck:S     signal S frozen at its value when the fault starts (CRC and counter
 replay:S    each plant frame replaced by the one of the same ID sent S seconds
             earlier, its alive counter included (CRC valid: it is that frame)
 spoof:R     a third node puts TCU_Command frames with ratio R on the bus, right
-            after each genuine one, with the genuine counter + 1 and a valid CRC
+            after each genuine one, with the genuine counter + 1 and a valid CRC;
+            with SecOC on, each followed by a forged TCU_CommandAuth (the
+            genuine one's freshness and MAC, linked to the forged frame: the
+            best a node without the key can send)
 ==========  ======================================================================
 
 ``value``, ``stuck`` and ``replay`` pass every receive check by design: only
@@ -176,6 +179,7 @@ class FaultInjector:
         self._spoof_counter: int | None = None
         command = self.codec.message("TCU_Command")
         self._command = command
+        self._command_auth = self.codec.message("TCU_CommandAuth")
         self._command_ratio = command.index("RatioCommand")
 
     def _mutate(self, msg: can.Message, kind: str, fault_index: int) -> can.Message:
@@ -244,12 +248,21 @@ class FaultInjector:
     def inject(self, sent: list[can.Message], now_s: float) -> list[can.Message]:
         """Frames a third node puts on the bus after the TCU sent ``sent``: ``spoof``,
         a TCU_Command with its own ratio right after each genuine one, the genuine
-        counter + 1, the CRC valid."""
+        counter + 1, the CRC valid (and after a TCU_CommandAuth, a forged one)."""
         out: list[can.Message] = []
         for fault in self.faults:
             if fault.kind != "spoof" or not fault.active(now_s):
                 continue
             for msg in sent:
+                if msg.arbitration_id == self._command_auth.frame_id:
+                    auth = self._command_auth
+                    counter = self.codec.counter_of(auth, msg.data) + 1
+                    out.append(can.Message(
+                        timestamp=now_s, arbitration_id=msg.arbitration_id,
+                        is_extended_id=False,
+                        data=self.codec.pack_raw(auth, self.codec.unpack_raw(auth, msg.data),
+                                                 counter)))
+                    continue
                 if msg.arbitration_id != self._command.frame_id:
                     continue
                 raws = self.codec.unpack_raw(self._command, msg.data)

@@ -36,6 +36,28 @@ def resolve_csv(value: str) -> Path:
     )
 
 
+def add_secoc_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--secoc-key", metavar="FILE",
+        help="authenticate TCU_Command and the plant's frames (SecOC-style AES-CMAC, "
+        "docs/SECURITY.md) with the 128-bit key in FILE (16 bytes, or 32 hex digits); every "
+        "node on the bus needs the same key. Needs the 'secoc' extra (cryptography)")
+
+
+def load_secoc(args: argparse.Namespace, codec: Any, real_time: bool) -> Any:
+    """The :class:`dbc.secoc.SecOc` of ``--secoc-key`` (None without it); a bad key
+    file is an InputError naming it.  ``real_time``: freshness from the wall clock."""
+    if getattr(args, "secoc_key", None) is None:
+        return None
+    import time
+
+    from dbc.secoc import SecOc, load_key
+
+    key = load_key(args.secoc_key)
+    return SecOc(key, codec, wall_ms=(lambda: time.time_ns() // 1_000_000) if real_time
+                 else None)
+
+
 def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicle", metavar="YAML", help="vehicle parameters (default: Table I)")
 

@@ -49,6 +49,7 @@ import can
 import numpy as np
 
 from dbc.codec import Codec, default_codec
+from dbc.secoc import SecOc
 from ecu.calibration import Calibration
 from ecu.node import EcuNode
 from plant_emulator.drivers import Driver as ArrayDriver
@@ -153,6 +154,8 @@ class SilConfig:
     bench_mode: bool = False
     #: keep the sampled signals (``SilResult.columns``); False for long soaks
     record_signals: bool = True
+    #: SecOC key (16 bytes): both nodes authenticate their frames (dbc.secoc); None: off
+    secoc_key: bytes | None = None
 
 
 @dataclass
@@ -207,7 +210,10 @@ def run_sil(
 
     plant = Plant(params, config.transmission, dt_s)
     plant.reset()
-    plant_node = PlantNode(plant, codec, use_tcu=use_tcu)
+    def secoc() -> SecOc | None:  # one per node: each keeps its own freshness values
+        return SecOc(config.secoc_key, codec) if config.secoc_key is not None else None
+
+    plant_node = PlantNode(plant, codec, use_tcu=use_tcu, secoc=secoc())
     tcu = (
         EcuNode(
             codec,
@@ -215,6 +221,7 @@ def run_sil(
             bench_mode=config.bench_mode,
             force_mode=config.force_mode,
             probability_raw=config.probability_raw,
+            secoc=secoc(),
         )
         if use_tcu
         else None
