@@ -1,0 +1,161 @@
+"""SecOC in the closed loop: real frames on python-can's virtual bus, simulated time.
+
+Issue 12, case 3 with SecOC on: a third node sends TCU_Command (the genuine
+counter + 1) right after each genuine frame, and a forged TCU_CommandAuth
+after it; the plant rejects every forged frame by its MAC and keeps
+following the genuine TCU.  And what the TCU does when the plant's frames do
+not authenticate (authenticators lost, altered, another key): DEGRADED as for
+lost frames, and the plant on its own shift map once the command stream is lost.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+import pytest
+
+pytest.importorskip("cryptography", reason="the 'secoc' extra (pip install 'cvtbench[secoc]')")
+
+from dbc.codec import default_codec  # noqa: E402
+from dbc.secoc import SECURED  # noqa: E402
+from tests.integration.test_fault_safety import (  # noqa: E402
+    CAL,
+    PARAMS,
+    RUN,
+    assert_engine_and_command_safe,
+    first_degraded_s,
+    full_pedal,
+)
+from tools.cli import main  # noqa: E402
+from tools.sim.faults import FaultInjector, parse_fault  # noqa: E402
+from tools.sim.sil import SilConfig, run_sil  # noqa: E402
+
+KEY = bytes.fromhex("000102030405060708090a0b0c0d0e0f")
+CODEC = default_codec()
+PLANT_AUTH_IDS = {CODEC.message(a).frame_id for m, a in SECURED.items() if m.startswith("PLANT")}
+
+
+def test_with_secoc_the_plant_rejects_every_forged_frame_and_follows_the_genuine_tcu(
+        tmp_path: Path) -> None:
+    seen: list[tuple[float, float | None, float]] = []
+
+    def monitor(now_s: float, plant: Any, tcu: Any) -> None:
+        seen.append((now_s, plant.ratio_command, tcu.core.out[0] / 1000.0))
+
+    injector = FaultInjector([parse_fault("spoof@50-55:4.714")])
+    result = run_sil(PARAMS, full_pedal(60.0), CAL, SilConfig(duration_s=60.0, secoc_key=KEY),
+                     log_path=tmp_path / "bus.log", frame_filter=injector, monitor=monitor)
+    assert injector.counts["spoof"] == 500
+    plant_rx = result.plant_node.rx.counts
+    # every forged frame rejected by its MAC, before any check that keeps state
+    assert plant_rx.auth_mac == injector.counts["spoof"]
+    assert plant_rx.rejected == plant_rx.auth_mac
+    assert plant_rx.early == plant_rx.counter == plant_rx.stale == 0
+    # the plant took every genuine TCU_Command and TCU_Target (one each per 10 ms) and
+    # obeyed the commands throughout
+    assert plant_rx.accepted == 2 * 6001
+    during = [(p, c) for t, p, c in seen if 50.0 <= t < 55.0]
+    assert during and all(p == pytest.approx(c) for p, c in during)
+    tcu = result.tcu
+    assert tcu is not None
+    assert tcu.rx.counts.auth_mac == tcu.rx.counts.auth_missing == 0
+    assert tcu.id_conflict_reported_s is not None and tcu.id_conflict_reported_s - 50.0 <= 0.1
+    assert set(result.columns["tcu_state"][result.columns["time_s"] >= 1.0]) == {RUN}
+    assert_engine_and_command_safe(result)
+    # on the bus: each secured frame followed by its authenticator, the forged pair after
+    frames = [m for m in can.CanutilsLogReader(tmp_path / "bus.log") if 50.0 <= m.timestamp < 50.005]
+    ids = [m.arbitration_id for m in frames]
+    assert ids[:4] == [0x110, 0x112, 0x111, 0x113]
+    assert ids[4:] == [0xA0, 0xA2, 0xA1, 0xA0, 0xA2] or ids[4:7] == [0xA0, 0xA2, 0xA1]
+    assert ids.count(0xA0) == 2 and ids.count(0xA2) == 2
+
+
+class _PlantAuthFilter:
+    """Between the plant and the bus: drops (``drop``) or alters (``flip``) the
+    authenticators of the plant's frames from ``start_s`` on."""
+
+    def __init__(self, how: str, start_s: float) -> None:
+        self.how, self.start_s = how, start_s
+
+    def process(self, frames: list[can.Message], now_s: float) -> list[can.Message]:
+        if now_s < self.start_s:
+            return frames
+        out = []
+        for msg in frames:
+            if msg.arbitration_id in PLANT_AUTH_IDS:
+                if self.how == "drop":
+                    continue
+                spec = CODEC.by_id[msg.arbitration_id]
+                raws = CODEC.unpack_raw(spec, msg.data)
+                raws[1] ^= 1  # one MAC bit, the frame's CRC made right again
+                msg = can.Message(timestamp=msg.timestamp, arbitration_id=msg.arbitration_id,
+                                  is_extended_id=False,
+                                  data=CODEC.pack_raw(spec, raws, CODEC.counter_of(spec, msg.data)))
+            out.append(msg)
+        return out
+
+
+@pytest.mark.parametrize("how,reason", [("drop", "auth_missing"), ("flip", "auth_mac")])
+def test_plant_frames_that_do_not_authenticate_degrade_the_tcu(how: str, reason: str) -> None:
+    seen: list[tuple[float, bool]] = []
+
+    def monitor(now_s: float, plant: Any, tcu: Any) -> None:
+        seen.append((now_s, plant.ratio_command is not None))
+
+    result = run_sil(PARAMS, full_pedal(25.0), CAL, SilConfig(duration_s=25.0, secoc_key=KEY),
+                     frame_filter=_PlantAuthFilter(how, 20.0), monitor=monitor)
+    tcu = result.tcu
+    assert tcu is not None
+    counts = tcu.rx.counts.as_dict()
+    # every plant frame from 20 s on rejected (2 per 10 ms, 1 per 100 ms; the last
+    # ones may still wait), for that reason only
+    assert 1045 <= counts[reason] <= 1050
+    assert counts["rejected"] == counts[reason]
+    detection = first_degraded_s(result, 20.0)
+    assert detection is not None and detection <= 0.100  # as for lost frames
+    t, state = result.columns["time_s"], result.columns["tcu_state"]
+    assert set(state[(t >= 1.0) & (t < 20.0)]) == {RUN}
+    assert not np.any(state[t >= 20.0 + detection] == RUN)
+    assert_engine_and_command_safe(result)
+    # the plant follows the TCU's (DEGRADED) commands, which still authenticate
+    assert all(commanding for _, commanding in seen if _ >= 1.0)
+
+
+def test_replayed_plant_frames_fail_their_freshness() -> None:
+    injector = FaultInjector([parse_fault("replay@55-57:50")])
+    result = run_sil(PARAMS, full_pedal(60.0), CAL, SilConfig(duration_s=60.0, secoc_key=KEY),
+                     frame_filter=injector)
+    tcu = result.tcu
+    assert tcu is not None
+    assert injector.counts["replay"] > 0
+    # the recorded frames with their recorded authenticators: MAC right, not fresh
+    assert tcu.rx.counts.auth_freshness == 2 * 200 + 20
+    assert tcu.rx.counts.stale == tcu.rx.counts.counter == 0  # SecOC caught them first
+    detection = first_degraded_s(result, 55.0)
+    assert detection is not None and detection <= 0.100
+    assert_engine_and_command_safe(result)
+
+
+def test_sim_with_the_spoofer_and_a_key_file(tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    key = tmp_path / "secoc.key"
+    key.write_text(KEY.hex() + "\n")
+    out = tmp_path / "run"
+    code = main(["sim", "--out", str(out), "--cycle", "cbd_bus", "--duration", "12",
+                 "--fault", "spoof@5-7:4.7", "--secoc-key", str(key), "--no-plots", "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["secoc"] is True
+    assert summary["plant_invalid_frames_auth_mac"] == summary["plant_invalid_frames"] == 200
+    assert summary["invalid_frames_own_id"] == 400  # forged TCU_Command and TCU_CommandAuth
+    # TCU_AuthErrors on the bus, every 100 ms (and once more with the conflict's
+    # TCU_Status), all zero: the plant's frames authenticate
+    errors = CODEC.message("TCU_AuthErrors")
+    sent = [CODEC.unpack_raw(errors, m.data) for m in can.CanutilsLogReader(out / "bus.log")
+            if m.arbitration_id == errors.frame_id]
+    assert len(sent) == 122 and all(v == [0, 0, 0] for v in sent)
