@@ -66,11 +66,10 @@ def test_with_secoc_the_plant_rejects_every_forged_frame_and_follows_the_genuine
     assert set(result.columns["tcu_state"][result.columns["time_s"] >= 1.0]) == {RUN}
     assert_engine_and_command_safe(result)
     # on the bus: each secured frame followed by its authenticator, the forged pair after
-    frames = [m for m in can.CanutilsLogReader(tmp_path / "bus.log") if 50.0 <= m.timestamp < 50.005]
-    ids = [m.arbitration_id for m in frames]
-    assert ids[:4] == [0x110, 0x112, 0x111, 0x113]
-    assert ids[4:] == [0xA0, 0xA2, 0xA1, 0xA0, 0xA2] or ids[4:7] == [0xA0, 0xA2, 0xA1]
-    assert ids.count(0xA0) == 2 and ids.count(0xA2) == 2
+    # (the tick at 50.02 s: no 100 ms frames)
+    ids = [m.arbitration_id for m in can.CanutilsLogReader(tmp_path / "bus.log")
+           if 50.015 <= m.timestamp < 50.025]
+    assert ids == [0x110, 0x112, 0x111, 0x113, 0xA0, 0xA2, 0xA1, 0xA0, 0xA2]
 
 
 class _PlantAuthFilter:
