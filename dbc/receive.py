@@ -175,7 +175,7 @@ class RxSlot:
     per_reason: dict[str, int] = field(default_factory=dict)
     #: SecOC: this message is secured (its frames wait for their authenticator)
     secured: bool = False
-    #: frames waiting: [time_s, bytes, alive counter, an authenticator failed its MAC]
+    #: frames waiting: [time_s, bytes, alive counter, a wrong MAC seen, checked values]
     pending: list[list] = field(default_factory=list)  # type: ignore[type-arg]
     #: the last accepted complete freshness value (-1: none yet)
     last_fv: int = -1
@@ -223,7 +223,6 @@ class Receiver:
                 )
         #: SecOC: authenticator frame ID -> the slot of the message it secures
         self._auth_slot: dict[int, RxSlot] = {}
-        self._auth_row: dict[int, int] = {}
         if secoc is not None:
             for name, auth in SECURED.items():
                 slot = self.slots.get(codec.message(name).frame_id)
@@ -231,8 +230,6 @@ class Receiver:
                     slot.secured = True
                     auth_id = codec.message(auth).frame_id
                     self._auth_slot[auth_id] = slot
-                    self._auth_row[auth_id] = codec.row[auth_id]
-            self._auth_scratch = np.zeros(2, dtype=np.int64)
         for name in exclusive:
             slot = self.slots[codec.message(name).frame_id]
             slot.min_interval_s = EXCLUSIVE_MIN_CYCLES * slot.timeout_s / TIMEOUT_CYCLES
@@ -284,7 +281,8 @@ class Receiver:
             if len(slot.pending) >= AUTH_MAX_PENDING:
                 slot.pending.pop(0)
                 self._reject("auth_missing", frame_id, now_s)
-            slot.pending.append([now_s, bytearray(data), data[1] & 0x0F, False])
+            # [arrival, bytes, alive counter (the link), a wrong MAC seen, checked values]
+            slot.pending.append([now_s, bytes(data), data[1] & 0x0F, False, values.tolist()])
             return None
         return self._commit(slot, frame_id, data, now_s)
 
@@ -292,7 +290,7 @@ class Receiver:
         """Drop the frames that waited too long for their authenticator."""
         wait_s = AUTH_WAIT_CYCLES * slot.cycle_s + 1e-9
         while slot.pending and now_s - slot.pending[0][0] > wait_s:
-            _, _, _, failed = slot.pending.pop(0)
+            failed = slot.pending.pop(0)[3]
             self._reject("auth_mac" if failed else "auth_missing", slot.spec.frame_id, now_s)
 
     def _authenticate(self, auth_id: int, data: bytes | bytearray,
@@ -301,32 +299,28 @@ class Receiver:
         slot = self._auth_slot[auth_id]
         frame_id = slot.spec.frame_id
         self._expire(slot, now_s)
-        fields = self._auth_scratch
-        if check_frame(self._tx_i, self._auth_row[auth_id], data, fields, True):
-            return None  # a damaged authenticator: its frame waits on, or expires
-        link = data[1] & 0x0F
         secoc = self.secoc
         assert secoc is not None
-        for k in range(len(slot.pending) - 1, -1, -1):  # the newest first
-            entry = slot.pending[k]
+        fields = secoc.read(auth_id, data)
+        if fields is None:
+            return None  # a damaged authenticator: its frame waits on, or expires
+        link, truncated_fv, mac = fields
+        pending = slot.pending
+        for k in range(len(pending) - 1, -1, -1):  # the newest first
+            entry = pending[k]
             if entry[2] != link:
                 continue
-            code, fv = secoc.verify(frame_id, entry[1], int(fields[0]), int(fields[1]),
-                                    now_s, slot.last_fv)
+            code, fv = secoc.verify(frame_id, entry[1], truncated_fv, mac, now_s, slot.last_fv)
             if code == VERIFY_OK:
-                del slot.pending[k]
+                del pending[k]
                 # the frames that waited longer than the authentic one were not it
                 for _ in range(k):
-                    _, _, _, failed = slot.pending.pop(0)
+                    failed = pending.pop(0)[3]
                     self._reject("auth_mac" if failed else "auth_missing", frame_id, now_s)
                 slot.last_fv = fv
-                checked = check_frame(self._tx_i, slot.row, entry[1], slot.scratch, True)
-                if checked:  # cannot happen: it passed these checks when it came
-                    self._reject(_CHECK_REASONS[checked], frame_id, now_s)
-                    return None
-                return self._commit(slot, frame_id, entry[1], entry[0])
+                return self._commit(slot, frame_id, entry[1], entry[0], entry[4])
             if code == VERIFY_FRESHNESS:
-                del slot.pending[k]
+                del pending[k]
                 self._reject("auth_freshness", frame_id, now_s)
                 return None
             entry[3] = True  # a wrong MAC: it may still get its genuine authenticator
@@ -335,9 +329,9 @@ class Receiver:
         return None
 
     def _commit(self, slot: RxSlot, frame_id: int, data: bytes | bytearray,
-                now_s: float) -> MessageSpec | None:
+                now_s: float, checked: list[int] | None = None) -> MessageSpec | None:
         """The checks that keep state (early, stale, counter), then store the values
-        checked into ``slot.scratch``."""
+        checked (``checked``, else those in ``slot.scratch``)."""
         spec = slot.spec
         values = slot.scratch
         if slot.min_interval_s and slot.fresh and now_s - slot.last_time_s < slot.min_interval_s:
@@ -383,7 +377,7 @@ class Receiver:
                     self.counts.lost_frames += delta - 1
             slot.last_counter = counter
             slot.phase = phase
-        slot.raw[:] = values.tolist()
+        slot.raw[:] = values.tolist() if checked is None else checked
         slot.last_time_s = now_s
         slot.fresh = True
         slot.received = True

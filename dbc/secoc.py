@@ -59,6 +59,7 @@ from pathlib import Path
 from typing import Any
 
 from cvtbase.errors import InputError
+from dbc.e2e import CRC_TABLE, CRC_XOR_OUT, id_seed
 
 #: Authentic PDU -> its authenticator frame (the Cryptographic PDU)
 SECURED = {
@@ -135,8 +136,14 @@ class SecOc:
         self.auth_of = {codec.message(a).frame_id: codec.message(b) for a, b in SECURED.items()}
         self.authentic_of = {spec.frame_id: fid for fid, spec in self.auth_of.items()}
         self._tx_fv: dict[int, int] = {}
-        self._fv_index = 0
-        self._mac_index = 1
+        # the authenticator frames are packed and read here, in plain integers (the
+        # DBC's layout, checked against the codec by the tests): per ID its CRC seed
+        self._seed = {spec.frame_id: id_seed(spec.frame_id) for spec in self.auth_of.values()}
+        auth = next(iter(self.auth_of.values()))
+        fv_sig, mac_sig = auth.signals
+        if (fv_sig.length, mac_sig.length) != (FV_TX_BITS, MAC_BITS) or auth.length != 8:
+            raise ValueError(f"{auth.name}: the authenticator layout is not the one of dbc.secoc")
+        self._fv_start, self._mac_start = fv_sig.start, mac_sig.start
 
     def clock_ms(self, now_s: float) -> int:
         """This node's time in milliseconds since the epoch (see the class doc)."""
@@ -159,12 +166,31 @@ class SecOc:
 
     def sign(self, frame_id: int, payload: bytes | bytearray, now_s: float) -> tuple[int, bytes]:
         """The authenticator frame (ID, bytes) of an Authentic PDU sent at ``now_s``."""
-        spec = self.auth_of[frame_id]
+        auth_id = self.auth_of[frame_id].frame_id
         fv = self.next_fv(frame_id, now_s)
         mac = self.mac(frame_id, payload, fv)
         link = payload[1] & 0x0F  # the authentic frame's alive counter
-        return spec.frame_id, self.codec.pack_raw(
-            spec, (fv & ((1 << FV_TX_BITS) - 1), mac), link)
+        word = (link << 8 | (fv & ((1 << FV_TX_BITS) - 1)) << self._fv_start
+                | mac << self._mac_start)
+        data = bytearray(word.to_bytes(8, "little"))
+        data[0] = self._crc(auth_id, data)
+        return auth_id, bytes(data)
+
+    def _crc(self, auth_id: int, data: bytes | bytearray) -> int:
+        reg = self._seed[auth_id]
+        table = CRC_TABLE
+        for i in range(1, 8):
+            reg = table[reg ^ data[i]]
+        return reg ^ CRC_XOR_OUT
+
+    def read(self, auth_id: int, data: bytes | bytearray) -> tuple[int, int, int] | None:
+        """(message link, truncated freshness value, truncated MAC) of an authenticator
+        frame; None for a wrong length or CRC (a damaged frame, not a forged one)."""
+        if len(data) != 8 or data[0] != self._crc(auth_id, data):
+            return None
+        word = int.from_bytes(data, "little")
+        return ((word >> 8) & 0x0F, (word >> self._fv_start) & ((1 << FV_TX_BITS) - 1),
+                (word >> self._mac_start) & ((1 << MAC_BITS) - 1))
 
     @staticmethod
     def rebuild_fv(truncated: int, clock_ms: int) -> int:

@@ -234,6 +234,14 @@ def log_metrics(decoded: dict[str, DecodedMessage], cols: dict[str, np.ndarray])
             value = int(errors.physical(signal)[-1])
             out[f"invalid_frames_{reason}"] = value
             total += value
+        auth = (("auth_missing", "RxAuthMissingCount"), ("auth_mac", "RxAuthMacCount"),
+                ("auth_freshness", "RxAuthFreshnessCount"))
+        auth_errors = _with_signals(decoded, "TCU_AuthErrors", *(signal for _, signal in auth))
+        if auth_errors is not None:  # sent only with SecOC on
+            for reason, signal in auth:
+                value = int(auth_errors.physical(signal)[-1])
+                out[f"invalid_frames_{reason}"] = value
+                total += value
         out["invalid_frames"] = total  # as the TCU counted them (saturating per reason)
     return out
 
