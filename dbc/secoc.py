@@ -17,7 +17,7 @@ Terms as in AUTOSAR's SecOC specification:
   link: it equals the Authentic PDU's alive counter; bits 12..35 the
   truncated Freshness Value (:data:`FV_TX_BITS`, its low 24 bits); bits
   36..63 the truncated MAC (:data:`MAC_BITS`, the 28 most significant bits of
-  the AES-128-CMAC, as AUTOSAR's JASPAR profile truncates it).
+  the AES-128-CMAC).
 * Data to authenticate: the frame ID (2 bytes, big-endian: the Data ID), the
   Authentic PDU's bytes, the complete 64-bit Freshness Value (8 bytes,
   big-endian).
