@@ -39,7 +39,7 @@ held after its stateless checks (length, CRC, range) until its authenticator
 frame arrives, and only then goes through the checks that keep state
 (``early``, ``stale``, ``counter``); it is rejected as
 
-``auth_missing``   no authenticator linked to it within one cycle time (also an
+``auth_missing``   no authenticator linked to it within two cycle times (also an
                    authenticator with nothing to link to)
 ``auth_mac``       its authenticator's MAC is wrong (forged, altered, another key)
 ``auth_freshness`` the MAC is right, the freshness value is not new (a replay) or
@@ -87,7 +87,9 @@ SINGLE_TIMEOUT_CYCLES = 10.0
 REJECT_REASONS = ("unknown_id", "length", "crc", "counter", "range", "own_id", "early",
                   "stale", "auth_missing", "auth_mac", "auth_freshness")
 #: SecOC: a secured frame waits for its authenticator at most this many cycle times
-AUTH_WAIT_CYCLES = 1.0
+#: (its sender puts both on the bus together; a real-time receiver may read them
+#: either side of its own cycle's work, a loaded one 10 ms and more apart)
+AUTH_WAIT_CYCLES = 2.0
 #: ... and at most this many of one message wait at once (the oldest is dropped)
 AUTH_MAX_PENDING = 4
 #: ``stale``: the phase may move this many frames (jitter, drift) ...

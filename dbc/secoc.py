@@ -75,8 +75,8 @@ FV_BITS = 64
 #: a frame's freshness value may be this far from the receiver's clock (ms)
 FRESHNESS_WINDOW_MS = 1000
 #: rejection reasons (counted by :class:`dbc.receive.Receiver`):
-#: ``auth_missing``  a secured frame whose authenticator did not follow within one
-#:                   cycle time (or an authenticator with no secured frame to link to)
+#: ``auth_missing``  a secured frame whose authenticator did not follow within two
+#:                   cycle times (or an authenticator with no secured frame to link to)
 #: ``auth_mac``      its authenticator's MAC is wrong (forged, altered, another key)
 #: ``auth_freshness`` the MAC is right but the freshness value is not greater than
 #:                   the last accepted one (a replay) or outside the window

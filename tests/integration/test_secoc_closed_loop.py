@@ -109,9 +109,9 @@ def test_plant_frames_that_do_not_authenticate_degrade_the_tcu(how: str, reason:
     tcu = result.tcu
     assert tcu is not None
     counts = tcu.rx.counts.as_dict()
-    # every plant frame from 20 s on rejected (2 per 10 ms, 1 per 100 ms; the last
-    # ones may still wait), for that reason only
-    assert 1045 <= counts[reason] <= 1050
+    # every plant frame from 20 s on rejected, for that reason only: 2 x 501 at 10 ms
+    # and 51 at 100 ms, less those still waiting at the end (up to two cycle times)
+    assert 1053 - 10 <= counts[reason] <= 1053
     assert counts["rejected"] == counts[reason]
     detection = first_degraded_s(result, 20.0)
     assert detection is not None and detection <= 0.100  # as for lost frames

@@ -160,7 +160,9 @@ def test_a_secured_frame_without_its_authenticator_is_rejected() -> None:
     send(rx, tx, 0, now_s=1.0)
     rx.receive(COMMAND.frame_id, command(1), 1.01)  # no authenticator follows
     assert rx.counts.accepted == 1 and nonzero(rx) == {}
-    rx.update(1.03)  # waited longer than one cycle time
+    rx.update(1.03)  # waited two cycle times: may still come
+    assert nonzero(rx) == {}
+    rx.update(1.031)  # waited longer
     assert nonzero(rx) == {"auth_missing": 1}
     rx.receive(COMMAND_AUTH.frame_id, tx.sign(COMMAND.frame_id, command(9), 1.04)[1], 1.04)
     assert nonzero(rx) == {"auth_missing": 2}  # an authenticator with nothing to link to
