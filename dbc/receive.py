@@ -8,6 +8,44 @@
 ``crc``         CRC byte wrong (see :mod:`dbc.e2e`)
 ``counter``     alive counter repeated or jumped too far
 ``range``       a raw value outside the signal's DBC minimum..maximum
+``own_id``      a message this node sends, from someone else: a node does not
+                receive its own frames (python-can's ``receive_own_messages``
+                off, as on SocketCAN and in the SIL), so any such frame is an
+                impostor's; the time of the last one is kept
+                (:attr:`Receiver.own_id_last_s`)
+``stale``       the alive counter does not move with time: a sender's counter
+                advances one per cycle time, so ``counter - now / cycle``
+                (mod 16, its *phase* against this node's clock) stays put,
+                within ``PHASE_TOLERANCE`` frames of jitter, and follows slow
+                clock drift; a frame whose phase jumped is an old frame
+                (held back, delayed, replayed) and is rejected, and so is
+                every frame after it at that phase, until frames arrive at
+                the old phase again or -- if the jump came after a silence
+                longer than the timeout, as when a sender restarts -- the
+                new phase has lasted ``RELOCK_S`` (a restart, or a delay
+                that never ends: beyond what a counter can tell; frames
+                back at the first phase are then taken at once).  A jump
+                without a silence (frames replayed in place of the real
+                ones) is never taken.  A shift by a
+                multiple of 16 frames looks like none (the counter's
+                limit; the TCU's plausibility checks see what it means)
+``early``       (messages named ``exclusive``) a frame less than half a cycle
+                time after the last accepted one of its message: a second
+                sender interleaving its frames with the one the receiver is
+                locked onto; the first sender keeps the message
+
+With SecOC (a :class:`dbc.secoc.SecOc` given), a secured message's frame is
+held after its stateless checks (length, CRC, range) until its authenticator
+frame arrives, and only then goes through the checks that keep state
+(``early``, ``stale``, ``counter``); it is rejected as
+
+``auth_missing``   no authenticator linked to it within two cycle times (also an
+                   authenticator with nothing to link to)
+``auth_mac``       its authenticator's MAC is wrong (forged, altered, another key)
+``auth_freshness`` the MAC is right, the freshness value is not new (a replay) or
+                   not near this node's clock
+
+(:mod:`dbc.secoc`).  Without SecOC, authenticator frames are ignored.
 
 Frames in the DBC that are not addressed to this node are ignored and
 counted as ``ignored`` (they belong on the bus).  Nothing here raises on any
@@ -41,11 +79,25 @@ import numpy as np
 from dbc.codec import Codec, MessageSpec
 from dbc.e2e import COUNTER_MODULO, MAX_COUNTER_JUMP
 from dbc.kernel import CHECK_CRC, CHECK_LENGTH, CHECK_RANGE, check_frame
+from dbc.secoc import SECURED, VERIFY_FRESHNESS, VERIFY_OK, SecOc
 
 TIMEOUT_CYCLES = 4.5
 SINGLE_TIMEOUT_CYCLES = 10.0
 
-REJECT_REASONS = ("unknown_id", "length", "crc", "counter", "range")
+REJECT_REASONS = ("unknown_id", "length", "crc", "counter", "range", "own_id", "early",
+                  "stale", "auth_missing", "auth_mac", "auth_freshness")
+#: SecOC: a secured frame waits for its authenticator at most this many cycle times
+#: (its sender puts both on the bus together; a real-time receiver may read them
+#: either side of its own cycle's work, a loaded one 10 ms and more apart)
+AUTH_WAIT_CYCLES = 2.0
+#: ... and at most this many of one message wait at once (the oldest is dropped)
+AUTH_MAX_PENDING = 4
+#: ``stale``: the phase may move this many frames (jitter, drift) ...
+PHASE_TOLERANCE = 2
+#: ... and a new phase is taken after it lasted this long (s)
+RELOCK_S = 2.0
+#: ``early``: a frame this soon (in cycle times) after the last accepted one
+EXCLUSIVE_MIN_CYCLES = 0.5
 _CHECK_REASONS = {CHECK_LENGTH: "length", CHECK_CRC: "crc", CHECK_RANGE: "range"}
 
 
@@ -60,10 +112,18 @@ class RxCounts:
     crc: int = 0
     counter: int = 0
     range: int = 0
+    own_id: int = 0
+    early: int = 0
+    stale: int = 0
+    auth_missing: int = 0
+    auth_mac: int = 0
+    auth_freshness: int = 0
 
     @property
     def rejected(self) -> int:
-        return self.unknown_id + self.length + self.crc + self.counter + self.range
+        return (self.unknown_id + self.length + self.crc + self.counter + self.range
+                + self.own_id + self.early + self.stale + self.auth_missing + self.auth_mac
+                + self.auth_freshness)
 
     def as_dict(self) -> dict[str, int]:
         return {
@@ -76,6 +136,12 @@ class RxCounts:
             "crc": self.crc,
             "counter": self.counter,
             "range": self.range,
+            "own_id": self.own_id,
+            "early": self.early,
+            "stale": self.stale,
+            "auth_missing": self.auth_missing,
+            "auth_mac": self.auth_mac,
+            "auth_freshness": self.auth_freshness,
             "rejected": self.rejected,
         }
 
@@ -94,19 +160,59 @@ class RxSlot:
     last_counter: int = -1
     fresh: bool = False
     received: bool = False
+    #: reject frames closer than this to the last accepted one (``early``); 0: off
+    min_interval_s: float = 0.0
+    #: the counter's phase against this node's clock (``stale``); -1: none yet
+    phase: int = -1
+    #: a jumped phase seen since (None: none), and that phase
+    suspect_since_s: float | None = None
+    suspect_phase: int = -1
+    #: the jump came after a silence (a restart): it may be taken after RELOCK_S
+    suspect_after_gap: bool = False
+    #: the phase before the last one taken that way: frames back at it are taken
+    #: at once (the end of a delay); -1: none
+    previous_phase: int = -1
+    #: the last frame of this message that passed its length, CRC and range checks
+    last_seen_s: float = float("-inf")
     per_reason: dict[str, int] = field(default_factory=dict)
+    #: SecOC: this message is secured (its frames wait for their authenticator)
+    secured: bool = False
+    #: frames waiting: [time_s, bytes, alive counter, a wrong MAC seen, checked values]
+    pending: list[list] = field(default_factory=list)  # type: ignore[type-arg]
+    #: the last accepted complete freshness value (-1: none yet)
+    last_fv: int = -1
+    cycle_s: float = 0.1
+
+
+def _near(a: int, b: int) -> bool:
+    """Two counter phases within ``PHASE_TOLERANCE`` of each other (mod 16)."""
+    d = (a - b) % COUNTER_MODULO
+    return d <= PHASE_TOLERANCE or d >= COUNTER_MODULO - PHASE_TOLERANCE
 
 
 class Receiver:
     """Checks and stores the frames one node receives."""
 
-    def __init__(self, codec: Codec, node: str, required: Iterable[str] = ()) -> None:
+    def __init__(self, codec: Codec, node: str, required: Iterable[str] = (),
+                 exclusive: Iterable[str] = (), time_check: bool = True,
+                 secoc: SecOc | None = None) -> None:
         self.codec = codec
         self.node = node
+        #: the ``stale`` check (counter against this node's clock); off: the checks
+        #: of a log decoder (:mod:`tools.logio.decode`), which has no such rule
+        self.time_check = time_check
         self.counts = RxCounts()
+        #: IDs of the messages this node sends: received, they are an impostor's
+        self.own_ids = frozenset(spec.frame_id for spec in codec.by_id.values()
+                                 if node in spec.senders)
+        #: when the last frame with one of :attr:`own_ids` arrived (None: never)
+        self.own_id_last_s: float | None = None
+        self.own_id_first_s: float | None = None
         self.slots: dict[int, RxSlot] = {}
+        self.secoc = secoc
+        auth_names = set(SECURED.values())
         for spec in codec.by_id.values():
-            if node in spec.receivers:
+            if node in spec.receivers and spec.name not in auth_names:
                 cycle_s = (spec.cycle_time_ms or 100) / 1000.0
                 self.slots[spec.frame_id] = RxSlot(
                     spec=spec,
@@ -115,7 +221,20 @@ class Receiver:
                     single_timeout_s=SINGLE_TIMEOUT_CYCLES * cycle_s,
                     row=codec.row[spec.frame_id],
                     scratch=np.zeros(len(spec.signals), dtype=np.int64),
+                    cycle_s=cycle_s,
                 )
+        #: SecOC: authenticator frame ID -> the slot of the message it secures
+        self._auth_slot: dict[int, RxSlot] = {}
+        if secoc is not None:
+            for name, auth in SECURED.items():
+                slot = self.slots.get(codec.message(name).frame_id)
+                if slot is not None:
+                    slot.secured = True
+                    auth_id = codec.message(auth).frame_id
+                    self._auth_slot[auth_id] = slot
+        for name in exclusive:
+            slot = self.slots[codec.message(name).frame_id]
+            slot.min_interval_s = EXCLUSIVE_MIN_CYCLES * slot.timeout_s / TIMEOUT_CYCLES
         self.required = tuple(codec.message(name).frame_id for name in required)
         for frame_id in self.required:
             if frame_id not in self.slots:
@@ -137,13 +256,21 @@ class Receiver:
     ) -> MessageSpec | None:
         """Check one frame; on acceptance store its raw values and return its spec."""
         slot = self.slots.get(frame_id)
+        if slot is None and self._auth_slot and frame_id in self._auth_slot \
+                and not is_extended and not is_remote:
+            return self._authenticate(frame_id, data, now_s)
         if slot is None or is_extended or is_remote:
+            if not is_extended and not is_remote and frame_id in self.own_ids:
+                self.own_id_last_s = now_s
+                if self.own_id_first_s is None:
+                    self.own_id_first_s = now_s
+                self._reject("own_id", frame_id, now_s)
+                return None
             if not is_extended and not is_remote and frame_id in self.codec.by_id:
                 self.counts.ignored += 1
                 return None
             self._reject("unknown_id", frame_id, now_s)
             return None
-        spec = slot.spec
         values = slot.scratch
         # length, CRC, unpack with the range check (dbc.kernel, compiled),
         # into scratch before committing anything
@@ -151,8 +278,88 @@ class Receiver:
         if code:
             self._reject(_CHECK_REASONS[code], frame_id, now_s)
             return None
+        if slot.secured:  # to wait for its authenticator
+            self._expire(slot, now_s)
+            if len(slot.pending) >= AUTH_MAX_PENDING:
+                slot.pending.pop(0)
+                self._reject("auth_missing", frame_id, now_s)
+            # [arrival, bytes, alive counter (the link), a wrong MAC seen, checked values]
+            slot.pending.append([now_s, bytes(data), data[1] & 0x0F, False, values.tolist()])
+            return None
+        return self._commit(slot, frame_id, data, now_s)
+
+    def _expire(self, slot: RxSlot, now_s: float) -> None:
+        """Drop the frames that waited too long for their authenticator."""
+        wait_s = AUTH_WAIT_CYCLES * slot.cycle_s + 1e-9
+        while slot.pending and now_s - slot.pending[0][0] > wait_s:
+            failed = slot.pending.pop(0)[3]
+            self._reject("auth_mac" if failed else "auth_missing", slot.spec.frame_id, now_s)
+
+    def _authenticate(self, auth_id: int, data: bytes | bytearray,
+                      now_s: float) -> MessageSpec | None:
+        """An authenticator frame: verify the waiting frame it links to, accept that one."""
+        slot = self._auth_slot[auth_id]
+        frame_id = slot.spec.frame_id
+        self._expire(slot, now_s)
+        secoc = self.secoc
+        assert secoc is not None
+        fields = secoc.read(auth_id, data)
+        if fields is None:
+            return None  # a damaged authenticator: its frame waits on, or expires
+        link, truncated_fv, mac = fields
+        pending = slot.pending
+        for k in range(len(pending) - 1, -1, -1):  # the newest first
+            entry = pending[k]
+            if entry[2] != link:
+                continue
+            code, fv = secoc.verify(frame_id, entry[1], truncated_fv, mac, now_s, slot.last_fv)
+            if code == VERIFY_OK:
+                del pending[k]
+                # the frames that waited longer than the authentic one were not it
+                for _ in range(k):
+                    failed = pending.pop(0)[3]
+                    self._reject("auth_mac" if failed else "auth_missing", frame_id, now_s)
+                slot.last_fv = fv
+                return self._commit(slot, frame_id, entry[1], entry[0], entry[4])
+            if code == VERIFY_FRESHNESS:
+                del pending[k]
+                self._reject("auth_freshness", frame_id, now_s)
+                return None
+            entry[3] = True  # a wrong MAC: it may still get its genuine authenticator
+            return None
+        self._reject("auth_missing", frame_id, now_s)  # nothing to authenticate
+        return None
+
+    def _commit(self, slot: RxSlot, frame_id: int, data: bytes | bytearray,
+                now_s: float, checked: list[int] | None = None) -> MessageSpec | None:
+        """The checks that keep state (early, stale, counter), then store the values
+        checked (``checked``, else those in ``slot.scratch``)."""
+        spec = slot.spec
+        values = slot.scratch
+        if slot.min_interval_s and slot.fresh and now_s - slot.last_time_s < slot.min_interval_s:
+            self._reject("early", frame_id, now_s)
+            return None
+        seen_s, slot.last_seen_s = slot.last_seen_s, now_s
         if spec.counter is not None:
             counter = data[1] & 0x0F  # bits 8..11 (the codec enforces the layout)
+            phase = (counter - round(now_s * TIMEOUT_CYCLES / slot.timeout_s)) % COUNTER_MODULO
+            if not self.time_check:
+                pass
+            elif slot.previous_phase >= 0 and _near(phase, slot.previous_phase):
+                slot.phase = slot.previous_phase  # back on the sender's first time base
+                slot.previous_phase = -1
+            elif slot.phase >= 0 and not _near(phase, slot.phase):
+                if slot.suspect_since_s is None or not _near(phase, slot.suspect_phase):
+                    # after a silence (no frame at all), not after rejected ones
+                    slot.suspect_after_gap = now_s - seen_s > slot.timeout_s
+                    slot.suspect_since_s = now_s
+                    slot.suspect_phase = phase
+                if not slot.suspect_after_gap or now_s - slot.suspect_since_s < RELOCK_S:
+                    self._reject("stale", frame_id, now_s)
+                    return None
+                if slot.previous_phase < 0:
+                    slot.previous_phase = slot.phase
+            slot.suspect_since_s = None
             last = slot.last_counter
             if not (slot.fresh and (counter - last) % COUNTER_MODULO == 1
                     and now_s - slot.last_time_s <= slot.timeout_s):
@@ -171,7 +378,8 @@ class Receiver:
                         return None
                     self.counts.lost_frames += delta - 1
             slot.last_counter = counter
-        slot.raw[:] = values.tolist()
+            slot.phase = phase
+        slot.raw[:] = values.tolist() if checked is None else checked
         slot.last_time_s = now_s
         slot.fresh = True
         slot.received = True
@@ -179,8 +387,11 @@ class Receiver:
         return spec
 
     def update(self, now_s: float) -> None:
-        """Advance supervision to ``now_s``: count timeouts of stale messages."""
+        """Advance supervision to ``now_s``: count timeouts of stale messages (and with
+        SecOC drop the frames that waited too long for their authenticator)."""
         for slot in self.slots.values():
+            if slot.pending:
+                self._expire(slot, now_s)
             if slot.fresh and now_s - slot.last_time_s > slot.timeout_s:
                 slot.fresh = False
                 self.counts.timeouts += 1

@@ -32,9 +32,11 @@ from tools.rt.hil import HilSetup, run_hil
 from tools.sim.scenario import (
     DEFAULT_CYCLE,
     add_driver_arguments,
+    add_secoc_argument,
     add_vehicle_arguments,
     input_files,
     load_driver,
+    load_secoc,
     load_vehicle,
     probability,
 )
@@ -62,6 +64,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         help="recording format: log (candump -L, default), asc, blf or mf4 (needs asammdf: "
         "pip install 'cvtbench[mf4]'); written as DIR/bus.FORMAT",
     )
+    add_secoc_argument(parser)
     add_bus_arguments(parser)
     parser.set_defaults(handler=run)
 
@@ -77,6 +80,10 @@ def run(args: argparse.Namespace) -> int:
 
         load_calibration(args.calibration)
     check_log_format(args.log_format)
+    if args.secoc_key is not None:  # checked here, before any child starts
+        from dbc.codec import default_codec
+
+        load_secoc(args, default_codec(), real_time=True)
     interface = channel = None
     bus_args: list[str] = []
     if any(getattr(args, key) not in (None, False) for key in BUS_DESTS):
@@ -100,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
         probability=args.probability, calibration=args.calibration,
         rt_priority=args.rt_priority, interface=interface, channel=channel, bus_args=bus_args,
         log_format=args.log_format,
+        secoc_key=str(Path(args.secoc_key).resolve()) if args.secoc_key else None,
     ))
     if outcome.problem:
         print(f"hil: {outcome.problem}; stopped the others. Log and summary in {args.out}",

@@ -10,7 +10,13 @@ from cvtbase.errors import InputError
 from tools.logio.recorder import LOG_FORMATS
 from tools.report.outputs import OutputDir, output_path, result_line
 from tools.report.progress import terminal_progress
-from tools.sim.scenario import add_driver_arguments, add_vehicle_arguments, input_files, probability
+from tools.sim.scenario import (
+    add_driver_arguments,
+    add_secoc_argument,
+    add_vehicle_arguments,
+    input_files,
+    probability,
+)
 
 HELP = "closed loop (plant + TCU) in simulated time on a virtual bus"
 
@@ -49,7 +55,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         default=[],
         metavar="KIND@START-END[:ARG]",
         help="inject a fault between plant and bus (repeatable): silence, drop:P, delay:MS, "
-        "crc, counter, range, dlc, babble:HZ",
+        "crc, counter, range, dlc, babble:HZ, value:SIGNAL=X, stuck:SIGNAL, replay:S, spoof:RATIO",
     )
     parser.add_argument("--seed", type=int, default=1, help="seed of random faults (default 1)")
     parser.add_argument(
@@ -60,6 +66,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     )
     parser.add_argument("--no-log", action="store_true", help="do not write the bus log")
     parser.add_argument("--no-csv", action="store_true", help="do not write signals.csv")
+    add_secoc_argument(parser)
     parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.set_defaults(handler=run)
@@ -79,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
         duration=args.duration, dt=args.dt,
         progress=None if args.quiet else terminal_progress("sim"),
         command=getattr(args, "command_line", None), log_format=args.log_format,
+        secoc_key=args.secoc_key,
     )
     names = result.write(args.out, plots=not args.no_plots, log=not args.no_log,
                          csv=not args.no_csv)

@@ -49,6 +49,7 @@ import can
 import numpy as np
 
 from dbc.codec import Codec, default_codec
+from dbc.secoc import SecOc
 from ecu.calibration import Calibration
 from ecu.node import EcuNode
 from plant_emulator.drivers import Driver as ArrayDriver
@@ -134,7 +135,10 @@ def as_sil_frame(msg: can.Message) -> can.Message:
 
 
 class FrameFilter(Protocol):
-    """Sits between the plant and the bus (fault injection)."""
+    """Sits between the plant and the bus (fault injection).  If it also has
+    ``inject(sent, now_s) -> frames``, those frames go on the bus from a third
+    node right after the TCU's ``sent`` (``spoof``): the plant and the TCU both
+    receive them, as on a real bus, where no node receives its own frames."""
 
     def process(self, frames: list[can.Message], now_s: float) -> list[can.Message]: ...
 
@@ -150,6 +154,8 @@ class SilConfig:
     bench_mode: bool = False
     #: keep the sampled signals (``SilResult.columns``); False for long soaks
     record_signals: bool = True
+    #: SecOC key (16 bytes): both nodes authenticate their frames (dbc.secoc); None: off
+    secoc_key: bytes | None = None
 
 
 @dataclass
@@ -206,7 +212,10 @@ def run_sil(
 
     plant = Plant(params, config.transmission, dt_s)
     plant.reset()
-    plant_node = PlantNode(plant, codec, use_tcu=use_tcu)
+    def secoc() -> SecOc | None:  # one per node: each keeps its own freshness values
+        return SecOc(config.secoc_key, codec) if config.secoc_key is not None else None
+
+    plant_node = PlantNode(plant, codec, use_tcu=use_tcu, secoc=secoc())
     tcu = (
         EcuNode(
             codec,
@@ -214,6 +223,7 @@ def run_sil(
             bench_mode=config.bench_mode,
             force_mode=config.force_mode,
             probability_raw=config.probability_raw,
+            secoc=secoc(),
         )
         if use_tcu
         else None
@@ -230,6 +240,9 @@ def run_sil(
 
     plant_bus = virtual_bus()
     tcu_bus = virtual_bus() if tcu is not None else None
+    inject = getattr(frame_filter, "inject", None) if tcu is not None else None
+    # a third sender (spoof faults): its frames reach the plant and the TCU
+    third_bus = virtual_bus() if inject is not None else None
     # the log's time is simulated time from SIM_EPOCH_S (2000-01-01T00:00:00Z)
     recorder = open_recorder(log_path, SIM_EPOCH_S) if log_path is not None else None
     tap = recorder.write_sent if recorder is not None else None
@@ -286,11 +299,17 @@ def run_sil(
             deliver(tcu_recv, tcu_receive, len(frames))
             replies = tcu_tick(now_s)
             transmit(tcu_send, replies)
+            foreign: list[can.Message] = []
+            if inject is not None and third_bus is not None:
+                foreign = [as_sil_frame(msg) for msg in inject(replies, now_s)]
+                transmit(third_bus.send, foreign)
             if recorder is not None:
                 recorder.end_tick()
             # TCU frames only appear at ticks: the plant takes them up here and
             # applies them from its next step on (the same as draining every step)
-            deliver(plant_recv, plant_receive, len(replies))
+            deliver(plant_recv, plant_receive, len(replies) + len(foreign))
+            if foreign:  # the TCU receives the third node's frames, not its own
+                deliver(tcu_recv, tcu_receive, len(foreign))
         elif recorder is not None:
             recorder.end_tick()
         apply_inputs(now_s)
@@ -318,7 +337,7 @@ def run_sil(
     finally:
         if recorder is not None:
             recorder.stop()
-        for bus in (plant_bus, tcu_bus):
+        for bus in (plant_bus, tcu_bus, third_bus):
             if bus is not None:
                 bus.shutdown()
     data = sampler.table[:sampler.rows, :len(names)]

@@ -151,6 +151,7 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     command: Sequence[str] | None = None,
     log_format: str = "log",
+    secoc_key: str | Path | bytes | None = None,
 ) -> SimulationResult:
     """Run plant and TCU in closed loop in simulated time on a python-can virtual bus.
 
@@ -181,6 +182,9 @@ def simulate(
     ``log_format``    the bus log's format: ``log`` (candump -L), ``asc``, ``blf`` or
                       ``mf4`` (needs asammdf); timestamps are simulated time from
                       2000-01-01T00:00:00Z (:data:`tools.logio.recorder.SIM_EPOCH_S`).
+    ``secoc_key``     authenticate TCU_Command and the plant's frames (SecOC-style
+                      AES-CMAC, docs/SECURITY.md): a key file's path (``--secoc-key``)
+                      or the 16 key bytes; needs the ``secoc`` extra (cryptography).
 
     Bad arguments raise :class:`cvtbase.errors.InputError` naming the argument.
     """
@@ -193,7 +197,9 @@ def simulate(
                                ("tcu", tcu), ("vehicle", vehicle),
                                ("calibration", calibration), ("faults", faults),
                                ("seed", seed), ("duration", duration), ("dt", dt),
-                               ("log_format", log_format))
+                               ("log_format", log_format),
+                               ("secoc_key", None if secoc_key is None else
+                                "<bytes>" if isinstance(secoc_key, bytes) else str(secoc_key)))
              if v is not None and v != DEFAULTS.get(k)}
     from tools.logio.recorder import LOG_FORMATS, check_log_format, log_name
 
@@ -210,6 +216,18 @@ def simulate(
     cal, cal_record, cal_file = (resolve_calibration(calibration) if choices.use_tcu
                                  else (None, None, None))
     injector, fault_texts = resolve_faults(faults, seed)
+    key = None
+    if secoc_key is not None:  # the key and the package checked before any work
+        from dbc.codec import default_codec
+        from dbc.secoc import KEY_BYTES, SecOc, load_key
+
+        if isinstance(secoc_key, bytes):
+            if len(secoc_key) != KEY_BYTES:
+                raise InputError(f"secoc_key: expected {KEY_BYTES} bytes, got {len(secoc_key)}")
+            key = secoc_key
+        else:
+            key = load_key(secoc_key)
+        SecOc(key, default_codec())
     config = SilConfig(
         transmission=choices.transmission,
         use_tcu=choices.use_tcu,
@@ -217,6 +235,7 @@ def simulate(
         probability_raw=-1 if choices.probability is None else round(choices.probability * 1000),
         duration_s=choices.duration,
         dt_s=choices.dt,
+        secoc_key=key,
     )
     # load the compiled kernels (numba's cache) outside the timed run: a 0.5 s run on
     # copies, so real_time_factor is the loop's own
@@ -234,6 +253,7 @@ def simulate(
     summary = sil_summary(result, params, drive.cycle)
     summary["force_mode"] = config.force_mode
     summary["probability_raw"] = config.probability_raw
+    summary["secoc"] = key is not None
     summary["wall_time_s"] = wall_s
     summary["real_time_factor"] = summary["duration_s"] / wall_s if wall_s > 0 else None
     intervals = None
