@@ -89,7 +89,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGINT, signal.default_int_handler)
     except ValueError:
         pass  # not the main thread (tests)
-    args.command_line = ["cvtbench", *argv]  # recorded by the runs (summary.json "run")
+    args.command_line = ["cvtbench", *argv]  # recorded by the runs (summary.json "run_command")
     try:
         result = args.handler(args)
     except InputError as exc:

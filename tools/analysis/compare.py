@@ -96,7 +96,7 @@ def write_compare(out_dir: Path, traces: dict[str, Trace], result: dict[str, Any
 class CompareResult:
     """The AT and the CVT (own shift map, no TCU) on the same pedal input.
 
-    ``summary``  exactly what ``compare.json`` holds (``run`` describes the run);
+    ``summary``  exactly what ``compare.json`` holds (flat; the ``run_*`` keys describe the run);
     ``signals``  ``{"at": columns, "cvt": columns}``, each ``{column: 1-D array}``
                  (the columns of signals.csv without the TCU's);
     ``write(dir)`` the files of ``cvtbench compare --out dir``.
@@ -131,7 +131,7 @@ def compare(
     arguments raise :class:`cvtbase.errors.InputError` naming the argument."""
     import shlex
 
-    from tools.sim.choices import check_choices, resolve_drive, resolve_vehicle
+    from tools.sim.choices import check_choices, prefixed, resolve_drive, resolve_vehicle
     from tools.sim.simulate import api_call
     from tools.version import project_version
 
@@ -146,11 +146,15 @@ def compare(
     result["vehicle_file"] = str(vehicle_file) if vehicle_file else "default (Table I)"
     given = {k: v for k, v in (("pedal", pedal), ("vehicle", vehicle), ("duration", duration),
                                ("dt", dt)) if v is not None}
-    result["run"] = {
-        "version": project_version(),
-        "command": shlex.join(command) if command is not None else api_call("compare", given),
-        "drive": drive.record, "vehicle": vehicle_record, "duration_s": choices.duration,
-        "dt_s": choices.dt if choices.dt is not None else params.sim.dt_s,
-    }
+    # what the run was, as flat keys like summary.json's
+    result.update({
+        "run_version": project_version(),
+        "run_command": shlex.join(command) if command is not None
+        else api_call("compare", given),
+        **prefixed("run_drive", drive.record),
+        **prefixed("run_vehicle", vehicle_record),
+        "run_duration_s": choices.duration,
+        "run_dt_s": choices.dt if choices.dt is not None else params.sim.dt_s,
+    })
     inputs = [p for p in (drive.path, vehicle_file) if p is not None]
     return CompareResult(traces, json_clean(result), inputs)

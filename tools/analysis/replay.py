@@ -12,7 +12,8 @@ mismatching ticks and the first mismatching time.  A signal agrees when every
 |difference| is within its tolerance (default 0: exact, in raw units).
 
 The forced mode and fixed p the log was made with come, unless given, from
-``summary.json`` beside the log (:func:`overrides_from_summary`).
+``summary.json`` beside the log (:func:`overrides_from_summary`), the
+calibration from ``calibration.yaml`` beside it (:func:`replay_calibration`).
 """
 
 from __future__ import annotations
@@ -229,7 +230,7 @@ class ReplaySetup:
     probability_raw: int
     probability_source: str
     calibration_source: str = "shipped default"
-    #: the version the log's run was made with (summary.json "run"), if known
+    #: the version the log's run was made with (summary.json ``run_version``), if known
     recorded_version: str | None = None
 
     def describe(self) -> str:
@@ -257,8 +258,8 @@ def resolve_setup(log: Path, mode: str | None, probability: float | None) -> Rep
     return ReplaySetup(force_mode, mode_source, prob_raw, prob_source)
 
 
-def recorded_run(log: Path) -> tuple[dict[str, Any] | None, Path]:
-    """``summary.json``'s ``run`` object beside the log (None: no such file or key)."""
+def recorded_summary(log: Path) -> tuple[dict[str, Any] | None, Path]:
+    """The ``summary.json`` beside the log (None: no such file, or not an object)."""
     path = log.with_name("summary.json")
     if not path.is_file():
         return None, path
@@ -266,29 +267,36 @@ def recorded_run(log: Path) -> tuple[dict[str, Any] | None, Path]:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise InputError(f"{path}: not a readable JSON summary ({exc})") from None
-    run = data.get("run") if isinstance(data, dict) else None
-    return (run if isinstance(run, dict) else None), path
+    return (data if isinstance(data, dict) else None), path
 
 
 def replay_calibration(log: Path, calibration: Any = None) -> tuple[Calibration, str]:
     """The TCU calibration of a replay and where it came from: ``calibration`` if given
     (a YAML path or a mapping of overrides), else the complete calibration the run
-    recorded in summary.json beside the log (``run.calibration.values``), else the
-    shipped one."""
-    from cvtbase.config import build_dataclass
-    from tools.sim.choices import resolve_calibration
+    wrote beside the log (``calibration.yaml``, as ``cvtbench sim`` writes it), else
+    the shipped one.
+
+    A ``calibration.yaml`` whose hash is not the one ``summary.json`` recorded
+    (``run_calibration_yaml_sha256``) is used, with a warning; one the summary
+    records but that is missing is named in the source (the shipped one is used)."""
+    from tools.sim.choices import CALIBRATION_FILE, file_sha256, resolve_calibration
 
     if calibration is not None:
         cal, record, _ = resolve_calibration(calibration)
         return cal, str(record["path"] or "(overrides)")
-    run, path = recorded_run(log)
-    recorded = run.get("calibration") if run is not None else None
-    if isinstance(recorded, dict) and isinstance(recorded.get("values"), dict):
-        where = f"{path}: run.calibration.values"
-        cal = build_dataclass(recorded["values"], Calibration, where)
-        origin = recorded.get("path") or recorded.get("source") or "?"
-        return cal, f"the run's, from {path} (run.calibration: {origin})"
+    summary, summary_path = recorded_summary(log)
+    recorded_hash = summary.get("run_calibration_yaml_sha256") if summary else None
+    beside = log.with_name(CALIBRATION_FILE)
+    if beside.is_file():
+        cal, _, _ = resolve_calibration(beside)
+        if isinstance(recorded_hash, str) and file_sha256(beside) != recorded_hash:
+            print(f"cvtbench replay: warning: {beside} is not the file the run wrote "
+                  f"({summary_path} records sha256 {recorded_hash[:12]}...)", file=sys.stderr)
+        return cal, f"the run's, from {beside}"
     cal, _, _ = resolve_calibration(None)
+    if isinstance(recorded_hash, str):
+        return cal, (f"shipped default ({summary_path} records a {CALIBRATION_FILE} the run "
+                     f"wrote, not found beside the log)")
     return cal, "shipped default"
 
 
@@ -417,8 +425,8 @@ def replay(log: str | Path, *, calibration: Any = None, mode: str | None = None,
     frames with the recorded ones.
 
     Unless given, the mode, p and calibration are the run's own, from
-    ``summary.json`` beside the log (``force_mode``, ``probability_raw`` and
-    ``run.calibration.values``); ``calibration`` a YAML path or a mapping of
+    ``summary.json`` beside the log (``force_mode``, ``probability_raw``) and the
+    ``calibration.yaml`` the run wrote beside it; ``calibration`` a YAML path or a mapping of
     overrides; ``tolerances`` ``{signal: allowed |diff|}`` in physical units or
     ``["SIGNAL=VALUE", ...]`` (default exact); ``dbc`` another DBC."""
     from tools.analysis.analyze import load_codec
@@ -434,9 +442,9 @@ def replay(log: str | Path, *, calibration: Any = None, mode: str | None = None,
     cal, cal_source = replay_calibration(log, calibration)
     setup = resolve_setup(log, mode, probability)
     setup.calibration_source = cal_source
-    run, _ = recorded_run(log)
-    if run is not None and isinstance(run.get("version"), str):
-        setup.recorded_version = run["version"]
+    summary, _ = recorded_summary(log)
+    if summary is not None and isinstance(summary.get("run_version"), str):
+        setup.recorded_version = summary["run_version"]
     node = replay_node(codec, cal, setup, dbc_text)
     if isinstance(tolerances, dict):
         tolerances = [f"{k}={v}" for k, v in tolerances.items()]
@@ -445,5 +453,6 @@ def replay(log: str | Path, *, calibration: Any = None, mode: str | None = None,
     result = replay_log(log, frames, node, codec, limits)
     record = replay_record(result, report, setup, None, dbc_text)
     inputs = [log] + ([Path(dbc)] if dbc is not None else []) + \
-        ([Path(calibration)] if isinstance(calibration, str | Path) else [])
+        ([Path(calibration)] if isinstance(calibration, str | Path) else
+         [log.with_name("calibration.yaml")] if calibration is None else [])
     return ReplayRun(result, record, setup, inputs)

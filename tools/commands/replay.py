@@ -19,11 +19,11 @@ Exit 0 when every signal agrees, 1 when one does not (diff table on stdout),
 ``DIR/replay_mismatch.png`` (recorded vs replayed of the mismatching signals).
 
 ``--mode``/``--probability`` and the calibration must be those the log was
-made with.  Unless given, they come from ``summary.json`` beside the log
-(keys ``force_mode`` and ``probability_raw``, and the complete calibration
-the run used, ``run.calibration.values``, as ``cvtbench sim`` records them);
-otherwise ``auto``, no fixed p and the shipped calibration.  Where each came
-from is printed (and the version the log was made with).
+made with.  Unless given, they come from the files ``cvtbench sim`` writes
+beside the log: ``summary.json`` (keys ``force_mode`` and ``probability_raw``)
+and ``calibration.yaml`` (the complete calibration the run used); otherwise
+``auto``, no fixed p and the shipped calibration.  Where each came from is
+printed (and the version the log was made with, ``run_version``).
 
 Frames with IDs unknown to the DBC are skipped and counted (so the replayed
 TCU's ``RxUnknownIdCount`` may differ; TCU_Status and TCU_RxErrors are not
@@ -53,7 +53,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     )
     parser.add_argument("log", metavar="LOG", help="recorded bus log (candump -L .log, .asc, ...)")
     parser.add_argument("--calibration", metavar="YAML",
-                        help="TCU calibration (default: the run's, from summary.json beside "
+                        help="TCU calibration (default: the run's, calibration.yaml beside "
                         "the log, else shipped)")
     parser.add_argument(
         "--out", metavar="DIR", type=output_path,

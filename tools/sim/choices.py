@@ -3,7 +3,9 @@
 One resolver per choice, shared by ``cvtbench sim`` / ``compare`` and the
 Python API (:mod:`cvtbench`).  Each returns what the run needs and a record
 of where it came from (name, path, SHA-256 of the content), which
-``summary.json`` keeps under ``run`` (docs/OUTPUTS.md).  A bad value is an
+``summary.json`` keeps as flat ``run_*`` keys (:func:`prefixed`;
+docs/OUTPUTS.md); the complete calibration the TCU ran with is written
+beside it as ``calibration.yaml`` (:func:`calibration_yaml`).  A bad value is an
 :class:`~cvtbase.errors.InputError` naming the argument (``cycle``,
 ``calibration``, ...).
 
@@ -22,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from cvtbase.bounds import MAX_DT_S, MAX_DURATION_S, MIN_DT_S, TICK_US, check_duration
 from cvtbase.errors import InputError
@@ -156,7 +159,8 @@ def resolve_drive(cycle: Any, pedal: Any, params: Any, default_cycle: str | None
         else:
             driver = PedalTrace.from_csv(path)
         record = {"kind": kind, "name": str(value) if builtin else path.stem,
-                  "path": str(path), "sha256": file_sha256(path), "builtin": builtin}
+                  "path": str(path), "sha256": file_sha256(path), "builtin": builtin,
+                  "samples": None}
     else:
         cols = drive_columns(value, kind)
         if kind == "cycle":
@@ -218,7 +222,8 @@ def resolve_calibration(calibration: Any) -> tuple[Any, dict[str, Any], Path | N
     (keys over the shipped calibration, as ``--calibration``) or a mapping of
     overrides, by group (``{"pi": {"kp_q8": 256}}``) or dotted key (``{"pi.kp_q8": 256}``).
 
-    The record keeps the complete values the TCU ran with (``values``), so
+    The record keeps the complete values the TCU ran with (``values``), which
+    ``cvtbench sim`` writes as ``calibration.yaml`` (:func:`calibration_yaml`) so
     ``cvtbench replay`` can rebuild the same TCU."""
     from cvtbase.config import build_dataclass, read_yaml
     from ecu.calibration import (
@@ -255,6 +260,58 @@ def resolve_calibration(calibration: Any) -> tuple[Any, dict[str, Any], Path | N
     return cal, record, path
 
 
+def prefixed(prefix: str, record: dict[str, Any]) -> dict[str, Any]:
+    """``{"name": "nycc"}`` -> ``{"run_drive_name": "nycc"}`` for ``prefix`` ``run_drive``:
+    a record as flat summary keys."""
+    return {f"{prefix}_{key}": value for key, value in record.items()}
+
+
+#: the complete calibration of a run with the TCU, beside its summary.json
+CALIBRATION_FILE = "calibration.yaml"
+
+
+class _CalibrationDumper(yaml.SafeDumper):
+    """``yaml.SafeDumper`` that writes every value out: no ``&anchor``/``*alias``
+    (the strict loader refuses aliases)."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
+
+
+def _flow_list(dumper: yaml.SafeDumper, data: list[Any]) -> yaml.Node:
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True)
+
+
+# groups as blocks, one key a line; tables on one (wrapped) line
+_CalibrationDumper.add_representer(list, _flow_list)
+
+
+CALIBRATION_HEADER = (
+    "# The complete TCU calibration of this run (every group of\n"
+    "# ecu/calibration_default.yaml, and the target lines), as `--calibration`\n"
+    "# reads it: `cvtbench sim --calibration calibration.yaml ...` reruns the\n"
+    "# same TCU; `cvtbench replay bus.log` beside it uses it.\n"
+)
+
+
+def calibration_yaml(values: Mapping[str, Any]) -> str:
+    """The YAML text of a complete calibration (``record["values"]`` of
+    :func:`resolve_calibration`), in the groups and keys ``--calibration`` reads;
+    floats written exactly (``repr``), so loading it gives the same values."""
+    def plain(value: Any) -> Any:
+        if isinstance(value, Mapping):
+            return {str(k): plain(v) for k, v in value.items()}
+        if isinstance(value, list | tuple | np.ndarray):
+            return [plain(v) for v in value]
+        if isinstance(value, np.generic):
+            return value.item()
+        return value
+
+    body = yaml.dump(plain(values), Dumper=_CalibrationDumper, sort_keys=False,
+                     default_flow_style=False, width=100, allow_unicode=True)
+    return CALIBRATION_HEADER + body
+
+
 def fault_text(fault: Any) -> str:
     """A fault in the ``--fault`` syntax (``KIND@START-END[:ARG]``)."""
     if isinstance(fault, str):
@@ -270,7 +327,11 @@ def fault_text(fault: Any) -> str:
 
 def resolve_faults(faults: Any, seed: Any) -> tuple[Any, list[str]]:
     """(fault injector or None, the faults as strings): strings in the ``--fault``
-    syntax or :class:`tools.sim.faults.Fault` objects; one string alone is one fault."""
+    syntax or :class:`tools.sim.faults.Fault` objects; one string alone is one fault.
+
+    The strings come without blanks (the syntax has none that mean anything: the
+    only place one parses is before ARG, which ``float`` skips), so the faults
+    joined by a space (``run_faults``) split back with ``str.split()``."""
     from tools.sim.faults import parse_faults
 
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
@@ -280,7 +341,7 @@ def resolve_faults(faults: Any, seed: Any) -> tuple[Any, list[str]]:
     elif isinstance(faults, str) or not hasattr(faults, "__iter__"):
         faults = [faults]
     texts = [fault_text(f) for f in faults]
-    return parse_faults(texts, seed=int(seed)), texts
+    return parse_faults(texts, seed=int(seed)), ["".join(t.split()) for t in texts]
 
 
 @dataclass

@@ -6,17 +6,20 @@ Python API ``cvtbench.simulate``: it checks the choices
 copies (so ``real_time_factor`` is the loop's own), runs the SIL
 (:func:`tools.sim.sil.run_sil`) recording the bus into a temporary
 ``bus.log``, and returns a :class:`SimulationResult`: the signals, the
-summary (exactly what ``summary.json`` holds, with the run's description
-under ``run``), the frames, and :meth:`SimulationResult.write`, which writes
-``bus.log``, ``signals.csv``, ``summary.json``, with a cycle
-``cannot_follow.csv``, and with matplotlib ``overview.png`` and
-``tracking.png`` (docs/OUTPUTS.md) through :class:`tools.report.outputs.OutputDir`.
+summary (exactly what ``summary.json`` holds: a flat object, the run's
+description in the ``run_*`` keys), the frames, and
+:meth:`SimulationResult.write`, which writes ``bus.log``, ``signals.csv``,
+``summary.json``, with the TCU ``calibration.yaml`` (the complete calibration
+it ran with), with a cycle ``cannot_follow.csv``, and with matplotlib
+``overview.png`` and ``tracking.png`` (docs/OUTPUTS.md) through
+:class:`tools.report.outputs.OutputDir`.
 """
 
 from __future__ import annotations
 
 import copy
 import dataclasses
+import hashlib
 import shlex
 import shutil
 import sys
@@ -32,7 +35,10 @@ import numpy as np
 from cvtbase.errors import InputError
 from tools.report.outputs import OutputDir, json_clean, write_json
 from tools.sim.choices import (
+    CALIBRATION_FILE,
+    calibration_yaml,
     check_choices,
+    prefixed,
     resolve_calibration,
     resolve_drive,
     resolve_faults,
@@ -50,8 +56,10 @@ class SimulationResult:
     ``signals``  the sampled signals, ``{column: 1-D float64 array}`` in
                  signals.csv's column order (one sample per 10 ms; the
                  columns of docs/OUTPUTS.md);
-    ``summary``  exactly the mapping ``summary.json`` holds (NaN as None),
-                 ``summary["run"]`` describing the run;
+    ``summary``  exactly the mapping ``summary.json`` holds (NaN as None): flat,
+                 the ``run_*`` keys describing the run;
+    ``calibration`` the complete calibration the TCU ran with, by group (what
+                 ``calibration.yaml`` holds), None without the TCU;
     ``frames``   every frame that crossed the bus, in order, as columns
                  (:class:`tools.logio.logs.FrameArrays`: ``timestamp_s``,
                  ``arbitration_id``, ``dlc``, ``data`` (n x 8 bytes),
@@ -62,9 +70,13 @@ class SimulationResult:
 
     def __init__(self, signals: dict[str, np.ndarray], summary: dict[str, Any],
                  log_dir: Path, cannot_follow: list[Any] | None,
-                 use_tcu: bool, inputs: list[Path]) -> None:
+                 use_tcu: bool, inputs: list[Path],
+                 calibration: dict[str, Any] | None = None,
+                 calibration_text: str | None = None) -> None:
         self.signals = signals
         self.summary = summary
+        self.calibration = calibration
+        self._calibration_text = calibration_text
         self._log_dir = log_dir
         # the temporary bus.log goes with the object
         weakref.finalize(self, shutil.rmtree, str(log_dir), True)
@@ -97,13 +109,15 @@ class SimulationResult:
             if self._cannot_follow is not None:
                 write_cannot_follow_csv(folder.path("cannot_follow.csv"), self._cannot_follow)
             write_json(folder.path("summary.json"), self.summary)
+            if self._calibration_text is not None:
+                folder.path(CALIBRATION_FILE).write_bytes(self._calibration_text.encode("utf-8"))
             if plots:
                 _plots(folder, self.signals, self._use_tcu)
         return folder.written
 
     def __repr__(self) -> str:
         s = self.summary
-        return (f"<SimulationResult {s['run']['drive']['name']}: {s['duration_s']:.1f} s, "
+        return (f"<SimulationResult {s['run_drive_name']}: {s['duration_s']:.1f} s, "
                 f"{s.get('distance_km', 0.0):.2f} km, {s.get('fuel_g', 0.0):.0f} g fuel, "
                 f"{len(self.signals)} signals, {s['frames_logged']} frames>")
 
@@ -167,7 +181,7 @@ def simulate(
     ``duration``      simulated seconds (default: the drive's length).
     ``dt``            plant step dividing 10 ms (default: the vehicle's, 0.001 s).
     ``progress``      called with the fraction done (0..1) during the run.
-    ``command``       the command line to record in ``summary["run"]["command"]``
+    ``command``       the command line to record in ``summary["run_command"]``
                       (``cvtbench sim`` passes its own); default: this call.
 
     Bad arguments raise :class:`cvtbase.errors.InputError` naming the argument.
@@ -222,25 +236,33 @@ def simulate(
         intervals = cannot_follow_intervals(result.columns, drive.cycle,
                                             params.driver.full_pedal_pct)
         summary["cannot_follow_intervals"] = len(intervals)
-    summary["run"] = {
-        "version": project_version(),
-        "command": shlex.join(command) if command is not None else api_call("simulate", given),
-        "drive": drive.record,
-        "vehicle": vehicle_record,
-        "calibration": cal_record,
-        "transmission": choices.transmission,
-        "tcu": choices.use_tcu,
-        "mode": choices.mode,
-        "probability": choices.probability,
-        "faults": fault_texts,
-        "seed": int(seed),
-        "duration_s": choices.duration,
-        "dt_s": config.dt_s if config.dt_s is not None else params.sim.dt_s,
-    }
+    # what the run was, as flat keys (SPEC contract 3: summary.json is flat); the
+    # complete calibration goes into calibration.yaml beside it, hashed here
+    cal_text = calibration_yaml(cal_record["values"]) if cal_record is not None else None
+    cal_keys = cal_record or {"source": None, "path": None, "sha256": None}
+    summary.update({
+        "run_version": project_version(),
+        "run_command": shlex.join(command) if command is not None
+        else api_call("simulate", given),
+        **prefixed("run_drive", drive.record),
+        **prefixed("run_vehicle", vehicle_record),
+        **prefixed("run_calibration", {k: cal_keys[k] for k in ("source", "path", "sha256")}),
+        "run_calibration_yaml_sha256": None if cal_text is None
+        else hashlib.sha256(cal_text.encode("utf-8")).hexdigest(),
+        "run_transmission": choices.transmission,
+        "run_tcu": choices.use_tcu,
+        "run_mode": choices.mode,
+        "run_probability": choices.probability,
+        "run_faults": " ".join(fault_texts),
+        "run_seed": int(seed),
+        "run_duration_s": choices.duration,
+        "run_dt_s": config.dt_s if config.dt_s is not None else params.sim.dt_s,
+    })
     inputs = [p for p in (drive.path if drive.record.get("builtin") is False else None,
                           vehicle_file, cal_file) if p is not None]
     return SimulationResult(result.columns, json_clean(summary), log_dir, intervals,
-                            choices.use_tcu, inputs)
+                            choices.use_tcu, inputs,
+                            cal_record["values"] if cal_record is not None else None, cal_text)
 
 
 #: the defaults of :func:`simulate` (not repeated in the recorded call)
