@@ -16,6 +16,7 @@ import pytest
 
 import cvtbench
 from cvtbase.csvio import read_columns
+from ecu.calibration import load_calibration
 from tools.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -34,25 +35,33 @@ def test_a_pedal_as_arrays_runs_the_same_as_its_csv(tip_in: cvtbench.SimulationR
         assert again.signals.keys() == tip_in.signals.keys()
         for name, column in tip_in.signals.items():
             np.testing.assert_array_equal(again.signals[name], column, err_msg=name)
-        drive = again.summary["run"]["drive"]
-        assert drive["name"] == "<arrays>" and drive["path"] is None
-        assert len(drive["sha256"]) == 64
-    assert tip_in.summary["run"]["drive"]["sha256"] == hashlib.sha256(
+        drive = again.summary
+        assert drive["run_drive_name"] == "<arrays>" and drive["run_drive_path"] is None
+        assert len(drive["run_drive_sha256"]) == 64
+        assert drive["run_drive_samples"] == cols["time_s"].size
+        assert again.summary["run_calibration_yaml_sha256"] == \
+            tip_in.summary["run_calibration_yaml_sha256"]
+    assert tip_in.summary["run_drive_sha256"] == hashlib.sha256(
         TIP_IN.read_bytes()).hexdigest()
+    assert tip_in.summary["run_drive_samples"] is None
 
 
 def test_the_summary_records_the_run(tip_in: cvtbench.SimulationResult) -> None:
-    run = tip_in.summary["run"]
-    assert run["version"] == cvtbench.__version__
-    assert run["command"] == (f"cvtbench.simulate(pedal={str(TIP_IN)!r}, "
-                              "calibration={'pi.kp_q8': 256}, duration=10)")
-    assert run["calibration"]["source"] == "overrides"
-    assert run["calibration"]["overrides"] == {"pi": {"kp_q8": 256}}
-    assert run["calibration"]["values"]["pi"]["kp_q8"] == 256
-    assert run["vehicle"]["name"] == "table1"
-    assert (run["transmission"], run["tcu"], run["mode"], run["probability"]) == \
-        ("cvt", True, "auto", None)
-    assert (run["seed"], run["duration_s"], run["dt_s"], run["faults"]) == (1, 10.0, 0.001, [])
+    run = tip_in.summary
+    assert run["run_version"] == cvtbench.__version__
+    assert run["run_command"] == (f"cvtbench.simulate(pedal={str(TIP_IN)!r}, "
+                                  "calibration={'pi.kp_q8': 256}, duration=10)")
+    assert (run["run_calibration_source"], run["run_calibration_path"],
+            run["run_calibration_sha256"]) == ("overrides", None, None)
+    # the complete calibration, overrides applied: in memory and in calibration.yaml
+    assert tip_in.calibration is not None and tip_in.calibration["pi"]["kp_q8"] == 256
+    assert set(tip_in.calibration) == {"classifier", "probability", "ratio", "pi", "states",
+                                       "lines"}
+    assert run["run_vehicle_name"] == "table1"
+    assert (run["run_transmission"], run["run_tcu"], run["run_mode"],
+            run["run_probability"]) == ("cvt", True, "auto", None)
+    assert (run["run_seed"], run["run_duration_s"], run["run_dt_s"], run["run_faults"]) == \
+        (1, 10.0, 0.001, "")
     # the summary is JSON as written: no NaN, no numpy scalars, no tuples
     assert json.loads(json.dumps(tip_in.summary, allow_nan=False)) == tip_in.summary
 
@@ -60,7 +69,10 @@ def test_the_summary_records_the_run(tip_in: cvtbench.SimulationResult) -> None:
 def test_frames_are_the_bus_log_frame_for_frame(tip_in: cvtbench.SimulationResult,
                                                 tmp_path: Path) -> None:
     names = tip_in.write(tmp_path / "run", plots=False)
-    assert names == ["bus.log", "signals.csv", "summary.json"]
+    assert names == ["bus.log", "calibration.yaml", "signals.csv", "summary.json"]
+    assert hashlib.sha256((tmp_path / "run" / "calibration.yaml").read_bytes()).hexdigest() \
+        == tip_in.summary["run_calibration_yaml_sha256"]
+    assert load_calibration(tmp_path / "run" / "calibration.yaml").pi.kp_q8 == 256
     frames = tip_in.frames
     assert len(frames) == tip_in.summary["frames_logged"] > 0
     with can.LogReader(str(tmp_path / "run" / "bus.log")) as reader:
@@ -80,7 +92,8 @@ def test_replay_rebuilds_the_tcu_with_the_recorded_calibration(
     log = str(tmp_path / "run" / "bus.log")
     assert main(["replay", log, "--out", str(tmp_path / "r1")]) == 0
     first = capsys.readouterr().out.splitlines()[0]
-    assert "calibration the run's" in first and "run.calibration: overrides" in first, first
+    assert f"calibration the run's, from {tmp_path / 'run' / 'calibration.yaml'}" in first, \
+        first
     # the shipped calibration is not the one the run used: the replay says so
     shipped = str(ROOT / "ecu" / "calibration_default.yaml")
     assert main(["replay", log, "--calibration", shipped, "--out", str(tmp_path / "r2")]) == 1
@@ -121,8 +134,8 @@ def test_a_bad_argument_is_an_input_error_naming_it(kwargs: dict[str, object],
 def test_faults_as_objects_are_recorded_in_the_cli_syntax() -> None:
     run = cvtbench.simulate(pedal=str(TIP_IN), duration=2, seed=7,
                             faults=[cvtbench.Fault("drop", 0.5, 1.5, 0.5), "crc@1-1.2"])
-    assert run.summary["run"]["faults"] == ["drop@0.5-1.5:0.5", "crc@1-1.2"]
-    assert run.summary["run"]["seed"] == 7
+    assert run.summary["run_faults"] == "drop@0.5-1.5:0.5 crc@1-1.2"
+    assert run.summary["run_seed"] == 7
     assert run.summary["lost_frames"] > 0 and run.summary["invalid_frames_crc"] > 0
 
 
@@ -163,4 +176,4 @@ def test_every_command_that_writes_prints_one_result_line(
     assert main(["sim", "--out", str(out), "--pedal", str(TIP_IN), "--duration", "5",
                  "--quiet"]) == 0
     line = capsys.readouterr().out.splitlines()[0]
-    assert line.startswith(f"sim: wrote {out} (bus.log, signals.csv, summary.json, 2 plots) in ")
+    assert line.startswith(f"sim: wrote {out} (bus.log, calibration.yaml, signals.csv, summary.json, 2 plots) in ")

@@ -15,8 +15,8 @@ from tools.cli import main
 ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "API.md"
 #: the summary keys that differ between two identical runs: how long they took,
-#: and how they were started (``run.command``: the call or the command line)
-DIFFERS = ("wall_time_s", "real_time_factor")
+#: and how they were started (the call or the command line)
+DIFFERS = ("wall_time_s", "real_time_factor", "run_command")
 #: the command line of the doc's first ``simulate`` call
 CLI_ARGS = ["--cycle", "cbd_bus", "--duration", "40", "--probability", "0.5",
             "--fault", "drop@5-12:0.2"]
@@ -27,9 +27,7 @@ def python_blocks(text: str) -> list[str]:
 
 
 def comparable(summary: dict[str, Any]) -> dict[str, Any]:
-    out = {k: v for k, v in summary.items() if k not in DIFFERS}
-    out["run"] = {k: v for k, v in summary["run"].items() if k != "command"}
-    return out
+    return {k: v for k, v in summary.items() if k not in DIFFERS}
 
 
 @pytest.fixture(scope="module")
@@ -61,19 +59,19 @@ def test_the_doc_run_gives_the_summary_and_files_of_cvtbench_sim(
         doc_run: tuple[Path, dict[str, Any]], tmp_path: Path) -> None:
     folder, ns = doc_run
     run = ns["run"]
-    assert run.summary["run"]["command"] == (
+    assert run.summary["run_command"] == (
         "cvtbench.simulate(cycle='cbd_bus', probability=0.5, faults=['drop@5-12:0.2'], "
         "duration=40)")
     cli = tmp_path / "cli"
     assert main(["sim", "--out", str(cli), "--no-plots", "--quiet", *CLI_ARGS]) == 0
     from_cli = json.loads((cli / "summary.json").read_text())
-    assert from_cli["run"]["command"] == "cvtbench " + " ".join(
+    assert from_cli["run_command"] == "cvtbench " + " ".join(
         ["sim", "--out", str(cli), "--no-plots", "--quiet", *CLI_ARGS])
     assert comparable(run.summary) == comparable(from_cli)
     # and what the doc's run wrote is what summary.json and the files of the command hold
     api = folder / "out" / "cbd"
     assert json.loads((api / "summary.json").read_text()) == run.summary
-    for name in ("bus.log", "signals.csv", "cannot_follow.csv"):
+    for name in ("bus.log", "signals.csv", "cannot_follow.csv", "calibration.yaml"):
         assert (api / name).read_bytes() == (cli / name).read_bytes(), name
 
 
@@ -84,4 +82,4 @@ def test_the_readme_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
     namespace: dict[str, Any] = {}
     exec(compile(blocks[0], "README.md", "exec"), namespace)
     assert (tmp_path / "out" / "cbd" / "overview.png").is_file()
-    assert namespace["run"].summary["run"]["drive"]["name"] == "cbd_bus"
+    assert namespace["run"].summary["run_drive_name"] == "cbd_bus"

@@ -167,3 +167,36 @@ def test_bad_tolerance_flag_is_a_user_error(sim_run, tmp_path: Path, capsys) -> 
     sim_dir, _ = sim_run(*SIM_ARGS)
     assert main(["replay", str(sim_dir / "bus.log"), "--tolerance", "Nope=1"]) == 2
     assert "SIGNAL=VALUE" in capsys.readouterr().err
+
+
+def test_the_calibration_comes_from_calibration_yaml_beside_the_log(
+    tmp_path: Path, capsys  # type: ignore[no-untyped-def]
+) -> None:
+    kp = tmp_path / "kp.yaml"
+    kp.write_text("pi: {kp_q8: 256}\n")
+    run_dir = tmp_path / "run"
+    assert main(["sim", "--out", str(run_dir), "--pedal", "tests/data/tip_in.csv", "--duration",
+                 "8", "--calibration", str(kp), "--no-plots", "--quiet"]) == 0
+    capsys.readouterr()
+    code, record = _replay(run_dir / "bus.log", tmp_path / "r0")
+    first = capsys.readouterr().out.splitlines()[0]
+    assert code == 0, first
+    assert f"calibration the run's, from {run_dir / 'calibration.yaml'}" in first
+    assert record["calibration"] == f"the run's, from {run_dir / 'calibration.yaml'}"
+
+    # the summary records a calibration.yaml that is not there: the shipped one, and says so
+    summary = json.loads((run_dir / "summary.json").read_text())
+    log = _copy_log(run_dir, tmp_path, summary)
+    code, record = _replay(log, tmp_path / "r1")
+    assert code == 1
+    assert record["calibration"].startswith("shipped default (")
+    assert "calibration.yaml the run wrote, not found" in capsys.readouterr().out
+
+    # an edited calibration.yaml is used, with a warning; --calibration goes first
+    edited = (run_dir / "calibration.yaml").read_text().replace("kp_q8: 256", "kp_q8: 128")
+    (log.parent / "calibration.yaml").write_text(edited)
+    code, _ = _replay(log, tmp_path / "r2")
+    assert code == 1
+    assert "is not the file the run wrote" in capsys.readouterr().err
+    code, _ = _replay(log, tmp_path / "r3", "--calibration", str(run_dir / "calibration.yaml"))
+    assert code == 0

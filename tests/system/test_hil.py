@@ -16,6 +16,7 @@ import pytest
 
 from dbc.codec import default_codec
 from tests.conftest import machine
+from tests.flat import nested_values
 from tools.logio.logs import read_log
 
 pytestmark = pytest.mark.realtime
@@ -129,6 +130,7 @@ def test_hil_writes_log_signals_and_summary(hil_run: Path) -> None:
     for name in ("bus.log", "signals.csv", "summary.json"):
         assert (hil_run / name).is_file(), name
     summary = json.loads((hil_run / "summary.json").read_text())
+    assert nested_values(summary) == {}  # flat, SPEC contract 3
     assert summary["hil_interface"] == "remote"
     assert summary["hil_channel"].startswith("ws://127.0.0.1:")
     assert summary["duration_s"] > RUN_S - 3
