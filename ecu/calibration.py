@@ -209,20 +209,39 @@ class PlausibilityCal:
     engine_speed_below_rpm: int = field(metadata={"min": 1, "max": 10000})
     #: engine speed above ratio x output speed by more than this (converter stall slip)
     engine_speed_above_rpm: int = field(metadata={"min": 1, "max": 10000})
-    #: actual ratio outside the commands of the last ``ratio_window_ms`` by more than this
+    #: the CVT actuator's dynamics as the plant documents them (the expected actual
+    #: ratio follows the commands through them): first-order lag ...
+    actuator_time_constant_ms: int = field(metadata={"min": 1, "max": 2000})
+    #: ... and rate limit (raw 0.001 per 10 ms step)
+    actuator_rate_limit_raw_per_step: int = field(metadata={"min": 1, "max": 5000})
+    #: the commands reach the actuator and its ratio comes back within this transport
+    #: delay (bus both ways, the two nodes' phases)
+    ratio_delay_ms: int = field(metadata={"min": 0, "max": 500})
+    #: actual ratio outside the band of the modelled actuator by more than this
     ratio_tolerance_raw: int = field(metadata={"min": 1, "max": 5000})
-    ratio_window_ms: int = field(metadata={"min": 10, "max": 500})
-    #: a check must fail this long without a break before it counts
+    #: a check must fail this long without a break before it counts ...
     debounce_ms: int = field(metadata={"min": 10, "max": 1000})
+    #: ... the ratio check this long
+    ratio_debounce_ms: int = field(metadata={"min": 10, "max": 1000})
     #: the fastest the output speed can rise (raw 0.25 rpm per 10 ms step): while the
     #: speed is unknown, the over-speed limit assumes it did
     max_output_speed_rise_raw_per_step: int = field(metadata={"min": 0, "max": 1000})
-    ratio_window_steps: int = field(init=False)
+    #: the actuator's lag over one 10 ms step, Q10 (Q16 would overflow int32 with a
+    #: Q8 ratio): the plant integrates it in 1 ms steps, ``1 - (1 - 1 ms / tau)^10``
+    #: (exact rational, rounded; 98 = 0.0957 at 100 ms)
+    actuator_alpha_q10: int = field(init=False)
+    ratio_delay_steps: int = field(init=False)
     debounce_steps: int = field(init=False)
+    ratio_debounce_steps: int = field(init=False)
 
     def __post_init__(self) -> None:
-        _set(self, "ratio_window_steps", _steps("ratio_window_ms", self.ratio_window_ms))
+        tau = self.actuator_time_constant_ms
+        den = tau ** STEP_MS
+        num = den - (tau - 1) ** STEP_MS
+        _set(self, "actuator_alpha_q10", max((2 * num * 1024 + den) // (2 * den), 1))
+        _set(self, "ratio_delay_steps", _steps("ratio_delay_ms", self.ratio_delay_ms))
         _set(self, "debounce_steps", _steps("debounce_ms", self.debounce_ms))
+        _set(self, "ratio_debounce_steps", _steps("ratio_debounce_ms", self.ratio_debounce_ms))
 
 
 @dataclass(frozen=True)

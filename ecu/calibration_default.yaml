@@ -61,7 +61,12 @@ plausibility:  # cross-checks of frames whose CRC and counter are right
   output_speed_tolerance_raw: 200  # 50 rpm (0.7 km/h); fault-free: within the signals' resolution
   engine_speed_below_rpm: 300  # overrun: engine at most 300 rpm below the turbine (fault-free 21)
   engine_speed_above_rpm: 2000  # drive: converter slip up to stall (~1850 rpm at 0 km/h)
-  ratio_tolerance_raw: 50  # actual ratio within 0.05 of ...
-  ratio_window_ms: 300  # ... the commands of the last 0.3 s (actuator lag 0.1 s; fault-free 0.001)
+  # actual ratio vs command: the commands through a model of the plant's CVT actuator
+  # (plant_emulator/vehicle_table1.yaml cvt: time_constant_s 0.10, max_ratio_rate_per_s 3.0)
+  actuator_time_constant_ms: 100  # first-order lag, 0.1 s
+  actuator_rate_limit_raw_per_step: 30  # 3.0 /s (0.001 per 10 ms step)
+  ratio_delay_ms: 80  # transport delay, command out to ratio back: 0 .. 8 steps (bus, phases, jitter)
+  ratio_tolerance_raw: 50  # actual ratio within 0.05 of the band the model gives for those delays
   debounce_ms: 30  # 3 steps in a row: DEGRADED within 30 ms of a lasting fault
+  ratio_debounce_ms: 30  # the same for the ratio check
   max_output_speed_rise_raw_per_step: 25  # 2.5 m/s2 at the wheel (full-pedal launch peaks at 2.23)

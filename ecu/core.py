@@ -130,7 +130,7 @@ N_OUT = 13
 PLAUSIBILITY_SPEED = 1
 #: engine speed vs actual ratio x output speed
 PLAUSIBILITY_ENGINE = 2
-#: actual ratio vs the commands of the last ``ratio_window_ms``
+#: actual ratio vs the commands through the actuator model (:func:`_actuator_band`)
 PLAUSIBILITY_RATIO = 4
 PLAUSIBILITY_NAMES = ("output_vs_vehicle_speed", "engine_vs_ratio_speed",
                       "ratio_vs_command")
@@ -146,8 +146,12 @@ OUTPUT_SIGNALS = (
  ST_VALID_STEPS, ST_DEGRADED_STEPS, ST_SPORTY_RPM, ST_ECONOMY_RPM, ST_TARGET_RPM,
  ST_HISTORY_INDEX, ST_LEAD, ST_FAULTS, ST_DEBOUNCE_SPEED, ST_DEBOUNCE_ENGINE,
  ST_DEBOUNCE_RATIO, ST_PROTECT_HIGH, ST_PROTECT_LOW, ST_COMMAND_INDEX, ST_RATIO_LO,
- ST_RATIO_HI) = range(22)
-N_ST = 22
+ ST_RATIO_HI, ST_MODEL_LO, ST_MODEL_HI, ST_MODEL_SEEDED) = range(25)
+N_ST = 25
+#: ST_PROTECT_HIGH / ST_PROTECT_LOW before the first plausible inputs: no speed known yet
+PROTECT_UNKNOWN = -1
+#: the actuator model's ratios (ST_MODEL_*) carry 8 fractional bits: raw 0.001 x 256
+MODEL_Q = 8
 
 # -- offsets in ``mem`` ---------------------------------------------------------------
 M_ST = 0                          # scalar state, ST_*
@@ -162,9 +166,9 @@ M_QUEUES = M_CMD + LEAD_HISTORY   # classifier queues: steps then values, N_Q x 
 (K_RATIO_MIN, K_RATIO_MAX, K_RATE, K_TARGET_RATE, K_INITIAL, K_LAUNCH, K_LAUNCH_OUTPUT,
  K_PROBABILITY_INITIAL, K_ALPHA, K_KP, K_KI, K_INTEGRAL_LIMIT, K_LEAD_STEPS, K_HOLD,
  K_RECOVERY, K_SAFE, K_QCAP, K_N_POINTS, K_ENGINE_LIMIT, K_ENGINE_MIN, K_OUT_PER_VS,
- K_SPEED_TOL, K_ENGINE_BELOW, K_ENGINE_ABOVE, K_RATIO_TOL, K_RATIO_WINDOW, K_DEBOUNCE,
- K_ENGINE_MIN_OUTPUT, K_OUTPUT_RISE) = range(29)
-N_K = 29
+ K_SPEED_TOL, K_ENGINE_BELOW, K_ENGINE_ABOVE, K_RATIO_TOL, K_RATIO_DELAY, K_DEBOUNCE,
+ K_ENGINE_MIN_OUTPUT, K_OUTPUT_RISE, K_ACT_ALPHA, K_ACT_RATE, K_RATIO_DEBOUNCE) = range(32)
+N_K = 32
 #: the classifier's calibration (ecu.classifier KC_*), then the lines' three tables
 K_CLASSIFIER = N_K
 K_TABLES = K_CLASSIFIER + N_KC
@@ -190,8 +194,10 @@ def calibration_vector(cal: Calibration) -> np.ndarray:
     k[K_OUT_PER_VS], k[K_SPEED_TOL] = (pl.output_per_vehicle_speed_q12,
                                        pl.output_speed_tolerance_raw)
     k[K_ENGINE_BELOW], k[K_ENGINE_ABOVE] = pl.engine_speed_below_rpm, pl.engine_speed_above_rpm
-    k[K_RATIO_TOL], k[K_RATIO_WINDOW] = pl.ratio_tolerance_raw, pl.ratio_window_steps
-    k[K_DEBOUNCE] = pl.debounce_steps
+    k[K_RATIO_TOL], k[K_RATIO_DELAY] = pl.ratio_tolerance_raw, pl.ratio_delay_steps
+    k[K_DEBOUNCE], k[K_RATIO_DEBOUNCE] = pl.debounce_steps, pl.ratio_debounce_steps
+    k[K_ACT_ALPHA], k[K_ACT_RATE] = (pl.actuator_alpha_q10,
+                                     pl.actuator_rate_limit_raw_per_step)
     k[K_OUTPUT_RISE] = pl.max_output_speed_rise_raw_per_step
     k[K_N_POINTS] = len(lines.pedal_breakpoints_raw)
     return np.concatenate((k, np.array(
@@ -223,6 +229,8 @@ def init(mem: Any, calv: Any) -> None:
     st[ST_DRIVE_MODE] = MODE_NONE
     st[ST_RATIO_LO] = calv[K_RATIO_MIN]
     st[ST_RATIO_HI] = calv[K_RATIO_MAX]
+    st[ST_PROTECT_HIGH] = PROTECT_UNKNOWN
+    st[ST_PROTECT_LOW] = PROTECT_UNKNOWN
     mem[M_HIST:M_QUEUES] = calv[K_INITIAL]
     classifier_init(mem[M_CS:M_IN], calv[K_CLASSIFIER:K_TABLES])
 
@@ -418,23 +426,25 @@ def _fallback(st: Any, out: Any, state: int, calv: Any) -> int:
 
 
 @jit
-def _check(st: Any, cell: int, failing: bool, calv: Any) -> bool:
-    """Debounce of one check: True once it failed ``debounce`` steps in a row."""
+def _check(st: Any, cell: int, failing: bool, steps: int) -> bool:
+    """Debounce of one check: True once it failed ``steps`` steps in a row."""
     if failing:
-        if st[cell] < calv[K_DEBOUNCE]:
+        if st[cell] < steps:
             st[cell] += 1
     else:
         st[cell] = 0
-    return st[cell] >= calv[K_DEBOUNCE]
+    return st[cell] >= steps
 
 
 @jit
-def _ratio_window(st: Any, cmd: Any, calv: Any) -> tuple[int, int]:
-    """(min, max) of the ratio commands of the last ``ratio_window`` steps (ring)."""
+def _command_envelope(st: Any, cmd: Any, calv: Any) -> tuple[int, int]:
+    """(min, max) of the last ``ratio_delay + 1`` ratio commands (ring): what the
+    actuator may be receiving now, for any transport delay of 0 .. ``ratio_delay``
+    steps (the last command is the one of the step before)."""
     i = st[ST_COMMAND_INDEX]
     lo = cmd[i]
     hi = lo
-    for _ in range(calv[K_RATIO_WINDOW] - 1):
+    for _ in range(calv[K_RATIO_DELAY]):
         i -= 1
         if i < 0:
             i += LEAD_HISTORY
@@ -447,6 +457,47 @@ def _ratio_window(st: Any, cmd: Any, calv: Any) -> tuple[int, int]:
 
 
 @jit
+def _actuator(model_q8: int, goal_raw: int, calv: Any) -> int:
+    """One 10 ms step of the CVT actuator's documented dynamics (Q8 raw ratio):
+    the first-order lag (``actuator_alpha``), then the rate limit."""
+    # |goal - model| <= 5000 x 256, alpha <= 1024: the product fits int32
+    delta = shift_round((goal_raw * (1 << MODEL_Q) - model_q8) * calv[K_ACT_ALPHA], 10)
+    rate = calv[K_ACT_RATE] * (1 << MODEL_Q)
+    return sat(model_q8 + sat(delta, -rate, rate), 0, RATIO_RAW_MAX * (1 << MODEL_Q))
+
+
+@jit
+def _actuator_band(st: Any, cmd: Any, actual_raw: int, calv: Any) -> tuple[int, int]:
+    """The band ``[lo, hi]`` (raw) the actual ratio must lie in, tolerance included.
+
+    Two runs of the actuator model (:func:`_actuator`): one driven by the lowest,
+    one by the highest of the commands it may be receiving (:func:`_command_envelope`).
+    The model is monotone (a higher input never gives a lower output), so for any
+    transport delay within ``ratio_delay`` -- even one that varies from step to
+    step -- the modelled ratio lies between the two.  The band reaches on to the
+    command on its side (an actuator may be faster than modelled: a late TCU step
+    gives it more time), not beyond: an actuator slower than its dynamics (stuck,
+    frozen, a wrong value held) or one overshooting leaves it.  Seeded with the
+    actual ratio on the first step of valid inputs (``ST_MODEL_SEEDED``)."""
+    env_lo, env_hi = _command_envelope(st, cmd, calv)
+    if st[ST_MODEL_SEEDED] == 0:
+        st[ST_MODEL_SEEDED] = 1
+        st[ST_MODEL_LO] = actual_raw * (1 << MODEL_Q)
+        st[ST_MODEL_HI] = actual_raw * (1 << MODEL_Q)
+    else:
+        st[ST_MODEL_LO] = _actuator(st[ST_MODEL_LO], env_lo, calv)
+        st[ST_MODEL_HI] = _actuator(st[ST_MODEL_HI], env_hi, calv)
+    lo = shift_round(st[ST_MODEL_LO], MODEL_Q)
+    hi = shift_round(st[ST_MODEL_HI], MODEL_Q)
+    if env_lo < lo:
+        lo = env_lo
+    if env_hi > hi:
+        hi = env_hi
+    tol = calv[K_RATIO_TOL]
+    return lo - tol, hi + tol
+
+
+@jit
 def supervise(st: Any, inp: Any, cmd: Any, calv: Any) -> int:
     """Plausibility of inputs whose frames passed every receive check; returns the
     checks failing in this step (``PLAUSIBILITY_*`` bits, not debounced) and keeps
@@ -455,17 +506,20 @@ def supervise(st: Any, inp: Any, cmd: Any, calv: Any) -> int:
     * output speed vs vehicle speed: ``|output - vehicle x K| <= tolerance``;
     * engine speed vs turbine speed ``ratio x output``: at most ``below`` under it
       (overrun slip), ``above`` over it (converter slip up to stall);
-    * actual ratio vs the last ``ratio_window`` commands (the actuator follows
-      them within its lag): within ``[min - tol, max + tol]``; stale, replayed,
-      delayed or frozen frames fail it as soon as the command moved.
+    * actual ratio vs the commands through the actuator's dynamics and a bounded
+      transport delay (:func:`_actuator_band`), debounced ``ratio_debounce``;
+      stale, replayed, delayed or frozen frames and a stuck actuator fail it
+      once the command has moved away from them.
 
-    With invalid inputs nothing is checked (their frames are missing anyway).
+    With invalid inputs nothing is checked (their frames are missing anyway),
+    and the actuator model is seeded again when they return.
     """
     if inp[IN_VALID] == 0:
         st[ST_DEBOUNCE_SPEED] = 0
         st[ST_DEBOUNCE_ENGINE] = 0
         st[ST_DEBOUNCE_RATIO] = 0
         st[ST_FAULTS] = 0
+        st[ST_MODEL_SEEDED] = 0
         return 0
     output_raw = sat(inp[IN_OUTPUT_SPEED], 0, OUTPUT_SPEED_RAW_MAX)
     vehicle_raw = sat(inp[IN_VEHICLE_SPEED], 0, VEHICLE_SPEED_RAW_MAX)
@@ -474,22 +528,23 @@ def supervise(st: Any, inp: Any, cmd: Any, calv: Any) -> int:
     expected_raw = shift_round(vehicle_raw * calv[K_OUT_PER_VS], 12)
     # actual ratio (0.001) x output speed (0.25 rpm): turbine rpm
     turbine_rpm = div_round(actual_raw * output_raw, RATIO_PER_RPM_PER_OUTPUT_RAW)
-    lo, hi = _ratio_window(st, cmd, calv)
-    tol = calv[K_RATIO_TOL]
+    lo, hi = _actuator_band(st, cmd, actual_raw, calv)
     failing = 0
     if abs(output_raw - expected_raw) > calv[K_SPEED_TOL]:
         failing |= PLAUSIBILITY_SPEED
     if (engine_rpm < turbine_rpm - calv[K_ENGINE_BELOW]
             or engine_rpm > turbine_rpm + calv[K_ENGINE_ABOVE]):
         failing |= PLAUSIBILITY_ENGINE
-    if actual_raw < lo - tol or actual_raw > hi + tol:
+    if actual_raw < lo or actual_raw > hi:
         failing |= PLAUSIBILITY_RATIO
     faults = 0
-    if _check(st, ST_DEBOUNCE_SPEED, (failing & PLAUSIBILITY_SPEED) != 0, calv):
+    debounce = calv[K_DEBOUNCE]
+    if _check(st, ST_DEBOUNCE_SPEED, (failing & PLAUSIBILITY_SPEED) != 0, debounce):
         faults |= PLAUSIBILITY_SPEED
-    if _check(st, ST_DEBOUNCE_ENGINE, (failing & PLAUSIBILITY_ENGINE) != 0, calv):
+    if _check(st, ST_DEBOUNCE_ENGINE, (failing & PLAUSIBILITY_ENGINE) != 0, debounce):
         faults |= PLAUSIBILITY_ENGINE
-    if _check(st, ST_DEBOUNCE_RATIO, (failing & PLAUSIBILITY_RATIO) != 0, calv):
+    if _check(st, ST_DEBOUNCE_RATIO, (failing & PLAUSIBILITY_RATIO) != 0,
+              calv[K_RATIO_DEBOUNCE]):
         faults |= PLAUSIBILITY_RATIO
     st[ST_FAULTS] = faults
     return failing
@@ -509,12 +564,17 @@ def _protection(st: Any, inp: Any, failing: int, calv: Any) -> None:
     invalid inputs the last ones, held.  Whenever the speed is not known, the
     higher one rises by what the vehicle can gain in a step
     (``max_output_speed_rise``): the vehicle may be accelerating meanwhile.
+    Before the first valid inputs since start-up (``PROTECT_UNKNOWN``) there is no
+    estimate and nothing rises: the vehicle starts at rest, and an estimate
+    growing from power-on would narrow the window to the bottom of the range
+    after a few seconds without a plant; the first valid inputs set it.
 
     ``hi = limit_rpm / output``, ``lo = min_rpm / output`` as raw ratios, in the
     ratio range (``lo`` only above ``min_speed_above_output``); where both cannot
     hold, the over-speed limit wins.
     """
     trusted = False
+    known = st[ST_PROTECT_HIGH] != PROTECT_UNKNOWN
     if inp[IN_VALID] != 0:
         output_raw = sat(inp[IN_OUTPUT_SPEED], 0, OUTPUT_SPEED_RAW_MAX)
         vehicle_raw = sat(inp[IN_VEHICLE_SPEED], 0, VEHICLE_SPEED_RAW_MAX)
@@ -526,12 +586,15 @@ def _protection(st: Any, inp: Any, failing: int, calv: Any) -> None:
             trusted = True
             st[ST_PROTECT_HIGH] = high
             st[ST_PROTECT_LOW] = low
+        elif not known:  # the first valid inputs: the estimate (both signals' extremes)
+            st[ST_PROTECT_HIGH] = high
+            st[ST_PROTECT_LOW] = low
         else:
             if high > st[ST_PROTECT_HIGH]:
                 st[ST_PROTECT_HIGH] = high
             if low < st[ST_PROTECT_LOW]:
                 st[ST_PROTECT_LOW] = low
-    if not trusted:
+    if not trusted and known:
         # unknown speed: it may have risen at most as fast as the vehicle accelerates
         st[ST_PROTECT_HIGH] = sat(st[ST_PROTECT_HIGH] + calv[K_OUTPUT_RISE], 0,
                                   OUTPUT_SPEED_RAW_MAX)

@@ -156,10 +156,18 @@ class ReferenceTcu:
         pl = cal.plausibility
         self.rpm_per_kmh = (pl.output_per_vehicle_speed_q12 / 4096.0 * RPM_PER_OUTPUT_SPEED_RAW
                             / KMH_PER_VEHICLE_SPEED_RAW)
-        self.commands = [self.last_command] * pl.ratio_window_steps
+        # the commands the actuator may be receiving (transport delay 0 .. ratio_delay)
+        self.commands = [self.last_command] * (pl.ratio_delay_steps + 1)
+        # the actuator model: the plant's lag integrated in 1 ms steps over one step
+        self.actuator_alpha = 1.0 - (1.0 - 1.0 / pl.actuator_time_constant_ms) ** STEP_MS
+        self.actuator_rate = pl.actuator_rate_limit_raw_per_step * RATIO_PER_RAW
+        #: the model driven by the lowest / highest of those commands; None: seed it
+        self.model_lo: float | None = None
+        self.model_hi = 0.0
         self.debounce = {PLAUSIBILITY_SPEED: 0, PLAUSIBILITY_ENGINE: 0, PLAUSIBILITY_RATIO: 0}
         self.faults = 0
-        self.protect_high_rpm = 0.0
+        #: the protected speeds; None before the first valid inputs (no estimate)
+        self.protect_high_rpm: float | None = None
         self.protect_low_rpm = 0.0
         self.ratio_lo = self.ratio_min
         self.ratio_hi = self.ratio_max
@@ -170,13 +178,14 @@ class ReferenceTcu:
         if not inputs.inputs_valid:
             self.debounce = dict.fromkeys(self.debounce, 0)
             self.faults = 0
+            self.model_lo = None
             return 0
         output_rpm = _clamp(inputs.output_speed_raw, 0, 40000) * RPM_PER_OUTPUT_SPEED_RAW
         vehicle_kmh = _clamp(inputs.vehicle_speed_raw, 0, 25000) * KMH_PER_VEHICLE_SPEED_RAW
         engine_rpm = float(_clamp(inputs.engine_speed_raw, 0, 10000))
         actual = _clamp(inputs.actual_ratio_raw, 0, 5000) * RATIO_PER_RAW
         turbine_rpm = actual * output_rpm
-        tol = pl.ratio_tolerance_raw * RATIO_PER_RAW
+        lo, hi = self._actuator_band(actual)
         failing = 0
         if (abs(output_rpm - vehicle_kmh * self.rpm_per_kmh)
                 > pl.output_speed_tolerance_raw * RPM_PER_OUTPUT_SPEED_RAW):
@@ -184,20 +193,38 @@ class ReferenceTcu:
         if not (turbine_rpm - pl.engine_speed_below_rpm <= engine_rpm
                 <= turbine_rpm + pl.engine_speed_above_rpm):
             failing |= PLAUSIBILITY_ENGINE
-        if not min(self.commands) - tol <= actual <= max(self.commands) + tol:
+        if not lo <= actual <= hi:
             failing |= PLAUSIBILITY_RATIO
         self.faults = 0
         for bit in self.debounce:
-            self.debounce[bit] = min(self.debounce[bit] + 1, pl.debounce_steps) \
-                if failing & bit else 0
-            if self.debounce[bit] >= pl.debounce_steps:
+            steps = pl.ratio_debounce_steps if bit == PLAUSIBILITY_RATIO else pl.debounce_steps
+            self.debounce[bit] = min(self.debounce[bit] + 1, steps) if failing & bit else 0
+            if self.debounce[bit] >= steps:
                 self.faults |= bit
         return failing
+
+    def _actuator(self, model: float, goal: float) -> float:
+        """One step of the actuator's lag and rate limit (see :func:`ecu.core._actuator`)."""
+        rate = self.actuator_rate
+        return _clamp(model + _clamp(self.actuator_alpha * (goal - model), -rate, rate),
+                      0.0, 5.0)
+
+    def _actuator_band(self, actual: float) -> tuple[float, float]:
+        """The band the actual ratio must lie in (see :func:`ecu.core._actuator_band`)."""
+        env_lo, env_hi = min(self.commands), max(self.commands)
+        if self.model_lo is None:
+            self.model_lo = self.model_hi = actual
+        else:
+            self.model_lo = self._actuator(self.model_lo, env_lo)
+            self.model_hi = self._actuator(self.model_hi, env_hi)
+        tol = self.cal.plausibility.ratio_tolerance_raw * RATIO_PER_RAW
+        return min(self.model_lo, env_lo) - tol, max(self.model_hi, env_hi) + tol
 
     def _protection(self, inputs: TcuInputs, failing: int) -> None:
         """The engine-protection window (see :func:`ecu.core._protection`)."""
         en = self.cal.engine
         trusted = False
+        known = self.protect_high_rpm is not None
         if inputs.inputs_valid:
             output_rpm = _clamp(inputs.output_speed_raw, 0, 40000) * RPM_PER_OUTPUT_SPEED_RAW
             vehicle_kmh = _clamp(inputs.vehicle_speed_raw, 0, 25000) * KMH_PER_VEHICLE_SPEED_RAW
@@ -207,10 +234,15 @@ class ReferenceTcu:
                     and self.valid_steps >= self.cal.states.recovery_steps):
                 trusted = True
                 self.protect_high_rpm, self.protect_low_rpm = high, low
+            elif self.protect_high_rpm is None:  # the first valid inputs: the estimate
+                self.protect_high_rpm, self.protect_low_rpm = high, low
             else:
                 self.protect_high_rpm = max(self.protect_high_rpm, high)
                 self.protect_low_rpm = min(self.protect_low_rpm, low)
-        if not trusted:  # the vehicle may be accelerating meanwhile
+        if self.protect_high_rpm is None:  # nothing known since start-up: the whole range
+            self.ratio_lo, self.ratio_hi = self.ratio_min, self.ratio_max
+            return
+        if not trusted and known:  # the vehicle may be accelerating meanwhile
             self.protect_high_rpm = min(
                 self.protect_high_rpm + self.cal.plausibility.max_output_speed_rise_raw_per_step
                 * RPM_PER_OUTPUT_SPEED_RAW, 10000.0)

@@ -73,7 +73,10 @@ def calibration_strategy(draw: st.DrawFn) -> Calibration:
                 "output_per_vehicle_speed_q12", "output_speed_tolerance_raw",
                 "engine_speed_below_rpm", "engine_speed_above_rpm", "ratio_tolerance_raw",
                 "max_output_speed_rise_raw_per_step")},
-            ratio_window_ms=10 * draw(st.integers(1, 50)),
+            ratio_delay_ms=10 * draw(st.integers(0, 50)),
+            actuator_time_constant_ms=draw(st.integers(1, 2000)),
+            actuator_rate_limit_raw_per_step=draw(st.integers(1, 5000)),
+            ratio_debounce_ms=10 * draw(st.integers(1, 100)),
             debounce_ms=10 * draw(st.integers(1, 100))),
     )
 
