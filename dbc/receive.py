@@ -14,7 +14,8 @@
                 impostor's; the time of the last one is kept
                 (:attr:`Receiver.own_id_last_s`)
 ``stale``       the alive counter does not move with time: a sender's counter
-                advances one per cycle time, so ``counter - now / cycle``
+                advances one per cycle time (the nodes here tie it to their
+                schedule: a missed deadline advances it too), so ``counter - now / cycle``
                 (mod 16, its *phase* against this node's clock) stays put,
                 within ``PHASE_TOLERANCE`` frames of jitter, and follows slow
                 clock drift; a frame whose phase jumped is an old frame
@@ -206,8 +207,16 @@ class Receiver:
         now_s: float,
         is_extended: bool = False,
         is_remote: bool = False,
+        arrival_s: float | None = None,
     ) -> MessageSpec | None:
-        """Check one frame; on acceptance store its raw values and return its spec."""
+        """Check one frame; on acceptance store its raw values and return its spec.
+
+        ``arrival_s``: when the frame came off the bus, in any clock of the bus's
+        (the interface's timestamp: the kernel's on SocketCAN, the server's on
+        python-can-remote), for the ``stale`` check; default ``now_s``.  A node
+        that reads its frames late (its process stalled, frames queued) would
+        otherwise see a burst of frames at one time, their counters running ahead
+        of it, as a phase jump."""
         slot = self.slots.get(frame_id)
         if slot is None or is_extended or is_remote:
             if not is_extended and not is_remote and frame_id in self.own_ids:
@@ -235,7 +244,8 @@ class Receiver:
         seen_s, slot.last_seen_s = slot.last_seen_s, now_s
         if spec.counter is not None:
             counter = data[1] & 0x0F  # bits 8..11 (the codec enforces the layout)
-            phase = (counter - round(now_s * TIMEOUT_CYCLES / slot.timeout_s)) % COUNTER_MODULO
+            stamp_s = now_s if arrival_s is None else arrival_s
+            phase = (counter - round(stamp_s * TIMEOUT_CYCLES / slot.timeout_s)) % COUNTER_MODULO
             if not self.time_check:
                 pass
             elif slot.previous_phase >= 0 and _near(phase, slot.previous_phase):

@@ -29,7 +29,7 @@ from dbc.binding import bind, bind_message
 from dbc.codec import Codec, Packer
 from dbc.kernel import pack_physical
 from dbc.receive import Receiver
-from ecu.calibration import Calibration
+from ecu.calibration import STEP_MS, Calibration
 from ecu.core import (
     INPUT_SIGNALS,
     M_OUT,
@@ -47,6 +47,8 @@ from ecu.core import (
 REQUIRED = ("PLANT_Driver", "PLANT_Powertrain")
 MODE_CODES = {"auto": 0, "economy": 1, "sporty": 2}
 #: the frames the step packs, in the order of :func:`step_pack`'s output
+#: the step period (s): the alive counter counts it
+TICK_S = STEP_MS / 1000.0
 STEP_FRAMES = ("TCU_Command", "TCU_Target")
 BENCH = ("ForceMode", "ProbabilityOverrideEnable", "ProbabilityOverride", "LimpHomeRequest")
 STATUS = ("LoopOverrunCount", "DeadlineMissCount", "RxTimeoutCount", "BenchMode",
@@ -169,8 +171,11 @@ class EcuNode:
         return self.core.outputs()
 
     def on_frame(self, msg: can.Message, now_s: float) -> None:
+        # the bus's timestamp for the counter-against-time check (Receiver.receive);
+        # an interface that gives none (0) leaves it to the time the frame is read
         self.rx.receive(
-            msg.arbitration_id, msg.data, now_s, msg.is_extended_id, msg.is_remote_frame
+            msg.arbitration_id, msg.data, now_s, msg.is_extended_id, msg.is_remote_frame,
+            msg.timestamp or None,
         )
 
     def _slow_message(self, frame: SlowFrame, values: tuple[int, ...],
@@ -207,8 +212,12 @@ class EcuNode:
 
     def tick(self, now_s: float) -> list[can.Message]:
         """One 10 ms cycle: inputs, step and both fast frames in one call, slow frames."""
-        # TCU_Command and TCU_Target go out every tick, so they share one counter
-        counter = self._fast_counter = self._fast_counter + 1
+        # TCU_Command and TCU_Target go out every tick, so they share one counter; it
+        # counts the 10 ms cycles since the start, so it moves with time also across
+        # missed deadlines (receivers see lost frames, not a counter standing still
+        # against their clock: dbc.receive ``stale``)
+        counter = self._fast_counter = max(self._fast_counter + 1,
+                                           round(now_s / TICK_S))
         core = self.core
         core.write_inputs(self._input_values(now_s))
         step_pack(core.mem, core.calv, self._tx_i, self._tx_f, self._frames, counter)

@@ -102,8 +102,11 @@ class PlantNode:
 
     # -- receive ----------------------------------------------------------------
     def on_frame(self, msg: can.Message, now_s: float) -> None:
+        # the bus's timestamp for the counter-against-time check (Receiver.receive);
+        # an interface that gives none (0) leaves it to the time the frame is read
         self.rx.receive(
-            msg.arbitration_id, msg.data, now_s, msg.is_extended_id, msg.is_remote_frame
+            msg.arbitration_id, msg.data, now_s, msg.is_extended_id, msg.is_remote_frame,
+            msg.timestamp or None,
         )
 
     def apply_inputs(self, now_s: float) -> None:
@@ -132,6 +135,14 @@ class PlantNode:
         if tick_ms % self._fast_period_ms:
             return []
         slow = tick_ms % self._slow_period_ms == 0
+        # the alive counters count the cycles since the start: they move with time
+        # also across missed deadlines (dbc.receive ``stale``)
+        row = self._tx_i.shape[0] - 1
+        tx_i = self._tx_i
+        tx_i[row, FAST_COUNTER] = max(tx_i[row, FAST_COUNTER], tick_ms // self._fast_period_ms - 1)
+        if slow:
+            tx_i[row, SLOW_COUNTER] = max(tx_i[row, SLOW_COUNTER],
+                                          tick_ms // self._slow_period_ms - 1)
         pack_frames(self.plant.state, self._tx_i, self._tx_f, self._out, slow)
         frame = self.frame_class
         v = self._view
