@@ -8,9 +8,9 @@ implementations, against an actuator integrated as the plant does it
 (:func:`plant_emulator.physics.cvt_kinematics`, 1 ms steps) behind a transport
 delay:
 
-* a genuine actuator, whose ratio trails a ramping command by ~0.3 s before it
-  is within 0.05 of it (the old window check's limit), never fails it, for any
-  delay within the bound, a varying one too;
+* a genuine actuator, whose ratio trails a ramping command by 0.19 s plus the
+  transport delay (0.27 s with the longest) before it is within 0.05 of it,
+  never fails it, for any delay within the bound, a varying one too;
 * a stuck actuator, or a wrong ``ActualRatio`` value, fails it: debounced
   ``ratio_debounce`` (30 ms) after leaving the band, which happens once the
   slowest genuine actuator (the longest delay) would have moved 0.05.
@@ -153,10 +153,11 @@ def test_a_genuine_actuator_trailing_a_ramp_never_fails(check_class: type, delay
     commands = ramp_commands()
     failing, faults, actuals = run(check_class, commands, lambda k: delay)
     assert not any(failing) and not any(faults)
-    # the trail the old window check (within 0.05 of a command of the last 0.3 s) tripped on
+    # the trail: within 0.05 of the command's end 0.19 s after it, plus the delay
+    # (0.27 s with the longest: the old check wanted 0.05 within 0.3 s of a command)
     end = commands.index(1000)
     within = next(k for k in range(end, len(actuals)) if abs(actuals[k] - 1.0) <= 0.05)
-    assert (within - end) * 0.010 >= 0.25
+    assert (within - end) * 0.010 >= 0.18 + delay * 0.010
 
 
 @pytest.mark.parametrize("check_class", CHECKS)
