@@ -30,7 +30,7 @@ One step, in RUN:
 
 Supervision first (:func:`supervise`): plausibility of the inputs whose frames
 passed every receive check (output vs vehicle speed, engine speed vs ratio x
-output speed, actual ratio vs the last commands), each debounced; a fault
+output speed, actual ratio vs the commands through a model of the actuator), each debounced; a fault
 counts as invalid inputs.  Then the engine-protection window
 (:func:`_protection`): in every state the command keeps the turbine speed at
 most ``engine.limit_rpm`` and (above crawl speed) at least

@@ -61,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
         data["rx"] = node.rx.counts.as_dict()
         data["state_ticks"] = dict(zip(("INIT", "RUN", "DEGRADED", "LIMP_HOME"),
                                        node.state_ticks, strict=True))
+        data["implausible"] = dict(node.plausibility_counts)
         return data
 
     run_node(args, "ecu", tick, node.on_frame, args.duration, stats, before_run=running.append)

@@ -233,6 +233,15 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
             for key in ("overruns", "deadline_misses", "cycles", "max_lateness_s"):
                 if key in stats:
                     summary[f"{name}_{key}"] = stats[key]
+            # what the nodes' receivers rejected by the checks the log decoder has not
+            # (a counter against time, a second sender), the TCU's states and faults
+            for reason in ("stale", "early", "own_id"):
+                if reason in stats.get("rx", {}):
+                    summary[f"{name}_rx_{reason}"] = stats["rx"][reason]
+            for state, ticks in stats.get("state_ticks", {}).items():
+                summary[f"{name}_ticks_{state}"] = ticks
+            for check, n in stats.get("implausible", {}).items():
+                summary[f"implausible_{check}"] = n
         if "tcu_deadline_misses" in summary:
             summary["deadline_misses"] = summary["tcu_deadline_misses"]
         write_json(out.path("summary.json"), summary)
