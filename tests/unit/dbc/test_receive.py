@@ -227,3 +227,38 @@ def test_one_message_lost_invalid_after_100_ms_only(rx: Receiver) -> None:
         rx.receive(0x110, _driver(k), k * 0.01)
         now = k * 0.01
         assert rx.inputs_valid(now) == (now <= 0.100 + 1e-9), now
+
+
+def test_frames_read_late_in_a_burst_are_judged_by_the_bus_timestamp(rx: Receiver) -> None:
+    # a receiving process that stalled 120 ms finds 12 frames queued and reads them at
+    # once: by the time it reads them their counters run ahead of its clock, but the
+    # bus stamped each when it came (cvtbench hil on the bus server: read at one time
+    # they looked like a phase jump without a silence, and the plant ignored every
+    # TCU_Command after it)
+    for k in range(50):
+        assert rx.receive(0x110, _driver(k), k * 0.01 + 0.002, arrival_s=k * 0.01) is not None
+    read_at = 0.62
+    for k in range(50, 62):
+        assert rx.receive(0x110, _driver(k), read_at, arrival_s=k * 0.01) is not None
+    for k in range(62, 100):
+        assert rx.receive(0x110, _driver(k), k * 0.01 + 0.002, arrival_s=k * 0.01) is not None
+    _only(rx, "stale", 0)
+
+
+def test_without_the_bus_timestamp_a_burst_read_late_looks_like_a_jump(rx: Receiver) -> None:
+    # the same burst judged by the time it was read: the counter test of the check
+    for k in range(50):
+        rx.receive(0x110, _driver(k), k * 0.01)
+    stale = [rx.receive(0x110, _driver(k), 0.62) is None for k in range(50, 62)]
+    assert any(stale)
+
+
+def test_a_sender_counting_its_cycles_keeps_its_phase_across_missed_deadlines(
+        rx: Receiver) -> None:
+    # a sender 30 ms late skips 3 cycles and its counter with them (counted as lost
+    # frames): the counter still moves with time
+    times = [k * 0.01 for k in range(40)] + [k * 0.01 for k in range(43, 100)]
+    for t in times:
+        assert rx.receive(0x110, _driver(round(t / 0.01)), t) is not None
+    assert rx.counts.lost_frames == 3
+    _only(rx, "stale", 0)
