@@ -119,3 +119,31 @@ def test_comparison_detects_a_different_algorithm() -> None:
         fixed_plant.advance(pedal, out.ratio_command_raw / 1000.0)
         float_plant.advance(pedal, ref.ratio_command)
     assert worst > RATIO_TOLERANCE
+
+
+def test_agreement_on_supervision_a_late_plant_and_a_stuck_actuator() -> None:
+    # 10 s without inputs (no speed estimate: nothing narrows), then driving; from 30 s
+    # the actual ratio sticks for 2 s: both flag the ratio check in the same steps and
+    # keep the same protection window
+    pedals = pedal_trace(SCENARIOS["tip_ins"], 40.0)
+    state, out = new_state(CAL), TcuOutputs()
+    reference = ReferenceTcu(CAL)
+    fixed_plant, float_plant = Response(), Response()
+    flagged, worst_limit = 0, 0.0
+    for k, pedal in enumerate(pedals):
+        valid = k >= 1000
+        if 3000 <= k < 3200:  # stuck: the plants stop following
+            fixed_plant.actual_ratio = float_plant.actual_ratio = 2.0
+        fixed_in, float_in = fixed_plant.inputs(pedal, valid), float_plant.inputs(pedal, valid)
+        step(state, fixed_in, CAL, out)
+        ref = reference.step(float_in)
+        assert out.implausible == ref.implausible, k
+        assert out.tcu_state == ref.tcu_state, k
+        flagged += out.implausible != 0
+        worst_limit = max(worst_limit, abs(out.ratio_limit_max_raw / 1000.0 - ref.ratio_limit_max))
+        if k < 1000:
+            assert out.ratio_limit_max_raw == CAL.ratio.max_raw
+        fixed_plant.advance(pedal, out.ratio_command_raw / 1000.0)
+        float_plant.advance(pedal, ref.ratio_command)
+    assert flagged > 0
+    assert worst_limit <= RATIO_TOLERANCE

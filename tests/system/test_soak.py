@@ -32,7 +32,12 @@ CHECKPOINT_S = 600.0
 MAX_GROWTH_BYTES = 10 * 1024 * 1024
 ARGS = {"drop": lambda rng: f":{rng.uniform(0.05, 0.9):.2f}",
         "delay": lambda rng: f":{rng.choice((5, 20, 35, 60, 200))}",
-        "babble": lambda rng: f":{rng.choice((50, 500, 2000))}"}
+        "babble": lambda rng: f":{rng.choice((50, 500, 2000))}",
+        "value": lambda rng: ":" + rng.choice(("OutputSpeed=0", "VehicleSpeed=20",
+                                               "EngineSpeed=0", "ActualRatio=2.5")),
+        "stuck": lambda rng: ":" + rng.choice(("OutputSpeed", "ActualRatio", "EngineSpeed")),
+        "replay": lambda rng: f":{rng.choice((1, 5, 20, 50))}",
+        "spoof": lambda rng: f":{rng.choice((0.974, 2.5, 4.714))}"}
 
 
 def repeated_cycle(params, total_s: float) -> CycleFollower:
