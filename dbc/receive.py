@@ -31,7 +31,8 @@
                 multiple of 16 frames looks like none (the counter's
                 limit; the TCU's plausibility checks see what it means)
 ``early``       (messages named ``exclusive``) a frame less than half a cycle
-                time after the last accepted one of its message: a second
+                time after the last accepted one of its message (by the
+                bus's timestamps, as ``stale``): a second
                 sender interleaving its frames with the one the receiver is
                 locked onto; the first sender keeps the message
 
@@ -148,6 +149,8 @@ class RxSlot:
     previous_phase: int = -1
     #: the last frame of this message that passed its length, CRC and range checks
     last_seen_s: float = float("-inf")
+    #: the bus's timestamp of the last accepted frame (``early``)
+    last_arrival_s: float = float("-inf")
     per_reason: dict[str, int] = field(default_factory=dict)
 
 
@@ -238,13 +241,14 @@ class Receiver:
         if code:
             self._reject(_CHECK_REASONS[code], frame_id, now_s)
             return None
-        if slot.min_interval_s and slot.fresh and now_s - slot.last_time_s < slot.min_interval_s:
+        stamp_s = now_s if arrival_s is None else arrival_s
+        if (slot.min_interval_s and slot.fresh
+                and stamp_s - slot.last_arrival_s < slot.min_interval_s):
             self._reject("early", frame_id, now_s)
             return None
         seen_s, slot.last_seen_s = slot.last_seen_s, now_s
         if spec.counter is not None:
             counter = data[1] & 0x0F  # bits 8..11 (the codec enforces the layout)
-            stamp_s = now_s if arrival_s is None else arrival_s
             phase = (counter - round(stamp_s * TIMEOUT_CYCLES / slot.timeout_s)) % COUNTER_MODULO
             if not self.time_check:
                 pass
@@ -284,6 +288,7 @@ class Receiver:
             slot.phase = phase
         slot.raw[:] = values.tolist()
         slot.last_time_s = now_s
+        slot.last_arrival_s = stamp_s
         slot.fresh = True
         slot.received = True
         self.counts.accepted += 1

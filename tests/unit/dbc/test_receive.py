@@ -262,3 +262,19 @@ def test_a_sender_counting_its_cycles_keeps_its_phase_across_missed_deadlines(
         assert rx.receive(0x110, _driver(round(t / 0.01)), t) is not None
     assert rx.counts.lost_frames == 3
     _only(rx, "stale", 0)
+
+
+def test_genuine_frames_read_together_are_not_early_a_spoofers_are() -> None:
+    # a plant that reads two queued genuine TCU_Command frames at once: 10 ms apart on
+    # the bus, so not early (by the time read they were 0 ms apart: 5-272 genuine
+    # frames per 20 s hil run were rejected so); a spoofer's right after one still is
+    codec = default_codec()
+    plant = Receiver(codec, "PLANT", required=("TCU_Command",), exclusive=("TCU_Command",))
+    spec = codec.message("TCU_Command")
+    for k in range(50):
+        read_at = (k // 2) * 0.02 + 0.011  # every other cycle, both frames at once
+        assert plant.receive(spec.frame_id, codec.pack_raw(spec, [1000, 1000, 1, 0], k),
+                             read_at, arrival_s=k * 0.01) is not None
+    assert plant.receive(spec.frame_id, codec.pack_raw(spec, [4714, 4714, 1, 0], 50),
+                         0.5 + 0.011, arrival_s=0.49 + 0.001) is None
+    assert plant.counts.early == 1 and plant.counts.accepted == 50
