@@ -231,6 +231,7 @@ def run_sil(
     inject = getattr(frame_filter, "inject", None) if tcu is not None else None
     # a third sender (spoof faults): its frames reach the plant and the TCU
     third_bus = virtual_bus() if inject is not None else None
+    third_recv = third_bus.recv if third_bus is not None else None
     recorder = CandumpRecorder(log_path) if log_path is not None else None
     tap = recorder.write_sent if recorder is not None else None
 
@@ -297,6 +298,11 @@ def run_sil(
             deliver(plant_recv, plant_receive, len(replies) + len(foreign))
             if foreign:  # the TCU receives the third node's frames, not its own
                 deliver(tcu_recv, tcu_receive, len(foreign))
+            if third_recv is not None:
+                # the third node only sends: what the others sent is taken off its
+                # queue (left there, a 2 h soak kept 3 million frames: +690 MB)
+                for _ in range(len(frames) + len(replies)):
+                    third_recv(0)
         elif recorder is not None:
             recorder.end_tick()
         apply_inputs(now_s)
