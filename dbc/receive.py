@@ -14,7 +14,8 @@
                 impostor's; the time of the last one is kept
                 (:attr:`Receiver.own_id_last_s`)
 ``stale``       the alive counter does not move with time: a sender's counter
-                advances one per cycle time, so ``counter - now / cycle``
+                advances one per cycle time (the nodes here tie it to their
+                schedule: a missed deadline advances it too), so ``counter - now / cycle``
                 (mod 16, its *phase* against this node's clock) stays put,
                 within ``PHASE_TOLERANCE`` frames of jitter, and follows slow
                 clock drift; a frame whose phase jumped is an old frame
@@ -30,7 +31,8 @@
                 multiple of 16 frames looks like none (the counter's
                 limit; the TCU's plausibility checks see what it means)
 ``early``       (messages named ``exclusive``) a frame less than half a cycle
-                time after the last accepted one of its message: a second
+                time after the last accepted one of its message (by the
+                bus's timestamps, as ``stale``): a second
                 sender interleaving its frames with the one the receiver is
                 locked onto; the first sender keeps the message
 
@@ -174,6 +176,8 @@ class RxSlot:
     previous_phase: int = -1
     #: the last frame of this message that passed its length, CRC and range checks
     last_seen_s: float = float("-inf")
+    #: the bus's timestamp of the last accepted frame (``early``)
+    last_arrival_s: float = float("-inf")
     per_reason: dict[str, int] = field(default_factory=dict)
     #: SecOC: this message is secured (its frames wait for their authenticator)
     secured: bool = False
@@ -253,8 +257,16 @@ class Receiver:
         now_s: float,
         is_extended: bool = False,
         is_remote: bool = False,
+        arrival_s: float | None = None,
     ) -> MessageSpec | None:
-        """Check one frame; on acceptance store its raw values and return its spec."""
+        """Check one frame; on acceptance store its raw values and return its spec.
+
+        ``arrival_s``: when the frame came off the bus, in any clock of the bus's
+        (the interface's timestamp: the kernel's on SocketCAN, the server's on
+        python-can-remote), for the ``stale`` check; default ``now_s``.  A node
+        that reads its frames late (its process stalled, frames queued) would
+        otherwise see a burst of frames at one time, their counters running ahead
+        of it, as a phase jump."""
         slot = self.slots.get(frame_id)
         if slot is None and self._auth_slot and frame_id in self._auth_slot \
                 and not is_extended and not is_remote:
@@ -278,15 +290,18 @@ class Receiver:
         if code:
             self._reject(_CHECK_REASONS[code], frame_id, now_s)
             return None
+        stamp_s = now_s if arrival_s is None else arrival_s
         if slot.secured:  # to wait for its authenticator
             self._expire(slot, now_s)
             if len(slot.pending) >= AUTH_MAX_PENDING:
                 slot.pending.pop(0)
                 self._reject("auth_missing", frame_id, now_s)
-            # [arrival, bytes, alive counter (the link), a wrong MAC seen, checked values]
-            slot.pending.append([now_s, bytes(data), data[1] & 0x0F, False, values.tolist()])
+            # [arrival, bytes, alive counter (the link), a wrong MAC seen, checked values,
+            #  the bus's timestamp]
+            slot.pending.append([now_s, bytes(data), data[1] & 0x0F, False, values.tolist(),
+                                 stamp_s])
             return None
-        return self._commit(slot, frame_id, data, now_s)
+        return self._commit(slot, frame_id, data, now_s, None, stamp_s)
 
     def _expire(self, slot: RxSlot, now_s: float) -> None:
         """Drop the frames that waited too long for their authenticator."""
@@ -320,7 +335,7 @@ class Receiver:
                     failed = pending.pop(0)[3]
                     self._reject("auth_mac" if failed else "auth_missing", frame_id, now_s)
                 slot.last_fv = fv
-                return self._commit(slot, frame_id, entry[1], entry[0], entry[4])
+                return self._commit(slot, frame_id, entry[1], entry[0], entry[4], entry[5])
             if code == VERIFY_FRESHNESS:
                 del pending[k]
                 self._reject("auth_freshness", frame_id, now_s)
@@ -331,18 +346,23 @@ class Receiver:
         return None
 
     def _commit(self, slot: RxSlot, frame_id: int, data: bytes | bytearray,
-                now_s: float, checked: list[int] | None = None) -> MessageSpec | None:
+                now_s: float, checked: list[int] | None = None,
+                stamp_s: float | None = None) -> MessageSpec | None:
         """The checks that keep state (early, stale, counter), then store the values
-        checked (``checked``, else those in ``slot.scratch``)."""
+        checked (``checked``, else those in ``slot.scratch``); ``stamp_s`` the bus's
+        timestamp of the frame (default ``now_s``: see :meth:`receive`)."""
         spec = slot.spec
         values = slot.scratch
-        if slot.min_interval_s and slot.fresh and now_s - slot.last_time_s < slot.min_interval_s:
+        if stamp_s is None:
+            stamp_s = now_s
+        if (slot.min_interval_s and slot.fresh
+                and stamp_s - slot.last_arrival_s < slot.min_interval_s):
             self._reject("early", frame_id, now_s)
             return None
         seen_s, slot.last_seen_s = slot.last_seen_s, now_s
         if spec.counter is not None:
             counter = data[1] & 0x0F  # bits 8..11 (the codec enforces the layout)
-            phase = (counter - round(now_s * TIMEOUT_CYCLES / slot.timeout_s)) % COUNTER_MODULO
+            phase = (counter - round(stamp_s * TIMEOUT_CYCLES / slot.timeout_s)) % COUNTER_MODULO
             if not self.time_check:
                 pass
             elif slot.previous_phase >= 0 and _near(phase, slot.previous_phase):
@@ -381,6 +401,7 @@ class Receiver:
             slot.phase = phase
         slot.raw[:] = values.tolist() if checked is None else checked
         slot.last_time_s = now_s
+        slot.last_arrival_s = stamp_s
         slot.fresh = True
         slot.received = True
         self.counts.accepted += 1
