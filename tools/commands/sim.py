@@ -92,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
     )
     progress = None if args.quiet else terminal_progress("sim")
     summary = run_closed_loop(params, driver, cycle, calibration, config, Path(args.out),
-                              frame_filter=faults, progress=progress, plots=not args.no_plots)
+                              frame_filter=faults, progress=progress, plots=not args.no_plots,
+                              vehicle=args.vehicle, calibration_file=args.calibration)
     wall_s = summary["wall_time_s"]
     print(
         f"sim: {summary['duration_s']:.1f} s simulated in {wall_s:.1f} s, "

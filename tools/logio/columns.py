@@ -46,6 +46,17 @@ TCU_COLUMNS: tuple[tuple[str, str, str | None], ...] = (
     ("tcu_vehicle_speed_kmh", "vehicle_speed_raw", "PLANT_Driver.VehicleSpeed"),
 )
 
+#: (column, what it is, DBC signal or None): the driver's columns, not from the plant
+#: or the TCU.  ``reference_speed_kmh``: the drive cycle's speed at the sample's time
+#: (linear between the cycle's points, as the cycle follower reads it); NaN (``nan``
+#: in signals.csv) for a pedal-driven run, which has no reference.  In signals.csv it
+#: follows ``vehicle_speed_kmh`` (:data:`AFTER`).
+DRIVER_COLUMNS: tuple[tuple[str, str, str | None], ...] = (
+    ("reference_speed_kmh", "the cycle's speed at the sample time", None),
+)
+#: the column each DRIVER_COLUMNS column follows in signals.csv
+AFTER = {"reference_speed_kmh": "vehicle_speed_kmh"}
+
 #: the TCU_COLUMNS fields that are the step's inputs (the others are outputs)
 TCU_INPUT_FIELDS = ("inputs_valid", "actual_ratio_raw", "vehicle_speed_raw")
 

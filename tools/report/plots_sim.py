@@ -1,79 +1,164 @@
-"""PNG plots of a closed-loop run (matplotlib, optional extra)."""
+"""PNG plots of a closed-loop run (matplotlib, optional extra), in the common
+style of :mod:`tools.report.plots_style`.
+
+``overview.png`` (like the paper's Fig. 10): pedal and brake; vehicle speed
+with the cycle's reference speed; engine speed and its target; the three
+ratio traces (actual solid, target dashed, command dotted) with the ratio
+limits; the command's and the target's difference to the actual ratio; p
+(0..1) and the drive mode, each on its own axis.  Injected faults and the
+TCU's DEGRADED / LIMP_HOME windows are shaded on every panel.
+
+``tracking.png`` (like Fig. 9): target vs actual engine speed with both
+target lines, the samples where the ratio sits at one of its limits shaded
+(there no ratio brings the engine to its target) and said in the title.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from tools.report import plots_style as st
+
 
 def _pyplot():  # type: ignore[no-untyped-def]
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    """matplotlib.pyplot on Agg (kept for callers of the old name)."""
+    return st.pyplot()
 
 
-def plot_run(path: Path, cols: dict[str, np.ndarray], with_tcu: bool) -> None:
-    """Overview like the paper's Fig. 10: pedal, speed, engine speed, ratio, mode and p."""
-    plt = _pyplot()
-    rows = 5 if with_tcu else 4
-    fig, axes = plt.subplots(rows, 1, figsize=(11, 2.2 * rows), sharex=True)
+def _finite(cols: dict[str, np.ndarray], name: str) -> bool:
+    values = cols.get(name)
+    return values is not None and bool(np.isfinite(np.asarray(values, dtype=float)).any())
+
+
+def run_shades(cols: dict[str, np.ndarray], info: st.RunInfo | None) -> dict[str, list[tuple[float, float]]]:
+    """Fault windows (from ``info``) and the TCU's INIT/DEGRADED/LIMP_HOME windows."""
+    shades: dict[str, list[tuple[float, float]]] = {}
+    if info is not None and info.faults:
+        shades["fault"] = [(a, b) for _, a, b in info.faults]
+    if "tcu_state" in cols:
+        shades.update(st.state_windows(cols["time_s"], cols["tcu_state"]))
+    return shades
+
+
+def state_note(cols: dict[str, np.ndarray]) -> str | None:
+    """``TCU not in RUN for 2.1 s (DEGRADED 2.1 s)`` or None."""
+    if "tcu_state" not in cols or cols["time_s"].size < 2:
+        return None
+    dt = float(np.median(np.diff(cols["time_s"])))
+    parts = []
+    for value, kind in st.TCU_STATE_SHADES.items():
+        n = int(np.count_nonzero(cols["tcu_state"] == value))
+        if n and (kind != "init" or n * dt > 0.05):
+            parts.append(f"{st.SHADES[kind][2].removeprefix('TCU ')} {n * dt:.1f} s")
+    return ("TCU not in RUN: " + ", ".join(parts) + " (shaded)") if parts else None
+
+
+def plot_run(path: Path | None, cols: dict[str, np.ndarray], with_tcu: bool,
+             info: st.RunInfo | None = None,
+             ratio_limits: tuple[float, float] | None = None) -> Any:
+    """overview.png; returns the Figure."""
     t = cols["time_s"]
-    ax = axes[0]
-    ax.plot(t, cols["pedal_pct"], label="pedal %", lw=0.8)
-    ax.plot(t, cols["brake_pct"], label="brake %", lw=0.8)
-    ax.set_ylabel("%")
-    ax.legend(loc="upper right", fontsize=8)
-    ax = axes[1]
-    ax.plot(t, cols["vehicle_speed_kmh"], lw=0.8, label="vehicle speed")
-    ax.set_ylabel("km/h")
-    ax.legend(loc="upper right", fontsize=8)
-    ax = axes[2]
-    ax.plot(t, cols["engine_speed_rpm"], lw=0.8, label="engine speed")
+    rows = ["pedal", "speed", "engine", "ratio"]
+    ratios = [1.0, 1.0, 1.0, 1.2]
     if with_tcu:
-        ax.plot(t, cols["target_engine_speed_rpm"], lw=0.8, ls="--", label="target (blended)")
-    ax.set_ylabel("rpm")
-    ax.legend(loc="upper right", fontsize=8)
-    ax = axes[3]
-    ax.plot(t, cols["ratio"], lw=0.8, label="actual ratio")
+        rows += ["ratio_diff", "p", "mode"]
+        ratios += [0.7, 0.8, 0.55]
+    fig, axes = st.figure(len(rows), height=1.75, height_ratios=ratios)
+    ax_of = dict(zip(rows, axes[:, 0], strict=True))
+    shades = run_shades(cols, info)
+    st.shade_all(axes[:, 0], shades)
+
+    ax = ax_of["pedal"]
+    ax.plot(t, cols["pedal_pct"], color="tab:green", lw=0.8, label="pedal")
+    ax.plot(t, cols["brake_pct"], color="tab:brown", lw=0.8, label="brake")
+    ax.set_ylabel("pedal, brake [%]")
+    ax.set_ylim(-3, 103)
+
+    ax = ax_of["speed"]
+    ax.plot(t, cols["vehicle_speed_kmh"], **st.ACTUAL, label="vehicle speed")
+    if _finite(cols, "reference_speed_kmh"):
+        ax.plot(t, cols["reference_speed_kmh"], **st.REFERENCE, label="cycle reference")
+    ax.set_ylabel("speed [km/h]")
+
+    ax = ax_of["engine"]
+    ax.plot(t, cols["engine_speed_rpm"], **st.ACTUAL, label="engine speed")
     if with_tcu:
-        ax.plot(t, cols["target_ratio"], lw=0.8, ls="--", label="target ratio")
-        ax.plot(t, cols["ratio_command"], lw=0.6, alpha=0.7, label="ratio command")
-    ax.set_ylabel("ratio")
-    ax.legend(loc="upper right", fontsize=8)
+        ax.plot(t, cols["target_engine_speed_rpm"], **st.TARGET, label="target (blended)")
+    ax.set_ylabel("engine [rpm]")
+
+    ax = ax_of["ratio"]
+    ax.plot(t, cols["ratio"], **st.ACTUAL, label="actual ratio")
     if with_tcu:
-        ax = axes[4]
-        ax.plot(t, cols["target_probability"], lw=0.9, label="target probability p")
-        ax.step(t, cols["drive_mode"] / 2.0, lw=0.8, where="post",
-                label="mode (0 none, .5 economy, 1 sporty)")
-        ax.plot(t, np.where(cols["tcu_state"] == 1, np.nan, 0.5), lw=3, label="TCU not in RUN")
-        ax.set_ylabel("p / mode")
+        ax.plot(t, cols["target_ratio"], **st.TARGET, label="target ratio")
+        ax.plot(t, cols["ratio_command"], **st.COMMAND, label="ratio command")
+    st.limits(ax, ratio_limits)
+    ax.set_ylabel("ratio [-]")
+
+    notes = []
+    if with_tcu:
+        ax = ax_of["ratio_diff"]
+        ax.plot(t, cols["ratio_command"] - cols["ratio"], **st.COMMAND, label="command - actual")
+        ax.plot(t, cols["target_ratio"] - cols["ratio"], **st.TARGET, label="target - actual")
+        ax.axhline(0.0, color="0.3", lw=0.6)
+        ax.set_ylabel("ratio diff [-]")
+
+        ax = ax_of["p"]
+        ax.plot(t, cols["target_probability"], color="tab:purple", lw=1.0,
+                label="target probability p")
         ax.set_ylim(-0.05, 1.05)
-        ax.legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+        ax.set_ylabel("p [-]")
+
+        ax = ax_of["mode"]
+        ax.step(t, cols["drive_mode"], where="post", color="k", lw=0.9, label="drive mode")
+        ax.set_yticks(list(st.MODE_NAMES), list(st.MODE_NAMES.values()))
+        ax.set_ylim(-0.3, 2.3)
+        ax.set_ylabel("mode")
+        note = state_note(cols)
+        if note:
+            notes.append(note)
+    if info is not None and info.faults:
+        notes.append("faults shaded red: " + ", ".join(f"{label} {a:g}-{b:g} s"
+                                                       for label, a, b in info.faults))
+    if not _finite(cols, "reference_speed_kmh"):
+        notes.append("no cycle reference speed (pedal-driven run or a log)")
+    for ax in axes[:, 0]:
+        st.legend_outside(ax)
+    axes[-1, 0].set_xlabel("time [s]")
+    title = (info or st.RunInfo()).title() + " - overview"
+    return st.finish(fig, path, title, notes)
 
 
-def plot_tracking(path: Path, runs: dict[str, dict[str, np.ndarray]]) -> None:
-    """Like Fig. 9: target vs actual engine speed for several runs (sporty, economy, p=0.5)."""
-    plt = _pyplot()
-    fig, axes = plt.subplots(len(runs), 1, figsize=(10, 2.6 * len(runs)), sharex=True,
-                             squeeze=False)
+def plot_tracking(path: Path | None, runs: dict[str, dict[str, np.ndarray]],
+                  info: st.RunInfo | None = None,
+                  ratio_limits: tuple[float, float] | None = None,
+                  title: str | None = None) -> Any:
+    """Like Fig. 9: target vs actual engine speed for several runs (sporty, economy,
+    p = 0.5), the samples with the ratio at a limit shaded; returns the Figure."""
+    fig, axes = st.figure(len(runs), height=2.5)
+    notes = []
     for ax, (name, cols) in zip(axes[:, 0], runs.items(), strict=True):
         t = cols["time_s"]
-        ax.plot(t, cols["engine_speed_rpm"], lw=0.9, label="engine speed")
-        ax.plot(t, cols["target_engine_speed_rpm"], lw=0.9, ls="--", label="target")
-        ax.plot(t, cols["sporty_engine_speed_rpm"], lw=0.6, alpha=0.6, label="sporty line")
-        ax.plot(t, cols["economy_engine_speed_rpm"], lw=0.6, alpha=0.6, label="economy line")
-        ax.set_title(name, fontsize=10)
-        ax.set_ylabel("rpm")
-        ax.legend(loc="lower right", fontsize=8)
+        share = None
+        if "ratio" in cols and ratio_limits is not None:
+            mask = st.at_limit_mask(cols["ratio"], ratio_limits)
+            st.shade(ax, st.windows(t, mask), "at_limit")
+            share = st.shares(mask)
+        ax.plot(t, cols["engine_speed_rpm"], **st.ACTUAL, label="engine speed")
+        ax.plot(t, cols["target_engine_speed_rpm"], **st.TARGET, label="target (blended)")
+        ax.plot(t, cols["sporty_engine_speed_rpm"], **st.LINE_SPORTY, label="sporty line")
+        ax.plot(t, cols["economy_engine_speed_rpm"], **st.LINE_ECONOMY, label="economy line")
+        label = name if share is None else f"{name}: ratio at its limit {100 * share:.0f} % of the time"
+        ax.set_title(label, fontsize=9, loc="left")
+        ax.set_ylabel("engine [rpm]")
+        st.legend_outside(ax)
+    if ratio_limits is not None:
+        lo, hi = ratio_limits
+        notes.append(f"shaded: the ratio at its limit ({lo:.3g} or {hi:.3g}); there the engine "
+                     "cannot reach its target (above it at the smallest ratio,")
+        notes.append("below it at the largest, e.g. at launch), whatever the TCU commands")
     axes[-1, 0].set_xlabel("time [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    head = title or ((info or st.RunInfo()).title() + " - engine speed: target vs actual")
+    return st.finish(fig, path, head, notes)

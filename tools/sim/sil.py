@@ -64,6 +64,8 @@ TICK_US = 10_000
 #: signals.csv's columns (:mod:`tools.logio.columns`, the one table)
 PLANT_COLUMNS = ("time_s", *(column for column, _, _ in columns.PLANT_COLUMNS))
 TCU_COLUMNS = tuple(column for column, _, _ in columns.TCU_COLUMNS)
+#: the driver's columns (the cycle's reference speed), placed by ``columns.AFTER``
+DRIVER_COLUMNS = tuple(column for column, _, _ in columns.DRIVER_COLUMNS)
 
 _run_ids = itertools.count()
 
@@ -316,7 +318,8 @@ def run_sil(
             if bus is not None:
                 bus.shutdown()
     data = sampler.table[:sampler.rows, :len(names)]
-    columns = {name: data[:, i].copy() for i, name in enumerate(names)}
+    columns = with_driver_columns({name: data[:, i].copy() for i, name in enumerate(names)},
+                                  driver)
     return SilResult(
         columns=columns,
         plant=plant,
@@ -324,6 +327,28 @@ def run_sil(
         plant_node=plant_node,
         frames_logged=recorder.frames if recorder is not None else 0,
     )
+
+
+def reference_speed_kmh(time_s: np.ndarray, driver: object) -> np.ndarray:
+    """The cycle's speed at ``time_s`` (linear between its points, held past its
+    ends, as :func:`plant_emulator.drivers.hint_interp` reads it); NaN for a driver
+    without a cycle (a pedal trace)."""
+    ts, vs = getattr(driver, "time_s", None), getattr(driver, "speed_kmh", None)
+    if not isinstance(ts, np.ndarray) or not isinstance(vs, np.ndarray) or ts.size == 0:
+        return np.full(np.shape(time_s), np.nan)
+    return np.interp(time_s, ts, vs)
+
+
+def with_driver_columns(cols: dict[str, np.ndarray], driver: object) -> dict[str, np.ndarray]:
+    """``cols`` with :data:`DRIVER_COLUMNS` inserted after their ``columns.AFTER``."""
+    extra = {"reference_speed_kmh": reference_speed_kmh(cols["time_s"], driver)}
+    out: dict[str, np.ndarray] = {}
+    for name, values in cols.items():
+        out[name] = values
+        for new, after in columns.AFTER.items():
+            if after == name:
+                out[new] = extra[new]
+    return out
 
 
 def _driving(driver: Driver, plant: Plant) -> Callable[[float, int], None]:

@@ -326,14 +326,14 @@ def study_from_mapping(data: dict[str, Any], source: str, folder: Path,
 
 
 def _trace_spec(spec: _Spec, value: Any) -> dict[str, Any] | None:
-    from tools.sim.sil import PLANT_COLUMNS, TCU_COLUMNS
+    from tools.sim.sil import DRIVER_COLUMNS, PLANT_COLUMNS, TCU_COLUMNS
 
     if value is None or value is False:
         return None
     entry = spec.mapping(value, "trace", ("every_s", "until_s", "columns"))
     names = entry.get("columns", ["time_s", "vehicle_speed_kmh", "engine_speed_rpm", "ratio",
                                   "target_probability"])
-    known = PLANT_COLUMNS + TCU_COLUMNS
+    known = PLANT_COLUMNS + DRIVER_COLUMNS + TCU_COLUMNS
     if not isinstance(names, list) or any(n not in known for n in names):
         raise spec.fail("trace.columns", f"expected signals.csv column names ({', '.join(known)})")
     if "time_s" not in names:

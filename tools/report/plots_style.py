@@ -1,0 +1,258 @@
+"""The one style of every cvtbench figure (sim, analyze, compare, sweep, study,
+replay, calibrate).
+
+What each figure gets from here:
+
+* a title naming the run (:class:`RunInfo`: command, cycle or pedal trace,
+  vehicle, transmission, mode and p, faults) and, under it, a note in words
+  of anything the traces alone do not say (the ratio at its limit, ...);
+* the same colour and line style for the same kind of trace everywhere:
+  actual (solid), target (dashed), command (dotted), the cycle's reference
+  speed (grey dashed), limits (thin dash-dot grey);
+* shaded time windows: injected faults (red), DEGRADED (orange) and
+  LIMP_HOME (purple), with one entry each in the legend;
+* legends outside the axes, on the right, so no legend covers data;
+* a figure returned to the caller (tests inspect its artists) and written
+  to its PNG through a temporary file.
+
+matplotlib is imported by :func:`pyplot`, so importing this module needs
+only numpy; :class:`RunInfo` and :func:`windows` work without matplotlib.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DPI = 110
+#: width of the figures with legends on the right (inches)
+WIDTH = 12.5
+#: the right edge of the axes, as a fraction of the width: the legends go beyond it
+AXES_RIGHT = 0.80
+
+ACTUAL = {"color": "tab:blue", "lw": 1.1, "ls": "-"}
+TARGET = {"color": "tab:orange", "lw": 1.1, "ls": "--"}
+COMMAND = {"color": "tab:green", "lw": 0.9, "ls": ":"}
+REFERENCE = {"color": "0.35", "lw": 1.0, "ls": "--"}
+LINE_SPORTY = {"color": "tab:red", "lw": 0.7, "ls": "-", "alpha": 0.55}
+LINE_ECONOMY = {"color": "tab:cyan", "lw": 0.7, "ls": "-", "alpha": 0.7}
+LIMIT = {"color": "0.45", "lw": 0.9, "ls": "-."}
+AT_LIMIT = {"color": "tab:purple", "alpha": 0.12}
+#: the transmissions of a comparison
+TRANSMISSION = {"at": {"color": "tab:red", "lw": 1.0}, "cvt": {"color": "tab:blue", "lw": 1.0}}
+#: shaded windows: kind -> (colour, alpha, legend label)
+SHADES = {
+    "fault": ("tab:red", 0.16, "fault injected"),
+    "degraded": ("tab:orange", 0.22, "TCU DEGRADED"),
+    "limp_home": ("tab:purple", 0.18, "TCU LIMP_HOME"),
+    "init": ("0.6", 0.18, "TCU INIT"),
+    "at_limit": ("tab:purple", 0.12, "ratio at its limit"),
+}
+#: TCU_Command.TcuState values (dbc/cvtbench.dbc) -> shade kind
+TCU_STATE_SHADES = {0: "init", 2: "degraded", 3: "limp_home"}
+#: the TCU's drive modes (TCU_Command.DriveMode)
+MODE_NAMES = {0: "none", 1: "economy", 2: "sporty"}
+
+
+@dataclass
+class RunInfo:
+    """What a figure's title says about the run it shows; any field may be unknown."""
+
+    command: str = "sim"
+    cycle: str | None = None
+    pedal: str | None = None
+    vehicle: str | None = None
+    transmission: str = "cvt"
+    tcu: bool = True
+    mode: str = "auto"
+    probability: float | None = None
+    #: (label, start_s, end_s)
+    faults: list[tuple[str, float, float]] = field(default_factory=list)
+    calibration: str | None = None
+    extra: str | None = None
+
+    def title(self) -> str:
+        """``sim: cycle cbd_bus, vehicle table1, CVT + TCU, mode auto, p free, faults silence 30-32 s``."""
+        parts = []
+        if self.cycle:
+            parts.append(f"cycle {self.cycle}")
+        elif self.pedal:
+            parts.append(f"pedal trace {self.pedal}")
+        if self.vehicle:
+            parts.append(f"vehicle {self.vehicle}")
+        if self.transmission == "at":
+            parts.append("AT")
+        else:
+            parts.append("CVT + TCU" if self.tcu else "CVT, own shift map (no TCU)")
+        if self.transmission != "at" and self.tcu:
+            parts.append(f"mode {self.mode}")
+            parts.append("p free" if self.probability is None else f"p = {self.probability:g}")
+            if self.calibration:
+                parts.append(f"calibration {self.calibration}")
+        parts.append("faults " + ", ".join(f"{label} {start:g}-{end:g} s"
+                                           for label, start, end in self.faults)
+                     if self.faults else "no faults")
+        if self.extra:
+            parts.append(self.extra)
+        return f"{self.command}: " + ", ".join(parts)
+
+
+def name_of(path: str | Path | None, default: str | None = None) -> str | None:
+    """A file's stem for a title (``cycles/cbd_bus.csv`` -> ``cbd_bus``), else ``default``."""
+    if path is None or str(path) == "":
+        return default
+    return Path(str(path)).stem
+
+
+def faults_of(filter_: Any) -> list[tuple[str, float, float]]:
+    """(label, start_s, end_s) of a :class:`tools.sim.faults.FaultInjector`'s faults."""
+    out = []
+    for f in getattr(filter_, "faults", None) or ():
+        label = f.kind if f.arg is None else f"{f.kind}:{f.arg:g}"
+        out.append((label, float(f.start_s), float(f.end_s)))
+    return out
+
+
+def windows(t: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
+    """The spans of ``t`` where ``mask`` holds, as (start, end): each run of true
+    samples from its first sample to the next sample's time (or its last)."""
+    t = np.asarray(t, dtype=float)
+    m = np.asarray(mask, dtype=bool)
+    if t.size == 0 or not m.any():
+        return []
+    edges = np.diff(np.concatenate(([0], m.astype(np.int8), [0])))
+    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+    return [(float(t[a]), float(t[min(b, t.size - 1)])) for a, b in zip(starts, ends, strict=True)]
+
+
+def state_windows(t: np.ndarray, tcu_state: np.ndarray) -> dict[str, list[tuple[float, float]]]:
+    """Shade kind -> windows where the TCU was in INIT, DEGRADED or LIMP_HOME."""
+    out: dict[str, list[tuple[float, float]]] = {}
+    state = np.asarray(tcu_state)
+    for value, kind in TCU_STATE_SHADES.items():
+        spans = windows(t, state == value)
+        if kind == "init":  # the TCU's first tick is INIT in every run: not worth a shade
+            spans = [(a, b) for a, b in spans if b - a > 0.05]
+        if spans:
+            out[kind] = spans
+    return out
+
+
+def at_limit_mask(ratio: np.ndarray, limits: tuple[float, float] | None,
+                  tolerance: float = 0.01) -> np.ndarray:
+    """Samples where ``ratio`` is within ``tolerance`` of either limit."""
+    r = np.asarray(ratio, dtype=float)
+    if limits is None:
+        return np.zeros(r.shape, dtype=bool)
+    lo, hi = limits
+    with np.errstate(invalid="ignore"):
+        return (r <= lo + tolerance) | (r >= hi - tolerance)
+
+
+def pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend (ImportError without matplotlib)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({
+        "axes.grid": True, "grid.alpha": 0.3, "axes.titlesize": 10, "axes.labelsize": 9,
+        "xtick.labelsize": 8, "ytick.labelsize": 8, "legend.fontsize": 8,
+        "legend.frameon": False, "figure.titlesize": 11,
+    })
+    return plt
+
+
+def figure(rows: int, height: float = 2.3, cols: int = 1, width: float = WIDTH,
+           sharex: bool = True, height_ratios: Sequence[float] | None = None) -> tuple[Any, Any]:
+    """``(fig, axes)`` (axes always a 2-D array) in the common style."""
+    plt = pyplot()
+    kw = {"height_ratios": list(height_ratios)} if height_ratios is not None else {}
+    fig, axes = plt.subplots(rows, cols, figsize=(width, height * rows + 0.9), sharex=sharex,
+                             squeeze=False, gridspec_kw=kw)
+    return fig, axes
+
+
+def shade(ax: Any, spans: Iterable[tuple[float, float]], kind: str) -> int:
+    """Shade ``spans`` on ``ax`` (one legend entry per kind); returns how many."""
+    colour, alpha, label = SHADES[kind]
+    n = 0
+    for start, end in spans:
+        if end <= start:
+            end = start + 0.01
+        ax.axvspan(start, end, color=colour, alpha=alpha, lw=0,
+                   label=label if n == 0 else "_nolegend_", zorder=0)
+        n += 1
+    return n
+
+
+def shade_all(axes: Iterable[Any], shades: dict[str, list[tuple[float, float]]]) -> None:
+    """The same windows on every axis (legend entries on the first only)."""
+    for i, ax in enumerate(axes):
+        for kind, spans in shades.items():
+            colour, alpha, label = SHADES[kind]
+            for j, (start, end) in enumerate(spans):
+                ax.axvspan(start, max(end, start + 0.01), color=colour, alpha=alpha, lw=0,
+                           zorder=0, label=label if i == 0 and j == 0 else "_nolegend_")
+
+
+def limits(ax: Any, values: tuple[float, float] | None, what: str = "ratio limits") -> None:
+    """Two horizontal lines at ``values`` (min, max), labelled once."""
+    if values is None:
+        return
+    lo, hi = values
+    ax.axhline(lo, **LIMIT, label=f"{what} {lo:.3g} .. {hi:.3g}")
+    ax.axhline(hi, **LIMIT, label="_nolegend_")
+
+
+def legend_outside(ax: Any, **kw: Any) -> Any:
+    """The axis's legend to the right of it (outside the data); None without entries."""
+    handles, labels = ax.get_legend_handles_labels()
+    if not handles:
+        return None
+    return ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                     borderaxespad=0.0, **kw)
+
+
+def finish(fig: Any, path: Path | str | None, title: str,
+           notes: Sequence[str] = (), right: float = AXES_RIGHT) -> Any:
+    """Title, notes under it, legends outside: the layout; then write ``path``
+    (through a temporary file beside it) and return ``fig`` (closed in pyplot,
+    its artists still readable)."""
+    plt = pyplot()
+    text = title if not notes else title + "\n" + "\n".join(notes)
+    fig.suptitle(text, x=0.01, ha="left", fontsize=10)
+    n_lines = 1 + len(notes)
+    height = fig.get_size_inches()[1]
+    top = 1.0 - (0.28 + 0.17 * n_lines) / height
+    fig.tight_layout(rect=(0.0, 0.0, right, top))
+    fig.subplots_adjust(right=right)
+    if path is not None:
+        save(fig, Path(path))
+    plt.close(fig)
+    return fig
+
+
+def save(fig: Any, path: Path) -> None:
+    """``fig`` to ``path`` through a temporary file in the same folder."""
+    folder = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=folder)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=DPI)
+        os.replace(tmp, path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+
+
+def shares(mask: np.ndarray) -> float:
+    """The share of true samples, 0..1."""
+    m = np.asarray(mask, dtype=bool)
+    return float(m.mean()) if m.size else 0.0
