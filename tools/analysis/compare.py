@@ -83,4 +83,10 @@ def write_compare(out_dir: Path, traces: dict[str, Trace], result: dict[str, Any
             print("cvtbench compare: matplotlib is not installed, compare.png not written "
                   "(pip install cvtbench[plot])", file=sys.stderr)
         else:
-            plot_fig5(traces, out.path("compare.png"))
+            from tools.report.plots_style import RunInfo, name_of
+
+            info = RunInfo(command="compare", pedal=name_of(result.get("pedal_file")),
+                           vehicle=name_of(None if str(result.get("vehicle_file", "")).startswith(
+                               "default") else result.get("vehicle_file"), "vehicle_table1"),
+                           transmission="at_vs_cvt", tcu=False)
+            plot_fig5(traces, out.path("compare.png"), "Fig. 5", info)

@@ -1,4 +1,5 @@
-"""Figures.  matplotlib is optional: import this module only when plotting
+"""Fig. 5 of ``cvtbench compare`` in the common style (:mod:`tools.report.plots_style`).
+matplotlib is optional: import this module only when plotting
 (``import tools.report.plots`` raises ImportError without matplotlib)."""
 
 from __future__ import annotations
@@ -7,34 +8,40 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import matplotlib  # noqa: F401  (ImportError here: the caller says matplotlib is missing)
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from tools.report import plots_style as st
 
-COLORS = {"at": "tab:red", "cvt": "tab:blue"}
+COLORS = {name: style["color"] for name, style in st.TRANSMISSION.items()}
 
 
-def plot_fig5(traces: Mapping[str, Any], path: Path, title: str = "AT vs CVT on the same pedal input") -> None:
-    """Fig. 5 of the paper: gear/ratio, engine speed, transmission torque and
-    vehicle speed over time for each trace (``{"at": Trace, "cvt": Trace}``)."""
-    fig, axes = plt.subplots(4, 1, sharex=True, figsize=(9, 10))
+def plot_fig5(traces: Mapping[str, Any], path: Path | None,
+              title: str = "AT vs CVT on the same pedal input",
+              info: st.RunInfo | None = None) -> Any:
+    """Fig. 5 of the paper: pedal, gear/ratio, engine speed, transmission torque and
+    vehicle speed over time for each trace (``{"at": Trace, "cvt": Trace}``);
+    returns the Figure."""
     panels = (
-        ("ratio", "ratio (-)"),
-        ("engine_speed_rpm", "engine speed (rpm)"),
-        ("trans_output_torque_nm", "transmission torque (Nm)"),
-        ("vehicle_speed_kmh", "vehicle speed (km/h)"),
+        ("pedal_pct", "pedal [%]"),
+        ("ratio", "ratio [-]"),
+        ("engine_speed_rpm", "engine [rpm]"),
+        ("trans_output_torque_nm", "trans. torque [Nm]"),
+        ("vehicle_speed_kmh", "speed [km/h]"),
     )
-    for name, trace in traces.items():
-        t = trace["time_s"]
-        for ax, (column, _label) in zip(axes, panels, strict=True):
-            ax.plot(t, trace[column], color=COLORS.get(name), lw=1.0, label=name.upper())
-    for ax, (_column, label) in zip(axes, panels, strict=True):
+    fig, axes = st.figure(len(panels), height=1.9, height_ratios=(0.6, 1, 1, 1, 1))
+    first = next(iter(traces.values()))
+    for ax, (column, label) in zip(axes[:, 0], panels, strict=True):
+        if column == "pedal_pct":
+            ax.plot(first["time_s"], first[column], color="tab:green", lw=0.9,
+                    label="pedal (both runs)")
+        else:
+            for name, trace in traces.items():
+                ax.plot(trace["time_s"], trace[column], label=name.upper(),
+                        **st.TRANSMISSION.get(name, {"lw": 1.0}))
         ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="upper right")
-    axes[0].set_title(title)
-    axes[-1].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+        st.legend_outside(ax)
+    axes[-1, 0].set_xlabel("time [s]")
+    head = title if info is None else f"{info.title()} - {title}"
+    return st.finish(fig, path, head,
+                     ["AT: effective ratio of its gears (steps are shifts); CVT: its own "
+                      "shift map, no TCU"])

@@ -99,6 +99,12 @@ def plot_run(path: Path | None, cols: dict[str, np.ndarray], with_tcu: bool,
 
     notes = []
     if with_tcu:
+        spans, low, high = limit_spans(cols, ratio_limits)
+        if spans:
+            st.shade_all([ax_of["engine"], ax_of["ratio"]], spans)
+            notes.append(f"engine more than {OFF_TARGET_RPM:.0f} rpm off its target because the "
+                         f"ratio is at its smallest {100 * low:.0f} % / largest {100 * high:.0f} %"
+                         " of the time (shaded on the engine and ratio panels)")
         ax = ax_of["ratio_diff"]
         ax.plot(t, cols["ratio_command"] - cols["ratio"], **st.COMMAND, label="command - actual")
         ax.plot(t, cols["target_ratio"] - cols["ratio"], **st.TARGET, label="target - actual")
@@ -120,7 +126,7 @@ def plot_run(path: Path | None, cols: dict[str, np.ndarray], with_tcu: bool,
         if note:
             notes.append(note)
     if info is not None and info.faults:
-        notes.append("faults shaded red: " + ", ".join(f"{label} {a:g}-{b:g} s"
+        notes.append("faults (hatched): " + ", ".join(f"{label} {a:g}-{b:g} s"
                                                        for label, a, b in info.faults))
     if not _finite(cols, "reference_speed_kmh"):
         notes.append("no cycle reference speed (pedal-driven run or a log)")
@@ -131,34 +137,55 @@ def plot_run(path: Path | None, cols: dict[str, np.ndarray], with_tcu: bool,
     return st.finish(fig, path, title, notes)
 
 
+#: engine speed off its target by more than this counts as "far from its target"
+OFF_TARGET_RPM = 150.0
+
+
+def limit_spans(cols: dict[str, np.ndarray], ratio_limits: tuple[float, float] | None
+                ) -> tuple[dict[str, list[tuple[float, float]]], float, float]:
+    """Where the ratio sits at a limit while the engine is more than
+    :data:`OFF_TARGET_RPM` from its target: (shade kind -> windows, share of the
+    time at the smallest ratio, at the largest)."""
+    if "ratio" not in cols or ratio_limits is None:
+        return {}, 0.0, 0.0
+    off = np.abs(cols["engine_speed_rpm"] - cols["target_engine_speed_rpm"]) > OFF_TARGET_RPM
+    low, high = st.at_limit_masks(cols["ratio"], ratio_limits)
+    t = cols["time_s"]
+    spans = {"at_min": st.windows(t, low & off), "at_max": st.windows(t, high & off)}
+    return ({k: v for k, v in spans.items() if v}, st.shares(low & off), st.shares(high & off))
+
+
 def plot_tracking(path: Path | None, runs: dict[str, dict[str, np.ndarray]],
                   info: st.RunInfo | None = None,
                   ratio_limits: tuple[float, float] | None = None,
                   title: str | None = None) -> Any:
     """Like Fig. 9: target vs actual engine speed for several runs (sporty, economy,
-    p = 0.5), the samples with the ratio at a limit shaded; returns the Figure."""
-    fig, axes = st.figure(len(runs), height=2.5)
-    notes = []
+    p = 0.5); shaded where the ratio sits at a limit with the engine off its
+    target, and the run's faults and TCU states; returns the Figure."""
+    fig, axes = st.figure(len(runs), height=2.6)
     for ax, (name, cols) in zip(axes[:, 0], runs.items(), strict=True):
         t = cols["time_s"]
-        share = None
-        if "ratio" in cols and ratio_limits is not None:
-            mask = st.at_limit_mask(cols["ratio"], ratio_limits)
-            st.shade(ax, st.windows(t, mask), "at_limit")
-            share = st.shares(mask)
+        spans, low, high = limit_spans(cols, ratio_limits)
+        shades = {**run_shades(cols, info), **spans}
+        st.shade_all([ax], shades)
         ax.plot(t, cols["engine_speed_rpm"], **st.ACTUAL, label="engine speed")
         ax.plot(t, cols["target_engine_speed_rpm"], **st.TARGET, label="target (blended)")
         ax.plot(t, cols["sporty_engine_speed_rpm"], **st.LINE_SPORTY, label="sporty line")
         ax.plot(t, cols["economy_engine_speed_rpm"], **st.LINE_ECONOMY, label="economy line")
-        label = name if share is None else f"{name}: ratio at its limit {100 * share:.0f} % of the time"
+        label = name
+        if ratio_limits is not None and "ratio" in cols:
+            label += (f"; off target with the ratio at its smallest {100 * low:.0f} %, "
+                      f"at its largest {100 * high:.0f} % of the time")
         ax.set_title(label, fontsize=9, loc="left")
         ax.set_ylabel("engine [rpm]")
         st.legend_outside(ax)
+    notes = []
     if ratio_limits is not None:
         lo, hi = ratio_limits
-        notes.append(f"shaded: the ratio at its limit ({lo:.3g} or {hi:.3g}); there the engine "
-                     "cannot reach its target (above it at the smallest ratio,")
-        notes.append("below it at the largest, e.g. at launch), whatever the TCU commands")
+        notes.append(f"shaded: the ratio at its limit ({lo:.3g} or {hi:.3g}) with the engine more "
+                     f"than {OFF_TARGET_RPM:.0f} rpm off its target: no ratio in range reaches it")
+        notes.append(f"(at {lo:.3g} the engine stays above its target at speed, at {hi:.3g} "
+                     "below it, e.g. at launch), whatever the TCU commands")
     axes[-1, 0].set_xlabel("time [s]")
     head = title or ((info or st.RunInfo()).title() + " - engine speed: target vs actual")
     return st.finish(fig, path, head, notes)

@@ -43,16 +43,16 @@ REFERENCE = {"color": "0.35", "lw": 1.0, "ls": "--"}
 LINE_SPORTY = {"color": "tab:red", "lw": 0.7, "ls": "-", "alpha": 0.55}
 LINE_ECONOMY = {"color": "tab:cyan", "lw": 0.7, "ls": "-", "alpha": 0.7}
 LIMIT = {"color": "0.45", "lw": 0.9, "ls": "-."}
-AT_LIMIT = {"color": "tab:purple", "alpha": 0.12}
 #: the transmissions of a comparison
 TRANSMISSION = {"at": {"color": "tab:red", "lw": 1.0}, "cvt": {"color": "tab:blue", "lw": 1.0}}
 #: shaded windows: kind -> (colour, alpha, legend label)
 SHADES = {
-    "fault": ("tab:red", 0.16, "fault injected"),
+    "fault": ("tab:red", 0.6, "fault injected (hatched)"),
     "degraded": ("tab:orange", 0.22, "TCU DEGRADED"),
     "limp_home": ("tab:purple", 0.18, "TCU LIMP_HOME"),
     "init": ("0.6", 0.18, "TCU INIT"),
-    "at_limit": ("tab:purple", 0.12, "ratio at its limit"),
+    "at_min": ("tab:purple", 0.14, "ratio at its smallest"),
+    "at_max": ("tab:olive", 0.16, "ratio at its largest"),
 }
 #: TCU_Command.TcuState values (dbc/cvtbench.dbc) -> shade kind
 TCU_STATE_SHADES = {0: "init", 2: "degraded", 3: "limp_home"}
@@ -86,11 +86,13 @@ class RunInfo:
             parts.append(f"pedal trace {self.pedal}")
         if self.vehicle:
             parts.append(f"vehicle {self.vehicle}")
-        if self.transmission == "at":
+        if self.transmission == "at_vs_cvt":
+            parts.append("AT vs CVT on its own shift map (no TCU)")
+        elif self.transmission == "at":
             parts.append("AT")
         else:
             parts.append("CVT + TCU" if self.tcu else "CVT, own shift map (no TCU)")
-        if self.transmission != "at" and self.tcu:
+        if self.transmission == "cvt" and self.tcu:
             parts.append(f"mode {self.mode}")
             parts.append("p free" if self.probability is None else f"p = {self.probability:g}")
             if self.calibration:
@@ -144,15 +146,17 @@ def state_windows(t: np.ndarray, tcu_state: np.ndarray) -> dict[str, list[tuple[
     return out
 
 
-def at_limit_mask(ratio: np.ndarray, limits: tuple[float, float] | None,
-                  tolerance: float = 0.01) -> np.ndarray:
-    """Samples where ``ratio`` is within ``tolerance`` of either limit."""
+def at_limit_masks(ratio: np.ndarray, limits: tuple[float, float] | None,
+                   tolerance: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """(at the smallest, at the largest): samples where ``ratio`` is within
+    ``tolerance`` of the lower or the upper limit."""
     r = np.asarray(ratio, dtype=float)
     if limits is None:
-        return np.zeros(r.shape, dtype=bool)
+        none = np.zeros(r.shape, dtype=bool)
+        return none, none
     lo, hi = limits
     with np.errstate(invalid="ignore"):
-        return (r <= lo + tolerance) | (r >= hi - tolerance)
+        return r <= lo + tolerance, r >= hi - tolerance
 
 
 def pyplot() -> Any:
@@ -180,27 +184,19 @@ def figure(rows: int, height: float = 2.3, cols: int = 1, width: float = WIDTH,
     return fig, axes
 
 
-def shade(ax: Any, spans: Iterable[tuple[float, float]], kind: str) -> int:
-    """Shade ``spans`` on ``ax`` (one legend entry per kind); returns how many."""
-    colour, alpha, label = SHADES[kind]
-    n = 0
-    for start, end in spans:
-        if end <= start:
-            end = start + 0.01
-        ax.axvspan(start, end, color=colour, alpha=alpha, lw=0,
-                   label=label if n == 0 else "_nolegend_", zorder=0)
-        n += 1
-    return n
-
-
 def shade_all(axes: Iterable[Any], shades: dict[str, list[tuple[float, float]]]) -> None:
-    """The same windows on every axis (legend entries on the first only)."""
+    """The same windows on every axis (legend entries on the first only); faults
+    hatched, so a fault window and a TCU state window over it both show."""
     for i, ax in enumerate(axes):
         for kind, spans in shades.items():
             colour, alpha, label = SHADES[kind]
             for j, (start, end) in enumerate(spans):
-                ax.axvspan(start, max(end, start + 0.01), color=colour, alpha=alpha, lw=0,
-                           zorder=0, label=label if i == 0 and j == 0 else "_nolegend_")
+                kw: dict[str, Any] = {"facecolor": colour, "alpha": alpha}
+                if kind == "fault":
+                    kw = {"facecolor": "none", "edgecolor": colour, "hatch": "///",
+                          "alpha": 0.6}
+                ax.axvspan(start, max(end, start + 0.01), lw=0, zorder=0,
+                           label=label if i == 0 and j == 0 else "_nolegend_", **kw)
 
 
 def limits(ax: Any, values: tuple[float, float] | None, what: str = "ratio limits") -> None:
@@ -227,13 +223,15 @@ def finish(fig: Any, path: Path | str | None, title: str,
     (through a temporary file beside it) and return ``fig`` (closed in pyplot,
     its artists still readable)."""
     plt = pyplot()
-    text = title if not notes else title + "\n" + "\n".join(notes)
-    fig.suptitle(text, x=0.01, ha="left", fontsize=10)
     n_lines = 1 + len(notes)
     height = fig.get_size_inches()[1]
-    top = 1.0 - (0.28 + 0.17 * n_lines) / height
+    top = 1.0 - (0.12 + 0.19 * n_lines) / height
+    # the layout first, the title after it: tight_layout would make room for it twice
     fig.tight_layout(rect=(0.0, 0.0, right, top))
     fig.subplots_adjust(right=right)
+    text = title if not notes else title + "\n" + "\n".join(notes)
+    fig.suptitle(text, x=0.01, y=1.0 - 0.06 / height, ha="left", va="top", fontsize=10,
+                 linespacing=1.35)
     if path is not None:
         save(fig, Path(path))
     plt.close(fig)
