@@ -200,24 +200,12 @@ def diff_table(result: ReplayResult) -> str:
     return "\n".join(lines)
 
 
-def plot_mismatch(path: Path, result: ReplayResult) -> None:
-    """Recorded vs replayed, one panel per mismatching signal."""
-    from tools.report.plots_sim import _pyplot
+def plot_mismatch(path: Path, result: ReplayResult, title: str = "replay") -> Any:
+    """Recorded vs replayed and their difference, per mismatching signal
+    (:func:`tools.report.plots_replay.plot_mismatch`); returns the Figure."""
+    from tools.report.plots_replay import plot_mismatch as draw
 
-    bad = [d for d in result.diffs if not d.agrees]
-    plt = _pyplot()
-    fig, axes = plt.subplots(len(bad), 1, figsize=(11, 2.2 * len(bad)), sharex=True,
-                             squeeze=False)
-    for ax, d in zip(axes[:, 0], bad, strict=True):
-        t = result.time_s[d.signal]
-        ax.plot(t, result.recorded[d.signal], lw=0.9, label="recorded")
-        ax.plot(t, result.replayed[d.signal], lw=0.9, ls="--", label="replayed")
-        ax.set_ylabel(d.signal, fontsize=8)
-        ax.legend(loc="upper right", fontsize=8)
-    axes[-1, 0].set_xlabel("time [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return draw(path, result, title)
 
 
 @dataclass
@@ -308,6 +296,20 @@ def replay_record(result: ReplayResult, report: LogReport, setup: ReplaySetup,
     }
 
 
+def replay_title(record: dict[str, Any]) -> str:
+    """``replay of bus.log: mode auto (default), p free (default), calibration cal``."""
+    mode = MODE_NAMES.get(record.get("force_mode", 0), "?")
+    raw = record.get("probability_raw", -1)
+    p = "p free" if raw is None or raw < 0 else f"p = {raw / 1000:g}"
+    log = Path(str(record.get("log_path") or record.get("log") or "the log")).name
+    def source(key: str) -> str:
+        return Path(str(record.get(key))).name  # "summary.json", "--mode", "default"
+
+    return (f"replay of {log}: mode {mode} (from {source('force_mode_source')}), {p} "
+            f"(from {source('probability_source')}), calibration "
+            f"{Path(str(record.get('calibration'))).stem}")
+
+
 def write_replay(out_dir: Path, record: dict[str, Any], result: ReplayResult,
                  plots: bool = True) -> None:
     """``replay.json`` and, on a mismatch with matplotlib, ``replay_mismatch.png``."""
@@ -319,4 +321,4 @@ def write_replay(out_dir: Path, record: dict[str, Any], result: ReplayResult,
             except ImportError:
                 print("cvtbench replay: matplotlib not installed, no plot", file=sys.stderr)
             else:
-                plot_mismatch(out.path("replay_mismatch.png"), result)
+                plot_mismatch(out.path("replay_mismatch.png"), result, replay_title(record))

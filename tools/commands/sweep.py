@@ -96,7 +96,8 @@ def run(args: argparse.Namespace) -> int:
     stats = run_cases(study.cases, store, scheduler=args.scheduler, workers=workers,
                       progress=case_progress("sweep"), info=say)
     rows, failed, traces = sweep_rows(study, store)
-    write_sweep(out, cycle.name, rows, traces, warn=lambda text: say(f"warning: {text}"))
+    write_sweep(out, cycle.name, rows, traces, warn=lambda text: say(f"warning: {text}"),
+                vehicle=args.vehicle, calibration=args.calibration)
     print(f"{'p':>5} {'g/km':>8} {'Nm3/100km':>10} {'0-30 s':>7} {'0-30 s at 50%':>14} "
           f"{'reserve m/s2':>13}")
     for row in rows:

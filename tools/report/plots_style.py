@@ -71,7 +71,8 @@ class RunInfo:
     transmission: str = "cvt"
     tcu: bool = True
     mode: str = "auto"
-    probability: float | None = None
+    #: a fixed p, None (free), or a text (``0, 0.5, 1 (one run each)``)
+    probability: float | str | None = None
     #: (label, start_s, end_s)
     faults: list[tuple[str, float, float]] = field(default_factory=list)
     calibration: str | None = None
@@ -94,7 +95,8 @@ class RunInfo:
             parts.append("CVT + TCU" if self.tcu else "CVT, own shift map (no TCU)")
         if self.transmission == "cvt" and self.tcu:
             parts.append(f"mode {self.mode}")
-            parts.append("p free" if self.probability is None else f"p = {self.probability:g}")
+            p = self.probability
+            parts.append("p free" if p is None else f"p {p}" if isinstance(p, str) else f"p = {p:g}")
             if self.calibration:
                 parts.append(f"calibration {self.calibration}")
         parts.append("faults " + ", ".join(f"{label} {start:g}-{end:g} s"

@@ -29,7 +29,7 @@ from tools.sim.summary import launch_key
 
 FIG9_SECONDS = 150.0
 FIG9_COLUMNS = ("time_s", "engine_speed_rpm", "target_engine_speed_rpm",
-                "sporty_engine_speed_rpm", "economy_engine_speed_rpm")
+                "sporty_engine_speed_rpm", "economy_engine_speed_rpm", "ratio")
 #: sweep.csv's columns: the row's name <- the study's
 SWEEP_COLUMNS = {
     "probability": "probability",
@@ -80,9 +80,16 @@ def sweep_rows(study: Study, store: ResultStore) -> tuple[
 
 
 def write_sweep(out_dir: Path, cycle_name: str, rows: list[dict[str, Any]],
-                traces: dict[float, dict[str, np.ndarray]], warn: Any = None) -> None:
+                traces: dict[float, dict[str, np.ndarray]], warn: Any = None,
+                vehicle: str | None = None, calibration: str | None = None) -> None:
     """sweep.csv, sweep.json and, with matplotlib, sweep.png and fig9.png; the tables
-    first, so a failing plot (reported through ``warn``) leaves them."""
+    first, so a failing plot (reported through ``warn``) leaves them.  ``vehicle``
+    and ``calibration`` (files, None: shipped) name the run in the plots' titles."""
+    from functools import partial
+
+    from ecu.calibration import load_calibration
+    from plant_emulator.params import default_vehicle_path
+    from tools.report.plots_style import RunInfo, name_of
     from tools.report.plots_sweep import plot_fig9, plot_sweep
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -94,8 +101,16 @@ def write_sweep(out_dir: Path, cycle_name: str, rows: list[dict[str, Any]],
     if not rows:
         return
     plot_rows = [{k: (float("nan") if v is None else v) for k, v in row.items()} for row in rows]
-    plots: list[tuple[str, Any, Any]] = [("sweep.png", plot_sweep, plot_rows),
-                                         ("fig9.png", plot_fig9, traces)]
+    info = RunInfo(command="sweep", cycle=name_of(cycle_name),
+                   vehicle=name_of(vehicle or default_vehicle_path()),
+                   calibration=name_of(calibration),
+                   probability=", ".join(f"{r['probability']:g}" for r in rows)
+                   + " (one run each)")
+    cal = load_calibration(calibration)
+    limits = (cal.ratio.min_raw / 1000.0, cal.ratio.max_raw / 1000.0)
+    plots: list[tuple[str, Any, Any]] = [
+        ("sweep.png", partial(plot_sweep, info=info), plot_rows),
+        ("fig9.png", partial(plot_fig9, info=info, ratio_limits=limits), traces)]
     for name, plot, data in plots:
         try:
             plot(out_dir / name, data)
