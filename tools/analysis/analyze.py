@@ -322,11 +322,12 @@ def analyze(
         summary["wall_time_s"] = time.perf_counter() - wall_start
         write_json(out.path("summary.json"), summary)
         if plots:
-            _plots(out, cols, bool(summary["tcu"]))
+            _plots(out, cols, bool(summary["tcu"]), log)
     return summary
 
 
-def _plots(out: OutputDir, cols: dict[str, np.ndarray], with_tcu: bool) -> None:
+def _plots(out: OutputDir, cols: dict[str, np.ndarray], with_tcu: bool,
+           log: Path | None = None) -> None:
     try:
         import matplotlib  # noqa: F401
     except ImportError:
@@ -340,7 +341,18 @@ def _plots(out: OutputDir, cols: dict[str, np.ndarray], with_tcu: bool) -> None:
            "drive_mode", "tcu_state", "sporty_engine_speed_rpm", "economy_engine_speed_rpm")
     if not all(name in cols for name in plant):
         return
+    from ecu.calibration import load_calibration
+    from tools.report.plots_style import RunInfo
+
     with_tcu = with_tcu and all(name in cols for name in tcu)
-    plot_run(out.path("overview.png"), cols, with_tcu)
+    # a log does not say which cycle, vehicle, faults or calibration it ran: the
+    # title names the log, the ratio limits are the shipped calibration's
+    info = RunInfo(command="analyze", tcu=with_tcu, mode="from the log",
+                   probability="from the log", faults=None,
+                   extra=f"log {log.name if log else '?'}")
+    cal = load_calibration()
+    limits = (cal.ratio.min_raw / 1000.0, cal.ratio.max_raw / 1000.0)
+    plot_run(out.path("overview.png"), cols, with_tcu, info, limits)
     if with_tcu:
-        plot_tracking(out.path("tracking.png"), {"engine speed tracking (from log)": cols})
+        plot_tracking(out.path("tracking.png"), {"engine speed tracking (from log)": cols},
+                      info, limits)

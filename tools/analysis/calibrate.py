@@ -102,7 +102,7 @@ def calibrate(vehicle: str | None, out: Path, base: str | None = None,
         from tools.report.plots_calibration import plot_fig8
 
         try:
-            plot_fig8(derived, plot)
+            plot_fig8(derived, plot, Path(vehicle_name).stem)
         except OSError as exc:
             raise InputError(f"{plot}: cannot write the plot ({exc.strerror})") from None
 

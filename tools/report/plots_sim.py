@@ -129,7 +129,9 @@ def plot_run(path: Path | None, cols: dict[str, np.ndarray], with_tcu: bool,
         notes.append("faults (hatched): " + ", ".join(f"{label} {a:g}-{b:g} s"
                                                        for label, a, b in info.faults))
     if not _finite(cols, "reference_speed_kmh"):
-        notes.append("no cycle reference speed (pedal-driven run or a log)")
+        notes.append("no cycle reference speed: " + (
+            "a bus log does not carry it" if info is not None and info.command == "analyze"
+            else "a pedal-driven run has no cycle"))
     for ax in axes[:, 0]:
         st.legend_outside(ax)
     axes[-1, 0].set_xlabel("time [s]")

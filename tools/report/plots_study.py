@@ -7,33 +7,33 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from tools.report import plots_style as st
+
 MARKERS = "osD^vP*X<>"
 
 
-def plot_tradeoff(path: Path, rows: list[dict[str, Any]], x_key: str, y_key: str,
-                  launch_pedal_pct: float) -> bool:
+def plot_tradeoff(path: Path | None, rows: list[dict[str, Any]], x_key: str, y_key: str,
+                  launch_pedal_pct: float, name: str | None = None) -> Any:
     """Fuel per wheel energy against the 0-30 km/h time, one panel per drive: colour
     the vehicle, marker the calibration, each point labelled with its p; the Pareto
-    front (rows with ``pareto``) joined by a line and ringed.  False without
-    matplotlib or without a finished case."""
+    front (rows with ``pareto``) joined by a line and ringed.
+    None without matplotlib or without a finished case, else the Figure (``name``: the study's,
+    in the title)."""
     try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        plt = st.pyplot()
     except ImportError:
         print("study: matplotlib not installed, no plot", file=sys.stderr)
-        return False
+        return None
     ok = [r for r in rows if r["status"] == "ok" and _finite(r.get(x_key))
           and _finite(r.get(y_key))]
     if not ok:
-        return False
+        return None
     drives = sorted({r["drive"] for r in ok})
     vehicles = sorted({r["vehicle"] for r in ok})
     calibrations = sorted({r["calibration"] for r in ok})
     ncols = min(2, len(drives))
     nrows = math.ceil(len(drives) / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(6.2 * ncols, 4.4 * nrows), squeeze=False)
+    fig, axes = st.figure(nrows, height=4.2, cols=ncols, width=6.2 * ncols, sharex=False)
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, drive in zip(axes.flat, drives, strict=False):
         group = [r for r in ok if r["drive"] == drive]
@@ -43,7 +43,7 @@ def plot_tradeoff(path: Path, rows: list[dict[str, Any]], x_key: str, y_key: str
             ax.plot(r[x_key], r[y_key], marker=marker, color=colour, ls="none", ms=7,
                     alpha=0.85)
             ax.annotate(f"p={r['p']}", (r[x_key], r[y_key]), textcoords="offset points",
-                        xytext=(5, 3), fontsize=7, color="0.3")
+                        xytext=(8, 6), fontsize=7, color="0.3")
         front = sorted((r for r in group if r.get("pareto")), key=lambda r: r[x_key])
         if front:
             ax.plot([r[x_key] for r in front], [r[y_key] for r in front], "-", color="k",
@@ -64,11 +64,13 @@ def plot_tradeoff(path: Path, rows: list[dict[str, Any]], x_key: str, y_key: str
                               label="Pareto front (per drive)"))
     fig.legend(handles=handles, loc="lower center", ncol=min(4, len(handles)), fontsize=8,
                frameon=False)
-    fig.suptitle("fuel against performance: lower left is better")
-    fig.tight_layout(rect=(0, 0.06 if len(handles) <= 4 else 0.1, 1, 1))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return True
+    head = (f"study {name}: " if name else "study: ") + (
+        f"{len(ok)} finished cases, {len(drives)} drive(s), {len(vehicles)} vehicle(s), "
+        f"{len(calibrations)} calibration(s)")
+    legend_rows = -(-len(handles) // min(4, len(handles)))
+    return st.finish(fig, path, head, ["fuel against performance: lower left is better; "
+                                       "each point labelled with its p"],
+                     right=0.99, bottom=(0.25 + 0.2 * legend_rows) / fig.get_size_inches()[1])
 
 
 def _finite(value: Any) -> bool:

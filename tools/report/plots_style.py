@@ -73,8 +73,8 @@ class RunInfo:
     mode: str = "auto"
     #: a fixed p, None (free), or a text (``0, 0.5, 1 (one run each)``)
     probability: float | str | None = None
-    #: (label, start_s, end_s)
-    faults: list[tuple[str, float, float]] = field(default_factory=list)
+    #: (label, start_s, end_s); None: not known (a log), left out of the title
+    faults: list[tuple[str, float, float]] | None = field(default_factory=list)
     calibration: str | None = None
     extra: str | None = None
 
@@ -99,9 +99,10 @@ class RunInfo:
             parts.append("p free" if p is None else f"p {p}" if isinstance(p, str) else f"p = {p:g}")
             if self.calibration:
                 parts.append(f"calibration {self.calibration}")
-        parts.append("faults " + ", ".join(f"{label} {start:g}-{end:g} s"
-                                           for label, start, end in self.faults)
-                     if self.faults else "no faults")
+        if self.faults is not None:
+            parts.append("faults " + ", ".join(f"{label} {start:g}-{end:g} s"
+                                               for label, start, end in self.faults)
+                         if self.faults else "no faults")
         if self.extra:
             parts.append(self.extra)
         return f"{self.command}: " + ", ".join(parts)
@@ -206,7 +207,7 @@ def limits(ax: Any, values: tuple[float, float] | None, what: str = "ratio limit
     if values is None:
         return
     lo, hi = values
-    ax.axhline(lo, **LIMIT, label=f"{what} {lo:.3g} .. {hi:.3g}")
+    ax.axhline(lo, **LIMIT, label=f"{what} {lo:.4g} .. {hi:.4g}")
     ax.axhline(hi, **LIMIT, label="_nolegend_")
 
 
@@ -220,16 +221,17 @@ def legend_outside(ax: Any, **kw: Any) -> Any:
 
 
 def finish(fig: Any, path: Path | str | None, title: str,
-           notes: Sequence[str] = (), right: float = AXES_RIGHT) -> Any:
+           notes: Sequence[str] = (), right: float = AXES_RIGHT, bottom: float = 0.0) -> Any:
     """Title, notes under it, legends outside: the layout; then write ``path``
     (through a temporary file beside it) and return ``fig`` (closed in pyplot,
-    its artists still readable)."""
+    its artists still readable).  ``bottom``: room kept under the axes (a
+    figure legend there)."""
     plt = pyplot()
     n_lines = 1 + len(notes)
     height = fig.get_size_inches()[1]
     top = 1.0 - (0.12 + 0.19 * n_lines) / height
     # the layout first, the title after it: tight_layout would make room for it twice
-    fig.tight_layout(rect=(0.0, 0.0, right, top))
+    fig.tight_layout(rect=(0.0, bottom, right, top))
     fig.subplots_adjust(right=right)
     text = title if not notes else title + "\n" + "\n".join(notes)
     fig.suptitle(text, x=0.01, y=1.0 - 0.06 / height, ha="left", va="top", fontsize=10,

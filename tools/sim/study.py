@@ -780,7 +780,7 @@ def write_outputs(study: Study, out_dir: Path, store: ResultStore, stats: RunSta
 
             x_key, y_key = tradeoff_columns(study)
             if plot_tradeoff(out_dir / "tradeoff.png", rows, x_key, y_key,
-                             study.tradeoff_launch_pedal_pct or 100.0):
+                             study.tradeoff_launch_pedal_pct or 100.0, study.name) is not None:
                 plot_name = "tradeoff.png"
         except Exception as exc:  # noqa: BLE001 - the table is written; say what failed
             if warn is not None:
