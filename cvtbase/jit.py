@@ -81,10 +81,36 @@ if njit is not None:
     _install_cache_locator()
 
 
+#: every compiled kernel made by :func:`jit` in this process (for :func:`needs_compiling`)
+_KERNELS: list[Any] = []
+
+
+def needs_compiling(*kernels: Any) -> bool:
+    """True when one of ``kernels`` (default: every kernel made so far) has no
+    current entry in numba's on-disk cache
+    (the first run on a machine, or after an edit of a kernel module): its first
+    call compiles it, seconds rather than milliseconds.  False without numba, with
+    ``NUMBA_DISABLE_JIT=1``, or when numba's cache cannot be read."""
+    if not COMPILED:
+        return False
+    for kernel in kernels or _KERNELS:
+        try:
+            if kernel.overloads:
+                continue  # compiled in this process already
+            cache_file = kernel._cache._cache_file
+            if not cache_file._load_index():  # absent, or stamped with other sources
+                return True
+        except Exception:  # noqa: BLE001 - numba internals changed: say nothing
+            return False
+    return False
+
+
 def jit(fn: Any) -> Any:
     """The project's numba options for every compiled kernel (``cache=True``: compiled
     once per machine; numpy's error model; no fastmath, so IEEE results equal the
     interpreted run's); ``fn`` itself without numba."""
     if njit is None:
         return fn
-    return njit(cache=True, error_model="numpy", fastmath=False, nogil=True)(fn)
+    kernel = njit(cache=True, error_model="numpy", fastmath=False, nogil=True)(fn)
+    _KERNELS.append(kernel)
+    return kernel

@@ -46,7 +46,7 @@ def test_progress_line_counts_up_to_100_percent(capsys: pytest.CaptureFixture[st
     for k in range(0, 101, 25):
         report(k / 100)
     err = capsys.readouterr().err
-    assert "sim   0%" in err and "sim 100%" in err and err.endswith("\n")
+    assert "sim:   0%" in err and "sim: 100%" in err and err.endswith("\n")
 
 
 def test_no_progress_line_when_not_a_terminal() -> None:

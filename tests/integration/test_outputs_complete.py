@@ -49,7 +49,7 @@ def test_interrupted_rerun_keeps_the_previous_run_whole(tmp_path, monkeypatch) -
 
     import tools.commands.sim as sim_command
 
-    def progress_then_ctrl_c(label: str):  # type: ignore[no-untyped-def]
+    def progress_then_ctrl_c(label: str, **kw):  # type: ignore[no-untyped-def]
         def report(fraction: float) -> None:
             if fraction > 0.3:
                 raise KeyboardInterrupt

@@ -8,7 +8,7 @@ from pathlib import Path
 from cvtbase.bounds import duration, plant_step
 from cvtbase.errors import InputError
 from tools.report.outputs import OutputDir, output_path
-from tools.report.progress import terminal_progress
+from tools.report.progress import announce_compiling, close, terminal_progress
 from tools.sim.closed_loop import run_closed_loop
 from tools.sim.scenario import (
     add_driver_arguments,
@@ -90,10 +90,20 @@ def run(args: argparse.Namespace) -> int:
         duration_s=args.duration,
         dt_s=args.dt,
     )
-    progress = None if args.quiet else terminal_progress("sim")
-    summary = run_closed_loop(params, driver, cycle, calibration, config, Path(args.out),
-                              frame_filter=faults, progress=progress, plots=not args.no_plots,
-                              vehicle=args.vehicle, calibration_file=args.calibration)
+    from ecu.core import tcu_step
+    from plant_emulator.physics import advance
+
+    announce_compiling(tcu_step, advance, quiet=args.quiet)
+    simulated_s = args.duration if args.duration is not None else driver.duration_s
+    progress = None if args.quiet else terminal_progress("sim", total=simulated_s,
+                                                         unit="s simulated")
+    try:
+        summary = run_closed_loop(params, driver, cycle, calibration, config, Path(args.out),
+                                  frame_filter=faults, progress=progress,
+                                  plots=not args.no_plots, vehicle=args.vehicle,
+                                  calibration_file=args.calibration)
+    finally:
+        close(progress)  # the bar's own line ends before the result line
     wall_s = summary["wall_time_s"]
     print(
         f"sim: {summary['duration_s']:.1f} s simulated in {wall_s:.1f} s, "

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from cvtbase.errors import InputError
-from tools.report.progress import case_progress
+from tools.report.progress import announce_compiling, case_progress
 from tools.sim.scenario import DEFAULT_CYCLE, add_vehicle_arguments, positive_float, resolve_csv
 from tools.sim.study import ResultStore, run_cases
 from tools.sim.sweep import sweep_rows, sweep_study, write_sweep
@@ -93,6 +93,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"sweep: {text}", file=sys.stderr)
 
     say(f"{len(study.cases)} values of p on {cycle.name}")
+    _announce()
     stats = run_cases(study.cases, store, scheduler=args.scheduler, workers=workers,
                       progress=case_progress("sweep"), info=say)
     rows, failed, traces = sweep_rows(study, store)
@@ -110,3 +111,12 @@ def run(args: argparse.Namespace) -> int:
     if stats.interrupted:
         raise KeyboardInterrupt
     return 1 if failed else 0
+
+
+def _announce(quiet: bool = False) -> None:
+    """The compile line when the workers will build the kernels (the cache on disk
+    is shared with them)."""
+    from ecu.core import tcu_step
+    from plant_emulator.physics import advance
+
+    announce_compiling(tcu_step, advance, quiet=quiet)

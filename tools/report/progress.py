@@ -1,55 +1,145 @@
-"""Progress on long runs: a single updating line on stderr when it is a terminal."""
+"""Feedback on long work, on stderr: tqdm bars on a terminal, nothing else.
+
+Decisions (one for every command):
+
+* A bar only when stderr is a terminal and ``--quiet`` is not given; in a
+  pipe or a log file (CI, tests) the commands print no bar at all, so no
+  output depends on a TTY.  ``case_progress`` alone also writes plain lines
+  off a terminal (one per tenth of the cases): a study's log then shows how
+  far it got.
+* Every bar ends with its own newline when its work ends (100 %, or closed
+  on an error), so the command's result line always starts a line of its own.
+* :func:`announce_compiling` prints one line before the compiled kernels are
+  built the first time (numba's cache is empty or stale): the first run
+  spends seconds there with nothing else to show.
+
+tqdm is a dependency (``pyproject.toml``); it is imported only when a bar is
+drawn.
+"""
 
 from __future__ import annotations
 
 import sys
-import time
 from collections.abc import Callable
+from typing import IO, Any
+
+COMPILING = "compiling the TCU and plant kernels (first run, ~5 s)..."
 
 
-def terminal_progress(label: str, enabled: bool | None = None) -> Callable[[float], None] | None:
-    """A callback ``f(fraction)`` printing ``label  42%`` on a TTY, else None."""
+class Bar:
+    """A callable ``f(fraction)`` over a tqdm bar of ``total`` units; it closes
+    itself (newline) at ``fraction >= 1``; :meth:`close` ends it early."""
+
+    def __init__(self, label: str, total: float, unit: str, stream: IO[str]) -> None:
+        from tqdm import tqdm
+
+        self.total = float(total)
+        self.bar = tqdm(total=round(self.total, 1), desc=label, unit=unit, file=stream,
+                        leave=True, ncols=_columns(), mininterval=0.2,
+                        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} "
+                                   "{unit} [{elapsed}<{remaining}]")
+        self.closed = False
+
+    def __call__(self, fraction: float) -> None:
+        if self.closed:
+            return
+        value = round(min(max(fraction, 0.0), 1.0) * self.total, 1)
+        self.bar.update(value - self.bar.n)
+        if fraction >= 1.0:
+            self.close()
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self.bar.close()
+
+
+def _columns() -> int:
+    """The terminal's width (80 where it reports none: a pty without a size)."""
+    import shutil
+
+    return shutil.get_terminal_size((80, 24)).columns or 80
+
+
+def _stream(stream: IO[str] | None) -> IO[str]:
+    return sys.stderr if stream is None else stream
+
+
+def wanted(quiet: bool = False, stream: IO[str] | None = None) -> bool:
+    """A bar is drawn: not quiet and the stream is a terminal."""
+    if quiet:
+        return False
+    isatty = getattr(_stream(stream), "isatty", None)
+    return bool(isatty and isatty())
+
+
+def terminal_progress(label: str, enabled: bool | None = None, total: float = 100.0,
+                      unit: str = "%", stream: IO[str] | None = None) -> Bar | None:
+    """A :class:`Bar` on a terminal (or where ``enabled``), else None.  ``total``
+    and ``unit``: what a fraction of 1 is (``1089``, ``"s simulated"``)."""
     if enabled is None:
-        enabled = sys.stderr.isatty()
+        enabled = wanted(stream=stream)
     if not enabled:
         return None
-    start = time.monotonic()
-    last = [-1]
-
-    def report(fraction: float) -> None:
-        percent = int(fraction * 100)
-        if percent == last[0]:
-            return
-        last[0] = percent
-        elapsed = time.monotonic() - start
-        end = "\n" if percent >= 100 else ""
-        sys.stderr.write(f"\r{label} {percent:3d}%  {elapsed:6.1f} s{end}")
-        sys.stderr.flush()
-
-    return report
+    return Bar(label, total, unit, _stream(stream))
 
 
-def case_progress(label: str, tty: bool | None = None) -> Callable[[object, float | None], None]:
-    """A callback ``f(stats, eta_s)`` for case runs: ``label: 12/40 cases, 1 failed,
-    ~35 s left``; one updating line on a TTY, else one line per tenth of the cases."""
+def close(progress: Any) -> None:
+    """End a bar (newline) if there is one and it is still open."""
+    if progress is not None and hasattr(progress, "close"):
+        progress.close()
+
+
+def announce_compiling(*kernels: Any, quiet: bool = False,
+                       stream: IO[str] | None = None) -> bool:
+    """Print :data:`COMPILING` when one of ``kernels`` (default: all made so far)
+    must be compiled before it runs (``needs_compiling`` of the project's jit helper);
+    True when it printed.  Terminal or not: it is one line."""
+    from cvtbase import jit  # (not named in full: that would stamp this file as a kernel's)
+
+    if quiet or not jit.needs_compiling(*kernels):
+        return False
+    out = _stream(stream)
+    out.write(COMPILING + "\n")
+    out.flush()
+    return True
+
+
+def case_progress(label: str, tty: bool | None = None,
+                  stream: IO[str] | None = None) -> Callable[[object, float | None], None]:
+    """A callback ``f(stats, eta_s)`` for case runs: on a terminal a tqdm bar
+    ``label: 12/40 cases, 1 failed, ~35 s left``; else one plain line per tenth of
+    the cases (and the last)."""
+    out = _stream(stream)
     if tty is None:
-        tty = sys.stderr.isatty()
+        tty = wanted(stream=out)
     last = [-1]
+    bar: list[Any] = []
 
     def report(stats: object, eta_s: float | None) -> None:
         done = getattr(stats, "done", 0) + getattr(stats, "skipped", 0)
         total = getattr(stats, "total", 0)
         failed = getattr(stats, "failed", 0)
         eta = f", ~{eta_s:.0f} s left" if eta_s is not None and done < total else ""
-        text = f"{label}: {done}/{total} cases, {failed} failed{eta}"
         if tty:
-            sys.stderr.write(f"\r{text}   " + ("\n" if done >= total else ""))
-        else:
-            tenth = done * 10 // max(total, 1)
-            if tenth == last[0] and done < total:
-                return
-            last[0] = tenth
-            sys.stderr.write(text + "\n")
-        sys.stderr.flush()
+            from tqdm import tqdm
+
+            if not bar:
+                bar.append(tqdm(total=total, desc=label, unit="case", file=out, leave=True,
+                                ncols=_columns(),
+                                bar_format="{desc}: {n}/{total} cases|{bar}| {postfix}"))
+            b = bar[0]
+            b.set_postfix_str(f"{failed} failed{eta}", refresh=False)
+            b.update(done - b.n)
+            if done >= total:
+                b.close()
+            return
+        text = f"{label}: {done}/{total} cases, {failed} failed{eta}"
+        tenth = done * 10 // max(total, 1)
+        if tenth == last[0] and done < total:
+            return
+        last[0] = tenth
+        out.write(text + "\n")
+        out.flush()
 
     return report

@@ -311,6 +311,8 @@ def run_sil(
             t_us += steps * dt_us
             if t_us % TICK_US == 0:
                 tick(t_us)
+        if progress is not None:
+            progress(1.0)  # the last call above may have been short of the end
     finally:
         if recorder is not None:
             recorder.stop()

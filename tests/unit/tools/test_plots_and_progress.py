@@ -1,0 +1,169 @@
+"""The figures' content (title, axes, reference line, shaded windows, limits,
+difference panel) and the progress feedback on a non-TTY stream."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib")
+
+from tools.report import plots_style as st  # noqa: E402
+from tools.report.plots_sim import plot_run, plot_tracking  # noqa: E402
+from tools.report.progress import (  # noqa: E402
+    COMPILING,
+    announce_compiling,
+    case_progress,
+    close,
+    terminal_progress,
+)
+
+
+def _cols(n: int = 601) -> dict[str, np.ndarray]:
+    t = np.arange(n) * 0.01 * 10
+    state = np.ones(n)
+    state[200:260] = 2  # DEGRADED
+    ratio = np.clip(4.714 - t / 10, 0.974, 4.714)
+    return {
+        "time_s": t, "pedal_pct": np.full(n, 30.0), "brake_pct": np.zeros(n),
+        "vehicle_speed_kmh": t, "reference_speed_kmh": t + 1.0,
+        "engine_speed_rpm": np.full(n, 2000.0), "target_engine_speed_rpm": np.full(n, 1000.0),
+        "ratio": ratio, "target_ratio": ratio, "ratio_command": ratio + 0.01,
+        "target_probability": np.full(n, 0.5), "drive_mode": np.full(n, 2.0), "tcu_state": state,
+        "sporty_engine_speed_rpm": np.full(n, 1500.0), "economy_engine_speed_rpm": np.full(n, 900.0),
+    }
+
+
+def _spans(ax) -> list:  # type: ignore[no-untyped-def]
+    return [p for p in ax.patches if p.get_label() != "" and hasattr(p, "get_xy")]
+
+
+INFO = st.RunInfo(cycle="cbd_bus", vehicle="vehicle_table1", faults=[("silence", 20.0, 22.0)])
+
+
+def test_overview_has_title_reference_shades_limits_and_mode_axis(tmp_path: Path) -> None:
+    fig = plot_run(tmp_path / "o.png", _cols(), True, INFO, (0.974, 4.714))
+    assert (tmp_path / "o.png").stat().st_size > 0
+    title = fig._suptitle.get_text()
+    for words in ("cycle cbd_bus", "vehicle vehicle_table1", "mode auto", "p free",
+                  "silence 20-22 s", "DEGRADED"):
+        assert words in title
+    axes = fig.axes
+    assert len(axes) == 7  # pedal, speed, engine, ratio, ratio diff, p, mode: mode on its own
+    labels = [[line.get_label() for line in ax.get_lines()] for ax in axes]
+    assert "cycle reference" in labels[1]
+    assert {"actual ratio", "target ratio", "ratio command"} <= set(labels[3])
+    assert any(lbl.startswith("ratio limits 0.974 .. 4.714") for lbl in labels[3])
+    styles = {line.get_label(): line.get_linestyle() for line in axes[3].get_lines()}
+    assert len({styles["actual ratio"], styles["target ratio"], styles["ratio command"]}) == 3
+    assert [t.get_text() for t in axes[6].get_yticklabels()] == ["none", "economy", "sporty"]
+    shade_labels = {p.get_label() for p in axes[0].patches}
+    assert {"fault injected (hatched)", "TCU DEGRADED"} <= shade_labels
+    # every legend outside the axes (to the right of them)
+    for ax in axes:
+        legend = ax.get_legend()
+        if legend is not None:
+            assert legend.get_bbox_to_anchor().x0 >= ax.get_window_extent().x1 - 1
+
+
+def test_overview_without_a_cycle_says_so() -> None:
+    cols = _cols()
+    cols["reference_speed_kmh"] = np.full(cols["time_s"].shape, np.nan)
+    fig = plot_run(None, cols, True, st.RunInfo(pedal="launch"), None)
+    assert "a pedal-driven run has no cycle" in fig._suptitle.get_text()
+    assert "cycle reference" not in [line.get_label() for line in fig.axes[1].get_lines()]
+
+
+def test_tracking_shades_and_says_where_the_ratio_is_at_its_limit() -> None:
+    fig = plot_tracking(None, {"run": _cols()}, INFO, (0.974, 4.714))
+    text = fig._suptitle.get_text()
+    assert "the ratio at its limit" in text
+    ax = fig.axes[0]
+    assert "ratio at its smallest" in {p.get_label() for p in ax.patches}
+    assert "at its smallest" in ax.get_title(loc="left")
+
+
+def test_replay_mismatch_has_a_difference_panel() -> None:
+    from tools.report.plots_replay import plot_mismatch
+
+    t = np.arange(100) * 0.01
+    rec = np.full(100, 4.0)
+    rep = rec.copy()
+    rep[40:] += 0.019
+    diff = SimpleNamespace(signal="RatioCommand", agrees=False, mismatches=60, compared=100,
+                           max_abs_diff=0.019, tolerance=0.0, first_mismatch_s=0.4)
+    result = SimpleNamespace(diffs=[diff], time_s={"RatioCommand": t},
+                             recorded={"RatioCommand": rec}, replayed={"RatioCommand": rep})
+    fig = plot_mismatch(None, result, "replay of bus.log")
+    assert len(fig.axes) == 2
+    line = next(x for x in fig.axes[1].get_lines() if x.get_label() == "replayed - recorded")
+    assert np.isclose(np.max(line.get_ydata()), 0.019)
+    assert fig.axes[1].get_ylim()[1] < 0.1  # scaled to the difference, not to the signal
+    assert "first differs at 0.400 s" in fig._suptitle.get_text()
+
+
+def test_state_windows_and_fault_labels() -> None:
+    t = np.arange(10.0)
+    assert st.windows(t, t > 6) == [(7.0, 9.0)]
+    assert st.state_windows(t, np.array([1, 1, 2, 2, 1, 3, 3, 1, 1, 1])) == {
+        "degraded": [(2.0, 4.0)], "limp_home": [(5.0, 7.0)]}
+    assert "faults drop:0.5 1-2 s" in st.RunInfo(faults=[("drop:0.5", 1, 2)]).title()
+    assert "faults" not in st.RunInfo(faults=None).title()
+
+
+def test_progress_bar_on_a_stream_ends_its_line_before_the_result() -> None:
+    stream = io.StringIO()
+    bar = terminal_progress("sim", enabled=True, total=60, unit="s simulated", stream=stream)
+    assert bar is not None
+    for k in range(0, 100, 7):  # stops short of 100 %, as the loop's last call may
+        bar(k / 100)
+    close(bar)
+    stream.write("sim: result\n")
+    text = stream.getvalue()
+    assert text.endswith("\nsim: result\n")
+    assert "s simulated" in text
+
+
+def test_no_bar_off_a_terminal() -> None:
+    assert terminal_progress("sim", stream=io.StringIO()) is None
+
+
+def test_case_progress_off_a_terminal_is_plain_lines() -> None:
+    stream = io.StringIO()
+    report = case_progress("sweep", stream=stream)
+    for done in range(1, 5):
+        report(SimpleNamespace(done=done, skipped=0, total=4, failed=done // 4), 3.0)
+    lines = stream.getvalue().splitlines()
+    assert lines[-1] == "sweep: 4/4 cases, 1 failed" and "\r" not in stream.getvalue()
+
+
+def test_compile_line_only_when_a_kernel_has_no_cache(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from cvtbase import jit
+
+    stream = io.StringIO()
+    monkeypatch.setattr(jit, "needs_compiling", lambda *k: True)
+    assert announce_compiling(stream=stream) and stream.getvalue() == COMPILING + "\n"
+    assert not announce_compiling(stream=stream, quiet=True)
+    monkeypatch.setattr(jit, "needs_compiling", lambda *k: False)
+    assert not announce_compiling(stream=io.StringIO())
+
+
+def test_needs_compiling_until_a_kernel_is_compiled_and_cached(tmp_path: Path,
+                                                              monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import importlib
+
+    from cvtbase import jit
+
+    if not jit.COMPILED:
+        pytest.skip("numba not compiling here")
+    (tmp_path / "fresh_kernel.py").write_text(
+        "from cvtbase.jit import jit\n\n@jit\ndef twice(x):\n    return 2 * x\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    module = importlib.import_module("fresh_kernel")
+    assert jit.needs_compiling(module.twice)  # no cache in a fresh folder
+    assert module.twice(3) == 6
+    assert not jit.needs_compiling(module.twice)  # compiled now (and cached)
