@@ -23,26 +23,35 @@ import sys
 from collections.abc import Callable
 from typing import IO, Any
 
-COMPILING = "compiling the TCU and plant kernels (first run, ~5 s)..."
+COMPILING = ("compiling the TCU and plant kernels (first run after an install or an "
+             "edit: a few seconds, more on a loaded machine)...")
 
 
 class Bar:
     """A callable ``f(fraction)`` over a tqdm bar of ``total`` units; it closes
-    itself (newline) at ``fraction >= 1``; :meth:`close` ends it early."""
+    itself (newline) at ``fraction >= 1``; :meth:`close` ends it early.  The bar
+    starts at the first call, so its clock and ETA are the work's own (not a
+    warm-up before it)."""
 
     def __init__(self, label: str, total: float, unit: str, stream: IO[str]) -> None:
+        self.label, self.unit, self.stream = label, unit, stream
+        self.total = float(total)
+        self.bar: Any = None
+        self.closed = False
+
+    def _start(self) -> Any:
         from tqdm import tqdm
 
-        self.total = float(total)
-        self.bar = tqdm(total=round(self.total, 1), desc=label, unit=unit, file=stream,
-                        leave=True, ncols=_columns(), mininterval=0.2,
-                        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} "
-                                   "{unit} [{elapsed}<{remaining}]")
-        self.closed = False
+        return tqdm(total=round(self.total, 1), desc=self.label, unit=self.unit,
+                    file=self.stream, leave=True, mininterval=0.2, **_size(),
+                    bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} "
+                               "{unit} [{elapsed}<{remaining}]")
 
     def __call__(self, fraction: float) -> None:
         if self.closed:
             return
+        if self.bar is None:
+            self.bar = self._start()
         value = round(min(max(fraction, 0.0), 1.0) * self.total, 1)
         self.bar.update(value - self.bar.n)
         if fraction >= 1.0:
@@ -51,14 +60,17 @@ class Bar:
     def close(self) -> None:
         if not self.closed:
             self.closed = True
-            self.bar.close()
+            if self.bar is not None:
+                self.bar.close()
 
 
-def _columns() -> int:
-    """The terminal's width (80 where it reports none: a pty without a size)."""
+def _size() -> dict[str, int]:
+    """tqdm's ``ncols`` and ``nrows``: the terminal's, 80 x 24 where it reports none
+    (a pty without a size, where tqdm would hide its bar as "more hidden")."""
     import shutil
 
-    return shutil.get_terminal_size((80, 24)).columns or 80
+    size = shutil.get_terminal_size((80, 24))
+    return {"ncols": size.columns or 80, "nrows": max(size.lines, 2) if size.lines else 24}
 
 
 def _stream(stream: IO[str] | None) -> IO[str]:
@@ -126,7 +138,7 @@ def case_progress(label: str, tty: bool | None = None,
 
             if not bar:
                 bar.append(tqdm(total=total, desc=label, unit="case", file=out, leave=True,
-                                ncols=_columns(),
+                                **_size(),
                                 bar_format="{desc}: {n}/{total} cases|{bar}| {postfix}"))
             b = bar[0]
             b.set_postfix_str(f"{failed} failed{eta}", refresh=False)
