@@ -94,11 +94,13 @@ def check_database(db: Any, dbc: str) -> None:
 
 # -- decoding into columns --------------------------------------------------------
 def decode_log(
-    path: str | Path, codec: Codec | None = None, skip_bad_lines: bool = False
+    path: str | Path, codec: Codec | None = None, skip_bad_lines: bool = False,
+    progress: Any = None,
 ) -> tuple[dict[str, DecodedMessage], LogReport]:
-    """The decode path: read, drop unknown IDs, decode and check every message."""
+    """The decode path: read (``progress(fraction)`` of the file read), drop unknown
+    IDs, decode and check every message."""
     codec = codec or default_codec()
-    frames, report = read_log(path, skip_bad_lines=skip_bad_lines)
+    frames, report = read_log(path, skip_bad_lines=skip_bad_lines, progress=progress)
     check_time_order(report)
     known = known_frames(frames, codec, report)
     return decode_frames(known, codec), report
@@ -277,11 +279,14 @@ def default_out_dir(log: Path) -> Path:
 
 
 def analyze_log(
-    log: Path, skip_bad_lines: bool = False, codec: Codec | None = None
+    log: Path, skip_bad_lines: bool = False, codec: Codec | None = None,
+    progress: Any = None,
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Decode a log into time-aligned columns and its summary (no files written)."""
+    """Decode a log into time-aligned columns and its summary (no files written);
+    ``progress(fraction)`` while the log is read."""
     codec = codec or default_codec()
-    decoded, report = decode_log(log, codec, skip_bad_lines)
+    decoded, report = decode_log(log, codec, skip_bad_lines, progress)
+    getattr(progress, "note", lambda text: None)("decoding")
     for warning in report.warnings:
         print(f"cvtbench analyze: warning: {warning}", file=sys.stderr)
     if not decoded:
@@ -312,16 +317,20 @@ def analyze_log(
 
 def analyze(
     log: Path, out_dir: Path, skip_bad_lines: bool = False, plots: bool = True,
-    codec: Codec | None = None,
+    codec: Codec | None = None, progress: Any = None,
 ) -> dict[str, Any]:
-    """Run the whole analysis; returns the summary written to ``out_dir``."""
+    """Run the whole analysis; returns the summary written to ``out_dir``
+    (``progress(fraction)`` while the log is read)."""
     wall_start = time.perf_counter()
-    cols, summary = analyze_log(log, skip_bad_lines, codec)
+    note = getattr(progress, "note", lambda text: None)
+    cols, summary = analyze_log(log, skip_bad_lines, codec, progress)
     with OutputDir(out_dir) as out:
+        note("writing signals.csv")
         write_columns_csv(out.path("signals.csv"), cols)
         summary["wall_time_s"] = time.perf_counter() - wall_start
         write_json(out.path("summary.json"), summary)
         if plots:
+            note("drawing the plots")
             _plots(out, cols, bool(summary["tcu"]), log)
     return summary
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from tools.analysis.analyze import add_dbc_argument, analyze, default_out_dir, load_codec
 from tools.report.outputs import OutputDir, output_path
+from tools.report.progress import close, reading_progress
 
 HELP = "decode a recorded bus log through the DBC: signals.csv, summary.json, plots"
 
@@ -36,6 +37,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     )
     add_dbc_argument(parser)
     parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
 
 
@@ -44,7 +46,12 @@ def run(args: argparse.Namespace) -> int:
     out_dir = Path(args.out) if args.out else default_out_dir(log)
     OutputDir(out_dir, [log, args.dbc]).check_inputs()
     codec = load_codec(args.dbc)
-    summary = analyze(log, out_dir, args.skip_bad_lines, not args.no_plots, codec)
+    progress = None if args.quiet else reading_progress(log)
+    try:
+        summary = analyze(log, out_dir, args.skip_bad_lines, not args.no_plots, codec,
+                          progress)
+    finally:
+        close(progress)
     print(
         f"analyze: {summary['frames_decoded']} frames, {summary['duration_s']:.1f} s, "
         f"{summary['e2e_rejected']} E2E rejections, {summary['unknown_id_frames']} unknown-ID "

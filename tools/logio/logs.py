@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import os
 import stat
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -107,10 +108,18 @@ def empty_frames() -> FrameArrays:
 
 
 # -- candump -L text -------------------------------------------------------------
-def read_candump(path: Path, skip_bad_lines: bool = False) -> tuple[FrameArrays, LogReport]:
-    """Read a candump -L text log (see the module doc for malformed lines)."""
+#: a read's progress callback: the fraction of the file read (0..1)
+Progress = Callable[[float], None]
+#: the chunk a regular file is read in when a progress callback is given
+READ_CHUNK = 4 << 20
+
+
+def read_candump(path: Path, skip_bad_lines: bool = False,
+                 progress: Progress | None = None) -> tuple[FrameArrays, LogReport]:
+    """Read a candump -L text log (see the module doc for malformed lines);
+    ``progress(fraction)`` as the file's bytes come in."""
     report = LogReport(str(path))
-    buf = _read_buffer(path)
+    buf = _read_buffer(path, progress)
     newlines = np.flatnonzero(buf == 10)
     unterminated = buf.size > 0 and (newlines.size == 0 or newlines[-1] != buf.size - 1)
     ends = newlines if not unterminated else np.append(newlines, buf.size)
@@ -190,9 +199,13 @@ def first_step_back(ts: np.ndarray) -> int | None:
 
 
 # -- other formats through python-can --------------------------------------------
-def read_with_python_can(path: Path) -> tuple[FrameArrays, LogReport]:
-    """Any format :class:`can.LogReader` reads, by suffix, converted to arrays."""
+def read_with_python_can(path: Path, progress: Progress | None = None
+                         ) -> tuple[FrameArrays, LogReport]:
+    """Any format :class:`can.LogReader` reads, by suffix, converted to arrays;
+    ``progress(fraction)`` every 10000 frames from the reader's file position."""
     import can
+
+    size = max(_file_size(path), 1)
 
     report = LogReport(str(path))
     ts: list[float] = []
@@ -203,7 +216,13 @@ def read_with_python_can(path: Path) -> tuple[FrameArrays, LogReport]:
     payload = bytearray()
     try:
         with can.LogReader(str(path)) as reader:
+            handle = getattr(reader, "file", None)
             for msg in reader:
+                if progress is not None and len(ts) % 10000 == 0 and handle is not None:
+                    try:
+                        progress(min(handle.tell() / size, 1.0))
+                    except (OSError, ValueError):  # a reader whose file cannot tell
+                        progress = None
                 if msg.is_error_frame or msg.is_fd:
                     report.unknown_id_frames += 1
                     continue
@@ -235,7 +254,7 @@ def read_with_python_can(path: Path) -> tuple[FrameArrays, LogReport]:
     return frames, report
 
 
-def _read_buffer(path: Path) -> np.ndarray:
+def _read_buffer(path: Path, progress: Progress | None = None) -> np.ndarray:
     """The file's bytes as a ``uint8`` array, read once through one handle.
 
     A regular file is read in place (no copy of a large log); a pipe or a
@@ -254,7 +273,7 @@ def _read_buffer(path: Path) -> np.ndarray:
             if stat.S_ISREG(info.st_mode):
                 check_file_size(path, info.st_size, limit, "a bus log")
                 out = np.zeros(info.st_size, dtype=np.uint8)
-                got = handle.readinto(out.data)
+                got = _read_into(handle, memoryview(out.data), progress)
                 if got == info.st_size and not handle.read(1):
                     return out
                 handle.seek(0)  # the file changed while read: take it as it is now
@@ -272,6 +291,20 @@ def _read_buffer(path: Path) -> np.ndarray:
     except OSError as exc:
         raise LogError(f"{path}: cannot read ({exc.strerror})") from None
     return np.frombuffer(b"".join(chunks), dtype=np.uint8).copy()
+
+
+def _read_into(handle: object, view: memoryview, progress: Progress | None) -> int:
+    """``handle.readinto(view)``, in :data:`READ_CHUNK` pieces with ``progress``."""
+    if progress is None:
+        return handle.readinto(view)  # type: ignore[attr-defined, no-any-return]
+    got, size = 0, len(view)
+    while got < size:
+        n = handle.readinto(view[got:got + READ_CHUNK])  # type: ignore[attr-defined]
+        if not n:
+            break
+        got += n
+        progress(got / size)
+    return got
 
 
 def _file_size(path: Path) -> int:
@@ -296,8 +329,10 @@ def _read_bytes(path: Path) -> bytes:
         raise LogError(f"{path}: cannot read ({exc.strerror})") from None
 
 
-def read_log(path: str | Path, skip_bad_lines: bool = False) -> tuple[FrameArrays, LogReport]:
-    """Read a bus log by suffix (``.log``: candump -L; else python-can's readers).
+def read_log(path: str | Path, skip_bad_lines: bool = False,
+             progress: Progress | None = None) -> tuple[FrameArrays, LogReport]:
+    """Read a bus log by suffix (``.log``: candump -L; else python-can's readers);
+    ``progress(fraction)``: how much of the file has been read.
 
     Raises :class:`LogError` for a missing, empty or unreadable file.
     """
@@ -307,10 +342,12 @@ def read_log(path: str | Path, skip_bad_lines: bool = False) -> tuple[FrameArray
     if path.is_dir():
         raise LogError(f"{path}: is a folder, expected a bus log file")
     if path.suffix.lower() in (".log", ".txt", ".candump", ""):
-        frames, report = read_candump(path, skip_bad_lines)
+        frames, report = read_candump(path, skip_bad_lines, progress)
     else:
         check_file_size(path, _file_size(path), MAX_LOG_BYTES, "a bus log")
-        frames, report = read_with_python_can(path)
+        frames, report = read_with_python_can(path, progress)
+    if progress is not None:
+        progress(1.0)
     if len(frames) == 0:
         raise LogError(f"{path}: no CAN frames in the log")
     return frames, report

@@ -33,8 +33,10 @@ class Bar:
     starts at the first call, so its clock and ETA are the work's own (not a
     warm-up before it)."""
 
-    def __init__(self, label: str, total: float, unit: str, stream: IO[str]) -> None:
+    def __init__(self, label: str, total: float, unit: str, stream: IO[str],
+                 auto_close: bool = True) -> None:
         self.label, self.unit, self.stream = label, unit, stream
+        self.auto_close = auto_close
         self.total = float(total)
         self.bar: Any = None
         self.closed = False
@@ -42,10 +44,12 @@ class Bar:
     def _start(self) -> Any:
         from tqdm import tqdm
 
+        digits = 1 if self.total < 100 else 0
         return tqdm(total=round(self.total, 1), desc=self.label, unit=self.unit,
                     file=self.stream, leave=True, mininterval=0.2, **_size(),
-                    bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} "
-                               "{unit} [{elapsed}<{remaining}]")
+                    bar_format="{desc}: {percentage:3.0f}%|{bar}| "
+                               f"{{n:.{digits}f}}/{{total:.{digits}f}} "
+                               "{unit} [{elapsed}<{remaining}]{postfix}")
 
     def __call__(self, fraction: float) -> None:
         if self.closed:
@@ -54,8 +58,16 @@ class Bar:
             self.bar = self._start()
         value = round(min(max(fraction, 0.0), 1.0) * self.total, 1)
         self.bar.update(value - self.bar.n)
-        if fraction >= 1.0:
+        if fraction >= 1.0 and self.auto_close:
             self.close()
+
+    def note(self, text: str) -> None:
+        """What the work does now, after the bar (``writing signals.csv``)."""
+        if self.closed:
+            return
+        if self.bar is None:
+            self.bar = self._start()
+        self.bar.set_postfix_str(text, refresh=True)
 
     def close(self) -> None:
         if not self.closed:
@@ -94,6 +106,27 @@ def terminal_progress(label: str, enabled: bool | None = None, total: float = 10
     if not enabled:
         return None
     return Bar(label, total, unit, _stream(stream))
+
+
+def reading_progress(path: Any, label: str = "analyze",
+                     enabled: bool | None = None, stream: IO[str] | None = None) -> Bar | None:
+    """A bar over the bytes of the file ``path`` (MB), on a terminal; None
+    elsewhere or for a file of unknown size (a pipe)."""
+    import os
+    import stat
+
+    try:
+        info = os.stat(path)
+    except OSError:
+        return None
+    if not stat.S_ISREG(info.st_mode):
+        return None
+    if enabled is None:
+        enabled = wanted(stream=stream)
+    if not enabled:
+        return None
+    # open until closed: after the read, its notes say what the analysis does
+    return Bar(label, info.st_size / 1e6, "MB read", _stream(stream), auto_close=False)
 
 
 def close(progress: Any) -> None:
