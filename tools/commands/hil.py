@@ -51,6 +51,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "scheduling). Needs root or CAP_SYS_NICE; without it a warning and normal scheduling.",
     )
     add_bus_arguments(parser)
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
 
 
@@ -72,10 +73,15 @@ def run(args: argparse.Namespace) -> int:
     scenario = ["--pedal", args.pedal] if args.pedal else ["--cycle", args.cycle or DEFAULT_CYCLE]
     if args.vehicle:
         scenario += ["--vehicle", args.vehicle]
+    from tools.report.progress import terminal_progress
+
+    progress = None if args.quiet else terminal_progress("hil", total=duration_s, unit="s",
+                                                         auto_close=False)
     outcome = run_hil(HilSetup(
         out=Path(args.out), duration_s=duration_s, scenario=scenario, mode=args.mode,
         probability=args.probability, calibration=args.calibration,
         rt_priority=args.rt_priority, interface=args.interface, channel=args.channel,
+        progress=progress,
     ))
     if outcome.problem:
         print(f"hil: {outcome.problem}; stopped the others. Log and summary in {args.out}",

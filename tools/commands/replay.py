@@ -16,7 +16,8 @@ units) loosens one signal, e.g. for a log from a different build.
 
 Exit 0 when every signal agrees, 1 when one does not (diff table on stdout),
 2 for a user error.  Writes ``DIR/replay.json`` and, with matplotlib,
-``DIR/replay_mismatch.png`` (recorded vs replayed of the mismatching signals).
+``DIR/replay_mismatch.png`` (recorded vs replayed of each mismatching signal, and
+under it their difference with the tolerance band and the first mismatch).
 
 ``--mode``/``--probability`` must be those the log was made with.  Unless
 given, they come from ``summary.json`` beside the log (keys ``force_mode``

@@ -98,14 +98,16 @@ def wanted(quiet: bool = False, stream: IO[str] | None = None) -> bool:
 
 
 def terminal_progress(label: str, enabled: bool | None = None, total: float = 100.0,
-                      unit: str = "%", stream: IO[str] | None = None) -> Bar | None:
+                      unit: str = "%", stream: IO[str] | None = None,
+                      auto_close: bool = True) -> Bar | None:
     """A :class:`Bar` on a terminal (or where ``enabled``), else None.  ``total``
-    and ``unit``: what a fraction of 1 is (``1089``, ``"s simulated"``)."""
+    and ``unit``: what a fraction of 1 is (``1089``, ``"s simulated"``);
+    ``auto_close`` False: open until :meth:`Bar.close` (work after the last step)."""
     if enabled is None:
         enabled = wanted(stream=stream)
     if not enabled:
         return None
-    return Bar(label, total, unit, _stream(stream))
+    return Bar(label, total, unit, _stream(stream), auto_close)
 
 
 def reading_progress(path: Any, label: str = "analyze",

@@ -73,6 +73,60 @@ class HilSetup:
     #: both or neither: None starts on vcan0, else on a bus server of its own
     interface: str | None = None
     channel: str | None = None
+    #: ``progress(fraction)`` of the wall time, with ``.note(text)`` for the frames
+    #: recorded and the TCU's state (:func:`tools.report.progress.terminal_progress`)
+    progress: Any = None
+
+
+class LogTail:
+    """Follows the candump log the recorder writes: frames so far and the TCU's
+    last state (TCU_Command.TcuState), read from the bytes appended since the
+    last :meth:`poll` (the recorder flushes in blocks, so both lag a little)."""
+
+    def __init__(self, path: Path) -> None:
+        from dbc.codec import default_codec
+
+        self.path = path
+        self.offset = 0
+        self.frames = 0
+        self.state: str | None = None
+        self.partial = b""
+        codec = default_codec()
+        self.spec = codec.message("TCU_Command")
+        self.codec = codec
+        self.state_index = self.spec.index("TcuState")
+        self.tag = f" {self.spec.frame_id:03X}#".encode()
+
+    def poll(self) -> str:
+        """``12345 frames, TCU RUN`` (what is known so far)."""
+        try:
+            with self.path.open("rb") as handle:
+                handle.seek(self.offset)
+                chunk = handle.read()
+        except OSError:
+            chunk = b""
+        self.offset += len(chunk)
+        data = self.partial + chunk
+        lines = data.split(b"\n")
+        self.partial = lines.pop()
+        self.frames += len(lines)
+        for line in reversed(lines):
+            if self.tag in line:
+                self._state_of(line)
+                break
+        return f"{self.frames} frames, TCU {self.state or '?'}"
+
+    def _state_of(self, line: bytes) -> None:
+        try:
+            payload = bytes.fromhex(line.rsplit(b"#", 1)[1].split()[0].decode())
+            raw = self.codec.unpack_raw(self.spec, payload)[self.state_index]
+        except (ValueError, IndexError):
+            return
+        self.state = TCU_STATE_NAMES.get(raw, str(raw))
+
+
+#: TCU_Command.TcuState (dbc/cvtbench.dbc)
+TCU_STATE_NAMES = {0: "INIT", 1: "RUN", 2: "DEGRADED", 3: "LIMP_HOME"}
 
 
 @dataclass
@@ -192,11 +246,19 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
             )
             print(f"hil: running {setup.duration_s:.0f} s on {interface} {channel}",
                   file=sys.stderr)
-            end = time.monotonic() + setup.duration_s
+            begin = time.monotonic()
+            end = begin + setup.duration_s
+            tail = LogTail(out.path("bus.log")) if setup.progress is not None else None
+            next_poll = begin
             while time.monotonic() < end and outcome.problem is None:
                 if signals.requested():
                     raise Interrupted
                 time.sleep(0.05)
+                now = time.monotonic()
+                if tail is not None and now >= next_poll:
+                    next_poll = now + 0.5
+                    setup.progress.note(tail.poll())
+                    setup.progress(min((now - begin) / max(setup.duration_s, 1e-9), 0.999))
                 for child in children:
                     if not child.alive():
                         outcome.problem = f"{child.name} process died ({child.exit_description()})"
@@ -209,6 +271,8 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         except RuntimeError as exc:
             outcome.problem = str(exc)
         finally:
+            if setup.progress is not None:
+                setup.progress.close()  # its line ends before anything else is said
             # signals are only counted from here on: each child is stopped and reaped
             for child in sorted(children, key=lambda c: STOP_ORDER.get(c.name, 9)):
                 stop(child)

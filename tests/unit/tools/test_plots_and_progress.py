@@ -167,3 +167,54 @@ def test_needs_compiling_until_a_kernel_is_compiled_and_cached(tmp_path: Path,
     assert jit.needs_compiling(module.twice)  # no cache in a fresh folder
     assert module.twice(3) == 6
     assert not jit.needs_compiling(module.twice)  # compiled now (and cached)
+
+
+def test_hil_log_tail_counts_frames_and_reads_the_tcu_state(tmp_path: Path) -> None:
+    from dbc.codec import default_codec
+    from tools.rt.hil import LogTail
+
+    codec = default_codec()
+    spec = codec.message("TCU_Command")
+
+    def command(state: int) -> str:
+        raws = [0] * len(spec.signals)
+        raws[spec.index("TcuState")] = state
+        data = codec.pack_raw(spec, raws)
+        return f"(1.000000) vcan0 {spec.frame_id:03X}#{data.hex().upper()} R\n"
+
+    log = tmp_path / "bus.log"
+    log.write_text("(0.000000) vcan0 110#3D00000000000000 R\n" + command(1))
+    tail = LogTail(log)
+    assert tail.poll() == "2 frames, TCU RUN"
+    with log.open("a") as handle:  # a block ending mid-line, as the recorder flushes
+        text = command(2)
+        handle.write(text + text[:10])
+    assert tail.poll() == "3 frames, TCU DEGRADED"
+    with log.open("a") as handle:
+        handle.write(text[10:])
+    assert tail.poll() == "4 frames, TCU DEGRADED"
+
+
+def test_a_bar_left_open_takes_notes_and_ends_its_line_on_close() -> None:
+    stream = io.StringIO()
+    bar = terminal_progress("hil", enabled=True, total=10, unit="s", stream=stream,
+                            auto_close=False)
+    assert bar is not None
+    bar(0.5)
+    bar.note("120 frames, TCU RUN")
+    bar(1.0)
+    assert not stream.getvalue().endswith("\n")  # still open after its last step
+    bar.close()
+    assert stream.getvalue().endswith("\n") and "120 frames, TCU RUN" in stream.getvalue()
+
+
+def test_reading_a_log_reports_the_fraction_read(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from tools.logio import logs
+
+    log = tmp_path / "bus.log"
+    log.write_text("".join(f"({i / 100:.6f}) vcan0 110#3D00000000000000 R\n" for i in range(500)))
+    monkeypatch.setattr(logs, "READ_CHUNK", 4096)
+    seen: list[float] = []
+    frames, _ = logs.read_log(log, progress=seen.append)
+    assert len(frames) == 500
+    assert seen == sorted(seen) and seen[-1] == 1.0 and len(seen) > 3
