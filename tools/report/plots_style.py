@@ -133,7 +133,9 @@ def windows(t: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
         return []
     edges = np.diff(np.concatenate(([0], m.astype(np.int8), [0])))
     starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
-    return [(float(t[a]), float(t[min(b, t.size - 1)])) for a, b in zip(starts, ends, strict=True)]
+    last = t.size - 1
+    return [(float(t[int(a)]), float(t[min(int(b), last)]))
+            for a, b in zip(starts.tolist(), ends.tolist(), strict=True)]
 
 
 def state_windows(t: np.ndarray, tcu_state: np.ndarray) -> dict[str, list[tuple[float, float]]]:

@@ -248,16 +248,16 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                   file=sys.stderr)
             begin = time.monotonic()
             end = begin + setup.duration_s
-            tail = LogTail(out.path("bus.log")) if setup.progress is not None else None
+            log_tail = LogTail(out.path("bus.log")) if setup.progress is not None else None
             next_poll = begin
             while time.monotonic() < end and outcome.problem is None:
                 if signals.requested():
                     raise Interrupted
                 time.sleep(0.05)
                 now = time.monotonic()
-                if tail is not None and now >= next_poll:
+                if log_tail is not None and now >= next_poll:
                     next_poll = now + 0.5
-                    setup.progress.note(tail.poll())
+                    setup.progress.note(log_tail.poll())
                     setup.progress(min((now - begin) / max(setup.duration_s, 1e-9), 0.999))
                 for child in children:
                     if not child.alive():
