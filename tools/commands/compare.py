@@ -9,7 +9,6 @@ Writes ``DIR/compare.json`` (speed agreement, distances, shift-shock figures),
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -39,14 +38,10 @@ def add_subparser(sub: Any) -> None:
 
 
 def _progress(label: str) -> Any:
-    if not sys.stderr.isatty():
-        return None
+    """A bar per run on a terminal (it ends its line at 100 %), else None."""
+    from tools.report.progress import terminal_progress
 
-    def report(fraction: float) -> None:
-        end = "\n" if fraction >= 1.0 else ""
-        print(f"\r{label}: {100.0 * fraction:5.1f} %", end=end, file=sys.stderr, flush=True)
-
-    return report
+    return terminal_progress(label)
 
 
 def run(args: argparse.Namespace) -> int:
