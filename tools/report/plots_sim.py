@@ -184,9 +184,9 @@ def plot_tracking(path: Path | None, runs: dict[str, dict[str, np.ndarray]],
     notes = []
     if ratio_limits is not None:
         lo, hi = ratio_limits
-        notes.append(f"shaded: the ratio at its limit ({lo:.3g} or {hi:.3g}) with the engine more "
+        notes.append(f"shaded: the ratio at its limit ({lo:.4g} or {hi:.4g}) with the engine more "
                      f"than {OFF_TARGET_RPM:.0f} rpm off its target: no ratio in range reaches it")
-        notes.append(f"(at {lo:.3g} the engine stays above its target at speed, at {hi:.3g} "
+        notes.append(f"(at {lo:.4g} the engine stays above its target at speed, at {hi:.4g} "
                      "below it, e.g. at launch), whatever the TCU commands")
     axes[-1, 0].set_xlabel("time [s]")
     head = title or ((info or st.RunInfo()).title() + " - engine speed: target vs actual")

@@ -199,7 +199,7 @@ def shade_all(axes: Iterable[Any], shades: dict[str, list[tuple[float, float]]])
                 kw: dict[str, Any] = {"facecolor": colour, "alpha": alpha}
                 if kind == "fault":
                     kw = {"facecolor": "none", "edgecolor": colour, "hatch": "///",
-                          "alpha": 0.6}
+                          "alpha": 0.4}
                 ax.axvspan(start, max(end, start + 0.01), lw=0, zorder=0,
                            label=label if i == 0 and j == 0 else "_nolegend_", **kw)
 
