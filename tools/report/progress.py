@@ -174,7 +174,8 @@ def case_progress(label: str, tty: bool | None = None,
             if not bar:
                 bar.append(tqdm(total=total, desc=label, unit="case", file=out, leave=True,
                                 **_size(),
-                                bar_format="{desc}: {n}/{total} cases|{bar}| {postfix}"))
+                                bar_format="{desc}: {n}/{total} cases{postfix} |{bar}| [{elapsed}]",
+                                mininterval=0))
             b = bar[0]
             b.set_postfix_str(f"{failed} failed{eta}", refresh=False)
             b.update(done - b.n)

@@ -266,6 +266,10 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                         if tail:
                             outcome.problem += f": {tail}"
                         break
+            if setup.progress is not None and outcome.problem is None:
+                if log_tail is not None:
+                    setup.progress.note(log_tail.poll())
+                setup.progress(1.0)  # the run's time is up: 100 %, the bar still open
         except (Interrupted, KeyboardInterrupt):
             outcome.interrupted = True
         except RuntimeError as exc:

@@ -218,3 +218,14 @@ def test_reading_a_log_reports_the_fraction_read(tmp_path: Path, monkeypatch) ->
     frames, _ = logs.read_log(log, progress=seen.append)
     assert len(frames) == 500
     assert seen == sorted(seen) and seen[-1] == 1.0 and len(seen) > 3
+
+
+def test_case_bar_ends_its_line_with_done_total_and_failures() -> None:
+    stream = io.StringIO()
+    report = case_progress("sweep", tty=True, stream=stream)
+    report(SimpleNamespace(done=0, skipped=0, total=2, failed=0), None)
+    report(SimpleNamespace(done=1, skipped=0, total=2, failed=0), 3.0)
+    report(SimpleNamespace(done=2, skipped=0, total=2, failed=1), None)
+    text = stream.getvalue()
+    assert "1/2 cases, 0 failed, ~3 s left" in text
+    assert text.endswith("\n") and "2/2 cases, 1 failed" in text.splitlines()[-1]
