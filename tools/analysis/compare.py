@@ -88,7 +88,12 @@ def write_compare(out_dir: Path, traces: dict[str, Trace], result: dict[str, Any
                 print("cvtbench compare: matplotlib is not installed, compare.png not written "
                       "(pip install cvtbench[plot])", file=sys.stderr)
             else:
-                plot_fig5(traces, out.path("compare.png"))
+                from tools.report.plots_style import RunInfo
+
+                # the run's pedal trace and vehicle from the run_* keys
+                info = RunInfo.from_summary(result, "compare")
+                info.transmission, info.tcu, info.faults = "at_vs_cvt", False, []
+                plot_fig5(traces, out.path("compare.png"), "Fig. 5", info)
     return out.written
 
 

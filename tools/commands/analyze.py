@@ -13,6 +13,7 @@ from pathlib import Path
 
 from tools.analysis.analyze import add_dbc_argument, analysis, default_out_dir
 from tools.report.outputs import OutputDir, output_path, result_line
+from tools.report.progress import close, reading_progress
 
 HELP = "decode a recorded bus log through the DBC: signals.csv, summary.json, plots"
 
@@ -37,6 +38,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     )
     add_dbc_argument(parser)
     parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
 
 
@@ -45,8 +47,13 @@ def run(args: argparse.Namespace) -> int:
     log = Path(args.log)
     out_dir = Path(args.out) if args.out else default_out_dir(log)
     OutputDir(out_dir, [log, args.dbc]).check_inputs()
-    result = analysis(log, dbc=args.dbc, skip_bad_lines=args.skip_bad_lines)
-    names = result.write(out_dir, plots=not args.no_plots)
+    progress = None if args.quiet else reading_progress(log)
+    try:
+        result = analysis(log, dbc=args.dbc, skip_bad_lines=args.skip_bad_lines,
+                          progress=progress)
+        names = result.write(out_dir, plots=not args.no_plots, progress=progress)
+    finally:
+        close(progress)  # the bar's own line ends before the result line
     summary = result.summary
     print(result_line(
         "analyze", out_dir, names, time.perf_counter() - start,

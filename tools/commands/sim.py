@@ -9,7 +9,7 @@ from cvtbase.bounds import duration, plant_step
 from cvtbase.errors import InputError
 from tools.logio.recorder import LOG_FORMATS
 from tools.report.outputs import OutputDir, output_path, result_line
-from tools.report.progress import terminal_progress
+from tools.report.progress import announce_compiling, close, terminal_progress
 from tools.sim.scenario import (
     add_driver_arguments,
     add_secoc_argument,
@@ -79,15 +79,24 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--log-format is for the bus log, which --no-log leaves out")
     start = time.perf_counter()
     OutputDir(args.out, input_files(args)).check_inputs()
-    result = simulate(
-        cycle=args.cycle, pedal=args.pedal, mode=args.mode, probability=args.probability,
-        transmission=args.transmission, tcu=not args.no_tcu, vehicle=args.vehicle,
-        calibration=args.calibration, faults=args.fault, seed=args.seed,
-        duration=args.duration, dt=args.dt,
-        progress=None if args.quiet else terminal_progress("sim"),
-        command=getattr(args, "command_line", None), log_format=args.log_format,
-        secoc_key=args.secoc_key,
-    )
+    from ecu.core import tcu_step
+    from plant_emulator.physics import advance
+
+    announce_compiling(tcu_step, advance, quiet=args.quiet)
+    # the bar counts simulated seconds: simulate sizes it once it knows the drive's length
+    progress = None if args.quiet else terminal_progress("sim", total=args.duration or 100.0,
+                                                         unit="s simulated")
+    try:
+        result = simulate(
+            cycle=args.cycle, pedal=args.pedal, mode=args.mode, probability=args.probability,
+            transmission=args.transmission, tcu=not args.no_tcu, vehicle=args.vehicle,
+            calibration=args.calibration, faults=args.fault, seed=args.seed,
+            duration=args.duration, dt=args.dt, progress=progress,
+            command=getattr(args, "command_line", None), log_format=args.log_format,
+            secoc_key=args.secoc_key,
+        )
+    finally:
+        close(progress)  # the bar's own line ends before the result line
     names = result.write(args.out, plots=not args.no_plots, log=not args.no_log,
                          csv=not args.no_csv)
     summary = result.summary

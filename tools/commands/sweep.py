@@ -29,7 +29,7 @@ from typing import Any
 
 from cvtbase.errors import InputError
 from tools.report.outputs import result_line
-from tools.report.progress import case_progress
+from tools.report.progress import announce_compiling, case_progress
 from tools.sim.scenario import DEFAULT_CYCLE, add_vehicle_arguments, positive_float
 from tools.sim.sweep import sweep
 
@@ -84,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
     def say(text: str) -> None:
         print(f"sweep: {text}", file=sys.stderr)
 
+    _announce()
     result = sweep(probabilities=parse_probabilities(args.probability), cycle=args.cycle,
                    vehicle=args.vehicle, calibration=args.calibration, duration=args.duration,
                    out=args.out or "out/sweep", jobs=args.jobs, scheduler=args.scheduler,
@@ -107,3 +108,12 @@ def run(args: argparse.Namespace) -> int:
                       f"{len(rows)} values of p" + (f", {len(result.failed)} failed"
                                                     if result.failed else "")))
     return 1 if result.failed else 0
+
+
+def _announce(quiet: bool = False) -> None:
+    """The compile line when the workers will build the kernels (the cache on disk
+    is shared with them)."""
+    from ecu.core import tcu_step
+    from plant_emulator.physics import advance
+
+    announce_compiling(tcu_step, advance, quiet=quiet)

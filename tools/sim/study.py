@@ -311,14 +311,14 @@ def study_from_mapping(data: dict[str, Any], source: str, folder: Path,
 
 
 def _trace_spec(spec: _Spec, value: Any) -> dict[str, Any] | None:
-    from tools.sim.sil import PLANT_COLUMNS, TCU_COLUMNS
+    from tools.sim.sil import DRIVER_COLUMNS, PLANT_COLUMNS, TCU_COLUMNS
 
     if value is None or value is False:
         return None
     entry = spec.mapping(value, "trace", ("every_s", "until_s", "columns"))
     names = entry.get("columns", ["time_s", "vehicle_speed_kmh", "engine_speed_rpm", "ratio",
                                   "target_probability"])
-    known = PLANT_COLUMNS + TCU_COLUMNS
+    known = PLANT_COLUMNS + DRIVER_COLUMNS + TCU_COLUMNS
     if not isinstance(names, list) or any(n not in known for n in names):
         raise spec.fail("trace.columns", f"expected signals.csv column names ({', '.join(known)})")
     if "time_s" not in names:
@@ -772,7 +772,7 @@ def write_outputs(study: Study, out_dir: Path, store: ResultStore, stats: RunSta
 
             x_key, y_key = tradeoff_columns(study)
             if plot_tradeoff(out_dir / "tradeoff.png", rows, x_key, y_key,
-                             study.tradeoff_launch_pedal_pct or 100.0):
+                             study.tradeoff_launch_pedal_pct or 100.0, study.name) is not None:
                 plot_name = "tradeoff.png"
         except Exception as exc:  # noqa: BLE001 - the table is written; say what failed
             if warn is not None:
