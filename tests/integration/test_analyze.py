@@ -185,3 +185,29 @@ def test_a_log_without_tcu_frames_is_keyed_on_plant_driver(sim_run, tmp_path: Pa
     assert code == 0 and summary["grid_message"] == "PLANT_Driver" and summary["tcu"] is False
     assert "mode_share_sporty" not in summary
     assert summary["distance_km"] == pytest.approx(sim_summary["distance_km"], rel=0.02)
+
+
+def test_plot_titles_name_the_run_from_the_summary_beside_the_log(
+    sim_run, tmp_path: Path, monkeypatch  # type: ignore[no-untyped-def]
+) -> None:
+    pytest.importorskip("matplotlib")
+    from tools.report import plots_sim
+
+    sim_dir, _ = sim_run("--cycle", "cbd_bus", "--duration", "40", "--fault", "crc@14-15")
+    titles: list[str] = []
+    draw = plots_sim.plot_run
+
+    def recording(*args, **kwargs):  # type: ignore[no-untyped-def]
+        fig = draw(*args, **kwargs)
+        titles.append(fig._suptitle.get_text())
+        return fig
+
+    monkeypatch.setattr(plots_sim, "plot_run", recording)
+    assert main(["analyze", str(sim_dir / "bus.log"), "--out", str(tmp_path / "a")]) == 0
+    assert "cycle cbd_bus" in titles[0] and "faults crc 14-15 s" in titles[0]
+    # the same log alone: the title names the log, nothing it cannot know
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copyfile(sim_dir / "bus.log", alone / "bus.log")
+    assert main(["analyze", str(alone / "bus.log"), "--out", str(tmp_path / "b")]) == 0
+    assert "cycle cbd_bus" not in titles[1] and "log bus.log" in titles[1]

@@ -94,11 +94,13 @@ def check_database(db: Any, dbc: str) -> None:
 
 # -- decoding into columns --------------------------------------------------------
 def decode_log(
-    path: str | Path, codec: Codec | None = None, skip_bad_lines: bool = False
+    path: str | Path, codec: Codec | None = None, skip_bad_lines: bool = False,
+    progress: Any = None,
 ) -> tuple[dict[str, DecodedMessage], LogReport]:
-    """The decode path: read, drop unknown IDs, decode and check every message."""
+    """The decode path: read (``progress(fraction)`` of the file read), drop unknown
+    IDs, decode and check every message."""
     codec = codec or default_codec()
-    frames, report = read_log(path, skip_bad_lines=skip_bad_lines)
+    frames, report = read_log(path, skip_bad_lines=skip_bad_lines, progress=progress)
     check_time_order(report)
     known = known_frames(frames, codec, report)
     return decode_frames(known, codec), report
@@ -285,11 +287,14 @@ def default_out_dir(log: Path) -> Path:
 
 
 def analyze_log(
-    log: Path, skip_bad_lines: bool = False, codec: Codec | None = None
+    log: Path, skip_bad_lines: bool = False, codec: Codec | None = None,
+    progress: Any = None,
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Decode a log into time-aligned columns and its summary (no files written)."""
+    """Decode a log into time-aligned columns and its summary (no files written);
+    ``progress(fraction)`` while the log is read."""
     codec = codec or default_codec()
-    decoded, report = decode_log(log, codec, skip_bad_lines)
+    decoded, report = decode_log(log, codec, skip_bad_lines, progress)
+    getattr(progress, "note", lambda text: None)("decoding")
     for warning in report.warnings:
         print(f"cvtbench analyze: warning: {warning}", file=sys.stderr)
     if not decoded:
@@ -329,15 +334,22 @@ class AnalysisResult:
     """
 
     def __init__(self, log: Path, signals: dict[str, np.ndarray], summary: dict[str, Any],
-                 inputs: list[Path]) -> None:
+                 inputs: list[Path], run: dict[str, Any] | None = None) -> None:
         self.log, self.signals, self.summary, self._inputs = log, signals, summary, inputs
+        # the run_* keys of the summary.json beside the log (the plots' titles)
+        self._run = run
 
-    def write(self, out: str | Path, plots: bool = True) -> list[str]:
+    def write(self, out: str | Path, plots: bool = True, progress: Any = None) -> list[str]:
+        """The files of ``cvtbench analyze``; ``progress.note(text)`` (a bar's) is told
+        what is being written."""
+        note = getattr(progress, "note", lambda text: None)
         with OutputDir(out, self._inputs) as folder:
+            note("writing signals.csv")
             write_columns_csv(folder.path("signals.csv"), self.signals)
             write_json(folder.path("summary.json"), self.summary)
             if plots:
-                _plots(folder, self.signals, bool(self.summary["tcu"]))
+                note("drawing the plots")
+                _plots(folder, self.signals, bool(self.summary["tcu"]), self.log, self._run)
         return folder.written
 
     def __repr__(self) -> str:
@@ -345,34 +357,53 @@ class AnalysisResult:
                 f"{self.summary['duration_s']:.1f} s>")
 
 
+def recorded_run(log: Path) -> dict[str, Any] | None:
+    """The ``run_*`` keys of the ``summary.json`` a run wrote beside ``log`` (its
+    cycle, vehicle, mode, p, faults, calibration), read for the plots' titles only;
+    None where there is none, it does not parse, or it is another log's."""
+    import json
+
+    path = log.with_name("summary.json")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or not any(k.startswith("run_") for k in data):
+        return None
+    return {k: v for k, v in data.items() if k.startswith("run_")}
+
+
 def analysis(log: str | Path, *, dbc: str | Path | None = None,
-             skip_bad_lines: bool = False) -> AnalysisResult:
+             skip_bad_lines: bool = False, progress: Any = None) -> AnalysisResult:
     """Decode ``log`` (candump -L ``.log``, or ``.asc``, ``.blf``, ``.trc``, ... through
     python-can) with the DBC (``dbc``: a DBC path, default the shipped one): its
-    signals on the 10 ms grid and the summary the log allows."""
+    signals on the 10 ms grid and the summary the log allows; ``progress(fraction)``
+    while the log is read (a bar's ``note`` then says what it does)."""
     wall_start = time.perf_counter()
     log = Path(log)
     codec = load_codec(None if dbc is None else str(dbc))
-    cols, summary = analyze_log(log, skip_bad_lines, codec)
+    cols, summary = analyze_log(log, skip_bad_lines, codec, progress)
     summary["wall_time_s"] = time.perf_counter() - wall_start
     inputs = [log] + ([Path(dbc)] if dbc is not None else [])
-    return AnalysisResult(log, cols, json_clean(summary), inputs)
+    return AnalysisResult(log, cols, json_clean(summary), inputs, recorded_run(log))
 
 
 def analyze(
     log: Path, out_dir: Path, skip_bad_lines: bool = False, plots: bool = True,
-    codec: Codec | None = None,
+    codec: Codec | None = None, progress: Any = None,
 ) -> dict[str, Any]:
-    """Run the whole analysis; returns the summary written to ``out_dir``."""
+    """Run the whole analysis; returns the summary written to ``out_dir``
+    (``progress(fraction)`` while the log is read)."""
     wall_start = time.perf_counter()
-    cols, summary = analyze_log(log, skip_bad_lines, codec)
+    cols, summary = analyze_log(log, skip_bad_lines, codec, progress)
     summary["wall_time_s"] = time.perf_counter() - wall_start
-    result = AnalysisResult(log, cols, json_clean(summary), [])
-    result.write(out_dir, plots)
+    result = AnalysisResult(log, cols, json_clean(summary), [], recorded_run(log))
+    result.write(out_dir, plots, progress)
     return result.summary
 
 
-def _plots(out: OutputDir, cols: dict[str, np.ndarray], with_tcu: bool) -> None:
+def _plots(out: OutputDir, cols: dict[str, np.ndarray], with_tcu: bool,
+           log: Path | None = None, run: dict[str, Any] | None = None) -> None:
     try:
         import matplotlib  # noqa: F401
     except ImportError:
@@ -386,7 +417,24 @@ def _plots(out: OutputDir, cols: dict[str, np.ndarray], with_tcu: bool) -> None:
            "drive_mode", "tcu_state", "sporty_engine_speed_rpm", "economy_engine_speed_rpm")
     if not all(name in cols for name in plant):
         return
+    from ecu.calibration import load_calibration
+    from tools.report.plots_style import RunInfo
+
     with_tcu = with_tcu and all(name in cols for name in tcu)
-    plot_run(out.path("overview.png"), cols, with_tcu)
+    # a log does not say which cycle, vehicle, faults or calibration it ran: the
+    # summary.json a run wrote beside it does (its run_* keys); without one the
+    # title names the log alone.  The ratio limits: the shipped calibration's.
+    extra = f"log {log.name if log else '?'}"
+    if run is not None:
+        info = RunInfo.from_summary(run, "analyze")
+        info.tcu = info.tcu and with_tcu
+        info.extra = extra + " (run from the summary.json beside it)"
+    else:
+        info = RunInfo(command="analyze", tcu=with_tcu, mode="from the log",
+                       probability="from the log", faults=None, extra=extra)
+    cal = load_calibration()
+    limits = (cal.ratio.min_raw / 1000.0, cal.ratio.max_raw / 1000.0)
+    plot_run(out.path("overview.png"), cols, with_tcu, info, limits)
     if with_tcu:
-        plot_tracking(out.path("tracking.png"), {"engine speed tracking (from log)": cols})
+        plot_tracking(out.path("tracking.png"), {"engine speed tracking (from log)": cols},
+                      info, limits)

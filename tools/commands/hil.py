@@ -66,6 +66,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     )
     add_secoc_argument(parser)
     add_bus_arguments(parser)
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
 
 
@@ -102,12 +103,17 @@ def run(args: argparse.Namespace) -> int:
     scenario = ["--pedal", args.pedal] if args.pedal else ["--cycle", args.cycle or DEFAULT_CYCLE]
     if args.vehicle:
         scenario += ["--vehicle", args.vehicle]
+    from tools.report.progress import terminal_progress
+
+    progress = None if args.quiet else terminal_progress("hil", total=duration_s, unit="s",
+                                                         auto_close=False)
     outcome = run_hil(HilSetup(
         out=Path(args.out), duration_s=duration_s, scenario=scenario, mode=args.mode,
         probability=args.probability, calibration=args.calibration,
         rt_priority=args.rt_priority, interface=interface, channel=channel, bus_args=bus_args,
         log_format=args.log_format,
         secoc_key=str(Path(args.secoc_key).resolve()) if args.secoc_key else None,
+        progress=progress,
     ))
     if outcome.problem:
         print(f"hil: {outcome.problem}; stopped the others. Log and summary in {args.out}",

@@ -72,7 +72,8 @@ class SimulationResult:
                  log_dir: Path, cannot_follow: list[Any] | None,
                  use_tcu: bool, inputs: list[Path],
                  calibration: dict[str, Any] | None = None,
-                 calibration_text: str | None = None, log_format: str = "log") -> None:
+                 calibration_text: str | None = None, log_format: str = "log",
+                 ratio_limits: tuple[float, float] | None = None) -> None:
         self.signals = signals
         self.summary = summary
         self.calibration = calibration
@@ -85,6 +86,7 @@ class SimulationResult:
         self._inputs = inputs
         self._frames: Any = None
         self.log_format = log_format
+        self._ratio_limits = ratio_limits
 
     @property
     def log_path(self) -> Path:
@@ -120,7 +122,10 @@ class SimulationResult:
             if self._calibration_text is not None:
                 folder.path(CALIBRATION_FILE).write_bytes(self._calibration_text.encode("utf-8"))
             if plots:
-                _plots(folder, self.signals, self._use_tcu)
+                from tools.report.plots_style import RunInfo
+
+                info = RunInfo.from_summary(self.summary, "sim")
+                _plots(folder, self.signals, self._use_tcu, info, self._ratio_limits)
         return folder.written
 
     def __repr__(self) -> str:
@@ -255,6 +260,9 @@ def simulate(
     # copies, so real_time_factor is the loop's own
     run_sil(params, copy.deepcopy(drive.driver), cal,
             dataclasses.replace(config, duration_s=0.5, record_signals=False))
+    resize = getattr(progress, "resize", None)
+    if callable(resize):  # a bar in simulated seconds (cvtbench sim's)
+        resize(choices.duration if choices.duration is not None else drive.driver.duration_s)
     log_dir = Path(tempfile.mkdtemp(prefix="cvtbench-sim-"))
     try:
         wall_start = time.perf_counter()
@@ -302,7 +310,7 @@ def simulate(
     return SimulationResult(result.columns, json_clean(summary), log_dir, intervals,
                             choices.use_tcu, inputs,
                             cal_record["values"] if cal_record is not None else None, cal_text,
-                            log_format)
+                            log_format, ratio_limits(params, cal, choices))
 
 
 #: the defaults of :func:`simulate` (not repeated in the recorded call)
@@ -310,7 +318,18 @@ DEFAULTS: dict[str, Any] = {"mode": "auto", "transmission": "cvt", "tcu": True, 
                             "log_format": "log"}
 
 
-def _plots(out: OutputDir, columns: dict[str, np.ndarray], use_tcu: bool) -> None:
+def ratio_limits(params: Any, calibration: Any, choices: Any) -> tuple[float, float] | None:
+    """The ratio range drawn on the ratio panels: the TCU's (calibration ``ratio``)
+    with the TCU, the CVT's own without it, none for the AT."""
+    if choices.transmission != "cvt":
+        return None
+    if choices.use_tcu and calibration is not None:
+        return calibration.ratio.min_raw / 1000.0, calibration.ratio.max_raw / 1000.0
+    return float(params.cvt.ratio_min), float(params.cvt.ratio_max)
+
+
+def _plots(out: OutputDir, columns: dict[str, np.ndarray], use_tcu: bool, info: Any = None,
+           limits: tuple[float, float] | None = None) -> None:
     try:
         import matplotlib  # noqa: F401
     except ImportError:
@@ -319,6 +338,7 @@ def _plots(out: OutputDir, columns: dict[str, np.ndarray], use_tcu: bool) -> Non
         return
     from tools.report.plots_sim import plot_run, plot_tracking
 
-    plot_run(out.path("overview.png"), columns, use_tcu)  # like Fig. 10
+    plot_run(out.path("overview.png"), columns, use_tcu, info, limits)  # like Fig. 10
     if use_tcu:  # like one panel of Fig. 9: target vs actual, with both lines
-        plot_tracking(out.path("tracking.png"), {"engine speed: target vs actual": columns})
+        plot_tracking(out.path("tracking.png"), {"engine speed: target vs actual": columns},
+                      info, limits)
