@@ -54,13 +54,19 @@ def _tcu_with(tester_frames: list[can.Message], bench_mode: bool = True,
                                   data=CODEC.pack_raw(spec, raws, counters[name] % 16)), t)
 
     queue = list(tester_frames)
+    # a plausible plant (the TCU cross-checks it): 30 % pedal, output 1000 rpm at
+    # 14.48 km/h (69.06 rpm per km/h), the ratio following the command at once and
+    # the engine at ratio x output speed
+    ratio_raw = 1500
     for k in range(round(seconds / 0.01)):
         t = k * 0.01
-        plant("PLANT_Driver", [300, 0, 2000], t)  # 30 % pedal, 20 km/h
-        plant("PLANT_Powertrain", [1500, 1500, 4000, 0, 0], t)
+        plant("PLANT_Driver", [300, 0, 1448], t)
+        plant("PLANT_Powertrain", [ratio_raw, ratio_raw, 4000, 0, 0], t)
         if k % 10 == 0 and queue:
             node.on_frame(queue.pop(0), t)
         node.tick(t)
+        if node.outputs.ratio_command_raw:
+            ratio_raw = node.outputs.ratio_command_raw
     return node
 
 
