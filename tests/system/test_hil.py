@@ -135,6 +135,15 @@ def test_hil_writes_log_signals_and_summary(hil_run: Path) -> None:
     assert summary["hil_channel"].startswith("ws://127.0.0.1:")
     assert summary["duration_s"] > RUN_S - 3
     assert summary["distance_km"] > 0.01
+    # the run describes itself like a sim run: run_* keys and the TCU's calibration
+    assert summary["run_command"].startswith("cvtbench hil --out")
+    assert (summary["run_drive_kind"], summary["run_vehicle_name"], summary["run_tcu"]) == (
+        "cycle", "table1", True)
+    assert summary["run_version"] and len(summary["run_drive_sha256"]) == 64
+    import hashlib
+
+    cal = (hil_run / "calibration.yaml").read_bytes()
+    assert summary["run_calibration_yaml_sha256"] == hashlib.sha256(cal).hexdigest()
 
 
 def test_hil_tcu_stays_in_run_after_start_up_without_deadline_misses(hil_run: Path) -> None:

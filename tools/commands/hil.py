@@ -19,6 +19,7 @@ complete, closed log and the summary of what was recorded.
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -104,6 +105,23 @@ def run(args: argparse.Namespace) -> int:
     if args.vehicle:
         scenario += ["--vehicle", args.vehicle]
     from tools.report.progress import terminal_progress
+    from tools.sim.choices import (
+        calibration_yaml,
+        resolve_calibration,
+        resolve_drive,
+        resolve_vehicle,
+        run_keys,
+    )
+
+    # what the run is, for summary.json's run_* keys and calibration.yaml
+    params, vehicle_record, _ = resolve_vehicle(args.vehicle)
+    drive = resolve_drive(args.cycle, args.pedal, params, DEFAULT_CYCLE)
+    _, cal_record, _ = resolve_calibration(args.calibration)
+    cal_text = calibration_yaml(cal_record["values"])
+    command = getattr(args, "command_line", None)
+    keys = run_keys(shlex.join(command) if command else "cvtbench hil", drive.record,
+                    vehicle_record, cal_record, cal_text, "cvt", True, args.mode,
+                    args.probability, [], None, duration_s, params.sim.dt_s)
 
     progress = None if args.quiet else terminal_progress("hil", total=duration_s, unit="s",
                                                          auto_close=False)
@@ -113,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
         rt_priority=args.rt_priority, interface=interface, channel=channel, bus_args=bus_args,
         log_format=args.log_format,
         secoc_key=str(Path(args.secoc_key).resolve()) if args.secoc_key else None,
-        progress=progress,
+        progress=progress, run_keys=keys, calibration_text=cal_text,
     ))
     if outcome.problem:
         print(f"hil: {outcome.problem}; stopped the others. Log and summary in {args.out}",

@@ -83,6 +83,10 @@ class HilSetup:
     log_format: str = "log"
     #: SecOC key file, given to both the TCU and the plant (None: off)
     secoc_key: str | None = None
+    #: what the run is, as summary.json's ``run_*`` keys (:func:`tools.sim.choices.run_keys`)
+    run_keys: dict[str, Any] = field(default_factory=dict)
+    #: the TCU's complete calibration, written as calibration.yaml (None: not written)
+    calibration_text: str | None = None
     #: ``progress(fraction)`` of the wall time, with ``.note(text)`` for the frames
     #: recorded and the TCU's state (:func:`tools.report.progress.terminal_progress`)
     progress: Any = None
@@ -308,6 +312,11 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         summary["interrupted"] = outcome.interrupted
         summary["hil_problem"] = outcome.problem
         summary["secoc"] = setup.secoc_key is not None
+        summary.update(setup.run_keys)
+        if setup.calibration_text is not None:
+            from tools.sim.choices import CALIBRATION_FILE
+
+            out.path(CALIBRATION_FILE).write_text(setup.calibration_text, encoding="utf-8")
         for name in ("tcu", "plant"):
             stats = _read_json(out.path(f"{name}_stats.json"))
             for key in ("overruns", "deadline_misses", "cycles", "max_lateness_s"):

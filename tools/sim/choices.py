@@ -266,6 +266,38 @@ def prefixed(prefix: str, record: dict[str, Any]) -> dict[str, Any]:
     return {f"{prefix}_{key}": value for key, value in record.items()}
 
 
+def run_keys(command: str, drive: dict[str, Any], vehicle: dict[str, Any],
+             calibration: dict[str, Any] | None, calibration_text: str | None,
+             transmission: str, tcu: bool, mode: str, probability: float | None,
+             faults: list[str], seed: int | None, duration_s: float | None,
+             dt_s: float) -> dict[str, Any]:
+    """What a run was, as the flat ``run_*`` keys of its summary.json (SPEC contract 3:
+    summary.json is flat; the complete calibration goes into calibration.yaml beside
+    it, hashed here): one definition for ``sim``, the API and ``hil``."""
+    import hashlib
+
+    from tools.version import project_version
+
+    cal_keys = calibration or {"source": None, "path": None, "sha256": None}
+    return {
+        "run_version": project_version(),
+        "run_command": command,
+        **prefixed("run_drive", drive),
+        **prefixed("run_vehicle", vehicle),
+        **prefixed("run_calibration", {k: cal_keys[k] for k in ("source", "path", "sha256")}),
+        "run_calibration_yaml_sha256": None if calibration_text is None
+        else hashlib.sha256(calibration_text.encode("utf-8")).hexdigest(),
+        "run_transmission": transmission,
+        "run_tcu": tcu,
+        "run_mode": mode,
+        "run_probability": probability,
+        "run_faults": " ".join(faults),
+        "run_seed": None if seed is None else int(seed),
+        "run_duration_s": duration_s,
+        "run_dt_s": dt_s,
+    }
+
+
 #: the complete calibration of a run with the TCU, beside its summary.json
 CALIBRATION_FILE = "calibration.yaml"
 

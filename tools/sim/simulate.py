@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import hashlib
 import shlex
 import shutil
 import sys
@@ -38,13 +37,12 @@ from tools.sim.choices import (
     CALIBRATION_FILE,
     calibration_yaml,
     check_choices,
-    prefixed,
     resolve_calibration,
     resolve_drive,
     resolve_faults,
     resolve_vehicle,
+    run_keys,
 )
-from tools.version import project_version
 
 DEFAULT_CYCLE = "manhattan_bus"
 
@@ -286,25 +284,11 @@ def simulate(
     # what the run was, as flat keys (SPEC contract 3: summary.json is flat); the
     # complete calibration goes into calibration.yaml beside it, hashed here
     cal_text = calibration_yaml(cal_record["values"]) if cal_record is not None else None
-    cal_keys = cal_record or {"source": None, "path": None, "sha256": None}
-    summary.update({
-        "run_version": project_version(),
-        "run_command": shlex.join(command) if command is not None
-        else api_call("simulate", given),
-        **prefixed("run_drive", drive.record),
-        **prefixed("run_vehicle", vehicle_record),
-        **prefixed("run_calibration", {k: cal_keys[k] for k in ("source", "path", "sha256")}),
-        "run_calibration_yaml_sha256": None if cal_text is None
-        else hashlib.sha256(cal_text.encode("utf-8")).hexdigest(),
-        "run_transmission": choices.transmission,
-        "run_tcu": choices.use_tcu,
-        "run_mode": choices.mode,
-        "run_probability": choices.probability,
-        "run_faults": " ".join(fault_texts),
-        "run_seed": int(seed),
-        "run_duration_s": choices.duration,
-        "run_dt_s": config.dt_s if config.dt_s is not None else params.sim.dt_s,
-    })
+    summary.update(run_keys(
+        shlex.join(command) if command is not None else api_call("simulate", given),
+        drive.record, vehicle_record, cal_record, cal_text, choices.transmission,
+        choices.use_tcu, choices.mode, choices.probability, fault_texts, seed,
+        choices.duration, config.dt_s if config.dt_s is not None else params.sim.dt_s))
     inputs = [p for p in (drive.path if drive.record.get("builtin") is False else None,
                           vehicle_file, cal_file) if p is not None]
     return SimulationResult(result.columns, json_clean(summary), log_dir, intervals,
