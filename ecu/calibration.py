@@ -294,15 +294,23 @@ def overlay(base: dict[str, Any], over: Any) -> Any:
     return merged
 
 
-def load_calibration(path: str | Path | None = None) -> Calibration:
-    """The shipped calibration, with ``path`` (if given) applied over it.
+def load_calibration(path: str | Path | None = None,
+                     variant: dict[str, Any] | None = None) -> Calibration:
+    """The shipped calibration, with ``variant`` and then ``path`` applied over it.
 
-    ``path`` holds only the keys to change, in the groups of
+    ``variant`` is the vehicle variant's values (a mapping of groups, e.g. the
+    ratio limits of the vehicle's CVT, derived by the tools from the vehicle
+    file).  ``path`` holds only the keys to change, in the groups of
     ``calibration_default.yaml`` (and ``lines``); a complete calibration works
     too.  Raises :class:`cvtbase.errors.ConfigError` naming the file and the
     key: unknown keys, wrong types, values out of range, inconsistent values.
     """
     data = default_calibration_data()
+    if variant:
+        data = overlay(data, variant)
+        if path is None:
+            return build_dataclass(data, Calibration, "the vehicle's calibration values "
+                                   f"{variant} over {default_calibration_path()}")
     if path is None:
         return build_dataclass(data, Calibration, str(default_calibration_path()))
     return build_dataclass(overlay(data, read_yaml(path)), Calibration, str(path))

@@ -1,29 +1,57 @@
 """Target lines from the engine maps (paper Figs. 7, 8), made feasible after Bonsen.
 
 Offline calibration code (float, numpy-free, runs on the plant's
-:class:`plant_emulator.engine.Engine`); the TCU step only sees the integer
-tables it produces.  Definitions, for a pedal position ``x`` (%):
+:class:`plant_emulator.engine.Engine` and a :class:`Drivetrain` built from
+the vehicle file); the TCU step only sees the integer tables it produces.
+Definitions, for a pedal position ``x`` (%):
 
-* **power request** ``P(x) = x / 100 * rated_power_kw``: the pedal asks for a
-  share of the rated power.
-* **sporty (maximum-performance) line**: the lowest engine speed at which
-  ``P(x)`` takes no more than ``torque_fraction`` (0.6) of the full-load
-  torque, i.e. ``P(x) <= torque_fraction * P_full(n)`` with ``P_full(n) =
-  T_full(n) * omega``, searched from idle up to the speed of maximum
-  full-load power (the rated speed).  The engine then holds a torque reserve
-  of ``1 - torque_fraction`` (40 %) of full load for instant acceleration; a
-  request beyond ``torque_fraction * P_rated`` gets the maximum-power speed.
-* **economy (minimum-fuel) line**: the engine speed, between idle and the
-  governor speed, at which ``P(x)`` is produced with the least fuel rate
-  (``Engine.fuel_rate_gps`` at ``T = P / omega``, feasible only below the
-  full-load torque): the minimum-BSFC operating point for that power.
-* **feasible lines** (Bonsen et al. 2005, paper Fig. 8): on breakpoints every
-  5 % pedal, integer rpm, limited to ``[idle, governor]``, non-decreasing in
-  pedal and rising no more than 300 rpm per 5 % pedal.  Two integer passes make
-  the raw line feasible: a forward pass ``f[i] = clamp(raw[i], f[i-1], f[i-1] +
-  300)`` and a backward pass ``b[i] = clamp(raw[i], b[i+1] - 300, b[i+1])``;
-  each is feasible, so their mean (rounded down) is too, and it stays centred
-  on the raw line instead of lagging (forward) or leading (backward) it.
+* **what the pedal asks for**: a power at the engine,
+  ``P_dem(x) = x / 100 * P_max`` with ``P_max`` the maximum of the full-load
+  power curve ``P_full(n) = T_full(n) * omega`` over idle .. governor (80.9 kW
+  at 2300 rpm on Table I).  The engine torque the powertrain must then give
+  at the speed ``n`` the TCU chooses is ``T_dem = P_dem / omega(n)``.
+* **sporty = maximum engine performance line** (paper Fig. 7(a)): the speed
+  of the *largest torque reserve* ``T_full(n) - P_dem / omega(n)`` for the
+  demanded power, searched from idle to the speed of ``P_max``.  The reserve
+  is what the engine adds at once when the driver asks for more, without a
+  ratio change (which first costs inertia torque, see below).  The other
+  reading, the largest available *power* ``P_full(n) - P_dem``, is the same
+  speed (that of ``P_max``) for every pedal: a flat line, not a line over
+  pedal as Fig. 7 draws it.  The torque-reserve line starts at the
+  peak-torque speed (no demand) and reaches the ``P_max`` speed at full pedal.
+* **economy = minimum fuel consumption line** (paper Fig. 7(b)): the speed,
+  idle .. governor, at which ``P_dem`` is made with the least fuel rate
+  (``Engine.fuel_rate_gps`` at ``T_dem``, only where ``T_dem`` is within the
+  full-load curve): the least-BSFC operating point for that power; idle at
+  zero demand.
+* **feasible lines** (Bonsen et al. 2005, paper Fig. 8): breakpoints every 5 %
+  pedal, integer rpm, within ``[idle, governor]``, non-decreasing, and each
+  5 % step ``n_k -> n_k+1`` one the drivetrain can make (:func:`max_rise_rpm`):
+
+  - *inertia*: spinning the engine and the CVT input up from ``n_k`` to
+    ``n_k+1`` takes ``1/2 J (omega_k+1^2 - omega_k^2)``; the step's extra
+    demand ``P_dem(x_k+1) - P_dem(x_k)`` must pay it within the response time
+    ``response_time_s`` (1 s), else the wheel sees less power after a pedal
+    press than before it (Bonsen's point: the minimum-fuel line alone
+    "accelerates the engine instead of the vehicle");
+  - *ratio rate*: at the lowest output speed at which ``n_k+1`` is reachable
+    (``n_k+1 / ratio_max``; below it the ratio is at its top and the engine
+    follows the vehicle), the ratio rate limit must make the rise within the
+    same response time: ``rise <= rate * n_out * response_time_s``;
+  - *ratio range, on the output speed*: a line point ``n`` is reachable at
+    output speeds ``n / ratio_max .. n / ratio_min`` only (:func:`reachable_output_rpm`);
+    above that the ratio sits at its floor and the engine speed is
+    ``ratio_min x`` output speed, so a line step of ``dn`` there asks the
+    *output* speed to rise by ``dn / ratio_min`` (the paper's example: a
+    < 5 % throttle change asking > 300 rpm of output speed is impossible;
+    :func:`output_rise_at_floor_rpm`).  This bounds where a line acts, not its
+    shape: the TCU's ratio limits hold it on the road.
+
+  Two passes make a raw line feasible: a forward pass (each point at most
+  the largest feasible rise above the one before, never below it) lags the
+  raw line, a backward pass (each point at least what the next one can be
+  reached from) leads it; their mean stays centred on the raw line, and a
+  last forward pass makes sure the mean is feasible too.
 """
 
 from __future__ import annotations
@@ -35,15 +63,13 @@ from typing import Protocol
 RPM_PER_RAD_S = 30.0 / math.pi
 SPEED_GRID_STEP_RPM = 5.0
 PEDAL_STEP_RAW = 50  # 5 %
-MAX_RISE_RPM_PER_STEP = 300  # per 5 % pedal (Bonsen, paper Fig. 8)
-SPORTY_TORQUE_FRACTION = 0.6
+#: the line step made within this time of the pedal step (the feasibility limits above)
+RESPONSE_TIME_S = 1.0
 
 
 class EngineMaps(Protocol):
     idle_speed_rpm: float
     governor_speed_rpm: float
-    rated_speed_rpm: float
-    rated_power_kw: float
 
     def full_load_torque_nm(self, speed_rpm: float) -> float: ...
 
@@ -51,16 +77,33 @@ class EngineMaps(Protocol):
 
 
 @dataclass(frozen=True)
+class Drivetrain:
+    """What the feasibility step needs of the vehicle besides the engine maps."""
+
+    #: engine (with converter pump) + CVT input (turbine, primary pulley), kg m^2
+    input_inertia_kgm2: float
+    ratio_min: float
+    ratio_max: float
+    #: the CVT actuator's ratio rate limit, 1/s
+    ratio_rate_per_s: float
+    response_time_s: float = RESPONSE_TIME_S
+
+
+@dataclass(frozen=True)
 class DerivedLines:
     """Raw and feasible lines over pedal; tables in rpm at ``pedal_raw``."""
 
     pedal_raw: tuple[int, ...]
+    power_kw: tuple[float, ...]
     sporty_raw_rpm: tuple[float, ...]
     economy_raw_rpm: tuple[float, ...]
     sporty_rpm: tuple[int, ...]
     economy_rpm: tuple[int, ...]
     idle_speed_rpm: float
     governor_speed_rpm: float
+    max_power_kw: float
+    max_power_speed_rpm: float
+    drivetrain: Drivetrain
 
 
 def _speed_grid(lo_rpm: float, hi_rpm: float) -> list[float]:
@@ -71,73 +114,163 @@ def _speed_grid(lo_rpm: float, hi_rpm: float) -> list[float]:
     return grid
 
 
+def omega(speed_rpm: float) -> float:
+    return speed_rpm / RPM_PER_RAD_S
+
+
 def full_load_power_kw(engine: EngineMaps, speed_rpm: float) -> float:
-    return engine.full_load_torque_nm(speed_rpm) * speed_rpm / RPM_PER_RAD_S / 1000.0
+    return engine.full_load_torque_nm(speed_rpm) * omega(speed_rpm) / 1000.0
 
 
-def sporty_speed_rpm(engine: EngineMaps, power_kw: float,
-                     torque_fraction: float = SPORTY_TORQUE_FRACTION) -> float:
-    """Lowest speed where ``power_kw`` needs at most ``torque_fraction`` of full load."""
+def max_power(engine: EngineMaps) -> tuple[float, float]:
+    """(P_max kW, its speed rpm): the top of the full-load power curve, idle .. governor."""
     grid = _speed_grid(engine.idle_speed_rpm, engine.governor_speed_rpm)
     powers = [full_load_power_kw(engine, n) for n in grid]
     best = max(range(len(grid)), key=lambda i: powers[i])
-    for i in range(best + 1):
-        if power_kw <= torque_fraction * powers[i]:
-            return grid[i]
-    return grid[best]
+    return powers[best], grid[best]
+
+
+def demanded_power_kw(engine: EngineMaps, pedal_raw: int) -> float:
+    """``P_dem = pedal x P_max`` (pedal in raw 0.1 %)."""
+    return pedal_raw / 1000.0 * max_power(engine)[0]
+
+
+def sporty_speed_rpm(engine: EngineMaps, power_kw: float) -> float:
+    """Speed of the largest torque reserve ``T_full(n) - P / omega`` for ``power_kw``."""
+    top_kw, top_rpm = max_power(engine)
+    if power_kw >= top_kw:
+        return top_rpm
+    best_speed, best_reserve = top_rpm, -math.inf
+    for n in _speed_grid(engine.idle_speed_rpm, top_rpm):
+        reserve = engine.full_load_torque_nm(n) - power_kw * 1000.0 / omega(n)
+        if reserve >= 0.0 and reserve > best_reserve + 1e-12:
+            best_speed, best_reserve = n, reserve
+    return best_speed
 
 
 def economy_speed_rpm(engine: EngineMaps, power_kw: float) -> float:
     """Speed of least fuel rate for ``power_kw`` (idle at zero power)."""
     best_speed = engine.idle_speed_rpm
     best_fuel = math.inf
+    if power_kw <= 0.0:
+        return best_speed
     for n in _speed_grid(engine.idle_speed_rpm, engine.governor_speed_rpm):
-        torque = power_kw * 1000.0 / (n / RPM_PER_RAD_S)
+        torque = power_kw * 1000.0 / omega(n)
         if torque > engine.full_load_torque_nm(n):
             continue
         fuel = engine.fuel_rate_gps(n, torque)
         if not math.isnan(fuel) and fuel < best_fuel - 1e-12:
             best_fuel, best_speed = fuel, n
     if math.isinf(best_fuel):  # not reachable anywhere: the maximum-power speed
-        return sporty_speed_rpm(engine, power_kw, 1.0)
+        return max_power(engine)[1]
     return best_speed
 
 
-def make_feasible(raw_rpm: list[int], lo_rpm: int, hi_rpm: int,
-                  max_rise_rpm: int = MAX_RISE_RPM_PER_STEP) -> list[int]:
-    """Limit to ``[lo, hi]``, non-decreasing, rising at most ``max_rise_rpm`` per point."""
+def min_bsfc_g_per_kwh(engine: EngineMaps) -> tuple[float, float, float]:
+    """(least BSFC g/kWh, its speed rpm, its torque Nm) over the map (5 rpm x 1 Nm grid)."""
+    best = (math.inf, 0.0, 0.0)
+    for n in _speed_grid(engine.idle_speed_rpm, engine.governor_speed_rpm):
+        full = engine.full_load_torque_nm(n)
+        torque = 1.0
+        while torque <= full:
+            fuel = engine.fuel_rate_gps(n, torque)
+            if not math.isnan(fuel) and fuel > 0.0:
+                bsfc = fuel * 3600.0 / (torque * omega(n) / 1000.0)
+                if bsfc < best[0]:
+                    best = (bsfc, n, torque)
+            torque += 1.0
+    return best
+
+
+def max_rise_rpm(from_rpm: float, extra_power_kw: float, drive: Drivetrain) -> float:
+    """The largest rise above ``from_rpm`` a pedal step asking ``extra_power_kw`` more can make.
+
+    Inertia: ``1/2 J (w1^2 - w0^2) <= dP * t``; ratio rate: ``rise <= rate x
+    (w1 / ratio_max) x t``, the rise made by the ratio alone at the lowest
+    output speed where the new point is reachable.
+    """
+    t = drive.response_time_s
+    w0 = omega(from_rpm)
+    w_inertia = math.sqrt(w0 * w0 + 2.0 * max(extra_power_kw, 0.0) * 1000.0 * t
+                          / drive.input_inertia_kgm2)
+    # rise <= k w1 with k = rate t / ratio_max  =>  w1 - w0 <= k w1  =>  w1 <= w0 / (1 - k)
+    k = drive.ratio_rate_per_s * t / drive.ratio_max
+    w_rate = w0 / (1.0 - k) if k < 1.0 else math.inf
+    return (min(w_inertia, w_rate) - w0) * RPM_PER_RAD_S
+
+
+def reachable_output_rpm(engine_rpm: float, drive: Drivetrain) -> tuple[float, float]:
+    """Output speeds (rpm) at which the ratio range can hold ``engine_rpm``."""
+    return engine_rpm / drive.ratio_max, engine_rpm / drive.ratio_min
+
+
+def output_rise_at_floor_rpm(engine_rise_rpm: float, drive: Drivetrain) -> float:
+    """The output-speed rise an engine-speed rise asks at the ratio floor (ratio fixed)."""
+    return engine_rise_rpm / drive.ratio_min
+
+
+def make_feasible(raw_rpm: list[int], power_kw: list[float], lo_rpm: int, hi_rpm: int,
+                  drive: Drivetrain) -> list[int]:
+    """Limit to ``[lo, hi]``, non-decreasing, each step within :func:`max_rise_rpm`."""
     clipped = [min(max(v, lo_rpm), hi_rpm) for v in raw_rpm]
-    forward = clipped[:]
-    for i in range(1, len(forward)):
-        forward[i] = min(max(clipped[i], forward[i - 1]), forward[i - 1] + max_rise_rpm)
+    n = len(clipped)
+
+    def rise(i: int, from_rpm: float) -> int:  # step i -> i + 1
+        return int(math.floor(max_rise_rpm(from_rpm, power_kw[i + 1] - power_kw[i], drive)))
+
+    def forward(values: list[int]) -> list[int]:
+        out = values[:]
+        for i in range(1, n):
+            out[i] = min(max(values[i], out[i - 1]), out[i - 1] + rise(i - 1, out[i - 1]))
+        return out
+
     backward = clipped[:]
-    for i in range(len(backward) - 2, -1, -1):
-        backward[i] = min(max(clipped[i], backward[i + 1] - max_rise_rpm), backward[i + 1])
-    return [(f + b) // 2 for f, b in zip(forward, backward, strict=True)]
+    for i in range(n - 2, -1, -1):
+        # the lowest n_i from which backward[i + 1] is reachable, not above it
+        lo = backward[i]
+        if backward[i + 1] - lo > rise(i, lo):
+            a, b = lo, backward[i + 1]  # bisect: rise(i, a) too small, b reaches
+            while b - a > 1:
+                mid = (a + b) // 2
+                if backward[i + 1] - mid <= rise(i, mid):
+                    b = mid
+                else:
+                    a = mid
+            lo = b
+        backward[i] = min(lo, backward[i + 1])
+    fwd = forward(clipped)
+    return forward([(f + b) // 2 for f, b in zip(fwd, backward, strict=True)])
 
 
-def is_feasible(rpm: tuple[int, ...] | list[int], lo_rpm: float, hi_rpm: float,
-                max_rise_rpm: int = MAX_RISE_RPM_PER_STEP) -> bool:
-    """True if within ``[lo, hi]``, non-decreasing, rising at most ``max_rise_rpm`` a point."""
-    steps_ok = all(0 <= b - a <= max_rise_rpm for a, b in zip(rpm, rpm[1:], strict=False))
+def is_feasible(rpm: tuple[int, ...] | list[int], power_kw: tuple[float, ...] | list[float],
+                lo_rpm: float, hi_rpm: float, drive: Drivetrain) -> bool:
+    """True if within ``[lo, hi]``, non-decreasing, each step within :func:`max_rise_rpm`."""
+    steps_ok = all(0 <= rpm[i + 1] - rpm[i] <= max_rise_rpm(rpm[i], power_kw[i + 1] - power_kw[i],
+                                                             drive) + 1e-9
+                   for i in range(len(rpm) - 1))
     return steps_ok and all(lo_rpm <= v <= hi_rpm for v in rpm)
 
 
-def derive_lines(engine: EngineMaps, torque_fraction: float = SPORTY_TORQUE_FRACTION,
-                 ) -> DerivedLines:
+def derive_lines(engine: EngineMaps, drive: Drivetrain) -> DerivedLines:
     """Both lines on 5 % pedal breakpoints: raw (float) and feasible (int rpm)."""
     pedal_raw = tuple(range(0, 1001, PEDAL_STEP_RAW))
-    power_kw = [x / 1000.0 * engine.rated_power_kw for x in pedal_raw]
-    sporty = tuple(sporty_speed_rpm(engine, p, torque_fraction) for p in power_kw)
+    top_kw, top_rpm = max_power(engine)
+    power_kw = tuple(x / 1000.0 * top_kw for x in pedal_raw)
+    sporty = tuple(sporty_speed_rpm(engine, p) for p in power_kw)
     economy = tuple(economy_speed_rpm(engine, p) for p in power_kw)
     lo = int(math.ceil(engine.idle_speed_rpm))
     hi = int(math.floor(engine.governor_speed_rpm))
     return DerivedLines(
         pedal_raw=pedal_raw,
+        power_kw=power_kw,
         sporty_raw_rpm=sporty,
         economy_raw_rpm=economy,
-        sporty_rpm=tuple(make_feasible([round(v) for v in sporty], lo, hi)),
-        economy_rpm=tuple(make_feasible([round(v) for v in economy], lo, hi)),
+        sporty_rpm=tuple(make_feasible([round(v) for v in sporty], list(power_kw), lo, hi, drive)),
+        economy_rpm=tuple(make_feasible([round(v) for v in economy], list(power_kw), lo, hi,
+                                        drive)),
         idle_speed_rpm=engine.idle_speed_rpm,
         governor_speed_rpm=engine.governor_speed_rpm,
+        max_power_kw=top_kw,
+        max_power_speed_rpm=top_rpm,
+        drivetrain=drive,
     )

@@ -12,10 +12,8 @@ name: tradeoff
 cycles: [manhattan_bus, cbd_bus, nycc, new_york_bus]
 vehicles:
   - table1
-  - name: overdrive
-    path: vehicle_overdrive.yaml       # the CVT's range widened to 0.5 .. 4.714
-    calibration:                       # so the TCU's ratio limit must be widened too
-      ratio: {min_raw: 500}
+  - overdrive                          # built-in: the CVT's range widened to 0.5 .. 4.714
+                                       # (the TCU's ratio limits follow the vehicle)
 p: [0, 0.25, 0.5, 0.75, 1]
 launch_pedal_pct: [100, 50]
 tradeoff_launch_pedal_pct: 50

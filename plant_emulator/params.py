@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from cvtbase.config import build_dataclass, read_yaml
+from cvtbase.errors import ConfigError
 
 POS: dict[str, Any] = {"min": 0.0, "min_exclusive": True}
 NONNEG: dict[str, Any] = {"min": 0.0}
@@ -202,12 +203,48 @@ class VehicleParams:
     sim: SimParams
 
 
+#: built-in vehicles: name -> file in this package (``--vehicle NAME``)
+BUILTIN_VEHICLE_FILES = {
+    "table1": DEFAULT_VEHICLE_FILE,  # the paper's Table I bus, the CVT on the AT's span
+    "overdrive": "vehicle_overdrive.yaml",  # the same bus, a production CVT's span 0.5 .. 4.714
+}
+DEFAULT_VEHICLE = "table1"
+
+
 def default_vehicle_path() -> Path:
     """The shipped Table I vehicle file (works from an installed package)."""
     return Path(str(resources.files("plant_emulator").joinpath(DEFAULT_VEHICLE_FILE)))
 
 
+def builtin_vehicles() -> dict[str, Path]:
+    """The built-in vehicle names and their files."""
+    folder = resources.files("plant_emulator")
+    return {name: Path(str(folder.joinpath(file))) for name, file in BUILTIN_VEHICLE_FILES.items()}
+
+
+def resolve_vehicle(value: str | Path | None) -> Path:
+    """A vehicle file: ``None`` (Table I), a built-in name or a path.
+
+    A name is taken as built-in unless a file of that name exists (as with
+    the built-in cycles); anything with a suffix or a slash is a path.
+    """
+    if value is None:
+        return default_vehicle_path()
+    path = Path(value)
+    text = str(value)
+    if path.exists() or path.suffix or "/" in text:
+        return path
+    builtins = builtin_vehicles()
+    if text in builtins:
+        return builtins[text]
+    raise FileNotFoundError(
+        f"{text}: no such file, and not a built-in vehicle (built-in: {', '.join(builtins)})")
+
+
 def load_vehicle_params(path: str | Path | None = None) -> VehicleParams:
-    """Load a vehicle YAML file (None: the shipped Table I bus)."""
-    source = default_vehicle_path() if path is None else Path(path)
+    """Load a vehicle: a YAML path or a built-in name (None: the shipped Table I bus)."""
+    try:
+        source = resolve_vehicle(path)
+    except FileNotFoundError as exc:
+        raise ConfigError(str(exc)) from None
     return build_dataclass(read_yaml(source), VehicleParams, str(source))

@@ -39,8 +39,10 @@ engine:
   # Closed-throttle drag = -(friction + this); part throttle scales it by (1 - load).
   closed_throttle_pumping_torque_nm: [15, 17, 19, 20.5, 22, 23, 24, 25, 26, 27, 28, 29, 30]
   # Gross indicated efficiency of a stoichiometric CNG SI engine, CR ~11: 0.36..0.38
-  # at mid speed, lower at low speed (heat loss).  Gives a minimum BSFC ~205 g/kWh
-  # (0.27 Nm3/kWh) and ~227 g/kWh at rated power.
+  # at mid speed, lower at low speed (heat loss).  With the friction above this
+  # gives a minimum BSFC of 217.3 g/kWh (0.290 Nm3/kWh) at 1500 rpm, full load,
+  # and 226.6 g/kWh at rated power (ecu.lines.min_bsfc_g_per_kwh; checked by
+  # tests/unit/plant/test_engine_bsfc.py).
   indicated_efficiency: [0.32, 0.34, 0.355, 0.365, 0.37, 0.375, 0.376, 0.376, 0.375, 0.372, 0.368, 0.363, 0.358]
   # Part throttle (throttled SI): throttle flow ~ (pedal/100)^exponent (progressive
   # pedal), choked, so the load it allows falls as 1/speed; flow_margin = throttle

@@ -24,6 +24,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     )
     add_bus_arguments(parser)
     parser.add_argument("--calibration", metavar="YAML", help="calibration (default: shipped)")
+    parser.add_argument("--vehicle", metavar="NAME|YAML",
+                        help="the vehicle the TCU drives: its ratio limits come from it "
+                             "(table1, overdrive or a vehicle YAML; default table1)")
     parser.add_argument("--mode", choices=("auto", "sporty", "economy"), default="auto")
     parser.add_argument("--probability", type=probability, metavar="P", help="fix p (0..1)")
     parser.add_argument(
@@ -36,11 +39,11 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 def run(args: argparse.Namespace) -> int:
     from dbc.codec import default_codec
-    from ecu.calibration import load_calibration
+    from tools.sim.scenario import load_checked_vehicle, load_tcu_calibration
     from ecu.node import MODE_CODES, EcuNode
     from tools.rt.realtime import NodeLoop, loop_stats, run_node
 
-    calibration = load_calibration(args.calibration)
+    calibration = load_tcu_calibration(load_checked_vehicle(args.vehicle), args.calibration)
     node = EcuNode(
         default_codec(),
         calibration,

@@ -59,10 +59,9 @@ def run(args: argparse.Namespace) -> int:
     params = load_vehicle(args)  # validate inputs before starting anything
     driver, _ = load_driver(args, params)
     duration_s = args.duration if args.duration is not None else driver.duration_s
-    if args.calibration:
-        from ecu.calibration import load_calibration
+    from tools.sim.scenario import load_tcu_calibration
 
-        load_calibration(args.calibration)
+    load_tcu_calibration(params, args.calibration)
     if (args.interface is None) != (args.channel is None):
         raise InputError("give both --interface and --channel, or neither")
     if args.interface is not None:  # a bus that cannot be opened: one line, nothing started
@@ -74,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         scenario += ["--vehicle", args.vehicle]
     outcome = run_hil(HilSetup(
         out=Path(args.out), duration_s=duration_s, scenario=scenario, mode=args.mode,
-        probability=args.probability, calibration=args.calibration,
+        probability=args.probability, calibration=args.calibration, vehicle=args.vehicle,
         rt_priority=args.rt_priority, interface=args.interface, channel=args.channel,
     ))
     if outcome.problem:

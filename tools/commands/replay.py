@@ -60,6 +60,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     )
     parser.add_argument("log", metavar="LOG", help="recorded bus log (candump -L .log, .asc, ...)")
     parser.add_argument("--calibration", metavar="YAML", help="TCU calibration (default: shipped)")
+    parser.add_argument("--vehicle", metavar="NAME|YAML",
+                        help="the vehicle the log was made with: the TCU's ratio limits "
+                             "(default table1)")
     parser.add_argument(
         "--out", metavar="DIR", type=output_path,
         help="output folder (default: <log stem>_replay beside LOG)"
@@ -87,13 +90,13 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
-    from ecu.calibration import load_calibration
+    from tools.sim.scenario import load_checked_vehicle, load_tcu_calibration
 
     log = Path(args.log)
     out_dir = Path(args.out) if args.out else log.with_name(f"{log.stem}_replay")
     OutputDir(out_dir, [log, args.dbc, args.calibration]).check_inputs()
     codec = load_codec(args.dbc)
-    calibration = load_calibration(args.calibration)
+    calibration = load_tcu_calibration(load_checked_vehicle(args.vehicle), args.calibration)
     setup = resolve_setup(log, args.mode, args.probability)
     node = replay_node(codec, calibration, setup, args.dbc)
     tolerances = parse_tolerances(args.tolerance, codec)

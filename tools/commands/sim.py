@@ -15,6 +15,7 @@ from tools.sim.scenario import (
     add_vehicle_arguments,
     input_files,
     load_driver,
+    load_tcu_calibration,
     load_vehicle,
     probability,
 )
@@ -64,7 +65,6 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
-    from ecu.calibration import load_calibration
     from ecu.node import MODE_CODES
     from tools.sim.faults import parse_faults
     from tools.sim.sil import SilConfig
@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     OutputDir(args.out, input_files(args)).check_inputs()
     params = load_vehicle(args)
     driver, cycle = load_driver(args, params)
-    calibration = load_calibration(args.calibration) if use_tcu else None
+    calibration = load_tcu_calibration(params, args.calibration) if use_tcu else None
     faults = parse_faults(args.fault, seed=args.seed)
     config = SilConfig(
         transmission=args.transmission,

@@ -69,6 +69,8 @@ class HilSetup:
     mode: str = "auto"
     probability: float | None = None
     calibration: str | None = None
+    #: the vehicle (name or YAML) the TCU's ratio limits come from, as the plant's
+    vehicle: str | None = None
     rt_priority: int = 10
     #: both or neither: None starts on vcan0, else on a bus server of its own
     interface: str | None = None
@@ -183,6 +185,8 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                 tcu_args += ["--probability", str(setup.probability)]
             if setup.calibration:
                 tcu_args += ["--calibration", setup.calibration]
+            if setup.vehicle:
+                tcu_args += ["--vehicle", setup.vehicle]
             launch("tcu", _cli(*tcu_args), "running")
             launch(
                 "plant",

@@ -36,8 +36,35 @@ def resolve_csv(value: str) -> Path:
     )
 
 
+VEHICLE_HELP = ("vehicle: a built-in name, table1 (default: the paper's Table I bus) or "
+                "overdrive (the same bus with a 0.5 .. 4.714 CVT), or a vehicle YAML; the TCU's "
+                "ratio limits follow it")
+
+
 def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--vehicle", metavar="YAML", help="vehicle parameters (default: Table I)")
+    parser.add_argument("--vehicle", metavar="NAME|YAML", help=VEHICLE_HELP)
+
+
+def vehicle_calibration(params: Any) -> dict[str, Any]:
+    """The calibration values derived from the vehicle: the TCU's ratio limits.
+
+    ``ratio.min_raw`` / ``max_raw`` are the CVT's range (``cvt.ratio_min`` /
+    ``ratio_max``) in raw 0.001, rounded inwards, so the TCU commands the whole
+    span of the vehicle selected and nothing beyond it.  Applied over the
+    shipped calibration and under a ``--calibration`` file (which may still
+    narrow them).  On Table I they equal the shipped 974 .. 4714.
+    """
+    import math
+
+    return {"ratio": {"min_raw": int(math.ceil(params.cvt.ratio_min * 1000 - 1e-9)),
+                      "max_raw": int(math.floor(params.cvt.ratio_max * 1000 + 1e-9))}}
+
+
+def load_tcu_calibration(params: Any, path: str | Path | None) -> Any:
+    """The TCU calibration for ``params``: shipped, the vehicle's values, then ``path``."""
+    from ecu.calibration import load_calibration
+
+    return load_calibration(path, variant=vehicle_calibration(params))
 
 
 def add_driver_arguments(parser: argparse.ArgumentParser, default_cycle: bool = True) -> None:
@@ -86,10 +113,15 @@ def input_files(args: argparse.Namespace) -> list[Path]:
         value = getattr(args, name, None)
         if value and Path(value).exists():
             files.append(Path(value))
-    for name in ("vehicle", "calibration"):
-        value = getattr(args, name, None)
-        if value:
-            files.append(Path(value))
+    vehicle = getattr(args, "vehicle", None)
+    if vehicle:
+        from plant_emulator.params import builtin_vehicles
+
+        if vehicle not in builtin_vehicles() or Path(vehicle).exists():
+            files.append(Path(vehicle))
+    calibration = getattr(args, "calibration", None)
+    if calibration:
+        files.append(Path(calibration))
     return files
 
 

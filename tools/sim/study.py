@@ -77,9 +77,9 @@ def project_version() -> str:
 
 def builtin_vehicles() -> dict[str, Path]:
     """Vehicle names the ``vehicles`` axis takes besides YAML paths."""
-    from plant_emulator.params import default_vehicle_path
+    from plant_emulator.params import builtin_vehicles as shipped
 
-    return {"table1": Path(default_vehicle_path())}
+    return shipped()
 
 
 @dataclass
@@ -191,8 +191,13 @@ class _Spec:
             if not isinstance(cal_over, dict):
                 raise self.fail(f"{key}.calibration", "expected a mapping of calibration groups, "
                                 f"e.g. {{ratio: {{min_raw: 500}}}}, got {cal_over!r}")
+        from ecu.calibration import overlay
+        from tools.sim.scenario import vehicle_calibration
+
         data = read_yaml(path)
-        build_dataclass(data, VehicleParams, str(path))  # checked here, once
+        params = build_dataclass(data, VehicleParams, str(path))  # checked here, once
+        # the TCU's ratio limits from the vehicle, then the entry's own calibration keys
+        cal_over = overlay(vehicle_calibration(params), cal_over)
         return name, {"vehicle_data": data, "vehicle_source": str(path),
                       "vehicle_calibration": cal_over}
 

@@ -1,11 +1,10 @@
-# An overdrive variant of the Table I bus (plant_emulator/vehicle_table1.yaml):
-# the same vehicle with the CVT's ratio range widened to 0.5 .. 4.714, so the
-# variator can pull the engine down at speed.  Only cvt.ratio_min differs.
+# The overdrive vehicle (`--vehicle overdrive`): the Table I bus of
+# plant_emulator/vehicle_table1.yaml with a production CVT's spread, ratio
+# 0.5 .. 4.714 (9.4:1) instead of the AT's 0.974 .. 4.714, so the variator can
+# pull the engine down at speed.  Only cvt.ratio_min differs.
 #
-# The TCU keeps its own ratio limits in the calibration (ratio.min_raw,
-# default 974 = 0.974): on this vehicle it must be widened too, or the TCU
-# never commands below 0.974.  examples/study_tradeoff.yaml does that with
-# the vehicle entry's `calibration: {ratio: {min_raw: 500}}`.
+# The TCU's ratio limits (ratio.min_raw, max_raw) are derived from the vehicle
+# selected (tools/sim/scenario.py vehicle_calibration): 500 .. 4714 here.
 #
 # Table I vehicle of Pyun et al. (CVT probability control): a 9.93 t natural-gas
 # bus, 110 PS (80.9 kW) at 2300 rpm, 3-speed AT.  Values marked "Table I" come
@@ -48,8 +47,10 @@ engine:
   # Closed-throttle drag = -(friction + this); part throttle scales it by (1 - load).
   closed_throttle_pumping_torque_nm: [15, 17, 19, 20.5, 22, 23, 24, 25, 26, 27, 28, 29, 30]
   # Gross indicated efficiency of a stoichiometric CNG SI engine, CR ~11: 0.36..0.38
-  # at mid speed, lower at low speed (heat loss).  Gives a minimum BSFC ~205 g/kWh
-  # (0.27 Nm3/kWh) and ~227 g/kWh at rated power.
+  # at mid speed, lower at low speed (heat loss).  With the friction above this
+  # gives a minimum BSFC of 217.3 g/kWh (0.290 Nm3/kWh) at 1500 rpm, full load,
+  # and 226.6 g/kWh at rated power (ecu.lines.min_bsfc_g_per_kwh; checked by
+  # tests/unit/plant/test_engine_bsfc.py).
   indicated_efficiency: [0.32, 0.34, 0.355, 0.365, 0.37, 0.375, 0.376, 0.376, 0.375, 0.372, 0.368, 0.363, 0.358]
   # Part throttle (throttled SI): throttle flow ~ (pedal/100)^exponent (progressive
   # pedal), choked, so the load it allows falls as 1/speed; flow_margin = throttle
