@@ -91,23 +91,22 @@ def test_interrupted_study_resumes_without_redoing_finished_cases(tmp_path: Path
     assert record["status"] == "ok" and record["params"]["drive"] == "nycc"
 
 
-def test_the_overdrive_vehicle_needs_its_widened_tcu_ratio_limit() -> None:
-    """With the vehicle entry's calibration (ratio.min_raw 500) the TCU commands into the
-    overdrive; without it the TCU stops at the AT's 0.974 and the wider CVT is unused."""
+def test_the_overdrive_vehicle_brings_its_tcu_ratio_limit() -> None:
+    """The built-in overdrive vehicle's TCU commands into its 0.5 .. 0.974 overdrive (the
+    ratio limits follow the vehicle); a vehicle entry's calibration can still narrow them."""
     from tools.sim.study import study_from_mapping
     from tools.sim.study_case import run_case
 
-    vehicle = str(ROOT / "examples" / "vehicle_overdrive.yaml")
     study = study_from_mapping({
         "cycles": ["manhattan_bus"], "p": [0], "durations": [200], "launch_pedal_pct": [],
-        "vehicles": [{"name": "widened", "path": vehicle,
-                      "calibration": {"ratio": {"min_raw": 500}}},
-                     {"name": "as_shipped", "path": vehicle}],
+        "vehicles": ["overdrive",
+                     {"name": "as_shipped", "path": "overdrive",
+                      "calibration": {"ratio": {"min_raw": 974}}}],
         "trace": {"every_s": 0.1, "columns": ["ratio", "ratio_command"]}}, "test", ROOT)
     low = {}
     for case in study.cases:
         result = run_case(case)
         assert result["status"] == "ok", result["error"]
         low[case["params"]["vehicle"]] = min(result["trace"]["ratio_command"])
-    assert low["widened"] < 0.6
+    assert low["overdrive"] < 0.6
     assert low["as_shipped"] == pytest.approx(0.974)

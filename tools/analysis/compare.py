@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from cvtbase import metrics
-from plant_emulator.drivers import PedalTrace
+from plant_emulator.drivers import CycleFollower, PedalTrace
 from plant_emulator.params import VehicleParams
 from plant_emulator.run import Trace, simulate, summary
 from tools.report.outputs import OutputDir, write_json
@@ -39,8 +39,14 @@ def shift_shock(trace: Trace, events_s: np.ndarray) -> dict[str, float]:
     }
 
 
-def compare_traces(at: Trace, cvt: Trace) -> dict[str, Any]:
-    """compare.json content; shift windows are the AT's gear changes, for both."""
+def compare_traces(at: Trace, cvt: Trace, cycle: Any = None) -> dict[str, Any]:
+    """compare.json content; shift windows are the AT's gear changes, for both.
+
+    With ``cycle`` (both driven by the cycle follower) each run's summary also
+    has its cycle-following figures (``at_speed_max_error_kmh`` whole cycle,
+    ``at_speed_max_error_followable_kmh`` where the vehicle can follow,
+    ``at_speed_pearson_r``, the same for ``cvt_``).
+    """
     events = metrics.shift_times(at.time_s, at["gear"])
     speed_at = at["vehicle_speed_kmh"]
     speed_cvt = cvt["vehicle_speed_kmh"]
@@ -51,7 +57,7 @@ def compare_traces(at: Trace, cvt: Trace) -> dict[str, Any]:
         "at_shift_count": int(events.size),
     }
     for name, trace in (("at", at), ("cvt", cvt)):
-        for key, value in summary(trace).items():
+        for key, value in summary(trace, cycle).items():
             if key != "transmission":
                 out[f"{name}_{key}"] = value
         for key, value in shift_shock(trace, events).items():
@@ -60,13 +66,17 @@ def compare_traces(at: Trace, cvt: Trace) -> dict[str, Any]:
 
 
 def compare_runs(
-    params: VehicleParams, driver: PedalTrace, duration_s: float | None = None,
+    params: VehicleParams, driver: PedalTrace | CycleFollower, duration_s: float | None = None,
     dt_s: float | None = None,
     progress: Callable[[str], Callable[[float], None] | None] = lambda name: None,
 ) -> dict[str, Trace]:
-    """The AT and the CVT (no TCU) on ``driver``; ``progress(name)`` a callback per run."""
+    """The AT and the CVT (no TCU) on ``driver`` (a pedal trace, or a cycle follower:
+    each run gets a fresh copy); ``progress(name)`` a callback per run."""
+    import copy
+
     return {
-        name: simulate(params, driver, name, duration_s, dt_s, progress=progress(name))
+        name: simulate(params, copy.deepcopy(driver), name, duration_s, dt_s,
+                       progress=progress(name))
         for name in ("at", "cvt")
     }
 

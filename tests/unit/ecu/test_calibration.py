@@ -1,4 +1,4 @@
-"""Calibration loading (strict, errors name file and key) and the derived lines."""
+"""Calibration loading (strict, errors name file and key); the lines: tests/unit/ecu/test_lines.py."""
 
 from __future__ import annotations
 
@@ -9,9 +9,6 @@ import pytest
 
 from cvtbase.errors import ConfigError
 from ecu.calibration import default_calibration_path, load_calibration, target_lines_path
-from ecu.lines import derive_lines, is_feasible, make_feasible
-from plant_emulator.engine import Engine
-from plant_emulator.params import load_vehicle_params
 
 #: a complete calibration in one file: the gains and limits, then the lines
 TEXT = default_calibration_path().read_text(encoding="utf-8") + target_lines_path().read_text(
@@ -60,32 +57,3 @@ def test_float_gain_is_refused(tmp_path: Path) -> None:
     path = write(tmp_path, text)
     with pytest.raises(ConfigError, match="pi.kp_q8.*expected an integer"):
         load_calibration(path)
-
-
-def test_make_feasible_limits_rise_and_keeps_monotone() -> None:
-    raw = [700, 700, 1500, 1400, 2300, 3000]
-    out = make_feasible(raw, 700, 2800)
-    assert is_feasible(out, 700, 2800)
-    assert not is_feasible(raw, 700, 2800)
-
-
-def test_derived_lines_are_feasible_and_sporty_above_economy() -> None:
-    engine = Engine(load_vehicle_params().engine)
-    lines = derive_lines(engine)
-    for table in (lines.sporty_rpm, lines.economy_rpm):
-        assert is_feasible(table, engine.idle_speed_rpm, engine.governor_speed_rpm)
-    assert all(s >= e for s, e in zip(lines.sporty_rpm, lines.economy_rpm, strict=True))
-    assert lines.sporty_rpm[-1] == round(engine.rated_speed_rpm)  # full pedal: max power
-    assert lines.economy_rpm[0] == round(engine.idle_speed_rpm)
-
-
-def test_economy_line_burns_less_fuel_than_sporty_for_the_requested_power() -> None:
-    engine = Engine(load_vehicle_params().engine)
-    lines = derive_lines(engine)
-    for pedal_raw, s, e in zip(lines.pedal_raw, lines.sporty_raw_rpm, lines.economy_raw_rpm,
-                               strict=True):
-        power_w = pedal_raw / 1000 * engine.rated_power_kw * 1000
-        if not 0 < pedal_raw < 1000:
-            continue
-        fuel = [engine.fuel_rate_gps(n, power_w / (n * 3.14159265 / 30)) for n in (s, e)]
-        assert fuel[1] <= fuel[0] + 1e-9

@@ -19,10 +19,23 @@ def test_shipped_calibration_is_current(tmp_path: Path) -> None:
     assert load_calibration(out) == load_calibration()
 
 
-def test_calibrate_writes_the_fig8_plot(tmp_path: Path) -> None:
-    out, plot = tmp_path / "c.yaml", tmp_path / "fig8.png"
-    assert main(["calibrate", "--out", str(out), "--plot", str(plot)]) == 0
-    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+def test_calibrate_writes_the_fig7_and_fig8_plots(tmp_path: Path) -> None:
+    out, plots = tmp_path / "c.yaml", tmp_path / "plots"
+    assert main(["calibrate", "--out", str(out), "--plot", str(plots)]) == 0
+    for name in ("fig7_engine_map.png", "fig8_lines.png"):
+        assert (plots / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_calibrate_for_the_overdrive_writes_its_ratio_limits_with_the_lines(
+        tmp_path: Path) -> None:
+    base, out = tmp_path / "base.yaml", tmp_path / "full.yaml"
+    base.write_text("pi: {kp_q8: 100}\n")
+    assert main(["calibrate", "--vehicle", "overdrive", "--base", str(base),
+                 "--out", str(out)]) == 0
+    cal = load_calibration(out)
+    assert (cal.ratio.min_raw, cal.ratio.max_raw, cal.pi.kp_q8) == (500, 4714, 100)
+    assert cal.lines == load_calibration().lines
+    assert cal.engine == load_calibration().engine  # every group written
 
 
 def test_calibrate_with_a_missing_vehicle_is_a_user_error(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]

@@ -37,7 +37,7 @@ def test_the_shipped_study_is_4_cycles_by_2_vehicles_by_5_p_with_the_overdrive_w
     assert {c["vehicle_data"]["cvt"]["ratio_min"] for c in over} == {0.5}
     assert {c["calibration_data"]["ratio"]["min_raw"] for c in over} == {500}
     assert {c["calibration_data"]["ratio"]["min_raw"] for c in table} == {974}
-    params = load_vehicle_params(ROOT / "examples" / "vehicle_overdrive.yaml")
+    params = load_vehicle_params("overdrive")
     assert (params.cvt.ratio_min, params.cvt.ratio_max) == (0.5, 4.714)
     assert s.tradeoff_launch_pedal_pct == 50.0
 

@@ -1,0 +1,132 @@
+"""The target lines from the engine maps (ecu/lines.py) and their feasibility step.
+
+Definitions in ecu/lines.py and docs/ARCHITECTURE.md "Target lines": the pedal
+demands ``P_dem = pedal x P_max``; sporty = largest torque reserve for it,
+economy = least fuel rate for it; feasible = each 5 % step one the drivetrain
+makes within the response time.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from ecu.calibration import load_calibration
+from ecu.lines import (
+    RPM_PER_RAD_S,
+    derive_lines,
+    economy_speed_rpm,
+    is_feasible,
+    make_feasible,
+    max_rise_rpm,
+    output_rise_at_floor_rpm,
+    reachable_output_rpm,
+)
+from plant_emulator.engine import Engine
+from plant_emulator.params import load_vehicle_params
+from tools.analysis.calibrate import drivetrain
+
+PARAMS = load_vehicle_params()
+ENGINE = Engine(PARAMS.engine)
+DRIVE = drivetrain(PARAMS)
+LINES = derive_lines(ENGINE, DRIVE)
+
+
+def w(rpm: float) -> float:
+    return rpm / RPM_PER_RAD_S
+
+
+def test_the_pedal_demands_a_share_of_the_full_load_curves_maximum_power() -> None:
+    top = max(ENGINE.full_load_torque_nm(n) * w(n) / 1000 for n in range(700, 2801, 5))
+    assert LINES.max_power_kw == pytest.approx(top)
+    assert LINES.max_power_kw == pytest.approx(80.9, abs=0.05)  # Table I
+    assert LINES.max_power_speed_rpm == 2300.0
+    for x, p in zip(LINES.pedal_raw, LINES.power_kw, strict=True):
+        assert p == pytest.approx(x / 1000 * top)
+
+
+@pytest.mark.parametrize("k", [0, 4, 8, 12, 16, 19])
+def test_sporty_is_the_speed_of_the_largest_torque_reserve(k: int) -> None:
+    p_w = LINES.power_kw[k] * 1000
+    n = LINES.sporty_raw_rpm[k]
+    best = ENGINE.full_load_torque_nm(n) - p_w / w(n)
+    for other in range(700, 2301, 5):
+        reserve = ENGINE.full_load_torque_nm(other) - p_w / w(other)
+        assert reserve <= best + 1e-9
+    assert LINES.sporty_raw_rpm[-1] == 2300.0  # full pedal: only P_max's speed makes it
+
+
+def test_economy_burns_least_for_the_demanded_power_and_less_than_sporty() -> None:
+    for k in range(1, len(LINES.pedal_raw)):
+        p_w = LINES.power_kw[k] * 1000
+        n = LINES.economy_raw_rpm[k]
+        fuel = ENGINE.fuel_rate_gps(n, p_w / w(n))
+        for other in (n - 50, n + 50, LINES.sporty_raw_rpm[k], LINES.sporty_rpm[k]):
+            other_fuel = ENGINE.fuel_rate_gps(other, p_w / w(other))
+            if other >= 700 and not math.isnan(other_fuel):
+                assert fuel <= other_fuel + 1e-12
+    assert economy_speed_rpm(ENGINE, 0.0) == 700.0
+
+
+def test_the_shipped_tables_are_the_feasible_lines_integer_and_sporty_above_economy() -> None:
+    cal = load_calibration()
+    assert cal.lines.sporty_engine_speed_rpm == LINES.sporty_rpm
+    assert cal.lines.economy_engine_speed_rpm == LINES.economy_rpm
+    for table in (LINES.sporty_rpm, LINES.economy_rpm):
+        assert all(isinstance(v, int) for v in table)
+        assert is_feasible(table, LINES.power_kw, 700, 2800, DRIVE)
+    assert all(s >= e for s, e in zip(LINES.sporty_rpm, LINES.economy_rpm, strict=True))
+    # the map's economy line jumps 1980 -> 2300 rpm in the last 5 %: not a step the
+    # drivetrain makes in 1 s with 4 kW more, so the feasible line leads it below
+    raw = [round(v) for v in LINES.economy_raw_rpm]
+    assert not is_feasible(raw, LINES.power_kw, 700, 2800, DRIVE)
+    assert LINES.economy_rpm[-1] < 2300
+
+
+def test_each_feasible_step_pays_its_inertia_with_the_pedal_steps_extra_power() -> None:
+    for table in (LINES.sporty_rpm, LINES.economy_rpm):
+        for i in range(len(table) - 1):
+            energy_j = 0.5 * DRIVE.input_inertia_kgm2 * (w(table[i + 1]) ** 2 - w(table[i]) ** 2)
+            extra_j = (LINES.power_kw[i + 1] - LINES.power_kw[i]) * 1000 * DRIVE.response_time_s
+            assert energy_j <= extra_j + 1e-6
+            # and the ratio rate makes it where the ratio range first reaches the point
+            out_lo, _ = reachable_output_rpm(table[i + 1], DRIVE)
+            rate_rpm = DRIVE.ratio_rate_per_s * out_lo * DRIVE.response_time_s
+            assert table[i + 1] - table[i] <= rate_rpm + 1e-6
+
+
+def test_the_papers_example_a_5_pct_step_asking_300_rpm_of_output_speed_is_removed() -> None:
+    """At the ratio floor the engine speed is ratio_min x output speed: a line step
+    of dn asks the output speed for dn / ratio_min (paper Sec. III, 5 % / 300 rpm)."""
+    raw = [round(v) for v in LINES.economy_raw_rpm]
+    asked = [output_rise_at_floor_rpm(b - a, DRIVE) for a, b in zip(raw, raw[1:], strict=False)]
+    assert max(asked) > 300.0  # the map's line has such a step (the last 5 %) ...
+    for table in (LINES.sporty_rpm, LINES.economy_rpm):  # ... the feasible lines none
+        steps = [output_rise_at_floor_rpm(b - a, DRIVE) for a, b in zip(table, table[1:],
+                                                                          strict=False)]
+        assert max(steps) < 300.0
+    # a synthetic line with that step, from 1000 rpm: cut to what 4 kW spins up in 1 s
+    line = make_feasible([1000, 1000 + 300], [10.0, 14.0], 700, 2800, DRIVE)
+    assert line[1] - line[0] == math.floor(max_rise_rpm(line[0], 4.0, DRIVE))
+    assert output_rise_at_floor_rpm(line[1] - line[0], DRIVE) < 300.0
+
+
+def test_make_feasible_keeps_range_and_order_and_stays_near_the_raw_line() -> None:
+    power = [0.0, 4.0, 8.0, 12.0, 16.0, 20.0]
+    raw = [600, 700, 1500, 1400, 2300, 3000]
+    out = make_feasible(raw, power, 700, 2800, DRIVE)
+    assert is_feasible(out, power, 700, 2800, DRIVE)
+    assert not is_feasible(raw, power, 700, 2800, DRIVE)
+    assert out[0] >= 700 and out[-1] <= 2800
+    already = list(LINES.sporty_rpm)
+    assert make_feasible(already, list(LINES.power_kw), 700, 2800, DRIVE) == already
+
+
+def test_a_heavier_input_or_a_slower_response_flattens_the_lines() -> None:
+    import dataclasses
+
+    heavy = derive_lines(ENGINE, dataclasses.replace(DRIVE, input_inertia_kgm2=4.0))
+    steps = [b - a for a, b in zip(heavy.economy_rpm, heavy.economy_rpm[1:], strict=False)]
+    base = [b - a for a, b in zip(LINES.economy_rpm, LINES.economy_rpm[1:], strict=False)]
+    assert max(steps) < max(base)
