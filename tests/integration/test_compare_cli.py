@@ -1,4 +1,4 @@
-"""``cvtbench compare``: AT vs CVT on one pedal input (Fig. 5), and its errors."""
+"""``cvtbench compare``: AT vs CVT on one pedal input (Fig. 5) or one cycle, and its errors."""
 
 from __future__ import annotations
 
@@ -43,6 +43,33 @@ def test_compare_json_shows_the_fig5_findings(compared: Path) -> None:
     assert result["cvt_distance_km"] > result["at_distance_km"]
     assert 0.9 < result["speed_pearson_r"] <= 1.0 and result["speed_max_error_kmh"] > 0.0
     assert result["at_duration_s"] == pytest.approx(16.0)
+
+
+def test_compare_on_a_cycle_gives_each_runs_cycle_figures(tmp_path: Path) -> None:
+    """--cycle: both runs follow the cycle with the driver model; each gets the whole-cycle
+    max error, the max error where the vehicle can follow, and r (eq. 3)."""
+    cycle = tmp_path / "cycle.csv"
+    cycle.write_text("time_s,speed_kmh\n0,0\n2,0\n10,30\n30,30\n40,0\n45,0\n",
+                     encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["compare", "--cycle", str(cycle), "--out", str(out)]) == 0
+    result = json.loads((out / "compare.json").read_text())
+    assert result["cycle_file"] == str(cycle) and "pedal_file" not in result
+    for name in ("at", "cvt"):
+        whole = result[f"{name}_speed_max_error_kmh"]
+        followable = result[f"{name}_speed_max_error_followable_kmh"]
+        assert 0.0 < followable <= whole
+        assert result[f"{name}_cannot_follow_s"] > 0.0  # 0-30 km/h in 10 s needs full pedal
+        assert 0.98 < result[f"{name}_speed_pearson_r"] <= 1.0
+    assert result["cvt_distance_km"] == pytest.approx(result["at_distance_km"], rel=0.05)
+
+
+def test_compare_takes_a_pedal_trace_or_a_cycle_not_both(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["compare", "--pedal", "a.csv", "--cycle", "nycc", "--out", str(tmp_path / "o")])
+    assert exc.value.code == 2
+    assert "not allowed with argument" in capsys.readouterr().err
 
 
 def test_compare_without_matplotlib_says_so_once_and_writes_the_rest(
