@@ -66,9 +66,8 @@ def test_compare_on_a_cycle_gives_each_runs_cycle_figures(tmp_path: Path) -> Non
 
 def test_compare_takes_a_pedal_trace_or_a_cycle_not_both(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as exc:
-        main(["compare", "--pedal", "a.csv", "--cycle", "nycc", "--out", str(tmp_path / "o")])
-    assert exc.value.code == 2
+    assert main(["compare", "--pedal", "a.csv", "--cycle", "nycc",
+                 "--out", str(tmp_path / "o")]) == 2
     assert "not allowed with argument" in capsys.readouterr().err
 
 
