@@ -1,7 +1,7 @@
 """Study throughput: simulated seconds per wall second of a study on Dask, vs ``cvtbench sim``.
 
 One study of 24 cases on the full Manhattan bus cycle (6 values of p x 2
-vehicles (Table I and examples/vehicle_overdrive.yaml, its TCU ratio limit
+vehicles (Table I and the built-in overdrive, its TCU ratio limits
 widened) x 2 calibrations (shipped, Kp doubled)), no launch runs, so each case
 is exactly one closed-loop run, timed in one run of this script as
 
@@ -45,8 +45,7 @@ def the_study(duration: float | None) -> list[dict]:
     data = {
         "name": "throughput",
         "cycles": ["manhattan_bus"],
-        "vehicles": ["table1", {"name": "overdrive", "path": "examples/vehicle_overdrive.yaml",
-                                "calibration": {"ratio": {"min_raw": 500}}}],
+        "vehicles": ["table1", "overdrive"],  # the overdrive brings its TCU ratio limits
         "calibrations": ["default", {"name": "kp2", "set": {"pi.kp_q8": 256}}],
         "p": [0, 0.2, 0.4, 0.6, 0.8, 1],
         "durations": [duration],
