@@ -39,9 +39,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 def run(args: argparse.Namespace) -> int:
     from dbc.codec import default_codec
-    from tools.sim.scenario import load_checked_vehicle, load_tcu_calibration
     from ecu.node import MODE_CODES, EcuNode
     from tools.rt.realtime import NodeLoop, loop_stats, run_node
+    from tools.sim.scenario import load_checked_vehicle, load_tcu_calibration
 
     calibration = load_tcu_calibration(load_checked_vehicle(args.vehicle), args.calibration)
     node = EcuNode(

@@ -9,10 +9,9 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
-
-from cvtbase.errors import InputError
 from typing import Any
 
+from cvtbase.errors import InputError
 from ecu.lines import DerivedLines, omega
 
 
