@@ -88,3 +88,19 @@ def test_on_table_i_the_economy_line_cannot_lower_the_engine_above_15_kmh() -> N
         low = engine_at(OVERDRIVE, lines.economy_engine_speed_rpm, k35, kmh)
         assert low == lines.economy_engine_speed_rpm[k35]  # on the line
         assert floor - low > 100.0
+
+
+@pytest.mark.parametrize("command", [["ecu", "--interface", "virtual", "--channel", "v"],
+                                     ["calibrate", "--out", "x.yaml"],
+                                     ["compare", "--cycle", "nycc", "--out", "o"]])
+def test_every_command_taking_a_vehicle_knows_the_built_in_names(
+        command: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from tools.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main([*command, "--vehicle", "nope"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "nope: no such file, and not a built-in vehicle (built-in: table1, overdrive)" in err[0]
+    assert not (tmp_path / "x.yaml").exists() and not (tmp_path / "o").exists()
