@@ -97,16 +97,32 @@ class ClassifierCal:
 
 @dataclass(frozen=True)
 class ProbabilityCal:
-    """Target probability p: first-order approach to 1 (SPORTY) or 0 (ECONOMY)."""
+    """Target probability p: the share of SPORTY in the driver's recent classified
+    driving, an exponential moving average over ``horizon_ms``, from a prior.
 
-    time_constant_ms: int = field(metadata={"min": 100, "max": 600000})
+    The RUN steps are taken in blocks of ``block_ms``; at the end of each block
+    ``p += a (x - p)`` with ``x`` = the block's SPORTY steps over its classified
+    steps (mode SPORTY or ECONOMY; blocks with none leave p alone) and ``a =
+    block / horizon`` x the block's classified share.  ``block_ms = 10`` with
+    ``horizon_ms = 1500`` is the fast law of earlier versions (p a 1.5 s lag
+    toward the mode), kept as a calibration, not as code.
+    """
+
+    #: the horizon of the average (the EMA's time constant)
+    horizon_ms: int = field(metadata={"min": 100, "max": 3600000})
+    #: p is updated once per block (multiple of the 10 ms step)
+    block_ms: int = field(metadata={"min": 10, "max": 60000})
+    #: the prior: p before the driver's first classified block
     initial_raw: int = field(metadata={"min": 0, "max": 1000})
-    #: per-step gain dt / tau in Q16, rounded (1 .. 6554)
+    block_steps: int = field(init=False)
+    #: per-block gain block / horizon in Q16, rounded (1 .. 6554)
     alpha_q16: int = field(init=False)
 
     def __post_init__(self) -> None:
-        _steps("time_constant_ms", self.time_constant_ms)
-        alpha = (STEP_MS * 65536 + self.time_constant_ms // 2) // self.time_constant_ms
+        _set(self, "block_steps", _steps("block_ms", self.block_ms))
+        if self.horizon_ms < 10 * self.block_ms:
+            raise ValueError("probability horizon_ms must be at least 10 x block_ms")
+        alpha = (self.block_ms * 65536 + self.horizon_ms // 2) // self.horizon_ms
         _set(self, "alpha_q16", max(alpha, 1))
 
 
@@ -118,7 +134,8 @@ class RatioCal:
     max_raw: int = field(metadata=_RATIO)
     #: command rate limit (the actuator's)
     rate_limit_raw_per_step: int = field(metadata={"min": 1, "max": 500})
-    #: set-point rate limit, below the command's so the feedback keeps headroom
+    #: set-point rate limit: at most the command's (the actuator's), so the set-point
+    #: never asks the line faster than the ratio can follow, and no slower
     target_rate_limit_raw_per_step: int = field(metadata={"min": 1, "max": 500})
     initial_raw: int = field(metadata=_RATIO)
     launch_raw: int = field(metadata=_RATIO)
@@ -197,6 +214,23 @@ class EngineCal:
 
 
 @dataclass(frozen=True)
+class EngineRequestCal:
+    """The engine torque request (``TCU_EngineRequest``): pedal = power demand.
+
+    ``P_dem = pedal x power_max`` at whatever engine speed the ratio sets, sent as
+    the torque ``P_dem / engine speed`` (the engine delivers it within its
+    full-load curve).  ``power_max`` is the engine's rated power, the same the
+    target lines are drawn for (:mod:`ecu.lines`).
+    """
+
+    #: the demanded power at full pedal, in 10 W (8090 = 80.9 kW)
+    power_max_10w: int = field(metadata={"min": 1, "max": 20000})
+    #: the division's engine speed at least this (rpm): below it the request
+    #: saturates anyway (the full-load curve), and a zero speed never divides
+    min_speed_rpm: int = field(metadata={"min": 100, "max": 4000})
+
+
+@dataclass(frozen=True)
 class PlausibilityCal:
     """Cross-checks between redundant inputs (each debounced, then DEGRADED)."""
 
@@ -236,6 +270,7 @@ class Calibration:
     pi: PiCal
     states: StatesCal
     engine: EngineCal
+    engine_request: EngineRequestCal
     plausibility: PlausibilityCal
 
     def __post_init__(self) -> None:

@@ -26,15 +26,16 @@ classifier:  # the paper, Sec. III
   economy_max_change_raw: 100  # ... moving less than 10 %-points over the window: economy
   dwell_ms: 3000  # next selection at least 3 s later
 
-probability:
-  time_constant_ms: 1500  # p moves 63 % of the way in 1.5 s: 3 s ~ 86 %
-  initial_raw: 500  # no mode yet: half way between the lines
+probability:  # p = the share of SPORTY in the driver's classified driving (docs/ARCHITECTURE.md)
+  horizon_ms: 120000  # averaged over the last ~2 minutes: a driving style, not the last 3 s window
+  block_ms: 1000  # p moves once a second (the share of that second's classified steps in SPORTY)
+  initial_raw: 500  # the prior, before the driver's first classified second: half way between the lines
 
 ratio:
   min_raw: 974  # AT range, paper Sec. II
   max_raw: 4714
   rate_limit_raw_per_step: 30  # command: 3.0 /s, the CVT actuator limit of the plant
-  target_rate_limit_raw_per_step: 20  # set-point: 2.0 /s, headroom for lead and PI
+  target_rate_limit_raw_per_step: 30  # set-point: 3.0 /s, the actuator's own rate (no slower: the line stays reachable)
   initial_raw: 4714  # a CVT rests at the launch ratio
   launch_raw: 4714
   launch_output_speed_raw: 200  # 50 rpm (~0.7 km/h): below it, launch ratio
@@ -55,6 +56,10 @@ engine:  # protection: no state, fault or input may command what over-speeds or 
   overspeed_margin_rpm: 50  # the command keeps the turbine <= 2750 rpm (fault-free maximum 2698)
   min_speed_rpm: 600  # idle 700 less the idle governor's 100 rpm band (fault-free minimum ~680) ...
   min_speed_above_output_raw: 1100  # ... above 275 rpm output (4 km/h): below it lock-up is off, the converter slips
+
+engine_request:  # TCU_EngineRequest: pedal = power demand, torque = P_dem / engine speed
+  power_max_10w: 8090  # 80.9 kW, the rated power (Table I) the target lines are drawn for
+  min_speed_rpm: 500  # divide by at least 500 rpm: below idle the request is far above full load anyway
 
 plausibility:  # cross-checks of frames whose CRC and counter are right
   output_per_vehicle_speed_q12: 11315  # 69.0588 rpm per km/h (10.544 / 0.405 m): x 0.04 / 0.25 x 4096

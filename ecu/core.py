@@ -10,23 +10,27 @@ every quantity: ``docs/FIXED_POINT.md``.
 One step, in RUN:
 
 1. classifier (:mod:`ecu.classifier`) on the pedal -> drive mode (dwell 3 s);
-2. target probability ``p`` (Q16): first-order approach, per step
-   ``p += round(alpha * (p_goal - p))`` with ``alpha = 10 ms / tau`` (Q16),
-   ``p_goal = 1`` in SPORTY, ``0`` in ECONOMY, ``p`` held in NONE; a zero
-   rounded step is replaced by one LSB so ``p`` reaches its goal exactly;
+2. target probability ``p`` (Q16): the share of SPORTY in the driver's
+   classified driving, an exponential moving average updated once per block
+   (``block_steps``): ``x`` = the block's SPORTY steps / its classified steps,
+   ``p += round((x - p) * alpha * classified / block)`` with ``alpha = block /
+   horizon`` (Q16); a block without a classified step leaves ``p`` alone;
 3. target engine speed ``economy + p * (sporty - economy)`` from the two
    calibrated lines at the pedal;
 4. target ratio ``target_rpm / (0.25 * output_speed_raw)`` (raw: ``rpm * 4000 /
    output_speed_raw``); below the launch output speed the launch ratio;
-   limited to the ratio range and the set-point rate limit (below the
-   command's, so the feedback keeps headroom);
+   limited to the ratio range and the set-point rate limit (the actuator's);
 5. PI on ``e = target - actual`` with the target (plus a lead over the
    actuator lag) as feed-forward: ``u = target + lead + Kp e + Ki sum(e)``;
    the integral is clamped so ``u`` stays in the ratio range, and does not
    integrate in a step where the rate limit cuts ``u`` (clamping
    anti-windup); bumpless on entering RUN (the integral is set so that ``u``
    equals the last command);
-6. command rate-limited against the last command.
+6. command rate-limited against the last command;
+7. engine torque request (``TCU_EngineRequest``, active in RUN only): the
+   pedal as a power demand ``P_dem = pedal x power_max`` (10 W), the torque
+   ``P_dem / engine speed`` (0.1 Nm), saturated to the signal's range; the
+   engine delivers it within its full-load curve.
 
 Supervision first (:func:`supervise`): plausibility of the inputs whose frames
 passed every receive check (output vs vehicle speed, engine speed vs ratio x
@@ -102,6 +106,12 @@ RATIO_RAW_MAX = 5000
 OUTPUT_SPEED_RAW_MAX = 40000
 VEHICLE_SPEED_RAW_MAX = 25000
 ENGINE_SPEED_RPM_MAX = 10000
+#: engine torque request, raw 0.1 Nm (the DBC signal's range 0 .. 800 Nm)
+TORQUE_REQUEST_RAW_MAX = 8000
+#: demanded power, raw 0.1 kW (the DBC signal's range 0 .. 400 kW)
+POWER_RAW_MAX = 4000
+#: torque (0.1 Nm) x rpm per 10 W, Q4: 10 W x 10 / (2 pi / 60) = 954.93 -> 15279 / 16
+TORQUE_PER_POWER_Q4 = 15279
 PEDAL_RAW_MAX = 1000
 PROBABILITY_RAW_ONE = 1000
 #: ring length for the lead: lead_steps <= 50 (calibration bound)
@@ -121,9 +131,10 @@ INPUT_SIGNALS = (
 
 # -- outputs (raw DBC units, then the PI terms, supervision and limits for logging) --
 (OUT_RATIO_COMMAND, OUT_TARGET_RATIO, OUT_TARGET_RPM, OUT_SPORTY_RPM, OUT_ECONOMY_RPM,
- OUT_PROBABILITY, OUT_DRIVE_MODE, OUT_TCU_STATE, OUT_P_TERM, OUT_I_TERM, OUT_IMPLAUSIBLE,
- OUT_RATIO_LIMIT_MIN, OUT_RATIO_LIMIT_MAX) = range(13)
-N_OUT = 13
+ OUT_PROBABILITY, OUT_DRIVE_MODE, OUT_TCU_STATE, OUT_TORQUE_REQUEST, OUT_DEMANDED_POWER,
+ OUT_REQUEST_ACTIVE, OUT_P_TERM, OUT_I_TERM, OUT_IMPLAUSIBLE, OUT_RATIO_LIMIT_MIN,
+ OUT_RATIO_LIMIT_MAX) = range(16)
+N_OUT = 16
 
 # -- plausibility checks (bits of OUT_IMPLAUSIBLE: each debounced) --------------------
 #: output speed vs vehicle speed
@@ -134,11 +145,13 @@ PLAUSIBILITY_ENGINE = 2
 PLAUSIBILITY_RATIO = 4
 PLAUSIBILITY_NAMES = ("output_vs_vehicle_speed", "engine_vs_ratio_speed",
                       "ratio_vs_command")
-#: the DBC signals of the outputs OUT_RATIO_COMMAND .. OUT_TCU_STATE, in that order
+#: the DBC signals of the outputs OUT_RATIO_COMMAND .. OUT_REQUEST_ACTIVE, in that order
 OUTPUT_SIGNALS = (
     "TCU_Command.RatioCommand", "TCU_Command.TargetRatio", "TCU_Target.TargetEngineSpeed",
     "TCU_Target.SportyEngineSpeed", "TCU_Target.EconomyEngineSpeed",
     "TCU_Target.TargetProbability", "TCU_Command.DriveMode", "TCU_Command.TcuState",
+    "TCU_EngineRequest.EngineTorqueRequest", "TCU_EngineRequest.DemandedPower",
+    "TCU_EngineRequest.EngineRequestActive",
 )
 
 # -- scalar state ----------------------------------------------------------------------
@@ -146,8 +159,8 @@ OUTPUT_SIGNALS = (
  ST_VALID_STEPS, ST_DEGRADED_STEPS, ST_SPORTY_RPM, ST_ECONOMY_RPM, ST_TARGET_RPM,
  ST_HISTORY_INDEX, ST_LEAD, ST_FAULTS, ST_DEBOUNCE_SPEED, ST_DEBOUNCE_ENGINE,
  ST_DEBOUNCE_RATIO, ST_PROTECT_HIGH, ST_PROTECT_LOW, ST_COMMAND_INDEX, ST_RATIO_LO,
- ST_RATIO_HI) = range(22)
-N_ST = 22
+ ST_RATIO_HI, ST_P_BLOCK, ST_P_SPORTY, ST_P_CLASSIFIED) = range(25)
+N_ST = 25
 
 # -- offsets in ``mem`` ---------------------------------------------------------------
 M_ST = 0                          # scalar state, ST_*
@@ -163,8 +176,8 @@ M_QUEUES = M_CMD + LEAD_HISTORY   # classifier queues: steps then values, N_Q x 
  K_PROBABILITY_INITIAL, K_ALPHA, K_KP, K_KI, K_INTEGRAL_LIMIT, K_LEAD_STEPS, K_HOLD,
  K_RECOVERY, K_SAFE, K_QCAP, K_N_POINTS, K_ENGINE_LIMIT, K_ENGINE_MIN, K_OUT_PER_VS,
  K_SPEED_TOL, K_ENGINE_BELOW, K_ENGINE_ABOVE, K_RATIO_TOL, K_RATIO_WINDOW, K_DEBOUNCE,
- K_ENGINE_MIN_OUTPUT, K_OUTPUT_RISE) = range(29)
-N_K = 29
+ K_ENGINE_MIN_OUTPUT, K_OUTPUT_RISE, K_P_BLOCK, K_POWER_MAX, K_REQUEST_MIN_SPEED) = range(32)
+N_K = 32
 #: the classifier's calibration (ecu.classifier KC_*), then the lines' three tables
 K_CLASSIFIER = N_K
 K_TABLES = K_CLASSIFIER + N_KC
@@ -178,7 +191,10 @@ def calibration_vector(cal: Calibration) -> np.ndarray:
     k[K_RATE], k[K_TARGET_RATE] = r.rate_limit_raw_per_step, r.target_rate_limit_raw_per_step
     k[K_INITIAL], k[K_LAUNCH], k[K_LAUNCH_OUTPUT] = (r.initial_raw, r.launch_raw,
                                                      r.launch_output_speed_raw)
-    k[K_PROBABILITY_INITIAL], k[K_ALPHA] = pr.initial_raw, pr.alpha_q16
+    k[K_PROBABILITY_INITIAL], k[K_ALPHA], k[K_P_BLOCK] = (pr.initial_raw, pr.alpha_q16,
+                                                          pr.block_steps)
+    k[K_POWER_MAX] = cal.engine_request.power_max_10w
+    k[K_REQUEST_MIN_SPEED] = cal.engine_request.min_speed_rpm
     k[K_KP], k[K_KI], k[K_INTEGRAL_LIMIT] = pi.kp_q8, pi.ki_q16_per_step, pi.integral_limit_raw
     k[K_LEAD_STEPS] = pi.lead_steps
     k[K_HOLD], k[K_RECOVERY], k[K_SAFE] = (s.degraded_hold_steps, s.recovery_steps,
@@ -258,21 +274,39 @@ def _next_state(st: Any, inp: Any, cs: Any, calv: Any) -> int:
 
 @jit
 def _update_probability(st: Any, inp: Any, calv: Any) -> None:
-    """Target probability: the override, or the first-order approach in RUN."""
+    """Target probability: the override, or in RUN the share of SPORTY in the
+    driver's classified steps, a moving average updated once per block.
+
+    Per block of ``block`` RUN steps with ``n`` classified (SPORTY or ECONOMY),
+    ``s`` of them SPORTY: ``x = s / n`` (Q16), ``p += (x - p) * alpha * n /
+    block``; ``alpha = block / horizon`` (Q16, <= 6554), so ``alpha * n <= 6554
+    x 6000`` and ``(x - p) * alpha_n <= 65536 x 6554`` fit int32.
+    """
     override = inp[IN_PROBABILITY_OVERRIDE]
     if override >= 0:
         override = sat(override, 0, PROBABILITY_RAW_ONE)
         st[ST_PROBABILITY] = div_round(override * Q16_ONE, PROBABILITY_RAW_ONE)
         return
-    mode = st[ST_DRIVE_MODE]
-    if mode == MODE_NONE or st[ST_TCU_STATE] != RUN:
+    if st[ST_TCU_STATE] != RUN:
         return
-    p = st[ST_PROBABILITY]
-    diff = (Q16_ONE if mode == MODE_SPORTY else 0) - p
-    delta = shift_round(diff * calv[K_ALPHA], 16)
-    if delta == 0 and diff != 0:
-        delta = 1 if diff > 0 else -1
-    st[ST_PROBABILITY] = sat(p + delta, 0, Q16_ONE)
+    mode = st[ST_DRIVE_MODE]
+    if mode != MODE_NONE:
+        st[ST_P_CLASSIFIED] += 1
+        if mode == MODE_SPORTY:
+            st[ST_P_SPORTY] += 1
+    block = calv[K_P_BLOCK]
+    st[ST_P_BLOCK] += 1
+    if st[ST_P_BLOCK] < block:
+        return
+    n = st[ST_P_CLASSIFIED]
+    if n > 0:
+        p = st[ST_PROBABILITY]
+        x = div_round(st[ST_P_SPORTY] * Q16_ONE, n)
+        alpha_n = div_round(calv[K_ALPHA] * n, block)
+        st[ST_PROBABILITY] = sat(p + shift_round((x - p) * alpha_n, 16), 0, Q16_ONE)
+    st[ST_P_BLOCK] = 0
+    st[ST_P_SPORTY] = 0
+    st[ST_P_CLASSIFIED] = 0
 
 
 @jit
@@ -312,6 +346,23 @@ def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, calv: Any) -> 
     ratio_raw = sat(ratio_raw, last - rate, last + rate)
     st[ST_TARGET_RATIO] = ratio_raw
     return ratio_raw
+
+
+@jit
+def _engine_request(inp: Any, out: Any, state: int, calv: Any) -> None:
+    """The engine torque request: ``P_dem = pedal x power_max`` (10 W), the torque
+    ``P_dem x 954.93 / n`` (0.1 Nm; ``n`` the engine speed, at least
+    ``min_speed``), both saturated to their signals' ranges; active in RUN only
+    (else the engine follows its own throttle map).  ``pedal x power_max <= 1000
+    x 20000``, ``P_dem x 15279 <= 2e4 x 15279`` fit int32."""
+    pedal_raw = sat(inp[IN_PEDAL], 0, PEDAL_RAW_MAX)
+    power_10w = div_round(pedal_raw * calv[K_POWER_MAX], PEDAL_RAW_MAX)
+    speed = sat(inp[IN_ENGINE_SPEED], calv[K_REQUEST_MIN_SPEED], ENGINE_SPEED_RPM_MAX)
+    torque = div_round(power_10w * TORQUE_PER_POWER_Q4, speed << 4)
+    active = state == RUN
+    out[OUT_TORQUE_REQUEST] = sat(torque, 0, TORQUE_REQUEST_RAW_MAX) if active else 0
+    out[OUT_DEMANDED_POWER] = sat(div_round(power_10w, 10), 0, POWER_RAW_MAX) if active else 0
+    out[OUT_REQUEST_ACTIVE] = 1 if active else 0
 
 
 @jit
@@ -590,6 +641,7 @@ def tcu_step(mem: Any, calv: Any) -> None:
     out[OUT_IMPLAUSIBLE] = st[ST_FAULTS]
     out[OUT_RATIO_LIMIT_MIN] = st[ST_RATIO_LO]
     out[OUT_RATIO_LIMIT_MAX] = st[ST_RATIO_HI]
+    _engine_request(inp, out, new, calv)
 
 
 # -- the same step for Python callers -------------------------------------------------
@@ -625,6 +677,10 @@ class TcuOutputs:
     target_probability_raw: int = 0
     drive_mode: int = MODE_NONE
     tcu_state: int = INIT
+    #: the engine torque request (0.1 Nm), the demanded power (0.1 kW), active (0/1)
+    engine_torque_request_raw: int = 0
+    demanded_power_raw: int = 0
+    engine_request_active: int = 0
     p_term_raw: int = 0
     i_term_raw: int = 0
     #: the plausibility checks failing (debounced), ``PLAUSIBILITY_*`` bits

@@ -5,7 +5,7 @@ calls :meth:`EcuNode.tick`: supervision decides input validity (both
 ``PLANT_Driver`` and ``PLANT_Powertrain`` received, neither lost for 100 ms,
 not both stale for 45 ms: see :mod:`dbc.receive`), the last accepted raw
 values go into the step (:func:`ecu.core.tcu_step`), and its outputs are
-packed into ``TCU_Command`` and ``TCU_Target`` in the same call
+packed into ``TCU_Command``, ``TCU_Target`` and ``TCU_EngineRequest`` in the same call
 (:func:`step_pack`, every tick), ``TCU_Status`` / ``TCU_RxErrors`` every
 100 ms.  Every signal is bound by name (:mod:`dbc.binding`) at start-up: the
 step's inputs from :data:`ecu.core.INPUT_SIGNALS`, its outputs to
@@ -47,7 +47,7 @@ from ecu.core import (
 REQUIRED = ("PLANT_Driver", "PLANT_Powertrain")
 MODE_CODES = {"auto": 0, "economy": 1, "sporty": 2}
 #: the frames the step packs, in the order of :func:`step_pack`'s output
-STEP_FRAMES = ("TCU_Command", "TCU_Target")
+STEP_FRAMES = ("TCU_Command", "TCU_Target", "TCU_EngineRequest")
 BENCH = ("ForceMode", "ProbabilityOverrideEnable", "ProbabilityOverride", "LimpHomeRequest")
 STATUS = ("LoopOverrunCount", "DeadlineMissCount", "RxTimeoutCount", "BenchMode",
           "IdConflict")
@@ -68,6 +68,7 @@ def step_pack(mem: Any, calv: Any, tx_i: Any, tx_f: Any, out: Any, counter: int)
     tcu_step(mem, calv)
     pack_physical(tx_i, tx_f, 0, mem, counter, out[0:8])
     pack_physical(tx_i, tx_f, 1, mem, counter, out[8:16])
+    pack_physical(tx_i, tx_f, 2, mem, counter, out[16:24])
 
 
 def step_frames_layout(codec: Codec) -> tuple[np.ndarray, np.ndarray]:
@@ -131,7 +132,7 @@ class EcuNode:
         # the fast frames: packed in the step's call
         self._tx_i, self._tx_f = step_frames_layout(codec)
         self._frame_ids = [codec.message(name).frame_id for name in STEP_FRAMES]
-        self._frames = np.zeros(16, dtype=np.uint8)
+        self._frames = np.zeros(8 * len(STEP_FRAMES), dtype=np.uint8)
         self._frames_view = self._frames.data
         self._fast_counter = -1
         command = codec.message(STEP_FRAMES[0])
@@ -207,7 +208,7 @@ class EcuNode:
 
     def tick(self, now_s: float) -> list[can.Message]:
         """One 10 ms cycle: inputs, step and both fast frames in one call, slow frames."""
-        # TCU_Command and TCU_Target go out every tick, so they share one counter
+        # the step's frames go out every tick, so they share one counter
         counter = self._fast_counter = self._fast_counter + 1
         core = self.core
         core.write_inputs(self._input_values(now_s))
@@ -228,12 +229,14 @@ class EcuNode:
             self.id_conflict_reported_s = now_s
         frame = self.frame_class
         v = self._frames_view
-        command_id, target_id = self._frame_ids
+        command_id, target_id, request_id = self._frame_ids
         frames = [
             frame(timestamp=now_s, arbitration_id=command_id, is_extended_id=False,
                   data=bytearray(v[0:8])),
             frame(timestamp=now_s, arbitration_id=target_id, is_extended_id=False,
                   data=bytearray(v[8:16])),
+            frame(timestamp=now_s, arbitration_id=request_id, is_extended_id=False,
+                  data=bytearray(v[16:24])),
         ]
         if self.ticks % self._slow_every == 0 or report_now:  # a conflict: at once
             c = self.rx.counts

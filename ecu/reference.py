@@ -15,9 +15,10 @@ Not for the real-time loop (it allocates and is slower).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
-from ecu.calibration import STEP_MS, Calibration
+from ecu.calibration import Calibration
 from ecu.classifier import MODE_ECONOMY, MODE_NONE, MODE_SPORTY
 from ecu.core import (
     DEGRADED,
@@ -61,6 +62,9 @@ class ReferenceOutputs:
     target_probability: float = 0.0
     drive_mode: int = MODE_NONE
     tcu_state: int = INIT
+    engine_torque_request_nm: float = 0.0
+    demanded_power_kw: float = 0.0
+    engine_request_active: int = 0
     p_term: float = 0.0
     i_term: float = 0.0
     implausible: int = 0
@@ -135,7 +139,10 @@ class ReferenceTcu:
         self.pedal_pct = [x * PCT_PER_PEDAL_RAW for x in cal.lines.pedal_breakpoints_raw]
         self.sporty_rpm = [float(y) for y in cal.lines.sporty_engine_speed_rpm]
         self.economy_rpm = [float(y) for y in cal.lines.economy_engine_speed_rpm]
-        self.alpha = STEP_MS / cal.probability.time_constant_ms
+        pc = cal.probability
+        self.alpha = pc.block_ms / pc.horizon_ms
+        self.block_steps = pc.block_steps
+        self.block = [0, 0, 0]  # steps, SPORTY steps, classified steps
         self.kp = cal.pi.kp_q8 / 256.0
         self.ki = cal.pi.ki_q16_per_step / 65536.0
         self.integral_limit = cal.pi.integral_limit_raw * RATIO_PER_RAW
@@ -247,10 +254,33 @@ class ReferenceTcu:
         if inputs.probability_override_raw >= 0:
             self.probability = _clamp(inputs.probability_override_raw / 1000.0, 0.0, 1.0)
             return
-        if self.drive_mode == MODE_NONE or self.state != RUN:
+        if self.state != RUN:
             return
-        goal = 1.0 if self.drive_mode == MODE_SPORTY else 0.0
-        self.probability += self.alpha * (goal - self.probability)
+        block = self.block
+        block[0] += 1
+        if self.drive_mode != MODE_NONE:
+            block[2] += 1
+            block[1] += self.drive_mode == MODE_SPORTY
+        if block[0] < self.block_steps:
+            return
+        steps, sporty, classified = block
+        if classified:
+            share = sporty / classified
+            self.probability += self.alpha * classified / steps * (share - self.probability)
+            self.probability = _clamp(self.probability, 0.0, 1.0)
+        self.block = [0, 0, 0]
+
+    def _engine_request(self, inputs: TcuInputs, out: ReferenceOutputs) -> None:
+        """Pedal = power demand; the torque it takes at the engine's speed."""
+        rq = self.cal.engine_request
+        active = self.state == RUN
+        pedal = _clamp(inputs.pedal_raw * PCT_PER_PEDAL_RAW, 0.0, 100.0) / 100.0
+        power_w = pedal * rq.power_max_10w * 10.0
+        speed = _clamp(float(inputs.engine_speed_raw), rq.min_speed_rpm, 10000.0)
+        torque = power_w / (speed * math.pi / 30.0)
+        out.engine_torque_request_nm = _clamp(torque, 0.0, 800.0) if active else 0.0
+        out.demanded_power_kw = _clamp(power_w / 1000.0, 0.0, 400.0) if active else 0.0
+        out.engine_request_active = int(active)
 
     def _target_ratio(self, inputs: TcuInputs) -> float:
         pedal_pct = _clamp(inputs.pedal_raw * PCT_PER_PEDAL_RAW, 0.0, 100.0)
@@ -350,4 +380,5 @@ class ReferenceTcu:
         out.target_probability = self.probability
         out.drive_mode = self.drive_mode
         out.tcu_state = new
+        self._engine_request(inputs, out)
         return out

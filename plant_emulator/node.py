@@ -4,7 +4,10 @@ No clock and no bus here (the runner owns both): :meth:`PlantNode.on_frame`
 takes each received frame with its time, :meth:`PlantNode.frames_due` builds
 the frames due at a 10 ms tick.  The plant uses the TCU's ratio command
 while ``TCU_Command`` is fresh (see :mod:`dbc.receive`); without one, the
-CVT follows its own shift map, as with ``--no-tcu``.
+CVT follows its own shift map, as with ``--no-tcu``.  Its engine follows the
+TCU's torque request while ``TCU_EngineRequest`` is fresh and active; without
+one (lost, stale, rejected by a receive check, or inactive outside RUN) it
+follows its throttle map from the pedal, as the AT and ``--no-tcu`` always do.
 """
 
 from __future__ import annotations
@@ -83,6 +86,12 @@ class PlantNode:
         self._ratio_index = command.positions[0]
         self._ratio_scale = command.scales[0]
         self._command_slot = self.rx.slot("TCU_Command")
+        request = bind(codec, ("TCU_EngineRequest.EngineTorqueRequest",
+                               "TCU_EngineRequest.EngineRequestActive"))
+        self._torque_index, self._active_index = request.positions
+        self._torque_scale = request.scales[0]
+        self._request_slot = self.rx.slot("TCU_EngineRequest")
+        self.tcu_requesting = False
         #: the class of the frames built (the SIL sets a cheaper-to-copy subclass)
         self.frame_class: type[can.Message] = can.Message
         self._is_at = plant.transmission == "at"
@@ -107,9 +116,18 @@ class PlantNode:
         )
 
     def apply_inputs(self, now_s: float) -> None:
-        """Set the plant's ratio command from the freshest TCU frame (or none)."""
+        """Set the plant's ratio command and engine torque request from the freshest
+        TCU frames (or none)."""
         if self._is_at or not self.use_tcu:
             return
+        slot = self._request_slot
+        if (slot.fresh and now_s - slot.last_time_s <= slot.timeout_s
+                and slot.raw[self._active_index]):
+            self.plant.torque_request_nm = slot.raw[self._torque_index] * self._torque_scale
+            self.tcu_requesting = True
+        else:
+            self.plant.torque_request_nm = None
+            self.tcu_requesting = False
         slot = self._command_slot  # Receiver.is_fresh("TCU_Command"), without the lookups
         if slot.fresh and now_s - slot.last_time_s <= slot.timeout_s:
             raw = slot.raw[self._ratio_index]

@@ -47,8 +47,9 @@ RAD_S_PER_RPM = math.pi / 30.0
  S_DISTANCE, S_FUEL_G, S_WHEEL_ENERGY,
  # inputs, held over one call
  S_IN_PEDAL, S_IN_BRAKE, S_IN_RATIO_COMMAND, S_IN_HAS_COMMAND, S_IN_NEUTRAL,
- S_IN_GRADE_FORCE, S_IN_ROLLING_FORCE, S_IN_DT) = range(38)
-N_STATE = 38
+ S_IN_GRADE_FORCE, S_IN_ROLLING_FORCE, S_IN_DT, S_IN_TORQUE_REQUEST,
+ S_IN_HAS_TORQUE_REQUEST) = range(40)
+N_STATE = 40
 
 # -- parameter vector layout ----------------------------------------------------
 (P_IS_CVT, P_R_W, P_N_F, P_ETA_FD, P_J_OUT, P_J_ROT_OUT, P_AERO, P_BRAKE_PER_PCT, P_I_E,
@@ -247,6 +248,27 @@ def engine_load(speed_rpm: float, pr: float, pr_gamma: float, k: np.ndarray, e: 
             / engine_table(E_FULL, n, k, e)
     else:
         load = 0.0
+    return governed_load(n, load, k, e)
+
+
+@jit
+def request_load(speed_rpm: float, torque_nm: float, k: np.ndarray, e: int) -> float:
+    """Air charge 0..1 that delivers the requested brake torque at this speed (the
+    engine controller of a torque request), within the full-load curve, governors
+    included; a request of 0 Nm or less closes the throttle (fuel cut)."""
+    n = speed_rpm if speed_rpm > MIN_MAP_SPEED_RPM else MIN_MAP_SPEED_RPM
+    load = 0.0
+    if torque_nm > 0.0:
+        drag = engine_table(E_DRAG, n, k, e)
+        load = (torque_nm - drag) / (engine_table(E_WOT, n, k, e) - drag)
+        load = 1.0 if load > 1.0 else load
+    return governed_load(n, load, k, e)
+
+
+@jit
+def governed_load(n: float, load: float, k: np.ndarray, e: int) -> float:
+    """``load`` with the idle governor (at least what holds idle) and the top-speed
+    governor's droop (at most what it allows) at speed ``n``."""
     idle = (k[e + EP_IDLE] - n) * k[e + EP_INV_IDLE_BAND]
     if idle > load:
         load = idle if idle < 1.0 else 1.0
@@ -268,8 +290,15 @@ def engine_fuel(speed_rpm: float, load: float, wot: float, k: np.ndarray, e: int
 @jit
 def engine_torque_fuel(speed_rpm: float, pr: float, pr_gamma: float, k: np.ndarray,
                        e: int) -> tuple[float, float]:
-    """(brake torque Nm, fuel flow g/s); no fuel at zero load (fuel cut)."""
-    load = engine_load(speed_rpm, pr, pr_gamma, k, e)
+    """(brake torque Nm, fuel flow g/s) on the throttle map; no fuel at zero load
+    (fuel cut)."""
+    return load_torque_fuel(speed_rpm, engine_load(speed_rpm, pr, pr_gamma, k, e), k, e)
+
+
+@jit
+def load_torque_fuel(speed_rpm: float, load: float, k: np.ndarray,
+                     e: int) -> tuple[float, float]:
+    """(brake torque Nm, fuel flow g/s) at this air charge; no fuel at zero load."""
     drag = engine_table(E_DRAG, speed_rpm, k, e)
     wot = engine_table(E_WOT, speed_rpm, k, e)
     torque = drag + load * (wot - drag)
@@ -655,6 +684,7 @@ def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
     n_f = dtc[DT_N_F]
     ratio_command = s[S_IN_RATIO_COMMAND]
     grade_force = s[S_IN_GRADE_FORCE]
+    torque_request = s[S_IN_TORQUE_REQUEST] if s[S_IN_HAS_TORQUE_REQUEST] != 0.0 else -1.0
     (v, w_e, w_in, r, gear, shift, shift_to, shift_t, shift_rate, time_in_gear, lu_cmd, lu_cap,
      locked, time_s, distance, fuel_g, wheel_energy) = load_state(s)
     # the last step's outputs (written to ``s`` after the loop: no stores in it)
@@ -682,7 +712,12 @@ def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
         lu_cmd, lu_cap, locked = lockup_command(lu_cmd, lu_cap, locked, v_kmh, lu_on, lu_off,
                                                 neutral, is_cvt, shift, gear, dt, dtc)
         # -- engine, converter and transmission torques --------------------------------
-        torque_e, fuel = engine_torque_fuel(w_e * RPM_PER_RAD_S, pr, pr_gamma, k, engine)
+        if torque_request >= 0.0:  # the TCU's torque request, within full load
+            torque_e, fuel = load_torque_fuel(
+                w_e * RPM_PER_RAD_S, request_load(w_e * RPM_PER_RAD_S, torque_request, k,
+                                                  engine), k, engine)
+        else:  # the throttle map from the pedal
+            torque_e, fuel = engine_torque_fuel(w_e * RPM_PER_RAD_S, pr, pr_gamma, k, engine)
         torque_src = torque_e - dtc[DT_PUMP_LOSS]
         f_fixed = aero * v * v + grade_force
         j = dtc[DT_J_OUT]

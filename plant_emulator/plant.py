@@ -7,6 +7,7 @@ Usage (the lock-step simulator and the real-time runner drive it the same way)::
     while ...:
         plant.pedal_pct, plant.brake_pct = driver.command(plant.time_s, plant.vehicle_speed_kmh)
         plant.ratio_command = tcu_ratio  # or None: the CVT's own shift map
+        plant.torque_request_nm = tcu_torque  # or None: the engine's throttle map
         plant.advance(10)                # 10 fixed steps (params.sim.dt_s unless given)
         frame = plant.vehicle_speed_kmh, plant.engine_speed_rpm, plant.ratio, ...
 
@@ -116,6 +117,19 @@ class Plant:
         s = self.state
         s[ph.S_IN_HAS_COMMAND] = value is not None
         s[ph.S_IN_RATIO_COMMAND] = 0.0 if value is None else value
+
+    @property
+    def torque_request_nm(self) -> float | None:
+        """The TCU's engine torque request (Nm), delivered within the full-load curve;
+        None: the engine follows its throttle map from the pedal."""
+        s = self.state
+        return float(s[ph.S_IN_TORQUE_REQUEST]) if s[ph.S_IN_HAS_TORQUE_REQUEST] else None
+
+    @torque_request_nm.setter
+    def torque_request_nm(self, value: float | None) -> None:
+        s = self.state
+        s[ph.S_IN_HAS_TORQUE_REQUEST] = value is not None
+        s[ph.S_IN_TORQUE_REQUEST] = 0.0 if value is None else value
 
     @property
     def neutral(self) -> bool:
