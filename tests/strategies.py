@@ -61,13 +61,12 @@ def calibration_strategy(draw: st.DrawFn) -> Calibration:
             CAL.ratio, rate_limit_raw_per_step=draw(st.integers(1, 500)),
             launch_output_speed_raw=draw(st.integers(1, 40000)),
         ),
-        probability=dataclasses.replace(
-            CAL.probability, time_constant_ms=10 * draw(st.integers(10, 60000)),
-        ),
+        probability=_probability(draw),
         lines=dataclasses.replace(
             CAL.lines, sporty_engine_speed_rpm=draw(rpm), economy_engine_speed_rpm=draw(rpm),
         ),
         engine=_engine(draw),
+        engine_request=_engine_request(draw),
         plausibility=dataclasses.replace(CAL.plausibility, **{
             name: draw(_meta_range(type(CAL.plausibility), name)) for name in (
                 "output_per_vehicle_speed_q12", "output_speed_tolerance_raw",
@@ -76,6 +75,18 @@ def calibration_strategy(draw: st.DrawFn) -> Calibration:
             ratio_window_ms=10 * draw(st.integers(1, 50)),
             debounce_ms=10 * draw(st.integers(1, 100))),
     )
+
+
+def _probability(draw: st.DrawFn) -> Any:
+    block_ms = 10 * draw(st.integers(1, 6000))
+    return dataclasses.replace(CAL.probability, block_ms=block_ms,
+                               horizon_ms=10 * draw(st.integers(block_ms, 360000)))
+
+
+def _engine_request(draw: st.DrawFn) -> Any:
+    r = type(CAL.engine_request)
+    return dataclasses.replace(CAL.engine_request, **{
+        name: draw(_meta_range(r, name)) for name in ("power_max_10w", "min_speed_rpm")})
 
 
 def _engine(draw: st.DrawFn) -> Any:

@@ -27,7 +27,9 @@ def write(tmp_path: Path, text: str) -> Path:
 def test_shipped_calibration_loads_with_derived_step_counts() -> None:
     cal = load_calibration()
     assert cal.classifier.window_steps == 300
-    assert cal.probability.alpha_q16 == round(65536 * 10 / cal.probability.time_constant_ms)
+    pr = cal.probability
+    assert pr.block_steps * 10 == pr.block_ms
+    assert pr.alpha_q16 == round(65536 * pr.block_ms / pr.horizon_ms)
 
 
 def test_unknown_key_names_file_and_key(tmp_path: Path) -> None:

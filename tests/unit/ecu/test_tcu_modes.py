@@ -2,23 +2,27 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
-from ecu.calibration import load_calibration
+from ecu.calibration import Calibration, load_calibration
 from ecu.core import MODE_ECONOMY, MODE_SPORTY, TcuInputs, TcuOutputs, new_state, step
 from tests.plausible import make_plausible
 
 CAL = load_calibration()
-TAU_S = CAL.probability.time_constant_ms / 1000.0
+#: the fast law of earlier versions, as a calibration: p a 1.5 s lag toward the mode
+FAST = dataclasses.replace(CAL, probability=dataclasses.replace(
+    CAL.probability, block_ms=10, horizon_ms=1500))
 
 
-def run(pedals: list[int], **fixed: int) -> tuple[list[int], list[float], list[TcuOutputs]]:
-    state, out = new_state(CAL), TcuOutputs()
+def run(pedals: list[int], cal: Calibration = CAL,
+        **fixed: int) -> tuple[list[int], list[float], list[TcuOutputs]]:
+    state, out = new_state(cal), TcuOutputs()
     inp = TcuInputs(inputs_valid=True, actual_ratio_raw=2000, output_speed_raw=3000, **fixed)
     modes, probability, outs = [], [], []
     for pedal in pedals:
         inp.pedal_raw = pedal
-        step(state, make_plausible(inp), CAL, out)
+        step(state, make_plausible(inp), cal, out)
         inp.actual_ratio_raw = out.ratio_command_raw  # an actuator without lag
         modes.append(out.drive_mode)
         probability.append(out.target_probability_raw / 1000.0)
@@ -33,7 +37,8 @@ TIP_IN = [300] * 500 + [300 + round(400 * i / 30) for i in range(30)] + [700] * 
 def test_steady_pedal_selects_economy_and_p_falls() -> None:
     modes, p, _ = run([300] * 500)
     assert modes[300] == MODE_ECONOMY
-    assert p[299] == 0.5 and p[-1] < p[301] < 0.5
+    assert p[299] == p[301] == 0.5  # the prior until the first block with a classified step
+    assert p[-1] < 0.5
 
 
 def test_tip_in_selects_sporty_within_one_window() -> None:
@@ -51,14 +56,31 @@ def test_steady_pedal_after_a_tip_in_brings_economy_back() -> None:
     assert back == max(523 + 301, sporty_at + 300)
 
 
-def test_probability_follows_the_mode_as_a_first_order_lag() -> None:
+def test_probability_moves_once_a_block_by_the_share_of_sporty() -> None:
+    """p += block / horizon x classified share x (sporty share - p), per block."""
     modes, p, _ = run(TIP_IN)
+    block = CAL.probability.block_steps
+    alpha = CAL.probability.block_ms / CAL.probability.horizon_ms
+    expected = 0.5
+    for end in range(block - 1, len(TIP_IN), block):
+        steps = modes[end - block + 1:end + 1]
+        classified = [m for m in steps if m in (MODE_SPORTY, MODE_ECONOMY)]
+        if classified:
+            share = classified.count(MODE_SPORTY) / len(classified)
+            expected += alpha * len(classified) / block * (share - expected)
+        assert abs(p[end] - expected) <= 0.001
+        assert len(set(p[end - block + 1:end])) <= 1  # p held within the block
+
+
+def test_fast_law_is_a_calibration_a_first_order_lag() -> None:
+    tau_s = FAST.probability.horizon_ms / 1000.0
+    modes, p, _ = run(TIP_IN, FAST)
     sporty_at = modes.index(MODE_SPORTY)
     back = modes.index(MODE_ECONOMY, sporty_at)
     p0 = p[sporty_at - 1]
     for k in range(sporty_at, back):
         t = (k - sporty_at + 1) * 0.01
-        assert abs(p[k] - (1 - (1 - p0) * math.exp(-t / TAU_S))) <= 0.003
+        assert abs(p[k] - (1 - (1 - p0) * math.exp(-t / tau_s))) <= 0.003
     assert all(b <= a for a, b in zip(p[back:], p[back + 1:], strict=False))
 
 
@@ -79,7 +101,8 @@ def test_probability_override_fixes_p() -> None:
 def test_force_mode_sporty_drives_p_to_one() -> None:
     modes, p, _ = run([300] * 2000, force_mode=MODE_SPORTY)
     assert set(modes) == {MODE_SPORTY}
-    assert p[-1] == 1.0
+    assert all(b >= a for a, b in zip(p, p[1:], strict=False)) and p[-1] > 0.5
+    assert run([300] * 2000, FAST, force_mode=MODE_SPORTY)[1][-1] >= 0.995
 
 
 def test_launch_below_the_output_speed_threshold_targets_the_launch_ratio() -> None:

@@ -153,6 +153,7 @@ def test_pi_integral_removes_a_steady_ratio_offset() -> None:
     # a CVT whose actual ratio sits 50 raw below the command: the I term makes up for it
     bench = Bench()
     bench.inp.inputs_valid = True
+    bench.inp.probability_override_raw = 0  # a steady set-point (p moves once a second)
     for _ in range(3000):
         step(bench.state, make_plausible(bench.inp), CAL, bench.out)
         bench.inp.actual_ratio_raw = bench.out.ratio_command_raw - 50

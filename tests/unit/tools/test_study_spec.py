@@ -59,14 +59,14 @@ def test_case_keys_follow_content_and_version_not_order(tmp_path: Path) -> None:
 
 def test_calibration_axis_sets_single_values_and_the_at_has_no_p(tmp_path: Path) -> None:
     s = study(tmp_path, "cycles: [nycc]\ncalibrations: [default, {name: fast, set: "
-              "{probability.time_constant_ms: 500, pi.kp_q8: 256}}]\np: [0, sporty]\n"
+              "{probability.horizon_ms: 50000, pi.kp_q8: 256}}]\np: [0, sporty]\n"
               "transmissions: [cvt, at]\n")
     cvt = [c for c in s.cases if c["transmission"] == "cvt"]
     at = [c for c in s.cases if c["transmission"] == "at"]
     assert len(cvt) == 4 and len(at) == 1  # the AT ignores p and calibration: one case
     fast = [c for c in cvt if c["params"]["calibration"] == "fast"]
     assert {c["calibration_data"]["pi"]["kp_q8"] for c in fast} == {256}
-    assert {c["calibration_data"]["probability"]["time_constant_ms"] for c in fast} == {500}
+    assert {c["calibration_data"]["probability"]["horizon_ms"] for c in fast} == {50000}
     modes = {(c["params"]["p"], c["force_mode"], c["probability_raw"]) for c in cvt}
     assert modes == {("0", 0, 0), ("sporty", 2, -1)}
 
