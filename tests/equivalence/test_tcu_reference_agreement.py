@@ -59,12 +59,19 @@ class Response:
         self.actual_ratio += (command - self.actual_ratio) * DT_S / 0.1
 
 
+#: the worst engine torque request and target probability differences seen by compare
+WORST: dict[str, float] = {}
+
+
 def compare(pedals: list[float], valid: list[bool] | None = None) -> tuple[float, int, int]:
-    """Run both; return (max ratio difference, mode mismatches, sporty steps)."""
+    """Run both; return (max ratio difference, mode mismatches, sporty steps); the
+    worst torque request (relative to 1 % of the request, at least 1 Nm) and
+    probability differences in :data:`WORST`."""
     state, out = new_state(CAL), TcuOutputs()
     reference = ReferenceTcu(CAL)
     fixed_plant, float_plant = Response(), Response()
     worst, mismatches, sporty = 0.0, 0, 0
+    WORST.update(torque=0.0, probability=0.0)
     for k, pedal in enumerate(pedals):
         ok = valid[k] if valid else True
         step(state, fixed_plant.inputs(pedal, ok), CAL, out)
@@ -73,6 +80,12 @@ def compare(pedals: list[float], valid: list[bool] | None = None) -> tuple[float
         worst = max(worst, abs(fixed_cmd - ref.ratio_command))
         mismatches += out.drive_mode != ref.drive_mode or out.tcu_state != ref.tcu_state
         sporty += out.drive_mode == 2
+        torque = out.engine_torque_request_raw / 10.0
+        mismatches += out.engine_request_active != ref.engine_request_active
+        WORST["torque"] = max(WORST["torque"], abs(torque - ref.engine_torque_request_nm)
+                              / max(1.0, 0.01 * ref.engine_torque_request_nm))
+        WORST["probability"] = max(WORST["probability"], abs(
+            out.target_probability_raw / 1000.0 - ref.target_probability))
         fixed_plant.advance(pedal, fixed_cmd)
         float_plant.advance(pedal, ref.ratio_command)
     return worst, mismatches, sporty
@@ -94,6 +107,8 @@ def test_fixed_point_ratio_within_0_005_and_modes_identical(name: str) -> None:
     worst, mismatches, _ = compare(pedals)
     assert mismatches == 0
     assert worst <= RATIO_TOLERANCE
+    assert WORST["torque"] <= 1.0  # within 1 % (or 1 Nm) of the float request
+    assert WORST["probability"] <= 0.002
 
 
 def test_agreement_through_input_loss_and_recovery() -> None:
