@@ -44,6 +44,11 @@ def tcu_source(tcu: Any) -> tuple[np.ndarray, np.ndarray]:
              "target_probability_raw": tk.M_OUT + tk.OUT_PROBABILITY,
              "drive_mode": tk.M_OUT + tk.OUT_DRIVE_MODE,
              "tcu_state": tk.M_OUT + tk.OUT_TCU_STATE,
+             "engine_torque_request_raw": tk.M_OUT + tk.OUT_TORQUE_REQUEST,
+             "demanded_power_raw": tk.M_OUT + tk.OUT_DEMANDED_POWER,
+             "engine_request_active": tk.M_OUT + tk.OUT_REQUEST_ACTIVE,
+             "ratio_limit_min_raw": tk.M_OUT + tk.OUT_RATIO_LIMIT_MIN,
+             "ratio_limit_max_raw": tk.M_OUT + tk.OUT_RATIO_LIMIT_MAX,
              "inputs_valid": tk.M_IN + tk.IN_VALID,
              "actual_ratio_raw": tk.M_IN + tk.IN_ACTUAL_RATIO,
              "vehicle_speed_raw": tk.M_IN + tk.IN_VEHICLE_SPEED}

@@ -90,6 +90,12 @@ def sil_summary(result: Any, params: Any, cycle: Any = None) -> dict[str, Any]:
                 cols["target_engine_speed_rpm"],
                 cols["engine_speed_rpm"],
                 cols["tcu_vehicle_speed_kmh"],
+                pedal_pct=cols["pedal_pct"],
+                ratio_range=(tcu.calibration.ratio.min_raw / 1000.0,
+                             tcu.calibration.ratio.max_raw / 1000.0),
+                command=cols["ratio_command"],
+                limit_min=cols["ratio_limit_min"],
+                limit_max=cols["ratio_limit_max"],
             )
         )
         counts = tcu.rx.counts
