@@ -13,10 +13,23 @@ finished ones.  Each case gives:
   both target lines sit at the speed of maximum power, so p changes little)
   and at half pedal (where the lines are furthest apart).
 
-Writes DIR/sweep.csv, DIR/sweep.json and, with matplotlib, DIR/sweep.png (the
-trade-off) and DIR/fig9.png (like the paper's Fig. 9: target vs actual engine
+* fuel per positive wheel energy (g/kWh: what the traction cost), the engine's
+  own g/kWh (fuel over its positive brake work), the positive wheel energy and
+  the share of driving with the ratio at its bottom or top.
+
+Every value of p runs beside the plain CVT on its own map (p = map, no TCU, as
+`cvtbench sim --no-tcu`), for each --vehicle (repeat it; the TCU's ratio range is
+set to each vehicle's CVT), on the drive cycle (a closed-loop driver: it presses
+harder where the vehicle is slower) and on a fixed pedal (open loop: the pedal
+the driver used with the plain map, DIR/fixed_pedal.csv, the same for every p),
+so the driver model's share of a difference shows.
+
+Writes DIR/sweep.csv, DIR/sweep.json (with "tradeoff": economy against sporty
+and against the map, in %) and, with matplotlib, DIR/sweep.png (the
+trade-off), DIR/fig9.png (like the paper's Fig. 9: target vs actual engine
 speed for p = 1 (sporty line), p = 0 (economy line) and p = 0.5, whichever of
-them the sweep ran, over the cycle's first 150 s).
+them the sweep ran, over the cycle's first 150 s) and DIR/engine_map.png (the
+engine's operating points of those runs on its map with both lines).
 """
 
 from __future__ import annotations
@@ -30,9 +43,15 @@ from typing import Any
 
 from cvtbase.errors import InputError
 from tools.report.progress import case_progress
-from tools.sim.scenario import DEFAULT_CYCLE, add_vehicle_arguments, positive_float, resolve_csv
+from tools.sim.scenario import DEFAULT_CYCLE, positive_float, resolve_csv
 from tools.sim.study import ResultStore, run_cases
-from tools.sim.sweep import sweep_rows, sweep_study, write_sweep
+from tools.sim.sweep import (
+    engine_map_inputs,
+    fixed_pedal_trace,
+    sweep_rows,
+    sweep_study,
+    write_sweep,
+)
 
 HELP = "fuel vs performance over the target probability p"
 
@@ -53,7 +72,11 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                         help="an existing Dask scheduler (default: $DASK_SCHEDULER_ADDRESS, "
                         "else a local cluster)")
-    add_vehicle_arguments(parser)
+    parser.add_argument("--vehicle", action="append", metavar="YAML",
+                        help="vehicle parameters or a built-in name (default: Table I); "
+                        "repeat for several vehicles")
+    parser.add_argument("--no-fixed-pedal", action="store_true",
+                        help="the drive cycle only, no fixed-pedal (open-loop) comparison")
     parser.set_defaults(handler=run)
 
 
@@ -84,26 +107,33 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise InputError(f"--jobs: expected at least 1, got {args.jobs}")
     cycle = resolve_csv(args.cycle)
-    study = sweep_study(values, cycle, args.vehicle, args.calibration, args.duration)
     out = Path(args.out or "out/sweep")
+    vehicles = args.vehicle or [None]
+    fixed = None if args.no_fixed_pedal else fixed_pedal_trace(
+        cycle, vehicles[0], args.duration, out / "fixed_pedal.csv")
+    study = sweep_study(values, cycle, vehicles, args.calibration, args.duration, fixed)
     store = ResultStore(out)
     workers = max(1, min(len(study.cases), args.jobs or os.cpu_count() or 1))
 
     def say(text: str) -> None:
         print(f"sweep: {text}", file=sys.stderr)
 
-    say(f"{len(study.cases)} values of p on {cycle.name}")
+    say(f"{len(study.cases)} cases (p, vehicle, drive) on {cycle.name}")
     stats = run_cases(study.cases, store, scheduler=args.scheduler, workers=workers,
                       progress=case_progress("sweep"), info=say)
     rows, failed, traces = sweep_rows(study, store)
-    write_sweep(out, cycle.name, rows, traces, warn=lambda text: say(f"warning: {text}"))
-    print(f"{'p':>5} {'g/km':>8} {'Nm3/100km':>10} {'0-30 s':>7} {'0-30 s at 50%':>14} "
-          f"{'reserve m/s2':>13}")
+    write_sweep(out, cycle.name, rows, traces, warn=lambda text: say(f"warning: {text}"),
+                engine_map=engine_map_inputs(vehicles[0], args.calibration))
+    print(f"{'drive':>6} {'vehicle':>10} {'p':>5} {'g/km':>7} {'g/wheel kWh':>12} "
+          f"{'engine g/kWh':>13} {'wheel kWh':>10} {'0-30 s at 50%':>14} {'at limit':>9}")
     for row in rows:
-        print(f"{row['probability']:5.2f} {_fmt(row['fuel_g_per_km'], 8, 1)} "
-              f"{_fmt(row['fuel_Nm3_per_100km'], 10, 2)} {_fmt(row['time_0_30_kmh_s'], 7, 2)} "
-              f"{_fmt(row['time_0_30_kmh_half_pedal_s'], 14, 2)} "
-              f"{_fmt(row['accel_reserve_mean_mps2'], 13, 3)}")
+        limits = (row["ratio_at_min_share"] or 0.0) + (row["ratio_at_max_share"] or 0.0)
+        print(f"{str(row['drive_kind'])[:6]:>6} {str(row['vehicle'])[:10]:>10} "
+              f"{str(row['p']):>5} {_fmt(row['fuel_g_per_km'], 7, 1)} "
+              f"{_fmt(row['fuel_g_per_wheel_kWh'], 12, 1)} "
+              f"{_fmt(row['engine_g_per_kWh'], 13, 1)} "
+              f"{_fmt(row['wheel_energy_pos_kWh'], 10, 3)} "
+              f"{_fmt(row['time_0_30_kmh_half_pedal_s'], 14, 2)} {_fmt(limits, 9, 3)}")
     for row in failed:
         say(f"p = {row['p']} failed: {row['error']}")
     if stats.interrupted:

@@ -10,7 +10,9 @@ import numpy as np
 
 
 def plot_sweep(path: Path, rows: list[dict[str, Any]]) -> None:
-    """Fuel, launch times and the fuel / reserve trade-off over p (sweep.png)."""
+    """Fuel per wheel energy, the engine's g/kWh and the half-pedal launch over p, one
+    line per drive (cycle, fixed pedal) and vehicle; the plain CVT map as a dashed
+    level (sweep.png)."""
     try:
         import matplotlib
 
@@ -19,25 +21,83 @@ def plot_sweep(path: Path, rows: list[dict[str, Any]]) -> None:
     except ImportError:
         print("sweep: matplotlib not installed, no plot", file=sys.stderr)
         return
-    p = [r["probability"] for r in rows]
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
-    axes[0].plot(p, [r["fuel_g_per_km"] for r in rows], "o-")
-    axes[0].set_ylabel("fuel [g/km]")
-    axes[1].plot(p, [r["time_0_30_kmh_s"] for r in rows], "o-", color="tab:red",
-                 label="full pedal")
-    axes[1].plot(p, [r["time_0_30_kmh_half_pedal_s"] for r in rows], "s--", color="tab:purple",
-                 label="half pedal")
-    axes[1].set_ylabel("0-30 km/h [s]")
-    axes[1].legend(fontsize=8)
-    axes[2].plot([r["fuel_g_per_km"] for r in rows], [r["accel_reserve_mean_mps2"] for r in rows],
-                 "o-", color="tab:green")
+    groups: dict[tuple[Any, Any], list[dict[str, Any]]] = {}
     for r in rows:
-        axes[2].annotate(f"p={r['probability']:g}", (r["fuel_g_per_km"], r["accel_reserve_mean_mps2"]))
-    axes[2].set_xlabel("fuel [g/km]")
-    axes[2].set_ylabel("mean acceleration reserve [m/s2]")
-    for ax in axes[:2]:
-        ax.set_xlabel("target probability p")
-    fig.suptitle("economy (p = 0) vs sporty (p = 1)")
+        groups.setdefault((r.get("drive_kind", "cycle"), r.get("vehicle", "")), []).append(r)
+    panels = (("fuel_g_per_wheel_kWh", "fuel per positive wheel energy [g/kWh]"),
+              ("engine_g_per_kWh", "engine fuel per brake energy [g/kWh]"),
+              ("time_0_30_kmh_half_pedal_s", "0-30 km/h at half pedal [s]"))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, ((kind, vehicle), group) in enumerate(sorted(groups.items(), key=str)):
+        color = colors[i % len(colors)]
+        tcu = [r for r in group if isinstance(r["probability"], float)
+               and np.isfinite(r["probability"])]
+        plain = [r for r in group if r not in tcu]
+        label = f"{vehicle}, {'cycle' if kind == 'cycle' else 'fixed pedal'}"
+        for ax, (key, _) in zip(axes, panels, strict=True):
+            ax.plot([r["probability"] for r in tcu], [r[key] for r in tcu], "o-", color=color,
+                    label=label)
+            for r in plain:
+                ax.axhline(r[key], color=color, linestyle="--", linewidth=1.0,
+                           label=f"{label}: CVT map, no TCU")
+    for ax, (_, ylabel) in zip(axes, panels, strict=True):
+        ax.set_xlabel("target probability p (0 economy, 1 sporty)")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("fuel vs performance over p")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_engine_map(path: Path, engine: Any, lines: Any, power_max_kw: float,
+                    traces: dict[float, dict[str, np.ndarray]]) -> None:
+    """The engine's operating points on its map with both target lines (the picture the
+    paper's Fig. 9 stands for): BSFC contours, the full-load curve, the sporty and
+    economy lines as (engine speed, torque P_dem / speed) over the pedal, and the
+    engine speed and torque of each run (p = 1, 0, ...) while driving."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    speeds = np.linspace(700.0, 2800.0, 90)
+    full = np.array([engine.full_load_torque_nm(float(n)) for n in speeds])
+    torques = np.linspace(10.0, float(full.max()), 80)
+    bsfc = np.array([[engine.bsfc_g_per_kwh(float(n), float(t))
+                      if t <= engine.full_load_torque_nm(float(n)) else np.nan
+                      for n in speeds] for t in torques])
+    fig, ax = plt.subplots(figsize=(8.5, 5.5))
+    levels = [220, 225, 230, 240, 250, 270, 300, 350, 450]
+    cs = ax.contour(speeds, torques, bsfc, levels=levels, colors="0.6", linewidths=0.8)
+    ax.clabel(cs, fmt="%d", fontsize=7)
+    ax.plot(speeds, full, "k-", linewidth=1.5, label="full load")
+    pedal = np.array(lines.pedal_breakpoints_raw) / 1000.0
+    for name, rpm, style in (("sporty line", lines.sporty_engine_speed_rpm, "r-"),
+                             ("economy line", lines.economy_engine_speed_rpm, "b-")):
+        n = np.array(rpm, dtype=float)
+        ax.plot(n, pedal * power_max_kw * 1000.0 / (n * np.pi / 30.0), style, linewidth=2,
+                label=name)
+    marks = {1.0: ("tab:red", "p = 1"), 0.0: ("tab:blue", "p = 0"), 0.5: ("tab:purple", "p = 0.5")}
+    for p, (color, label) in marks.items():
+        trace = traces.get(p)
+        if trace is None or "engine_torque_nm" not in trace:
+            continue
+        t = np.asarray(trace["engine_torque_nm"])
+        keep = t > 5.0
+        ax.scatter(np.asarray(trace["engine_speed_rpm"])[keep], t[keep], s=2, alpha=0.25,
+                   color=color, label=f"operating points, {label}")
+    ax.set_xlim(650, 2850)
+    ax.set_ylim(0, float(full.max()) * 1.08)
+    ax.set_xlabel("engine speed [rpm]")
+    ax.set_ylabel("engine torque [Nm]")
+    ax.set_title("engine operating points on the map with both target lines "
+                 "(contours: BSFC g/kWh)", fontsize=10)
+    ax.legend(fontsize=7, loc="upper left", markerscale=4)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

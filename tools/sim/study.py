@@ -49,6 +49,8 @@ OPTIONS = ("name", "launch_pedal_pct", "tradeoff_launch_pedal_pct", "seed", "tra
 CASE_KEYS = ("cycle", "pedal", "vehicle", "calibration", "p", "transmission", "faults",
              "duration")
 MODES = ("auto", "sporty", "economy")
+#: the p axis's value for the CVT on its own interpolated map, no TCU (``--no-tcu``)
+NO_TCU = "map"
 TRANSMISSIONS = ("cvt", "at")
 WRITABLE = ("signals", "bus_log")
 #: the case's parameters, first in the results table
@@ -230,20 +232,23 @@ class _Spec:
     def p(self, value: Any, key: str) -> tuple[str, dict[str, Any]]:
         from ecu.node import MODE_CODES
 
+        if value == NO_TCU:
+            return value, {"force_mode": 0, "probability_raw": -1, "probability": None,
+                           "mode": "CVT map, no TCU", "no_tcu": True}
         if isinstance(value, str):
             if value not in MODES:
                 raise self.fail(key, f"{value!r} is not a probability 0..1 nor a mode "
-                                f"({', '.join(MODES)})")
+                                f"({', '.join(MODES)}) nor {NO_TCU!r} (the CVT's own map)")
             return value, {"force_mode": MODE_CODES[value], "probability_raw": -1,
-                           "probability": None, "mode": value}
+                           "probability": None, "mode": value, "no_tcu": False}
         p = self.number(value, key, 0.0, 1.0)
         return f"{p:g}", {"force_mode": 0, "probability_raw": round(p * 1000),
-                          "probability": p, "mode": "fixed p"}
+                          "probability": p, "mode": "fixed p", "no_tcu": False}
 
     def transmission(self, value: Any, key: str) -> tuple[str, dict[str, Any]]:
         if value not in TRANSMISSIONS:
             raise self.fail(key, f"{value!r} is not one of {', '.join(TRANSMISSIONS)}")
-        return str(value), {"transmission": value, "use_tcu": value == "cvt"}
+        return str(value), {"transmission": value}
 
     def faults(self, value: Any, key: str) -> tuple[str, dict[str, Any]]:
         from tools.sim.faults import parse_faults
@@ -426,9 +431,13 @@ def expand(choices: list[Choice], common: dict[str, Any]) -> list[dict[str, Any]
         for _axis, (_label, values) in choice.items():
             case.update(values)
         labels = {axis: label for axis, (label, _values) in choice.items()}
-        if not case["use_tcu"]:  # the AT: no TCU, so no calibration and no p
-            labels["calibration"] = labels["p"] = "-"
-            case.update(force_mode=0, probability_raw=-1, probability=None, mode="-",
+        case["use_tcu"] = case["transmission"] == "cvt" and not case.pop("no_tcu", False)
+        if not case["use_tcu"]:  # the AT or the CVT's map: no TCU, no calibration, no p
+            no_tcu = case["transmission"] == "cvt"
+            labels["calibration"] = "-"
+            labels["p"] = NO_TCU if no_tcu else "-"
+            case.update(force_mode=0, probability_raw=-1, probability=None,
+                        mode="CVT map, no TCU" if no_tcu else "-",
                         calibration_layers=[], vehicle_calibration={})
             case["calibration_data"], case["calibration_source"] = None, "-"
         else:

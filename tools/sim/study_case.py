@@ -133,10 +133,11 @@ def _run(case: dict[str, Any]) -> tuple[dict[str, Any], dict[str, list[float]] |
 
 def decimate(columns: dict[str, np.ndarray], names: list[str], every_s: float,
              until_s: float | None) -> dict[str, list[float]]:
-    """Every ``every_s`` of the named columns (10 ms samples), up to ``until_s``."""
+    """Every ``every_s`` of the named columns (10 ms samples), up to ``until_s``; a
+    column the run has not got (the TCU's, without a TCU) is left out."""
     t = columns["time_s"]
     dt = float(t[1] - t[0]) if t.size > 1 else 0.01
     step = max(1, round(every_s / dt))
     keep = np.ones(t.size, dtype=bool) if until_s is None else t <= until_s + 1e-9
     index = np.nonzero(keep)[0][::step]
-    return {name: columns[name][index].tolist() for name in names}
+    return {name: columns[name][index].tolist() for name in names if name in columns}

@@ -181,6 +181,12 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
     * ``accel_reserve_mean_mps2``: over samples above 5 km/h with the pedal
       pressed, the extra acceleration the engine could give at its current
       speed and the current ratio, ``(T_full(n) - T_e) * ratio * i_final / r / m``;
+    * ``engine_energy_pos_kWh``: the engine's positive brake work (integral of
+      max(T_e w_e, 0) over the 10 ms samples) and ``engine_g_per_kWh`` the fuel
+      per kWh of it (the engine-level BSFC over the drive);
+    * ``actual_ratio_at_min_share`` / ``actual_ratio_at_max_share`` (CVT): share
+      of the driving samples (above 5 km/h, pedal above 1 %) with the actual
+      ratio within 0.005 of the CVT's bottom / top ratio, TCU or not;
     * per launch run (pedal % -> its columns, from standstill with the pedal
       stepped at 1 s): the time from then to 30 km/h (:func:`launch_key`).
     """
@@ -189,7 +195,22 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
     out: dict[str, float] = {}
     wheel_kwh = summary.get("wheel_energy_pos_kWh") or 0.0
     out["fuel_g_per_wheel_kWh"] = summary["fuel_g"] / wheel_kwh if wheel_kwh > 0 else float("nan")
+    t = columns["time_s"]
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    engine_w = columns["engine_torque_nm"] * columns["engine_speed_rpm"] * (np.pi / 30.0)
+    engine_kwh = float(np.sum(np.maximum(engine_w, 0.0)) * dt / 3.6e6)
+    out["engine_energy_pos_kWh"] = engine_kwh
+    out["engine_g_per_kWh"] = summary["fuel_g"] / engine_kwh if engine_kwh > 0 else float("nan")
     mask = (columns["vehicle_speed_kmh"] > 5.0) & (columns["pedal_pct"] > 1.0)
+    n = int(np.count_nonzero(mask))
+    if summary.get("transmission", "cvt") == "cvt" and n:
+        ratio = columns["ratio"][mask]
+        out["actual_ratio_at_min_share"] = float(
+            np.count_nonzero(ratio <= params.cvt.ratio_min + 0.005) / n)
+        out["actual_ratio_at_max_share"] = float(
+            np.count_nonzero(ratio >= params.cvt.ratio_max - 0.005) / n)
+    else:
+        out["actual_ratio_at_min_share"] = out["actual_ratio_at_max_share"] = float("nan")
     if mask.any():
         engine = Engine(params.engine)
         speeds = columns["engine_speed_rpm"][mask]

@@ -9,7 +9,14 @@ cycle, one vehicle and calibration, one case per value of p (fixed with
 * launches from standstill, the time from 0 to 30 km/h: at full pedal and at
   half pedal;
 * the engine speed, its target and both lines over the cycle's first 150 s
-  (for Fig. 9).
+  (for Fig. 9);
+* fuel per positive wheel energy (g/kWh), the engine's own g/kWh, the positive
+  wheel energy, the share of driving at the ratio's limits;
+
+for each value of p and the plain CVT map (``map``: no TCU, ``--no-tcu``), for
+each vehicle, on the drive cycle (a closed-loop driver) and on a fixed pedal
+(:func:`fixed_pedal_trace`: open loop, the same pedal for every p, so the
+driver model's share of a difference is what the two drives disagree on).
 
 :func:`write_sweep` writes sweep.csv, sweep.json and the plots
 (:mod:`tools.report.plots_sweep`); a failing plot leaves the tables.
@@ -29,73 +36,190 @@ from tools.sim.summary import launch_key
 
 FIG9_SECONDS = 150.0
 FIG9_COLUMNS = ("time_s", "engine_speed_rpm", "target_engine_speed_rpm",
-                "sporty_engine_speed_rpm", "economy_engine_speed_rpm")
+                "sporty_engine_speed_rpm", "economy_engine_speed_rpm", "engine_torque_nm")
 #: sweep.csv's columns: the row's name <- the study's
 SWEEP_COLUMNS = {
+    "drive_kind": "drive_kind",
+    "vehicle": "vehicle",
+    "p": "p",
     "probability": "probability",
     "fuel_g": "fuel_g",
     "distance_km": "distance_km",
     "fuel_g_per_km": "fuel_g_per_km",
     "fuel_Nm3_per_100km": "fuel_Nm3_per_100km",
+    "wheel_energy_pos_kWh": "wheel_energy_pos_kWh",
     "fuel_g_per_wheel_kWh": "fuel_g_per_wheel_kWh",
+    "engine_g_per_kWh": "engine_g_per_kWh",
+    "engine_energy_pos_kWh": "engine_energy_pos_kWh",
     "accel_reserve_mean_mps2": "accel_reserve_mean_mps2",
     "time_0_30_kmh_s": launch_key(100.0),
     "time_0_30_kmh_half_pedal_s": launch_key(50.0),
+    "ratio_at_min_share": "actual_ratio_at_min_share",
+    "ratio_at_max_share": "actual_ratio_at_max_share",
+    "engine_speed_tracking_rmse_rpm": "engine_speed_tracking_rmse_rpm",
     "speed_pearson_r": "speed_pearson_r",
     "ratio_tracking_rmse": "ratio_tracking_rmse",
     "worker": "worker",
     "case": "case",
 }
+#: the p axis's value of the plain CVT on its own map (no TCU)
+NO_TCU = "map"
 
 
-def sweep_study(values: list[float], cycle: Path, vehicle: str | None,
-                calibration: str | None, duration: float | None) -> Study:
-    """The sweep as a study: one case per value of p."""
+def vehicle_entry(vehicle: str | None) -> dict[str, Any] | str:
+    """A study's vehicle entry for ``vehicle`` (a built-in name or a YAML path): the
+    TCU's ratio range widened or narrowed to the vehicle's CVT, as a vehicle with
+    another span needs (else the TCU never commands outside the AT's range)."""
+    from plant_emulator.params import load_vehicle_params
+    from tools.sim.study import builtin_vehicles
+
+    name = vehicle or "table1"
+    builtin = builtin_vehicles()
+    path = builtin.get(name, Path(name))
+    cvt = load_vehicle_params(path).cvt
+    label = name if name in builtin else Path(name).stem
+    return {"name": label, "path": str(path.resolve()),
+            "calibration": {"ratio": {"min_raw": round(cvt.ratio_min * 1000),
+                                      "max_raw": round(cvt.ratio_max * 1000)}}}
+
+
+def fixed_pedal_trace(cycle: Path, vehicle: str | None, duration: float | None,
+                      path: Path) -> Path:
+    """The open-loop pedal for the fixed-pedal comparison: the pedal and brake the
+    driver model used on ``cycle`` with the plain CVT map (no TCU), written to
+    ``path``; replayed unchanged for every p, so any difference is the
+    powertrain's, none the driver's."""
+    from plant_emulator.drivers import CycleFollower
+    from plant_emulator.params import load_vehicle_params
+    from tools.sim.sil import SilConfig, run_sil
+    from tools.sim.study import builtin_vehicles
+
+    from cvtbase.csvio import read_columns
+
+    params = load_vehicle_params(builtin_vehicles().get(vehicle or "table1", vehicle))
+    cols = read_columns(cycle, ("time_s", "speed_kmh"))
+    driver = CycleFollower(cols["time_s"], cols["speed_kmh"], params, cycle.name)
+    result = run_sil(params, driver, None, SilConfig(transmission="cvt", use_tcu=False,
+                                                     duration_s=duration))
+    c = result.columns
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as handle:
+        handle.write("time_s,pedal_pct,brake_pct\n")
+        handle.writelines(f"{t:.2f},{a:.3f},{b:.3f}\n" for t, a, b in zip(
+            c["time_s"].tolist(), c["pedal_pct"].tolist(), c["brake_pct"].tolist(),
+            strict=True))
+    return path
+
+
+def sweep_study(values: list[float], cycle: Path, vehicle: str | list[str] | None,
+                calibration: str | None, duration: float | None,
+                fixed_pedal: Path | None = None, no_tcu: bool = True) -> Study:
+    """The sweep as a study: one case per value of p (and the plain CVT map), per
+    vehicle, on the cycle and (with ``fixed_pedal``) on that open-loop pedal."""
+    vehicles = vehicle if isinstance(vehicle, list) else [vehicle]
     data: dict[str, Any] = {
         "name": "sweep",
         "cycles": [str(cycle)],
-        "vehicles": [vehicle or "table1"],
+        "vehicles": [vehicle_entry(v) for v in vehicles],
         "calibrations": [calibration or "default"],
-        "p": list(values),
+        "p": list(values) + ([NO_TCU] if no_tcu else []),
         "durations": [duration],
         "launch_pedal_pct": [100.0, 50.0],
         "trace": {"every_s": 0.01, "until_s": FIG9_SECONDS, "columns": list(FIG9_COLUMNS)},
     }
+    if fixed_pedal is not None:
+        data["pedals"] = [str(fixed_pedal)]
     return study_from_mapping(data, "cvtbench sweep", Path.cwd())
 
 
 def sweep_rows(study: Study, store: ResultStore) -> tuple[
         list[dict[str, Any]], list[dict[str, Any]], dict[float, dict[str, np.ndarray]]]:
-    """(rows of the finished cases in order of p, failed rows, Fig. 9 traces by p)."""
+    """(rows of the finished cases in order of drive, vehicle and p, failed rows, the
+    Fig. 9 traces by p of the first vehicle's cycle runs)."""
     rows, failed, traces = [], [], {}
+    first_vehicle = None
     for row in store.rows(study.cases):
         if row["status"] != "ok":
             failed.append(row)
             continue
         rows.append({name: row.get(source) for name, source in SWEEP_COLUMNS.items()})
+        first_vehicle = first_vehicle or row.get("vehicle")
         trace = store.trace(row["case"])
-        if trace is not None:
+        if (trace is not None and row.get("drive_kind") == "cycle"
+                and row.get("vehicle") == first_vehicle and row.get("probability") is not None):
             traces[row["probability"]] = trace
+    rows.sort(key=lambda r: (r["drive_kind"] != "cycle", str(r["vehicle"]),
+                             -1.0 if r["probability"] is None else r["probability"]))
     return rows, failed, traces
 
 
+def engine_map_inputs(vehicle: str | None, calibration: str | None) -> tuple[Any, Any, float]:
+    """(the engine, the target lines, the power at full pedal in kW) for the engine-map
+    plot of ``vehicle`` with ``calibration``."""
+    from ecu.calibration import load_calibration
+    from plant_emulator.engine import Engine
+    from plant_emulator.params import load_vehicle_params
+    from tools.sim.study import builtin_vehicles
+
+    params = load_vehicle_params(builtin_vehicles().get(vehicle or "table1", vehicle))
+    cal = load_calibration(calibration)
+    return Engine(params.engine), cal.lines, cal.engine_request.power_max_10w / 100.0
+
+
+def tradeoff_summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per drive kind and vehicle: economy (p = 0) against sporty (p = 1) and against
+    the plain CVT map, in fuel per positive wheel energy (%), and how much of the
+    g/km difference is the engine's g/kWh and how much the wheel work."""
+    out = []
+    groups: dict[tuple[Any, Any], dict[Any, dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["drive_kind"], r["vehicle"]), {})[
+            NO_TCU if r["probability"] is None else r["probability"]] = r
+
+    def pct(a: Any, b: Any) -> float:
+        return 100.0 * (a / b - 1.0) if a and b else float("nan")
+
+    for (kind, vehicle), by_p in groups.items():
+        eco, sporty, plain = by_p.get(0.0), by_p.get(1.0), by_p.get(NO_TCU)
+        if eco is None:
+            continue
+        entry: dict[str, Any] = {"drive_kind": kind, "vehicle": vehicle}
+        for name, other in (("sporty", sporty), ("map", plain)):
+            if other is None:
+                continue
+            for key in ("fuel_g_per_wheel_kWh", "engine_g_per_kWh", "wheel_energy_pos_kWh",
+                        "fuel_g_per_km"):
+                entry[f"economy_vs_{name}_{key}_pct"] = pct(eco[key], other[key])
+        out.append(entry)
+    return out
+
+
 def write_sweep(out_dir: Path, cycle_name: str, rows: list[dict[str, Any]],
-                traces: dict[float, dict[str, np.ndarray]], warn: Any = None) -> None:
-    """sweep.csv, sweep.json and, with matplotlib, sweep.png and fig9.png; the tables
-    first, so a failing plot (reported through ``warn``) leaves them."""
-    from tools.report.plots_sweep import plot_fig9, plot_sweep
+                traces: dict[float, dict[str, np.ndarray]], warn: Any = None,
+                engine_map: tuple[Any, Any, float] | None = None) -> None:
+    """sweep.csv, sweep.json and, with matplotlib, sweep.png, fig9.png and (with
+    ``engine_map``: the engine, the target lines and the power at full pedal)
+    engine_map.png; the tables first, so a failing plot (reported through ``warn``)
+    leaves them."""
+    from tools.report.plots_sweep import plot_engine_map, plot_fig9, plot_sweep
 
     out_dir.mkdir(parents=True, exist_ok=True)
     with (out_dir / "sweep.csv").open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(SWEEP_COLUMNS))
         writer.writeheader()
         writer.writerows({k: ("" if v is None else v) for k, v in row.items()} for row in rows)
-    write_json(out_dir / "sweep.json", {"cycle": cycle_name, "rows": rows})  # type: ignore[dict-item]
+    write_json(out_dir / "sweep.json", {"cycle": cycle_name, "rows": rows,  # type: ignore[dict-item]
+                                        "tradeoff": tradeoff_summary(rows)})
     if not rows:
         return
     plot_rows = [{k: (float("nan") if v is None else v) for k, v in row.items()} for row in rows]
     plots: list[tuple[str, Any, Any]] = [("sweep.png", plot_sweep, plot_rows),
                                          ("fig9.png", plot_fig9, traces)]
+    if engine_map is not None:
+        engine, lines, power_kw = engine_map
+        plots.append(("engine_map.png",
+                      lambda path, data: plot_engine_map(path, engine, lines, power_kw, data),
+                      traces))
     for name, plot, data in plots:
         try:
             plot(out_dir / name, data)
