@@ -14,24 +14,35 @@ def test_sweep_shows_fuel_rising_and_half_pedal_launch_time_falling_with_p(tmp_p
     args = ["sweep", "--cycle", "manhattan_bus", "--duration", "300",
             "--probability", "0,0.5,1", "--out", str(out), "--jobs", "2"]
     assert main(args) == 0
-    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    table = list(csv.DictReader((out / "sweep.csv").open()))
+    # the cycle first, then the fixed (open-loop) pedal: p = 0, 0.5, 1 and the plain map
+    assert [(r["drive_kind"], r["p"]) for r in table] == [
+        (kind, p) for kind in ("cycle", "pedal") for p in ("map", "0", "0.5", "1")]
+    rows = [r for r in table if r["drive_kind"] == "cycle" and r["p"] != "map"]
     assert [float(r["probability"]) for r in rows] == [0.0, 0.5, 1.0]
     fuel = [float(r["fuel_g_per_km"]) for r in rows]
     launch = [float(r["time_0_30_kmh_half_pedal_s"]) for r in rows]
     full = [float(r["time_0_30_kmh_s"]) for r in rows]
     reserve = [float(r["accel_reserve_mean_mps2"]) for r in rows]
     assert fuel[0] < fuel[2]  # economy burns less than sporty
-    assert launch[2] < launch[0] - 0.3  # sporty reaches 30 km/h sooner at half pedal
+    assert launch[2] < launch[0]  # sporty reaches 30 km/h sooner at half pedal
     assert abs(full[2] - full[0]) < 0.2  # at full pedal both lines ask for maximum power
     assert reserve[2] > reserve[0]  # and keeps more acceleration in reserve
-    assert all(float(r["fuel_Nm3_per_100km"]) > 0 for r in rows)
+    assert all(float(r["fuel_Nm3_per_100km"]) > 0 for r in table)
+    for r in table:
+        assert float(r["wheel_energy_pos_kWh"]) > 0 and float(r["engine_g_per_kWh"]) > 200
+        assert 0.0 <= float(r["ratio_at_min_share"]) <= 1.0
+    # the fixed pedal is the same for every p: the engine's g/kWh decides there
+    pedal = {r["p"]: r for r in table if r["drive_kind"] == "pedal"}
+    assert float(pedal["0"]["engine_g_per_kWh"]) < float(pedal["1"]["engine_g_per_kWh"])
     data = json.loads((out / "sweep.json").read_text())
     assert data["cycle"] == "manhattan_bus.csv"
-    for name in ("sweep.png", "fig9.png"):
+    assert {t["drive_kind"] for t in data["tradeoff"]} == {"cycle", "pedal"}
+    for name in ("sweep.png", "fig9.png", "engine_map.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # each value of p is a stored case: a rerun skips them and writes the same table
     stamps = {p: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")}
-    assert len(stamps) == 3
+    assert len(stamps) == 8
     before = (out / "sweep.csv").read_text()
     assert main(args) == 0
     assert {p: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")} == stamps

@@ -184,6 +184,10 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
     * ``engine_energy_pos_kWh``: the engine's positive brake work (integral of
       max(T_e w_e, 0) over the 10 ms samples) and ``engine_g_per_kWh`` the fuel
       per kWh of it (the engine-level BSFC over the drive);
+    * ``traction_fuel_g_per_wheel_kWh``: only the fuel burnt while the wheels are
+      driven (F_x v > 0) per kWh of wheel work: without the idle and creep fuel
+      at stops, which does not scale with the wheel work and so favours the
+      drive that does more of it;
     * ``actual_ratio_at_min_share`` / ``actual_ratio_at_max_share`` (CVT): share
       of the driving samples (above 5 km/h, pedal above 1 %) with the actual
       ratio within 0.005 of the CVT's bottom / top ratio, TCU or not;
@@ -201,6 +205,10 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
     engine_kwh = float(np.sum(np.maximum(engine_w, 0.0)) * dt / 3.6e6)
     out["engine_energy_pos_kWh"] = engine_kwh
     out["engine_g_per_kWh"] = summary["fuel_g"] / engine_kwh if engine_kwh > 0 else float("nan")
+    traction = columns["wheel_force_n"] * columns["vehicle_speed_kmh"] / 3.6 > 0.0
+    traction_g = float(np.sum(columns["fuel_rate_gps"][traction]) * dt)
+    out["traction_fuel_g_per_wheel_kWh"] = (traction_g / wheel_kwh if wheel_kwh > 0
+                                            else float("nan"))
     mask = (columns["vehicle_speed_kmh"] > 5.0) & (columns["pedal_pct"] > 1.0)
     n = int(np.count_nonzero(mask))
     if summary.get("transmission", "cvt") == "cvt" and n:

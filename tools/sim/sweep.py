@@ -49,6 +49,7 @@ SWEEP_COLUMNS = {
     "fuel_Nm3_per_100km": "fuel_Nm3_per_100km",
     "wheel_energy_pos_kWh": "wheel_energy_pos_kWh",
     "fuel_g_per_wheel_kWh": "fuel_g_per_wheel_kWh",
+    "traction_fuel_g_per_wheel_kWh": "traction_fuel_g_per_wheel_kWh",
     "engine_g_per_kWh": "engine_g_per_kWh",
     "engine_energy_pos_kWh": "engine_energy_pos_kWh",
     "accel_reserve_mean_mps2": "accel_reserve_mean_mps2",
@@ -187,8 +188,8 @@ def tradeoff_summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for name, other in (("sporty", sporty), ("map", plain)):
             if other is None:
                 continue
-            for key in ("fuel_g_per_wheel_kWh", "engine_g_per_kWh", "wheel_energy_pos_kWh",
-                        "fuel_g_per_km"):
+            for key in ("fuel_g_per_wheel_kWh", "traction_fuel_g_per_wheel_kWh",
+                        "engine_g_per_kWh", "wheel_energy_pos_kWh", "fuel_g_per_km"):
                 entry[f"economy_vs_{name}_{key}_pct"] = pct(eco[key], other[key])
         out.append(entry)
     return out
