@@ -83,6 +83,8 @@ def plot_engine_map(path: Path, engine: Any, lines: Any, power_max_kw: float,
         ax.plot(n, pedal * power_max_kw * 1000.0 / (n * np.pi / 30.0), style, linewidth=2,
                 label=name)
     marks = {1.0: ("tab:red", "p = 1"), 0.0: ("tab:blue", "p = 0"), 0.5: ("tab:purple", "p = 0.5")}
+    for p in traces:  # a single run (cvtbench sim): its median p
+        marks.setdefault(p, ("tab:green", f"median p = {p:g}"))
     for p, (color, label) in marks.items():
         trace = traces.get(p)
         if trace is None or "engine_torque_nm" not in trace:

@@ -73,11 +73,12 @@ def run_closed_loop(
             summary["cannot_follow_intervals"] = len(intervals)
         write_json(out.path("summary.json"), summary)
         if plots:
-            _plots(out, result, config.use_tcu)
+            _plots(out, result, config.use_tcu, params, calibration)
     return summary
 
 
-def _plots(out: OutputDir, result: object, use_tcu: bool) -> None:
+def _plots(out: OutputDir, result: object, use_tcu: bool, params: Any = None,
+           calibration: Any = None) -> None:
     try:
         import matplotlib  # noqa: F401
     except ImportError:
@@ -90,3 +91,15 @@ def _plots(out: OutputDir, result: object, use_tcu: bool) -> None:
     plot_run(out.path("overview.png"), columns, use_tcu)  # like Fig. 10
     if use_tcu:  # like one panel of Fig. 9: target vs actual, with both lines
         plot_tracking(out.path("tracking.png"), {"engine speed: target vs actual": columns})
+    if use_tcu and params is not None and calibration is not None:  # like Fig. 9's map
+        import numpy as np
+
+        from plant_emulator.engine import Engine
+        from tools.report.plots_sweep import plot_engine_map
+
+        driving = (columns["vehicle_speed_kmh"] >= 5.0) & (columns["pedal_pct"] > 1.0)
+        p = float(np.median(columns["target_probability"][driving])) if driving.any() else 0.5
+        plot_engine_map(out.path("engine_map.png"), Engine(params.engine), calibration.lines,
+                        calibration.engine_request.power_max_10w / 100.0,
+                        {round(p, 2): {name: columns[name][driving] for name in
+                                       ("engine_speed_rpm", "engine_torque_nm")}})
