@@ -31,3 +31,20 @@ def test_calibrate_with_a_missing_vehicle_is_a_user_error(tmp_path: Path, capsys
     assert code == 2
     assert "nope.yaml" in capsys.readouterr().err
     assert not (tmp_path / "c.yaml").exists()
+
+
+def test_the_engine_request_demands_the_power_the_lines_are_drawn_for() -> None:
+    """pedal x power_max is the P the lines assume (ecu/lines.py: pedal x the rated
+    power); the shipped vehicle's full-load power peaks at that rated power."""
+    import numpy as np
+
+    from plant_emulator.engine import Engine
+    from plant_emulator.params import load_vehicle_params
+
+    engine = load_vehicle_params().engine
+    power_kw = load_calibration().engine_request.power_max_10w / 100.0
+    assert power_kw == engine.rated_power_kw
+    model = Engine(engine)
+    speeds = np.arange(700.0, 2800.0, 10.0)
+    peak = max(model.full_load_torque_nm(float(n)) * n * np.pi / 30.0 for n in speeds) / 1000.0
+    assert abs(peak - power_kw) / power_kw < 0.01
