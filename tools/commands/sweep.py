@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from cvtbase.errors import InputError
+from ecu.calibration import load_calibration
 from tools.report.progress import case_progress
 from tools.sim.scenario import DEFAULT_CYCLE, positive_float, resolve_csv
 from tools.sim.study import ResultStore, run_cases
@@ -109,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
     cycle = resolve_csv(args.cycle)
     out = Path(args.out or "out/sweep")
     vehicles = args.vehicle or [None]
+    load_calibration(args.calibration)  # a bad file: its one-line error before any output
     fixed = None if args.no_fixed_pedal else fixed_pedal_trace(
         cycle, vehicles[0], args.duration, out / "fixed_pedal.csv")
     study = sweep_study(values, cycle, vehicles, args.calibration, args.duration, fixed)

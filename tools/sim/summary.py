@@ -201,14 +201,18 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
     out["fuel_g_per_wheel_kWh"] = summary["fuel_g"] / wheel_kwh if wheel_kwh > 0 else float("nan")
     t = columns["time_s"]
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
-    engine_w = columns["engine_torque_nm"] * columns["engine_speed_rpm"] * (np.pi / 30.0)
-    engine_kwh = float(np.sum(np.maximum(engine_w, 0.0)) * dt / 3.6e6)
-    out["engine_energy_pos_kWh"] = engine_kwh
-    out["engine_g_per_kWh"] = summary["fuel_g"] / engine_kwh if engine_kwh > 0 else float("nan")
-    traction = columns["wheel_force_n"] * columns["vehicle_speed_kmh"] / 3.6 > 0.0
-    traction_g = float(np.sum(columns["fuel_rate_gps"][traction]) * dt)
-    out["traction_fuel_g_per_wheel_kWh"] = (traction_g / wheel_kwh if wheel_kwh > 0
-                                            else float("nan"))
+    nan = float("nan")
+    out["engine_energy_pos_kWh"] = out["engine_g_per_kWh"] = nan
+    out["traction_fuel_g_per_wheel_kWh"] = nan
+    if "engine_torque_nm" in columns and "engine_speed_rpm" in columns:
+        engine_w = columns["engine_torque_nm"] * columns["engine_speed_rpm"] * (np.pi / 30.0)
+        engine_kwh = float(np.sum(np.maximum(engine_w, 0.0)) * dt / 3.6e6)
+        out["engine_energy_pos_kWh"] = engine_kwh
+        out["engine_g_per_kWh"] = summary["fuel_g"] / engine_kwh if engine_kwh > 0 else nan
+    if "wheel_force_n" in columns and "fuel_rate_gps" in columns and wheel_kwh > 0:
+        traction = columns["wheel_force_n"] * columns["vehicle_speed_kmh"] / 3.6 > 0.0
+        out["traction_fuel_g_per_wheel_kWh"] = float(
+            np.sum(columns["fuel_rate_gps"][traction]) * dt) / wheel_kwh
     mask = (columns["vehicle_speed_kmh"] > 5.0) & (columns["pedal_pct"] > 1.0)
     n = int(np.count_nonzero(mask))
     if summary.get("transmission", "cvt") == "cvt" and n:

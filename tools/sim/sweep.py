@@ -90,12 +90,11 @@ def fixed_pedal_trace(cycle: Path, vehicle: str | None, duration: float | None,
     driver model used on ``cycle`` with the plain CVT map (no TCU), written to
     ``path``; replayed unchanged for every p, so any difference is the
     powertrain's, none the driver's."""
+    from cvtbase.csvio import read_columns
     from plant_emulator.drivers import CycleFollower
     from plant_emulator.params import load_vehicle_params
     from tools.sim.sil import SilConfig, run_sil
     from tools.sim.study import builtin_vehicles
-
-    from cvtbase.csvio import read_columns
 
     params = load_vehicle_params(builtin_vehicles().get(vehicle or "table1", vehicle))
     cols = read_columns(cycle, ("time_s", "speed_kmh"))

@@ -129,10 +129,17 @@ def test_tradeoff_figures_from_known_columns() -> None:
     v = np.clip((t - 1.0) * 3.0, 0.0, None)  # 3 km/h per s from 1 s: 30 km/h at 11 s
     cols = {"time_s": t, "vehicle_speed_kmh": v, "pedal_pct": np.full(t.size, 50.0),
             "engine_speed_rpm": np.full(t.size, 1500.0), "engine_torque_nm": np.full(t.size, 92.0),
-            "ratio": np.full(t.size, 2.0)}
+            "ratio": np.full(t.size, 2.0), "wheel_force_n": np.full(t.size, 1000.0),
+            "fuel_rate_gps": np.full(t.size, 2.0)}
     figures = tradeoff_figures({"fuel_g": 50.0, "wheel_energy_pos_kWh": 0.25}, cols, params,
                                {50.0: cols})
     assert figures["fuel_g_per_wheel_kWh"] == pytest.approx(200.0)
+    engine_kwh = 92.0 * 1500.0 * np.pi / 30.0 * 20.0 / 3.6e6
+    assert figures["engine_energy_pos_kWh"] == pytest.approx(engine_kwh, rel=1e-3)
+    assert figures["engine_g_per_kWh"] == pytest.approx(50.0 / engine_kwh, rel=1e-3)
+    driven = np.count_nonzero(v > 0.0) * 0.01  # the wheels drive while the bus moves
+    assert figures["traction_fuel_g_per_wheel_kWh"] == pytest.approx(2.0 * driven / 0.25)
+    assert figures["actual_ratio_at_min_share"] == 0.0  # 2.0: inside 0.974 .. 4.714
     assert figures[launch_key(50.0)] == pytest.approx(10.0, abs=0.011)
     body = params.vehicle
     full = Engine(params.engine).full_load_torque_nm(1500.0)
@@ -150,7 +157,9 @@ def test_sweep_as_a_study_keeps_its_flags_and_rejects_bad_durations(
     from tools.sim.sweep import sweep_study
 
     s = sweep_study([0.0, 0.5], resolve_csv("nycc"), None, None, 20.0)
-    assert [c["params"]["p"] for c in s.cases] == ["0", "0.5"]
+    # the values of p, then the plain CVT map (no TCU, no calibration)
+    assert [c["params"]["p"] for c in s.cases] == ["0", "0.5", "map"]
+    assert [c["use_tcu"] for c in s.cases] == [True, True, False]
     assert {c["duration_s"] for c in s.cases} == {20.0}
     for bad in ("-1", "0", "x"):
         assert main(["sweep", "--duration", bad, "--out", str(tmp_path)]) == 2
