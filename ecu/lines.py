@@ -44,8 +44,15 @@ Definitions, for a pedal position ``x`` (%):
     ``ratio_min x`` output speed, so a line step of ``dn`` there asks the
     *output* speed to rise by ``dn / ratio_min`` (the paper's example: a
     < 5 % throttle change asking > 300 rpm of output speed is impossible;
-    :func:`output_rise_at_floor_rpm`).  This bounds where a line acts, not its
-    shape: the TCU's ratio limits hold it on the road.
+    :func:`output_rise_at_floor_rpm`); so no 5 % step rises more than
+    ``300 rpm x ratio_min`` (292 rpm on Table I).  The range itself bounds
+    where a line acts, not its shape: the TCU's ratio limits hold it on the road.
+* **no demand, idle**: at zero pedal both lines are at idle.  With no power
+  asked there is no reserve to hold (the torque-reserve maximum at zero demand
+  would be the peak-torque speed, 1522 rpm, and with the throttle closed
+  holding it is engine braking at every lift-off: a separate choice this TCU
+  does not make); the feasibility step keeps that point and the line rises
+  from idle as fast as the drivetrain allows.
 
   Two passes make a raw line feasible: a forward pass (each point at most
   the largest feasible rise above the one before, never below it) lags the
@@ -65,6 +72,9 @@ SPEED_GRID_STEP_RPM = 5.0
 PEDAL_STEP_RAW = 50  # 5 %
 #: the line step made within this time of the pedal step (the feasibility limits above)
 RESPONSE_TIME_S = 1.0
+#: the paper's example (Sec. III): a 5 % pedal step may not ask the output speed
+#: for 300 rpm or more (at the ratio floor a line step dn asks dn / ratio_min)
+MAX_OUTPUT_RISE_RPM = 300.0
 
 
 class EngineMaps(Protocol):
@@ -136,8 +146,11 @@ def demanded_power_kw(engine: EngineMaps, pedal_raw: int) -> float:
 
 
 def sporty_speed_rpm(engine: EngineMaps, power_kw: float) -> float:
-    """Speed of the largest torque reserve ``T_full(n) - P / omega`` for ``power_kw``."""
+    """Speed of the largest torque reserve ``T_full(n) - P / omega`` for ``power_kw``
+    (idle at zero power: no demand, nothing to hold a reserve for)."""
     top_kw, top_rpm = max_power(engine)
+    if power_kw <= 0.0:
+        return engine.idle_speed_rpm
     if power_kw >= top_kw:
         return top_rpm
     best_speed, best_reserve = top_rpm, -math.inf
@@ -187,7 +200,8 @@ def max_rise_rpm(from_rpm: float, extra_power_kw: float, drive: Drivetrain) -> f
 
     Inertia: ``1/2 J (w1^2 - w0^2) <= dP * t``; ratio rate: ``rise <= rate x
     (w1 / ratio_max) x t``, the rise made by the ratio alone at the lowest
-    output speed where the new point is reachable.
+    output speed where the new point is reachable; output speed: ``rise /
+    ratio_min < 300 rpm`` (the paper's 5 % / 300 rpm example).
     """
     t = drive.response_time_s
     w0 = omega(from_rpm)
@@ -196,7 +210,9 @@ def max_rise_rpm(from_rpm: float, extra_power_kw: float, drive: Drivetrain) -> f
     # rise <= k w1 with k = rate t / ratio_max  =>  w1 - w0 <= k w1  =>  w1 <= w0 / (1 - k)
     k = drive.ratio_rate_per_s * t / drive.ratio_max
     w_rate = w0 / (1.0 - k) if k < 1.0 else math.inf
-    return (min(w_inertia, w_rate) - w0) * RPM_PER_RAD_S
+    # the paper's example on the output speed: rise / ratio_min < 300 rpm
+    w_output = w0 + (MAX_OUTPUT_RISE_RPM * drive.ratio_min - 1e-6) / RPM_PER_RAD_S
+    return (min(w_inertia, w_rate, w_output) - w0) * RPM_PER_RAD_S
 
 
 def reachable_output_rpm(engine_rpm: float, drive: Drivetrain) -> tuple[float, float]:
@@ -238,6 +254,8 @@ def make_feasible(raw_rpm: list[int], power_kw: list[float], lo_rpm: int, hi_rpm
                     a = mid
             lo = b
         backward[i] = min(lo, backward[i + 1])
+    if power_kw[0] <= 0.0:  # no demand: the engine gives no power, the point stays put
+        backward[0] = clipped[0]
     fwd = forward(clipped)
     return forward([(f + b) // 2 for f, b in zip(fwd, backward, strict=True)])
 

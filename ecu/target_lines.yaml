@@ -15,8 +15,10 @@
 #   pedal step one the drivetrain makes within 1 s: the step's extra power
 #   pays the inertia of the engine and CVT input (1.45 kg m2), and the
 #   ratio rate (3 /s) makes it at the lowest output speed where the ratio
-#   range 0.974 .. 4.714 reaches it.
+#   range 0.974 .. 4.714 reaches it; no step asks 300 rpm of output speed
+#   at the ratio floor (the paper's example); at zero pedal both lines at idle
+#   (no demand, no reserve to hold: no engine braking at lift-off).
 lines:
   pedal_breakpoints_raw: [0, 50, 100, 150, 200, 250, 300, 350, 400, 450, 500, 550, 600, 650, 700, 750, 800, 850, 900, 950, 1000]
-  sporty_engine_speed_rpm: [1522, 1680, 1700, 1700, 1700, 1795, 1900, 1900, 1900, 1965, 2070, 2100, 2100, 2100, 2120, 2195, 2265, 2300, 2300, 2300, 2300]
+  sporty_engine_speed_rpm: [700, 992, 1221, 1414, 1583, 1736, 1876, 1900, 1900, 1965, 2070, 2100, 2100, 2100, 2120, 2195, 2265, 2300, 2300, 2300, 2300]
   economy_engine_speed_rpm: [700, 700, 700, 700, 700, 725, 800, 900, 945, 1015, 1085, 1160, 1235, 1313, 1448, 1573, 1693, 1813, 1941, 2067, 2186]

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from cvtbase.csvio import read_columns
 from ecu.calibration import load_calibration
@@ -73,13 +74,26 @@ def test_probability_half_puts_the_target_midway_between_the_lines(sim_run) -> N
 
 
 def test_ratio_tracking_rmse_below_0_05_outside_launch(sim_run) -> None:  # type: ignore[no-untyped-def]
-    # on a cycle the set-point ramps at the actuator's own 3 /s whenever the line moves,
-    # and on those ramps the actuator's 0.1 s lag is up to 0.3 of ratio: 0.08 there
-    for args, bound in ((("--pedal", STEADY_50, "--mode", "sporty", "--probability", "1"), 0.05),
-                        (("--pedal", STEADY_50, "--mode", "economy", "--probability", "0"), 0.05),
-                        (("--cycle", "manhattan_bus"), 0.08)):
+    for args in (("--pedal", STEADY_50, "--mode", "sporty", "--probability", "1"),
+                 ("--pedal", STEADY_50, "--mode", "economy", "--probability", "0")):
         _, summary = sim_run(*args)
-        assert summary["ratio_tracking_rmse"] < bound, (args, summary["ratio_tracking_rmse"])
+        assert summary["ratio_tracking_rmse"] < 0.05, (args, summary["ratio_tracking_rmse"])
+
+
+def test_ratio_tracking_on_a_cycle_off_and_on_the_set_points_ramps(sim_run) -> None:  # type: ignore[no-untyped-def]
+    """On a cycle the set-point ramps at the actuator's own 3 /s whenever the line
+    moves (about 30 % of the driving on Manhattan with the sporty line rising from
+    idle), and on a ramp the actuator's 0.1 s lag trails it by up to 3 /s x 0.1 s =
+    0.3: the loop's own error is the one off the ramps."""
+    out, summary = sim_run("--cycle", "manhattan_bus")
+    cols = _cols(out)
+    driving = (cols["tcu_state"] == RUN) & (cols["vehicle_speed_kmh"] >= 5.0)
+    error = cols["target_ratio"] - cols["ratio"]
+    assert np.sqrt(np.mean(error[driving] ** 2)) == pytest.approx(
+        summary["ratio_tracking_rmse"], abs=0.005)
+    ramp = np.abs(np.gradient(cols["target_ratio"], cols["time_s"])) > 0.5
+    assert np.sqrt(np.mean(error[driving & ~ramp] ** 2)) < 0.06
+    assert np.sqrt(np.mean(error[driving & ramp] ** 2)) < 0.3
 
 
 def test_on_manhattan_bus_economy_burns_less_and_sporty_reaches_30_kmh_sooner(sim_run) -> None:  # type: ignore[no-untyped-def]

@@ -45,7 +45,9 @@ DEFINITIONS = """\
 #   pedal step one the drivetrain makes within {resp:g} s: the step's extra power
 #   pays the inertia of the engine and CVT input ({inertia:g} kg m2), and the
 #   ratio rate ({rate:g} /s) makes it at the lowest output speed where the ratio
-#   range {rmin:g} .. {rmax:g} reaches it.
+#   range {rmin:g} .. {rmax:g} reaches it; no step asks 300 rpm of output speed
+#   at the ratio floor (the paper's example); at zero pedal both lines at idle
+#   (no demand, no reserve to hold: no engine braking at lift-off).
 """
 
 LINES_HEADER = """\

@@ -34,7 +34,12 @@ def test_calibrate_for_the_overdrive_writes_its_ratio_limits_with_the_lines(
                  "--out", str(out)]) == 0
     cal = load_calibration(out)
     assert (cal.ratio.min_raw, cal.ratio.max_raw, cal.pi.kp_q8) == (500, 4714, 100)
-    assert cal.lines == load_calibration().lines
+    # its own lines: the paper's 5 % / 300 rpm output-speed step at its 0.5 floor
+    # allows only 150 rpm of engine speed per step, so they rise slower from idle
+    from tools.analysis.calibrate import derive_vehicle_lines, target_lines
+    assert cal.lines == target_lines(derive_vehicle_lines("overdrive"))
+    assert cal.lines.sporty_engine_speed_rpm[1] - 700 < (
+        load_calibration().lines.sporty_engine_speed_rpm[1] - 700)
     assert cal.engine == load_calibration().engine  # every group written
 
 

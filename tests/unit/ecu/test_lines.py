@@ -46,7 +46,7 @@ def test_the_pedal_demands_a_share_of_the_full_load_curves_maximum_power() -> No
         assert p == pytest.approx(x / 1000 * top)
 
 
-@pytest.mark.parametrize("k", [0, 4, 8, 12, 16, 19])
+@pytest.mark.parametrize("k", [1, 4, 8, 12, 16, 19])
 def test_sporty_is_the_speed_of_the_largest_torque_reserve(k: int) -> None:
     p_w = LINES.power_kw[k] * 1000
     n = LINES.sporty_raw_rpm[k]
@@ -55,6 +55,19 @@ def test_sporty_is_the_speed_of_the_largest_torque_reserve(k: int) -> None:
         reserve = ENGINE.full_load_torque_nm(other) - p_w / w(other)
         assert reserve <= best + 1e-9
     assert LINES.sporty_raw_rpm[-1] == 2300.0  # full pedal: only P_max's speed makes it
+
+
+def test_with_no_demand_both_lines_are_at_idle_and_stay_there_when_made_feasible() -> None:
+    """Zero pedal: the engine gives no power, so there is no reserve to hold; the
+    sporty line does not hold the peak-torque speed there (that would brake the
+    bus on the engine at every lift-off), and the feasibility step does not lift
+    the point: the line rises from idle as fast as the drivetrain allows."""
+    assert LINES.power_kw[0] == 0.0
+    assert LINES.sporty_raw_rpm[0] == LINES.economy_raw_rpm[0] == 700.0
+    assert LINES.sporty_rpm[0] == LINES.economy_rpm[0] == 700
+    assert LINES.sporty_rpm[1] - LINES.sporty_rpm[0] == math.floor(
+        max_rise_rpm(700, LINES.power_kw[1], DRIVE))
+    assert LINES.sporty_raw_rpm[1] > LINES.sporty_rpm[1]  # the raw line leads: cut to feasible
 
 
 def test_economy_burns_least_for_the_demanded_power_and_less_than_sporty() -> None:
