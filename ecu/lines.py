@@ -17,8 +17,9 @@ Definitions, for a pedal position ``x`` (%):
   ratio change (which first costs inertia torque, see below).  The other
   reading, the largest available *power* ``P_full(n) - P_dem``, is the same
   speed (that of ``P_max``) for every pedal: a flat line, not a line over
-  pedal as Fig. 7 draws it.  The torque-reserve line starts at the
-  peak-torque speed (no demand) and reaches the ``P_max`` speed at full pedal.
+  pedal as Fig. 7 draws it.  The torque-reserve line is at idle with
+  no demand (below), 1680-1700 rpm from 5 % pedal, and reaches the ``P_max``
+  speed at full pedal.
 * **economy = minimum fuel consumption line** (paper Fig. 7(b)): the speed,
   idle .. governor, at which ``P_dem`` is made with the least fuel rate
   (``Engine.fuel_rate_gps`` at ``T_dem``, only where ``T_dem`` is within the
