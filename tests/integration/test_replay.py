@@ -57,8 +57,12 @@ def test_a_changed_pi_gain_is_detected_with_where_and_by_how_much(
     ratio = record["signals"]["RatioCommand"]
     assert ratio["mismatches"] > 0 and ratio["max_abs_diff"] > 0
     assert ratio["first_mismatch_s"] is not None and 0 < ratio["first_mismatch_s"] <= 20
-    # the targets do not depend on the PI gain: they still agree
-    assert record["signals"]["TargetEngineSpeed"]["mismatches"] == 0
+    # the targets do not depend on the PI gain: they agree while the TCU is in the
+    # same state (replayed against the recorded actual ratio, a different command
+    # can trip the ratio-vs-command plausibility check; then p holds in DEGRADED)
+    state = record["signals"]["TcuState"]["first_mismatch_s"]
+    target = record["signals"]["TargetEngineSpeed"]["first_mismatch_s"]
+    assert target is None or (state is not None and target > state)
     assert "RatioCommand" in out.split("replay:")[-1]
     table_line = next(line for line in out.splitlines() if line.startswith("RatioCommand"))
     assert f"{ratio['first_mismatch_s']:.3f}" in table_line
