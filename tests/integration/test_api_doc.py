@@ -52,7 +52,7 @@ def test_every_block_of_the_doc_runs(doc_run: tuple[Path, dict[str, Any]]) -> No
     assert ns["again"].agrees
     assert (folder / "out" / "cbd" / "summary.json").is_file()
     assert (folder / "out" / "compare" / "compare.json").is_file()
-    assert [row["probability"] for row in ns["trade"].rows] == [0.0, 1.0]
+    assert [row["probability"] for row in ns["trade"].rows] == [None, 0.0, 1.0]
 
 
 def test_the_doc_run_gives_the_summary_and_files_of_cvtbench_sim(

@@ -77,10 +77,9 @@ def run(args: argparse.Namespace) -> int:
     params = load_vehicle(args)  # validate inputs before starting anything
     driver, _ = load_driver(args, params)
     duration_s = args.duration if args.duration is not None else driver.duration_s
-    if args.calibration:
-        from ecu.calibration import load_calibration
+    from tools.sim.scenario import load_tcu_calibration
 
-        load_calibration(args.calibration)
+    load_tcu_calibration(params, args.calibration)
     check_log_format(args.log_format)
     if args.secoc_key is not None:  # checked here, before any child starts
         from dbc.codec import default_codec
@@ -116,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     # what the run is, for summary.json's run_* keys and calibration.yaml
     params, vehicle_record, _ = resolve_vehicle(args.vehicle)
     drive = resolve_drive(args.cycle, args.pedal, params, DEFAULT_CYCLE)
-    _, cal_record, _ = resolve_calibration(args.calibration)
+    _, cal_record, _ = resolve_calibration(args.calibration, params)
     cal_text = calibration_yaml(cal_record["values"])
     command = getattr(args, "command_line", None)
     keys = run_keys(shlex.join(command) if command else "cvtbench hil", drive.record,
@@ -127,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
                                                          auto_close=False)
     outcome = run_hil(HilSetup(
         out=Path(args.out), duration_s=duration_s, scenario=scenario, mode=args.mode,
-        probability=args.probability, calibration=args.calibration,
+        probability=args.probability, calibration=args.calibration, vehicle=args.vehicle,
         rt_priority=args.rt_priority, interface=interface, channel=channel, bus_args=bus_args,
         log_format=args.log_format,
         secoc_key=str(Path(args.secoc_key).resolve()) if args.secoc_key else None,

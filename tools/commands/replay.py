@@ -56,6 +56,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--calibration", metavar="YAML",
                         help="TCU calibration (default: the run's, calibration.yaml beside "
                         "the log, else shipped)")
+    parser.add_argument("--vehicle", metavar="NAME|YAML",
+                        help="the vehicle the log was made with: the TCU's ratio limits "
+                             "(default: the run's calibration.yaml, else table1)")
     parser.add_argument(
         "--out", metavar="DIR", type=output_path,
         help="output folder (default: <log stem>_replay beside LOG)"
@@ -89,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     OutputDir(out_dir, [log, args.dbc, args.calibration]).check_inputs()
     run = replay(log, calibration=args.calibration, mode=args.mode,
                  probability=args.probability, tolerances=args.tolerance, dbc=args.dbc,
-                 skip_bad_lines=args.skip_bad_lines)
+                 skip_bad_lines=args.skip_bad_lines, vehicle=args.vehicle)
     print(f"replay: {run.setup.describe()}")
     names = run.write(out_dir, plots=not args.no_plots)
     print(run.table())

@@ -176,25 +176,31 @@ def resolve_drive(cycle: Any, pedal: Any, params: Any, default_cycle: str | None
 
 
 def resolve_vehicle(vehicle: Any) -> tuple[Any, dict[str, Any], Path | None]:
-    """(vehicle parameters, record, input file): ``None`` or ``"table1"`` (the shipped
-    Table I bus) or a YAML path."""
-    from plant_emulator.params import default_vehicle_path
+    """(vehicle parameters, record, input file): ``None`` (the shipped Table I bus),
+    a built-in name (``"table1"``, ``"overdrive"``) or a YAML path; the input file
+    is None for a built-in."""
+    from plant_emulator.params import builtin_vehicles, default_vehicle_path
     from tools.sim.scenario import load_checked_vehicle
 
+    builtins = builtin_vehicles()
     if vehicle is None or vehicle == DEFAULT_VEHICLE:
         path, name, given = Path(default_vehicle_path()), DEFAULT_VEHICLE, None
     elif _is_path(vehicle):
         if not str(vehicle).strip():
             raise InputError("vehicle: expected a YAML path, got an empty one")
         path = Path(vehicle)
-        name, given = path.stem, path
-        if not path.is_file():
-            raise InputError(f"vehicle: {path}: no such file (expected a vehicle YAML, or "
-                             f"{DEFAULT_VEHICLE!r})")
+        text = str(vehicle)
+        if not path.exists() and not path.suffix and "/" not in text and text in builtins:
+            path, name, given = builtins[text], text, None
+        else:
+            name, given = path.stem, path
+            if not path.is_file():
+                raise InputError(f"vehicle: {path}: no such file, and not a built-in vehicle "
+                                 f"(built-in: {', '.join(builtins)})")
     else:
-        raise InputError(f"vehicle: expected a YAML path or {DEFAULT_VEHICLE!r}, got "
-                         f"{type(vehicle).__name__}")
-    params = load_checked_vehicle(given)
+        raise InputError(f"vehicle: expected a YAML path or a built-in name "
+                         f"({', '.join(builtins)}), got {type(vehicle).__name__}")
+    params = load_checked_vehicle(given if given is not None else name)
     return params, {"name": name, "path": str(path), "sha256": file_sha256(path)}, given
 
 
@@ -217,10 +223,13 @@ def dotted_to_nested(overrides: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def resolve_calibration(calibration: Any) -> tuple[Any, dict[str, Any], Path | None]:
+def resolve_calibration(calibration: Any, params: Any = None
+                        ) -> tuple[Any, dict[str, Any], Path | None]:
     """(Calibration, record, input file): ``None`` (the shipped one), a YAML path
     (keys over the shipped calibration, as ``--calibration``) or a mapping of
     overrides, by group (``{"pi": {"kp_q8": 256}}``) or dotted key (``{"pi.kp_q8": 256}``).
+    ``params``: the vehicle, whose values (the ratio limits of its CVT,
+    :func:`tools.sim.scenario.vehicle_calibration`) go over the shipped ones first.
 
     The record keeps the complete values the TCU ran with (``values``), which
     ``cvtbench sim`` writes as ``calibration.yaml`` (:func:`calibration_yaml`) so
@@ -234,6 +243,10 @@ def resolve_calibration(calibration: Any) -> tuple[Any, dict[str, Any], Path | N
     )
 
     base = default_calibration_data()
+    if params is not None:
+        from tools.sim.scenario import vehicle_calibration
+
+        base = overlay(base, vehicle_calibration(params))
     path: Path | None = None
     overrides: dict[str, Any] | None = None
     if calibration is None:

@@ -11,7 +11,7 @@ description in the ``run_*`` keys), the frames, and
 :meth:`SimulationResult.write`, which writes ``bus.log``, ``signals.csv``,
 ``summary.json``, with the TCU ``calibration.yaml`` (the complete calibration
 it ran with), with a cycle ``cannot_follow.csv``, and with matplotlib
-``overview.png`` and ``tracking.png`` (docs/OUTPUTS.md) through
+``overview.png``, ``tracking.png`` and ``engine_map.png`` (docs/OUTPUTS.md) through
 :class:`tools.report.outputs.OutputDir`.
 """
 
@@ -71,7 +71,8 @@ class SimulationResult:
                  use_tcu: bool, inputs: list[Path],
                  calibration: dict[str, Any] | None = None,
                  calibration_text: str | None = None, log_format: str = "log",
-                 ratio_limits: tuple[float, float] | None = None) -> None:
+                 ratio_limits: tuple[float, float] | None = None,
+                 engine_map: tuple[Any, Any] | None = None) -> None:
         self.signals = signals
         self.summary = summary
         self.calibration = calibration
@@ -85,6 +86,8 @@ class SimulationResult:
         self._frames: Any = None
         self.log_format = log_format
         self._ratio_limits = ratio_limits
+        # (engine parameters, TCU calibration) for engine_map.png; None without the TCU
+        self._engine_map = engine_map
 
     @property
     def log_path(self) -> Path:
@@ -123,7 +126,8 @@ class SimulationResult:
                 from tools.report.plots_style import RunInfo
 
                 info = RunInfo.from_summary(self.summary, "sim")
-                _plots(folder, self.signals, self._use_tcu, info, self._ratio_limits)
+                _plots(folder, self.signals, self._use_tcu, info, self._ratio_limits,
+                       self._engine_map)
         return folder.written
 
     def __repr__(self) -> str:
@@ -230,7 +234,7 @@ def simulate(
                          "(transmission 'at' or tcu=False: --transmission at, --no-tcu)")
     params, vehicle_record, vehicle_file = resolve_vehicle(vehicle)
     drive = resolve_drive(cycle, pedal, params, DEFAULT_CYCLE)
-    cal, cal_record, cal_file = (resolve_calibration(calibration) if choices.use_tcu
+    cal, cal_record, cal_file = (resolve_calibration(calibration, params) if choices.use_tcu
                                  else (None, None, None))
     injector, fault_texts = resolve_faults(faults, seed)
     key = None
@@ -294,7 +298,8 @@ def simulate(
     return SimulationResult(result.columns, json_clean(summary), log_dir, intervals,
                             choices.use_tcu, inputs,
                             cal_record["values"] if cal_record is not None else None, cal_text,
-                            log_format, ratio_limits(params, cal, choices))
+                            log_format, ratio_limits(params, cal, choices),
+                            (params.engine, cal) if choices.use_tcu else None)
 
 
 #: the defaults of :func:`simulate` (not repeated in the recorded call)
@@ -313,7 +318,8 @@ def ratio_limits(params: Any, calibration: Any, choices: Any) -> tuple[float, fl
 
 
 def _plots(out: OutputDir, columns: dict[str, np.ndarray], use_tcu: bool, info: Any = None,
-           limits: tuple[float, float] | None = None) -> None:
+           limits: tuple[float, float] | None = None,
+           engine_map: tuple[Any, Any] | None = None) -> None:
     try:
         import matplotlib  # noqa: F401
     except ImportError:
@@ -326,3 +332,14 @@ def _plots(out: OutputDir, columns: dict[str, np.ndarray], use_tcu: bool, info: 
     if use_tcu:  # like one panel of Fig. 9: target vs actual, with both lines
         plot_tracking(out.path("tracking.png"), {"engine speed: target vs actual": columns},
                       info, limits)
+    if use_tcu and engine_map is not None:  # like Fig. 9's map: the operating points
+        from plant_emulator.engine import Engine
+        from tools.report.plots_sweep import plot_engine_map
+
+        engine, calibration = engine_map
+        driving = (columns["vehicle_speed_kmh"] >= 5.0) & (columns["pedal_pct"] > 1.0)
+        p = float(np.median(columns["target_probability"][driving])) if driving.any() else 0.5
+        plot_engine_map(out.path("engine_map.png"), Engine(engine), calibration.lines,
+                        calibration.engine_request.power_max_10w / 100.0,
+                        {round(p, 2): {name: columns[name][driving] for name in
+                                       ("engine_speed_rpm", "engine_torque_nm")}})

@@ -77,6 +77,7 @@ STEADY = dataclasses.replace(CAL, plausibility=dataclasses.replace(
 
 def test_degraded_holds_the_last_command_then_ramps_to_the_safe_ratio() -> None:
     bench = Bench(STEADY)
+    bench.inp.output_speed_raw = 1400  # 350 rpm (~5 km/h): the line's ratio well above SAFE
     before = bench.run(800, inputs_valid=True)[-1].ratio_command_raw
     assert abs(before - SAFE) > 10 * RATE  # so the ramp is visible
     degraded = bench.run(HOLD + 400, inputs_valid=False)
@@ -153,6 +154,7 @@ def test_pi_integral_removes_a_steady_ratio_offset() -> None:
     # a CVT whose actual ratio sits 50 raw below the command: the I term makes up for it
     bench = Bench()
     bench.inp.inputs_valid = True
+    bench.inp.probability_override_raw = 0  # a steady set-point (p moves once a second)
     for _ in range(3000):
         step(bench.state, make_plausible(bench.inp), CAL, bench.out)
         bench.inp.actual_ratio_raw = bench.out.ratio_command_raw - 50
