@@ -342,4 +342,4 @@ def _plots(out: OutputDir, columns: dict[str, np.ndarray], use_tcu: bool, info: 
         plot_engine_map(out.path("engine_map.png"), Engine(engine), calibration.lines,
                         calibration.engine_request.power_max_10w / 100.0,
                         {round(p, 2): {name: columns[name][driving] for name in
-                                       ("engine_speed_rpm", "engine_torque_nm")}})
+                                       ("engine_speed_rpm", "engine_torque_nm")}}, info=info)
