@@ -56,7 +56,7 @@ def test_the_summary_records_the_run(tip_in: cvtbench.SimulationResult) -> None:
     # the complete calibration, overrides applied: in memory and in calibration.yaml
     assert tip_in.calibration is not None and tip_in.calibration["pi"]["kp_q8"] == 256
     assert set(tip_in.calibration) == {"classifier", "probability", "ratio", "pi", "states",
-                                       "engine", "plausibility", "lines"}
+                                       "engine", "engine_request", "plausibility", "lines"}
     assert run["run_vehicle_name"] == "table1"
     assert (run["run_transmission"], run["run_tcu"], run["run_mode"],
             run["run_probability"]) == ("cvt", True, "auto", None)
@@ -176,4 +176,4 @@ def test_every_command_that_writes_prints_one_result_line(
     assert main(["sim", "--out", str(out), "--pedal", str(TIP_IN), "--duration", "5",
                  "--quiet"]) == 0
     line = capsys.readouterr().out.splitlines()[0]
-    assert line.startswith(f"sim: wrote {out} (bus.log, calibration.yaml, signals.csv, summary.json, 2 plots) in ")
+    assert line.startswith(f"sim: wrote {out} (bus.log, calibration.yaml, signals.csv, summary.json, 3 plots) in ")

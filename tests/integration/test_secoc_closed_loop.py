@@ -55,9 +55,10 @@ def test_with_secoc_the_plant_rejects_every_forged_frame_and_follows_the_genuine
     assert plant_rx.auth_mac == injector.counts["spoof"]
     assert plant_rx.rejected == plant_rx.auth_mac
     assert plant_rx.early == plant_rx.counter == plant_rx.stale == 0
-    # the plant took every genuine TCU_Command and TCU_Target (one each per 10 ms) and
+    # the plant took every genuine TCU_Command, TCU_Target and TCU_EngineRequest (one each
+    # per 10 ms) and
     # obeyed the commands throughout
-    assert plant_rx.accepted == 2 * 6001
+    assert plant_rx.accepted == 3 * 6001
     during = [(p, c) for t, p, c in seen if 50.0 <= t < 55.0]
     assert during and all(p == pytest.approx(c) for p, c in during)
     tcu = result.tcu
@@ -71,7 +72,7 @@ def test_with_secoc_the_plant_rejects_every_forged_frame_and_follows_the_genuine
     # (the log's time is simulated time from SIM_EPOCH_S)
     ids = [m.arbitration_id for m in can.CanutilsLogReader(tmp_path / "bus.log")
            if 50.015 <= m.timestamp - SIM_EPOCH_S < 50.025]
-    assert ids == [0x110, 0x112, 0x111, 0x113, 0xA0, 0xA2, 0xA1, 0xA0, 0xA2]
+    assert ids == [0x110, 0x112, 0x111, 0x113, 0xA0, 0xA2, 0xA1, 0xA3, 0xA0, 0xA2]
 
 
 class _PlantAuthFilter:

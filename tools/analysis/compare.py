@@ -18,7 +18,7 @@ import numpy as np
 
 from cvtbase import metrics
 from cvtbase.errors import InputError
-from plant_emulator.drivers import PedalTrace
+from plant_emulator.drivers import CycleFollower, PedalTrace
 from plant_emulator.params import VehicleParams
 from plant_emulator.run import Trace, simulate, summary
 from tools.report.outputs import OutputDir, json_clean, write_json
@@ -41,8 +41,14 @@ def shift_shock(trace: Trace, events_s: np.ndarray) -> dict[str, float]:
     }
 
 
-def compare_traces(at: Trace, cvt: Trace) -> dict[str, Any]:
-    """compare.json content; shift windows are the AT's gear changes, for both."""
+def compare_traces(at: Trace, cvt: Trace, cycle: Any = None) -> dict[str, Any]:
+    """compare.json content; shift windows are the AT's gear changes, for both.
+
+    With ``cycle`` (both driven by the cycle follower) each run's summary also
+    has its cycle-following figures (``at_speed_max_error_kmh`` whole cycle,
+    ``at_speed_max_error_followable_kmh`` where the vehicle can follow,
+    ``at_speed_pearson_r``, the same for ``cvt_``).
+    """
     events = metrics.shift_times(at.time_s, at["gear"])
     speed_at = at["vehicle_speed_kmh"]
     speed_cvt = cvt["vehicle_speed_kmh"]
@@ -53,7 +59,7 @@ def compare_traces(at: Trace, cvt: Trace) -> dict[str, Any]:
         "at_shift_count": int(events.size),
     }
     for name, trace in (("at", at), ("cvt", cvt)):
-        for key, value in summary(trace).items():
+        for key, value in summary(trace, cycle).items():
             if key != "transmission":
                 out[f"{name}_{key}"] = value
         for key, value in shift_shock(trace, events).items():
@@ -62,13 +68,17 @@ def compare_traces(at: Trace, cvt: Trace) -> dict[str, Any]:
 
 
 def compare_runs(
-    params: VehicleParams, driver: PedalTrace, duration_s: float | None = None,
+    params: VehicleParams, driver: PedalTrace | CycleFollower, duration_s: float | None = None,
     dt_s: float | None = None,
     progress: Callable[[str], Callable[[float], None] | None] = lambda name: None,
 ) -> dict[str, Trace]:
-    """The AT and the CVT (no TCU) on ``driver``; ``progress(name)`` a callback per run."""
+    """The AT and the CVT (no TCU) on ``driver`` (a pedal trace, or a cycle follower:
+    each run gets a fresh copy); ``progress(name)`` a callback per run."""
+    import copy
+
     return {
-        name: simulate(params, driver, name, duration_s, dt_s, progress=progress(name))
+        name: simulate(params, copy.deepcopy(driver), name, duration_s, dt_s,
+                       progress=progress(name))
         for name in ("at", "cvt")
     }
 
@@ -121,7 +131,8 @@ class CompareResult:
 
 def compare(
     *,
-    pedal: Any,
+    pedal: Any = None,
+    cycle: Any = None,
     vehicle: Any = None,
     duration: float | None = None,
     dt: float | None = None,
@@ -130,8 +141,9 @@ def compare(
 ) -> CompareResult:
     """Run the AT and the CVT on its own shift map (no TCU) on the same pedal trace
     (``pedal``: a CSV path ``time_s,pedal_pct[,brake_pct]`` or arrays of those
-    columns) and compare speed, distance and shift shock (paper Fig. 5).
-    ``vehicle``: a YAML path or None (the shipped bus); ``duration``: simulated
+    columns; or ``cycle``: a drive cycle followed by the driver model in both
+    runs, with the cycle's figures) and compare speed, distance and shift shock (paper Fig. 5).
+    ``vehicle``: a built-in name, a YAML path or None (the shipped bus); ``duration``: simulated
     seconds (default: the trace's); ``dt``: plant step dividing 10 ms.  Bad
     arguments raise :class:`cvtbase.errors.InputError` naming the argument."""
     import shlex
@@ -140,16 +152,16 @@ def compare(
     from tools.sim.simulate import api_call
     from tools.version import project_version
 
-    if pedal is None:
-        raise InputError("pedal: a pedal trace is needed (a CSV path or arrays)")
+    if pedal is None and cycle is None:
+        raise InputError("pedal: a pedal trace or a cycle is needed (a CSV path or arrays)")
     choices = check_choices("cvt", True, "auto", None, duration, dt)
     params, vehicle_record, vehicle_file = resolve_vehicle(vehicle)
-    drive = resolve_drive(None, pedal, params, None)
+    drive = resolve_drive(cycle, pedal, params, None)
     traces = compare_runs(params, drive.driver, choices.duration, choices.dt, progress=progress)
-    result = compare_traces(traces["at"], traces["cvt"])
-    result["pedal_file"] = drive.record["path"] or drive.record["name"]
+    result = compare_traces(traces["at"], traces["cvt"], drive.cycle)
+    result[f"{drive.kind}_file"] = drive.record["path"] or drive.record["name"]
     result["vehicle_file"] = str(vehicle_file) if vehicle_file else "default (Table I)"
-    given = {k: v for k, v in (("pedal", pedal), ("vehicle", vehicle), ("duration", duration),
+    given = {k: v for k, v in (("pedal", pedal), ("cycle", cycle), ("vehicle", vehicle), ("duration", duration),
                                ("dt", dt)) if v is not None}
     # what the run was, as flat keys like summary.json's
     result.update({

@@ -258,7 +258,8 @@ def recorded_summary(log: Path) -> tuple[dict[str, Any] | None, Path]:
     return (data if isinstance(data, dict) else None), path
 
 
-def replay_calibration(log: Path, calibration: Any = None) -> tuple[Calibration, str]:
+def replay_calibration(log: Path, calibration: Any = None,
+                       vehicle: Any = None) -> tuple[Calibration, str]:
     """The TCU calibration of a replay and where it came from: ``calibration`` if given
     (a YAML path or a mapping of overrides), else the complete calibration the run
     wrote beside the log (``calibration.yaml``, as ``cvtbench sim`` writes it), else
@@ -266,22 +267,30 @@ def replay_calibration(log: Path, calibration: Any = None) -> tuple[Calibration,
 
     A ``calibration.yaml`` whose hash is not the one ``summary.json`` recorded
     (``run_calibration_yaml_sha256``) is used, with a warning; one the summary
-    records but that is missing is named in the source (the shipped one is used)."""
-    from tools.sim.choices import CALIBRATION_FILE, file_sha256, resolve_calibration
+    records but that is missing is named in the source (the shipped one is used).
+    ``vehicle`` (a built-in name or a YAML path): the vehicle the log was made
+    with, whose values (the TCU's ratio limits) go under the calibration."""
+    from tools.sim.choices import (
+        CALIBRATION_FILE,
+        file_sha256,
+        resolve_calibration,
+        resolve_vehicle,
+    )
 
+    params = resolve_vehicle(vehicle)[0] if vehicle is not None else None
     if calibration is not None:
-        cal, record, _ = resolve_calibration(calibration)
+        cal, record, _ = resolve_calibration(calibration, params)
         return cal, str(record["path"] or "(overrides)")
     summary, summary_path = recorded_summary(log)
     recorded_hash = summary.get("run_calibration_yaml_sha256") if summary else None
     beside = log.with_name(CALIBRATION_FILE)
     if beside.is_file():
-        cal, _, _ = resolve_calibration(beside)
+        cal, _, _ = resolve_calibration(beside, params)
         if isinstance(recorded_hash, str) and file_sha256(beside) != recorded_hash:
             print(f"cvtbench replay: warning: {beside} is not the file the run wrote "
                   f"({summary_path} records sha256 {recorded_hash[:12]}...)", file=sys.stderr)
         return cal, f"the run's, from {beside}"
-    cal, _, _ = resolve_calibration(None)
+    cal, _, _ = resolve_calibration(None, params)
     if isinstance(recorded_hash, str):
         return cal, (f"shipped default ({summary_path} records a {CALIBRATION_FILE} the run "
                      f"wrote, not found beside the log)")
@@ -424,7 +433,8 @@ class ReplayRun:
 
 def replay(log: str | Path, *, calibration: Any = None, mode: str | None = None,
            probability: float | None = None, tolerances: Any = None,
-           dbc: str | Path | None = None, skip_bad_lines: bool = False) -> ReplayRun:
+           dbc: str | Path | None = None, skip_bad_lines: bool = False,
+           vehicle: Any = None) -> ReplayRun:
     """Rerun the TCU on a recorded log and compare its TCU_Command / TCU_Target
     frames with the recorded ones.
 
@@ -432,7 +442,9 @@ def replay(log: str | Path, *, calibration: Any = None, mode: str | None = None,
     ``summary.json`` beside the log (``force_mode``, ``probability_raw``) and the
     ``calibration.yaml`` the run wrote beside it; ``calibration`` a YAML path or a mapping of
     overrides; ``tolerances`` ``{signal: allowed |diff|}`` in physical units or
-    ``["SIGNAL=VALUE", ...]`` (default exact); ``dbc`` another DBC."""
+    ``["SIGNAL=VALUE", ...]`` (default exact); ``dbc`` another DBC; ``vehicle`` the
+    vehicle the log was made with (a built-in name or a YAML path: the TCU's ratio
+    limits; default the run's calibration.yaml, else table1)."""
     from tools.analysis.analyze import load_codec
 
     if mode is not None and mode not in MODE_CODES:
@@ -443,7 +455,7 @@ def replay(log: str | Path, *, calibration: Any = None, mode: str | None = None,
     log = Path(log)
     dbc_text = None if dbc is None else str(dbc)
     codec = load_codec(dbc_text)
-    cal, cal_source = replay_calibration(log, calibration)
+    cal, cal_source = replay_calibration(log, calibration, vehicle)
     setup = resolve_setup(log, mode, probability)
     setup.calibration_source = cal_source
     summary, _ = recorded_summary(log)

@@ -1,5 +1,7 @@
 """``cvtbench compare``: the AT and the CVT (own shift map, no TCU) on the same
-pedal input, like the paper's Fig. 5.
+pedal input, like the paper's Fig. 5 (``--pedal``), or both following the same
+drive cycle with the driver model (``--cycle``: each run's cycle-following
+figures too).
 
 Writes ``DIR/compare.json`` (speed agreement, distances, shift-shock figures),
 ``DIR/signals_at.csv``, ``DIR/signals_cvt.csv`` and, with matplotlib,
@@ -15,6 +17,7 @@ from typing import Any
 from cvtbase.bounds import duration, plant_step
 from tools.analysis.compare import compare
 from tools.report.outputs import OutputDir, output_path, result_line
+from tools.sim.scenario import add_vehicle_arguments, input_files
 
 
 def add_subparser(sub: Any) -> None:
@@ -24,10 +27,15 @@ def add_subparser(sub: Any) -> None:
         description="Run the AT and the CVT on its own shift map with the same pedal trace "
                     "and compare speed, distance and shift shock.",
     )
-    parser.add_argument("--pedal", required=True, metavar="CSV",
-                        help="pedal trace, header time_s,pedal_pct[,brake_pct]")
+    drive = parser.add_mutually_exclusive_group(required=True)
+    drive.add_argument("--pedal", metavar="CSV",
+                       help="pedal trace, header time_s,pedal_pct[,brake_pct] (open loop, as "
+                            "the paper's Fig. 5); or a built-in name")
+    drive.add_argument("--cycle", metavar="CSV",
+                       help="drive cycle, header time_s,speed_kmh, followed by the driver model "
+                            "in both runs (closed loop); or a built-in cycle name")
     parser.add_argument("--out", required=True, type=output_path, metavar="DIR", help="output folder")
-    parser.add_argument("--vehicle", metavar="YAML", help="vehicle parameters (default: Table I bus)")
+    add_vehicle_arguments(parser)
     parser.add_argument("--duration", type=duration, metavar="S", help="simulated seconds (default: the trace's)")
     parser.add_argument("--dt", type=plant_step, metavar="S",
                         help="integration step dividing 10 ms (default from the vehicle file)")
@@ -43,8 +51,9 @@ def _progress(label: str) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
-    OutputDir(args.out, [args.pedal, args.vehicle]).check_inputs()
-    result = compare(pedal=args.pedal, vehicle=args.vehicle, duration=args.duration, dt=args.dt,
+    OutputDir(args.out, input_files(args)).check_inputs()
+    result = compare(pedal=args.pedal, cycle=args.cycle, vehicle=args.vehicle,
+                     duration=args.duration, dt=args.dt,
                      progress=lambda name: _progress(f"compare {name}"),
                      command=getattr(args, "command_line", None))
     names = result.write(args.out)

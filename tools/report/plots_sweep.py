@@ -14,38 +14,92 @@ from tools.report import plots_style as st
 
 def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
                info: st.RunInfo | None = None) -> Any:
-    """Fuel, launch times and the fuel / reserve trade-off over p (sweep.png);
-    returns the Figure (None without matplotlib)."""
+    """Fuel per wheel energy, the engine's g/kWh and the half-pedal launch over p, one
+    line per drive (cycle, fixed pedal) and vehicle; the plain CVT map as a dashed
+    level (sweep.png); returns the Figure (None without matplotlib)."""
     try:
         st.pyplot()
     except ImportError:
         print("sweep: matplotlib not installed, no plot", file=sys.stderr)
         return None
-    p = [r["probability"] for r in rows]
-    fig, axes = st.figure(1, height=3.6, cols=3, sharex=False, width=st.WIDTH)
-    ax0, ax1, ax2 = axes[0]
-    ax0.plot(p, [r["fuel_g_per_km"] for r in rows], "o-", color="tab:blue")
-    ax0.set_ylabel("fuel [g/km]")
-    ax0.set_title("fuel on the cycle", loc="left")
-    ax1.plot(p, [r["time_0_30_kmh_s"] for r in rows], "o-", color="tab:red",
-             label="full pedal")
-    ax1.plot(p, [r["time_0_30_kmh_half_pedal_s"] for r in rows], "s--", color="tab:purple",
-             label="half pedal")
-    ax1.set_ylabel("0-30 km/h [s]")
-    ax1.set_title("launch time", loc="left")
-    ax2.plot([r["fuel_g_per_km"] for r in rows], [r["accel_reserve_mean_mps2"] for r in rows],
-             "o-", color="tab:green")
+    groups: dict[tuple[Any, Any], list[dict[str, Any]]] = {}
     for r in rows:
-        ax2.annotate(f"p={r['probability']:g}", (r["fuel_g_per_km"], r["accel_reserve_mean_mps2"]),
-                     textcoords="offset points", xytext=(4, 4), fontsize=7, color="0.3")
-    ax2.set_xlabel("fuel [g/km]")
-    ax2.set_ylabel("mean acceleration reserve [m/s2]")
-    ax2.set_title("trade-off: upper left is better", loc="left")
-    for ax in (ax0, ax1):
+        groups.setdefault((r.get("drive_kind", "cycle"), r.get("vehicle", "")), []).append(r)
+    panels = (("fuel_g_per_wheel_kWh", "fuel per positive wheel energy [g/kWh]"),
+              ("engine_g_per_kWh", "engine fuel per brake energy [g/kWh]"),
+              ("time_0_30_kmh_half_pedal_s", "0-30 km/h at half pedal [s]"))
+    fig, grid = st.figure(1, height=3.6, cols=3, sharex=False, width=st.WIDTH)
+    axes = grid[0]
+    colors = st.pyplot().rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, ((kind, vehicle), group) in enumerate(sorted(groups.items(), key=str)):
+        color = colors[i % len(colors)]
+        tcu = [r for r in group if isinstance(r["probability"], float)
+               and np.isfinite(r["probability"])]
+        plain = [r for r in group if r not in tcu]
+        label = f"{vehicle}, {'cycle' if kind == 'cycle' else 'fixed pedal'}"
+        for ax, (key, _) in zip(axes, panels, strict=True):
+            ax.plot([r["probability"] for r in tcu], [r[key] for r in tcu], "o-", color=color,
+                    label=label)
+            for r in plain:
+                ax.axhline(r[key], color=color, linestyle="--", linewidth=1.0,
+                           label=f"{label}: CVT map, no TCU")
+    for ax, (_, ylabel) in zip(axes, panels, strict=True):
         ax.set_xlabel("target probability p (0 economy, 1 sporty)")
-    ax1.legend(loc="upper left", bbox_to_anchor=(0.0, -0.22), ncol=2)
+        ax.set_ylabel(ylabel)
+    axes[1].legend(loc="upper left", bbox_to_anchor=(-1.2, -0.22), ncol=3, fontsize=7)
     head = (info or st.RunInfo(command="sweep")).title()
-    return st.finish(fig, path, head, ["one run per value of p, fixed in the TCU"], right=0.98)
+    return st.finish(fig, path, head, ["one run per value of p, fixed in the TCU; dashed: "
+                                       "the CVT's own map, no TCU"], right=0.98, bottom=0.18)
+
+
+def plot_engine_map(path: Path | None, engine: Any, lines: Any, power_max_kw: float,
+                    traces: dict[float, dict[str, np.ndarray]],
+                    info: st.RunInfo | None = None) -> Any:
+    """The engine's operating points on its map with both target lines (the picture the
+    paper's Fig. 9 stands for): BSFC contours, the full-load curve, the sporty and
+    economy lines as (engine speed, torque P_dem / speed) over the pedal, and the
+    engine speed and torque of each run (p = 1, 0, ...) while driving."""
+    try:
+        st.pyplot()
+    except ImportError:
+        return None
+    speeds = np.linspace(700.0, 2800.0, 90)
+    full = np.array([engine.full_load_torque_nm(float(n)) for n in speeds])
+    torques = np.linspace(10.0, float(full.max()), 80)
+    bsfc = np.array([[engine.bsfc_g_per_kwh(float(n), float(t))
+                      if t <= engine.full_load_torque_nm(float(n)) else np.nan
+                      for n in speeds] for t in torques])
+    fig, grid = st.figure(1, height=4.6, sharex=False)
+    ax = grid[0, 0]
+    levels = [220, 225, 230, 240, 250, 270, 300, 350, 450]
+    cs = ax.contour(speeds, torques, bsfc, levels=levels, colors="0.6", linewidths=0.8)
+    ax.clabel(cs, fmt="%d", fontsize=7)
+    ax.plot(speeds, full, "k-", linewidth=1.5, label="full load")
+    pedal = np.array(lines.pedal_breakpoints_raw) / 1000.0
+    for name, rpm, style in (("sporty line", lines.sporty_engine_speed_rpm, "r-"),
+                             ("economy line", lines.economy_engine_speed_rpm, "b-")):
+        n = np.array(rpm, dtype=float)
+        ax.plot(n, pedal * power_max_kw * 1000.0 / (n * np.pi / 30.0), style, linewidth=2,
+                label=name)
+    marks = {1.0: ("tab:red", "p = 1"), 0.0: ("tab:blue", "p = 0"), 0.5: ("tab:purple", "p = 0.5")}
+    for p in traces:  # a single run (cvtbench sim): its median p
+        marks.setdefault(p, ("tab:green", f"median p = {p:g}"))
+    for p, (color, label) in marks.items():
+        trace = traces.get(p)
+        if trace is None or "engine_torque_nm" not in trace:
+            continue
+        t = np.asarray(trace["engine_torque_nm"])
+        keep = t > 5.0
+        ax.scatter(np.asarray(trace["engine_speed_rpm"])[keep], t[keep], s=2, alpha=0.25,
+                   color=color, label=f"operating points, {label}")
+    ax.set_xlim(650, 2850)
+    ax.set_ylim(0, float(full.max()) * 1.08)
+    ax.set_xlabel("engine speed [rpm]")
+    ax.set_ylabel("engine torque [Nm]")
+    st.legend_outside(ax, markerscale=4)
+    head = (info or st.RunInfo(command="sweep")).title()
+    return st.finish(fig, path, head, ["engine operating points while driving on the map "
+                                       "with both target lines (contours: BSFC g/kWh)"])
 
 
 def plot_fig9(path: Path | None, traces: dict[float, dict[str, np.ndarray]],

@@ -90,6 +90,12 @@ def sil_summary(result: Any, params: Any, cycle: Any = None) -> dict[str, Any]:
                 cols["target_engine_speed_rpm"],
                 cols["engine_speed_rpm"],
                 cols["tcu_vehicle_speed_kmh"],
+                pedal_pct=cols["pedal_pct"],
+                ratio_range=(tcu.calibration.ratio.min_raw / 1000.0,
+                             tcu.calibration.ratio.max_raw / 1000.0),
+                command=cols["ratio_command"],
+                limit_min=cols["ratio_limit_min"],
+                limit_max=cols["ratio_limit_max"],
             )
         )
         counts = tcu.rx.counts
@@ -175,6 +181,16 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
     * ``accel_reserve_mean_mps2``: over samples above 5 km/h with the pedal
       pressed, the extra acceleration the engine could give at its current
       speed and the current ratio, ``(T_full(n) - T_e) * ratio * i_final / r / m``;
+    * ``engine_energy_pos_kWh``: the engine's positive brake work (integral of
+      max(T_e w_e, 0) over the 10 ms samples) and ``engine_g_per_kWh`` the fuel
+      per kWh of it (the engine-level BSFC over the drive);
+    * ``traction_fuel_g_per_wheel_kWh``: only the fuel burnt while the wheels are
+      driven (F_x v > 0) per kWh of wheel work: without the idle and creep fuel
+      at stops, which does not scale with the wheel work and so favours the
+      drive that does more of it;
+    * ``actual_ratio_at_min_share`` / ``actual_ratio_at_max_share`` (CVT): share
+      of the driving samples (above 5 km/h, pedal above 1 %) with the actual
+      ratio within 0.005 of the CVT's bottom / top ratio, TCU or not;
     * per launch run (pedal % -> its columns, from standstill with the pedal
       stepped at 1 s): the time from then to 30 km/h (:func:`launch_key`).
     """
@@ -183,7 +199,30 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
     out: dict[str, float] = {}
     wheel_kwh = summary.get("wheel_energy_pos_kWh") or 0.0
     out["fuel_g_per_wheel_kWh"] = summary["fuel_g"] / wheel_kwh if wheel_kwh > 0 else float("nan")
+    t = columns["time_s"]
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    nan = float("nan")
+    out["engine_energy_pos_kWh"] = out["engine_g_per_kWh"] = nan
+    out["traction_fuel_g_per_wheel_kWh"] = nan
+    if "engine_torque_nm" in columns and "engine_speed_rpm" in columns:
+        engine_w = columns["engine_torque_nm"] * columns["engine_speed_rpm"] * (np.pi / 30.0)
+        engine_kwh = float(np.sum(np.maximum(engine_w, 0.0)) * dt / 3.6e6)
+        out["engine_energy_pos_kWh"] = engine_kwh
+        out["engine_g_per_kWh"] = summary["fuel_g"] / engine_kwh if engine_kwh > 0 else nan
+    if "wheel_force_n" in columns and "fuel_rate_gps" in columns and wheel_kwh > 0:
+        traction = columns["wheel_force_n"] * columns["vehicle_speed_kmh"] / 3.6 > 0.0
+        out["traction_fuel_g_per_wheel_kWh"] = float(
+            np.sum(columns["fuel_rate_gps"][traction]) * dt) / wheel_kwh
     mask = (columns["vehicle_speed_kmh"] > 5.0) & (columns["pedal_pct"] > 1.0)
+    n = int(np.count_nonzero(mask))
+    if summary.get("transmission", "cvt") == "cvt" and n:
+        ratio = columns["ratio"][mask]
+        out["actual_ratio_at_min_share"] = float(
+            np.count_nonzero(ratio <= params.cvt.ratio_min + 0.005) / n)
+        out["actual_ratio_at_max_share"] = float(
+            np.count_nonzero(ratio >= params.cvt.ratio_max - 0.005) / n)
+    else:
+        out["actual_ratio_at_min_share"] = out["actual_ratio_at_max_share"] = float("nan")
     if mask.any():
         engine = Engine(params.engine)
         speeds = columns["engine_speed_rpm"][mask]

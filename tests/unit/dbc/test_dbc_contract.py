@@ -107,3 +107,20 @@ def test_status_and_tester_frames_exist() -> None:
     assert {"ForceMode", "ProbabilityOverride", "LimpHomeRequest"} <= {
         s.name for s in tester.signals
     }
+
+
+def test_every_frame_id_is_used_once() -> None:
+    """Read from the DBC's text: cantools only warns on a repeated ID (the later message
+    replaces the earlier in its ID lookup), so two messages on one ID would pass."""
+    import re
+
+    text = dbc_path().read_text(encoding="utf-8")
+    ids = [int(x) for x in re.findall(r"^BO_ (\d+) ", text, flags=re.M)]
+    assert len(ids) == len(set(ids)), sorted(i for i in ids if ids.count(i) > 1)
+    cycle_ids = [int(x) for x in re.findall(r'^BA_ "GenMsgCycleTime" BO_ (\d+) ', text,
+                                            flags=re.M)]
+    assert len(cycle_ids) == len(set(cycle_ids)) and set(cycle_ids) <= set(ids)
+    commented = [int(x) for x in re.findall(r"^CM_ BO_ (\d+) ", text, flags=re.M)]
+    assert len(commented) == len(set(commented)) and set(commented) <= set(ids)
+    db = load_database()
+    assert len({m.frame_id for m in db.messages}) == len(db.messages) == len(ids)

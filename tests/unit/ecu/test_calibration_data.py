@@ -67,9 +67,9 @@ def test_edited_gain_in_the_shipped_file_is_loaded(shipped) -> None:  # type: ig
      r"calibration_default\.yaml: unknown key 'pi\.lead_time_ms'"),
     (("  integral_limit_raw: 500", ""),
      r"calibration_default\.yaml: missing key 'pi\.integral_limit_raw'"),
-    (("time_constant_ms: 1500", "time_constant_ms: fast"),
-     r"calibration_default\.yaml: key 'probability\.time_constant_ms'.*integer"),
-    (("rate_limit_raw_per_step: 30", "rate_limit_raw_per_step: 0"),
+    (("horizon_ms: 120000", "horizon_ms: fast"),
+     r"calibration_default\.yaml: key 'probability\.horizon_ms'.*integer"),
+    (("  rate_limit_raw_per_step: 30", "  rate_limit_raw_per_step: 0"),
      r"calibration_default\.yaml: key 'ratio\.rate_limit_raw_per_step'.*>= 1"),
     (("degraded_hold_ms: 500", "degraded_hold_ms: 505"),
      r"calibration_default\.yaml: .*degraded_hold_ms = 505 ms is not a multiple"),
@@ -88,7 +88,7 @@ def test_errors_in_the_gains_file_name_the_file_and_key(  # type: ignore[no-unty
     (("  economy_engine_speed_rpm:", "  economy_rpm:"),
      r"target_lines\.yaml: unknown key 'lines\.economy_rpm'"),
     (("lines:", "classifier: {}\nlines:"), r"target_lines\.yaml: unknown key 'classifier'"),
-    (("[700, 700, 700, 725,", "[700, 700, 9000, 725,"),
+    (("[700, 992, 1221, 1414,", "[700, 992, 9000, 1414,"),
      r"target_lines\.yaml: key 'lines\.sporty_engine_speed_rpm\[2\]'.*<= 8000"),
 ])
 def test_errors_in_the_lines_file_name_the_file_and_key(  # type: ignore[no-untyped-def]
