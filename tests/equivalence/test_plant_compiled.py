@@ -94,6 +94,7 @@ def digests() -> dict[str, str]:
     }
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 @pytest.mark.skipif(not COMPILED, reason="numba not installed or disabled")
 def test_compiled_equals_interpreted() -> None:
     """The same source run compiled here and interpreted in a subprocess

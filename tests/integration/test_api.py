@@ -156,6 +156,7 @@ def test_version_comes_from_the_metadata_else_pyproject(
     assert project_version() == expected
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 def test_every_command_that_writes_prints_one_result_line(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     sim = tmp_path / "sim"

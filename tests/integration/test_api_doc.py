@@ -47,6 +47,7 @@ def doc_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, A
     return folder, namespace
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 def test_every_block_of_the_doc_runs(doc_run: tuple[Path, dict[str, Any]]) -> None:
     folder, ns = doc_run
     assert ns["again"].agrees

@@ -80,6 +80,7 @@ def test_ratio_tracking_rmse_below_0_05_outside_launch(sim_run) -> None:  # type
         assert summary["ratio_tracking_rmse"] < 0.05, (args, summary["ratio_tracking_rmse"])
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 def test_ratio_tracking_on_a_cycle_off_and_on_the_set_points_ramps(sim_run) -> None:  # type: ignore[no-untyped-def]
     """On a cycle the set-point ramps at the actuator's own 3 /s whenever the line
     moves (about 30 % of the driving on Manhattan with the sporty line rising from
@@ -96,6 +97,7 @@ def test_ratio_tracking_on_a_cycle_off_and_on_the_set_points_ramps(sim_run) -> N
     assert np.sqrt(np.mean(error[driving & ramp] ** 2)) < 0.3
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 def test_on_manhattan_bus_economy_burns_less_and_sporty_reaches_30_kmh_sooner(sim_run) -> None:  # type: ignore[no-untyped-def]
     sporty_out, sporty = sim_run("--cycle", "manhattan_bus", "--mode", "sporty", "--probability", "1")
     economy_out, economy = sim_run("--cycle", "manhattan_bus", "--mode", "economy", "--probability", "0")

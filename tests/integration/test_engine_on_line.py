@@ -63,6 +63,7 @@ def tmp(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp("on_line")
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 @pytest.mark.parametrize("vehicle", VEHICLES)
 @pytest.mark.parametrize("mode", sorted(MODES))
 @pytest.mark.parametrize("pedal", PEDALS)

@@ -184,6 +184,7 @@ def test_a_1_s_delay_never_returns_to_run_during_the_fault() -> None:
 
 
 # -- the matrix -------------------------------------------------------------------------------
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 @pytest.mark.parametrize("kind", MATRIX)
 def test_every_fault_at_full_pedal_and_40_kmh_keeps_the_engine_safe(kind: str) -> None:
     base, _, arg = kind.partition(":")
@@ -192,6 +193,7 @@ def test_every_fault_at_full_pedal_and_40_kmh_keeps_the_engine_safe(kind: str) -
     assert_engine_and_command_safe(result)
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 @pytest.mark.parametrize("kind", MATRIX)
 def test_every_fault_on_cbd_bus_keeps_the_engine_safe(kind: str) -> None:
     r = fault_reaction(kind)

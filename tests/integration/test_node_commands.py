@@ -15,6 +15,7 @@ import pytest
 from tools.report.progress import terminal_progress
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 @pytest.mark.parametrize("command", ["plant", "ecu"])
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_node_stops_cleanly_on_a_signal_and_writes_its_stats(

@@ -35,6 +35,7 @@ def mixed_driver(path: Path, sporty_s: float, duration_s: float) -> Path:
     return path
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 @pytest.mark.parametrize("sporty_s", [6.0, 24.0])
 def test_p_settles_within_0_1_of_the_share_of_sporty(sim_run: Any, tmp_path_factory: Any,
                                                      sporty_s: float) -> None:

@@ -30,6 +30,7 @@ def write_study(tmp_path: Path, text: str) -> Path:
     return path
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 def test_study_writes_table_plot_and_report_and_keeps_a_failing_case(tmp_path: Path) -> None:
     bad = bad_step_vehicle(tmp_path)
     path = write_study(tmp_path, f"name: small\ncycles: [manhattan_bus]\n"

@@ -6,9 +6,12 @@ import csv
 import json
 from pathlib import Path
 
+import pytest
+
 from tools.cli import main
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 def test_sweep_shows_fuel_rising_and_half_pedal_launch_time_falling_with_p(tmp_path: Path) -> None:
     out = tmp_path / "sweep"
     args = ["sweep", "--cycle", "manhattan_bus", "--duration", "300",

@@ -28,6 +28,7 @@ def test_ruff_is_clean() -> None:
     assert result.returncode == 0, result.stdout + result.stderr
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 def test_mypy_is_clean(tmp_path: Path) -> None:
     result = subprocess.run([*_tool("mypy"), "--cache-dir", str(tmp_path)], cwd=ROOT,
                             capture_output=True, text=True, timeout=600)

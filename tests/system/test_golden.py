@@ -30,6 +30,7 @@ def test_golden(name: str, tmp_path: Path) -> None:
     )
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 @pytest.mark.parametrize("name", ["faults_cbd", "pedal_tip_in_auto"])
 def test_golden_interpreted(name: str) -> None:
     """The same source run as plain Python gives the same bytes."""

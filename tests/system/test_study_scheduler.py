@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -34,6 +36,7 @@ def wait_for_workers(address: str, n: int, timeout_s: float = 60.0) -> None:
         client.wait_for_workers(n, timeout=timeout_s)
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 def test_study_runs_on_a_scheduler_and_two_workers_started_by_hand(tmp_path: Path) -> None:
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"

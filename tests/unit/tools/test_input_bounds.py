@@ -102,6 +102,7 @@ def test_a_pedal_trace_spanning_1e9_s_is_refused(tmp_path, capsys) -> None:  # t
     assert "p.csv" in err and "limit" in err
 
 
+@pytest.mark.slow  # a long run: its own CI step (-m slow)
 def test_a_newline_flood_is_read_in_little_memory(tmp_path) -> None:  # type: ignore[no-untyped-def]
     path = tmp_path / "flood.csv"
     with path.open("w") as fh:
