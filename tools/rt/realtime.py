@@ -89,8 +89,12 @@ class NodeLoop:
         on_tick: Callable[[float, int], list[can.Message]],
         on_frame: Callable[[can.Message, float], None],
         clock: Callable[[], float] = time.monotonic,
+        bus_timestamps: bool = True,
     ) -> None:
         self.bus = bus
+        #: hand the interface's timestamps to the node (its receiver judges ``stale`` and
+        #: ``early`` by them); False: the frames reach it without (the time it reads them)
+        self.bus_timestamps = bus_timestamps
         self.on_tick = on_tick
         self.on_frame = on_frame
         self.clock = clock
@@ -120,6 +124,8 @@ class NodeLoop:
                 continue
             if msg is not None:
                 self.frames_received += 1
+                if not self.bus_timestamps:
+                    msg.timestamp = 0.0
                 self.on_frame(msg, self.clock() - self.origin_s)
 
     def run(self, duration_s: float | None = None) -> None:
@@ -204,7 +210,12 @@ def run_node(
     config = resolved_bus_config(args)
     bus = open_bus_kwargs(**dict(config))
     print(f"{name}: running on {config['interface']} {config['channel']}", flush=True)
-    loop = NodeLoop(bus, 0.010, on_tick, on_frame)
+    # python-can-remote's server stamps each frame as it passes: a node that reads a
+    # queue of frames late still sees them apart. SocketCAN's kernel stamps in the
+    # emulated guest made every plant frame look stale to the TCU (under
+    # investigation), so there the node judges by when it reads a frame.
+    loop = NodeLoop(bus, 0.010, on_tick, on_frame,
+                    bus_timestamps=config["interface"] != "socketcan")
     if before_run is not None:
         before_run(loop)
     interrupted = False
