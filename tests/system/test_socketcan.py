@@ -188,7 +188,8 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
     assert len(decoded) == len(bus_log)
     names = {line.split(" :: ", 1)[1].split("(", 1)[0] for line in decoded}
     assert names == {"PLANT_Driver", "PLANT_Powertrain", "PLANT_Status", "TCU_Command",
-                     "TCU_Target", "TCU_Status", "TCU_RxErrors"}, names  # every frame decodes
+                     "TCU_Target", "TCU_EngineRequest", "TCU_Status",
+                     "TCU_RxErrors"}, names  # every frame decodes
     states = [line.split("TcuState: ", 1)[1].split(",")[0].strip()
               for line in decoded if "TCU_Command(" in line]
     assert len(states) > 100, decoded[:5]
