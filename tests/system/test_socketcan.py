@@ -14,6 +14,7 @@ same everywhere.
 
 from __future__ import annotations
 
+import collections
 import itertools
 import json
 import os
@@ -156,9 +157,12 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
     out = tmp_path / "hil"
     candump_log = tmp_path / "candump.log"
     with candump_log.open("w") as f:
-        # line-buffered: nothing is left in candump's stdio buffer when it is stopped
-        candump = subprocess.Popen(["stdbuf", "-oL", "candump", "-L", "vcan0"], stdout=f)
+        # line-buffered: nothing is left in candump's stdio buffer when it is stopped;
+        # a large kernel queue (-r, root) and its drops reported (-d: DROPCOUNT lines)
+        candump = subprocess.Popen(["stdbuf", "-oL", "candump", "-L", "-d", "-r",
+                                    str(8 * 1024 * 1024), "vcan0"], stdout=f)
     try:
+        _wait_until_candump_listens(candump_log)
         duration = "8" if SLOW else "5"
         assert main(["hil", "--out", str(out), "--duration", duration,
                      "--interface", "socketcan", "--channel", "vcan0"]) == 0
@@ -206,18 +210,71 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
     else:
         assert states[-1] == "RUN" and share > 0.95, (share, states[-20:])
 
-    # candump, a separate process, saw both nodes' frames with the same contents
-    dumped = candump_log.read_text().splitlines()
-    ids = {line.split()[2].split("#")[0] for line in dumped if line.strip()}
+    # candump, a separate process, saw both nodes' frames with the same contents and
+    # the same kernel timestamps: neither lost a frame the other has (candump may only
+    # lack as many as it reported dropped; the recorder none)
+    text = candump_log.read_text().splitlines()
+    drops = sum(int(line.split()[2]) for line in text if line.startswith("DROPCOUNT:"))
+    dumped = [line for line in text if line.strip() and not line.startswith("DROPCOUNT:")]
+    ids = {line.split()[2].split("#")[0] for line in dumped}
     assert {"110", "111", "0A0", "0A1"} <= ids, ids
-    logged = {line.split()[2] for line in bus_log}  # ID#DATA
-    assert logged <= {line.split()[2] for line in dumped if line.strip()}
+    rec = _frames(bus_log)
+    dump = _frames(dumped)
+    only_logged = _unmatched(rec, dump)
+    assert len(only_logged) <= drops, (drops, only_logged[:20])
+    first, last = min(rec)[0], max(rec)[0]
+    in_window = [f for f in dump if first - 1 <= f[0] <= last + 1]
+    only_dumped = _unmatched(in_window, rec)
+    print(f"candump: {len(dump)} frames ({drops} dropped), recorder {len(rec)}; "
+          f"{len(in_window)} in the recording's span")
+    assert not only_dumped, sorted(only_dumped)[:20]  # the recorder lost none
     # the plant's 10 ms frames at their rate: duration / 10 ms each, less the cycles a
     # slow guest skips (deadline misses, counted in the summary)
     counts = {i: sum(1 for line in dumped if f" {i}#" in line) for i in ("110", "111")}
     floor = (0.5 if SLOW else 0.9) * float(duration) * 100
     print("candump frames per plant ID:", counts, "floor", floor)
     assert min(counts.values()) >= floor, counts
+
+
+def _wait_until_candump_listens(log: Path) -> None:
+    """Send marker frames (ID 0x7FF, not in the DBC) until candump has written one: its
+    socket is open before the first frame of the run."""
+    with can.Bus(interface="socketcan", channel="vcan0") as bus:
+        deadline = time.monotonic() + START_S
+        while "7FF#" not in log.read_text():
+            assert time.monotonic() < deadline, "candump did not start"
+            bus.send(can.Message(arbitration_id=0x7FF, data=b"\x01", is_extended_id=False))
+            time.sleep(0.2)
+
+
+def _frames(lines: list[str]) -> list[tuple[int, str]]:
+    """candump -L lines as (kernel timestamp in microseconds, ID#DATA)."""
+    out = []
+    for line in lines:
+        stamp, _, frame = line.split()[:3]
+        out.append((round(float(stamp.strip("()")) * 1e6), frame))
+    return out
+
+
+def _unmatched(a: list[tuple[int, str]], b: list[tuple[int, str]]) -> list[tuple[int, str]]:
+    """The frames of ``a`` that ``b`` lacks: same ID#DATA, a timestamp within 2 us (the
+    two writers round the kernel's stamp to microseconds each their own way)."""
+    left: dict[str, list[int]] = collections.defaultdict(list)
+    for t, frame in b:
+        left[frame].append(t)
+    missing = []
+    for frame, stamps in itertools.groupby(sorted(a, key=lambda f: (f[1], f[0])),
+                                           key=lambda f: f[1]):
+        pool = sorted(left.get(frame, []))
+        j = 0
+        for t, _ in stamps:
+            while j < len(pool) and pool[j] < t - 2:
+                j += 1
+            if j < len(pool) and abs(pool[j] - t) <= 2:
+                j += 1
+            else:
+                missing.append((t, frame))
+    return sorted(missing)
 
 
 # -- the bus going down and up under a running plant and TCU ---------------------------------

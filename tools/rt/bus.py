@@ -232,3 +232,32 @@ def no_delay(sock: object) -> None:
     """
     if isinstance(sock, socket.socket) and sock.family in (socket.AF_INET, socket.AF_INET6):
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
+
+#: a recorder's kernel receive queue: about 10 000 CAN frames (each costs the
+#: socket ~800 bytes of buffer), tens of seconds of this bus's traffic
+RECORDER_RCVBUF_BYTES = 8 * 1024 * 1024
+SO_RCVBUFFORCE = getattr(socket, "SO_RCVBUFFORCE", 33)
+
+
+def enlarge_receive_buffer(sock: object, size: int = RECORDER_RCVBUF_BYTES) -> int | None:
+    """Ask the kernel for a ``size``-byte receive queue on a bus's socket; returns the
+    size it granted (None: the bus has no socket of its own, e.g. ``virtual``).
+
+    A SocketCAN socket whose queue is full drops frames silently (only
+    ``SO_RXQ_OVFL``, which python-can does not read, would tell): a recorder that
+    is descheduled for a moment would lose them.  The default queue is
+    ``net.core.rmem_default`` (~200 KB, a few hundred frames).  Root (or
+    CAP_NET_ADMIN) gets ``size`` with ``SO_RCVBUFFORCE``; others get at most
+    ``net.core.rmem_max`` (raise it with ``sysctl -w net.core.rmem_max=...``).
+    """
+    if not isinstance(sock, socket.socket):
+        return None
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, size)
+    except OSError:
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
+        except OSError:
+            pass
+    return int(sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))

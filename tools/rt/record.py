@@ -4,7 +4,9 @@
 the nodes (:mod:`tools.rt.bus`, nothing read from home files unless asked),
 every received frame written by python-can's writer for ``FILE``'s suffix
 (``can.Logger``: candump -L for ``.log``, ``.asc``, ``.blf``, ``.mf4``), as
-``python -m can.logger -f FILE`` does.  Prints ``recording`` once the bus is
+``python -m can.logger -f FILE`` does, on a socket whose kernel receive queue
+is enlarged (:func:`tools.rt.bus.enlarge_receive_buffer`: a full queue drops
+frames unseen).  Prints ``recording`` once the bus is
 open; stops on SIGINT or SIGTERM with the file complete and closed.
 """
 
@@ -25,7 +27,7 @@ def _stop(signum: int, frame: object) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     from tools.logio.recorder import log_writer
-    from tools.rt.bus import add_bus_arguments, open_bus
+    from tools.rt.bus import add_bus_arguments, enlarge_receive_buffer, open_bus
 
     parser = argparse.ArgumentParser(prog="python -m tools.rt.record")
     parser.add_argument("--out", required=True, metavar="FILE", help="log file (by suffix)")
@@ -42,7 +44,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"record: error: {exc}", file=sys.stderr)
         return 2
-    print(f"record: recording {bus.channel_info} into {args.out}", flush=True)
+    granted = enlarge_receive_buffer(getattr(bus, "socket", None))
+    queue = "" if granted is None else f" (kernel receive queue {granted // 1024} KiB)"
+    print(f"record: recording {bus.channel_info} into {args.out}{queue}", flush=True)
     frames = 0
     try:
         while True:

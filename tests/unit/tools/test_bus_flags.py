@@ -3,6 +3,7 @@ python-can's configuration read only when asked, errors as one line."""
 
 from __future__ import annotations
 
+import os
 import argparse
 from pathlib import Path
 
@@ -119,3 +120,20 @@ def test_an_empty_recording_is_told_apart(tmp_path: Path) -> None:
         with pytest.raises(EmptyLogError):
             read_log(out.path("bus.blf"))
         assert summarise_recording(out, out.path("bus.blf")) == ({}, True)
+
+
+def test_a_recorders_receive_queue_is_enlarged_on_a_real_socket() -> None:
+    import socket
+
+    from tools.rt.bus import enlarge_receive_buffer
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        before = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+        granted = enlarge_receive_buffer(sock, 4 * before)
+        assert granted == sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+        # root gets the size asked for (the kernel doubles it for its bookkeeping);
+        # others up to net.core.rmem_max, never less than before
+        assert granted >= before
+        if os.geteuid() == 0:
+            assert granted >= 4 * before
+    assert enlarge_receive_buffer(None) is None  # e.g. the virtual bus: nothing to do
