@@ -27,7 +27,13 @@
                 that never ends: beyond what a counter can tell; frames
                 back at the first phase are then taken at once).  A jump
                 without a silence (frames replayed in place of the real
-                ones) is never taken.  A shift by a
+                ones) is never taken.  The phase is taken from the first
+                ``ACQUIRE_S`` of a message's frames, as the phase most of them
+                came at (no frame is judged ``stale`` in that time): a
+                sender's first cycles can run late (its first step, a loaded
+                machine: in the emulated vcan guest the first frame or two of
+                each node came 50-80 ms late), and a phase taken from one of
+                them would make every on-time frame after it look stale.  A shift by a
                 multiple of 16 frames looks like none (the counter's
                 limit; the TCU's plausibility checks see what it means)
 ``early``       (messages named ``exclusive``) a frame less than half a cycle
@@ -98,6 +104,9 @@ AUTH_MAX_PENDING = 4
 PHASE_TOLERANCE = 2
 #: ... and a new phase is taken after it lasted this long (s)
 RELOCK_S = 2.0
+#: the phase is first taken over this long from the first frame (s): the phase most
+#: frames came at, no frame judged ``stale`` meanwhile
+ACQUIRE_S = 0.5
 #: ``early``: a frame this soon (in cycle times) after the last accepted one
 EXCLUSIVE_MIN_CYCLES = 0.5
 _CHECK_REASONS = {CHECK_LENGTH: "length", CHECK_CRC: "crc", CHECK_RANGE: "range"}
@@ -174,6 +183,10 @@ class RxSlot:
     #: the phase before the last one taken that way: frames back at it are taken
     #: at once (the end of a delay); -1: none
     previous_phase: int = -1
+    #: the phase is being taken (``ACQUIRE_S`` from the first frame) until this time
+    acquire_until_s: float = float("-inf")
+    #: ... from the frames counted at each phase meanwhile
+    phase_votes: list[int] = field(default_factory=lambda: [0] * COUNTER_MODULO)
     #: the last frame of this message that passed its length, CRC and range checks
     last_seen_s: float = float("-inf")
     #: the bus's timestamp of the last accepted frame (``early``)
@@ -365,6 +378,13 @@ class Receiver:
             phase = (counter - round(stamp_s * TIMEOUT_CYCLES / slot.timeout_s)) % COUNTER_MODULO
             if not self.time_check:
                 pass
+            elif slot.phase < 0 or stamp_s < slot.acquire_until_s:
+                if slot.phase < 0:
+                    slot.acquire_until_s = stamp_s + ACQUIRE_S
+                votes = slot.phase_votes
+                votes[phase] += 1
+                # the phase most frames came at (the first of equals): taken below
+                phase = votes.index(max(votes))
             elif slot.previous_phase >= 0 and _near(phase, slot.previous_phase):
                 slot.phase = slot.previous_phase  # back on the sender's first time base
                 slot.previous_phase = -1

@@ -198,9 +198,21 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
               for line in decoded if "TCU_Command(" in line]
     assert len(states) > 100, decoded[:5]
     assert states[0] == "INIT" and "RUN" in states, states[:20]
-    after_start = states[states.index("RUN"):]
+    # the TCU's state while the plant's frames were on the bus (the TCU starts first and
+    # is in INIT until they come; under emulation the plant can end before the TCU is
+    # stopped, and without inputs the TCU is DEGRADED, as it must be)
+    stamps = [float(line.split()[0].strip("()")) for line in bus_log]
+    plant_at = [t for t, line in zip(stamps, bus_log, strict=True) if " 111#" in line]
+    tcu_at = [t for t, line in zip(stamps, bus_log, strict=True) if " 0A0#" in line]
+    print("hil timeline (s from the first frame): TCU", round(tcu_at[0] - stamps[0], 1),
+          "-", round(tcu_at[-1] - stamps[0], 1), ", plant", round(plant_at[0] - stamps[0], 1),
+          "-", round(plant_at[-1] - stamps[0], 1))
+    with_plant = [state for t, state in zip(tcu_at, states, strict=True)
+                  if plant_at[0] <= t <= plant_at[-1]]
+    after_start = with_plant[with_plant.index("RUN"):]
     share = after_start.count("RUN") / len(after_start)
-    print(f"hil TCU states after the first RUN: {share:.1%} RUN of {len(after_start)} frames,",
+    print(f"hil TCU states while the plant ran, after the first RUN: {share:.1%} RUN of "
+          f"{len(after_start)} frames,",
           {s: after_start.count(s) for s in TCU_STATES.values() if s in after_start})
     assert "LIMP_HOME" not in states
     if SLOW:

@@ -89,12 +89,8 @@ class NodeLoop:
         on_tick: Callable[[float, int], list[can.Message]],
         on_frame: Callable[[can.Message, float], None],
         clock: Callable[[], float] = time.monotonic,
-        bus_timestamps: bool = True,
     ) -> None:
         self.bus = bus
-        #: hand the interface's timestamps to the node (its receiver judges ``stale`` and
-        #: ``early`` by them); False: the frames reach it without (the time it reads them)
-        self.bus_timestamps = bus_timestamps
         self.on_tick = on_tick
         self.on_frame = on_frame
         self.clock = clock
@@ -124,8 +120,6 @@ class NodeLoop:
                 continue
             if msg is not None:
                 self.frames_received += 1
-                if not self.bus_timestamps:
-                    msg.timestamp = 0.0
                 self.on_frame(msg, self.clock() - self.origin_s)
 
     def run(self, duration_s: float | None = None) -> None:
@@ -210,19 +204,7 @@ def run_node(
     config = resolved_bus_config(args)
     bus = open_bus_kwargs(**dict(config))
     print(f"{name}: running on {config['interface']} {config['channel']}", flush=True)
-    # python-can-remote's server stamps each frame as it passes: a node that reads a
-    # queue of frames late still sees them apart. On SocketCAN, in the emulated vcan
-    # guest of .ci/run, both nodes judged nearly every frame of the other stale (by
-    # the kernel's stamps and by the time they read them alike; not understood yet):
-    # there the counter-against-time check is off (length, CRC, counter, range,
-    # early and own_id stay), and the node says so.
-    socketcan = config["interface"] == "socketcan"
-    loop = NodeLoop(bus, 0.010, on_tick, on_frame, bus_timestamps=not socketcan)
-    receiver = getattr(getattr(on_frame, "__self__", None), "rx", None)
-    if socketcan and receiver is not None and hasattr(receiver, "time_check"):
-        receiver.time_check = False
-        print(f"{name}: on SocketCAN the stale check (a counter against time) is off",
-              file=sys.stderr)
+    loop = NodeLoop(bus, 0.010, on_tick, on_frame)
     if before_run is not None:
         before_run(loop)
     interrupted = False

@@ -278,3 +278,51 @@ def test_genuine_frames_read_together_are_not_early_a_spoofers_are() -> None:
     assert plant.receive(spec.frame_id, codec.pack_raw(spec, [4714, 4714, 1, 0], 50),
                          0.5 + 0.011, arrival_s=0.49 + 0.001) is None
     assert plant.counts.early == 1 and plant.counts.accepted == 50
+
+
+def test_a_senders_late_first_frames_do_not_set_the_phase(rx: Receiver) -> None:
+    # the first frame 50 ms late (a sender's first step), then every frame on time: the
+    # phase is the one most frames come at, so none of the on-time ones is stale
+    assert rx.receive(0x110, _driver(0), 0.05, arrival_s=0.05) is not None
+    for k in range(1, 300):
+        assert rx.receive(0x110, _driver(k), k * 0.01, arrival_s=k * 0.01) is not None, k
+    _only(rx, "stale", 0)
+    # ... and after the phase is taken, a frame 50 ms late is stale again
+    assert rx.receive(0x110, _driver(300), 3.05, arrival_s=3.05) is None
+    _only(rx, "stale", 1)
+
+
+def test_replayed_from_the_first_frame_on_stays_rejected_after_the_phase_is_taken(
+        rx: Receiver) -> None:
+    from dbc.receive import ACQUIRE_S
+
+    # genuine frames for ACQUIRE_S, then frames 80 ms old in their place: rejected
+    n = round(ACQUIRE_S / 0.01) + 5
+    for k in range(n):
+        assert rx.receive(0x110, _driver(k), k * 0.01) is not None
+    assert all(rx.receive(0x110, _driver(k - 8), k * 0.01) is None for k in range(n, n + 300))
+
+
+def test_the_emulated_guests_start_judged_by_kernel_stamps_has_few_stale_frames() -> None:
+    # a real candump -L of cvtbench hil on vcan0 in tools/vcan_vm.sh's emulated guest:
+    # each node's first frames came 50-80 ms late; the phase taken from the first frame
+    # made nearly every frame after it stale (the TCU: 470 of the plant's 499 here)
+    from pathlib import Path
+
+    codec = default_codec()
+    log = Path(__file__).resolve().parents[2] / "data" / "vcan_guest_start.log"
+    frames = []
+    for line in log.read_text().splitlines():
+        if line.startswith("("):
+            stamp, _, frame = line.split()[:3]
+            frame_id, data = frame.split("#")
+            frames.append((float(stamp.strip("()")), int(frame_id, 16), bytes.fromhex(data)))
+    t0 = frames[0][0]
+    for node in ("TCU", "PLANT"):
+        receiver = Receiver(codec, node)
+        for t, frame_id, data in frames:
+            if frame_id in receiver.slots:
+                receiver.receive(frame_id, data, t - t0, arrival_s=t)
+        counts = receiver.counts
+        assert counts.accepted > 400, (node, counts)
+        assert counts.stale <= 0.01 * counts.accepted, (node, counts)
