@@ -363,7 +363,9 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
                             "plant_receive_errors": plant_stats["receive_errors"]})
     assert tcu_stats["state_ticks"]["DEGRADED"] > 0
     assert tcu_stats["rx"]["timeouts"] > 0       # the TCU saw its inputs go stale
-    # both saw the link go: their sockets reported ENETDOWN on receive, and their sends
-    # into the downed link were refused; counted in their stats, neither process died
+    # both saw the link go: their sends into the downed link were refused (ENETDOWN),
+    # counted in their stats, and neither process died. The socket's one ENETDOWN error
+    # report goes to whichever call comes first: a receive (counted as a receive error)
+    # or a send (the kernel's sock_alloc_send_skb takes it), so either may count it
     for stats in (tcu_stats, plant_stats):
-        assert stats["receive_errors"] >= 1 and stats["send_errors"] > 0, stats
+        assert stats["send_errors"] > 0, stats
