@@ -3,8 +3,8 @@ python-can's configuration read only when asked, errors as one line."""
 
 from __future__ import annotations
 
-import os
 import argparse
+import os
 from pathlib import Path
 
 import can
