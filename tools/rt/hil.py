@@ -61,28 +61,6 @@ def socketcan_available(channel: str = "vcan0") -> bool:
     return True
 
 
-def usable_cpus() -> int:
-    """The CPUs this process may run on."""
-    if hasattr(os, "sched_getaffinity"):
-        return len(os.sched_getaffinity(0))
-    return os.cpu_count() or 1
-
-
-def child_priority(requested: int, cpus: int) -> tuple[int, str | None]:
-    """The SCHED_FIFO priority hil gives its children, and why it is not the one asked
-    for (None: it is).
-
-    On one CPU none: real-time nodes busy for most of each cycle leave hil itself (and
-    a recorder at the same priority) only the kernel's non-real-time share, 5 % of
-    the time; in the one-CPU emulated vcan guest hil read the plant's ready line
-    40 s late and ran past its duration.
-    """
-    if requested > 0 and cpus < 2:
-        return 0, ("one CPU: the children run at normal priority (real-time ones would "
-                   "starve hil and its recorder)")
-    return requested, None
-
-
 @dataclass
 class HilSetup:
     """One HIL run: where, how long, and the arguments for the children."""
@@ -232,10 +210,6 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
     warned: list[str] = []
     outcome = HilOutcome()
 
-    priority, why = child_priority(setup.rt_priority, usable_cpus())
-    if why:
-        print(f"hil: warning: {why}", file=sys.stderr)
-
     def launch(name: str, argv: list[str], ready: str) -> str:
         """Start a child, wait for its ready line, then raise its priority.
 
@@ -247,7 +221,7 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         child = start(name, argv, work, capture_stdout=True)
         children.append(child)
         line = wait_for_output(child, ready, START_TIMEOUT_S, signals.requested)
-        problem_rt = set_realtime_priority(priority, child.pid)
+        problem_rt = set_realtime_priority(setup.rt_priority, child.pid)
         if problem_rt and not warned:
             warned.append(problem_rt)
             print(f"hil: warning: {problem_rt}", file=sys.stderr)

@@ -137,13 +137,3 @@ def test_a_recorders_receive_queue_is_enlarged_on_a_real_socket() -> None:
         if os.geteuid() == 0:
             assert granted >= 4 * before
     assert enlarge_receive_buffer(None) is None  # e.g. the virtual bus: nothing to do
-
-
-def test_hil_gives_its_children_real_time_priority_only_with_a_cpu_to_spare() -> None:
-    from tools.rt.hil import child_priority, usable_cpus
-
-    assert child_priority(10, 2) == (10, None)
-    assert child_priority(0, 1) == (0, None)  # normal scheduling asked for: nothing to say
-    priority, why = child_priority(10, 1)
-    assert priority == 0 and why is not None and "one CPU" in why
-    assert usable_cpus() >= 1
