@@ -174,7 +174,7 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
     assert summary["hil_interface"] == "socketcan" and summary["hil_channel"] == "vcan0"
     assert summary["hil_problem"] is None
     print("hil timing:", {k: v for k, v in summary.items()
-                          if k.startswith(("tcu_", "plant_", "deadline"))})
+                          if k.startswith(("tcu_", "plant_", "deadline", "hil_"))})
 
     bus_log = (out / "bus.log").read_text().splitlines()
     assert bus_log and all(" vcan0 " in line for line in bus_log)
@@ -207,6 +207,10 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
     print("hil timeline (s from the first frame): TCU", round(tcu_at[0] - stamps[0], 1),
           "-", round(tcu_at[-1] - stamps[0], 1), ", plant", round(plant_at[0] - stamps[0], 1),
           "-", round(plant_at[-1] - stamps[0], 1))
+    # hil stopped the plant after its duration (the plant's own limit is 30 s later):
+    # hil holds its children's real-time priority while they run; without it, beside
+    # them on the one-CPU guest, it read the plant's ready line 20-45 s late
+    assert plant_at[-1] - plant_at[0] < float(duration) + 25.0, (plant_at[0], plant_at[-1])
     with_plant = [state for t, state in zip(tcu_at, states, strict=True)
                   if plant_at[0] <= t <= plant_at[-1]]
     after_start = with_plant[with_plant.index("RUN"):]

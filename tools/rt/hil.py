@@ -37,7 +37,7 @@ from tools.logio.logs import EmptyLogError
 from tools.logio.recorder import log_name
 from tools.report.outputs import OutputDir, write_json
 from tools.rt.procs import Child, Interrupted, python_module, start, stop, wait_for_output
-from tools.rt.realtime import set_realtime_priority
+from tools.rt.realtime import OwnPriority, set_realtime_priority
 
 START_TIMEOUT_S = 20.0
 #: the order children are stopped in
@@ -221,6 +221,7 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         child = start(name, argv, work, capture_stdout=True)
         children.append(child)
         line = wait_for_output(child, ready, START_TIMEOUT_S, signals.requested)
+        ready_after[name] = round(time.monotonic() - t_start, 3)
         problem_rt = set_realtime_priority(setup.rt_priority, child.pid)
         if problem_rt and not warned:
             warned.append(problem_rt)
@@ -229,7 +230,12 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
 
     interface: str | None = None
     channel: str | None = None
+    #: seconds from the start of the run to each child's ready line
+    ready_after: dict[str, float] = {}
+    t_start = time.monotonic()
     with OutputDir(setup.out) as out:
+        # hil itself at its children's priority while they run (not inherited by them)
+        own = OwnPriority(setup.rt_priority)
         work = out.path("")
         log_path = out.path(log_name(setup.log_format))
         try:
@@ -301,6 +307,8 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
             # signals are only counted from here on: each child is stopped and reaped
             for child in sorted(children, key=lambda c: STOP_ORDER.get(c.name, 9)):
                 stop(child)
+            own.restore()  # the summary below at normal priority
+            ready_after["stopped"] = round(time.monotonic() - t_start, 3)
             for child in children:
                 child.stderr_path.unlink(missing_ok=True)
         summary, empty = summarise_recording(out, log_path)
@@ -311,6 +319,10 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         summary["hil_interface"] = interface
         summary["hil_channel"] = channel
         summary["hil_duration_s"] = setup.duration_s
+        for name in ("bus-server", "recorder", "tcu", "plant", "stopped"):
+            key = "hil_stopped_after_s" if name == "stopped" else \
+                f"hil_{name.replace('-', '_')}_ready_after_s"
+            summary[key] = ready_after.get(name)
         outcome.interrupted = outcome.interrupted or signals.requested()
         summary["hil_interrupted"] = outcome.interrupted
         summary["interrupted"] = outcome.interrupted

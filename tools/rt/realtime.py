@@ -175,6 +175,50 @@ def set_realtime_priority(priority: int, pid: int = 0) -> str | None:
     return None
 
 
+class OwnPriority:
+    """This process on SCHED_FIFO at ``priority`` until :meth:`restore` (Linux, root or
+    CAP_SYS_NICE), with SCHED_RESET_ON_FORK: processes it starts begin on normal
+    scheduling (a child importing its modules at real-time priority would starve the
+    running ones).
+
+    ``cvtbench hil`` holds its children's priority this way while they run: on
+    normal scheduling beside busy real-time children it gets only the kernel's
+    non-real-time share of a CPU (5 %) and, on a loaded one-CPU machine, read a
+    child's ready line 40 s late and ran past its duration.  ``problem``: why it
+    could not (None: it did, or nothing was asked).
+    """
+
+    def __init__(self, priority: int) -> None:
+        self.problem: str | None = None
+        self._old: tuple[int, object] | None = None
+        if priority <= 0:
+            return
+        if not hasattr(os, "sched_setscheduler"):
+            self.problem = "real-time scheduling is not available on this system"
+            return
+        old = (os.sched_getscheduler(0), os.sched_getparam(0))
+        policy = os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0)
+        try:
+            os.sched_setscheduler(0, policy, os.sched_param(priority))
+        except PermissionError:
+            self.problem = "no permission for real-time scheduling (needs root or CAP_SYS_NICE)"
+            return
+        except OSError as exc:
+            self.problem = f"real-time scheduling refused ({exc.strerror})"
+            return
+        self._old = old
+
+    def restore(self) -> None:
+        """Back to the scheduling this process had (once; nothing if none was changed)."""
+        if self._old is not None:
+            policy, param = self._old
+            self._old = None
+            try:
+                os.sched_setscheduler(0, policy, param)  # type: ignore[arg-type]
+            except OSError:
+                pass
+
+
 def add_node_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags every real-time node command has (after the bus flags)."""
     parser.add_argument("--rt-priority", type=int, default=0, metavar="N",

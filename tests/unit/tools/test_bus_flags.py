@@ -137,3 +137,26 @@ def test_a_recorders_receive_queue_is_enlarged_on_a_real_socket() -> None:
         if os.geteuid() == 0:
             assert granted >= 4 * before
     assert enlarge_receive_buffer(None) is None  # e.g. the virtual bus: nothing to do
+
+
+def test_hils_own_priority_is_held_for_the_run_and_not_inherited() -> None:
+    import subprocess
+    import sys
+
+    from tools.rt.realtime import OwnPriority
+
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    own = OwnPriority(5)
+    try:
+        if own.problem is not None:
+            pytest.skip(own.problem)  # not root / no CAP_SYS_NICE here
+        assert os.sched_getscheduler(0) & ~getattr(os, "SCHED_RESET_ON_FORK", 0) \
+            == os.SCHED_FIFO
+        # a child starts on normal scheduling: its imports must not starve the nodes
+        child = subprocess.run([sys.executable, "-c", "import os; print(os.sched_getscheduler(0))"],
+                               capture_output=True, text=True, check=True)
+        assert int(child.stdout) == os.SCHED_OTHER
+    finally:
+        own.restore()
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    assert OwnPriority(0).problem is None  # nothing asked: nothing done
