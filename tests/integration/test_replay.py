@@ -40,7 +40,40 @@ def test_replay_of_a_sim_log_is_bit_exact(sim_run, tmp_path: Path, capsys) -> No
     for name, entry in record["signals"].items():
         assert entry["max_abs_diff"] == 0 and entry["mismatches"] == 0, name
         assert entry["compared"] == 2001
-    assert "all 8 signals agree" in capsys.readouterr().out
+    # TCU_Command, TCU_Target and TCU_EngineRequest: the engine's torque request too
+    assert {"RatioCommand", "TargetEngineSpeed", "EngineTorqueRequest", "DemandedPower",
+            "EngineRequestActive"} <= set(record["signals"])
+    assert "all 11 signals agree" in capsys.readouterr().out
+
+
+def test_a_changed_engine_torque_request_in_the_log_is_found(
+    sim_run, tmp_path: Path, capsys  # type: ignore[no-untyped-def]
+) -> None:
+    from dbc.codec import default_codec
+
+    sim_dir, _ = sim_run(*SIM_ARGS)
+    codec = default_codec()
+    spec = codec.message("TCU_EngineRequest")
+    torque = spec.index("EngineTorqueRequest")
+    log = _copy_log(sim_dir, tmp_path)
+    lines = log.read_text().splitlines()
+    changed = 0
+    for n, line in enumerate(lines):
+        stamp, channel, frame = line.split()[:3]
+        if frame.startswith(f"{spec.frame_id:03X}#") and n > len(lines) // 2 and changed < 5:
+            payload = bytes.fromhex(frame.split("#")[1])
+            raw = codec.unpack_raw(spec, payload)
+            raw[torque] += 50  # 5 Nm more than the TCU asked for, counter and CRC right
+            frame = f"{spec.frame_id:03X}#{codec.pack_raw(spec, raw, payload[1] & 0x0F).hex().upper()}"
+            lines[n] = f"{stamp} {channel} {frame}"
+            changed += 1
+    assert changed == 5
+    log.write_text("\n".join(lines) + "\n")
+    code, record = _replay(log, tmp_path / "r")
+    assert code == 1
+    entry = record["signals"]["EngineTorqueRequest"]
+    assert entry["mismatches"] == 5 and abs(entry["max_abs_diff"] - 5.0) < 1e-9
+    assert record["signals"]["RatioCommand"]["mismatches"] == 0
 
 
 def test_a_changed_pi_gain_is_detected_with_where_and_by_how_much(

@@ -4,7 +4,7 @@ Like openpilot's ``process_replay``: a fresh :class:`ecu.node.EcuNode` gets
 every non-TCU frame of the log through ``on_frame(msg, t)`` in log order,
 with the log's own timestamps as the clock, as fast as possible.  At each
 recorded ``TCU_Command`` frame time ``t`` it is ticked (``tick(t)``) and the
-signals of the ``TCU_Command`` and ``TCU_Target`` frames it sends are
+signals of the ``TCU_Command``, ``TCU_Target`` and ``TCU_EngineRequest`` frames it sends are
 compared with the recorded ones (:func:`replay_frames`).
 
 Per signal: max absolute difference, Pearson r (eq. 3), number of
@@ -42,7 +42,7 @@ from tools.logio.logs import (
 )
 from tools.report.outputs import OutputDir, write_json
 
-COMPARED_MESSAGES = ("TCU_Command", "TCU_Target")
+COMPARED_MESSAGES = ("TCU_Command", "TCU_Target", "TCU_EngineRequest")
 MODE_NAMES = {0: "auto", 1: "economy", 2: "sporty"}
 MODE_CODES = {name: code for code, name in MODE_NAMES.items()}
 #: at most this many rows in the stdout diff table
@@ -435,8 +435,8 @@ def replay(log: str | Path, *, calibration: Any = None, mode: str | None = None,
            probability: float | None = None, tolerances: Any = None,
            dbc: str | Path | None = None, skip_bad_lines: bool = False,
            vehicle: Any = None) -> ReplayRun:
-    """Rerun the TCU on a recorded log and compare its TCU_Command / TCU_Target
-    frames with the recorded ones.
+    """Rerun the TCU on a recorded log and compare its TCU_Command / TCU_Target /
+    TCU_EngineRequest frames with the recorded ones.
 
     Unless given, the mode, p and calibration are the run's own, from
     ``summary.json`` beside the log (``force_mode``, ``probability_raw``) and the

@@ -4,8 +4,8 @@ Like openpilot's ``process_replay``: a fresh :class:`ecu.node.EcuNode` (with
 ``--calibration``) gets every non-TCU frame of the log through
 ``on_frame(msg, t)`` in log order, with the log's own timestamps as the
 clock, as fast as possible.  At each recorded ``TCU_Command`` frame time
-``t`` it is ticked (``tick(t)``) and the signals of the ``TCU_Command`` and
-``TCU_Target`` frames it sends are compared with the recorded ones.
+``t`` it is ticked (``tick(t)``) and the signals of the ``TCU_Command``,
+``TCU_Target`` and ``TCU_EngineRequest`` frames it sends are compared with the recorded ones.
 
 Per signal: max absolute difference, Pearson r (eq. 3), number of
 mismatching ticks and the first mismatching time.  A signal agrees when every
