@@ -64,6 +64,7 @@ from dbc.e2e import CRC_TABLE, CRC_XOR_OUT, id_seed
 #: Authentic PDU -> its authenticator frame (the Cryptographic PDU)
 SECURED = {
     "TCU_Command": "TCU_CommandAuth",
+    "TCU_EngineRequest": "TCU_EngineRequestAuth",
     "PLANT_Driver": "PLANT_DriverAuth",
     "PLANT_Powertrain": "PLANT_PowertrainAuth",
     "PLANT_Status": "PLANT_StatusAuth",

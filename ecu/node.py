@@ -14,7 +14,8 @@ step's inputs from :data:`ecu.core.INPUT_SIGNALS`, its outputs to
 SecOC (``secoc``, a :class:`dbc.secoc.SecOc`; off by default): the plant's
 frames count only once their authenticator frames verify (else they are
 rejected and counted, and the TCU sees lost frames: DEGRADED as for any lost
-input), each ``TCU_Command`` is followed by its ``TCU_CommandAuth``, and
+input), each ``TCU_Command`` and ``TCU_EngineRequest`` is followed by its
+authenticator (``TCU_CommandAuth``, ``TCU_EngineRequestAuth``), and
 ``TCU_AuthErrors`` reports the verification failures every 100 ms.  The MAC
 is computed here, around the step, never in it.
 
@@ -260,7 +261,10 @@ class EcuNode:
             frame(timestamp=now_s, arbitration_id=request_id, is_extended_id=False,
                   data=bytearray(v[16:24])),
         ]
-        if self.secoc is not None:  # the Secured PDU's authenticator, right after it
+        if self.secoc is not None:  # each Secured PDU's authenticator, right after it
+            auth_id, auth = self.secoc.sign(request_id, frames[2].data, now_s)
+            frames.insert(3, frame(timestamp=now_s, arbitration_id=auth_id,
+                                   is_extended_id=False, data=bytearray(auth)))
             auth_id, auth = self.secoc.sign(command_id, frames[0].data, now_s)
             frames.insert(1, frame(timestamp=now_s, arbitration_id=auth_id,
                                    is_extended_id=False, data=bytearray(auth)))

@@ -72,7 +72,68 @@ def test_with_secoc_the_plant_rejects_every_forged_frame_and_follows_the_genuine
     # (the log's time is simulated time from SIM_EPOCH_S)
     ids = [m.arbitration_id for m in can.CanutilsLogReader(tmp_path / "bus.log")
            if 50.015 <= m.timestamp - SIM_EPOCH_S < 50.025]
-    assert ids == [0x110, 0x112, 0x111, 0x113, 0xA0, 0xA2, 0xA1, 0xA3, 0xA0, 0xA2]
+    assert ids == [0x110, 0x112, 0x111, 0x113, 0xA0, 0xA2, 0xA1, 0xA3, 0xA4, 0xA0, 0xA2]
+
+
+class _RequestForger:
+    """A third node from ``start_s`` on: after each genuine TCU_EngineRequest one with
+    100 Nm more (the genuine counter + 1, its CRC right), and after the genuine
+    TCU_EngineRequestAuth a copy with that counter (a MAC it cannot make anew)."""
+
+    def __init__(self, start_s: float) -> None:
+        self.start_s = start_s
+        self.spec = CODEC.message("TCU_EngineRequest")
+        self.auth = CODEC.message("TCU_EngineRequestAuth")
+        self.torque = self.spec.index("EngineTorqueRequest")
+        self.forged = 0
+
+    def process(self, frames: list[can.Message], now_s: float) -> list[can.Message]:
+        return frames
+
+    def inject(self, sent: list[can.Message], now_s: float) -> list[can.Message]:
+        if now_s < self.start_s:
+            return []
+        out = []
+        for msg in sent:
+            for spec in (self.spec, self.auth):
+                if msg.arbitration_id != spec.frame_id:
+                    continue
+                raws = CODEC.unpack_raw(spec, msg.data)
+                if spec is self.spec:
+                    raws[self.torque] += 1000
+                    self.forged += 1
+                out.append(can.Message(
+                    timestamp=now_s, arbitration_id=msg.arbitration_id, is_extended_id=False,
+                    data=CODEC.pack_raw(spec, raws, CODEC.counter_of(spec, msg.data) + 1)))
+        return out
+
+
+def test_with_secoc_a_forged_engine_torque_request_is_never_applied() -> None:
+    from ecu.core import OUT_TORQUE_REQUEST
+
+    seen: list[tuple[float, float | None, float]] = []
+
+    def monitor(now_s: float, plant: Any, tcu: Any) -> None:
+        seen.append((now_s, plant.torque_request_nm, tcu.core.out[OUT_TORQUE_REQUEST] / 10.0))
+
+    forger = _RequestForger(10.0)
+    result = run_sil(PARAMS, full_pedal(15.0), CAL, SilConfig(duration_s=15.0, secoc_key=KEY),
+                     frame_filter=forger, monitor=monitor)
+    plant_rx = result.plant_node.rx.counts
+    # every forged request rejected by its MAC, before any check that keeps state (the
+    # one sent at the last tick, 15.00 s, is still on its way when the run ends)
+    assert forger.forged == 501
+    assert plant_rx.auth_mac == forger.forged - 1 and plant_rx.rejected == plant_rx.auth_mac
+    # the plant's engine followed the genuine request throughout, the same number of
+    # ticks behind the TCU's output as before the forger came
+    def lag_ok(lag: int, t0: float, t1: float) -> bool:
+        pairs = [(got, sent) for (t, got, _), (_, _, sent) in zip(seen[lag:], seen, strict=False)
+                 if t0 <= t < t1]
+        return bool(pairs) and all(got == pytest.approx(sent) for got, sent in pairs)
+
+    lag = next(k for k in range(4) if lag_ok(k, 5.0, 10.0))
+    assert lag_ok(lag, 10.0, 15.0)
+    assert_engine_and_command_safe(result)
 
 
 class _PlantAuthFilter:
