@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
+from typing import Any
 
 from cvtbase.errors import InputError
 
@@ -43,6 +45,27 @@ def _number(text: str, what: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
     return value
+
+
+def number_in(low: float, high: float | None, what: str, whole: bool = False,
+              above_low: bool = False) -> Callable[[str], Any]:
+    """An argparse type: a number (an int if ``whole``) in ``low..high`` (``high``
+    None: no upper bound; ``above_low``: strictly above ``low``); the error names
+    ``what``, e.g. ``expected a TCP port 0..65535, got 'x'``."""
+
+    def parse(text: str) -> Any:
+        try:
+            value: Any = int(text) if whole else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        inside = math.isfinite(value) and (value > low if above_low else value >= low) \
+            and (high is None or value <= high)
+        if not inside:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+
+    parse.__name__ = what  # argparse names the type by it in its own messages
+    return parse
 
 
 def check_duration(value: float, what: str = "--duration") -> float:

@@ -29,6 +29,7 @@ import gc
 import re
 import sys
 
+from cvtbase.bounds import number_in
 from cvtbase.errors import InputError
 from tools.rt.bus import add_bus_arguments, open_bus_kwargs, resolved_bus_config
 from tools.rt.bus_server import make_server, new_token
@@ -56,14 +57,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.set_defaults(handler=run)
 
 
-def port_number(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a TCP port 0..65535, got {text!r}") from None
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a TCP port 0..65535, got {text!r}")
-    return value
+port_number = number_in(0, 65535, "a TCP port 0..65535", whole=True)
 
 
 def run(args: argparse.Namespace) -> int:

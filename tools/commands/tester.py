@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import argparse
 
-from cvtbase.bounds import duration
+from cvtbase.bounds import duration, number_in
 from cvtbase.errors import InputError
 from tools.rt.bus import add_bus_arguments
 from tools.rt.tester import FORCE_MODES, BenchRequest
@@ -48,36 +48,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.set_defaults(handler=run)
 
 
-def count_of_frames(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of frames, got {text!r}"
-                                         ) from None
-    if not 1 <= value <= 10_000_000:
-        raise argparse.ArgumentTypeError(f"expected 1..10000000 frames, got {text!r}")
-    return value
-
-
-def period(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not 0.001 <= value <= 3600.0:
-        raise argparse.ArgumentTypeError(f"expected 0.001..3600 seconds, got {text!r}")
-    return value
-
-
-def alive_counter(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an alive counter 0..15, got {text!r}"
-                                         ) from None
-    if not 0 <= value <= 15:
-        raise argparse.ArgumentTypeError(f"expected an alive counter 0..15, got {text!r}")
-    return value
+count_of_frames = number_in(1, 10_000_000, "1..10000000 frames", whole=True)
+period = number_in(0.001, 3600.0, "0.001..3600 seconds")
+alive_counter = number_in(0, 15, "an alive counter 0..15", whole=True)
 
 
 def run(args: argparse.Namespace) -> int:

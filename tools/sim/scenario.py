@@ -12,7 +12,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from cvtbase.bounds import check_duration
+from cvtbase.bounds import check_duration, number_in
 from cvtbase.errors import InputError
 
 DEFAULT_CYCLE = "manhattan_bus"
@@ -147,21 +147,6 @@ def input_files(args: argparse.Namespace) -> list[Path]:
     return files
 
 
-def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
-
-
-def probability(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a probability 0..1, got {text!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a probability 0..1, got {text!r}")
-    return value
+#: argparse types: a positive number; a probability 0..1
+positive_float = number_in(0.0, None, "a positive number", above_low=True)
+probability = number_in(0.0, 1.0, "a probability 0..1")
