@@ -35,6 +35,10 @@ STEP_MS = 10
 RATIO_MIN_RAW = 974
 RATIO_MAX_RAW = 4714
 
+#: 0.1 Nm per (1/16 rpm per 10 ms step) per g m^2, Q8, times 1e6:
+#: 10 x 1e-3 x (pi / 30) / 0.01 / 16 x 256 = 1.675516
+INERTIA_Q8_PER_G_M2_E6 = 1675516
+
 _PEDAL = {"min": 0, "max": 1000}
 _RPM = {"min": 0, "max": 8000}
 #: ratio values the calibration may hold: what the DBC's ratio signals carry (0.001 .. 5),
@@ -140,8 +144,15 @@ class RatioCal:
     initial_raw: int = field(metadata=_RATIO)
     launch_raw: int = field(metadata=_RATIO)
     launch_output_speed_raw: int = field(metadata={"min": 1, "max": 40000})
+    #: the set-point's engine speed moves at most this fast (rpm/s): a faster
+    #: engine-speed change costs more inertia torque than the engine has to spare
+    target_engine_rate_rpm_per_s: int = field(metadata={"min": 10, "max": 100000})
+    #: derived: the same in 1/16 rpm per 10 ms step (>= 1, <= 16000)
+    target_engine_rate_q4_per_step: int = field(init=False)
 
     def __post_init__(self) -> None:
+        _set(self, "target_engine_rate_q4_per_step",
+             max((self.target_engine_rate_rpm_per_s * 16 + 50) // 100, 1))
         if self.min_raw >= self.max_raw:
             raise ValueError("ratio min_raw must be below max_raw")
         for name in ("initial_raw", "launch_raw"):
@@ -228,6 +239,16 @@ class EngineRequestCal:
     #: the division's engine speed at least this (rpm): below it the request
     #: saturates anyway (the full-load curve), and a zero speed never divides
     min_speed_rpm: int = field(metadata={"min": 100, "max": 4000})
+    #: the inertia the engine spins with the ratio (engine + CVT input, g m^2; 0 =
+    #: no inertia feed-forward): the request adds ``J x`` the engine-speed change
+    #: the set-point commands, so a ratio change is not paid from the wheels
+    inertia_g_m2: int = field(metadata={"min": 0, "max": 5000})
+    #: derived: ``J`` as 0.1 Nm per (1/16 rpm per 10 ms step), Q8:
+    #: ``round(J_g x 10 x 1e-3 x (pi / 30) / 0.01 / 16 x 256)`` (<= 8378)
+    inertia_q8: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        _set(self, "inertia_q8", (self.inertia_g_m2 * INERTIA_Q8_PER_G_M2_E6 + 500000) // 1000000)
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,7 @@ ratio:
   initial_raw: 4714  # a CVT rests at the launch ratio
   launch_raw: 4714
   launch_output_speed_raw: 200  # 50 rpm (~0.7 km/h): below it, launch ratio
+  target_engine_rate_rpm_per_s: 1000  # set-point's engine speed: 1000 rpm/s costs 152 Nm of inertia torque (1.45 kg m^2)
 
 pi:
   kp_q8: 128  # Kp 0.5: the lead does the ramps; P only trims (closed loop ~ 67 ms)
@@ -60,6 +61,10 @@ engine:  # protection: no state, fault or input may command what over-speeds or 
 engine_request:  # TCU_EngineRequest: pedal = power demand, torque = P_dem / engine speed
   power_max_10w: 8090  # 80.9 kW, the rated power (Table I) the target lines are drawn for
   min_speed_rpm: 500  # divide by at least 500 rpm: below idle the request is far above full load anyway
+  # The engine and the CVT input spin with the ratio: the request adds J x the
+  # engine-speed change the set-point commands (ratio step x output speed), so a
+  # ratio change is paid by the engine, not taken from the wheels.
+  inertia_g_m2: 1450  # 1.2 (engine) + 0.25 (CVT input) kg m^2, plant_emulator/vehicle_*.yaml
 
 plausibility:  # cross-checks of frames whose CRC and counter are right
   output_per_vehicle_speed_q12: 11315  # 69.0588 rpm per km/h (10.544 / 0.405 m): x 0.04 / 0.25 x 4096

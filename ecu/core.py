@@ -113,6 +113,13 @@ POWER_RAW_MAX = 4000
 #: torque (0.1 Nm) x rpm per 10 W, Q4: 10 W x 10 / (2 pi / 60) = 954.93 -> 15279 / 16
 TORQUE_PER_POWER_Q4 = 15279
 PEDAL_RAW_MAX = 1000
+#: the inertia feed-forward's engine-speed change per step (Q4 rpm) saturates here
+#: (5000 rpm per step), the ratio's change (Q4 raw) at 0.5, the output speed's (Q4
+#: raw) at 250 rpm per step; the output speed's change is filtered 2^-2 per step
+DN_Q4_MAX = 80000
+DR_Q4_MAX = 8000
+DW_Q4_MAX = 16000
+DOUT_FILTER_SHIFT = 2
 PROBABILITY_RAW_ONE = 1000
 #: ring length for the lead: lead_steps <= 50 (calibration bound)
 LEAD_HISTORY = 51
@@ -160,8 +167,8 @@ OUTPUT_SIGNALS = (
  ST_HISTORY_INDEX, ST_LEAD, ST_FAULTS, ST_DEBOUNCE_SPEED, ST_DEBOUNCE_ENGINE,
  ST_DEBOUNCE_RATIO, ST_PROTECT_HIGH, ST_PROTECT_LOW, ST_COMMAND_INDEX, ST_RATIO_LO,
  ST_RATIO_HI, ST_MODEL_LO, ST_MODEL_HI, ST_MODEL_SEEDED, ST_P_BLOCK, ST_P_SPORTY,
- ST_P_CLASSIFIED) = range(28)
-N_ST = 28
+ ST_P_CLASSIFIED, ST_FF_MODEL, ST_FF_OUTPUT, ST_FF_DOUT, ST_FF_DN, ST_TARGET_N) = range(33)
+N_ST = 33
 #: ST_PROTECT_HIGH / ST_PROTECT_LOW before the first plausible inputs: no speed known yet
 PROTECT_UNKNOWN = -1
 #: the actuator model's ratios (ST_MODEL_*) carry 8 fractional bits: raw 0.001 x 256
@@ -182,8 +189,8 @@ M_QUEUES = M_CMD + LEAD_HISTORY   # classifier queues: steps then values, N_Q x 
  K_RECOVERY, K_SAFE, K_QCAP, K_N_POINTS, K_ENGINE_LIMIT, K_ENGINE_MIN, K_OUT_PER_VS,
  K_SPEED_TOL, K_ENGINE_BELOW, K_ENGINE_ABOVE, K_RATIO_TOL, K_RATIO_DELAY, K_DEBOUNCE,
  K_ENGINE_MIN_OUTPUT, K_OUTPUT_RISE, K_ACT_ALPHA, K_ACT_RATE, K_RATIO_DEBOUNCE, K_P_BLOCK,
- K_POWER_MAX, K_REQUEST_MIN_SPEED) = range(35)
-N_K = 35
+ K_POWER_MAX, K_REQUEST_MIN_SPEED, K_INERTIA, K_TARGET_ENGINE_RATE) = range(37)
+N_K = 37
 #: the classifier's calibration (ecu.classifier KC_*), then the lines' three tables
 K_CLASSIFIER = N_K
 K_TABLES = K_CLASSIFIER + N_KC
@@ -201,6 +208,8 @@ def calibration_vector(cal: Calibration) -> np.ndarray:
                                                           pr.block_steps)
     k[K_POWER_MAX] = cal.engine_request.power_max_10w
     k[K_REQUEST_MIN_SPEED] = cal.engine_request.min_speed_rpm
+    k[K_INERTIA] = cal.engine_request.inertia_q8
+    k[K_TARGET_ENGINE_RATE] = r.target_engine_rate_q4_per_step
     k[K_KP], k[K_KI], k[K_INTEGRAL_LIMIT] = pi.kp_q8, pi.ki_q16_per_step, pi.integral_limit_raw
     k[K_LEAD_STEPS] = pi.lead_steps
     k[K_HOLD], k[K_RECOVERY], k[K_SAFE] = (s.degraded_hold_steps, s.recovery_steps,
@@ -343,13 +352,34 @@ def _line_blend(st: Any, pedal_raw: int, calv: Any) -> int:
 
 
 @jit
-def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, calv: Any) -> int:
-    """The engine speed target as a ratio; launch ratio, range and set-point rate."""
+def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, entering: bool,
+                  calv: Any) -> int:
+    """The engine speed target as a ratio; launch ratio, engine-speed rate, range and
+    set-point rate.
+
+    The engine-speed rate: the set-point's engine speed ``ST_TARGET_N`` (Q4 rpm)
+    moves toward the line's at most ``target_engine_rate`` per step, from the last
+    one taken into what the ratio range reaches at this output speed
+    (``ratio_min .. ratio_max x output``; seeded on entering RUN with the last
+    command's): a line that jumps with the pedal is followed as fast as the engine
+    can pay the inertia torque, a ratio at its limit does not hold it back, and
+    at a steady line the ratio follows the output speed freely.  ``ratio x output
+    <= 5000 x 40000 = 2e8``; ``n x 250 <= 8.2e5 x 250 = 2.1e8``."""
     output_speed_raw = sat(output_speed_raw, 0, OUTPUT_SPEED_RAW_MAX)
+    per_rpm = RATIO_PER_RPM_PER_OUTPUT_RAW >> 4
+    if entering:
+        st[ST_TARGET_N] = div_round(st[ST_TARGET_RATIO] * output_speed_raw, per_rpm)
     if output_speed_raw < calv[K_LAUNCH_OUTPUT]:
         ratio_raw = calv[K_LAUNCH]
+        st[ST_TARGET_N] = div_round(ratio_raw * output_speed_raw, per_rpm)
     else:
-        ratio_raw = div_round(target_q4 * (RATIO_PER_RPM_PER_OUTPUT_RAW >> 4), output_speed_raw)
+        n_lo = div_round(calv[K_RATIO_MIN] * output_speed_raw, per_rpm)
+        n_hi = div_round(calv[K_RATIO_MAX] * output_speed_raw, per_rpm)
+        base = sat(st[ST_TARGET_N], n_lo, n_hi)
+        rate_n = calv[K_TARGET_ENGINE_RATE]
+        n_q4 = sat(target_q4, base - rate_n, base + rate_n)
+        st[ST_TARGET_N] = n_q4
+        ratio_raw = div_round(n_q4 * per_rpm, output_speed_raw)
     ratio_raw = sat(ratio_raw, calv[K_RATIO_MIN], calv[K_RATIO_MAX])
     rate = calv[K_TARGET_RATE]
     last = st[ST_TARGET_RATIO]
@@ -359,20 +389,57 @@ def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, calv: Any) -> 
 
 
 @jit
-def _engine_request(inp: Any, out: Any, state: int, calv: Any) -> None:
+def _engine_request(st: Any, inp: Any, out: Any, state: int, calv: Any) -> None:
     """The engine torque request: ``P_dem = pedal x power_max`` (10 W), the torque
     ``P_dem x 954.93 / n`` (0.1 Nm; ``n`` the engine speed, at least
-    ``min_speed``), both saturated to their signals' ranges; active in RUN only
-    (else the engine follows its own throttle map).  ``pedal x power_max <= 1000
-    x 20000``, ``P_dem x 15279 <= 2e4 x 15279`` fit int32."""
+    ``min_speed``) plus the inertia torque of the engine-speed change the
+    set-point commands in this step (``J x dn/dt``: the set-point's step x the
+    output speed, :func:`_inertia_torque`), both saturated to their signals'
+    ranges; active in RUN only (else the engine follows its own throttle map).
+    ``pedal x power_max <= 1000 x 20000``, ``P_dem x 15279 <= 2e4 x 15279`` fit
+    int32."""
     pedal_raw = sat(inp[IN_PEDAL], 0, PEDAL_RAW_MAX)
     power_10w = div_round(pedal_raw * calv[K_POWER_MAX], PEDAL_RAW_MAX)
     speed = sat(inp[IN_ENGINE_SPEED], calv[K_REQUEST_MIN_SPEED], ENGINE_SPEED_RPM_MAX)
     torque = div_round(power_10w * TORQUE_PER_POWER_Q4, speed << 4)
+    if state == RUN:
+        torque += shift_round(st[ST_FF_DN] * calv[K_INERTIA], 8)
     active = state == RUN
     out[OUT_TORQUE_REQUEST] = sat(torque, 0, TORQUE_REQUEST_RAW_MAX) if active else 0
     out[OUT_DEMANDED_POWER] = sat(div_round(power_10w, 10), 0, POWER_RAW_MAX) if active else 0
     out[OUT_REQUEST_ACTIVE] = 1 if active else 0
+
+
+@jit
+def _engine_motion(st: Any, inp: Any, command: int, entering: bool, calv: Any) -> None:
+    """The engine-speed change over the next step that the ratio command makes
+    (Q4 rpm per step, into ``ST_FF_DN``): the actuator's documented dynamics
+    (:func:`_actuator`) run on the command give the ratio's change ``dr`` in the
+    next 10 ms (``ST_FF_MODEL``, Q8, seeded with the actual ratio on entering
+    RUN), the output speed its change ``dw`` (the last steps', first-order
+    filtered: 2^-``DOUT_FILTER_SHIFT`` per step against the signal's 0.25 rpm
+    steps, ``ST_FF_DOUT`` in Q4): ``dn = dr x output + ratio x dw`` (the engine
+    speed is ratio x output speed).  ``dr`` in Q4 raw saturated to +-8000 (0.5
+    per step) x ``output <= 40000`` = ``3.2e8``; ratio ``<= 5000`` x ``dw`` saturated to
+    +-16000 (250 rpm per step) = ``8e7``; then ``/ 4000`` (raw ratio x 0.25 rpm =
+    rpm x 4000)."""
+    output_raw = sat(inp[IN_OUTPUT_SPEED], 0, OUTPUT_SPEED_RAW_MAX)
+    if entering:
+        st[ST_FF_MODEL] = sat(inp[IN_ACTUAL_RATIO], 0, RATIO_RAW_MAX) * (1 << MODEL_Q)
+        st[ST_FF_OUTPUT] = output_raw
+        st[ST_FF_DOUT] = 0
+    old = st[ST_FF_MODEL]
+    new = _actuator(old, command, calv)
+    st[ST_FF_MODEL] = new
+    f = st[ST_FF_DOUT]
+    dw_q4 = sat(((output_raw - st[ST_FF_OUTPUT]) << 4), -DW_Q4_MAX, DW_Q4_MAX)
+    f = f + shift_round(dw_q4 - f, DOUT_FILTER_SHIFT)
+    st[ST_FF_DOUT] = f
+    st[ST_FF_OUTPUT] = output_raw
+    dr_q4 = sat(shift_round(new - old, MODEL_Q - 4), -DR_Q4_MAX, DR_Q4_MAX)
+    ratio_raw = shift_round(new, MODEL_Q)
+    dn_q4 = div_round(dr_q4 * output_raw + ratio_raw * f, RATIO_PER_RPM_PER_OUTPUT_RAW)
+    st[ST_FF_DN] = sat(dn_q4, -DN_Q4_MAX, DN_Q4_MAX)
 
 
 @jit
@@ -445,7 +512,7 @@ def _run(mem: Any, calv: Any, entering: bool) -> int:
                                  q_values, pedal_raw, inp[IN_FORCE_MODE], st[ST_DRIVE_MODE])
     _update_probability(st, inp, calv)
     target_q4 = _line_blend(st, pedal_raw, calv)
-    target_raw = _target_ratio(st, target_q4, inp[IN_OUTPUT_SPEED], calv)
+    target_raw = _target_ratio(st, target_q4, inp[IN_OUTPUT_SPEED], entering, calv)
     _lead(st, hist, target_raw, calv)
     if entering:  # bumpless: no lead from the history before RUN
         hist[:] = target_raw
@@ -472,6 +539,7 @@ def _fallback(st: Any, out: Any, state: int, calv: Any) -> int:
         goal = calv[K_SAFE]
     command = sat(sat(goal, lo, hi), last - rate, last + rate)
     st[ST_TARGET_RATIO] = command
+    st[ST_FF_DN] = 0
     st[ST_INTEGRAL] = 0
     out[OUT_P_TERM] = 0
     out[OUT_I_TERM] = 0
@@ -690,6 +758,8 @@ def tcu_step(mem: Any, calv: Any) -> None:
         target_raw = command
     command = sat(command, calv[K_RATIO_MIN], calv[K_RATIO_MAX])
     st[ST_LAST_COMMAND] = command
+    if new == RUN:
+        _engine_motion(st, inp, command, old_state != RUN, calv)
     i = st[ST_COMMAND_INDEX] + 1
     if i == LEAD_HISTORY:
         i = 0
@@ -706,7 +776,7 @@ def tcu_step(mem: Any, calv: Any) -> None:
     out[OUT_IMPLAUSIBLE] = st[ST_FAULTS]
     out[OUT_RATIO_LIMIT_MIN] = st[ST_RATIO_LO]
     out[OUT_RATIO_LIMIT_MAX] = st[ST_RATIO_HI]
-    _engine_request(inp, out, new, calv)
+    _engine_request(st, inp, out, new, calv)
 
 
 # -- the same step for Python callers -------------------------------------------------
