@@ -114,11 +114,11 @@ POWER_RAW_MAX = 4000
 TORQUE_PER_POWER_Q4 = 15279
 PEDAL_RAW_MAX = 1000
 #: the inertia feed-forward's engine-speed change per step (Q4 rpm) saturates here
-#: (5000 rpm per step), the ratio's change (Q4 raw) at 0.5, the output speed's (Q4
-#: raw) at 250 rpm per step; the output speed's change is filtered 2^-2 per step
+#: (5000 rpm per step), the ratio's change (Q4 raw) at 0.5, the output speed's (raw)
+#: at 250 rpm per step; the output speed's change is filtered 2^-2 per step (Q8)
 DN_Q4_MAX = 80000
 DR_Q4_MAX = 8000
-DW_Q4_MAX = 16000
+DW_MAX = 1000
 DOUT_FILTER_SHIFT = 2
 PROBABILITY_RAW_ONE = 1000
 #: ring length for the lead: lead_steps <= 50 (calibration bound)
@@ -418,11 +418,11 @@ def _engine_motion(st: Any, inp: Any, command: int, entering: bool, calv: Any) -
     next 10 ms (``ST_FF_MODEL``, Q8, seeded with the actual ratio on entering
     RUN), the output speed its change ``dw`` (the last steps', first-order
     filtered: 2^-``DOUT_FILTER_SHIFT`` per step against the signal's 0.25 rpm
-    steps, ``ST_FF_DOUT`` in Q4): ``dn = dr x output + ratio x dw`` (the engine
+    steps, ``ST_FF_DOUT`` in Q8 raw): ``dn = dr x output + ratio x dw`` (the engine
     speed is ratio x output speed).  ``dr`` in Q4 raw saturated to +-8000 (0.5
-    per step) x ``output <= 40000`` = ``3.2e8``; ratio ``<= 5000`` x ``dw`` saturated to
-    +-16000 (250 rpm per step) = ``8e7``; then ``/ 4000`` (raw ratio x 0.25 rpm =
-    rpm x 4000)."""
+    per step) x ``output <= 40000`` = ``3.2e8``; ratio ``<= 5000`` x ``dw`` (Q8,
+    saturated to +-1000 raw, 250 rpm per step: 256000) = ``1.28e9``, shifted to Q4
+    (``8e7``) before the sum; then ``/ 4000`` (raw ratio x 0.25 rpm = rpm x 4000)."""
     output_raw = sat(inp[IN_OUTPUT_SPEED], 0, OUTPUT_SPEED_RAW_MAX)
     if entering:
         st[ST_FF_MODEL] = sat(inp[IN_ACTUAL_RATIO], 0, RATIO_RAW_MAX) * (1 << MODEL_Q)
@@ -432,13 +432,14 @@ def _engine_motion(st: Any, inp: Any, command: int, entering: bool, calv: Any) -
     new = _actuator(old, command, calv)
     st[ST_FF_MODEL] = new
     f = st[ST_FF_DOUT]
-    dw_q4 = sat(((output_raw - st[ST_FF_OUTPUT]) << 4), -DW_Q4_MAX, DW_Q4_MAX)
-    f = f + shift_round(dw_q4 - f, DOUT_FILTER_SHIFT)
+    dw_q8 = sat(output_raw - st[ST_FF_OUTPUT], -DW_MAX, DW_MAX) << 8
+    f = f + shift_round(dw_q8 - f, DOUT_FILTER_SHIFT)
     st[ST_FF_DOUT] = f
     st[ST_FF_OUTPUT] = output_raw
     dr_q4 = sat(shift_round(new - old, MODEL_Q - 4), -DR_Q4_MAX, DR_Q4_MAX)
     ratio_raw = shift_round(new, MODEL_Q)
-    dn_q4 = div_round(dr_q4 * output_raw + ratio_raw * f, RATIO_PER_RPM_PER_OUTPUT_RAW)
+    dn_q4 = div_round(dr_q4 * output_raw + shift_round(ratio_raw * f, 4),
+                      RATIO_PER_RPM_PER_OUTPUT_RAW)
     st[ST_FF_DN] = sat(dn_q4, -DN_Q4_MAX, DN_Q4_MAX)
 
 

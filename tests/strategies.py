@@ -60,6 +60,8 @@ def calibration_strategy(draw: st.DrawFn) -> Calibration:
         ratio=dataclasses.replace(
             CAL.ratio, rate_limit_raw_per_step=draw(st.integers(1, 500)),
             launch_output_speed_raw=draw(st.integers(1, 40000)),
+            target_engine_rate_rpm_per_s=draw(
+                _meta_range(type(CAL.ratio), "target_engine_rate_rpm_per_s")),
         ),
         probability=_probability(draw),
         lines=dataclasses.replace(
@@ -89,7 +91,8 @@ def _probability(draw: st.DrawFn) -> Any:
 def _engine_request(draw: st.DrawFn) -> Any:
     r = type(CAL.engine_request)
     return dataclasses.replace(CAL.engine_request, **{
-        name: draw(_meta_range(r, name)) for name in ("power_max_10w", "min_speed_rpm")})
+        name: draw(_meta_range(r, name))
+        for name in ("power_max_10w", "min_speed_rpm", "inertia_g_m2")})
 
 
 def _engine(draw: st.DrawFn) -> Any:
