@@ -113,13 +113,6 @@ POWER_RAW_MAX = 4000
 #: torque (0.1 Nm) x rpm per 10 W, Q4: 10 W x 10 / (2 pi / 60) = 954.93 -> 15279 / 16
 TORQUE_PER_POWER_Q4 = 15279
 PEDAL_RAW_MAX = 1000
-#: the inertia feed-forward's engine-speed change per step (Q4 rpm) saturates here
-#: (5000 rpm per step), the ratio's change (Q4 raw) at 0.5, the output speed's (raw)
-#: at 250 rpm per step; the output speed's change is filtered 2^-2 per step (Q8)
-DN_Q4_MAX = 80000
-DR_Q4_MAX = 8000
-DW_MAX = 1000
-DOUT_FILTER_SHIFT = 2
 PROBABILITY_RAW_ONE = 1000
 #: ring length for the lead: lead_steps <= 50 (calibration bound)
 LEAD_HISTORY = 51
@@ -167,8 +160,8 @@ OUTPUT_SIGNALS = (
  ST_HISTORY_INDEX, ST_LEAD, ST_FAULTS, ST_DEBOUNCE_SPEED, ST_DEBOUNCE_ENGINE,
  ST_DEBOUNCE_RATIO, ST_PROTECT_HIGH, ST_PROTECT_LOW, ST_COMMAND_INDEX, ST_RATIO_LO,
  ST_RATIO_HI, ST_MODEL_LO, ST_MODEL_HI, ST_MODEL_SEEDED, ST_P_BLOCK, ST_P_SPORTY,
- ST_P_CLASSIFIED, ST_FF_MODEL, ST_FF_OUTPUT, ST_FF_DOUT, ST_FF_DN, ST_TARGET_N) = range(33)
-N_ST = 33
+ ST_P_CLASSIFIED, ST_TARGET_N, ST_FF_DN, ST_FF_LAG) = range(31)
+N_ST = 31
 #: ST_PROTECT_HIGH / ST_PROTECT_LOW before the first plausible inputs: no speed known yet
 PROTECT_UNKNOWN = -1
 #: the actuator model's ratios (ST_MODEL_*) carry 8 fractional bits: raw 0.001 x 256
@@ -372,6 +365,7 @@ def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, entering: bool
     if output_speed_raw < calv[K_LAUNCH_OUTPUT]:
         ratio_raw = calv[K_LAUNCH]
         st[ST_TARGET_N] = div_round(ratio_raw * output_speed_raw, per_rpm)
+        st[ST_FF_DN] = 0
     else:
         n_lo = div_round(calv[K_RATIO_MIN] * output_speed_raw, per_rpm)
         n_hi = div_round(calv[K_RATIO_MAX] * output_speed_raw, per_rpm)
@@ -379,6 +373,8 @@ def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, entering: bool
         rate_n = calv[K_TARGET_ENGINE_RATE]
         n_q4 = sat(target_q4, base - rate_n, base + rate_n)
         st[ST_TARGET_N] = n_q4
+        # the engine-speed change this step commands (what the ratio range lets it)
+        st[ST_FF_DN] = sat(n_q4, n_lo, n_hi) - base
         ratio_raw = div_round(n_q4 * per_rpm, output_speed_raw)
     ratio_raw = sat(ratio_raw, calv[K_RATIO_MIN], calv[K_RATIO_MAX])
     rate = calv[K_TARGET_RATE]
@@ -403,44 +399,14 @@ def _engine_request(st: Any, inp: Any, out: Any, state: int, calv: Any) -> None:
     speed = sat(inp[IN_ENGINE_SPEED], calv[K_REQUEST_MIN_SPEED], ENGINE_SPEED_RPM_MAX)
     torque = div_round(power_10w * TORQUE_PER_POWER_Q4, speed << 4)
     if state == RUN:
-        torque += shift_round(st[ST_FF_DN] * calv[K_INERTIA], 8)
+        f = st[ST_FF_LAG]
+        f = f + shift_round(((st[ST_FF_DN] << 4) - f) * calv[K_ACT_ALPHA], 10)
+        st[ST_FF_LAG] = f
+        torque += shift_round(shift_round(f, 4) * calv[K_INERTIA], 8)
     active = state == RUN
     out[OUT_TORQUE_REQUEST] = sat(torque, 0, TORQUE_REQUEST_RAW_MAX) if active else 0
     out[OUT_DEMANDED_POWER] = sat(div_round(power_10w, 10), 0, POWER_RAW_MAX) if active else 0
     out[OUT_REQUEST_ACTIVE] = 1 if active else 0
-
-
-@jit
-def _engine_motion(st: Any, inp: Any, command: int, entering: bool, calv: Any) -> None:
-    """The engine-speed change over the next step that the ratio command makes
-    (Q4 rpm per step, into ``ST_FF_DN``): the actuator's documented dynamics
-    (:func:`_actuator`) run on the command give the ratio's change ``dr`` in the
-    next 10 ms (``ST_FF_MODEL``, Q8, seeded with the actual ratio on entering
-    RUN), the output speed its change ``dw`` (the last steps', first-order
-    filtered: 2^-``DOUT_FILTER_SHIFT`` per step against the signal's 0.25 rpm
-    steps, ``ST_FF_DOUT`` in Q8 raw): ``dn = dr x output + ratio x dw`` (the engine
-    speed is ratio x output speed).  ``dr`` in Q4 raw saturated to +-8000 (0.5
-    per step) x ``output <= 40000`` = ``3.2e8``; ratio ``<= 5000`` x ``dw`` (Q8,
-    saturated to +-1000 raw, 250 rpm per step: 256000) = ``1.28e9``, shifted to Q4
-    (``8e7``) before the sum; then ``/ 4000`` (raw ratio x 0.25 rpm = rpm x 4000)."""
-    output_raw = sat(inp[IN_OUTPUT_SPEED], 0, OUTPUT_SPEED_RAW_MAX)
-    if entering:
-        st[ST_FF_MODEL] = sat(inp[IN_ACTUAL_RATIO], 0, RATIO_RAW_MAX) * (1 << MODEL_Q)
-        st[ST_FF_OUTPUT] = output_raw
-        st[ST_FF_DOUT] = 0
-    old = st[ST_FF_MODEL]
-    new = _actuator(old, command, calv)
-    st[ST_FF_MODEL] = new
-    f = st[ST_FF_DOUT]
-    dw_q8 = sat(output_raw - st[ST_FF_OUTPUT], -DW_MAX, DW_MAX) << 8
-    f = f + shift_round(dw_q8 - f, DOUT_FILTER_SHIFT)
-    st[ST_FF_DOUT] = f
-    st[ST_FF_OUTPUT] = output_raw
-    dr_q4 = sat(shift_round(new - old, MODEL_Q - 4), -DR_Q4_MAX, DR_Q4_MAX)
-    ratio_raw = shift_round(new, MODEL_Q)
-    dn_q4 = div_round(dr_q4 * output_raw + shift_round(ratio_raw * f, 4),
-                      RATIO_PER_RPM_PER_OUTPUT_RAW)
-    st[ST_FF_DN] = sat(dn_q4, -DN_Q4_MAX, DN_Q4_MAX)
 
 
 @jit
@@ -541,6 +507,7 @@ def _fallback(st: Any, out: Any, state: int, calv: Any) -> int:
     command = sat(sat(goal, lo, hi), last - rate, last + rate)
     st[ST_TARGET_RATIO] = command
     st[ST_FF_DN] = 0
+    st[ST_FF_LAG] = 0
     st[ST_INTEGRAL] = 0
     out[OUT_P_TERM] = 0
     out[OUT_I_TERM] = 0
@@ -759,8 +726,6 @@ def tcu_step(mem: Any, calv: Any) -> None:
         target_raw = command
     command = sat(command, calv[K_RATIO_MIN], calv[K_RATIO_MAX])
     st[ST_LAST_COMMAND] = command
-    if new == RUN:
-        _engine_motion(st, inp, command, old_state != RUN, calv)
     i = st[ST_COMMAND_INDEX] + 1
     if i == LEAD_HISTORY:
         i = 0

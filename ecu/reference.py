@@ -181,13 +181,11 @@ class ReferenceTcu:
         # the set-point's engine speed (rpm) and its rate limit (rpm per step)
         self.target_engine_rpm = 0.0
         self.target_engine_rate = rc.target_engine_rate_rpm_per_s * STEP_MS / 1000.0
-        # inertia feed-forward: the actuator model on the command, the last output
-        # speed (rpm) and its filtered change, the engine-speed change (rpm per step)
+        # inertia feed-forward: the engine-speed change the set-point commands (rpm
+        # per step) and the same through the actuator's lag
         self.inertia = cal.engine_request.inertia_g_m2 / 1000.0
-        self.ff_model = 0.0
-        self.ff_output_rpm = 0.0
-        self.ff_dout = 0.0
         self.ff_dn = 0.0
+        self.ff_lag = 0.0
 
     def _supervise(self, inputs: TcuInputs) -> int:
         """The plausibility checks (see :func:`ecu.core.supervise`), in rpm and km/h."""
@@ -320,26 +318,12 @@ class ReferenceTcu:
         power_w = pedal * rq.power_max_10w * 10.0
         speed = _clamp(float(inputs.engine_speed_raw), rq.min_speed_rpm, 10000.0)
         torque = power_w / (speed * math.pi / 30.0)
-        if active:  # + J x the engine's angular acceleration the command makes
-            torque += self.inertia * self.ff_dn * math.pi / 30.0 / (STEP_MS / 1000.0)
+        if active:  # + J x the engine's angular acceleration the set-point commands
+            self.ff_lag += self.actuator_alpha * (self.ff_dn - self.ff_lag)
+            torque += self.inertia * self.ff_lag * math.pi / 30.0 / (STEP_MS / 1000.0)
         out.engine_torque_request_nm = _clamp(torque, 0.0, 800.0) if active else 0.0
         out.demanded_power_kw = _clamp(power_w / 1000.0, 0.0, 400.0) if active else 0.0
         out.engine_request_active = int(active)
-
-    def _engine_motion(self, inputs: TcuInputs, command: float, entering: bool) -> None:
-        """The engine-speed change (rpm) over the next step the command makes:
-        the actuator model's ratio change x output speed + ratio x the output
-        speed's change (filtered, 1/4 per step); see :func:`ecu.core._engine_motion`."""
-        output_rpm = min(max(inputs.output_speed_raw, 0), 40000) * RPM_PER_OUTPUT_SPEED_RAW
-        if entering:
-            self.ff_model = _clamp(inputs.actual_ratio_raw * RATIO_PER_RAW, 0.0, 5.0)
-            self.ff_output_rpm = output_rpm
-            self.ff_dout = 0.0
-        old = self.ff_model
-        self.ff_model = self._actuator(old, command)
-        self.ff_dout += (output_rpm - self.ff_output_rpm - self.ff_dout) / 4.0
-        self.ff_output_rpm = output_rpm
-        self.ff_dn = (self.ff_model - old) * output_rpm + self.ff_model * self.ff_dout
 
     def _target_ratio(self, inputs: TcuInputs, entering: bool) -> float:
         pedal_pct = _clamp(inputs.pedal_raw * PCT_PER_PEDAL_RAW, 0.0, 100.0)
@@ -357,13 +341,16 @@ class ReferenceTcu:
         if output_speed_raw < rc.launch_output_speed_raw:
             ratio = rc.launch_raw * RATIO_PER_RAW
             self.target_engine_rpm = ratio * output_rpm
+            self.ff_dn = 0.0
         else:
             # the set-point's engine speed toward the line's at most at its rate, from
             # the last one taken into what the ratio range reaches at this speed
-            base = _clamp(self.target_engine_rpm, self.ratio_min * output_rpm,
-                          self.ratio_max * output_rpm)
+            lo, hi = self.ratio_min * output_rpm, self.ratio_max * output_rpm
+            base = _clamp(self.target_engine_rpm, lo, hi)
             rate = self.target_engine_rate
             self.target_engine_rpm = _clamp(target_rpm, base - rate, base + rate)
+            # the engine-speed change this step commands (what the ratio range lets it)
+            self.ff_dn = _clamp(self.target_engine_rpm, lo, hi) - base
             ratio = self.target_engine_rpm / output_rpm
         ratio = _clamp(ratio, self.ratio_min, self.ratio_max)
         rate = self.cal.ratio.target_rate_limit_raw_per_step * RATIO_PER_RAW
@@ -435,13 +422,12 @@ class ReferenceTcu:
             command = _clamp(goal, last - self.rate, last + self.rate)
             self.target_ratio = command
             self.integral = 0.0
+            self.ff_dn = self.ff_lag = 0.0
             target = command
             out.p_term = 0.0
             out.i_term = 0.0
         command = _clamp(command, self.ratio_min, self.ratio_max)
         self.last_command = command
-        if new == RUN:
-            self._engine_motion(inputs, command, old != RUN)
         self.commands = self.commands[1:] + [command]
         out.ratio_command = command
         out.implausible = self.faults
