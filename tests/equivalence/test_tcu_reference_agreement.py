@@ -10,7 +10,6 @@ plausibility checks pass), except where a test makes a signal lie.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import pytest
 
@@ -60,27 +59,13 @@ class Response:
         self.actual_ratio += (command - self.actual_ratio) * DT_S / 0.1
 
 
-#: the inertia feed-forward's share of the request: J x the actuator model's step on
-#: a command within RATIO_TOLERANCE of the reference's, x the output speed, per step
-FF_TORQUE_NM_PER_RAD_S = (CAL.engine_request.inertia_g_m2 / 1000.0
-                          * CAL.plausibility.actuator_alpha_q10 / 1024.0 * RATIO_TOLERANCE / DT_S)
-
-
-def torque_tolerance_nm(request_nm: float, output_speed_rpm: float) -> float:
-    """1 % of the request, at least 1 Nm, plus what the inertia feed-forward makes of
-    the ratio commands' tolerance at this output speed (the integer command moves in
-    0.001 steps, the float one does not: 13.6 Nm at 1878 rpm output speed)."""
-    return (max(1.0, 0.01 * request_nm)
-            + FF_TORQUE_NM_PER_RAD_S * output_speed_rpm * math.pi / 30.0)
-
-
 #: the worst engine torque request and target probability differences seen by compare
 WORST: dict[str, float] = {}
 
 
 def compare(pedals: list[float], valid: list[bool] | None = None) -> tuple[float, int, int]:
     """Run both; return (max ratio difference, mode mismatches, sporty steps); the
-    worst torque request (relative to :func:`torque_tolerance_nm`) and
+    worst torque request (relative to 1 % of the request, at least 1 Nm) and
     probability differences in :data:`WORST`."""
     state, out = new_state(CAL), TcuOutputs()
     reference = ReferenceTcu(CAL)
@@ -98,8 +83,7 @@ def compare(pedals: list[float], valid: list[bool] | None = None) -> tuple[float
         torque = out.engine_torque_request_raw / 10.0
         mismatches += out.engine_request_active != ref.engine_request_active
         WORST["torque"] = max(WORST["torque"], abs(torque - ref.engine_torque_request_nm)
-                              / torque_tolerance_nm(ref.engine_torque_request_nm,
-                                                    fixed_plant.output_speed_rpm))
+                              / max(1.0, 0.01 * ref.engine_torque_request_nm))
         WORST["probability"] = max(WORST["probability"], abs(
             out.target_probability_raw / 1000.0 - ref.target_probability))
         fixed_plant.advance(pedal, fixed_cmd)
@@ -123,7 +107,7 @@ def test_fixed_point_ratio_within_0_005_and_modes_identical(name: str) -> None:
     worst, mismatches, _ = compare(pedals)
     assert mismatches == 0
     assert worst <= RATIO_TOLERANCE
-    assert WORST["torque"] <= 1.0  # within 1 % (or 1 Nm) + the feed-forward's share
+    assert WORST["torque"] <= 1.0  # within 1 % (or 1 Nm) of the float request
     assert WORST["probability"] <= 0.002
 
 
