@@ -242,6 +242,7 @@ class EngineRequestCal:
     #: the inertia the engine spins with the ratio (engine + CVT input, g m^2; 0 =
     #: no inertia feed-forward): the request adds ``J x`` the engine-speed change
     #: the set-point commands, so a ratio change is not paid from the wheels
+    #: (with ``ratio.target_engine_rate_rpm_per_s``: what the engine can pay)
     inertia_g_m2: int = field(metadata={"min": 0, "max": 5000})
     #: derived: ``J`` as 0.1 Nm per (1/16 rpm per 10 ms step), Q8:
     #: ``round(J_g x 10 x 1e-3 x (pi / 30) / 0.01 / 16 x 256)`` (<= 8378)

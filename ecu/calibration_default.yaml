@@ -39,7 +39,13 @@ ratio:
   initial_raw: 4714  # a CVT rests at the launch ratio
   launch_raw: 4714
   launch_output_speed_raw: 200  # 50 rpm (~0.7 km/h): below it, launch ratio
-  target_engine_rate_rpm_per_s: 1000  # set-point's engine speed: 1000 rpm/s costs 152 Nm of inertia torque (1.45 kg m^2)
+  # The set-point's engine speed moves toward the line's at most this fast: spinning
+  # the engine and CVT input (1.45 kg m^2) up at 1000 rpm/s costs 152 Nm, which the
+  # engine request pays on top of P_dem / speed (engine_request.inertia_g_m2). The
+  # sporty line's torque reserve after a 20 % pedal press, full load - P_dem / speed,
+  # is 144-198 Nm over 5-35 % pedal (946-1302 rpm/s); faster (the actuator's 3 /s
+  # is ~5000 rpm/s at 25 km/h) the engine can't pay and the wheels lose torque.
+  target_engine_rate_rpm_per_s: 1000
 
 pi:
   kp_q8: 128  # Kp 0.5: the lead does the ramps; P only trims (closed loop ~ 67 ms)
@@ -62,8 +68,8 @@ engine_request:  # TCU_EngineRequest: pedal = power demand, torque = P_dem / eng
   power_max_10w: 8090  # 80.9 kW, the rated power (Table I) the target lines are drawn for
   min_speed_rpm: 500  # divide by at least 500 rpm: below idle the request is far above full load anyway
   # The engine and the CVT input spin with the ratio: the request adds J x the
-  # engine-speed change the set-point commands (ratio step x output speed), so a
-  # ratio change is paid by the engine, not taken from the wheels.
+  # engine-speed change the set-point commands (through the actuator's 0.1 s lag),
+  # so a ratio change is paid by the engine, not taken from the wheels.
   inertia_g_m2: 1450  # 1.2 (engine) + 0.25 (CVT input) kg m^2, plant_emulator/vehicle_*.yaml
 
 plausibility:  # cross-checks of frames whose CRC and counter are right

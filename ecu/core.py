@@ -19,7 +19,9 @@ One step, in RUN:
    calibrated lines at the pedal;
 4. target ratio ``target_rpm / (0.25 * output_speed_raw)`` (raw: ``rpm * 4000 /
    output_speed_raw``); below the launch output speed the launch ratio;
-   limited to the ratio range and the set-point rate limit (the actuator's);
+   its engine speed moving toward the line's at most ``target_engine_rate``
+   (what the engine's torque reserve pays in inertia torque), then limited to
+   the ratio range and the set-point rate limit (the actuator's);
 5. PI on ``e = target - actual`` with the target (plus a lead over the
    actuator lag) as feed-forward: ``u = target + lead + Kp e + Ki sum(e)``;
    the integral is clamped so ``u`` stays in the ratio range, and does not
@@ -29,8 +31,10 @@ One step, in RUN:
 6. command rate-limited against the last command;
 7. engine torque request (``TCU_EngineRequest``, active in RUN only): the
    pedal as a power demand ``P_dem = pedal x power_max`` (10 W), the torque
-   ``P_dem / engine speed`` (0.1 Nm), saturated to the signal's range; the
-   engine delivers it within its full-load curve.
+   ``P_dem / engine speed`` (0.1 Nm) plus ``J x`` the engine-speed change the
+   set-point commands (through the actuator's lag: the inertia torque the ratio
+   change costs is paid by the engine, not taken from the wheels), saturated
+   to the signal's range; the engine delivers it within its full-load curve.
 
 Supervision first (:func:`supervise`): plausibility of the inputs whose frames
 passed every receive check (output vs vehicle speed, engine speed vs ratio x
@@ -356,8 +360,12 @@ def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, entering: bool
     (``ratio_min .. ratio_max x output``; seeded on entering RUN with the last
     command's): a line that jumps with the pedal is followed as fast as the engine
     can pay the inertia torque, a ratio at its limit does not hold it back, and
-    at a steady line the ratio follows the output speed freely.  ``ratio x output
-    <= 5000 x 40000 = 2e8``; ``n x 250 <= 8.2e5 x 250 = 2.1e8``."""
+    at a steady line the ratio follows the output speed freely.  The change this
+    step commands, what the ratio range lets of it (``sat(n, n_lo, n_hi) - base``,
+    at most the rate: zero at a ratio limit, where the vehicle moves the engine,
+    not the TCU), is ``ST_FF_DN`` for the engine request's inertia feed-forward
+    (:func:`_engine_request`).  ``ratio x output <= 5000 x 40000 = 2e8``; ``n x
+    250 <= 8.2e5 x 250 = 2.1e8``."""
     output_speed_raw = sat(output_speed_raw, 0, OUTPUT_SPEED_RAW_MAX)
     per_rpm = RATIO_PER_RPM_PER_OUTPUT_RAW >> 4
     if entering:
@@ -389,11 +397,16 @@ def _engine_request(st: Any, inp: Any, out: Any, state: int, calv: Any) -> None:
     """The engine torque request: ``P_dem = pedal x power_max`` (10 W), the torque
     ``P_dem x 954.93 / n`` (0.1 Nm; ``n`` the engine speed, at least
     ``min_speed``) plus the inertia torque of the engine-speed change the
-    set-point commands in this step (``J x dn/dt``: the set-point's step x the
-    output speed, :func:`_inertia_torque`), both saturated to their signals'
-    ranges; active in RUN only (else the engine follows its own throttle map).
-    ``pedal x power_max <= 1000 x 20000``, ``P_dem x 15279 <= 2e4 x 15279`` fit
-    int32."""
+    set-point commands (``J x dn/dt``, :func:`_target_ratio` ``ST_FF_DN``), taken
+    through the actuator's first-order lag (``actuator_alpha``, the plant's
+    documented 0.1 s: the engine follows the set-point that late) in ``ST_FF_LAG``
+    (Q8 rpm per step), times ``J`` (``K_INERTIA``, 0.1 Nm per Q4 rpm per step,
+    Q8); both saturated to their signals' ranges (the plant's engine clamps
+    further to its full-load curve, idle and governor); active in RUN only (else
+    the engine follows its own throttle map).  ``pedal x power_max <= 1000 x
+    20000``, ``P_dem x 15279 <= 2e4 x 15279``; ``|dn| <= 16000`` (Q4, the rate's
+    bound): ``(dn << 4 - lag) x alpha <= 512000 x 1024 = 5.2e8``, ``dn x J_q8 <=
+    16000 x 8378 = 1.3e8``: all fit int32."""
     pedal_raw = sat(inp[IN_PEDAL], 0, PEDAL_RAW_MAX)
     power_10w = div_round(pedal_raw * calv[K_POWER_MAX], PEDAL_RAW_MAX)
     speed = sat(inp[IN_ENGINE_SPEED], calv[K_REQUEST_MIN_SPEED], ENGINE_SPEED_RPM_MAX)
