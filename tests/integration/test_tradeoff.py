@@ -1,0 +1,40 @@
+"""The fuel / performance trade-off over the whole Manhattan cycle, both vehicles
+(issue #11, "Done when"): economy burns less per positive wheel energy than sporty,
+and sporty's wheels no longer do work the cycle does not need.
+
+Before the engine request paid the inertia torque of the set-point's engine-speed
+change (and before that change was limited to what the engine can pay), a pedal
+press on the steep sporty line first took torque from the wheels, the driver
+model answered with more pedal and the two oscillated: sporty's wheels did 14 %
+(Table I) and 35 % (overdrive) more positive work than economy's, and economy
+looked 4.3 % / 12.2 % *worse* per positive wheel kWh.  The issue's goal of at
+least 8 % on the overdrive is not reached (5.5 %: README, "The trade-off"); this
+test holds what is.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tools.cli import main
+
+
+@pytest.mark.slow  # two whole cycles per vehicle, open and closed loop: its own CI step
+def test_economy_below_sporty_per_positive_wheel_energy_on_both_vehicles(
+        tmp_path: Path) -> None:
+    out = tmp_path / "sweep"
+    assert main(["sweep", "--cycle", "manhattan_bus", "--probability", "0,1",
+                 "--vehicle", "table1", "--vehicle", "overdrive", "--out", str(out),
+                 "--jobs", "2"]) == 0
+    data = json.loads((out / "sweep.json").read_text())
+    cycle = {t["vehicle"]: t for t in data["tradeoff"] if t["drive_kind"] == "cycle"}
+    per_wheel = {v: t["economy_vs_sporty_fuel_g_per_wheel_kWh_pct"] for v, t in cycle.items()}
+    assert per_wheel["table1"] < -2.0, per_wheel  # still below sporty on Table I's span
+    assert per_wheel["overdrive"] < -4.5, per_wheel  # more on the wider span
+    for v, t in cycle.items():
+        # no pedal oscillation paid for as wheel work: sporty within 5 % of economy
+        assert t["economy_vs_sporty_wheel_energy_pos_kWh_pct"] > -5.0, (v, t)
+        assert t["economy_vs_sporty_fuel_g_per_km_pct"] < -4.0, (v, t)
