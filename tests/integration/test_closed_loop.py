@@ -66,7 +66,11 @@ def test_probability_half_puts_the_target_midway_between_the_lines(sim_run) -> N
     assert np.all(np.abs(half["target_engine_speed_rpm"][steady]
                          - (sporty["target_engine_speed_rpm"][steady]
                             + economy["target_engine_speed_rpm"][steady]) / 2) <= 1.0)
+    # where the ratio sets the engine speed (off its limits, the converter locked: in
+    # the launch's slip the converter does, the same for every p)
     ok = _off_limits(half) & _off_limits(sporty) & _off_limits(economy)
+    for cols in (half, sporty, economy):
+        ok &= np.abs(cols["engine_speed_rpm"] - cols["turbine_speed_rpm"]) < 5.0
     assert np.count_nonzero(ok) > 100
     engine = half["engine_speed_rpm"][ok]
     assert np.all(engine < sporty["engine_speed_rpm"][ok])
