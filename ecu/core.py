@@ -19,7 +19,9 @@ One step, in RUN:
    calibrated lines at the pedal;
 4. target ratio ``target_rpm / (0.25 * output_speed_raw)`` (raw: ``rpm * 4000 /
    output_speed_raw``); below the launch output speed the launch ratio;
-   limited to the ratio range and the set-point rate limit (the actuator's);
+   its engine speed moving toward the line's at most ``target_engine_rate``
+   (what the engine's torque reserve pays in inertia torque), then limited to
+   the ratio range and the set-point rate limit (the actuator's);
 5. PI on ``e = target - actual`` with the target (plus a lead over the
    actuator lag) as feed-forward: ``u = target + lead + Kp e + Ki sum(e)``;
    the integral is clamped so ``u`` stays in the ratio range, and does not
@@ -29,8 +31,10 @@ One step, in RUN:
 6. command rate-limited against the last command;
 7. engine torque request (``TCU_EngineRequest``, active in RUN only): the
    pedal as a power demand ``P_dem = pedal x power_max`` (10 W), the torque
-   ``P_dem / engine speed`` (0.1 Nm), saturated to the signal's range; the
-   engine delivers it within its full-load curve.
+   ``P_dem / engine speed`` (0.1 Nm) plus ``J x`` the engine-speed change the
+   set-point commands (through the actuator's lag: the inertia torque the ratio
+   change costs is paid by the engine, not taken from the wheels), saturated
+   to the signal's range; the engine delivers it within its full-load curve.
 
 Supervision first (:func:`supervise`): plausibility of the inputs whose frames
 passed every receive check (output vs vehicle speed, engine speed vs ratio x
@@ -160,8 +164,8 @@ OUTPUT_SIGNALS = (
  ST_HISTORY_INDEX, ST_LEAD, ST_FAULTS, ST_DEBOUNCE_SPEED, ST_DEBOUNCE_ENGINE,
  ST_DEBOUNCE_RATIO, ST_PROTECT_HIGH, ST_PROTECT_LOW, ST_COMMAND_INDEX, ST_RATIO_LO,
  ST_RATIO_HI, ST_MODEL_LO, ST_MODEL_HI, ST_MODEL_SEEDED, ST_P_BLOCK, ST_P_SPORTY,
- ST_P_CLASSIFIED) = range(28)
-N_ST = 28
+ ST_P_CLASSIFIED, ST_TARGET_N, ST_FF_DN, ST_FF_LAG) = range(31)
+N_ST = 31
 #: ST_PROTECT_HIGH / ST_PROTECT_LOW before the first plausible inputs: no speed known yet
 PROTECT_UNKNOWN = -1
 #: the actuator model's ratios (ST_MODEL_*) carry 8 fractional bits: raw 0.001 x 256
@@ -182,8 +186,8 @@ M_QUEUES = M_CMD + LEAD_HISTORY   # classifier queues: steps then values, N_Q x 
  K_RECOVERY, K_SAFE, K_QCAP, K_N_POINTS, K_ENGINE_LIMIT, K_ENGINE_MIN, K_OUT_PER_VS,
  K_SPEED_TOL, K_ENGINE_BELOW, K_ENGINE_ABOVE, K_RATIO_TOL, K_RATIO_DELAY, K_DEBOUNCE,
  K_ENGINE_MIN_OUTPUT, K_OUTPUT_RISE, K_ACT_ALPHA, K_ACT_RATE, K_RATIO_DEBOUNCE, K_P_BLOCK,
- K_POWER_MAX, K_REQUEST_MIN_SPEED) = range(35)
-N_K = 35
+ K_POWER_MAX, K_REQUEST_MIN_SPEED, K_INERTIA, K_TARGET_ENGINE_RATE) = range(37)
+N_K = 37
 #: the classifier's calibration (ecu.classifier KC_*), then the lines' three tables
 K_CLASSIFIER = N_K
 K_TABLES = K_CLASSIFIER + N_KC
@@ -201,6 +205,8 @@ def calibration_vector(cal: Calibration) -> np.ndarray:
                                                           pr.block_steps)
     k[K_POWER_MAX] = cal.engine_request.power_max_10w
     k[K_REQUEST_MIN_SPEED] = cal.engine_request.min_speed_rpm
+    k[K_INERTIA] = cal.engine_request.inertia_q8
+    k[K_TARGET_ENGINE_RATE] = r.target_engine_rate_q4_per_step
     k[K_KP], k[K_KI], k[K_INTEGRAL_LIMIT] = pi.kp_q8, pi.ki_q16_per_step, pi.integral_limit_raw
     k[K_LEAD_STEPS] = pi.lead_steps
     k[K_HOLD], k[K_RECOVERY], k[K_SAFE] = (s.degraded_hold_steps, s.recovery_steps,
@@ -343,13 +349,41 @@ def _line_blend(st: Any, pedal_raw: int, calv: Any) -> int:
 
 
 @jit
-def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, calv: Any) -> int:
-    """The engine speed target as a ratio; launch ratio, range and set-point rate."""
+def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, entering: bool,
+                  calv: Any) -> int:
+    """The engine speed target as a ratio; launch ratio, engine-speed rate, range and
+    set-point rate.
+
+    The engine-speed rate: the set-point's engine speed ``ST_TARGET_N`` (Q4 rpm)
+    moves toward the line's at most ``target_engine_rate`` per step, from the last
+    one taken into what the ratio range reaches at this output speed
+    (``ratio_min .. ratio_max x output``; seeded on entering RUN with the last
+    command's): a line that jumps with the pedal is followed as fast as the engine
+    can pay the inertia torque, a ratio at its limit does not hold it back, and
+    at a steady line the ratio follows the output speed freely.  The change this
+    step commands, what the ratio range lets of it (``sat(n, n_lo, n_hi) - base``,
+    at most the rate: zero at a ratio limit, where the vehicle moves the engine,
+    not the TCU), is ``ST_FF_DN`` for the engine request's inertia feed-forward
+    (:func:`_engine_request`).  ``ratio x output <= 5000 x 40000 = 2e8``; ``n x
+    250 <= 8.2e5 x 250 = 2.1e8``."""
     output_speed_raw = sat(output_speed_raw, 0, OUTPUT_SPEED_RAW_MAX)
+    per_rpm = RATIO_PER_RPM_PER_OUTPUT_RAW >> 4
+    if entering:
+        st[ST_TARGET_N] = div_round(st[ST_TARGET_RATIO] * output_speed_raw, per_rpm)
     if output_speed_raw < calv[K_LAUNCH_OUTPUT]:
         ratio_raw = calv[K_LAUNCH]
+        st[ST_TARGET_N] = div_round(ratio_raw * output_speed_raw, per_rpm)
+        st[ST_FF_DN] = 0
     else:
-        ratio_raw = div_round(target_q4 * (RATIO_PER_RPM_PER_OUTPUT_RAW >> 4), output_speed_raw)
+        n_lo = div_round(calv[K_RATIO_MIN] * output_speed_raw, per_rpm)
+        n_hi = div_round(calv[K_RATIO_MAX] * output_speed_raw, per_rpm)
+        base = sat(st[ST_TARGET_N], n_lo, n_hi)
+        rate_n = calv[K_TARGET_ENGINE_RATE]
+        n_q4 = sat(target_q4, base - rate_n, base + rate_n)
+        st[ST_TARGET_N] = n_q4
+        # the engine-speed change this step commands (what the ratio range lets it)
+        st[ST_FF_DN] = sat(n_q4, n_lo, n_hi) - base
+        ratio_raw = div_round(n_q4 * per_rpm, output_speed_raw)
     ratio_raw = sat(ratio_raw, calv[K_RATIO_MIN], calv[K_RATIO_MAX])
     rate = calv[K_TARGET_RATE]
     last = st[ST_TARGET_RATIO]
@@ -359,16 +393,29 @@ def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, calv: Any) -> 
 
 
 @jit
-def _engine_request(inp: Any, out: Any, state: int, calv: Any) -> None:
+def _engine_request(st: Any, inp: Any, out: Any, state: int, calv: Any) -> None:
     """The engine torque request: ``P_dem = pedal x power_max`` (10 W), the torque
     ``P_dem x 954.93 / n`` (0.1 Nm; ``n`` the engine speed, at least
-    ``min_speed``), both saturated to their signals' ranges; active in RUN only
-    (else the engine follows its own throttle map).  ``pedal x power_max <= 1000
-    x 20000``, ``P_dem x 15279 <= 2e4 x 15279`` fit int32."""
+    ``min_speed``) plus the inertia torque of the engine-speed change the
+    set-point commands (``J x dn/dt``, :func:`_target_ratio` ``ST_FF_DN``), taken
+    through the actuator's first-order lag (``actuator_alpha``, the plant's
+    documented 0.1 s: the engine follows the set-point that late) in ``ST_FF_LAG``
+    (Q8 rpm per step), times ``J`` (``K_INERTIA``, 0.1 Nm per Q4 rpm per step,
+    Q8); both saturated to their signals' ranges (the plant's engine clamps
+    further to its full-load curve, idle and governor); active in RUN only (else
+    the engine follows its own throttle map).  ``pedal x power_max <= 1000 x
+    20000``, ``P_dem x 15279 <= 2e4 x 15279``; ``|dn| <= 16000`` (Q4, the rate's
+    bound): ``(dn << 4 - lag) x alpha <= 512000 x 1024 = 5.2e8``, ``dn x J_q8 <=
+    16000 x 8378 = 1.3e8``: all fit int32."""
     pedal_raw = sat(inp[IN_PEDAL], 0, PEDAL_RAW_MAX)
     power_10w = div_round(pedal_raw * calv[K_POWER_MAX], PEDAL_RAW_MAX)
     speed = sat(inp[IN_ENGINE_SPEED], calv[K_REQUEST_MIN_SPEED], ENGINE_SPEED_RPM_MAX)
     torque = div_round(power_10w * TORQUE_PER_POWER_Q4, speed << 4)
+    if state == RUN:
+        f = st[ST_FF_LAG]
+        f = f + shift_round(((st[ST_FF_DN] << 4) - f) * calv[K_ACT_ALPHA], 10)
+        st[ST_FF_LAG] = f
+        torque += shift_round(shift_round(f, 4) * calv[K_INERTIA], 8)
     active = state == RUN
     out[OUT_TORQUE_REQUEST] = sat(torque, 0, TORQUE_REQUEST_RAW_MAX) if active else 0
     out[OUT_DEMANDED_POWER] = sat(div_round(power_10w, 10), 0, POWER_RAW_MAX) if active else 0
@@ -445,7 +492,7 @@ def _run(mem: Any, calv: Any, entering: bool) -> int:
                                  q_values, pedal_raw, inp[IN_FORCE_MODE], st[ST_DRIVE_MODE])
     _update_probability(st, inp, calv)
     target_q4 = _line_blend(st, pedal_raw, calv)
-    target_raw = _target_ratio(st, target_q4, inp[IN_OUTPUT_SPEED], calv)
+    target_raw = _target_ratio(st, target_q4, inp[IN_OUTPUT_SPEED], entering, calv)
     _lead(st, hist, target_raw, calv)
     if entering:  # bumpless: no lead from the history before RUN
         hist[:] = target_raw
@@ -472,6 +519,8 @@ def _fallback(st: Any, out: Any, state: int, calv: Any) -> int:
         goal = calv[K_SAFE]
     command = sat(sat(goal, lo, hi), last - rate, last + rate)
     st[ST_TARGET_RATIO] = command
+    st[ST_FF_DN] = 0
+    st[ST_FF_LAG] = 0
     st[ST_INTEGRAL] = 0
     out[OUT_P_TERM] = 0
     out[OUT_I_TERM] = 0
@@ -706,7 +755,7 @@ def tcu_step(mem: Any, calv: Any) -> None:
     out[OUT_IMPLAUSIBLE] = st[ST_FAULTS]
     out[OUT_RATIO_LIMIT_MIN] = st[ST_RATIO_LO]
     out[OUT_RATIO_LIMIT_MAX] = st[ST_RATIO_HI]
-    _engine_request(inp, out, new, calv)
+    _engine_request(st, inp, out, new, calv)
 
 
 # -- the same step for Python callers -------------------------------------------------

@@ -178,6 +178,14 @@ class ReferenceTcu:
         self.protect_low_rpm = 0.0
         self.ratio_lo = self.ratio_min
         self.ratio_hi = self.ratio_max
+        # the set-point's engine speed (rpm) and its rate limit (rpm per step)
+        self.target_engine_rpm = 0.0
+        self.target_engine_rate = rc.target_engine_rate_rpm_per_s * STEP_MS / 1000.0
+        # inertia feed-forward: the engine-speed change the set-point commands (rpm
+        # per step) and the same through the actuator's lag
+        self.inertia = cal.engine_request.inertia_g_m2 / 1000.0
+        self.ff_dn = 0.0
+        self.ff_lag = 0.0
 
     def _supervise(self, inputs: TcuInputs) -> int:
         """The plausibility checks (see :func:`ecu.core.supervise`), in rpm and km/h."""
@@ -310,11 +318,14 @@ class ReferenceTcu:
         power_w = pedal * rq.power_max_10w * 10.0
         speed = _clamp(float(inputs.engine_speed_raw), rq.min_speed_rpm, 10000.0)
         torque = power_w / (speed * math.pi / 30.0)
+        if active:  # + J x the engine's angular acceleration the set-point commands
+            self.ff_lag += self.actuator_alpha * (self.ff_dn - self.ff_lag)
+            torque += self.inertia * self.ff_lag * math.pi / 30.0 / (STEP_MS / 1000.0)
         out.engine_torque_request_nm = _clamp(torque, 0.0, 800.0) if active else 0.0
         out.demanded_power_kw = _clamp(power_w / 1000.0, 0.0, 400.0) if active else 0.0
         out.engine_request_active = int(active)
 
-    def _target_ratio(self, inputs: TcuInputs) -> float:
+    def _target_ratio(self, inputs: TcuInputs, entering: bool) -> float:
         pedal_pct = _clamp(inputs.pedal_raw * PCT_PER_PEDAL_RAW, 0.0, 100.0)
         sporty = _interp(pedal_pct, self.pedal_pct, self.sporty_rpm)
         economy = _interp(pedal_pct, self.pedal_pct, self.economy_rpm)
@@ -324,10 +335,23 @@ class ReferenceTcu:
         self.out.target_engine_speed_rpm = target_rpm
         rc = self.cal.ratio
         output_speed_raw = min(max(inputs.output_speed_raw, 0), 40000)
+        output_rpm = output_speed_raw * RPM_PER_OUTPUT_SPEED_RAW
+        if entering:
+            self.target_engine_rpm = self.target_ratio * output_rpm
         if output_speed_raw < rc.launch_output_speed_raw:
             ratio = rc.launch_raw * RATIO_PER_RAW
+            self.target_engine_rpm = ratio * output_rpm
+            self.ff_dn = 0.0
         else:
-            ratio = target_rpm / (output_speed_raw * RPM_PER_OUTPUT_SPEED_RAW)
+            # the set-point's engine speed toward the line's at most at its rate, from
+            # the last one taken into what the ratio range reaches at this speed
+            lo, hi = self.ratio_min * output_rpm, self.ratio_max * output_rpm
+            base = _clamp(self.target_engine_rpm, lo, hi)
+            rate = self.target_engine_rate
+            self.target_engine_rpm = _clamp(target_rpm, base - rate, base + rate)
+            # the engine-speed change this step commands (what the ratio range lets it)
+            self.ff_dn = _clamp(self.target_engine_rpm, lo, hi) - base
+            ratio = self.target_engine_rpm / output_rpm
         ratio = _clamp(ratio, self.ratio_min, self.ratio_max)
         rate = self.cal.ratio.target_rate_limit_raw_per_step * RATIO_PER_RAW
         ratio = _clamp(ratio, self.target_ratio - rate, self.target_ratio + rate)
@@ -378,7 +402,7 @@ class ReferenceTcu:
             self.drive_mode = self.classifier.classify(pedal_pct, inputs.force_mode,
                                                        self.drive_mode)
             self._update_probability(inputs)
-            target = self._target_ratio(inputs)
+            target = self._target_ratio(inputs, entering)
             if entering:
                 self.target_history = [target] * LEAD_HISTORY
                 self.target_lead = 0.0
@@ -398,6 +422,7 @@ class ReferenceTcu:
             command = _clamp(goal, last - self.rate, last + self.rate)
             self.target_ratio = command
             self.integral = 0.0
+            self.ff_dn = self.ff_lag = 0.0
             target = command
             out.p_term = 0.0
             out.i_term = 0.0
