@@ -208,8 +208,8 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
           "-", round(tcu_at[-1] - stamps[0], 1), ", plant", round(plant_at[0] - stamps[0], 1),
           "-", round(plant_at[-1] - stamps[0], 1))
     # hil stopped the plant after its duration (the plant's own limit is 30 s later):
-    # hil holds its children's real-time priority while they run; without it, beside
-    # them on the one-CPU guest, it read the plant's ready line 20-45 s late
+    # hil holds a real-time priority above its children's while they run; without it,
+    # on the one-CPU guest, its 50 ms sleep lasted 15-45 s
     assert plant_at[-1] - plant_at[0] < float(duration) + 25.0, (plant_at[0], plant_at[-1])
     with_plant = [state for t, state in zip(tcu_at, states, strict=True)
                   if plant_at[0] <= t <= plant_at[-1]]
@@ -337,6 +337,9 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
         _ip("link", "set", "down", "vcan0")
         time.sleep(1.5)  # > degraded_hold_ms: the TCU gives up the last command
         _ip("link", "set", "up", "vcan0")
+        # frames the TCU queued before the link went down may come out first, still RUN:
+        # wait for DEGRADED, then for RUN
+        watch("after", 60.0 if SLOW else 10.0, until="DEGRADED")
         watch("after", 60.0 if SLOW else 10.0, until="RUN")
         watch("after", 1.0)
         assert tcu.poll() is None and plant.poll() is None, "a node died with the link"

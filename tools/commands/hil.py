@@ -57,8 +57,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--probability", type=probability, metavar="P")
     parser.add_argument(
         "--rt-priority", type=int, default=10, metavar="N",
-        help="SCHED_FIFO priority for every child process (default 10; 0 = normal "
-        "scheduling). Needs root or CAP_SYS_NICE; without it a warning and normal scheduling.",
+        help="SCHED_FIFO priority for every child process, hil itself one above while "
+        "they run (default 10; 0 = normal scheduling). Needs root or CAP_SYS_NICE; "
+        "without it a warning and normal scheduling.",
     )
     parser.add_argument(
         "--log-format", choices=LOG_FORMATS, default="log",

@@ -234,8 +234,10 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
     ready_after: dict[str, float] = {}
     t_start = time.monotonic()
     with OutputDir(setup.out) as out:
-        # hil itself at its children's priority while they run (not inherited by them)
-        own = OwnPriority(setup.rt_priority)
+        # hil itself one real-time priority above its children while they run (not
+        # inherited by them): a child that is always late never blocks, and on one CPU
+        # it would keep hil (at its priority or below) from running until it ends
+        own = OwnPriority(setup.rt_priority + 1 if setup.rt_priority > 0 else 0)
         work = out.path("")
         log_path = out.path(log_name(setup.log_format))
         try:

@@ -181,11 +181,13 @@ class OwnPriority:
     scheduling (a child importing its modules at real-time priority would starve the
     running ones).
 
-    ``cvtbench hil`` holds its children's priority this way while they run: on
-    normal scheduling beside busy real-time children it gets only the kernel's
-    non-real-time share of a CPU (5 %) and, on a loaded one-CPU machine, read a
-    child's ready line 40 s late and ran past its duration.  ``problem``: why it
-    could not (None: it did, or nothing was asked).
+    ``cvtbench hil`` holds one priority above its children's this way while they
+    run.  On normal scheduling beside busy real-time children it gets only the
+    kernel's non-real-time share of a CPU (5 %); at their priority it waits until
+    the running one blocks, and a node that is always late never does (its rate
+    timer has nothing left to sleep).  On the one-CPU emulated vcan guest hil's
+    50 ms sleep so lasted 15-45 s and the run went past its duration.
+    ``problem``: why it could not (None: it did, or nothing was asked).
     """
 
     def __init__(self, priority: int) -> None:
