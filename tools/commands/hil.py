@@ -51,7 +51,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--out", required=True, type=output_path, metavar="DIR", help="output folder")
     add_driver_arguments(parser)
     add_vehicle_arguments(parser)
-    parser.add_argument("--duration", type=duration, metavar="S", help="wall seconds to run")
+    parser.add_argument("--duration", type=duration, metavar="S", help="wall seconds to run, from the plant's first frame on the bus")
     parser.add_argument("--calibration", metavar="YAML", help="TCU calibration")
     parser.add_argument("--mode", choices=("auto", "sporty", "economy"), default="auto")
     parser.add_argument("--probability", type=probability, metavar="P")

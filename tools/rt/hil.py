@@ -112,6 +112,9 @@ class LogTail:
         self.codec = codec
         self.state_index = self.spec.index("TcuState")
         self.tag = f" {self.spec.frame_id:03X}#".encode()
+        #: a PLANT_Powertrain frame has been recorded: the plant's loop is on the bus
+        self.plant_seen = False
+        self.plant_tag = f" {codec.message('PLANT_Powertrain').frame_id:03X}#".encode()
 
     def poll(self) -> str:
         """``12345 frames, TCU RUN`` (what is known so far)."""
@@ -126,6 +129,8 @@ class LogTail:
         lines = data.split(b"\n")
         self.partial = lines.pop()
         self.frames += len(lines)
+        if not self.plant_seen:
+            self.plant_seen = any(self.plant_tag in line for line in lines)
         for line in reversed(lines):
             if self.tag in line:
                 self._state_of(line)
@@ -234,10 +239,7 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
     ready_after: dict[str, float] = {}
     t_start = time.monotonic()
     with OutputDir(setup.out) as out:
-        # hil itself one real-time priority above its children while they run (not
-        # inherited by them): a child that is always late never blocks, and on one CPU
-        # it would keep hil (at its priority or below) from running until it ends
-        own = OwnPriority(setup.rt_priority + 1 if setup.rt_priority > 0 else 0)
+        own = OwnPriority(0)  # raised once every child is started (below)
         work = out.path("")
         log_path = out.path(log_name(setup.log_format))
         try:
@@ -270,13 +272,37 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                      "--stats-json", str(out.path("plant_stats.json"))),
                 "running",
             )
+            # the candump log is read as it grows (frames, TCU state); other formats: the
+            # time alone. The run's time starts with the plant's first frame on the bus
+            # (its loop can start well after its ready line on a loaded machine)
+            log_tail = LogTail(log_path) if setup.log_format == "log" else None
+            # hil itself one real-time priority above its children while they run (not
+            # inherited; not while it starts them: a fork at real-time priority, its own
+            # set-up, took the TCU's CPU): a child that is always late never blocks, and
+            # on one CPU it kept hil (at its priority or below) from running until it ended
+            own = OwnPriority(setup.rt_priority + 1 if setup.rt_priority > 0 else 0)
+            if log_tail is not None:
+                wait_until = time.monotonic() + START_TIMEOUT_S
+                while not log_tail.plant_seen:
+                    if signals.requested():
+                        raise Interrupted
+                    for child in children:
+                        if not child.alive():
+                            raise RuntimeError(f"{child.name} process died "
+                                               f"({child.exit_description()}): "
+                                               f"{child.stderr_tail() or 'no output'}")
+                    if time.monotonic() > wait_until:
+                        raise RuntimeError(f"no plant frame reached the recorder within "
+                                           f"{START_TIMEOUT_S:.0f} s of the plant's start")
+                    time.sleep(0.05)
+                    log_tail.poll()
             print(f"hil: running {setup.duration_s:.0f} s on {interface} {channel}",
                   file=sys.stderr)
+            ready_after["on the bus"] = round(time.monotonic() - t_start, 3)
             begin = time.monotonic()
             end = begin + setup.duration_s
-            # the candump log is read as it grows (frames, TCU state); other formats: the time alone
-            log_tail = (LogTail(log_path) if setup.progress is not None
-                        and setup.log_format == "log" else None)
+            if setup.progress is None:
+                log_tail = None
             next_poll = begin
             while time.monotonic() < end and outcome.problem is None:
                 if signals.requested():
@@ -321,10 +347,10 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         summary["hil_interface"] = interface
         summary["hil_channel"] = channel
         summary["hil_duration_s"] = setup.duration_s
-        for name in ("bus-server", "recorder", "tcu", "plant", "stopped"):
-            key = "hil_stopped_after_s" if name == "stopped" else \
-                f"hil_{name.replace('-', '_')}_ready_after_s"
-            summary[key] = ready_after.get(name)
+        for name in ("bus-server", "recorder", "tcu", "plant"):
+            summary[f"hil_{name.replace('-', '_')}_ready_after_s"] = ready_after.get(name)
+        summary["hil_on_bus_after_s"] = ready_after.get("on the bus")
+        summary["hil_stopped_after_s"] = ready_after.get("stopped")
         outcome.interrupted = outcome.interrupted or signals.requested()
         summary["hil_interrupted"] = outcome.interrupted
         summary["interrupted"] = outcome.interrupted
