@@ -207,9 +207,10 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
     print("hil timeline (s from the first frame): TCU", round(tcu_at[0] - stamps[0], 1),
           "-", round(tcu_at[-1] - stamps[0], 1), ", plant", round(plant_at[0] - stamps[0], 1),
           "-", round(plant_at[-1] - stamps[0], 1))
-    # hil stopped the plant after its duration (the plant's own limit is 30 s later):
-    # hil holds a real-time priority above its children's while they run; without it,
-    # on the one-CPU guest, its 50 ms sleep lasted 15-45 s
+    # hil stopped the plant after its duration (the plant's own limit is 30 s later),
+    # counted from the plant's first frame; on the one-CPU guest its children run at
+    # normal priority (at real-time priority a late node starved hil: its 50 ms sleep
+    # lasted 15-45 s)
     assert plant_at[-1] - plant_at[0] < float(duration) + 25.0, (plant_at[0], plant_at[-1])
     with_plant = [state for t, state in zip(tcu_at, states, strict=True)
                   if plant_at[0] <= t <= plant_at[-1]]

@@ -61,6 +61,29 @@ def socketcan_available(channel: str = "vcan0") -> bool:
     return True
 
 
+def usable_cpus() -> int:
+    """The CPUs this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
+def child_priority(requested: int, cpus: int) -> tuple[int, str | None]:
+    """The SCHED_FIFO priority hil gives its children, and why it is not the one asked
+    for (None: it is).
+
+    On one CPU none: a real-time node that is always late never blocks (its rate
+    timer has nothing left to sleep), and everything else on the machine, the other
+    node's start-up, the recorder and hil itself, then waits for it (in the
+    one-CPU emulated vcan guest the plant took 60-130 s to start beside the
+    real-time TCU, and hil's 50 ms sleep lasted 15-45 s).
+    """
+    if requested > 0 and cpus < 2:
+        return 0, ("one CPU: the children run at normal priority (a real-time node that "
+                   "falls behind would starve everything else)")
+    return requested, None
+
+
 @dataclass
 class HilSetup:
     """One HIL run: where, how long, and the arguments for the children."""
@@ -215,6 +238,10 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
     warned: list[str] = []
     outcome = HilOutcome()
 
+    priority, why = child_priority(setup.rt_priority, usable_cpus())
+    if why:
+        print(f"hil: warning: {why}", file=sys.stderr)
+
     def launch(name: str, argv: list[str], ready: str) -> str:
         """Start a child, wait for its ready line, then raise its priority.
 
@@ -227,7 +254,7 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         children.append(child)
         line = wait_for_output(child, ready, START_TIMEOUT_S, signals.requested)
         ready_after[name] = round(time.monotonic() - t_start, 3)
-        problem_rt = set_realtime_priority(setup.rt_priority, child.pid)
+        problem_rt = set_realtime_priority(priority, child.pid)
         if problem_rt and not warned:
             warned.append(problem_rt)
             print(f"hil: warning: {problem_rt}", file=sys.stderr)
@@ -242,6 +269,8 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         own = OwnPriority(0)  # raised once every child is started (below)
         work = out.path("")
         log_path = out.path(log_name(setup.log_format))
+        # made before any child runs: reading the DBC is work hil should not do later
+        log_tail = LogTail(log_path) if setup.log_format == "log" else None
         try:
             if setup.interface:
                 interface, channel = setup.interface, setup.channel
@@ -275,12 +304,11 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
             # the candump log is read as it grows (frames, TCU state); other formats: the
             # time alone. The run's time starts with the plant's first frame on the bus
             # (its loop can start well after its ready line on a loaded machine)
-            log_tail = LogTail(log_path) if setup.log_format == "log" else None
             # hil itself one real-time priority above its children while they run (not
             # inherited; not while it starts them: a fork at real-time priority, its own
             # set-up, took the TCU's CPU): a child that is always late never blocks, and
             # on one CPU it kept hil (at its priority or below) from running until it ended
-            own = OwnPriority(setup.rt_priority + 1 if setup.rt_priority > 0 else 0)
+            own = OwnPriority(priority + 1 if priority > 0 else 0)
             if log_tail is not None:
                 wait_until = time.monotonic() + START_TIMEOUT_S
                 while not log_tail.plant_seen:
