@@ -208,9 +208,8 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
           "-", round(tcu_at[-1] - stamps[0], 1), ", plant", round(plant_at[0] - stamps[0], 1),
           "-", round(plant_at[-1] - stamps[0], 1))
     # hil stopped the plant after its duration (the plant's own limit is 30 s later),
-    # counted from the plant's first frame; on the one-CPU guest its children run at
-    # normal priority (at real-time priority a late node starved hil: its 50 ms sleep
-    # lasted 15-45 s)
+    # counted from the plant's first frame (hil runs above its children's priority: at
+    # theirs or below, on the one-CPU guest, its 50 ms sleep lasted 15-45 s)
     assert plant_at[-1] - plant_at[0] < float(duration) + 25.0, (plant_at[0], plant_at[-1])
     with_plant = [state for t, state in zip(tcu_at, states, strict=True)
                   if plant_at[0] <= t <= plant_at[-1]]

@@ -59,8 +59,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "--rt-priority", type=int, default=10, metavar="N",
         help="SCHED_FIFO priority for every child process, hil itself one above while "
         "they run (default 10; 0 = normal scheduling). Needs root or CAP_SYS_NICE; "
-        "without it a warning and normal scheduling; on a one-CPU machine normal "
-        "scheduling, with a warning.",
+        "without it a warning and normal scheduling. Raised once every child has started.",
     )
     parser.add_argument(
         "--log-format", choices=LOG_FORMATS, default="log",

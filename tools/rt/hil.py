@@ -61,29 +61,6 @@ def socketcan_available(channel: str = "vcan0") -> bool:
     return True
 
 
-def usable_cpus() -> int:
-    """The CPUs this process may run on."""
-    if hasattr(os, "sched_getaffinity"):
-        return len(os.sched_getaffinity(0))
-    return os.cpu_count() or 1
-
-
-def child_priority(requested: int, cpus: int) -> tuple[int, str | None]:
-    """The SCHED_FIFO priority hil gives its children, and why it is not the one asked
-    for (None: it is).
-
-    On one CPU none: a real-time node that is always late never blocks (its rate
-    timer has nothing left to sleep), and everything else on the machine, the other
-    node's start-up, the recorder and hil itself, then waits for it (in the
-    one-CPU emulated vcan guest the plant took 60-130 s to start beside the
-    real-time TCU, and hil's 50 ms sleep lasted 15-45 s).
-    """
-    if requested > 0 and cpus < 2:
-        return 0, ("one CPU: the children run at normal priority (a real-time node that "
-                   "falls behind would starve everything else)")
-    return requested, None
-
-
 @dataclass
 class HilSetup:
     """One HIL run: where, how long, and the arguments for the children."""
@@ -238,27 +215,31 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
     warned: list[str] = []
     outcome = HilOutcome()
 
-    priority, why = child_priority(setup.rt_priority, usable_cpus())
-    if why:
-        print(f"hil: warning: {why}", file=sys.stderr)
+    priority = setup.rt_priority
 
     def launch(name: str, argv: list[str], ready: str) -> str:
-        """Start a child, wait for its ready line, then raise its priority.
-
-        The priority comes after start-up on purpose: a child importing its
-        modules at real-time priority would starve the running ones.
-        """
+        """Start a child (on normal scheduling) and wait for its ready line."""
         if signals.requested():
             raise Interrupted
         child = start(name, argv, work, capture_stdout=True)
         children.append(child)
         line = wait_for_output(child, ready, START_TIMEOUT_S, signals.requested)
         ready_after[name] = round(time.monotonic() - t_start, 3)
-        problem_rt = set_realtime_priority(priority, child.pid)
-        if problem_rt and not warned:
-            warned.append(problem_rt)
-            print(f"hil: warning: {problem_rt}", file=sys.stderr)
         return line
+
+    def raise_priorities() -> OwnPriority:
+        """Every child on SCHED_FIFO at ``priority``, hil one above, once all have
+        started: a child importing its modules beside a real-time one would wait for
+        it (a node that is always late never blocks: on the one-CPU emulated vcan
+        guest the plant took 60-130 s to start beside the real-time TCU), and hil at
+        their priority or below would too (its 50 ms sleep lasted 15-45 s there).
+        Not inherited by hil's later children (SCHED_RESET_ON_FORK)."""
+        for child in children:
+            problem_rt = set_realtime_priority(priority, child.pid)
+            if problem_rt and not warned:
+                warned.append(problem_rt)
+                print(f"hil: warning: {problem_rt}", file=sys.stderr)
+        return OwnPriority(priority + 1 if priority > 0 else 0)
 
     interface: str | None = None
     channel: str | None = None
@@ -304,11 +285,9 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
             # the candump log is read as it grows (frames, TCU state); other formats: the
             # time alone. The run's time starts with the plant's first frame on the bus
             # (its loop can start well after its ready line on a loaded machine)
-            # hil itself one real-time priority above its children while they run (not
-            # inherited; not while it starts them: a fork at real-time priority, its own
-            # set-up, took the TCU's CPU): a child that is always late never blocks, and
-            # on one CPU it kept hil (at its priority or below) from running until it ended
-            own = OwnPriority(priority + 1 if priority > 0 else 0)
+            # the children real-time, hil one above, while they run (not while hil
+            # starts them: a fork and its set-up at real-time priority took the TCU's CPU)
+            own = raise_priorities()
             if log_tail is not None:
                 wait_until = time.monotonic() + START_TIMEOUT_S
                 while not log_tail.plant_seen:

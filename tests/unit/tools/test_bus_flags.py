@@ -160,13 +160,3 @@ def test_hils_own_priority_is_held_for_the_run_and_not_inherited() -> None:
         own.restore()
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
     assert OwnPriority(0).problem is None  # nothing asked: nothing done
-
-
-def test_hil_gives_its_children_real_time_priority_only_with_a_cpu_to_spare() -> None:
-    from tools.rt.hil import child_priority, usable_cpus
-
-    assert child_priority(10, 2) == (10, None)
-    assert child_priority(0, 1) == (0, None)  # normal scheduling asked for: nothing to say
-    priority, why = child_priority(10, 1)
-    assert priority == 0 and why is not None and "one CPU" in why
-    assert usable_cpus() >= 1
