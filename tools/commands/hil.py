@@ -59,7 +59,8 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "--rt-priority", type=int, default=10, metavar="N",
         help="SCHED_FIFO priority for every child process, hil itself one above while "
         "they run (default 10; 0 = normal scheduling). Needs root or CAP_SYS_NICE; "
-        "without it a warning and normal scheduling. Raised once every child has started.",
+        "without it a warning and normal scheduling. Each child is raised once it has "
+        "started (on a one-CPU machine all of them after the last).",
     )
     parser.add_argument(
         "--log-format", choices=LOG_FORMATS, default="log",

@@ -61,6 +61,13 @@ def socketcan_available(channel: str = "vcan0") -> bool:
     return True
 
 
+def usable_cpus() -> int:
+    """The CPUs this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 @dataclass
 class HilSetup:
     """One HIL run: where, how long, and the arguments for the children."""
@@ -216,6 +223,10 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
     outcome = HilOutcome()
 
     priority = setup.rt_priority
+    # with a CPU to spare each child is raised as soon as it is ready (the TCU then keeps
+    # its deadlines while the plant starts); on one CPU all at once, after the last
+    raise_each = usable_cpus() >= 2
+    raised: list[Child] = []
 
     def launch(name: str, argv: list[str], ready: str) -> str:
         """Start a child (on normal scheduling) and wait for its ready line."""
@@ -225,20 +236,27 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         children.append(child)
         line = wait_for_output(child, ready, START_TIMEOUT_S, signals.requested)
         ready_after[name] = round(time.monotonic() - t_start, 3)
+        if raise_each:
+            raise_child(child)
         return line
 
+    def raise_child(child: Child) -> None:
+        raised.append(child)
+        problem_rt = set_realtime_priority(priority, child.pid)
+        if problem_rt and not warned:
+            warned.append(problem_rt)
+            print(f"hil: warning: {problem_rt}", file=sys.stderr)
+
     def raise_priorities() -> OwnPriority:
-        """Every child on SCHED_FIFO at ``priority``, hil one above, once all have
-        started: a child importing its modules beside a real-time one would wait for
-        it (a node that is always late never blocks: on the one-CPU emulated vcan
-        guest the plant took 60-130 s to start beside the real-time TCU), and hil at
-        their priority or below would too (its 50 ms sleep lasted 15-45 s there).
-        Not inherited by hil's later children (SCHED_RESET_ON_FORK)."""
+        """Every child on SCHED_FIFO at ``priority`` (on one CPU only now: there a
+        child importing its modules beside a real-time node would wait for it, and a
+        node that is always late never blocks: in the one-CPU emulated vcan guest the
+        plant took 60-130 s to start beside the real-time TCU), then hil one above
+        (at their priority or below its 50 ms sleep lasted 15-45 s there).  Not
+        inherited by hil's later children (SCHED_RESET_ON_FORK)."""
         for child in children:
-            problem_rt = set_realtime_priority(priority, child.pid)
-            if problem_rt and not warned:
-                warned.append(problem_rt)
-                print(f"hil: warning: {problem_rt}", file=sys.stderr)
+            if child not in raised:
+                raise_child(child)
         return OwnPriority(priority + 1 if priority > 0 else 0)
 
     interface: str | None = None
