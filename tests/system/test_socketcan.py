@@ -220,9 +220,15 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
           {s: after_start.count(s) for s in TCU_STATES.values() if s in after_start})
     assert "LIMP_HOME" not in states
     if SLOW:
-        # emulated: the plant misses deadlines, its frames go stale (> 45 ms) now and then
-        # and the TCU goes DEGRADED until they are fresh again, as it must
-        assert share > 0.5, share
+        # emulated: the nodes miss deadlines (the share of RUN went from 41 to 100 % with
+        # the host's load), the plant's frames come late now and then and the TCU goes
+        # DEGRADED until they are fresh again, as it must; what must not happen is
+        # DEGRADED with nothing wrong on the bus: every RUN -> DEGRADED follows a silence
+        # of the plant (no frame for more than its 45 ms timeout, less one cycle of
+        # jitter) or of the TCU itself (a stalled step) within the half second before
+        unexplained = _unexplained_degraded(tcu_at, states, plant_at, plant_at[-1])
+        print("DEGRADED onsets without a silence before them:", unexplained)
+        assert not unexplained, unexplained
     else:
         assert states[-1] == "RUN" and share > 0.95, (share, states[-20:])
 
@@ -250,6 +256,25 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
     floor = (0.5 if SLOW else 0.9) * float(duration) * 100
     print("candump frames per plant ID:", counts, "floor", floor)
     assert min(counts.values()) >= floor, counts
+
+
+def _unexplained_degraded(tcu_at: list[float], states: list[str], plant_at: list[float],
+                          plant_end: float, silence_s: float = 0.035,
+                          window_s: float = 0.5) -> list[float]:
+    """The times of the TCU's RUN -> DEGRADED changes while the plant ran that no
+    silence of more than ``silence_s`` in the plant's or the TCU's frames preceded within
+    ``window_s``."""
+    def silences(stamps: list[float]) -> list[tuple[float, float]]:
+        return [(a, b) for a, b in itertools.pairwise(stamps) if b - a > silence_s]
+
+    quiet = silences(plant_at) + silences(tcu_at)
+    out = []
+    for (_, s0), (t, s1) in itertools.pairwise(zip(tcu_at, states, strict=True)):
+        if s0 == "RUN" and s1 == "DEGRADED" and t <= plant_end:
+            # a silence that began before the change and had not ended half a second before
+            if not any(a < t and b >= t - window_s for a, b in quiet):
+                out.append(round(t, 3))
+    return out
 
 
 def _wait_until_candump_listens(log: Path) -> None:
