@@ -35,7 +35,7 @@ REQUIRED = os.environ.get("CVTBENCH_REQUIRE_SOCKETCAN", "") not in ("", "0")
 #: software-emulated guest (tools/vcan_vm.sh under TCG): about 10x slower Python
 SLOW = os.environ.get("VCAN_VM_ACCEL") == "tcg"
 #: seconds a node process may take to import, load its kernels and print "running"
-START_S = 150.0 if SLOW else 20.0
+START_S = 240.0 if SLOW else 20.0
 TCU_STATES = {0: "INIT", 1: "RUN", 2: "DEGRADED", 3: "LIMP_HOME"}
 HAVE = socketcan_available("vcan0")
 

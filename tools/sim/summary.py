@@ -191,6 +191,13 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
     * ``actual_ratio_at_min_share`` / ``actual_ratio_at_max_share`` (CVT): share
       of the driving samples (above 5 km/h, pedal above 1 %) with the actual
       ratio within 0.005 of the CVT's bottom / top ratio, TCU or not;
+    * where the fuel went, by phase of the drive (:data:`PHASES`: standing,
+      coasting with the pedal released, part pedal, full pedal):
+      ``phase_<name>_s``, ``phase_<name>_fuel_g``, ``phase_<name>_engine_kWh``
+      (positive brake work) and ``phase_<name>_engine_g_per_kWh``;
+      ``part_pedal_engine_load_median`` the median engine torque over its
+      full-load torque at part pedal while the engine drives (where the target
+      lines differ most);
     * per launch run (pedal % -> its columns, from standstill with the pedal
       stepped at 1 s): the time from then to 30 km/h (:func:`launch_key`).
     """
@@ -235,6 +242,57 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
         out["accel_reserve_mean_mps2"] = float(np.mean(reserve))
     else:
         out["accel_reserve_mean_mps2"] = float("nan")
+    out.update(phase_budget(columns, params))
     for pedal, launch in launches.items():
         out[launch_key(pedal)] = time_to_speed_s(launch)
+    return out
+
+
+#: the phases of :func:`phase_budget`; a sample is in the first that matches
+PHASES = ("standing", "coasting", "part_pedal", "full_pedal")
+
+
+def phase_budget(columns: dict[str, np.ndarray], params: Any) -> dict[str, float]:
+    """Time, fuel and positive engine work by phase of the drive (see
+    :func:`tradeoff_figures`): standing (below 1 km/h, pedal released), coasting
+    (pedal released, moving), full pedal (at the driver model's full pedal) and
+    part pedal (the rest)."""
+    from plant_emulator.engine import Engine
+
+    nan = float("nan")
+    needed = ("time_s", "pedal_pct", "vehicle_speed_kmh", "fuel_rate_gps", "engine_torque_nm",
+              "engine_speed_rpm")
+    out: dict[str, float] = {}
+    if any(k not in columns for k in needed) or columns["time_s"].size < 2:
+        for name in PHASES:
+            for suffix in ("s", "fuel_g", "engine_kWh", "engine_g_per_kWh"):
+                out[f"phase_{name}_{suffix}"] = nan
+        out["part_pedal_engine_load_median"] = nan
+        return out
+    t = columns["time_s"]
+    dt = float(t[1] - t[0])
+    pedal, speed = columns["pedal_pct"], columns["vehicle_speed_kmh"]
+    released = pedal <= 1.0
+    full = pedal >= params.driver.full_pedal_pct
+    masks = {"standing": released & (speed < 1.0), "coasting": released & (speed >= 1.0),
+             "full_pedal": full & ~released, "part_pedal": ~released & ~full}
+    torque, n = columns["engine_torque_nm"], columns["engine_speed_rpm"]
+    engine_w = np.maximum(torque * n * (np.pi / 30.0), 0.0)
+    for name in PHASES:
+        m = masks[name]
+        fuel = float(np.sum(columns["fuel_rate_gps"][m]) * dt)
+        kwh = float(np.sum(engine_w[m]) * dt / 3.6e6)
+        out[f"phase_{name}_s"] = float(np.count_nonzero(m) * dt)
+        out[f"phase_{name}_fuel_g"] = fuel
+        out[f"phase_{name}_engine_kWh"] = kwh
+        out[f"phase_{name}_engine_g_per_kWh"] = fuel / kwh if kwh > 0 else nan
+    driving = masks["part_pedal"] & (torque > 0.0)
+    if driving.any():
+        engine = Engine(params.engine)
+        speeds = n[driving]
+        grid = np.arange(np.floor(speeds.min() / 5.0) * 5.0, speeds.max() + 10.0, 5.0)
+        full_load = np.interp(speeds, grid, [engine.full_load_torque_nm(float(g)) for g in grid])
+        out["part_pedal_engine_load_median"] = float(np.median(torque[driving] / full_load))
+    else:
+        out["part_pedal_engine_load_median"] = nan
     return out

@@ -33,7 +33,7 @@ import numpy as np
 
 from tools.report.outputs import write_json
 from tools.sim.study import ResultStore, Study, study_from_mapping
-from tools.sim.summary import launch_key
+from tools.sim.summary import PHASES, launch_key
 
 FIG9_SECONDS = 150.0
 FIG9_COLUMNS = ("time_s", "engine_speed_rpm", "target_engine_speed_rpm",
@@ -60,6 +60,9 @@ SWEEP_COLUMNS = {
     "ratio_at_min_share": "actual_ratio_at_min_share",
     "ratio_at_max_share": "actual_ratio_at_max_share",
     "engine_speed_tracking_rmse_rpm": "engine_speed_tracking_rmse_rpm",
+    **{f"phase_{name}_{suffix}": f"phase_{name}_{suffix}"
+       for name in PHASES for suffix in ("s", "fuel_g", "engine_kWh", "engine_g_per_kWh")},
+    "part_pedal_engine_load_median": "part_pedal_engine_load_median",
     "speed_pearson_r": "speed_pearson_r",
     "ratio_tracking_rmse": "ratio_tracking_rmse",
     "worker": "worker",

@@ -11,7 +11,7 @@ import pytest
 from cvtbase.errors import ConfigError
 from tools.cli import main
 from tools.sim.study import case_key, load_study, pareto_front, study_from_mapping
-from tools.sim.summary import launch_key, time_to_speed_s, tradeoff_figures
+from tools.sim.summary import PHASES, launch_key, phase_budget, time_to_speed_s, tradeoff_figures
 
 ROOT = Path(__file__).resolve().parents[3]
 EXAMPLE = ROOT / "examples" / "study_tradeoff.yaml"
@@ -149,6 +149,36 @@ def test_tradeoff_figures_from_known_columns() -> None:
     assert np.isnan(time_to_speed_s(never))
     assert np.isnan(tradeoff_figures({"fuel_g": 1.0, "wheel_energy_pos_kWh": 0.0}, never | {
         "pedal_pct": np.zeros(t.size)}, params, {})["fuel_g_per_wheel_kWh"])
+
+
+def test_phase_budget_splits_time_fuel_and_engine_work_by_phase() -> None:
+    from plant_emulator.engine import Engine
+    from plant_emulator.params import load_vehicle_params
+
+    params = load_vehicle_params()
+    t = np.arange(0.0, 40.0, 0.01)  # 10 s each: standing, part pedal, full pedal, coasting
+    phase = (t // 10.0).astype(int)
+    pedal = np.choose(phase, [0.0, 30.0, params.driver.full_pedal_pct, 0.0])
+    speed = np.choose(phase, [0.0, 10.0, 20.0, 15.0])
+    torque = np.choose(phase, [20.0, 180.0, 350.0, -40.0])
+    fuel = np.choose(phase, [0.4, 2.0, 5.0, 0.1])
+    cols = {"time_s": t, "pedal_pct": pedal, "vehicle_speed_kmh": speed,
+            "engine_speed_rpm": np.full(t.size, 1300.0), "engine_torque_nm": torque,
+            "fuel_rate_gps": fuel}
+    out = phase_budget(cols, params)
+    for name, (tq, g) in zip(("standing", "part_pedal", "full_pedal", "coasting"),
+                             ((20.0, 0.4), (180.0, 2.0), (350.0, 5.0), (-40.0, 0.1)), strict=True):
+        assert out[f"phase_{name}_s"] == pytest.approx(10.0)
+        assert out[f"phase_{name}_fuel_g"] == pytest.approx(10.0 * g)
+        kwh = max(tq, 0.0) * 1300.0 * np.pi / 30.0 * 10.0 / 3.6e6
+        assert out[f"phase_{name}_engine_kWh"] == pytest.approx(kwh)
+        if kwh:
+            assert out[f"phase_{name}_engine_g_per_kWh"] == pytest.approx(10.0 * g / kwh)
+        else:
+            assert np.isnan(out[f"phase_{name}_engine_g_per_kWh"])
+    assert sum(out[f"phase_{name}_s"] for name in PHASES) == pytest.approx(40.0)
+    full = Engine(params.engine).full_load_torque_nm(1300.0)
+    assert out["part_pedal_engine_load_median"] == pytest.approx(180.0 / full, rel=1e-3)
 
 
 def test_sweep_as_a_study_keeps_its_flags_and_rejects_bad_durations(
