@@ -15,6 +15,21 @@ import can
 import pytest
 
 
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Compile the loop's kernels missing from numba's cache once, the TCU's and the
+    plant's side by side (tools/sim/warm.py), before xdist starts its workers: else
+    each worker compiles the same kernels at its first simulation (a fresh clone's
+    test run took 48 s longer than a warm one on 2 cores)."""
+    if hasattr(session.config, "workerinput"):  # an xdist worker: the controller did it
+        return
+    from tools.sim.warm import warm_kernels
+
+    took = warm_kernels()
+    if took is not None:
+        print(f"\ncompiled the TCU's and the plant's kernels in {took:.1f} s (numba's cache)")
+
+
 @pytest.fixture(autouse=True)
 def _no_bus_left_open() -> Any:
     """Fail a test that leaves a python-can bus open (as python-can's own suite does)."""

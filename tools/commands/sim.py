@@ -9,7 +9,7 @@ from cvtbase.bounds import duration, plant_step
 from cvtbase.errors import InputError
 from tools.logio.recorder import LOG_FORMATS
 from tools.report.outputs import OutputDir, output_path, result_line
-from tools.report.progress import announce_compiling, close, terminal_progress
+from tools.report.progress import close, terminal_progress
 from tools.sim.scenario import (
     add_driver_arguments,
     add_secoc_argument,
@@ -17,6 +17,7 @@ from tools.sim.scenario import (
     input_files,
     probability,
 )
+from tools.sim.warm import compile_ahead
 
 HELP = "closed loop (plant + TCU) in simulated time on a virtual bus"
 
@@ -79,10 +80,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--log-format is for the bus log, which --no-log leaves out")
     start = time.perf_counter()
     OutputDir(args.out, input_files(args)).check_inputs()
-    from ecu.core import tcu_step
-    from plant_emulator.physics import advance
-
-    announce_compiling(tcu_step, advance, quiet=args.quiet)
+    compile_ahead(quiet=args.quiet)
     # the bar counts simulated seconds: simulate sizes it once it knows the drive's length
     progress = None if args.quiet else terminal_progress("sim", total=args.duration or 100.0,
                                                          unit="s simulated")

@@ -19,8 +19,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from tools.report.progress import announce_compiling, case_progress
+from tools.report.progress import case_progress
 from tools.sim.study import ResultStore, load_study, run_cases, write_outputs
+from tools.sim.warm import compile_ahead
 
 HELP = "run a calibration study (many cases) on Dask"
 
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     def say(text: str) -> None:
         print(f"study: {text}", file=sys.stderr)
 
-    _announce(args.quiet)
+    compile_ahead(args.quiet)
     progress = None if args.quiet else case_progress("study")
     stats = run_cases(study.cases, store, scheduler=args.scheduler, workers=args.workers,
                       progress=progress, info=None if args.quiet else say,
@@ -73,11 +74,3 @@ def run(args: argparse.Namespace) -> int:
         raise KeyboardInterrupt
     return 1 if len(rows) - ok else 0
 
-
-def _announce(quiet: bool = False) -> None:
-    """The compile line when the workers will build the kernels (the cache on disk
-    is shared with them)."""
-    from ecu.core import tcu_step
-    from plant_emulator.physics import advance
-
-    announce_compiling(tcu_step, advance, quiet=quiet)

@@ -42,9 +42,10 @@ from typing import Any
 
 from cvtbase.errors import InputError
 from tools.report.outputs import result_line
-from tools.report.progress import announce_compiling, case_progress
+from tools.report.progress import case_progress
 from tools.sim.scenario import DEFAULT_CYCLE, positive_float
 from tools.sim.sweep import sweep
+from tools.sim.warm import compile_ahead
 
 HELP = "fuel vs performance over the target probability p"
 
@@ -101,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     def say(text: str) -> None:
         print(f"sweep: {text}", file=sys.stderr)
 
-    _announce()
+    compile_ahead()
     result = sweep(probabilities=parse_probabilities(args.probability), cycle=args.cycle,
                    vehicle=args.vehicle or [None], calibration=args.calibration,
                    duration=args.duration, fixed_pedal=not args.no_fixed_pedal,
@@ -131,11 +132,3 @@ def run(args: argparse.Namespace) -> int:
                                                     if result.failed else "")))
     return 1 if result.failed else 0
 
-
-def _announce(quiet: bool = False) -> None:
-    """The compile line when the workers will build the kernels (the cache on disk
-    is shared with them)."""
-    from ecu.core import tcu_step
-    from plant_emulator.physics import advance
-
-    announce_compiling(tcu_step, advance, quiet=quiet)

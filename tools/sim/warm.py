@@ -1,0 +1,131 @@
+"""Compile the loop's kernels into numba's on-disk cache, the TCU's and the plant's side by side.
+
+numba compiles a kernel at its first call and keeps it in its cache
+(``cache=True``, per machine, see the project's jit helper in cvtbase).  On a fresh machine a first
+``cvtbench sim`` compiles the TCU's kernels (``ecu.node.step_pack`` and all it
+calls: about 9 s here) and then the plant's (the driver, the physics, the
+plant's frame packer: about 9 s); the two trees do not call each other, so two
+processes compile them at once in about half the time.
+
+:func:`warm_kernels` does that when a kernel lacks a current cache entry (else it
+returns at once).  The test session calls it before its workers start
+(``tests/conftest.py``), so the two workers do not each compile the same
+kernels; ``python -m tools.sim.warm`` does it by hand (say after an edit of a
+kernel module).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from typing import Any
+
+#: each group's work compiles one tree of kernels (see the module docstring)
+GROUPS = ("tcu", "plant")
+
+
+def _compile_group(group: str) -> None:
+    if group == "tcu":
+        from dbc.codec import default_codec
+        from ecu.calibration import load_calibration
+        from ecu.node import EcuNode
+
+        EcuNode(default_codec(), load_calibration())  # compiles its step on scratch copies
+    elif group == "plant":
+        from tools.sim.simulate import simulate
+
+        simulate(cycle="manhattan_bus", tcu=False, duration=1.0)
+    else:
+        raise ValueError(f"unknown kernel group {group!r}; expected one of {', '.join(GROUPS)}")
+
+
+def _roots() -> tuple[Any, ...]:
+    """The root of each group's tree: the kernels the loop calls (their callees are
+    compiled with them)."""
+    from ecu.node import step_pack
+    from plant_emulator.drivers import drive_advance
+    from plant_emulator.node import pack_frames
+
+    return step_pack, drive_advance, pack_frames
+
+
+def kernels_missing() -> bool:
+    """True when a group's root kernel has no current entry in numba's cache."""
+    # the helper's module, not its dotted name: a module naming it is counted among
+    # the kernel modules whose edit recompiles every kernel (the cache stamp)
+    from cvtbase import jit
+
+    return bool(jit.needs_compiling(*_roots()))
+
+
+def warm_kernels(timeout_s: float = 600.0) -> float | None:
+    """Compile the kernels missing from numba's cache, one process per group at once.
+
+    Returns the seconds it took, or None when nothing was missing.  Raises
+    ``RuntimeError`` naming the group whose process failed (its stderr's last line)."""
+    if not kernels_missing():
+        return None
+    start = time.perf_counter()
+    procs = {g: subprocess.Popen([sys.executable, "-m", "tools.sim.warm", "--group", g],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+             for g in GROUPS}
+    failed = []
+    for group, proc in procs.items():
+        try:
+            _, err = proc.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+            failed.append(f"{group}: no result in {timeout_s:.0f} s")
+            continue
+        if proc.returncode != 0:
+            last = (err.strip().splitlines() or ["no message"])[-1]
+            failed.append(f"{group}: exit {proc.returncode}, {last}")
+    if failed:
+        raise RuntimeError("compiling the kernels failed: " + "; ".join(failed))
+    return time.perf_counter() - start
+
+
+def compile_ahead(quiet: bool = False) -> None:
+    """Before a run (``cvtbench sim``, ``sweep``, ``study``): when kernels are missing,
+    the compile line (unless ``quiet``) and, with two CPUs or more, both groups
+    compiled side by side; a failure there is one warning line (the run then
+    compiles what it needs itself)."""
+    import os
+
+    from tools.report.progress import announce_compiling
+
+    if not kernels_missing():
+        return
+    announce_compiling(*_roots(), quiet=quiet)
+    if len(os.sched_getaffinity(0)) < 2:
+        return  # one CPU: the run compiles them one after the other anyway
+    try:
+        warm_kernels()
+    except RuntimeError as exc:
+        print(f"warning: {exc}; the run compiles them itself", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m tools.sim.warm", description=__doc__.split(
+        "\n\n")[0])
+    parser.add_argument("--group", choices=GROUPS,
+                        help="compile this group here (default: every group, side by side)")
+    args = parser.parse_args(argv)
+    if args.group:
+        _compile_group(args.group)
+        return 0
+    try:
+        took = warm_kernels()
+    except RuntimeError as exc:
+        print(f"warm: {exc}", file=sys.stderr)
+        return 1
+    print("warm: every kernel was in numba's cache already" if took is None
+          else f"warm: compiled the TCU's and the plant's kernels in {took:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
