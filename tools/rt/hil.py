@@ -311,11 +311,9 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                 while not log_tail.plant_seen:
                     if signals.requested():
                         raise Interrupted
-                    for child in children:
-                        if not child.alive():
-                            raise RuntimeError(f"{child.name} process died "
-                                               f"({child.exit_description()}): "
-                                               f"{child.stderr_tail() or 'no output'}")
+                    died = _died(children)
+                    if died is not None:
+                        raise RuntimeError(died)
                     if time.monotonic() > wait_until:
                         raise RuntimeError(f"no plant frame reached the recorder within "
                                            f"{START_TIMEOUT_S:.0f} s of the plant's start")
@@ -339,13 +337,7 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                     if log_tail is not None:
                         setup.progress.note(log_tail.poll())
                     setup.progress(min((now - begin) / max(setup.duration_s, 1e-9), 0.999))
-                for child in children:
-                    if not child.alive():
-                        outcome.problem = f"{child.name} process died ({child.exit_description()})"
-                        tail = child.stderr_tail()
-                        if tail:
-                            outcome.problem += f": {tail}"
-                        break
+                outcome.problem = _died(children)
             if setup.progress is not None and outcome.problem is None:
                 if log_tail is not None:
                     setup.progress.note(log_tail.poll())
@@ -405,6 +397,16 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         write_json(out.path("summary.json"), summary)
         outcome.summary = summary
     return outcome
+
+
+def _died(children: list[Child]) -> str | None:
+    """The problem line of the first child that is no longer running (None: all run)."""
+    for child in children:
+        if not child.alive():
+            tail = child.stderr_tail()
+            return (f"{child.name} process died ({child.exit_description()})"
+                    + (f": {tail}" if tail else ""))
+    return None
 
 
 def summarise_recording(out: OutputDir, log_path: Path) -> tuple[dict[str, Any], bool]:

@@ -155,19 +155,21 @@ class NodeLoop:
                 gc.enable()
 
 
-def set_realtime_priority(priority: int, pid: int = 0) -> str | None:
+def set_realtime_priority(priority: int, pid: int = 0, reset_on_fork: bool = False) -> str | None:
     """Put a process on the SCHED_FIFO real-time class (Linux, root or CAP_SYS_NICE).
 
     A bench PC runs its HIL nodes this way so that other load does not add
-    jitter.  Returns None on success, else a one-line reason (the run goes on
-    with normal scheduling).
+    jitter.  ``reset_on_fork``: processes it starts begin on normal scheduling
+    (SCHED_RESET_ON_FORK).  Returns None on success, else a one-line reason (the
+    run goes on with normal scheduling).
     """
     if priority <= 0:
         return None
     if not hasattr(os, "sched_setscheduler"):
         return "real-time scheduling is not available on this system"
+    policy = os.SCHED_FIFO | (getattr(os, "SCHED_RESET_ON_FORK", 0) if reset_on_fork else 0)
     try:
-        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(priority))
+        os.sched_setscheduler(pid, policy, os.sched_param(priority))
     except PermissionError:
         return "no permission for real-time scheduling (needs root or CAP_SYS_NICE)"
     except OSError as exc:
@@ -191,24 +193,12 @@ class OwnPriority:
     """
 
     def __init__(self, priority: int) -> None:
-        self.problem: str | None = None
         self._old: tuple[int, object] | None = None
-        if priority <= 0:
-            return
-        if not hasattr(os, "sched_setscheduler"):
-            self.problem = "real-time scheduling is not available on this system"
-            return
-        old = (os.sched_getscheduler(0), os.sched_getparam(0))
-        policy = os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0)
-        try:
-            os.sched_setscheduler(0, policy, os.sched_param(priority))
-        except PermissionError:
-            self.problem = "no permission for real-time scheduling (needs root or CAP_SYS_NICE)"
-            return
-        except OSError as exc:
-            self.problem = f"real-time scheduling refused ({exc.strerror})"
-            return
-        self._old = old
+        old = ((os.sched_getscheduler(0), os.sched_getparam(0))
+               if priority > 0 and hasattr(os, "sched_getscheduler") else None)
+        self.problem: str | None = set_realtime_priority(priority, reset_on_fork=True)
+        if self.problem is None:
+            self._old = old
 
     def restore(self) -> None:
         """Back to the scheduling this process had (once; nothing if none was changed)."""
