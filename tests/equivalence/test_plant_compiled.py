@@ -251,24 +251,12 @@ def _messages() -> list[can.Message]:
     return out
 
 
-def test_recorder_lines_are_byte_identical_to_canutils_log_writer(tmp_path):
+@pytest.mark.parametrize("offset_s", [0.0, SIM_EPOCH_S], ids=["as_stamped", "sim_epoch"])
+def test_recorder_lines_are_byte_identical_to_canutils_log_writer(tmp_path, offset_s):
+    """Our recorder writes python-can's CanutilsLogWriter lines, byte for byte; with the
+    sim's epoch, those of the frames shifted by it."""
     path = tmp_path / "ours.log"
-    recorder = CandumpRecorder(path)
-    for msg in _messages():
-        recorder.write(copy.copy(msg))
-    recorder.stop()
-    expected = io.StringIO()
-    writer = can.CanutilsLogWriter(expected, channel="vcan0")
-    for msg in _messages():
-        msg = copy.copy(msg)
-        msg.channel = "vcan0"
-        writer.on_message_received(msg)
-    assert path.read_text() == expected.getvalue()
-
-
-def test_recorder_with_the_sim_epoch_writes_the_writers_lines_of_shifted_frames(tmp_path):
-    path = tmp_path / "ours.log"
-    recorder = CandumpRecorder(path, time_offset_s=SIM_EPOCH_S)
+    recorder = CandumpRecorder(path, time_offset_s=offset_s)
     for msg in _messages():
         recorder.write(copy.copy(msg))
     recorder.stop()
@@ -278,7 +266,7 @@ def test_recorder_with_the_sim_epoch_writes_the_writers_lines_of_shifted_frames(
         msg = copy.copy(msg)
         msg.channel = "vcan0"
         if msg.timestamp is not None:
-            msg.timestamp += SIM_EPOCH_S
+            msg.timestamp += offset_s
         writer.on_message_received(msg)
     assert path.read_text() == expected.getvalue()
 
