@@ -94,7 +94,8 @@ class RunInfo:
         else:
             parts.append("CVT + TCU" if self.tcu else "CVT, own shift map (no TCU)")
         if self.transmission == "cvt" and self.tcu:
-            parts.append(f"mode {self.mode}")
+            if self.mode:  # "": not one mode (a sweep fixes p in each run)
+                parts.append(f"mode {self.mode}")
             p = self.probability
             parts.append("p free" if p is None else f"p {p}" if isinstance(p, str) else f"p = {p:g}")
             if self.calibration:

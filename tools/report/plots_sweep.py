@@ -28,28 +28,55 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
     panels = (("fuel_g_per_wheel_kWh", "fuel per positive wheel energy [g/kWh]"),
               ("engine_g_per_kWh", "engine fuel per brake energy [g/kWh]"),
               ("time_0_30_kmh_half_pedal_s", "0-30 km/h at half pedal [s]"))
-    fig, grid = st.figure(1, height=3.6, cols=3, sharex=False, width=st.WIDTH)
-    axes = grid[0]
+    # three panels and the legend in the fourth cell (a legend beside a row of three
+    # squeezed the panels: tight_layout made room for it)
+    fig, grid = st.figure(2, height=3.0, cols=2, sharex=False, width=st.WIDTH)
+    axes = [grid[0, 0], grid[0, 1], grid[1, 0]]
+    legend_cell = grid[1, 1]
+    legend_cell.axis("off")
     colors = st.pyplot().rcParams["axes.prop_cycle"].by_key()["color"]
+    # the plain map's level per panel: (value -> the drives it is for, their colour)
+    plain_levels: list[dict[float, tuple[list[str], str]]] = [{} for _ in panels]
     for i, ((kind, vehicle), group) in enumerate(sorted(groups.items(), key=str)):
         color = colors[i % len(colors)]
         tcu = [r for r in group if isinstance(r["probability"], float)
                and np.isfinite(r["probability"])]
         plain = [r for r in group if r not in tcu]
         label = f"{vehicle}, {'cycle' if kind == 'cycle' else 'fixed pedal'}"
-        for ax, (key, _) in zip(axes, panels, strict=True):
+        for ax, (key, _), levels in zip(axes, panels, plain_levels, strict=True):
             ax.plot([r["probability"] for r in tcu], [r[key] for r in tcu], "o-", color=color,
                     label=label)
             for r in plain:
-                ax.axhline(r[key], color=color, linestyle="--", linewidth=1.0,
-                           label=f"{label}: CVT map, no TCU")
+                value = float(r[key])
+                if not np.isfinite(value):
+                    continue
+                # within 0.05 %: the same level (the two drives' map runs differ in the
+                # last digits of the fixed pedal's CSV)
+                near = [v for v in levels if abs(v - value) <= 5e-4 * abs(v)]
+                levels.setdefault(near[0] if near else value, ([], color))[0].append(label)
+    # one dashed level per value: the map drives the same whatever the TCU's vehicle
+    # range, and the fixed pedal is the map's own pedal, so the levels often coincide
+    for ax, levels in zip(axes, plain_levels, strict=True):
+        for value, (drives, color) in levels.items():
+            every = len(drives) == sum(len(v[0]) for v in levels.values()) and len(drives) > 1
+            ax.axhline(value, color="0.3" if every else color, linestyle="--", linewidth=1.0,
+                       label="CVT map, no TCU" + (" (every vehicle and drive)" if every
+                                                  else f": {', '.join(drives)}"))
     for ax, (_, ylabel) in zip(axes, panels, strict=True):
         ax.set_xlabel("target probability p (0 economy, 1 sporty)")
         ax.set_ylabel(ylabel)
-    axes[1].legend(loc="upper left", bbox_to_anchor=(-1.2, -0.22), ncol=3, fontsize=7)
-    head = (info or st.RunInfo(command="sweep")).title()
+    handles, labels = axes[0].get_legend_handles_labels()
+    for ax in axes[1:]:  # a map level found in another panel only
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    legend_cell.legend(handles, labels, loc="center left", fontsize=8, frameon=False)
+    head = (info or st.RunInfo(command="sweep", mode="")).title()
     return st.finish(fig, path, head, ["one run per value of p, fixed in the TCU; dashed: "
-                                       "the CVT's own map, no TCU"], right=0.98, bottom=0.18)
+                                       "the CVT's own map, no TCU; the launches are the "
+                                       "same runs for the cycle and the fixed pedal"],
+                     right=0.98)
 
 
 def plot_engine_map(path: Path | None, engine: Any, lines: Any, power_max_kw: float,

@@ -25,6 +25,7 @@ driver model's share of a difference is what the two drives disagree on).
 from __future__ import annotations
 
 import csv
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -186,6 +187,21 @@ def tradeoff_summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+def sweep_run_info(cycle_name: str, rows: list[dict[str, Any]],
+                   calibration: str | None = None) -> Any:
+    """The plots' :class:`~tools.report.plots_style.RunInfo` of a sweep: its cycle,
+    every vehicle and each p once (``map`` for the plain CVT map), no one mode."""
+    from tools.report.plots_style import RunInfo, name_of
+
+    ps = sorted({r["probability"] for r in rows if r["probability"] is not None})
+    p_text = ", ".join([f"{p:g}" for p in ps]
+                       + ([NO_TCU] if any(r["probability"] is None for r in rows) else []))
+    return RunInfo(command="sweep", cycle=name_of(cycle_name),
+                   vehicle=", ".join(dict.fromkeys(str(r["vehicle"]) for r in rows)),
+                   calibration=name_of(calibration), mode="",
+                   probability=f"{p_text} (one run each)")
+
+
 def write_sweep(out_dir: Path, cycle_name: str, rows: list[dict[str, Any]],
                 traces: dict[float, dict[str, np.ndarray]], warn: Any = None,
                 vehicle: str | None = None, calibration: str | None = None,
@@ -198,7 +214,7 @@ def write_sweep(out_dir: Path, cycle_name: str, rows: list[dict[str, Any]],
     from functools import partial
 
     from plant_emulator.params import resolve_vehicle
-    from tools.report.plots_style import RunInfo, name_of
+    from tools.report.plots_style import name_of
     from tools.report.plots_sweep import plot_engine_map, plot_fig9, plot_sweep
     from tools.sim.scenario import load_checked_vehicle, load_tcu_calibration
 
@@ -212,15 +228,13 @@ def write_sweep(out_dir: Path, cycle_name: str, rows: list[dict[str, Any]],
     if not rows:
         return
     plot_rows = [{k: (float("nan") if v is None else v) for k, v in row.items()} for row in rows]
-    info = RunInfo(command="sweep", cycle=name_of(cycle_name),
-                   vehicle=name_of(resolve_vehicle(vehicle)),
-                   calibration=name_of(calibration),
-                   probability=", ".join(f"{r['probability']:g}" for r in plot_rows)
-                   + " (one run each)")
+    # sweep.png: every vehicle of the sweep; fig9 and engine_map: the first one's traces
+    info_all = sweep_run_info(cycle_name, rows, calibration)
+    info = dataclasses.replace(info_all, vehicle=name_of(resolve_vehicle(vehicle)))
     cal = load_tcu_calibration(load_checked_vehicle(vehicle), calibration)
     limits = (cal.ratio.min_raw / 1000.0, cal.ratio.max_raw / 1000.0)
     plots: list[tuple[str, Any, Any]] = [
-        ("sweep.png", partial(plot_sweep, info=info), plot_rows),
+        ("sweep.png", partial(plot_sweep, info=info_all), plot_rows),
         ("fig9.png", partial(plot_fig9, info=info, ratio_limits=limits), traces)]
     if engine_map is not None:
         engine, lines, power_kw = engine_map

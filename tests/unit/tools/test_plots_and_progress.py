@@ -260,3 +260,28 @@ def test_a_bar_sized_before_it_starts_counts_in_the_new_total() -> None:
     bar(1.0)
     text = stream.getvalue()
     assert "598/598 s simulated" in text and "/10 " not in text
+
+
+def test_sweep_plot_draws_one_map_level_where_the_map_runs_agree() -> None:
+    from tools.report.plots_sweep import plot_sweep
+    from tools.sim.sweep import sweep_run_info
+
+    def row(kind: str, vehicle: str, p: float | None, fuel: float) -> dict[str, object]:
+        return {"drive_kind": kind, "vehicle": vehicle, "p": "map" if p is None else f"{p:g}",
+                "probability": p, "fuel_g_per_wheel_kWh": fuel, "engine_g_per_kWh": 250.0,
+                "time_0_30_kmh_half_pedal_s": 12.0}
+
+    rows = [row(k, v, p, f) for k in ("cycle", "pedal") for v in ("table1", "overdrive")
+            for p, f in ((None, 366.70 if k == "cycle" else 366.71), (0.0, 340.0), (1.0, 360.0))]
+    fig = plot_sweep(None, rows)
+    labels = [t.get_text() for t in fig.axes[3].get_legend().get_texts()]
+    assert labels.count("CVT map, no TCU (every vehicle and drive)") == 1, labels
+    assert len(labels) == 5  # four drives and the one map level
+    rows[0]["fuel_g_per_wheel_kWh"] = 380.0  # one map run differs: its own level
+    labels = [t.get_text() for t in plot_sweep(None, rows).axes[3].get_legend().get_texts()]
+    assert "CVT map, no TCU: table1, cycle" in labels, labels
+    # the title names every vehicle and each p once, the map as "map" (not NaN), no mode
+    title = sweep_run_info("cbd_bus.csv", rows).title()
+    assert title.startswith("sweep: cycle cbd_bus, vehicle table1, overdrive, CVT + TCU, "
+                            "p 0, 1, map (one run each)"), title
+    assert "mode" not in title and "nan" not in title
