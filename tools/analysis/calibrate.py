@@ -155,7 +155,9 @@ def calibrate(vehicle: str | None, out: Path, base: str | None = None,
         from tools.report.plots_calibration import plot_fig7, plot_fig8
 
         try:
-            stem = Path(vehicle_name).stem
+            from tools.sim.choices import vehicle_name
+
+            stem = vehicle_name(vehicle)
             plot_fig7(derived, engine, plots["fig7_engine_map.png"], stem)
             plot_fig8(derived, plots["fig8_lines.png"], stem)
         except OSError as exc:

@@ -175,6 +175,12 @@ def resolve_drive(cycle: Any, pedal: Any, params: Any, default_cycle: str | None
     return Drive(kind, driver, driver if kind == "cycle" else None, record, path)
 
 
+def vehicle_name(vehicle: Any) -> str:
+    """A vehicle as ``run_vehicle_name`` and the plots' titles say it: a built-in
+    name, or the file's stem."""
+    return str(resolve_vehicle(vehicle)[1]["name"])
+
+
 def resolve_vehicle(vehicle: Any) -> tuple[Any, dict[str, Any], Path | None]:
     """(vehicle parameters, record, input file): ``None`` (the shipped Table I bus),
     a built-in name (``"table1"``, ``"overdrive"``) or a YAML path; the input file

@@ -213,9 +213,8 @@ def write_sweep(out_dir: Path, cycle_name: str, rows: list[dict[str, Any]],
     shipped) name the run in the plots' titles."""
     from functools import partial
 
-    from plant_emulator.params import BUILTIN_VEHICLE_FILES, resolve_vehicle
-    from tools.report.plots_style import name_of
     from tools.report.plots_sweep import plot_engine_map, plot_fig9, plot_sweep
+    from tools.sim.choices import vehicle_name
     from tools.sim.scenario import load_checked_vehicle, load_tcu_calibration
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -230,9 +229,7 @@ def write_sweep(out_dir: Path, cycle_name: str, rows: list[dict[str, Any]],
     plot_rows = [{k: (float("nan") if v is None else v) for k, v in row.items()} for row in rows]
     # sweep.png: every vehicle of the sweep; fig9 and engine_map: the first one's traces
     info_all = sweep_run_info(cycle_name, rows, calibration)
-    first = vehicle_entry(vehicle)  # a built-in name as the sim's titles say it
-    info = dataclasses.replace(info_all, vehicle=first if first in BUILTIN_VEHICLE_FILES
-                               else name_of(resolve_vehicle(vehicle)))
+    info = dataclasses.replace(info_all, vehicle=vehicle_name(vehicle))
     cal = load_tcu_calibration(load_checked_vehicle(vehicle), calibration)
     limits = (cal.ratio.min_raw / 1000.0, cal.ratio.max_raw / 1000.0)
     plots: list[tuple[str, Any, Any]] = [
