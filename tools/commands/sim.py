@@ -84,6 +84,10 @@ def run(args: argparse.Namespace) -> int:
     # the bar counts simulated seconds: simulate sizes it once it knows the drive's length
     progress = None if args.quiet else terminal_progress("sim", total=args.duration or 100.0,
                                                          unit="s simulated")
+    from tools.sim.faults import parse_fault
+
+    for text in args.fault:  # checked here so that an error names the flag
+        parse_fault(text, where="--fault")
     try:
         result = simulate(
             cycle=args.cycle, pedal=args.pedal, mode=args.mode, probability=args.probability,

@@ -77,65 +77,67 @@ class Fault:
         return self.start_s <= now_s < self.end_s
 
 
-def parse_fault(text: str) -> Fault:
+def parse_fault(text: str, where: str = "faults") -> Fault:
+    """One fault from its ``KIND@START-END[:ARG]`` text; an error names ``where`` it came
+    from (``--fault`` on the command line, ``faults`` in the API)."""
     m = _SYNTAX.match(text.strip())
     if not m:
         raise InputError(
-            f"--fault {text!r}: expected KIND@START-END[:ARG], e.g. silence@10-11 or drop@5-20:0.2"
+            f"{where} {text!r}: expected KIND@START-END[:ARG], e.g. silence@10-11 or drop@5-20:0.2"
         )
     kind, start, end, arg = m.group(1), m.group(2), m.group(3), m.group(4)
     if kind not in KINDS:
-        raise InputError(f"--fault {text!r}: unknown kind {kind!r} (known: {', '.join(KINDS)})")
+        raise InputError(f"{where} {text!r}: unknown kind {kind!r} (known: {', '.join(KINDS)})")
     try:
         start_s, end_s = float(start), float(end)
     except ValueError:
-        raise InputError(f"--fault {text!r}: START and END must be seconds") from None
+        raise InputError(f"{where} {text!r}: START and END must be seconds") from None
     if not end_s > start_s:
-        raise InputError(f"--fault {text!r}: END must be after START")
+        raise InputError(f"{where} {text!r}: END must be after START")
     value: float | None = None
     signal: str | None = None
     if kind in KINDS_WITH_ARG:
         if arg is None:
-            raise InputError(f"--fault {text!r}: {kind} needs :ARG")
+            raise InputError(f"{where} {text!r}: {kind} needs :ARG")
         if kind in ("value", "stuck"):
             name, eq, number = arg.partition("=")
-            signal = _plant_signal(text, name)
+            signal = _plant_signal(text, name, where)
             if (kind == "value") != bool(eq):
-                raise InputError(f"--fault {text!r}: expected " + (
+                raise InputError(f"{where} {text!r}: expected " + (
                     "value:SIGNAL=X" if kind == "value" else "stuck:SIGNAL"))
             arg = number if kind == "value" else "0"
         try:
             value = float(arg)
         except ValueError:
-            raise InputError(f"--fault {text!r}: ARG must be a number, got {arg!r}") from None
+            raise InputError(f"{where} {text!r}: ARG must be a number, got {arg!r}") from None
         if value != value or value in (float("inf"), float("-inf")):
-            raise InputError(f"--fault {text!r}: ARG must be finite")
+            raise InputError(f"{where} {text!r}: ARG must be finite")
         if kind == "replay" and not 0.0 < value <= REPLAY_MAX_S:
-            raise InputError(f"--fault {text!r}: replay needs 0 < S <= {REPLAY_MAX_S:g}")
+            raise InputError(f"{where} {text!r}: replay needs 0 < S <= {REPLAY_MAX_S:g}")
         if kind == "replay" and value > start_s:
-            raise InputError(f"--fault {text!r}: nothing was sent {value:g} s before START")
+            raise InputError(f"{where} {text!r}: nothing was sent {value:g} s before START")
         if kind == "spoof" and not 0.0 <= value <= 5.0:
-            raise InputError(f"--fault {text!r}: spoof ratio must be 0..5")
+            raise InputError(f"{where} {text!r}: spoof ratio must be 0..5")
         if kind == "drop" and not 0.0 <= value <= 1.0:
-            raise InputError(f"--fault {text!r}: drop probability must be 0..1")
+            raise InputError(f"{where} {text!r}: drop probability must be 0..1")
         if kind in ("delay", "babble") and not value > 0:
-            raise InputError(f"--fault {text!r}: {kind} needs a positive ARG")
+            raise InputError(f"{where} {text!r}: {kind} needs a positive ARG")
     elif arg is not None:
-        raise InputError(f"--fault {text!r}: {kind} takes no :ARG")
-    check_fault_bounds(text, kind, start_s, end_s, value)
+        raise InputError(f"{where} {text!r}: {kind} takes no :ARG")
+    check_fault_bounds(text, kind, start_s, end_s, value, where)
     return Fault(kind, start_s, end_s, value, signal)
 
 
-def _plant_signal(text: str, name: str) -> str:
+def _plant_signal(text: str, name: str, where: str = "faults") -> str:
     """``Message.Signal`` of a signal in a plant frame, for ``value`` and ``stuck``."""
     from dbc.binding import BindingError, resolve
 
     try:
         spec, i = resolve(default_codec(), name)
     except BindingError as exc:
-        raise InputError(f"--fault {text!r}: {exc}") from None
+        raise InputError(f"{where} {text!r}: {exc}") from None
     if "PLANT" not in spec.senders:
-        raise InputError(f"--fault {text!r}: {spec.name} is not a plant frame")
+        raise InputError(f"{where} {text!r}: {spec.name} is not a plant frame")
     return f"{spec.name}.{spec.signals[i].name}"
 
 
@@ -145,19 +147,19 @@ MAX_DELAY_MS = 10_000.0
 
 
 def check_fault_bounds(text: str, kind: str, start_s: float, end_s: float,
-                       value: float | None) -> None:
+                       value: float | None, where: str = "faults") -> None:
     from cvtbase.bounds import MAX_DURATION_S, MAX_FRAME_RATE_HZ
 
     if not (math.isfinite(start_s) and math.isfinite(end_s)) or start_s < 0 \
             or end_s > MAX_DURATION_S:
-        raise InputError(f"--fault {text!r}: START and END must lie in 0..{MAX_DURATION_S:g} s")
+        raise InputError(f"{where} {text!r}: START and END must lie in 0..{MAX_DURATION_S:g} s")
     if value is not None and not math.isfinite(value):
-        raise InputError(f"--fault {text!r}: ARG must be a finite number")
+        raise InputError(f"{where} {text!r}: ARG must be a finite number")
     if kind == "babble" and value is not None and value > MAX_FRAME_RATE_HZ:
-        raise InputError(f"--fault {text!r}: babble rate over {MAX_FRAME_RATE_HZ:g} Hz, more "
+        raise InputError(f"{where} {text!r}: babble rate over {MAX_FRAME_RATE_HZ:g} Hz, more "
                          "frames than a 1 Mbit/s CAN bus carries")
     if kind == "delay" and value is not None and value > MAX_DELAY_MS:
-        raise InputError(f"--fault {text!r}: delay over {MAX_DELAY_MS:g} ms")
+        raise InputError(f"{where} {text!r}: delay over {MAX_DELAY_MS:g} ms")
 
 
 class FaultInjector:
@@ -329,7 +331,7 @@ class FaultInjector:
         return out
 
 
-def parse_faults(texts: list[str], seed: int = 1) -> FaultInjector | None:
+def parse_faults(texts: list[str], seed: int = 1, where: str = "faults") -> FaultInjector | None:
     if not texts:
         return None
-    return FaultInjector([parse_fault(t) for t in texts], seed=seed)
+    return FaultInjector([parse_fault(t, where) for t in texts], seed=seed)

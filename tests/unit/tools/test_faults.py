@@ -76,3 +76,12 @@ def test_bad_fault_flag_is_one_line_exit_2_and_no_output(tmp_path, capsys, text)
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--fault" in err
     assert not any(p.name in ("summary.json", "bus.log") for p in out.rglob("*"))
+
+
+def test_a_bad_fault_through_the_api_names_the_argument_not_the_flag() -> None:
+    import cvtbench
+    from cvtbase.errors import InputError
+
+    with pytest.raises(InputError, match=r"^faults 'warp@1-2': unknown kind") as caught:
+        cvtbench.simulate(cycle="manhattan_bus", faults=["warp@1-2"], duration=1.0)
+    assert "--fault" not in str(caught.value)
