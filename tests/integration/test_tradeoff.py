@@ -38,3 +38,12 @@ def test_economy_below_sporty_per_positive_wheel_energy_on_both_vehicles(
         # no pedal oscillation paid for as wheel work: sporty within 5 % of economy
         assert t["economy_vs_sporty_wheel_energy_pos_kWh_pct"] > -5.0, (v, t)
         assert t["economy_vs_sporty_fuel_g_per_km_pct"] < -4.0, (v, t)
+    # what sporty buys: on the overdrive its line holds the engine where the torque
+    # reserve is, so a tip-in from a 20 % cruise gains 5 km/h sooner (2.3 against 2.8 s);
+    # on Table I the 0.974 floor holds both lines at the same engine speed there
+    rows = {(r["vehicle"], r["p"]): r for r in data["rows"] if r["drive_kind"] == "cycle"}
+    od_eco, od_sporty = rows[("overdrive", "0")], rows[("overdrive", "1")]
+    assert od_sporty["tipin_time_5_kmh_s"] < od_eco["tipin_time_5_kmh_s"] - 0.3, (od_eco, od_sporty)
+    assert od_sporty["tipin_engine_speed_rpm"] > od_eco["tipin_engine_speed_rpm"] + 400
+    t1_eco, t1_sporty = rows[("table1", "0")], rows[("table1", "1")]
+    assert abs(t1_sporty["tipin_engine_speed_rpm"] - t1_eco["tipin_engine_speed_rpm"]) < 50

@@ -111,7 +111,8 @@ def run(args: argparse.Namespace) -> int:
                    warn=lambda text: say(f"warning: {text}"))
     rows = result.rows
     print(f"{'drive':>6} {'vehicle':>10} {'p':>5} {'g/km':>7} {'g/wheel kWh':>12} "
-          f"{'engine g/kWh':>13} {'wheel kWh':>10} {'0-30 s at 50%':>14} {'at limit':>9}")
+          f"{'engine g/kWh':>13} {'wheel kWh':>10} {'0-30 s at 50%':>14} "
+          f"{'tip-in +5 s':>12} {'at limit':>9}")
     for row in rows:
         limits = (row["ratio_at_min_share"] or 0.0) + (row["ratio_at_max_share"] or 0.0)
         print(f"{str(row['drive_kind'])[:6]:>6} {str(row['vehicle'])[:10]:>10} "
@@ -119,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
               f"{_fmt(row['fuel_g_per_wheel_kWh'], 12, 1)} "
               f"{_fmt(row['engine_g_per_kWh'], 13, 1)} "
               f"{_fmt(row['wheel_energy_pos_kWh'], 10, 3)} "
-              f"{_fmt(row['time_0_30_kmh_half_pedal_s'], 14, 2)} {_fmt(limits, 9, 3)}")
+              f"{_fmt(row['time_0_30_kmh_half_pedal_s'], 14, 2)} "
+              f"{_fmt(row.get('tipin_time_5_kmh_s'), 12, 2)} {_fmt(limits, 9, 3)}")
     for row in result.failed:
         say(f"p = {row['p']} failed: {row['error']}")
     if result.interrupted:

@@ -25,15 +25,17 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
     groups: dict[tuple[Any, Any], list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r.get("drive_kind", "cycle"), r.get("vehicle", "")), []).append(r)
+    from tools.sim.summary import TIPIN_FROM_PCT, TIPIN_GAIN_KMH
+
     panels = (("fuel_g_per_wheel_kWh", "fuel per positive wheel energy [g/kWh]"),
               ("engine_g_per_kWh", "engine fuel per brake energy [g/kWh]"),
-              ("time_0_30_kmh_half_pedal_s", "0-30 km/h at half pedal [s]"))
-    # three panels and the legend in the fourth cell (a legend beside a row of three
-    # squeezed the panels: tight_layout made room for it)
+              ("time_0_30_kmh_half_pedal_s", "0-30 km/h at half pedal [s]"),
+              ("tipin_time_5_kmh_s",
+               f"tip-in {TIPIN_FROM_PCT:g} -> 100 %: +{TIPIN_GAIN_KMH:g} km/h [s]"))
+    # two by two, the legend to the right of the grid (beside a row of three panels it
+    # squeezed them: tight_layout made room for it)
     fig, grid = st.figure(2, height=3.0, cols=2, sharex=False, width=st.WIDTH)
-    axes = [grid[0, 0], grid[0, 1], grid[1, 0]]
-    legend_cell = grid[1, 1]
-    legend_cell.axis("off")
+    axes = [grid[0, 0], grid[0, 1], grid[1, 0], grid[1, 1]]
     colors = st.pyplot().rcParams["axes.prop_cycle"].by_key()["color"]
     # the plain map's level per panel: (value -> the drives it is for, their colour)
     plain_levels: list[dict[float, tuple[list[str], str]]] = [{} for _ in panels]
@@ -44,10 +46,10 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
         plain = [r for r in group if r not in tcu]
         label = f"{vehicle}, {'cycle' if kind == 'cycle' else 'fixed pedal'}"
         for ax, (key, _), levels in zip(axes, panels, plain_levels, strict=True):
-            ax.plot([r["probability"] for r in tcu], [r[key] for r in tcu], "o-", color=color,
-                    label=label)
-            for r in plain:
-                value = float(r[key])
+            ax.plot([r["probability"] for r in tcu], [r.get(key, np.nan) for r in tcu], "o-",
+                    color=color, label=label)
+            for r in plain if key != "tipin_time_5_kmh_s" else ():
+                value = float(r.get(key, float("nan")))
                 if not np.isfinite(value):
                     continue
                 # within 0.05 %: the same level (the two drives' map runs differ in the
@@ -71,12 +73,16 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
             if lab not in labels:
                 handles.append(h)
                 labels.append(lab)
-    legend_cell.legend(handles, labels, loc="center left", fontsize=8, frameon=False)
+    axes[1].legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     head = (info or st.RunInfo(command="sweep", mode="")).title()
     return st.finish(fig, path, head, ["one run per value of p, fixed in the TCU; dashed: "
-                                       "the CVT's own map, no TCU; the launches are the "
-                                       "same runs for the cycle and the fixed pedal"],
-                     right=0.98)
+                                       "the CVT's own map, no TCU; the launch and tip-in "
+                                       "runs are the same for the cycle and the fixed pedal",
+                                       f"tip-in: {TIPIN_FROM_PCT:g} % pedal held from "
+                                       "standstill (~27 km/h with the TCU), then full pedal; "
+                                       "the map's pedal is a throttle, it cruises slower there "
+                                       "and is left out"],
+                     right=0.72)
 
 
 def plot_engine_map(path: Path | None, engine: Any, lines: Any, power_max_kw: float,

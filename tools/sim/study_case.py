@@ -79,6 +79,17 @@ def launch_columns(params: Any, cal: Any, case: dict[str, Any],
     return run_sil(params, launch, cal, sil_config(case, None)).columns
 
 
+def tipin_columns(params: Any, cal: Any, case: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The tip-in run (:func:`tools.sim.summary.tipin_trace`), no faults."""
+    from plant_emulator.drivers import PedalTrace
+    from tools.sim.sil import run_sil
+    from tools.sim.summary import tipin_trace
+
+    t, pedal = tipin_trace()
+    return run_sil(params, PedalTrace(t, pedal, source="tip-in"), cal,
+                   sil_config(case, None)).columns
+
+
 def run_case(case: dict[str, Any]) -> dict[str, Any]:
     """Run one case; returns ``{"key", "status", "error", "row", "trace"}``."""
     start = time.perf_counter()
@@ -100,7 +111,7 @@ def run_case(case: dict[str, Any]) -> dict[str, Any]:
 def _run(case: dict[str, Any]) -> tuple[dict[str, Any], dict[str, list[float]] | None]:
     from tools.sim.faults import parse_faults
     from tools.sim.sil import run_sil
-    from tools.sim.summary import sil_summary, tradeoff_figures, write_signals_csv
+    from tools.sim.summary import sil_summary, tipin_figures, tradeoff_figures, write_signals_csv
 
     params, cal, driver, cycle = build_inputs(case)
     faults = parse_faults(list(case["faults"]), seed=case["seed"])
@@ -122,7 +133,12 @@ def _run(case: dict[str, Any]) -> tuple[dict[str, Any], dict[str, list[float]] |
     launches = {pedal: launch_columns(params, cal, case, pedal)
                 for pedal in case["launch_pedal_pct"]}
     summary.update(tradeoff_figures(summary, result.columns, params, launches))
-    simulated = summary["duration_s"] + sum(float(c["time_s"][-1]) for c in launches.values())
+    performance = list(launches.values())
+    if launches:  # with the launches, the tip-in (the other performance figure)
+        tipin = tipin_columns(params, cal, case)
+        summary.update(tipin_figures(tipin))
+        performance.append(tipin)
+    simulated = summary["duration_s"] + sum(float(c["time_s"][-1]) for c in performance)
     summary["simulated_s"] = simulated
     trace = None
     spec = case["trace"]

@@ -158,6 +158,46 @@ LAUNCH_TARGET_KMH = 30.0
 LAUNCH_STEP_S = 1.0
 
 
+#: tip-in: the pedal held at TIPIN_FROM_PCT from standstill until TIPIN_STEP_S (the bus
+#: cruises at ~27 km/h by then), then stepped to full; what the engine's torque reserve
+#: at the line's speed gives at once (the sporty line's purpose), where a launch from
+#: standstill shows little of it
+TIPIN_FROM_PCT = 20.0
+TIPIN_STEP_S = 40.0
+TIPIN_DURATION_S = 50.0
+#: the speed gain timed after the step
+TIPIN_GAIN_KMH = 5.0
+TIPIN_KEYS = ("tipin_speed_kmh", "tipin_engine_speed_rpm", "tipin_time_5_kmh_s",
+              "tipin_wheel_power_1s_kW")
+
+
+def tipin_trace() -> tuple[np.ndarray, np.ndarray]:
+    """(time s, pedal %) of the tip-in run."""
+    t = np.array([0.0, 1.0, 1.001, TIPIN_STEP_S, TIPIN_STEP_S + 0.001, TIPIN_DURATION_S])
+    return t, np.array([0.0, 0.0, TIPIN_FROM_PCT, TIPIN_FROM_PCT, 100.0, 100.0])
+
+
+def tipin_figures(columns: dict[str, np.ndarray]) -> dict[str, float]:
+    """The tip-in run's figures: ``tipin_speed_kmh`` and ``tipin_engine_speed_rpm`` at
+    the step, ``tipin_time_5_kmh_s`` the time from the step to TIPIN_GAIN_KMH more
+    (NaN: not reached), ``tipin_wheel_power_1s_kW`` the mean wheel power over the
+    first second after it."""
+    t, v = columns["time_s"], columns["vehicle_speed_kmh"]
+    i = int(np.searchsorted(t, TIPIN_STEP_S))
+    if i >= t.size or i == 0:
+        return dict.fromkeys(TIPIN_KEYS, float("nan"))
+    before = i - 1  # the last sample before the step
+    gained = np.nonzero((t >= TIPIN_STEP_S) & (v >= v[before] + TIPIN_GAIN_KMH))[0]
+    j = int(np.searchsorted(t, TIPIN_STEP_S + 1.0))
+    power = columns["wheel_force_n"][i:j] * v[i:j] / 3.6
+    return {"tipin_speed_kmh": float(v[before]),
+            "tipin_engine_speed_rpm": float(columns["engine_speed_rpm"][before]),
+            "tipin_time_5_kmh_s": float(t[gained[0]] - TIPIN_STEP_S) if gained.size
+            else float("nan"),
+            "tipin_wheel_power_1s_kW": float(np.mean(power)) / 1000.0 if power.size
+            else float("nan")}
+
+
 def launch_key(pedal_pct: float) -> str:
     """The results column of a launch at ``pedal_pct``: ``time_0_30_kmh_s_pedal_50``."""
     return f"time_0_30_kmh_s_pedal_{pedal_pct:g}"

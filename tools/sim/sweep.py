@@ -34,7 +34,7 @@ import numpy as np
 
 from tools.report.outputs import write_json
 from tools.sim.study import ResultStore, Study, study_from_mapping
-from tools.sim.summary import PHASES, launch_key
+from tools.sim.summary import PHASES, TIPIN_KEYS, launch_key
 
 FIG9_SECONDS = 150.0
 FIG9_COLUMNS = ("time_s", "engine_speed_rpm", "target_engine_speed_rpm",
@@ -58,6 +58,7 @@ SWEEP_COLUMNS = {
     "accel_reserve_mean_mps2": "accel_reserve_mean_mps2",
     "time_0_30_kmh_s": launch_key(100.0),
     "time_0_30_kmh_half_pedal_s": launch_key(50.0),
+    **{key: key for key in TIPIN_KEYS},
     "ratio_at_min_share": "actual_ratio_at_min_share",
     "ratio_at_max_share": "actual_ratio_at_max_share",
     "engine_speed_tracking_rmse_rpm": "engine_speed_tracking_rmse_rpm",

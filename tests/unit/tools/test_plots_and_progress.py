@@ -274,11 +274,11 @@ def test_sweep_plot_draws_one_map_level_where_the_map_runs_agree() -> None:
     rows = [row(k, v, p, f) for k in ("cycle", "pedal") for v in ("table1", "overdrive")
             for p, f in ((None, 366.70 if k == "cycle" else 366.71), (0.0, 340.0), (1.0, 360.0))]
     fig = plot_sweep(None, rows)
-    labels = [t.get_text() for t in fig.axes[3].get_legend().get_texts()]
+    labels = [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
     assert labels.count("CVT map, no TCU (every vehicle and drive)") == 1, labels
     assert len(labels) == 5  # four drives and the one map level
     rows[0]["fuel_g_per_wheel_kWh"] = 380.0  # one map run differs: its own level
-    labels = [t.get_text() for t in plot_sweep(None, rows).axes[3].get_legend().get_texts()]
+    labels = [t.get_text() for t in plot_sweep(None, rows).axes[1].get_legend().get_texts()]
     assert "CVT map, no TCU: table1, cycle" in labels, labels
     # the title names every vehicle and each p once, the map as "map" (not NaN), no mode
     title = sweep_run_info("cbd_bus.csv", rows).title()

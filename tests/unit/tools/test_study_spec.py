@@ -11,7 +11,16 @@ import pytest
 from cvtbase.errors import ConfigError
 from tools.cli import main
 from tools.sim.study import case_key, load_study, pareto_front, study_from_mapping
-from tools.sim.summary import PHASES, launch_key, phase_budget, time_to_speed_s, tradeoff_figures
+from tools.sim.summary import (
+    PHASES,
+    TIPIN_STEP_S,
+    launch_key,
+    phase_budget,
+    time_to_speed_s,
+    tipin_figures,
+    tipin_trace,
+    tradeoff_figures,
+)
 
 ROOT = Path(__file__).resolve().parents[3]
 EXAMPLE = ROOT / "examples" / "study_tradeoff.yaml"
@@ -197,3 +206,23 @@ def test_sweep_as_a_study_keeps_its_flags_and_rejects_bad_durations(
         assert len(err) == 1 and "--duration" in err[0]
     with pytest.raises(ConfigError):
         study_from_mapping({"cycles": ["nycc"], "durations": [-1]}, "x", tmp_path)
+
+
+def test_tipin_figures_from_known_columns() -> None:
+    t = np.arange(0.0, 50.0, 0.01)
+    # 27 km/h until the step, then 2.5 km/h per s: +5 km/h 2 s after it
+    v = np.where(t < TIPIN_STEP_S, 27.0, 27.0 + 2.5 * (t - TIPIN_STEP_S))
+    force = np.where(t < TIPIN_STEP_S, 1500.0, 6000.0)
+    cols = {"time_s": t, "vehicle_speed_kmh": v, "wheel_force_n": force,
+            "engine_speed_rpm": np.where(t < TIPIN_STEP_S, 1600.0, 2300.0)}
+    out = tipin_figures(cols)
+    assert out["tipin_speed_kmh"] == pytest.approx(27.0)
+    assert out["tipin_engine_speed_rpm"] == pytest.approx(1600.0)  # just before the step
+    assert out["tipin_time_5_kmh_s"] == pytest.approx(2.0, abs=0.011)
+    mean_v = 27.0 + 2.5 * 0.5  # over the first second
+    assert out["tipin_wheel_power_1s_kW"] == pytest.approx(6000.0 * mean_v / 3.6 / 1000.0,
+                                                           rel=2e-3)
+    slow = cols | {"vehicle_speed_kmh": np.full(t.size, 27.0)}
+    assert np.isnan(tipin_figures(slow)["tipin_time_5_kmh_s"])
+    times, pedal = tipin_trace()
+    assert pedal[np.searchsorted(times, TIPIN_STEP_S) - 1] < 100.0 and pedal[-1] == 100.0
