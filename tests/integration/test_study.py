@@ -47,7 +47,8 @@ def test_study_writes_table_plot_and_report_and_keeps_a_failing_case(tmp_path: P
     assert all("must divide 10 ms" in r["error"] for r in failed)
     for r in good:
         assert float(r["duration_s"]) == pytest.approx(15.0)
-        assert float(r["simulated_s"]) == pytest.approx(15.0 + 60.0)
+        assert float(r["simulated_s"]) == pytest.approx(15.0 + 60.0 + 50.0)  # + the tip-in
+        assert 20.0 < float(r["tipin_speed_kmh"]) < 35.0 and float(r["tipin_time_5_kmh_s"]) > 1.0
         assert float(r["fuel_g"]) > 0 and float(r["fuel_g_per_wheel_kWh"]) > 0
         assert float(r["time_0_30_kmh_s_pedal_50"]) > 5.0
         assert r["worker"].startswith("tcp://127.0.0.1:")

@@ -13,8 +13,9 @@ MARKERS = "osD^vP*X<>"
 
 
 def plot_tradeoff(path: Path | None, rows: list[dict[str, Any]], x_key: str, y_key: str,
-                  launch_pedal_pct: float, name: str | None = None) -> Any:
-    """Fuel per wheel energy against the 0-30 km/h time, one panel per drive: colour
+                  y_label: str, name: str | None = None) -> Any:
+    """Fuel per wheel energy against a performance time (``y_key``, axis ``y_label``: the
+    0-30 km/h launch or the tip-in), one panel per drive: colour
     the vehicle, marker the calibration, each point labelled with its p; the Pareto
     front (rows with ``pareto``) joined by a line and ringed.
     None without matplotlib or without a finished case, else the Figure (``name``: the study's,
@@ -52,7 +53,7 @@ def plot_tradeoff(path: Path | None, rows: list[dict[str, Any]], x_key: str, y_k
                     mfc="none", mec="k", mew=1.0)
         ax.set_title(drive, fontsize=10)
         ax.set_xlabel("fuel per wheel energy [g/kWh]")
-        ax.set_ylabel(f"0-30 km/h at {launch_pedal_pct:g} % pedal [s]")
+        ax.set_ylabel(y_label)
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[len(drives):]:
         ax.set_visible(False)

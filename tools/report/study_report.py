@@ -16,7 +16,8 @@ def _fmt(value: Any, digits: int = 3) -> str:
 
 
 def write_report(path: Path, study: Any, rows: list[dict[str, Any]], stats: Any,
-                 tradeoff: tuple[str, str], plot_name: str | None) -> None:
+                 tradeoff: tuple[str, str], plot_name: str | None,
+                 performance: str = "0-30 km/h from standstill [s]") -> None:
     x_key, y_key = tradeoff
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] != "ok"]
@@ -36,7 +37,7 @@ def write_report(path: Path, study: Any, rows: list[dict[str, Any]], stats: Any,
         + (f" ({', '.join(workers)})" if workers else "") + ".",
         "",
         f"Trade-off: `{x_key}` (fuel burnt per kWh of positive wheel work) against `{y_key}` "
-        "(0-30 km/h from standstill); both lower is better. The Pareto front is taken per "
+        f"({performance}); both lower is better. The Pareto front is taken per "
         "drive (column `pareto` in results.csv).",
         "",
     ]
@@ -48,7 +49,7 @@ def write_report(path: Path, study: Any, rows: list[dict[str, Any]], stats: Any,
         lines += [f"## {drive}: Pareto front ({len(front)} of "
                   f"{sum(r['drive'] == drive for r in ok)} cases)", "",
                   "| vehicle | calibration | p | transmission | faults | g/kWh wheel | "
-                  "0-30 km/h s | g/km | case |",
+                  f"{y_key} | g/km | case |",
                   "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for r in front:
             lines.append(f"| {r['vehicle']} | {r['calibration']} | {r['p']} | "

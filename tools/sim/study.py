@@ -45,8 +45,11 @@ from tools.version import project_version
 #: study keys and what they hold (for the error messages)
 AXES = ("cycles", "pedals", "vehicles", "calibrations", "p", "transmissions", "faults",
         "durations")
-OPTIONS = ("name", "launch_pedal_pct", "tradeoff_launch_pedal_pct", "seed", "trace", "write",
-           "cases")
+OPTIONS = ("name", "launch_pedal_pct", "tradeoff_launch_pedal_pct", "tradeoff_performance",
+           "seed", "trace", "write", "cases")
+#: the trade-off's performance axis: the 0-30 km/h launch at ``tradeoff_launch_pedal_pct``,
+#: or the tip-in's time to 5 km/h more (:func:`tools.sim.summary.tipin_figures`)
+PERFORMANCE = ("launch", "tipin")
 CASE_KEYS = ("cycle", "pedal", "vehicle", "calibration", "p", "transmission", "faults",
              "duration")
 MODES = ("auto", "sporty", "economy")
@@ -77,6 +80,7 @@ class Study:
     tradeoff_launch_pedal_pct: float | None
     launch_pedal_pct: tuple[float, ...] = DEFAULT_LAUNCHES
     folder: Path = field(default_factory=Path.cwd)
+    tradeoff_performance: str = "launch"
 
 
 # ---------------------------------------------------------------- loading
@@ -298,6 +302,13 @@ def study_from_mapping(data: dict[str, Any], source: str, folder: Path,
         if tradeoff not in launches:
             raise spec.fail("tradeoff_launch_pedal_pct",
                             f"{tradeoff:g} is not one of launch_pedal_pct ({launches})")
+    performance = data.get("tradeoff_performance", "launch")
+    if performance not in PERFORMANCE:
+        raise spec.fail("tradeoff_performance",
+                        f"expected one of {', '.join(PERFORMANCE)}, got {performance!r}")
+    if performance == "tipin" and not launches:
+        raise spec.fail("tradeoff_performance",
+                        "the tip-in runs with the launches: launch_pedal_pct is empty")
     seed = data.get("seed", 1)
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise spec.fail("seed", f"expected an integer, got {seed!r}")
@@ -317,7 +328,8 @@ def study_from_mapping(data: dict[str, Any], source: str, folder: Path,
         choices = _product(spec, data)
     cases = expand(choices, common)
     return Study(name=name, cases=cases, source=source, launch_pedal_pct=launches,
-                 tradeoff_launch_pedal_pct=tradeoff, folder=folder)
+                 tradeoff_launch_pedal_pct=tradeoff, folder=folder,
+                 tradeoff_performance=str(performance))
 
 
 def _trace_spec(spec: _Spec, value: Any) -> dict[str, Any] | None:
@@ -746,11 +758,22 @@ def write_table(out_dir: Path, rows: list[dict[str, Any]]) -> list[Path]:
 
 def tradeoff_columns(study: Study) -> tuple[str, str]:
     """(x, y) of the trade-off plot and the Pareto front: fuel per wheel energy and
-    the 0-30 km/h time at the study's trade-off pedal."""
+    the 0-30 km/h time at the study's trade-off pedal, or the tip-in's time."""
     from tools.sim.summary import launch_key
 
+    if study.tradeoff_performance == "tipin":
+        return "fuel_g_per_wheel_kWh", "tipin_time_5_kmh_s"
     pedal = study.tradeoff_launch_pedal_pct
     return "fuel_g_per_wheel_kWh", launch_key(pedal if pedal is not None else 100.0)
+
+
+def tradeoff_label(study: Study) -> str:
+    """The trade-off's performance axis in words (plot axis, report)."""
+    from tools.sim.summary import TIPIN_FROM_PCT, TIPIN_GAIN_KMH
+
+    if study.tradeoff_performance == "tipin":
+        return f"tip-in {TIPIN_FROM_PCT:g} -> 100 % pedal: +{TIPIN_GAIN_KMH:g} km/h [s]"
+    return f"0-30 km/h at {study.tradeoff_launch_pedal_pct or 100.0:g} % pedal [s]"
 
 
 def mark_pareto(study: Study, rows: list[dict[str, Any]]) -> None:
@@ -786,11 +809,12 @@ def write_outputs(study: Study, out_dir: Path, store: ResultStore, stats: RunSta
 
             x_key, y_key = tradeoff_columns(study)
             if plot_tradeoff(out_dir / "tradeoff.png", rows, x_key, y_key,
-                             study.tradeoff_launch_pedal_pct or 100.0, study.name) is not None:
+                             tradeoff_label(study), study.name) is not None:
                 plot_name = "tradeoff.png"
         except Exception as exc:  # noqa: BLE001 - the table is written; say what failed
             if warn is not None:
                 warn(f"the trade-off plot failed ({type(exc).__name__}: {exc}); "
                      "results.csv is complete")
-    write_report(out_dir / "report.md", study, rows, stats, tradeoff_columns(study), plot_name)
+    write_report(out_dir / "report.md", study, rows, stats, tradeoff_columns(study), plot_name,
+                 tradeoff_label(study))
     return rows

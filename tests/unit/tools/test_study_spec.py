@@ -10,7 +10,14 @@ import pytest
 
 from cvtbase.errors import ConfigError
 from tools.cli import main
-from tools.sim.study import case_key, load_study, pareto_front, study_from_mapping
+from tools.sim.study import (
+    case_key,
+    load_study,
+    pareto_front,
+    study_from_mapping,
+    tradeoff_columns,
+    tradeoff_label,
+)
 from tools.sim.summary import (
     PHASES,
     TIPIN_STEP_S,
@@ -24,6 +31,15 @@ from tools.sim.summary import (
 
 ROOT = Path(__file__).resolve().parents[3]
 EXAMPLE = ROOT / "examples" / "study_tradeoff.yaml"
+
+
+def load_study_text(text: str):  # type: ignore[no-untyped-def]
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "s.yaml"
+        path.write_text(text)
+        return load_study(path)
 
 
 def study(tmp_path: Path, text: str):  # type: ignore[no-untyped-def]
@@ -49,6 +65,12 @@ def test_the_shipped_study_is_4_cycles_by_2_vehicles_by_5_p_with_the_overdrive_w
     params = load_vehicle_params("overdrive")
     assert (params.cvt.ratio_min, params.cvt.ratio_max) == (0.5, 4.714)
     assert s.tradeoff_launch_pedal_pct == 50.0
+    # its trade-off is fuel against the tip-in, where the lines differ (not the launch)
+    assert s.tradeoff_performance == "tipin"
+    assert tradeoff_columns(s) == ("fuel_g_per_wheel_kWh", "tipin_time_5_kmh_s")
+    assert "tip-in" in tradeoff_label(s)
+    default = load_study_text("cycles: [nycc]\n")
+    assert tradeoff_columns(default) == ("fuel_g_per_wheel_kWh", launch_key(50.0))
 
 
 def test_case_keys_follow_content_and_version_not_order(tmp_path: Path) -> None:
@@ -96,6 +118,10 @@ def test_calibration_axis_sets_single_values_and_the_at_has_no_p(tmp_path: Path)
     ("cycles: [nycc]\ncases: [{cycle: nycc}]\n", r"key 'cycles': give either the axes or"),
     ("cases: [{cycle: nycc, pedal: x.csv}]\n", r"key 'cases\[0\]': give exactly one of"),
     ("cycles: [nycc]\nvehicles: [bus.yaml]\n", r"'bus.yaml': no such file, and not a built-in"),
+    ("cycles: [nycc]\ntradeoff_performance: speed\n",
+     r"key 'tradeoff_performance': expected one of launch, tipin, got 'speed'"),
+    ("cycles: [nycc]\nlaunch_pedal_pct: []\ntradeoff_performance: tipin\n",
+     r"key 'tradeoff_performance': the tip-in runs with the launches"),
 ])
 def test_bad_studies_are_one_line_naming_file_and_key(tmp_path: Path, text: str,
                                                       message: str) -> None:
