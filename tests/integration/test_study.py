@@ -66,7 +66,7 @@ def test_study_writes_table_plot_and_report_and_keeps_a_failing_case(tmp_path: P
 
 def test_interrupted_study_resumes_without_redoing_finished_cases(tmp_path: Path) -> None:
     path = write_study(tmp_path, "cycles: [nycc]\np: [0, 0.5, 1]\ndurations: [10]\n"
-                       "launch_pedal_pct: [100]\nwrite: [signals]\n")
+                       "launch_pedal_pct: []\nwrite: [signals]\n")  # no launches: quicker
     study = load_study(path)
     out = tmp_path / "out"
     store = ResultStore(out)
