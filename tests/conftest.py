@@ -6,6 +6,7 @@ import fcntl
 import gc
 import json
 import tempfile
+import weakref
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -30,18 +31,49 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         print(f"\ncompiled the TCU's and the plant's kernels in {took:.1f} s (numba's cache)")
 
 
+#: every python-can bus made in this process and not yet known to be shut down: the
+#: check below looks at these instead of scanning the heap (``gc.get_objects()`` after a
+#: full collection cost ~0.1 s a test with numba, matplotlib and dask loaded: 900 tests,
+#: some 45 s of a 2-worker run)
+_BUSES: weakref.WeakSet[can.BusABC] = weakref.WeakSet()
+#: a bus that could not be tracked (no weak reference): then the heap is scanned
+_UNTRACKED = [False]
+
+
+def _tracked_new(cls: type, *args: Any, **kwargs: Any) -> Any:
+    bus = object.__new__(cls)
+    try:
+        _BUSES.add(bus)
+    except TypeError:
+        _UNTRACKED[0] = True
+    return bus
+
+
+can.BusABC.__new__ = _tracked_new  # type: ignore[method-assign, assignment]
+
+
+def close_open_buses() -> int:
+    """Shut down every python-can bus of this process still open (after a collection:
+    a bus only garbage held is not counted); returns how many there were."""
+    if not _BUSES and not _UNTRACKED[0]:
+        return 0  # no bus alive: nothing to collect or check
+    gc.collect()
+    candidates = (list(_BUSES) if not _UNTRACKED[0]
+                  else [obj for obj in gc.get_objects() if isinstance(obj, can.BusABC)])
+    open_buses = [bus for bus in candidates if not getattr(bus, "_is_shutdown", True)]
+    for bus in open_buses:
+        bus.shutdown()
+    for bus in candidates:
+        _BUSES.discard(bus)  # shut down now, or before: not looked at again
+    return len(open_buses)
+
+
 @pytest.fixture(autouse=True)
 def _no_bus_left_open() -> Any:
     """Fail a test that leaves a python-can bus open (as python-can's own suite does)."""
     yield
-    gc.collect()
-    open_buses = [
-        obj for obj in gc.get_objects()
-        if isinstance(obj, can.BusABC) and not getattr(obj, "_is_shutdown", True)
-    ]
-    for bus in open_buses:
-        bus.shutdown()
-    assert not open_buses, f"test left {len(open_buses)} bus(es) open"
+    left = close_open_buses()
+    assert not left, f"test left {left} bus(es) open"
 
 
 @pytest.fixture(scope="session")
