@@ -80,14 +80,14 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--log-format is for the bus log, which --no-log leaves out")
     start = time.perf_counter()
     OutputDir(args.out, input_files(args)).check_inputs()
-    compile_ahead(quiet=args.quiet)
-    # the bar counts simulated seconds: simulate sizes it once it knows the drive's length
-    progress = None if args.quiet else terminal_progress("sim", total=args.duration or 100.0,
-                                                         unit="s simulated")
     from tools.sim.faults import parse_fault
 
     for text in args.fault:  # checked here so that an error names the flag
         parse_fault(text, where="--fault")
+    compile_ahead(quiet=args.quiet)
+    # the bar counts simulated seconds: simulate sizes it once it knows the drive's length
+    progress = None if args.quiet else terminal_progress("sim", total=args.duration or 100.0,
+                                                         unit="s simulated")
     try:
         result = simulate(
             cycle=args.cycle, pedal=args.pedal, mode=args.mode, probability=args.probability,

@@ -25,13 +25,14 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
     groups: dict[tuple[Any, Any], list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r.get("drive_kind", "cycle"), r.get("vehicle", "")), []).append(r)
-    from tools.sim.summary import TIPIN_FROM_PCT, TIPIN_GAIN_KMH
+    from tools.sim.summary import TIPIN_FROM_PCT, TIPIN_LABEL
 
     panels = (("fuel_g_per_wheel_kWh", "fuel per positive wheel energy [g/kWh]"),
               ("engine_g_per_kWh", "engine fuel per brake energy [g/kWh]"),
               ("time_0_30_kmh_half_pedal_s", "0-30 km/h at half pedal [s]"),
-              ("tipin_time_5_kmh_s",
-               f"tip-in {TIPIN_FROM_PCT:g} -> 100 %: +{TIPIN_GAIN_KMH:g} km/h [s]"))
+              ("tipin_time_5_kmh_s", TIPIN_LABEL))
+    # the map's tip-in starts from another speed (its pedal is a throttle): no level
+    no_map_level = {"tipin_time_5_kmh_s"}
     # two by two, the legend to the right of the grid (beside a row of three panels it
     # squeezed them: tight_layout made room for it)
     fig, grid = st.figure(2, height=3.0, cols=2, sharex=False, width=st.WIDTH)
@@ -48,7 +49,7 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
         for ax, (key, _), levels in zip(axes, panels, plain_levels, strict=True):
             ax.plot([r["probability"] for r in tcu], [r.get(key, np.nan) for r in tcu], "o-",
                     color=color, label=label)
-            for r in plain if key != "tipin_time_5_kmh_s" else ():
+            for r in plain if key not in no_map_level else ():
                 value = float(r.get(key, float("nan")))
                 if not np.isfinite(value):
                     continue

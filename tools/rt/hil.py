@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from cvtbase.errors import InputError
+from cvtbase.machine import usable_cpus
 from tools.logio.logs import EmptyLogError
 from tools.logio.recorder import log_name
 from tools.report.outputs import OutputDir, write_json
@@ -59,13 +60,6 @@ def socketcan_available(channel: str = "vcan0") -> bool:
     finally:
         sock.close()
     return True
-
-
-def usable_cpus() -> int:
-    """The CPUs this process may run on."""
-    if hasattr(os, "sched_getaffinity"):
-        return len(os.sched_getaffinity(0))
-    return os.cpu_count() or 1
 
 
 @dataclass

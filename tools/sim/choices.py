@@ -177,16 +177,24 @@ def resolve_drive(cycle: Any, pedal: Any, params: Any, default_cycle: str | None
 
 def vehicle_name(vehicle: Any) -> str:
     """A vehicle as ``run_vehicle_name`` and the plots' titles say it: a built-in
-    name, or the file's stem."""
-    return str(resolve_vehicle(vehicle)[1]["name"])
+    name, or the file's stem (the file is not read)."""
+    return _vehicle_source(vehicle)[1]
 
 
 def resolve_vehicle(vehicle: Any) -> tuple[Any, dict[str, Any], Path | None]:
     """(vehicle parameters, record, input file): ``None`` (the shipped Table I bus),
     a built-in name (``"table1"``, ``"overdrive"``) or a YAML path; the input file
     is None for a built-in."""
-    from plant_emulator.params import builtin_vehicles, default_vehicle_path
     from tools.sim.scenario import load_checked_vehicle
+
+    path, name, given = _vehicle_source(vehicle)
+    params = load_checked_vehicle(given if given is not None else name)
+    return params, {"name": name, "path": str(path), "sha256": file_sha256(path)}, given
+
+
+def _vehicle_source(vehicle: Any) -> tuple[Path, str, Path | None]:
+    """(file, name, input file or None for a built-in) of a vehicle argument."""
+    from plant_emulator.params import builtin_vehicles, default_vehicle_path
 
     builtins = builtin_vehicles()
     if vehicle is None or vehicle == DEFAULT_VEHICLE:
@@ -206,8 +214,7 @@ def resolve_vehicle(vehicle: Any) -> tuple[Any, dict[str, Any], Path | None]:
     else:
         raise InputError(f"vehicle: expected a YAML path or a built-in name "
                          f"({', '.join(builtins)}), got {type(vehicle).__name__}")
-    params = load_checked_vehicle(given if given is not None else name)
-    return params, {"name": name, "path": str(path), "sha256": file_sha256(path)}, given
+    return path, name, given
 
 
 def dotted_to_nested(overrides: Mapping[str, Any]) -> dict[str, Any]:

@@ -769,10 +769,10 @@ def tradeoff_columns(study: Study) -> tuple[str, str]:
 
 def tradeoff_label(study: Study) -> str:
     """The trade-off's performance axis in words (plot axis, report)."""
-    from tools.sim.summary import TIPIN_FROM_PCT, TIPIN_GAIN_KMH
+    from tools.sim.summary import TIPIN_LABEL
 
     if study.tradeoff_performance == "tipin":
-        return f"tip-in {TIPIN_FROM_PCT:g} -> 100 % pedal: +{TIPIN_GAIN_KMH:g} km/h [s]"
+        return TIPIN_LABEL
     return f"0-30 km/h at {study.tradeoff_launch_pedal_pct or 100.0:g} % pedal [s]"
 
 

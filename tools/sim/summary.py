@@ -167,6 +167,8 @@ TIPIN_STEP_S = 40.0
 TIPIN_DURATION_S = 50.0
 #: the speed gain timed after the step
 TIPIN_GAIN_KMH = 5.0
+#: the tip-in time as the plots' axes say it
+TIPIN_LABEL = (f"tip-in {TIPIN_FROM_PCT:g} -> 100 % pedal: +{TIPIN_GAIN_KMH:g} km/h [s]")
 TIPIN_KEYS = ("tipin_speed_kmh", "tipin_engine_speed_rpm", "tipin_time_5_kmh_s",
               "tipin_wheel_power_1s_kW")
 
@@ -241,7 +243,6 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
     * per launch run (pedal % -> its columns, from standstill with the pedal
       stepped at 1 s): the time from then to 30 km/h (:func:`launch_key`).
     """
-    from plant_emulator.engine import Engine
 
     out: dict[str, float] = {}
     wheel_kwh = summary.get("wheel_energy_pos_kWh") or 0.0
@@ -271,11 +272,7 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
     else:
         out["actual_ratio_at_min_share"] = out["actual_ratio_at_max_share"] = float("nan")
     if mask.any():
-        engine = Engine(params.engine)
-        speeds = columns["engine_speed_rpm"][mask]
-        # full-load torque on a 5 rpm grid over the speeds seen, then interpolated
-        grid = np.arange(np.floor(speeds.min() / 5.0) * 5.0, speeds.max() + 10.0, 5.0)
-        full = np.interp(speeds, grid, [engine.full_load_torque_nm(float(n)) for n in grid])
+        full = full_load_at(params, columns["engine_speed_rpm"][mask])
         body = params.vehicle
         reserve = ((full - columns["engine_torque_nm"][mask]) * columns["ratio"][mask]
                    * body.final_drive_ratio / body.tyre_radius_m / body.mass_kg)
@@ -288,6 +285,16 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
     return out
 
 
+def full_load_at(params: Any, speeds_rpm: np.ndarray) -> np.ndarray:
+    """The engine's full-load torque at ``speeds_rpm`` (non-empty): on a 5 rpm grid over
+    the speeds seen, then interpolated."""
+    from plant_emulator.engine import Engine
+
+    engine = Engine(params.engine)
+    grid = np.arange(np.floor(speeds_rpm.min() / 5.0) * 5.0, speeds_rpm.max() + 10.0, 5.0)
+    return np.interp(speeds_rpm, grid, [engine.full_load_torque_nm(float(n)) for n in grid])
+
+
 #: the phases of :func:`phase_budget`; a sample is in the first that matches
 PHASES = ("standing", "coasting", "part_pedal", "full_pedal")
 
@@ -297,7 +304,6 @@ def phase_budget(columns: dict[str, np.ndarray], params: Any) -> dict[str, float
     :func:`tradeoff_figures`): standing (below 1 km/h, pedal released), coasting
     (pedal released, moving), full pedal (at the driver model's full pedal) and
     part pedal (the rest)."""
-    from plant_emulator.engine import Engine
 
     nan = float("nan")
     needed = ("time_s", "pedal_pct", "vehicle_speed_kmh", "fuel_rate_gps", "engine_torque_nm",
@@ -328,10 +334,7 @@ def phase_budget(columns: dict[str, np.ndarray], params: Any) -> dict[str, float
         out[f"phase_{name}_engine_g_per_kWh"] = fuel / kwh if kwh > 0 else nan
     driving = masks["part_pedal"] & (torque > 0.0)
     if driving.any():
-        engine = Engine(params.engine)
-        speeds = n[driving]
-        grid = np.arange(np.floor(speeds.min() / 5.0) * 5.0, speeds.max() + 10.0, 5.0)
-        full_load = np.interp(speeds, grid, [engine.full_load_torque_nm(float(g)) for g in grid])
+        full_load = full_load_at(params, n[driving])
         out["part_pedal_engine_load_median"] = float(np.median(torque[driving] / full_load))
     else:
         out["part_pedal_engine_load_median"] = nan

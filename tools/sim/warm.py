@@ -67,6 +67,11 @@ def warm_kernels(timeout_s: float = 600.0) -> float | None:
     ``RuntimeError`` naming the group whose process failed (its stderr's last line)."""
     if not kernels_missing():
         return None
+    return _compile_side_by_side(timeout_s)
+
+
+def _compile_side_by_side(timeout_s: float = 600.0) -> float:
+    """One process per group at once; the seconds it took (``RuntimeError`` as above)."""
     start = time.perf_counter()
     procs = {g: subprocess.Popen([sys.executable, "-m", "tools.sim.warm", "--group", g],
                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -93,17 +98,16 @@ def compile_ahead(quiet: bool = False) -> None:
     the compile line (unless ``quiet``) and, with two CPUs or more, both groups
     compiled side by side; a failure there is one warning line (the run then
     compiles what it needs itself)."""
-    import os
-
+    from cvtbase.machine import usable_cpus
     from tools.report.progress import announce_compiling
 
     if not kernels_missing():
         return
     announce_compiling(*_roots(), quiet=quiet)
-    if len(os.sched_getaffinity(0)) < 2:
+    if usable_cpus() < 2:
         return  # one CPU: the run compiles them one after the other anyway
     try:
-        warm_kernels()
+        _compile_side_by_side()
     except RuntimeError as exc:
         print(f"warning: {exc}; the run compiles them itself", file=sys.stderr)
 
