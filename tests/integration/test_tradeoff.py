@@ -9,7 +9,9 @@ model answered with more pedal and the two oscillated: sporty's wheels did 14 %
 (Table I) and 35 % (overdrive) more positive work than economy's, and economy
 looked 4.3 % / 12.2 % *worse* per positive wheel kWh.  The issue's goal of at
 least 8 % on the overdrive is not reached (5.5 %: README, "The trade-off"); this
-test holds what is.
+test holds what is, and what no ratio schedule could reach: economy's lines are
+within a few per cent of the static optimum of their own drive, and that optimum
+is short of 8 % below sporty.
 """
 
 from __future__ import annotations
@@ -47,3 +49,13 @@ def test_economy_below_sporty_per_positive_wheel_energy_on_both_vehicles(
     assert od_sporty["tipin_engine_speed_rpm"] > od_eco["tipin_engine_speed_rpm"] + 400
     t1_eco, t1_sporty = rows[("table1", "0")], rows[("table1", "1")]
     assert abs(t1_sporty["tipin_engine_speed_rpm"] - t1_eco["tipin_engine_speed_rpm"]) < 50
+    # the static optimum of economy's drive (each locked, driven sample at its least-fuel
+    # engine speed within the ratio range): economy's lines are close to it (the
+    # overdrive 1.9 %, Table I 3.7 %), and it is below economy (7.3 % / 7.0 % below
+    # sporty: README, "How far any ratio schedule could go")
+    for v, t in cycle.items():
+        assert 0.0 < t["economy_above_optimum_pct"] < 5.0, (v, t)
+        assert t["economy_optimum_vs_sporty_fuel_g_per_wheel_kWh_pct"] < per_wheel[v], (v, t)
+    for row in data["rows"]:
+        if row["drive_kind"] == "cycle":  # every run, the map's included, burnt at least that
+            assert row["optimum_fuel_g"] <= row["fuel_g"], row

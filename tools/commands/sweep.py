@@ -15,7 +15,11 @@ finished ones.  Each case gives:
 
 * fuel per positive wheel energy (g/kWh: what the traction cost), the engine's
   own g/kWh (fuel over its positive brake work), the positive wheel energy and
-  the share of driving with the ratio at its bottom or top.
+  the share of driving with the ratio at its bottom or top;
+* ``optimum``: the least fuel per positive wheel energy any ratio schedule could
+  have given on the same drive (each driven, locked sample at the engine speed
+  of least fuel for its power within the ratio range, no inertia cost): what the
+  lines leave on the table, and how far apart two p could be at most.
 
 Every value of p runs beside the plain CVT on its own map (p = map, no TCU, as
 `cvtbench sim --no-tcu`), for each --vehicle (repeat it; the TCU's ratio range is
@@ -111,13 +115,14 @@ def run(args: argparse.Namespace) -> int:
                    warn=lambda text: say(f"warning: {text}"))
     rows = result.rows
     print(f"{'drive':>6} {'vehicle':>10} {'p':>5} {'g/km':>7} {'g/wheel kWh':>12} "
-          f"{'engine g/kWh':>13} {'wheel kWh':>10} {'0-30 s at 50%':>14} "
+          f"{'optimum':>8} {'engine g/kWh':>13} {'wheel kWh':>10} {'0-30 s at 50%':>14} "
           f"{'tip-in +5 s':>12} {'at limit':>9}")
     for row in rows:
         limits = (row["ratio_at_min_share"] or 0.0) + (row["ratio_at_max_share"] or 0.0)
         print(f"{str(row['drive_kind'])[:6]:>6} {str(row['vehicle'])[:10]:>10} "
               f"{str(row['p']):>5} {_fmt(row['fuel_g_per_km'], 7, 1)} "
               f"{_fmt(row['fuel_g_per_wheel_kWh'], 12, 1)} "
+              f"{_fmt(row.get('optimum_fuel_g_per_wheel_kWh'), 8, 1)} "
               f"{_fmt(row['engine_g_per_kWh'], 13, 1)} "
               f"{_fmt(row['wheel_energy_pos_kWh'], 10, 3)} "
               f"{_fmt(row['time_0_30_kmh_half_pedal_s'], 14, 2)} "

@@ -240,6 +240,10 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
       ``part_pedal_engine_load_median`` the median engine torque over its
       full-load torque at part pedal while the engine drives (where the target
       lines differ most);
+    * the least fuel any ratio schedule could have burnt on the same drive
+      (:func:`static_optimum`): ``optimum_fuel_g``,
+      ``optimum_fuel_g_per_wheel_kWh``, ``optimum_excess_pct``,
+      ``optimum_covered_share``;
     * per launch run (pedal % -> its columns, from standstill with the pedal
       stepped at 1 s): the time from then to 30 km/h (:func:`launch_key`).
     """
@@ -280,6 +284,8 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
     else:
         out["accel_reserve_mean_mps2"] = float("nan")
     out.update(phase_budget(columns, params))
+    out.update(static_optimum(columns, params, summary.get("transmission", "cvt"),
+                              summary["fuel_g"], wheel_kwh))
     for pedal, launch in launches.items():
         out[launch_key(pedal)] = time_to_speed_s(launch)
     return out
@@ -293,6 +299,102 @@ def full_load_at(params: Any, speeds_rpm: np.ndarray) -> np.ndarray:
     engine = Engine(params.engine)
     grid = np.arange(np.floor(speeds_rpm.min() / 5.0) * 5.0, speeds_rpm.max() + 10.0, 5.0)
     return np.interp(speeds_rpm, grid, [engine.full_load_torque_nm(float(n)) for n in grid])
+
+
+#: engine-speed grid (rpm) and torque grid (Nm) of :func:`static_optimum`'s fuel table
+OPTIMUM_SPEED_STEP_RPM = 10.0
+OPTIMUM_TORQUE_STEP_NM = 1.0
+#: engine within this of the turbine: the converter is locked (no slip to pay)
+LOCKED_SLIP_RPM = 15.0
+#: the figures of :func:`static_optimum`
+OPTIMUM_KEYS = ("optimum_fuel_g", "optimum_fuel_g_per_wheel_kWh", "optimum_excess_pct",
+                "optimum_covered_share")
+
+
+def static_optimum(columns: dict[str, np.ndarray], params: Any, transmission: str = "cvt",
+                   fuel_g: float | None = None,
+                   wheel_energy_kwh: float | None = None) -> dict[str, float]:
+    """The least fuel any ratio schedule could have burnt for the same drive.
+
+    For every sample in which the CVT drives the wheels through the locked
+    converter (engine within ``LOCKED_SLIP_RPM`` of the turbine, transmission
+    output power ``P > 0``), the least fuel rate over the engine speeds ``n``
+    the ratio range reaches at that output speed (``ratio_min .. ratio_max``
+    times it, within idle .. governor) at which the engine can give
+    ``T = P / (eta_cvt omega(n)) + T_pump`` within its full-load curve (the
+    plant's steady maps, :meth:`plant_emulator.engine.Engine.fuel_rate_gps`);
+    every other sample (standing, launching through the converter, coasting,
+    braking) keeps the fuel it burnt.  No inertia cost and no ratio rate: a
+    ratio schedule that knew each sample's power ahead and moved instantly.  It
+    is a static bound, not a strict one: a sample in which the engine slows
+    gives its inertia's energy to the wheels and may burn less than this, but
+    over a drive that starts and ends at idle that nets out.
+
+    * ``optimum_fuel_g``: the run's fuel (``fuel_g``, the plant's total; default
+      the samples' sum) less what those samples would have saved at their least;
+    * ``optimum_fuel_g_per_wheel_kWh``: the same per positive wheel energy (the
+      run's own wheel work, ``wheel_energy_kwh``, default from the samples: the
+      same drive);
+    * ``optimum_excess_pct``: how much more the run burnt, ``100 x (fuel /
+      optimum - 1)``: what a better ratio schedule could still save on it;
+    * ``optimum_covered_share``: the share of the run's fuel in those samples.
+
+    NaN for the AT (its ratios are its gears) and without the columns needed.
+    """
+
+    nan = float("nan")
+    out = dict.fromkeys(OPTIMUM_KEYS, nan)
+    needed = ("time_s", "fuel_rate_gps", "engine_speed_rpm", "turbine_speed_rpm",
+              "output_speed_rpm", "trans_output_torque_nm", "wheel_force_n", "vehicle_speed_kmh")
+    if transmission != "cvt" or any(k not in columns for k in needed) \
+            or columns["time_s"].size < 2:
+        return out
+    from plant_emulator.engine import Engine
+
+    t = columns["time_s"]
+    dt = float(t[1] - t[0])
+    engine = Engine(params.engine)
+    cvt = params.cvt
+    speeds = np.arange(params.engine.idle_speed_rpm, params.engine.governor_speed_rpm + 1e-9,
+                       OPTIMUM_SPEED_STEP_RPM)
+    t_max = max(engine.full_load_torque_nm(float(n)) for n in speeds)
+    torques = np.arange(0.0, t_max + 2.0 * OPTIMUM_TORQUE_STEP_NM, OPTIMUM_TORQUE_STEP_NM)
+    # fuel g/s over (speed, brake torque); NaN above full load
+    table = np.array([[engine.fuel_rate_gps(float(n), float(tq)) for tq in torques]
+                      for n in speeds])
+    fuel = columns["fuel_rate_gps"].astype(float)
+    n_out = columns["output_speed_rpm"].astype(float)
+    power_w = columns["trans_output_torque_nm"] * n_out * (np.pi / 30.0)
+    locked = np.abs(columns["engine_speed_rpm"] - columns["turbine_speed_rpm"]) < LOCKED_SLIP_RPM
+    covered = np.nonzero(locked & (power_w > 0.0) & (n_out > 0.0))[0]
+    best = fuel.copy()
+    omega = speeds * (np.pi / 30.0)
+    for lo in range(0, covered.size, 4096):
+        k = covered[lo:lo + 4096]
+        need = power_w[k, None] / (cvt.efficiency * omega[None, :]) + cvt.oil_pump_torque_nm
+        pos = need / OPTIMUM_TORQUE_STEP_NM
+        j = np.clip(np.floor(pos).astype(np.int64), 0, torques.size - 2)
+        frac = pos - j
+        rows = np.broadcast_to(np.arange(speeds.size), j.shape)
+        f = table[rows, j] * (1.0 - frac) + table[rows, j + 1] * frac
+        reach = ((speeds[None, :] >= cvt.ratio_min * n_out[k, None] - 1e-9)
+                 & (speeds[None, :] <= cvt.ratio_max * n_out[k, None] + 1e-9))
+        f = np.where(reach & (pos <= torques.size - 1), f, np.inf)
+        f = np.where(np.isnan(f), np.inf, f)
+        least = f.min(axis=1)
+        best[k] = np.where(np.isfinite(least), least, fuel[k])
+    total = float(np.sum(fuel) * dt) if fuel_g is None else float(fuel_g)
+    optimum = total - float(np.sum(fuel[covered] - best[covered]) * dt)
+    if wheel_energy_kwh is None:
+        v = columns["vehicle_speed_kmh"] / 3.6
+        wheel_kwh = float(np.sum(np.maximum(columns["wheel_force_n"] * v, 0.0)) * dt / 3.6e6)
+    else:
+        wheel_kwh = float(wheel_energy_kwh)
+    out["optimum_fuel_g"] = optimum
+    out["optimum_fuel_g_per_wheel_kWh"] = optimum / wheel_kwh if wheel_kwh > 0 else nan
+    out["optimum_excess_pct"] = 100.0 * (total / optimum - 1.0) if optimum > 0 else nan
+    out["optimum_covered_share"] = float(np.sum(fuel[covered]) * dt) / total if total > 0 else nan
+    return out
 
 
 #: the phases of :func:`phase_budget`; a sample is in the first that matches

@@ -12,6 +12,9 @@ cycle, one vehicle and calibration, one case per value of p (fixed with
   (for Fig. 9);
 * fuel per positive wheel energy (g/kWh), the engine's own g/kWh, the positive
   wheel energy, the share of driving at the ratio's limits;
+* the least fuel per positive wheel energy any ratio schedule could have given
+  on the same drive (:func:`tools.sim.summary.static_optimum`), and how far
+  above it the run was;
 
 for each value of p and the plain CVT map (``map``: no TCU, ``--no-tcu``), for
 each vehicle, on the drive cycle (a closed-loop driver) and on a fixed pedal
@@ -34,7 +37,7 @@ import numpy as np
 
 from tools.report.outputs import write_json
 from tools.sim.study import ResultStore, Study, study_from_mapping
-from tools.sim.summary import PHASES, TIPIN_KEYS, launch_key
+from tools.sim.summary import OPTIMUM_KEYS, PHASES, TIPIN_KEYS, launch_key
 
 FIG9_SECONDS = 150.0
 FIG9_COLUMNS = ("time_s", "engine_speed_rpm", "target_engine_speed_rpm",
@@ -65,6 +68,7 @@ SWEEP_COLUMNS = {
     **{f"phase_{name}_{suffix}": f"phase_{name}_{suffix}"
        for name in PHASES for suffix in ("s", "fuel_g", "engine_kWh", "engine_g_per_kWh")},
     "part_pedal_engine_load_median": "part_pedal_engine_load_median",
+    **{key: key for key in OPTIMUM_KEYS},
     "speed_pearson_r": "speed_pearson_r",
     "ratio_tracking_rmse": "ratio_tracking_rmse",
     "worker": "worker",
@@ -163,7 +167,11 @@ def engine_map_inputs(vehicle: str | None, calibration: str | None) -> tuple[Any
 def tradeoff_summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per drive kind and vehicle: economy (p = 0) against sporty (p = 1) and against
     the plain CVT map, in fuel per positive wheel energy (%), and how much of the
-    g/km difference is the engine's g/kWh and how much the wheel work."""
+    g/km difference is the engine's g/kWh and how much the wheel work; how far
+    economy is above the static optimum of its own drive
+    (``economy_above_optimum_pct``) and that optimum against sporty
+    (``economy_optimum_vs_sporty_fuel_g_per_wheel_kWh_pct``: the most a better
+    economy ratio schedule could have given)."""
     out = []
     groups: dict[tuple[Any, Any], dict[Any, dict[str, Any]]] = {}
     for r in rows:
@@ -184,6 +192,11 @@ def tradeoff_summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             for key in ("fuel_g_per_wheel_kWh", "traction_fuel_g_per_wheel_kWh",
                         "engine_g_per_kWh", "wheel_energy_pos_kWh", "fuel_g_per_km"):
                 entry[f"economy_vs_{name}_{key}_pct"] = pct(eco[key], other[key])
+        entry["economy_above_optimum_pct"] = eco.get("optimum_excess_pct", float("nan"))
+        if sporty is not None:
+            # the most any ratio schedule could have saved against sporty on economy's drive
+            entry["economy_optimum_vs_sporty_fuel_g_per_wheel_kWh_pct"] = pct(
+                eco.get("optimum_fuel_g_per_wheel_kWh"), sporty["fuel_g_per_wheel_kWh"])
         out.append(entry)
     return out
 

@@ -23,6 +23,7 @@ from tools.sim.summary import (
     TIPIN_STEP_S,
     launch_key,
     phase_budget,
+    static_optimum,
     time_to_speed_s,
     tipin_figures,
     tipin_trace,
@@ -214,6 +215,66 @@ def test_phase_budget_splits_time_fuel_and_engine_work_by_phase() -> None:
     assert sum(out[f"phase_{name}_s"] for name in PHASES) == pytest.approx(40.0)
     full = Engine(params.engine).full_load_torque_nm(1300.0)
     assert out["part_pedal_engine_load_median"] == pytest.approx(180.0 / full, rel=1e-3)
+
+
+def _locked_drive(n_out: float, power_w: float, engine_rpm: float, fuel_gps: float,
+                  seconds: float = 10.0) -> dict[str, np.ndarray]:
+    t = np.arange(0.0, seconds, 0.01)
+    full = np.ones(t.size)
+    ratio = engine_rpm / n_out
+    return {"time_s": t, "fuel_rate_gps": fuel_gps * full, "engine_speed_rpm": engine_rpm * full,
+            "turbine_speed_rpm": engine_rpm * full, "output_speed_rpm": n_out * full,
+            "trans_output_torque_nm": power_w / (n_out * np.pi / 30.0) * full,
+            "wheel_force_n": 5000.0 * full, "vehicle_speed_kmh": 36.0 * full,
+            "ratio": ratio * full}
+
+
+@pytest.mark.parametrize("vehicle", ["table1", "overdrive"])
+def test_static_optimum_is_the_least_fuel_over_the_reachable_engine_speeds(vehicle: str) -> None:
+    from plant_emulator.engine import Engine
+    from plant_emulator.params import load_vehicle_params, resolve_vehicle
+
+    params = load_vehicle_params(resolve_vehicle(vehicle))
+    engine, cvt = Engine(params.engine), params.cvt
+    n_out, power = 1400.0, 20e3  # 20 kW out at 1400 rpm output speed (~20 km/h)
+    # by brute force: every 10 rpm the ratio range reaches, the torque that power needs
+    least = min(
+        f for n in np.arange(params.engine.idle_speed_rpm, params.engine.governor_speed_rpm + 1, 10.0)
+        if cvt.ratio_min * n_out <= n <= cvt.ratio_max * n_out
+        for f in [engine.fuel_rate_gps(float(n), power / (cvt.efficiency * n * np.pi / 30.0)
+                                       + cvt.oil_pump_torque_nm)]
+        if not np.isnan(f))
+    cols = _locked_drive(n_out, power, 2000.0, least + 0.5)  # burnt 0.5 g/s more than that
+    out = static_optimum(cols, params, "cvt")
+    assert out["optimum_fuel_g"] == pytest.approx(10.0 * least, rel=2e-3)
+    assert out["optimum_excess_pct"] == pytest.approx(100.0 * 0.5 / least, rel=1e-2)
+    assert out["optimum_covered_share"] == pytest.approx(1.0)
+    wheel_kwh = 5000.0 * 10.0 * 10.0 / 3.6e6
+    assert out["optimum_fuel_g_per_wheel_kWh"] == pytest.approx(10.0 * least / wheel_kwh, rel=2e-3)
+    # the plant's total and wheel work when given
+    given = static_optimum(cols, params, "cvt", fuel_g=100.0, wheel_energy_kwh=0.5)
+    assert given["optimum_fuel_g"] == pytest.approx(100.0 - 10.0 * 0.5, rel=2e-3)
+    assert given["optimum_fuel_g_per_wheel_kWh"] == pytest.approx(
+        given["optimum_fuel_g"] / 0.5)
+    if vehicle == "table1":  # at the 0.974 floor only 1364 rpm and up are reachable here
+        assert least == pytest.approx(engine.fuel_rate_gps(
+            1370.0, power / (cvt.efficiency * 1370.0 * np.pi / 30.0) + cvt.oil_pump_torque_nm))
+
+
+def test_static_optimum_keeps_what_no_ratio_changes() -> None:
+    from plant_emulator.params import load_vehicle_params
+
+    params = load_vehicle_params()
+    slipping = _locked_drive(1400.0, 20e3, 2000.0, 3.0)
+    slipping["turbine_speed_rpm"] = slipping["turbine_speed_rpm"] - 100.0  # converter open
+    braking = _locked_drive(1400.0, -20e3, 1500.0, 0.2)
+    for cols in (slipping, braking):
+        out = static_optimum(cols, params, "cvt")
+        assert out["optimum_fuel_g"] == pytest.approx(float(np.sum(cols["fuel_rate_gps"])) * 0.01)
+        assert out["optimum_excess_pct"] == pytest.approx(0.0)
+        assert out["optimum_covered_share"] == 0.0
+    at = static_optimum(_locked_drive(1400.0, 20e3, 2000.0, 3.0), params, "at")
+    assert all(np.isnan(v) for v in at.values())
 
 
 def test_sweep_as_a_study_keeps_its_flags_and_rejects_bad_durations(
