@@ -27,6 +27,8 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
         groups.setdefault((r.get("drive_kind", "cycle"), r.get("vehicle", "")), []).append(r)
     from tools.sim.summary import TIPIN_FROM_PCT, TIPIN_LABEL
 
+    OPTIMUM_KEY = "optimum_fuel_g_per_wheel_kWh"
+
     panels = (("fuel_g_per_wheel_kWh", "fuel per positive wheel energy [g/kWh]"),
               ("engine_g_per_kWh", "engine fuel per brake energy [g/kWh]"),
               ("time_0_30_kmh_half_pedal_s", "0-30 km/h at half pedal [s]"),
@@ -40,6 +42,7 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
     colors = st.pyplot().rcParams["axes.prop_cycle"].by_key()["color"]
     # the plain map's level per panel: (value -> the drives it is for, their colour)
     plain_levels: list[dict[float, tuple[list[str], str]]] = [{} for _ in panels]
+    with_optimum = False
     for i, ((kind, vehicle), group) in enumerate(sorted(groups.items(), key=str)):
         color = colors[i % len(colors)]
         tcu = [r for r in group if isinstance(r["probability"], float)
@@ -49,6 +52,11 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
         for ax, (key, _), levels in zip(axes, panels, plain_levels, strict=True):
             ax.plot([r["probability"] for r in tcu], [r.get(key, np.nan) for r in tcu], "o-",
                     color=color, label=label)
+            optimum = [float(r.get(OPTIMUM_KEY) or np.nan) for r in tcu]
+            if key == "fuel_g_per_wheel_kWh" and np.isfinite(optimum).any():
+                ax.plot([r["probability"] for r in tcu], optimum, "o:", color=color,
+                        markerfacecolor="none")
+                with_optimum = True
             for r in plain if key not in no_map_level else ():
                 value = float(r.get(key, float("nan")))
                 if not np.isfinite(value):
@@ -68,6 +76,9 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
     for ax, (_, ylabel) in zip(axes, panels, strict=True):
         ax.set_xlabel("target probability p (0 economy, 1 sporty)")
         ax.set_ylabel(ylabel)
+    if with_optimum:  # one legend entry for every drive's optimum
+        axes[0].plot([], [], "o:", color="0.3", markerfacecolor="none",
+                     label="hollow, dotted: the static optimum of that run's drive")
     handles, labels = axes[0].get_legend_handles_labels()
     for ax in axes[1:]:  # a map level found in another panel only
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
@@ -79,6 +90,8 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
     return st.finish(fig, path, head, ["one run per value of p, fixed in the TCU; dashed: "
                                        "the CVT's own map, no TCU; the launch and tip-in "
                                        "runs are the same for the cycle and the fixed pedal",
+                                       "static optimum: the least fuel any ratio schedule "
+                                       "could have burnt on that drive (no inertia cost)",
                                        f"tip-in: {TIPIN_FROM_PCT:g} % pedal held from "
                                        "standstill (~27 km/h with the TCU), then full pedal; "
                                        "the map's pedal is a throttle, it cruises slower there "

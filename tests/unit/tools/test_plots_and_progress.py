@@ -285,3 +285,14 @@ def test_sweep_plot_draws_one_map_level_where_the_map_runs_agree() -> None:
     assert title.startswith("sweep: cycle cbd_bus, vehicle table1, overdrive, CVT + TCU, "
                             "p 0, 1, map (one run each)"), title
     assert "mode" not in title and "nan" not in title
+    # each run's static optimum: a hollow, dotted line in the fuel panel, one legend entry
+    for r in rows:
+        if r["probability"] is not None:
+            r["optimum_fuel_g_per_wheel_kWh"] = float(r["fuel_g_per_wheel_kWh"]) - 5.0
+    fig = plot_sweep(None, rows)
+    labels = [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
+    assert labels.count("hollow, dotted: the static optimum of that run's drive") == 1, labels
+    dotted = [line for line in fig.axes[0].get_lines() if line.get_linestyle() == ":"
+              and line.get_xdata().size]
+    assert len(dotted) == 4
+    assert sorted(dotted[0].get_ydata().tolist()) == [335.0, 355.0]
