@@ -16,6 +16,7 @@ from cvtbase.csvio import read_columns
 from ecu.calibration import Calibration, default_calibration_data, load_calibration
 from tests.flat import nested_values
 from tools.cli import main
+from tools.sim.summary import OPTIMUM_KEYS
 
 CONTRACT_KEYS = {"duration_s", "distance_km", "max_speed_kmh", "fuel_g", "fuel_Nm3",
                  "wheel_energy_pos_kWh"}
@@ -39,8 +40,12 @@ def test_summary_has_every_contract_key_for_each_kind_of_run(sim_run) -> None:  
                         (("--cycle", "cbd_bus", "--duration", "40", "--no-tcu"), CYCLE_KEYS),
                         (("--pedal", TIP_IN), TCU_KEYS)):
         _, summary = sim_run(*args)
-        missing = (CONTRACT_KEYS | extra | RUN_KEYS) - set(summary)
+        missing = (CONTRACT_KEYS | extra | RUN_KEYS | set(OPTIMUM_KEYS)) - set(summary)
         assert not missing, (args, missing)
+        # the static optimum of the drive: what any ratio schedule could at best have
+        # burnt, never more than the run did (a CVT: TCU or map)
+        assert 0.0 < summary["optimum_fuel_g"] <= summary["fuel_g"], (args, summary)
+        assert summary["optimum_excess_pct"] >= 0.0
 
 
 def test_every_summary_is_a_flat_json_object(sim_run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]

@@ -120,6 +120,9 @@ def sil_summary(result: Any, params: Any, cycle: Any = None) -> dict[str, Any]:
     summary["engine_speed_max_rpm"] = float(np.max(engine)) if engine.size else 0.0
     summary["engine_max_speed_rpm"] = governor
     summary["engine_overspeed_s"] = float(np.sum(engine > governor) * summary["sample_dt_s"])
+    # how far the ratio schedule was from the least fuel on this drive (CVT)
+    summary.update(static_optimum(cols, params, plant.transmission, summary["fuel_g"],
+                                  summary.get("wheel_energy_pos_kWh")))
     return summary
 
 
@@ -284,8 +287,9 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
     else:
         out["accel_reserve_mean_mps2"] = float("nan")
     out.update(phase_budget(columns, params))
-    out.update(static_optimum(columns, params, summary.get("transmission", "cvt"),
-                              summary["fuel_g"], wheel_kwh))
+    if "optimum_fuel_g" not in summary:  # sil_summary has it
+        out.update(static_optimum(columns, params, summary.get("transmission", "cvt"),
+                                  summary["fuel_g"], wheel_kwh))
     for pedal, launch in launches.items():
         out[launch_key(pedal)] = time_to_speed_s(launch)
     return out
