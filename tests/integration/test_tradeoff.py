@@ -50,12 +50,15 @@ def test_economy_below_sporty_per_positive_wheel_energy_on_both_vehicles(
     t1_eco, t1_sporty = rows[("table1", "0")], rows[("table1", "1")]
     assert abs(t1_sporty["tipin_engine_speed_rpm"] - t1_eco["tipin_engine_speed_rpm"]) < 50
     # the static optimum of economy's drive (each locked, driven sample at its least-fuel
-    # engine speed within the ratio range): economy's lines are close to it (the
-    # overdrive 1.9 %, Table I 3.7 %), and it is below economy (7.3 % / 7.0 % below
-    # sporty: README, "How far any ratio schedule could go")
+    # engine speed within the ratio range, no inertia): economy's lines are close to it
+    # (the overdrive 1.9 %, Table I 3.7 %), their choice of engine speed within 1 %
+    # (0.8 / 0.5 %); it is 7.3 % / 7.0 % below sporty (README, "How far a ratio
+    # schedule could go"); sporty's lines hold the engine well above the best speed
     for v, t in cycle.items():
         assert 0.0 < t["economy_above_optimum_pct"] < 5.0, (v, t)
+        assert 0.0 <= t["economy_speed_choice_pct"] < 1.5, (v, t)
         assert t["economy_optimum_vs_sporty_fuel_g_per_wheel_kWh_pct"] < per_wheel[v], (v, t)
+    assert od_sporty["optimum_speed_choice_pct"] > 4.0, od_sporty
     for row in data["rows"]:
         if row["drive_kind"] == "cycle":  # every run, the map's included, burnt at least that
             assert row["optimum_fuel_g"] <= row["fuel_g"], row

@@ -16,10 +16,10 @@ finished ones.  Each case gives:
 * fuel per positive wheel energy (g/kWh: what the traction cost), the engine's
   own g/kWh (fuel over its positive brake work), the positive wheel energy and
   the share of driving with the ratio at its bottom or top;
-* ``optimum``: the least fuel per positive wheel energy any ratio schedule could
+* ``optimum``: the least fuel per positive wheel energy a ratio schedule could
   have given on the same drive (each driven, locked sample at the engine speed
-  of least fuel for its power within the ratio range, no inertia cost): what the
-  lines leave on the table, and how far apart two p could be at most.
+  of least fuel for its power within the ratio range, speed changes at no cost):
+  an optimistic reference for what the lines leave on the table.
 
 Every value of p runs beside the plain CVT on its own map (p = map, no TCU, as
 `cvtbench sim --no-tcu`), for each --vehicle (repeat it; the TCU's ratio range is

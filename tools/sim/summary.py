@@ -19,6 +19,7 @@ and ``engine_overspeed_s`` (time above it).  See docs/OUTPUTS.md for every key.
 from __future__ import annotations
 
 import csv
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -312,27 +313,66 @@ OPTIMUM_TORQUE_STEP_NM = 1.0
 LOCKED_SLIP_RPM = 15.0
 #: the figures of :func:`static_optimum`
 OPTIMUM_KEYS = ("optimum_fuel_g", "optimum_fuel_g_per_wheel_kWh", "optimum_excess_pct",
-                "optimum_covered_share")
+                "optimum_speed_choice_pct", "optimum_covered_share")
+
+
+@functools.lru_cache(maxsize=8)
+def _fuel_table(engine_params: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(speeds rpm, torques Nm, fuel g/s over them, full-load torque at each speed) of
+    the plant's steady maps, idle .. governor (where it gives any torque); above full load the fuel row goes on
+    as the straight line through its last two points (so a torque just below full
+    load interpolates between real values; :func:`static_optimum` masks the rest)."""
+    from plant_emulator.engine import Engine
+
+    engine = Engine(engine_params)
+    speeds = np.arange(engine_params.idle_speed_rpm, engine_params.governor_speed_rpm + 1e-9,
+                       OPTIMUM_SPEED_STEP_RPM)
+    full = np.array([engine.full_load_torque_nm(float(n)) for n in speeds])
+    torques = np.arange(0.0, float(full.max()) + 2.0 * OPTIMUM_TORQUE_STEP_NM,
+                        OPTIMUM_TORQUE_STEP_NM)
+    table = np.array([[engine.fuel_rate_gps(float(n), float(tq)) for tq in torques]
+                      for n in speeds])
+    # at the governor's high idle the engine gives nothing: no row there
+    keep = np.isfinite(table).any(axis=1)
+    speeds, full, table = speeds[keep], full[keep], table[keep]
+    for row in table:
+        good = np.nonzero(np.isfinite(row))[0]
+        last = good[-1]
+        slope = row[last] - row[last - 1] if last > 0 else 0.0
+        row[last + 1:] = row[last] + slope * np.arange(1, row.size - last)
+    return speeds, torques, table, full
+
+
+def _static_fuel(table: np.ndarray, row: np.ndarray, torque_nm: np.ndarray) -> np.ndarray:
+    """Fuel g/s from ``table`` at speed rows ``row`` and torques ``torque_nm`` (same
+    shape), linear in torque (clipped to the grid)."""
+    pos = np.clip(torque_nm / OPTIMUM_TORQUE_STEP_NM, 0.0, table.shape[1] - 1.0)
+    j = np.minimum(np.floor(pos).astype(np.int64), table.shape[1] - 2)
+    frac = pos - j
+    return table[row, j] * (1.0 - frac) + table[row, j + 1] * frac
 
 
 def static_optimum(columns: dict[str, np.ndarray], params: Any, transmission: str = "cvt",
                    fuel_g: float | None = None,
                    wheel_energy_kwh: float | None = None) -> dict[str, float]:
-    """The least fuel any ratio schedule could have burnt for the same drive.
+    """The least fuel a ratio schedule could have burnt for the same drive.
 
     For every sample in which the CVT drives the wheels through the locked
     converter (engine within ``LOCKED_SLIP_RPM`` of the turbine, transmission
-    output power ``P > 0``), the least fuel rate over the engine speeds ``n``
-    the ratio range reaches at that output speed (``ratio_min .. ratio_max``
-    times it, within idle .. governor) at which the engine can give
-    ``T = P / (eta_cvt omega(n)) + T_pump`` within its full-load curve (the
-    plant's steady maps, :meth:`plant_emulator.engine.Engine.fuel_rate_gps`);
-    every other sample (standing, launching through the converter, coasting,
-    braking) keeps the fuel it burnt.  No inertia cost and no ratio rate: a
-    ratio schedule that knew each sample's power ahead and moved instantly.  It
-    is a static bound, not a strict one: a sample in which the engine slows
-    gives its inertia's energy to the wheels and may burn less than this, but
-    over a drive that starts and ends at idle that nets out.
+    output power ``P > 0``), the least steady fuel rate (the plant's maps,
+    :meth:`plant_emulator.engine.Engine.fuel_rate_gps`) over the engine speeds
+    ``n`` the ratio range reaches at that output speed (``ratio_min ..
+    ratio_max`` times it, within idle .. governor) at which the engine can give
+    ``T = P / (eta_cvt omega(n)) + T_pump`` within its full-load curve; every
+    other sample (standing, launching through the converter, coasting, braking)
+    and every sample no speed can serve keeps the fuel it burnt.  In those
+    samples the engine's and the CVT input's inertia are nil: a speed change
+    costs nothing (the torque the run's engine paid to spin up is not charged)
+    and gives nothing back (a sample whose engine slowed and fed the wheels from
+    its inertia is charged the whole power); no ratio rate either.  A ratio
+    schedule that knew each sample's power ahead, with a massless engine: an
+    optimistic reference (while driving, a real engine mostly spins up; it
+    mostly slows after a lift-off, outside those samples), not a strict bound.
 
     * ``optimum_fuel_g``: the run's fuel (``fuel_g``, the plant's total; default
       the samples' sum) less what those samples would have saved at their least;
@@ -340,8 +380,14 @@ def static_optimum(columns: dict[str, np.ndarray], params: Any, transmission: st
       run's own wheel work, ``wheel_energy_kwh``, default from the samples: the
       same drive);
     * ``optimum_excess_pct``: how much more the run burnt, ``100 x (fuel /
-      optimum - 1)``: what a better ratio schedule could still save on it;
-    * ``optimum_covered_share``: the share of the run's fuel in those samples.
+      optimum - 1)``; of it
+    * ``optimum_speed_choice_pct``: the part the run's choice of engine speed
+      accounts for: the steady fuel at the run's own speed less that at the
+      best one, summed over those samples, over the optimum (the rest is
+      mostly what the run's speed changes cost: the inertia torque its engine
+      paid while driving, and the ratio's lag);
+    * ``optimum_covered_share``: the share of the run's fuel in the samples it
+      replaced.
 
     NaN for the AT (its ratios are its gears) and without the columns needed.
     """
@@ -353,42 +399,45 @@ def static_optimum(columns: dict[str, np.ndarray], params: Any, transmission: st
     if transmission != "cvt" or any(k not in columns for k in needed) \
             or columns["time_s"].size < 2:
         return out
-    from plant_emulator.engine import Engine
-
     t = columns["time_s"]
     dt = float(t[1] - t[0])
-    engine = Engine(params.engine)
     cvt = params.cvt
-    speeds = np.arange(params.engine.idle_speed_rpm, params.engine.governor_speed_rpm + 1e-9,
-                       OPTIMUM_SPEED_STEP_RPM)
-    t_max = max(engine.full_load_torque_nm(float(n)) for n in speeds)
-    torques = np.arange(0.0, t_max + 2.0 * OPTIMUM_TORQUE_STEP_NM, OPTIMUM_TORQUE_STEP_NM)
-    # fuel g/s over (speed, brake torque); NaN above full load
-    table = np.array([[engine.fuel_rate_gps(float(n), float(tq)) for tq in torques]
-                      for n in speeds])
+    speeds, _, table, full = _fuel_table(params.engine)
     fuel = columns["fuel_rate_gps"].astype(float)
     n_out = columns["output_speed_rpm"].astype(float)
+    n_e = columns["engine_speed_rpm"].astype(float)
     power_w = columns["trans_output_torque_nm"] * n_out * (np.pi / 30.0)
-    locked = np.abs(columns["engine_speed_rpm"] - columns["turbine_speed_rpm"]) < LOCKED_SLIP_RPM
-    covered = np.nonzero(locked & (power_w > 0.0) & (n_out > 0.0))[0]
-    best = fuel.copy()
+    locked = np.abs(n_e - columns["turbine_speed_rpm"]) < LOCKED_SLIP_RPM
+    candidates = np.nonzero(locked & (power_w > 0.0) & (n_out > 0.0))[0]
     omega = speeds * (np.pi / 30.0)
-    for lo in range(0, covered.size, 4096):
-        k = covered[lo:lo + 4096]
+    all_rows = np.arange(speeds.size)
+    least = np.full(candidates.size, np.inf)
+    own = np.full(candidates.size, np.nan)
+    for lo in range(0, candidates.size, 4096):
+        k = candidates[lo:lo + 4096]
         need = power_w[k, None] / (cvt.efficiency * omega[None, :]) + cvt.oil_pump_torque_nm
-        pos = need / OPTIMUM_TORQUE_STEP_NM
-        j = np.clip(np.floor(pos).astype(np.int64), 0, torques.size - 2)
-        frac = pos - j
-        rows = np.broadcast_to(np.arange(speeds.size), j.shape)
-        f = table[rows, j] * (1.0 - frac) + table[rows, j + 1] * frac
-        reach = ((speeds[None, :] >= cvt.ratio_min * n_out[k, None] - 1e-9)
-                 & (speeds[None, :] <= cvt.ratio_max * n_out[k, None] + 1e-9))
-        f = np.where(reach & (pos <= torques.size - 1), f, np.inf)
-        f = np.where(np.isnan(f), np.inf, f)
-        least = f.min(axis=1)
-        best[k] = np.where(np.isfinite(least), least, fuel[k])
+        f = _static_fuel(table, np.broadcast_to(all_rows, need.shape), need)
+        ok = ((speeds[None, :] >= cvt.ratio_min * n_out[k, None] - 1e-9)
+              & (speeds[None, :] <= cvt.ratio_max * n_out[k, None] + 1e-9)
+              & (need <= full[None, :]))
+        least[lo:lo + k.size] = np.where(ok, f, np.inf).min(axis=1)
+        # the same power at the run's own engine speed (between two grid rows)
+        x = np.clip((n_e[k] - speeds[0]) / OPTIMUM_SPEED_STEP_RPM, 0.0, speeds.size - 1.0)
+        i = np.minimum(np.floor(x).astype(np.int64), speeds.size - 2)
+        w = x - i
+        need_own = power_w[k] / (cvt.efficiency * n_e[k] * (np.pi / 30.0)) \
+            + cvt.oil_pump_torque_nm
+        f_own = (_static_fuel(table, i, need_own) * (1.0 - w)
+                 + _static_fuel(table, i + 1, need_own) * w)
+        own[lo:lo + k.size] = np.where(need_own <= full[i] * (1.0 - w) + full[i + 1] * w,
+                                       f_own, np.nan)
+    served = np.isfinite(least)
+    covered = candidates[served]
+    best = least[served]
     total = float(np.sum(fuel) * dt) if fuel_g is None else float(fuel_g)
-    optimum = total - float(np.sum(fuel[covered] - best[covered]) * dt)
+    optimum = total - float(np.sum(fuel[covered] - best) * dt)
+    both = np.isfinite(own[served])
+    choice = float(np.sum(np.maximum(own[served][both] - least[served][both], 0.0)) * dt)
     if wheel_energy_kwh is None:
         v = columns["vehicle_speed_kmh"] / 3.6
         wheel_kwh = float(np.sum(np.maximum(columns["wheel_force_n"] * v, 0.0)) * dt / 3.6e6)
@@ -397,6 +446,7 @@ def static_optimum(columns: dict[str, np.ndarray], params: Any, transmission: st
     out["optimum_fuel_g"] = optimum
     out["optimum_fuel_g_per_wheel_kWh"] = optimum / wheel_kwh if wheel_kwh > 0 else nan
     out["optimum_excess_pct"] = 100.0 * (total / optimum - 1.0) if optimum > 0 else nan
+    out["optimum_speed_choice_pct"] = 100.0 * choice / optimum if optimum > 0 else nan
     out["optimum_covered_share"] = float(np.sum(fuel[covered]) * dt) / total if total > 0 else nan
     return out
 

@@ -12,9 +12,9 @@ cycle, one vehicle and calibration, one case per value of p (fixed with
   (for Fig. 9);
 * fuel per positive wheel energy (g/kWh), the engine's own g/kWh, the positive
   wheel energy, the share of driving at the ratio's limits;
-* the least fuel per positive wheel energy any ratio schedule could have given
-  on the same drive (:func:`tools.sim.summary.static_optimum`), and how far
-  above it the run was;
+* the least fuel per positive wheel energy a ratio schedule could have given on
+  the same drive with speed changes at no cost (:func:`tools.sim.summary.static_optimum`),
+  how far above it the run was and how much of that its choice of engine speed;
 
 for each value of p and the plain CVT map (``map``: no TCU, ``--no-tcu``), for
 each vehicle, on the drive cycle (a closed-loop driver) and on a fixed pedal
@@ -169,9 +169,10 @@ def tradeoff_summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     the plain CVT map, in fuel per positive wheel energy (%), and how much of the
     g/km difference is the engine's g/kWh and how much the wheel work; how far
     economy is above the static optimum of its own drive
-    (``economy_above_optimum_pct``) and that optimum against sporty
-    (``economy_optimum_vs_sporty_fuel_g_per_wheel_kWh_pct``: the most a better
-    economy ratio schedule could have given)."""
+    (``economy_above_optimum_pct``, of it ``economy_speed_choice_pct`` its choice
+    of engine speed) and that optimum against sporty
+    (``economy_optimum_vs_sporty_fuel_g_per_wheel_kWh_pct``: an optimistic
+    figure, with speed changes at no cost)."""
     out = []
     groups: dict[tuple[Any, Any], dict[Any, dict[str, Any]]] = {}
     for r in rows:
@@ -193,8 +194,9 @@ def tradeoff_summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                         "engine_g_per_kWh", "wheel_energy_pos_kWh", "fuel_g_per_km"):
                 entry[f"economy_vs_{name}_{key}_pct"] = pct(eco[key], other[key])
         entry["economy_above_optimum_pct"] = eco.get("optimum_excess_pct", float("nan"))
+        entry["economy_speed_choice_pct"] = eco.get("optimum_speed_choice_pct", float("nan"))
         if sporty is not None:
-            # the most any ratio schedule could have saved against sporty on economy's drive
+            # economy's drive at its static optimum against sporty (speed changes free)
             entry["economy_optimum_vs_sporty_fuel_g_per_wheel_kWh_pct"] = pct(
                 eco.get("optimum_fuel_g_per_wheel_kWh"), sporty["fuel_g_per_wheel_kWh"])
         out.append(entry)

@@ -259,6 +259,16 @@ def test_static_optimum_is_the_least_fuel_over_the_reachable_engine_speeds(vehic
     if vehicle == "table1":  # at the 0.974 floor only 1364 rpm and up are reachable here
         assert least == pytest.approx(engine.fuel_rate_gps(
             1370.0, power / (cvt.efficiency * 1370.0 * np.pi / 30.0) + cvt.oil_pump_torque_nm))
+    # of the excess, the choice of speed: the same power at the run's 2000 rpm, steady
+    at_own = engine.fuel_rate_gps(2000.0, power / (cvt.efficiency * 2000.0 * np.pi / 30.0)
+                                  + cvt.oil_pump_torque_nm)
+    assert out["optimum_speed_choice_pct"] == pytest.approx(100.0 * (at_own - least) / least,
+                                                            rel=1e-2)
+    # a sample burning less than that (its engine slowing, feeding the wheels from its
+    # inertia) is charged the whole power all the same: the inertia is nil both ways
+    cheap = static_optimum(_locked_drive(n_out, power, 2000.0, 0.5 * least), params, "cvt")
+    assert cheap["optimum_fuel_g"] == pytest.approx(10.0 * least, rel=2e-3)
+    assert cheap["optimum_excess_pct"] == pytest.approx(-50.0, rel=1e-2)
 
 
 def test_static_optimum_keeps_what_no_ratio_changes() -> None:
@@ -273,6 +283,11 @@ def test_static_optimum_keeps_what_no_ratio_changes() -> None:
         assert out["optimum_fuel_g"] == pytest.approx(float(np.sum(cols["fuel_rate_gps"])) * 0.01)
         assert out["optimum_excess_pct"] == pytest.approx(0.0)
         assert out["optimum_covered_share"] == 0.0
+    # 60 kW at 300 rpm output (~4 km/h): the top ratio reaches 1414 rpm only, where full
+    # load gives 58 kW: no speed serves it, the sample keeps its fuel
+    slow = static_optimum(_locked_drive(300.0, 60e3, 1400.0, 6.0), params, "cvt")
+    assert slow["optimum_fuel_g"] == pytest.approx(60.0)
+    assert slow["optimum_covered_share"] == 0.0
     at = static_optimum(_locked_drive(1400.0, 20e3, 2000.0, 3.0), params, "at")
     assert all(np.isnan(v) for v in at.values())
 
