@@ -149,10 +149,20 @@ class RatioCal:
     target_engine_rate_rpm_per_s: int = field(metadata={"min": 10, "max": 100000})
     #: derived: the same in 1/16 rpm per 10 ms step (>= 1, <= 16000)
     target_engine_rate_q4_per_step: int = field(init=False)
+    #: with the pedal released (at most ``tipout_pedal_max_raw``) the set-point's engine
+    #: speed falls at most this fast (rpm/s): no faster than the engine's own
+    #: closed-throttle drag slows it, so its inertia does not push the vehicle on
+    #: against the driver's lift-off and brakes
+    tipout_engine_rate_rpm_per_s: int = field(metadata={"min": 10, "max": 100000})
+    tipout_pedal_max_raw: int = field(metadata={"min": 0, "max": 1000})
+    #: derived: the same in 1/16 rpm per 10 ms step (>= 1, <= 16000)
+    tipout_engine_rate_q4_per_step: int = field(init=False)
 
     def __post_init__(self) -> None:
         _set(self, "target_engine_rate_q4_per_step",
              max((self.target_engine_rate_rpm_per_s * 16 + 50) // 100, 1))
+        _set(self, "tipout_engine_rate_q4_per_step",
+             max((self.tipout_engine_rate_rpm_per_s * 16 + 50) // 100, 1))
         if self.min_raw >= self.max_raw:
             raise ValueError("ratio min_raw must be below max_raw")
         for name in ("initial_raw", "launch_raw"):

@@ -46,6 +46,14 @@ ratio:
   # is 144-198 Nm over 5-35 % pedal (946-1302 rpm/s); faster (the actuator's 3 /s
   # is ~5000 rpm/s at 25 km/h) the engine can't pay and the wheels lose torque.
   target_engine_rate_rpm_per_s: 1000
+  # With the pedal released (at most 1 %) the set-point's engine speed falls no faster
+  # than the engine's own closed-throttle drag slows it and the CVT input: at idle
+  # 45.2 Nm (friction 28.2 + pumping 17) over 1.45 kg m^2 = 298 rpm/s, more above.
+  # At 1000 rpm/s a lift-off at 2000 rpm had the engine's inertia drive the bus on
+  # against the driver's brakes (sporty on Manhattan: 0.21 kWh of its 3.19 kWh of
+  # wheel work with the pedal released, now 0.08); slower, the engine brakes a little.
+  tipout_engine_rate_rpm_per_s: 300
+  tipout_pedal_max_raw: 10
 
 pi:
   kp_q8: 128  # Kp 0.5: the lead does the ramps; P only trims (closed loop ~ 67 ms)

@@ -20,7 +20,9 @@ One step, in RUN:
 4. target ratio ``target_rpm / (0.25 * output_speed_raw)`` (raw: ``rpm * 4000 /
    output_speed_raw``); below the launch output speed the launch ratio;
    its engine speed moving toward the line's at most ``target_engine_rate``
-   (what the engine's torque reserve pays in inertia torque), then limited to
+   (what the engine's torque reserve pays in inertia torque; with the pedal
+   released falling at most ``tipout_engine_rate``, what the engine's own drag
+   gives), then limited to
    the ratio range and the set-point rate limit (the actuator's);
 5. PI on ``e = target - actual`` with the target (plus a lead over the
    actuator lag) as feed-forward: ``u = target + lead + Kp e + Ki sum(e)``;
@@ -186,8 +188,9 @@ M_QUEUES = M_CMD + LEAD_HISTORY   # classifier queues: steps then values, N_Q x 
  K_RECOVERY, K_SAFE, K_QCAP, K_N_POINTS, K_ENGINE_LIMIT, K_ENGINE_MIN, K_OUT_PER_VS,
  K_SPEED_TOL, K_ENGINE_BELOW, K_ENGINE_ABOVE, K_RATIO_TOL, K_RATIO_DELAY, K_DEBOUNCE,
  K_ENGINE_MIN_OUTPUT, K_OUTPUT_RISE, K_ACT_ALPHA, K_ACT_RATE, K_RATIO_DEBOUNCE, K_P_BLOCK,
- K_POWER_MAX, K_REQUEST_MIN_SPEED, K_INERTIA, K_TARGET_ENGINE_RATE) = range(37)
-N_K = 37
+ K_POWER_MAX, K_REQUEST_MIN_SPEED, K_INERTIA, K_TARGET_ENGINE_RATE, K_TIPOUT_RATE,
+ K_TIPOUT_PEDAL) = range(39)
+N_K = 39
 #: the classifier's calibration (ecu.classifier KC_*), then the lines' three tables
 K_CLASSIFIER = N_K
 K_TABLES = K_CLASSIFIER + N_KC
@@ -207,6 +210,8 @@ def calibration_vector(cal: Calibration) -> np.ndarray:
     k[K_REQUEST_MIN_SPEED] = cal.engine_request.min_speed_rpm
     k[K_INERTIA] = cal.engine_request.inertia_q8
     k[K_TARGET_ENGINE_RATE] = r.target_engine_rate_q4_per_step
+    k[K_TIPOUT_RATE], k[K_TIPOUT_PEDAL] = (r.tipout_engine_rate_q4_per_step,
+                                           r.tipout_pedal_max_raw)
     k[K_KP], k[K_KI], k[K_INTEGRAL_LIMIT] = pi.kp_q8, pi.ki_q16_per_step, pi.integral_limit_raw
     k[K_LEAD_STEPS] = pi.lead_steps
     k[K_HOLD], k[K_RECOVERY], k[K_SAFE] = (s.degraded_hold_steps, s.recovery_steps,
@@ -349,8 +354,8 @@ def _line_blend(st: Any, pedal_raw: int, calv: Any) -> int:
 
 
 @jit
-def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, entering: bool,
-                  calv: Any) -> int:
+def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, pedal_raw: int,
+                  entering: bool, calv: Any) -> int:
     """The engine speed target as a ratio; launch ratio, engine-speed rate, range and
     set-point rate.
 
@@ -360,7 +365,10 @@ def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, entering: bool
     (``ratio_min .. ratio_max x output``; seeded on entering RUN with the last
     command's): a line that jumps with the pedal is followed as fast as the engine
     can pay the inertia torque, a ratio at its limit does not hold it back, and
-    at a steady line the ratio follows the output speed freely.  The change this
+    at a steady line the ratio follows the output speed freely.  With the pedal
+    released (``pedal_raw <= tipout_pedal``) it falls at most ``tipout_rate``: no
+    faster than the engine's own drag slows it, so at a lift-off the engine's
+    inertia does not drive the vehicle on against the driver.  The change this
     step commands, what the ratio range lets of it (``sat(n, n_lo, n_hi) - base``,
     at most the rate: zero at a ratio limit, where the vehicle moves the engine,
     not the TCU), is ``ST_FF_DN`` for the engine request's inertia feed-forward
@@ -379,7 +387,10 @@ def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, entering: bool
         n_hi = div_round(calv[K_RATIO_MAX] * output_speed_raw, per_rpm)
         base = sat(st[ST_TARGET_N], n_lo, n_hi)
         rate_n = calv[K_TARGET_ENGINE_RATE]
-        n_q4 = sat(target_q4, base - rate_n, base + rate_n)
+        fall = rate_n
+        if pedal_raw <= calv[K_TIPOUT_PEDAL] and calv[K_TIPOUT_RATE] < rate_n:
+            fall = calv[K_TIPOUT_RATE]
+        n_q4 = sat(target_q4, base - fall, base + rate_n)
         st[ST_TARGET_N] = n_q4
         # the engine-speed change this step commands (what the ratio range lets it)
         st[ST_FF_DN] = sat(n_q4, n_lo, n_hi) - base
@@ -492,7 +503,7 @@ def _run(mem: Any, calv: Any, entering: bool) -> int:
                                  q_values, pedal_raw, inp[IN_FORCE_MODE], st[ST_DRIVE_MODE])
     _update_probability(st, inp, calv)
     target_q4 = _line_blend(st, pedal_raw, calv)
-    target_raw = _target_ratio(st, target_q4, inp[IN_OUTPUT_SPEED], entering, calv)
+    target_raw = _target_ratio(st, target_q4, inp[IN_OUTPUT_SPEED], pedal_raw, entering, calv)
     _lead(st, hist, target_raw, calv)
     if entering:  # bumpless: no lead from the history before RUN
         hist[:] = target_raw

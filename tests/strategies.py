@@ -62,6 +62,9 @@ def calibration_strategy(draw: st.DrawFn) -> Calibration:
             launch_output_speed_raw=draw(st.integers(1, 40000)),
             target_engine_rate_rpm_per_s=draw(
                 _meta_range(type(CAL.ratio), "target_engine_rate_rpm_per_s")),
+            tipout_engine_rate_rpm_per_s=draw(
+                _meta_range(type(CAL.ratio), "tipout_engine_rate_rpm_per_s")),
+            tipout_pedal_max_raw=draw(st.integers(0, 1000)),
         ),
         probability=_probability(draw),
         lines=dataclasses.replace(

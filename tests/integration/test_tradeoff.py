@@ -7,9 +7,12 @@ change (and before that change was limited to what the engine can pay), a pedal
 press on the steep sporty line first took torque from the wheels, the driver
 model answered with more pedal and the two oscillated: sporty's wheels did 14 %
 (Table I) and 35 % (overdrive) more positive work than economy's, and economy
-looked 4.3 % / 12.2 % *worse* per positive wheel kWh.  The issue's goal of at
-least 8 % on the overdrive is not reached (5.5 %: README, "The trade-off"); this
-test holds what is, and what no ratio schedule could reach: economy's lines are
+looked 4.3 % / 12.2 % *worse* per positive wheel kWh.  Then, with the pedal
+released, the set-point came down faster than the engine's drag slows it and
+the engine's inertia drove sporty's bus on against the driver's brakes (0.21 kWh
+of its wheel work on the overdrive); the tip-out rate stops that (-5.5 % -> -7.6 %).
+The issue's goal of at least 8 % on the overdrive is not reached (README, "The
+trade-off"); this test holds what is, and what no ratio schedule could reach: economy's lines are
 within a few per cent of the static optimum of their own drive, and that optimum
 is short of 8 % below sporty.
 """
@@ -34,11 +37,12 @@ def test_economy_below_sporty_per_positive_wheel_energy_on_both_vehicles(
     data = json.loads((out / "sweep.json").read_text())
     cycle = {t["vehicle"]: t for t in data["tradeoff"] if t["drive_kind"] == "cycle"}
     per_wheel = {v: t["economy_vs_sporty_fuel_g_per_wheel_kWh_pct"] for v, t in cycle.items()}
-    assert per_wheel["table1"] < -2.0, per_wheel  # still below sporty on Table I's span
-    assert per_wheel["overdrive"] < -4.5, per_wheel  # more on the wider span
+    assert per_wheel["table1"] < -3.5, per_wheel  # still below sporty on Table I's span (-4.4)
+    assert per_wheel["overdrive"] < -7.0, per_wheel  # more on the wider span (-7.6)
     for v, t in cycle.items():
-        # no pedal oscillation paid for as wheel work: sporty within 5 % of economy
-        assert t["economy_vs_sporty_wheel_energy_pos_kWh_pct"] > -5.0, (v, t)
+        # no pedal oscillation, no lift-off push paid for as wheel work: sporty within
+        # 2 % of economy (1.0 / 1.2 %)
+        assert t["economy_vs_sporty_wheel_energy_pos_kWh_pct"] > -2.0, (v, t)
         assert t["economy_vs_sporty_fuel_g_per_km_pct"] < -4.0, (v, t)
     # what sporty buys: on the overdrive its line holds the engine where the torque
     # reserve is, so a tip-in from a 20 % cruise gains 5 km/h sooner (2.3 against 2.8 s);
@@ -51,11 +55,11 @@ def test_economy_below_sporty_per_positive_wheel_energy_on_both_vehicles(
     assert abs(t1_sporty["tipin_engine_speed_rpm"] - t1_eco["tipin_engine_speed_rpm"]) < 50
     # the static optimum of economy's drive (each locked, driven sample at its least-fuel
     # engine speed within the ratio range, no inertia): economy's lines are close to it
-    # (the overdrive 1.9 %, Table I 3.7 %), their choice of engine speed within 1 %
-    # (0.8 / 0.5 %); it is 7.3 % / 7.0 % below sporty (README, "How far a ratio
-    # schedule could go"); sporty's lines hold the engine well above the best speed
+    # (the overdrive 2.3 %, Table I 4.1 %), their choice of engine speed within 1 %
+    # (0.8 / 0.5 %; README, "How far a ratio schedule could go"); sporty's lines hold
+    # the engine well above the best speed (6.8 % on the overdrive)
     for v, t in cycle.items():
-        assert 0.0 < t["economy_above_optimum_pct"] < 5.0, (v, t)
+        assert 0.0 < t["economy_above_optimum_pct"] < 6.0, (v, t)
         assert 0.0 <= t["economy_speed_choice_pct"] < 1.5, (v, t)
         assert t["economy_optimum_vs_sporty_fuel_g_per_wheel_kWh_pct"] < per_wheel[v], (v, t)
     assert od_sporty["optimum_speed_choice_pct"] > 4.0, od_sporty

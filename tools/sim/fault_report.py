@@ -135,14 +135,31 @@ def markdown_table(reactions: list[Reaction]) -> str:
 def main(argv: list[str] | None = None) -> int:
     """``[--full-pedal] [KIND ...]``: the CBD bus cycle, fault 30-32 s; or full pedal at
     40 km/h, fault 50-55 s."""
-    args = list(argv if argv is not None else sys.argv[1:])
-    full = "--full-pedal" in args
-    kinds = [a for a in args if a != "--full-pedal"] or list(MATRIX)
+    import argparse
+
+    from cvtbase.errors import InputError
+
+    parser = argparse.ArgumentParser(
+        prog="python -m tools.sim.fault_report",
+        description="Fault reactions of the TCU in the loop as a Markdown table "
+                    "(docs/FAULTS.md): every fault kind once on the CBD bus cycle, "
+                    "fault 30-32 s, or at full pedal from 40 km/h, fault 50-55 s.")
+    parser.add_argument("--full-pedal", action="store_true",
+                        help="full pedal at 40 km/h instead of the CBD bus cycle")
+    parser.add_argument("kinds", nargs="*", metavar="KIND",
+                        help=f"fault kinds (default: all {len(MATRIX)}: {' '.join(MATRIX)})")
+    args = parser.parse_args(argv)
+    full = args.full_pedal
+    kinds = args.kinds or list(MATRIX)
     reactions: list[Any] = []
     for kind in kinds:
         print(f"fault_report: {kind}", file=sys.stderr)
-        reactions.append(fault_reaction(kind, start_s=50.0, end_s=55.0, duration_s=60.0,
-                                        cycle=None) if full else fault_reaction(kind))
+        try:
+            reactions.append(fault_reaction(kind, start_s=50.0, end_s=55.0, duration_s=60.0,
+                                            cycle=None) if full else fault_reaction(kind))
+        except InputError as err:
+            print(f"fault_report: error: {err}", file=sys.stderr)
+            return 2
     table = markdown_table(reactions)
     print(table.replace("fault (30-32 s)", "fault (50-55 s)") if full else table)
     return 0

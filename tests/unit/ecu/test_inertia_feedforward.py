@@ -1,5 +1,6 @@
 """The engine request pays the inertia torque of the engine-speed change the set-point
-commands, and the set-point's engine speed moves at most as fast as calibrated.
+commands, and the set-point's engine speed moves at most as fast as calibrated (with
+the pedal released, falls no faster than the engine's own drag).
 
 The integer step on its own, in RUN, with a plant that follows the command at
 once (actual ratio = command, engine speed = ratio x output speed) at a fixed
@@ -78,6 +79,31 @@ def test_a_pedal_lift_lowers_the_request_by_the_energy_the_engine_gives_back() -
         power = power_torque_nm(150, rpm)
         want = max(power - RATE_TORQUE_NM, 0.0)  # at most down to no torque at all
         assert abs(out.engine_torque_request_raw / 10.0 - want) < 0.05 * RATE_TORQUE_NM
+
+
+def test_a_released_pedal_lets_the_engine_down_no_faster_than_its_own_drag() -> None:
+    # sporty at 1900 rpm, then the pedal released: the line drops to idle (700 rpm), the
+    # set-point follows at the tip-out rate (300 rpm/s), not at the 1000 of a pedal move
+    output_raw = 2000
+    rows = run(CAL, [400] * 300 + [0] * 200, output_raw)
+    falls = [set_point_rpm(a, output_raw) - set_point_rpm(b, output_raw)
+             for (a, _), (b, _) in zip(rows[300:400], rows[301:401], strict=False)]
+    tipout = CAL.ratio.tipout_engine_rate_rpm_per_s / 100.0
+    assert tipout < RATE_RPM_PER_S / 100.0
+    assert all(abs(x - tipout) < 0.3 for x in falls), falls
+    assert all(out.engine_torque_request_raw == 0 for out, _ in rows[305:400])  # no demand
+    # just above the released band (1.1 %) the pedal move's own rate again
+    rows = run(CAL, [400] * 300 + [CAL.ratio.tipout_pedal_max_raw + 1] * 100, output_raw)
+    falls = [set_point_rpm(a, output_raw) - set_point_rpm(b, output_raw)
+             for (a, _), (b, _) in zip(rows[300:320], rows[301:321], strict=False)]
+    assert all(abs(x - RATE_RPM_PER_S / 100.0) < 0.3 for x in falls), falls
+    # a tip-out rate above the pedal's rate is the pedal's: it never speeds a fall up
+    fast = dataclasses.replace(CAL, ratio=dataclasses.replace(
+        CAL.ratio, tipout_engine_rate_rpm_per_s=5000))
+    rows = run(fast, [400] * 300 + [0] * 100, output_raw)
+    falls = [set_point_rpm(a, output_raw) - set_point_rpm(b, output_raw)
+             for (a, _), (b, _) in zip(rows[300:320], rows[301:321], strict=False)]
+    assert all(abs(x - RATE_RPM_PER_S / 100.0) < 0.3 for x in falls), falls
 
 
 def test_no_inertia_term_at_a_ratio_limit_or_without_an_inertia() -> None:
