@@ -48,7 +48,7 @@ from cvtbase.errors import InputError
 from tools.report.outputs import result_line
 from tools.report.progress import case_progress
 from tools.sim.scenario import DEFAULT_CYCLE, positive_float
-from tools.sim.sweep import sweep
+from tools.sim.sweep import sweep, tradeoff_lines, tradeoff_summary
 from tools.sim.warm import compile_ahead
 
 HELP = "fuel vs performance over the target probability p"
@@ -127,6 +127,8 @@ def run(args: argparse.Namespace) -> int:
               f"{_fmt(row['wheel_energy_pos_kWh'], 10, 3)} "
               f"{_fmt(row['time_0_30_kmh_half_pedal_s'], 14, 2)} "
               f"{_fmt(row.get('tipin_time_5_kmh_s'), 12, 2)} {_fmt(limits, 9, 3)}")
+    for line in tradeoff_lines(tradeoff_summary(rows)):
+        print(line)
     for row in result.failed:
         say(f"p = {row['p']} failed: {row['error']}")
     if result.interrupted:

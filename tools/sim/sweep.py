@@ -203,6 +203,33 @@ def tradeoff_summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+def tradeoff_lines(entries: list[dict[str, Any]]) -> list[str]:
+    """One line per drive and vehicle of :func:`tradeoff_summary` with economy and
+    sporty: economy against sporty (and the map) per positive wheel energy and per km,
+    and how far economy is above its drive's static optimum."""
+
+    def pct(value: Any) -> str:
+        return f"{value:+.1f} %" if isinstance(value, float) and np.isfinite(value) else "n/a"
+
+    lines = []
+    for e in entries:
+        if "economy_vs_sporty_fuel_g_per_wheel_kWh_pct" not in e:
+            continue
+        kind = "cycle" if e["drive_kind"] == "cycle" else "fixed pedal"
+        text = (f"{kind}, {e['vehicle']}: economy against sporty "
+                f"{pct(e['economy_vs_sporty_fuel_g_per_wheel_kWh_pct'])} fuel per positive "
+                f"wheel kWh ({pct(e['economy_vs_sporty_fuel_g_per_km_pct'])} per km)")
+        if "economy_vs_map_fuel_g_per_wheel_kWh_pct" in e:
+            text += f", against the map {pct(e['economy_vs_map_fuel_g_per_wheel_kWh_pct'])}"
+        above = e.get("economy_above_optimum_pct")
+        if isinstance(above, float) and np.isfinite(above):
+            text += (f"; {above:.1f} % above its drive's static optimum, "
+                     f"{e.get('economy_speed_choice_pct', float('nan')):.1f} % of it its choice "
+                     "of engine speed")
+        lines.append(text)
+    return lines
+
+
 def sweep_run_info(cycle_name: str, rows: list[dict[str, Any]],
                    calibration: str | None = None) -> Any:
     """The plots' :class:`~tools.report.plots_style.RunInfo` of a sweep: its cycle,

@@ -292,6 +292,24 @@ def test_static_optimum_keeps_what_no_ratio_changes() -> None:
     assert all(np.isnan(v) for v in at.values())
 
 
+def test_the_sweep_says_economy_against_sporty_in_a_line_per_drive() -> None:
+    from tools.sim.sweep import tradeoff_lines, tradeoff_summary
+
+    def row(kind: str, p: float | None, fuel: float, km: float) -> dict[str, object]:
+        return {"drive_kind": kind, "vehicle": "overdrive", "probability": p,
+                "fuel_g_per_wheel_kWh": fuel, "traction_fuel_g_per_wheel_kWh": fuel,
+                "engine_g_per_kWh": 250.0, "wheel_energy_pos_kWh": 3.0, "fuel_g_per_km": km,
+                "optimum_excess_pct": 2.3, "optimum_speed_choice_pct": 0.8}
+
+    rows = [row("cycle", 0.0, 342.1, 318.9), row("cycle", 1.0, 370.0, 347.2),
+            row("cycle", None, 366.7, 342.7), row("pedal", 0.0, 327.0, 294.4)]
+    lines = tradeoff_lines(tradeoff_summary(rows))
+    # the fixed pedal has no sporty run here: no line for it
+    assert lines == ["cycle, overdrive: economy against sporty -7.5 % fuel per positive wheel "
+                     "kWh (-8.2 % per km), against the map -6.7 %; 2.3 % above its drive's "
+                     "static optimum, 0.8 % of it its choice of engine speed"], lines
+
+
 def test_sweep_as_a_study_keeps_its_flags_and_rejects_bad_durations(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from tools.sim.scenario import resolve_csv
