@@ -311,6 +311,30 @@ class PlausibilityCal:
 
 
 @dataclass(frozen=True)
+class NeutralAtStopCal:
+    """Neutral at standstill: the forward clutch released while the vehicle stands
+    braked with the pedal released, engaged again when either changes; the engine
+    request holds the engine at idle (0 Nm) while it is released and for the clutch's
+    fill time after (raw units of the inputs: 0.1 % pedal and brake, 0.25 rpm output)."""
+
+    #: 0: never (the clutch stays engaged, as before), 1: at every qualified stop
+    enabled: int = field(metadata={"min": 0, "max": 1})
+    brake_min_raw: int = field(metadata={"min": 1, "max": 1000})
+    pedal_max_raw: int = field(metadata={"min": 0, "max": 1000})
+    output_speed_max_raw: int = field(metadata={"min": 0, "max": 400})
+    #: standing so qualified this long before the clutch is released
+    delay_ms: int = field(metadata={"min": 10, "max": 60000})
+    #: the forward clutch's fill time: no engine torque asked this long after engaging
+    fill_ms: int = field(metadata={"min": 0, "max": 5000})
+    delay_steps: int = field(init=False)
+    fill_steps: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        _set(self, "delay_steps", _steps("delay_ms", self.delay_ms))
+        _set(self, "fill_steps", _steps("fill_ms", self.fill_ms))
+
+
+@dataclass(frozen=True)
 class Calibration:
     """Everything the TCU step reads, besides its inputs."""
 
@@ -323,6 +347,7 @@ class Calibration:
     engine: EngineCal
     engine_request: EngineRequestCal
     plausibility: PlausibilityCal
+    neutral_at_stop: NeutralAtStopCal
 
     def __post_init__(self) -> None:
         if not self.ratio.min_raw <= self.states.safe_ratio_raw <= self.ratio.max_raw:

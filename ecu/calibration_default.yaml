@@ -94,3 +94,11 @@ plausibility:  # cross-checks of frames whose CRC and counter are right
   debounce_ms: 30  # 3 steps in a row: DEGRADED within 30 ms of a lasting fault
   ratio_debounce_ms: 30  # the same for the ratio check
   max_output_speed_rise_raw_per_step: 25  # 2.5 m/s2 at the wheel (full-pedal launch peaks at 2.23)
+
+neutral_at_stop:  # the forward clutch released at standstill (city-bus transmissions' neutral at stop)
+  enabled: 1
+  brake_min_raw: 50  # the brake at least 5 % (the driver model holds 30 % at stops) ...
+  pedal_max_raw: 10  # ... the pedal released (at most 1 %) ...
+  output_speed_max_raw: 8  # ... and the output at most 2 rpm (0.03 km/h): standing
+  delay_ms: 1000  # so for 1 s: not at every crawl in traffic
+  fill_ms: 300  # the clutch's fill time (plant_emulator/vehicle_*.yaml cvt.forward_clutch_fill_s): engine at idle till it bites

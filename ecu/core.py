@@ -36,7 +36,11 @@ One step, in RUN:
    ``P_dem / engine speed`` (0.1 Nm) plus ``J x`` the engine-speed change the
    set-point commands (through the actuator's lag: the inertia torque the ratio
    change costs is paid by the engine, not taken from the wheels), saturated
-   to the signal's range; the engine delivers it within its full-load curve.
+   to the signal's range; the engine delivers it within its full-load curve;
+8. neutral at standstill (:func:`_neutral_at_stop`): standing braked with the pedal
+   released for ``neutral_at_stop.delay_ms``, the forward clutch is released
+   (``TCU_Command.NeutralRequest``) and the engine request holds the engine at idle
+   until the clutch has filled again.
 
 Supervision first (:func:`supervise`): plausibility of the inputs whose frames
 passed every receive check (output vs vehicle speed, engine speed vs ratio x
@@ -138,9 +142,9 @@ INPUT_SIGNALS = (
 # -- outputs (raw DBC units, then the PI terms, supervision and limits for logging) --
 (OUT_RATIO_COMMAND, OUT_TARGET_RATIO, OUT_TARGET_RPM, OUT_SPORTY_RPM, OUT_ECONOMY_RPM,
  OUT_PROBABILITY, OUT_DRIVE_MODE, OUT_TCU_STATE, OUT_TORQUE_REQUEST, OUT_DEMANDED_POWER,
- OUT_REQUEST_ACTIVE, OUT_P_TERM, OUT_I_TERM, OUT_IMPLAUSIBLE, OUT_RATIO_LIMIT_MIN,
- OUT_RATIO_LIMIT_MAX) = range(16)
-N_OUT = 16
+ OUT_REQUEST_ACTIVE, OUT_NEUTRAL, OUT_P_TERM, OUT_I_TERM, OUT_IMPLAUSIBLE, OUT_RATIO_LIMIT_MIN,
+ OUT_RATIO_LIMIT_MAX) = range(17)
+N_OUT = 17
 
 # -- plausibility checks (bits of OUT_IMPLAUSIBLE: each debounced) --------------------
 #: output speed vs vehicle speed
@@ -151,13 +155,13 @@ PLAUSIBILITY_ENGINE = 2
 PLAUSIBILITY_RATIO = 4
 PLAUSIBILITY_NAMES = ("output_vs_vehicle_speed", "engine_vs_ratio_speed",
                       "ratio_vs_command")
-#: the DBC signals of the outputs OUT_RATIO_COMMAND .. OUT_REQUEST_ACTIVE, in that order
+#: the DBC signals of the outputs OUT_RATIO_COMMAND .. OUT_NEUTRAL, in that order
 OUTPUT_SIGNALS = (
     "TCU_Command.RatioCommand", "TCU_Command.TargetRatio", "TCU_Target.TargetEngineSpeed",
     "TCU_Target.SportyEngineSpeed", "TCU_Target.EconomyEngineSpeed",
     "TCU_Target.TargetProbability", "TCU_Command.DriveMode", "TCU_Command.TcuState",
     "TCU_EngineRequest.EngineTorqueRequest", "TCU_EngineRequest.DemandedPower",
-    "TCU_EngineRequest.EngineRequestActive",
+    "TCU_EngineRequest.EngineRequestActive", "TCU_Command.NeutralRequest",
 )
 
 # -- scalar state ----------------------------------------------------------------------
@@ -166,8 +170,8 @@ OUTPUT_SIGNALS = (
  ST_HISTORY_INDEX, ST_LEAD, ST_FAULTS, ST_DEBOUNCE_SPEED, ST_DEBOUNCE_ENGINE,
  ST_DEBOUNCE_RATIO, ST_PROTECT_HIGH, ST_PROTECT_LOW, ST_COMMAND_INDEX, ST_RATIO_LO,
  ST_RATIO_HI, ST_MODEL_LO, ST_MODEL_HI, ST_MODEL_SEEDED, ST_P_BLOCK, ST_P_SPORTY,
- ST_P_CLASSIFIED, ST_TARGET_N, ST_FF_DN, ST_FF_LAG) = range(31)
-N_ST = 31
+ ST_P_CLASSIFIED, ST_TARGET_N, ST_FF_DN, ST_FF_LAG, ST_NAS_STEPS, ST_NAS_HOLD) = range(33)
+N_ST = 33
 #: ST_PROTECT_HIGH / ST_PROTECT_LOW before the first plausible inputs: no speed known yet
 PROTECT_UNKNOWN = -1
 #: the actuator model's ratios (ST_MODEL_*) carry 8 fractional bits: raw 0.001 x 256
@@ -189,8 +193,9 @@ M_QUEUES = M_CMD + LEAD_HISTORY   # classifier queues: steps then values, N_Q x 
  K_SPEED_TOL, K_ENGINE_BELOW, K_ENGINE_ABOVE, K_RATIO_TOL, K_RATIO_DELAY, K_DEBOUNCE,
  K_ENGINE_MIN_OUTPUT, K_OUTPUT_RISE, K_ACT_ALPHA, K_ACT_RATE, K_RATIO_DEBOUNCE, K_P_BLOCK,
  K_POWER_MAX, K_REQUEST_MIN_SPEED, K_INERTIA, K_TARGET_ENGINE_RATE, K_TIPOUT_RATE,
- K_TIPOUT_PEDAL) = range(39)
-N_K = 39
+ K_TIPOUT_PEDAL, K_NAS_ENABLED, K_NAS_BRAKE, K_NAS_PEDAL, K_NAS_OUTPUT, K_NAS_DELAY,
+ K_NAS_FILL) = range(45)
+N_K = 45
 #: the classifier's calibration (ecu.classifier KC_*), then the lines' three tables
 K_CLASSIFIER = N_K
 K_TABLES = K_CLASSIFIER + N_KC
@@ -212,6 +217,11 @@ def calibration_vector(cal: Calibration) -> np.ndarray:
     k[K_TARGET_ENGINE_RATE] = r.target_engine_rate_q4_per_step
     k[K_TIPOUT_RATE], k[K_TIPOUT_PEDAL] = (r.tipout_engine_rate_q4_per_step,
                                            r.tipout_pedal_max_raw)
+    nas = cal.neutral_at_stop
+    k[K_NAS_ENABLED], k[K_NAS_BRAKE], k[K_NAS_PEDAL] = (nas.enabled, nas.brake_min_raw,
+                                                       nas.pedal_max_raw)
+    k[K_NAS_OUTPUT], k[K_NAS_DELAY], k[K_NAS_FILL] = (nas.output_speed_max_raw,
+                                                     nas.delay_steps, nas.fill_steps)
     k[K_KP], k[K_KI], k[K_INTEGRAL_LIMIT] = pi.kp_q8, pi.ki_q16_per_step, pi.integral_limit_raw
     k[K_LEAD_STEPS] = pi.lead_steps
     k[K_HOLD], k[K_RECOVERY], k[K_SAFE] = (s.degraded_hold_steps, s.recovery_steps,
@@ -404,6 +414,34 @@ def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, pedal_raw: int
 
 
 @jit
+def _neutral_at_stop(st: Any, inp: Any, out: Any, state: int, calv: Any) -> None:
+    """Neutral at standstill (``OUT_NEUTRAL``, DBC ``TCU_Command.NeutralRequest``): in
+    RUN, with the pedal at most ``pedal_max``, the brake at least ``brake_min`` and
+    the output speed at most ``output_speed_max`` for ``delay`` steps in a row, the
+    forward clutch is released; the step either stops, it is engaged again.
+    ``ST_NAS_HOLD`` is ``fill + 1`` while released and counts down after: while it is
+    above 0 (released, and the ``fill`` steps after) the engine request asks 0 Nm
+    (:func:`_engine_request`), the engine at idle until the clutch has filled and
+    bites.  Outside RUN: engaged, no hold (the engine follows its own throttle map
+    there anyway)."""
+    pedal = sat(inp[IN_PEDAL], 0, PEDAL_RAW_MAX)
+    brake = sat(inp[IN_BRAKE], 0, PEDAL_RAW_MAX)
+    output = sat(inp[IN_OUTPUT_SPEED], 0, OUTPUT_SPEED_RAW_MAX)
+    standing = (state == RUN and calv[K_NAS_ENABLED] != 0 and pedal <= calv[K_NAS_PEDAL]
+                and brake >= calv[K_NAS_BRAKE] and output <= calv[K_NAS_OUTPUT])
+    steps = st[ST_NAS_STEPS] + 1 if standing else 0
+    st[ST_NAS_STEPS] = min(steps, calv[K_NAS_DELAY])
+    neutral = standing and steps >= calv[K_NAS_DELAY]
+    if neutral:  # the fill steps after the release still to come, counted from this one
+        st[ST_NAS_HOLD] = calv[K_NAS_FILL] + 1
+    elif st[ST_NAS_HOLD] > 0:
+        st[ST_NAS_HOLD] -= 1
+    if state != RUN:
+        st[ST_NAS_HOLD] = 0
+    out[OUT_NEUTRAL] = 1 if neutral else 0
+
+
+@jit
 def _engine_request(st: Any, inp: Any, out: Any, state: int, calv: Any) -> None:
     """The engine torque request: ``P_dem = pedal x power_max`` (10 W), the torque
     ``P_dem x 954.93 / n`` (0.1 Nm; ``n`` the engine speed, at least
@@ -427,6 +465,8 @@ def _engine_request(st: Any, inp: Any, out: Any, state: int, calv: Any) -> None:
         f = f + shift_round(((st[ST_FF_DN] << 4) - f) * calv[K_ACT_ALPHA], 10)
         st[ST_FF_LAG] = f
         torque += shift_round(shift_round(f, 4) * calv[K_INERTIA], 8)
+        if st[ST_NAS_HOLD] > 0:  # the forward clutch released or filling: idle
+            torque = 0
     active = state == RUN
     out[OUT_TORQUE_REQUEST] = sat(torque, 0, TORQUE_REQUEST_RAW_MAX) if active else 0
     out[OUT_DEMANDED_POWER] = sat(div_round(power_10w, 10), 0, POWER_RAW_MAX) if active else 0
@@ -766,6 +806,7 @@ def tcu_step(mem: Any, calv: Any) -> None:
     out[OUT_IMPLAUSIBLE] = st[ST_FAULTS]
     out[OUT_RATIO_LIMIT_MIN] = st[ST_RATIO_LO]
     out[OUT_RATIO_LIMIT_MAX] = st[ST_RATIO_HI]
+    _neutral_at_stop(st, inp, out, new, calv)
     _engine_request(st, inp, out, new, calv)
 
 
@@ -806,6 +847,8 @@ class TcuOutputs:
     engine_torque_request_raw: int = 0
     demanded_power_raw: int = 0
     engine_request_active: int = 0
+    #: neutral at standstill: the forward clutch released (0/1)
+    neutral_request: int = 0
     p_term_raw: int = 0
     i_term_raw: int = 0
     #: the plausibility checks failing (debounced), ``PLAUSIBILITY_*`` bits

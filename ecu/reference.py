@@ -65,6 +65,7 @@ class ReferenceOutputs:
     engine_torque_request_nm: float = 0.0
     demanded_power_kw: float = 0.0
     engine_request_active: int = 0
+    neutral_request: int = 0
     p_term: float = 0.0
     i_term: float = 0.0
     implausible: int = 0
@@ -187,6 +188,9 @@ class ReferenceTcu:
         self.inertia = cal.engine_request.inertia_g_m2 / 1000.0
         self.ff_dn = 0.0
         self.ff_lag = 0.0
+        # neutral at standstill: steps standing qualified, steps of engine hold left
+        self.nas_steps = 0
+        self.nas_hold = 0
 
     def _supervise(self, inputs: TcuInputs) -> int:
         """The plausibility checks (see :func:`ecu.core.supervise`), in rpm and km/h."""
@@ -322,6 +326,8 @@ class ReferenceTcu:
         if active:  # + J x the engine's angular acceleration the set-point commands
             self.ff_lag += self.actuator_alpha * (self.ff_dn - self.ff_lag)
             torque += self.inertia * self.ff_lag * math.pi / 30.0 / (STEP_MS / 1000.0)
+            if self.nas_hold > 0:  # the forward clutch released or filling: idle
+                torque = 0.0
         out.engine_torque_request_nm = _clamp(torque, 0.0, 800.0) if active else 0.0
         out.demanded_power_kw = _clamp(power_w / 1000.0, 0.0, 400.0) if active else 0.0
         out.engine_request_active = int(active)
@@ -441,5 +447,26 @@ class ReferenceTcu:
         out.target_probability = self.probability
         out.drive_mode = self.drive_mode
         out.tcu_state = new
+        self._neutral_at_stop(inputs, out)
         self._engine_request(inputs, out)
         return out
+
+    def _neutral_at_stop(self, inputs: TcuInputs, out: ReferenceOutputs) -> None:
+        """Released while standing braked with the pedal released for the delay; the
+        engine held at idle while released and for the fill time after."""
+        nas = self.cal.neutral_at_stop
+        pedal = min(max(inputs.pedal_raw, 0), 1000)
+        brake = min(max(inputs.brake_raw, 0), 1000)
+        output = min(max(inputs.output_speed_raw, 0), 40000)
+        standing = (self.state == RUN and nas.enabled != 0 and pedal <= nas.pedal_max_raw
+                    and brake >= nas.brake_min_raw and output <= nas.output_speed_max_raw)
+        steps = self.nas_steps + 1 if standing else 0
+        self.nas_steps = min(steps, nas.delay_steps)
+        neutral = standing and steps >= nas.delay_steps
+        if neutral:
+            self.nas_hold = nas.fill_steps + 1
+        elif self.nas_hold > 0:
+            self.nas_hold -= 1
+        if self.state != RUN:
+            self.nas_hold = 0
+        out.neutral_request = int(neutral)

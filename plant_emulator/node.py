@@ -91,8 +91,8 @@ class PlantNode:
         # keeps following the sender it is locked onto (docs/FAULTS.md)
         self.rx = Receiver(codec, "PLANT", required=("TCU_Command",) if use_tcu else (),
                            exclusive=("TCU_Command",), secoc=secoc)
-        command = bind(codec, ("TCU_Command.RatioCommand",))
-        self._ratio_index = command.positions[0]
+        command = bind(codec, ("TCU_Command.RatioCommand", "TCU_Command.NeutralRequest"))
+        self._ratio_index, self._neutral_index = command.positions
         self._ratio_scale = command.scales[0]
         self._command_slot = self.rx.slot("TCU_Command")
         request = bind(codec, ("TCU_EngineRequest.EngineTorqueRequest",
@@ -128,8 +128,8 @@ class PlantNode:
         )
 
     def apply_inputs(self, now_s: float) -> None:
-        """Set the plant's ratio command and engine torque request from the freshest
-        TCU frames (or none)."""
+        """Set the plant's ratio command, neutral request and engine torque request from
+        the freshest TCU frames (or none)."""
         if self._is_at or not self.use_tcu:
             return
         slot = self._request_slot
@@ -144,9 +144,11 @@ class PlantNode:
         if slot.fresh and now_s - slot.last_time_s <= slot.timeout_s:
             raw = slot.raw[self._ratio_index]
             self.plant.ratio_command = raw * self._ratio_scale
+            self.plant.neutral_request = bool(slot.raw[self._neutral_index])
             self.tcu_commanding = True
-        else:
+        else:  # no command: the CVT's own map, the forward clutch engaged
             self.plant.ratio_command = None
+            self.plant.neutral_request = False
             self.tcu_commanding = False
 
     # -- transmit ---------------------------------------------------------------

@@ -169,6 +169,9 @@ class CvtParams:
     input_inertia_kgm2: float = field(metadata=POS)
     lockup_on_kmh: float = field(metadata=NONNEG)
     lockup_off_kmh: float = field(metadata=NONNEG)
+    #: the forward clutch, released for neutral at standstill (TCU_Command.NeutralRequest),
+    #: drives again this long after the request ends (its hydraulic fill)
+    forward_clutch_fill_s: float = field(metadata=NONNEG)
 
     def __post_init__(self) -> None:
         if self.ratio_min >= self.ratio_max:

@@ -48,8 +48,10 @@ RAD_S_PER_RPM = math.pi / 30.0
  # inputs, held over one call
  S_IN_PEDAL, S_IN_BRAKE, S_IN_RATIO_COMMAND, S_IN_HAS_COMMAND, S_IN_NEUTRAL,
  S_IN_GRADE_FORCE, S_IN_ROLLING_FORCE, S_IN_DT, S_IN_TORQUE_REQUEST,
- S_IN_HAS_TORQUE_REQUEST) = range(40)
-N_STATE = 40
+ S_IN_HAS_TORQUE_REQUEST, S_IN_NEUTRAL_REQUEST,
+ # the forward clutch's fill time left (s): released while > 0 (neutral at standstill)
+ S_CLUTCH_OPEN_T) = range(42)
+N_STATE = 42
 
 # -- parameter vector layout ----------------------------------------------------
 (P_IS_CVT, P_R_W, P_N_F, P_ETA_FD, P_J_OUT, P_J_ROT_OUT, P_AERO, P_BRAKE_PER_PCT, P_I_E,
@@ -57,8 +59,8 @@ N_STATE = 40
  P_CVT_LIM, P_CVT_ETA, P_R1, P_R2, P_R3, P_ETA1, P_ETA2, P_ETA3, P_MIN_TIME_IN_GEAR,
  P_TORQUE_PHASE, P_INERTIA_PHASE, P_LU_MIN_GEAR, P_CVT_LU_ON, P_CVT_LU_OFF,
  P_TC_INV_STEP, P_TC_OVERRUN, P_N_CONVERTER, P_N_SHIFT, P_OFF_ENGINE, P_OFF_CONVERTER,
- P_OFF_SHIFT) = range(37)
-N_PARAMS = 37
+ P_OFF_SHIFT, P_CVT_FILL) = range(38)
+N_PARAMS = 38
 #: engine parameters (their own vector for :class:`Engine`; after ``P_*`` in the plant's)
 (EP_IDLE, EP_GOV, EP_DROOP, EP_K, EP_INV_K, EP_GAMMA, EP_X_SCALE, EP_INV_IDLE_BAND,
  EP_INV_DROOP, EP_INV_STEP, EP_X0, EP_N) = range(12)
@@ -163,6 +165,7 @@ def pack_plant(params: VehicleParams, is_cvt: bool) -> np.ndarray:
     p[P_LU_MIN_GEAR] = at.lockup_min_gear
     p[P_CVT_LU_ON] = cvt.lockup_on_kmh
     p[P_CVT_LU_OFF] = cvt.lockup_off_kmh
+    p[P_CVT_FILL] = cvt.forward_clutch_fill_s
     engine = pack_engine(params.engine)
     converter, p[P_N_CONVERTER], p[P_TC_INV_STEP], p[P_TC_OVERRUN] = pack_converter(tc)
     shift = np.array([at.shift_pedal_pct, at.upshift_12_kmh, at.upshift_23_kmh,
@@ -678,7 +681,13 @@ def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
     tc_overrun = k[P_TC_OVERRUN]
     is_cvt = k[P_IS_CVT] != 0.0
     has_command = s[S_IN_HAS_COMMAND] != 0.0
-    neutral = s[S_IN_NEUTRAL] != 0.0
+    neutral_in = s[S_IN_NEUTRAL] != 0.0
+    # neutral at standstill (CVT, a TCU's request): the forward clutch released while
+    # asked, driving again its fill time after
+    neutral_request = is_cvt and s[S_IN_NEUTRAL_REQUEST] != 0.0
+    clutch_fill = k[P_CVT_FILL]
+    clutch_open_t = s[S_CLUTCH_OPEN_T]
+    neutral = neutral_in
     dt = s[S_IN_DT]
     r_w = dtc[DT_R_W]
     n_f = dtc[DT_N_F]
@@ -691,6 +700,13 @@ def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
     v_new = w_e_new = w_in_new = w_out_new = ratio_out = 0.0
     torque_e = trans_torque = fuel = f_x = 0.0
     for _ in range(n_steps):
+        if neutral_request:
+            clutch_open_t = clutch_fill + dt  # open, and the whole fill still to come
+        if clutch_open_t > 0.0:
+            clutch_open_t -= dt
+            neutral = True
+        else:
+            neutral = neutral_in
         v_kmh = v * KMH_PER_MPS
         w_w = v / r_w
         w_out = w_w * n_f
@@ -772,6 +788,7 @@ def advance(s: np.ndarray, k: np.ndarray, n_steps: int) -> None:
         r = r_new
     store_state(s, v, w_e, w_in, r, gear, shift, shift_to, shift_t, shift_rate, time_in_gear,
                 lu_cmd, lu_cap, locked, lu_on, lu_off, time_s, distance, fuel_g, wheel_energy)
+    s[S_CLUTCH_OPEN_T] = clutch_open_t
     if n_steps > 0:
         store_outputs(s, v_new, w_e_new, w_in_new, w_out_new, ratio_out, torque_e, trans_torque,
                       fuel, f_x, accel, gear, is_cvt)

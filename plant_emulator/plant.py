@@ -33,7 +33,9 @@ Dynamics (explicit Euler, deterministic, no I/O; :mod:`plant_emulator.physics`):
   input down to the new speed: input shaft is a free state, the engine-speed
   drop and the torque overshoot); downshift = inertia phase (the input is run
   up) then torque phase.  The lock-up opens for every shift.
-* ``neutral = True`` decouples the transmission output (coast-down tests).
+* ``neutral = True`` decouples the transmission output (coast-down tests);
+  ``neutral_request`` (the TCU's neutral at standstill, CVT) does the same through
+  the forward clutch, which drives again ``cvt.forward_clutch_fill_s`` after it ends.
 
 The plant's whole state (inputs included) is the vector :attr:`Plant.state`
 (layout ``physics.S_*``), its parameters the vector :attr:`Plant.data`
@@ -139,6 +141,22 @@ class Plant:
     @neutral.setter
     def neutral(self, value: bool) -> None:
         self.state[ph.S_IN_NEUTRAL] = bool(value)
+
+    @property
+    def neutral_request(self) -> bool:
+        """The TCU asks for neutral at standstill (``TCU_Command.NeutralRequest``, CVT):
+        the forward clutch released while True, driving again
+        ``cvt.forward_clutch_fill_s`` after it ends."""
+        return bool(self.state[ph.S_IN_NEUTRAL_REQUEST])
+
+    @neutral_request.setter
+    def neutral_request(self, value: bool) -> None:
+        self.state[ph.S_IN_NEUTRAL_REQUEST] = bool(value)
+
+    @property
+    def forward_clutch_released(self) -> bool:
+        """The forward clutch is released (asked, or still filling after)."""
+        return bool(self.state[ph.S_CLUTCH_OPEN_T] > 0.0)
 
     @property
     def grade_pct(self) -> float:

@@ -96,6 +96,7 @@ cvt:
   input_inertia_kgm2: 0.25              # turbine + primary pulley
   lockup_on_kmh: 6.0                    # CVTs lock up early: the variator keeps the engine off lugging
   lockup_off_kmh: 4.0                   # hysteresis against hunting at crawl speed
+  forward_clutch_fill_s: 0.3            # neutral at standstill: the forward clutch drives again ~0.3 s after the TCU asks (fill and bite)
 
 driver:
   lookahead_s: 1.0                      # a driver reads the road ~1 s ahead

@@ -82,6 +82,10 @@ def calibration_strategy(draw: st.DrawFn) -> Calibration:
             actuator_rate_limit_raw_per_step=draw(st.integers(1, 5000)),
             ratio_debounce_ms=10 * draw(st.integers(1, 100)),
             debounce_ms=10 * draw(st.integers(1, 100))),
+        neutral_at_stop=dataclasses.replace(CAL.neutral_at_stop, **{
+            name: draw(_meta_range(type(CAL.neutral_at_stop), name)) for name in (
+                "enabled", "brake_min_raw", "pedal_max_raw", "output_speed_max_raw")},
+            delay_ms=10 * draw(st.integers(1, 500)), fill_ms=10 * draw(st.integers(0, 100))),
     )
 
 

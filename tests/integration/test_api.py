@@ -56,7 +56,8 @@ def test_the_summary_records_the_run(tip_in: cvtbench.SimulationResult) -> None:
     # the complete calibration, overrides applied: in memory and in calibration.yaml
     assert tip_in.calibration is not None and tip_in.calibration["pi"]["kp_q8"] == 256
     assert set(tip_in.calibration) == {"classifier", "probability", "ratio", "pi", "states",
-                                       "engine", "engine_request", "plausibility", "lines"}
+                                       "engine", "engine_request", "plausibility",
+                                       "neutral_at_stop", "lines"}
     assert run["run_vehicle_name"] == "table1"
     assert (run["run_transmission"], run["run_tcu"], run["run_mode"],
             run["run_probability"]) == ("cvt", True, "auto", None)

@@ -43,7 +43,7 @@ def test_replay_of_a_sim_log_is_bit_exact(sim_run, tmp_path: Path, capsys) -> No
     # TCU_Command, TCU_Target and TCU_EngineRequest: the engine's torque request too
     assert {"RatioCommand", "TargetEngineSpeed", "EngineTorqueRequest", "DemandedPower",
             "EngineRequestActive"} <= set(record["signals"])
-    assert "all 11 signals agree" in capsys.readouterr().out
+    assert "all 12 signals agree" in capsys.readouterr().out
 
 
 def test_a_changed_engine_torque_request_in_the_log_is_found(

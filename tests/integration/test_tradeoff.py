@@ -11,8 +11,9 @@ looked 4.3 % / 12.2 % *worse* per positive wheel kWh.  Then, with the pedal
 released, the set-point came down faster than the engine's drag slows it and
 the engine's inertia drove sporty's bus on against the driver's brakes (0.21 kWh
 of its wheel work on the overdrive); the tip-out rate stops that (-5.5 % -> -7.6 %).
-The issue's goal of at least 8 % on the overdrive is not reached (README, "The
-trade-off"); this test holds what is, and what no ratio schedule could reach: economy's lines are
+Neutral at standstill takes the idle against the converter at stall out of both
+modes' fuel (151 g -> 86 g standing on Manhattan): -8.1 %, the issue's goal of at
+least 8 % on the overdrive (README, "The trade-off"); this test holds it, and what no ratio schedule could reach: economy's lines are
 within a few per cent of the static optimum of their own drive, and that optimum
 is short of 8 % below sporty.
 """
@@ -37,8 +38,8 @@ def test_economy_below_sporty_per_positive_wheel_energy_on_both_vehicles(
     data = json.loads((out / "sweep.json").read_text())
     cycle = {t["vehicle"]: t for t in data["tradeoff"] if t["drive_kind"] == "cycle"}
     per_wheel = {v: t["economy_vs_sporty_fuel_g_per_wheel_kWh_pct"] for v, t in cycle.items()}
-    assert per_wheel["table1"] < -3.5, per_wheel  # still below sporty on Table I's span (-4.4)
-    assert per_wheel["overdrive"] < -7.0, per_wheel  # more on the wider span (-7.6)
+    assert per_wheel["table1"] < -4.0, per_wheel  # still below sporty on Table I's span (-4.7)
+    assert per_wheel["overdrive"] <= -8.0, per_wheel  # the issue's 8 % on the wider span (-8.1)
     for v, t in cycle.items():
         # no pedal oscillation, no lift-off push paid for as wheel work: sporty within
         # 2 % of economy (1.0 / 1.2 %)
@@ -55,9 +56,9 @@ def test_economy_below_sporty_per_positive_wheel_energy_on_both_vehicles(
     assert abs(t1_sporty["tipin_engine_speed_rpm"] - t1_eco["tipin_engine_speed_rpm"]) < 50
     # the static optimum of economy's drive (each locked, driven sample at its least-fuel
     # engine speed within the ratio range, no inertia): economy's lines are close to it
-    # (the overdrive 2.3 %, Table I 4.1 %), their choice of engine speed within 1 %
-    # (0.8 / 0.5 %; README, "How far a ratio schedule could go"); sporty's lines hold
-    # the engine well above the best speed (6.8 % on the overdrive)
+    # (the overdrive 2.4 %, Table I 4.4 %), their choice of engine speed within 1 %
+    # (0.9 / 0.5 %; README, "How far a ratio schedule could go"); sporty's lines hold
+    # the engine well above the best speed (7.3 % on the overdrive)
     for v, t in cycle.items():
         assert 0.0 < t["economy_above_optimum_pct"] < 6.0, (v, t)
         assert 0.0 <= t["economy_speed_choice_pct"] < 1.5, (v, t)

@@ -45,6 +45,7 @@ TCU_COLUMNS: tuple[tuple[str, str, str | None], ...] = (
      "TCU_EngineRequest.EngineTorqueRequest"),
     ("demanded_power_kw", "demanded_power_raw", "TCU_EngineRequest.DemandedPower"),
     ("engine_request_active", "engine_request_active", None),
+    ("neutral_request", "neutral_request", "TCU_Command.NeutralRequest"),
     ("ratio_limit_min", "ratio_limit_min_raw", "TCU_Command.RatioCommand"),
     ("ratio_limit_max", "ratio_limit_max_raw", "TCU_Command.RatioCommand"),
     ("tcu_inputs_valid", "inputs_valid", None),

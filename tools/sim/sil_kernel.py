@@ -47,6 +47,7 @@ def tcu_source(tcu: Any) -> tuple[np.ndarray, np.ndarray]:
              "engine_torque_request_raw": tk.M_OUT + tk.OUT_TORQUE_REQUEST,
              "demanded_power_raw": tk.M_OUT + tk.OUT_DEMANDED_POWER,
              "engine_request_active": tk.M_OUT + tk.OUT_REQUEST_ACTIVE,
+             "neutral_request": tk.M_OUT + tk.OUT_NEUTRAL,
              "ratio_limit_min_raw": tk.M_OUT + tk.OUT_RATIO_LIMIT_MIN,
              "ratio_limit_max_raw": tk.M_OUT + tk.OUT_RATIO_LIMIT_MAX,
              "inputs_valid": tk.M_IN + tk.IN_VALID,
