@@ -215,8 +215,9 @@ def calibration_vector(cal: Calibration) -> np.ndarray:
     k[K_REQUEST_MIN_SPEED] = cal.engine_request.min_speed_rpm
     k[K_INERTIA] = cal.engine_request.inertia_q8
     k[K_TARGET_ENGINE_RATE] = r.target_engine_rate_q4_per_step
-    k[K_TIPOUT_RATE], k[K_TIPOUT_PEDAL] = (r.tipout_engine_rate_q4_per_step,
-                                           r.tipout_pedal_max_raw)
+    # never faster than a pedal move's rate: taken here, not in the step
+    k[K_TIPOUT_RATE] = min(r.tipout_engine_rate_q4_per_step, r.target_engine_rate_q4_per_step)
+    k[K_TIPOUT_PEDAL] = r.tipout_pedal_max_raw
     nas = cal.neutral_at_stop
     k[K_NAS_ENABLED], k[K_NAS_BRAKE], k[K_NAS_PEDAL] = (nas.enabled, nas.brake_min_raw,
                                                        nas.pedal_max_raw)
@@ -397,9 +398,7 @@ def _target_ratio(st: Any, target_q4: int, output_speed_raw: int, pedal_raw: int
         n_hi = div_round(calv[K_RATIO_MAX] * output_speed_raw, per_rpm)
         base = sat(st[ST_TARGET_N], n_lo, n_hi)
         rate_n = calv[K_TARGET_ENGINE_RATE]
-        fall = rate_n
-        if pedal_raw <= calv[K_TIPOUT_PEDAL] and calv[K_TIPOUT_RATE] < rate_n:
-            fall = calv[K_TIPOUT_RATE]
+        fall = calv[K_TIPOUT_RATE] if pedal_raw <= calv[K_TIPOUT_PEDAL] else rate_n
         n_q4 = sat(target_q4, base - fall, base + rate_n)
         st[ST_TARGET_N] = n_q4
         # the engine-speed change this step commands (what the ratio range lets it)

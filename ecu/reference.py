@@ -182,7 +182,8 @@ class ReferenceTcu:
         # the set-point's engine speed (rpm) and its rate limit (rpm per step)
         self.target_engine_rpm = 0.0
         self.target_engine_rate = rc.target_engine_rate_rpm_per_s * STEP_MS / 1000.0
-        self.tipout_engine_rate = rc.tipout_engine_rate_rpm_per_s * STEP_MS / 1000.0
+        self.tipout_engine_rate = min(rc.tipout_engine_rate_rpm_per_s * STEP_MS / 1000.0,
+                                      self.target_engine_rate)
         # inertia feed-forward: the engine-speed change the set-point commands (rpm
         # per step) and the same through the actuator's lag
         self.inertia = cal.engine_request.inertia_g_m2 / 1000.0
@@ -357,7 +358,7 @@ class ReferenceTcu:
             rate = self.target_engine_rate
             fall = rate
             if min(max(inputs.pedal_raw, 0), 1000) <= rc.tipout_pedal_max_raw:  # released
-                fall = min(rate, self.tipout_engine_rate)
+                fall = self.tipout_engine_rate
             self.target_engine_rpm = _clamp(target_rpm, base - fall, base + rate)
             # the engine-speed change this step commands (what the ratio range lets it)
             self.ff_dn = _clamp(self.target_engine_rpm, lo, hi) - base

@@ -244,10 +244,9 @@ def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], pa
       ``part_pedal_engine_load_median`` the median engine torque over its
       full-load torque at part pedal while the engine drives (where the target
       lines differ most);
-    * the least fuel any ratio schedule could have burnt on the same drive
-      (:func:`static_optimum`): ``optimum_fuel_g``,
-      ``optimum_fuel_g_per_wheel_kWh``, ``optimum_excess_pct``,
-      ``optimum_covered_share``;
+    * the least fuel a ratio schedule could have burnt on the same drive
+      (:func:`static_optimum`, :data:`OPTIMUM_KEYS`), unless ``summary`` has it
+      already (:func:`sil_summary` does);
     * per launch run (pedal % -> its columns, from standstill with the pedal
       stepped at 1 s): the time from then to 30 km/h (:func:`launch_key`).
     """
@@ -317,11 +316,12 @@ OPTIMUM_KEYS = ("optimum_fuel_g", "optimum_fuel_g_per_wheel_kWh", "optimum_exces
 
 
 @functools.lru_cache(maxsize=8)
-def _fuel_table(engine_params: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(speeds rpm, torques Nm, fuel g/s over them, full-load torque at each speed) of
-    the plant's steady maps, idle .. governor (where it gives any torque); above full load the fuel row goes on
-    as the straight line through its last two points (so a torque just below full
-    load interpolates between real values; :func:`static_optimum` masks the rest)."""
+def _fuel_table(engine_params: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(speeds rpm, fuel g/s over them and torques 0, 1, 2 .. Nm, full-load torque at
+    each speed) of the plant's steady maps, idle .. governor (where it gives any
+    torque); above full load a fuel row goes on as the straight line through its
+    last two points (so a torque just below full load interpolates between real
+    values; :func:`static_optimum` masks the rest)."""
     from plant_emulator.engine import Engine
 
     engine = Engine(engine_params)
@@ -340,7 +340,7 @@ def _fuel_table(engine_params: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray,
         last = good[-1]
         slope = row[last] - row[last - 1] if last > 0 else 0.0
         row[last + 1:] = row[last] + slope * np.arange(1, row.size - last)
-    return speeds, torques, table, full
+    return speeds, table, full
 
 
 def _static_fuel(table: np.ndarray, row: np.ndarray, torque_nm: np.ndarray) -> np.ndarray:
@@ -402,7 +402,7 @@ def static_optimum(columns: dict[str, np.ndarray], params: Any, transmission: st
     t = columns["time_s"]
     dt = float(t[1] - t[0])
     cvt = params.cvt
-    speeds, _, table, full = _fuel_table(params.engine)
+    speeds, table, full = _fuel_table(params.engine)
     fuel = columns["fuel_rate_gps"].astype(float)
     n_out = columns["output_speed_rpm"].astype(float)
     n_e = columns["engine_speed_rpm"].astype(float)
