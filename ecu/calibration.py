@@ -85,9 +85,21 @@ def derived(lo: int, hi: int, unit: str, doc: str, cell: str | None = None,
                                        "cell": cell, "factor": factor, "source": source})
 
 
+#: the lines' engine-speed tables: coordinated sporty, economy; ratio-only sporty, economy
+LINE_TABLES = ("sporty_engine_speed_rpm", "economy_engine_speed_rpm",
+               "throttle_sporty_engine_speed_rpm", "throttle_economy_engine_speed_rpm")
+
+
 @dataclass(frozen=True)
 class TargetLines:
-    """The two target lines as engine speed (rpm) over pedal (raw 0.1 %)."""
+    """The target lines as engine speed (rpm) over pedal (raw 0.1 %): one pair for
+    each control mode (``engine_request.control_mode``), on the same breakpoints.
+
+    ``coordinated``: the pedal is a power demand and the TCU asks the engine for
+    it, so each line is an engine speed for that power (:mod:`ecu.lines`).
+    ``ratio-only`` (the paper's set-up): the pedal is the engine's throttle, so
+    each line is an engine speed for that throttle (``throttle_*``).
+    """
 
     pedal_breakpoints_raw: tuple[int, ...] = field(
         metadata={**_PEDAL, "increasing": True, "min_len": 2, "unit": "%", "factor": 0.1,
@@ -99,11 +111,17 @@ class TargetLines:
     economy_engine_speed_rpm: tuple[int, ...] = field(
         metadata={**_RPM, "unit": "rpm", "factor": 1.0,
                   "doc": "economy (minimum fuel) line: engine speed at each breakpoint"})
+    throttle_sporty_engine_speed_rpm: tuple[int, ...] = field(
+        metadata={**_RPM, "unit": "rpm", "factor": 1.0,
+                  "doc": "ratio-only sporty line: engine speed at each throttle breakpoint"})
+    throttle_economy_engine_speed_rpm: tuple[int, ...] = field(
+        metadata={**_RPM, "unit": "rpm", "factor": 1.0,
+                  "doc": "ratio-only economy line: engine speed at each throttle breakpoint"})
     points: int = derived(2, 1001, "", "breakpoints per line", cell="line_points")
 
     def __post_init__(self) -> None:
         n = len(self.pedal_breakpoints_raw)
-        for name in ("sporty_engine_speed_rpm", "economy_engine_speed_rpm"):
+        for name in LINE_TABLES:
             if len(getattr(self, name)) != n:
                 raise ValueError(f"{name} needs {n} values, one per pedal breakpoint")
         _set(self, "points", n)

@@ -300,8 +300,11 @@ def _line_blend(state: Any, pedal_raw: int, cal: Any) -> int:
     """
     n = cal[CAL.line_points]
     xs = cal[CAL_VECTOR.tables:CAL_VECTOR.tables + n]
-    sporty = cal[CAL_VECTOR.tables + n:CAL_VECTOR.tables + 2 * n]
-    economy = cal[CAL_VECTOR.tables + 2 * n:CAL_VECTOR.tables + 3 * n]
+    # the control mode's pair (layout.TABLES): coordinated's over the power the pedal
+    # asks, ratio-only's over the pedal as the engine's throttle
+    first = CAL_VECTOR.tables + (n if cal[CAL.control_mode] == COORDINATED else 3 * n)
+    sporty = cal[first:first + n]
+    economy = cal[first + n:first + 2 * n]
     seg = table_segment(pedal_raw, xs)
     sporty_q4 = table_interp_scaled(pedal_raw, xs, sporty, seg, 4)
     economy_q4 = table_interp_scaled(pedal_raw, xs, economy, seg, 4)

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from cvtbase.timing import CONTROL_PERIOD_MS
-from ecu.calibration import Calibration, ClassifierCal
+from ecu.calibration import LINE_TABLES, Calibration, ClassifierCal
 
 #: ``cvtbase.jit`` stamps this file with the kernels': they compile its offsets in
 
@@ -230,9 +230,9 @@ def _calibration_blocks() -> tuple[tuple[Cell, ...], tuple[Cell, ...]]:
 #: the calibration's scalar cells (every group but the classifier's), in group order
 #: then the classifier's
 CALIBRATION, CLASSIFIER_CALIBRATION = _calibration_blocks()
-#: the lines' tables, after the scalars: breakpoints, sporty, economy (line_points each)
-TABLES = ("lines.pedal_breakpoints_raw", "lines.sporty_engine_speed_rpm",
-          "lines.economy_engine_speed_rpm")
+#: the lines' tables, after the scalars (line_points each): the breakpoints, then the
+#: coordinated mode's sporty and economy lines, then the ratio-only mode's
+TABLES = ("lines.pedal_breakpoints_raw",) + tuple(f"lines.{t}" for t in LINE_TABLES)
 
 
 def _size(cells: tuple[Cell, ...]) -> int:
@@ -274,7 +274,7 @@ _regions = (("state", N_STATE), ("classifier", N_CLASSIFIER_STATE), ("inputs", N
 #: the step rows then the value rows)
 MEM: Any = namedtuple("Mem", [n for n, _ in _regions])(  # type: ignore[misc]
     *np.cumsum([0] + [s for _, s in _regions[:-1]]).tolist())
-#: where each part of the calibration vector starts (``tables``: 3 x line_points)
+#: where each part of the calibration vector starts (``tables``: len(TABLES) x line_points)
 CAL_VECTOR: Any = namedtuple("CalVector", ("scalars", "classifier", "tables"))(  # type: ignore[misc, call-arg]
     0, len(CALIBRATION), len(CALIBRATION) + len(CLASSIFIER_CALIBRATION))  # type: ignore[arg-type]
 

@@ -86,6 +86,8 @@ class EngineMaps(Protocol):
 
     def fuel_rate_gps(self, speed_rpm: float, torque_nm: float) -> float: ...
 
+    def torque_nm(self, speed_rpm: float, pedal_pct: float) -> float: ...
+
 
 @dataclass(frozen=True)
 class Drivetrain:
@@ -98,6 +100,20 @@ class Drivetrain:
     #: the CVT actuator's ratio rate limit, 1/s
     ratio_rate_per_s: float
     response_time_s: float = RESPONSE_TIME_S
+
+
+@dataclass(frozen=True)
+class ThrottleLines:
+    """The ratio-only mode's lines over the pedal as the engine's throttle; rpm at
+    ``pedal_raw`` (the same breakpoints as :class:`DerivedLines`)."""
+
+    #: the power the throttle gives on each line, kW (what the feasibility step uses)
+    sporty_power_kw: tuple[float, ...]
+    economy_power_kw: tuple[float, ...]
+    sporty_raw_rpm: tuple[float, ...]
+    economy_raw_rpm: tuple[float, ...]
+    sporty_rpm: tuple[int, ...]
+    economy_rpm: tuple[int, ...]
 
 
 @dataclass(frozen=True)
@@ -117,6 +133,8 @@ class DerivedLines:
     max_power_kw: float
     max_power_speed_rpm: float
     drivetrain: Drivetrain
+    #: the ratio-only mode's lines (:func:`throttle_lines`)
+    throttle: ThrottleLines
 
 
 def _speed_grid(lo_rpm: float, hi_rpm: float) -> list[float]:
@@ -286,6 +304,7 @@ def derive_lines(engine: EngineMaps, drive: Drivetrain, sporty_progression_pct: 
     economy = tuple(economy_speed_rpm(engine, p) for p in power_kw)
     lo = int(math.ceil(engine.idle_speed_rpm))
     hi = int(math.floor(engine.governor_speed_rpm))
+    economy_rpm = tuple(make_feasible([round(v) for v in economy], list(power_kw), lo, hi, drive))
     return DerivedLines(
         pedal_raw=pedal_raw,
         power_kw=power_kw,
@@ -294,11 +313,78 @@ def derive_lines(engine: EngineMaps, drive: Drivetrain, sporty_progression_pct: 
         economy_raw_rpm=economy,
         sporty_rpm=tuple(make_feasible([round(v) for v in sporty], list(sporty_kw), lo, hi,
                                        drive)),
-        economy_rpm=tuple(make_feasible([round(v) for v in economy], list(power_kw), lo, hi,
-                                        drive)),
+        economy_rpm=economy_rpm,
         idle_speed_rpm=engine.idle_speed_rpm,
         governor_speed_rpm=engine.governor_speed_rpm,
         max_power_kw=top_kw,
         max_power_speed_rpm=top_rpm,
         drivetrain=drive,
+        throttle=throttle_lines(engine, drive, pedal_raw, economy_rpm),
+    )
+
+
+# -- the ratio-only mode: the pedal is the engine's throttle ---------------------------
+
+def throttle_power_kw(engine: EngineMaps, speed_rpm: float, pedal_raw: int) -> float:
+    """The power the engine gives at ``speed_rpm`` with the throttle at the pedal."""
+    return engine.torque_nm(speed_rpm, pedal_raw / 10.0) * omega(speed_rpm) / 1000.0
+
+
+def throttle_sporty_speed_rpm(engine: EngineMaps, pedal_raw: int) -> float:
+    """The speed of the most power at this throttle (the throttled engine's knee):
+    what a pedal position can give at all; idle where the throttle gives no power
+    (closed, or not above the drag)."""
+    grid = _speed_grid(engine.idle_speed_rpm, engine.governor_speed_rpm)
+    powers = [throttle_power_kw(engine, n, pedal_raw) for n in grid]
+    best = max(range(len(grid)), key=lambda i: powers[i])
+    return grid[best] if powers[best] > THROTTLE_MIN_POWER_KW else engine.idle_speed_rpm
+
+
+def throttle_economy_speed_rpm(engine: EngineMaps, pedal_raw: int) -> float:
+    """The speed of least fuel per unit of power at this throttle (its least BSFC);
+    idle where the throttle gives no power."""
+    best_speed, best_bsfc = engine.idle_speed_rpm, math.inf
+    for n in _speed_grid(engine.idle_speed_rpm, engine.governor_speed_rpm):
+        power = throttle_power_kw(engine, n, pedal_raw)
+        if power <= THROTTLE_MIN_POWER_KW:
+            continue
+        fuel = engine.fuel_rate_gps(n, engine.torque_nm(n, pedal_raw / 10.0))
+        if not math.isnan(fuel) and fuel / power < best_bsfc - 1e-12:
+            best_speed, best_bsfc = n, fuel / power
+    return best_speed
+
+
+#: below this a throttle position gives no useful power (the line stays at idle)
+THROTTLE_MIN_POWER_KW = 0.5
+
+
+def throttle_lines(engine: EngineMaps, drive: Drivetrain, pedal_raw: tuple[int, ...],
+                   demand_economy_rpm: tuple[int, ...]) -> ThrottleLines:
+    """The ratio-only lines at ``pedal_raw``, raw and made feasible as the others
+    (:func:`make_feasible`, with the power each throttle gives on its line).
+
+    Economy is the lower of the throttle's least-BSFC speed and
+    ``demand_economy_rpm`` (the coordinated mode's feasible economy line: the least
+    fuel for the power the pedal asks).  The driver sets the throttle for the
+    power the drive needs, so a lower speed at the same pedal is the same power at
+    a higher load, nearer the least-fuel speed for it; the least-BSFC speed alone
+    sits at 1500 rpm from 60 % throttle on Table I, above it."""
+    sporty = tuple(throttle_sporty_speed_rpm(engine, x) for x in pedal_raw)
+    economy = tuple(min(throttle_economy_speed_rpm(engine, x), float(d))
+                    for x, d in zip(pedal_raw, demand_economy_rpm, strict=True))
+    sporty_kw = tuple(max(throttle_power_kw(engine, n, x), 0.0)
+                      for n, x in zip(sporty, pedal_raw, strict=True))
+    economy_kw = tuple(max(throttle_power_kw(engine, n, x), 0.0)
+                       for n, x in zip(economy, pedal_raw, strict=True))
+    lo = int(math.ceil(engine.idle_speed_rpm))
+    hi = int(math.floor(engine.governor_speed_rpm))
+    return ThrottleLines(
+        sporty_power_kw=sporty_kw,
+        economy_power_kw=economy_kw,
+        sporty_raw_rpm=sporty,
+        economy_raw_rpm=economy,
+        sporty_rpm=tuple(make_feasible([round(v) for v in sporty], list(sporty_kw), lo, hi,
+                                       drive)),
+        economy_rpm=tuple(make_feasible([round(v) for v in economy], list(economy_kw), lo, hi,
+                                        drive)),
     )

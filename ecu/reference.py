@@ -172,8 +172,12 @@ class ReferenceTcu:
         self.ratio_max = rc.max_raw * RATIO_PER_RAW
         self.rate = rc.rate_limit_raw_per_step * RATIO_PER_RAW
         self.pedal_pct = [x * PCT_PER_PEDAL_RAW for x in cal.lines.pedal_breakpoints_raw]
-        self.sporty_rpm = [float(y) for y in cal.lines.sporty_engine_speed_rpm]
-        self.economy_rpm = [float(y) for y in cal.lines.economy_engine_speed_rpm]
+        lines = cal.lines
+        coordinated = cal.engine_request.control_mode == COORDINATED
+        self.sporty_rpm = [float(y) for y in (lines.sporty_engine_speed_rpm if coordinated
+                                              else lines.throttle_sporty_engine_speed_rpm)]
+        self.economy_rpm = [float(y) for y in (lines.economy_engine_speed_rpm if coordinated
+                                               else lines.throttle_economy_engine_speed_rpm)]
         pc = cal.probability
         self.alpha = pc.block_ms / pc.horizon_ms
         self.block_steps = pc.block_steps

@@ -20,7 +20,19 @@
 #   range 0.974 .. 4.714 reaches it; no step asks 300 rpm of output speed
 #   at the ratio floor (the paper's example); at zero pedal both lines at idle
 #   (no demand, no reserve to hold: no engine braking at lift-off).
+# The ratio-only mode's lines (throttle_*: the paper's set-up, the engine follows
+# the pedal as its throttle and the TCU sets the ratio only), over the same
+# breakpoints read as the throttle:
+# - sporty = the speed of the most power the throttle gives (its knee; idle
+#   where it gives no power): what that pedal position can give at all;
+# - economy = the lower of the speed of the least fuel per kW at that throttle
+#   (its least BSFC) and the economy line above (the least fuel for the power
+#   the pedal asks): the driver sets the throttle for the power the drive needs,
+#   and a lower speed makes it at a higher load, nearer its least-fuel speed;
+# - both made feasible as above, with the power the throttle gives on the line.
 lines:
   pedal_breakpoints_raw: [0, 50, 100, 150, 200, 250, 300, 350, 400, 450, 500, 550, 600, 650, 700, 750, 800, 850, 900, 950, 1000]
   sporty_engine_speed_rpm: [700, 992, 1284, 1563, 1788, 1900, 1980, 2100, 2100, 2100, 2100, 2170, 2235, 2295, 2300, 2300, 2300, 2300, 2300, 2300, 2300]
   economy_engine_speed_rpm: [700, 700, 700, 700, 700, 725, 800, 900, 945, 1015, 1085, 1160, 1235, 1313, 1448, 1573, 1693, 1813, 1941, 2067, 2186]
+  throttle_sporty_engine_speed_rpm: [700, 700, 700, 900, 1100, 1300, 1300, 1475, 1500, 1700, 1700, 1835, 1900, 1990, 2100, 2104, 2187, 2267, 2300, 2300, 2300]
+  throttle_economy_engine_speed_rpm: [700, 700, 700, 700, 700, 725, 800, 900, 945, 1015, 1085, 1160, 1235, 1313, 1448, 1500, 1500, 1500, 1500, 1500, 1500]

@@ -71,6 +71,8 @@ def calibration_strategy(draw: st.DrawFn) -> Calibration:
         classifier=_classifier(draw),
         lines=dataclasses.replace(
             CAL.lines, sporty_engine_speed_rpm=draw(rpm), economy_engine_speed_rpm=draw(rpm),
+            throttle_sporty_engine_speed_rpm=draw(rpm),
+            throttle_economy_engine_speed_rpm=draw(rpm),
         ),
         engine=_engine(draw),
         engine_request=_engine_request(draw),
@@ -109,7 +111,8 @@ def _engine_request(draw: st.DrawFn) -> Any:
     r = type(CAL.engine_request)
     return dataclasses.replace(CAL.engine_request, **{
         name: draw(_meta_range(r, name))
-        for name in ("power_max_10w", "min_speed_rpm", "inertia_g_m2")})
+        for name in ("power_max_10w", "min_speed_rpm", "inertia_g_m2", "control_mode",
+                     "sporty_progression_pct", "economy_progression_pct")})
 
 
 def _engine(draw: st.DrawFn) -> Any:

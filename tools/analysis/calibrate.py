@@ -53,6 +53,16 @@ DEFINITIONS = """\
 #   range {rmin:g} .. {rmax:g} reaches it; no step asks 300 rpm of output speed
 #   at the ratio floor (the paper's example); at zero pedal both lines at idle
 #   (no demand, no reserve to hold: no engine braking at lift-off).
+# The ratio-only mode's lines (throttle_*: the paper's set-up, the engine follows
+# the pedal as its throttle and the TCU sets the ratio only), over the same
+# breakpoints read as the throttle:
+# - sporty = the speed of the most power the throttle gives (its knee; idle
+#   where it gives no power): what that pedal position can give at all;
+# - economy = the lower of the speed of the least fuel per kW at that throttle
+#   (its least BSFC) and the economy line above (the least fuel for the power
+#   the pedal asks): the driver sets the throttle for the power the drive needs,
+#   and a lower speed makes it at a higher load, nearer its least-fuel speed;
+# - both made feasible as above, with the power the throttle gives on the line.
 """
 
 LINES_HEADER = """\
@@ -99,7 +109,8 @@ def definitions_header(lines: DerivedLines, engine: Any, vehicle_name: str,
 
 def target_lines(lines: DerivedLines) -> TargetLines:
     """The feasible lines as the calibration's integer tables."""
-    return TargetLines(lines.pedal_raw, lines.sporty_rpm, lines.economy_rpm)
+    return TargetLines(lines.pedal_raw, lines.sporty_rpm, lines.economy_rpm,
+                       lines.throttle.sporty_rpm, lines.throttle.economy_rpm)
 
 
 def calibration_yaml(cal: Calibration, header: str, groups: tuple[str, ...] = GROUPS) -> str:

@@ -53,11 +53,31 @@ def test_ratio_only_sends_no_engine_request_in_any_state_and_still_sets_the_rati
     assert all(r.control_mode == RATIO_ONLY for r in rows)
     assert all(r.engine_request_active == 0 and r.engine_torque_request_raw == 0
                and r.demanded_power_raw == 0 for r in rows)
-    # the ratio is still the TCU's: the same set-point and line as coordinated
+    # the ratio is still the TCU's, on the ratio-only lines (over the throttle):
+    # given the coordinated mode's lines, the same set-point and line as coordinated
     # (the inertia feed-forward only ever went into the torque request)
-    assert [r.target_ratio_raw for r in rows] == [r.target_ratio_raw for r in coordinated]
-    assert [r.target_engine_speed_raw for r in rows] == [
+    lines = CAL.lines
+    same_lines = dataclasses.replace(RATIO_ONLY_CAL, lines=dataclasses.replace(
+        lines, throttle_sporty_engine_speed_rpm=lines.sporty_engine_speed_rpm,
+        throttle_economy_engine_speed_rpm=lines.economy_engine_speed_rpm))
+    same = run(same_lines, SEQUENCE)
+    assert [r.target_ratio_raw for r in same] == [r.target_ratio_raw for r in coordinated]
+    assert [r.target_engine_speed_raw for r in same] == [
         r.target_engine_speed_raw for r in coordinated]
+    assert [r.target_engine_speed_raw for r in rows] != [
+        r.target_engine_speed_raw for r in coordinated]
+
+
+def test_each_mode_reads_its_own_lines() -> None:
+    lines = CAL.lines
+    for cal, sporty, economy in (
+            (CAL, lines.sporty_engine_speed_rpm, lines.economy_engine_speed_rpm),
+            (RATIO_ONLY_CAL, lines.throttle_sporty_engine_speed_rpm,
+             lines.throttle_economy_engine_speed_rpm)):
+        for k, x in enumerate(lines.pedal_breakpoints_raw):
+            row = run(cal, [driving(x)] * 3)[-1]
+            assert (row.sporty_engine_speed_raw, row.economy_engine_speed_raw) == (
+                sporty[k], economy[k]), (cal.engine_request.control_mode, x)
 
 
 def test_the_reference_agrees_in_both_modes() -> None:

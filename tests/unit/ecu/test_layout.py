@@ -51,9 +51,10 @@ def test_the_calibration_vector_holds_each_declared_cell_at_its_offset() -> None
             assert c.min <= value <= c.max, (c.name, value)
     n = CAL.lines.points
     tables = vector[layout.CAL_VECTOR.tables:]
-    assert len(tables) == 3 * n
-    assert tuple(tables[:n]) == CAL.lines.pedal_breakpoints_raw
-    assert tuple(tables[2 * n:]) == CAL.lines.economy_engine_speed_rpm
+    assert len(tables) == len(layout.TABLES) * n == 5 * n
+    for k, table in enumerate(layout.TABLES):
+        assert tuple(tables[k * n:(k + 1) * n]) == attrgetter(table)(CAL), table
+    assert layout.TABLES[1:] == tuple(f"lines.{t}" for t in calmod.LINE_TABLES)
 
 
 def test_every_calibration_cell_is_a_field_and_every_yaml_key_of_the_step_is_named() -> None:

@@ -15,6 +15,7 @@ import pytest
 from ecu.calibration import load_calibration
 from ecu.lines import (
     RPM_PER_RAD_S,
+    THROTTLE_MIN_POWER_KW,
     derive_lines,
     economy_speed_rpm,
     is_feasible,
@@ -22,6 +23,7 @@ from ecu.lines import (
     max_rise_rpm,
     output_rise_at_floor_rpm,
     reachable_output_rpm,
+    throttle_power_kw,
 )
 from plant_emulator.engine import Engine
 from plant_emulator.params import load_vehicle_params
@@ -100,6 +102,32 @@ def test_the_shipped_tables_are_the_feasible_lines_integer_and_sporty_above_econ
     raw = [round(v) for v in SHIPPED.economy_raw_rpm]
     assert not is_feasible(raw, SHIPPED.power_kw, 700, 2800, DRIVE)
     assert SHIPPED.economy_rpm[-1] < 2300
+
+
+def test_the_ratio_only_lines_are_over_the_throttle_feasible_and_shipped() -> None:
+    """Sporty at the throttle's knee (its most power), economy at the lower of its
+    least-BSFC speed and the least-fuel speed for the power the pedal asks."""
+    cal = load_calibration()
+    t = SHIPPED.throttle
+    assert cal.lines.throttle_sporty_engine_speed_rpm == t.sporty_rpm
+    assert cal.lines.throttle_economy_engine_speed_rpm == t.economy_rpm
+    for table, power in ((t.sporty_rpm, t.sporty_power_kw), (t.economy_rpm, t.economy_power_kw)):
+        assert all(isinstance(v, int) for v in table)
+        assert is_feasible(table, power, 700, 2800, DRIVE)
+    assert all(s >= e for s, e in zip(t.sporty_rpm, t.economy_rpm, strict=True))
+    grid = [700.0 + 5 * i for i in range(321)]
+    for x, knee in zip(SHIPPED.pedal_raw, t.sporty_raw_rpm, strict=True):
+        best = max(throttle_power_kw(ENGINE, n, x) for n in grid)
+        if best > THROTTLE_MIN_POWER_KW:
+            assert throttle_power_kw(ENGINE, knee, x) == best
+        else:
+            assert knee == 700.0
+    # at 50 % the knee is the speed of most power; economy lower, and at full
+    # throttle economy stays at the least-BSFC speed (1500 rpm), sporty at 2300
+    k50 = SHIPPED.pedal_raw.index(500)
+    assert t.sporty_rpm[k50] - t.economy_rpm[k50] > 400
+    assert (t.sporty_rpm[-1], t.economy_rpm[-1]) == (2300, 1500)
+    assert all(e <= d for e, d in zip(t.economy_raw_rpm, SHIPPED.economy_rpm, strict=True))
 
 
 def test_each_feasible_step_pays_its_inertia_with_the_pedal_steps_extra_power() -> None:
