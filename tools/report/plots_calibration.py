@@ -26,19 +26,25 @@ def _pyplot() -> None:
 
 def plot_fig8(lines: DerivedLines, path: Path | None, vehicle: str | None = None,
               command: str = "calibrate") -> Any:
-    """Two panels, sporty (a) and economy (b): raw dotted, feasible solid, the
-    engine's idle and governor speeds as limits; returns the Figure."""
+    """Two panels, sporty (a) and economy (b): raw dotted, feasible solid (the
+    coordinated mode's, over the pedal as a power demand), the ratio-only mode's
+    feasible lines over the pedal as the throttle dashed, the engine's idle and
+    governor speeds as limits; returns the Figure."""
     _pyplot()
     pedal_pct = [x / 10.0 for x in lines.pedal_raw]
     fig, axes = st.figure(1, height=3.8, cols=2, sharex=False)
+    t = lines.throttle
     panels = (
-        ("(a) driving efficiency (sporty)", lines.sporty_raw_rpm, lines.sporty_rpm, "tab:red"),
-        ("(b) fuel efficiency (economy)", lines.economy_raw_rpm, lines.economy_rpm, "tab:blue"),
+        ("(a) driving efficiency (sporty)", lines.sporty_raw_rpm, lines.sporty_rpm,
+         t.sporty_rpm, "tab:red"),
+        ("(b) fuel efficiency (economy)", lines.economy_raw_rpm, lines.economy_rpm,
+         t.economy_rpm, "tab:blue"),
     )
     top = lines.governor_speed_rpm * 1.05
-    for ax, (title, raw, feasible, colour) in zip(axes[0], panels, strict=True):
+    for ax, (title, raw, feasible, throttle, colour) in zip(axes[0], panels, strict=True):
         ax.plot(pedal_pct, raw, ":", color=colour, lw=1.2)
         ax.plot(pedal_pct, feasible, "-", color=colour, lw=1.4)
+        ax.plot(pedal_pct, throttle, "--", color=colour, lw=1.2, alpha=0.7)
         st.limits(ax, (lines.idle_speed_rpm, lines.governor_speed_rpm),
                   "idle .. governor, rpm:")
         ax.set_ylim(0, top)
@@ -49,6 +55,8 @@ def plot_fig8(lines: DerivedLines, path: Path | None, vehicle: str | None = None
     # the legend in grey: the style is what it names, each panel has its own colour
     axes[0, 1].plot([], [], ":", color="0.25", lw=1.2, label="from the engine map")
     axes[0, 1].plot([], [], "-", color="0.25", lw=1.4, label="feasible (Bonsen)")
+    axes[0, 1].plot([], [], "--", color="0.25", lw=1.2, alpha=0.7,
+                    label="ratio-only: over the\nthrottle (feasible)")
     st.legend_outside(axes[0, 1])
     head = f"{command}: vehicle {vehicle or 'vehicle_table1'} - Fig. 8: target lines"
     return st.finish(fig, path, head, ["the TCU blends the two lines with p: "
