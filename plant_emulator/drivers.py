@@ -23,7 +23,6 @@ driver in the same state as ``command()``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +32,7 @@ from cvtbase.jit import jit
 from plant_emulator import physics as ph
 from plant_emulator.layout import S
 from plant_emulator.params import VehicleParams
+from plant_emulator.styles import DEFAULT_STYLE, STYLES, DriverStyle
 
 KMH_PER_MPS = 3.6
 #: driver kinds (:attr:`DriverArrays.kind`)
@@ -176,44 +176,14 @@ def drive_advance(s: np.ndarray, k: np.ndarray, kind: int, c: np.ndarray, d: np.
     ph.advance(s, k, n_steps)
 
 
-@dataclass(frozen=True)
-class DriverStyle:
-    """A driver's pedal habits on top of the vehicle's follower (``driver:`` in the
-    vehicle YAML): how fast and how far it presses.  docs/DRIVERS.md gives the
-    sources of the numbers."""
-
-    name: str
-    #: the PI's gains, times the vehicle's ``kp_n_per_kmh`` / ``ki_n_per_kmh_s``
-    gain_scale: float = 1.0
-    #: the cycle's positive acceleration the feed-forward asks for, times this
-    accel_gain: float = 1.0
-    #: the fastest pedal press, %/s (inf: none)
-    pedal_rate_pct_per_s: float = math.inf
-    #: the deepest pedal the driver accepts, %
-    pedal_max_pct: float = 100.0
-    #: a first-order lag on pressing, s (0: none)
-    pedal_tau_s: float = 0.0
-
-    def apply(self, c: np.ndarray) -> None:
-        """Into a follower's constants (the gains already the vehicle's)."""
-        c[C_KP] *= self.gain_scale
-        c[C_KI] *= self.gain_scale
-        c[C_ACCEL_GAIN] = self.accel_gain
-        c[C_PEDAL_RATE] = self.pedal_rate_pct_per_s
-        c[C_PEDAL_MAX] = self.pedal_max_pct
-        c[C_PEDAL_TAU] = self.pedal_tau_s
-
-
-#: the styles ``--driver`` names (docs/DRIVERS.md): ``normal`` is the vehicle's
-#: follower unchanged (every habit neutral), so a run without a style is byte for
-#: byte the run it was before styles existed
-STYLES: dict[str, DriverStyle] = {
-    "calm": DriverStyle("calm", gain_scale=0.5, accel_gain=1.0, pedal_rate_pct_per_s=15.0,
-                        pedal_max_pct=75.0, pedal_tau_s=0.5),
-    "normal": DriverStyle("normal"),
-    "aggressive": DriverStyle("aggressive", gain_scale=2.0, accel_gain=1.3),
-}
-DEFAULT_STYLE = "normal"
+def apply_style(style: DriverStyle, c: np.ndarray) -> None:
+    """A style's habits into a follower's constants (the gains already the vehicle's)."""
+    c[C_KP] *= style.gain_scale
+    c[C_KI] *= style.gain_scale
+    c[C_ACCEL_GAIN] = style.accel_gain
+    c[C_PEDAL_RATE] = style.pedal_rate_pct_per_s
+    c[C_PEDAL_MAX] = style.pedal_max_pct
+    c[C_PEDAL_TAU] = style.pedal_tau_s
 
 
 def driver_style(name: str | None) -> DriverStyle:
@@ -337,7 +307,7 @@ class CycleFollower(Driver):
         c[C_INV_PROGRESSION] = 1.0 / e.throttle_progression_exponent
         c[C_TAKEOVER_S] = takeover_s
         c[C_TAKEOVER_PEDAL] = takeover_pedal_pct
-        habits.apply(c)
+        apply_style(habits, c)
         super().__init__(c, self.time_s.copy(), self.speed_kmh / KMH_PER_MPS, np.zeros(0))
         self.reset()
 

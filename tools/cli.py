@@ -47,7 +47,36 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def chosen_command(argv: Sequence[str]) -> str | None:
+    """The subcommand ``argv`` names (its first word not an option), None without one."""
+    for word in argv:
+        if word == "--":
+            return None
+        if not word.startswith("-"):
+            return word if word in SUBCOMMANDS else None
+    return None
+
+
+def needs_every_command(argv: Sequence[str]) -> bool:
+    """True when the parser must describe every subcommand: ``cvtbench --help``
+    (their one-line helps); not for ``--version``, an unknown command or none."""
+    for word in argv:
+        if word in ("--version", "--"):
+            return False
+        if word in ("-h", "--help"):
+            return True
+        if not word.startswith("-"):
+            return False
+    return False
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The ``cvtbench`` parser.  Start-up: only the subcommand ``argv`` names is
+    imported (its module imports what it needs when it runs); the others get a bare
+    parser of their name, enough for ``--version``, a usage error and an unknown
+    command; ``--help`` and ``argv`` None (every command's parser) import them all."""
+    wanted = None if argv is None or needs_every_command(argv) else chosen_command(argv)
+    every = argv is None or needs_every_command(argv)
     parser = _Parser(
         prog="cvtbench",
         description="CVT transmission control bench: TCU, plant emulator and the CAN bus between them.",
@@ -56,7 +85,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"cvtbench {project_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for module_name in SUBCOMMANDS.values():
+    for name, module_name in SUBCOMMANDS.items():
+        if not every and name != wanted:
+            sub.add_parser(name)
+            continue
         try:
             module = importlib.import_module(f"tools.commands.{module_name}")
         except ModuleNotFoundError as exc:
@@ -79,7 +111,7 @@ def _sigterm_as_interrupt(signum: int, frame: object) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
-    parser = build_parser()
+    parser = build_parser(argv)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # usage error (exit 2) or --help (exit 0)

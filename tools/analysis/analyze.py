@@ -22,7 +22,6 @@ checked like the receiver does); unknown IDs are skipped and counted.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -37,6 +36,7 @@ from dbc import load_database
 from dbc.codec import Codec, default_codec
 from ecu.calibration import load_calibration
 from plant_emulator.params import load_vehicle_params
+from tools.analysis.arguments import add_dbc_argument as add_dbc_argument
 from tools.analysis.timing import message_timing
 from tools.logio.columns import column_of_signal
 from tools.logio.decode import REASONS, DecodedMessage, decode_frames, rejection_totals
@@ -50,14 +50,6 @@ SIM_COLUMNS: dict[str, str] = column_of_signal()
 GRID_KEYS = ("TCU_Command", "PLANT_Driver", "PLANT_Powertrain")
 #: natural gas at 0 degC / 101.325 kPa when the plant parameters cannot be read
 FALLBACK_GAS_DENSITY_KG_PER_NM3 = 0.75
-
-
-def add_dbc_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--dbc", metavar="FILE",
-        help="decode the log with this DBC (e.g. an older version or a vendor's; "
-        "default: the shipped DBC)",
-    )
 
 
 def load_codec(dbc: str | None) -> Codec:

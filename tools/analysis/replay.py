@@ -33,6 +33,8 @@ from dbc import dbc_path
 from dbc.codec import Codec
 from ecu.calibration import Calibration
 from tools.analysis.analyze import load_codec
+from tools.analysis.arguments import MODE_CODES as MODE_CODES
+from tools.analysis.arguments import MODE_NAMES as MODE_NAMES
 from tools.logio.decode import decode_frames
 from tools.logio.logs import (
     FrameArrays,
@@ -44,8 +46,6 @@ from tools.logio.logs import (
 from tools.report.outputs import OutputDir, json_clean, write_json
 
 COMPARED_MESSAGES = ("TCU_Command", "TCU_Target", "TCU_EngineRequest")
-MODE_NAMES = {0: "auto", 1: "economy", 2: "sporty"}
-MODE_CODES = {name: code for code, name in MODE_NAMES.items()}
 #: at most this many rows in the stdout diff table
 TABLE_ROWS = 20
 

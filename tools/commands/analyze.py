@@ -11,9 +11,8 @@ import argparse
 import time
 from pathlib import Path
 
-from tools.analysis.analyze import add_dbc_argument, analysis, default_out_dir
+from tools.analysis.arguments import add_dbc_argument
 from tools.report.outputs import OutputDir, output_path, result_line
-from tools.report.progress import close, reading_progress
 
 HELP = "decode a recorded bus log through the DBC: signals.csv, summary.json, plots"
 
@@ -43,6 +42,11 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
+    # start-up: what the command runs on is imported when it runs, not for
+    # --help or a usage error
+    from tools.analysis.analyze import analysis, default_out_dir
+    from tools.report.progress import close, reading_progress
+
     start = time.perf_counter()
     log = Path(args.log)
     out_dir = Path(args.out) if args.out else default_out_dir(log)

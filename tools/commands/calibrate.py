@@ -18,8 +18,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tools.analysis.calibrate import calibrate
-
 
 def add_subparser(sub: Any) -> None:
     parser = sub.add_parser(
@@ -42,6 +40,10 @@ def add_subparser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # start-up: what the command runs on is imported when it runs, not for
+    # --help or a usage error
+    from tools.analysis.calibrate import calibrate
+
     start = time.perf_counter()
     out = Path(args.out)
     plot = Path(args.plot) if args.plot else None

@@ -15,9 +15,7 @@ import time
 from typing import Any
 
 from cvtbase.bounds import duration, plant_step
-from tools.analysis.compare import compare
 from tools.report.outputs import OutputDir, output_path, result_line
-from tools.report.progress import terminal_progress
 from tools.sim.scenario import add_vehicle_arguments, input_files
 
 
@@ -45,10 +43,16 @@ def add_subparser(sub: Any) -> None:
 
 def _progress(label: str) -> Any:
     """A bar per run on a terminal (it ends its line at 100 %), else None."""
+    from tools.report.progress import terminal_progress  # start-up: not for --help
+
     return terminal_progress(label)
 
 
 def run(args: argparse.Namespace) -> int:
+    # start-up: what the command runs on is imported when it runs, not for
+    # --help or a usage error
+    from tools.analysis.compare import compare
+
     start = time.perf_counter()
     OutputDir(args.out, input_files(args)).check_inputs()
     result = compare(pedal=args.pedal, cycle=args.cycle, vehicle=args.vehicle,

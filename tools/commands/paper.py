@@ -9,10 +9,8 @@ import sys
 import time
 from typing import Any
 
-from tools.analysis.paper import paper
 from tools.report.outputs import output_path, result_line
 from tools.sim.scenario import VEHICLE_HELP
-from tools.sim.warm import compile_ahead
 
 HELP = "the paper's Figs. 5, 7, 8, 9 and 10 as PNGs with their CSVs"
 
@@ -38,6 +36,11 @@ def add_subparser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # start-up: what the command runs on is imported when it runs, not for
+    # --help or a usage error
+    from tools.analysis.paper import paper
+    from tools.sim.warm import compile_ahead
+
     start = time.perf_counter()
 
     def note(text: str) -> None:

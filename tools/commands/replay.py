@@ -37,8 +37,7 @@ import argparse
 import time
 from pathlib import Path
 
-from tools.analysis.analyze import add_dbc_argument
-from tools.analysis.replay import MODE_CODES, replay
+from tools.analysis.arguments import MODE_CODES, add_dbc_argument
 from tools.report.outputs import OutputDir, output_path, result_line
 from tools.sim.scenario import probability
 
@@ -87,6 +86,8 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
+    from tools.analysis.replay import replay  # start-up: not for --help or a usage error
+
     log = Path(args.log)
     out_dir = Path(args.out) if args.out else log.with_name(f"{log.stem}_replay")
     OutputDir(out_dir, [log, args.dbc, args.calibration]).check_inputs()

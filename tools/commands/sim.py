@@ -7,9 +7,8 @@ import time
 
 from cvtbase.bounds import duration, plant_step
 from cvtbase.errors import InputError
-from tools.logio.recorder import LOG_FORMATS
+from tools.logio.formats import LOG_FORMATS
 from tools.report.outputs import OutputDir, output_path, result_line
-from tools.report.progress import close, terminal_progress
 from tools.sim.scenario import (
     add_driver_arguments,
     add_secoc_argument,
@@ -17,7 +16,6 @@ from tools.sim.scenario import (
     input_files,
     probability,
 )
-from tools.sim.warm import compile_ahead
 
 HELP = "closed loop (plant + TCU) in simulated time on a virtual bus"
 
@@ -82,9 +80,12 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
-    # start-up: the runner and the fault parser only when sim runs, not for --help
+    # start-up: the runner, the fault parser, the kernels and the progress bar only
+    # when sim runs, not for --help or a usage error
+    from tools.report.progress import close, terminal_progress
     from tools.sim.faults import parse_fault
     from tools.sim.simulate import simulate
+    from tools.sim.warm import compile_ahead
 
     if args.no_log and args.log_format != "log":
         raise InputError("--log-format is for the bus log, which --no-log leaves out")

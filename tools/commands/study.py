@@ -20,9 +20,6 @@ import sys
 from pathlib import Path
 
 from cvtbase.errors import InputError
-from tools.report.progress import case_progress
-from tools.sim.study import ResultStore, load_study, run_cases, write_outputs
-from tools.sim.warm import compile_ahead
 
 HELP = "run a calibration study (many cases) on Dask"
 
@@ -46,6 +43,12 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
+    # start-up: what the command runs on is imported when it runs, not for
+    # --help or a usage error
+    from tools.report.progress import case_progress
+    from tools.sim.study import ResultStore, load_study, run_cases, write_outputs
+    from tools.sim.warm import compile_ahead
+
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers: expected at least 1, got {args.workers}")
     if args.workers is not None and args.scheduler:

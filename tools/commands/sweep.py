@@ -51,10 +51,7 @@ from typing import Any
 
 from cvtbase.errors import InputError
 from tools.report.outputs import result_line
-from tools.report.progress import case_progress
 from tools.sim.scenario import DEFAULT_CYCLE, positive_float
-from tools.sim.sweep import sweep, tradeoff_lines, tradeoff_summary
-from tools.sim.warm import compile_ahead
 
 HELP = "fuel vs performance over the target probability p"
 #: under the table: what its engine-to-line columns are
@@ -124,6 +121,12 @@ def _fmt(value: Any, width: int, digits: int) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    # start-up: what the command runs on is imported when it runs, not for
+    # --help or a usage error
+    from tools.report.progress import case_progress
+    from tools.sim.sweep import sweep, tradeoff_lines, tradeoff_summary
+    from tools.sim.warm import compile_ahead
+
     start = time.perf_counter()
 
     def say(text: str) -> None:

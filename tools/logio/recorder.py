@@ -31,35 +31,14 @@ from typing import Any
 
 import can
 
-from cvtbase.errors import InputError
 from dbc.codec import default_codec
 
-#: the channel label written in every line
-LOG_CHANNEL = "vcan0"
-
-#: the time a simulated run's log starts at: 2000-01-01T00:00:00Z in seconds since 1970
-SIM_EPOCH_S = 946_684_800.0
-
-#: ``--log-format`` choices: file suffixes python-can writes (``log`` is candump -L)
-LOG_FORMATS = ("log", "asc", "blf", "mf4")
-
-
-def log_name(log_format: str) -> str:
-    """The bus log's file name in an output folder: ``bus.log``, ``bus.blf``, ..."""
-    return f"bus.{log_format}"
-
-
-def check_log_format(log_format: str) -> None:
-    """InputError when ``log_format`` cannot be written here (mf4 without asammdf)."""
-    if log_format not in LOG_FORMATS:
-        raise InputError(f"--log-format {log_format!r}: expected one of {', '.join(LOG_FORMATS)}")
-    if log_format == "mf4":
-        try:
-            import asammdf  # noqa: F401 - optional: the [mf4] extra
-        except ImportError:
-            raise InputError("--log-format mf4 needs asammdf (pip install 'cvtbench[mf4]')"
-                             ) from None
-
+# the names a command's parser needs, without python-can (start-up)
+from tools.logio.formats import LOG_CHANNEL as LOG_CHANNEL
+from tools.logio.formats import LOG_FORMATS as LOG_FORMATS
+from tools.logio.formats import SIM_EPOCH_S as SIM_EPOCH_S
+from tools.logio.formats import check_log_format as check_log_format
+from tools.logio.formats import log_name as log_name
 
 #: the DBC node whose messages the logs with a direction mark as sent (Tx)
 TX_NODE = "TCU"

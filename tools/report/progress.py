@@ -26,8 +26,6 @@ import sys
 from collections.abc import Callable
 from typing import IO, Any
 
-from cvtbase import jit  # (not named in full: that would stamp this file as a kernel's)
-
 COMPILING = ("compiling the TCU and plant kernels (first run after an install or an "
              "edit: a few seconds, more on a loaded machine)...")
 
@@ -148,6 +146,10 @@ def announce_compiling(*kernels: Any, quiet: bool = False,
     """Print :data:`COMPILING` when one of ``kernels`` (default: all made so far)
     must be compiled before it runs (``needs_compiling`` of the project's jit helper);
     True when it printed.  Terminal or not: it is one line."""
+    # start-up: numba only when a run asks (not named in full: that would stamp
+    # this file as a kernel's)
+    from cvtbase import jit
+
     if quiet or not jit.needs_compiling(*kernels):
         return False
     out = _stream(stream)

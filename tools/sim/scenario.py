@@ -16,15 +16,10 @@ from typing import Any
 
 from cvtbase.bounds import check_duration, number_in
 from cvtbase.errors import ConfigError, InputError
-from dbc.secoc import SecOc, load_key
-from ecu.calibration import load_calibration
-from plant_emulator.drivers import DEFAULT_STYLE, STYLES, CycleFollower, PedalTrace
-from plant_emulator.params import (
-    VehicleSource,
-    load_vehicle_params,
-    resolve_vehicle,
-)
-from tools.sim.plausibility import check_vehicle
+from plant_emulator.styles import DEFAULT_STYLE, STYLES
+
+# start-up: the commands' parsers use this module's arguments; what loads the vehicle,
+# the driver, the calibration and the key (numpy, numba) is imported when used
 
 DEFAULT_CYCLE = "manhattan_bus"
 
@@ -60,6 +55,7 @@ def load_secoc(args: argparse.Namespace, codec: Any, real_time: bool) -> Any:
     file is an InputError naming it.  ``real_time``: freshness from the wall clock."""
     if getattr(args, "secoc_key", None) is None:
         return None
+    from dbc.secoc import SecOc, load_key  # start-up
 
     key = load_key(args.secoc_key)
     return SecOc(key, codec, wall_ms=(lambda: time.time_ns() // 1_000_000) if real_time
@@ -90,6 +86,8 @@ def vehicle_calibration(params: Any) -> dict[str, Any]:
 
 def load_tcu_calibration(params: Any, path: str | Path | None) -> Any:
     """The TCU calibration for ``params``: shipped, the vehicle's values, then ``path``."""
+    from ecu.calibration import load_calibration  # start-up
+
     return load_calibration(path, variant=vehicle_calibration(params))
 
 
@@ -120,12 +118,18 @@ def load_checked_vehicle(vehicle: Any) -> Any:
     """The vehicle parameters of ``vehicle`` (a built-in name, a YAML path, a
     resolved :class:`plant_emulator.params.VehicleSource`; None: the default),
     physically possible."""
+    # start-up: the vehicle's loaders and checks
+    from plant_emulator.params import VehicleSource, load_vehicle_params, resolve_vehicle
+    from tools.sim.plausibility import check_vehicle
+
     source = vehicle if isinstance(vehicle, VehicleSource) else resolve_vehicle(vehicle)
     return check_vehicle(load_vehicle_params(source), str(source.path))
 
 
 def load_driver(args: argparse.Namespace, params: Any) -> tuple[Any, Any]:
     """The driver and, with a cycle, the cycle follower (for cycle metrics)."""
+    from plant_emulator.drivers import CycleFollower, PedalTrace  # start-up: numba
+
     style = getattr(args, "driver", None)
     if args.pedal:
         if style is not None:
@@ -142,6 +146,8 @@ def load_driver(args: argparse.Namespace, params: Any) -> tuple[Any, Any]:
 
 def input_files(args: argparse.Namespace) -> list[Path]:
     """The files a run reads (driver CSV, vehicle, calibration), for the output checks."""
+    from plant_emulator.params import resolve_vehicle  # start-up
+
     files: list[Path] = []
     for name in ("pedal", "cycle"):
         value = getattr(args, name, None)
