@@ -238,7 +238,7 @@ def _fig9(out: OutputDir, vehicle: Any, duration: float, note: Callable[[str], N
         note(f"Fig. 9: p = {p:g} fixed on {FIG9_CYCLE}, {duration:g} s")
         run = simulate(cycle=FIG9_CYCLE, probability=p, vehicle=vehicle, duration=duration,
                        control=control)
-        traces[p] = run.signals
+        traces[p] = dict(run.signals)  # (short runs: in memory)
         s = run.summary
         figures[f"p{p:g}"] = {key: s.get(key) for key in (
             "engine_line_error_rpm_median_all", "engine_line_error_rpm_p95_all",
@@ -268,7 +268,7 @@ def _fig10(out: OutputDir, vehicle: Any, duration: float, note: Callable[[str], 
     note(f"Fig. 10: p free, the classifier on a scripted driver, {duration:g} s")
     run = simulate(pedal=points_trace(driver_points(), duration), vehicle=vehicle,
                    duration=duration, control=control)
-    cols = run.signals
+    cols = dict(run.signals)
     write_csv(out.path(FIG10_CSV), FIG10_COLUMNS, _columns_rows(cols, FIG10_COLUMNS))
     info = RunInfo.from_summary(run.summary, "paper")
     info.pedal = "fig10 driver"

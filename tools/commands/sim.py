@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     # start-up: the runner, the fault parser, the kernels and the progress bar only
     # when sim runs, not for --help or a usage error
     from tools.report.progress import close, terminal_progress
-    from tools.sim.faults import parse_fault
+    from tools.sim.faults import check_fault_limits, parse_fault
     from tools.sim.simulate import simulate
     from tools.sim.warm import compile_ahead
 
@@ -91,8 +91,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--log-format is for the bus log, which --no-log leaves out")
     start = time.perf_counter()
     OutputDir(args.out, input_files(args)).check_inputs()
-    for text in args.fault:  # checked here so that an error names the flag
-        parse_fault(text, where="--fault")
+    # checked here so that an error names the flag (the babble frames in all: once the
+    # run knows its length, unless --duration gives it)
+    check_fault_limits([parse_fault(text, where="--fault") for text in args.fault], "--fault",
+                       args.duration, frames=args.duration is not None)
     compile_ahead(quiet=args.quiet)
     # the bar counts simulated seconds: simulate sizes it once it knows the drive's length
     progress = None if args.quiet else terminal_progress("sim", total=args.duration or 100.0,

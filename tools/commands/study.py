@@ -19,9 +19,14 @@ import argparse
 import sys
 from pathlib import Path
 
+from cvtbase.bounds import duration, number_in
 from cvtbase.errors import InputError
 
 HELP = "run a calibration study (many cases) on Dask"
+
+
+#: argparse type: a number of cases
+case_count = number_in(1, None, "a whole number of cases >= 1", whole=True)
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -37,6 +42,16 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--profile", action="store_true",
                         help="local cluster: keep Dask's statistical profiler on (the "
                         "dashboard's Profile page; it slows the cases a few per cent)")
+    parser.add_argument("--limit", type=case_count, metavar="N",
+                        help="only the first N cases (the axes' product in the order drive, driver, "
+                        "vehicle, calibration, control, p, transmission, faults, duration, the "
+                        "last fastest; or the cases list): a quick look")
+    parser.add_argument("--duration", type=duration, metavar="S",
+                        help="cut every case's drive at S simulated seconds (its launches and "
+                        "tip-in keep their length): a quick look")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="print the cases (done or to run) and the estimated time, run "
+                        "nothing")
     parser.add_argument("--no-plots", action="store_true", help="no trade-off plot")
     parser.add_argument("--quiet", action="store_true", help="no progress")
     parser.set_defaults(handler=run)
@@ -46,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     # start-up: what the command runs on is imported when it runs, not for
     # --help or a usage error
     from tools.report.progress import case_progress
-    from tools.sim.study import ResultStore, load_study, run_cases, write_outputs
+    from tools.sim.study import ResultStore, dry_run_lines, load_study, run_cases, write_outputs
     from tools.sim.warm import compile_ahead
 
     if args.workers is not None and args.workers < 1:
@@ -54,8 +69,12 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.scheduler:
         raise InputError("--workers sizes the local cluster; with --scheduler the cluster "
                          "has its own workers")
-    study = load_study(args.study)
+    study = load_study(args.study, limit=args.limit, duration_s=args.duration)
     out = Path(args.out or f"out/study/{study.name}")
+    if args.dry_run:
+        store = ResultStore(out) if (out / "cases").is_dir() else None  # makes no folder
+        print("\n".join(dry_run_lines(study, store, args.workers)))
+        return 0
     store = ResultStore(out)
 
     def say(text: str) -> None:

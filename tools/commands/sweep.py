@@ -49,6 +49,7 @@ import sys
 import time
 from typing import Any
 
+from cvtbase.bounds import number_in
 from cvtbase.errors import InputError
 from tools.report.outputs import result_line
 from tools.sim.scenario import DEFAULT_CYCLE, positive_float
@@ -84,6 +85,12 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
                         help="control modes, side by side: coordinated (the TCU asks the "
                         "engine for the pedal's power), ratio-only (the paper's: the engine "
                         "follows the pedal, the TCU sets the ratio); default both")
+    parser.add_argument("--limit", type=number_in(1, None, "a whole number of cases >= 1",
+                                                  whole=True), metavar="N",
+                        help="only the first N cases (in the order drive: the cycle then the fixed "
+                        "pedal; vehicle; control; p): a quick look")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="print the cases and the estimated time, run nothing")
     parser.add_argument("--no-fixed-pedal", action="store_true",
                         help="the drive cycle only, no fixed-pedal (open-loop) comparison")
     parser.set_defaults(handler=run)
@@ -132,14 +139,19 @@ def run(args: argparse.Namespace) -> int:
     def say(text: str) -> None:
         print(f"sweep: {text}", file=sys.stderr)
 
-    compile_ahead()
+    if not args.dry_run:
+        compile_ahead()
     result = sweep(probabilities=parse_probabilities(args.probability), cycle=args.cycle,
                    vehicle=args.vehicle or [None], calibration=args.calibration,
                    duration=args.duration, fixed_pedal=not args.no_fixed_pedal,
                    out=args.out or "out/sweep", jobs=args.jobs, scheduler=args.scheduler,
                    progress=case_progress("sweep"), info=say,
                    warn=lambda text: say(f"warning: {text}"),
-                   control=parse_controls(args.control))
+                   control=parse_controls(args.control), limit=args.limit,
+                   dry_run=args.dry_run)
+    if args.dry_run:
+        print("\n".join(result.plan))
+        return 0
     rows = result.rows
     print(f"{'drive':>6} {'vehicle':>10} {'control':>11} {'p':>5} {'g/km':>7} {'g/wheel kWh':>12} "
           f"{'optimum':>8} {'engine g/kWh':>13} {'wheel kWh':>10} {'0-20 s at 50%':>14} "

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import csv
 import functools
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +34,7 @@ from plant_emulator.drivers import CycleFollower
 from plant_emulator.engine import Engine
 from plant_emulator.run import RECOVERY_S, Trace
 from plant_emulator.run import summary as plant_summary
+from tools.logio.column_file import BLOCK_ROWS, ColumnFile
 from tools.metrics.tcu_metrics import tcu_metrics
 
 CSV_FORMATS = {
@@ -44,20 +46,29 @@ CSV_FORMATS = {
 }
 
 
-def write_signals_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
+def write_signals_csv(path: Path, columns: Mapping[str, np.ndarray]) -> None:
     """One row per sample, ``CSV_FORMATS`` per column (``{:.6g}`` otherwise).
 
     The bytes of ``csv.writer`` with its defaults (``\\r\\n`` line ends; numbers
     need no quoting), written a row per ``str.format`` call on Python floats:
-    several times faster than a ``writerow`` of formatted cells.
+    several times faster than a ``writerow`` of formatted cells.  A block of
+    :data:`BLOCK_ROWS` rows at a time (a :class:`ColumnFile`'s read from its file):
+    the memory it takes does not grow with the run.
     """
     names = list(columns)
     line = ",".join(CSV_FORMATS.get(name, "{:.6g}") for name in names) + "\r\n"
-    lists = [columns[name].tolist() for name in names]
+    if isinstance(columns, ColumnFile):
+        blocks: Iterable[Mapping[str, np.ndarray]] = columns.blocks()
+    else:
+        n = len(columns[names[0]]) if names else 0
+        blocks = ({name: columns[name][i:i + BLOCK_ROWS] for name in names}
+                  for i in range(0, n, BLOCK_ROWS))
     with path.open("w", newline="", encoding="utf-8") as handle:
         csv.writer(handle).writerow(names)
         fmt = line.format
-        handle.writelines(fmt(*row) for row in zip(*lists, strict=True))
+        for block in blocks:
+            lists = [block[name].tolist() for name in names]
+            handle.writelines(fmt(*row) for row in zip(*lists, strict=True))
 
 
 def sil_summary(result: Any, params: Any, cycle: Any = None) -> dict[str, Any]:
@@ -132,7 +143,7 @@ def sil_summary(result: Any, params: Any, cycle: Any = None) -> dict[str, Any]:
 
 
 def cannot_follow_intervals(
-    cols: dict[str, np.ndarray], cycle: Any, full_pedal_pct: float
+    cols: Mapping[str, np.ndarray], cycle: Any, full_pedal_pct: float
 ) -> list[tuple[float, float, float]]:
     """Where the vehicle could not follow the cycle: (start_s, end_s, max shortfall km/h).
 
@@ -194,7 +205,7 @@ def tipin_driver(params: Any) -> Any:
                          "tip-in", takeover_s=TIPIN_STEP_S, takeover_pedal_pct=TIPIN_TO_PCT)
 
 
-def tipin_figures(columns: dict[str, np.ndarray]) -> dict[str, float]:
+def tipin_figures(columns: Mapping[str, np.ndarray]) -> dict[str, float]:
     """The tip-in run's figures: ``tipin_speed_kmh``, ``tipin_engine_speed_rpm`` and
     ``tipin_pedal_pct`` (the pedal that held the speed) at the step,
     ``tipin_time_5_kmh_s`` the time from the step to TIPIN_GAIN_KMH more (NaN: not
@@ -223,7 +234,7 @@ def launch_key(pedal_pct: float, target_kmh: float = LAUNCH_TARGET_KMH) -> str:
     return f"time_0_{target_kmh:g}_kmh_s_pedal_{pedal_pct:g}"
 
 
-def time_to_speed_s(columns: dict[str, np.ndarray], target_kmh: float = LAUNCH_TARGET_KMH,
+def time_to_speed_s(columns: Mapping[str, np.ndarray], target_kmh: float = LAUNCH_TARGET_KMH,
                     start_s: float = LAUNCH_STEP_S) -> float:
     """Seconds from ``start_s`` until the vehicle first reaches ``target_kmh`` (NaN: never)."""
     t, v = columns["time_s"], columns["vehicle_speed_kmh"]
@@ -231,8 +242,8 @@ def time_to_speed_s(columns: dict[str, np.ndarray], target_kmh: float = LAUNCH_T
     return float(t[reached[0]] - start_s) if reached.size else float("nan")
 
 
-def tradeoff_figures(summary: dict[str, Any], columns: dict[str, np.ndarray], params: Any,
-                     launches: dict[float, dict[str, np.ndarray]]) -> dict[str, float]:
+def tradeoff_figures(summary: dict[str, Any], columns: Mapping[str, np.ndarray], params: Any,
+                     launches: Mapping[float, Mapping[str, np.ndarray]]) -> dict[str, float]:
     """The fuel / performance figures of one run that ``summary`` has not got.
 
     * ``fuel_g_per_wheel_kWh``: fuel burnt per kWh of positive work at the
@@ -369,7 +380,7 @@ def _static_fuel(table: np.ndarray, row: np.ndarray, torque_nm: np.ndarray) -> n
     return table[row, j] * (1.0 - frac) + table[row, j + 1] * frac
 
 
-def static_optimum(columns: dict[str, np.ndarray], params: Any, transmission: str = "cvt",
+def static_optimum(columns: Mapping[str, np.ndarray], params: Any, transmission: str = "cvt",
                    fuel_g: float | None = None,
                    wheel_energy_kwh: float | None = None) -> dict[str, float]:
     """The least fuel a ratio schedule could have burnt for the same drive.
@@ -472,7 +483,7 @@ def static_optimum(columns: dict[str, np.ndarray], params: Any, transmission: st
 PHASES = ("standing", "coasting", "part_pedal", "full_pedal")
 
 
-def phase_budget(columns: dict[str, np.ndarray], params: Any) -> dict[str, float]:
+def phase_budget(columns: Mapping[str, np.ndarray], params: Any) -> dict[str, float]:
     """Time, fuel and positive engine work by phase of the drive (see
     :func:`tradeoff_figures`): standing (below 1 km/h, pedal released), coasting
     (pedal released, moving), full pedal (at the driver model's full pedal) and

@@ -417,7 +417,8 @@ def fault_text(fault: Any) -> str:
     return f"{kind}@{start:g}-{end:g}" + (f":{arg:g}" if arg is not None else "")
 
 
-def resolve_faults(faults: Any, seed: Any) -> tuple[Any, list[str]]:
+def resolve_faults(faults: Any, seed: Any, duration_s: float | None = None
+                   ) -> tuple[Any, list[str]]:
     """(fault injector or None, the faults as strings): strings in the ``--fault``
     syntax or :class:`tools.sim.faults.Fault` objects; one string alone is one fault.
 
@@ -431,7 +432,8 @@ def resolve_faults(faults: Any, seed: Any) -> tuple[Any, list[str]]:
     elif isinstance(faults, str) or not hasattr(faults, "__iter__"):
         faults = [faults]
     texts = [fault_text(f) for f in faults]
-    return parse_faults(texts, seed=int(seed)), ["".join(t.split()) for t in texts]
+    return (parse_faults(texts, seed=int(seed), duration_s=duration_s),
+            ["".join(t.split()) for t in texts])
 
 
 @dataclass

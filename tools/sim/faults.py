@@ -403,7 +403,53 @@ class FaultInjector:
         return out
 
 
-def parse_faults(texts: list[str], seed: int = 1, where: str = "faults") -> FaultInjector | None:
+#: at most this many faults in one run: each is looked at for every frame of every tick
+MAX_FAULTS = 100
+#: at most this many babble frames in one run, all babble faults together (rate x
+#: their time in the run): each frame is made, sent, logged and checked in Python
+MAX_BABBLE_FRAMES = 5_000_000
+
+
+def check_fault_limits(faults: list[Fault], where: str = "faults",
+                       duration_s: float | None = None, frames: bool = True) -> None:
+    """InputError (one line, naming the limit) for more than :data:`MAX_FAULTS`
+    faults, babble faults asking together for more than :data:`MAX_FRAME_RATE_HZ`
+    at any time, or more than :data:`MAX_BABBLE_FRAMES` babble frames in the run
+    (over each fault's START..END, cut at ``duration_s`` when known; not looked at
+    with ``frames`` False: the run checks it once it knows its length)."""
+    if len(faults) > MAX_FAULTS:
+        raise InputError(f"{where}: {len(faults)} faults, more than the limit of {MAX_FAULTS} "
+                         "in one run")
+    babble = [f for f in faults if f.kind == "babble"]
+    if not babble:
+        return
+    end_of_run = math.inf if duration_s is None else duration_s
+    # the rate at every fault's start (the highest overlap starts at one of them)
+    for fault in babble:
+        at = fault.start_s
+        rate = sum(f.arg or 0.0 for f in babble if f.start_s <= at < f.end_s)
+        if rate > MAX_FRAME_RATE_HZ:
+            raise InputError(f"{where}: babble faults at {rate:g} Hz together from {at:g} s, "
+                             f"over the limit of {MAX_FRAME_RATE_HZ:g} Hz (more frames than a "
+                             "1 Mbit/s CAN bus carries)")
+    if not frames:
+        return
+    total = sum((f.arg or 0.0) * max(0.0, min(f.end_s, end_of_run) - f.start_s) for f in babble)
+    if total > MAX_BABBLE_FRAMES:
+        raise InputError(f"{where}: babble faults make {total:,.0f} frames, over the limit of "
+                         f"{MAX_BABBLE_FRAMES:,} babble frames in one run (a lower rate or "
+                         "a shorter time)")
+
+
+def parse_faults(texts: list[str], seed: int = 1, where: str = "faults",
+                 duration_s: float | None = None) -> FaultInjector | None:
+    """The injector of the faults ``texts`` (None without any), within the limits of
+    :func:`check_fault_limits`."""
     if not texts:
         return None
-    return FaultInjector([parse_fault(t, where) for t in texts], seed=seed)
+    if len(texts) > MAX_FAULTS:  # before parsing thousands of them
+        raise InputError(f"{where}: {len(texts)} faults, more than the limit of {MAX_FAULTS} "
+                         "in one run")
+    faults = [parse_fault(t, where) for t in texts]
+    check_fault_limits(faults, where, duration_s)
+    return FaultInjector(faults, seed=seed)

@@ -39,7 +39,9 @@ Speed (see docs/BENCHMARKS.md, "SIL real-time factor"):
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
+import os
+import tempfile
+from collections.abc import Callable, Mapping
 from copy import deepcopy
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -59,6 +61,7 @@ from plant_emulator.node import PlantNode
 from plant_emulator.params import VehicleParams
 from plant_emulator.plant import Plant
 from tools.logio import columns
+from tools.logio.column_file import ColumnWriter, Derived
 from tools.logio.recorder import SIM_EPOCH_S, open_recorder
 from tools.sim.sil_kernel import Sampler
 
@@ -158,11 +161,15 @@ class SilConfig:
     record_signals: bool = True
     #: SecOC key (16 bytes): both nodes authenticate their frames (dbc.secoc); None: off
     secoc_key: bytes | None = None
+    #: where the temporary file of the sample rows goes (None: the system's temp folder)
+    samples_dir: str | None = None
 
 
 @dataclass
 class SilResult:
-    columns: dict[str, np.ndarray]
+    #: the sampled signals: a :class:`tools.logio.column_file.ColumnFile` (read from
+    #: a temporary file, deleted with it); empty arrays without ``record_signals``
+    columns: Mapping[str, np.ndarray]
     plant: Plant
     tcu: EcuNode | None
     plant_node: PlantNode
@@ -252,7 +259,15 @@ def run_sil(
     n_samples = end_us // CONTROL_PERIOD_US + 1
     names = PLANT_COLUMNS + (TCU_COLUMNS if tcu is not None else ())
     record = config.record_signals
-    sampler = Sampler(plant.state, tcu, codec, n_samples if record else 0)
+    # the sample rows go to a temporary file a block at a time (memory flat in
+    # simulated time); the run's columns are read back from it
+    writer = None
+    if record:
+        handle, samples_path = tempfile.mkstemp(prefix="cvtbench-signals-", suffix=".f64",
+                                                dir=config.samples_dir)
+        os.close(handle)
+        writer = ColumnWriter(Path(samples_path), names, n_samples)
+    sampler = Sampler(plant.state, tcu, codec, writer)
     n_ticks = 0
     progress_every = max(1, n_samples // 100)
 
@@ -343,15 +358,22 @@ def run_sil(
                 tick(t_us)
         if progress is not None:
             progress(1.0)  # the last call above may have been short of the end
+        sampler.flush()
+    except BaseException:
+        if writer is not None:
+            writer.close()
+            writer.path.unlink(missing_ok=True)
+        raise
     finally:
         if recorder is not None:
             recorder.stop()
         for bus in (plant_bus, tcu_bus, third_bus):
             if bus is not None:
                 bus.shutdown()
-    data = sampler.table[:sampler.rows, :len(names)]
-    columns = with_driver_columns({name: data[:, i].copy() for i, name in enumerate(names)},
-                                  driver)
+    if writer is not None:
+        columns: Mapping[str, np.ndarray] = writer.finish(*driver_columns(names, driver))
+    else:
+        columns = with_driver_columns({name: np.zeros(0) for name in names}, driver)
     return SilResult(
         columns=columns,
         plant=plant,
@@ -369,6 +391,19 @@ def reference_speed_kmh(time_s: np.ndarray, driver: object) -> np.ndarray:
     if not isinstance(ts, np.ndarray) or not isinstance(vs, np.ndarray) or ts.size == 0:
         return np.full(np.shape(time_s), np.nan)
     return np.interp(time_s, ts, vs)
+
+
+def driver_columns(names: tuple[str, ...], driver: object
+                   ) -> tuple[dict[str, Derived], tuple[str, ...]]:
+    """(:data:`DRIVER_COLUMNS` as columns derived from ``time_s``, the key order with
+    them placed after their ``columns.AFTER``) for :class:`ColumnFile`."""
+    derived: dict[str, Derived] = {
+        "reference_speed_kmh": ("time_s", lambda t: reference_speed_kmh(t, driver))}
+    order: list[str] = []
+    for name in names:
+        order.append(name)
+        order += [new for new, after in columns.AFTER.items() if after == name]
+    return derived, tuple(order)
 
 
 def with_driver_columns(cols: dict[str, np.ndarray], driver: object) -> dict[str, np.ndarray]:

@@ -21,6 +21,7 @@ from dbc.codec import Codec
 from ecu.layout import mem_offset
 from plant_emulator.layout import S
 from tools.logio import columns
+from tools.logio.column_file import BLOCK_ROWS, ColumnWriter
 
 #: the plant columns after time_s (:data:`tools.logio.columns.PLANT_COLUMNS`) as
 #: state vector indices
@@ -57,9 +58,13 @@ def sample_row(s: np.ndarray, sources: np.ndarray, tcu: np.ndarray, tcu_sources:
 
 
 class Sampler:
-    """The SIL's sample table: :meth:`sample` writes one row per tick."""
+    """The SIL's sample rows: :meth:`sample` writes one row per tick into a block of
+    :data:`tools.logio.column_file.BLOCK_ROWS` rows, which goes to ``writer`` (a
+    :class:`tools.logio.column_file.ColumnWriter`) when full and at :meth:`flush`:
+    the rows are on disk, not in memory.  Without a writer nothing is kept."""
 
-    def __init__(self, plant_state: np.ndarray, tcu: Any, codec: Codec, n_rows: int) -> None:
+    def __init__(self, plant_state: np.ndarray, tcu: Any, codec: Codec,
+                 writer: ColumnWriter | None) -> None:
         self.state = plant_state
         if tcu is not None:
             self.tcu, self.tcu_sources = tcu_source(tcu)
@@ -71,10 +76,21 @@ class Sampler:
             self.tcu = np.zeros(0, dtype=np.int64)
             self.tcu_sources = np.zeros(0, dtype=np.int64)
             self.scales = np.zeros(0)
-        self.table = np.zeros((n_rows, 1 + len(PLANT_SOURCES) + len(self.tcu_sources)))
+        self.writer = writer
+        width = 1 + len(PLANT_SOURCES) + len(self.tcu_sources)
+        self.table = np.zeros((BLOCK_ROWS if writer is not None else 0, width))
+        #: rows in the block not written yet
         self.rows = 0
 
     def sample(self, now_s: float) -> None:
+        if self.rows == BLOCK_ROWS:
+            self.flush()
         sample_row(self.state, PLANT_SOURCES, self.tcu, self.tcu_sources, self.scales,
                    self.table, self.rows, now_s)
         self.rows += 1
+
+    def flush(self) -> None:
+        """The block's rows to the writer."""
+        if self.rows and self.writer is not None:
+            self.writer.write(self.table[:self.rows])
+        self.rows = 0

@@ -24,7 +24,7 @@ import shutil
 import tempfile
 import time
 import weakref
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +33,7 @@ import numpy as np
 from cvtbase.errors import InputError
 from dbc.codec import default_codec
 from dbc.secoc import KEY_BYTES, SecOc, load_key
+from tools.logio.column_file import plot_columns
 from tools.logio.logs import read_log
 from tools.metrics.summary import (
     cannot_follow_intervals,
@@ -61,9 +62,13 @@ class SimulationResult:
     """A finished run, in memory (the bus log in a temporary file until the
     object is gone).
 
-    ``signals``  the sampled signals, ``{column: 1-D float64 array}`` in
-                 signals.csv's column order (one sample per 10 ms; the
-                 columns of docs/OUTPUTS.md);
+    ``signals``  the sampled signals, a read-only mapping ``{column: 1-D float64
+                 array}`` in signals.csv's column order (one sample per 10 ms;
+                 the columns of docs/OUTPUTS.md), each column read when asked for
+                 from a temporary file that goes with the object
+                 (:class:`tools.logio.column_file.ColumnFile`: a run's memory
+                 does not grow with its length; ``dict(result.signals)`` holds
+                 them all);
     ``summary``  exactly the mapping ``summary.json`` holds (NaN as None): flat,
                  the ``run_*`` keys describing the run;
     ``calibration`` the complete calibration the TCU ran with, by group (what
@@ -76,7 +81,7 @@ class SimulationResult:
     ``write(dir)`` the files of ``cvtbench sim --out dir``.
     """
 
-    def __init__(self, signals: dict[str, np.ndarray], summary: dict[str, Any],
+    def __init__(self, signals: Mapping[str, np.ndarray], summary: dict[str, Any],
                  log_dir: Path, cannot_follow: list[Any] | None,
                  use_tcu: bool, inputs: list[Path],
                  calibration: dict[str, Any] | None = None,
@@ -133,7 +138,8 @@ class SimulationResult:
                 from tools.report.plots_style import RunInfo
 
                 info = RunInfo.from_summary(self.summary, "sim")
-                _plots(folder, self.signals, self._use_tcu, info, self._ratio_limits,
+                # a long run's plots draw every k-th sample (plot_columns)
+                _plots(folder, plot_columns(self.signals), self._use_tcu, info, self._ratio_limits,
                        self._engine_map)
         return folder.written
 
@@ -258,7 +264,9 @@ def simulate(
     drive = resolve_drive(cycle, pedal, params, DEFAULT_CYCLE, driver)
     cal, cal_record, cal_file = (resolve_calibration(calibration, params, control) if choices.use_tcu
                                  else (None, None, None))
-    injector, fault_texts = resolve_faults(faults, seed)
+    injector, fault_texts = resolve_faults(
+        faults, seed, choices.duration if choices.duration is not None
+        else drive.driver.duration_s)
     key = None
     if secoc_key is not None:  # the key and the package checked before any work
         if isinstance(secoc_key, bytes):

@@ -53,7 +53,7 @@ from plant_emulator.params import (
     vehicle_data,
 )
 from plant_emulator.params import builtin_vehicles as shipped_vehicles
-from tools.metrics.summary import TIPIN_LABEL, launch_key
+from tools.metrics.summary import TIPIN_DURATION_S, TIPIN_LABEL, launch_key
 from tools.report.outputs import _json_value
 from tools.report.study_report import write_report
 from tools.sim.choices import CONTROL_MODES, control_name
@@ -292,18 +292,46 @@ class _Spec:
         return f"{seconds:g}", {"duration_s": seconds}
 
 
-def load_study(path: str | Path) -> Study:
-    """Read and check a study file; every case expanded (:func:`expand`)."""
+#: at most this many cases in one study (after ``--limit``): each is a run of its
+#: drive and its launches; more are refused before any is expanded
+MAX_STUDY_CASES = 10_000
+
+
+def load_study(path: str | Path, limit: int | None = None,
+               duration_s: float | None = None) -> Study:
+    """Read and check a study file; every case expanded (:func:`expand`).
+
+    ``limit``: only the first ``limit`` cases (the axes' product in the
+    order of :func:`_product`, drive .. duration, the last fastest; or the ``cases``
+    list); ``duration_s``: every
+    case's drive cut at that many simulated seconds (``--duration``; its
+    launches and tip-in keep their own length).  More than
+    :data:`MAX_STUDY_CASES` cases is a ConfigError naming the limit."""
     source = Path(path)
     data = read_yaml(source)
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a mapping of study keys")
     return study_from_mapping(data, str(source), source.resolve().parent,
-                              default_name=source.stem)
+                              default_name=source.stem, limit=limit, duration_s=duration_s)
+
+
+def _check_case_count(source: str, count: int, limit: int | None) -> None:
+    if count > MAX_STUDY_CASES:
+        given = f" (--limit {limit})" if limit is not None else ""
+        raise ConfigError(f"{source}: {count:,} cases{given}, over the limit of "
+                          f"{MAX_STUDY_CASES:,} cases in one study (fewer values on the axes, "
+                          "or --limit N)")
 
 
 def study_from_mapping(data: dict[str, Any], source: str, folder: Path,
-                       default_name: str = "study") -> Study:
+                       default_name: str = "study", limit: int | None = None,
+                       duration_s: float | None = None) -> Study:
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int)
+                              or limit < 1):
+        raise InputError(f"limit: expected a whole number of cases >= 1, got {limit!r}")
+    if duration_s is not None and not (isinstance(duration_s, int | float)
+                                       and math.isfinite(duration_s) and duration_s > 0):
+        raise InputError(f"duration: expected a positive number of seconds, got {duration_s!r}")
     spec = _Spec(source, folder)
     unknown = sorted(set(map(str, data)) - set(AXES) - set(OPTIONS))
     if unknown:
@@ -343,10 +371,19 @@ def study_from_mapping(data: dict[str, Any], source: str, folder: Path,
         clash = [k for k in AXES if k in data]
         if clash:
             raise spec.fail(clash[0], "give either the axes or an explicit 'cases' list")
+        entries = spec.items(data, "cases", [])
+        if limit is not None:
+            entries = entries[:limit]
+        _check_case_count(source, len(entries), limit)
         choices = [_explicit_case(spec, entry, f"cases[{i}]")
-                   for i, entry in enumerate(spec.items(data, "cases", []))]
+                   for i, entry in enumerate(entries)]
     else:
-        choices = _product(spec, data)
+        choices = _product(spec, data, limit)
+    if duration_s is not None:  # --duration: every drive cut there (a quick look)
+        for choice in choices:
+            own = choice["duration"][1]["duration_s"]
+            cut = float(duration_s) if own is None else min(own, float(duration_s))
+            choice["duration"] = (f"{cut:g}", {"duration_s": cut})
     cases = expand(choices, common)
     return Study(name=name, cases=cases, source=source, launch_pedal_pct=launches,
                  tradeoff_launch_pedal_pct=tradeoff, folder=folder,
@@ -377,7 +414,7 @@ def _trace_spec(spec: _Spec, value: Any) -> dict[str, Any] | None:
 Choice = dict[str, tuple[str, dict[str, Any]]]
 
 
-def _product(spec: _Spec, data: dict[str, Any]) -> list[Choice]:
+def _product(spec: _Spec, data: dict[str, Any], limit: int | None = None) -> list[Choice]:
     drives = [spec.drive(v, f"cycles[{i}]", "cycle")
               for i, v in enumerate(data.get("cycles", []) or [])]
     drives += [spec.drive(v, f"pedals[{i}]", "pedal")
@@ -407,7 +444,12 @@ def _product(spec: _Spec, data: dict[str, Any]) -> list[Choice]:
                      for i, v in enumerate(spec.items(data, "durations", [None]))],
     }
     names = list(axes)
-    return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*axes.values())]
+    count = math.prod(len(values) for values in axes.values())
+    if limit is not None:
+        count = min(count, limit)
+    _check_case_count(spec.source, count, limit)
+    return [dict(zip(names, combo, strict=True))
+            for combo in itertools.islice(itertools.product(*axes.values()), count)]
 
 
 def _explicit_case(spec: _Spec, value: Any, key: str) -> Choice:
@@ -501,6 +543,60 @@ def expand(choices: list[Choice], common: dict[str, Any]) -> list[dict[str, Any]
         case["version"] = version
         cases.append(case)
     return cases
+
+
+#: simulated seconds per wall second of one worker, for the estimate of ``--dry-run``: a
+#: constant measured on this project's machine (docs/BENCHMARKS.md, "Study throughput":
+#: the loop ran at 106x real time inside a study's cases, 0.025 s overhead per case),
+#: not measured on the machine that runs the estimate
+STUDY_RATE_SIM_S_PER_S = 100.0
+#: wall seconds a case costs besides its runs (the same measurement)
+STUDY_CASE_OVERHEAD_S = 0.025
+
+
+def case_simulated_s(case: dict[str, Any]) -> float:
+    """The simulated seconds a case will run: its drive (its duration when it has one:
+    the SIL runs that long, past the drive's end too), each launch and, with
+    launches, the tip-in."""
+    # start-up: the case runner's constant (it imports the SIL) only for an estimate
+    from tools.sim.study_case import LAUNCH_DURATION_S
+
+    own = case["duration_s"]
+    drive = float(case["drive_duration_s"]) if own is None else float(own)
+    launches = len(case["launch_pedal_pct"])
+    return drive + launches * LAUNCH_DURATION_S + (TIPIN_DURATION_S if launches else 0.0)
+
+
+def dry_run_lines(study: Study, store: ResultStore | None = None,
+                  workers: int | None = None) -> list[str]:
+    """What ``cvtbench study --dry-run`` prints: a line per case (its key and axes, done
+    or to run) and the estimate of the time the cases to run take on ``workers``
+    workers (default: the local cluster's, one per CPU), from
+    :data:`STUDY_RATE_SIM_S_PER_S` (a constant, measured here)."""
+    n = workers or os.cpu_count() or 1
+    lines = []
+    todo_s = 0.0
+    todo = 0
+    for case in study.cases:
+        done = store is not None and store.finished(case["key"])
+        simulated = case_simulated_s(case)
+        p = case["params"]
+        lines.append(f"{case['key']}  {'done' if done else 'to run'}  drive={p['drive']} "
+                     f"driver={p['driver']} vehicle={p['vehicle']} "
+                     f"calibration={p['calibration']} control={p['control']} p={p['p']} "
+                     f"transmission={p['transmission']} faults={p['faults']} "
+                     f"duration={'full' if p['duration_limit_s'] is None else p['duration_limit_s']}"
+                     f"  {simulated:.0f} s simulated")
+        if not done:
+            todo += 1
+            todo_s += simulated
+    wall = todo_s / STUDY_RATE_SIM_S_PER_S / min(n, max(todo, 1)) + todo * STUDY_CASE_OVERHEAD_S / n
+    lines.append(f"{len(study.cases)} cases, {todo} to run: {todo_s:,.0f} s simulated, about "
+                 f"{wall:,.0f} s on {n} worker{'s' if n != 1 else ''} (estimate at "
+                 f"{STUDY_RATE_SIM_S_PER_S:g} simulated s per s per worker, a constant measured "
+                 "on the project's machine, docs/BENCHMARKS.md; the Dask start and the "
+                 "kernels' compiling not counted)")
+    return lines
 
 
 def case_key(case: dict[str, Any], version: str) -> str:

@@ -19,6 +19,7 @@ import os
 import socket
 import time
 import traceback
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -77,14 +78,14 @@ def sil_config(case: dict[str, Any], duration_s: float | None) -> Any:
 
 
 def launch_columns(params: Any, cal: Any, case: dict[str, Any],
-                   pedal_pct: float) -> dict[str, np.ndarray]:
+                   pedal_pct: float) -> Mapping[str, np.ndarray]:
     """A launch from standstill: pedal stepped to ``pedal_pct`` at 1 s, 60 s, no faults."""
     launch = PedalTrace(np.array([0.0, LAUNCH_STEP_S, LAUNCH_STEP_S + 0.001, LAUNCH_DURATION_S]),
                         np.array([0.0, 0.0, pedal_pct, pedal_pct]), source=f"launch {pedal_pct:g} %")
     return run_sil(params, launch, cal, sil_config(case, None)).columns
 
 
-def tipin_columns(params: Any, cal: Any, case: dict[str, Any]) -> dict[str, np.ndarray]:
+def tipin_columns(params: Any, cal: Any, case: dict[str, Any]) -> Mapping[str, np.ndarray]:
     """The tip-in run (:func:`tools.metrics.summary.tipin_driver`), no faults."""
     return run_sil(params, tipin_driver(params), cal, sil_config(case, None)).columns
 
@@ -142,7 +143,7 @@ def _run(case: dict[str, Any]) -> tuple[dict[str, Any], dict[str, list[float]] |
     return summary, trace
 
 
-def decimate(columns: dict[str, np.ndarray], names: list[str], every_s: float,
+def decimate(columns: Mapping[str, np.ndarray], names: list[str], every_s: float,
              until_s: float | None) -> dict[str, list[float]]:
     """Every ``every_s`` of the named columns (10 ms samples), up to ``until_s``; a
     column the run has not got (the TCU's, without a TCU) is left out."""

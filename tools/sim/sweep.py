@@ -34,6 +34,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import os
+import tempfile
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
@@ -53,7 +54,7 @@ from tools.metrics.tcu_metrics import ENGINE_LINE_KEYS
 from tools.report.outputs import write_json
 from tools.sim.choices import CONTROL_MODES
 from tools.sim.scenario import load_checked_vehicle, load_tcu_calibration, resolve_csv
-from tools.sim.study import ResultStore, Study, run_cases, study_from_mapping
+from tools.sim.study import ResultStore, Study, dry_run_lines, run_cases, study_from_mapping
 
 FIG9_SECONDS = 150.0
 FIG9_COLUMNS = ("time_s", "engine_speed_rpm", "target_engine_speed_rpm",
@@ -133,7 +134,8 @@ def fixed_pedal_trace(cycle: Path, vehicle: str | None, duration: float | None,
 def sweep_study(values: list[float], cycle: Path, vehicle: str | list[str | None] | None,
                 calibration: str | None, duration: float | None,
                 fixed_pedal: Path | None = None, no_tcu: bool = True,
-                controls: tuple[str, ...] = ("coordinated", "ratio-only")) -> Study:
+                controls: tuple[str, ...] = ("coordinated", "ratio-only"),
+                limit: int | None = None) -> Study:
     """The sweep as a study: one case per value of p (and the plain CVT map), per
     control mode and vehicle, on the cycle and (with ``fixed_pedal``) on that
     open-loop pedal."""
@@ -151,7 +153,7 @@ def sweep_study(values: list[float], cycle: Path, vehicle: str | list[str | None
     }
     if fixed_pedal is not None:
         data["pedals"] = [str(fixed_pedal)]
-    return study_from_mapping(data, "cvtbench sweep", Path.cwd())
+    return study_from_mapping(data, "cvtbench sweep", Path.cwd(), limit=limit)
 
 
 def sweep_rows(study: Study, store: ResultStore) -> tuple[
@@ -337,6 +339,9 @@ class SweepResult:
     traces: dict[float, dict[str, np.ndarray]]
     out: Path
     interrupted: bool = False
+    #: ``dry_run``: the cases and the estimate (:func:`tools.sim.study.dry_run_lines`),
+    #: nothing run or written
+    plan: list[str] = dataclasses.field(default_factory=list)
 
 
 def sweep(
@@ -354,6 +359,8 @@ def sweep(
     info: Any = None,
     warn: Any = None,
     control: str | list[str] | tuple[str, ...] = ("coordinated", "ratio-only"),
+    limit: int | None = None,
+    dry_run: bool = False,
 ) -> SweepResult:
     """The fuel / performance trade-off over p: one closed-loop case per value of
     ``probabilities`` (each 0..1) on ``cycle`` (a built-in name or a CSV path), as
@@ -364,7 +371,9 @@ def sweep(
     ``fixed_pedal``: also each case on an open-loop pedal trace (the first vehicle's
     driver on the cycle, ``fixed_pedal.csv``) and the plain CVT map; ``control``: the
     control modes (``coordinated``, ``ratio-only``; default both, side by side), each
-    over the calibration."""
+    over the calibration.  ``limit``: only the first ``limit`` cases (in the order
+    drive: the cycle, then the fixed pedal; vehicle; control; p); ``dry_run``: only the cases and the estimated time
+    (``SweepResult.plan``), nothing run nor written."""
     if isinstance(probabilities, int | float):
         probabilities = [probabilities]
     values = []
@@ -393,10 +402,19 @@ def sweep(
     load_calibration(cal_name)  # a bad file: its one-line error before any output
     cycle_path = resolve_csv(str(cycle))
     folder = Path(out)
+    if dry_run:  # the fixed pedal's trace only to count its cases: in a folder of its own
+        with tempfile.TemporaryDirectory(prefix="cvtbench-sweep-") as scratch:
+            fixed = fixed_pedal_trace(cycle_path, names[0], duration,
+                                      Path(scratch) / "fixed_pedal.csv") if fixed_pedal else None
+            study = sweep_study(values, cycle_path, names, cal_name, duration, fixed,
+                                controls=tuple(dict.fromkeys(controls)), limit=limit)
+        done = ResultStore(folder) if (folder / "cases").is_dir() else None
+        workers = max(1, min(len(study.cases), jobs or os.cpu_count() or 1))
+        return SweepResult([], [], {}, folder, plan=dry_run_lines(study, done, workers))
     fixed = fixed_pedal_trace(cycle_path, names[0], duration,
                               folder / "fixed_pedal.csv") if fixed_pedal else None
     study = sweep_study(values, cycle_path, names, cal_name, duration, fixed,
-                        controls=tuple(dict.fromkeys(controls)))
+                        controls=tuple(dict.fromkeys(controls)), limit=limit)
     store = ResultStore(folder)
     workers = max(1, min(len(study.cases), jobs or os.cpu_count() or 1))
     if info is not None:
