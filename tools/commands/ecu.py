@@ -8,7 +8,6 @@ import sys
 import can
 
 from cvtbase.bounds import duration
-from dbc.codec import default_codec
 from tools.rt.bus import add_bus_arguments
 from tools.rt.realtime import NodeLoop, add_node_arguments, loop_stats, run_node
 from tools.sim.scenario import (
@@ -47,6 +46,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
+    # start-up: what the command runs on is imported when it runs, not for
+    # --help or a usage error
+    from dbc.codec import default_codec
     from ecu.node import MODE_CODES, EcuNode  # start-up: the TCU's step not for --help
 
     calibration = load_tcu_calibration(load_checked_vehicle(args.vehicle), args.calibration)

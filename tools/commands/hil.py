@@ -28,10 +28,8 @@ from pathlib import Path
 
 from cvtbase.bounds import duration
 from cvtbase.errors import InputError
-from dbc.codec import default_codec
-from tools.logio.recorder import LOG_FORMATS, check_log_format
+from tools.logio.formats import LOG_FORMATS, check_log_format
 from tools.report.outputs import OutputDir, output_path, result_line
-from tools.report.progress import terminal_progress
 from tools.rt.bus import (
     BUS_DESTS,
     add_bus_arguments,
@@ -39,7 +37,6 @@ from tools.rt.bus import (
     open_bus_kwargs,
     resolved_bus_config,
 )
-from tools.rt.hil import HilSetup, run_hil
 from tools.sim.scenario import (
     DEFAULT_CYCLE,
     add_driver_arguments,
@@ -86,6 +83,12 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 def run(args: argparse.Namespace) -> int:
+    # start-up: what the command runs on is imported when it runs, not for
+    # --help or a usage error
+    from dbc.codec import default_codec
+    from tools.report.progress import terminal_progress
+    from tools.rt.hil import HilSetup, run_hil
+
     start = time.perf_counter()
     OutputDir(args.out, input_files(args)).check_inputs()
     params = load_vehicle(args)  # validate inputs before starting anything

@@ -6,8 +6,6 @@ import argparse
 
 from cvtbase.bounds import duration
 from cvtbase.timing import CONTROL_PERIOD_MS, CONTROL_PERIOD_S
-from dbc.codec import default_codec
-from plant_emulator.plant import Plant
 from tools.rt.bus import add_bus_arguments
 from tools.rt.realtime import NodeLoop, add_node_arguments, loop_stats, run_node
 from tools.sim.scenario import (
@@ -44,7 +42,11 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 def run(args: argparse.Namespace) -> int:
     # start-up: the plant's node and the SIL (the TCU's step too) not for --help
+    # start-up: what the command runs on is imported when it runs, not for
+    # --help or a usage error
+    from dbc.codec import default_codec
     from plant_emulator.node import PlantNode
+    from plant_emulator.plant import Plant
     from tools.sim.sil import holds_over_ticks
 
     params = load_vehicle(args)

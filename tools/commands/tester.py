@@ -22,7 +22,6 @@ import argparse
 
 from cvtbase.bounds import duration, number_in
 from cvtbase.errors import InputError
-from dbc.codec import default_codec
 from tools.rt.bus import add_bus_arguments, open_bus
 from tools.rt.tester import FORCE_MODES, BenchRequest, random_counter, send_bench
 from tools.sim.scenario import probability
@@ -55,6 +54,10 @@ alive_counter = number_in(0, 15, "an alive counter 0..15", whole=True)
 
 
 def run(args: argparse.Namespace) -> int:
+    # start-up: what the command runs on is imported when it runs, not for
+    # --help or a usage error
+    from dbc.codec import default_codec
+
     if args.duration is not None and args.count is not None:
         raise InputError("give --count or --duration, not both")
     if args.duration is not None and args.period is None:

@@ -20,12 +20,14 @@ import secrets
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import can
 
-from dbc.codec import Codec
-from dbc.e2e import COUNTER_MODULO
 from tools.rt.realtime import Ratekeeper
+
+if TYPE_CHECKING:  # start-up: the codec (its kernels) is the caller's
+    from dbc.codec import Codec
 
 MESSAGE = "TESTER_Bench"
 #: ForceMode's values (the DBC's VAL_ table)
@@ -51,12 +53,16 @@ class BenchRequest:
 
 
 def random_counter() -> int:
+    from dbc.e2e import COUNTER_MODULO  # start-up: the E2E kernels not for a usage error
+
     return secrets.randbelow(COUNTER_MODULO)
 
 
 def bench_frame(codec: Codec, request: BenchRequest, counter: int,
                 timestamp: float = 0.0) -> can.Message:
     """One TESTER_Bench frame with alive counter ``counter`` (mod 16) and its CRC."""
+    from dbc.e2e import COUNTER_MODULO  # start-up: as random_counter's
+
     spec = codec.message(MESSAGE)
     return can.Message(timestamp=timestamp, arbitration_id=spec.frame_id, is_extended_id=False,
                        data=codec.pack_physical(spec, request.values(),
@@ -85,6 +91,8 @@ def send_bench(
 ) -> TesterRun:
     """Send ``count`` frames (None: until ``duration_s`` or Ctrl-C) every ``period_s``
     on a non-drifting schedule, starting with alive counter ``counter``."""
+    from dbc.e2e import COUNTER_MODULO  # start-up: as random_counter's
+
     rk = Ratekeeper(period_s, clock=clock, sleep=sleep)
     sent = errors = 0
     interrupted = False
