@@ -19,7 +19,10 @@ Speed (see docs/BENCHMARKS.md, "SIL real-time factor"):
   driver only changes its command at ticks (``update_period_s`` a multiple
   of 10 ms, as the cycle follower); other drivers are asked every step.
   The plant's frames are packed from its state vector, the sample rows
-  written from it and the TCU's outputs (:class:`tools.sim.sil_kernel.Sampler`).
+  written from it and the TCU's outputs (:class:`tools.sim.sil_kernel.Sampler`)
+  into a block that goes to a temporary column file when full
+  (:mod:`tools.logio.column_file`): the run's memory does not grow with its
+  simulated length; ``SilResult.columns`` reads the columns back from it.
 * Frames go on the bus as :class:`SilFrame`: a ``can.Message`` whose
   ``__deepcopy__`` (the virtual bus deep-copies every frame for every
   receiver) builds the same independent copy without the generic
