@@ -47,7 +47,8 @@ def test_interrupted_rerun_keeps_the_previous_run_whole(tmp_path, monkeypatch) -
     before = _files(out)
     assert {"bus.log", "signals.csv", "summary.json"} <= set(before)
 
-    import tools.commands.sim as sim_command
+    # the sim command takes its progress bar from here when it runs (start-up)
+    import tools.report.progress as progress_module
 
     def progress_then_ctrl_c(label: str, **kw):  # type: ignore[no-untyped-def]
         def report(fraction: float) -> None:
@@ -55,7 +56,7 @@ def test_interrupted_rerun_keeps_the_previous_run_whole(tmp_path, monkeypatch) -
                 raise KeyboardInterrupt
         return report
 
-    monkeypatch.setattr(sim_command, "terminal_progress", progress_then_ctrl_c)
+    monkeypatch.setattr(progress_module, "terminal_progress", progress_then_ctrl_c)
     code = main(["sim", "--out", str(out), "--pedal", str(PEDAL), "--duration", "6",
                  "--no-plots"])
     assert code == 130
