@@ -16,7 +16,6 @@ import sys
 from collections.abc import Sequence
 
 from cvtbase.errors import InputError
-from tools.version import project_version
 
 #: subcommand name -> module under tools.commands (imported when parsing)
 SUBCOMMANDS: dict[str, str] = {
@@ -45,6 +44,23 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message} (see --help)\n")
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: the version looked up when asked for (start-up: reading the
+    installed distribution's metadata costs every other command ~0.1 s)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS,
+                 default: str = argparse.SUPPRESS, help: str | None = None) -> None:
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0,
+                         help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        from tools.version import project_version  # start-up: only for --version
+
+        sys.stdout.write(f"cvtbench {project_version()}\n")  # on stdout, as argparse's
+        parser.exit()
 
 
 def chosen_command(argv: Sequence[str]) -> str | None:
@@ -82,7 +98,8 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
         description="CVT transmission control bench: TCU, plant emulator and the CAN bus between them.",
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    parser.add_argument("--version", action="version", version=f"cvtbench {project_version()}")
+    parser.add_argument("--version", action=_VersionAction,
+                        help="show program's version number and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name, module_name in SUBCOMMANDS.items():
