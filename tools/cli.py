@@ -16,7 +16,6 @@ import sys
 from collections.abc import Sequence
 
 from cvtbase.errors import InputError
-from tools.version import project_version
 
 #: subcommand name -> module under tools.commands (imported when parsing)
 SUBCOMMANDS: dict[str, str] = {
@@ -47,16 +46,66 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+class _VersionAction(argparse.Action):
+    """``--version``: the version looked up when asked for (start-up: reading the
+    installed distribution's metadata costs every other command ~0.1 s)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS,
+                 default: str = argparse.SUPPRESS, help: str | None = None) -> None:
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0,
+                         help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        from tools.version import project_version  # start-up: only for --version
+
+        sys.stdout.write(f"cvtbench {project_version()}\n")  # on stdout, as argparse's
+        parser.exit()
+
+
+def chosen_command(argv: Sequence[str]) -> str | None:
+    """The subcommand ``argv`` names (its first word not an option), None without one."""
+    for word in argv:
+        if word == "--":
+            return None
+        if not word.startswith("-"):
+            return word if word in SUBCOMMANDS else None
+    return None
+
+
+def needs_every_command(argv: Sequence[str]) -> bool:
+    """True when the parser must describe every subcommand: ``cvtbench --help``
+    (their one-line helps); not for ``--version``, an unknown command or none."""
+    for word in argv:
+        if word in ("--version", "--"):
+            return False
+        if word in ("-h", "--help"):
+            return True
+        if not word.startswith("-"):
+            return False
+    return False
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The ``cvtbench`` parser.  Start-up: only the subcommand ``argv`` names is
+    imported (its module imports what it needs when it runs); the others get a bare
+    parser of their name, enough for ``--version``, a usage error and an unknown
+    command; ``--help`` and ``argv`` None (every command's parser) import them all."""
+    wanted = None if argv is None or needs_every_command(argv) else chosen_command(argv)
+    every = argv is None or needs_every_command(argv)
     parser = _Parser(
         prog="cvtbench",
         description="CVT transmission control bench: TCU, plant emulator and the CAN bus between them.",
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    parser.add_argument("--version", action="version", version=f"cvtbench {project_version()}")
+    parser.add_argument("--version", action=_VersionAction,
+                        help="show program's version number and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for module_name in SUBCOMMANDS.values():
+    for name, module_name in SUBCOMMANDS.items():
+        if not every and name != wanted:
+            sub.add_parser(name)
+            continue
         try:
             module = importlib.import_module(f"tools.commands.{module_name}")
         except ModuleNotFoundError as exc:
@@ -79,7 +128,7 @@ def _sigterm_as_interrupt(signum: int, frame: object) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
-    parser = build_parser()
+    parser = build_parser(argv)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # usage error (exit 2) or --help (exit 0)
