@@ -47,13 +47,16 @@ def test_every_message_round_trips_over_its_range_like_cantools(name: str) -> No
         decoded = db.decode_message(spec.frame_id, data, decode_choices=False, scaling=False)
         for sig, raw in zip(spec.signals, raws, strict=True):
             assert decoded[sig.name] == raw
-        assert decoded[f"{name}_Counter"] == counter % 16
-        assert decoded[f"{name}_CRC"] == frame_crc(spec.frame_id, data)
-        # and cantools' physical encode of the same values gives the same signal bits
         physical = codec.physical(spec, raws)
-        physical[f"{name}_Counter"] = counter % 16
-        physical[f"{name}_CRC"] = data[0]
-        assert cmsg.encode(physical, strict=False) == data
+        if spec.protected:  # the diagnostic (ISO-TP) frames have no E2E protection
+            assert decoded[f"{name}_Counter"] == counter % 16
+            assert decoded[f"{name}_CRC"] == frame_crc(spec.frame_id, data)
+            physical[f"{name}_Counter"] = counter % 16
+            physical[f"{name}_CRC"] = data[0]
+        # and cantools' physical encode of the same values gives the same signal bits
+        # (where a float holds the raw value: not the diagnostic frames' 56-bit payload)
+        if all(s.length <= 53 for s in spec.signals):
+            assert cmsg.encode(physical, strict=False) == data
 
 
 def test_pack_saturates_out_of_range_values() -> None:

@@ -94,7 +94,8 @@ def test_checker_equals_the_generic_checks(name: str) -> None:
         if code == CHECK_OK:
             assert out == raws
         seen.add(code)
-    assert CHECK_OK in seen and CHECK_CRC in seen and CHECK_LENGTH in seen
+    assert CHECK_OK in seen and CHECK_LENGTH in seen
+    assert (CHECK_CRC in seen) == spec.protected  # no CRC on the diagnostic frames
 
 
 @pytest.mark.parametrize("name", NAMES)

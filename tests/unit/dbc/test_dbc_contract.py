@@ -78,6 +78,8 @@ def test_contract_ranges_cover_the_physical_ranges() -> None:
 def test_every_periodic_frame_has_counter_crc_and_cycle_time() -> None:
     db = load_database()
     for msg in db.messages:
+        if msg.send_type == "OnEvent":  # the diagnostic frames (ISO-TP), checked below
+            continue
         assert msg.cycle_time, f"{msg.name} has no GenMsgCycleTime"
         names = {s.name for s in msg.signals}
         assert f"{msg.name}_Counter" in names and f"{msg.name}_CRC" in names, msg.name
@@ -103,7 +105,7 @@ def test_fast_frames_run_at_the_control_period() -> None:
     for name in sorted(fast):
         assert db.get_message_by_name(name).cycle_time == CONTROL_PERIOD_MS, name
     for msg in db.messages:
-        assert msg.cycle_time % CONTROL_PERIOD_MS == 0, msg.name
+        assert (msg.cycle_time or 0) % CONTROL_PERIOD_MS == 0, msg.name
     assert {m.name for m in db.messages if m.cycle_time == CONTROL_PERIOD_MS} == fast
 
 
@@ -138,3 +140,21 @@ def test_every_frame_id_is_used_once() -> None:
     assert len(commented) == len(set(commented)) and set(commented) <= set(ids)
     db = load_database()
     assert len({m.frame_id for m in db.messages}) == len(db.messages) == len(ids)
+
+
+def test_diagnostic_frames_are_the_uds_ids_on_event_without_e2e() -> None:
+    """UDS over ISO-TP (docs/DIAGNOSTICS.md): 0x7E1 physical request, 0x7E9 response,
+    0x7DF functional request; 8 bytes, the PCI byte first, no CRC or counter, sent
+    on event only."""
+    db = load_database()
+    expected = {"DIAG_TcuRequest": (0x7E1, "TESTER"), "DIAG_TcuResponse": (0x7E9, "TCU"),
+                "DIAG_FunctionalRequest": (0x7DF, "TESTER")}
+    on_event = {m.name for m in db.messages if m.send_type == "OnEvent"}
+    assert on_event == set(expected)
+    for name, (frame_id, sender) in expected.items():
+        msg = db.get_message_by_name(name)
+        assert (msg.frame_id, msg.length, msg.senders, msg.is_extended_frame) == \
+            (frame_id, 8, [sender], False)
+        assert not msg.cycle_time
+        names = {s.name for s in msg.signals}
+        assert names == {f"{name}_PCI", f"{name}_Data"}
