@@ -54,9 +54,7 @@ def test_every_message_round_trips_over_its_range_like_cantools(name: str) -> No
             physical[f"{name}_Counter"] = counter % 16
             physical[f"{name}_CRC"] = data[0]
         # and cantools' physical encode of the same values gives the same signal bits
-        # (where a float holds the raw value: not the diagnostic frames' 56-bit payload)
-        if all(s.length <= 53 for s in spec.signals):
-            assert cmsg.encode(physical, strict=False) == data
+        assert cmsg.encode(physical, strict=False) == data
 
 
 def test_pack_saturates_out_of_range_values() -> None:

@@ -144,8 +144,8 @@ def test_every_frame_id_is_used_once() -> None:
 
 def test_diagnostic_frames_are_the_uds_ids_on_event_without_e2e() -> None:
     """UDS over ISO-TP (docs/DIAGNOSTICS.md): 0x7E1 physical request, 0x7E9 response,
-    0x7DF functional request; 8 bytes, the PCI byte first, no CRC or counter, sent
-    on event only."""
+    0x7DF functional request; 8 bytes, the PCI byte first, then 7 payload bytes, no
+    CRC or counter, sent on event only."""
     db = load_database()
     expected = {"DIAG_TcuRequest": (0x7E1, "TESTER"), "DIAG_TcuResponse": (0x7E9, "TCU"),
                 "DIAG_FunctionalRequest": (0x7DF, "TESTER")}
@@ -157,4 +157,4 @@ def test_diagnostic_frames_are_the_uds_ids_on_event_without_e2e() -> None:
             (frame_id, 8, [sender], False)
         assert not msg.cycle_time
         names = {s.name for s in msg.signals}
-        assert names == {f"{name}_PCI", f"{name}_Data"}
+        assert names == {f"{name}_PCI", *(f"{name}_Byte{k}" for k in range(1, 8))}
