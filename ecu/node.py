@@ -21,7 +21,16 @@ is computed here, around the step, never in it.
 
 Overrides: ``force_mode`` / ``probability_raw`` given at start (command-line
 ``--mode`` / ``--probability``) always apply; the ``TESTER_Bench`` frame is
-obeyed only with ``bench_mode`` and only while it is fresh.
+obeyed only with ``bench_mode`` and only while it is fresh; UDS input/output
+control (:mod:`ecu.uds`, extended session and security only) overrides both
+while it lasts.
+
+Diagnostics: frames on the UDS request IDs (0x7E1, 0x7DF) go to the UDS server
+(:class:`ecu.uds.UdsServer`), not through the receive checks (ISO-TP frames
+have no CRC or alive counter); the server runs from :meth:`EcuNode.tick` and
+its frames go out with the tick's.  The DTC memory (:mod:`ecu.dtc`) takes
+its monitors' results every ``MONITOR_TICKS`` ticks from what the node and
+its receiver count (:meth:`EcuNode._monitors`).
 """
 
 from __future__ import annotations
@@ -39,6 +48,8 @@ from dbc.codec import Codec, Packer
 from dbc.kernel import pack_physical
 from dbc.receive import Receiver
 from dbc.secoc import SecOc
+from ecu import dtc as dtcm
+from ecu import uds
 from ecu.calibration import Calibration
 from ecu.core import (
     PLAUSIBILITY_NAMES,
@@ -49,6 +60,8 @@ from ecu.core import (
     tcu_step,
 )
 from ecu.layout import (
+    CALIBRATION,
+    CLASSIFIER_CALIBRATION,
     IN,
     INPUT_SIGNAL_CELLS,
     INPUT_SIGNALS,
@@ -56,6 +69,7 @@ from ecu.layout import (
     OUT,
     OUTPUT_SIGNAL_CELLS,
     OUTPUT_SIGNALS,
+    calibration_vector,
 )
 
 REQUIRED = ("PLANT_Driver", "PLANT_Powertrain")
@@ -78,6 +92,17 @@ SlowFrame = tuple[int, Packer, tuple[int, ...], list[int]]
 _NODE_INPUTS = ("inputs_valid", "force_mode", "probability_override_raw", "limp_home_request",
                 "id_conflict")
 assert INPUT_SIGNAL_CELLS == tuple(range(len(INPUT_SIGNALS)))
+
+
+def writable_cells() -> frozenset[int]:
+    """The calibration-vector cells of :data:`ecu.uds.WRITABLE`."""
+    cells, at = set(), 0
+    for cell in CALIBRATION + CLASSIFIER_CALIBRATION:
+        if cell.attr in uds.WRITABLE:
+            cells.add(at)
+        at += cell.size
+    assert len(cells) == len(uds.WRITABLE), "every writable value is a cell the step reads"
+    return frozenset(cells)
 assert IN._fields[len(INPUT_SIGNALS):] == _NODE_INPUTS
 
 
@@ -121,6 +146,10 @@ class EcuNode:
         force_mode: int = 0,
         probability_raw: int = -1,
         secoc: SecOc | None = None,
+        dtc_memory: dtcm.DtcMemory | None = None,
+        identity: uds.Identity | None = None,
+        seeds: Any = None,
+        start_s: float | None = None,
     ) -> None:
         self.codec = codec
         self.secoc = secoc
@@ -168,6 +197,15 @@ class EcuNode:
         command = codec.message(STEP_FRAMES[0])
         self._slow_every = ((codec.message("TCU_Status").cycle_time_ms or 100)
                             // (command.cycle_time_ms or CONTROL_PERIOD_MS))
+        #: the DTC memory (a new operation cycle: this start) and the UDS server
+        self.dtc = dtc_memory if dtc_memory is not None else dtcm.DtcMemory.load()
+        self.uds = uds.UdsServer(self, self.dtc, identity or uds.Identity(), seeds)
+        self._start_s = start_s
+        self._monitor_in = dtcm.MONITOR_TICKS
+        self._protection_seen = False
+        self._last_counts: tuple[int, ...] | None = None
+        self._last_plausible = dict(self.plausibility_counts)
+        self._timeout_slots = [(name, self.rx.slot(name)) for name in PLANT_MESSAGES]
         # compile (or load from numba's cache) now, on scratch copies, not in the
         # first real-time cycle
         step_pack(self.core.mem.copy(), self.core.calv, self._tx_i, self._tx_f,
@@ -195,6 +233,11 @@ class EcuNode:
         return self.core.outputs()
 
     def on_frame(self, msg: can.Message, now_s: float) -> None:
+        frame_id = msg.arbitration_id
+        if (frame_id == uds.PHYSICAL_ID or frame_id == uds.FUNCTIONAL_ID) \
+                and not msg.is_extended_id and not msg.is_remote_frame:
+            self.uds.on_frame(frame_id, msg.data)
+            return
         # the bus's timestamp for the counter-against-time check (Receiver.receive);
         # an interface that gives none (0) leaves it to the time the frame is read
         self.rx.receive(
@@ -223,7 +266,13 @@ class EcuNode:
         force_mode = self.force_mode
         probability = self.probability_raw
         limp = 0
-        if self.bench_mode and self.rx.is_fresh("TESTER_Bench", now_s):
+        server = self.uds
+        if not server.idle:  # UDS input/output control (extended session, unlocked)
+            if server.io_force_mode is not None:
+                force_mode = server.io_force_mode
+            if server.io_probability_raw is not None:
+                probability = server.io_probability_raw
+        elif self.bench_mode and self.rx.is_fresh("TESTER_Bench", now_s):
             b = self._bench_raw
             force, enable, override, limp_request = self._bench
             if self.force_mode == 0:
@@ -242,6 +291,8 @@ class EcuNode:
         # counts the 10 ms cycles since the start, so it moves with time also across
         # missed deadlines (receivers see lost frames, not a counter standing still
         # against their clock: dbc.receive ``stale``)
+        if self._start_s is None:
+            self._start_s = now_s
         counter = self._fast_counter = max(self._fast_counter + 1,
                                            round(now_s / CONTROL_PERIOD_S))
         core = self.core
@@ -279,6 +330,14 @@ class EcuNode:
             auth_id, auth = self.secoc.sign(command_id, frames[0].data, now_s)
             frames.insert(1, frame(timestamp=now_s, arbitration_id=auth_id,
                                    is_extended_id=False, data=bytearray(auth)))
+        if core.out[OUT.target_ratio_raw] > core.out[OUT.ratio_limit_max_raw] or \
+                core.out[OUT.target_ratio_raw] < core.out[OUT.ratio_limit_min_raw]:
+            self._protection_seen = True
+        self._monitor_in -= 1
+        if self._monitor_in == 0:
+            self._monitor_in = dtcm.MONITOR_TICKS
+            self.dtc.update(self._monitors(now_s, conflict))
+            self.dtc.maybe_save(now_s)
         if self.ticks % self._slow_every == 0 or report_now:  # a conflict: at once
             c = self.rx.counts
             frames.append(self._slow_message(
@@ -291,5 +350,76 @@ class EcuNode:
             if self._auth_errors is not None:
                 frames.append(self._slow_message(
                     self._auth_errors, (c.auth_missing, c.auth_mac, c.auth_freshness), now_s))
+        server = self.uds
+        if not server.idle:
+            for frame_id, data in server.poll(now_s):
+                frames.append(frame(timestamp=now_s, arbitration_id=frame_id,
+                                    is_extended_id=False, data=bytearray(data)))
         self.ticks += 1
         return frames
+
+    # -- diagnostics -------------------------------------------------------------
+    def uptime_s(self, now_s: float) -> float:
+        """Time since this TCU started (or was last reset)."""
+        return now_s - (now_s if self._start_s is None else self._start_s)
+
+    def _monitors(self, now_s: float, conflict: bool) -> dtcm.Monitors:
+        """The DTC monitors' results over the last monitor period (:mod:`ecu.dtc`)."""
+        c = self.rx.counts
+        counts = (c.crc, c.counter + c.stale, c.length, c.range, c.auth_mac,
+                  c.auth_freshness, c.auth_missing)
+        last = self._last_counts if self._last_counts is not None else counts
+        self._last_counts = counts
+        failed: dict[str, bool] = {}
+        for name, now, before in zip(("crc", "counter", "length", "range", "auth_mac",
+                                      "auth_freshness", "auth_missing"), counts, last,
+                                     strict=True):
+            failed[name] = now > before
+        if self.secoc is None:  # not tested without SecOC
+            del failed["auth_mac"], failed["auth_freshness"], failed["auth_missing"]
+        up = self.uptime_s(now_s)
+        for name, slot in self._timeout_slots:
+            if slot.received:
+                failed[f"timeout_{name}"] = now_s - slot.last_time_s > slot.timeout_s
+            elif up >= 1.0:  # never received in the first second: lost
+                failed[f"timeout_{name}"] = True
+        failed["id_conflict"] = conflict or bool(self.core.inp[IN.id_conflict])
+        bits = int(self.core.out[OUT.implausible])
+        for bit, name in enumerate(PLAUSIBILITY_NAMES):
+            count = self.plausibility_counts[name]
+            failed[f"implausible_{name}"] = bool(bits >> bit & 1) or \
+                count != self._last_plausible[name]
+            self._last_plausible[name] = count
+        failed["engine_protection"] = self._protection_seen
+        self._protection_seen = False
+        values = self.uds.live_values_at(now_s)
+        snapshot = {name: values[name] for _, name, _ in dtcm.SNAPSHOT_DIDS}
+        return dtcm.Monitors(failed=failed, snapshot=snapshot)
+
+    def set_calibration(self, cal: Calibration) -> None:
+        """A new calibration from a diagnostic write: only cells of
+        :data:`ecu.uds.WRITABLE` may change (the others, the step's buffer sizes
+        among them, are as they were), copied into the running step's vector."""
+        new = calibration_vector(cal)
+        old = self.core.calv
+        changed = {int(k) for k in np.flatnonzero(new != old)} if new.shape == old.shape \
+            else {-1}
+        if not changed <= writable_cells():
+            raise ValueError(f"a diagnostic write may not change calibration cells {changed}")
+        old[:] = new
+        self.calibration = cal
+        self.core.cal = cal
+
+    def restart(self, now_s: float) -> None:
+        """ECUReset: the step starts again (INIT), a new operation cycle."""
+        # in place: the runners (the SIL's sampler) hold views into the memory
+        self.core.mem[:] = new_state(self.calibration).mem
+        self._start_s = now_s
+        self._implausible = 0
+        self._protection_seen = False
+        self.dtc.save(now_s)
+        self.dtc.start_cycle()
+
+    def close(self, now_s: float | None = None) -> None:
+        """Write the DTC memory (its file, where it has one)."""
+        self.dtc.save(now_s)

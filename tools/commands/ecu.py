@@ -9,6 +9,8 @@ import can
 
 from cvtbase.bounds import duration
 from dbc.codec import default_codec
+from plant_emulator.params import resolve_vehicle
+from tools.report.outputs import check_output_file
 from tools.rt.bus import add_bus_arguments
 from tools.rt.realtime import NodeLoop, add_node_arguments, loop_stats, run_node
 from tools.sim.scenario import (
@@ -18,6 +20,7 @@ from tools.sim.scenario import (
     load_tcu_calibration,
     probability,
 )
+from tools.version import project_version
 
 HELP = "TCU alone in real time on a CAN bus"
 
@@ -41,15 +44,24 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "--bench", action="store_true", help="bench mode: obey the TESTER_Bench frame"
     )
     parser.add_argument("--duration", type=duration, metavar="S", help="seconds to run")
+    parser.add_argument("--dtc-file", metavar="JSON",
+                        help="the DTC memory: read at start (a new operation cycle), written "
+                             "atomically while it changes and at the end (default: none kept)")
     add_secoc_argument(parser)
     add_node_arguments(parser)
     parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from ecu.dtc import DtcMemory  # start-up: the TCU's step not for --help
     from ecu.node import MODE_CODES, EcuNode  # start-up: the TCU's step not for --help
+    from ecu.uds import Identity, vehicle_id  # start-up: the TCU's step not for --help
 
-    calibration = load_tcu_calibration(load_checked_vehicle(args.vehicle), args.calibration)
+    if args.dtc_file is not None:
+        check_output_file(args.dtc_file, "--dtc-file", "JSON file")
+    vehicle = load_checked_vehicle(args.vehicle)
+    calibration = load_tcu_calibration(vehicle, args.calibration)
+    dtc_memory = DtcMemory.load(args.dtc_file)
     codec = default_codec()
     node = EcuNode(
         codec,
@@ -58,6 +70,9 @@ def run(args: argparse.Namespace) -> int:
         force_mode=MODE_CODES[args.mode],
         probability_raw=-1 if args.probability is None else round(args.probability * 1000),
         secoc=load_secoc(args, codec, real_time=True),
+        dtc_memory=dtc_memory,
+        identity=Identity(software_version=project_version(),
+                          vin=vehicle_id(resolve_vehicle(args.vehicle).name)),
     )
     running: list[NodeLoop] = []
 
@@ -75,7 +90,11 @@ def run(args: argparse.Namespace) -> int:
         data["implausible"] = dict(node.plausibility_counts)
         return data
 
-    run_node(args, "ecu", tick, node.on_frame, args.duration, stats, before_run=running.append)
+    try:
+        run_node(args, "ecu", tick, node.on_frame, args.duration, stats,
+                 before_run=running.append)
+    finally:
+        node.close()
     print(f"ecu: {node.rx.counts.rejected} frames rejected", file=sys.stderr)
     return 0
 
