@@ -32,6 +32,7 @@ SUBCOMMANDS: dict[str, str] = {
     "analyze": "analyze",
     "bus-server": "bus_server",
     "tester": "tester",
+    "diag": "diag",
     "paper": "paper",
 }
 
