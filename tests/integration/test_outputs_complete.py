@@ -71,8 +71,8 @@ def test_a_rerun_removes_the_previous_runs_files(tmp_path) -> None:  # type: ign
     assert {"overview.png", "tracking.png", "cannot_follow.csv"} <= first
     assert _sim(out, "--pedal", str(PEDAL), "--duration", "2", "--no-plots") == 0
     names = {n for n in _files(out) if not n.startswith(".")}
-    assert names == {"bus.log", "calibration.yaml", "signals.csv", "summary.json"}
-    # without the TCU there is no calibration: the old calibration.yaml goes too
+    assert names == {"bus.log", "calibration.yaml", "dtc.json", "signals.csv", "summary.json"}
+    # without the TCU there is no calibration nor DTC memory: the old files go too
     assert _sim(out, "--pedal", str(PEDAL), "--duration", "2", "--no-plots", "--no-tcu") == 0
     names = {n for n in _files(out) if not n.startswith(".")}
     assert names == {"bus.log", "signals.csv", "summary.json"}

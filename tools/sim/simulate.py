@@ -82,8 +82,12 @@ class SimulationResult:
                  calibration: dict[str, Any] | None = None,
                  calibration_text: str | None = None, log_format: str = "log",
                  ratio_limits: tuple[float, float] | None = None,
-                 engine_map: tuple[Any, Any] | None = None) -> None:
+                 engine_map: tuple[Any, Any] | None = None,
+                 dtc: dict[str, Any] | None = None) -> None:
         self.signals = signals
+        #: the TCU's DTC memory at the end of the run (what ``dtc.json`` holds: the
+        #: format of ``cvtbench ecu --dtc-file``); None without the TCU
+        self.dtc = dtc
         self.summary = summary
         self.calibration = calibration
         self._calibration_text = calibration_text
@@ -126,6 +130,8 @@ class SimulationResult:
             if self._cannot_follow is not None:
                 write_cannot_follow_csv(folder.path("cannot_follow.csv"), self._cannot_follow)
             write_json(folder.path("summary.json"), self.summary)
+            if self.dtc is not None:
+                write_json(folder.path("dtc.json"), self.dtc)
             if self._calibration_text is not None:
                 folder.path(CALIBRATION_FILE).write_bytes(self._calibration_text.encode("utf-8"))
             if plots:
@@ -319,7 +325,8 @@ def simulate(
                             choices.use_tcu, inputs,
                             cal_record["values"] if cal_record is not None else None, cal_text,
                             log_format, ratio_limits(params, cal, choices),
-                            (params.engine, cal) if choices.use_tcu else None)
+                            (params.engine, cal) if choices.use_tcu else None,
+                            result.tcu.dtc.as_json() if result.tcu is not None else None)
 
 
 #: the defaults of :func:`simulate` (not repeated in the recorded call)
