@@ -124,8 +124,9 @@ def run(args: argparse.Namespace) -> int:
                 lines = diag.reset(c, args.kind)
     except NegativeResponseException as exc:
         response = exc.response
+        service = response.service.get_name() if response.service is not None else "?"
         print(f"diag: negative response 0x{response.code:02X} ({response.code_name}) to "
-              f"{response.service.get_name()}", file=sys.stderr)
+              f"{service}", file=sys.stderr)
         return 1
     except TimeoutException as exc:
         print(f"diag: no response from the TCU ({exc})", file=sys.stderr)

@@ -79,6 +79,9 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         "pip install 'cvtbench[mf4]'); written as DIR/bus.FORMAT",
     )
     add_secoc_argument(parser)
+    parser.add_argument("--dtc-file", metavar="JSON",
+                        help="the TCU's DTC memory, kept across runs (default: DIR/dtc.json, "
+                             "new each run)")
     add_bus_arguments(parser)
     parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -143,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
         rt_priority=args.rt_priority, interface=interface, channel=channel, bus_args=bus_args,
         log_format=args.log_format,
         secoc_key=str(Path(args.secoc_key).resolve()) if args.secoc_key else None,
+        dtc_file=str(Path(args.dtc_file).resolve()) if args.dtc_file else None,
         progress=progress, run_keys=keys, calibration_text=cal_text,
         plots=not args.no_plots, engine_map=(params.engine, calibration),
     ))

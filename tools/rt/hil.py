@@ -98,6 +98,8 @@ class HilSetup:
     log_format: str = "log"
     #: SecOC key file, given to both the TCU and the plant (None: off)
     secoc_key: str | None = None
+    #: the TCU's DTC memory file (None: ``dtc.json`` in the output folder)
+    dtc_file: str | None = None
     #: what the run is, as summary.json's ``run_*`` keys (:func:`tools.sim.choices.run_keys`)
     run_keys: dict[str, Any] = field(default_factory=dict)
     #: the TCU's complete calibration, written as calibration.yaml (None: not written)
@@ -300,6 +302,7 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                 tcu_args += ["--calibration", setup.calibration]
             secoc = ["--secoc-key", setup.secoc_key] if setup.secoc_key else []
             tcu_args += secoc
+            tcu_args += ["--dtc-file", setup.dtc_file or str(out.path("dtc.json"))]
             # the vehicle as an argument: parameters cannot cross into the processes,
             # so the plant and the TCU each load it once from the same name or file
             vehicle = ["--vehicle", setup.vehicle] if setup.vehicle else []
