@@ -10,7 +10,10 @@ own checkout with ``PYTHONPATH`` set to it, so each measures its own code.
 
 Make the old checkout with ``git worktree add /tmp/old COMMIT``.  Usage::
 
-    python benchmarks/against.py --old /tmp/old [--rounds 3]
+    python benchmarks/against.py --old /tmp/old [--rounds 3] [--only REGEX]
+
+``--only`` keeps the figures whose name matches (``--only SIL``: the SIL loop and
+the whole ``cvtbench sim`` command).
 """
 
 from __future__ import annotations
@@ -57,15 +60,17 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--old", type=Path, required=True, help="the other commit's checkout")
     parser.add_argument("--rounds", type=int, default=3, help="old/new alternations (3)")
+    parser.add_argument("--only", metavar="REGEX", help="only the figures whose name matches")
     args = parser.parse_args()
+    figures = [f for f in FIGURES if args.only is None or re.search(args.only, f[0])]
     checkouts = {"old": args.old.resolve(), "new": ROOT}
-    scripts = {tuple(f[1]) for f in FIGURES}
+    scripts = {tuple(f[1]) for f in figures}
     best: dict[tuple[str, str], float] = {}
     for r in range(args.rounds):
         for script in sorted(scripts):
             for label, checkout in checkouts.items():
                 out = run_script(checkout, list(script))
-                for name, s, pattern, better in FIGURES:
+                for name, s, pattern, better in figures:
                     if tuple(s) != script:
                         continue
                     m = re.search(pattern, out)
@@ -78,7 +83,7 @@ def main() -> int:
                     best[key] = pick(best.get(key, value), value)
             print(f"round {r + 1}/{args.rounds}: {' '.join(script)} done", file=sys.stderr)
     print(f"{'figure':<40} {'old':>10} {'new':>10} {'new/old':>8}  better")
-    for name, _, _, better in FIGURES:
+    for name, _, _, better in figures:
         old, new = best[(name, "old")], best[(name, "new")]
         print(f"{name:<40} {old:>10.2f} {new:>10.2f} {new / old:>8.3f}  {better}")
     return 0

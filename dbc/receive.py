@@ -59,7 +59,9 @@ frame arrives, and only then goes through the checks that keep state
 (:mod:`dbc.secoc`).  Without SecOC, authenticator frames are ignored.
 
 Frames in the DBC that are not addressed to this node are ignored and
-counted as ``ignored`` (they belong on the bus).  Nothing here raises on any
+counted as ``ignored`` (they belong on the bus); so are the on-event
+diagnostic frames (no cycle time, no E2E: ISO-TP), which the TCU node hands
+to its UDS server before this (:mod:`ecu.uds`).  Nothing here raises on any
 frame content.
 
 Supervision: a message is *fresh* while the last accepted frame is at most
@@ -250,7 +252,10 @@ class Receiver:
         self.secoc = secoc
         auth_names = set(SECURED.values())
         for spec in codec.by_id.values():
-            if node in spec.receivers and spec.name not in auth_names:
+            # on-event frames without E2E (the UDS frames, cycle time none) are not
+            # supervised here: the node's diagnostic server takes them
+            if node in spec.receivers and spec.name not in auth_names \
+                    and spec.cycle_time_ms is not None:
                 cycle_s = (spec.cycle_time_ms or 100) / 1000.0
                 self.slots[spec.frame_id] = RxSlot(
                     spec=spec,

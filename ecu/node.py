@@ -232,6 +232,17 @@ class EcuNode:
         """The last step's outputs (a copy taken now)."""
         return self.core.outputs()
 
+    def receive(self, frame_id: int, data: bytes | bytearray, now_s: float,
+                is_extended: bool = False, is_remote: bool = False,
+                arrival_s: float | None = None) -> None:
+        """:meth:`dbc.receive.Receiver.receive`'s arguments, the UDS request IDs to
+        the diagnostic server (the SIL's delivery when a tester is on its bus)."""
+        if (frame_id == uds.PHYSICAL_ID or frame_id == uds.FUNCTIONAL_ID) \
+                and not is_extended and not is_remote:
+            self.uds.on_frame(frame_id, data)
+            return
+        self.rx.receive(frame_id, data, now_s, is_extended, is_remote, arrival_s)
+
     def on_frame(self, msg: can.Message, now_s: float) -> None:
         frame_id = msg.arbitration_id
         if (frame_id == uds.PHYSICAL_ID or frame_id == uds.FUNCTIONAL_ID) \

@@ -76,6 +76,10 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--no-log", action="store_true", help="do not write the bus log")
     parser.add_argument("--no-csv", action="store_true", help="do not write signals.csv")
     add_secoc_argument(parser)
+    parser.add_argument("--diag-script", metavar="FILE",
+                        help="a UDS tester on the bus: TIME HEX lines, requests at simulated "
+                             "times; the exchanges in DIR/diag.csv, the frames in the bus log "
+                             "(docs/DIAGNOSTICS.md)")
     parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.set_defaults(handler=run)
@@ -104,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
             duration=args.duration, dt=args.dt, progress=progress,
             command=getattr(args, "command_line", None), log_format=args.log_format,
             secoc_key=args.secoc_key, control=args.control, driver=args.driver,
+            diag_script=args.diag_script,
         )
     finally:
         close(progress)  # the bar's own line ends before the result line

@@ -39,6 +39,7 @@ Speed (see docs/BENCHMARKS.md, "SIL real-time factor"):
 from __future__ import annotations
 
 import itertools
+import random
 from collections.abc import Callable
 from copy import deepcopy
 from dataclasses import dataclass, field
@@ -54,13 +55,16 @@ from dbc.codec import Codec, default_codec
 from dbc.secoc import SecOc
 from ecu.calibration import Calibration
 from ecu.node import EcuNode
+from ecu.uds import Identity, vehicle_id
 from plant_emulator.drivers import Driver as ArrayDriver
 from plant_emulator.node import PlantNode
 from plant_emulator.params import VehicleParams
 from plant_emulator.plant import Plant
 from tools.logio import columns
 from tools.logio.recorder import SIM_EPOCH_S, open_recorder
+from tools.sim.diag_script import DiagStep, DiagTester
 from tools.sim.sil_kernel import Sampler
+from tools.version import project_version
 
 #: signals.csv's columns (:mod:`tools.logio.columns`, the one table)
 PLANT_COLUMNS = ("time_s", *(column for column, _, _ in columns.PLANT_COLUMNS))
@@ -158,6 +162,10 @@ class SilConfig:
     record_signals: bool = True
     #: SecOC key (16 bytes): both nodes authenticate their frames (dbc.secoc); None: off
     secoc_key: bytes | None = None
+    #: a scripted UDS tester on the bus (:mod:`tools.sim.diag_script`); () none
+    diag_script: tuple[DiagStep, ...] = ()
+    #: the vehicle's name, for the TCU's VIN-like id (DID F190)
+    vehicle_name: str = "table1"
 
 
 @dataclass
@@ -168,6 +176,8 @@ class SilResult:
     plant_node: PlantNode
     frames_logged: int = 0
     extra: dict[str, float] = field(default_factory=dict)
+    #: the scripted tester (its exchanges), None without a diagnostic script
+    diag: DiagTester | None = None
 
 
 def holds_over_ticks(driver: object) -> bool:
@@ -226,6 +236,10 @@ def run_sil(
             force_mode=config.force_mode,
             probability_raw=config.probability_raw,
             secoc=secoc(),
+            identity=Identity(software_version=project_version(),
+                              vin=vehicle_id(config.vehicle_name)),
+            # SecurityAccess seeds from a fixed sequence: a run's bus.log is reproducible
+            seeds=random.Random(0),
         )
         if use_tcu
         else None
@@ -245,6 +259,11 @@ def run_sil(
     # a third sender (spoof faults): its frames reach the plant and the TCU
     third_bus = virtual_bus() if inject is not None else None
     third_recv = third_bus.recv if third_bus is not None else None
+    # a scripted UDS tester: a node of its own; the TCU's frames then go through its
+    # node's routing (the request IDs to its UDS server)
+    tester = DiagTester(config.diag_script) if config.diag_script and tcu is not None \
+        else None
+    tester_bus = virtual_bus() if tester is not None else None
     # the log's time is simulated time from SIM_EPOCH_S (2000-01-01T00:00:00Z)
     recorder = open_recorder(log_path, SIM_EPOCH_S) if log_path is not None else None
     tap = recorder.write_sent if recorder is not None else None
@@ -265,6 +284,8 @@ def run_sil(
     tcu_send = tcu_bus.send if tcu_bus is not None else plant_send
     tcu_recv = tcu_bus.recv if tcu_bus is not None else plant_recv
     tcu_receive = tcu.rx.receive if tcu is not None else plant_receive
+    if tester is not None and tcu is not None:
+        tcu_receive = tcu.receive
     tcu_tick = tcu.tick if tcu is not None else None
 
     def transmit(send: Callable[[can.Message], None], frames: list[can.Message]) -> None:
@@ -293,12 +314,16 @@ def run_sil(
         # wait for it: no empty polls.
         nonlocal n_ticks
         now_s = t_us / 1e6
+        tester_frames: list[can.Message] = []
+        if tester is not None and tester_bus is not None:
+            tester_frames = [as_sil_frame(m) for m in tester.poll(now_s)]
+            transmit(tester_bus.send, tester_frames)
         frames = frames_due(t_us // 1000, now_s)
         if frame_filter is not None:
             frames = [as_sil_frame(msg) for msg in frame_filter.process(frames, now_s)]
         transmit(plant_send, frames)
         if tcu_tick is not None:
-            deliver(tcu_recv, tcu_receive, len(frames))
+            deliver(tcu_recv, tcu_receive, len(tester_frames) + len(frames))
             replies = tcu_tick(now_s)
             transmit(tcu_send, replies)
             foreign: list[can.Message] = []
@@ -309,14 +334,20 @@ def run_sil(
                 recorder.end_tick()
             # TCU frames only appear at ticks: the plant takes them up here and
             # applies them from its next step on (the same as draining every step)
-            deliver(plant_recv, plant_receive, len(replies) + len(foreign))
+            deliver(plant_recv, plant_receive, len(tester_frames) + len(replies) + len(foreign))
             if foreign:  # the TCU receives the third node's frames, not its own
                 deliver(tcu_recv, tcu_receive, len(foreign))
             if third_recv is not None:
                 # the third node only sends: what the others sent is taken off its
                 # queue (left there, a 2 h soak kept 3 million frames: +690 MB)
-                for _ in range(len(frames) + len(replies)):
+                for _ in range(len(tester_frames) + len(frames) + len(replies)):
                     third_recv(0)
+            if tester is not None and tester_bus is not None:
+                # what the others sent: the tester takes up the TCU's responses
+                for _ in range(len(frames) + len(replies) + len(foreign)):
+                    got = tester_bus.recv(0)
+                    if got is not None:
+                        tester.on_frame(got)
         elif recorder is not None:
             recorder.end_tick()
         apply_inputs(now_s)
@@ -346,7 +377,7 @@ def run_sil(
     finally:
         if recorder is not None:
             recorder.stop()
-        for bus in (plant_bus, tcu_bus, third_bus):
+        for bus in (plant_bus, tcu_bus, third_bus, tester_bus):
             if bus is not None:
                 bus.shutdown()
     data = sampler.table[:sampler.rows, :len(names)]
@@ -358,6 +389,7 @@ def run_sil(
         tcu=tcu,
         plant_node=plant_node,
         frames_logged=recorder.frames if recorder is not None else 0,
+        diag=tester,
     )
 
 

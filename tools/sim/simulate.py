@@ -83,11 +83,14 @@ class SimulationResult:
                  calibration_text: str | None = None, log_format: str = "log",
                  ratio_limits: tuple[float, float] | None = None,
                  engine_map: tuple[Any, Any] | None = None,
-                 dtc: dict[str, Any] | None = None) -> None:
+                 dtc: dict[str, Any] | None = None, diag: Any = None) -> None:
         self.signals = signals
         #: the TCU's DTC memory at the end of the run (what ``dtc.json`` holds: the
         #: format of ``cvtbench ecu --dtc-file``); None without the TCU
         self.dtc = dtc
+        #: the scripted tester's exchanges (``diag.csv``), None without a script
+        self.diag_exchanges = diag.exchanges if diag is not None else None
+        self._diag = diag
         self.summary = summary
         self.calibration = calibration
         self._calibration_text = calibration_text
@@ -132,6 +135,8 @@ class SimulationResult:
             write_json(folder.path("summary.json"), self.summary)
             if self.dtc is not None:
                 write_json(folder.path("dtc.json"), self.dtc)
+            if self._diag is not None:
+                self._diag.write_csv(folder.path("diag.csv"))
             if self._calibration_text is not None:
                 folder.path(CALIBRATION_FILE).write_bytes(self._calibration_text.encode("utf-8"))
             if plots:
@@ -188,6 +193,7 @@ def simulate(
     secoc_key: str | Path | bytes | None = None,
     control: str | None = None,
     driver: str | None = None,
+    diag_script: str | Path | None = None,
 ) -> SimulationResult:
     """Run plant and TCU in closed loop in simulated time on a python-can virtual bus.
 
@@ -229,6 +235,9 @@ def simulate(
     ``secoc_key``     authenticate TCU_Command and the plant's frames (SecOC-style
                       AES-CMAC, docs/SECURITY.md): a key file's path (``--secoc-key``)
                       or the 16 key bytes; needs the ``secoc`` extra (cryptography).
+    ``diag_script``   a UDS tester on the bus, requests at given simulated times
+                      (a file of ``TIME HEX`` lines, :mod:`tools.sim.diag_script`);
+                      the exchanges in ``diag_exchanges`` and ``diag.csv``.
 
     Bad arguments raise :class:`cvtbase.errors.InputError` naming the argument.
     """
@@ -244,7 +253,8 @@ def simulate(
                                ("seed", seed), ("duration", duration), ("dt", dt),
                                ("log_format", log_format), ("control", control), ("driver", driver),
                                ("secoc_key", None if secoc_key is None else
-                                "<bytes>" if isinstance(secoc_key, bytes) else str(secoc_key)))
+                                "<bytes>" if isinstance(secoc_key, bytes) else str(secoc_key)),
+                               ("diag_script", None if diag_script is None else str(diag_script)))
              if v is not None and v != DEFAULTS.get(k)}
     from tools.logio.recorder import LOG_FORMATS, check_log_format, log_name  # start-up
 
@@ -265,6 +275,13 @@ def simulate(
     cal, cal_record, cal_file = (resolve_calibration(calibration, params, control) if choices.use_tcu
                                  else (None, None, None))
     injector, fault_texts = resolve_faults(faults, seed)
+    script: tuple[Any, ...] = ()
+    if diag_script is not None:
+        from tools.sim.diag_script import read_diag_script  # start-up: with a script only
+
+        if not choices.use_tcu:
+            raise InputError("diag_script talks to the TCU, which this run does not have")
+        script = read_diag_script(diag_script)
     key = None
     if secoc_key is not None:  # the key and the package checked before any work
         if isinstance(secoc_key, bytes):
@@ -282,11 +299,13 @@ def simulate(
         duration_s=choices.duration,
         dt_s=choices.dt,
         secoc_key=key,
+        diag_script=script,
+        vehicle_name=str(vehicle_record.get("name") or "table1"),
     )
     # load the compiled kernels (numba's cache) outside the timed run: a 0.5 s run on
     # copies, so real_time_factor is the loop's own
     run_sil(params, copy.deepcopy(drive.driver), cal,
-            dataclasses.replace(config, duration_s=0.5, record_signals=False))
+            dataclasses.replace(config, duration_s=0.5, record_signals=False, diag_script=()))
     resize = getattr(progress, "resize", None)
     if callable(resize):  # a bar in simulated seconds (cvtbench sim's)
         resize(choices.duration if choices.duration is not None else drive.driver.duration_s)
@@ -326,7 +345,8 @@ def simulate(
                             cal_record["values"] if cal_record is not None else None, cal_text,
                             log_format, ratio_limits(params, cal, choices),
                             (params.engine, cal) if choices.use_tcu else None,
-                            result.tcu.dtc.as_json() if result.tcu is not None else None)
+                            result.tcu.dtc.as_json() if result.tcu is not None else None,
+                            result.diag)
 
 
 #: the defaults of :func:`simulate` (not repeated in the recorded call)
