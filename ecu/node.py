@@ -200,6 +200,8 @@ class EcuNode:
         #: the DTC memory (a new operation cycle: this start) and the UDS server
         self.dtc = dtc_memory if dtc_memory is not None else dtcm.DtcMemory.load()
         self.uds = uds.UdsServer(self, self.dtc, identity or uds.Identity(), seeds)
+        #: frames on the UDS request IDs, handed to the server (not the receiver's)
+        self.diag_frames = 0
         self._start_s = start_s
         self._monitor_in = dtcm.MONITOR_TICKS
         self._protection_seen = False
@@ -239,6 +241,7 @@ class EcuNode:
         the diagnostic server (the SIL's delivery when a tester is on its bus)."""
         if (frame_id == uds.PHYSICAL_ID or frame_id == uds.FUNCTIONAL_ID) \
                 and not is_extended and not is_remote:
+            self.diag_frames += 1
             self.uds.on_frame(frame_id, data)
             return
         self.rx.receive(frame_id, data, now_s, is_extended, is_remote, arrival_s)
@@ -247,6 +250,7 @@ class EcuNode:
         frame_id = msg.arbitration_id
         if (frame_id == uds.PHYSICAL_ID or frame_id == uds.FUNCTIONAL_ID) \
                 and not msg.is_extended_id and not msg.is_remote_frame:
+            self.diag_frames += 1
             self.uds.on_frame(frame_id, msg.data)
             return
         # the bus's timestamp for the counter-against-time check (Receiver.receive);
@@ -277,13 +281,7 @@ class EcuNode:
         force_mode = self.force_mode
         probability = self.probability_raw
         limp = 0
-        server = self.uds
-        if not server.idle:  # UDS input/output control (extended session, unlocked)
-            if server.io_force_mode is not None:
-                force_mode = server.io_force_mode
-            if server.io_probability_raw is not None:
-                probability = server.io_probability_raw
-        elif self.bench_mode and self.rx.is_fresh("TESTER_Bench", now_s):
+        if self.bench_mode and self.rx.is_fresh("TESTER_Bench", now_s):
             b = self._bench_raw
             force, enable, override, limp_request = self._bench
             if self.force_mode == 0:
@@ -291,6 +289,12 @@ class EcuNode:
             if self.probability_raw < 0 and b[enable]:
                 probability = b[override]
             limp = b[limp_request]
+        server = self.uds
+        if not server.idle:  # UDS input/output control (extended session, unlocked) wins
+            if server.io_force_mode is not None:
+                force_mode = server.io_force_mode
+            if server.io_probability_raw is not None:
+                probability = server.io_probability_raw
         last = self.rx.conflict_last_s
         conflict = last is not None and now_s - last <= ID_CONFLICT_HOLD_S
         values += (valid, force_mode, probability, limp, conflict)
