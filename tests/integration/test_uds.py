@@ -39,12 +39,13 @@ _channels = itertools.count()
 class Bench:
     """A TCU and a tester on one virtual bus channel, in simulated time."""
 
-    def __init__(self, dtc_file: Path | None = None) -> None:
+    def __init__(self, dtc_file: Path | None = None, bench_mode: bool = False) -> None:
         channel = f"uds-{next(_channels)}"
         self.tcu_bus = can.Bus(interface="virtual", channel=channel)
         self.tester_bus = can.Bus(interface="virtual", channel=channel)
         self.memory = dtcm.DtcMemory.load(dtc_file)
         self.node = EcuNode(CODEC, load_calibration(), dtc_memory=self.memory,
+                            bench_mode=bench_mode,
                             identity=uds.Identity(software_version="9.9.9", vin="CVTBTABLE10000000"),
                             seeds=random.Random(7))
         self.now = 0.0
@@ -306,3 +307,38 @@ def test_debounce_counts_ticks_both_ways() -> None:
     assert record.status & dtcm.TEST_FAILED
     memory.update(passing)
     assert not record.status & dtcm.TEST_FAILED and record.status & dtcm.CONFIRMED
+
+
+def test_a_diagnostic_exchange_keeps_the_bench_frame_and_io_control_wins() -> None:
+    from tools.rt.tester import BenchRequest, bench_frame
+
+    bench = Bench(bench_mode=True)
+    try:
+        counter = 0
+
+        def bench_tick(n: int) -> None:
+            nonlocal counter
+            for k in range(n):
+                if k % 10 == 0:  # TESTER_Bench every 100 ms: economy
+                    counter += 1
+                    bench.tester_bus.send(bench_frame(CODEC, BenchRequest("economy"), counter,
+                                                      bench.now))
+                bench.tick()
+
+        bench_tick(20)
+        assert bench.node.inputs.force_mode == 1
+        bench.tp.send(b"\x22\xf1\x90")  # an exchange under way: the bench frame holds
+        for _ in range(3):
+            bench_tick(1)
+            assert bench.node.inputs.force_mode == 1
+        bench_tick(5)
+        assert bench.tp.available() and bytes(bench.tp.recv())[:3] == b"\x62\xf1\x90"
+        bench.unlock()
+        bench.request(b"\x2f\x01\x03\x03\x02")
+        bench_tick(2)
+        assert bench.node.inputs.force_mode == 2  # I/O control over the bench frame
+        bench.request(b"\x2f\x01\x03\x00")  # returned: the bench frame again
+        bench_tick(2)
+        assert bench.node.inputs.force_mode == 1
+    finally:
+        bench.close()
