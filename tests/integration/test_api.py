@@ -70,7 +70,7 @@ def test_the_summary_records_the_run(tip_in: cvtbench.SimulationResult) -> None:
 def test_frames_are_the_bus_log_frame_for_frame(tip_in: cvtbench.SimulationResult,
                                                 tmp_path: Path) -> None:
     names = tip_in.write(tmp_path / "run", plots=False)
-    assert names == ["bus.log", "calibration.yaml", "signals.csv", "summary.json"]
+    assert names == ["bus.log", "calibration.yaml", "dtc.json", "signals.csv", "summary.json"]
     assert hashlib.sha256((tmp_path / "run" / "calibration.yaml").read_bytes()).hexdigest() \
         == tip_in.summary["run_calibration_yaml_sha256"]
     assert load_calibration(tmp_path / "run" / "calibration.yaml").pi.kp_q8 == 256
@@ -178,4 +178,4 @@ def test_every_command_that_writes_prints_one_result_line(
     assert main(["sim", "--out", str(out), "--pedal", str(TIP_IN), "--duration", "5",
                  "--quiet"]) == 0
     line = capsys.readouterr().out.splitlines()[0]
-    assert line.startswith(f"sim: wrote {out} (bus.log, calibration.yaml, signals.csv, summary.json, 3 plots) in ")
+    assert line.startswith(f"sim: wrote {out} (bus.log, calibration.yaml, dtc.json, signals.csv, summary.json, 3 plots) in ")
