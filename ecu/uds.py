@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import logging
 import random
 from collections import deque
 from collections.abc import Callable
@@ -124,6 +125,10 @@ CAL_DID_BASE = 0xFD00
 CAL_DIDS = {CAL_DID_BASE + k: name for k, name in enumerate(WRITABLE)}
 
 PART_NUMBER = "CVTB-TCU-0001"
+#: the TCU's ISO-TP layer logs here, errors only: a stranger's malformed frames on
+#: 0x7E1 must not turn into a line on stderr each (I/O in the tick)
+_LOGGER = "cvtbench.tcu.isotp"
+logging.getLogger(_LOGGER).setLevel(logging.ERROR)
 
 
 def vehicle_id(name: str) -> str:
@@ -231,7 +236,8 @@ class UdsServer:
                                   txid=RESPONSE_ID, rxid=PHYSICAL_ID),
             params={"stmin": 0, "blocksize": 0, "tx_padding": PADDING, "tx_data_length": 8,
                     "wftmax": 0, "max_frame_size": 4095, "can_fd": False,
-                    "rx_flowcontrol_timeout": 1000, "rx_consecutive_frame_timeout": 1000},
+                    "rx_flowcontrol_timeout": 1000, "rx_consecutive_frame_timeout": 1000,
+                    "logger_name": _LOGGER},
         )
         self.session = DEFAULT_SESSION
         self.unlocked = False

@@ -20,6 +20,7 @@ Examples::
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 
 from cvtbase.bounds import duration
@@ -99,6 +100,9 @@ def run(args: argparse.Namespace) -> int:
     )
 
     from tools.rt import diag  # start-up: udsoncan not for --help
+
+    # udsoncan logs each failure itself; the one line below says it
+    logging.getLogger("UdsClient").setLevel(logging.CRITICAL)
 
     # the arguments first: bad input never opens the bus
     dids = [diag.parse_did(d) for d in getattr(args, "dids", [])]
