@@ -189,7 +189,7 @@ def test_no_log_and_no_csv(tmp_path) -> None:  # type: ignore[no-untyped-def]
     assert main(["sim", "--out", str(out), "--duration", "20", "--no-plots", "--quiet",
                  "--no-log", "--no-csv"]) == 0
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == \
-        ["calibration.yaml", "cannot_follow.csv", "summary.json"]
+        ["calibration.yaml", "cannot_follow.csv", "dtc.json", "summary.json"]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["distance_km"] > 0
 
