@@ -47,12 +47,13 @@ def test_every_message_round_trips_over_its_range_like_cantools(name: str) -> No
         decoded = db.decode_message(spec.frame_id, data, decode_choices=False, scaling=False)
         for sig, raw in zip(spec.signals, raws, strict=True):
             assert decoded[sig.name] == raw
-        assert decoded[f"{name}_Counter"] == counter % 16
-        assert decoded[f"{name}_CRC"] == frame_crc(spec.frame_id, data)
-        # and cantools' physical encode of the same values gives the same signal bits
         physical = codec.physical(spec, raws)
-        physical[f"{name}_Counter"] = counter % 16
-        physical[f"{name}_CRC"] = data[0]
+        if spec.protected:  # the diagnostic (ISO-TP) frames have no E2E protection
+            assert decoded[f"{name}_Counter"] == counter % 16
+            assert decoded[f"{name}_CRC"] == frame_crc(spec.frame_id, data)
+            physical[f"{name}_Counter"] = counter % 16
+            physical[f"{name}_CRC"] = data[0]
+        # and cantools' physical encode of the same values gives the same signal bits
         assert cmsg.encode(physical, strict=False) == data
 
 
