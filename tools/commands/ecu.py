@@ -54,10 +54,10 @@ def run(args: argparse.Namespace) -> int:
     # --help or a usage error
     from dbc.codec import default_codec
     from ecu.dtc import DtcMemory  # start-up: the TCU's step not for --help
-    from plant_emulator.params import resolve_vehicle  # start-up: not for --help
-    from tools.report.outputs import check_output_file  # start-up: not for --help
     from ecu.node import MODE_CODES, EcuNode  # start-up: the TCU's step not for --help
     from ecu.uds import Identity, vehicle_id  # start-up: the TCU's step not for --help
+    from plant_emulator.params import resolve_vehicle  # start-up: not for --help
+    from tools.report.outputs import check_output_file  # start-up: not for --help
 
     if args.dtc_file is not None:
         check_output_file(args.dtc_file, "--dtc-file", "JSON file")
