@@ -19,6 +19,11 @@ authenticator (``TCU_CommandAuth``, ``TCU_EngineRequestAuth``), and
 ``TCU_AuthErrors`` reports the verification failures every 100 ms.  The MAC
 is computed here, around the step, never in it.
 
+XCP (:mod:`ecu.xcp`, docs/XCP.md): ``XCP_Command`` frames go to the slave, not to
+the receive checks; the slave answers at the start of the next tick, before the
+step (a calibration DOWNLOAD takes effect in that step), and its running DAQ
+lists are sampled after the step; its packets go out as ``XCP_Response``.
+
 Overrides: ``force_mode`` / ``probability_raw`` given at start (command-line
 ``--mode`` / ``--probability``) always apply; the ``TESTER_Bench`` frame is
 obeyed only with ``bench_mode`` and only while it is fresh.
@@ -57,6 +62,7 @@ from ecu.layout import (
     OUTPUT_SIGNAL_CELLS,
     OUTPUT_SIGNALS,
 )
+from ecu.xcp import XcpSlave
 
 REQUIRED = ("PLANT_Driver", "PLANT_Powertrain")
 PLANT_MESSAGES = ("PLANT_Driver", "PLANT_Powertrain", "PLANT_Status")
@@ -168,6 +174,11 @@ class EcuNode:
         command = codec.message(STEP_FRAMES[0])
         self._slow_every = ((codec.message("TCU_Status").cycle_time_ms or 100)
                             // (command.cycle_time_ms or CONTROL_PERIOD_MS))
+        # XCP: the slave reads and writes the step's vectors in place
+        self.xcp = XcpSlave(lambda: (self.core.mem, self.core.calv, self.calibration),
+                            self._install_calibration, "cvtbench TCU")
+        self._xcp_command_id = codec.message("XCP_Command").frame_id
+        self._xcp_response_id = codec.message("XCP_Response").frame_id
         # compile (or load from numba's cache) now, on scratch copies, not in the
         # first real-time cycle
         step_pack(self.core.mem.copy(), self.core.calv, self._tx_i, self._tx_f,
@@ -194,13 +205,28 @@ class EcuNode:
         """The last step's outputs (a copy taken now)."""
         return self.core.outputs()
 
+    def _install_calibration(self, calibration: Calibration, calv: np.ndarray) -> None:
+        """An XCP DOWNLOAD's calibration: in force from the next step on."""
+        self.calibration = self.core.cal = calibration
+        self.core.calv[:] = calv
+
     def on_frame(self, msg: can.Message, now_s: float) -> None:
         # the bus's timestamp for the counter-against-time check (Receiver.receive);
         # an interface that gives none (0) leaves it to the time the frame is read
-        self.rx.receive(
+        self.receive(
             msg.arbitration_id, msg.data, now_s, msg.is_extended_id, msg.is_remote_frame,
             msg.timestamp or None,
         )
+
+    def receive(self, frame_id: int, data: bytes | bytearray, now_s: float,
+                is_extended: bool = False, is_remote: bool = False,
+                arrival_s: float | None = None) -> None:
+        """One received frame: an XCP command to the slave, any other through the
+        receive checks (:meth:`dbc.receive.Receiver.receive`)."""
+        if frame_id == self._xcp_command_id and not is_extended and not is_remote:
+            self.xcp.command(data)
+            return
+        self.rx.receive(frame_id, data, now_s, is_extended, is_remote, arrival_s)
 
     def _slow_message(self, frame: SlowFrame, values: tuple[int, ...],
                       now_s: float) -> can.Message:
@@ -245,8 +271,14 @@ class EcuNode:
         counter = self._fast_counter = max(self._fast_counter + 1,
                                            round(now_s / CONTROL_PERIOD_S))
         core = self.core
+        xcp = self.xcp
+        # XCP commands first: a DOWNLOAD is in force in this step
+        xcp_packets = xcp.serve() if xcp.pending else None
         core.write_inputs(self._input_values(now_s))
         step_pack(core.mem, core.calv, self._tx_i, self._tx_f, self._frames, counter)
+        if xcp.daq_running:
+            daq = xcp.sample()
+            xcp_packets = daq if xcp_packets is None else xcp_packets + daq
         self.state_ticks[core.out[OUT.tcu_state]] += 1
         implausible = int(core.out[OUT.implausible])
         if implausible != self._implausible:
@@ -291,5 +323,10 @@ class EcuNode:
             if self._auth_errors is not None:
                 frames.append(self._slow_message(
                     self._auth_errors, (c.auth_missing, c.auth_mac, c.auth_freshness), now_s))
+        if xcp_packets:
+            response_id = self._xcp_response_id
+            frames.extend(frame(timestamp=now_s, arbitration_id=response_id,
+                                is_extended_id=False, data=bytearray(packet))
+                          for packet in xcp_packets)
         self.ticks += 1
         return frames

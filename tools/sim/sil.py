@@ -264,7 +264,7 @@ def run_sil(
     # (without a TCU only tcu_tick is looked at)
     tcu_send = tcu_bus.send if tcu_bus is not None else plant_send
     tcu_recv = tcu_bus.recv if tcu_bus is not None else plant_recv
-    tcu_receive = tcu.rx.receive if tcu is not None else plant_receive
+    tcu_receive = tcu.receive if tcu is not None else plant_receive
     tcu_tick = tcu.tick if tcu is not None else None
 
     def transmit(send: Callable[[can.Message], None], frames: list[can.Message]) -> None:

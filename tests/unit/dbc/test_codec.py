@@ -31,7 +31,9 @@ def test_table_crc_equals_crccheck_on_random_data() -> None:
         assert frame_crc(frame_id, payload) == frame_crc_reference(frame_id, payload)
 
 
-@pytest.mark.parametrize("name", [m.name for m in load_database().messages])
+# every periodic frame (the event-driven XCP frames carry no counter or CRC: docs/XCP.md)
+@pytest.mark.parametrize("name", [m.name for m in load_database().messages
+                                  if m.send_type != "Event"])
 def test_every_message_round_trips_over_its_range_like_cantools(name: str) -> None:
     codec = default_codec()
     db = codec.db

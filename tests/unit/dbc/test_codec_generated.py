@@ -18,7 +18,8 @@ from dbc import load_database
 from dbc.codec import CHECK_CRC, CHECK_LENGTH, CHECK_OK, CHECK_RANGE, Codec, default_codec
 from dbc.e2e import frame_crc, frame_crc_reference
 
-NAMES = [m.name for m in load_database().messages]
+#: the periodic frames (the event-driven XCP frames carry no counter or CRC: docs/XCP.md)
+NAMES = [m.name for m in load_database().messages if m.send_type != "Event"]
 
 
 @pytest.mark.parametrize("length", range(0, 9))

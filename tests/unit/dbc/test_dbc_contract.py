@@ -78,6 +78,8 @@ def test_contract_ranges_cover_the_physical_ranges() -> None:
 def test_every_periodic_frame_has_counter_crc_and_cycle_time() -> None:
     db = load_database()
     for msg in db.messages:
+        if msg.send_type == "Event":
+            continue  # XCP: test_xcp_frames_are_the_only_event_frames
         assert msg.cycle_time, f"{msg.name} has no GenMsgCycleTime"
         names = {s.name for s in msg.signals}
         assert f"{msg.name}_Counter" in names and f"{msg.name}_CRC" in names, msg.name
@@ -103,7 +105,8 @@ def test_fast_frames_run_at_the_control_period() -> None:
     for name in sorted(fast):
         assert db.get_message_by_name(name).cycle_time == CONTROL_PERIOD_MS, name
     for msg in db.messages:
-        assert msg.cycle_time % CONTROL_PERIOD_MS == 0, msg.name
+        if msg.send_type != "Event":
+            assert msg.cycle_time % CONTROL_PERIOD_MS == 0, msg.name
     assert {m.name for m in db.messages if m.cycle_time == CONTROL_PERIOD_MS} == fast
 
 
@@ -138,3 +141,19 @@ def test_every_frame_id_is_used_once() -> None:
     assert len(commented) == len(set(commented)) and set(commented) <= set(ids)
     db = load_database()
     assert len({m.frame_id for m in db.messages}) == len(db.messages) == len(ids)
+
+
+def test_xcp_frames_are_the_only_event_frames() -> None:
+    """XCP on CAN (docs/XCP.md): master -> TCU on 0x7F0, TCU -> master on 0x7F1, sent on
+    request (no cycle time), without the periodic frames' counter and CRC (XCP's own
+    protocol frames them), the first byte the command code or the response's PID."""
+    db = load_database()
+    events = {m.name: m for m in db.messages if m.send_type == "Event"}
+    assert set(events) == {"XCP_Command", "XCP_Response"}
+    command, response = events["XCP_Command"], events["XCP_Response"]
+    assert (command.frame_id, command.senders, command.receivers) == (0x7F0, ["TESTER"], {"TCU"})
+    assert (response.frame_id, response.senders, response.receivers) == (
+        0x7F1, ["TCU"], {"TESTER"})
+    for msg in events.values():
+        assert not msg.cycle_time
+        assert [(s.start, s.length) for s in msg.signals] == [(0, 8), (8, 56)]
