@@ -33,6 +33,7 @@ SUBCOMMANDS: dict[str, str] = {
     "bus-server": "bus_server",
     "tester": "tester",
     "paper": "paper",
+    "a2l": "a2l",
 }
 
 EXIT_USER_ERROR = 2
