@@ -164,3 +164,18 @@ def test_every_a2l_address_reads_back_over_xcp_the_value_the_tcu_holds(
             name
         nonzero += value != 0
     assert nonzero > 100
+
+
+def test_the_addresses_docs_xcp_md_quotes_are_the_maps() -> None:
+    from ecu.xcp_map import objects
+
+    by_name = {o.name: o.address for o in objects(CAL)}
+    text = (Path(__file__).resolve().parents[3] / "docs" / "XCP.md").read_text()
+    quoted = re.findall(r"xm\.\w+\([^#\n]*?(0x[0-9A-F]{8})[^#\n]*#\s*([\w.]+)", text)
+    assert len(quoted) >= 4
+    for address, name in quoted:
+        assert by_name[name] == int(address, 16), name
+    named = re.findall(r"`([\w.]+)`\s\([^)]*\)\s+is\s+\w+\s+at\s+(0x[0-9A-F]{8})", text)
+    assert len(named) == 2
+    for name, address in named:
+        assert by_name[name] == int(address, 16), name
