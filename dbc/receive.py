@@ -250,7 +250,9 @@ class Receiver:
         self.secoc = secoc
         auth_names = set(SECURED.values())
         for spec in codec.by_id.values():
-            if node in spec.receivers and spec.name not in auth_names:
+            # the event frames without counter and CRC (XCP, docs/XCP.md) are no
+            # node's periodic input: a node that handles them takes them before this
+            if node in spec.receivers and spec.name not in auth_names and spec.protected:
                 cycle_s = (spec.cycle_time_ms or 100) / 1000.0
                 self.slots[spec.frame_id] = RxSlot(
                     spec=spec,

@@ -122,3 +122,24 @@ def test_a_download_is_in_force_in_the_step_right_after_its_command() -> None:
     first = WRITE_TICK + 1
     assert master.at(first) == [b"\xff"]
     assert set(mode[:first]) == {0} and set(mode[first:]) == {1}
+
+
+def test_xcp_frames_in_bus_log_are_neither_unknown_nor_rejected_by_the_decoder(
+        tmp_path: Path) -> None:
+    from tools.analysis.analyze import decode_log
+    from tools.logio.decode import rejection_totals
+
+    log = tmp_path / "bus.log"
+    o = OBJECTS["TargetEngineSpeed"]
+    setup = daq_list([(o.address, 2)])
+    master = ScriptedMaster({10: [connect()], 11: setup})
+    result = run_sil(PARAMS, _driver(), load_calibration(), SilConfig(duration_s=1.0),
+                     log_path=log, frame_filter=master)
+    lines = log.read_text().splitlines()
+    assert sum(" 7F0#" in line for line in lines) == 1 + len(setup)
+    assert sum(" 7F1#" in line for line in lines) == len(master.responses) > 80
+    decoded, report = decode_log(log)
+    assert report.unknown_id_frames == 0
+    assert set(rejection_totals(decoded).values()) == {0}
+    assert result.tcu is not None and result.tcu.rx.counts.rejected == 0
+    assert result.plant_node.rx.counts.rejected == 0

@@ -179,7 +179,8 @@ def check_frames(
 
 
 def decode_frames(frames: FrameArrays, codec: Codec) -> dict[str, DecodedMessage]:
-    """Decode and check every frame of a known ID, grouped per message name.
+    """Decode and check every frame of a known ID, grouped per message name (the
+    periodic messages: XCP's frames are left out).
 
     ``frames`` should hold only DBC IDs (see :func:`tools.logio.logs.known_frames`);
     other IDs are ignored here.
@@ -189,6 +190,8 @@ def decode_frames(frames: FrameArrays, codec: Codec) -> dict[str, DecodedMessage
     order = np.argsort(ids, kind="stable")
     sorted_ids = ids[order]
     for frame_id, spec in sorted(codec.by_id.items()):
+        if not spec.protected:  # XCP's event frames: no signals to check (docs/XCP.md)
+            continue
         lo, hi = np.searchsorted(sorted_ids, [frame_id, frame_id + 1])
         rows = order[lo:hi]
         if rows.size == 0:
