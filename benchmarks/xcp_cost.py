@@ -6,8 +6,10 @@ SIL run is a child process (``run_sil`` on manhattan_bus, ``--duration`` s, writ
 bus.log) in one tree or the other, alternating other, this, other, this, ...
 (``--rounds``) so drift in the machine's speed hits both alike; each tree's compiled
 kernels are loaded (numba's cache) by a first short run that is not timed.  Prints the
-real-time factor (simulated s / wall s of ``run_sil`` alone) of every run, the best
-and median of each tree and this / other.  Also checks that both trees wrote the same
+real-time factor (simulated s / wall s of ``run_sil`` alone, and simulated s / CPU s
+of the process over the same call: on a shared machine the CPU time moves far less
+with the others' load) of every run, the best and median of each tree and this /
+other.  Also checks that both trees wrote the same
 bus.log (no XCP frame when no master talks).  Usage::
 
     python benchmarks/xcp_cost.py [--rev main] [--duration S] [--rounds N]
@@ -38,10 +40,10 @@ from tools.sim.sil import SilConfig, run_sil
 duration, log = float(sys.argv[1]), sys.argv[2]
 params, calibration = load_vehicle_params(), load_calibration()
 driver = CycleFollower.from_csv(resolve_csv("manhattan_bus"), params)
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 run_sil(params, driver, calibration, SilConfig(duration_s=duration),
         log_path=Path(log) if log else None)
-print(duration / (time.perf_counter() - t0))
+print(duration / (time.perf_counter() - t0), duration / (time.process_time() - c0))
 """
 
 
@@ -57,11 +59,14 @@ def export(rev: str, into: Path) -> Path:
     return tree
 
 
-def sil(tree: Path, duration_s: float, log: Path | None) -> float:
+def sil(tree: Path, duration_s: float, log: Path | None) -> tuple[float, float]:
+    """Real-time factors of one run: against wall time and against the process's CPU
+    time (less moved by other work on a shared machine)."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     done = subprocess.run([sys.executable, "-c", CHILD, str(duration_s), str(log or "")],
                           cwd=tree, env=env, capture_output=True, text=True, check=True)
-    return float(done.stdout.split()[-1])
+    wall, cpu = done.stdout.split()[-2:]
+    return float(wall), float(cpu)
 
 
 def main() -> None:
@@ -82,19 +87,24 @@ def main() -> None:
         for tree in trees.values():  # load or compile the kernels, untimed
             sil(tree, 1.0, None)
         rtf: dict[str, list[float]] = {name: [] for name in trees}
+        cpu: dict[str, list[float]] = {name: [] for name in trees}
         for k in range(args.rounds):
             for name, tree in trees.items():
-                rtf[name].append(sil(tree, args.duration, Path(tmp) / f"bus_{name}.log"))
-                print(f"  round {k + 1}: {name:6s} {rtf[name][-1]:6.1f}x", flush=True)
+                wall_x, cpu_x = sil(tree, args.duration, Path(tmp) / f"bus_{name}.log")
+                rtf[name].append(wall_x)
+                cpu[name].append(cpu_x)
+                print(f"  round {k + 1}: {name:6s} {wall_x:6.1f}x wall, {cpu_x:6.1f}x CPU",
+                      flush=True)
         same = filecmp.cmp(Path(tmp) / f"bus_{args.rev}.log", Path(tmp) / "bus_this.log",
                            shallow=False)
     print(f"SIL real-time factor, manhattan_bus {args.duration:g} s, writing bus.log, "
           f"{args.rounds} rounds alternating ({args.rev} = {other}, this = {head}):")
-    for name, values in rtf.items():
-        print(f"  {name:6s} best {max(values):6.1f}x  median {statistics.median(values):6.1f}x"
-              f"  ({', '.join(f'{v:.1f}' for v in values)})")
-    print(f"  this / {args.rev}: best {max(rtf['this']) / max(rtf[args.rev]):.3f}, median "
-          f"{statistics.median(rtf['this']) / statistics.median(rtf[args.rev]):.3f}")
+    for clock, table in (("wall", rtf), ("CPU", cpu)):
+        for name, values in table.items():
+            print(f"  {clock:4s} {name:6s} best {max(values):6.1f}x  median "
+                  f"{statistics.median(values):6.1f}x  ({', '.join(f'{v:.1f}' for v in values)})")
+        print(f"  {clock:4s} this / {args.rev}: best {max(table['this']) / max(table[args.rev]):.3f},"
+              f" median {statistics.median(table['this']) / statistics.median(table[args.rev]):.3f}")
     print(f"  bus.log identical: {same}")
     load = os.getloadavg()
     print(f"load average at end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")

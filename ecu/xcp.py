@@ -130,13 +130,15 @@ class XcpSlave:
         self._ptr: tuple[int, int, int] | None = None
         #: every characteristic by its cell in calv
         self._characteristics: dict[int, XcpObject] | None = None
-        #: downloads applied and refused (the node's statistics)
+        #: command packets received, downloads applied and refused
+        self.received = 0
         self.downloads = 0
         self.refused = 0
 
     # -- the node's hooks ----------------------------------------------------------
     def command(self, data: bytes | bytearray) -> None:
         """A command packet received (answered at the next :meth:`serve`)."""
+        self.received += 1
         self.pending.append(bytes(data))
 
     def serve(self) -> list[bytes]:
@@ -234,7 +236,7 @@ class XcpSlave:
             if code == DOWNLOAD:
                 self.refused += 1
             return bytes((ERR, exc.code))
-        except IndexError:  # a packet shorter than its command
+        except (IndexError, struct.error):  # a packet shorter than its command
             return bytes((ERR, ERR_CMD_SYNTAX))
 
     def _connect(self, p: bytes) -> bytes:

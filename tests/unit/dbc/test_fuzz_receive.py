@@ -73,7 +73,9 @@ def test_tcu_receive_path_never_raises_and_commands_stay_in_range(seed: int, ben
             assert node.outputs.drive_mode in (0, 1, 2)
             assert node.outputs.tcu_state in (0, 1, 2, 3)
     counts = node.rx.counts
-    assert counts.accepted + counts.rejected + counts.ignored == FRAMES_PER_EXAMPLE
+    # every frame is counted once: by the receive checks, or by the XCP slave
+    assert (counts.accepted + counts.rejected + counts.ignored + node.xcp.received
+            == FRAMES_PER_EXAMPLE)
 
 
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -9,6 +9,8 @@ import struct
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from dbc.codec import default_codec
 from ecu.calibration import Calibration, load_calibration
@@ -215,3 +217,28 @@ def test_derived_cells_match_the_loader_after_a_download_of_every_writable_value
         assert tcu.write(o.name, raw) == OK, o.name
     np.testing.assert_array_equal(tcu.core.calv, calibration_vector(CAL))
     assert tcu.calibration == CAL
+
+
+@settings(max_examples=300, deadline=None)
+@given(packets=st.lists(st.binary(min_size=0, max_size=8), max_size=40),
+       codes=st.lists(st.sampled_from(sorted({p[0] for p in [
+           connect(), disconnect(), set_mta(0), upload(1), short_upload(1, 0), download(b"\0"),
+           *daq_list([(MEM_BASE, 1)])]} | {0xFD, 0xFB, 0xFA, 0xDA, 0xD9, 0xD7, 0xDF})),
+           max_size=40))
+def test_any_packets_get_one_short_answer_each_and_never_raise(
+        packets: list[bytes], codes: list[int]) -> None:
+    """Random packets, and random packets under the implemented command codes, to a
+    connected slave (standing: downloads unlocked): each is answered by one packet of
+    at most 8 bytes, a response or an error; DAQ packets stay within 8 bytes."""
+    tcu = connected()
+    for k, code in enumerate(codes):
+        if k < len(packets):
+            packets.append(bytes((code,)) + packets[k][1:])
+    for p in packets:
+        out = tcu.ask(p)
+        if p and tcu.xcp.connected:
+            assert len(out) == 1 and out[0][0] in (0xFF, 0xFE) and len(out[0]) <= 8, p.hex()
+        for dto in tcu.xcp.sample():
+            assert len(dto) <= 8
+    ratio = tcu.calibration.ratio
+    assert ratio.min_raw < ratio.max_raw  # whatever was written, the loader accepted it
