@@ -10,7 +10,9 @@ real-time factor (simulated s / wall s of ``run_sil`` alone, and simulated s / C
 of the process over the same call: on a shared machine the CPU time moves far less
 with the others' load) of every run, the best and median of each tree and this /
 other.  Also checks that both trees wrote the same
-bus.log (no XCP frame when no master talks).  Usage::
+bus.log (no XCP frame when no master talks).  Then the TCU node alone, both trees
+alternating: CPU us per tick for receiving the two plant frames and ticking (the
+node's own path, where the idle slave costs what it costs).  Usage::
 
     python benchmarks/xcp_cost.py [--rev main] [--duration S] [--rounds N]
 """
@@ -46,6 +48,33 @@ run_sil(params, driver, calibration, SilConfig(duration_s=duration),
 print(duration / (time.perf_counter() - t0), duration / (time.process_time() - c0))
 """
 
+#: the TCU node alone: its receive path for the two plant frames and its tick, per
+#: tick (CPU time), the frames packed beforehand with moving alive counters
+NODE = """
+import sys, time
+from dbc.codec import default_codec
+from ecu.calibration import load_calibration
+from ecu.node import EcuNode
+n = int(sys.argv[1])
+codec = default_codec()
+node = EcuNode(codec, load_calibration())
+specs = [codec.message(name) for name in ("PLANT_Driver", "PLANT_Powertrain")]
+frames = [[(s.frame_id, codec.pack_raw(s, [0] * len(s.signals), k)) for s in specs]
+          for k in range(16)]
+# the node's receive path as the SIL calls it (before the slave: the receiver's own)
+receive = node.receive if hasattr(node, "receive") else node.rx.receive
+best = float("inf")
+for _ in range(5):
+    c0 = time.process_time()
+    for k in range(n):
+        now = k * 0.01
+        for frame_id, data in frames[k % 16]:
+            receive(frame_id, data, now)
+        node.tick(now)
+    best = min(best, (time.process_time() - c0) / n * 1e6)
+print(best)
+"""
+
 
 def export(rev: str, into: Path) -> Path:
     """``rev``'s tree, from ``git archive``, under ``into``."""
@@ -67,6 +96,14 @@ def sil(tree: Path, duration_s: float, log: Path | None) -> tuple[float, float]:
                           cwd=tree, env=env, capture_output=True, text=True, check=True)
     wall, cpu = done.stdout.split()[-2:]
     return float(wall), float(cpu)
+
+
+def node_us(tree: Path, ticks: int) -> float:
+    """The TCU node's receive + tick, us per tick (best of 5 x ``ticks``)."""
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    done = subprocess.run([sys.executable, "-c", NODE, str(ticks)], cwd=tree, env=env,
+                          capture_output=True, text=True, check=True)
+    return float(done.stdout.split()[-1])
 
 
 def main() -> None:
@@ -95,6 +132,10 @@ def main() -> None:
                 cpu[name].append(cpu_x)
                 print(f"  round {k + 1}: {name:6s} {wall_x:6.1f}x wall, {cpu_x:6.1f}x CPU",
                       flush=True)
+        node: dict[str, list[float]] = {name: [] for name in trees}
+        for _ in range(args.rounds):
+            for name, tree in trees.items():
+                node[name].append(node_us(tree, 20000))
         same = filecmp.cmp(Path(tmp) / f"bus_{args.rev}.log", Path(tmp) / "bus_this.log",
                            shallow=False)
     print(f"SIL real-time factor, manhattan_bus {args.duration:g} s, writing bus.log, "
@@ -106,6 +147,13 @@ def main() -> None:
         print(f"  {clock:4s} this / {args.rev}: best {max(table['this']) / max(table[args.rev]):.3f},"
               f" median {statistics.median(table['this']) / statistics.median(table[args.rev]):.3f}")
     print(f"  bus.log identical: {same}")
+    print(f"TCU node alone (2 plant frames received + tick), us per tick, best of 5 x 20,000 "
+          f"ticks, CPU time, {args.rounds} rounds alternating:")
+    for name, values in node.items():
+        print(f"  {name:6s} best {min(values):6.2f} us  median {statistics.median(values):6.2f} us"
+              f"  ({', '.join(f'{v:.2f}' for v in values)})")
+    print(f"  this - {args.rev}: best {min(node['this']) - min(node[args.rev]):+.2f} us, median "
+          f"{statistics.median(node['this']) - statistics.median(node[args.rev]):+.2f} us")
     load = os.getloadavg()
     print(f"load average at end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
 
