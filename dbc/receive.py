@@ -252,10 +252,10 @@ class Receiver:
         self.secoc = secoc
         auth_names = set(SECURED.values())
         for spec in codec.by_id.values():
-            # on-event frames without E2E (the UDS frames, cycle time none) are not
-            # supervised here: the node's diagnostic server takes them
-            if node in spec.receivers and spec.name not in auth_names \
-                    and spec.cycle_time_ms is not None:
+            # the on-event frames without counter and CRC (the UDS frames, ISO-TP, and
+            # XCP's: docs/DIAGNOSTICS.md, docs/XCP.md) are no node's periodic input:
+            # the node's diagnostic server and XCP slave take them before this
+            if node in spec.receivers and spec.name not in auth_names and spec.protected:
                 cycle_s = (spec.cycle_time_ms or 100) / 1000.0
                 self.slots[spec.frame_id] = RxSlot(
                     spec=spec,

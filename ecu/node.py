@@ -19,6 +19,11 @@ authenticator (``TCU_CommandAuth``, ``TCU_EngineRequestAuth``), and
 ``TCU_AuthErrors`` reports the verification failures every 100 ms.  The MAC
 is computed here, around the step, never in it.
 
+XCP (:mod:`ecu.xcp`, docs/XCP.md): ``XCP_Command`` frames go to the slave, not to
+the receive checks; the slave answers at the start of the next tick, before the
+step (a calibration DOWNLOAD takes effect in that step), and its running DAQ
+lists are sampled after the step; its packets go out as ``XCP_Response``.
+
 Overrides: ``force_mode`` / ``probability_raw`` given at start (command-line
 ``--mode`` / ``--probability``) always apply; the ``TESTER_Bench`` frame is
 obeyed only with ``bench_mode`` and only while it is fresh; UDS input/output
@@ -71,6 +76,7 @@ from ecu.layout import (
     OUTPUT_SIGNALS,
     calibration_vector,
 )
+from ecu.xcp import XcpSlave
 
 REQUIRED = ("PLANT_Driver", "PLANT_Powertrain")
 PLANT_MESSAGES = ("PLANT_Driver", "PLANT_Powertrain", "PLANT_Status")
@@ -208,6 +214,11 @@ class EcuNode:
         self._last_counts: tuple[int, ...] | None = None
         self._last_plausible = dict(self.plausibility_counts)
         self._timeout_slots = [(name, self.rx.slot(name)) for name in PLANT_MESSAGES]
+        # XCP: the slave reads and writes the step's vectors in place
+        self.xcp = XcpSlave(lambda: (self.core.mem, self.core.calv, self.calibration),
+                            self._install_calibration, "cvtbench TCU")
+        self._xcp_command_id = codec.message("XCP_Command").frame_id
+        self._xcp_response_id = codec.message("XCP_Response").frame_id
         # compile (or load from numba's cache) now, on scratch copies, not in the
         # first real-time cycle
         step_pack(self.core.mem.copy(), self.core.calv, self._tx_i, self._tx_f,
@@ -234,28 +245,31 @@ class EcuNode:
         """The last step's outputs (a copy taken now)."""
         return self.core.outputs()
 
+    def _install_calibration(self, calibration: Calibration, calv: np.ndarray) -> None:
+        """An XCP DOWNLOAD's calibration: in force from the next step on."""
+        self.calibration = self.core.cal = calibration
+        self.core.calv[:] = calv
+
     def receive(self, frame_id: int, data: bytes | bytearray, now_s: float,
                 is_extended: bool = False, is_remote: bool = False,
                 arrival_s: float | None = None) -> None:
-        """:meth:`dbc.receive.Receiver.receive`'s arguments, the UDS request IDs to
-        the diagnostic server (the SIL's delivery when a tester is on its bus)."""
-        if (frame_id == uds.PHYSICAL_ID or frame_id == uds.FUNCTIONAL_ID) \
-                and not is_extended and not is_remote:
-            self.diag_frames += 1
-            self.uds.on_frame(frame_id, data)
-            return
+        """One received frame (:meth:`dbc.receive.Receiver.receive`'s arguments): the
+        UDS request IDs to the diagnostic server, an XCP command to the slave, any
+        other through the receive checks."""
+        if not is_extended and not is_remote:
+            if frame_id == uds.PHYSICAL_ID or frame_id == uds.FUNCTIONAL_ID:
+                self.diag_frames += 1
+                self.uds.on_frame(frame_id, data)
+                return
+            if frame_id == self._xcp_command_id:
+                self.xcp.command(data)
+                return
         self.rx.receive(frame_id, data, now_s, is_extended, is_remote, arrival_s)
 
     def on_frame(self, msg: can.Message, now_s: float) -> None:
-        frame_id = msg.arbitration_id
-        if (frame_id == uds.PHYSICAL_ID or frame_id == uds.FUNCTIONAL_ID) \
-                and not msg.is_extended_id and not msg.is_remote_frame:
-            self.diag_frames += 1
-            self.uds.on_frame(frame_id, msg.data)
-            return
         # the bus's timestamp for the counter-against-time check (Receiver.receive);
         # an interface that gives none (0) leaves it to the time the frame is read
-        self.rx.receive(
+        self.receive(
             msg.arbitration_id, msg.data, now_s, msg.is_extended_id, msg.is_remote_frame,
             msg.timestamp or None,
         )
@@ -311,8 +325,14 @@ class EcuNode:
         counter = self._fast_counter = max(self._fast_counter + 1,
                                            round(now_s / CONTROL_PERIOD_S))
         core = self.core
+        xcp = self.xcp
+        # XCP commands first: a DOWNLOAD is in force in this step
+        xcp_packets = xcp.serve() if xcp.pending else None
         core.write_inputs(self._input_values(now_s))
         step_pack(core.mem, core.calv, self._tx_i, self._tx_f, self._frames, counter)
+        if xcp.daq_running:
+            daq = xcp.sample()
+            xcp_packets = daq if xcp_packets is None else xcp_packets + daq
         self.state_ticks[core.out[OUT.tcu_state]] += 1
         implausible = int(core.out[OUT.implausible])
         if implausible != self._implausible:
@@ -370,6 +390,11 @@ class EcuNode:
             for frame_id, data in server.poll(now_s):
                 frames.append(frame(timestamp=now_s, arbitration_id=frame_id,
                                     is_extended_id=False, data=bytearray(data)))
+        if xcp_packets:
+            response_id = self._xcp_response_id
+            frames.extend(frame(timestamp=now_s, arbitration_id=response_id,
+                                is_extended_id=False, data=bytearray(packet))
+                          for packet in xcp_packets)
         self.ticks += 1
         return frames
 

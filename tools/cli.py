@@ -33,6 +33,7 @@ SUBCOMMANDS: dict[str, str] = {
     "tester": "tester",
     "diag": "diag",
     "paper": "paper",
+    "a2l": "a2l",
 }
 
 EXIT_USER_ERROR = 2

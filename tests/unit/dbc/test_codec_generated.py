@@ -18,7 +18,8 @@ from dbc import load_database
 from dbc.codec import CHECK_CRC, CHECK_LENGTH, CHECK_OK, CHECK_RANGE, Codec, default_codec
 from dbc.e2e import frame_crc, frame_crc_reference
 
-NAMES = [m.name for m in load_database().messages]
+#: every frame but XCP's (one 56-bit data signal each, a byte string to XCP: docs/XCP.md)
+NAMES = [m.name for m in load_database().messages if not m.name.startswith("XCP_")]
 
 
 @pytest.mark.parametrize("length", range(0, 9))

@@ -78,7 +78,7 @@ def test_contract_ranges_cover_the_physical_ranges() -> None:
 def test_every_periodic_frame_has_counter_crc_and_cycle_time() -> None:
     db = load_database()
     for msg in db.messages:
-        if msg.send_type == "OnEvent":  # the diagnostic frames (ISO-TP), checked below
+        if msg.send_type == "OnEvent":  # the diagnostic and XCP frames, checked below
             continue
         assert msg.cycle_time, f"{msg.name} has no GenMsgCycleTime"
         names = {s.name for s in msg.signals}
@@ -150,7 +150,7 @@ def test_diagnostic_frames_are_the_uds_ids_on_event_without_e2e() -> None:
     expected = {"DIAG_TcuRequest": (0x7E1, "TESTER"), "DIAG_TcuResponse": (0x7E9, "TCU"),
                 "DIAG_FunctionalRequest": (0x7DF, "TESTER")}
     on_event = {m.name for m in db.messages if m.send_type == "OnEvent"}
-    assert on_event == set(expected)
+    assert on_event == set(expected) | {"XCP_Command", "XCP_Response"}
     for name, (frame_id, sender) in expected.items():
         msg = db.get_message_by_name(name)
         assert (msg.frame_id, msg.length, msg.senders, msg.is_extended_frame) == \
@@ -158,3 +158,20 @@ def test_diagnostic_frames_are_the_uds_ids_on_event_without_e2e() -> None:
         assert not msg.cycle_time
         names = {s.name for s in msg.signals}
         assert names == {f"{name}_PCI", *(f"{name}_Byte{k}" for k in range(1, 8))}
+
+
+def test_xcp_frames_are_on_event_without_e2e() -> None:
+    """XCP on CAN (docs/XCP.md): master -> TCU on 0x7F0, TCU -> master on 0x7F1, sent on
+    request (no cycle time), without the periodic frames' counter and CRC (XCP's own
+    protocol frames them), the first byte the command code or the response's PID."""
+    db = load_database()
+    events = {m.name: m for m in db.messages
+              if m.send_type == "OnEvent" and m.name.startswith("XCP_")}
+    assert set(events) == {"XCP_Command", "XCP_Response"}
+    command, response = events["XCP_Command"], events["XCP_Response"]
+    assert (command.frame_id, command.senders, command.receivers) == (0x7F0, ["TESTER"], {"TCU"})
+    assert (response.frame_id, response.senders, response.receivers) == (
+        0x7F1, ["TCU"], {"TESTER"})
+    for msg in events.values():
+        assert not msg.cycle_time
+        assert [(s.start, s.length) for s in msg.signals] == [(0, 8), (8, 56)]
