@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from dbc.codec import default_codec
 from ecu.calibration import Calibration, load_calibration
 from ecu.core import TcuState, new_state
-from ecu.layout import CAL_VECTOR, IN, MEM, calibration_vector
+from ecu.layout import CAL_VECTOR, IN, MEM, TABLES, calibration_vector
 from ecu.node import EcuNode
 from ecu.xcp import XcpSlave
 from ecu.xcp_map import CAL_BASE, ID_BASE, MEM_BASE, objects
@@ -105,7 +105,8 @@ def test_upload_reads_the_cells_where_the_map_says() -> None:
     assert tcu.ask(short_upload(7, CAL_BASE + 4))[0] == OK + calv.view(np.uint8)[4:11].tobytes()
 
 
-@pytest.mark.parametrize("address", [MEM_BASE - 1, CAL_BASE + 8 * CAL_VECTOR.tables + 8 * 64,
+@pytest.mark.parametrize("address", [MEM_BASE - 1, CAL_BASE + 8 * (CAL_VECTOR.tables + len(TABLES)
+                                                                * CAL.lines.points),
                                      0x0, 0xFFFF_FFF0, ID_BASE])
 def test_upload_outside_the_regions_is_out_of_range(address: int) -> None:
     tcu = connected()
