@@ -64,8 +64,11 @@ def run(args: argparse.Namespace) -> int:
     token = None
     if args.token is not None and not args.allow_remote:
         raise InputError("--token is for --allow-remote (a loopback server needs none)")
+    if args.token is not None and not args.token.strip():
+        raise InputError("--token '': an empty token would let anyone in; leave --token out "
+                         "for a new random one")
     if args.allow_remote:
-        token = args.token or new_token()
+        token = new_token() if args.token is None else args.token
         if not re.fullmatch(r"[A-Za-z0-9_-]{16,}", token):
             raise InputError("--token: expected at least 16 characters of A-Z a-z 0-9 - _")
     config = resolved_bus_config(args)

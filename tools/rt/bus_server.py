@@ -81,6 +81,9 @@ class Limits:
     ping_interval_s: float = 5.0
     #: a send to a client's socket blocked this long drops the client
     send_timeout_s: float = 10.0
+    #: the kernel's send buffer of a client's socket (bounded: a client that does not
+    #: read holds at most this much of the kernel's memory, then its queue fills)
+    send_buffer_bytes: int = 256 * 1024
 
 
 
@@ -315,6 +318,10 @@ class BusServer(ThreadingMixIn, HTTPServer):
         sock, address = super().get_request()
         no_delay(sock)
         keep_alive(sock, self.limits.idle_timeout_s)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, self.limits.send_buffer_bytes)
+        except OSError:
+            pass
         return sock, address
 
     def verify_request(self, request: Any, client_address: Any) -> bool:
@@ -545,14 +552,24 @@ class ServedClient:
             self.close(f"the served bus failed: {_why(exc)}")
 
     def _queue_to_client(self) -> None:
-        limits = self.server.limits
+        """Frames and replies to the client, and a ping every ``ping_interval_s`` (what
+        a client answers when it reads; one that never does is idle, see above)."""
+        interval = self.server.limits.ping_interval_s
+        next_ping = time.monotonic() + interval
         try:
             while not self.closed.is_set():
+                now = time.monotonic()
+                if now >= next_ping:
+                    # python-can-remote's client answers a ping when it reads, then
+                    # waits for the next message: the keepalive event (which its recv
+                    # returns as None) ends that wait on a quiet bus
+                    self.ws.send_frame(PING, b"")
+                    self.proto.send("keepalive", None)
+                    next_ping = now + interval
                 try:
-                    item = self.queue.get(timeout=limits.ping_interval_s)
+                    item = self.queue.get(timeout=min(0.1, max(0.0, next_ping - now)))
                 except queue.Empty:
-                    self.ws.send_frame(PING, b"")  # a half-open peer's socket errors, or
-                    continue  # it never answers: the receive side's idle timeout
+                    continue
                 if isinstance(item, tuple):
                     self.proto.send(*item)
                 else:

@@ -182,3 +182,10 @@ def test_allow_remote_warns_and_prints_the_token_clients_need(tmp_path) -> None:
             assert msg is not None and msg.arbitration_id == 0x42
     finally:
         stop(server)
+
+
+@pytest.mark.parametrize("token", ["", "  "])
+def test_an_empty_token_is_refused(capsys: pytest.CaptureFixture[str], token: str) -> None:
+    assert main(["bus-server", "--port", "0", "--allow-remote", "--token", token]) == 2
+    err = capsys.readouterr().err
+    assert "empty token" in err and len(err.strip().splitlines()) == 1
