@@ -127,6 +127,8 @@ class PlantNode:
                              for i, spec in enumerate(specs))
         self._fast_period_ms = specs[0].cycle_time_ms or CONTROL_PERIOD_MS
         self._slow_period_ms = specs[2].cycle_time_ms or 100
+        #: the slow period last sent (-1: none yet)
+        self._slow_sent = -1
         self.tcu_commanding = False
         #: (time_s, frame_id, reason) of the last rejected frame
         self.last_reject: tuple[float, int, str] | None = None
@@ -182,7 +184,12 @@ class PlantNode:
         packed from the plant's state (:data:`FRAMES`)."""
         if tick_ms % self._fast_period_ms:
             return []
-        slow = tick_ms % self._slow_period_ms == 0
+        # a slow frame is due at each multiple of its period, or at the first tick after
+        # one that was skipped (a node behind its schedule keeps its slow frames going)
+        slow_index = tick_ms // self._slow_period_ms
+        slow = slow_index > self._slow_sent
+        if slow:
+            self._slow_sent = slow_index
         # the alive counters count the cycles since the start: they move with time
         # also across missed deadlines (dbc.receive ``stale``)
         row = self._tx_i.shape[0] - 1

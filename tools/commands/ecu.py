@@ -10,7 +10,13 @@ import can
 from cvtbase.bounds import duration
 from dbc.codec import default_codec
 from tools.rt.bus import add_bus_arguments
-from tools.rt.realtime import NodeLoop, add_node_arguments, loop_stats, run_node
+from tools.rt.realtime import (
+    NodeLoop,
+    add_node_arguments,
+    loop_stats,
+    node_exit_code,
+    run_node,
+)
 from tools.sim.scenario import (
     add_secoc_argument,
     load_checked_vehicle,
@@ -75,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
         data["implausible"] = dict(node.plausibility_counts)
         return data
 
-    run_node(args, "ecu", tick, node.on_frame, args.duration, stats, before_run=running.append)
+    loop = run_node(args, "ecu", tick, node.on_frame, args.duration, stats,
+                    before_run=running.append)
     print(f"ecu: {node.rx.counts.rejected} frames rejected", file=sys.stderr)
-    return 0
+    return node_exit_code(loop)
 

@@ -9,7 +9,13 @@ from cvtbase.timing import CONTROL_PERIOD_MS, CONTROL_PERIOD_S
 from dbc.codec import default_codec
 from plant_emulator.plant import Plant
 from tools.rt.bus import add_bus_arguments
-from tools.rt.realtime import NodeLoop, add_node_arguments, loop_stats, run_node
+from tools.rt.realtime import (
+    NodeLoop,
+    add_node_arguments,
+    loop_stats,
+    node_exit_code,
+    run_node,
+)
 from tools.sim.scenario import (
     add_driver_arguments,
     add_secoc_argument,
@@ -82,5 +88,4 @@ def run(args: argparse.Namespace) -> int:
         return data
 
     plant.advance(0, dt_s)  # load (or compile) the plant kernel before the clock starts
-    run_node(args, "plant", on_tick, node.on_frame, duration_s, stats)
-    return 0
+    return node_exit_code(run_node(args, "plant", on_tick, node.on_frame, duration_s, stats))

@@ -49,7 +49,12 @@ from tools.report.run_plots import write_run_plots
 from tools.rt.procs import Child, Interrupted, python_module, start, stop, wait_for_output
 from tools.rt.realtime import END_OF_RUN_SIGNAL, OwnPriority, set_realtime_priority
 
+#: default seconds each child has to print its ready line (``hil --start-timeout``):
+#: a first run compiles the TCU's and the plant's kernels (numba's cache is cold)
 START_TIMEOUT_S = 20.0
+#: the recording may end this much before the run's end (the TCU is stopped first,
+#: the recorder writes in blocks); more, and its log stopped early
+LOG_END_SLACK_S = 1.0
 #: the order children are stopped in
 STOP_ORDER = {"tcu": 0, "plant": 1, "recorder": 2, "bus-server": 3}
 #: the children that are node commands (:func:`tools.rt.realtime.run_node`)
@@ -111,6 +116,10 @@ class HilSetup:
     #: ``progress(fraction)`` of the wall time, with ``.note(text)`` for the frames
     #: recorded and the TCU's state (:func:`tools.report.progress.terminal_progress`)
     progress: Any = None
+    #: seconds each child has to be ready, and the plant's first frame to be recorded
+    start_timeout_s: float = START_TIMEOUT_S
+    #: faults asked for (``--fault``): the TCU is then expected DEGRADED at times
+    faults: list[str] = field(default_factory=list)
 
 
 class LogTail:
@@ -244,7 +253,11 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
             raise Interrupted
         child = start(name, argv, work, capture_stdout=True)
         children.append(child)
-        line = wait_for_output(child, ready, START_TIMEOUT_S, signals.requested)
+        try:
+            line = wait_for_output(child, ready, setup.start_timeout_s, signals.requested)
+        except RuntimeError as exc:
+            raise RuntimeError(f"{exc}{start_hint(child.alive(), setup.start_timeout_s)}"
+                               ) from None
         ready_after[name] = round(time.monotonic() - t_start, 3)
         if raise_each:
             raise_child(child)
@@ -271,6 +284,8 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
 
     interface: str | None = None
     channel: str | None = None
+    run_wall_end: float | None = None
+    run_wall_s = 0.0
     #: seconds from the start of the run to each child's ready line
     ready_after: dict[str, float] = {}
     t_start = time.monotonic()
@@ -319,7 +334,7 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
             # starts them: a fork and its set-up at real-time priority took the TCU's CPU)
             own = raise_priorities()
             if log_tail is not None:
-                wait_until = time.monotonic() + START_TIMEOUT_S
+                wait_until = time.monotonic() + setup.start_timeout_s
                 while not log_tail.plant_seen:
                     if signals.requested():
                         raise Interrupted
@@ -328,13 +343,15 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                         raise RuntimeError(died)
                     if time.monotonic() > wait_until:
                         raise RuntimeError(f"no plant frame reached the recorder within "
-                                           f"{START_TIMEOUT_S:.0f} s of the plant's start")
+                                           f"{setup.start_timeout_s:g} s of the plant's "
+                                           f"start{start_hint(True, setup.start_timeout_s)}")
                     time.sleep(0.05)
                     log_tail.poll()
             print(f"hil: running {setup.duration_s:.0f} s on {interface} {channel}",
                   file=sys.stderr)
             ready_after["on the bus"] = round(time.monotonic() - t_start, 3)
             begin = time.monotonic()
+            wall_begin = time.time()
             end = begin + setup.duration_s
             if setup.progress is None:
                 log_tail = None
@@ -350,6 +367,9 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                         setup.progress.note(log_tail.poll())
                     setup.progress(min((now - begin) / max(setup.duration_s, 1e-9), 0.999))
                 outcome.problem = _died(children)
+            if outcome.problem is None:
+                run_wall_end = time.time()
+                run_wall_s = run_wall_end - wall_begin
             if setup.progress is not None and outcome.problem is None:
                 if log_tail is not None:
                     setup.progress.note(log_tail.poll())
@@ -397,7 +417,8 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
             out.path(CALIBRATION_FILE).write_text(setup.calibration_text, encoding="utf-8")
         for name in ("tcu", "plant"):
             stats = _read_json(out.path(f"{name}_stats.json"))
-            for key in ("overruns", "deadline_misses", "cycles", "max_lateness_s"):
+            for key in ("overruns", "deadline_misses", "cycles", "max_lateness_s",
+                        "fell_behind"):
                 if key in stats:
                     summary[f"{name}_{key}"] = stats[key]
             # what the nodes' receivers rejected by the checks the log decoder has not
@@ -411,11 +432,49 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                 summary[f"implausible_{check}"] = n
         if "tcu_deadline_misses" in summary:
             summary["deadline_misses"] = summary["tcu_deadline_misses"]
+        if outcome.problem is None and not outcome.interrupted and run_wall_end is not None:
+            outcome.problem = run_problem(summary, run_wall_end, run_wall_s, setup.faults)
+        summary["hil_problem"] = outcome.problem
         write_json(out.path("summary.json"), summary)
         if setup.plots and columns:
             draw_plots(out, columns, summary, setup.engine_map)
         outcome.summary = summary
     return outcome
+
+
+def start_hint(alive: bool, timeout_s: float) -> str:
+    """Why a child may not have been ready within ``timeout_s`` (``--start-timeout``)."""
+    if not alive:
+        return ""
+    return (f"; it was still starting after --start-timeout {timeout_s:g} s: a first run "
+            "compiles the TCU's and the plant's kernels (numba's cache cold) and an emulated "
+            "machine (qemu without KVM) starts slowly, so give a longer --start-timeout")
+
+
+def run_problem(summary: dict[str, Any], run_wall_end: float, run_wall_s: float,
+                faults: list[str]) -> str | None:
+    """Why a run that went to its end did not succeed, from its recording and the
+    nodes' stats (None: it did): the recording stopped before the run's end, a node
+    fell behind its schedule (it says so in its stats), or the TCU spent time
+    DEGRADED (its inputs stale or missing on the bus) with no fault asked."""
+    start = summary.get("log_start_time_s")
+    span = summary.get("duration_s")
+    if isinstance(start, (int, float)) and isinstance(span, (int, float)):
+        short = run_wall_end - (start + span)
+        if short > LOG_END_SLACK_S:
+            return (f"the recording stopped {short:.1f} s before the run's end (its last frame "
+                    f"{run_wall_s - short:.1f} s into the {run_wall_s:.1f} s run): frames no "
+                    "longer reached the recorder")
+    for name in NODES:
+        if summary.get(f"{name}_fell_behind"):
+            return (f"the {name} fell behind its 10 ms schedule "
+                    f"({summary.get(f'{name}_deadline_misses', 0)} deadline misses of "
+                    f"{summary.get(f'{name}_cycles', 0)} cycles): the machine is too loaded")
+    degraded = summary.get("tcu_ticks_DEGRADED", 0)
+    if degraded and not faults:
+        return (f"the TCU spent {degraded * 10} ms DEGRADED with no fault asked: its inputs "
+                "were stale or missing on the bus (frames lost or late)")
+    return None
 
 
 def _died(children: list[Child]) -> str | None:

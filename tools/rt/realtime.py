@@ -31,6 +31,14 @@ from tools.rt.bus import open_bus_kwargs, resolved_bus_config
 
 #: young-generation garbage collection every this many cycles in NodeLoop
 GC_EVERY_CYCLES = 100
+#: a node behind its schedule says so on stderr at most this often (seconds)
+BEHIND_REPORT_S = 5.0
+#: a node that missed more than this share of its cycles (and more than
+#: BEHIND_MIN_MISSES) could not keep up: it ran degraded and exits 1, not 0
+BEHIND_FRACTION = 0.01
+BEHIND_MIN_MISSES = 10
+#: the exit code of a node that fell behind its schedule
+BEHIND_EXIT_CODE = 1
 
 
 class Ratekeeper:
@@ -110,6 +118,10 @@ class NodeLoop:
         self.receive_errors = 0
         self.sleep_on_error: Callable[[float], None] = time.sleep
         self.stopped = False
+        #: ``report(text)`` for the node's lines while behind schedule (None: silent)
+        self.report: Callable[[str], None] | None = None
+        self._reported_misses = 0
+        self._next_report_s = 0.0
 
     def _receive_for(self, seconds: float) -> None:
         end = self.clock() + seconds
@@ -128,6 +140,25 @@ class NodeLoop:
             if msg is not None:
                 self.frames_received += 1
                 self.on_frame(msg, self.clock() - self.origin_s)
+
+    def _report_behind(self, rk: Ratekeeper) -> None:
+        """One line every BEHIND_REPORT_S at most while cycles are being missed."""
+        now = rk.deadline_s - self.origin_s
+        if now < self._next_report_s or self.report is None:
+            return
+        missed = rk.deadline_misses - self._reported_misses
+        self._reported_misses = rk.deadline_misses
+        self._next_report_s = now + BEHIND_REPORT_S
+        self.report(f"behind schedule at {now:.1f} s: {missed} cycles missed since the last "
+                    f"report ({rk.deadline_misses} of {rk.cycle} in all, {rk.overruns} "
+                    "overruns); sending at the best rate it can")
+
+    @property
+    def fell_behind(self) -> bool:
+        """True when the node missed so many cycles that it did not do its job."""
+        rk = self.ratekeeper
+        return (rk.deadline_misses > BEHIND_MIN_MISSES
+                and rk.deadline_misses > BEHIND_FRACTION * rk.cycle)
 
     def run(self, duration_s: float | None = None) -> None:
         """Run until ``duration_s`` (from the start) or until stopped.
@@ -157,6 +188,8 @@ class NodeLoop:
                 if rk.cycle % GC_EVERY_CYCLES == 0:
                     gc.collect(1)
                 rk.wait()
+                if rk.deadline_misses != self._reported_misses and self.report is not None:
+                    self._report_behind(rk)
         finally:
             if gc_was_enabled:
                 gc.enable()
@@ -253,6 +286,7 @@ def run_node(
     config = resolved_bus_config(args)
     bus = open_bus_kwargs(**dict(config))
     loop = NodeLoop(bus, CONTROL_PERIOD_S, on_tick, on_frame)
+    loop.report = lambda text: print(f"{name}: {text}", file=sys.stderr, flush=True)
     previous = _on_end_of_run(loop)  # before the ready line: hil may end the run after it
     interrupted = False
     try:  # from the ready line on, a Ctrl-C is the run's interruption (stats written)
@@ -274,7 +308,16 @@ def run_node(
         print(f"{name}: {rk.cycle} cycles, {loop.frames_sent} frames sent, {rk.overruns} "
               f"overruns, {rk.deadline_misses} deadline misses"
               + (" (interrupted)" if interrupted else ""), file=sys.stderr)
+        if loop.fell_behind:
+            print(f"{name}: fell behind its schedule: {rk.deadline_misses} of {rk.cycle} "
+                  "cycles missed (the machine is too loaded for it); exit "
+                  f"{BEHIND_EXIT_CODE}", file=sys.stderr)
     return loop
+
+
+def node_exit_code(loop: NodeLoop) -> int:
+    """0, or BEHIND_EXIT_CODE for a node that fell behind (not a success)."""
+    return BEHIND_EXIT_CODE if loop.fell_behind else 0
 
 
 def _on_end_of_run(loop: NodeLoop) -> Any:
@@ -304,4 +347,5 @@ def loop_stats(loop: NodeLoop, node_name: str, interrupted: bool) -> dict[str, o
         "receive_errors": loop.receive_errors,
         "frames_received": loop.frames_received,
         "interrupted": interrupted,
+        "fell_behind": loop.fell_behind,
     }
