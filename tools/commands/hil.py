@@ -26,7 +26,7 @@ import sys
 import time
 from pathlib import Path
 
-from cvtbase.bounds import duration
+from cvtbase.bounds import duration, number_in
 from cvtbase.errors import InputError
 from dbc.codec import default_codec
 from tools.logio.recorder import LOG_FORMATS, check_log_format
@@ -39,7 +39,7 @@ from tools.rt.bus import (
     open_bus_kwargs,
     resolved_bus_config,
 )
-from tools.rt.hil import HilSetup, run_hil
+from tools.rt.hil import START_TIMEOUT_S, HilSetup, run_hil
 from tools.sim.scenario import (
     DEFAULT_CYCLE,
     add_driver_arguments,
@@ -54,6 +54,7 @@ from tools.sim.scenario import (
 )
 
 HELP = "plant and TCU as two processes on a real bus in real time, recorded"
+start_timeout = number_in(0.1, 3600.0, "seconds 0.1..3600")
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -80,6 +81,11 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     )
     add_secoc_argument(parser)
     add_bus_arguments(parser)
+    parser.add_argument(
+        "--start-timeout", type=start_timeout, default=START_TIMEOUT_S, metavar="S",
+        help=f"seconds each process has to be ready, and the plant's first frame to be "
+        f"recorded (default {START_TIMEOUT_S:g}; more for a first run, which compiles the "
+        "kernels, or an emulated machine)")
     parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
@@ -145,6 +151,7 @@ def run(args: argparse.Namespace) -> int:
         secoc_key=str(Path(args.secoc_key).resolve()) if args.secoc_key else None,
         progress=progress, run_keys=keys, calibration_text=cal_text,
         plots=not args.no_plots, engine_map=(params.engine, calibration),
+        start_timeout_s=args.start_timeout,
     ))
     if outcome.problem:
         print(f"hil: {outcome.problem}; stopped the others. Log and summary in {args.out}",
