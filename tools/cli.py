@@ -8,15 +8,37 @@ line; the others keep working.
 
 from __future__ import annotations
 
-import argparse
-import errno
-import importlib
+import os
 import signal
-import sys
-from collections.abc import Sequence
 
-from cvtbase.errors import InputError
-from tools.version import project_version
+
+def _interrupted_while_starting(signum: int, frame: object) -> None:
+    """Ctrl-C / SIGTERM before :func:`main` runs (its imports): nothing is open yet."""
+    os.write(2, b"cvtbench: interrupted\n")
+    os._exit(130)
+
+
+def _run_as_the_command() -> bool:
+    """``python -m tools.cli`` or the ``cvtbench`` script, not an import by a program."""
+    import sys as system
+
+    return __name__ == "__main__" or os.path.basename(system.argv[0]).startswith("cvtbench")
+
+
+# run as the command, until main() installs its own handlers: a Ctrl-C while the
+# imports below run is exit 130, not a traceback out of the middle of an import
+if _run_as_the_command():
+    for _sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(_sig, _interrupted_while_starting)
+
+import argparse  # noqa: E402 - after the start-up handler above
+import errno  # noqa: E402
+import importlib  # noqa: E402
+import sys  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
+
+from cvtbase.errors import InputError  # noqa: E402
+from tools.version import project_version  # noqa: E402
 
 #: subcommand name -> module under tools.commands (imported when parsing)
 SUBCOMMANDS: dict[str, str] = {
@@ -77,13 +99,9 @@ def _sigterm_as_interrupt(signum: int, frame: object) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The command: its exit code (2 for bad input, 130 for Ctrl-C / SIGTERM at any
+    point: while the subcommands are imported, during a run's start-up or its compile)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    debug = "--debug" in argv
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # usage error (exit 2) or --help (exit 0)
-        return int(exc.code or 0)
     try:
         # Ctrl-C and SIGTERM both end a run cleanly (logs flushed and closed),
         # even when started from a script that ignores SIGINT in background jobs.
@@ -91,6 +109,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGINT, signal.default_int_handler)
     except ValueError:
         pass  # not the main thread (tests)
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        if "--debug" in argv:
+            raise
+        name = next((a for a in argv if a in SUBCOMMANDS), "")
+        print(f"cvtbench{' ' + name if name else ''}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str]) -> int:
+    debug = "--debug" in argv
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage error (exit 2) or --help (exit 0)
+        return int(exc.code or 0)
     args.command_line = ["cvtbench", *argv]  # recorded by the runs (summary.json "run_command")
     try:
         result = args.handler(args)
@@ -100,6 +135,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"cvtbench {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
+        if debug:
+            raise
         print(f"cvtbench {args.command}: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # noqa: BLE001 - last line of defence, one readable line
