@@ -43,8 +43,10 @@ from tools.rt.hil import START_TIMEOUT_S, HilSetup, run_hil
 from tools.sim.scenario import (
     DEFAULT_CYCLE,
     add_driver_arguments,
+    add_fault_arguments,
     add_secoc_argument,
     add_vehicle_arguments,
+    check_faults,
     input_files,
     load_driver,
     load_secoc,
@@ -79,6 +81,8 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         help="recording format: log (candump -L, default), asc, blf or mf4 (needs asammdf: "
         "pip install 'cvtbench[mf4]'); written as DIR/bus.FORMAT",
     )
+    add_fault_arguments(parser, "into the plant's frames, applied by the plant process as it "
+                        "sends them (times from the run's start: the plant's first frame)")
     add_secoc_argument(parser)
     add_bus_arguments(parser)
     parser.add_argument(
@@ -100,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
 
     calibration = load_tcu_calibration(params, args.calibration)
     check_log_format(args.log_format)
+    check_faults(args.fault)
     if args.secoc_key is not None:  # checked here, before any child starts
         load_secoc(args, default_codec(), real_time=True)
     interface = channel = None
@@ -118,6 +123,10 @@ def run(args: argparse.Namespace) -> int:
     scenario = ["--pedal", args.pedal] if args.pedal else ["--cycle", args.cycle or DEFAULT_CYCLE]
     if args.driver is not None:
         scenario += ["--driver", args.driver]
+    for text in args.fault:  # applied by the plant process in real time
+        scenario += ["--fault", text]
+    if args.fault:
+        scenario += ["--seed", str(args.seed)]
     # start-up: tools.sim.choices only when hil runs, not for `cvtbench --help`
     from tools.sim.choices import (
         calibration_yaml,
@@ -138,7 +147,8 @@ def run(args: argparse.Namespace) -> int:
     command = getattr(args, "command_line", None)
     keys = run_keys(shlex.join(command) if command else "cvtbench hil", drive.record,
                     vehicle_record, cal_record, cal_text, "cvt", True, args.mode,
-                    args.probability, [], None, duration_s, params.sim.dt_s,
+                    args.probability, list(args.fault), args.seed if args.fault else None,
+                    duration_s, params.sim.dt_s,
                     driver_record(drive))
 
     progress = None if args.quiet else terminal_progress("hil", total=duration_s, unit="s",
@@ -151,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
         secoc_key=str(Path(args.secoc_key).resolve()) if args.secoc_key else None,
         progress=progress, run_keys=keys, calibration_text=cal_text,
         plots=not args.no_plots, engine_map=(params.engine, calibration),
-        start_timeout_s=args.start_timeout,
+        start_timeout_s=args.start_timeout, faults=list(args.fault),
     ))
     if outcome.problem:
         print(f"hil: {outcome.problem}; stopped the others. Log and summary in {args.out}",

@@ -18,8 +18,10 @@ from tools.rt.realtime import (
 )
 from tools.sim.scenario import (
     add_driver_arguments,
+    add_fault_arguments,
     add_secoc_argument,
     add_vehicle_arguments,
+    check_faults,
     load_driver,
     load_secoc,
     load_vehicle,
@@ -43,6 +45,8 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--transmission", choices=("cvt", "at"), default="cvt")
     parser.add_argument("--no-tcu", action="store_true", help="ignore TCU_Command frames")
     parser.add_argument("--duration", type=duration, metavar="S", help="seconds to run")
+    add_fault_arguments(parser, "into the plant's frames as it sends them (times from its "
+                        "start)")
     add_secoc_argument(parser)
     add_node_arguments(parser)
     parser.set_defaults(handler=run)
@@ -51,7 +55,11 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 def run(args: argparse.Namespace) -> int:
     # start-up: the plant's node and the SIL (the TCU's step too) not for --help
     from plant_emulator.node import PlantNode
+    from tools.sim.faults import parse_faults
     from tools.sim.sil import holds_over_ticks
+
+    check_faults(args.fault)
+    injector = parse_faults(args.fault, seed=args.seed, where="--fault")
 
     params = load_vehicle(args)
     driver, _ = load_driver(args, params)
@@ -65,9 +73,23 @@ def run(args: argparse.Namespace) -> int:
     substeps = max(1, round(CONTROL_PERIOD_S / dt_s))
 
     held = holds_over_ticks(driver)  # a cycle follower decides every 10 ms
+    # spoof faults of TCU messages follow the TCU's frames: those received in a cycle
+    # are forged at the next tick (the plant sends from its tick only)
+    spoofs_tcu = injector is not None and any(f.kind == "spoof" for f in injector.faults)
+    tcu_frames: list = []  # type: ignore[type-arg]
+
+    def on_frame(msg, now_s: float) -> None:  # type: ignore[no-untyped-def]
+        node.on_frame(msg, now_s)
+        if spoofs_tcu:
+            tcu_frames.append(msg)
 
     def on_tick(now_s: float, cycle: int) -> list:  # type: ignore[type-arg]
         frames = node.frames_due(cycle * CONTROL_PERIOD_MS, now_s)
+        if injector is not None:
+            frames = injector.process(frames, now_s)
+            if spoofs_tcu:
+                frames = frames + injector.inject(tcu_frames, now_s)
+                tcu_frames.clear()
         node.apply_inputs(now_s)
         if held:  # one compiled call for the tick's 1 ms steps
             plant.pedal_pct, plant.brake_pct = driver.command(plant.time_s,
@@ -85,7 +107,9 @@ def run(args: argparse.Namespace) -> int:
         data = loop_stats(loop, "plant", interrupted)
         data["rx"] = node.rx.counts.as_dict()
         data["simulated_s"] = plant.time_s
+        if injector is not None:
+            data["faults"] = {kind: n for kind, n in injector.counts.items() if n}
         return data
 
     plant.advance(0, dt_s)  # load (or compile) the plant kernel before the clock starts
-    return node_exit_code(run_node(args, "plant", on_tick, node.on_frame, duration_s, stats))
+    return node_exit_code(run_node(args, "plant", on_tick, on_frame, duration_s, stats))

@@ -12,6 +12,7 @@ from tools.report.outputs import OutputDir, output_path, result_line
 from tools.report.progress import close, terminal_progress
 from tools.sim.scenario import (
     add_driver_arguments,
+    add_fault_arguments,
     add_secoc_argument,
     add_vehicle_arguments,
     input_files,
@@ -56,17 +57,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--duration", type=duration, metavar="S", help="simulated seconds")
     parser.add_argument("--dt", type=plant_step, metavar="S",
                         help="plant step dividing 10 ms (default 0.001)")
-    parser.add_argument(
-        "--fault",
-        action="append",
-        default=[],
-        metavar="KIND@START-END[:ARG]",
-        help="inject a fault between plant and bus (repeatable): silence, drop:P, delay:MS, "
-        "crc, counter, range, dlc, babble:HZ, value:SIGNAL=X, stuck:SIGNAL, replay:S, "
-        "spoof:MESSAGE.SIGNAL=X[,SIGNAL=Y...] (a third sender of any message), spoof:RATIO "
-        "(of TCU_Command); e.g. spoof@10-20:TCU_EngineRequest.EngineTorqueRequest=800",
-    )
-    parser.add_argument("--seed", type=int, default=1, help="seed of random faults (default 1)")
+    add_fault_arguments(parser)
     parser.add_argument(
         "--log-format", choices=LOG_FORMATS, default="log",
         help="bus log format: log (candump -L, default), asc, blf or mf4 (needs asammdf: "

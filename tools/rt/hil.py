@@ -430,6 +430,8 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                 summary[f"{name}_ticks_{state}"] = ticks
             for check, n in stats.get("implausible", {}).items():
                 summary[f"implausible_{check}"] = n
+            for kind, n in stats.get("faults", {}).items():
+                summary[f"{name}_fault_{kind}_frames"] = n
         if "tcu_deadline_misses" in summary:
             summary["deadline_misses"] = summary["tcu_deadline_misses"]
         if outcome.problem is None and not outcome.interrupted and run_wall_end is not None:

@@ -71,6 +71,32 @@ VEHICLE_HELP = ("vehicle: a built-in name, table1 (default: the paper's Table I 
                 "ratio limits follow it")
 
 
+def add_fault_arguments(parser: argparse.ArgumentParser, where: str = "between plant and bus"
+                        ) -> None:
+    """``--fault`` (repeatable) and ``--seed``: one syntax (:mod:`tools.sim.faults`) for
+    ``sim``, ``plant`` and ``hil``."""
+    parser.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="KIND@START-END[:ARG]",
+        help=f"inject a fault {where} (repeatable): silence, drop:P, delay:MS, "
+        "crc, counter, range, dlc, babble:HZ, value:SIGNAL=X, stuck:SIGNAL, replay:S, "
+        "spoof:MESSAGE.SIGNAL=X[,SIGNAL=Y...] (a third sender of any message), spoof:RATIO "
+        "(of TCU_Command); e.g. spoof@10-20:TCU_EngineRequest.EngineTorqueRequest=800",
+    )
+    parser.add_argument("--seed", type=int, default=1, help="seed of random faults (default 1)")
+
+
+def check_faults(texts: list[str]) -> None:
+    """Every ``--fault`` parsed (an InputError naming the flag), before anything runs."""
+    # start-up: the fault parser only when a command runs, not for --help
+    from tools.sim.faults import parse_fault
+
+    for text in texts:
+        parse_fault(text, where="--fault")
+
+
 def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicle", metavar="NAME|YAML", help=VEHICLE_HELP)
 
