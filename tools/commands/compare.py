@@ -57,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
                      command=getattr(args, "command_line", None))
     names = result.write(args.out)
     s = result.summary
+    r = s.get("speed_pearson_r")  # None for a run too short or too still to correlate
     print(result_line("compare", args.out, names, time.perf_counter() - start,
                       f"AT {s['at_distance_km']:.2f} km, CVT {s['cvt_distance_km']:.2f} km, "
-                      f"speed r = {s['speed_pearson_r']:.3f}"))
+                      f"speed r = {'n/a' if r is None else format(r, '.3f')}"))
     return 0
