@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 
 
 def _interrupted_while_starting(signum: int, frame: object) -> None:
@@ -20,9 +21,7 @@ def _interrupted_while_starting(signum: int, frame: object) -> None:
 
 def _run_as_the_command() -> bool:
     """``python -m tools.cli`` or the ``cvtbench`` script, not an import by a program."""
-    import sys as system
-
-    return __name__ == "__main__" or os.path.basename(system.argv[0]).startswith("cvtbench")
+    return __name__ == "__main__" or os.path.basename(sys.argv[0]).startswith("cvtbench")
 
 
 # run as the command, until main() installs its own handlers: a Ctrl-C while the
@@ -34,7 +33,6 @@ if _run_as_the_command():
 import argparse  # noqa: E402 - after the start-up handler above
 import errno  # noqa: E402
 import importlib  # noqa: E402
-import sys  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 
 from cvtbase.errors import InputError  # noqa: E402
