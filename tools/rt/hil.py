@@ -461,7 +461,9 @@ def run_problem(summary: dict[str, Any], run_wall_end: float, run_wall_s: float,
     DEGRADED (its inputs stale or missing on the bus) with no fault asked."""
     start = summary.get("log_start_time_s")
     span = summary.get("duration_s")
-    if isinstance(start, (int, float)) and isinstance(span, (int, float)):
+    # the recorder's timestamps are the wall clock (epoch seconds) on every bus hil runs
+    # on; a log on another clock is not compared with it
+    if isinstance(start, (int, float)) and isinstance(span, (int, float)) and start > 1e9:
         short = run_wall_end - (start + span)
         if short > LOG_END_SLACK_S:
             return (f"the recording stopped {short:.1f} s before the run's end (its last frame "
