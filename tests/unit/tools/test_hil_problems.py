@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from tools.rt.hil import run_problem, start_hint
 
-END = 1_000_100.0  # the wall clock at the run's end
+END = 1_798_000_100.0  # the wall clock (epoch seconds) at the run's end
 RUN_S = 100.0
 
 
@@ -40,3 +40,8 @@ def test_the_start_hint_names_the_timeout_and_the_causes() -> None:
     hint = start_hint(True, 20.0)
     assert "--start-timeout 20 s" in hint and "compiles" in hint and "emulated" in hint
     assert start_hint(False, 20.0) == ""  # a child that died says why itself
+
+
+def test_a_log_on_another_clock_is_not_compared_with_the_wall_clock() -> None:
+    summary = {"log_start_time_s": 0.0, "duration_s": 10.0}  # simulated time
+    assert run_problem(summary, END, RUN_S, []) is None
