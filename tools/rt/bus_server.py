@@ -393,6 +393,8 @@ class ServedClient:
         self.reason: str | None = None
         self.refused = 0
         self.last_heard = time.monotonic()
+        #: when the oldest ping the client has not answered (nor sent anything since) went
+        self.unanswered_since: float | None = None
         self.bus: can.BusABC | None = None
 
     # -- the connection's end ------------------------------------------------------
@@ -470,7 +472,8 @@ class ServedClient:
             if self.closed.is_set():
                 return
             if not ready:
-                silent = time.monotonic() - self.last_heard
+                since = self.unanswered_since
+                silent = 0.0 if since is None else time.monotonic() - since
                 if silent > limits.idle_timeout_s:
                     self.close(f"nothing heard for {silent:.1f} s (idle or half-open; "
                                f"limit {limits.idle_timeout_s:g} s)")
@@ -478,6 +481,7 @@ class ServedClient:
                 continue
             opcode, data = self.ws.read_frame()
             self.last_heard = time.monotonic()
+            self.unanswered_since = None
             if opcode == CLOSE:
                 self.close("the client closed the connection")
                 return
@@ -552,24 +556,25 @@ class ServedClient:
             self.close(f"the served bus failed: {_why(exc)}")
 
     def _queue_to_client(self) -> None:
-        """Frames and replies to the client, and a ping every ``ping_interval_s`` (what
-        a client answers when it reads; one that never does is idle, see above)."""
+        """Frames and replies to the client, a ping before a frame every
+        ``ping_interval_s``: python-can-remote's client answers it when it reads, and
+        then reads the frame right behind it (a ping alone, on a quiet bus, would hold
+        its ``recv`` until the next frame). A client that does not answer within
+        ``idle_timeout_s`` is dropped by the receive side (idle or half-open)."""
         interval = self.server.limits.ping_interval_s
         next_ping = time.monotonic() + interval
         try:
             while not self.closed.is_set():
-                now = time.monotonic()
-                if now >= next_ping:
-                    # python-can-remote's client answers a ping when it reads, then
-                    # waits for the next message: the keepalive event (which its recv
-                    # returns as None) ends that wait on a quiet bus
-                    self.ws.send_frame(PING, b"")
-                    self.proto.send("keepalive", None)
-                    next_ping = now + interval
                 try:
-                    item = self.queue.get(timeout=min(0.1, max(0.0, next_ping - now)))
+                    item = self.queue.get(timeout=0.1)
                 except queue.Empty:
                     continue
+                now = time.monotonic()
+                if now >= next_ping:
+                    self.ws.send_frame(PING, b"")
+                    if self.unanswered_since is None:
+                        self.unanswered_since = now
+                    next_ping = now + interval
                 if isinstance(item, tuple):
                     self.proto.send(*item)
                 else:

@@ -249,21 +249,41 @@ def test_a_client_that_never_reads_is_dropped_not_queued(serve: Any) -> None:
 
 def test_a_silent_half_open_connection_is_closed_after_the_idle_timeout(serve: Any) -> None:
     server = serve(idle_timeout_s=0.6, ping_interval_s=0.2)
-    with can.Bus(interface="remote", channel=_url(server)) as a:
+    with can.Bus(interface="remote", channel=_url(server)) as a, \
+            can.Bus(interface="remote", channel=_url(server)) as b:
         raw = RawClient(server.server_port)  # then sends and reads nothing: as a peer gone
         try:
             deadline = time.monotonic() + 5
-            # a python-can client that listens only (a recorder) answers the pings: kept
+            # python-can clients that read answer the pings that come with the frames: kept
             while not raw.closed_by_server(0.05):
-                assert a.recv(0.05) is None
+                assert _gets_frames(a, b, 1)
                 assert time.monotonic() < deadline, "the silent client is still connected"
-            while len(server.clients) > 1 and time.monotonic() < deadline:
-                assert a.recv(0.05) is None
+            while len(server.clients) > 2 and time.monotonic() < deadline:
+                assert _gets_frames(a, b, 1)
             for _ in range(20):  # over three idle timeouts more
-                assert a.recv(0.1) is None
-            assert len(server.clients) == 1
+                assert _gets_frames(a, b, 1) and _gets_frames(b, a, 1)
+                time.sleep(0.05)
+            assert len(server.clients) == 2
         finally:
             raw.close()
+
+
+def test_a_listener_on_a_quiet_bus_is_not_pinged_out(serve: Any) -> None:
+    """A ping only comes with a frame: a python-can client's recv(timeout) on a quiet bus
+    returns None on time, and its recv loop ends only when the frames do."""
+    server = serve(idle_timeout_s=5.0, ping_interval_s=0.2)
+    with can.Bus(interface="remote", channel=_url(server)) as a, \
+            can.Bus(interface="remote", channel=_url(server)) as b:
+        start = time.monotonic()
+        assert a.recv(1.0) is None and time.monotonic() - start < 3.0
+        for k in range(200):
+            b.send(can.Message(arbitration_id=ID, data=[k & 0xFF], is_extended_id=False))
+        time.sleep(1.0)  # pings due while nobody reads
+        frames = 0
+        while a.recv(0.5) is not None:
+            frames += 1
+        assert frames == 200
+        assert len(server.clients) == 2
 
 
 def test_a_connection_that_never_does_the_handshake_is_closed(serve: Any) -> None:
