@@ -26,7 +26,7 @@ import sys
 import time
 from pathlib import Path
 
-from cvtbase.bounds import duration
+from cvtbase.bounds import duration, number_in
 from cvtbase.errors import InputError
 from tools.logio.formats import LOG_FORMATS, check_log_format
 from tools.report.outputs import OutputDir, output_path, result_line
@@ -37,11 +37,14 @@ from tools.rt.bus import (
     open_bus_kwargs,
     resolved_bus_config,
 )
+from tools.rt.procs import START_TIMEOUT_S
 from tools.sim.scenario import (
     DEFAULT_CYCLE,
     add_driver_arguments,
+    add_fault_arguments,
     add_secoc_argument,
     add_vehicle_arguments,
+    check_faults,
     input_files,
     load_driver,
     load_secoc,
@@ -51,6 +54,7 @@ from tools.sim.scenario import (
 )
 
 HELP = "plant and TCU as two processes on a real bus in real time, recorded"
+start_timeout = number_in(0.1, 3600.0, "seconds 0.1..3600")
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -75,11 +79,18 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
         help="recording format: log (candump -L, default), asc, blf or mf4 (needs asammdf: "
         "pip install 'cvtbench[mf4]'); written as DIR/bus.FORMAT",
     )
+    add_fault_arguments(parser, "into the plant's frames, applied by the plant process as it "
+                        "sends them (times from the run's start: the plant's first frame)")
     add_secoc_argument(parser)
     parser.add_argument("--dtc-file", metavar="JSON",
                         help="the TCU's DTC memory, kept across runs (default: DIR/dtc.json, "
                              "new each run)")
     add_bus_arguments(parser)
+    parser.add_argument(
+        "--start-timeout", type=start_timeout, default=START_TIMEOUT_S, metavar="S",
+        help=f"seconds each process has to be ready, and the plant's first frame to be "
+        f"recorded (default {START_TIMEOUT_S:g}; more for a first run, which compiles the "
+        "kernels, or an emulated machine)")
     parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
@@ -100,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
 
     calibration = load_tcu_calibration(params, args.calibration)
     check_log_format(args.log_format)
+    check_faults(args.fault)
     if args.secoc_key is not None:  # checked here, before any child starts
         load_secoc(args, default_codec(), real_time=True)
     interface = channel = None
@@ -118,6 +130,10 @@ def run(args: argparse.Namespace) -> int:
     scenario = ["--pedal", args.pedal] if args.pedal else ["--cycle", args.cycle or DEFAULT_CYCLE]
     if args.driver is not None:
         scenario += ["--driver", args.driver]
+    for text in args.fault:  # applied by the plant process in real time
+        scenario += ["--fault", text]
+    if args.fault:
+        scenario += ["--seed", str(args.seed)]
     # start-up: tools.sim.choices only when hil runs, not for `cvtbench --help`
     from tools.sim.choices import (
         calibration_yaml,
@@ -138,7 +154,8 @@ def run(args: argparse.Namespace) -> int:
     command = getattr(args, "command_line", None)
     keys = run_keys(shlex.join(command) if command else "cvtbench hil", drive.record,
                     vehicle_record, cal_record, cal_text, "cvt", True, args.mode,
-                    args.probability, [], None, duration_s, params.sim.dt_s,
+                    args.probability, list(args.fault), args.seed if args.fault else None,
+                    duration_s, params.sim.dt_s,
                     driver_record(drive))
 
     progress = None if args.quiet else terminal_progress("hil", total=duration_s, unit="s",
@@ -152,6 +169,7 @@ def run(args: argparse.Namespace) -> int:
         dtc_file=str(Path(args.dtc_file).resolve()) if args.dtc_file else None,
         progress=progress, run_keys=keys, calibration_text=cal_text,
         plots=not args.no_plots, engine_map=(params.engine, calibration),
+        start_timeout_s=args.start_timeout, faults=list(args.fault),
     ))
     if outcome.problem:
         print(f"hil: {outcome.problem}; stopped the others. Log and summary in {args.out}",

@@ -25,6 +25,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
+#: default seconds each child has to print its ready line (``hil --start-timeout``):
+#: a first run compiles the TCU's and the plant's kernels (numba's cache is cold)
+START_TIMEOUT_S = 20.0
+
 
 @dataclass
 class Child:
