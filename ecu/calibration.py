@@ -391,6 +391,28 @@ class PlausibilityCal:
         0, 1000, "rpm/s", "the fastest the output speed can rise: while the speed is unknown, the "
         "over-speed limit assumes it did", cell="output_speed_rise_max",
         factor=0.25 * 1000 / CONTROL_PERIOD_MS)
+    # what the vehicle can physically do (docs/FAULTS.md, "Physics"): every speed
+    # signal moves from its last plausible value at most this fast
+    speed_rise_max_raw_per_step: int = key(
+        1, 1000, "rpm/s", "output speed (and the vehicle speed's) rises at most this fast: the "
+        "vehicle's best acceleration", cell="dynamics_rise", factor=0.25 * 1000 / CONTROL_PERIOD_MS)
+    coast_fall_max_raw_per_step: int = key(
+        0, 1000, "rpm/s", "... and falls at most this fast with the brake released (road load, "
+        "engine braking)", cell="dynamics_coast_fall", factor=0.25 * 1000 / CONTROL_PERIOD_MS)
+    brake_fall_max_raw_per_step: int = key(
+        0, 1000, "rpm/s", "... plus this much more at full brake, in proportion to the brake "
+        "pedal (the service brake's deceleration)", cell="dynamics_brake_fall",
+        factor=0.25 * 1000 / CONTROL_PERIOD_MS)
+    speed_step_tolerance_raw: int = key(
+        0, 4000, "rpm", "the speeds' band around those bounds (resolution, sampling skew)",
+        cell="dynamics_speed_tolerance", factor=0.25)
+    engine_speed_rate_max_rpm_per_step: int = key(
+        1, 10000, "rpm/s", "engine speed moves at most this fast (the CVT's ratio rate x output "
+        "speed, a free-revving engine)", cell="dynamics_engine_rate",
+        factor=1000 / CONTROL_PERIOD_MS)
+    engine_speed_step_tolerance_rpm: int = key(
+        0, 10000, "rpm", "the engine speed's band around that bound",
+        cell="dynamics_engine_tolerance")
     #: the plant integrates the lag in 1 ms steps: ``1 - (1 - 1 ms / tau)^10`` (exact
     #: rational, rounded; 98 = 0.0957 at 100 ms); Q10, as Q16 would overflow int32 with
     #: a Q8 ratio

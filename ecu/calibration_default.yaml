@@ -111,6 +111,17 @@ plausibility:  # cross-checks of frames whose CRC and counter are right
   debounce_ms: 30  # 3 steps in a row: DEGRADED within 30 ms of a lasting fault
   ratio_debounce_ms: 30  # the same for the ratio check
   max_output_speed_rise_raw_per_step: 25  # 2.5 m/s2 at the wheel (full-pedal launch peaks at 2.23)
+  # Physics (docs/FAULTS.md): each speed moves from its last plausible value no faster
+  # than the bus can accelerate or brake, so a lie that jumps (0, 0.6 x, 2 x, a replay)
+  # fails at once, and one that stays consistent across signals can open the ratio
+  # window only as fast as the vehicle could really slow down. Output speed raw
+  # (0.25 rpm) per 10 ms step; 10 raw/step = 1.0 m/s2 (69.06 rpm per km/h).
+  speed_rise_max_raw_per_step: 30  # 3.0 m/s2: the full-pedal launch peaks at 2.95 (one step)
+  coast_fall_max_raw_per_step: 6  # 0.6 m/s2 brake released: cycles' worst 0.41 (tip-out at the launch ratio)
+  brake_fall_max_raw_per_step: 65  # + 6.5 m/s2 x brake: the service brake's 0.6 g (5.9 m/s2) at full pedal
+  speed_step_tolerance_raw: 12  # 3 rpm (0.04 km/h): the vehicle speed's 0.01 km/h is 2.8 raw
+  engine_speed_rate_max_rpm_per_step: 100  # 10000 rpm/s: the actuator's 3 /s x 2800 rpm is 84 rpm/step
+  engine_speed_step_tolerance_rpm: 20
 
 neutral_at_stop:  # the forward clutch released at standstill (city-bus transmissions' neutral at stop)
   enabled: 1

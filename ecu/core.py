@@ -160,8 +160,10 @@ PLAUSIBILITY_SPEED = 1
 PLAUSIBILITY_ENGINE = 2
 #: actual ratio vs the commands through the actuator model (:func:`_actuator_band`)
 PLAUSIBILITY_RATIO = 4
+#: a speed moved faster than the vehicle can (:func:`_dynamics`)
+PLAUSIBILITY_DYNAMICS = 8
 PLAUSIBILITY_NAMES = ("output_vs_vehicle_speed", "engine_vs_ratio_speed",
-                      "ratio_vs_command")
+                      "ratio_vs_command", "speed_dynamics")
 #: state[ST.protect_output_*] before the first plausible inputs: no speed known yet
 PROTECT_UNKNOWN = -1
 #: the actuator model's ratios (ST.actuator_model_*) carry 8 fractional bits: raw x 256
@@ -191,6 +193,9 @@ def init(mem: Any, cal: Any) -> None:
     state[ST.window_ratio_max] = cal[CAL.ratio_max]
     state[ST.protect_output_high] = PROTECT_UNKNOWN
     state[ST.protect_output_low] = PROTECT_UNKNOWN
+    state[ST.dynamics_output_raw] = PROTECT_UNKNOWN
+    state[ST.dynamics_vehicle_raw] = PROTECT_UNKNOWN
+    state[ST.dynamics_engine_rpm] = PROTECT_UNKNOWN
     mem[MEM.target_history:MEM.queues] = cal[CAL.initial_ratio]
     classifier_init(mem[MEM.classifier:MEM.inputs], cal[CAL_VECTOR.classifier:CAL_VECTOR.tables])
 
@@ -646,6 +651,67 @@ def _actuator_band(state: Any, commands: Any, actual_raw: int, cal: Any) -> tupl
 
 
 @jit
+def _within_physics(state: Any, value: int, anchor_cell: int, fall_cell: int, rise_cell: int,
+                    fall: int, rise: int, tolerance: int, limit: int) -> bool:
+    """One signal against what the vehicle can do since its last plausible value: its
+    allowances grow by this step's ``fall`` and ``rise`` (saturating at ``limit``), the
+    value must lie in ``[anchor - fallen - tolerance, anchor + risen + tolerance]``; a value
+    inside becomes the new anchor (allowances 0), one outside leaves the anchor where
+    it was, so a lie stays outside until the vehicle could really have got there.
+    ``value < 0``: no sample this step (only the allowances grow)."""
+    anchor = state[anchor_cell]
+    if anchor < 0:
+        if value >= 0:
+            state[anchor_cell] = value
+        return True
+    fallen = sat(state[fall_cell] + fall, 0, limit)
+    risen = sat(state[rise_cell] + rise, 0, limit)
+    state[fall_cell] = fallen
+    state[rise_cell] = risen
+    if value < 0:
+        return True
+    if value < anchor - fallen - tolerance or value > anchor + risen + tolerance:
+        return False
+    state[anchor_cell] = value
+    state[fall_cell] = 0
+    state[rise_cell] = 0
+    return True
+
+
+@jit
+def _dynamics(state: Any, output_raw: int, expected_raw: int, engine_rpm: int, brake_raw: int,
+              cal: Any) -> bool:
+    """Physics: each speed signal moves from its last plausible value (``ST.dynamics_*``)
+    at most as fast as the vehicle can (output speed raw per step: ``dynamics_rise``
+    up, ``dynamics_coast_fall`` plus ``dynamics_brake_fall`` x the brake down, the
+    brake the higher of this and the last step's; the engine ``dynamics_engine_rate``
+    either way).  True when all three do.  The output speed and the vehicle speed's
+    (``expected_raw``, in output speed raw) have one bound each, as one axle.
+    ``output_raw < 0``: the inputs are invalid this step; the allowances grow as at
+    full brake.  ``brake (<= 1000) x brake_fall (<= 1000)`` fits int32."""
+    if output_raw < 0:
+        brake = PEDAL_RAW_MAX
+    else:
+        brake = brake_raw if brake_raw > state[ST.dynamics_last_brake] else state[ST.dynamics_last_brake]
+        state[ST.dynamics_last_brake] = brake_raw
+    fall = cal[CAL.dynamics_coast_fall] + div_round(brake * cal[CAL.dynamics_brake_fall],
+                                                    PEDAL_RAW_MAX)
+    rise = cal[CAL.dynamics_rise]
+    tol = cal[CAL.dynamics_speed_tolerance]
+    state[ST.dynamics_fall_step] = fall + tol
+    ok = _within_physics(state, output_raw, ST.dynamics_output_raw, ST.dynamics_output_fall,
+                         ST.dynamics_output_rise, fall, rise, tol, OUTPUT_SPEED_RAW_MAX)
+    ok_vehicle = _within_physics(state, expected_raw, ST.dynamics_vehicle_raw,
+                                 ST.dynamics_vehicle_fall, ST.dynamics_vehicle_rise, fall, rise,
+                                 tol, OUTPUT_SPEED_RAW_MAX)
+    rate = cal[CAL.dynamics_engine_rate]
+    ok_engine = _within_physics(state, engine_rpm, ST.dynamics_engine_rpm,
+                                ST.dynamics_engine_move, ST.dynamics_engine_move, rate, rate,
+                                cal[CAL.dynamics_engine_tolerance], ENGINE_SPEED_RPM_MAX)
+    return ok and ok_vehicle and ok_engine
+
+
+@jit
 def supervise(state: Any, inputs: Any, commands: Any, cal: Any) -> int:
     """Plausibility of inputs whose frames passed every receive check; returns the
     checks failing in this step (``PLAUSIBILITY_*`` bits, not debounced) and keeps
@@ -659,15 +725,23 @@ def supervise(state: Any, inputs: Any, commands: Any, cal: Any) -> int:
       stale, replayed, delayed or frozen frames and a stuck actuator fail it
       once the command has moved away from them.
 
+    * physics (:func:`_dynamics`): output, vehicle and engine speed each move from
+      their last plausible values no faster than the vehicle can accelerate and
+      brake; a jump (to 0, a fraction or a multiple, a replay) fails at once and
+      stays failing until the vehicle could really have got there.
+
     With invalid inputs nothing is checked (their frames are missing anyway),
-    and the actuator model is seeded again when they return.
+    and the actuator model is seeded again when they return; the physics'
+    allowances grow meanwhile (the vehicle moves on).
     """
     if inputs[IN.inputs_valid] == 0:
         state[ST.debounce_speed] = 0
         state[ST.debounce_engine] = 0
         state[ST.debounce_ratio] = 0
+        state[ST.debounce_dynamics] = 0
         state[ST.faults] = 0
         state[ST.actuator_model_seeded] = 0
+        _dynamics(state, -1, -1, -1, 0, cal)
         return 0
     output_raw = sat(inputs[IN.output_speed_raw], 0, OUTPUT_SPEED_RAW_MAX)
     vehicle_raw = sat(inputs[IN.vehicle_speed_raw], 0, VEHICLE_SPEED_RAW_MAX)
@@ -685,6 +759,10 @@ def supervise(state: Any, inputs: Any, commands: Any, cal: Any) -> int:
         failing |= PLAUSIBILITY_ENGINE
     if actual_raw < lo or actual_raw > hi:
         failing |= PLAUSIBILITY_RATIO
+    brake_raw = sat(inputs[IN.brake_raw], 0, PEDAL_RAW_MAX)
+    if not _dynamics(state, output_raw, sat(expected_raw, 0, OUTPUT_SPEED_RAW_MAX), engine_rpm,
+                     brake_raw, cal):
+        failing |= PLAUSIBILITY_DYNAMICS
     faults = 0
     debounce = cal[CAL.debounce_steps]
     if _check(state, ST.debounce_speed, (failing & PLAUSIBILITY_SPEED) != 0, debounce):
@@ -694,6 +772,8 @@ def supervise(state: Any, inputs: Any, commands: Any, cal: Any) -> int:
     if _check(state, ST.debounce_ratio, (failing & PLAUSIBILITY_RATIO) != 0,
               cal[CAL.ratio_debounce_steps]):
         faults |= PLAUSIBILITY_RATIO
+    if _check(state, ST.debounce_dynamics, (failing & PLAUSIBILITY_DYNAMICS) != 0, debounce):
+        faults |= PLAUSIBILITY_DYNAMICS
     state[ST.faults] = faults
     return failing
 
@@ -741,6 +821,13 @@ def _protection_speeds(state: Any, inputs: Any, failing: int, cal: Any) -> None:
         qualified = state[ST.valid_steps] >= cal[CAL.recovery_steps]
         if failing == 0 and state[ST.faults] == 0 and qualified:
             trusted = True
+            if known:
+                # the vehicle cannot lose more speed in a step than it can brake: the
+                # over-speed bound (and with it the window) opens no faster, whatever
+                # the signals now agree on
+                floor = state[ST.protect_output_high] - state[ST.dynamics_fall_step]
+                if high < floor:
+                    high = floor
             state[ST.protect_output_high] = high
             state[ST.protect_output_low] = low
         elif not known:  # the first valid inputs: the estimate (both signals' extremes)

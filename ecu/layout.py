@@ -96,10 +96,11 @@ STATE: tuple[Cell, ...] = (
     _c("target_rpm", "the lines' blend by p", "rpm", 1, 0, 8000),
     _c("target_history_index", "the newest set-point in the lead's ring", "", 1, 0, HISTORY - 1),
     _c("lead", "the set-point's change over lead_steps (the PI's lead)", "-", 0.001, -5000, 5000),
-    _c("faults", "the plausibility checks failing, debounced (PLAUSIBILITY_* bits)", "", 1, 0, 7),
+    _c("faults", "the plausibility checks failing, debounced (PLAUSIBILITY_* bits)", "", 1, 0, 15),
     _c("debounce_speed", "steps the speed check failed in a row", *_STEPS, 0, 100),
     _c("debounce_engine", "steps the engine-speed check failed in a row", *_STEPS, 0, 100),
     _c("debounce_ratio", "steps the ratio check failed in a row", *_STEPS, 0, 100),
+    _c("debounce_dynamics", "steps a speed broke the vehicle's physics in a row", *_STEPS, 0, 100),
     _c("protect_output_high", "engine protection: the highest output speed to allow for "
        "(-1: none known yet)", "rpm", 0.25, -1, 40000),
     _c("protect_output_low", "engine protection: the lowest output speed to allow for",
@@ -129,6 +130,24 @@ STATE: tuple[Cell, ...] = (
        -256000, 256000),
     _c("setpoint_rate_remainder_q12", "the blended set-point rate's fraction below Q4, carried "
        "to the next step (error feedback: exact on average)", "rpm", 1 / 65536, 0, 4095),
+    _c("dynamics_output_raw", "physics: the last plausible output speed (-1: none yet)",
+       "rpm", 0.25, -1, 40000),
+    _c("dynamics_output_fall", "physics: how far the output speed may have fallen since",
+       "rpm", 0.25, 0, 40000),
+    _c("dynamics_output_rise", "physics: how far it may have risen since", "rpm", 0.25, 0, 40000),
+    _c("dynamics_vehicle_raw", "physics: the last plausible vehicle speed, as output speed "
+       "(-1: none yet)", "rpm", 0.25, -1, 40000),
+    _c("dynamics_vehicle_fall", "physics: how far the vehicle speed may have fallen since "
+       "(as output speed)", "rpm", 0.25, 0, 40000),
+    _c("dynamics_vehicle_rise", "physics: how far it may have risen since", "rpm", 0.25, 0, 40000),
+    _c("dynamics_engine_rpm", "physics: the last plausible engine speed (-1: none yet)",
+       "rpm", 1, -1, 10000),
+    _c("dynamics_engine_move", "physics: how far the engine speed may have moved since",
+       "rpm", 1, 0, 10000),
+    _c("dynamics_fall_step", "physics: the most a speed may fall in this step, tolerance "
+       "included (the over-speed bound opens no faster)", "rpm", 0.25, 0, 4000),
+    _c("dynamics_last_brake", "the brake pedal of the last step (the deceleration it allows "
+       "reaches one step on)", "%", 0.1, 0, 1000),
     _c("standing_steps", "steps standing qualified for neutral in a row (saturating)",
        *_STEPS, 0, 6000),
     _c("neutral_hold_steps", "fill_steps + 1 while the clutch is released, counting down "
@@ -199,7 +218,7 @@ OUTPUTS: tuple[Cell, ...] = (
     _c("p_term_raw", "the PI's P term", "-", 0.001, -5000, 5000),
     _c("i_term_raw", "the PI's I term", "-", 0.001, -5000, 5000),
     _c("implausible", "the plausibility checks failing, debounced (PLAUSIBILITY_* bits)",
-       "", 1, 0, 7),
+       "", 1, 0, 15),
     _c("ratio_limit_min_raw", "the engine-protection window the command was kept in: lowest",
        *_RATIO),
     _c("ratio_limit_max_raw", "... and highest", *_RATIO),

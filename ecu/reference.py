@@ -27,6 +27,7 @@ from ecu.core import (
     INIT,
     LEAD_HISTORY,
     LIMP_HOME,
+    PLAUSIBILITY_DYNAMICS,
     PLAUSIBILITY_ENGINE,
     PLAUSIBILITY_RATIO,
     PLAUSIBILITY_SPEED,
@@ -210,7 +211,15 @@ class ReferenceTcu:
         #: the model driven by the lowest / highest of those commands; None: seed it
         self.model_lo: float | None = None
         self.model_hi = 0.0
-        self.debounce = {PLAUSIBILITY_SPEED: 0, PLAUSIBILITY_ENGINE: 0, PLAUSIBILITY_RATIO: 0}
+        self.debounce = {PLAUSIBILITY_SPEED: 0, PLAUSIBILITY_ENGINE: 0, PLAUSIBILITY_RATIO: 0,
+                         PLAUSIBILITY_DYNAMICS: 0}
+        # physics: per signal (output rpm, the vehicle speed's output rpm, engine rpm) the
+        # last plausible value (None: none yet) and how far it may have fallen and
+        # risen since; the brake of the last step (%)
+        self.dyn: list[list[float] | None] = [None, None, None]
+        self.dyn_last_brake = 0.0
+        #: the most a speed may fall this step, tolerance included (output rpm)
+        self.dyn_fall_step = 0.0
         self.faults = 0
         #: the protected speeds; None before the first valid inputs (no estimate)
         self.protect_high_rpm: float | None = None
@@ -240,6 +249,7 @@ class ReferenceTcu:
             self.debounce = dict.fromkeys(self.debounce, 0)
             self.faults = 0
             self.model_lo = None
+            self._dynamics(None, 0.0, 0.0, 0.0)
             return 0
         output_rpm = _clamp(inputs.output_speed_raw, 0, 40000) * RPM_PER_OUTPUT_SPEED_RAW
         vehicle_kmh = _clamp(inputs.vehicle_speed_raw, 0, 25000) * KMH_PER_VEHICLE_SPEED_RAW
@@ -256,6 +266,10 @@ class ReferenceTcu:
             failing |= PLAUSIBILITY_ENGINE
         if not lo <= actual <= hi:
             failing |= PLAUSIBILITY_RATIO
+        brake_pct = _clamp(inputs.brake_raw, 0, 1000) * PCT_PER_PEDAL_RAW
+        if not self._dynamics(output_rpm, min(vehicle_kmh * self.rpm_per_kmh, 10000.0),
+                              engine_rpm, brake_pct):
+            failing |= PLAUSIBILITY_DYNAMICS
         self.faults = 0
         for bit in self.debounce:
             steps = pl.ratio_debounce_steps if bit == PLAUSIBILITY_RATIO else pl.debounce_steps
@@ -263,6 +277,43 @@ class ReferenceTcu:
             if self.debounce[bit] >= steps:
                 self.faults |= bit
         return failing
+
+    def _dynamics(self, output_rpm: float | None, vehicle_rpm: float, engine_rpm: float,
+                  brake_pct: float) -> bool:
+        """Physics (see :func:`ecu.core._dynamics`): each speed within what the vehicle
+        can do since its last plausible value; ``output_rpm`` None: no inputs."""
+        pl = self.cal.plausibility
+        per = RPM_PER_OUTPUT_SPEED_RAW
+        if output_rpm is None:
+            brake = 100.0
+        else:
+            brake = max(brake_pct, self.dyn_last_brake)
+            self.dyn_last_brake = brake_pct
+        fall = (pl.coast_fall_max_raw_per_step + brake / 100.0 * pl.brake_fall_max_raw_per_step) * per
+        rise = pl.speed_rise_max_raw_per_step * per
+        tol = pl.speed_step_tolerance_raw * per
+        self.dyn_fall_step = fall + tol
+        rate = float(pl.engine_speed_rate_max_rpm_per_step)
+        bounds = ((output_rpm, fall, rise, tol, 10000.0),
+                  (None if output_rpm is None else vehicle_rpm, fall, rise, tol, 10000.0),
+                  (None if output_rpm is None else engine_rpm, rate, rate,
+                   float(pl.engine_speed_step_tolerance_rpm), 10000.0))
+        ok = True
+        for i, (value, down, up, band, limit) in enumerate(bounds):
+            track = self.dyn[i]
+            if track is None:
+                if value is not None:
+                    self.dyn[i] = [value, 0.0, 0.0]
+                continue
+            track[1] = min(track[1] + down, limit)
+            track[2] = min(track[2] + up, limit)
+            if value is None:
+                continue
+            if track[0] - track[1] - band <= value <= track[0] + track[2] + band:
+                self.dyn[i] = [value, 0.0, 0.0]
+            else:
+                ok = False
+        return ok
 
     def _actuator(self, model: float, goal: float) -> float:
         """One step of the actuator's lag and rate limit (see :func:`ecu.core._actuator`)."""
@@ -294,6 +345,8 @@ class ReferenceTcu:
             if (failing == 0 and self.faults == 0
                     and self.valid_steps >= self.cal.states.recovery_steps):
                 trusted = True
+                if known:  # the bound opens no faster than the vehicle can brake
+                    high = max(high, self.protect_high_rpm - self.dyn_fall_step)
                 self.protect_high_rpm, self.protect_low_rpm = high, low
             elif self.protect_high_rpm is None:  # the first valid inputs: the estimate
                 self.protect_high_rpm, self.protect_low_rpm = high, low

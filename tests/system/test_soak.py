@@ -36,6 +36,8 @@ ARGS = {"drop": lambda rng: f":{rng.uniform(0.05, 0.9):.2f}",
         "value": lambda rng: ":" + rng.choice(("OutputSpeed=0", "VehicleSpeed=20",
                                                "EngineSpeed=0", "ActualRatio=2.5")),
         "stuck": lambda rng: ":" + rng.choice(("OutputSpeed", "ActualRatio", "EngineSpeed")),
+        "scale": lambda rng: ":" + rng.choice(("OutputSpeed=0.6", "VehicleSpeed=1.5",
+                                               "EngineSpeed=0.5")),
         "replay": lambda rng: f":{rng.choice((1, 5, 20, 50))}",
         "spoof": lambda rng: f":{rng.choice((0.974, 2.5, 4.714))}"}
 

@@ -19,6 +19,9 @@ value:S=X   signal S (``OutputSpeed`` or ``Message.Signal``) of the plant's fram
             set to the physical value X: plausible-looking, CRC and counter valid
 stuck:S     signal S frozen at its value when the fault starts (CRC and counter
             valid)
+scale:S=F   signal S multiplied by F (0 <= F <= 10, e.g. 0.6 or 1.5) in every
+            frame: the true value's fraction or multiple, following it (CRC and
+            counter valid; clipped to the DBC's range)
 replay:S    each plant frame replaced by the one of the same ID sent S seconds
             earlier, its alive counter included (CRC valid: it is that frame)
 spoof:M.S=X[,S=Y...]
@@ -32,7 +35,7 @@ spoof:M.S=X[,S=Y...]
 spoof:R     the short form of ``spoof:TCU_Command.RatioCommand=R``
 ==========  ======================================================================
 
-``value``, ``stuck`` and ``replay`` pass every receive check by design: only
+``value``, ``stuck``, ``scale`` and ``replay`` pass every receive check by design: only
 the TCU's plausibility checks (:func:`ecu.core.supervise`) can catch them.
 ``spoof`` is sent by :meth:`FaultInjector.inject` after the TCU's frames (the
 SIL puts it on the bus as a third sender, seen by the plant and the TCU): a
@@ -59,9 +62,11 @@ from cvtbase.errors import InputError
 from dbc.codec import Codec, default_codec
 
 KINDS_WITH_ARG = {"drop": float, "delay": float, "babble": float, "value": str, "stuck": str,
-                  "replay": float, "spoof": float}
+                  "scale": str, "replay": float, "spoof": float}
 KINDS = ("silence", "drop", "delay", "crc", "counter", "range", "dlc", "babble", "value",
-         "stuck", "replay", "spoof")
+         "stuck", "scale", "replay", "spoof")
+#: the largest factor of ``scale``
+SCALE_MAX = 10.0
 #: the plant frames a replay keeps (10 ms each): up to 120 s back
 REPLAY_MAX_S = 120.0
 _SYNTAX = re.compile(r"^([a-z]+)@([0-9.]+)-([0-9.]+)(?::(.+))?$")
@@ -112,13 +117,13 @@ def parse_fault(text: str, where: str = "faults") -> Fault:
             spoof = _spoof_signals(text, arg, where)
             check_fault_bounds(text, kind, start_s, end_s, None, where)
             return Fault(kind, start_s, end_s, None, None, spoof)
-        if kind in ("value", "stuck"):
+        if kind in ("value", "stuck", "scale"):
             name, eq, number = arg.partition("=")
             signal = _plant_signal(text, name, where)
-            if (kind == "value") != bool(eq):
+            if (kind != "stuck") != bool(eq):
                 raise InputError(f"{where} {text!r}: expected " + (
-                    "value:SIGNAL=X" if kind == "value" else "stuck:SIGNAL"))
-            arg = number if kind == "value" else "0"
+                    "stuck:SIGNAL" if kind == "stuck" else f"{kind}:SIGNAL=X"))
+            arg = "0" if kind == "stuck" else number
         try:
             value = float(arg)
         except ValueError:
@@ -130,6 +135,8 @@ def parse_fault(text: str, where: str = "faults") -> Fault:
             if not lo <= value <= hi:
                 raise InputError(f"{where} {text!r}: {signal} carries {lo:g}..{hi:g} "
                                  f"(the DBC's range), got {value:g}")
+        if kind == "scale" and not 0.0 <= value <= SCALE_MAX:
+            raise InputError(f"{where} {text!r}: scale needs 0 <= F <= {SCALE_MAX:g}")
         if kind == "replay" and not 0.0 < value <= REPLAY_MAX_S:
             raise InputError(f"{where} {text!r}: replay needs 0 < S <= {REPLAY_MAX_S:g}")
         if kind == "replay" and value > start_s:
@@ -276,7 +283,7 @@ class FaultInjector:
             self.codec.with_raw(spec, data, sig.name, sig.mask)  # all ones: above the maximum
         elif kind == "dlc":
             data = data[:4]
-        elif kind in ("value", "stuck"):
+        elif kind in ("value", "stuck", "scale"):
             fault = self.faults[fault_index]
             message, _, name = (fault.signal or "").partition(".")
             if spec.name != message:
@@ -284,6 +291,9 @@ class FaultInjector:
             sig = spec.signals[spec.index(name)]
             if kind == "value":
                 raw = sig.to_raw(fault.arg or 0.0)
+            elif kind == "scale":
+                current = self.codec.unpack_raw(spec, data)[spec.index(name)]
+                raw = sig.to_raw(sig.to_physical(current) * (fault.arg or 0.0))
             else:
                 current = self.codec.unpack_raw(spec, data)[spec.index(name)]
                 raw = self._stuck.setdefault(fault_index, current)

@@ -18,7 +18,9 @@ FAST = dataclasses.replace(CAL, probability=dataclasses.replace(
 def run(pedals: list[int], cal: Calibration = CAL,
         **fixed: int) -> tuple[list[int], list[float], list[TcuOutputs]]:
     state, out = new_state(cal), TcuOutputs()
-    inp = TcuInputs(inputs_valid=True, actual_ratio_raw=2000, output_speed_raw=3000, **fixed)
+    # the actuator starts where the command does (a jump of the engine speed breaks physics)
+    inp = TcuInputs(inputs_valid=True, actual_ratio_raw=cal.ratio.initial_raw,
+                    output_speed_raw=3000, **fixed)
     modes, probability, outs = [], [], []
     for pedal in pedals:
         inp.pedal_raw = pedal
