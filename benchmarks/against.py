@@ -10,7 +10,9 @@ own checkout with ``PYTHONPATH`` set to it, so each measures its own code.
 
 Make the old checkout with ``git worktree add /tmp/old COMMIT``.  Usage::
 
-    python benchmarks/against.py --old /tmp/old [--rounds 3]
+    python benchmarks/against.py --old /tmp/old [--rounds 3] [--only SIL --only "TCU step"]
+
+``--only TEXT`` (repeatable) keeps the figures whose name contains TEXT.
 """
 
 from __future__ import annotations
@@ -57,15 +59,21 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--old", type=Path, required=True, help="the other commit's checkout")
     parser.add_argument("--rounds", type=int, default=3, help="old/new alternations (3)")
+    parser.add_argument("--only", action="append", metavar="TEXT",
+                        help="only the figures whose name contains TEXT (repeatable)")
     args = parser.parse_args()
     checkouts = {"old": args.old.resolve(), "new": ROOT}
-    scripts = {tuple(f[1]) for f in FIGURES}
+    figures = [f for f in FIGURES if not args.only or any(t in f[0] for t in args.only)]
+    if not figures:
+        parser.error(f"--only {args.only}: no such figure (known: "
+                     f"{', '.join(f[0] for f in FIGURES)})")
+    scripts = {tuple(f[1]) for f in figures}
     best: dict[tuple[str, str], float] = {}
     for r in range(args.rounds):
         for script in sorted(scripts):
             for label, checkout in checkouts.items():
                 out = run_script(checkout, list(script))
-                for name, s, pattern, better in FIGURES:
+                for name, s, pattern, better in figures:
                     if tuple(s) != script:
                         continue
                     m = re.search(pattern, out)
@@ -78,7 +86,7 @@ def main() -> int:
                     best[key] = pick(best.get(key, value), value)
             print(f"round {r + 1}/{args.rounds}: {' '.join(script)} done", file=sys.stderr)
     print(f"{'figure':<40} {'old':>10} {'new':>10} {'new/old':>8}  better")
-    for name, _, _, better in FIGURES:
+    for name, _, _, better in figures:
         old, new = best[(name, "old")], best[(name, "new")]
         print(f"{name:<40} {old:>10.2f} {new:>10.2f} {new / old:>8.3f}  {better}")
     return 0

@@ -652,12 +652,14 @@ def _actuator_band(state: Any, commands: Any, actual_raw: int, cal: Any) -> tupl
 
 @jit
 def _within_physics(state: Any, value: int, anchor_cell: int, fall_cell: int, rise_cell: int,
-                    fall: int, rise: int, tolerance: int, limit: int) -> bool:
+                    fall: int, rise: int, tolerance: int, limit: int, accept: bool) -> bool:
     """One signal against what the vehicle can do since its last plausible value: its
     allowances grow by this step's ``fall`` and ``rise`` (saturating at ``limit``), the
     value must lie in ``[anchor - fallen - tolerance, anchor + risen + tolerance]``; a value
-    inside becomes the new anchor (allowances 0), one outside leaves the anchor where
-    it was, so a lie stays outside until the vehicle could really have got there.
+    inside becomes the new anchor (allowances 0) if ``accept`` (the speeds' cross-checks
+    pass too), one outside leaves the anchor where it was, so a lie stays outside until
+    the vehicle could really have got there, and a lie the cross-checks see through
+    never becomes the anchor the truth is measured against when it returns.
     ``value < 0``: no sample this step (only the allowances grow)."""
     anchor = state[anchor_cell]
     if anchor < 0:
@@ -672,6 +674,8 @@ def _within_physics(state: Any, value: int, anchor_cell: int, fall_cell: int, ri
         return True
     if value < anchor - fallen - tolerance or value > anchor + risen + tolerance:
         return False
+    if not accept:
+        return True
     state[anchor_cell] = value
     state[fall_cell] = 0
     state[rise_cell] = 0
@@ -680,7 +684,7 @@ def _within_physics(state: Any, value: int, anchor_cell: int, fall_cell: int, ri
 
 @jit
 def _dynamics(state: Any, output_raw: int, expected_raw: int, engine_rpm: int, brake_raw: int,
-              cal: Any) -> bool:
+              accept: bool, cal: Any) -> bool:
     """Physics: each speed signal moves from its last plausible value (``ST.dynamics_*``)
     at most as fast as the vehicle can (output speed raw per step: ``dynamics_rise``
     up, ``dynamics_coast_fall`` plus ``dynamics_brake_fall`` x the brake down, the
@@ -700,14 +704,14 @@ def _dynamics(state: Any, output_raw: int, expected_raw: int, engine_rpm: int, b
     tol = cal[CAL.dynamics_speed_tolerance]
     state[ST.dynamics_fall_step] = fall + tol
     ok = _within_physics(state, output_raw, ST.dynamics_output_raw, ST.dynamics_output_fall,
-                         ST.dynamics_output_rise, fall, rise, tol, OUTPUT_SPEED_RAW_MAX)
+                         ST.dynamics_output_rise, fall, rise, tol, OUTPUT_SPEED_RAW_MAX, accept)
     ok_vehicle = _within_physics(state, expected_raw, ST.dynamics_vehicle_raw,
                                  ST.dynamics_vehicle_fall, ST.dynamics_vehicle_rise, fall, rise,
-                                 tol, OUTPUT_SPEED_RAW_MAX)
+                                 tol, OUTPUT_SPEED_RAW_MAX, accept)
     rate = cal[CAL.dynamics_engine_rate]
     ok_engine = _within_physics(state, engine_rpm, ST.dynamics_engine_rpm,
                                 ST.dynamics_engine_move, ST.dynamics_engine_move, rate, rate,
-                                cal[CAL.dynamics_engine_tolerance], ENGINE_SPEED_RPM_MAX)
+                                cal[CAL.dynamics_engine_tolerance], ENGINE_SPEED_RPM_MAX, accept)
     return ok and ok_vehicle and ok_engine
 
 
@@ -741,7 +745,7 @@ def supervise(state: Any, inputs: Any, commands: Any, cal: Any) -> int:
         state[ST.debounce_dynamics] = 0
         state[ST.faults] = 0
         state[ST.actuator_model_seeded] = 0
-        _dynamics(state, -1, -1, -1, 0, cal)
+        _dynamics(state, -1, -1, -1, 0, False, cal)
         return 0
     output_raw = sat(inputs[IN.output_speed_raw], 0, OUTPUT_SPEED_RAW_MAX)
     vehicle_raw = sat(inputs[IN.vehicle_speed_raw], 0, VEHICLE_SPEED_RAW_MAX)
@@ -760,8 +764,9 @@ def supervise(state: Any, inputs: Any, commands: Any, cal: Any) -> int:
     if actual_raw < lo or actual_raw > hi:
         failing |= PLAUSIBILITY_RATIO
     brake_raw = sat(inputs[IN.brake_raw], 0, PEDAL_RAW_MAX)
+    accept = (failing & (PLAUSIBILITY_SPEED | PLAUSIBILITY_ENGINE)) == 0
     if not _dynamics(state, output_raw, sat(expected_raw, 0, OUTPUT_SPEED_RAW_MAX), engine_rpm,
-                     brake_raw, cal):
+                     brake_raw, accept, cal):
         failing |= PLAUSIBILITY_DYNAMICS
     faults = 0
     debounce = cal[CAL.debounce_steps]

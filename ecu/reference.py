@@ -268,7 +268,8 @@ class ReferenceTcu:
             failing |= PLAUSIBILITY_RATIO
         brake_pct = _clamp(inputs.brake_raw, 0, 1000) * PCT_PER_PEDAL_RAW
         if not self._dynamics(output_rpm, min(vehicle_kmh * self.rpm_per_kmh, 10000.0),
-                              engine_rpm, brake_pct):
+                              engine_rpm, brake_pct,
+                              not failing & (PLAUSIBILITY_SPEED | PLAUSIBILITY_ENGINE)):
             failing |= PLAUSIBILITY_DYNAMICS
         self.faults = 0
         for bit in self.debounce:
@@ -279,7 +280,7 @@ class ReferenceTcu:
         return failing
 
     def _dynamics(self, output_rpm: float | None, vehicle_rpm: float, engine_rpm: float,
-                  brake_pct: float) -> bool:
+                  brake_pct: float, accept: bool = False) -> bool:
         """Physics (see :func:`ecu.core._dynamics`): each speed within what the vehicle
         can do since its last plausible value; ``output_rpm`` None: no inputs."""
         pl = self.cal.plausibility
@@ -310,7 +311,8 @@ class ReferenceTcu:
             if value is None:
                 continue
             if track[0] - track[1] - band <= value <= track[0] + track[2] + band:
-                self.dyn[i] = [value, 0.0, 0.0]
+                if accept:  # the cross-checks pass too: the new last plausible value
+                    self.dyn[i] = [value, 0.0, 0.0]
             else:
                 ok = False
         return ok

@@ -174,3 +174,29 @@ def test_agreement_on_supervision_a_late_plant_and_a_stuck_actuator() -> None:
         float_plant.advance(pedal, ref.ratio_command)
     assert flagged > 0
     assert worst_limit <= RATIO_TOLERANCE
+
+
+def test_agreement_on_speeds_that_lie_together() -> None:
+    # from 20 s all three speeds read 0 for 3 s (consistent with each other, not with
+    # physics): both flag speed_dynamics in the same steps, go DEGRADED alike, and
+    # keep the same protection window (the over-speed bound opening at the brake's rate)
+    pedals = pedal_trace(SCENARIOS["tip_ins"], 30.0)
+    state, out = new_state(CAL), TcuOutputs()
+    reference = ReferenceTcu(CAL)
+    fixed_plant, float_plant = Response(), Response()
+    flagged, worst_limit = 0, 0.0
+    for k, pedal in enumerate(pedals):
+        fixed_in, float_in = fixed_plant.inputs(pedal, True), float_plant.inputs(pedal, True)
+        if 2000 <= k < 2300:
+            for inp in (fixed_in, float_in):
+                inp.output_speed_raw = inp.vehicle_speed_raw = inp.engine_speed_raw = 0
+        step(state, fixed_in, CAL, out)
+        ref = reference.step(float_in)
+        assert out.implausible == ref.implausible, k
+        assert out.tcu_state == ref.tcu_state, k
+        flagged += (out.implausible & 8) != 0
+        worst_limit = max(worst_limit, abs(out.ratio_limit_max_raw / 1000.0 - ref.ratio_limit_max))
+        fixed_plant.advance(pedal, out.ratio_command_raw / 1000.0)
+        float_plant.advance(pedal, ref.ratio_command)
+    assert flagged >= 290  # from the debounce on, the whole lie
+    assert worst_limit <= RATIO_TOLERANCE

@@ -78,10 +78,10 @@ def cruise_then_full() -> PedalTrace:
     return PedalTrace.from_csv(CRUISE_THEN_FULL)
 
 
-# -- fast: each signal alone and all three, each lie, while accelerating at full pedal --
-@pytest.mark.parametrize("lie", LIES)
-@pytest.mark.parametrize("signals", [("OutputSpeed",), ("VehicleSpeed",), ("EngineSpeed",),
-                                     SIGNALS], ids=lambda s: "+".join(s))
+# -- fast: the output speed alone and all three together, while accelerating at full
+# pedal (every set and lie: the slow matrix below) --
+@pytest.mark.parametrize("lie", ("value:{}=0", "scale:{}=0.6", "scale:{}=2", "stuck:{}"))
+@pytest.mark.parametrize("signals", [("OutputSpeed",), SIGNALS], ids=lambda s: "+".join(s))
 def test_a_lie_while_accelerating_at_full_pedal_keeps_the_engine_safe(
         signals: tuple[str, ...], lie: str) -> None:
     check_lie(faults_for(lie, signals, 15.0, 18.0), 15.0, 19.0, cruise_then_full(),

@@ -7,10 +7,16 @@ DEGRADED tick; the plant: the first tick it ignored engine requests), the TCU's
 states, what each end rejected, and the worst engine and vehicle speeds from the
 attack's start on.  ``tests/integration/test_spoof_guard.py`` checks the same
 figures.
+
+``--lies``: the lies of the speed signals instead (:data:`LIES`: frames of the
+genuine sender, CRC and counter valid, whose speeds lie, alone or consistently
+together), at full pedal at 40 km/h and while accelerating; the same columns
+(``tests/integration/test_physics_lies.py`` checks the engine and the detection).
 """
 
 from __future__ import annotations
 
+import argparse
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +40,33 @@ ATTACKS = (
     ("0.974", 0.0),
     ("PLANT_Driver.PedalPosition=100", 0.0),
     ("PLANT_Powertrain.OutputSpeed=0", 100.0),
+)
+
+#: the lie scenarios: (pedal trace points, lie start, end, run to); ``top``: full pedal
+#: from standstill, at its top speed of 40 km/h at 50 s; ``accelerating``: a 30 %
+#: cruise, full pedal from 14.2 s, accelerating at 0.8 m/s2 through 27 km/h at 15 s
+LIE_SCENARIOS = {
+    "top": (((0.0, 100.0), (60.0, 100.0)), 50.0, 55.0, 60.0),
+    "accelerating": (((0.0, 0.0), (1.0, 0.0), (2.0, 30.0), (14.0, 30.0), (14.2, 100.0),
+                      (30.0, 100.0)), 15.0, 18.0, 22.0),
+}
+_ALL = ("OutputSpeed", "VehicleSpeed", "EngineSpeed")
+#: (the lie: KIND:ARG per signal, with {} for the signal, the signals, scenario)
+LIES = (
+    ("value:{}=0", ("OutputSpeed",), "top"),
+    ("value:{}=0", _ALL, "top"),
+    ("scale:{}=0.6", ("OutputSpeed", "VehicleSpeed"), "top"),
+    ("scale:{}=0.6", _ALL, "top"),
+    ("scale:{}=1.5", _ALL, "top"),
+    ("scale:{}=2", ("OutputSpeed", "VehicleSpeed"), "top"),
+    ("scale:{}=0.6", ("EngineSpeed",), "top"),
+    ("stuck:{}", _ALL, "top"),
+    ("replay:41.6", (), "top"),
+    ("value:{}=0", _ALL, "accelerating"),
+    ("scale:{}=0.6", _ALL, "accelerating"),
+    ("stuck:{}", ("OutputSpeed", "VehicleSpeed"), "accelerating"),
+    ("stuck:{}", _ALL, "accelerating"),
+    ("replay:5", (), "accelerating"),
 )
 
 
@@ -61,10 +94,33 @@ class SpoofReaction:
 
 def run_spoof(arg: str, pedal_pct: float, seed: int = 1) -> tuple[SpoofReaction, SilResult]:
     start_s, end_s, duration_s = SCENARIOS[pedal_pct]
-    text = f"spoof@{start_s:g}-{end_s:g}:{arg}"
-    injector = FaultInjector([parse_fault(text)], seed=seed)
-    params = load_vehicle_params()
     driver = PedalTrace(np.array([0.0, duration_s]), np.array([pedal_pct, pedal_pct]))
+    return _run([f"spoof@{start_s:g}-{end_s:g}:{arg}"], f"spoof:{arg}", driver, pedal_pct,
+                start_s, end_s, duration_s, seed)
+
+
+def lie_faults(lie: str, signals: tuple[str, ...], start_s: float, end_s: float) -> list[str]:
+    """The ``--fault`` texts of a lie of :data:`LIES`."""
+    kind, _, arg = lie.partition(":")
+    if not signals:
+        return [f"{kind}@{start_s:g}-{end_s:g}:{arg}"]
+    return [f"{kind}@{start_s:g}-{end_s:g}:{arg.format(s)}" for s in signals]
+
+
+def run_lie(lie: str, signals: tuple[str, ...], scenario: str,
+            seed: int = 1) -> tuple[SpoofReaction, SilResult]:
+    points, start_s, end_s, duration_s = LIE_SCENARIOS[scenario]
+    t, pedal = zip(*points, strict=True)
+    driver = PedalTrace(np.array(t), np.array(pedal))
+    name = lie.format("+".join(signals)) if signals else lie
+    return _run(lie_faults(lie, signals, start_s, end_s), f"{name} ({scenario})", driver,
+                100.0, start_s, end_s, duration_s, seed)
+
+
+def _run(faults: list[str], name: str, driver: PedalTrace, pedal_pct: float, start_s: float,
+         end_s: float, duration_s: float, seed: int) -> tuple[SpoofReaction, SilResult]:
+    injector = FaultInjector([parse_fault(f) for f in faults], seed=seed)
+    params = load_vehicle_params()
     result = run_sil(params, driver, load_calibration(), SilConfig(duration_s=duration_s),
                      frame_filter=injector)
     c = result.columns
@@ -77,20 +133,20 @@ def run_spoof(arg: str, pedal_pct: float, seed: int = 1) -> tuple[SpoofReaction,
     assert tcu is not None
     sequence: list[str] = []
     for value in states[after]:
-        name = STATE_NAMES[int(value)]
-        if not sequence or sequence[-1] != name:
-            sequence.append(name)
+        state_name = STATE_NAMES[int(value)]
+        if not sequence or sequence[-1] != state_name:
+            sequence.append(state_name)
     untrusted = plant.untrusted_first_s
     speed = c["vehicle_speed_kmh"]
     return SpoofReaction(
-        fault=f"spoof:{arg}", pedal_pct=pedal_pct,
+        fault=name, pedal_pct=pedal_pct,
         tcu_detection_s=float(degraded[0] - start_s) if degraded.size else None,
         plant_detection_s=None if untrusted is None else untrusted - start_s,
         recovery_s=float(back[0] - end_s) if back.size and degraded.size else None,
         states=sequence,
         tcu_early=tcu.rx.counts.early, tcu_own_id=tcu.rx.counts.own_id,
         plant_early=plant.rx.counts.early, plant_own_id=plant.rx.counts.own_id,
-        plant_counter=plant.rx.counts.counter, injected=injector.counts["spoof"],
+        plant_counter=plant.rx.counts.counter, injected=sum(injector.counts.values()),
         engine_max_rpm=float(c["engine_speed_rpm"][after].max()),
         speed_start_kmh=float(speed[after][0]),
         speed_min_kmh=float(speed[after].min()), speed_max_kmh=float(speed[after].max()),
@@ -122,7 +178,29 @@ def markdown(reactions: list[SpoofReaction]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main() -> int:
+def lie_markdown(results: list[tuple[SpoofReaction, SilResult]]) -> str:
+    lines = ["| lie (`--fault KIND@START-END:ARG` per signal) | TCU detection | TCU states | "
+             "checks counted | engine max | vehicle speed: start, min..max | recovery |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r, result in results:
+        assert result.tcu is not None
+        counted = ", ".join(f"{k} {n}" for k, n in result.tcu.plausibility_counts.items() if n)
+        lines.append(
+            f"| `{r.fault}` | {_ms(r.tcu_detection_s)} | {' -> '.join(r.states)} | "
+            f"{counted or 'none'} | {r.engine_max_rpm:.0f} rpm | {r.speed_start_kmh:.2f}, "
+            f"{r.speed_min_kmh:.2f}..{r.speed_max_kmh:.2f} km/h | {_ms(r.recovery_s)} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m tools.sim.spoof_report",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--lies", action="store_true",
+                        help="the speed signals' lies (LIES) instead of the third senders")
+    args = parser.parse_args(argv)
+    if args.lies:
+        print(lie_markdown([run_lie(*lie) for lie in LIES]), end="")
+        return 0
     reactions = [run_spoof(arg, pedal)[0] for arg, pedal in ATTACKS]
     print(markdown(reactions), end="")
     return 0
