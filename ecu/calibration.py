@@ -413,6 +413,9 @@ class PlausibilityCal:
     engine_speed_step_tolerance_rpm: int = key(
         0, 10000, "rpm", "the engine speed's band around that bound",
         cell="dynamics_engine_tolerance")
+    sample_hold_ms: int = key(
+        0, 500, "ms", "a speed repeating its last plausible value this long may be a lost or "
+        "late frame's hold: the next value may have moved that many steps' worth")
     #: the plant integrates the lag in 1 ms steps: ``1 - (1 - 1 ms / tau)^10`` (exact
     #: rational, rounded; 98 = 0.0957 at 100 ms); Q10, as Q16 would overflow int32 with
     #: a Q8 ratio
@@ -423,6 +426,8 @@ class PlausibilityCal:
                                      source="plausibility.ratio_delay_ms")
     debounce_steps: int = derived(1, 100, "ms", "the debounce in steps", cell="debounce_steps",
                                   factor=CONTROL_PERIOD_MS, source="plausibility.debounce_ms")
+    hold_steps: int = derived(0, 50, "ms", "the sample hold in steps", cell="dynamics_hold_steps",
+                              factor=CONTROL_PERIOD_MS, source="plausibility.sample_hold_ms")
     ratio_debounce_steps: int = derived(1, 100, "ms", "the ratio check's debounce in steps",
                                         cell="ratio_debounce_steps", factor=CONTROL_PERIOD_MS,
                                         source="plausibility.ratio_debounce_ms")
@@ -435,6 +440,7 @@ class PlausibilityCal:
         _set(self, "ratio_delay_steps", _steps("ratio_delay_ms", self.ratio_delay_ms))
         _set(self, "debounce_steps", _steps("debounce_ms", self.debounce_ms))
         _set(self, "ratio_debounce_steps", _steps("ratio_debounce_ms", self.ratio_debounce_ms))
+        _set(self, "hold_steps", _steps("sample_hold_ms", self.sample_hold_ms))
 
 
 @dataclass(frozen=True)

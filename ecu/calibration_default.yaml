@@ -122,6 +122,11 @@ plausibility:  # cross-checks of frames whose CRC and counter are right
   speed_step_tolerance_raw: 12  # 3 rpm (0.04 km/h): the vehicle speed's 0.01 km/h is 2.8 raw
   engine_speed_rate_max_rpm_per_step: 100  # 10000 rpm/s: the actuator's 3 /s x 2800 rpm is 84 rpm/step
   engine_speed_step_tolerance_rpm: 20
+  # a lost or late frame repeats its values until the receive timeout: one message
+  # alone may be up to 10 cycles old while the other is fresh (dbc/receive.py
+  # SINGLE_TIMEOUT_CYCLES); the next one has moved that many steps' worth
+  # (drop:0.2 on cbd_bus: PLANT_Driver lost 6 times in a row at 89.6 s)
+  sample_hold_ms: 100
 
 neutral_at_stop:  # the forward clutch released at standstill (city-bus transmissions' neutral at stop)
   enabled: 1

@@ -652,14 +652,18 @@ def _actuator_band(state: Any, commands: Any, actual_raw: int, cal: Any) -> tupl
 
 @jit
 def _within_physics(state: Any, value: int, anchor_cell: int, fall_cell: int, rise_cell: int,
-                    fall: int, rise: int, tolerance: int, limit: int, accept: bool) -> bool:
+                    same_cell: int, fall: int, rise: int, tolerance: int, limit: int,
+                    accept: bool, hold: int) -> bool:
     """One signal against what the vehicle can do since its last plausible value: its
     allowances grow by this step's ``fall`` and ``rise`` (saturating at ``limit``), the
     value must lie in ``[anchor - fallen - tolerance, anchor + risen + tolerance]``; a value
     inside becomes the new anchor (allowances 0) if ``accept`` (the speeds' cross-checks
     pass too), one outside leaves the anchor where it was, so a lie stays outside until
     the vehicle could really have got there, and a lie the cross-checks see through
-    never becomes the anchor the truth is measured against when it returns.
+    never becomes the anchor the truth is measured against when it returns.  A value
+    equal to the anchor for up to ``hold`` steps in a row keeps the allowances growing
+    (``same_cell`` counts them): a frame lost or late repeats its values until the
+    receive timeout, and the next one has moved that many steps' worth.
     ``value < 0``: no sample this step (only the allowances grow)."""
     anchor = state[anchor_cell]
     if anchor < 0:
@@ -676,9 +680,13 @@ def _within_physics(state: Any, value: int, anchor_cell: int, fall_cell: int, ri
         return False
     if not accept:
         return True
+    if value == anchor and state[same_cell] < hold:
+        state[same_cell] += 1
+        return True
     state[anchor_cell] = value
     state[fall_cell] = 0
     state[rise_cell] = 0
+    state[same_cell] = 0
     return True
 
 
@@ -703,15 +711,20 @@ def _dynamics(state: Any, output_raw: int, expected_raw: int, engine_rpm: int, b
     rise = cal[CAL.dynamics_rise]
     tol = cal[CAL.dynamics_speed_tolerance]
     state[ST.dynamics_fall_step] = fall + tol
+    hold = cal[CAL.dynamics_hold_steps]
     ok = _within_physics(state, output_raw, ST.dynamics_output_raw, ST.dynamics_output_fall,
-                         ST.dynamics_output_rise, fall, rise, tol, OUTPUT_SPEED_RAW_MAX, accept)
+                         ST.dynamics_output_rise, ST.dynamics_output_same, fall, rise, tol,
+                         OUTPUT_SPEED_RAW_MAX, accept, hold)
     ok_vehicle = _within_physics(state, expected_raw, ST.dynamics_vehicle_raw,
-                                 ST.dynamics_vehicle_fall, ST.dynamics_vehicle_rise, fall, rise,
-                                 tol, OUTPUT_SPEED_RAW_MAX, accept)
+                                 ST.dynamics_vehicle_fall, ST.dynamics_vehicle_rise,
+                                 ST.dynamics_vehicle_same, fall, rise, tol,
+                                 OUTPUT_SPEED_RAW_MAX, accept, hold)
     rate = cal[CAL.dynamics_engine_rate]
     ok_engine = _within_physics(state, engine_rpm, ST.dynamics_engine_rpm,
-                                ST.dynamics_engine_move, ST.dynamics_engine_move, rate, rate,
-                                cal[CAL.dynamics_engine_tolerance], ENGINE_SPEED_RPM_MAX, accept)
+                                ST.dynamics_engine_move, ST.dynamics_engine_move,
+                                ST.dynamics_engine_same, rate, rate,
+                                cal[CAL.dynamics_engine_tolerance], ENGINE_SPEED_RPM_MAX, accept,
+                                hold)
     return ok and ok_vehicle and ok_engine
 
 

@@ -144,6 +144,10 @@ STATE: tuple[Cell, ...] = (
        "rpm", 1, -1, 10000),
     _c("dynamics_engine_move", "physics: how far the engine speed may have moved since",
        "rpm", 1, 0, 10000),
+    _c("dynamics_output_same", "physics: steps the output speed repeated its last plausible "
+       "value (a lost frame's hold)", *_STEPS, 0, 50),
+    _c("dynamics_vehicle_same", "physics: the same for the vehicle speed", *_STEPS, 0, 50),
+    _c("dynamics_engine_same", "physics: the same for the engine speed", *_STEPS, 0, 50),
     _c("dynamics_fall_step", "physics: the most a speed may fall in this step, tolerance "
        "included (the over-speed bound opens no faster)", "rpm", 0.25, 0, 4000),
     _c("dynamics_last_brake", "the brake pedal of the last step (the deceleration it allows "

@@ -217,6 +217,8 @@ class ReferenceTcu:
         # last plausible value (None: none yet) and how far it may have fallen and
         # risen since; the brake of the last step (%)
         self.dyn: list[list[float] | None] = [None, None, None]
+        #: steps each repeated its last plausible value (a lost frame's hold)
+        self.dyn_same = [0, 0, 0]
         self.dyn_last_brake = 0.0
         #: the most a speed may fall this step, tolerance included (output rpm)
         self.dyn_fall_step = 0.0
@@ -311,8 +313,13 @@ class ReferenceTcu:
             if value is None:
                 continue
             if track[0] - track[1] - band <= value <= track[0] + track[2] + band:
-                if accept:  # the cross-checks pass too: the new last plausible value
-                    self.dyn[i] = [value, 0.0, 0.0]
+                if not accept:  # a cross-check fails: not the new last plausible value
+                    continue
+                if value == track[0] and self.dyn_same[i] < pl.hold_steps:
+                    self.dyn_same[i] += 1  # maybe a lost frame's values, held
+                    continue
+                self.dyn[i] = [value, 0.0, 0.0]
+                self.dyn_same[i] = 0
             else:
                 ok = False
         return ok
