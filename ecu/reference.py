@@ -354,7 +354,7 @@ class ReferenceTcu:
             if (failing == 0 and self.faults == 0
                     and self.valid_steps >= self.cal.states.recovery_steps):
                 trusted = True
-                if known:  # the bound opens no faster than the vehicle can brake
+                if self.protect_high_rpm is not None:  # it opens no faster than the bus brakes
                     high = max(high, self.protect_high_rpm - self.dyn_fall_step)
                 self.protect_high_rpm, self.protect_low_rpm = high, low
             elif self.protect_high_rpm is None:  # the first valid inputs: the estimate
