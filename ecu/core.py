@@ -46,8 +46,9 @@ One step, in RUN:
 
 Supervision first (:func:`supervise`): plausibility of the inputs whose frames
 passed every receive check (output vs vehicle speed, engine speed vs ratio x
-output speed, actual ratio vs the commands through a model of the actuator), each debounced; a fault
-counts as invalid inputs.  Then the engine-protection window
+output speed, actual ratio vs the commands through a model of the actuator, and each
+speed against what the vehicle can physically do since its last plausible value:
+:func:`_dynamics`), each debounced; a fault counts as invalid inputs.  Then the engine-protection window
 (:func:`_protection`): in every state the command keeps the turbine speed at
 most ``engine.limit_rpm`` and (above crawl speed) at least
 ``engine.min_speed_rpm`` at the last plausible output speed.
@@ -814,6 +815,9 @@ def _protection(state: Any, inputs: Any, failing: int, cal: Any) -> None:
     estimate and nothing rises: the vehicle starts at rest, and an estimate
     growing from power-on would narrow the window to the bottom of the range
     after a few seconds without a plant; the first valid inputs set it.
+    Trusted again, the higher one falls at most by what the vehicle can brake in a
+    step (``ST.dynamics_fall_step``, :func:`_dynamics`): whatever the signals then
+    agree on, the over-speed limit opens only as fast as the vehicle could slow down.
 
     ``hi = limit_rpm / output``, ``lo = min_rpm / output`` as raw ratios, in the
     ratio range (``lo`` only above ``min_speed_above_output``); where both cannot
