@@ -662,7 +662,8 @@ def _within_physics(state: Any, value: int, anchor_cell: int, fall_cell: int, ri
     pass too), one outside leaves the anchor where it was, so a lie stays outside until
     the vehicle could really have got there, and a lie the cross-checks see through
     never becomes the anchor the truth is measured against when it returns.  A value
-    equal to the anchor for up to ``hold`` steps in a row keeps the allowances growing
+    equal to the anchor for up to ``hold`` steps in a row (every speed of its frame equal:
+    ``hold`` 0 otherwise) keeps the allowances growing
     (``same_cell`` counts them): a frame lost or late repeats its values until the
     receive timeout, and the next one has moved that many steps' worth.
     ``value < 0``: no sample this step (only the allowances grow)."""
@@ -713,9 +714,13 @@ def _dynamics(state: Any, output_raw: int, expected_raw: int, engine_rpm: int, b
     tol = cal[CAL.dynamics_speed_tolerance]
     state[ST.dynamics_fall_step] = fall + tol
     hold = cal[CAL.dynamics_hold_steps]
+    # output and engine speed come in one frame (PLANT_Powertrain): held, both repeat
+    hold_powertrain = hold
+    if output_raw != state[ST.dynamics_output_raw] or engine_rpm != state[ST.dynamics_engine_rpm]:
+        hold_powertrain = 0
     ok = _within_physics(state, output_raw, ST.dynamics_output_raw, ST.dynamics_output_fall,
                          ST.dynamics_output_rise, ST.dynamics_output_same, fall, rise, tol,
-                         OUTPUT_SPEED_RAW_MAX, accept, hold)
+                         OUTPUT_SPEED_RAW_MAX, accept, hold_powertrain)
     ok_vehicle = _within_physics(state, expected_raw, ST.dynamics_vehicle_raw,
                                  ST.dynamics_vehicle_fall, ST.dynamics_vehicle_rise,
                                  ST.dynamics_vehicle_same, fall, rise, tol,
@@ -725,7 +730,7 @@ def _dynamics(state: Any, output_raw: int, expected_raw: int, engine_rpm: int, b
                                 ST.dynamics_engine_move, ST.dynamics_engine_move,
                                 ST.dynamics_engine_same, rate, rate,
                                 cal[CAL.dynamics_engine_tolerance], ENGINE_SPEED_RPM_MAX, accept,
-                                hold)
+                                hold_powertrain)
     return ok and ok_vehicle and ok_engine
 
 

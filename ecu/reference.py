@@ -302,6 +302,11 @@ class ReferenceTcu:
                   (None if output_rpm is None else engine_rpm, rate, rate,
                    float(pl.engine_speed_step_tolerance_rpm), 10000.0))
         ok = True
+        # output and engine speed come in one frame: held, both repeat
+        held_frame = [self.dyn[i] is not None and bounds[i][0] == self.dyn[i][0]  # type: ignore[index]
+                      for i in range(3)]
+        hold = [pl.hold_steps if held_frame[0] and held_frame[2] else 0, pl.hold_steps,
+                pl.hold_steps if held_frame[0] and held_frame[2] else 0]
         for i, (value, down, up, band, limit) in enumerate(bounds):
             track = self.dyn[i]
             if track is None:
@@ -315,7 +320,7 @@ class ReferenceTcu:
             if track[0] - track[1] - band <= value <= track[0] + track[2] + band:
                 if not accept:  # a cross-check fails: not the new last plausible value
                     continue
-                if value == track[0] and self.dyn_same[i] < pl.hold_steps:
+                if value == track[0] and self.dyn_same[i] < hold[i]:
                     self.dyn_same[i] += 1  # maybe a lost frame's values, held
                     continue
                 self.dyn[i] = [value, 0.0, 0.0]
