@@ -64,6 +64,9 @@ def main() -> int:
     args = parser.parse_args()
     figures = [f for f in FIGURES if args.only is None or re.search(args.only, f[0])]
     checkouts = {"old": args.old.resolve(), "new": ROOT}
+    if not figures:
+        parser.error(f"--only {args.only}: no such figure (known: "
+                     f"{', '.join(f[0] for f in FIGURES)})")
     scripts = {tuple(f[1]) for f in figures}
     best: dict[tuple[str, str], float] = {}
     for r in range(args.rounds):
