@@ -18,7 +18,8 @@ DOCS = sorted((ROOT / "docs").glob("*.md")) + [ROOT / "README.md"]
 #: a placeholder of the documents' templates and a value for it
 FILL = [("START", "1"), ("END", "2"), ("MESSAGE.SIGNAL=X[,SIGNAL=Y...]",
                                          "PLANT_Driver.PedalPosition=10"),
-        ("SIGNAL=X", "OutputSpeed=100"), ("SIGNAL", "OutputSpeed"), ("RATIO", "1.5"),
+        ("SIGNAL=X", "OutputSpeed=100"), ("SIGNAL=F", "OutputSpeed=0.6"), ("SIGNAL", "OutputSpeed"),
+        ("RATIO", "1.5"),
         ("P", "0.2"), ("MS", "50"), ("HZ", "100"), ("S", "0.5")]
 TEMPLATE_WORDS = ("KIND", "[:ARG]", "...")
 
