@@ -35,6 +35,7 @@ import errno  # noqa: E402
 import importlib  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 
+from cvtbase import interrupt  # noqa: E402
 from cvtbase.errors import InputError  # noqa: E402
 
 #: subcommand name -> module under tools.commands (imported when parsing)
@@ -143,7 +144,11 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
-def _sigterm_as_interrupt(signum: int, frame: object) -> None:
+def _interrupt(signum: int, frame: object) -> None:
+    """Ctrl-C and SIGTERM: a request that cannot be lost (:mod:`cvtbase.interrupt`:
+    were the exception swallowed, the run's loop raises it again), then the
+    exception, as Python's own handler."""
+    interrupt.request()
     raise KeyboardInterrupt
 
 
@@ -154,8 +159,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         # Ctrl-C and SIGTERM both end a run cleanly (logs flushed and closed),
         # even when started from a script that ignores SIGINT in background jobs.
-        signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, _interrupt)
+        signal.signal(signal.SIGINT, _interrupt)
     except ValueError:
         pass  # not the main thread (tests)
     try:
@@ -202,6 +207,9 @@ def _main(argv: list[str]) -> int:
             file=sys.stderr,
         )
         return 1
+    if interrupt.requested():  # asked for, and swallowed on the way: still an interrupt
+        print(f"cvtbench {args.command}: interrupted", file=sys.stderr)
+        return 130
     return int(result or 0)
 
 

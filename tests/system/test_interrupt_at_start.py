@@ -18,7 +18,7 @@ def test_ctrl_c_during_start_up_is_exit_130_without_a_traceback(tmp_path: Path,
                                                                 after_s: float) -> None:
     proc = subprocess.Popen(
         [sys.executable, "-m", "tools.cli", "sim", "--out", str(tmp_path / "run"),
-         "--duration", "30", "--no-plots"],
+         "--duration", "3600", "--no-plots"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(after_s)
     proc.send_signal(signal.SIGINT)

@@ -55,6 +55,7 @@ import can
 import numpy as np
 from can.interfaces.virtual import VirtualBus
 
+from cvtbase import interrupt
 from cvtbase.timing import CONTROL_PERIOD_MS, CONTROL_PERIOD_US
 from dbc.codec import Codec, default_codec
 from dbc.secoc import SecOc
@@ -372,8 +373,10 @@ def run_sil(
         if monitor is not None:
             monitor(now_s, plant, tcu)
         n_ticks += 1
-        if progress is not None and n_ticks % progress_every == 0:
-            progress(n_ticks / n_samples)
+        if n_ticks % progress_every == 0:
+            interrupt.check()  # a Ctrl-C that a library swallowed (cvtbase.interrupt)
+            if progress is not None:
+                progress(n_ticks / n_samples)
 
     # the driver is asked once per tick when it only changes its command at ticks
     # (the cycle follower), else every step; then the plant steps to the next call
