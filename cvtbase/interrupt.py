@@ -3,9 +3,9 @@
 The command's handler (:func:`tools.cli.main`) calls :func:`request` and then
 raises ``KeyboardInterrupt`` as Python's own handler does.  A library that
 swallows that exception (a bare ``except:`` in an import, say) would otherwise
-lose the interrupt and the run would go on to its end; long loops therefore
-also call :func:`check` now and then, which raises it again while a request is
-pending, and the command exits 130 after a run that returned anyway.
+lose the interrupt and the run would go on to its end; the SIL's loop therefore
+also calls :func:`check` now and then, which raises it again while a request is
+pending.
 """
 
 from __future__ import annotations

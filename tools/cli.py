@@ -163,6 +163,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGINT, _interrupt)
     except ValueError:
         pass  # not the main thread (tests)
+    interrupt.reset()  # this run's requests only (a program may run main more than once)
     try:
         return _main(argv)
     except KeyboardInterrupt:
@@ -171,6 +172,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         name = next((a for a in argv if a in SUBCOMMANDS), "")
         print(f"cvtbench{' ' + name if name else ''}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        interrupt.reset()
 
 
 def _main(argv: list[str]) -> int:
@@ -207,9 +210,6 @@ def _main(argv: list[str]) -> int:
             file=sys.stderr,
         )
         return 1
-    if interrupt.requested():  # asked for, and swallowed on the way: still an interrupt
-        print(f"cvtbench {args.command}: interrupted", file=sys.stderr)
-        return 130
     return int(result or 0)
 
 
