@@ -148,12 +148,10 @@ def test_setup_vcan_creates_and_brings_up_an_interface() -> None:
 
 
 def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+    tmp_path: Path,
 ) -> None:
     from tools.cli import main
-    from tools.rt import hil
 
-    monkeypatch.setattr(hil, "START_TIMEOUT_S", START_S)
     out = tmp_path / "hil"
     candump_log = tmp_path / "candump.log"
     with candump_log.open("w") as f:
@@ -164,15 +162,22 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
     try:
         _wait_until_candump_listens(candump_log)
         duration = "8" if SLOW else "5"
-        assert main(["hil", "--out", str(out), "--duration", duration,
-                     "--interface", "socketcan", "--channel", "vcan0"]) == 0
+        code = main(["hil", "--out", str(out), "--duration", duration,
+                     "--interface", "socketcan", "--channel", "vcan0",
+                     "--start-timeout", str(START_S)])
     finally:
         time.sleep(0.5)
         candump.send_signal(signal.SIGINT)
         candump.wait(timeout=10)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["hil_interface"] == "socketcan" and summary["hil_channel"] == "vcan0"
-    assert summary["hil_problem"] is None
+    problem = summary["hil_problem"]
+    if SLOW and problem is not None and "fell behind" in problem:
+        # under software emulation a node cannot keep a 10 ms schedule: hil says so
+        # and fails (never a success it was not); what it recorded is checked all the same
+        assert code == 1, problem
+    else:
+        assert code == 0 and problem is None, problem
     print("hil timing:", {k: v for k, v in summary.items()
                           if k.startswith(("tcu_", "plant_", "deadline", "hil_"))})
 
@@ -372,7 +377,11 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
         subprocess.run(["ip", "link", "set", "up", "vcan0"], capture_output=True)
         listener.shutdown()
         codes = [_stop(p) for p in (tcu, plant)]
-    assert codes == [0, 0]
+    for code, name in zip(codes, ("tcu", "plant"), strict=True):
+        # under software emulation a node may fall behind its 10 ms schedule: it says so
+        # in its stats and exits 1, never 0 as if it had kept it
+        behind = json.loads((tmp_path / f"{name}.json").read_text()).get("fell_behind")
+        assert code == (1 if SLOW and behind else 0), (name, code, behind)
 
     after = phases["after"]
     # after the link comes back, the TCU reports DEGRADED, then qualifies back to RUN
