@@ -14,18 +14,9 @@ import can
 import pytest
 
 from dbc.codec import default_codec
-from tools.rt.procs import python_module, start, stop, wait_for_output
+from tools.rt.procs import start, stop, wait_for_output
 
 pytestmark = pytest.mark.realtime
-
-
-@pytest.fixture
-def remote_bus(tmp_path: Path):  # type: ignore[no-untyped-def]
-    server = start("bus-server", python_module("tools.cli", "bus-server", "--port", "0"),
-                   tmp_path, capture_stdout=True)
-    line = wait_for_output(server, "serving", 20)
-    yield line.split(" on ", 1)[1].split()[0]
-    stop(server)
 
 
 def _cli(*args: str) -> list[str]:
