@@ -90,6 +90,13 @@ if njit is not None:
 _KERNELS: list[Any] = []
 
 
+def _magic_tuple() -> Any:
+    """The key numba's cache files its entries under for this process's target."""
+    from numba.core.registry import cpu_target  # only when a cache is looked at
+
+    return cpu_target.target_context.codegen().magic_tuple()
+
+
 def needs_compiling(*kernels: Any) -> bool:
     """True when one of ``kernels`` (default: every kernel made so far) has no
     current entry in numba's on-disk cache
@@ -103,7 +110,13 @@ def needs_compiling(*kernels: Any) -> bool:
             if kernel.overloads:
                 continue  # compiled in this process already
             cache_file = kernel._cache._cache_file
-            if not cache_file._load_index():  # absent, or stamped with other sources
+            index = cache_file._load_index()
+            if not index:  # absent, or stamped with other sources
+                return True
+            # entries are per target machine (numba's magic tuple: the triple, the CPU
+            # name and features): one compiled for this host is not one for
+            # NUMBA_CPU_NAME=generic (the vcan guest's), nor the other way round
+            if not any(key[1] == _magic_tuple() for key in index):
                 return True
         except Exception:  # noqa: BLE001 - numba internals changed: say nothing
             return False

@@ -72,6 +72,9 @@ STATUS_AVAILABILITY = 0x7F
 STATUS_CLEARED = NOT_COMPLETED_SINCE_CLEAR | NOT_COMPLETED_THIS_CYCLE
 #: the monitors run every this many TCU ticks (100 ms)
 MONITOR_TICKS = 10
+#: the engine-protection monitor (P1710) is tested only after the TCU has been in RUN
+#: this long without a break (its enable condition, docs/DIAGNOSTICS.md)
+PROTECTION_ENABLE_S = 5.0
 #: a confirmed DTC not failing this many operation cycles in a row is forgotten
 AGEING_CYCLES = 40
 #: the file is written at most this often while the memory changes (s)

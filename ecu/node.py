@@ -58,6 +58,7 @@ from ecu import uds
 from ecu.calibration import Calibration
 from ecu.core import (
     PLAUSIBILITY_NAMES,
+    RUN,
     TcuInputs,
     TcuOutputs,
     TcuState,
@@ -156,6 +157,7 @@ class EcuNode:
         identity: uds.Identity | None = None,
         seeds: Any = None,
         start_s: float | None = None,
+        first_timeout_s: float = 1.0,
     ) -> None:
         self.codec = codec
         self.secoc = secoc
@@ -209,8 +211,17 @@ class EcuNode:
         #: frames on the UDS request IDs, handed to the server (not the receiver's)
         self.diag_frames = 0
         self._start_s = start_s
+        #: a message never received is lost (its DTC failing) only after this long
+        #: from the start (AUTOSAR COM's first timeout): ``hil`` gives the plant
+        #: its start-up time, a bench TCU started before its plant would otherwise
+        #: confirm every plant message lost before the plant's first frame
+        self.first_timeout_s = first_timeout_s
         self._monitor_in = dtcm.MONITOR_TICKS
         self._protection_seen = False
+        #: the engine-protection monitor's enable condition (RUN for
+        #: dtc.PROTECTION_ENABLE_S): in RUN since (None: not in RUN); tested this period
+        self._run_since_s: float | None = None
+        self._protection_tested = False
         self._last_counts: tuple[int, ...] | None = None
         self._last_plausible = dict(self.plausibility_counts)
         self._timeout_slots = [(name, self.rx.slot(name)) for name in PLANT_MESSAGES]
@@ -365,9 +376,20 @@ class EcuNode:
             auth_id, auth = self.secoc.sign(command_id, frames[0].data, now_s)
             frames.insert(1, frame(timestamp=now_s, arbitration_id=auth_id,
                                    is_extended_id=False, data=bytearray(auth)))
-        if core.out[OUT.target_ratio_raw] > core.out[OUT.ratio_limit_max_raw] or \
-                core.out[OUT.target_ratio_raw] < core.out[OUT.ratio_limit_min_raw]:
-            self._protection_seen = True
+        # engine protection: a set-point outside the window, clamped, counts once the TCU
+        # has been in RUN for a while (after a start or a DEGRADED spell the window
+        # reopens at its rate, and a clamp then is that spell's fail-safe reaction,
+        # reported by the spell's own DTCs)
+        if core.out[OUT.tcu_state] == RUN:
+            if self._run_since_s is None:
+                self._run_since_s = now_s
+            if now_s - self._run_since_s >= dtcm.PROTECTION_ENABLE_S:
+                self._protection_tested = True
+                if core.out[OUT.target_ratio_raw] > core.out[OUT.ratio_limit_max_raw] or \
+                        core.out[OUT.target_ratio_raw] < core.out[OUT.ratio_limit_min_raw]:
+                    self._protection_seen = True
+        else:
+            self._run_since_s = None
         self._monitor_in -= 1
         if self._monitor_in == 0:
             self._monitor_in = dtcm.MONITOR_TICKS
@@ -421,7 +443,7 @@ class EcuNode:
         for name, slot in self._timeout_slots:
             if slot.received:
                 failed[f"timeout_{name}"] = now_s - slot.last_time_s > slot.timeout_s
-            elif up >= 1.0:  # never received in the first second: lost
+            elif up >= self.first_timeout_s:  # never received since the start: lost
                 failed[f"timeout_{name}"] = True
         failed["id_conflict"] = conflict or bool(self.core.inp[IN.id_conflict])
         bits = int(self.core.out[OUT.implausible])
@@ -430,8 +452,9 @@ class EcuNode:
             failed[f"implausible_{name}"] = bool(bits >> bit & 1) or \
                 count != self._last_plausible[name]
             self._last_plausible[name] = count
-        failed["engine_protection"] = self._protection_seen
-        self._protection_seen = False
+        if self._protection_tested:  # else not tested this period (its enable condition)
+            failed["engine_protection"] = self._protection_seen
+        self._protection_seen = self._protection_tested = False
         values = self.uds.live_values_at(now_s)
         snapshot = {name: values[name] for _, name, _ in dtcm.SNAPSHOT_DIDS}
         return dtcm.Monitors(failed=failed, snapshot=snapshot)
@@ -456,7 +479,8 @@ class EcuNode:
         self.core.mem[:] = new_state(self.calibration).mem
         self._start_s = now_s
         self._implausible = 0
-        self._protection_seen = False
+        self._protection_seen = self._protection_tested = False
+        self._run_since_s = None
         self.dtc.save(now_s)
         self.dtc.start_cycle()
 

@@ -39,13 +39,14 @@ _channels = itertools.count()
 class Bench:
     """A TCU and a tester on one virtual bus channel, in simulated time."""
 
-    def __init__(self, dtc_file: Path | None = None, bench_mode: bool = False) -> None:
+    def __init__(self, dtc_file: Path | None = None, bench_mode: bool = False,
+                 first_timeout_s: float = 1.0) -> None:
         channel = f"uds-{next(_channels)}"
         self.tcu_bus = can.Bus(interface="virtual", channel=channel)
         self.tester_bus = can.Bus(interface="virtual", channel=channel)
         self.memory = dtcm.DtcMemory.load(dtc_file)
         self.node = EcuNode(CODEC, load_calibration(), dtc_memory=self.memory,
-                            bench_mode=bench_mode,
+                            bench_mode=bench_mode, first_timeout_s=first_timeout_s,
                             identity=uds.Identity(software_version="9.9.9", vin="CVTBTABLE10000000"),
                             seeds=random.Random(7))
         self.now = 0.0
@@ -236,6 +237,19 @@ def test_dtcs_from_lost_frames_with_snapshot_clear_and_functional(bench: Bench) 
     bench.functional(b"\x31\x01")
     bench.tick(3)
     assert len(bench.sent) == before + 1
+
+
+def test_a_plant_not_yet_started_is_lost_only_after_the_first_timeout() -> None:
+    """hil starts the TCU before the plant and gives it the plant's start-up time
+    (``ecu --first-timeout``): no plant message is lost before it runs out."""
+    bench = Bench(first_timeout_s=4.0)
+    try:
+        bench.tick(380)  # 3.8 s with no plant: not yet lost
+        assert bench.request(b"\x19\x01\x09")[4:6] == b"\x00\x00"
+        bench.tick(300)  # past 4 s (and the debounce): every plant message lost
+        assert int.from_bytes(bench.request(b"\x19\x01\x09")[4:6], "big") == 3
+    finally:
+        bench.close()
 
 
 def test_reset_restarts_the_step_and_the_operation_cycle(bench: Bench) -> None:

@@ -76,3 +76,80 @@ def test_scripted_tester_forces_mode_and_p_then_s3_releases(tmp_path: Path) -> N
     assert {uds.PHYSICAL_ID, uds.RESPONSE_ID} <= ids
     # the diagnostic frames are not rejections at the TCU
     assert result.tcu.rx.counts.unknown_id == 0 and result.tcu.rx.counts.length == 0
+
+
+def test_a_silence_confirms_the_lost_messages_and_not_engine_protection() -> None:
+    """After a silence the protection window reopens at its rate and clamps the
+    set-point for a while: the fail-safe reaction to the silence, reported by the
+    lost-message DTCs, not as P1710 (tested after 5 s in RUN); a drive without
+    faults confirms nothing."""
+    from tools.sim.simulate import simulate
+
+    confirmed = {}
+    for faults in ((), ("silence@5-7",)):
+        dtcs = simulate(cycle="manhattan_bus", duration=20.0, faults=list(faults)).dtc
+        assert dtcs is not None
+        confirmed[faults] = {number for number, record in dtcs["dtcs"].items()
+                             if record["status"] & 0x08}
+    assert confirmed[()] == set()
+    assert confirmed[("silence@5-7",)] == {"D10000", "D10100", "D10200"}
+
+
+def test_udsoncan_client_lock_step_in_the_closed_loop(tmp_path: Path) -> None:
+    """udsoncan's own Client (its services, its response handling, its security
+    access) against the TCU in the SIL, over can-isotp frames on the virtual bus,
+    lock-step: its waits are simulated time, so the run is deterministic."""
+    from udsoncan.exceptions import NegativeResponseException
+
+    from tools.sim.simulate import simulate
+
+    seen: dict[str, object] = {}
+
+    def session(client, tester) -> None:  # type: ignore[no-untyped-def]
+        seen["vin"] = client.read_data_by_identifier(uds.DID_VIN).service_data.values[
+            uds.DID_VIN]
+        client.change_session(3)
+        client.unlock_security_access(1)
+        seen["unlocked_at"] = tester.now_s
+        client.io_control(0x0103, control_param=3, values=[2])  # force sporty
+        tester.sleep(3.0)  # simulated: the loop runs on
+        seen["mode"] = client.read_data_by_identifier(0x0103).service_data.values[0x0103]
+        try:
+            client.change_session(2)  # programming: refused
+        except NegativeResponseException as exc:
+            seen["programming_nrc"] = exc.response.code
+        client.tester_present()
+        seen["done_at"] = tester.now_s
+
+    runs = [simulate(cycle="manhattan_bus", duration=12.0, uds_session=session,
+                     uds_session_start_s=1.0) for _ in range(2)]
+    assert seen["vin"] == b"CVTBTABLE10000000"
+    assert seen["mode"] == b"\x02"
+    assert seen["programming_nrc"] == 0x12
+    assert 1.0 < float(seen["unlocked_at"]) < 1.3  # a few ticks per request
+    assert 4.0 < float(seen["done_at"]) < 4.5      # the 3 s sleep in simulated time
+    ex = runs[0].diag_exchanges
+    assert ex is not None and ex[0].request == b"\x22\xf1\x90"
+    assert all(e.response for e in ex), ex
+    # the TCU obeyed: sporty from the forcing on (DriveMode 2), and the same bytes twice
+    mode = runs[0].signals["drive_mode"]
+    t = runs[0].signals["time_s"]
+    assert set(mode[(t > 2.0) & (t < 4.0)].tolist()) == {2}
+    assert [(e.time_s, e.request, e.response) for e in ex] == \
+        [(e.time_s, e.request, e.response) for e in runs[1].diag_exchanges]
+
+
+def test_a_uds_session_that_fails_ends_the_run_with_its_error() -> None:
+    import pytest
+
+    from cvtbase.errors import InputError
+    from tools.sim.simulate import simulate
+
+    def session(client, tester) -> None:  # type: ignore[no-untyped-def]
+        tester.sleep(0.5)
+        raise ValueError("the tester's own check failed")
+
+    with pytest.raises(ValueError, match="the tester's own check failed"):
+        simulate(cycle="manhattan_bus", duration=5.0, uds_session=session)
+    with pytest.raises(InputError, match="uds_session: a function"):
+        simulate(cycle="manhattan_bus", duration=1.0, uds_session="22 F1 90")  # type: ignore[arg-type]

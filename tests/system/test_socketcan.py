@@ -326,6 +326,33 @@ def _unmatched(a: list[tuple[int, str]], b: list[tuple[int, str]]) -> list[tuple
 # -- the bus going down and up under a running plant and TCU ---------------------------------
 
 
+def _diag_session_on_vcan0() -> list[str]:
+    """A tester on vcan0 (udsoncan's client over can-isotp, then ``cvtbench diag``):
+    the TCU's identity and state, the DTCs the link's going down confirmed (every
+    plant message lost) with a snapshot, cleared; what the tester printed."""
+    from ecu import uds  # the tester's side: imported where the guest runs it
+    from tools.rt import diag
+
+    timeout_s = 10.0 if SLOW else 2.0  # an emulated TCU answers at its (late) next tick
+    with can.Bus(interface="socketcan", channel="vcan0") as bus, \
+            diag.open_client(bus, timeout_s=timeout_s) as client:
+        vin = client.read_data_by_identifier(uds.DID_VIN).service_data.values[uds.DID_VIN]
+        assert vin == uds.vehicle_id("table1").encode()
+        client.change_session(3)  # extended
+        lines = diag.read_dtcs(client, 0x08, snapshot=True)
+        assert any(line.startswith("D10200 ") for line in lines), lines
+        assert any("snapshot 1: DD00 time" in line for line in lines), lines
+        lines += diag.clear_dtcs(client, 0xFFFFFF)
+        client.change_session(1)
+    read = subprocess.run(_cli("diag", "-i", "socketcan", "-c", "vcan0", "--timeout",
+                               f"{timeout_s:g}", "read-did", "vin", "tcu-state"),
+                          env=_env(), capture_output=True, text=True, timeout=START_S)
+    assert read.returncode == 0, read.stderr
+    assert f"F190 vin = {vin.decode()}" in read.stdout, read.stdout
+    return lines + read.stdout.splitlines()
+
+
+
 def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
     tmp_path: Path,
 ) -> None:
@@ -373,6 +400,8 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
         watch("after", 60.0 if SLOW else 10.0, until="RUN")
         watch("after", 1.0)
         assert tcu.poll() is None and plant.poll() is None, "a node died with the link"
+        dtc_lines = _diag_session_on_vcan0()
+        print("diagnostic session on vcan0:", *dtc_lines, sep="\n  ")
     finally:
         subprocess.run(["ip", "link", "set", "up", "vcan0"], capture_output=True)
         listener.shutdown()

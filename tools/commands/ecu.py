@@ -7,7 +7,7 @@ import sys
 
 import can
 
-from cvtbase.bounds import duration
+from cvtbase.bounds import duration, number_in
 from tools.rt.bus import add_bus_arguments
 from tools.rt.realtime import (
     NodeLoop,
@@ -26,6 +26,7 @@ from tools.sim.scenario import (
 from tools.version import project_version
 
 HELP = "TCU alone in real time on a CAN bus"
+first_timeout = number_in(0.0, 3600.0, "seconds 0..3600")
 
 
 def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -50,6 +51,10 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--dtc-file", metavar="JSON",
                         help="the DTC memory: read at start (a new operation cycle), written "
                              "atomically while it changes and at the end (default: none kept)")
+    parser.add_argument(
+        "--first-timeout", type=first_timeout, default=1.0, metavar="S",
+        help="a plant message never received is lost (its DTC failing) only after S "
+             "seconds from the start (default 1; hil gives its --start-timeout)")
     add_secoc_argument(parser)
     add_node_arguments(parser)
     parser.set_defaults(handler=run)
@@ -79,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
         probability_raw=-1 if args.probability is None else round(args.probability * 1000),
         secoc=load_secoc(args, codec, real_time=True),
         dtc_memory=dtc_memory,
+        first_timeout_s=args.first_timeout,
         identity=Identity(software_version=project_version(),
                           vin=vehicle_id(resolve_vehicle(args.vehicle).name)),
     )

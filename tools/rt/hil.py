@@ -323,6 +323,8 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
             secoc = ["--secoc-key", setup.secoc_key] if setup.secoc_key else []
             tcu_args += secoc
             tcu_args += ["--dtc-file", setup.dtc_file or str(out.path("dtc.json"))]
+            # the plant has its start-up time to send: no plant message is lost before
+            tcu_args += ["--first-timeout", f"{setup.start_timeout_s:g}"]
             # the vehicle as an argument: parameters cannot cross into the processes,
             # so the plant and the TCU each load it once from the same name or file
             vehicle = ["--vehicle", setup.vehicle] if setup.vehicle else []
@@ -434,6 +436,10 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
             for reason in ("stale", "early", "own_id"):
                 if reason in stats.get("rx", {}):
                     summary[f"{name}_rx_{reason}"] = stats["rx"][reason]
+            for what in ("tick_time", "work_time"):
+                for key, value in stats.get(what, {}).items():
+                    if key != "count":
+                        summary[f"{name}_{what}_{key}"] = value
             for state, ticks in stats.get("state_ticks", {}).items():
                 summary[f"{name}_ticks_{state}"] = ticks
             for check, n in stats.get("implausible", {}).items():

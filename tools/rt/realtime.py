@@ -41,6 +41,51 @@ BEHIND_MIN_MISSES = 10
 BEHIND_EXIT_CODE = 1
 
 
+class TimeHistogram:
+    """Durations counted in fixed bins (no allocation per sample): a node's work per
+    cycle, read back as percentiles (each the upper edge of its bin, so never
+    below the true value) and the exact maximum."""
+
+    def __init__(self, bin_us: int = 5, bins: int = 4000) -> None:
+        self.bin_us = bin_us
+        #: the last bin holds everything from ``bin_us * bins`` on
+        self.counts = [0] * (bins + 1)
+        self.count = 0
+        self.max_us = 0.0
+
+    def add(self, seconds: float) -> None:
+        us = seconds * 1e6
+        i = int(us) // self.bin_us
+        last = len(self.counts) - 1
+        self.counts[i if i < last else last] += 1
+        self.count += 1
+        if us > self.max_us:
+            self.max_us = us
+
+    def percentile_us(self, q: float) -> float | None:
+        """The ``q`` (0..100) percentile in us, None before the first sample; in the
+        last bin (beyond the bins' range) the maximum."""
+        if self.count == 0:
+            return None
+        need = q / 100.0 * self.count
+        seen = 0
+        last = len(self.counts) - 1
+        for i, n in enumerate(self.counts):
+            seen += n
+            if seen >= need and n:
+                return self.max_us if i == last else min(float((i + 1) * self.bin_us),
+                                                          self.max_us)
+        return self.max_us
+
+    def as_dict(self) -> dict[str, float | int | None]:
+        """count, p50, p99, p99.9 and max in us (rounded to 0.1 us)."""
+        def r(v: float | None) -> float | None:
+            return None if v is None else round(v, 1)
+        return {"count": self.count, "p50_us": r(self.percentile_us(50)),
+                "p99_us": r(self.percentile_us(99)), "p999_us": r(self.percentile_us(99.9)),
+                "max_us": r(self.max_us if self.count else None)}
+
+
 class Ratekeeper:
     def __init__(
         self,
@@ -114,6 +159,10 @@ class NodeLoop:
                                      start_s=self.origin_s)
         self.frames_sent = 0
         self.frames_received = 0
+        #: per cycle: the node's tick (``on_tick``: its step, packing, diagnostics)
+        #: and the tick with its frames sent, wall time (``time.perf_counter``)
+        self.tick_time = TimeHistogram()
+        self.work_time = TimeHistogram()
         self.send_errors = 0
         self.receive_errors = 0
         self.sleep_on_error: Callable[[float], None] = time.sleep
@@ -179,12 +228,17 @@ class NodeLoop:
                 now_s = rk.deadline_s - self.origin_s
                 if duration_s is not None and now_s >= duration_s:
                     return
-                for msg in self.on_tick(now_s, rk.cycle):
+                t0 = time.perf_counter()
+                frames = self.on_tick(now_s, rk.cycle)
+                t1 = time.perf_counter()
+                for msg in frames:
                     try:
                         self.bus.send(msg)
                         self.frames_sent += 1
                     except can.CanError:
                         self.send_errors += 1
+                self.tick_time.add(t1 - t0)
+                self.work_time.add(time.perf_counter() - t0)
                 if rk.cycle % GC_EVERY_CYCLES == 0:
                     gc.collect(1)
                 rk.wait()
@@ -348,4 +402,7 @@ def loop_stats(loop: NodeLoop, node_name: str, interrupted: bool) -> dict[str, o
         "frames_received": loop.frames_received,
         "interrupted": interrupted,
         "fell_behind": loop.fell_behind,
+        # wall time per cycle: the tick (step, packing, diagnostics), and with its sends
+        "tick_time": loop.tick_time.as_dict(),
+        "work_time": loop.work_time.as_dict(),
     }

@@ -139,10 +139,15 @@ class DiagTester:
         return self._out
 
     def write_csv(self, path: str | Path) -> None:
-        with open(path, "w", newline="", encoding="utf-8") as f:
-            writer = csv.writer(f, lineterminator="\n")
-            writer.writerow(("time_s", "request", "response_time_s", "response"))
-            for ex in self.exchanges:
-                writer.writerow((f"{ex.time_s:.2f}", ex.request.hex().upper(),
-                                 "" if ex.response_s is None else f"{ex.response_s:.2f}",
-                                 ex.response.hex().upper()))
+        write_exchanges_csv(self.exchanges, path)
+
+
+def write_exchanges_csv(exchanges: list[DiagExchange], path: str | Path) -> None:
+    """``diag.csv``: each request and its final response (times in simulated s)."""
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow(("time_s", "request", "response_time_s", "response"))
+        for ex in exchanges:
+            writer.writerow((f"{ex.time_s:.2f}", ex.request.hex().upper(),
+                             "" if ex.response_s is None else f"{ex.response_s:.2f}",
+                             ex.response.hex().upper()))

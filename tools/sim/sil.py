@@ -173,6 +173,10 @@ class SilConfig:
     samples_dir: str | None = None
     #: a scripted UDS tester on the bus (:mod:`tools.sim.diag_script`); () none
     diag_script: tuple[DiagStep, ...] = ()
+    #: udsoncan's client as the tester, lock-step (:mod:`tools.sim.uds_client`):
+    #: ``fn(client, tester)`` from ``uds_session_start_s`` on; None: none
+    uds_session: Any = None
+    uds_session_start_s: float = 0.5
     #: the vehicle's name, for the TCU's VIN-like id (DID F190)
     vehicle_name: str = "table1"
 
@@ -188,7 +192,7 @@ class SilResult:
     frames_logged: int = 0
     extra: dict[str, float] = field(default_factory=dict)
     #: the scripted tester (its exchanges), None without a diagnostic script
-    diag: DiagTester | None = None
+    diag: Any = None
 
 
 def holds_over_ticks(driver: object) -> bool:
@@ -272,8 +276,13 @@ def run_sil(
     third_recv = third_bus.recv if third_bus is not None else None
     # a scripted UDS tester: a node of its own; the TCU's frames then go through its
     # node's routing (the request IDs to its UDS server)
-    tester = DiagTester(config.diag_script) if config.diag_script and tcu is not None \
-        else None
+    tester: Any = None
+    if config.diag_script and tcu is not None:
+        tester = DiagTester(config.diag_script)
+    elif config.uds_session is not None and tcu is not None:
+        from tools.sim.uds_client import LockstepTester  # start-up: with a session only
+
+        tester = LockstepTester(config.uds_session, config.uds_session_start_s)
     tester_bus = virtual_bus() if tester is not None else None
     # the log's time is simulated time from SIM_EPOCH_S (2000-01-01T00:00:00Z)
     recorder = open_recorder(log_path, SIM_EPOCH_S) if log_path is not None else None
@@ -402,6 +411,8 @@ def run_sil(
     finally:
         if recorder is not None:
             recorder.stop()
+        if tester is not None and hasattr(tester, "close"):
+            tester.close()
         for bus in (plant_bus, tcu_bus, third_bus, tester_bus):
             if bus is not None:
                 bus.shutdown()

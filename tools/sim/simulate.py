@@ -200,6 +200,8 @@ def simulate(
     control: str | None = None,
     driver: str | None = None,
     diag_script: str | Path | None = None,
+    uds_session: Callable[[Any, Any], None] | None = None,
+    uds_session_start_s: float = 0.5,
 ) -> SimulationResult:
     """Run plant and TCU in closed loop in simulated time on a python-can virtual bus.
 
@@ -244,6 +246,12 @@ def simulate(
     ``diag_script``   a UDS tester on the bus, requests at given simulated times
                       (a file of ``TIME HEX`` lines, :mod:`tools.sim.diag_script`);
                       the exchanges in ``diag_exchanges`` and ``diag.csv``.
+    ``uds_session``   udsoncan's own client as the tester, lock-step with simulated
+                      time: ``fn(client, tester)`` is called from ``uds_session_start_s``
+                      on with an opened ``udsoncan.client.Client``; each wait for a
+                      response (and ``tester.sleep(s)``) lets the loop run on
+                      (:mod:`tools.sim.uds_client`); its exceptions end the run.
+                      Not with ``diag_script``.
 
     Bad arguments raise :class:`cvtbase.errors.InputError` naming the argument.
     """
@@ -290,6 +298,13 @@ def simulate(
         if not choices.use_tcu:
             raise InputError("diag_script talks to the TCU, which this run does not have")
         script = read_diag_script(diag_script)
+    if uds_session is not None:
+        if not choices.use_tcu:
+            raise InputError("uds_session talks to the TCU, which this run does not have")
+        if diag_script is not None:
+            raise InputError("uds_session and diag_script: one tester at a time")
+        if not callable(uds_session):
+            raise InputError("uds_session: a function (client, tester) expected")
     key = None
     if secoc_key is not None:  # the key and the package checked before any work
         if isinstance(secoc_key, bytes):
@@ -308,12 +323,15 @@ def simulate(
         dt_s=choices.dt,
         secoc_key=key,
         diag_script=script,
+        uds_session=uds_session,
+        uds_session_start_s=uds_session_start_s,
         vehicle_name=str(vehicle_record.get("name") or "table1"),
     )
     # load the compiled kernels (numba's cache) outside the timed run: a 0.5 s run on
     # copies, so real_time_factor is the loop's own
     run_sil(params, copy.deepcopy(drive.driver), cal,
-            dataclasses.replace(config, duration_s=0.5, record_signals=False, diag_script=()))
+            dataclasses.replace(config, duration_s=0.5, record_signals=False, diag_script=(),
+                                uds_session=None))
     resize = getattr(progress, "resize", None)
     if callable(resize):  # a bar in simulated seconds (cvtbench sim's)
         resize(choices.duration if choices.duration is not None else drive.driver.duration_s)

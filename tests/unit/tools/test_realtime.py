@@ -85,3 +85,18 @@ def test_node_loop_counts_a_receive_error_and_keeps_running() -> None:
     assert loop.receive_errors == 3
     assert frames and loop.frames_received == len(frames)
     assert loop.ratekeeper.cycle >= 9 and len(bus.sent) == loop.frames_sent >= 9
+
+
+def test_time_histogram_percentiles_are_bin_upper_edges_and_never_below() -> None:
+    from tools.rt.realtime import TimeHistogram
+
+    h = TimeHistogram(bin_us=5, bins=100)
+    assert h.percentile_us(99) is None and h.as_dict()["max_us"] is None
+    for us in [12.0] * 98 + [47.0, 2000.0]:  # the last beyond the bins' 500 us
+        h.add(us * 1e-6)
+    assert h.count == 100
+    assert h.percentile_us(50) == 15.0           # 12 us is in the bin [10, 15)
+    assert h.percentile_us(99) == 50.0           # 47 us: [45, 50)
+    assert h.percentile_us(100) == 2000.0        # the last bin: the exact maximum
+    assert h.as_dict() == {"count": 100, "p50_us": 15.0, "p99_us": 50.0, "p999_us": 2000.0,
+                           "max_us": 2000.0}
