@@ -63,6 +63,7 @@ def test_sweep_shows_fuel_rising_and_half_pedal_launch_time_falling_with_p(tmp_p
     assert (out / "sweep.csv").read_text() == before
 
 
+@pytest.mark.slow  # 5 runs and their drivability runs, ~17 s: its own CI step (-m slow)
 def test_sweep_runs_both_control_modes_side_by_side(tmp_path: Path,
                                                   capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "both"
