@@ -6,8 +6,8 @@ A python-can-remote server (``cvtbench bus-server``) is started here and given t
 each hil run (``-i remote -c URL``), so a third and fourth client can join: a
 udsoncan client over can-isotp reading the engine speed, ratio and TCU state DIDs
 (0x0100, 0x0101, 0x0104) as fast as the TCU answers (one request per 10 ms at
-most), and pyxcp connected to the TCU's XCP slave with one DAQ list of six
-measurements on the 10 ms event.  For each run prints, from hil's summary.json,
+most), and pyxcp connected to the TCU's XCP slave with one DAQ list of four
+measurements (one ODT) on the 10 ms event.  For each run prints, from hil's summary.json,
 the TCU's tick time (its step, packing and diagnostics: ``tcu_tick_time_*``, wall
 us per 10 ms cycle, over every cycle), its tick with the sends (``tcu_work_time``),
 overruns and deadline misses, and what the tester got (UDS responses per second,
@@ -19,6 +19,7 @@ DAQ packets per second).  Usage::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import statistics
@@ -39,8 +40,8 @@ from ecu.xcp_map import objects  # noqa: E402
 from tools.rt import diag  # noqa: E402
 from tools.rt.procs import python_module, start, stop, wait_for_output  # noqa: E402
 
-DAQ_NAMES = ("TcuState", "RatioCommand", "VehicleSpeed", "EngineSpeed", "TargetEngineSpeed",
-             "TargetProbability")
+#: one ODT: 7 bytes after the PID in an 8-byte DTO
+DAQ_NAMES = ("TcuState", "RatioCommand", "VehicleSpeed", "EngineSpeed")
 LIVE_DIDS = [0x0100, 0x0101, 0x0104]
 
 
@@ -130,8 +131,10 @@ class Tester:
                 xm.startStopDaqList(0x02, 0)
                 xm.startStopSynch(0x01)
                 self.stopped.wait()
-                xm.startStopSynch(0x00)
-                xm.disconnect()
+                # the run is over by now: the TCU (and its slave) may be gone already
+                with contextlib.suppress(Exception):
+                    xm.startStopSynch(0x00)
+                    xm.disconnect()
         except Exception as exc:  # reported with the run's figures
             self.xcp_problem = f"{type(exc).__name__}: {exc}"
         finally:
@@ -148,6 +151,8 @@ def run_hil(url: str, out: Path, duration_s: float, tester: Tester | None) -> di
         tester.start()
     _, err = proc.communicate(timeout=duration_s + 240)
     took = tester.stop() if tester is not None else 0.0
+    # the rates over the run on the bus (hil's duration), not the start-up before it
+    took = min(took, duration_s) if took else took
     if proc.returncode != 0:
         print(f"  hil exit code {proc.returncode}: {err.strip()[-300:]}")
     summary: dict[str, Any] = json.loads((out / "summary.json").read_text())
