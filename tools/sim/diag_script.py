@@ -79,12 +79,14 @@ def read_diag_script(path: str | Path) -> tuple[DiagStep, ...]:
     return tuple(steps)
 
 
-class DiagTester:
-    """The scripted tester (see the module's text)."""
+class SimTesterNode:
+    """A tester node in the SIL loop: can-isotp's layer to the TCU (0x7E1 / 0x7E9)
+    with its timers on simulated time; ``on_frame`` for the frames it hears,
+    ``_at(now_s)`` at the start of each tick's ``poll``."""
 
-    def __init__(self, steps: tuple[DiagStep, ...]) -> None:
-        self._steps = list(steps)
+    def __init__(self) -> None:
         self.exchanges: list[DiagExchange] = []
+        self._now_s = 0.0
         self._now_ns = 0
         self._out: list[can.Message] = []
         self._rx: list[uds.isotp.CanMessage] = []
@@ -96,9 +98,6 @@ class DiagTester:
                                       txid=uds.PHYSICAL_ID, rxid=uds.RESPONSE_ID),
             params={"tx_padding": uds.PADDING, "tx_data_length": 8, "blocksize": 0,
                     "stmin": 0})
-        self._open: DiagExchange | None = None
-        self._now_s = 0.0
-        self._seed = b"\0\0\0\0"
 
     def _txfn(self, msg: object) -> None:
         self._out.append(can.Message(timestamp=self._now_s, arbitration_id=msg.arbitration_id,  # type: ignore[attr-defined]
@@ -109,12 +108,29 @@ class DiagTester:
             self._rx.append(uds.isotp.CanMessage(arbitration_id=msg.arbitration_id,
                                                  data=bytes(msg.data)))
 
-    def poll(self, now_s: float) -> list[can.Message]:
-        """The tester's frames at ``now_s``."""
+    def _at(self, now_s: float) -> None:
+        """The tick's time; its frames collected afresh; the layer run once."""
         self._now_s = now_s
         self._now_ns = round(now_s * 1e9)
         self._out = []
         self.layer.process()
+
+    def write_csv(self, path: str | Path) -> None:
+        write_exchanges_csv(self.exchanges, path)
+
+
+class DiagTester(SimTesterNode):
+    """The scripted tester (see the module's text)."""
+
+    def __init__(self, steps: tuple[DiagStep, ...]) -> None:
+        super().__init__()
+        self._steps = list(steps)
+        self._open: DiagExchange | None = None
+        self._seed = b"\0\0\0\0"
+
+    def poll(self, now_s: float) -> list[can.Message]:
+        """The tester's frames at ``now_s``."""
+        self._at(now_s)
         while self.layer.available():
             data = self.layer.recv()
             if data is None or self._open is None:
@@ -137,9 +153,6 @@ class DiagTester:
             self.layer.send(request)
         self.layer.process()
         return self._out
-
-    def write_csv(self, path: str | Path) -> None:
-        write_exchanges_csv(self.exchanges, path)
 
 
 def write_exchanges_csv(exchanges: list[DiagExchange], path: str | Path) -> None:

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import can
@@ -29,8 +28,7 @@ from udsoncan.client import Client
 from udsoncan.connections import BaseConnection
 from udsoncan.exceptions import TimeoutException
 
-from ecu import uds
-from tools.sim.diag_script import DiagExchange, write_exchanges_csv
+from tools.sim.diag_script import DiagExchange, SimTesterNode
 from tools.sim.uds_config import client_config
 
 #: a tester session: called with the client (opened) and the tester (its sleep)
@@ -75,30 +73,18 @@ class LockstepConnection(BaseConnection):
         return got
 
 
-class LockstepTester:
+class LockstepTester(SimTesterNode):
     """The tester node in the SIL loop: ``poll(now_s)`` each tick, ``on_frame`` for
     the frames it hears (the loop's interface of a tester, as ``DiagTester``)."""
 
     def __init__(self, session: UdsSession, start_s: float = 0.5,
                  config: dict[str, Any] | None = None) -> None:
+        super().__init__()
         self.session = session
         self.start_s = start_s
         self.config = client_config() if config is None else config
-        self.exchanges: list[DiagExchange] = []
         self.responses: list[bytes] = []
         self.error: BaseException | None = None
-        self._now_s = 0.0
-        self._now_ns = 0
-        self._out: list[can.Message] = []
-        self._rx: list[uds.isotp.CanMessage] = []
-        self.layer = uds._Layer(
-            clock=lambda: self._now_ns,
-            rxfn=lambda timeout: self._rx.pop(0) if self._rx else None,
-            txfn=self._txfn,
-            address=uds.isotp.Address(uds.isotp.AddressingMode.Normal_11bits,
-                                      txid=uds.PHYSICAL_ID, rxid=uds.RESPONSE_ID),
-            params={"tx_padding": uds.PADDING, "tx_data_length": 8, "blocksize": 0,
-                    "stmin": 0})
         # the hand-over: exactly one of the loop and the session runs at a time
         self._turn = threading.Condition()
         self._session_runs = False
@@ -155,15 +141,6 @@ class LockstepTester:
             self._turn.notify_all()
 
     # -- the loop's side ---------------------------------------------------------
-    def _txfn(self, msg: Any) -> None:
-        self._out.append(can.Message(timestamp=self._now_s, arbitration_id=msg.arbitration_id,
-                                     is_extended_id=False, data=bytearray(msg.data)))
-
-    def on_frame(self, msg: can.Message) -> None:
-        if msg.arbitration_id == uds.RESPONSE_ID and not msg.is_extended_id:
-            self._rx.append(uds.isotp.CanMessage(arbitration_id=msg.arbitration_id,
-                                                 data=bytes(msg.data)))
-
     def _take_responses(self) -> None:
         while self.layer.available():
             data = self.layer.recv()
@@ -190,10 +167,7 @@ class LockstepTester:
 
     def poll(self, now_s: float) -> list[can.Message]:
         """The tester's frames at ``now_s`` (the session runs here when its wait is over)."""
-        self._now_s = now_s
-        self._now_ns = round(now_s * 1e9)
-        self._out = []
-        self.layer.process()
+        self._at(now_s)
         self._take_responses()
         if self._thread is None and now_s + 1e-9 >= self.start_s:
             self._thread = threading.Thread(target=self._run_session, name="uds-session",
@@ -216,6 +190,3 @@ class LockstepTester:
             self._turn.notify_all()
         if self._thread is not None:
             self._thread.join(5.0)
-
-    def write_csv(self, path: str | Path) -> None:
-        write_exchanges_csv(self.exchanges, path)
