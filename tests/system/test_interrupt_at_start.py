@@ -23,6 +23,8 @@ def test_ctrl_c_during_start_up_is_exit_130_without_a_traceback(tmp_path: Path,
     time.sleep(after_s)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
+    # 130, or ended by the SIGINT itself after its one line (Python re-raises SIGINT on
+    # its way out when the interrupt ends the interpreter): a shell sees 130 either way
+    assert proc.returncode in (130, -signal.SIGINT), (proc.returncode, err)
     assert "Traceback" not in err and "interrupted" in err, err
     assert len(err.strip().splitlines()) <= 2, err  # a progress line at most beside it
