@@ -82,7 +82,9 @@ class LockstepTester(SimTesterNode):
         super().__init__()
         self.session = session
         self.start_s = start_s
-        self.config = client_config() if config is None else config
+        #: udsoncan's client configuration (a dict of its keys; typed Any as udsoncan's
+        #: ClientConfig TypedDict takes one)
+        self.config: Any = client_config() if config is None else config
         self.responses: list[bytes] = []
         self.error: BaseException | None = None
         # the hand-over: exactly one of the loop and the session runs at a time

@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 import udsoncan
+from udsoncan.configs import default_client_config
 
 from cvtbase.errors import InputError
 from ecu import uds
@@ -84,7 +85,7 @@ def key_algorithm(level: int, seed: bytes, params: Any = None) -> bytes:
 
 
 def client_config(timeout_s: float = 2.0) -> dict[str, Any]:
-    config = dict(udsoncan.configs.default_client_config)
+    config = dict(default_client_config)
     codecs: dict[int | str, Any] = {"default": _Codec(None)}  # any other DID: its bytes
     for _, (did, size, kind, _, _) in DIDS.items():
         codecs[did] = _Codec(size, signed=kind == "int")
