@@ -94,7 +94,11 @@ def client_config(timeout_s: float = 2.0) -> dict[str, Any]:
         "input_output": {did: _Codec(uds.LIVE_DIDS[did][1]) for did in uds.IO_DIDS},
         "security_algo": key_algorithm,
         "request_timeout": timeout_s,
-        "p2_timeout": 1.0,
+        # the wait for each response is the caller's timeout, not the P2 the server
+        # gives in its session response (the TCU claims 50 ms; a loaded or emulated
+        # bench answers later than it claims)
+        "p2_timeout": timeout_s,
+        "use_server_timing": False,
         "p2_star_timeout": 6.0,
         "dtc_snapshot_did_size": 2,
         "exception_on_negative_response": True,
