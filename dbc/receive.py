@@ -40,9 +40,15 @@
                 time after the last accepted one of its message (by the
                 bus's timestamps, as ``stale``): a second
                 sender interleaving its frames with the one the receiver is
-                locked onto; the first sender keeps the message.  Two such frames
-                of a message within ``EARLY_CONFLICT_S`` are a stranger on the
-                bus (one alone can be the genuine sender's burst after a delay),
+                locked onto; the first sender keeps the message.  One sender's
+                frames held back and sent at once (a stall of its host or of a bus
+                server) are such frames too, but they carry the counters that
+                follow the last accepted one, in order, and the sender's next frame
+                follows them: such a burst is no evidence.  An early frame out of
+                that sequence, or an accepted frame whose counter an early frame
+                carried already (a stranger sending counter + 1 before the genuine
+                sender), is; ``EARLY_CONFLICT_FRAMES`` of them, each within
+                ``EARLY_CONFLICT_S`` of the one before, are a stranger on the bus,
                 kept as :attr:`Receiver.conflict_last_s` with ``own_id``'s
 
 With SecOC (a :class:`dbc.secoc.SecOc` given), a secured message's frame is
@@ -204,8 +210,11 @@ class RxSlot:
     last_arrival_s: float = float("-inf")
     #: ... and of the last frame rejected as ``early``
     early_prev_s: float = float("-inf")
-    #: ``early`` frames in a row, each within EARLY_CONFLICT_S of the one before
+    #: evidence of a second sender in a row, each within EARLY_CONFLICT_S of the one before
     early_run: int = 0
+    #: the counter of the last ``early`` frame that continued the sequence of the
+    #: last accepted one (one sender's burst); -1: none since the last accepted frame
+    burst_counter: int = -1
     per_reason: dict[str, int] = field(default_factory=dict)
     #: SecOC: this message is secured (its frames wait for their authenticator)
     secured: bool = False
@@ -386,6 +395,18 @@ class Receiver:
         self._reject("auth_missing", frame_id, now_s)  # nothing to authenticate
         return None
 
+    def _second_sender(self, slot: RxSlot, stamp_s: float, now_s: float) -> None:
+        """Evidence of a second sender of an exclusive message: EARLY_CONFLICT_FRAMES
+        of them, each within EARLY_CONFLICT_S of the one before, are a stranger."""
+        run = slot.early_run + 1 if stamp_s - slot.early_prev_s <= EARLY_CONFLICT_S else 1
+        slot.early_run = run
+        if run >= EARLY_CONFLICT_FRAMES:
+            self.early_last_s = self.conflict_last_s = now_s
+            if self.early_first_s is None:
+                self.early_first_s = now_s
+            if self.conflict_first_s is None:
+                self.conflict_first_s = now_s
+
     def _commit(self, slot: RxSlot, frame_id: int, data: bytes | bytearray,
                 now_s: float, checked: list[int] | None = None,
                 stamp_s: float | None = None) -> MessageSpec | None:
@@ -396,25 +417,37 @@ class Receiver:
         values = slot.scratch
         if stamp_s is None:
             stamp_s = now_s
+        counter = data[1] & 0x0F if spec.counter is not None else -1  # bits 8..11
         if (slot.min_interval_s and slot.fresh
                 and stamp_s - slot.last_arrival_s < slot.min_interval_s):
-            # a second sender sends on: one early frame alone is a burst of the one
-            # sender (frames held back, then sent at once), two within
-            # EARLY_CONFLICT_S a stranger
-            run = slot.early_run + 1 if stamp_s - slot.early_prev_s <= EARLY_CONFLICT_S else 1
-            slot.early_run = run
-            if run >= EARLY_CONFLICT_FRAMES:
-                self.early_last_s = self.conflict_last_s = now_s
-                if self.early_first_s is None:
-                    self.early_first_s = now_s
-                if self.conflict_first_s is None:
-                    self.conflict_first_s = now_s
+            # too soon after the last accepted frame: one sender's frames held back
+            # and sent at once (a stall of its host or of a bus server) carry the
+            # counters that follow the last accepted one, in order; a second sender's
+            # do not, or its counters come again from the genuine sender
+            base = slot.burst_counter if slot.burst_counter >= 0 else slot.last_counter
+            if counter >= 0 and base >= 0 and counter == (base + 1) % COUNTER_MODULO:
+                slot.burst_counter = counter
+            else:
+                self._second_sender(slot, stamp_s, now_s)
             slot.early_prev_s = stamp_s
             self._reject("early", frame_id, now_s)
             return None
+        if slot.burst_counter >= 0:
+            # the first frame after early ones: a counter they carried already is
+            # the genuine sender's after a stranger's (a burst's frames are not sent again)
+            if counter >= 0 and slot.last_counter >= 0 and (
+                    (counter - slot.last_counter) % COUNTER_MODULO
+                    <= (slot.burst_counter - slot.last_counter) % COUNTER_MODULO):
+                self._second_sender(slot, stamp_s, now_s)
+            elif counter >= 0 and slot.last_counter >= 0:
+                # the burst's frames were the sender's, in order: the sequence
+                # goes on from the last of them (their values are lost, not wrong)
+                self.counts.lost_frames += (slot.burst_counter
+                                            - slot.last_counter) % COUNTER_MODULO
+                slot.last_counter = slot.burst_counter
+            slot.burst_counter = -1
         seen_s, slot.last_seen_s = slot.last_seen_s, now_s
         if spec.counter is not None:
-            counter = data[1] & 0x0F  # bits 8..11 (the codec enforces the layout)
             phase = (counter - round(stamp_s * TIMEOUT_CYCLES / slot.timeout_s)) % COUNTER_MODULO
             if not self.time_check:
                 pass

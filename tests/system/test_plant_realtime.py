@@ -27,10 +27,10 @@ RUN_S = 10.0
 
 @pytest.fixture
 def remote_bus(tmp_path: Path):  # type: ignore[no-untyped-def]
-    server = start("bus-server", python_module("tools.cli", "bus-server", "--port", "0"),
+    server = start("bus-server", python_module("tools.cli", "bus-server", "--port", "0",
+                                         "--rt-priority", "10"),
                    tmp_path, capture_stdout=True)
     line = wait_for_output(server, "serving", 20)
-    set_realtime_priority(10, server.pid)
     yield line.split(" on ", 1)[1].split()[0]
     stop(server)
 

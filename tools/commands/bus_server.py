@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import re
 import sys
 
@@ -33,6 +34,7 @@ from cvtbase.bounds import number_in
 from cvtbase.errors import InputError
 from tools.rt.bus import add_bus_arguments, open_bus_kwargs, resolved_bus_config
 from tools.rt.bus_server import make_server, new_token
+from tools.rt.realtime import set_realtime_priority
 
 HELP = "serve a virtual CAN bus over a loopback WebSocket (python-can-remote)"
 DEFAULT_PORT = 54701
@@ -51,6 +53,12 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
                         "token in their URL (ws://HOST:PORT/TOKEN/)")
     parser.add_argument("--token", default=None, metavar="TOKEN",
                         help="with --allow-remote: the token (default: a new random one)")
+    parser.add_argument("--rt-priority", type=priority_number, default=0, metavar="N",
+                        help="SCHED_FIFO priority for the server and every client's threads "
+                        "(default 0 = normal scheduling; give it the nodes' priority, 10 as "
+                        "hil's, when they run real-time: the bus is part of the bench, and at "
+                        "normal priority other load starves it). Needs root or CAP_SYS_NICE; "
+                        "without it a warning and normal scheduling")
     add_bus_arguments(parser, default_interface="virtual", default_channel="cvtbench")
     parser.add_argument("--bus-channel", dest="channel", metavar="CHANNEL",
                         help="the same as -c/--channel: the served bus (default cvtbench)")
@@ -58,6 +66,7 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
 
 
 port_number = number_in(0, 65535, "a TCP port 0..65535", whole=True)
+priority_number = number_in(0, 99, "a SCHED_FIFO priority 0..99", whole=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -82,6 +91,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"bus-server: warning: listening on {args.host}, not loopback only: anyone who "
               "can reach this port and has the token can read and send frames on the bus",
               file=sys.stderr)
+    # every thread of it now (the main one and its libraries'), before any client's
+    # thread starts: each inherits it
+    problem = set_realtime_priority(args.rt_priority, os.getpid())
+    if problem:
+        print(f"bus-server: warning: {problem}; normal scheduling", file=sys.stderr)
     # everything alive now is permanent: later collections stay short (less jitter)
     gc.collect()
     gc.freeze()

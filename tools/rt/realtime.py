@@ -264,11 +264,28 @@ def set_realtime_priority(priority: int, pid: int = 0, reset_on_fork: bool = Fal
     policy = os.SCHED_FIFO | (getattr(os, "SCHED_RESET_ON_FORK", 0) if reset_on_fork else 0)
     try:
         os.sched_setscheduler(pid, policy, os.sched_param(priority))
+        # the call sets one thread; another process's threads running already (a bus
+        # server's handler per client connected, a client's reader) are raised too
+        # (threads started later inherit their starter's class)
+        for tid in _threads(pid) if pid else ():
+            if tid != pid:
+                try:
+                    os.sched_setscheduler(tid, policy, os.sched_param(priority))
+                except ProcessLookupError:
+                    pass  # a thread that ended meanwhile
     except PermissionError:
         return "no permission for real-time scheduling (needs root or CAP_SYS_NICE)"
     except OSError as exc:
         return f"real-time scheduling refused ({exc.strerror})"
     return None
+
+
+def _threads(pid: int) -> list[int]:
+    """The thread IDs of process ``pid`` (Linux: /proc; elsewhere none)."""
+    try:
+        return [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+    except (OSError, ValueError):
+        return []
 
 
 class OwnPriority:

@@ -339,27 +339,65 @@ def test_the_emulated_guests_start_judged_by_kernel_stamps_has_few_stale_frames(
         assert counts.stale <= 0.01 * counts.accepted, (node, counts)
 
 
-def test_a_burst_of_early_frames_is_the_sender_five_in_a_row_a_stranger() -> None:
-    from dbc.receive import EARLY_CONFLICT_FRAMES
-
+def _exclusive_plant() -> tuple[Receiver, int]:
     codec = default_codec()
     plant = Receiver(codec, "PLANT", required=("TCU_Command",), exclusive=("TCU_Command",))
-    spec = codec.message("TCU_Command")
-    for k in range(20):
-        assert plant.receive(spec.frame_id, _command(1000, k), k * 0.01) is not None
-    # frames right after a genuine one (a sender's burst after a stall): rejected, not
-    # a stranger, up to one short of EARLY_CONFLICT_FRAMES in a row
-    for j in range(EARLY_CONFLICT_FRAMES - 1):
-        assert plant.receive(spec.frame_id, _command(1000, 20), 0.19 + 0.001 * (j + 1)) is None
-    assert plant.counts.early == EARLY_CONFLICT_FRAMES - 1 and plant.conflict_last_s is None
-    # a second sender, one frame after every genuine one: a stranger on the fifth
-    t = 0.30
-    for k in range(30, 30 + EARLY_CONFLICT_FRAMES):
+    return plant, codec.message("TCU_Command").frame_id
+
+
+def test_bursts_of_held_back_frames_are_the_sender_not_a_stranger() -> None:
+    # a stalled host or bus server holds the sender's frames back, then sends them at
+    # once: each burst's frames after the first are early (rejected), but they carry
+    # the counters in order and the sender's next frame follows them; stall after
+    # stall (as under a loaded machine) is never a stranger
+    plant, frame_id = _exclusive_plant()
+    k = 0
+    for k in range(100):  # past the phase's acquisition
+        assert plant.receive(frame_id, _command(1000, k), k * 0.01) is not None
+    for _ in range(30):  # 30 stalls of 30 ms, each 10 ms after the one before
+        for j in range(1, 4):  # the 3 frames held back, 0.2 ms apart, at the third's time
+            plant.receive(frame_id, _command(1000, k + j), (k + 3) * 0.01 + 0.0002 * j)
+        k += 4
+        # the sender's next frame on time: taken, the sequence going on from the burst
+        assert plant.receive(frame_id, _command(1000, k), k * 0.01) is not None
+    assert plant.counts.early == 30 * 2 and plant.counts.counter == 0
+    assert plant.counts.lost_frames == 30 * 2
+    assert plant.conflict_last_s is None and plant.conflict_first_s is None
+
+
+def test_a_stranger_sending_the_next_counter_first_is_seen_on_its_fifth_frame() -> None:
+    from dbc.receive import EARLY_CONFLICT_FRAMES
+
+    plant, frame_id = _exclusive_plant()
+    for k in range(30):
+        assert plant.receive(frame_id, _command(1000, k), k * 0.01) is not None
+    # a second sender, counter + 1 right after every genuine frame: its frames look
+    # like a burst's, but the genuine frame after each carries its counter again
+    t = 0.0
+    for k in range(30, 30 + EARLY_CONFLICT_FRAMES + 1):
         t = k * 0.01
-        assert plant.receive(spec.frame_id, _command(1000, k), t) is not None
-        assert plant.receive(spec.frame_id, _command(1000, k + 1), t + 0.001) is None
-    assert plant.conflict_last_s == pytest.approx(t + 0.001)
-    assert plant.conflict_first_s == pytest.approx(t + 0.001)
+        assert plant.conflict_last_s is None
+        assert plant.receive(frame_id, _command(1000, k), t) is not None
+        assert plant.receive(frame_id, _command(1000, k + 1), t + 0.001) is None
+    assert plant.conflict_last_s == pytest.approx(t)
+    assert plant.conflict_first_s == pytest.approx(t)
+
+
+@pytest.mark.parametrize("counter_of", [lambda k: k, lambda k: k + 7, lambda k: 3])
+def test_early_frames_out_of_sequence_are_a_stranger_on_the_fifth(counter_of) -> None:
+    from dbc.receive import EARLY_CONFLICT_FRAMES
+
+    plant, frame_id = _exclusive_plant()
+    for k in range(20):
+        assert plant.receive(frame_id, _command(1000, k), k * 0.01) is not None
+    # early frames that repeat the last counter, jump, or stand still: the first few
+    # alone are no stranger, the fifth makes one
+    for j in range(EARLY_CONFLICT_FRAMES):
+        assert plant.conflict_last_s is None
+        k = 20 + j
+        assert plant.receive(frame_id, _command(1000, k), k * 0.01) is not None
+        assert plant.receive(frame_id, _command(1000, counter_of(k)), k * 0.01 + 0.002) is None
+    assert plant.conflict_last_s == pytest.approx((20 + EARLY_CONFLICT_FRAMES - 1) * 0.01 + 0.002)
 
 
 def test_own_ids_from_someone_else_are_a_stranger_at_once() -> None:

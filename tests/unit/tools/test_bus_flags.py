@@ -160,3 +160,60 @@ def test_hils_own_priority_is_held_for_the_run_and_not_inherited() -> None:
         own.restore()
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
     assert OwnPriority(0).problem is None  # nothing asked: nothing done
+
+
+def _policies(pid: int) -> dict[int, int]:
+    """Each thread of ``pid``: its scheduling policy (0 normal, 1 SCHED_FIFO)."""
+    return {int(t): os.sched_getscheduler(int(t)) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
+            for t in os.listdir(f"/proc/{pid}/task")}
+
+
+def test_raising_another_process_raises_every_thread_it_runs() -> None:
+    import subprocess
+    import sys
+
+    from tools.rt.realtime import set_realtime_priority
+
+    # a child with a thread of its own already running (as a bus server's per-client
+    # handler when hil raises it): the call on its pid raises both
+    child = subprocess.Popen(
+        [sys.executable, "-c", "import sys, threading\n"
+         "t = threading.Thread(target=sys.stdin.read, daemon=True); t.start()\n"
+         "print('up', flush=True); sys.stdin.read()"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout is not None and child.stdout.readline() == "up\n"
+        assert len(_policies(child.pid)) >= 2
+        problem = set_realtime_priority(3, child.pid)
+        if problem is not None:
+            pytest.skip(problem)  # not root / no CAP_SYS_NICE here
+        assert set(_policies(child.pid).values()) == {os.SCHED_FIFO}
+    finally:
+        child.kill()
+        child.wait()
+
+
+def test_bus_server_rt_priority_covers_each_clients_threads(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import can
+
+    from tools.rt.procs import python_module, start, stop, wait_for_output
+
+    server = start("bus-server", python_module("tools.cli", "bus-server", "--port", "0",
+                                               "--rt-priority", "4"),
+                   tmp_path, capture_stdout=True)
+    try:
+        line = wait_for_output(server, "serving", 20)
+        if "warning" in (tmp_path / ".bus-server.stderr").read_text():
+            pytest.skip("no real-time scheduling here")
+        url = line.split(" on ", 1)[1].split()[0]
+        with can.Bus(interface="remote", channel=url):
+            # the client's handler and its two relay threads, started after the raise
+            deadline = __import__("time").monotonic() + 10
+            while len(_policies(server.pid)) < 4:
+                assert __import__("time").monotonic() < deadline
+            policies = _policies(server.pid)
+            assert policies[server.pid] == os.SCHED_FIFO
+            assert os.sched_getparam(server.pid).sched_priority == 4
+            assert set(policies.values()) == {os.SCHED_FIFO}, policies
+    finally:
+        stop(server)
