@@ -35,7 +35,8 @@ def test_udsoncan_client_and_cvtbench_diag_against_cvtbench_ecu(
     bus = ["-i", "remote", "-c", remote_bus]
     dtc_file = tmp_path / "dtc.json"
     ecu = start("ecu", _cli("ecu", *bus, "--vehicle", "overdrive", "--duration", "120",
-                            "--dtc-file", str(dtc_file)), tmp_path, capture_stdout=True)
+                            "--dtc-file", str(dtc_file), "--stats-json",
+                            str(tmp_path / "tcu.json")), tmp_path, capture_stdout=True)
     try:
         wait_for_output(ecu, "running", 30)
         tester_bus = can.Bus(interface="remote", channel=remote_bus)
@@ -82,6 +83,10 @@ def test_udsoncan_client_and_cvtbench_diag_against_cvtbench_ecu(
         assert stop(ecu, end_signal=END_OF_RUN_SIGNAL) == 0
     finally:
         stop(ecu)
+    # the TCU's own count of the session: its stats name what it was asked and refused
+    served = json.loads((tmp_path / "tcu.json").read_text())["diag"]
+    assert served["requests"] >= 12 and served["frames"] >= served["requests"], served
+    assert served["negative"] >= 2, served  # the programming session and DID 0x1234
     data = json.loads(dtc_file.read_text())
     assert data["operation_cycle"] == 1
     # cleared 1 s or more before the end, then lost again (still no plant)

@@ -102,6 +102,9 @@ def run(args: argparse.Namespace) -> int:
         data["state_ticks"] = dict(zip(("INIT", "RUN", "DEGRADED", "LIMP_HOME"),
                                        node.state_ticks, strict=True))
         data["implausible"] = dict(node.plausibility_counts)
+        # the diagnostic server: frames on its request IDs, requests, negative responses
+        data["diag"] = {"frames": node.diag_frames, "requests": node.uds.requests,
+                        "negative": node.uds.negative}
         return data
 
     try:

@@ -33,6 +33,9 @@ from tools.rt.bus import open_bus_kwargs, resolved_bus_config
 GC_EVERY_CYCLES = 100
 #: a node behind its schedule says so on stderr at most this often (seconds)
 BEHIND_REPORT_S = 5.0
+#: frames read before a tick at most (what queued while the node was late; the rest
+#: in the next cycles): the tick is never held back for long
+DRAIN_MAX_FRAMES = 200
 #: a node that missed more than this share of its cycles (and more than
 #: BEHIND_MIN_MISSES) could not keep up: it ran degraded and exits 1, not 0
 BEHIND_FRACTION = 0.01
@@ -190,6 +193,26 @@ class NodeLoop:
                 self.frames_received += 1
                 self.on_frame(msg, self.clock() - self.origin_s)
 
+    def _drain(self) -> None:
+        """The frames queued already, handed over before the tick (at most
+        ``DRAIN_MAX_FRAMES``). On schedule the wait before has read them all and this
+        is one empty poll; behind schedule there is no wait (the deadline has passed),
+        and without this the node would read no frame in such a cycle: its inputs
+        would go stale while they sit in the queue, and the queue, once full, would drop
+        frames in the kernel (in the emulated vcan guest the TCU, always late, read 5154
+        of the plant's 12108 frames and never a tester's request among the rest)."""
+        bus = self.bus
+        for _ in range(DRAIN_MAX_FRAMES):
+            try:
+                msg = bus.recv(timeout=0.0)
+            except can.CanError:
+                self.receive_errors += 1
+                return
+            if msg is None:
+                return
+            self.frames_received += 1
+            self.on_frame(msg, self.clock() - self.origin_s)
+
     def _report_behind(self, rk: Ratekeeper) -> None:
         """One line every BEHIND_REPORT_S at most while cycles are being missed."""
         now = rk.deadline_s - self.origin_s
@@ -228,6 +251,8 @@ class NodeLoop:
                 now_s = rk.deadline_s - self.origin_s
                 if duration_s is not None and now_s >= duration_s:
                     return
+                if rk.overruns:  # late at least once: frames may be waiting
+                    self._drain()
                 t0 = time.perf_counter()
                 frames = self.on_tick(now_s, rk.cycle)
                 t1 = time.perf_counter()

@@ -100,3 +100,53 @@ def test_time_histogram_percentiles_are_bin_upper_edges_and_never_below() -> Non
     assert h.percentile_us(100) == 2000.0        # the last bin: the exact maximum
     assert h.as_dict() == {"count": 100, "p50_us": 15.0, "p99_us": 50.0, "p999_us": 2000.0,
                            "max_us": 2000.0}
+
+
+def test_a_node_always_late_still_reads_every_frame_before_its_tick() -> None:
+    """A tick that takes longer than the period leaves no wait, so no receive in it:
+    the frames queued meanwhile are read before the next tick, none left to go stale
+    or to fill the kernel's queue (the emulated guest's TCU read under half of them)."""
+    from collections import deque
+
+    import can
+
+    from tools.rt.realtime import NodeLoop
+
+    clock = FakeClock()
+
+    class QueueBus(can.BusABC):
+        def __init__(self) -> None:
+            super().__init__(channel="queue")
+            self.queue: deque[can.Message] = deque()
+
+        def send(self, msg: can.Message, timeout: float | None = None) -> None:
+            pass
+
+        def _recv_internal(self, timeout: float | None):  # type: ignore[no-untyped-def]
+            if self.queue:
+                return self.queue.popleft(), False
+            clock.now += timeout or 0.0  # nothing comes: the wait passes
+            return None, False
+
+    bus = QueueBus()
+    queued = 0
+    ticks_seen: list[int] = []
+
+    def tick(now: float, cycle: int) -> list[can.Message]:
+        nonlocal queued
+        ticks_seen.append(len(frames))
+        clock.now += 0.015  # 1.5 periods of work: always late
+        for _ in range(3):  # the plant's frames meanwhile
+            bus.queue.append(can.Message(arbitration_id=0x110))
+            queued += 1
+        return []
+
+    frames: list[can.Message] = []
+    loop = NodeLoop(bus, 0.010, tick, lambda msg, now: frames.append(msg), clock=clock)
+    loop.run(0.5)
+    rk = loop.ratekeeper
+    assert rk.overruns > 10 and rk.deadline_misses > 10
+    # every frame queued before a tick was read before the next one
+    assert len(frames) == loop.frames_received == queued - len(bus.queue)
+    assert len(bus.queue) <= 3
+    assert ticks_seen == [3 * i for i in range(len(ticks_seen))]
