@@ -57,6 +57,10 @@ SUBCOMMANDS: dict[str, str] = {
     "a2l": "a2l",
 }
 
+#: the subcommands that read and write no log file: started without python-can's
+#: MF4 support (:func:`cvtbase.startup.without_mf4`: ~0.7 s of every node's start)
+NO_LOG_FILES = frozenset({"ecu", "plant", "bus-server", "tester", "diag", "a2l"})
+
 EXIT_USER_ERROR = 2
 #: OS errors that are the machine's state, not a bug: one line and exit 2
 DISK_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG)
@@ -116,6 +120,10 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     command; ``--help`` and ``argv`` None (every command's parser) import them all."""
     wanted = None if argv is None or needs_every_command(argv) else chosen_command(argv)
     every = argv is None or needs_every_command(argv)
+    if wanted in NO_LOG_FILES:
+        from cvtbase.startup import without_mf4
+
+        without_mf4()
     parser = _Parser(
         prog="cvtbench",
         description="CVT transmission control bench: TCU, plant emulator and the CAN bus between them.",

@@ -333,7 +333,9 @@ def _diag_session_on_vcan0() -> list[str]:
     from ecu import uds  # the tester's side: imported where the guest runs it
     from tools.rt import diag
 
-    timeout_s = 10.0 if SLOW else 2.0  # an emulated TCU answers at its (late) next tick
+    # an emulated TCU answers at its (late) next tick: measured in the guest, a VIN read
+    # took 1.5-1.9 s, the DTC read with its snapshots 7 s (one request after another)
+    timeout_s = 30.0 if SLOW else 2.0
     with can.Bus(interface="socketcan", channel="vcan0") as bus, \
             diag.open_client(bus, timeout_s=timeout_s) as client:
         vin = client.read_data_by_identifier(uds.DID_VIN).service_data.values[uds.DID_VIN]
@@ -400,9 +402,8 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
         watch("after", 60.0 if SLOW else 10.0, until="RUN")
         watch("after", 1.0)
         assert tcu.poll() is None and plant.poll() is None, "a node died with the link"
-        # (a diagnostic session here, _diag_session_on_vcan0, timed out under
-        # emulation twice: the emulated TCU, behind its schedule, answered a
-        # multi-frame response past 10 s; not run until the guest is faster)
+        dtc_lines = _diag_session_on_vcan0()
+        print("diagnostic session on vcan0:", *dtc_lines, sep="\n  ")
     finally:
         subprocess.run(["ip", "link", "set", "up", "vcan0"], capture_output=True)
         listener.shutdown()

@@ -14,15 +14,22 @@ open; stops on SIGINT or SIGTERM with the file complete and closed.
 
 from __future__ import annotations
 
-import argparse
-import signal
 import sys
-from collections.abc import Sequence
-from pathlib import Path
 
-from cvtbase.errors import InputError
-from tools.logio.recorder import recording_writer
-from tools.rt.bus import add_bus_arguments, enlarge_receive_buffer, open_bus
+if __name__ == "__main__" and not any(a.lower().endswith(".mf4") for a in sys.argv[1:]):
+    # recording no MF4: started without python-can's MF4 support (cvtbase.startup)
+    from cvtbase.startup import without_mf4
+
+    without_mf4()
+
+import argparse  # noqa: E402 - after the start-up choice above
+import signal  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from cvtbase.errors import InputError  # noqa: E402
+from tools.logio.recorder import recording_writer  # noqa: E402
+from tools.rt.bus import add_bus_arguments, enlarge_receive_buffer, open_bus  # noqa: E402
 
 
 def _stop(signum: int, frame: object) -> None:
