@@ -66,19 +66,24 @@ def test_ecu_with_short_flags_on_the_remote_bus_obeys_the_tester(
     assert p.count(250) > 100
 
 
-def test_hil_on_a_given_remote_bus_records_blf(
-    tmp_path: Path, remote_bus: str, whole_machine: None,
+@pytest.mark.parametrize("log_format", ["blf", "mf4"])
+def test_hil_on_a_given_remote_bus_records_blf_or_mf4(
+    tmp_path: Path, remote_bus: str, whole_machine: None, log_format: str,
 ) -> None:
+    if log_format == "mf4":
+        # (hil and its recorder keep python-can's MF4 support only for mf4:
+        # cvtbase.startup; the others start without it)
+        pytest.importorskip("asammdf")
     out = tmp_path / "hil"
     proc = subprocess.run(_cli("hil", "--out", str(out), "-i", "remote", "-c", remote_bus,
-                               "--log-format", "blf", "--duration", "6",
+                               "--log-format", log_format, "--duration", "6",
                                "--cycle", "manhattan_bus"),
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["hil_interface"] == "remote" and summary["hil_channel"] == remote_bus
-    assert summary["log_file"] == "bus.blf" and not (out / "bus.log").exists()
-    with can.LogReader(str(out / "bus.blf")) as reader:
+    assert summary["log_file"] == f"bus.{log_format}" and not (out / "bus.log").exists()
+    with can.LogReader(str(out / f"bus.{log_format}")) as reader:
         ids = [m.arbitration_id for m in reader]
     assert ids.count(0xA0) > 300 and ids.count(0x110) > 300
     assert summary["frames_decoded"] > 1000

@@ -20,14 +20,15 @@ def _probe(argv: list[str]) -> str:
     return out.stdout.strip()
 
 
-@pytest.mark.parametrize("command", ["ecu", "plant", "bus-server", "diag", "tester", "a2l"])
+@pytest.mark.parametrize("command", ["ecu", "plant", "bus-server", "diag", "tester", "a2l", "hil"])
 def test_a_bus_node_starts_without_asammdf(command: str) -> None:
     assert _probe([command, "--help"]) == "False False"
 
 
-@pytest.mark.parametrize("command", ["sim", "hil", "analyze", "replay"])
-def test_a_command_with_log_files_keeps_mf4(command: str) -> None:
-    assert _probe([command, "--help"]) == "True True"
+@pytest.mark.parametrize("argv", [["sim", "--help"], ["analyze", "--help"], ["replay", "--help"],
+                                  ["hil", "--out", "x", "--log-format", "mf4"]])
+def test_a_command_with_log_files_keeps_mf4(argv: list[str]) -> None:
+    assert _probe(argv) == "True True"
 
 
 def test_the_recorder_keeps_mf4_only_for_an_mf4_file(tmp_path) -> None:  # type: ignore[no-untyped-def]
