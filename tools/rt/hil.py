@@ -254,21 +254,29 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
     raise_each = usable_cpus() >= 2
     raised: list[Child] = []
 
-    def launch(name: str, argv: list[str], ready: str) -> str:
-        """Start a child (on normal scheduling) and wait for its ready line."""
+    def start_child(name: str, argv: list[str]) -> Child:
+        """Start a child (on normal scheduling)."""
         if signals.requested():
             raise Interrupted
         child = start(name, argv, work, capture_stdout=True)
         children.append(child)
+        return child
+
+    def await_ready(child: Child, ready: str) -> str:
+        """Wait for a started child's ready line."""
         try:
             line = wait_for_output(child, ready, setup.start_timeout_s, signals.requested)
         except RuntimeError as exc:
             raise RuntimeError(f"{exc}{start_hint(child.alive(), setup.start_timeout_s)}"
                                ) from None
-        ready_after[name] = round(time.monotonic() - t_start, 3)
+        ready_after[child.name] = round(time.monotonic() - t_start, 3)
         if raise_each:
             raise_child(child)
         return line
+
+    def launch(name: str, argv: list[str], ready: str) -> str:
+        """Start a child (on normal scheduling) and wait for its ready line."""
+        return await_ready(start_child(name, argv), ready)
 
     def raise_child(child: Child) -> None:
         raised.append(child)
@@ -329,14 +337,22 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
             # so the plant and the TCU each load it once from the same name or file
             vehicle = ["--vehicle", setup.vehicle] if setup.vehicle else []
             tcu_args += vehicle
-            launch("tcu", _cli(*tcu_args), "running")
-            launch(
-                "plant",
-                _cli("plant", *bus, *setup.scenario, *vehicle, *secoc,
-                     "--duration", str(setup.duration_s + 30.0),
-                     "--stats-json", str(out.path("plant_stats.json"))),
-                "running",
-            )
+            plant_argv = _cli("plant", *bus, *setup.scenario, *vehicle, *secoc,
+                              "--duration", str(setup.duration_s + 30.0),
+                              "--stats-json", str(out.path("plant_stats.json")))
+            if raise_each:
+                # the TCU ready (and raised) first: it keeps its deadlines while the
+                # plant starts on the other CPU
+                launch("tcu", _cli(*tcu_args), "running")
+                launch("plant", plant_argv, "running")
+            else:
+                # one CPU: both start at once. One after the other, the plant started
+                # beside a running TCU (ticking in INIT, its frames recorded) and took
+                # twice as long: in the emulated vcan guest the TCU was ready after
+                # 57 s, the plant 114 s after it
+                tcu, plant = start_child("tcu", _cli(*tcu_args)), start_child("plant", plant_argv)
+                await_ready(tcu, "running")
+                await_ready(plant, "running")
             # the candump log is read as it grows (frames, TCU state); other formats: the
             # time alone. The run's time starts with the plant's first frame on the bus
             # (its loop can start well after its ready line on a loaded machine)
