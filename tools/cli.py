@@ -123,7 +123,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     # hil: its recording in MF4 only with --log-format mf4 (the recorder writes it, hil
     # reads it back)
     if wanted in NO_LOG_FILES or (wanted == "hil" and not any("mf4" in a for a in argv or ())):
-        from cvtbase.startup import without_mf4
+        from cvtbase.startup import without_mf4  # start-up: only for these commands
 
         without_mf4()
     parser = _Parser(
