@@ -79,6 +79,16 @@ def test_udsoncan_client_and_cvtbench_diag_against_cvtbench_ecu(
         assert "held 1 s, control returned" in io.stdout
         clear = _diag(bus, "clear-dtc")
         assert clear.returncode == 0 and "cleared DTC group FFFFFF" in clear.stdout
+        # still no plant: the lost message fails again and is confirmed after its
+        # debounce (waited for as the TCU reports it, not for a fixed time)
+        deadline = time.monotonic() + 30
+        while True:
+            listed = _diag(bus, "read-dtc", "--mask", "08")  # confirmed
+            assert listed.returncode == 0, listed.stderr
+            if any(line.startswith("D10000 status") for line in listed.stdout.splitlines()):
+                break
+            assert time.monotonic() < deadline, listed.stdout
+            time.sleep(0.2)
         # the end-of-run request, as hil ends its nodes: a normal end, memory written
         assert stop(ecu, end_signal=END_OF_RUN_SIGNAL) == 0
     finally:
@@ -89,5 +99,5 @@ def test_udsoncan_client_and_cvtbench_diag_against_cvtbench_ecu(
     assert served["negative"] >= 2, served  # the programming session and DID 0x1234
     data = json.loads(dtc_file.read_text())
     assert data["operation_cycle"] == 1
-    # cleared 1 s or more before the end, then lost again (still no plant)
+    # cleared, then lost again (still no plant): failed and confirmed in the file too
     assert data["dtcs"]["D10000"]["status"] & 0x09 == 0x09
