@@ -232,7 +232,7 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
         # of the plant (no frame for more than its 45 ms timeout, less one cycle of
         # jitter) or of the TCU itself (a stalled step) within the half second before
         unexplained = _unexplained_degraded(tcu_at, states, plant_at, plant_at[-1],
-                                            _invalid_on_time(bus_log))
+                                            _accepted_on_time(bus_log))
         print("DEGRADED onsets with nothing on the bus before them:", unexplained)
         assert not unexplained, unexplained
     else:
@@ -264,55 +264,50 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
     assert min(counts.values()) >= floor, counts
 
 
-def _invalid_on_time(bus_log: list[str]) -> list[float]:
-    """The times (kernel stamps of the TCU's frames) at which the TCU's own receive
-    checks and supervision (dbc/receive.py, as ecu/node.py builds them), fed the
-    recorded plant frames the moment the kernel stamped them, find the inputs invalid:
-    what the bus itself gave the TCU, apart from when its process read it. Under
-    emulation that includes the plant's ``early`` frames: a late plant tick right
+def _accepted_on_time(bus_log: list[str]) -> list[list[float]]:
+    """The kernel stamps of the frames of each message the TCU requires that its own
+    receive checks (dbc/receive.py, as ecu/node.py builds them) accept when fed the
+    recorded frames the moment the kernel stamped them: what the bus itself gave the
+    TCU, apart from when its process read it. Under emulation a late plant tick right
     before an on-time one sends two frames of a message less than half a cycle apart,
-    and the TCU rejects the second (it locks onto one sender per message)."""
+    and the TCU rejects the second (``early``: it locks onto one sender per message):
+    a gap in these, not in the frames on the bus."""
     from dbc.codec import default_codec
     from dbc.receive import Receiver
     from ecu.node import PLANT_MESSAGES, REQUIRED
 
     codec = default_codec()
     rx = Receiver(codec, "TCU", required=REQUIRED, exclusive=PLANT_MESSAGES)
-    command = f" {codec.message('TCU_Command').frame_id:03X}#"
-    invalid = []
-    started = False
+    accepted: dict[int, list[float]] = {codec.message(name).frame_id: [] for name in REQUIRED}
     for line in bus_log:
         stamp, _, frame = line.split()[:3]
         t = float(stamp.strip("()"))
-        frame_id, data = frame.split("#")
-        if f" {frame_id}#" == command:
-            valid = rx.inputs_valid(t)
-            started = started or valid
-            if started and not valid:
-                invalid.append(t)
-        elif int(frame_id, 16) in rx.slots:
-            rx.receive(int(frame_id, 16), bytes.fromhex(data), t, arrival_s=t)
-    return invalid
+        frame_id, data = int(frame.split("#")[0], 16), frame.split("#")[1]
+        if frame_id in rx.slots and rx.receive(frame_id, bytes.fromhex(data), t,
+                                               arrival_s=t) is not None \
+                and frame_id in accepted:
+            accepted[frame_id].append(t)
+    return list(accepted.values())
 
 
 def _unexplained_degraded(tcu_at: list[float], states: list[str], plant_at: list[float],
-                          plant_end: float, invalid_on_time: list[float],
+                          plant_end: float, accepted: list[list[float]],
                           silence_s: float = 0.035, window_s: float = 0.5) -> list[float]:
-    """The times of the TCU's RUN -> DEGRADED changes while the plant ran that nothing
-    explains within ``window_s`` before: no silence of more than ``silence_s`` in the
-    plant's or the TCU's frames (a stalled node), and no moment at which the recorded
-    frames, checked on time, made the inputs invalid (``invalid_on_time``)."""
+    """The times of the TCU's RUN -> DEGRADED changes while the plant ran that no
+    silence of more than ``silence_s`` preceded within ``window_s``: in the plant's or
+    the TCU's frames on the bus (a stalled node), or in the frames of a required
+    message the TCU's checks accept on time (``accepted``: frames rejected as early)."""
     def silences(stamps: list[float]) -> list[tuple[float, float]]:
         return [(a, b) for a, b in itertools.pairwise(stamps) if b - a > silence_s]
 
     quiet = silences(plant_at) + silences(tcu_at)
+    for stamps in accepted:
+        quiet += silences(stamps)
     out = []
     for (_, s0), (t, s1) in itertools.pairwise(zip(tcu_at, states, strict=True)):
         if s0 == "RUN" and s1 == "DEGRADED" and t <= plant_end:
-            # a silence that began before the change and had not ended half a second
-            # before, or the bus's own frames invalid in that half second
-            if not any(a < t and b >= t - window_s for a, b in quiet) \
-                    and not any(t - window_s <= e <= t for e in invalid_on_time):
+            # a silence that began before the change and had not ended half a second before
+            if not any(a < t and b >= t - window_s for a, b in quiet):
                 out.append(round(t, 3))
     return out
 
