@@ -433,17 +433,16 @@ class Receiver:
             self._reject("early", frame_id, now_s)
             return None
         if slot.burst_counter >= 0:
-            # the first frame after early ones: a counter they carried already is
-            # the genuine sender's after a stranger's (a burst's frames are not sent again)
-            if counter >= 0 and slot.last_counter >= 0 and (
-                    (counter - slot.last_counter) % COUNTER_MODULO
-                    <= (slot.burst_counter - slot.last_counter) % COUNTER_MODULO):
+            # the first frame after early ones (a burst is only taken with counters,
+            # after an accepted frame): a counter they carried already is the genuine
+            # sender's after a stranger's (a burst's frames are not sent again)
+            burst = (slot.burst_counter - slot.last_counter) % COUNTER_MODULO
+            if (counter - slot.last_counter) % COUNTER_MODULO <= burst:
                 self._second_sender(slot, stamp_s, now_s)
-            elif counter >= 0 and slot.last_counter >= 0:
+            else:
                 # the burst's frames were the sender's, in order: the sequence
                 # goes on from the last of them (their values are lost, not wrong)
-                self.counts.lost_frames += (slot.burst_counter
-                                            - slot.last_counter) % COUNTER_MODULO
+                self.counts.lost_frames += burst
                 slot.last_counter = slot.burst_counter
             slot.burst_counter = -1
         seen_s, slot.last_seen_s = slot.last_seen_s, now_s

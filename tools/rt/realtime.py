@@ -190,8 +190,11 @@ class NodeLoop:
                 self.sleep_on_error(min(remaining, 0.001))
                 continue
             if msg is not None:
-                self.frames_received += 1
-                self.on_frame(msg, self.clock() - self.origin_s)
+                self._hand_over(msg)
+
+    def _hand_over(self, msg: can.Message) -> None:
+        self.frames_received += 1
+        self.on_frame(msg, self.clock() - self.origin_s)
 
     def _drain(self) -> None:
         """The frames queued already, handed over before the tick (at most
@@ -210,8 +213,7 @@ class NodeLoop:
                 return
             if msg is None:
                 return
-            self.frames_received += 1
-            self.on_frame(msg, self.clock() - self.origin_s)
+            self._hand_over(msg)
 
     def _report_behind(self, rk: Ratekeeper) -> None:
         """One line every BEHIND_REPORT_S at most while cycles are being missed."""
