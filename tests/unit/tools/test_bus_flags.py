@@ -194,6 +194,8 @@ def test_raising_another_process_raises_every_thread_it_runs() -> None:
 
 
 def test_bus_server_rt_priority_covers_each_clients_threads(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import time
+
     import can
 
     from tools.rt.procs import python_module, start, stop, wait_for_output
@@ -208,9 +210,10 @@ def test_bus_server_rt_priority_covers_each_clients_threads(tmp_path) -> None:  
         url = line.split(" on ", 1)[1].split()[0]
         with can.Bus(interface="remote", channel=url):
             # the client's handler and its two relay threads, started after the raise
-            deadline = __import__("time").monotonic() + 10
+            deadline = time.monotonic() + 10
             while len(_policies(server.pid)) < 4:
-                assert __import__("time").monotonic() < deadline
+                assert time.monotonic() < deadline
+                time.sleep(0.01)
             policies = _policies(server.pid)
             assert policies[server.pid] == os.SCHED_FIFO
             assert os.sched_getparam(server.pid).sched_priority == 4
