@@ -64,12 +64,13 @@ def digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def run_scenario(name: str, out: Path) -> dict[str, str]:
-    """Run one scenario into ``out``; return ``{file: sha256}``."""
+def run_scenario(name: str, out: Path, extra: tuple[str, ...] = ()) -> dict[str, str]:
+    """Run one scenario into ``out`` (``extra``: more ``cvtbench sim`` arguments, such as
+    ``--bus lockstep``); return ``{file: sha256}``."""
     from tools.cli import main
 
     args = [a if not a.startswith("tests/") else str(ROOT / a) for a in SCENARIOS[name]]
-    code = main(["sim", "--out", str(out), "--no-plots", "--quiet", *args])
+    code = main(["sim", "--out", str(out), "--no-plots", "--quiet", *args, *extra])
     if code != 0:
         raise RuntimeError(f"golden scenario {name}: cvtbench sim exited {code}")
     return {f: digest(out / f) for f in FILES}

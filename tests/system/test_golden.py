@@ -65,6 +65,16 @@ def test_golden(name: str, tmp_path: Path) -> None:
     )
 
 
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_golden_lockstep(name: str, tmp_path: Path) -> None:
+    """The lock-step lane (``--bus lockstep``) writes the same bytes as the virtual bus."""
+    got = run_scenario(name, tmp_path, ("--bus", "lockstep"))
+    changed = [f for f, h in HASHES[name].items() if got[f] != h]
+    assert not changed, (
+        f"golden scenario {name!r} on the lock-step lane: {', '.join(changed)} differ from "
+        "the virtual bus's:\n  " + "\n  ".join(differences(name, tmp_path, HASHES[name])))
+
+
 @pytest.mark.slow  # a long run: its own CI step (-m slow)
 @pytest.mark.parametrize("name", ["faults_cbd", "pedal_tip_in_auto"])
 def test_golden_interpreted(name: str) -> None:

@@ -9,6 +9,7 @@ from cvtbase.bounds import duration, plant_step
 from cvtbase.errors import InputError
 from tools.logio.formats import LOG_FORMATS
 from tools.report.outputs import OutputDir, output_path, result_line
+from tools.sim.lanes import BUS_LANES
 from tools.sim.scenario import (
     add_driver_arguments,
     add_fault_arguments,
@@ -69,6 +70,11 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
                         help="a UDS tester on the bus: TIME HEX lines, requests at simulated "
                              "times; the exchanges in DIR/diag.csv, the frames in the bus log "
                              "(docs/DIAGNOSTICS.md)")
+    parser.add_argument(
+        "--bus", choices=BUS_LANES, default="virtual",
+        help="the lane that carries the frames: virtual (python-can's virtual bus, default) "
+        "or lockstep (frames handed from node to node directly, faster): the same bus log, "
+        "signals and summary")
     parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.set_defaults(handler=run)
@@ -102,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
             duration=args.duration, dt=args.dt, progress=progress,
             command=getattr(args, "command_line", None), log_format=args.log_format,
             secoc_key=args.secoc_key, control=args.control, driver=args.driver,
-            diag_script=args.diag_script,
+            diag_script=args.diag_script, bus=args.bus,
         )
     finally:
         close(progress)  # the bar's own line ends before the result line

@@ -1,5 +1,14 @@
 """Lock-step software-in-the-loop: plant (1 ms) and TCU (10 ms) on a virtual bus.
 
+Two lanes carry the frames (``SilConfig.bus``), with the same nodes, checks and
+recorder, so the same inputs give the same bytes in both:
+
+* ``virtual`` (``cvtbench sim``'s default): python-can's ``virtual`` bus, a
+  deep copy of every frame for every receiver, queued;
+* ``lockstep`` (``sweep``'s and ``study``'s default, ``--bus lockstep``): the
+  same frames handed straight from sender to receivers in send order
+  (:class:`LockstepBus`), as :class:`LaneFrame` (no ``can.Message`` per frame).
+
 Simulated time only: one loop advances an integer microsecond clock, steps
 the plant every ``dt`` and, at every 10 ms boundary, lets the plant send its
 frames, the TCU receive them and step, and the recorder write every frame
@@ -45,6 +54,7 @@ import itertools
 import os
 import random
 import tempfile
+from collections import deque
 from collections.abc import Callable, Mapping
 from copy import deepcopy
 from dataclasses import dataclass, field
@@ -70,6 +80,7 @@ from tools.logio import columns
 from tools.logio.column_file import ColumnWriter, Derived
 from tools.logio.recorder import SIM_EPOCH_S, open_recorder
 from tools.sim.diag_script import DiagStep, DiagTester
+from tools.sim.lanes import BUS_LANES
 from tools.sim.sil_kernel import Sampler
 from tools.version import project_version
 
@@ -140,6 +151,73 @@ class SilFrame(can.Message):
         return new
 
 
+class LaneFrame:
+    """A frame of the lock-step lane: the fields of ``can.Message`` that the nodes,
+    checks and recorder read, the constant ones on the class; a tenth of a
+    ``can.Message``'s construction.  Its frames are only ever standard-ID data
+    frames (the nodes' own); :meth:`__copy__` gives a ``can.Message``."""
+
+    __slots__ = ("timestamp", "arbitration_id", "data")
+    is_extended_id = False
+    is_remote_frame = False
+    is_error_frame = False
+    is_fd = False
+    is_rx = True
+    bitrate_switch = False
+    error_state_indicator = False
+    channel = None
+
+    def __init__(self, timestamp: float = 0.0, arbitration_id: int = 0,
+                 is_extended_id: bool = False, data: bytes | bytearray | None = None) -> None:
+        if is_extended_id:
+            raise ValueError("the lock-step lane's frames are standard-ID frames")
+        self.timestamp = timestamp
+        self.arbitration_id = arbitration_id
+        self.data = data if type(data) is bytearray else \
+            bytearray() if data is None else bytearray(data)
+
+    @property
+    def dlc(self) -> int:
+        return len(self.data)
+
+    def __copy__(self) -> can.Message:
+        return can.Message(timestamp=self.timestamp, arbitration_id=self.arbitration_id,
+                           is_extended_id=False, data=bytearray(self.data))
+
+    def __repr__(self) -> str:
+        return f"LaneFrame({self.timestamp:f}, 0x{self.arbitration_id:03X}, {self.data.hex()})"
+
+
+class LockstepBus:
+    """The lock-step lane's bus: one node's end.  :meth:`send` hands the frame to
+    every other node's inbox at once, in send order, as the ``virtual`` bus
+    delivers (synchronously, never to the sender), without its deep copy, queue
+    and lock per frame: a receiver gets the sender's object (the nodes and the
+    recorder only read a frame).  :meth:`recv` takes the oldest; the SIL knows
+    how many wait for each node and reads exactly those (no wait, no clock)."""
+
+    __slots__ = ("_nodes", "_inbox")
+
+    def __init__(self, nodes: list[LockstepBus]) -> None:
+        self._inbox: deque[Any] = deque()
+        self._nodes = nodes
+        nodes.append(self)
+
+    def send(self, msg: Any) -> None:
+        for node in self._nodes:
+            if node is not self:
+                node._inbox.append(msg)
+
+    def recv(self, timeout: float | None = None) -> Any:
+        inbox = self._inbox
+        return inbox.popleft() if inbox else None
+
+    def shutdown(self) -> None:
+        if self in self._nodes:
+            self._nodes.remove(self)
+        self._inbox.clear()
+
+
 def as_sil_frame(msg: can.Message) -> can.Message:
     """``msg`` as a :class:`SilFrame` (same object, same slots; plain Messages only)."""
     if type(msg) is can.Message:
@@ -179,6 +257,9 @@ class SilConfig:
     uds_session_start_s: float = 0.5
     #: the vehicle's name, for the TCU's VIN-like id (DID F190)
     vehicle_name: str = "table1"
+    #: the lane (:data:`BUS_LANES`): ``virtual`` (python-can's virtual bus) or
+    #: ``lockstep`` (frames handed over directly); the same bytes either way
+    bus: str = "virtual"
 
 
 @dataclass
@@ -260,12 +341,17 @@ def run_sil(
         else None
     )
 
+    if config.bus not in BUS_LANES:
+        raise ValueError(f"bus lane {config.bus!r}: expected one of {', '.join(BUS_LANES)}")
+    lockstep = config.bus == "lockstep"
     channel = f"cvtbench-sil-{next(_run_ids)}"
+    lane: list[LockstepBus] = []
 
-    def virtual_bus() -> can.BusABC:
+    def virtual_bus() -> Any:
+        if lockstep:
+            return LockstepBus(lane)
         # simulated timestamps are kept as sent (preserve_timestamps); the class itself,
         # not can.Bus(...), which would merge ~/.canrc and CAN_* variables into it
-
         return VirtualBus(channel=channel, preserve_timestamps=True)
 
     plant_bus = virtual_bus()
@@ -329,10 +415,13 @@ def run_sil(
                 raise RuntimeError("the virtual bus did not deliver a frame it was sent")
             receive(got.arbitration_id, got.data, got.timestamp, got.is_extended_id,
                     got.is_remote_frame)
-    # the nodes build SilFrames (cheaper copies on the virtual bus)
-    plant_node.frame_class = SilFrame
+    # the nodes build SilFrames (cheaper copies on the virtual bus), or LaneFrames
+    frame_class: Any = LaneFrame if lockstep else SilFrame
+    plant_node.frame_class = frame_class
     if tcu is not None:
-        tcu.frame_class = SilFrame
+        tcu.frame_class = frame_class
+    own = (lambda frames: frames) if lockstep else \
+        (lambda frames: [as_sil_frame(m) for m in frames])
 
     def tick(t_us: int) -> None:
         # Every send reaches the other node's queue at once (the virtual bus is
@@ -342,11 +431,11 @@ def run_sil(
         now_s = t_us / 1e6
         tester_frames: list[can.Message] = []
         if tester is not None and tester_bus is not None:
-            tester_frames = [as_sil_frame(m) for m in tester.poll(now_s)]
+            tester_frames = own(tester.poll(now_s))
             transmit(tester_bus.send, tester_frames)
         frames = frames_due(t_us // 1000, now_s)
         if frame_filter is not None:
-            frames = [as_sil_frame(msg) for msg in frame_filter.process(frames, now_s)]
+            frames = own(frame_filter.process(frames, now_s))
         transmit(plant_send, frames)
         if tcu_tick is not None:
             deliver(tcu_recv, tcu_receive, len(tester_frames) + len(frames))
@@ -354,7 +443,7 @@ def run_sil(
             transmit(tcu_send, replies)
             foreign: list[can.Message] = []
             if inject is not None and third_bus is not None:
-                foreign = [as_sil_frame(msg) for msg in inject(replies, now_s)]
+                foreign = own(inject(replies, now_s))
                 transmit(third_bus.send, foreign)
             if recorder is not None:
                 recorder.end_tick()

@@ -54,6 +54,7 @@ from tools.sim.choices import (
     run_keys,
     vehicle_choice,
 )
+from tools.sim.lanes import check_bus
 
 DEFAULT_CYCLE = "manhattan_bus"
 
@@ -202,8 +203,10 @@ def simulate(
     diag_script: str | Path | None = None,
     uds_session: Callable[[Any, Any], None] | None = None,
     uds_session_start_s: float = 0.5,
+    bus: str = "virtual",
 ) -> SimulationResult:
-    """Run plant and TCU in closed loop in simulated time on a python-can virtual bus.
+    """Run plant and TCU in closed loop in simulated time on a python-can virtual bus
+    (or the lock-step lane, ``bus="lockstep"``: the same bytes, faster).
 
     ``cycle``         a built-in drive cycle name (``manhattan_bus``, ``cbd_bus``,
                       ``nycc``, ``new_york_bus``), a CSV path (``time_s,speed_kmh``) or
@@ -252,6 +255,10 @@ def simulate(
                       response (and ``tester.sleep(s)``) lets the loop run on
                       (:mod:`tools.sim.uds_client`); its exceptions end the run.
                       Not with ``diag_script``.
+    ``bus``           the lane that carries the frames: ``virtual`` (python-can's virtual
+                      bus, the default) or ``lockstep`` (handed from node to node
+                      directly, no ``can.Message`` per frame): the same bus log,
+                      signals and summary (``bus`` and the timing keys apart).
 
     Bad arguments raise :class:`cvtbase.errors.InputError` naming the argument.
     """
@@ -268,7 +275,8 @@ def simulate(
                                ("log_format", log_format), ("control", control), ("driver", driver),
                                ("secoc_key", None if secoc_key is None else
                                 "<bytes>" if isinstance(secoc_key, bytes) else str(secoc_key)),
-                               ("diag_script", None if diag_script is None else str(diag_script)))
+                               ("diag_script", None if diag_script is None else str(diag_script)),
+                               ("bus", bus))
              if v is not None and v != DEFAULTS.get(k)}
     from tools.logio.recorder import LOG_FORMATS, check_log_format, log_name  # start-up
 
@@ -276,6 +284,7 @@ def simulate(
         raise InputError(f"log_format: expected one of {', '.join(LOG_FORMATS)}, "
                          f"got {log_format!r}")
     check_log_format(log_format)
+    check_bus(bus)
     choices = check_choices(transmission, tcu, mode, probability, duration, dt)
     check_control(control)
     if control is not None and not choices.use_tcu:
@@ -326,6 +335,7 @@ def simulate(
         uds_session=uds_session,
         uds_session_start_s=uds_session_start_s,
         vehicle_name=str(vehicle_record.get("name") or "table1"),
+        bus=bus,
     )
     # load the compiled kernels (numba's cache) outside the timed run: a 0.5 s run on
     # copies, so real_time_factor is the loop's own
@@ -348,6 +358,7 @@ def simulate(
     summary["force_mode"] = config.force_mode
     summary["probability_raw"] = config.probability_raw
     summary["secoc"] = key is not None
+    summary["bus"] = bus
     summary["wall_time_s"] = wall_s
     summary["real_time_factor"] = summary["duration_s"] / wall_s if wall_s > 0 else None
     intervals = None
@@ -377,7 +388,7 @@ def simulate(
 
 #: the defaults of :func:`simulate` (not repeated in the recorded call)
 DEFAULTS: dict[str, Any] = {"mode": "auto", "transmission": "cvt", "tcu": True, "seed": 1,
-                            "log_format": "log"}
+                            "log_format": "log", "bus": "virtual"}
 
 
 def ratio_limits(params: Any, calibration: Any, choices: Any) -> tuple[float, float] | None:
