@@ -133,3 +133,31 @@ def test_local_workers_run_the_profiler_only_when_asked(profile: bool) -> None:
     finally:
         client.close()
         cluster.close()
+
+
+def test_cases_run_on_the_lockstep_lane_by_default_with_the_virtual_bus_s_results() -> None:
+    """A study's cases run on the lock-step lane unless told (``bus`` in the file,
+    ``--bus``); the row names the lane, and the same case on python-can's virtual bus
+    gives the same figures (the case key is the same: the lane is not a choice of the
+    study's results)."""
+    from tools.sim.study import lane_text, study_from_mapping
+    from tools.sim.study_case import run_case
+
+    data = {"cycles": ["nycc"], "p": [0.5], "durations": [20], "launch_pedal_pct": [50],
+            "faults": ["crc@5-6"]}
+    default = study_from_mapping(dict(data), "test", ROOT)
+    virtual = study_from_mapping(dict(data, bus="virtual"), "test", ROOT)
+    flag = study_from_mapping(dict(data, bus="virtual"), "test", ROOT, bus="lockstep")
+    assert default.bus == flag.bus == "lockstep" and virtual.bus == "virtual"
+    assert "lock-step" in lane_text(default.bus)
+    assert default.cases[0]["key"] == virtual.cases[0]["key"]
+    rows = [run_case(study.cases[0]) for study in (default, virtual)]
+    assert [r["status"] for r in rows] == ["ok", "ok"], [r["error"] for r in rows]
+    assert [r["row"]["bus"] for r in rows] == ["lockstep", "virtual"]
+    timing = ("bus", "wall_time_s", "real_time_factor", "case_wall_time_s", "worker")
+    lock, virt = ({k: v for k, v in r["row"].items() if k not in timing} for r in rows)
+    # (as JSON: NaN figures compare equal there)
+    assert json.dumps(lock, sort_keys=True) == json.dumps(virt, sort_keys=True)
+    assert lock["time_0_30_kmh_s_pedal_50"] > 0 and lock["fuel_g"] > 0
+    with pytest.raises(Exception, match="bus"):
+        study_from_mapping(dict(data, bus="can0"), "test", ROOT)

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from cvtbase.bounds import duration, number_in
 from cvtbase.errors import InputError
+from tools.sim.lanes import BUS_LANES
 
 HELP = "run a calibration study (many cases) on Dask"
 
@@ -52,6 +53,10 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--dry-run", action="store_true",
                         help="print the cases (done or to run) and the estimated time, run "
                         "nothing")
+    parser.add_argument("--bus", choices=BUS_LANES, default=None,
+                        help="the lane the cases run on: lockstep (the default, or the study "
+                        "file's 'bus': frames handed from node to node, faster) or virtual "
+                        "(python-can's virtual bus); the same results either way")
     parser.add_argument("--no-plots", action="store_true", help="no trade-off plot")
     parser.add_argument("--quiet", action="store_true", help="no progress")
     parser.set_defaults(handler=run)
@@ -69,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.scheduler:
         raise InputError("--workers sizes the local cluster; with --scheduler the cluster "
                          "has its own workers")
-    study = load_study(args.study, limit=args.limit, duration_s=args.duration)
+    study = load_study(args.study, limit=args.limit, duration_s=args.duration, bus=args.bus)
     out = Path(args.out or f"out/study/{study.name}")
     if args.dry_run:
         store = ResultStore(out) if (out / "cases").is_dir() else None  # makes no folder

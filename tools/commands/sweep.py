@@ -52,6 +52,7 @@ from typing import Any
 from cvtbase.bounds import number_in
 from cvtbase.errors import InputError
 from tools.report.outputs import result_line
+from tools.sim.lanes import BATCH_DEFAULT, BUS_LANES
 from tools.sim.scenario import DEFAULT_CYCLE, positive_float
 
 HELP = "fuel vs performance over the target probability p"
@@ -91,6 +92,10 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
                         "pedal; vehicle; control; p): a quick look")
     parser.add_argument("--dry-run", action="store_true",
                         help="print the cases and the estimated time, run nothing")
+    parser.add_argument("--bus", choices=BUS_LANES, default=BATCH_DEFAULT,
+                        help="the lane the cases run on: lockstep (default: frames handed "
+                        "from node to node, faster) or virtual (python-can's virtual bus); "
+                        "the same results either way")
     parser.add_argument("--no-fixed-pedal", action="store_true",
                         help="the drive cycle only, no fixed-pedal (open-loop) comparison")
     parser.set_defaults(handler=run)
@@ -148,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
                    progress=case_progress("sweep"), info=say,
                    warn=lambda text: say(f"warning: {text}"),
                    control=parse_controls(args.control), limit=args.limit,
-                   dry_run=args.dry_run)
+                   dry_run=args.dry_run, bus=args.bus)
     if args.dry_run:
         print("\n".join(result.plan))
         return 0

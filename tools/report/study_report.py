@@ -36,6 +36,11 @@ def write_report(path: Path, study: Any, rows: list[dict[str, Any]], stats: Any,
         f"in {case_wall:.0f} s of case time on {len(workers)} worker(s)"
         + (f" ({', '.join(workers)})" if workers else "") + ".",
         "",
+        "The cases ran on " + ("the lock-step lane (`--bus lockstep`: the frames handed "
+                               "from node to node, the same bytes as python-can's virtual "
+                               "bus, faster)" if getattr(study, "bus", "virtual") == "lockstep"
+                               else "python-can's virtual bus (`--bus virtual`)") + ".",
+        "",
         f"Trade-off: `{x_key}` (fuel burnt per kWh of positive wheel work) against `{y_key}` "
         f"({performance}); both lower is better. The Pareto front is taken per "
         "drive (column `pareto` in results.csv).",

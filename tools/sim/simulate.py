@@ -359,6 +359,9 @@ def simulate(
     summary["probability_raw"] = config.probability_raw
     summary["secoc"] = key is not None
     summary["bus"] = bus
+    if injector is not None:  # what the injector did, by kind asked (frames or, drop: lost)
+        for kind in sorted({fault.kind for fault in injector.faults}):
+            summary[f"faults_injected_{kind}"] = injector.counts[kind]
     summary["wall_time_s"] = wall_s
     summary["real_time_factor"] = summary["duration_s"] / wall_s if wall_s > 0 else None
     intervals = None

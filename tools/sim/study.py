@@ -57,6 +57,7 @@ from tools.metrics.summary import TIPIN_DURATION_S, TIPIN_LABEL, launch_key
 from tools.report.outputs import _json_value
 from tools.report.study_report import write_report
 from tools.sim.choices import CONTROL_MODES, control_name
+from tools.sim.lanes import BATCH_DEFAULT, BUS_LANES, check_bus
 from tools.sim.scenario import builtin_cycles, vehicle_calibration
 from tools.version import project_version
 
@@ -64,7 +65,7 @@ from tools.version import project_version
 AXES = ("cycles", "pedals", "drivers", "vehicles", "calibrations", "controls", "p",
         "transmissions", "faults", "durations")
 OPTIONS = ("name", "launch_pedal_pct", "tradeoff_launch_pedal_pct", "tradeoff_performance",
-           "seed", "trace", "write", "cases")
+           "seed", "trace", "write", "cases", "bus")
 #: the trade-off's performance axis: the 0-30 km/h launch at ``tradeoff_launch_pedal_pct``,
 #: or the tip-in's time to 5 km/h more (:func:`tools.metrics.summary.tipin_figures`)
 PERFORMANCE = ("launch", "tipin")
@@ -99,6 +100,8 @@ class Study:
     launch_pedal_pct: tuple[float, ...] = DEFAULT_LAUNCHES
     folder: Path = field(default_factory=Path.cwd)
     tradeoff_performance: str = "launch"
+    #: the lane every case runs on (:mod:`tools.sim.lanes`)
+    bus: str = BATCH_DEFAULT
 
 
 # ---------------------------------------------------------------- loading
@@ -298,21 +301,23 @@ MAX_STUDY_CASES = 10_000
 
 
 def load_study(path: str | Path, limit: int | None = None,
-               duration_s: float | None = None) -> Study:
+               duration_s: float | None = None, bus: str | None = None) -> Study:
     """Read and check a study file; every case expanded (:func:`expand`).
 
     ``limit``: only the first ``limit`` cases (the axes' product in the
     order of :func:`_product`, drive .. duration, the last fastest; or the ``cases``
     list); ``duration_s``: every
     case's drive cut at that many simulated seconds (``--duration``; its
-    launches and tip-in keep their own length).  More than
+    launches and tip-in keep their own length); ``bus``: the lane over the file's
+    ``bus`` (default :data:`tools.sim.lanes.BATCH_DEFAULT`, the lock-step lane).  More than
     :data:`MAX_STUDY_CASES` cases is a ConfigError naming the limit."""
     source = Path(path)
     data = read_yaml(source)
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a mapping of study keys")
     return study_from_mapping(data, str(source), source.resolve().parent,
-                              default_name=source.stem, limit=limit, duration_s=duration_s)
+                              default_name=source.stem, limit=limit, duration_s=duration_s,
+                              bus=bus)
 
 
 def _check_case_count(source: str, count: int, limit: int | None) -> None:
@@ -325,7 +330,7 @@ def _check_case_count(source: str, count: int, limit: int | None) -> None:
 
 def study_from_mapping(data: dict[str, Any], source: str, folder: Path,
                        default_name: str = "study", limit: int | None = None,
-                       duration_s: float | None = None) -> Study:
+                       duration_s: float | None = None, bus: str | None = None) -> Study:
     if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int)
                               or limit < 1):
         raise InputError(f"limit: expected a whole number of cases >= 1, got {limit!r}")
@@ -365,8 +370,13 @@ def study_from_mapping(data: dict[str, Any], source: str, folder: Path,
     write = data.get("write", [])
     if not isinstance(write, list) or any(w not in WRITABLE for w in write):
         raise spec.fail("write", f"expected a list of {', '.join(WRITABLE)}, got {write!r}")
+    lane = check_bus(bus, "--bus") if bus is not None else None
+    if lane is None:
+        lane = data.get("bus", BATCH_DEFAULT)
+        if lane not in BUS_LANES:
+            raise spec.fail("bus", f"expected one of {', '.join(BUS_LANES)}, got {lane!r}")
     common = {"launch_pedal_pct": list(launches), "seed": seed, "trace": trace,
-              "write": sorted(set(write))}
+              "write": sorted(set(write)), "bus": lane}
     if "cases" in data:
         clash = [k for k in AXES if k in data]
         if clash:
@@ -387,7 +397,7 @@ def study_from_mapping(data: dict[str, Any], source: str, folder: Path,
     cases = expand(choices, common)
     return Study(name=name, cases=cases, source=source, launch_pedal_pct=launches,
                  tradeoff_launch_pedal_pct=tradeoff, folder=folder,
-                 tradeoff_performance=str(performance))
+                 tradeoff_performance=str(performance), bus=lane)
 
 
 def _trace_spec(spec: _Spec, value: Any) -> dict[str, Any] | None:
@@ -545,11 +555,10 @@ def expand(choices: list[Choice], common: dict[str, Any]) -> list[dict[str, Any]
     return cases
 
 
-#: simulated seconds per wall second of one worker, for the estimate of ``--dry-run``: a
-#: constant measured on this project's machine (docs/BENCHMARKS.md, "Study throughput":
-#: the loop ran at 106x real time inside a study's cases, 0.025 s overhead per case),
-#: not measured on the machine that runs the estimate
-STUDY_RATE_SIM_S_PER_S = 100.0
+#: simulated seconds per wall second of one worker, per lane, for the estimate of
+#: ``--dry-run``: constants measured on this project's machine (docs/BENCHMARKS.md,
+#: "Study throughput"), not on the machine that runs the estimate
+STUDY_RATE_SIM_S_PER_S = {"virtual": 100.0, "lockstep": 150.0}
 #: wall seconds a case costs besides its runs (the same measurement)
 STUDY_CASE_OVERHEAD_S = 0.025
 
@@ -590,13 +599,21 @@ def dry_run_lines(study: Study, store: ResultStore | None = None,
         if not done:
             todo += 1
             todo_s += simulated
-    wall = todo_s / STUDY_RATE_SIM_S_PER_S / min(n, max(todo, 1)) + todo * STUDY_CASE_OVERHEAD_S / n
-    lines.append(f"{len(study.cases)} cases, {todo} to run: {todo_s:,.0f} s simulated, about "
+    rate = STUDY_RATE_SIM_S_PER_S[study.bus]
+    wall = todo_s / rate / min(n, max(todo, 1)) + todo * STUDY_CASE_OVERHEAD_S / n
+    lines.append(f"{len(study.cases)} cases, {todo} to run on {lane_text(study.bus)}: "
+                 f"{todo_s:,.0f} s simulated, about "
                  f"{wall:,.0f} s on {n} worker{'s' if n != 1 else ''} (estimate at "
-                 f"{STUDY_RATE_SIM_S_PER_S:g} simulated s per s per worker, a constant measured "
+                 f"{rate:g} simulated s per s per worker, a constant measured "
                  "on the project's machine, docs/BENCHMARKS.md; the Dask start and the "
                  "kernels' compiling not counted)")
     return lines
+
+
+def lane_text(bus: str) -> str:
+    """How the output names a lane: ``the lock-step lane`` / ``the virtual bus``."""
+    return "the lock-step lane (--bus lockstep)" if bus == "lockstep" else \
+        "python-can's virtual bus (--bus virtual)"
 
 
 def case_key(case: dict[str, Any], version: str) -> str:
@@ -604,7 +621,7 @@ def case_key(case: dict[str, Any], version: str) -> str:
     (file contents, not paths: a changed vehicle file is a new case)."""
     content = {k: v for k, v in case.items()
                if k not in ("key", "files_dir", "vehicle_source", "calibration_source",
-                            "version")}
+                            "version", "bus")}  # (both lanes give the same results)
     content["params"] = {k: v for k, v in case["params"].items() if k != "case"
                          and not (k == "driver" and v in (DEFAULT_STYLE, "-"))}
     text = json.dumps({"version": version, "case": content}, sort_keys=True, default=str)
@@ -779,8 +796,9 @@ def run_cases(cases: list[dict[str, Any]], store: ResultStore, scheduler: str | 
         stats.workers = sorted(client.scheduler_info()["workers"])
         if info is not None:
             where = "local cluster" if cluster is not None else f"scheduler {client.scheduler.address}"
+            lanes = ", ".join(sorted({lane_text(case.get("bus", "virtual")) for case in todo}))
             info(f"{len(todo)} cases to run ({stats.skipped} already done) on {where}, "
-                 f"{len(stats.workers)} workers; dashboard {stats.dashboard}")
+                 f"{len(stats.workers)} workers, {lanes}; dashboard {stats.dashboard}")
         if not stats.workers:
             try:
                 client.wait_for_workers(1, timeout=60)

@@ -74,7 +74,7 @@ def build_inputs(case: dict[str, Any]) -> tuple[Any, Any, Any, Any]:
 def sil_config(case: dict[str, Any], duration_s: float | None) -> Any:
     return SilConfig(transmission=case["transmission"], use_tcu=case["use_tcu"],
                      force_mode=case["force_mode"], probability_raw=case["probability_raw"],
-                     duration_s=duration_s)
+                     duration_s=duration_s, bus=case.get("bus", "virtual"))
 
 
 def launch_columns(params: Any, cal: Any, case: dict[str, Any],
@@ -122,6 +122,7 @@ def _run(case: dict[str, Any]) -> tuple[dict[str, Any], dict[str, list[float]] |
     summary = sil_summary(result, params, cycle)
     summary["force_mode"] = case["force_mode"]
     summary["probability_raw"] = case["probability_raw"]
+    summary["bus"] = case.get("bus", "virtual")
     summary["wall_time_s"] = wall_s
     summary["real_time_factor"] = summary["duration_s"] / wall_s if wall_s > 0 else None
     if files is not None and "signals" in case["write"]:

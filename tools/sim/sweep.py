@@ -53,8 +53,16 @@ from tools.metrics.summary import OPTIMUM_KEYS, PHASES, TIPIN_KEYS, launch_key
 from tools.metrics.tcu_metrics import ENGINE_LINE_KEYS
 from tools.report.outputs import write_json
 from tools.sim.choices import CONTROL_MODES
+from tools.sim.lanes import BATCH_DEFAULT, check_bus
 from tools.sim.scenario import load_checked_vehicle, load_tcu_calibration, resolve_csv
-from tools.sim.study import ResultStore, Study, dry_run_lines, run_cases, study_from_mapping
+from tools.sim.study import (
+    ResultStore,
+    Study,
+    dry_run_lines,
+    lane_text,
+    run_cases,
+    study_from_mapping,
+)
 
 FIG9_SECONDS = 150.0
 FIG9_COLUMNS = ("time_s", "engine_speed_rpm", "target_engine_speed_rpm",
@@ -135,10 +143,10 @@ def sweep_study(values: list[float], cycle: Path, vehicle: str | list[str | None
                 calibration: str | None, duration: float | None,
                 fixed_pedal: Path | None = None, no_tcu: bool = True,
                 controls: tuple[str, ...] = ("coordinated", "ratio-only"),
-                limit: int | None = None) -> Study:
+                limit: int | None = None, bus: str = BATCH_DEFAULT) -> Study:
     """The sweep as a study: one case per value of p (and the plain CVT map), per
     control mode and vehicle, on the cycle and (with ``fixed_pedal``) on that
-    open-loop pedal."""
+    open-loop pedal, on the lane ``bus``."""
     vehicles = vehicle if isinstance(vehicle, list) else [vehicle]
     data: dict[str, Any] = {
         "name": "sweep",
@@ -153,7 +161,7 @@ def sweep_study(values: list[float], cycle: Path, vehicle: str | list[str | None
     }
     if fixed_pedal is not None:
         data["pedals"] = [str(fixed_pedal)]
-    return study_from_mapping(data, "cvtbench sweep", Path.cwd(), limit=limit)
+    return study_from_mapping(data, "cvtbench sweep", Path.cwd(), limit=limit, bus=bus)
 
 
 def sweep_rows(study: Study, store: ResultStore) -> tuple[
@@ -361,6 +369,7 @@ def sweep(
     control: str | list[str] | tuple[str, ...] = ("coordinated", "ratio-only"),
     limit: int | None = None,
     dry_run: bool = False,
+    bus: str = BATCH_DEFAULT,
 ) -> SweepResult:
     """The fuel / performance trade-off over p: one closed-loop case per value of
     ``probabilities`` (each 0..1) on ``cycle`` (a built-in name or a CSV path), as
@@ -373,7 +382,9 @@ def sweep(
     control modes (``coordinated``, ``ratio-only``; default both, side by side), each
     over the calibration.  ``limit``: only the first ``limit`` cases (in the order
     drive: the cycle, then the fixed pedal; vehicle; control; p); ``dry_run``: only the cases and the estimated time
-    (``SweepResult.plan``), nothing run nor written."""
+    (``SweepResult.plan``), nothing run nor written; ``bus``: the lane the cases run on,
+    ``lockstep`` (default) or ``virtual`` (python-can's virtual bus): the same results."""
+    check_bus(bus)
     if isinstance(probabilities, int | float):
         probabilities = [probabilities]
     values = []
@@ -407,18 +418,21 @@ def sweep(
             fixed = fixed_pedal_trace(cycle_path, names[0], duration,
                                       Path(scratch) / "fixed_pedal.csv") if fixed_pedal else None
             study = sweep_study(values, cycle_path, names, cal_name, duration, fixed,
-                                controls=tuple(dict.fromkeys(controls)), limit=limit)
+                                controls=tuple(dict.fromkeys(controls)), limit=limit,
+                                bus=bus)
         done = ResultStore(folder) if (folder / "cases").is_dir() else None
         workers = max(1, min(len(study.cases), jobs or os.cpu_count() or 1))
         return SweepResult([], [], {}, folder, plan=dry_run_lines(study, done, workers))
     fixed = fixed_pedal_trace(cycle_path, names[0], duration,
                               folder / "fixed_pedal.csv") if fixed_pedal else None
     study = sweep_study(values, cycle_path, names, cal_name, duration, fixed,
-                        controls=tuple(dict.fromkeys(controls)), limit=limit)
+                        controls=tuple(dict.fromkeys(controls)), limit=limit,
+                                bus=bus)
     store = ResultStore(folder)
     workers = max(1, min(len(study.cases), jobs or os.cpu_count() or 1))
     if info is not None:
-        info(f"{len(study.cases)} cases (p, control mode, vehicle, drive) on {cycle_path.name}")
+        info(f"{len(study.cases)} cases (p, control mode, vehicle, drive) on {cycle_path.name}, "
+             f"on {lane_text(bus)}")
     stats = run_cases(study.cases, store, scheduler=scheduler, workers=workers,
                       progress=progress, info=info)
     rows, failed, traces = sweep_rows(study, store)
