@@ -20,7 +20,7 @@ cProfile adds a fixed cost per Python call, so Python-heavy parts look larger
 than they are; the compiled kernels (one call each per tick) look as small as
 they are.  The split shows what to take out of Python next.  Usage::
 
-    python benchmarks/tick_breakdown.py [--duration 120]
+    python benchmarks/tick_breakdown.py [--duration 120] [--bus virtual|lockstep|both]
 """
 
 from __future__ import annotations
@@ -66,7 +66,15 @@ def part_of(filename: str, function: str) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=120.0, help="simulated s")
+    parser.add_argument("--bus", choices=("virtual", "lockstep", "both"), default="both",
+                        help="the SIL's lane (default: both, one after the other)")
     args = parser.parse_args()
+    for bus in (("virtual", "lockstep") if args.bus == "both" else (args.bus,)):
+        breakdown(args.duration, bus)
+    return 0
+
+
+def breakdown(duration_s: float, bus: str) -> None:
     params = load_vehicle_params()
     cal = load_calibration()
 
@@ -74,7 +82,7 @@ def main() -> int:
         return CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], params)
 
     log = Path("/tmp") / "cvtbench-tick-breakdown.log"
-    config = SilConfig(duration_s=args.duration)
+    config = SilConfig(duration_s=duration_s, bus=bus)
     run_sil(params, driver(), cal, SilConfig(duration_s=1.0))  # kernels loaded
     t0 = time.process_time()
     run_sil(params, driver(), cal, config, log_path=log)
@@ -84,15 +92,15 @@ def main() -> int:
     run_sil(params, driver(), cal, config, log_path=log)
     profile.disable()
     log.unlink(missing_ok=True)
-    ticks = round(args.duration / 0.01)
+    ticks = round(duration_s / 0.01)
     totals: dict[str, float] = defaultdict(float)
     stats = pstats.Stats(profile)
     for (filename, _, function), row in stats.stats.items():  # type: ignore[attr-defined]
         totals[part_of(filename, function)] += row[2]  # tottime
     profiled_s = sum(totals.values())
-    print(f"manhattan_bus {args.duration:g} s simulated, {ticks} ticks, writing bus.log and "
+    print(f"--bus {bus}: manhattan_bus {duration_s:g} s simulated, {ticks} ticks, writing bus.log and "
           f"the sample rows: {plain_s / ticks * 1e6:.1f} us CPU per tick without the profiler "
-          f"({args.duration / plain_s:.0f}x real time), {profiled_s / ticks * 1e6:.1f} us "
+          f"({duration_s / plain_s:.0f}x real time), {profiled_s / ticks * 1e6:.1f} us "
           "with it")
     print(f"{'part':44s} {'us/tick':>8s} {'share':>6s}  (cProfile's own time, scaled to "
           "the plain run)")
@@ -100,8 +108,7 @@ def main() -> int:
     for name, seconds in sorted(totals.items(), key=lambda kv: -kv[1]):
         print(f"{name:44s} {seconds / ticks * 1e6 * scale:8.1f} {100 * seconds / profiled_s:5.1f}%")
     print("the compiled kernels: plant_emulator's and ecu's numba calls are inside their "
-          "parts (one call per tick each, a few us)")
-    return 0
+          "parts (one call per tick each, a few us)\n")
 
 
 if __name__ == "__main__":

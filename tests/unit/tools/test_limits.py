@@ -120,8 +120,14 @@ def test_dry_run_lines_count_the_cases_and_estimate(tmp_path: Path) -> None:
     lines = dry_run_lines(study, None, workers=1)
     assert len(lines) == 3 and all("to run" in line for line in lines[:2])
     # each case: 100 s drive + a 60 s launch + the 45 s tip-in
-    assert "2 cases, 2 to run: 410 s simulated" in lines[-1]
-    assert f"about {410 / STUDY_RATE_SIM_S_PER_S + 2 * 0.025:.0f} s on 1 worker" in lines[-1]
+    assert "2 cases, 2 to run on the lock-step lane (--bus lockstep): 410 s simulated" \
+        in lines[-1]
+    rate = STUDY_RATE_SIM_S_PER_S["lockstep"]
+    assert f"about {410 / rate + 2 * 0.025:.0f} s on 1 worker" in lines[-1]
+    virtual = dry_run_lines(load_study(path, bus="virtual"), None, workers=1)
+    rate = STUDY_RATE_SIM_S_PER_S["virtual"]
+    assert "python-can's virtual bus" in virtual[-1]
+    assert f"about {410 / rate + 2 * 0.025:.0f} s on 1 worker" in virtual[-1]
 
 
 def test_study_dry_run_cli_runs_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str]
