@@ -143,7 +143,7 @@ def test_cases_run_on_the_lockstep_lane_by_default_with_the_virtual_bus_s_result
     from tools.sim.study import lane_text, study_from_mapping
     from tools.sim.study_case import run_case
 
-    data = {"cycles": ["nycc"], "p": [0.5], "durations": [20], "launch_pedal_pct": [50],
+    data = {"cycles": ["nycc"], "p": [0.5], "durations": [20], "launch_pedal_pct": [],
             "faults": ["crc@5-6"]}
     default = study_from_mapping(dict(data), "test", ROOT)
     virtual = study_from_mapping(dict(data, bus="virtual"), "test", ROOT)
@@ -158,6 +158,6 @@ def test_cases_run_on_the_lockstep_lane_by_default_with_the_virtual_bus_s_result
     lock, virt = ({k: v for k, v in r["row"].items() if k not in timing} for r in rows)
     # (as JSON: NaN figures compare equal there)
     assert json.dumps(lock, sort_keys=True) == json.dumps(virt, sort_keys=True)
-    assert lock["time_0_30_kmh_s_pedal_50"] > 0 and lock["fuel_g"] > 0
+    assert lock["fuel_g"] > 0 and lock["faults_injected_crc"] > 0
     with pytest.raises(Exception, match="bus"):
         study_from_mapping(dict(data, bus="can0"), "test", ROOT)

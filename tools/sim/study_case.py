@@ -123,6 +123,9 @@ def _run(case: dict[str, Any]) -> tuple[dict[str, Any], dict[str, list[float]] |
     summary["force_mode"] = case["force_mode"]
     summary["probability_raw"] = case["probability_raw"]
     summary["bus"] = case.get("bus", "virtual")
+    if faults is not None:  # what the injector did, as sim's summary
+        for kind in sorted({fault.kind for fault in faults.faults}):
+            summary[f"faults_injected_{kind}"] = faults.counts[kind]
     summary["wall_time_s"] = wall_s
     summary["real_time_factor"] = summary["duration_s"] / wall_s if wall_s > 0 else None
     if files is not None and "signals" in case["write"]:
