@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from plant_emulator import physics as ph
 from plant_emulator.layout import E
 from plant_emulator.params import EngineParams
@@ -41,6 +43,8 @@ class Engine:
         self.rated_power_kw = params.rated_power_kw
         self.inertia_kgm2 = params.inertia_kgm2
         self.data = ph.pack_engine(params)
+        #: :func:`plant_emulator.physics.pedal_ratio` at full pedal (the full-load curve)
+        self._full_pedal = tuple(float(v) for v in ph.pedal_ratio(100.0, self.data, 0))
 
     def _table(self, row: int, speed_rpm: float) -> float:
         return float(ph.engine_table(row, float(speed_rpm), self.data, 0))
@@ -78,11 +82,17 @@ class Engine:
     def fuel_rate_gps(self, speed_rpm: float, torque_nm: float) -> float:
         """Fuel mass flow in g/s at (speed, brake torque); 0 at or below the
         closed-throttle drag (fuel cut), NaN above the full-load curve."""
-        load = self.load_for_torque(speed_rpm, torque_nm)
-        if math.isnan(load) or load <= 0.0:
-            return load if math.isnan(load) else 0.0
-        wot = self._table(E.full_load_torque, speed_rpm)
-        return float(ph.engine_fuel(float(speed_rpm), load, wot, self.data, 0))
+        return float(ph.steady_fuel(float(speed_rpm), float(torque_nm), *self._full_pedal,
+                                    self.data, 0))
+
+    def fuel_rate_grid(self, speeds_rpm: np.ndarray, torques_nm: np.ndarray) -> np.ndarray:
+        """:meth:`fuel_rate_gps` at every (speed, torque) of the two grids, rows by
+        speed: one compiled call."""
+        speeds = np.ascontiguousarray(speeds_rpm, dtype=np.float64)
+        torques = np.ascontiguousarray(torques_nm, dtype=np.float64)
+        out = np.empty((speeds.size, torques.size))
+        ph.steady_fuel_grid(speeds, torques, *self._full_pedal, self.data, 0, out)
+        return out
 
     def bsfc_g_per_kwh(self, speed_rpm: float, torque_nm: float) -> float:
         """Brake-specific fuel consumption in g/kWh (NaN for torque <= 0 or above full load)."""

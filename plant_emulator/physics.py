@@ -348,6 +348,31 @@ def engine_fuel(speed_rpm: float, load: float, wot: float, k: np.ndarray, e: int
 
 
 @jit
+def steady_fuel(speed_rpm: float, torque_nm: float, full_pr: float, full_pr_gamma: float,
+                k: np.ndarray, e: int) -> float:
+    """Fuel flow g/s at (speed, brake torque) on the steady maps: 0 at or below the
+    closed-throttle drag (fuel cut), NaN above the full-load curve (the load at full
+    pedal, :func:`pedal_ratio` of 100 % given as ``full_pr``, ``full_pr_gamma``)."""
+    drag = engine_table(E.drag_torque, speed_rpm, k, e)
+    wot = engine_table(E.full_load_torque, speed_rpm, k, e)
+    load = (torque_nm - drag) / (wot - drag)
+    if load > engine_load(speed_rpm, full_pr, full_pr_gamma, k, e) + 1e-9:
+        return math.nan
+    if load <= 0.0:
+        return 0.0
+    return engine_fuel(speed_rpm, load, wot, k, e)
+
+
+@jit
+def steady_fuel_grid(speeds: np.ndarray, torques: np.ndarray, full_pr: float,
+                     full_pr_gamma: float, k: np.ndarray, e: int, out: np.ndarray) -> None:
+    """``out[i, j]``: :func:`steady_fuel` at ``speeds[i]``, ``torques[j]``."""
+    for i in range(speeds.size):
+        for j in range(torques.size):
+            out[i, j] = steady_fuel(speeds[i], torques[j], full_pr, full_pr_gamma, k, e)
+
+
+@jit
 def engine_torque_fuel(speed_rpm: float, pr: float, pr_gamma: float, k: np.ndarray,
                        e: int) -> tuple[float, float]:
     """(brake torque Nm, fuel flow g/s) on the throttle map; no fuel at zero load

@@ -120,9 +120,10 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     command; ``--help`` and ``argv`` None (every command's parser) import them all."""
     wanted = None if argv is None or needs_every_command(argv) else chosen_command(argv)
     every = argv is None or needs_every_command(argv)
-    # hil: its recording in MF4 only with --log-format mf4 (the recorder writes it, hil
-    # reads it back)
-    if wanted in NO_LOG_FILES or (wanted == "hil" and not any("mf4" in a for a in argv or ())):
+    # hil and sim: their bus log in MF4 only with --log-format mf4 (the recorder writes
+    # it, hil reads it back; sim's result reads it for its frames)
+    if wanted in NO_LOG_FILES or (wanted in ("hil", "sim")
+                                  and not any("mf4" in a for a in argv or ())):
         from cvtbase.startup import without_mf4  # start-up: only for these commands
 
         without_mf4()

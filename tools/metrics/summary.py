@@ -358,8 +358,7 @@ def _fuel_table(engine_params: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     full = np.array([engine.full_load_torque_nm(float(n)) for n in speeds])
     torques = np.arange(0.0, float(full.max()) + 2.0 * OPTIMUM_TORQUE_STEP_NM,
                         OPTIMUM_TORQUE_STEP_NM)
-    table = np.array([[engine.fuel_rate_gps(float(n), float(tq)) for tq in torques]
-                      for n in speeds])
+    table = engine.fuel_rate_grid(speeds, torques)  # fuel_rate_gps at each, compiled
     # at the governor's high idle the engine gives nothing: no row there
     keep = np.isfinite(table).any(axis=1)
     speeds, full, table = speeds[keep], full[keep], table[keep]

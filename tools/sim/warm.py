@@ -54,8 +54,9 @@ def _roots() -> tuple[Any, ...]:
     # start-up: the kernels' modules only when the cache is checked, not for --help
     from ecu.node import step_pack
     from plant_emulator.node import pack_frames
+    from plant_emulator.physics import steady_fuel_grid  # (the summary's static optimum)
 
-    return step_pack, drive_advance, pack_frames
+    return step_pack, drive_advance, pack_frames, steady_fuel_grid
 
 
 def kernels_missing() -> bool:

@@ -32,3 +32,29 @@ def test_the_comment_states_the_maps_minimum_bsfc(name: str) -> None:
     rated = re.search(r"and ([\d.]+) g/kWh at rated power", text)
     assert rated and float(rated.group(1)) == pytest.approx(
         engine.bsfc_g_per_kwh(2300.0, 335.9), abs=0.05)
+
+
+def test_the_fuel_grid_is_fuel_rate_gps_at_every_point() -> None:
+    """The static optimum's table (one compiled call) holds exactly what
+    ``fuel_rate_gps`` gives point by point: 0 at or below the drag (fuel cut), NaN
+    above full load, both vehicles."""
+    import numpy as np
+
+    from plant_emulator.engine import Engine
+    from tools.sim.choices import vehicle_choice
+
+    for name in (None, "overdrive"):
+        params = vehicle_choice(name)[0].engine
+        engine = Engine(params)
+        speeds = np.arange(params.idle_speed_rpm, params.governor_speed_rpm + 1.0, 37.0)
+        torques = np.arange(-200.0, 520.0, 3.5)
+        grid = engine.fuel_rate_grid(speeds, torques)
+        point = np.array([[engine.fuel_rate_gps(float(n), float(t)) for t in torques]
+                          for n in speeds])
+        assert np.array_equal(grid, point, equal_nan=True)
+        assert (grid[:, torques < -150.0] == 0.0).all()  # below the drag: cut
+        full = np.array([engine.full_load_torque_nm(float(n)) for n in speeds])
+        above = torques[None, :] > full[:, None] + 5.0
+        within = (torques[None, :] >= 0.0) & (torques[None, :] < full[:, None] - 5.0)
+        assert above.any() and within.any()
+        assert np.isnan(grid[above]).all() and np.isfinite(grid[within]).all()

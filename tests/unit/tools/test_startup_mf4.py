@@ -25,10 +25,18 @@ def test_a_bus_node_starts_without_asammdf(command: str) -> None:
     assert _probe([command, "--help"]) == "False False"
 
 
-@pytest.mark.parametrize("argv", [["sim", "--help"], ["analyze", "--help"], ["replay", "--help"],
-                                  ["hil", "--out", "x", "--log-format", "mf4"]])
+@pytest.mark.parametrize("argv", [["analyze", "--help"], ["replay", "--help"],
+                                  ["hil", "--out", "x", "--log-format", "mf4"],
+                                  ["sim", "--out", "x", "--log-format", "mf4"],
+                                  ["sim", "--out", "x", "--log-format=mf4"]])
 def test_a_command_with_log_files_keeps_mf4(argv: list[str]) -> None:
     assert _probe(argv) == "True True"
+
+
+def test_sim_keeps_mf4_out_unless_its_log_is_mf4() -> None:
+    """sim writes and reads its own bus log only: MF4 support only for an MF4 log."""
+    assert _probe(["sim", "--out", "x", "--log-format", "asc"]) == "False False"
+    assert _probe(["sim", "--help"]) == "False False"
 
 
 def test_the_recorder_keeps_mf4_only_for_an_mf4_file(tmp_path) -> None:  # type: ignore[no-untyped-def]
