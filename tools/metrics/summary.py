@@ -35,6 +35,7 @@ from plant_emulator.engine import Engine
 from plant_emulator.run import RECOVERY_S, Trace
 from plant_emulator.run import summary as plant_summary
 from tools.logio.column_file import BLOCK_ROWS, ColumnFile
+from tools.logio.csv_kernel import CELL_BYTES, GENERAL, format_rows
 from tools.metrics.tcu_metrics import tcu_metrics
 
 CSV_FORMATS = {
@@ -50,13 +51,17 @@ def write_signals_csv(path: Path, columns: Mapping[str, np.ndarray]) -> None:
     """One row per sample, ``CSV_FORMATS`` per column (``{:.6g}`` otherwise).
 
     The bytes of ``csv.writer`` with its defaults (``\\r\\n`` line ends; numbers
-    need no quoting), written a row per ``str.format`` call on Python floats:
-    several times faster than a ``writerow`` of formatted cells.  A block of
-    :data:`BLOCK_ROWS` rows at a time (a :class:`ColumnFile`'s read from its file):
-    the memory it takes does not grow with the run.
+    need no quoting) writing ``str.format`` of each cell: formatted by the compiled
+    :func:`tools.logio.csv_kernel.format_rows`, which leaves a row whose rounding it
+    cannot be certain of to ``str.format`` here (rare: a cell within a millionth of
+    a tie), so the bytes are Python's.  A block of :data:`BLOCK_ROWS` rows at a time
+    (a :class:`ColumnFile`'s read from its file): the memory it takes does not grow
+    with the run.
     """
     names = list(columns)
-    line = ",".join(CSV_FORMATS.get(name, "{:.6g}") for name in names) + "\r\n"
+    formats = [CSV_FORMATS.get(name, "{:.6g}") for name in names]
+    line = ",".join(formats) + "\r\n"
+    kinds = np.array([_csv_kind(f) for f in formats], dtype=np.int64)
     if isinstance(columns, ColumnFile):
         blocks: Iterable[Mapping[str, np.ndarray]] = columns.blocks()
     else:
@@ -66,9 +71,37 @@ def write_signals_csv(path: Path, columns: Mapping[str, np.ndarray]) -> None:
     with path.open("w", newline="", encoding="utf-8") as handle:
         csv.writer(handle).writerow(names)
         fmt = line.format
+        if not names or (kinds == UNSUPPORTED).any():  # a format the kernel has not got
+            for block in blocks:
+                lists = [block[name].tolist() for name in names]
+                handle.writelines(fmt(*row) for row in zip(*lists, strict=True))
+            return
+        out = np.empty(BLOCK_ROWS * (len(names) * CELL_BYTES + 2), dtype=np.uint8)
         for block in blocks:
-            lists = [block[name].tolist() for name in names]
-            handle.writelines(fmt(*row) for row in zip(*lists, strict=True))
+            values = np.empty((len(block[names[0]]), len(names)))
+            for j, name in enumerate(names):
+                values[:, j] = block[name]
+            start = 0
+            while start < values.shape[0]:
+                written, stop = format_rows(values, kinds, start, out)
+                handle.write(out[:written].tobytes().decode("ascii"))
+                if stop < values.shape[0]:  # a cell left to Python: its row here
+                    handle.write(fmt(*values[stop].tolist()))
+                    stop += 1
+                start = stop
+
+
+#: a ``CSV_FORMATS`` entry :func:`tools.logio.csv_kernel.format_rows` cannot write
+UNSUPPORTED = -2
+
+
+def _csv_kind(fmt: str) -> int:
+    """The kernel's kind of a cell format: ``{:.6g}`` -> GENERAL, ``{:.Nf}`` -> N."""
+    if fmt == "{:.6g}":
+        return GENERAL
+    if fmt.startswith("{:.") and fmt.endswith("f}") and fmt[3:-2].isdigit():
+        return int(fmt[3:-2])
+    return UNSUPPORTED
 
 
 def sil_summary(result: Any, params: Any, cycle: Any = None) -> dict[str, Any]:

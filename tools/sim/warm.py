@@ -41,9 +41,14 @@ def _compile_group(group: str) -> None:
 
         EcuNode(default_codec(), load_calibration())  # compiles its step on scratch copies
     elif group == "plant":
+        import tempfile
+        from pathlib import Path
+
         from tools.sim.simulate import simulate  # start-up: as EcuNode above
 
-        simulate(cycle="manhattan_bus", tcu=False, duration=1.0)
+        run = simulate(cycle="manhattan_bus", tcu=False, duration=1.0)
+        with tempfile.TemporaryDirectory() as scratch:  # signals.csv's writer too
+            run.write(Path(scratch), plots=False, log=False)
     else:
         raise ValueError(f"unknown kernel group {group!r}; expected one of {', '.join(GROUPS)}")
 
@@ -55,8 +60,9 @@ def _roots() -> tuple[Any, ...]:
     from ecu.node import step_pack
     from plant_emulator.node import pack_frames
     from plant_emulator.physics import steady_fuel_grid  # (the summary's static optimum)
+    from tools.logio.csv_kernel import format_rows  # (signals.csv)
 
-    return step_pack, drive_advance, pack_frames, steady_fuel_grid
+    return step_pack, drive_advance, pack_frames, steady_fuel_grid, format_rows
 
 
 def kernels_missing() -> bool:

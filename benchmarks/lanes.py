@@ -1,0 +1,120 @@
+"""The SIL's two lanes side by side: python-can's virtual bus and the lock-step lane.
+
+In one run, alternating the lanes round by round (``--repeat`` rounds, medians):
+
+1. the loop: ``run_sil`` on Manhattan with the TCU, writing bus.log and the sample
+   rows, simulated s per wall s;
+2. the whole command: ``cvtbench sim --cycle manhattan_bus --no-plots --quiet
+   --bus LANE`` as a new process (start-up, the warm-up run, summary, signals.csv,
+   bus.log), wall s;
+
+checks that both lanes wrote the same bus.log and signals.csv bytes, prints each
+figure, the lock-step lane's ratio to the virtual bus's, and the issue's targets
+(the loop at 1000x real time, the whole command 3x faster) as met or not.  Usage::
+
+    python benchmarks/lanes.py [--repeat 3] [--duration S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from ecu.calibration import load_calibration  # noqa: E402
+from plant_emulator.drivers import CycleFollower  # noqa: E402
+from plant_emulator.params import load_vehicle_params  # noqa: E402
+from tools.sim.scenario import builtin_cycles  # noqa: E402
+from tools.sim.sil import SilConfig, run_sil  # noqa: E402
+
+LANES = ("virtual", "lockstep")
+LOOP_TARGET_X = 1000.0
+WHOLE_TARGET_RATIO = 3.0
+
+
+def digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def loop_rate(bus: str, duration_s: float | None, folder: Path) -> tuple[float, str]:
+    """(simulated s per wall s of the loop, bus.log's SHA-256)."""
+    params = load_vehicle_params()
+    driver = CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], params)
+    log = folder / f"loop-{bus}.log"
+    config = SilConfig(duration_s=duration_s, bus=bus)
+    start = time.perf_counter()
+    result = run_sil(params, driver, load_calibration(), config, log_path=log)
+    wall = time.perf_counter() - start
+    simulated = float(result.columns["time_s"][-1])
+    return simulated / wall, digest(log)
+
+
+def whole_command(bus: str, duration_s: float | None, folder: Path) -> tuple[float, dict[str, str]]:
+    """(wall s of ``cvtbench sim``, {file: SHA-256} of bus.log and signals.csv)."""
+    out = folder / f"sim-{bus}"
+    args = [sys.executable, "-m", "tools.cli", "sim", "--out", str(out), "--cycle",
+            "manhattan_bus", "--no-plots", "--quiet", "--bus", bus]
+    if duration_s is not None:
+        args += ["--duration", f"{duration_s:g}"]
+    start = time.perf_counter()
+    subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - start
+    return wall, {name: digest(out / name) for name in ("bus.log", "signals.csv")}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeat", type=int, default=3, help="rounds (default 3)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="simulated s (default: the whole cycle, 1089 s)")
+    args = parser.parse_args()
+    run_sil(load_vehicle_params(),  # the kernels loaded from numba's cache first
+            CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], load_vehicle_params()),
+            load_calibration(), SilConfig(duration_s=1.0))
+    loops: dict[str, list[float]] = {lane: [] for lane in LANES}
+    wholes: dict[str, list[float]] = {lane: [] for lane in LANES}
+    logs: dict[str, set[str]] = {lane: set() for lane in LANES}
+    files: dict[str, set[str]] = {lane: set() for lane in LANES}
+    with tempfile.TemporaryDirectory(prefix="cvtbench-lanes-") as scratch:
+        folder = Path(scratch)
+        for round_ in range(args.repeat):
+            order = LANES if round_ % 2 == 0 else LANES[::-1]
+            for lane in order:
+                rate, log = loop_rate(lane, args.duration, folder)
+                loops[lane].append(rate)
+                logs[lane].add(log)
+                wall, hashes = whole_command(lane, args.duration, folder)
+                wholes[lane].append(wall)
+                files[lane].add(" ".join(f"{k}={v}" for k, v in sorted(hashes.items())))
+            print(f"round {round_ + 1}: " + ", ".join(
+                f"{lane} loop {loops[lane][-1]:.0f}x, sim {wholes[lane][-1]:.2f} s"
+                for lane in LANES), flush=True)
+    same = len(logs["virtual"] | logs["lockstep"]) == 1 and \
+        len(files["virtual"] | files["lockstep"]) == 1
+    loop = {lane: statistics.median(v) for lane, v in loops.items()}
+    whole = {lane: statistics.median(v) for lane, v in wholes.items()}
+    print(f"\nmanhattan_bus, {args.repeat} alternating rounds, medians:")
+    print(f"{'':24s} {'virtual':>10s} {'lockstep':>10s} {'ratio':>7s}")
+    print(f"{'loop (x real time)':24s} {loop['virtual']:10.0f} {loop['lockstep']:10.0f} "
+          f"{loop['lockstep'] / loop['virtual']:7.2f}")
+    print(f"{'whole sim command (s)':24s} {whole['virtual']:10.2f} {whole['lockstep']:10.2f} "
+          f"{whole['virtual'] / whole['lockstep']:7.2f}")
+    print(f"bus.log and signals.csv the same bytes on both lanes: {'yes' if same else 'NO'}")
+    print(f"targets: loop >= {LOOP_TARGET_X:.0f}x: "
+          f"{'met' if loop['lockstep'] >= LOOP_TARGET_X else 'not met'} "
+          f"({loop['lockstep']:.0f}x); whole command >= {WHOLE_TARGET_RATIO:g}x faster: "
+          f"{'met' if whole['virtual'] / whole['lockstep'] >= WHOLE_TARGET_RATIO else 'not met'}"
+          f" ({whole['virtual'] / whole['lockstep']:.2f}x)")
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
