@@ -19,7 +19,9 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 # the helper's module, not its dotted name: a module naming it is counted among
@@ -41,9 +43,6 @@ def _compile_group(group: str) -> None:
 
         EcuNode(default_codec(), load_calibration())  # compiles its step on scratch copies
     elif group == "plant":
-        import tempfile
-        from pathlib import Path
-
         from tools.sim.simulate import simulate  # start-up: as EcuNode above
 
         run = simulate(cycle="manhattan_bus", tcu=False, duration=1.0)
