@@ -476,6 +476,48 @@ def run_sil(
             if progress is not None:
                 progress(n_ticks / n_samples)
 
+    def direct_tick(t_us: int) -> None:
+        """:func:`tick` on the lock-step lane with the plant and the TCU alone on the bus
+        (no tester, no third sender): each frame handed to the other node's receive
+        checks at once, in send order, with the arguments :func:`deliver` gives them
+        (the frame's timestamp as the time it is read), and tapped as sent."""
+        nonlocal n_ticks
+        now_s = t_us / 1e6
+        frames = frames_due(t_us // 1000, now_s)
+        if frame_filter is not None:
+            frames = frame_filter.process(frames, now_s)
+        if tap is not None:
+            for msg in frames:
+                tap(msg)
+        if tcu_tick is not None:
+            for msg in frames:
+                tcu_receive(msg.arbitration_id, msg.data, msg.timestamp, msg.is_extended_id,
+                            msg.is_remote_frame)
+            replies = tcu_tick(now_s)
+            if tap is not None:
+                for msg in replies:
+                    tap(msg)
+            if recorder is not None:
+                recorder.end_tick()
+            for msg in replies:
+                plant_receive(msg.arbitration_id, msg.data, msg.timestamp, msg.is_extended_id,
+                              msg.is_remote_frame)
+        elif recorder is not None:
+            recorder.end_tick()
+        apply_inputs(now_s)
+        if record:
+            sampler.sample(now_s)
+        if monitor is not None:
+            monitor(now_s, plant, tcu)
+        n_ticks += 1
+        if n_ticks % progress_every == 0:
+            interrupt.check()  # a Ctrl-C that a library swallowed (cvtbase.interrupt)
+            if progress is not None:
+                progress(n_ticks / n_samples)
+
+    if lockstep and tester is None and inject is None:
+        tick = direct_tick  # noqa: F811 - the same exchange without the inboxes
+
     # the driver is asked once per tick when it only changes its command at ticks
     # (the cycle follower), else every step; then the plant steps to the next call
     steps_per_call = steps_per_tick if holds_over_ticks(driver) else 1
