@@ -95,6 +95,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cvtbase.jit import jit
 from dbc.codec import Codec, MessageSpec
 from dbc.e2e import COUNTER_MODULO, MAX_COUNTER_JUMP
 from dbc.kernel import CHECK_CRC, CHECK_LENGTH, CHECK_RANGE, check_frame
@@ -127,6 +128,8 @@ EXCLUSIVE_MIN_CYCLES = 0.5
 EARLY_CONFLICT_S = 0.1
 EARLY_CONFLICT_FRAMES = 5
 _CHECK_REASONS = {CHECK_LENGTH: "length", CHECK_CRC: "crc", CHECK_RANGE: "range"}
+#: every rejection code of :func:`receive_frame` (the ``COMMIT_*`` ones set below)
+_REASONS = dict(_CHECK_REASONS)
 
 
 @dataclass
@@ -174,6 +177,48 @@ class RxCounts:
         }
 
 
+# The state the checks that keep state (``early``, ``stale``, ``counter``) keep per
+# message: one float64 vector per slot (``RxSlot.st``), read and written by the
+# compiled :func:`commit_state` (integers held exactly; NaN for "none").
+ST_LAST_TIME = 0        # now_s of the last accepted frame (-inf: none)
+ST_LAST_COUNTER = 1     # its alive counter (-1: none)
+ST_FRESH = 2            # 1: fresh (see Receiver.update)
+ST_MIN_INTERVAL = 3     # ``early``: frames closer than this to the last accepted one; 0 off
+ST_PHASE = 4            # the counter's phase against this node's clock; -1: none yet
+ST_SUSPECT_SINCE = 5    # a jumped phase seen since (NaN: none) ...
+ST_SUSPECT_PHASE = 6    # ... and that phase
+ST_AFTER_GAP = 7        # 1: the jump came after a silence (a restart: taken after RELOCK_S)
+ST_PREVIOUS_PHASE = 8   # the phase before one taken that way (frames back at it: at once)
+ST_ACQUIRE_UNTIL = 9    # the phase is being taken until this time ...
+ST_LAST_SEEN = 10       # the last frame that passed its length, CRC and range checks
+ST_LAST_ARRIVAL = 11    # the bus's timestamp of the last accepted frame (``early``)
+ST_EARLY_PREV = 12      # ... and of the last frame rejected as ``early``
+ST_EARLY_RUN = 13       # evidence of a second sender in a row
+ST_BURST_COUNTER = 14   # the counter of the last early frame continuing the sequence; -1
+ST_TIMEOUT = 15         # the message's timeout (s)
+ST_HAS_COUNTER = 16     # 1: the message has an alive counter
+ST_TIME_CHECK = 17      # 1: the ``stale`` check is on (Receiver.time_check)
+ST_VOTES = 18           # ... from the frames counted at each phase meanwhile (16 cells)
+ST_SIZE = ST_VOTES + COUNTER_MODULO
+#: :func:`commit_state` / :func:`receive_frame` results beyond dbc.kernel's CHECK_*
+COMMIT_EARLY, COMMIT_STALE, COMMIT_COUNTER = 4, 5, 6
+_REASONS.update({COMMIT_EARLY: "early", COMMIT_STALE: "stale", COMMIT_COUNTER: "counter"})
+
+
+def slot_state(timeout_s: float, has_counter: bool, time_check: bool) -> np.ndarray:
+    """A message's state vector before its first frame."""
+    st = np.zeros(ST_SIZE)
+    st[ST_LAST_TIME] = st[ST_ACQUIRE_UNTIL] = st[ST_LAST_SEEN] = -np.inf
+    st[ST_LAST_ARRIVAL] = st[ST_EARLY_PREV] = -np.inf
+    st[ST_LAST_COUNTER] = st[ST_PHASE] = st[ST_SUSPECT_PHASE] = -1.0
+    st[ST_PREVIOUS_PHASE] = st[ST_BURST_COUNTER] = -1.0
+    st[ST_SUSPECT_SINCE] = np.nan
+    st[ST_TIMEOUT] = timeout_s
+    st[ST_HAS_COUNTER] = float(has_counter)
+    st[ST_TIME_CHECK] = float(time_check)
+    return st
+
+
 @dataclass
 class RxSlot:
     spec: MessageSpec
@@ -184,37 +229,12 @@ class RxSlot:
     row: int
     #: the checked values before they are committed to ``raw``
     scratch: np.ndarray
+    #: the state of the checks that keep state (``ST_*``; :func:`commit_state`)
+    st: np.ndarray
+    #: (as ``st``, for the readers in Python: the same values, set with it)
     last_time_s: float = float("-inf")
-    last_counter: int = -1
     fresh: bool = False
     received: bool = False
-    #: reject frames closer than this to the last accepted one (``early``); 0: off
-    min_interval_s: float = 0.0
-    #: the counter's phase against this node's clock (``stale``); -1: none yet
-    phase: int = -1
-    #: a jumped phase seen since (None: none), and that phase
-    suspect_since_s: float | None = None
-    suspect_phase: int = -1
-    #: the jump came after a silence (a restart): it may be taken after RELOCK_S
-    suspect_after_gap: bool = False
-    #: the phase before the last one taken that way: frames back at it are taken
-    #: at once (the end of a delay); -1: none
-    previous_phase: int = -1
-    #: the phase is being taken (``ACQUIRE_S`` from the first frame) until this time
-    acquire_until_s: float = float("-inf")
-    #: ... from the frames counted at each phase meanwhile
-    phase_votes: list[int] = field(default_factory=lambda: [0] * COUNTER_MODULO)
-    #: the last frame of this message that passed its length, CRC and range checks
-    last_seen_s: float = float("-inf")
-    #: the bus's timestamp of the last accepted frame (``early``)
-    last_arrival_s: float = float("-inf")
-    #: ... and of the last frame rejected as ``early``
-    early_prev_s: float = float("-inf")
-    #: evidence of a second sender in a row, each within EARLY_CONFLICT_S of the one before
-    early_run: int = 0
-    #: the counter of the last ``early`` frame that continued the sequence of the
-    #: last accepted one (one sender's burst); -1: none since the last accepted frame
-    burst_counter: int = -1
     per_reason: dict[str, int] = field(default_factory=dict)
     #: SecOC: this message is secured (its frames wait for their authenticator)
     secured: bool = False
@@ -224,11 +244,141 @@ class RxSlot:
     last_fv: int = -1
     cycle_s: float = 0.1
 
+    @property
+    def last_counter(self) -> int:
+        return int(self.st[ST_LAST_COUNTER])
 
-def _near(a: int, b: int) -> bool:
+    @property
+    def phase(self) -> int:
+        return int(self.st[ST_PHASE])
+
+
+@jit
+def _near_phase(a: int, b: int) -> bool:
     """Two counter phases within ``PHASE_TOLERANCE`` of each other (mod 16)."""
     d = (a - b) % COUNTER_MODULO
     return d <= PHASE_TOLERANCE or d >= COUNTER_MODULO - PHASE_TOLERANCE
+
+
+@jit
+def _second_sender_run(st: np.ndarray, stamp_s: float) -> bool:
+    """Evidence of a second sender: True when it makes EARLY_CONFLICT_FRAMES in a row,
+    each within EARLY_CONFLICT_S of the one before (a stranger)."""
+    run = st[ST_EARLY_RUN] + 1.0 if stamp_s - st[ST_EARLY_PREV] <= EARLY_CONFLICT_S else 1.0
+    st[ST_EARLY_RUN] = run
+    return run >= EARLY_CONFLICT_FRAMES
+
+
+@jit
+def commit_state(st: np.ndarray, counter: int, stamp_s: float, now_s: float
+                 ) -> tuple[int, int, bool]:
+    """The checks that keep state (``early``, ``stale``, ``counter``) of one frame of a
+    message whose length, CRC and range passed, on its state ``st`` (``ST_*``):
+    returns (0 or a ``COMMIT_*`` rejection, frames lost before it, a stranger seen).
+    Accepted, ``st`` holds it as the last frame (``now_s`` its time, ``stamp_s`` the
+    bus's timestamp; ``counter`` its alive counter, -1 for none)."""
+    stranger = False
+    lost = 0
+    fresh = st[ST_FRESH] != 0.0
+    timeout_s = st[ST_TIMEOUT]
+    min_interval = st[ST_MIN_INTERVAL]
+    if min_interval > 0.0 and fresh and stamp_s - st[ST_LAST_ARRIVAL] < min_interval:
+        # too soon after the last accepted frame: one sender's frames held back
+        # and sent at once (a stall of its host or of a bus server) carry the
+        # counters that follow the last accepted one, in order; a second sender's
+        # do not, or its counters come again from the genuine sender
+        base = int(st[ST_BURST_COUNTER]) if st[ST_BURST_COUNTER] >= 0.0 \
+            else int(st[ST_LAST_COUNTER])
+        if counter >= 0 and base >= 0 and counter == (base + 1) % COUNTER_MODULO:
+            st[ST_BURST_COUNTER] = counter
+        else:
+            stranger = _second_sender_run(st, stamp_s)
+        st[ST_EARLY_PREV] = stamp_s
+        return COMMIT_EARLY, lost, stranger
+    last = int(st[ST_LAST_COUNTER])
+    if st[ST_BURST_COUNTER] >= 0.0:
+        # the first frame after early ones (a burst is only taken with counters,
+        # after an accepted frame): a counter they carried already is the genuine
+        # sender's after a stranger's (a burst's frames are not sent again)
+        burst_counter = int(st[ST_BURST_COUNTER])
+        burst = (burst_counter - last) % COUNTER_MODULO
+        if (counter - last) % COUNTER_MODULO <= burst:
+            stranger = _second_sender_run(st, stamp_s)
+        else:
+            # the burst's frames were the sender's, in order: the sequence
+            # goes on from the last of them (their values are lost, not wrong)
+            lost += burst
+            last = burst_counter
+            st[ST_LAST_COUNTER] = last
+        st[ST_BURST_COUNTER] = -1.0
+    seen_s = st[ST_LAST_SEEN]
+    st[ST_LAST_SEEN] = now_s
+    if st[ST_HAS_COUNTER] != 0.0:
+        phase = (counter - int(np.rint(stamp_s * TIMEOUT_CYCLES / timeout_s))) % COUNTER_MODULO
+        old_phase = int(st[ST_PHASE])
+        previous = int(st[ST_PREVIOUS_PHASE])
+        if st[ST_TIME_CHECK] == 0.0:
+            pass
+        elif old_phase < 0 or stamp_s < st[ST_ACQUIRE_UNTIL]:
+            if old_phase < 0:
+                st[ST_ACQUIRE_UNTIL] = stamp_s + ACQUIRE_S
+            st[ST_VOTES + phase] += 1.0
+            # the phase most frames came at (the first of equals): taken below
+            best = 0
+            for v in range(1, COUNTER_MODULO):
+                if st[ST_VOTES + v] > st[ST_VOTES + best]:
+                    best = v
+            phase = best
+        elif previous >= 0 and _near_phase(phase, previous):
+            st[ST_PHASE] = previous  # back on the sender's first time base
+            st[ST_PREVIOUS_PHASE] = -1.0
+        elif old_phase >= 0 and not _near_phase(phase, old_phase):
+            if st[ST_SUSPECT_SINCE] != st[ST_SUSPECT_SINCE] or \
+                    not _near_phase(phase, int(st[ST_SUSPECT_PHASE])):
+                # after a silence (no frame at all), not after rejected ones
+                st[ST_AFTER_GAP] = 1.0 if now_s - seen_s > timeout_s else 0.0
+                st[ST_SUSPECT_SINCE] = now_s
+                st[ST_SUSPECT_PHASE] = phase
+            if st[ST_AFTER_GAP] == 0.0 or now_s - st[ST_SUSPECT_SINCE] < RELOCK_S:
+                return COMMIT_STALE, lost, stranger
+            if previous < 0:
+                st[ST_PREVIOUS_PHASE] = old_phase
+        st[ST_SUSPECT_SINCE] = np.nan
+        last_time = st[ST_LAST_TIME]
+        if not (fresh and (counter - last) % COUNTER_MODULO == 1
+                and now_s - last_time <= timeout_s):
+            # anything but the next frame in sequence of a fresh message
+            stale = not fresh or now_s - last_time > timeout_s
+            if last >= 0:
+                delta = (counter - last) % COUNTER_MODULO
+                if delta == 0:  # repeated, also after a timeout: a frozen sender stays out
+                    return COMMIT_COUNTER, lost, stranger
+                if stale:
+                    delta = 1  # first frame after a timeout: resynchronise on it
+                elif delta > MAX_COUNTER_JUMP:
+                    st[ST_LAST_COUNTER] = counter  # resynchronise on it
+                    return COMMIT_COUNTER, lost, stranger
+                lost += delta - 1
+        st[ST_LAST_COUNTER] = counter
+        st[ST_PHASE] = phase
+    st[ST_LAST_TIME] = now_s
+    st[ST_LAST_ARRIVAL] = stamp_s
+    st[ST_FRESH] = 1.0
+    return 0, lost, stranger
+
+
+@jit
+def receive_frame(tx_i: np.ndarray, row: int, data: np.ndarray, scratch: np.ndarray,
+                  st: np.ndarray, stamp_s: float, now_s: float) -> tuple[int, int, bool]:
+    """One frame of an unsecured message through every check: length, CRC and range
+    (:func:`dbc.kernel.check_frame`, the values into ``scratch``), then
+    :func:`commit_state`.  Returns (0, a ``CHECK_*`` or a ``COMMIT_*`` rejection;
+    frames lost; a stranger seen)."""
+    code = check_frame(tx_i, row, data, scratch, True)
+    if code:
+        return code, 0, False
+    counter = data[1] & 0x0F if st[ST_HAS_COUNTER] != 0.0 else -1  # bits 8..11
+    return commit_state(st, counter, stamp_s, now_s)
 
 
 class Receiver:
@@ -273,6 +423,8 @@ class Receiver:
                     single_timeout_s=SINGLE_TIMEOUT_CYCLES * cycle_s,
                     row=codec.row[spec.frame_id],
                     scratch=np.zeros(len(spec.signals), dtype=np.int64),
+                    st=slot_state(TIMEOUT_CYCLES * cycle_s, spec.counter is not None,
+                                  time_check),
                     cycle_s=cycle_s,
                 )
         #: SecOC: authenticator frame ID -> the slot of the message it secures
@@ -286,7 +438,7 @@ class Receiver:
                     self._auth_slot[auth_id] = slot
         for name in exclusive:
             slot = self.slots[codec.message(name).frame_id]
-            slot.min_interval_s = EXCLUSIVE_MIN_CYCLES * slot.timeout_s / TIMEOUT_CYCLES
+            slot.st[ST_MIN_INTERVAL] = EXCLUSIVE_MIN_CYCLES * slot.timeout_s / TIMEOUT_CYCLES
         self.required = tuple(codec.message(name).frame_id for name in required)
         for frame_id in self.required:
             if frame_id not in self.slots:
@@ -334,13 +486,19 @@ class Receiver:
             self._reject("unknown_id", frame_id, now_s)
             return None
         values = slot.scratch
+        stamp_s = now_s if arrival_s is None else arrival_s
+        if not slot.secured:
+            # length, CRC, unpack with the range check, then the checks that keep
+            # state: one compiled call, the values in scratch until accepted
+            code, lost, stranger = receive_frame(self._tx_i, slot.row, data, values,
+                                                 slot.st, stamp_s, now_s)
+            return self._committed(slot, frame_id, now_s, code, lost, stranger, None)
         # length, CRC, unpack with the range check (dbc.kernel, compiled),
         # into scratch before committing anything
         code = check_frame(self._tx_i, slot.row, data, values, True)
         if code:
             self._reject(_CHECK_REASONS[code], frame_id, now_s)
             return None
-        stamp_s = now_s if arrival_s is None else arrival_s
         if slot.secured:  # to wait for its authenticator
             self._expire(slot, now_s)
             if len(slot.pending) >= AUTH_MAX_PENDING:
@@ -351,7 +509,7 @@ class Receiver:
             slot.pending.append([now_s, bytes(data), data[1] & 0x0F, False, values.tolist(),
                                  stamp_s])
             return None
-        return self._commit(slot, frame_id, data, now_s, None, stamp_s)
+        return None  # (secured: committed with its authenticator)
 
     def _expire(self, slot: RxSlot, now_s: float) -> None:
         """Drop the frames that waited too long for their authenticator."""
@@ -395,109 +553,43 @@ class Receiver:
         self._reject("auth_missing", frame_id, now_s)  # nothing to authenticate
         return None
 
-    def _second_sender(self, slot: RxSlot, stamp_s: float, now_s: float) -> None:
-        """Evidence of a second sender of an exclusive message: EARLY_CONFLICT_FRAMES
-        of them, each within EARLY_CONFLICT_S of the one before, are a stranger."""
-        run = slot.early_run + 1 if stamp_s - slot.early_prev_s <= EARLY_CONFLICT_S else 1
-        slot.early_run = run
-        if run >= EARLY_CONFLICT_FRAMES:
-            self.early_last_s = self.conflict_last_s = now_s
-            if self.early_first_s is None:
-                self.early_first_s = now_s
-            if self.conflict_first_s is None:
-                self.conflict_first_s = now_s
+    def _stranger(self, now_s: float) -> None:
+        """A second sender of an exclusive message (:func:`commit_state`'s evidence)."""
+        self.early_last_s = self.conflict_last_s = now_s
+        if self.early_first_s is None:
+            self.early_first_s = now_s
+        if self.conflict_first_s is None:
+            self.conflict_first_s = now_s
 
     def _commit(self, slot: RxSlot, frame_id: int, data: bytes | bytearray,
                 now_s: float, checked: list[int] | None = None,
                 stamp_s: float | None = None) -> MessageSpec | None:
-        """The checks that keep state (early, stale, counter), then store the values
-        checked (``checked``, else those in ``slot.scratch``); ``stamp_s`` the bus's
-        timestamp of the frame (default ``now_s``: see :meth:`receive`)."""
-        spec = slot.spec
-        values = slot.scratch
-        if stamp_s is None:
-            stamp_s = now_s
-        counter = data[1] & 0x0F if spec.counter is not None else -1  # bits 8..11
-        if (slot.min_interval_s and slot.fresh
-                and stamp_s - slot.last_arrival_s < slot.min_interval_s):
-            # too soon after the last accepted frame: one sender's frames held back
-            # and sent at once (a stall of its host or of a bus server) carry the
-            # counters that follow the last accepted one, in order; a second sender's
-            # do not, or its counters come again from the genuine sender
-            base = slot.burst_counter if slot.burst_counter >= 0 else slot.last_counter
-            if counter >= 0 and base >= 0 and counter == (base + 1) % COUNTER_MODULO:
-                slot.burst_counter = counter
-            else:
-                self._second_sender(slot, stamp_s, now_s)
-            slot.early_prev_s = stamp_s
-            self._reject("early", frame_id, now_s)
+        """The checks that keep state (early, stale, counter: :func:`commit_state`),
+        then store the values checked (``checked``, else those in ``slot.scratch``);
+        ``stamp_s`` the bus's timestamp of the frame (default ``now_s``: see
+        :meth:`receive`)."""
+        counter = data[1] & 0x0F if slot.spec.counter is not None else -1  # bits 8..11
+        code, lost, stranger = commit_state(slot.st, counter,
+                                            now_s if stamp_s is None else stamp_s, now_s)
+        return self._committed(slot, frame_id, now_s, code, lost, stranger, checked)
+
+    def _committed(self, slot: RxSlot, frame_id: int, now_s: float, code: int, lost: int,
+                   stranger: bool, checked: list[int] | None) -> MessageSpec | None:
+        """The Python side of a frame the kernels checked: counts, a stranger's
+        times, and for an accepted frame its values and the slot's times."""
+        if lost:
+            self.counts.lost_frames += lost
+        if stranger:
+            self._stranger(now_s)
+        if code:
+            self._reject(_REASONS[code], frame_id, now_s)
             return None
-        if slot.burst_counter >= 0:
-            # the first frame after early ones (a burst is only taken with counters,
-            # after an accepted frame): a counter they carried already is the genuine
-            # sender's after a stranger's (a burst's frames are not sent again)
-            burst = (slot.burst_counter - slot.last_counter) % COUNTER_MODULO
-            if (counter - slot.last_counter) % COUNTER_MODULO <= burst:
-                self._second_sender(slot, stamp_s, now_s)
-            else:
-                # the burst's frames were the sender's, in order: the sequence
-                # goes on from the last of them (their values are lost, not wrong)
-                self.counts.lost_frames += burst
-                slot.last_counter = slot.burst_counter
-            slot.burst_counter = -1
-        seen_s, slot.last_seen_s = slot.last_seen_s, now_s
-        if spec.counter is not None:
-            phase = (counter - round(stamp_s * TIMEOUT_CYCLES / slot.timeout_s)) % COUNTER_MODULO
-            if not self.time_check:
-                pass
-            elif slot.phase < 0 or stamp_s < slot.acquire_until_s:
-                if slot.phase < 0:
-                    slot.acquire_until_s = stamp_s + ACQUIRE_S
-                votes = slot.phase_votes
-                votes[phase] += 1
-                # the phase most frames came at (the first of equals): taken below
-                phase = votes.index(max(votes))
-            elif slot.previous_phase >= 0 and _near(phase, slot.previous_phase):
-                slot.phase = slot.previous_phase  # back on the sender's first time base
-                slot.previous_phase = -1
-            elif slot.phase >= 0 and not _near(phase, slot.phase):
-                if slot.suspect_since_s is None or not _near(phase, slot.suspect_phase):
-                    # after a silence (no frame at all), not after rejected ones
-                    slot.suspect_after_gap = now_s - seen_s > slot.timeout_s
-                    slot.suspect_since_s = now_s
-                    slot.suspect_phase = phase
-                if not slot.suspect_after_gap or now_s - slot.suspect_since_s < RELOCK_S:
-                    self._reject("stale", frame_id, now_s)
-                    return None
-                if slot.previous_phase < 0:
-                    slot.previous_phase = slot.phase
-            slot.suspect_since_s = None
-            last = slot.last_counter
-            if not (slot.fresh and (counter - last) % COUNTER_MODULO == 1
-                    and now_s - slot.last_time_s <= slot.timeout_s):
-                # anything but the next frame in sequence of a fresh message
-                stale = not slot.fresh or now_s - slot.last_time_s > slot.timeout_s
-                if last >= 0:
-                    delta = (counter - last) % COUNTER_MODULO
-                    if delta == 0:  # repeated, also after a timeout: a frozen sender stays out
-                        self._reject("counter", frame_id, now_s)
-                        return None
-                    if stale:
-                        delta = 1  # first frame after a timeout: resynchronise on it
-                    elif delta > MAX_COUNTER_JUMP:
-                        slot.last_counter = counter  # resynchronise on it
-                        self._reject("counter", frame_id, now_s)
-                        return None
-                    self.counts.lost_frames += delta - 1
-            slot.last_counter = counter
-            slot.phase = phase
-        slot.raw[:] = values.tolist() if checked is None else checked
+        slot.raw[:] = slot.scratch.tolist() if checked is None else checked
         slot.last_time_s = now_s
-        slot.last_arrival_s = stamp_s
         slot.fresh = True
         slot.received = True
         self.counts.accepted += 1
-        return spec
+        return slot.spec
 
     def update(self, now_s: float) -> None:
         """Advance supervision to ``now_s``: count timeouts of stale messages (and with
@@ -507,6 +599,7 @@ class Receiver:
                 self._expire(slot, now_s)
             if slot.fresh and now_s - slot.last_time_s > slot.timeout_s:
                 slot.fresh = False
+                slot.st[ST_FRESH] = 0.0
                 self.counts.timeouts += 1
 
     def slot(self, name: str) -> RxSlot:
