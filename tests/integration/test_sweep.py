@@ -90,3 +90,30 @@ def test_sweep_runs_both_control_modes_side_by_side(tmp_path: Path,
     data = json.loads((out / "sweep.json").read_text())
     assert {t["control"] for t in data["tradeoff"]} == {"coordinated", "ratio-only"}
     assert main(["sweep", "--control", "paper", "--out", str(tmp_path / "x")]) == 2
+
+
+@pytest.mark.slow  # 6 runs and their drivability runs: its own CI step (-m slow)
+def test_sweep_takes_driver_styles_side_by_side_on_the_lockstep_lane(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--driver calm,aggressive``: each style its own cases (the map's too), a column
+    of the table, its own trade-off line; the cases on the lock-step lane, said so."""
+    out = tmp_path / "drivers"
+    assert main(["sweep", "--cycle", "manhattan_bus", "--duration", "60", "--probability",
+                 "0,1", "--control", "coordinated", "--driver", "calm,aggressive",
+                 "--no-fixed-pedal", "--out", str(out), "--jobs", "1"]) == 0
+    table = list(csv.DictReader((out / "sweep.csv").open()))
+    assert [(r["driver"], r["p"]) for r in table] == [
+        ("calm", "map"), ("calm", "0"), ("calm", "1"),
+        ("aggressive", "map"), ("aggressive", "0"), ("aggressive", "1")]
+    fuel = {(r["driver"], r["p"]): float(r["fuel_g"]) for r in table}
+    # the same cycle, pressed harder: more fuel at every p, and on the map
+    assert all(fuel[("aggressive", p)] > fuel[("calm", p)] for p in ("map", "0", "1"))
+    captured = capsys.readouterr()
+    assert "driver" in captured.out.splitlines()[0]
+    assert "cycle, table1, calm driver, coordinated: economy against sporty" in captured.out
+    assert "cycle, table1, aggressive driver, coordinated: economy against sporty" in captured.out
+    assert "lock-step lane" in captured.err
+    rows = [json.loads(p.read_text()) for p in (out / "cases").glob("*.json")]
+    assert rows and {r["row"]["bus"] for r in rows} == {"lockstep"}
+    assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["sweep", "--driver", "sleepy", "--out", str(tmp_path / "x")]) == 2

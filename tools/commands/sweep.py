@@ -92,6 +92,10 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
                         "pedal; vehicle; control; p): a quick look")
     parser.add_argument("--dry-run", action="store_true",
                         help="print the cases and the estimated time, run nothing")
+    parser.add_argument("--driver", default="normal", metavar="STYLE[,STYLE]",
+                        help="the cycle follower's driving style: calm, normal (default), "
+                        "aggressive, or several comma-separated, each its own cases "
+                        "(docs/DRIVERS.md; the fixed pedal is the first one's)")
     parser.add_argument("--bus", choices=BUS_LANES, default=BATCH_DEFAULT,
                         help="the lane the cases run on: lockstep (default: frames handed "
                         "from node to node, faster) or virtual (python-can's virtual bus); "
@@ -114,6 +118,15 @@ def parse_probabilities(text: str) -> list[float]:
         values.append(value)
     if not values:
         raise InputError("--probability: give at least one value")
+    return values
+
+
+def parse_drivers(text: str) -> list[str]:
+    values = [part.strip() for part in text.split(",") if part.strip()]
+    bad = [v for v in values if v not in ("calm", "normal", "aggressive")]
+    if bad or not values:
+        raise InputError(f"--driver: expected calm, normal and/or aggressive "
+                         f"(comma-separated), got {text!r}")
     return values
 
 
@@ -153,17 +166,19 @@ def run(args: argparse.Namespace) -> int:
                    progress=case_progress("sweep"), info=say,
                    warn=lambda text: say(f"warning: {text}"),
                    control=parse_controls(args.control), limit=args.limit,
-                   dry_run=args.dry_run, bus=args.bus)
+                   dry_run=args.dry_run, bus=args.bus, driver=parse_drivers(args.driver))
     if args.dry_run:
         print("\n".join(result.plan))
         return 0
     rows = result.rows
-    print(f"{'drive':>6} {'vehicle':>10} {'control':>11} {'p':>5} {'g/km':>7} {'g/wheel kWh':>12} "
+    print(f"{'drive':>6} {'vehicle':>10} {'driver':>10} {'control':>11} {'p':>5} {'g/km':>7} "
+          f"{'g/wheel kWh':>12} "
           f"{'optimum':>8} {'engine g/kWh':>13} {'wheel kWh':>10} {'0-20 s at 50%':>14} "
           f"{'tip-in +5 s':>12} {'reserve kW':>10} {'line all med':>12} {'p95':>6} {'masked med':>10} "
           f"{'p95':>6} {'at min':>6} {'at max':>6}")
     for row in rows:
         print(f"{str(row['drive_kind'])[:6]:>6} {str(row['vehicle'])[:10]:>10} "
+              f"{str(row.get('driver'))[:10]:>10} "
               f"{str(row['control'])[:11]:>11} {str(row['p']):>5} {_fmt(row['fuel_g_per_km'], 7, 1)} "
               f"{_fmt(row['fuel_g_per_wheel_kWh'], 12, 1)} "
               f"{_fmt(row.get('optimum_fuel_g_per_wheel_kWh'), 8, 1)} "

@@ -24,9 +24,17 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
     except ImportError:
         print("sweep: matplotlib not installed, no plot", file=sys.stderr)
         return None
-    groups: dict[tuple[Any, Any], list[dict[str, Any]]] = {}
+    # one line per drive, vehicle, driver style and control mode (the map's runs, with
+    # no TCU and so no control mode, join the lines of their drive, vehicle and driver)
+    controls = sorted({str(r.get("control")) for r in rows
+                       if r.get("control") not in (None, "-")})
+    drivers = {str(r.get("driver")) for r in rows if r.get("driver") not in (None, "-")}
+    groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for r in rows:
-        groups.setdefault((r.get("drive_kind", "cycle"), r.get("vehicle", "")), []).append(r)
+        own = r.get("control")
+        for control in ([own] if own not in (None, "-") else controls or [None]):
+            groups.setdefault((r.get("drive_kind", "cycle"), r.get("vehicle", ""),
+                               r.get("driver") or "-", control), []).append(r)
 
     OPTIMUM_KEY = "optimum_fuel_g_per_wheel_kWh"
 
@@ -44,12 +52,17 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
     # the plain map's level per panel: (value -> the drives it is for, their colour)
     plain_levels: list[dict[float, tuple[list[str], str]]] = [{} for _ in panels]
     with_optimum = False
-    for i, ((kind, vehicle), group) in enumerate(sorted(groups.items(), key=str)):
+    for i, ((kind, vehicle, driver, control), group) in enumerate(
+            sorted(groups.items(), key=str)):
         color = colors[i % len(colors)]
         tcu = [r for r in group if isinstance(r["probability"], float)
                and np.isfinite(r["probability"])]
         plain = [r for r in group if r not in tcu]
         label = f"{vehicle}, {'cycle' if kind == 'cycle' else 'fixed pedal'}"
+        if len(drivers) > 1 and driver != "-":
+            label += f", {driver} driver"
+        if len(controls) > 1 and control is not None:
+            label += f", {control}"
         for ax, (key, _), levels in zip(axes, panels, plain_levels, strict=True):
             ax.plot([r["probability"] for r in tcu], [r.get(key, np.nan) for r in tcu], "o-",
                     color=color, label=label)
@@ -90,7 +103,8 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
     head = (info or st.RunInfo(command="sweep", mode="")).title()
     return st.finish(fig, path, head, ["one run per value of p, fixed in the TCU; dashed: "
                                        "the CVT's own map, no TCU; the launch and tip-in "
-                                       "runs are the same for the cycle and the fixed pedal",
+                                       "runs are the same for the cycle, the fixed pedal "
+                                       "and every driver style",
                                        "static optimum: the least fuel any ratio schedule "
                                        "could have burnt on that drive (no inertia cost)",
                                        f"tip-in: the driver holds {TIPIN_SPEED_KMH:g} km/h, "

@@ -46,7 +46,7 @@ from cvtbase.csvio import read_columns
 from cvtbase.errors import InputError
 from cvtbase.timing import CONTROL_PERIOD_S
 from ecu.calibration import load_calibration
-from plant_emulator.drivers import CycleFollower
+from plant_emulator.drivers import STYLES, CycleFollower
 from plant_emulator.engine import Engine
 from plant_emulator.params import DEFAULT_VEHICLE, load_vehicle_params
 from tools.metrics.summary import OPTIMUM_KEYS, PHASES, TIPIN_KEYS, launch_key
@@ -72,6 +72,7 @@ FIG9_COLUMNS = ("time_s", "engine_speed_rpm", "target_engine_speed_rpm",
 SWEEP_COLUMNS = {
     "drive_kind": "drive_kind",
     "vehicle": "vehicle",
+    "driver": "driver",
     "control": "control",
     "p": "p",
     "probability": "probability",
@@ -107,6 +108,8 @@ SWEEP_COLUMNS = {
 }
 #: the p axis's value of the plain CVT on its own map (no TCU)
 NO_TCU = "map"
+#: the driver styles in the tables' order (a pedal trace has none: ``-``)
+DRIVER_ORDER = {"calm": 0, "normal": 1, "aggressive": 2, "-": 3}
 
 
 def vehicle_entry(vehicle: str | None) -> str:
@@ -116,7 +119,7 @@ def vehicle_entry(vehicle: str | None) -> str:
 
 
 def fixed_pedal_trace(cycle: Path, vehicle: str | None, duration: float | None,
-                      path: Path) -> Path:
+                      path: Path, style: str | None = None) -> Path:
     """The open-loop pedal for the fixed-pedal comparison: the pedal and brake the
     driver model used on ``cycle`` with the plain CVT map (no TCU), written to
     ``path``; replayed unchanged for every p, so any difference is the
@@ -126,7 +129,8 @@ def fixed_pedal_trace(cycle: Path, vehicle: str | None, duration: float | None,
 
     params = load_vehicle_params(vehicle)
     cols = read_columns(cycle, ("time_s", "speed_kmh"))
-    driver = CycleFollower(cols["time_s"], cols["speed_kmh"], params, cycle.name)
+    driver = CycleFollower(cols["time_s"], cols["speed_kmh"], params, cycle.name,
+                           style=style)
     result = run_sil(params, driver, None, SilConfig(transmission="cvt", use_tcu=False,
                                                      duration_s=duration))
     c = result.columns
@@ -143,15 +147,17 @@ def sweep_study(values: list[float], cycle: Path, vehicle: str | list[str | None
                 calibration: str | None, duration: float | None,
                 fixed_pedal: Path | None = None, no_tcu: bool = True,
                 controls: tuple[str, ...] = ("coordinated", "ratio-only"),
-                limit: int | None = None, bus: str = BATCH_DEFAULT) -> Study:
+                limit: int | None = None, bus: str = BATCH_DEFAULT,
+                drivers: tuple[str, ...] = ("normal",)) -> Study:
     """The sweep as a study: one case per value of p (and the plain CVT map), per
-    control mode and vehicle, on the cycle and (with ``fixed_pedal``) on that
-    open-loop pedal, on the lane ``bus``."""
+    control mode, vehicle and driver style on the cycle and (with ``fixed_pedal``)
+    on that open-loop pedal, on the lane ``bus``."""
     vehicles = vehicle if isinstance(vehicle, list) else [vehicle]
     data: dict[str, Any] = {
         "name": "sweep",
         "cycles": [str(cycle)],
         "vehicles": [vehicle_entry(v) for v in vehicles],
+        "drivers": list(drivers),
         "calibrations": [calibration or "default"],
         "controls": list(controls),
         "p": list(values) + ([NO_TCU] if no_tcu else []),
@@ -169,7 +175,7 @@ def sweep_rows(study: Study, store: ResultStore) -> tuple[
     """(rows of the finished cases in order of drive, vehicle and p, failed rows, the
     Fig. 9 traces by p of the first vehicle's cycle runs)."""
     rows, failed, traces = [], [], {}
-    first_vehicle = first_control = None
+    first_vehicle = first_control = first_driver = None
     for row in store.rows(study.cases):
         if row["status"] != "ok":
             failed.append(row)
@@ -178,12 +184,15 @@ def sweep_rows(study: Study, store: ResultStore) -> tuple[
         first_vehicle = first_vehicle or row.get("vehicle")
         if row.get("control") not in (None, "-"):
             first_control = first_control or row.get("control")
+        if row.get("drive_kind") == "cycle":
+            first_driver = first_driver or row.get("driver")
         trace = store.trace(row["case"])
         if (trace is not None and row.get("drive_kind") == "cycle"
                 and row.get("vehicle") == first_vehicle and row.get("probability") is not None
-                and row.get("control") == first_control):
+                and row.get("control") == first_control and row.get("driver") == first_driver):
             traces[row["probability"]] = trace
     rows.sort(key=lambda r: (r["drive_kind"] != "cycle", str(r["vehicle"]),
+                             DRIVER_ORDER.get(str(r["driver"]), 9),
                              r["probability"] is not None, str(r["control"]),
                              -1.0 if r["probability"] is None else r["probability"]))
     return rows, failed, traces
@@ -212,21 +221,24 @@ def tradeoff_summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     (``economy_optimum_vs_sporty_fuel_g_per_wheel_kWh_pct``: an optimistic
     figure, with speed changes at no cost)."""
     out = []
-    groups: dict[tuple[Any, Any, Any], dict[Any, dict[str, Any]]] = {}
-    plain_rows = {(r["drive_kind"], r["vehicle"]): r for r in rows if r["probability"] is None}
+    groups: dict[tuple[Any, Any, Any, Any], dict[Any, dict[str, Any]]] = {}
+    plain_rows = {(r["drive_kind"], r["vehicle"], r.get("driver")): r
+                  for r in rows if r["probability"] is None}
     for r in rows:
         if r["probability"] is not None:
-            groups.setdefault((r["drive_kind"], r["vehicle"], r.get("control")), {})[
-                r["probability"]] = r
+            groups.setdefault((r["drive_kind"], r["vehicle"], r.get("driver"),
+                               r.get("control")), {})[r["probability"]] = r
 
     def pct(a: Any, b: Any) -> float:
         return 100.0 * (a / b - 1.0) if a and b else float("nan")
 
-    for (kind, vehicle, control), by_p in groups.items():
-        eco, sporty, plain = by_p.get(0.0), by_p.get(1.0), plain_rows.get((kind, vehicle))
+    for (kind, vehicle, driver, control), by_p in groups.items():
+        eco, sporty = by_p.get(0.0), by_p.get(1.0)
+        plain = plain_rows.get((kind, vehicle, driver))
         if eco is None:
             continue
-        entry: dict[str, Any] = {"drive_kind": kind, "vehicle": vehicle, "control": control}
+        entry: dict[str, Any] = {"drive_kind": kind, "vehicle": vehicle, "driver": driver,
+                                 "control": control}
         for name, other in (("sporty", sporty), ("map", plain)):
             if other is None:
                 continue
@@ -252,11 +264,15 @@ def tradeoff_lines(entries: list[dict[str, Any]]) -> list[str]:
         return f"{value:+.1f} %" if isinstance(value, float) and np.isfinite(value) else "n/a"
 
     lines = []
+    styles = {e.get("driver") for e in entries if e.get("driver") not in (None, "-")}
     for e in entries:
         if "economy_vs_sporty_fuel_g_per_wheel_kWh_pct" not in e:
             continue
         kind = "cycle" if e["drive_kind"] == "cycle" else "fixed pedal"
-        text = (f"{kind}, {e['vehicle']}, {e.get('control')}: economy against sporty "
+        # the driver named where it is not the one default style of the whole sweep
+        who = f", {e['driver']} driver" if e.get("driver") not in (None, "-") and (
+            len(styles) > 1 or e["driver"] != "normal") else ""
+        text = (f"{kind}, {e['vehicle']}{who}, {e.get('control')}: economy against sporty "
                 f"{pct(e['economy_vs_sporty_fuel_g_per_wheel_kWh_pct'])} fuel per positive "
                 f"wheel kWh ({pct(e['economy_vs_sporty_fuel_g_per_km_pct'])} per km)")
         if "economy_vs_map_fuel_g_per_wheel_kWh_pct" in e:
@@ -370,6 +386,7 @@ def sweep(
     limit: int | None = None,
     dry_run: bool = False,
     bus: str = BATCH_DEFAULT,
+    driver: str | list[str] | tuple[str, ...] = "normal",
 ) -> SweepResult:
     """The fuel / performance trade-off over p: one closed-loop case per value of
     ``probabilities`` (each 0..1) on ``cycle`` (a built-in name or a CSV path), as
@@ -383,8 +400,15 @@ def sweep(
     over the calibration.  ``limit``: only the first ``limit`` cases (in the order
     drive: the cycle, then the fixed pedal; vehicle; control; p); ``dry_run``: only the cases and the estimated time
     (``SweepResult.plan``), nothing run nor written; ``bus``: the lane the cases run on,
-    ``lockstep`` (default) or ``virtual`` (python-can's virtual bus): the same results."""
+    ``lockstep`` (default) or ``virtual`` (python-can's virtual bus): the same results;
+    ``driver``: the cycle follower's driving style (``calm``, ``normal``, ``aggressive``),
+    or a list of them, each its own cases (the fixed pedal is the first one's)."""
     check_bus(bus)
+    drivers = (driver,) if isinstance(driver, str) else tuple(driver)
+    if not drivers or any(d not in STYLES for d in drivers):
+        raise InputError(f"driver: expected {', '.join(STYLES)} (or a list of them), "
+                         f"got {driver!r}")
+    drivers = tuple(dict.fromkeys(drivers))
     if isinstance(probabilities, int | float):
         probabilities = [probabilities]
     values = []
@@ -416,22 +440,24 @@ def sweep(
     if dry_run:  # the fixed pedal's trace only to count its cases: in a folder of its own
         with tempfile.TemporaryDirectory(prefix="cvtbench-sweep-") as scratch:
             fixed = fixed_pedal_trace(cycle_path, names[0], duration,
-                                      Path(scratch) / "fixed_pedal.csv") if fixed_pedal else None
+                                      Path(scratch) / "fixed_pedal.csv",
+                                      drivers[0]) if fixed_pedal else None
             study = sweep_study(values, cycle_path, names, cal_name, duration, fixed,
                                 controls=tuple(dict.fromkeys(controls)), limit=limit,
-                                bus=bus)
+                                bus=bus, drivers=drivers)
         done = ResultStore(folder) if (folder / "cases").is_dir() else None
         workers = max(1, min(len(study.cases), jobs or os.cpu_count() or 1))
         return SweepResult([], [], {}, folder, plan=dry_run_lines(study, done, workers))
     fixed = fixed_pedal_trace(cycle_path, names[0], duration,
-                              folder / "fixed_pedal.csv") if fixed_pedal else None
+                              folder / "fixed_pedal.csv", drivers[0]) if fixed_pedal else None
     study = sweep_study(values, cycle_path, names, cal_name, duration, fixed,
                         controls=tuple(dict.fromkeys(controls)), limit=limit,
-                                bus=bus)
+                        bus=bus, drivers=drivers)
     store = ResultStore(folder)
     workers = max(1, min(len(study.cases), jobs or os.cpu_count() or 1))
     if info is not None:
-        info(f"{len(study.cases)} cases (p, control mode, vehicle, drive) on {cycle_path.name}, "
+        info(f"{len(study.cases)} cases (p, control mode, driver, vehicle, drive) on "
+             f"{cycle_path.name}, "
              f"on {lane_text(bus)}")
     stats = run_cases(study.cases, store, scheduler=scheduler, workers=workers,
                       progress=progress, info=info)
