@@ -26,8 +26,8 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
         return None
     # one line per drive, vehicle, driver style and control mode (the map's runs, with
     # no TCU and so no control mode, join the lines of their drive, vehicle and driver)
-    controls = sorted({str(r.get("control")) for r in rows
-                       if r.get("control") not in (None, "-")})
+    controls: list[str | None] = sorted({str(r.get("control")) for r in rows
+                                         if r.get("control") not in (None, "-")})
     drivers = {str(r.get("driver")) for r in rows if r.get("driver") not in (None, "-")}
     groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for r in rows:
