@@ -26,13 +26,14 @@ def plot_sweep(path: Path | None, rows: list[dict[str, Any]],
         return None
     # one line per drive, vehicle, driver style and control mode (the map's runs, with
     # no TCU and so no control mode, join the lines of their drive, vehicle and driver)
-    controls: list[str | None] = sorted({str(r.get("control")) for r in rows
-                                         if r.get("control") not in (None, "-")})
+    controls = sorted({str(r.get("control")) for r in rows
+                       if r.get("control") not in (None, "-")})
     drivers = {str(r.get("driver")) for r in rows if r.get("driver") not in (None, "-")}
     groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for r in rows:
         own = r.get("control")
-        for control in ([own] if own not in (None, "-") else controls or [None]):
+        mine: list[Any] = [own] if own not in (None, "-") else list(controls) or [None]
+        for control in mine:
             groups.setdefault((r.get("drive_kind", "cycle"), r.get("vehicle", ""),
                                r.get("driver") or "-", control), []).append(r)
 
