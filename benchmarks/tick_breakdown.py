@@ -83,7 +83,8 @@ def breakdown(duration_s: float, bus: str) -> None:
 
     log = Path("/tmp") / "cvtbench-tick-breakdown.log"
     config = SilConfig(duration_s=duration_s, bus=bus)
-    run_sil(params, driver(), cal, SilConfig(duration_s=1.0))  # kernels loaded
+    # the kernels loaded, and the lane's own path (bus, frames, log) run once before
+    run_sil(params, driver(), cal, SilConfig(duration_s=10.0, bus=bus), log_path=log)
     t0 = time.process_time()
     run_sil(params, driver(), cal, config, log_path=log)
     plain_s = time.process_time() - t0
