@@ -23,6 +23,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import can
 import pytest
@@ -231,9 +232,19 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
         # DEGRADED with nothing wrong on the bus: every RUN -> DEGRADED follows a silence
         # of the plant (no frame for more than its 45 ms timeout, less one cycle of
         # jitter) or of the TCU itself (a stalled step) within the half second before
-        unexplained = _unexplained_degraded(tcu_at, states, plant_at, plant_at[-1],
-                                            _accepted_on_time(bus_log))
-        print("DEGRADED onsets with nothing on the bus before them:", unexplained)
+        on_bus = _unexplained_degraded(tcu_at, states, plant_at, plant_at[-1],
+                                       _accepted_on_time(bus_log))
+        print("DEGRADED onsets with nothing on the bus before them:", on_bus)
+        # ... then the TCU's own view of each (ecu --stats-json, tools/rt/degraded.py):
+        # frames its checks refused, frames it read late, a tick it ran late, a
+        # plausibility check or a stranger; what none of these explains is a fault
+        records = json.loads((out / "tcu_stats.json").read_text())["degraded_onsets"]
+        unexplained = []
+        for t in on_bus:
+            record = _tcu_record(records["onsets"], t)
+            print("  the TCU's view at", t, ":", record)
+            if record is None or not _tcu_explains(record):
+                unexplained.append(t)
         assert not unexplained, unexplained
     else:
         assert states[-1] == "RUN" and share > 0.95, (share, states[-20:])
@@ -310,6 +321,26 @@ def _unexplained_degraded(tcu_at: list[float], states: list[str], plant_at: list
             if not any(a < t and b >= t - window_s for a, b in quiet):
                 out.append(round(t, 3))
     return out
+
+
+def _tcu_record(onsets: list[dict[str, Any]], t: float, within_s: float = 0.3
+                ) -> dict[str, Any] | None:
+    """The TCU's record of its onset nearest the bus's ``t`` (its TCU_Command's kernel
+    stamp; the record's ``wall_s`` is the same clock, taken right after the tick)."""
+    near = [r for r in onsets if abs(r["wall_s"] - t) <= within_s]
+    return min(near, key=lambda r: abs(r["wall_s"] - t)) if near else None
+
+
+def _tcu_explains(record: dict[str, Any], late_s: float = 0.035) -> bool:
+    """The TCU's own cause of a DEGRADED onset: a plausibility check or a stranger
+    (named), or its inputs stale because its checks refused frames (counted), it read
+    them late, or it ran its tick late (each more than ``late_s``)."""
+    causes = record["causes"]
+    if any(c != "inputs" for c in causes):
+        return True
+    lags = [m["read_lag_ms"] or 0.0 for m in record["messages"].values()]
+    return (record["rejected_before"] > 0 or record["tick_late_ms"] > late_s * 1000.0
+            or max(lags, default=0.0) > late_s * 1000.0)
 
 
 def _wait_until_candump_listens(log: Path) -> None:
@@ -471,3 +502,4 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
     # or a send (the kernel's sock_alloc_send_skb takes it), so either may count it
     for stats in (tcu_stats, plant_stats):
         assert stats["send_errors"] > 0, stats
+

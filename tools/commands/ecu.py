@@ -69,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
     from ecu.uds import Identity, vehicle_id  # start-up: the TCU's step not for --help
     from plant_emulator.params import resolve_vehicle  # start-up: not for --help
     from tools.report.outputs import check_output_file  # start-up: not for --help
+    from tools.rt.degraded import DegradedOnsets  # start-up: the TCU's step not for --help
 
     if args.dtc_file is not None:
         check_output_file(args.dtc_file, "--dtc-file", "JSON file")
@@ -89,12 +90,20 @@ def run(args: argparse.Namespace) -> int:
                           vin=vehicle_id(resolve_vehicle(args.vehicle).name)),
     )
     running: list[NodeLoop] = []
+    onsets = DegradedOnsets(node)
 
     def tick(now_s: float, cycle: int) -> list[can.Message]:
-        rk = running[0].ratekeeper  # the TCU reports its own loop timing in TCU_Status
+        loop = running[0]
+        rk = loop.ratekeeper  # the TCU reports its own loop timing in TCU_Status
         node.overruns = rk.overruns
         node.deadline_misses = rk.deadline_misses
-        return node.tick(now_s)
+        frames = node.tick(now_s)
+        onsets.after_tick(now_s, loop.clock() - loop.origin_s - now_s)
+        return frames
+
+    def on_frame(msg: can.Message, now_s: float) -> None:
+        onsets.on_frame(msg)
+        node.on_frame(msg, now_s)
 
     def stats(loop: NodeLoop, interrupted: bool) -> dict[str, object]:
         data = loop_stats(loop, "tcu", interrupted)
@@ -105,10 +114,12 @@ def run(args: argparse.Namespace) -> int:
         # the diagnostic server: frames on its request IDs, requests, negative responses
         data["diag"] = {"frames": node.diag_frames, "requests": node.uds.requests,
                         "negative": node.uds.negative}
+        # what the TCU saw at each RUN -> DEGRADED (tools/rt/degraded.py)
+        data["degraded_onsets"] = onsets.as_json()
         return data
 
     try:
-        loop = run_node(args, "ecu", tick, node.on_frame, args.duration, stats,
+        loop = run_node(args, "ecu", tick, on_frame, args.duration, stats,
                         before_run=running.append)
     finally:
         node.close()
