@@ -116,4 +116,5 @@ def test_sweep_takes_driver_styles_side_by_side_on_the_lockstep_lane(
     rows = [json.loads(p.read_text()) for p in (out / "cases").glob("*.json")]
     assert rows and {r["row"]["bus"] for r in rows} == {"lockstep"}
     assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert json.loads((out / "sweep.json").read_text())["bus"] == "lockstep"
     assert main(["sweep", "--driver", "sleepy", "--out", str(tmp_path / "x")]) == 2

@@ -304,12 +304,14 @@ def sweep_run_info(cycle_name: str, rows: list[dict[str, Any]],
 def write_sweep(out_dir: Path, cycle_name: str, rows: list[dict[str, Any]],
                 traces: dict[float, dict[str, np.ndarray]], warn: Any = None,
                 vehicle: str | None = None, calibration: str | None = None,
-                engine_map: tuple[Any, Any, float, tuple[int, int]] | None = None) -> None:
+                engine_map: tuple[Any, Any, float, tuple[int, int]] | None = None,
+                bus: str = BATCH_DEFAULT) -> None:
     """sweep.csv, sweep.json and, with matplotlib, sweep.png, fig9.png and (with
     ``engine_map``: the engine, the target lines and the power at full pedal)
     engine_map.png; the tables first, so a failing plot (reported through ``warn``)
     leaves them.  ``vehicle`` and ``calibration`` (files or built-in names, None:
-    shipped) name the run in the plots' titles."""
+    shipped) name the run in the plots' titles; ``bus``: the lane the cases ran on
+    (sweep.json's ``bus``)."""
     # start-up: the plotting modules and tools.sim.choices not for `cvtbench --help`
     from tools.report.plots_sweep import plot_engine_map, plot_fig9, plot_sweep
     from tools.sim.choices import vehicle_name
@@ -319,7 +321,8 @@ def write_sweep(out_dir: Path, cycle_name: str, rows: list[dict[str, Any]],
         writer = csv.DictWriter(handle, fieldnames=list(SWEEP_COLUMNS))
         writer.writeheader()
         writer.writerows({k: ("" if v is None else v) for k, v in row.items()} for row in rows)
-    write_json(out_dir / "sweep.json", {"cycle": cycle_name, "rows": rows,  # type: ignore[dict-item]
+    write_json(out_dir / "sweep.json", {"cycle": cycle_name, "bus": bus,
+                                        "rows": rows,  # type: ignore[dict-item]
                                         "tradeoff": tradeoff_summary(rows)})
     if not rows:
         return
@@ -463,5 +466,6 @@ def sweep(
                       progress=progress, info=info)
     rows, failed, traces = sweep_rows(study, store)
     write_sweep(folder, cycle_path.name, rows, traces, warn=warn, vehicle=names[0],
-                calibration=cal_name, engine_map=engine_map_inputs(names[0], cal_name))
+                calibration=cal_name, engine_map=engine_map_inputs(names[0], cal_name),
+                bus=bus)
     return SweepResult(rows, failed, traces, folder, stats.interrupted)
