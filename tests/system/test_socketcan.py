@@ -476,6 +476,17 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
         assert code == (1 if SLOW and behind else 0), (name, code, behind)
 
     after = phases["after"]
+    tcu_stats = json.loads((tmp_path / "tcu.json").read_text())
+    plant_stats = json.loads((tmp_path / "plant.json").read_text())
+    print("link down/up:", {"tcu_state_ticks": tcu_stats["state_ticks"],
+                            "tcu_rx": tcu_stats["rx"], "plant_rx": plant_stats["rx"],
+                            "tcu_send_errors": tcu_stats["send_errors"],
+                            "plant_send_errors": plant_stats["send_errors"],
+                            "tcu_receive_errors": tcu_stats["receive_errors"],
+                            "plant_receive_errors": plant_stats["receive_errors"]})
+    # the TCU's own view of each RUN -> DEGRADED (tools/rt/degraded.py)
+    for record in tcu_stats["degraded_onsets"]["onsets"]:
+        print("  the TCU's view of an onset:", record)
     # after the link comes back, the TCU reports DEGRADED, then qualifies back to RUN
     print("link down/up: TCU states after the link came back:",
           [(s, len(list(g))) for s, g in itertools.groupby(after)])
@@ -486,14 +497,6 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
     if not SLOW:  # emulated, stale plant frames make the TCU DEGRADED now and then
         assert after[-1] == "RUN", after[-10:]
 
-    tcu_stats = json.loads((tmp_path / "tcu.json").read_text())
-    plant_stats = json.loads((tmp_path / "plant.json").read_text())
-    print("link down/up:", {"tcu_state_ticks": tcu_stats["state_ticks"],
-                            "tcu_rx": tcu_stats["rx"], "plant_rx": plant_stats["rx"],
-                            "tcu_send_errors": tcu_stats["send_errors"],
-                            "plant_send_errors": plant_stats["send_errors"],
-                            "tcu_receive_errors": tcu_stats["receive_errors"],
-                            "plant_receive_errors": plant_stats["receive_errors"]})
     assert tcu_stats["state_ticks"]["DEGRADED"] > 0
     assert tcu_stats["rx"]["timeouts"] > 0       # the TCU saw its inputs go stale
     # both saw the link go: their sends into the downed link were refused (ENETDOWN),
