@@ -460,7 +460,11 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
         # frames the TCU queued before the link went down may come out first, still RUN:
         # wait for DEGRADED, then for RUN
         watch("after", 60.0 if SLOW else 10.0, until="DEGRADED")
-        watch("after", 60.0 if SLOW else 10.0, until="RUN")
+        # under emulation the plant's frames come late by more than the stale check's
+        # tolerance for long spells (one guest run: 3322 of 8832 frames refused as
+        # stale, the TCU's degraded_onsets naming them): RUN comes back once they come
+        # on time again, which took over 60 s once
+        watch("after", 150.0 if SLOW else 10.0, until="RUN")
         watch("after", 1.0)
         assert tcu.poll() is None and plant.poll() is None, "a node died with the link"
         dtc_lines = _diag_session_on_vcan0()
