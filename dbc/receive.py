@@ -44,7 +44,10 @@
                 frames held back and sent at once (a stall of its host or of a bus
                 server) are such frames too, but they carry the counters that
                 follow the last accepted one, in order, and the sender's next frame
-                follows them: such a burst is no evidence.  An early frame out of
+                follows them: such a burst is no evidence.  So is a sender behind
+                its schedule that skipped cycles: its counter moves with time, so
+                its next frame, sent soon after a late one, is ahead by the cycles
+                skipped (up to ``MAX_COUNTER_JUMP``).  An early frame out of
                 that sequence, or an accepted frame whose counter an early frame
                 carried already (a stranger sending counter + 1 before the genuine
                 sender), is; ``EARLY_CONFLICT_FRAMES`` of them, each within
@@ -285,11 +288,14 @@ def commit_state(st: np.ndarray, counter: int, stamp_s: float, now_s: float
     if min_interval > 0.0 and fresh and stamp_s - st[ST_LAST_ARRIVAL] < min_interval:
         # too soon after the last accepted frame: one sender's frames held back
         # and sent at once (a stall of its host or of a bus server) carry the
-        # counters that follow the last accepted one, in order; a second sender's
-        # do not, or its counters come again from the genuine sender
+        # counters that follow the last accepted one, in order, or ahead of it by
+        # the cycles a sender behind its schedule skipped (its counter moves with
+        # time); a second sender's do not, or its counters come again from the
+        # genuine sender
         base = int(st[ST_BURST_COUNTER]) if st[ST_BURST_COUNTER] >= 0.0 \
             else int(st[ST_LAST_COUNTER])
-        if counter >= 0 and base >= 0 and counter == (base + 1) % COUNTER_MODULO:
+        ahead = (counter - base) % COUNTER_MODULO
+        if counter >= 0 and base >= 0 and 1 <= ahead <= MAX_COUNTER_JUMP:
             st[ST_BURST_COUNTER] = counter
         else:
             stranger = _second_sender_run(st, stamp_s)

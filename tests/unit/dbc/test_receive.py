@@ -365,6 +365,31 @@ def test_bursts_of_held_back_frames_are_the_sender_not_a_stranger() -> None:
     assert plant.conflict_last_s is None and plant.conflict_first_s is None
 
 
+def test_a_sender_that_skips_cycles_behind_its_schedule_is_not_a_stranger() -> None:
+    # a sender behind its schedule (a loaded host, an emulated guest) sends a cycle's
+    # frame late, skips the cycles it missed and sends the current one right after:
+    # its counter moves with time, so that frame is early and ahead by the cycles
+    # skipped; spell after spell, it is never a stranger (a CI guest run saw such a
+    # plant taken for one: IdConflict, DEGRADED)
+    plant, frame_id = _exclusive_plant()
+    k = 0
+    for k in range(100):  # past the phase's acquisition
+        assert plant.receive(frame_id, _command(1000, k), k * 0.01) is not None
+    lost = plant.counts.lost_frames
+    for spell in range(30):
+        skipped = 1 + spell % 4  # 1..4 cycles skipped
+        late = k + 1  # sent 9 ms late, ...
+        assert plant.receive(frame_id, _command(1000, late), late * 0.01 + 0.009) is not None
+        k = late + 1 + skipped  # ... the current cycle's frame 2 ms after it: early
+        assert plant.receive(frame_id, _command(1000, k), late * 0.01 + 0.011) is None
+        k += 1  # then on time again
+        assert plant.receive(frame_id, _command(1000, k), k * 0.01) is not None
+    assert plant.conflict_last_s is None and plant.counts.counter == 0
+    assert plant.counts.early == 30
+    # the skipped cycles and the early frame's values: lost, counted
+    assert plant.counts.lost_frames - lost == sum(2 + spell % 4 for spell in range(30))
+
+
 def test_a_stranger_sending_the_next_counter_first_is_seen_on_its_fifth_frame() -> None:
     from dbc.receive import EARLY_CONFLICT_FRAMES
 
