@@ -37,6 +37,9 @@ REQUIRED = os.environ.get("CVTBENCH_REQUIRE_SOCKETCAN", "") not in ("", "0")
 SLOW = os.environ.get("VCAN_VM_ACCEL") == "tcg"
 #: seconds a node process may take to import, load its kernels and print "running"
 START_S = 240.0 if SLOW else 20.0
+#: the link test: the plant runs this long before the TCU starts (emulated: its start-up
+#: runs late for seconds)
+PLANT_SETTLE_S = 10.0
 TCU_STATES = {0: "INIT", 1: "RUN", 2: "DEGRADED", 3: "LIMP_HOME"}
 HAVE = socketcan_available("vcan0")
 
@@ -422,16 +425,12 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
     if os.geteuid() != 0 and not REQUIRED:
         pytest.skip("ip link set down/up needs root")
     db = _codec()
-    tcu = subprocess.Popen(
-        _cli("ecu", "--interface", "socketcan", "--channel", "vcan0",
-             "--stats-json", str(tmp_path / "tcu.json")),
-        env=_env(), stdout=subprocess.PIPE, text=True,
-    )
     plant = subprocess.Popen(
         _cli("plant", "--interface", "socketcan", "--channel", "vcan0", "--duration", "600",
              "--stats-json", str(tmp_path / "plant.json")),
         env=_env(), stdout=subprocess.PIPE, text=True,
     )
+    tcu: subprocess.Popen[str] | None = None
     listener = can.Bus(interface="socketcan", channel="vcan0")
     phases: dict[str, list[str]] = {"before": [], "after": []}
 
@@ -448,8 +447,19 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
                     return
 
     try:
-        _wait_line(tcu, "running", START_S)
         _wait_line(plant, "running", START_S)
+        # the plant first, on its schedule before the TCU starts: the TCU takes each
+        # message's counter phase from its first 0.5 s of frames (dbc/receive.py,
+        # ACQUIRE_S), and under emulation a plant started beside it sent late for
+        # longer than that (one CI guest run: the TCU took the late phase, refused the
+        # on-time frames after it as stale, 35468 of them, and held RUN for one tick)
+        time.sleep(PLANT_SETTLE_S if SLOW else 0.5)
+        tcu = subprocess.Popen(
+            _cli("ecu", "--interface", "socketcan", "--channel", "vcan0",
+                 "--stats-json", str(tmp_path / "tcu.json")),
+            env=_env(), stdout=subprocess.PIPE, text=True,
+        )
+        _wait_line(tcu, "running", START_S)
         watch("before", 60.0 if SLOW else 10.0, until="RUN")
         assert phases["before"] and phases["before"][-1] == "RUN", phases["before"][-20:]
         watch("before", 1.0)
@@ -472,7 +482,8 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
     finally:
         subprocess.run(["ip", "link", "set", "up", "vcan0"], capture_output=True)
         listener.shutdown()
-        codes = [_stop(p) for p in (tcu, plant)]
+        codes = [_stop(p) for p in (tcu, plant) if p is not None]
+    assert tcu is not None and len(codes) == 2
     for code, name in zip(codes, ("tcu", "plant"), strict=True):
         # under software emulation a node may fall behind its 10 ms schedule: it says so
         # in its stats and exits 1, never 0 as if it had kept it
