@@ -423,11 +423,25 @@ def run_sil(
     own = (lambda frames: frames) if lockstep else \
         (lambda frames: [as_sil_frame(m) for m in frames])
 
+    def finish_tick(now_s: float) -> None:
+        """The end of every tick, on either path: the plant takes the TCU's frames up,
+        the sample row, the monitor, the progress (and a swallowed Ctrl-C)."""
+        nonlocal n_ticks
+        apply_inputs(now_s)
+        if record:
+            sampler.sample(now_s)
+        if monitor is not None:
+            monitor(now_s, plant, tcu)
+        n_ticks += 1
+        if n_ticks % progress_every == 0:
+            interrupt.check()  # a Ctrl-C that a library swallowed (cvtbase.interrupt)
+            if progress is not None:
+                progress(n_ticks / n_samples)
+
     def tick(t_us: int) -> None:
         # Every send reaches the other node's queue at once (the virtual bus is
         # synchronous), so each node calls recv(0) exactly as often as frames
         # wait for it: no empty polls.
-        nonlocal n_ticks
         now_s = t_us / 1e6
         tester_frames: list[can.Message] = []
         if tester is not None and tester_bus is not None:
@@ -465,23 +479,13 @@ def run_sil(
                         tester.on_frame(got)
         elif recorder is not None:
             recorder.end_tick()
-        apply_inputs(now_s)
-        if record:
-            sampler.sample(now_s)
-        if monitor is not None:
-            monitor(now_s, plant, tcu)
-        n_ticks += 1
-        if n_ticks % progress_every == 0:
-            interrupt.check()  # a Ctrl-C that a library swallowed (cvtbase.interrupt)
-            if progress is not None:
-                progress(n_ticks / n_samples)
+        finish_tick(now_s)
 
     def direct_tick(t_us: int) -> None:
         """:func:`tick` on the lock-step lane with the plant and the TCU alone on the bus
         (no tester, no third sender): each frame handed to the other node's receive
         checks at once, in send order, with the arguments :func:`deliver` gives them
         (the frame's timestamp as the time it is read), and tapped as sent."""
-        nonlocal n_ticks
         now_s = t_us / 1e6
         frames = frames_due(t_us // 1000, now_s)
         if frame_filter is not None:
@@ -504,16 +508,7 @@ def run_sil(
                               msg.is_remote_frame)
         elif recorder is not None:
             recorder.end_tick()
-        apply_inputs(now_s)
-        if record:
-            sampler.sample(now_s)
-        if monitor is not None:
-            monitor(now_s, plant, tcu)
-        n_ticks += 1
-        if n_ticks % progress_every == 0:
-            interrupt.check()  # a Ctrl-C that a library swallowed (cvtbase.interrupt)
-            if progress is not None:
-                progress(n_ticks / n_samples)
+        finish_tick(now_s)
 
     if lockstep and tester is None and inject is None:
         tick = direct_tick  # noqa: F811 - the same exchange without the inboxes
