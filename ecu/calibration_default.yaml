@@ -89,8 +89,8 @@ engine_request:  # TCU_EngineRequest: pedal = power demand, torque = P_dem / eng
   power_max_10w: 8090  # 80.9 kW, the rated power (Table I) the target lines are drawn for
   min_speed_rpm: 500  # divide by at least 500 rpm: below idle the request is far above full load anyway
   # the demand map x (1 + k (1 - x)) of the rated power, k blended by p: economy
-  # linear, sporty progressive (60 % pedal asks 78 % of the power at k 0.75)
-  sporty_progression_pct: 75
+  # linear, sporty progressive (60 % pedal asks 80 % of the power at k 0.85)
+  sporty_progression_pct: 85
   economy_progression_pct: 0
   # The engine and the CVT input spin with the ratio: the request adds J x the
   # engine-speed change the set-point commands (through the actuator's 0.1 s lag),

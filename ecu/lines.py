@@ -292,15 +292,34 @@ def is_feasible(rpm: tuple[int, ...] | list[int], power_kw: tuple[float, ...] | 
     return steps_ok and all(lo_rpm <= v <= hi_rpm for v in rpm)
 
 
+#: the shipped sporty line (issue 22, docs/TRADEOFF.md): this share (%) of the way from
+#: the speed of the largest torque reserve to that of the largest power reserve
+#: ``P_full(n) - P_dem`` (the speed of ``P_max`` at every pedal); 0: the torque-reserve
+#: speed alone
+SPORTY_POWER_RESERVE_PCT = 80
+#: the shipped ratio-only sporty line: at a lighter throttle, at least the knee of
+#: this throttle (%), so a press to it finds its most power at once (a reserve, as
+#: a sporty gear choice holds); 0: each throttle's own knee
+THROTTLE_SPORTY_HOLD_PCT = 60
+
+
 def derive_lines(engine: EngineMaps, drive: Drivetrain, sporty_progression_pct: int = 0,
-                 economy_progression_pct: int = 0) -> DerivedLines:
+                 economy_progression_pct: int = 0, sporty_power_reserve_pct: int = 0,
+                 throttle_sporty_hold_pct: int = 0) -> DerivedLines:
     """Both lines on 5 % pedal breakpoints: raw (float) and feasible (int rpm), each
-    drawn for its own demand map (:func:`demanded_power_kw` with its progression)."""
+    drawn for its own demand map (:func:`demanded_power_kw` with its progression).
+
+    ``sporty_power_reserve_pct`` (f) moves the raw sporty line from the torque-reserve
+    speed ``n_T`` toward the power-reserve speed: ``n_T + f (n_Pmax - n_T)`` (with
+    demand); ``throttle_sporty_hold_pct``: :func:`throttle_lines`.  The shipped lines
+    use :data:`SPORTY_POWER_RESERVE_PCT` and :data:`THROTTLE_SPORTY_HOLD_PCT`."""
     pedal_raw = tuple(range(0, 1001, PEDAL_STEP_RAW))
     top_kw, top_rpm = max_power(engine)
     power_kw = tuple(demanded_power_kw(engine, x, economy_progression_pct) for x in pedal_raw)
     sporty_kw = tuple(demanded_power_kw(engine, x, sporty_progression_pct) for x in pedal_raw)
-    sporty = tuple(sporty_speed_rpm(engine, p) for p in sporty_kw)
+    f = sporty_power_reserve_pct / 100.0
+    sporty = tuple(n + f * (top_rpm - n) if p > 0.0 else n
+                   for n, p in ((sporty_speed_rpm(engine, p), p) for p in sporty_kw))
     economy = tuple(economy_speed_rpm(engine, p) for p in power_kw)
     lo = int(math.ceil(engine.idle_speed_rpm))
     hi = int(math.floor(engine.governor_speed_rpm))
@@ -319,7 +338,7 @@ def derive_lines(engine: EngineMaps, drive: Drivetrain, sporty_progression_pct: 
         max_power_kw=top_kw,
         max_power_speed_rpm=top_rpm,
         drivetrain=drive,
-        throttle=throttle_lines(engine, drive, pedal_raw, economy_rpm),
+        throttle=throttle_lines(engine, drive, pedal_raw, economy_rpm, throttle_sporty_hold_pct),
     )
 
 
@@ -359,7 +378,7 @@ THROTTLE_MIN_POWER_KW = 0.5
 
 
 def throttle_lines(engine: EngineMaps, drive: Drivetrain, pedal_raw: tuple[int, ...],
-                   demand_economy_rpm: tuple[int, ...]) -> ThrottleLines:
+                   demand_economy_rpm: tuple[int, ...], sporty_hold_pct: int = 0) -> ThrottleLines:
     """The ratio-only lines at ``pedal_raw``, raw and made feasible as the others
     (:func:`make_feasible`, with the power each throttle gives on its line).
 
@@ -368,8 +387,14 @@ def throttle_lines(engine: EngineMaps, drive: Drivetrain, pedal_raw: tuple[int, 
     fuel for the power the pedal asks).  The driver sets the throttle for the
     power the drive needs, so a lower speed at the same pedal is the same power at
     a higher load, nearer the least-fuel speed for it; the least-BSFC speed alone
-    sits at 1500 rpm from 60 % throttle on Table I, above it."""
-    sporty = tuple(throttle_sporty_speed_rpm(engine, x) for x in pedal_raw)
+    sits at 1500 rpm from 60 % throttle on Table I, above it.
+
+    Sporty is each throttle's knee, and with ``sporty_hold_pct`` at least the knee of
+    that throttle wherever the throttle gives power (the feasibility step then
+    lets the line rise from idle no faster than the drivetrain can follow)."""
+    knee = tuple(throttle_sporty_speed_rpm(engine, x) for x in pedal_raw)
+    hold = throttle_sporty_speed_rpm(engine, sporty_hold_pct * 10) if sporty_hold_pct else 0.0
+    sporty = tuple(max(n, hold) if n > engine.idle_speed_rpm else n for n in knee)
     economy = tuple(min(throttle_economy_speed_rpm(engine, x), float(d))
                     for x, d in zip(pedal_raw, demand_economy_rpm, strict=True))
     sporty_kw = tuple(max(throttle_power_kw(engine, n, x), 0.0)

@@ -5,11 +5,12 @@
 # (ecu/lines.py; docs/ARCHITECTURE.md "Target lines"):
 # - the pedal x (0..1) demands engine power P_dem = x (1 + k (1 - x)) P_max,
 #   P_max = 80.9 kW at 2300 rpm, the top of the full-load power curve,
-#   k the demand map's progression (engine_request: sporty 75, economy 0 %);
+#   k the demand map's progression (engine_request: sporty 85, economy 0 %);
 #   the engine torque asked at the speed n the TCU chooses is P_dem / omega(n);
-# - sporty (maximum engine performance) = the speed of the largest torque
-#   reserve T_full(n) - P_dem / omega(n) for the sporty map's demand,
-#   idle .. 2300 rpm;
+# - sporty (maximum engine performance) = 80 % of the way from the speed of the
+#   largest torque reserve T_full(n) - P_dem / omega(n) for the sporty map's
+#   demand (idle .. 2300 rpm) to that of the largest power reserve
+#   P_full(n) - P_dem (2300 rpm);
 # - economy (minimum fuel consumption) = the speed of the least fuel rate for
 #   the economy map's P_dem (least BSFC for that power; the map's minimum BSFC is 217.3 g/kWh
 #   at 1500 rpm, 392 Nm);
@@ -24,7 +25,9 @@
 # the pedal as its throttle and the TCU sets the ratio only), over the same
 # breakpoints read as the throttle:
 # - sporty = the speed of the most power the throttle gives (its knee; idle
-#   where it gives no power): what that pedal position can give at all;
+#   where it gives no power): what that pedal position can give at all; and at
+#   a lighter throttle at least the knee of 60 % throttle (a reserve: a press
+#   to it finds its most power at once);
 # - economy = the lower of the speed of the least fuel per kW at that throttle
 #   (its least BSFC) and the economy line above (the least fuel for the power
 #   the pedal asks): the driver sets the throttle for the power the drive needs,
@@ -32,7 +35,7 @@
 # - both made feasible as above, with the power the throttle gives on the line.
 lines:
   pedal_breakpoints_raw: [0, 50, 100, 150, 200, 250, 300, 350, 400, 450, 500, 550, 600, 650, 700, 750, 800, 850, 900, 950, 1000]
-  sporty_engine_speed_rpm: [700, 992, 1284, 1563, 1788, 1900, 1980, 2100, 2100, 2100, 2100, 2170, 2235, 2295, 2300, 2300, 2300, 2300, 2300, 2300, 2300]
+  sporty_engine_speed_rpm: [700, 992, 1284, 1575, 1808, 2003, 2171, 2260, 2260, 2260, 2267, 2282, 2294, 2300, 2300, 2300, 2300, 2300, 2300, 2300, 2300]
   economy_engine_speed_rpm: [700, 700, 700, 700, 700, 725, 800, 900, 945, 1015, 1085, 1160, 1235, 1313, 1448, 1573, 1693, 1813, 1941, 2067, 2186]
-  throttle_sporty_engine_speed_rpm: [700, 700, 700, 900, 1100, 1300, 1300, 1475, 1500, 1700, 1700, 1835, 1900, 1990, 2100, 2104, 2187, 2267, 2300, 2300, 2300]
+  throttle_sporty_engine_speed_rpm: [700, 700, 732, 732, 971, 1263, 1555, 1818, 1900, 1900, 1900, 1900, 1900, 1990, 2100, 2104, 2187, 2267, 2300, 2300, 2300]
   throttle_economy_engine_speed_rpm: [700, 700, 700, 700, 700, 725, 800, 900, 945, 1015, 1085, 1160, 1235, 1313, 1448, 1500, 1500, 1500, 1500, 1500, 1500]

@@ -24,7 +24,14 @@ import yaml
 from cvtbase.config import dataclass_to_dict
 from cvtbase.errors import InputError
 from ecu.calibration import Calibration, TargetLines, load_calibration
-from ecu.lines import DerivedLines, Drivetrain, derive_lines, min_bsfc_g_per_kwh
+from ecu.lines import (
+    SPORTY_POWER_RESERVE_PCT,
+    THROTTLE_SPORTY_HOLD_PCT,
+    DerivedLines,
+    Drivetrain,
+    derive_lines,
+    min_bsfc_g_per_kwh,
+)
 from plant_emulator.engine import Engine
 from plant_emulator.params import resolve_vehicle
 from tools.report.outputs import check_output_file, write_atomic
@@ -40,9 +47,10 @@ DEFINITIONS = """\
 #   P_max = {pmax:.1f} kW at {nmax:.0f} rpm, the top of the full-load power curve,
 #   k the demand map's progression (engine_request: sporty {ks}, economy {ke} %);
 #   the engine torque asked at the speed n the TCU chooses is P_dem / omega(n);
-# - sporty (maximum engine performance) = the speed of the largest torque
-#   reserve T_full(n) - P_dem / omega(n) for the sporty map's demand,
-#   idle .. {nmax:.0f} rpm;
+# - sporty (maximum engine performance) = {f} % of the way from the speed of the
+#   largest torque reserve T_full(n) - P_dem / omega(n) for the sporty map's
+#   demand (idle .. {nmax:.0f} rpm) to that of the largest power reserve
+#   P_full(n) - P_dem ({nmax:.0f} rpm);
 # - economy (minimum fuel consumption) = the speed of the least fuel rate for
 #   the economy map's P_dem (least BSFC for that power; the map's minimum BSFC is {bsfc:.1f} g/kWh
 #   at {bsfc_n:.0f} rpm, {bsfc_t:.0f} Nm);
@@ -57,7 +65,9 @@ DEFINITIONS = """\
 # the pedal as its throttle and the TCU sets the ratio only), over the same
 # breakpoints read as the throttle:
 # - sporty = the speed of the most power the throttle gives (its knee; idle
-#   where it gives no power): what that pedal position can give at all;
+#   where it gives no power): what that pedal position can give at all; and at
+#   a lighter throttle at least the knee of {hold} % throttle (a reserve: a press
+#   to it finds its most power at once);
 # - economy = the lower of the speed of the least fuel per kW at that throttle
 #   (its least BSFC) and the economy line above (the least fuel for the power
 #   the pedal asks): the driver sets the throttle for the power the drive needs,
@@ -93,7 +103,8 @@ def derive_vehicle_lines(vehicle: str | Path | None = None) -> DerivedLines:
     params = load_checked_vehicle(vehicle)
     request = load_calibration().engine_request  # the demand maps the lines serve
     return derive_lines(Engine(params.engine), drivetrain(params),
-                        request.sporty_progression_pct, request.economy_progression_pct)
+                        request.sporty_progression_pct, request.economy_progression_pct,
+                        SPORTY_POWER_RESERVE_PCT, THROTTLE_SPORTY_HOLD_PCT)
 
 
 def definitions_header(lines: DerivedLines, engine: Any, vehicle_name: str,
@@ -101,7 +112,8 @@ def definitions_header(lines: DerivedLines, engine: Any, vehicle_name: str,
     bsfc, bsfc_n, bsfc_t = min_bsfc_g_per_kwh(engine)
     d = lines.drivetrain
     return DEFINITIONS.format(
-        vehicle=vehicle_name, ks=sporty_pct, ke=economy_pct, pmax=lines.max_power_kw, nmax=lines.max_power_speed_rpm,
+        vehicle=vehicle_name, ks=sporty_pct, ke=economy_pct, f=SPORTY_POWER_RESERVE_PCT,
+        hold=THROTTLE_SPORTY_HOLD_PCT, pmax=lines.max_power_kw, nmax=lines.max_power_speed_rpm,
         bsfc=bsfc, bsfc_n=bsfc_n, bsfc_t=bsfc_t, resp=d.response_time_s,
         inertia=d.input_inertia_kgm2, rate=d.ratio_rate_per_s, rmin=d.ratio_min,
         rmax=d.ratio_max)
@@ -141,7 +153,8 @@ def calibrate(vehicle: str | None, out: Path, base: str | None = None,
     engine = Engine(params.engine)
     request = load_calibration(base).engine_request  # the demand maps the lines serve
     derived = derive_lines(engine, drivetrain(params), request.sporty_progression_pct,
-                           request.economy_progression_pct)
+                           request.economy_progression_pct, SPORTY_POWER_RESERVE_PCT,
+                           THROTTLE_SPORTY_HOLD_PCT)
     plots = {}
     if plot is not None:
         if plot.exists() and not plot.is_dir():

@@ -15,7 +15,9 @@ import pytest
 from ecu.calibration import load_calibration
 from ecu.lines import (
     RPM_PER_RAD_S,
+    SPORTY_POWER_RESERVE_PCT,
     THROTTLE_MIN_POWER_KW,
+    THROTTLE_SPORTY_HOLD_PCT,
     derive_lines,
     economy_speed_rpm,
     is_feasible,
@@ -24,6 +26,7 @@ from ecu.lines import (
     output_rise_at_floor_rpm,
     reachable_output_rpm,
     throttle_power_kw,
+    throttle_sporty_speed_rpm,
 )
 from plant_emulator.engine import Engine
 from plant_emulator.params import load_vehicle_params
@@ -34,9 +37,14 @@ ENGINE = Engine(PARAMS.engine)
 DRIVE = drivetrain(PARAMS)
 LINES = derive_lines(ENGINE, DRIVE)  # both lines for the linear demand map
 REQUEST = load_calibration().engine_request
-#: the shipped lines: each drawn for its demand map (the sporty one progressive)
+#: the shipped lines: each drawn for its demand map (the sporty one progressive), the
+#: sporty lines with their reserves (ecu.lines SPORTY_POWER_RESERVE_PCT, THROTTLE_SPORTY_HOLD_PCT)
 SHIPPED = derive_lines(ENGINE, DRIVE, REQUEST.sporty_progression_pct,
-                       REQUEST.economy_progression_pct)
+                       REQUEST.economy_progression_pct, SPORTY_POWER_RESERVE_PCT,
+                       THROTTLE_SPORTY_HOLD_PCT)
+#: the same demand maps with the sporty lines at the torque-reserve speed and the knee alone
+PLAIN = derive_lines(ENGINE, DRIVE, REQUEST.sporty_progression_pct,
+                     REQUEST.economy_progression_pct)
 
 
 def w(rpm: float) -> float:
@@ -116,7 +124,7 @@ def test_the_ratio_only_lines_are_over_the_throttle_feasible_and_shipped() -> No
         assert is_feasible(table, power, 700, 2800, DRIVE)
     assert all(s >= e for s, e in zip(t.sporty_rpm, t.economy_rpm, strict=True))
     grid = [700.0 + 5 * i for i in range(321)]
-    for x, knee in zip(SHIPPED.pedal_raw, t.sporty_raw_rpm, strict=True):
+    for x, knee in zip(SHIPPED.pedal_raw, PLAIN.throttle.sporty_raw_rpm, strict=True):
         best = max(throttle_power_kw(ENGINE, n, x) for n in grid)
         if best > THROTTLE_MIN_POWER_KW:
             assert throttle_power_kw(ENGINE, knee, x) == best
@@ -128,6 +136,35 @@ def test_the_ratio_only_lines_are_over_the_throttle_feasible_and_shipped() -> No
     assert t.sporty_rpm[k50] - t.economy_rpm[k50] > 400
     assert (t.sporty_rpm[-1], t.economy_rpm[-1]) == (2300, 1500)
     assert all(e <= d for e, d in zip(t.economy_raw_rpm, SHIPPED.economy_rpm, strict=True))
+
+
+def test_the_sporty_lines_hold_their_reserves() -> None:
+    """Coordinated sporty: f of the way from the torque-reserve speed to the speed of
+    P_max (where the power reserve P_full - P_dem peaks at every demand); ratio-only
+    sporty: at a lighter throttle at least the knee of the hold throttle."""
+    f = SPORTY_POWER_RESERVE_PCT / 100.0
+    assert 0.0 < f <= 1.0 and 0 < THROTTLE_SPORTY_HOLD_PCT < 100
+    top = SHIPPED.max_power_speed_rpm
+    for p, n_t, n in zip(SHIPPED.sporty_power_kw, PLAIN.sporty_raw_rpm, SHIPPED.sporty_raw_rpm,
+                         strict=True):
+        assert n == (pytest.approx(n_t + f * (top - n_t)) if p > 0.0 else 700.0)
+    assert all(s >= s0 for s, s0 in zip(SHIPPED.sporty_rpm, PLAIN.sporty_rpm, strict=True))
+    hold = throttle_sporty_speed_rpm(ENGINE, THROTTLE_SPORTY_HOLD_PCT * 10)
+    assert hold == 1900.0  # the 60 % throttle's knee on Table I
+    for knee, n in zip(PLAIN.throttle.sporty_raw_rpm, SHIPPED.throttle.sporty_raw_rpm,
+                       strict=True):
+        assert n == (max(knee, hold) if knee > 700.0 else 700.0)
+    # made feasible, the held line rises from idle as the drivetrain allows and then holds
+    sporty = SHIPPED.throttle.sporty_rpm
+    k60 = SHIPPED.pedal_raw.index(600)
+    assert sporty[k60] == 1900 and all(v <= 1900 for v in sporty[:k60])
+    # from 35 % up it holds more than each knee; below, the feasibility step (the
+    # midpoint of its two passes) puts it under the knee at 15-25 % (docs/TRADEOFF.md)
+    k35 = SHIPPED.pedal_raw.index(350)
+    assert all(s > s0 for s, s0 in zip(sporty[k35:k60], PLAIN.throttle.sporty_rpm[k35:k60],
+                                       strict=True))
+    assert all(s >= s0 for s, s0 in zip(sporty[k60:], PLAIN.throttle.sporty_rpm[k60:],
+                                        strict=True))
 
 
 def test_each_feasible_step_pays_its_inertia_with_the_pedal_steps_extra_power() -> None:
