@@ -5,6 +5,7 @@ from __future__ import annotations
 import fcntl
 import gc
 import json
+import os
 import tempfile
 import weakref
 from collections.abc import Iterator
@@ -23,6 +24,10 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     each worker compiles the same kernels at its first simulation (a fresh clone's
     test run took 48 s longer than a warm one on 2 cores)."""
     if hasattr(session.config, "workerinput"):  # an xdist worker: the controller did it
+        return
+    if os.environ.get("CVTBENCH_KERNELS_WARM") == "1":
+        # the caller checked the cache itself (.ci/run before the vcan guest, where
+        # importing the kernels just to look costs 25 s of emulated CPU)
         return
     from tools.sim.warm import warm_kernels
 

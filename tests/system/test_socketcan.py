@@ -168,7 +168,7 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
         duration = "8" if SLOW else "5"
         code = main(["hil", "--out", str(out), "--duration", duration,
                      "--interface", "socketcan", "--channel", "vcan0",
-                     "--start-timeout", str(START_S)])
+                     "--start-timeout", str(START_S), "--no-plots"])
     finally:
         time.sleep(0.5)
         candump.send_signal(signal.SIGINT)
@@ -193,11 +193,10 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
                           capture_output=True, text=True, check=True).stdout
     assert "vcan0" in long and len(long.splitlines()) == len(bus_log)
 
-    # cantools decodes it; the TCU is in RUN after start-up and at the end
-    decoded = subprocess.run(
-        [sys.executable, "-m", "cantools", "decode", "--single-line", str(DBC)],
-        input="\n".join(bus_log) + "\n", capture_output=True, text=True, check=True,
-    ).stdout.splitlines()
+    # cantools reads it (its own candump log parser, as `cantools decode` uses it, here
+    # in this process: under emulation a second Python start costs 20 s) and decodes
+    # every frame; the TCU is in RUN after start-up and at the end
+    decoded = _cantools_decode(bus_log)
     assert len(decoded) == len(bus_log)
     names = {line.split(" :: ", 1)[1].split("(", 1)[0] for line in decoded}
     assert names == {"PLANT_Driver", "PLANT_Powertrain", "PLANT_Status", "TCU_Command",
@@ -276,6 +275,25 @@ def test_hil_on_vcan0_records_a_log_that_candump_tools_and_cantools_read(
     floor = (0.5 if SLOW else 0.9) * float(duration) * 100
     print("candump frames per plant ID:", counts, "floor", floor)
     assert min(counts.values()) >= floor, counts
+
+
+def _cantools_decode(bus_log: list[str]) -> list[str]:
+    """Each candump line as ``cantools decode --single-line`` prints it: the frame, then
+    `` :: Message(Signal: value, ...)``, read by cantools' own log parser."""
+    from cantools.logreader import Parser
+
+    db = _codec()
+    out = []
+    for line in bus_log:
+        frame = Parser().parse(line)
+        assert frame is not None, line
+        message = db.get_message_by_frame_id(frame.frame_id)
+        signals = message.decode(frame.data)
+        units = {signal.name: signal.unit for signal in message.signals}
+        text = ", ".join(f"{name}: {value}" + (f" {units[name]}" if units[name] else "")
+                         for name, value in signals.items())
+        out.append(f"{line} :: {message.name}({text})")
+    return out
 
 
 def _accepted_on_time(bus_log: list[str]) -> list[list[float]]:
@@ -400,7 +418,10 @@ def _diag_session_on_vcan0() -> list[str]:
     # an emulated TCU answers at its (late) next tick: measured in the guest, a VIN read
     # took 1.5-1.9 s, the DTC read with its snapshots 7 s (one request after another)
     timeout_s = 30.0 if SLOW else 2.0
-    with can.Bus(interface="socketcan", channel="vcan0") as bus, \
+    # the tester hears the TCU's responses alone (a kernel filter: on the one emulated CPU
+    # a socket that wakes for every frame of the bus takes time from the nodes)
+    with can.Bus(interface="socketcan", channel="vcan0",
+                 can_filters=diag.RESPONSE_FILTERS) as bus, \
             diag.open_client(bus, timeout_s=timeout_s) as client:
         vin = client.read_data_by_identifier(uds.DID_VIN).service_data.values[uds.DID_VIN]
         assert vin == uds.vehicle_id("table1").encode()
@@ -431,7 +452,9 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
         env=_env(), stdout=subprocess.PIPE, text=True,
     )
     tcu: subprocess.Popen[str] | None = None
-    listener = can.Bus(interface="socketcan", channel="vcan0")
+    # the TCU's TCU_Command alone (a kernel filter, as the tester's below)
+    listener = can.Bus(interface="socketcan", channel="vcan0",
+                       can_filters=[{"can_id": 0xA0, "can_mask": 0x7FF, "extended": False}])
     phases: dict[str, list[str]] = {"before": [], "after": []}
 
     def watch(phase: str, seconds: float, until: str | None = None) -> None:

@@ -110,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
     value = _io_value(args.what, args.value) if args.action == "io-control" else None
     bus = open_bus(args)
     try:
+        bus.set_filters(diag.RESPONSE_FILTERS)  # the tester hears the TCU's responses only
         with diag.open_client(bus, functional=args.functional, timeout_s=args.timeout) as c:
             if args.action == "read-did":
                 lines = diag.read_dids(c, dids)

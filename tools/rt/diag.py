@@ -36,6 +36,11 @@ from tools.sim.uds_config import (  # noqa: F401 - the tester's names, kept here
     parse_did,
 )
 
+#: what a tester needs to hear: the TCU's responses alone (``bus.set_filters``; on
+#: SocketCAN a kernel filter, so a tester on a loaded bus wakes only for them)
+RESPONSE_FILTERS: list[can.typechecking.CanFilter] = [
+    {"can_id": uds.RESPONSE_ID, "can_mask": 0x7FF, "extended": False}]
+
 
 @contextlib.contextmanager
 def open_client(bus: can.BusABC, functional: bool = False,
