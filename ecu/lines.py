@@ -318,8 +318,9 @@ def derive_lines(engine: EngineMaps, drive: Drivetrain, sporty_progression_pct: 
     power_kw = tuple(demanded_power_kw(engine, x, economy_progression_pct) for x in pedal_raw)
     sporty_kw = tuple(demanded_power_kw(engine, x, sporty_progression_pct) for x in pedal_raw)
     f = sporty_power_reserve_pct / 100.0
+    torque_reserve = tuple(sporty_speed_rpm(engine, p) for p in sporty_kw)
     sporty = tuple(n + f * (top_rpm - n) if p > 0.0 else n
-                   for n, p in ((sporty_speed_rpm(engine, p), p) for p in sporty_kw))
+                   for n, p in zip(torque_reserve, sporty_kw, strict=True))
     economy = tuple(economy_speed_rpm(engine, p) for p in power_kw)
     lo = int(math.ceil(engine.idle_speed_rpm))
     hi = int(math.floor(engine.governor_speed_rpm))
@@ -390,7 +391,7 @@ def throttle_lines(engine: EngineMaps, drive: Drivetrain, pedal_raw: tuple[int, 
     sits at 1500 rpm from 60 % throttle on Table I, above it.
 
     Sporty is each throttle's knee, and with ``sporty_hold_pct`` at least the knee of
-    that throttle wherever the throttle gives power (the feasibility step then
+    that throttle wherever the knee lies above idle (the feasibility step then
     lets the line rise from idle no faster than the drivetrain can follow)."""
     knee = tuple(throttle_sporty_speed_rpm(engine, x) for x in pedal_raw)
     hold = throttle_sporty_speed_rpm(engine, sporty_hold_pct * 10) if sporty_hold_pct else 0.0

@@ -102,9 +102,16 @@ def derive_vehicle_lines(vehicle: str | Path | None = None) -> DerivedLines:
     """The target lines of ``vehicle`` (a built-in name or a vehicle YAML; ``None``: Table I)."""
     params = load_checked_vehicle(vehicle)
     request = load_calibration().engine_request  # the demand maps the lines serve
-    return derive_lines(Engine(params.engine), drivetrain(params),
-                        request.sporty_progression_pct, request.economy_progression_pct,
-                        SPORTY_POWER_RESERVE_PCT, THROTTLE_SPORTY_HOLD_PCT)
+    return shipped_lines(Engine(params.engine), params, request)
+
+
+def shipped_lines(engine: Any, params: Any, request: Any) -> DerivedLines:
+    """The lines as shipped for ``params``: drawn for ``request``'s demand maps, the
+    sporty ones with their reserves (:data:`ecu.lines.SPORTY_POWER_RESERVE_PCT`,
+    :data:`ecu.lines.THROTTLE_SPORTY_HOLD_PCT`)."""
+    return derive_lines(engine, drivetrain(params), request.sporty_progression_pct,
+                        request.economy_progression_pct, SPORTY_POWER_RESERVE_PCT,
+                        THROTTLE_SPORTY_HOLD_PCT)
 
 
 def definitions_header(lines: DerivedLines, engine: Any, vehicle_name: str,
@@ -152,9 +159,7 @@ def calibrate(vehicle: str | None, out: Path, base: str | None = None,
     params = load_checked_vehicle(vehicle)
     engine = Engine(params.engine)
     request = load_calibration(base).engine_request  # the demand maps the lines serve
-    derived = derive_lines(engine, drivetrain(params), request.sporty_progression_pct,
-                           request.economy_progression_pct, SPORTY_POWER_RESERVE_PCT,
-                           THROTTLE_SPORTY_HOLD_PCT)
+    derived = shipped_lines(engine, params, request)
     plots = {}
     if plot is not None:
         if plot.exists() and not plot.is_dir():
