@@ -185,9 +185,13 @@ mount -t devpts devpts $R/dev/pts
 mount -t tmpfs tmpfs $R/dev/shm
 mount -t tmpfs -o mode=1777 tmpfs $R/tmp
 mount -t tmpfs tmpfs $R/run
+# cache=loose on the shares too: the host does not change them while the guest runs,
+# and every import of the venv (inside the checkout) otherwise asked the host for
+# each file's metadata again; measured under TCG: `import tools.logio.recorder`
+# 23-29 s uncached, 15-16 s cached, and the socketcan tests 273 s -> 164 s
 while read -r tag path; do
   mkdir -p "$R$path" 2>/dev/null
-  mount -t 9p -o "$opts,rw" "$tag" "$R$path" || echo "vcan_vm guest: cannot mount $path"
+  mount -t 9p -o "$opts,rw,cache=loose" "$tag" "$R$path" || echo "vcan_vm guest: cannot mount $path"
 done < /shares
 ip link set lo up
 IO=$(cat /io)
