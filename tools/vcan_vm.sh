@@ -26,7 +26,9 @@
 #                   emulation, ~10x slower Python) when the guest has not started
 #                   COMMAND within --kvm-wait seconds (default 20)
 #   --share DIR     one more host folder shared read-write (repeatable); the
-#                   checkout this script is in is always shared read-write
+#                   checkout this script is in is always shared read-write.  The
+#                   shares are cached in the guest (9p cache=loose): what the host
+#                   changes in them while the guest runs may not be seen there
 #   --env K=V       one more variable for COMMAND (repeatable)
 #   --mem MB        guest memory (default 1024);  --smp N  guest CPUs (default 1:
 #                   two emulated CPUs on a busy host made Python 3-4x slower still)

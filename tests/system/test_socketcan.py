@@ -37,9 +37,12 @@ REQUIRED = os.environ.get("CVTBENCH_REQUIRE_SOCKETCAN", "") not in ("", "0")
 SLOW = os.environ.get("VCAN_VM_ACCEL") == "tcg"
 #: seconds a node process may take to import, load its kernels and print "running"
 START_S = 240.0 if SLOW else 20.0
-#: the link test: the plant runs this long before the TCU starts (emulated: its start-up
-#: runs late for seconds)
-PLANT_SETTLE_S = 10.0
+#: the link test: the TCU starts once this many of the plant's PLANT_Powertrain frames in
+#: a row came on its 10 ms schedule (within ON_TIME_S of 10 ms apart): emulated, a
+#: plant's first seconds run late, and the TCU takes each message's counter phase from
+#: its first 0.5 s of frames (dbc/receive.py ACQUIRE_S)
+ON_TIME_FRAMES = 50
+ON_TIME_S = 0.004
 TCU_STATES = {0: "INIT", 1: "RUN", 2: "DEGRADED", 3: "LIMP_HOME"}
 HAVE = socketcan_available("vcan0")
 
@@ -408,6 +411,28 @@ def _unmatched(a: list[tuple[int, str]], b: list[tuple[int, str]]) -> list[tuple
 # -- the bus going down and up under a running plant and TCU ---------------------------------
 
 
+def _wait_plant_on_schedule(timeout_s: float) -> float:
+    """Wait until :data:`ON_TIME_FRAMES` PLANT_Powertrain frames in a row came 10 ms apart
+    (within :data:`ON_TIME_S`, by the kernel's timestamps); return the seconds waited."""
+    start = time.monotonic()
+    with can.Bus(interface="socketcan", channel="vcan0",
+                 can_filters=[{"can_id": 0x111, "can_mask": 0x7FF, "extended": False}]) as bus:
+        last: float | None = None
+        run = 0
+        while run < ON_TIME_FRAMES:
+            waited = time.monotonic() - start
+            assert waited < timeout_s, f"the plant's frames not on schedule within {timeout_s:g} s"
+            msg = bus.recv(0.5)
+            if msg is None or msg.arbitration_id != 0x111:
+                continue
+            on_time = last is not None and abs(msg.timestamp - last - 0.010) <= ON_TIME_S
+            run = run + 1 if on_time else 0
+            last = msg.timestamp
+    waited = time.monotonic() - start
+    print(f"the plant's frames on schedule after {waited:.1f} s")
+    return waited
+
+
 def _diag_session_on_vcan0() -> list[str]:
     """A tester on vcan0 (udsoncan's client over can-isotp, then ``cvtbench diag``):
     the TCU's identity and state, the DTCs the link's going down confirmed (every
@@ -475,8 +500,9 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
         # message's counter phase from its first 0.5 s of frames (dbc/receive.py,
         # ACQUIRE_S), and under emulation a plant started beside it sent late for
         # longer than that (one CI guest run: the TCU took the late phase, refused the
-        # on-time frames after it as stale, 35468 of them, and held RUN for one tick)
-        time.sleep(PLANT_SETTLE_S if SLOW else 0.5)
+        # on-time frames after it as stale, 35468 of them, and held RUN for one tick).
+        # An event, not a fixed wait: its frames on time for a while
+        _wait_plant_on_schedule(START_S)
         tcu = subprocess.Popen(
             _cli("ecu", "--interface", "socketcan", "--channel", "vcan0",
                  "--stats-json", str(tmp_path / "tcu.json")),
