@@ -21,8 +21,9 @@ ROOT = Path(__file__).resolve().parents[2]
 HEAVY = ("numpy", "numba", "can", "pandas", "matplotlib", "ecu.core", "plant_emulator.plant",
          "tools.sim.sil", "dask")
 #: commands whose parser is python-can's bus flags (can.cli) plus their own
-BUS_COMMANDS = ("plant", "ecu", "hil", "tester", "bus-server")
-LIGHT_COMMANDS = ("sim", "compare", "calibrate", "sweep", "study", "replay", "analyze", "paper")
+BUS_COMMANDS = ("plant", "ecu", "hil", "tester", "bus-server", "diag")
+LIGHT_COMMANDS = ("sim", "compare", "calibrate", "sweep", "study", "replay", "analyze", "paper",
+                  "a2l")
 
 PROBE = """
 import json, sys
@@ -71,6 +72,12 @@ def test_a_bus_commands_usage_error_loads_no_kernels(command: str) -> None:
     assert code == 2
     assert [m for m in ("numba", "ecu.core", "plant_emulator.plant", "tools.sim.sil")
             if m in modules] == []
+
+
+def test_every_command_is_checked_here() -> None:
+    from tools.cli import SUBCOMMANDS
+
+    assert sorted(BUS_COMMANDS + LIGHT_COMMANDS) == sorted(SUBCOMMANDS)
 
 
 def test_help_still_lists_every_command() -> None:

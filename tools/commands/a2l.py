@@ -15,8 +15,6 @@ from pathlib import Path
 from typing import Any
 
 from cvtbase.errors import InputError
-from dbc.codec import default_codec
-from tools.sim.scenario import load_checked_vehicle, load_tcu_calibration
 
 HELP = "write the TCU's A2L (XCP on CAN) from its layout declaration"
 
@@ -34,7 +32,10 @@ def add_subparser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ecu.a2l import a2l  # start-up: the TCU's layout not for --help
+    # start-up: the TCU's layout, the DBC (numba) and the vehicle not for a usage error
+    from dbc.codec import default_codec
+    from ecu.a2l import a2l
+    from tools.sim.scenario import load_checked_vehicle, load_tcu_calibration
 
     calibration = load_tcu_calibration(load_checked_vehicle(args.vehicle), args.calibration)
     codec = default_codec()
