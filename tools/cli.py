@@ -195,6 +195,7 @@ def _main(argv: list[str]) -> int:
     except SystemExit as exc:  # usage error (exit 2) or --help (exit 0)
         return int(exc.code or 0)
     args.command_line = ["cvtbench", *argv]  # recorded by the runs (summary.json "run_command")
+    args.cli_main = main  # what a command that runs cvtbench commands runs them with (hil)
     try:
         result = args.handler(args)
     except InputError as exc:

@@ -27,7 +27,9 @@ RUN = 1
 
 
 def _children(pid: int) -> dict[int, str]:
-    """pid -> command line of the direct children of ``pid`` (from /proc)."""
+    """pid -> name and command line of the direct children of ``pid`` (from /proc): a
+    child hil forked (tools.rt.procs.start_forked) has hil's command line and its own
+    name, ``cvtbench-plant`` and so on."""
     out = {}
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -36,7 +38,9 @@ def _children(pid: int) -> dict[int, str]:
             stat = (entry / "stat").read_text()
             ppid = int(stat.rsplit(")", 1)[1].split()[1])
             if ppid == pid:
-                out[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+                comm = (entry / "comm").read_text().strip()
+                cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+                out[int(entry.name)] = f"[{comm}] {cmdline}"
         except (OSError, ValueError, IndexError):
             continue
     return out
@@ -53,7 +57,8 @@ def _wait_for_child(proc: subprocess.Popen[str], word: str, timeout_s: float = 3
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         for pid, cmd in _children(proc.pid).items():
-            if f" {word} " in f"{cmd} " and "tools.cli" in cmd:
+            if (f" {word} " in f"{cmd} " and "tools.cli" in cmd and " hil " not in cmd) \
+                    or cmd.startswith(f"[{('cvtbench-' + word)[:15]}]"):
                 return pid
         time.sleep(0.1)
     raise AssertionError(f"no {word} child of hil")

@@ -47,11 +47,13 @@ def _exists(pid: int) -> bool:
 
 
 class Hil:
-    def __init__(self, out: Path, duration_s: float) -> None:
+    def __init__(self, out: Path, duration_s: float, start: str = "fork") -> None:
+        """``start``: how hil starts its children (``CVTBENCH_HIL_START``)."""
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "tools.cli", "hil", "--out", str(out), "--duration",
              str(duration_s), "--rt-priority", "0"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            env={**os.environ, "CVTBENCH_HIL_START": start},
         )
         self.running = threading.Event()
         self.stderr: list[str] = []
@@ -104,7 +106,10 @@ def test_two_signals_apart_leave_nothing_running(tmp_path: Path, whole_machine, 
 
 
 def test_sigint_while_stopping_after_the_run_leaves_nothing_running(tmp_path: Path, whole_machine) -> None:  # type: ignore[no-untyped-def]
-    hil = Hil(tmp_path, 3)
+    # children started as new interpreters: each takes 0.6-0.8 s to end (the
+    # interpreter's teardown), a window the signals below fall into; forked children
+    # end in about 0.07 s, before them
+    hil = Hil(tmp_path, 3, start="exec")
     start = hil.wait_running()
     # the run ends 3 s after "running"; hil is then stopping the TCU and the plant
     time.sleep(max(0.0, start + 3.0 + 0.3 - time.monotonic()))
@@ -123,3 +128,21 @@ def test_children_do_not_get_the_terminals_ctrl_c(tmp_path: Path, whole_machine)
     assert all(os.getpgid(p) != own_group for p in hil.seen if _exists(p))
     hil.proc.send_signal(signal.SIGINT)
     _check_clean(hil, tmp_path)
+
+
+def test_a_signal_after_the_stop_leaves_exit_code_and_summary_agreeing(tmp_path: Path, whole_machine) -> None:  # type: ignore[no-untyped-def]
+    """A SIGINT while hil writes its summary and plots (the children already stopped: a
+    forked child ends in about 0.07 s) does not cut the run: exit 0 and
+    ``"interrupted": false``; should it come while hil is still stopping, 130 and
+    true. Either way the two agree and nothing is left running."""
+    hil = Hil(tmp_path, 3)
+    start = hil.wait_running()
+    time.sleep(max(0.0, start + 3.0 + 0.6 - time.monotonic()))
+    hil.proc.send_signal(signal.SIGINT)
+    hil.proc.communicate(timeout=90)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert hil.proc.returncode in (0, 130), "".join(hil.stderr)
+    assert (hil.proc.returncode == 130) == summary["interrupted"], (hil.proc.returncode,
+                                                                   summary["interrupted"])
+    assert summary["hil_start_method"] == "fork"
+    assert not [p for p in hil.seen if _exists(p)], "processes left behind"

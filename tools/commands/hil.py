@@ -25,6 +25,7 @@ import shlex
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from cvtbase.bounds import duration, number_in
 from cvtbase.errors import InputError
@@ -94,6 +95,17 @@ def add_subparser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type
     parser.add_argument("--no-plots", action="store_true", help="do not draw PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
+
+
+def _child_entries(args: argparse.Namespace) -> dict[str, Any]:
+    """What hil's children run when forked from it (tools.rt.procs.start_forked): the CLI's
+    own ``main`` (given by tools.cli) and the recorder's."""
+    cli_main = getattr(args, "cli_main", None)
+    if cli_main is None:
+        return {}
+    from tools.rt.record import main as record_main  # start-up: when hil runs
+
+    return {"tools.cli": cli_main, "tools.rt.record": record_main}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -170,6 +182,7 @@ def run(args: argparse.Namespace) -> int:
         progress=progress, run_keys=keys, calibration_text=cal_text,
         plots=not args.no_plots, engine_map=(params.engine, calibration),
         start_timeout_s=args.start_timeout, faults=list(args.fault),
+        entries=_child_entries(args),
     ))
     if outcome.problem:
         print(f"hil: {outcome.problem}; stopped the others. Log and summary in {args.out}",

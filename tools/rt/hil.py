@@ -50,8 +50,10 @@ from tools.rt.procs import (
     START_TIMEOUT_S,
     Child,
     Interrupted,
+    fork_start_method,
     python_module,
     start,
+    start_forked,
     stop,
     wait_for_output,
 )
@@ -127,6 +129,10 @@ class HilSetup:
     start_timeout_s: float = START_TIMEOUT_S
     #: faults asked for (``--fault``): the TCU is then expected DEGRADED at times
     faults: list[str] = field(default_factory=list)
+    #: the functions the children's ``python -m MODULE`` lines run, by module, for
+    #: children forked from hil (:func:`tools.rt.procs.start_forked`); a child whose
+    #: module is not here is started as a new interpreter
+    entries: dict[str, Any] = field(default_factory=dict)
 
 
 class LogTail:
@@ -234,12 +240,13 @@ def run_hil(setup: HilSetup) -> HilOutcome:
     """Run, record and summarise; progress and warnings go to stderr.
 
     Catches no signal itself (see :class:`StopSignals`): SIGINT/SIGTERM end
-    the run as "interrupted"; nothing is left running when it returns.
+    the run as "interrupted"; nothing is left running when it returns.  A signal
+    that comes after the children were stopped (while the summary and plots are
+    written) changes nothing: the run was not cut, and the exit code says what
+    summary.json says.
     """
     with StopSignals() as signals:
-        outcome = _run_hil(setup, signals)
-        outcome.interrupted = outcome.interrupted or signals.requested()
-        return outcome
+        return _run_hil(setup, signals)
 
 
 def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
@@ -258,7 +265,8 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         """Start a child (on normal scheduling)."""
         if signals.requested():
             raise Interrupted
-        child = start(name, argv, work, capture_stdout=True)
+        child = start_forked(name, argv, work, capture_stdout=True, entries=setup.entries) \
+            if fork else start(name, argv, work, capture_stdout=True)
         children.append(child)
         return child
 
@@ -297,6 +305,10 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                 raise_child(child)
         return OwnPriority(priority + 1 if priority > 0 else 0)
 
+    # on Linux the children are forks of this process, once it has loaded what they run
+    # (tools.rt.preload): each starts at once instead of importing it all again
+    fork = fork_start_method() and bool(setup.entries)
+    preload_s: float | None = None
     interface: str | None = None
     channel: str | None = None
     run_wall_end: float | None = None
@@ -311,6 +323,10 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         # made before any child runs: reading the DBC is work hil should not do later
         log_tail = LogTail(log_path) if setup.log_format == "log" else None
         try:
+            if fork:
+                from tools.rt.preload import preload_nodes  # start-up: when hil starts nodes
+
+                preload_s = round(preload_nodes(), 3)
             if setup.interface:
                 interface, channel = setup.interface, setup.channel
             elif socketcan_available():
@@ -430,6 +446,8 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         for name in ("bus-server", "recorder", "tcu", "plant"):
             summary[f"hil_{name.replace('-', '_')}_ready_after_s"] = ready_after.get(name)
         summary["hil_on_bus_after_s"] = ready_after.get("on the bus")
+        summary["hil_start_method"] = "fork" if fork else "exec"
+        summary["hil_preload_s"] = preload_s
         summary["hil_stopped_after_s"] = ready_after.get("stopped")
         outcome.interrupted = outcome.interrupted or signals.requested()
         summary["hil_interrupted"] = outcome.interrupted

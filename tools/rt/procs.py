@@ -20,7 +20,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -101,6 +101,165 @@ def start(name: str, argv: list[str], workdir: Path, capture_stdout: bool = Fals
     )
     err.close()
     return Child(name, argv, proc, stderr_path, proc.stdout if capture_stdout else None)
+
+
+#: ``CVTBENCH_HIL_START``: how hil starts its children, ``fork`` (the default on Linux) or
+#: ``exec`` (a new interpreter each, as elsewhere)
+START_METHOD_ENV = "CVTBENCH_HIL_START"
+
+
+def fork_start_method() -> bool:
+    """True where hil forks its children from itself (:func:`start_forked`): Linux, unless
+    ``CVTBENCH_HIL_START=exec``."""
+    method = os.environ.get(START_METHOD_ENV, "").strip().lower()
+    if method == "exec":
+        return False
+    return hasattr(os, "fork") and sys.platform.startswith("linux")
+
+
+#: the functions hil's children run, by the module of their ``python -m MODULE`` command
+#: line (``tools.cli``: its ``main``; ``tools.rt.record``: its ``main``), given by the caller
+Entries = Mapping[str, Callable[[list[str]], int]]
+
+
+def _entry(argv: list[str], entries: Entries
+           ) -> tuple[Callable[[list[str]], int], list[str]] | None:
+    """The function a ``python -m MODULE ARGS`` command line runs (from ``entries``), with
+    its arguments; None for any other command line."""
+    if len(argv) < 3 or argv[0] != sys.executable or argv[1] != "-m":
+        return None
+    function = entries.get(argv[2])
+    return None if function is None else (function, argv[3:])
+
+
+class ForkedProcess:
+    """What hil uses of ``subprocess.Popen``, for a child forked from this process
+    (:func:`start_forked`): ``pid``, ``args``, ``stdout``, ``returncode``, ``poll``,
+    ``wait``, ``send_signal``; the child is reaped by ``poll`` or ``wait``, as Popen's."""
+
+    def __init__(self, pid: int, args: list[str], stdout: IO[str] | None) -> None:
+        self.pid = pid
+        self.args = args
+        self.stdout = stdout
+        self.returncode: int | None = None
+
+    def _reaped(self, flags: int) -> int | None:
+        if self.returncode is None:
+            try:
+                pid, status = os.waitpid(self.pid, flags)
+            except ChildProcessError:  # reaped elsewhere: its code is unknown
+                self.returncode = -1
+                return self.returncode
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def poll(self) -> int | None:
+        return self._reaped(os.WNOHANG)
+
+    def wait(self, timeout: float | None = None) -> int:
+        if timeout is None:
+            code = self._reaped(0)
+            assert code is not None
+            return code
+        deadline = time.monotonic() + timeout
+        while self.poll() is None:
+            if time.monotonic() >= deadline:
+                raise subprocess.TimeoutExpired(self.args, timeout)
+            time.sleep(0.01)
+        assert self.returncode is not None
+        return self.returncode
+
+    def send_signal(self, sig: int) -> None:
+        if self.returncode is None:
+            os.kill(self.pid, sig)
+
+
+def start_forked(name: str, argv: list[str], workdir: Path, capture_stdout: bool = False,
+                 entries: Entries | None = None) -> Child:
+    """:func:`start`, but for a ``python -m MODULE ...`` command line whose module has a
+    function in ``entries`` (hil's: ``tools.cli``, ``tools.rt.record``) a fork of this
+    process that runs that function there: what this
+    process has imported and the kernels it has loaded (``tools.rt.preload``) are the
+    child's at once, instead of each child importing and loading them again (in the
+    emulated vcan guest three node processes took about 30 s to start on its one CPU).
+    The child is set up as :func:`start`'s: a session of its own, SIGTERM when hil
+    dies, stdin from /dev/null, stdout a pipe (or /dev/null), stderr the file, default
+    signal handlers; it ends with the command's exit code.  Other command lines:
+    :func:`start`.  Call it only from a process without other threads (a fork keeps
+    the calling thread alone): ``cvtbench hil``'s main thread."""
+    entry = _entry(argv, entries or {})
+    if entry is None:
+        return start(name, argv, workdir, capture_stdout)
+    function, args = entry
+    stderr_path = workdir / f".{name}.stderr"
+    read_fd, write_fd = os.pipe() if capture_stdout else (-1, -1)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()  # nothing buffered here is written twice
+        except (AttributeError, OSError, ValueError):
+            pass
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child (its outcome is the tests' subject)
+        _run_forked(function, args, argv, write_fd, stderr_path, name)
+    if capture_stdout:
+        os.close(write_fd)
+    stdout = os.fdopen(read_fd, "r") if capture_stdout else None
+    return Child(name, argv, ForkedProcess(pid, argv, stdout),  # type: ignore[arg-type]
+                 stderr_path, stdout)
+
+
+def _set_name(name: str) -> None:  # pragma: no cover - runs in the child
+    """The process's name (``ps -o comm``, ``top``, ``pkill NAME``): 15 bytes at most."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(15, ctypes.c_char_p(name.encode()[:15]), 0, 0, 0)  # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass
+
+
+def _run_forked(function: Callable[[list[str]], int], args: list[str], argv: list[str],
+                stdout_fd: int, stderr_path: Path,
+                name: str) -> None:  # pragma: no cover - the child
+    """In the forked child: the process set up as :func:`start` sets one up, named
+    ``cvtbench-NAME``, then the command; never returns."""
+    code = 1
+    try:
+        os.setsid()
+        _die_with_parent()
+        _set_name(f"cvtbench-{name}")
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGUSR1, signal.SIGUSR2):
+            signal.signal(sig, signal.SIG_DFL)
+        null = os.open(os.devnull, os.O_RDWR)
+        err = os.open(stderr_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        os.dup2(null, 0)
+        os.dup2(stdout_fd if stdout_fd >= 0 else null, 1)
+        os.dup2(err, 2)
+        for fd in {null, err, stdout_fd} - {-1, 0, 1, 2}:
+            os.close(fd)
+        # the streams anew on the new descriptors, line by line (as PYTHONUNBUFFERED)
+        sys.stdin = sys.__stdin__ = open(0, closefd=False)  # noqa: SIM115
+        sys.stdout = sys.__stdout__ = open(1, "w", buffering=1, closefd=False)  # noqa: SIM115
+        sys.stderr = sys.__stderr__ = open(2, "w", buffering=1, closefd=False)  # noqa: SIM115
+        sys.argv = [argv[2], *args]
+        code = function(args)
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        if not isinstance(exc.code, int | None):
+            print(exc.code, file=sys.stderr)
+    except BaseException:
+        import traceback  # start-up: only for a failing child
+
+        traceback.print_exc()
+        code = 1
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code if isinstance(code, int) and 0 <= code < 256 else 1)
 
 
 def wait_for_output(child: Child, needle: str, timeout_s: float,
