@@ -238,10 +238,12 @@ def _run_forked(function: Callable[[list[str]], int], args: list[str], argv: lis
         os.dup2(err, 2)
         for fd in {null, err, stdout_fd} - {-1, 0, 1, 2}:
             os.close(fd)
-        # the streams anew on the new descriptors, line by line (as PYTHONUNBUFFERED)
-        sys.stdin = sys.__stdin__ = open(0, closefd=False)  # noqa: SIM115
-        sys.stdout = sys.__stdout__ = open(1, "w", buffering=1, closefd=False)  # noqa: SIM115
-        sys.stderr = sys.__stderr__ = open(2, "w", buffering=1, closefd=False)  # noqa: SIM115
+        # the streams anew on the new descriptors, line by line (as PYTHONUNBUFFERED); the
+        # interpreter's own (sys.__stdout__ ...) write to the same descriptors, flushed
+        # before the fork
+        sys.stdin = open(0, closefd=False)  # noqa: SIM115
+        sys.stdout = open(1, "w", buffering=1, closefd=False)  # noqa: SIM115
+        sys.stderr = open(2, "w", buffering=1, closefd=False)  # noqa: SIM115
         sys.argv = [argv[2], *args]
         code = function(args)
     except SystemExit as exc:
