@@ -34,6 +34,7 @@ import argparse  # noqa: E402 - after the start-up handler above
 import errno  # noqa: E402
 import importlib  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
+from typing import Any  # noqa: E402
 
 from cvtbase import interrupt  # noqa: E402
 from cvtbase.errors import InputError  # noqa: E402
@@ -163,6 +164,17 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+def _quiet_interrupts(unraisable: Any) -> None:
+    """``sys.unraisablehook`` while a command runs: an interrupt raised where Python
+    cannot pass it on (a ctypes callback, such as llvmlite's object cache during a
+    compile) is already recorded by :func:`_interrupt` and raised again by the run
+    (:func:`cvtbase.interrupt.check`), so it prints nothing; anything else as
+    Python prints it."""
+    if isinstance(unraisable.exc_value, KeyboardInterrupt) and interrupt.requested():
+        return
+    sys.__unraisablehook__(unraisable)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """The command: its exit code (2 for bad input, 130 for Ctrl-C / SIGTERM at any
     point: while the subcommands are imported, during a run's start-up or its compile)."""
@@ -175,6 +187,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError:
         pass  # not the main thread (tests)
     interrupt.reset()  # this run's requests only (a program may run main more than once)
+    previous_hook = sys.unraisablehook
+    sys.unraisablehook = _quiet_interrupts
     try:
         return _main(argv)
     except KeyboardInterrupt:
@@ -185,6 +199,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     finally:
         interrupt.reset()
+        sys.unraisablehook = previous_hook
 
 
 def _main(argv: list[str]) -> int:
