@@ -30,11 +30,8 @@ def comparable(summary: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in summary.items() if k not in DIFFERS}
 
 
-@pytest.fixture(scope="module")
-def doc_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
-    folder = tmp_path_factory.mktemp("notebook")
-    blocks = python_blocks(DOC.read_text(encoding="utf-8"))
-    assert len(blocks) >= 8
+def run_blocks(folder: Path, blocks: list[str]) -> dict[str, Any]:
+    """Run the doc's ``blocks`` in order, in ``folder``, as a notebook would; its namespace."""
     namespace: dict[str, Any] = {"__name__": "__notebook__"}
     with pytest.MonkeyPatch.context() as patch:
         patch.chdir(folder)
@@ -44,7 +41,25 @@ def doc_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, A
             except Exception as exc:  # noqa: BLE001 - name the block that failed
                 raise AssertionError(f"docs/API.md block {number} failed: "
                                      f"{type(exc).__name__}: {exc}\n{block}") from exc
-    return folder, namespace
+    return namespace
+
+
+@pytest.fixture(scope="module")
+def doc_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """Every block of the doc (the slow step: a sweep, a comparison, a replay)."""
+    folder = tmp_path_factory.mktemp("notebook")
+    blocks = python_blocks(DOC.read_text(encoding="utf-8"))
+    assert len(blocks) >= 8
+    return folder, run_blocks(folder, blocks)
+
+
+@pytest.fixture(scope="module")
+def doc_first_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """The doc's blocks up to the one that writes its first run's files (``out/cbd``)."""
+    folder = tmp_path_factory.mktemp("notebook_first")
+    blocks = python_blocks(DOC.read_text(encoding="utf-8"))
+    last = next(i for i, block in enumerate(blocks) if 'run.write("out/cbd"' in block)
+    return folder, run_blocks(folder, blocks[:last + 1])
 
 
 @pytest.mark.slow  # a long run: its own CI step (-m slow)
@@ -60,8 +75,8 @@ def test_every_block_of_the_doc_runs(doc_run: tuple[Path, dict[str, Any]]) -> No
 
 
 def test_the_doc_run_gives_the_summary_and_files_of_cvtbench_sim(
-        doc_run: tuple[Path, dict[str, Any]], tmp_path: Path) -> None:
-    folder, ns = doc_run
+        doc_first_run: tuple[Path, dict[str, Any]], tmp_path: Path) -> None:
+    folder, ns = doc_first_run
     run = ns["run"]
     assert run.summary["run_command"] == (
         "cvtbench.simulate(cycle='cbd_bus', probability=0.5, faults=['drop@5-12:0.2'], "

@@ -15,12 +15,14 @@ same everywhere.
 from __future__ import annotations
 
 import collections
+import contextlib
+import io
 import itertools
 import json
 import os
 import signal
 import subprocess
-import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -28,6 +30,7 @@ from typing import Any
 import can
 import pytest
 
+from tools.rt import procs
 from tools.rt.hil import socketcan_available
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -72,37 +75,56 @@ def _tcu_state(db, msg: can.Message) -> str:  # type: ignore[no-untyped-def]
     return str(db.decode_message(msg.arbitration_id, msg.data)["TcuState"])
 
 
-def _cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "tools.cli", *args]
+def _node(name: str, workdir: Path, *args: str) -> procs.Child:
+    """``cvtbench plant`` or ``cvtbench ecu`` (``name`` "tcu") on vcan0, running (its ready
+    line read), started as hil
+    starts its nodes (:mod:`tools.rt.procs`): forked from this process once their
+    modules and kernels are loaded here (:mod:`tools.rt.preload`), where this process
+    runs no other thread; a new interpreter otherwise. Under emulation a new
+    interpreter took 15-20 s of imports per node on the guest's one CPU."""
+    from tools.cli import main
+    from tools.rt.preload import preload_nodes
 
-
-def _env() -> dict[str, str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    return env
-
-
-def _wait_line(proc: subprocess.Popen[str], text: str, timeout_s: float) -> None:
-    """Read proc's stdout until a line containing ``text``."""
-    assert proc.stdout is not None
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        line = proc.stdout.readline()
-        if text in line:
-            return
-        if not line and proc.poll() is not None:
-            raise AssertionError(f"{proc.args} exited ({proc.returncode}) before {text!r}")
-    raise AssertionError(f"{proc.args}: no {text!r} within {timeout_s:.0f} s")
-
-
-def _stop(proc: subprocess.Popen[str], timeout_s: float = 60.0) -> int:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
+    command = "ecu" if name == "tcu" else name
+    argv = procs.python_module("tools.cli", command, "--interface", "socketcan",
+                               "--channel", "vcan0", *args,
+                               "--stats-json", str(workdir / f"{name}.json"))
+    started = time.monotonic()
+    threads = threading.active_count()
+    if procs.fork_start_method() and threads == 1:
+        preload_s = preload_nodes()
+        child = procs.start_forked(name, argv, workdir, capture_stdout=True,
+                                   entries={"tools.cli": main})
+        how = f"forked (preload {preload_s:.1f} s)"
+    else:
+        child = procs.start(name, argv, workdir, capture_stdout=True)
+        names = [t.name for t in threading.enumerate()]
+        how = f"a new interpreter (threads here: {names})"
     try:
-        return proc.wait(timeout=timeout_s)
+        _wait_line(child, "running", START_S)
+    except BaseException:
+        procs.kill_group(child)
+        raise
+    print(f"{name}: running {time.monotonic() - started:.1f} s after its start, {how}")
+    return child
+
+
+def _wait_line(child: procs.Child, text: str, timeout_s: float) -> None:
+    """Read the node's stdout until a line containing ``text``."""
+    try:
+        procs.wait_for_output(child, text, timeout_s)
+    except RuntimeError as exc:
+        raise AssertionError(f"{child.argv}: no {text!r} within {timeout_s:.0f} s: "
+                             f"{exc}") from None
+
+
+def _stop(child: procs.Child, timeout_s: float = 60.0) -> int:
+    if child.proc.poll() is None:
+        child.proc.send_signal(signal.SIGINT)
+    try:
+        return child.proc.wait(timeout=timeout_s)
     except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
+        procs.kill_group(child)
         raise
 
 
@@ -456,12 +478,17 @@ def _diag_session_on_vcan0() -> list[str]:
         assert any("snapshot 1: DD00 time" in line for line in lines), lines
         lines += diag.clear_dtcs(client, 0xFFFFFF)
         client.change_session(1)
-    read = subprocess.run(_cli("diag", "-i", "socketcan", "-c", "vcan0", "--timeout",
-                               f"{timeout_s:g}", "read-did", "vin", "tcu-state"),
-                          env=_env(), capture_output=True, text=True, timeout=START_S)
-    assert read.returncode == 0, read.stderr
-    assert f"F190 vin = {vin.decode()}" in read.stdout, read.stdout
-    return lines + read.stdout.splitlines()
+    # the command as a user runs it, here in this process (under emulation a new
+    # interpreter costs 15-20 s of imports on the guest's one CPU)
+    from tools.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(["diag", "-i", "socketcan", "-c", "vcan0", "--timeout", f"{timeout_s:g}",
+                     "read-did", "vin", "tcu-state"])
+    assert code == 0, err.getvalue()
+    assert f"F190 vin = {vin.decode()}" in out.getvalue(), out.getvalue()
+    return lines + out.getvalue().splitlines()
 
 
 
@@ -471,12 +498,8 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
     if os.geteuid() != 0 and not REQUIRED:
         pytest.skip("ip link set down/up needs root")
     db = _codec()
-    plant = subprocess.Popen(
-        _cli("plant", "--interface", "socketcan", "--channel", "vcan0", "--duration", "600",
-             "--stats-json", str(tmp_path / "plant.json")),
-        env=_env(), stdout=subprocess.PIPE, text=True,
-    )
-    tcu: subprocess.Popen[str] | None = None
+    plant = _node("plant", tmp_path, "--duration", "600")
+    tcu: procs.Child | None = None
     # the TCU's TCU_Command alone (a kernel filter, as the tester's below)
     listener = can.Bus(interface="socketcan", channel="vcan0",
                        can_filters=[{"can_id": 0xA0, "can_mask": 0x7FF, "extended": False}])
@@ -495,7 +518,6 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
                     return
 
     try:
-        _wait_line(plant, "running", START_S)
         # the plant first, on its schedule before the TCU starts: the TCU takes each
         # message's counter phase from its first 0.5 s of frames (dbc/receive.py,
         # ACQUIRE_S), and under emulation a plant started beside it sent late for
@@ -503,12 +525,7 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
         # on-time frames after it as stale, 35468 of them, and held RUN for one tick).
         # An event, not a fixed wait: its frames on time for a while
         _wait_plant_on_schedule(START_S)
-        tcu = subprocess.Popen(
-            _cli("ecu", "--interface", "socketcan", "--channel", "vcan0",
-                 "--stats-json", str(tmp_path / "tcu.json")),
-            env=_env(), stdout=subprocess.PIPE, text=True,
-        )
-        _wait_line(tcu, "running", START_S)
+        tcu = _node("tcu", tmp_path)
         watch("before", 60.0 if SLOW else 10.0, until="RUN")
         assert phases["before"] and phases["before"][-1] == "RUN", phases["before"][-20:]
         watch("before", 1.0)
@@ -525,7 +542,8 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
         # on time again, which took over 60 s once
         watch("after", 150.0 if SLOW else 10.0, until="RUN")
         watch("after", 1.0)
-        assert tcu.poll() is None and plant.poll() is None, "a node died with the link"
+        assert tcu.proc.poll() is None and plant.proc.poll() is None, \
+            "a node died with the link"
         dtc_lines = _diag_session_on_vcan0()
         print("diagnostic session on vcan0:", *dtc_lines, sep="\n  ")
     finally:

@@ -30,6 +30,17 @@ COMPILING = ("compiling the TCU and plant kernels (first run after an install or
              "edit: a few seconds, more on a loaded machine)...")
 
 
+def _tqdm() -> Any:
+    """tqdm's bar class, without its monitor thread: our bars are updated by the work
+    itself (``mininterval``), and a process that draws one may fork node processes
+    later (``cvtbench hil``, or a test that starts nodes as hil does): a thread left
+    behind in it makes that fork unsafe."""
+    from tqdm import tqdm  # start-up: tqdm only when a bar is drawn (a terminal)
+
+    tqdm.monitor_interval = 0
+    return tqdm
+
+
 class Bar:
     """A callable ``f(fraction)`` over a tqdm bar of ``total`` units; it closes
     itself (newline) at ``fraction >= 1``; :meth:`close` ends it early.  The bar
@@ -45,8 +56,7 @@ class Bar:
         self.closed = False
 
     def _start(self) -> Any:
-        from tqdm import tqdm  # start-up: tqdm only when a bar is drawn (a terminal)
-
+        tqdm = _tqdm()
         digits = 1 if self.total < 100 else 0
         return tqdm(total=round(self.total, 1), desc=self.label, unit=self.unit,
                     file=self.stream, leave=True, mininterval=0.2, **_size(),
@@ -175,8 +185,7 @@ def case_progress(label: str, tty: bool | None = None,
         failed = getattr(stats, "failed", 0)
         eta = f", ~{eta_s:.0f} s left" if eta_s is not None and done < total else ""
         if tty:
-            from tqdm import tqdm  # start-up: tqdm only when a bar is drawn (a terminal)
-
+            tqdm = _tqdm()
             if not bar:
                 bar.append(tqdm(total=total, desc=label, unit="case", file=out, leave=True,
                                 **_size(),

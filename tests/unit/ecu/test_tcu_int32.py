@@ -122,11 +122,21 @@ def _assert_all_checked(mem: np.ndarray) -> None:
         assert INT32_MIN <= value <= INT32_MAX, value
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=50, deadline=None)
 @given(cal=calibration_strategy(), sequence=sequence_strategy)
 def test_every_intermediate_of_the_step_fits_int32(
     cal: Calibration, sequence: list[tuple[TcuInputs, int]]
 ) -> None:
+    checked_run(cal, sequence)
+
+
+@pytest.mark.slow
+@settings(max_examples=600, deadline=None)
+@given(cal=calibration_strategy(), sequence=sequence_strategy)
+def test_every_intermediate_of_the_step_fits_int32_over_many_more_cases(
+    cal: Calibration, sequence: list[tuple[TcuInputs, int]]
+) -> None:
+    """The same walk as the fast suite's, twelve times as many cases (the slow step)."""
     checked_run(cal, sequence)
 
 

@@ -311,3 +311,24 @@ def test_a_png_gets_the_mode_of_a_plain_write(tmp_path: Path, umask: int, mode: 
         os.umask(old)
     assert stat.S_IMODE((tmp_path / "overview.png").stat().st_mode) == mode
     assert [p.name for p in tmp_path.iterdir()] == ["overview.png"]  # no temporary left
+
+
+def test_a_drawn_bar_leaves_no_thread_behind() -> None:
+    """hil forks its nodes from the process that may have drawn a bar: tqdm's monitor
+    thread would be left running in it (in a fresh interpreter: a monitor started
+    by another test of this process would stay)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import io, threading\n"
+        "from types import SimpleNamespace as S\n"
+        "from tools.report.progress import case_progress, terminal_progress\n"
+        "bar = terminal_progress('sim', enabled=True, total=5, unit='s', stream=io.StringIO())\n"
+        "bar(0.5); bar(1.0)\n"
+        "report = case_progress('sweep', tty=True, stream=io.StringIO())\n"
+        "report(S(done=1, skipped=0, total=1, failed=0), None)\n"
+        "print([t.name for t in threading.enumerate()])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=Path(__file__).resolve().parents[3]).stdout
+    assert out.strip() == "['MainThread']", out
