@@ -146,3 +146,21 @@ def test_a_signal_after_the_stop_leaves_exit_code_and_summary_agreeing(tmp_path:
                                                                    summary["interrupted"])
     assert summary["hil_start_method"] == "fork"
     assert not [p for p in hil.seen if _exists(p)], "processes left behind"
+
+
+def test_hil_called_beside_another_thread_starts_new_interpreters(tmp_path: Path) -> None:
+    """The API in a process that runs other threads (a notebook's kernel has several):
+    a fork takes the calling thread alone, so hil starts its children as new
+    interpreters there, and says so."""
+    script = (
+        "import sys, threading\n"
+        "from tools.cli import main\n"
+        "threading.Thread(target=threading.Event().wait, daemon=True).start()\n"
+        f"sys.exit(main(['hil', '--out', {str(tmp_path / 'run')!r}, '--duration', '2',\n"
+        "                '--rt-priority', '0', '--no-plots']))\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=120, env={k: v for k, v in os.environ.items()
+                                            if k != "CVTBENCH_HIL_START"})
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["hil_start_method"] == "exec", summary["hil_start_method"]

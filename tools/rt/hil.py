@@ -52,7 +52,6 @@ from tools.rt.procs import (
     Interrupted,
     fork_start_method,
     python_module,
-    start,
     start_forked,
     stop,
     wait_for_output,
@@ -265,8 +264,8 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         """Start a child (on normal scheduling)."""
         if signals.requested():
             raise Interrupted
-        child = start_forked(name, argv, work, capture_stdout=True, entries=setup.entries) \
-            if fork else start(name, argv, work, capture_stdout=True)
+        child = start_forked(name, argv, work, capture_stdout=True,
+                             entries=setup.entries if fork else {})
         children.append(child)
         return child
 
@@ -306,8 +305,10 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         return OwnPriority(priority + 1 if priority > 0 else 0)
 
     # on Linux the children are forks of this process, once it has loaded what they run
-    # (tools.rt.preload): each starts at once instead of importing it all again
-    fork = fork_start_method() and bool(setup.entries)
+    # (tools.rt.preload): each starts at once instead of importing it all again. Not
+    # where this process runs other threads (hil called from a notebook's kernel, say):
+    # a fork takes the calling thread alone, and a lock another thread held stays held
+    fork = fork_start_method() and bool(setup.entries) and threading.active_count() == 1
     preload_s: float | None = None
     interface: str | None = None
     channel: str | None = None

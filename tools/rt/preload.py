@@ -38,7 +38,6 @@ def preload_nodes() -> float:
     params = load_vehicle_params()
     plant = Plant(params, "cvt")
     plant.reset()
-    plant.advance(0, params.sim.dt_s)
     node = PlantNode(plant, codec)
     # the frames as a bus gives them (a bytearray each): the receive checks' kernels
     for msg in node.frames_due(0, 0.0):

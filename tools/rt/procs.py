@@ -75,12 +75,18 @@ def python_module(module: str, *args: str) -> list[str]:
     return [sys.executable, "-m", module, *args]
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
+def _prctl(option: int, value: int | bytes) -> None:  # pragma: no cover - in the child
+    """Linux's ``prctl(option, value)``; nothing where there is none."""
     try:
         libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        libc.prctl(option, ctypes.c_char_p(value) if isinstance(value, bytes) else value,
+                   0, 0, 0)
     except (OSError, AttributeError):
         pass
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
+    _prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
 def start(name: str, argv: list[str], workdir: Path, capture_stdout: bool = False) -> Child:
@@ -211,11 +217,7 @@ def start_forked(name: str, argv: list[str], workdir: Path, capture_stdout: bool
 
 def _set_name(name: str) -> None:  # pragma: no cover - runs in the child
     """The process's name (``ps -o comm``, ``top``, ``pkill NAME``): 15 bytes at most."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(15, ctypes.c_char_p(name.encode()[:15]), 0, 0, 0)  # PR_SET_NAME
-    except (OSError, AttributeError):
-        pass
+    _prctl(15, name.encode()[:15])  # PR_SET_NAME
 
 
 def _run_forked(function: Callable[[list[str]], int], args: list[str], argv: list[str],
