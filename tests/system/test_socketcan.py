@@ -1,5 +1,6 @@
 """The SocketCAN path, on a real vcan0: python-can ``socketcan``, candump, ``setup_vcan.sh``,
-``cvtbench hil`` on vcan0 (plant, TCU, recorder as processes; candump beside them), and the bus going down and up under a running plant and TCU.
+``cvtbench hil`` on vcan0 (plant, TCU, recorder as processes; candump beside them), and the bus going down and up under a running plant and TCU
+(``cvtbench plant`` and ``cvtbench ecu`` as processes, started as hil starts its nodes).
 
 Runs where the kernel has AF_CAN and vcan0 is up (``sudo tools/setup_vcan.sh``, or inside
 ``tools/vcan_vm.sh``); skipped elsewhere with that reason.  With
