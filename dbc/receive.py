@@ -33,7 +33,15 @@
                 sender's first cycles can run late (its first step, a loaded
                 machine: in the emulated vcan guest the first frame or two of
                 each node came 50-80 ms late), and a phase taken from one of
-                them would make every on-time frame after it look stale.  A shift by a
+                them would make every on-time frame after it look stale.  A
+                frame counts in full only when it came on the sender's schedule
+                (the next counter, one cycle after the one before), and the
+                phase is taken once ``ACQUIRE_ON_SCHEDULE_FRAMES`` did (at most
+                ``ACQUIRE_MAX_S`` from the first frame): a sender behind its
+                schedule for its whole first half second (a new interpreter's
+                first steps beside a running node on one emulated CPU) sends
+                late and skips cycles, and a phase taken from those frames
+                had its on-time frames refused as stale for the rest of the run.  A shift by a
                 multiple of 16 frames looks like none (the counter's
                 limit; the TCU's plausibility checks see what it means)
 ``early``       (messages named ``exclusive``) a frame less than half a cycle
@@ -120,8 +128,18 @@ PHASE_TOLERANCE = 2
 #: ... and a new phase is taken after it lasted this long (s)
 RELOCK_S = 2.0
 #: the phase is first taken over this long from the first frame (s): the phase most
-#: frames came at, no frame judged ``stale`` meanwhile
+#: frames came at, no frame judged ``stale`` meanwhile ...
 ACQUIRE_S = 0.5
+#: ... counting a frame in full only when it came on the sender's schedule (the next
+#: counter, one cycle time after the last, within half a cycle), and the others at
+#: this weight (they decide only where no frame came on schedule): a sender behind
+#: its schedule (its first steps on a loaded machine) sends late and skips cycles,
+#: and a phase taken from those frames would make its on-time frames after them stale
+ACQUIRE_OFF_SCHEDULE_WEIGHT = 1.0 / 4096.0
+#: ... and going on past ACQUIRE_S until this many frames came on schedule, for at
+#: most ACQUIRE_MAX_S from the first frame
+ACQUIRE_ON_SCHEDULE_FRAMES = 4
+ACQUIRE_MAX_S = 5.0
 #: ``early``: a frame this soon (in cycle times) after the last accepted one
 EXCLUSIVE_MIN_CYCLES = 0.5
 #: ``early`` frames of a message each this close to the one before (s), this many in a
@@ -201,7 +219,9 @@ ST_BURST_COUNTER = 14   # the counter of the last early frame continuing the seq
 ST_TIMEOUT = 15         # the message's timeout (s)
 ST_HAS_COUNTER = 16     # 1: the message has an alive counter
 ST_TIME_CHECK = 17      # 1: the ``stale`` check is on (Receiver.time_check)
-ST_VOTES = 18           # ... from the frames counted at each phase meanwhile (16 cells)
+ST_ACQUIRE_START = 18   # ... since the first frame (its time) ...
+ST_ON_SCHEDULE = 19     # ... with this many frames on the sender's schedule meanwhile ...
+ST_VOTES = 20           # ... from the frames counted at each phase meanwhile (16 cells)
 ST_SIZE = ST_VOTES + COUNTER_MODULO
 #: :func:`commit_state` / :func:`receive_frame` results beyond dbc.kernel's CHECK_*
 COMMIT_EARLY, COMMIT_STALE, COMMIT_COUNTER = 4, 5, 6
@@ -212,6 +232,7 @@ def slot_state(timeout_s: float, has_counter: bool, time_check: bool) -> np.ndar
     """A message's state vector before its first frame."""
     st = np.zeros(ST_SIZE)
     st[ST_LAST_TIME] = st[ST_ACQUIRE_UNTIL] = st[ST_LAST_SEEN] = -np.inf
+    st[ST_ACQUIRE_START] = -np.inf
     st[ST_LAST_ARRIVAL] = st[ST_EARLY_PREV] = -np.inf
     st[ST_LAST_COUNTER] = st[ST_PHASE] = st[ST_SUSPECT_PHASE] = -1.0
     st[ST_PREVIOUS_PHASE] = st[ST_BURST_COUNTER] = -1.0
@@ -325,10 +346,21 @@ def commit_state(st: np.ndarray, counter: int, stamp_s: float, now_s: float
         previous = int(st[ST_PREVIOUS_PHASE])
         if st[ST_TIME_CHECK] == 0.0:
             pass
-        elif old_phase < 0 or stamp_s < st[ST_ACQUIRE_UNTIL]:
+        elif old_phase < 0 or stamp_s < st[ST_ACQUIRE_UNTIL] or (
+                st[ST_ON_SCHEDULE] < ACQUIRE_ON_SCHEDULE_FRAMES
+                and stamp_s < st[ST_ACQUIRE_START] + ACQUIRE_MAX_S):
+            # taking the phase: ACQUIRE_S, and on while too few frames came on the
+            # sender's schedule (a sender behind it)
             if old_phase < 0:
                 st[ST_ACQUIRE_UNTIL] = stamp_s + ACQUIRE_S
-            st[ST_VOTES + phase] += 1.0
+                st[ST_ACQUIRE_START] = stamp_s
+            cycle_s = timeout_s / TIMEOUT_CYCLES
+            if last >= 0 and (counter - last) % COUNTER_MODULO == 1 and \
+                    abs(stamp_s - st[ST_LAST_ARRIVAL] - cycle_s) <= 0.5 * cycle_s:
+                st[ST_VOTES + phase] += 1.0  # on the sender's schedule
+                st[ST_ON_SCHEDULE] += 1.0
+            else:
+                st[ST_VOTES + phase] += ACQUIRE_OFF_SCHEDULE_WEIGHT
             # the phase most frames came at (the first of equals): taken below
             best = 0
             for v in range(1, COUNTER_MODULO):

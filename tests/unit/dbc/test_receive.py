@@ -303,6 +303,51 @@ def test_a_senders_late_first_frames_do_not_set_the_phase(rx: Receiver) -> None:
     _only(rx, "stale", 1)
 
 
+def _slow_start(slow_s: float, tick_s: float = 0.05, until_s: float = 4.0
+                ) -> list[tuple[int, float]]:
+    """(counter, bus stamp) of a 10 ms sender as tools.rt.realtime runs it when each of
+    its steps takes ``tick_s`` for its first ``slow_s``: each frame goes out a step
+    after its deadline, the cycles missed meanwhile skipped (its counter moves with
+    time, so it jumps), then every frame on time."""
+    frames = []
+    deadline = 0.0
+    while deadline < until_s:
+        late = tick_s if deadline < slow_s else 0.0
+        frames.append((round(deadline / 0.01), deadline + late))
+        deadline = max(deadline + 0.01, round((deadline + late) / 0.01) * 0.01)
+    return frames
+
+
+@pytest.mark.parametrize("slow_s", [0.3, 0.6, 1.5])
+def test_a_sender_behind_its_schedule_at_its_start_is_not_stale_once_on_it(
+        rx: Receiver, slow_s: float) -> None:
+    # a new interpreter's first steps beside a running node on one emulated CPU: every
+    # frame 50 ms late, the cycles between skipped, for longer than ACQUIRE_S. The phase
+    # is taken from frames on the sender's schedule: none of the on-time ones is stale
+    frames = _slow_start(slow_s)
+    for counter, stamp in frames:
+        rx.receive(0x110, _driver(counter % 16), stamp, arrival_s=stamp)
+    _only(rx, "stale", 0)
+    assert rx.counts.accepted == len(frames)
+    # ... and once taken, a frame 50 ms late is stale again
+    assert rx.receive(0x110, _driver(400 % 16), 4.05, arrival_s=4.05) is None
+    _only(rx, "stale", 1)
+
+
+def test_a_sender_never_on_its_schedule_gets_its_phase_taken_all_the_same(
+        rx: Receiver) -> None:
+    from dbc.receive import ACQUIRE_MAX_S
+
+    # behind its schedule for longer than ACQUIRE_MAX_S: the phase is taken from what
+    # came (a frame 50 ms late after each step), and a jump from it later is stale
+    frames = _slow_start(ACQUIRE_MAX_S + 1.0, until_s=ACQUIRE_MAX_S + 0.9)
+    for counter, stamp in frames:
+        assert rx.receive(0x110, _driver(counter % 16), stamp, arrival_s=stamp) is not None
+    k = round(frames[-1][0]) + 5  # the sender on time at once: its phase jumped by 5
+    assert rx.receive(0x110, _driver(k % 16), k * 0.01, arrival_s=k * 0.01) is None
+    _only(rx, "stale", 1)
+
+
 def test_replayed_from_the_first_frame_on_stays_rejected_after_the_phase_is_taken(
         rx: Receiver) -> None:
     from dbc.receive import ACQUIRE_S
