@@ -72,8 +72,25 @@ def _codec():  # type: ignore[no-untyped-def]
     return cantools.database.load_file(str(DBC))
 
 
-def _tcu_state(db, msg: can.Message) -> str:  # type: ignore[no-untyped-def]
-    return str(db.decode_message(msg.arbitration_id, msg.data)["TcuState"])
+def _tcu_state_reader(db) -> Any:  # type: ignore[no-untyped-def]
+    """``read(msg)``: a TCU_Command's TcuState by name, from its bits as the DBC places
+    them. The link test reads every TCU_Command (100 a second) on the guest's one
+    emulated CPU beside both nodes: a full cantools decode each (1-2 ms there) is load
+    that makes the nodes late. The first frame is checked against cantools' decode."""
+    signal = db.get_message_by_name("TCU_Command").get_signal_by_name("TcuState")
+    assert signal.byte_order == "little_endian" and not signal.is_signed
+    shift, mask = signal.start, (1 << signal.length) - 1
+    names = {value: str(name) for value, name in signal.choices.items()}
+    checked: list[bool] = []
+
+    def read(msg: can.Message) -> str:
+        state = names[int.from_bytes(msg.data, "little") >> shift & mask]
+        if not checked:
+            assert state == str(db.decode_message(msg.arbitration_id, msg.data)["TcuState"])
+            checked.append(True)
+        return state
+
+    return read
 
 
 def _node(name: str, workdir: Path, *args: str) -> procs.Child:
@@ -498,7 +515,7 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
 ) -> None:
     if os.geteuid() != 0 and not REQUIRED:
         pytest.skip("ip link set down/up needs root")
-    db = _codec()
+    tcu_state = _tcu_state_reader(_codec())
     plant = _node("plant", tmp_path, "--duration", "600")
     tcu: procs.Child | None = None
     # the TCU's TCU_Command alone (a kernel filter, as the tester's below)
@@ -514,7 +531,7 @@ def test_vcan0_down_makes_the_tcu_degraded_and_the_plant_notice_then_recovers(
             except can.CanOperationError:
                 continue  # ENETDOWN while the link is down
             if msg is not None and msg.arbitration_id == 0xA0:
-                phases[phase].append(_tcu_state(db, msg))
+                phases[phase].append(tcu_state(msg))
                 if until is not None and phases[phase][-1] == until:
                     return
 
