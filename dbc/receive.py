@@ -506,6 +506,22 @@ class Receiver:
         otherwise see a burst of frames at one time, their counters running ahead
         of it, as a phase jump."""
         slot = self.slots.get(frame_id)
+        if slot is not None and not slot.secured and not is_extended and not is_remote:
+            # a frame of an unsecured message (every tick's): length, CRC, unpack with
+            # the range check, then the checks that keep state, in one compiled call
+            # (the values in scratch until accepted); stored as :meth:`_committed`
+            # stores it, here when there is nothing else to count (one call less)
+            code, lost, stranger = receive_frame(
+                self._tx_i, slot.row, data, slot.scratch, slot.st,
+                now_s if arrival_s is None else arrival_s, now_s)
+            if code or lost or stranger:
+                return self._committed(slot, frame_id, now_s, code, lost, stranger, None)
+            slot.raw[:] = slot.scratch.tolist()
+            slot.last_time_s = now_s
+            slot.fresh = True
+            slot.received = True
+            self.counts.accepted += 1
+            return slot.spec
         if slot is None and self._auth_slot and frame_id in self._auth_slot \
                 and not is_extended and not is_remote:
             return self._authenticate(frame_id, data, now_s)
@@ -523,31 +539,23 @@ class Receiver:
                 return None
             self._reject("unknown_id", frame_id, now_s)
             return None
+        # a frame of a secured message (the unsecured ones are taken above): length,
+        # CRC, unpack with the range check (dbc.kernel, compiled), into scratch before
+        # committing anything; then it waits for its authenticator
         values = slot.scratch
-        stamp_s = now_s if arrival_s is None else arrival_s
-        if not slot.secured:
-            # length, CRC, unpack with the range check, then the checks that keep
-            # state: one compiled call, the values in scratch until accepted
-            code, lost, stranger = receive_frame(self._tx_i, slot.row, data, values,
-                                                 slot.st, stamp_s, now_s)
-            return self._committed(slot, frame_id, now_s, code, lost, stranger, None)
-        # length, CRC, unpack with the range check (dbc.kernel, compiled),
-        # into scratch before committing anything
         code = check_frame(self._tx_i, slot.row, data, values, True)
         if code:
             self._reject(_CHECK_REASONS[code], frame_id, now_s)
             return None
-        if slot.secured:  # to wait for its authenticator
-            self._expire(slot, now_s)
-            if len(slot.pending) >= AUTH_MAX_PENDING:
-                slot.pending.pop(0)
-                self._reject("auth_missing", frame_id, now_s)
-            # [arrival, bytes, alive counter (the link), a wrong MAC seen, checked values,
-            #  the bus's timestamp]
-            slot.pending.append([now_s, bytes(data), data[1] & 0x0F, False, values.tolist(),
-                                 stamp_s])
-            return None
-        return None  # (secured: committed with its authenticator)
+        self._expire(slot, now_s)
+        if len(slot.pending) >= AUTH_MAX_PENDING:
+            slot.pending.pop(0)
+            self._reject("auth_missing", frame_id, now_s)
+        # [arrival, bytes, alive counter (the link), a wrong MAC seen, checked values,
+        #  the bus's timestamp]
+        slot.pending.append([now_s, bytes(data), data[1] & 0x0F, False, values.tolist(),
+                             now_s if arrival_s is None else arrival_s])
+        return None  # (committed with its authenticator)
 
     def _expire(self, slot: RxSlot, now_s: float) -> None:
         """Drop the frames that waited too long for their authenticator."""

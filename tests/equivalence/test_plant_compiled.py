@@ -22,6 +22,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
+from can.interfaces.virtual import VirtualBus
 
 from cvtbase.jit import COMPILED
 from ecu.calibration import load_calibration
@@ -271,15 +272,24 @@ def test_recorder_lines_are_byte_identical_to_canutils_log_writer(tmp_path, offs
     assert path.read_text() == expected.getvalue()
 
 
-def test_sil_frame_deep_copy_is_an_equal_independent_message():
+def test_a_sil_frame_goes_to_every_receiver_as_sent():
+    """python-can's virtual bus deep-copies a frame for each receiver: a SilFrame's copy
+    is the frame itself (no node changes a frame once sent: tests/integration/
+    test_bus_lanes.py), with the fields the bus sets on it and nothing else changed."""
     frame = SilFrame(timestamp=1.5, arbitration_id=0x123, is_extended_id=False,
-                     data=b"\x01\x02\x03", channel="c", is_rx=False)
-    dup = copy.deepcopy(frame)
-    assert isinstance(dup, can.Message)
-    assert dup.equals(copy.deepcopy(can.Message.__copy__(frame)), timestamp_delta=0.0)
-    assert dup.is_rx == frame.is_rx and dup.channel == frame.channel
-    dup.data[0] = 0xFF
-    assert frame.data[0] == 0x01
+                     data=b"\x01\x02\x03")
+    assert copy.deepcopy(frame) is frame
+    sender = VirtualBus(channel="sil-frame-test", preserve_timestamps=True)
+    receiver = VirtualBus(channel="sil-frame-test", preserve_timestamps=True)
+    try:
+        sender.send(frame)
+        got = receiver.recv(0)
+    finally:
+        sender.shutdown()
+        receiver.shutdown()
+    assert got is frame
+    assert (got.timestamp, got.arbitration_id, bytes(got.data), got.is_rx) == \
+        (1.5, 0x123, b"\x01\x02\x03", True)
 
 
 @pytest.mark.parametrize("data", [b"", b"\x01\x02\x03", bytearray(8), None])

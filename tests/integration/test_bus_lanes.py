@@ -17,7 +17,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from can.interfaces.virtual import VirtualBus
 
+from tools.sim.sil import LockstepBus
 from tools.sim.simulate import simulate
 
 #: summary keys that are not the run's result: its wall-clock timing and the lane
@@ -127,3 +129,47 @@ def test_a_scripted_tester_and_a_udsoncan_session(tmp_path: Path) -> None:
     got = _same(tmp_path / "session", cycle="manhattan_bus", duration=4.0,
                 uds_session=session, uds_session_start_s=1.0)
     assert len(got["exchanges"]) >= 4
+
+
+def _frame(msg: Any) -> tuple[Any, ...]:
+    return (msg.arbitration_id, msg.is_extended_id, msg.is_remote_frame, bytes(msg.data),
+            msg.dlc)
+
+
+@pytest.mark.parametrize("bus", ["virtual", "lockstep"])
+def test_no_frame_changes_once_sent(bus: str, tmp_path: Path,
+                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """Both lanes hand every receiver the sender's frame object (the virtual bus's
+    per-receiver deep copy of a SilFrame is the frame itself): that is only sound
+    while nobody changes a frame after its send. Every frame sent in runs with
+    every fault kind (a third sender too), SecOC, a scripted tester and udsoncan's
+    client is kept with its fields at the send and compared with them at the end."""
+    sent: list[tuple[Any, tuple[Any, ...]]] = []
+    lane = VirtualBus if bus == "virtual" else LockstepBus
+    send = lane.send
+
+    def recording_send(self: Any, msg: Any, *args: Any) -> None:
+        sent.append((msg, _frame(msg)))
+        send(self, msg, *args)
+
+    monkeypatch.setattr(lane, "send", recording_send)
+    script = tmp_path / "diag.txt"
+    script.write_text(DIAG_SCRIPT)
+
+    def session(client: Any, tester: Any) -> None:
+        client.read_data_by_identifier(0xF190)
+        client.change_session(3)
+        client.unlock_security_access(1)
+
+    runs = [dict(CASES["every_fault"], duration=10.0),
+            dict(CASES["every_fault_secoc"], duration=10.0),
+            {"cycle": "manhattan_bus", "duration": 3.0, "diag_script": script},
+            {"cycle": "manhattan_bus", "duration": 3.0, "uds_session": session,
+             "uds_session_start_s": 1.0}]
+    for k, kwargs in enumerate(runs):
+        simulate(bus=bus, command=["lanes"], **_resolved(kwargs)).write(
+            tmp_path / f"run{k}", plots=False)
+    assert len(sent) > 5000
+    changed = [(k, fields, _frame(msg)) for k, (msg, fields) in enumerate(sent)
+               if _frame(msg) != fields]
+    assert not changed, changed[:5]

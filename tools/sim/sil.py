@@ -3,8 +3,8 @@
 Two lanes carry the frames (``SilConfig.bus``), with the same nodes, checks and
 recorder, so the same inputs give the same bytes in both:
 
-* ``virtual`` (``cvtbench sim``'s default): python-can's ``virtual`` bus, a
-  deep copy of every frame for every receiver, queued;
+* ``virtual`` (``cvtbench sim``'s default): python-can's ``virtual`` bus, every
+  frame queued for every receiver (its lock, queue and condition per frame);
 * ``lockstep`` (``sweep``'s and ``study``'s default, ``--bus lockstep``): the
   same frames handed straight from sender to receivers in send order
   (:class:`LockstepBus`), as :class:`LaneFrame` (no ``can.Message`` per frame).
@@ -34,8 +34,9 @@ Speed (see docs/BENCHMARKS.md, "SIL real-time factor"):
   simulated length; ``SilResult.columns`` reads the columns back from it.
 * Frames go on the bus as :class:`SilFrame`: a ``can.Message`` whose
   ``__deepcopy__`` (the virtual bus deep-copies every frame for every
-  receiver) builds the same independent copy without the generic
-  ``copy.deepcopy`` machinery.
+  receiver) is the frame itself: no node changes a frame once sent, so the
+  receivers read the sender's object, as on the lock-step lane (11 % of the
+  virtual lane's tick was the copies: docs/BENCHMARKS.md).
 * Every send reaches every other node's queue synchronously, so each node
   knows how many frames wait for it and calls ``recv(0)`` exactly that often:
   no empty polls.
@@ -56,7 +57,6 @@ import random
 import tempfile
 from collections import deque
 from collections.abc import Callable, Mapping
-from copy import deepcopy
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -104,7 +104,8 @@ class Driver(Protocol):
 
 
 class SilFrame(can.Message):
-    """A ``can.Message`` with a cheaper deep copy (same fields, fresh data buffer)."""
+    """A ``can.Message`` built with its fields set directly, which the virtual bus
+    hands to every receiver as it was sent (:meth:`__deepcopy__`)."""
 
     __slots__ = ()
 
@@ -133,22 +134,13 @@ class SilFrame(can.Message):
         self.error_state_indicator = False
 
     def __deepcopy__(self, memo: dict[int, Any] | None) -> SilFrame:
-        new = SilFrame.__new__(SilFrame)
-        new.timestamp = self.timestamp
-        new.arbitration_id = self.arbitration_id
-        new.is_extended_id = self.is_extended_id
-        new.is_remote_frame = self.is_remote_frame
-        new.is_error_frame = self.is_error_frame
-        channel = self.channel
-        new.channel = channel if channel is None or isinstance(channel, str | int) \
-            else deepcopy(channel, memo)
-        new.dlc = self.dlc
-        new.data = bytearray(self.data)
-        new.is_fd = self.is_fd
-        new.is_rx = self.is_rx
-        new.bitrate_switch = self.bitrate_switch
-        new.error_state_indicator = self.error_state_indicator
-        return new
+        """The frame itself: a frame is never changed once sent, so every receiver
+        may read the sender's object (the virtual bus deep-copies every frame for
+        every receiver; it then only sets ``timestamp`` to the one sent, ``channel``
+        and ``is_rx`` on it, which no node or recorder reads of a frame sent).
+        ``tests/integration/test_bus_lanes.py`` checks, over runs with every kind of
+        sender, that no frame changes after its send."""
+        return self
 
 
 class LaneFrame:
