@@ -21,6 +21,12 @@ from tools.rt.procs import start, stop
 pytestmark = pytest.mark.realtime
 
 LOST = {0xD10000, 0xD10100, 0xD10200}  # PLANT_Driver, PLANT_Powertrain, PLANT_Status lost
+#: the alive-counter DTC: when the host stalls the bench (its vCPUs stopped for tens of
+#: ms: docs/BENCHMARKS.md, "HIL timing"), frames come late, are refused as ``stale``
+#: (an alive-counter error, docs/FAULTS.md) and the DTC is confirmed, as it must be.
+#: Seen in 3 runs in a row once, each with deadline misses and 1-7 stale frames; the
+#: test allows it only with stale frames in the run's summary
+STALL = {0xD20100}
 FAILED, CONFIRMED = 0x01, 0x08
 
 
@@ -80,7 +86,7 @@ def test_a_bench_run_shows_a_dtc_set_confirmed_and_cleared_to_a_tester(
                     _until("the tests passing again",
                            lambda: not set(_dtcs(client, FAILED)) & LOST, 30)
                     confirmed = _dtcs(client, CONFIRMED)
-                    assert set(confirmed) == LOST, confirmed
+                    assert LOST <= set(confirmed) <= LOST | STALL, confirmed
                     assert all(not s & FAILED for s in confirmed.values())
             finally:
                 tester_bus.shutdown()
@@ -88,7 +94,8 @@ def test_a_bench_run_shows_a_dtc_set_confirmed_and_cleared_to_a_tester(
             read = subprocess.run(_cli("diag", *bus, "read-dtc", "--mask", "0x08", "--snapshot"),
                                   capture_output=True, text=True, timeout=60)
             assert read.returncode == 0, read.stderr
-            assert read.stdout.startswith("3 DTC(s) with status mask 0x08"), read.stdout
+            assert read.stdout.startswith(f"{len(confirmed)} DTC(s) with status mask 0x08"), \
+                read.stdout
             assert "D10200 status 0x2E" in read.stdout, read.stdout
             assert "snapshot 1: DD00 time" in read.stdout
             clear = subprocess.run(_cli("diag", *bus, "clear-dtc"),
@@ -107,6 +114,8 @@ def test_a_bench_run_shows_a_dtc_set_confirmed_and_cleared_to_a_tester(
     assert summary["tcu_ticks_DEGRADED"] > 0  # the silence
     assert summary["tcu_deadline_misses"] <= 5
     assert summary["tcu_tick_time_p99_us"] > 0  # the TCU's tick timed in every cycle
+    if set(confirmed) & STALL:  # only where frames came late (stale)
+        assert summary["tcu_rx_stale"] > 0, summary
     memory = json.loads((out / "dtc.json").read_text())
     for number in LOST:  # cleared, then passing: nothing confirmed at the run's end
         status = memory["dtcs"][f"{number:06X}"]["status"]
