@@ -466,7 +466,9 @@ class NeutralAtStopCal:
     """Neutral at standstill: the forward clutch released while the vehicle stands
     braked with the pedal released, engaged again when either changes; the engine
     request holds the engine at idle (0 Nm) while it is released and for the clutch's
-    fill time after (raw units of the inputs: 0.1 % pedal and brake, 0.25 rpm output)."""
+    fill time after (raw units of the inputs: 0.1 % pedal and brake, 0.25 rpm output).
+    Only while the target probability p is at most ``probability_max_raw`` (0.1 %):
+    a sporty driver's stops keep the drive engaged, for a launch without the fill."""
 
     enabled: int = key(0, 1, "", "0: never (the clutch stays engaged), 1: at every qualified stop",
                        cell="neutral_enabled")
@@ -476,6 +478,9 @@ class NeutralAtStopCal:
                              cell="neutral_pedal_max", factor=0.1)
     output_speed_max_raw: int = key(0, 400, "rpm", "... and the output speed at most this",
                                     cell="neutral_output_speed_max", factor=0.25)
+    probability_max_raw: int = key(0, 1000, "%", "released only while the target probability "
+                                   "p is at most this (above it the drive stays engaged)",
+                                   cell="neutral_probability_max", factor=0.1)
     delay_ms: int = key(CONTROL_PERIOD_MS, 60000, "ms",
                         "standing so qualified this long before the release")
     fill_ms: int = key(0, 5000, "ms", "the clutch's fill time: no engine torque asked this long "

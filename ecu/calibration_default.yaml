@@ -133,5 +133,10 @@ neutral_at_stop:  # the forward clutch released at standstill (city-bus transmis
   brake_min_raw: 50  # the brake at least 5 % (the driver model holds 30 % at stops) ...
   pedal_max_raw: 10  # ... the pedal released (at most 1 %) ...
   output_speed_max_raw: 8  # ... and the output at most 2 rpm (0.03 km/h): standing
+  # ... while the driver's share of sporty driving p is at most 50 %: a sporty driver's
+  # stops keep the drive engaged, so a launch from the brake needs no clutch fill (the
+  # idle in drive costs ~6 % more fuel on Manhattan: docs/TRADEOFF.md); once released
+  # at a stop, the clutch stays released till the stop ends
+  probability_max_raw: 500
   delay_ms: 1000  # so for 1 s: not at every crawl in traffic
   fill_ms: 300  # the clutch's fill time (plant_emulator/vehicle_*.yaml cvt.forward_clutch_fill_s): engine at idle till it bites

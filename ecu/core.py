@@ -392,7 +392,10 @@ def _neutral_at_stop(state: Any, inputs: Any, outputs: Any, tcu_state: int, cal:
     """Neutral at standstill (``OUT.neutral_request``, DBC ``TCU_Command.NeutralRequest``): in
     RUN, with the pedal at most ``pedal_max``, the brake at least ``brake_min`` and
     the output speed at most ``output_speed_max`` for ``delay`` steps in a row, the
-    forward clutch is released; the step either stops, it is engaged again.
+    forward clutch is released if the target probability (``OUT.target_probability_raw``,
+    set before this) is at most ``probability_max`` (a sporty driver's stops stay in
+    drive), and stays released while standing; the step either stops, it is engaged
+    again.
     ``ST.neutral_hold_steps`` is ``fill + 1`` while released and counts down after: while it is
     above 0 (released, and the ``fill`` steps after) the engine request asks 0 Nm
     (:func:`_engine_request`), the engine at idle until the clutch has filled and
@@ -406,7 +409,10 @@ def _neutral_at_stop(state: Any, inputs: Any, outputs: Any, tcu_state: int, cal:
                 and output <= cal[CAL.neutral_output_speed_max])
     steps = state[ST.standing_steps] + 1 if standing else 0
     state[ST.standing_steps] = min(steps, cal[CAL.neutral_delay_steps])
-    neutral = standing and steps >= cal[CAL.neutral_delay_steps]
+    # released the step before (the hold at its top): it stays so while standing
+    released = state[ST.neutral_hold_steps] == cal[CAL.neutral_fill_steps] + 1
+    neutral = standing and steps >= cal[CAL.neutral_delay_steps] and (
+        released or outputs[OUT.target_probability_raw] <= cal[CAL.neutral_probability_max])
     if neutral:  # the fill steps after the release still to come, counted from this one
         state[ST.neutral_hold_steps] = cal[CAL.neutral_fill_steps] + 1
     elif state[ST.neutral_hold_steps] > 0:

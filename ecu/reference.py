@@ -583,8 +583,9 @@ class ReferenceTcu:
         return out
 
     def _neutral_at_stop(self, inputs: TcuInputs, out: ReferenceOutputs) -> None:
-        """Released while standing braked with the pedal released for the delay; the
-        engine held at idle while released and for the fill time after."""
+        """Released while standing braked with the pedal released for the delay, if p is
+        at most ``probability_max_raw`` then (and so while standing); the engine held at
+        idle while released and for the fill time after."""
         nas = self.cal.neutral_at_stop
         pedal = min(max(inputs.pedal_raw, 0), 1000)
         brake = min(max(inputs.brake_raw, 0), 1000)
@@ -593,7 +594,11 @@ class ReferenceTcu:
                     and brake >= nas.brake_min_raw and output <= nas.output_speed_max_raw)
         steps = self.nas_steps + 1 if standing else 0
         self.nas_steps = min(steps, nas.delay_steps)
-        neutral = standing and steps >= nas.delay_steps
+        released = self.nas_hold == nas.fill_steps + 1  # the step before: stays so
+        # p as TCU_Target.TargetProbability carries it (0.1 %, rounded half up)
+        p_raw = math.floor(self.probability * 1000.0 + 0.5)
+        neutral = standing and steps >= nas.delay_steps and (
+            released or p_raw <= nas.probability_max_raw)
         if neutral:
             self.nas_hold = nas.fill_steps + 1
         elif self.nas_hold > 0:

@@ -11,11 +11,13 @@ looked 4.3 % / 12.2 % *worse* per positive wheel kWh.  Then, with the pedal
 released, the set-point came down faster than the engine's drag slows it and
 the engine's inertia drove sporty's bus on against the driver's brakes (0.21 kWh
 of its wheel work on the overdrive); the tip-out rate stops that (-5.5 % -> -7.6 %).
-Neutral at standstill takes the idle against the converter at stall out of both
+Neutral at standstill took the idle against the converter at stall out of both
 modes' fuel (151 g -> 86 g standing on Manhattan): -8.1 %, the issue's goal of at
-least 8 % on the overdrive (README, "The trade-off"); this test holds it, and what no ratio schedule could reach: economy's lines are
-within a few per cent of the static optimum of their own drive, and that optimum
-is short of 8 % below sporty.
+least 8 % on the overdrive (README, "The trade-off").  Since issue 22 it is
+economy's alone (p at most 50 %): a sporty driver's stops stay in drive, for a
+launch from the brake without the clutch's fill, and pay the idle in drive; this
+test holds the gaps, and that economy's lines are within a few per cent of the
+static optimum of their own drive.
 """
 
 from __future__ import annotations
@@ -38,8 +40,8 @@ def test_economy_below_sporty_per_positive_wheel_energy_on_both_vehicles(
     data = json.loads((out / "sweep.json").read_text())
     cycle = {t["vehicle"]: t for t in data["tradeoff"] if t["drive_kind"] == "cycle"}
     per_wheel = {v: t["economy_vs_sporty_fuel_g_per_wheel_kWh_pct"] for v, t in cycle.items()}
-    assert per_wheel["table1"] <= -5.0, per_wheel  # issue 22: at least 5 % on Table I (-5.1)
-    assert per_wheel["overdrive"] <= -8.0, per_wheel  # the issue's 8 % on the wider span (-9.0)
+    assert per_wheel["table1"] <= -5.0, per_wheel  # issue 22: at least 5 % on Table I (-10.1)
+    assert per_wheel["overdrive"] <= -8.0, per_wheel  # the issue's 8 % on the wider span (-13.9)
     for v, t in cycle.items():
         # no pedal oscillation, no lift-off push paid for as wheel work: sporty within
         # 2 % of economy (1.0 / 1.2 %)
@@ -91,9 +93,10 @@ def test_sporty_buys_response_and_economy_saves_fuel_in_both_control_modes(
     calibration): a tip-in at 20 km/h to 60 % pedal gains 5 km/h at least 20 % sooner in
     sporty, a launch to 20 km/h at 50 % pedal at least 5 % sooner, and economy burns at
     least 5 % less per positive wheel kWh on Manhattan, more on the overdrive bus.  The
-    one exception is the ratio-only mode on Table I (its tip-in and fuel gap), bounded
-    by the engine's part-throttle torque curve at the 0.974 ratio floor: see the test
-    below."""
+    one exception is the ratio-only tip-in on Table I, bounded by the engine's
+    part-throttle torque curve at the 0.974 ratio floor: see the test below.  The
+    launches start from a braked stop, where economy's neutral at stop pays the
+    clutch's fill and sporty's drive stays engaged."""
     out = tmp_path / "sweep"
     assert main(["sweep", "--probability", "0,1", "--vehicle", "table1", "--vehicle",
                  "overdrive", "--no-fixed-pedal", "--out", str(out), "--jobs", "2"]) == 0
@@ -103,15 +106,15 @@ def test_sporty_buys_response_and_economy_saves_fuel_in_both_control_modes(
     gaps = {(v, c): _gaps(rows, v, c) for v in ("table1", "overdrive")
             for c in ("coordinated", "ratio-only")}
     for (v, c), g in gaps.items():
-        assert g["launch"] >= 0.05, (v, c, g)  # 25 / 22 %, 11 / 13 %
-        assert g["fuel"] > 0.0, (v, c, g)
+        assert g["launch"] >= 0.05, (v, c, g)  # 25 / 22 %, ratio-only 11 / 12 %
+        # 10.1 / 13.9 %, ratio-only 9.3 / 13.1 %
+        assert g["fuel"] >= 0.05, (v, c, g)
         if (v, c) != ("table1", "ratio-only"):
             assert g["tipin"] >= 0.20, (v, c, g)  # 20.4 / 21.9 %, overdrive ratio-only 27 %
-            assert g["fuel"] >= 0.05, (v, c, g)  # 5.1 / 9.0 %, overdrive ratio-only 8.2 %
     for c in ("coordinated", "ratio-only"):
         assert gaps[("overdrive", c)]["fuel"] > gaps[("table1", c)]["fuel"], c
     t1 = gaps[("table1", "ratio-only")]
-    assert t1["tipin"] >= 0.0 and t1["fuel"] >= 0.035, t1  # 2.0 %, 4.1 % (targets 20, 5)
+    assert t1["tipin"] >= 0.0, t1  # 2.0 % (target 20: bounded, below)
 
 
 @pytest.mark.slow

@@ -207,7 +207,12 @@ def write_cannot_follow_csv(path: Path, intervals: list[tuple[float, float, floa
 LAUNCH_TARGET_KMH = 30.0
 #: ... and the shorter launch, 0 to this speed (a bus pulling away at a junction)
 LAUNCH_SHORT_KMH = 20.0
-LAUNCH_STEP_S = 1.0
+#: ... from a braked stop, as a bus leaves one: standing with LAUNCH_BRAKE_PCT brake (the
+#: cycle follower's hold) until the step, then the brake released and the pedal pressed
+#: at once; standing that long, the TCU has released the clutch where it would (neutral
+#: at stop, 1 s), and the launch pays its fill
+LAUNCH_STEP_S = 4.0
+LAUNCH_BRAKE_PCT = 30.0
 
 
 #: tip-in: the driver holds TIPIN_SPEED_KMH (the cycle follower, reached from standstill

@@ -31,6 +31,7 @@ from ecu.calibration import Calibration
 from plant_emulator.drivers import CycleFollower, PedalTrace
 from plant_emulator.params import VehicleParams
 from tools.metrics.summary import (
+    LAUNCH_BRAKE_PCT,
     LAUNCH_STEP_S,
     sil_summary,
     tipin_driver,
@@ -79,9 +80,12 @@ def sil_config(case: dict[str, Any], duration_s: float | None) -> Any:
 
 def launch_columns(params: Any, cal: Any, case: dict[str, Any],
                    pedal_pct: float) -> Mapping[str, np.ndarray]:
-    """A launch from standstill: pedal stepped to ``pedal_pct`` at 1 s, 60 s, no faults."""
+    """A launch from a braked stop: standing braked until LAUNCH_STEP_S, then the brake
+    released and the pedal stepped to ``pedal_pct`` at once, 60 s, no faults."""
     launch = PedalTrace(np.array([0.0, LAUNCH_STEP_S, LAUNCH_STEP_S + 0.001, LAUNCH_DURATION_S]),
-                        np.array([0.0, 0.0, pedal_pct, pedal_pct]), source=f"launch {pedal_pct:g} %")
+                        np.array([0.0, 0.0, pedal_pct, pedal_pct]),
+                        np.array([LAUNCH_BRAKE_PCT, LAUNCH_BRAKE_PCT, 0.0, 0.0]),
+                        source=f"launch {pedal_pct:g} %")
     return run_sil(params, launch, cal, sil_config(case, None)).columns
 
 

@@ -72,3 +72,37 @@ def test_the_reference_agrees_step_by_step() -> None:
         assert ref.neutral_request == f.neutral_request, k
         assert abs(ref.engine_torque_request_nm - f.engine_torque_request_raw / 10.0) <= max(
             1.0, 0.01 * ref.engine_torque_request_nm), k
+
+
+def braked_at(p_raw: int) -> TcuInputs:
+    """Standing braked with the target probability overridden to ``p_raw`` (0.1 %)."""
+    return dataclasses.replace(standstill(0, 300), probability_override_raw=p_raw)
+
+
+def test_a_sporty_drivers_stops_keep_the_drive_engaged() -> None:
+    n = NAS.delay_steps + 50
+    assert NAS.probability_max_raw == 500
+    assert not any(r.neutral_request for r in run(CAL, [braked_at(501)] * n))  # p above: drive
+    assert run(CAL, [braked_at(500)] * n)[-1].neutral_request == 1  # at it: released
+    # released at p 0.5, the stop stays in neutral when p rises (no engaging while standing)
+    rows = run(CAL, [braked_at(500)] * n + [braked_at(900)] * 50)
+    assert all(r.neutral_request for r in rows[n - 10:])
+    # standing in drive at p 0.9, released once p falls to 0.4 while still standing
+    rows = run(CAL, [braked_at(900)] * n + [braked_at(400)] * 5)
+    assert not any(r.neutral_request for r in rows[:n])
+    assert all(r.neutral_request for r in rows[n:])
+    # and engaged when the stop ends, whatever p
+    rows = run(CAL, [braked_at(0)] * n + [dataclasses.replace(standstill(300, 0),
+                                                              probability_override_raw=0)] * 5)
+    assert rows[n - 1].neutral_request == 1 and not any(r.neutral_request for r in rows[n:])
+
+
+def test_the_reference_agrees_about_p_step_by_step() -> None:
+    seq = ([braked_at(501)] * (NAS.delay_steps + 5) + [braked_at(500)] * 3
+           + [braked_at(999)] * 20 + [standstill(0, 0)] * 3 + [braked_at(700)] * 10
+           + [braked_at(499)] * (NAS.delay_steps + 5) + [braked_at(1000)] * 5)
+    fixed = run(CAL, seq)
+    reference = ReferenceTcu(CAL)
+    for k, (i, f) in enumerate(zip(seq, fixed, strict=True)):
+        assert reference.step(i).neutral_request == f.neutral_request, k
+    assert any(f.neutral_request for f in fixed) and not all(f.neutral_request for f in fixed)

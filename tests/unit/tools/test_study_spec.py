@@ -11,6 +11,7 @@ import pytest
 from cvtbase.errors import ConfigError
 from tools.cli import main
 from tools.metrics.summary import (
+    LAUNCH_STEP_S,
     PHASES,
     TIPIN_SPEED_KMH,
     TIPIN_STEP_S,
@@ -164,7 +165,8 @@ def test_tradeoff_figures_from_known_columns() -> None:
 
     params = load_vehicle_params()
     t = np.arange(0.0, 20.0, 0.01)
-    v = np.clip((t - 1.0) * 3.0, 0.0, None)  # 3 km/h per s from 1 s: 30 km/h at 11 s
+    # 3 km/h per s from the launch's step: 30 km/h 10 s after it
+    v = np.clip((t - LAUNCH_STEP_S) * 3.0, 0.0, None)
     cols = {"time_s": t, "vehicle_speed_kmh": v, "pedal_pct": np.full(t.size, 50.0),
             "engine_speed_rpm": np.full(t.size, 1500.0), "engine_torque_nm": np.full(t.size, 92.0),
             "ratio": np.full(t.size, 2.0), "wheel_force_n": np.full(t.size, 1000.0),
