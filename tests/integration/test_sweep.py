@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from ecu.calibration import load_calibration
 from tools.cli import main
 
 
@@ -30,7 +31,11 @@ def test_sweep_shows_fuel_rising_and_half_pedal_launch_time_falling_with_p(tmp_p
     reserve = [float(r["accel_reserve_mean_mps2"]) for r in rows]
     assert fuel[0] < fuel[2]  # economy burns less than sporty
     assert launch[2] < launch[0]  # sporty reaches 30 km/h sooner at half pedal
-    assert abs(full[2] - full[0]) < 0.2  # at full pedal both lines ask for maximum power
+    # at full pedal both lines ask for maximum power: the same launch, but for the
+    # clutch's fill economy's neutral at stop pays when the brake goes (sporty's stop
+    # stays in drive; docs/TRADEOFF.md)
+    fill_s = load_calibration().neutral_at_stop.fill_ms / 1000.0
+    assert abs((full[0] - full[2]) - fill_s) < 0.2, (full, fill_s)
     assert reserve[2] > reserve[0]  # and keeps more acceleration in reserve
     assert all(float(r["fuel_Nm3_per_100km"]) > 0 for r in table)
     for r in table:
