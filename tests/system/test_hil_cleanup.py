@@ -161,6 +161,19 @@ def test_hil_called_beside_another_thread_starts_new_interpreters(tmp_path: Path
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           timeout=120, env={k: v for k, v in os.environ.items()
                                             if k != "CVTBENCH_HIL_START"})
-    assert done.returncode == 0, done.stderr
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["hil_start_method"] == "exec", summary["hil_start_method"]
+    if done.returncode != 0:
+        # hil judged the run by its timing and found the TCU DEGRADED or a node behind
+        # its schedule: the host stalls both vCPUs for tens of ms in most minutes
+        # (docs/BENCHMARKS.md, "HIL timing"; seen once in CI in a run this short). That
+        # is only allowed with the stall's traces in the summary; the start method, what
+        # this test is for, is recorded either way
+        assert "DEGRADED with no fault asked" in done.stderr or "fell behind" in done.stderr, \
+            done.stderr
+        traces = {k: v for k, v in summary.items()
+                  if (k.endswith("_deadline_misses") or k.endswith("_lost_frames")
+                      or k in ("tcu_rx_stale", "plant_rx_stale")) and v
+                  or k.endswith("_max_lateness_s") and v and v > 0.02}
+        assert traces, (done.stderr, {k: v for k, v in summary.items()
+                                      if "late" in k or "miss" in k or "lost" in k})
