@@ -18,7 +18,9 @@
                 schedule: a missed deadline advances it too), so ``counter - now / cycle``
                 (mod 16, its *phase* against this node's clock) stays put,
                 within ``PHASE_TOLERANCE`` frames of jitter, and follows slow
-                clock drift; a frame whose phase jumped is an old frame
+                clock drift (a new phase once ``PHASE_FOLLOW_FRAMES`` frames in a
+                row came at it: not a late frame or a burst, which would walk it
+                off the sender's schedule); a frame whose phase jumped is an old frame
                 (held back, delayed, replayed) and is rejected, and so is
                 every frame after it at that phase, until frames arrive at
                 the old phase again or -- if the jump came after a silence
@@ -125,6 +127,12 @@ AUTH_WAIT_CYCLES = 2.0
 AUTH_MAX_PENDING = 4
 #: ``stale``: the phase may move this many frames (jitter, drift) ...
 PHASE_TOLERANCE = 2
+#: ... and the phase held follows a new one (the clocks' drift) once this many frames in
+#: a row came at it, not a single late frame or a burst: following each accepted frame,
+#: a burst's frames (a sender's stall, each within the tolerance of the one before) walked
+#: the phase held 3 frames from the sender's schedule, and every on-time frame after it
+#: was stale (seen in a hil run: 224 of the TCU's frames refused by the plant)
+PHASE_FOLLOW_FRAMES = 8
 #: ... and a new phase is taken after it lasted this long (s)
 RELOCK_S = 2.0
 #: the phase is first taken over this long from the first frame (s): the phase most
@@ -222,7 +230,9 @@ ST_TIME_CHECK = 17      # 1: the ``stale`` check is on (Receiver.time_check)
 ST_ACQUIRE_START = 18   # ... since the first frame (its time) ...
 ST_ON_SCHEDULE = 19     # ... with this many frames on the sender's schedule meanwhile ...
 ST_VOTES = 20           # ... from the frames counted at each phase meanwhile (16 cells)
-ST_SIZE = ST_VOTES + COUNTER_MODULO
+ST_FOLLOW_PHASE = ST_VOTES + COUNTER_MODULO  # a phase near the one held, frames came at ...
+ST_FOLLOW_RUN = ST_FOLLOW_PHASE + 1          # ... this many in a row (PHASE_FOLLOW_FRAMES)
+ST_SIZE = ST_FOLLOW_RUN + 1
 #: :func:`commit_state` / :func:`receive_frame` results beyond dbc.kernel's CHECK_*
 COMMIT_EARLY, COMMIT_STALE, COMMIT_COUNTER = 4, 5, 6
 _REASONS.update({COMMIT_EARLY: "early", COMMIT_STALE: "stale", COMMIT_COUNTER: "counter"})
@@ -235,7 +245,7 @@ def slot_state(timeout_s: float, has_counter: bool, time_check: bool) -> np.ndar
     st[ST_ACQUIRE_START] = -np.inf
     st[ST_LAST_ARRIVAL] = st[ST_EARLY_PREV] = -np.inf
     st[ST_LAST_COUNTER] = st[ST_PHASE] = st[ST_SUSPECT_PHASE] = -1.0
-    st[ST_PREVIOUS_PHASE] = st[ST_BURST_COUNTER] = -1.0
+    st[ST_PREVIOUS_PHASE] = st[ST_BURST_COUNTER] = st[ST_FOLLOW_PHASE] = -1.0
     st[ST_SUSPECT_SINCE] = np.nan
     st[ST_TIMEOUT] = timeout_s
     st[ST_HAS_COUNTER] = float(has_counter)
@@ -344,6 +354,7 @@ def commit_state(st: np.ndarray, counter: int, stamp_s: float, now_s: float
         phase = (counter - int(np.rint(stamp_s * TIMEOUT_CYCLES / timeout_s))) % COUNTER_MODULO
         old_phase = int(st[ST_PHASE])
         previous = int(st[ST_PREVIOUS_PHASE])
+        follow = False  # near the phase held: it follows only a run of frames (below)
         if st[ST_TIME_CHECK] == 0.0:
             pass
         elif old_phase < 0 or stamp_s < st[ST_ACQUIRE_UNTIL] or (
@@ -381,6 +392,8 @@ def commit_state(st: np.ndarray, counter: int, stamp_s: float, now_s: float
                 return COMMIT_STALE, lost, stranger
             if previous < 0:
                 st[ST_PREVIOUS_PHASE] = old_phase
+        else:
+            follow = True
         st[ST_SUSPECT_SINCE] = np.nan
         last_time = st[ST_LAST_TIME]
         if not (fresh and (counter - last) % COUNTER_MODULO == 1
@@ -398,7 +411,20 @@ def commit_state(st: np.ndarray, counter: int, stamp_s: float, now_s: float
                     return COMMIT_COUNTER, lost, stranger
                 lost += delta - 1
         st[ST_LAST_COUNTER] = counter
-        st[ST_PHASE] = phase
+        if not follow:  # taken, relocked, back on the first time base, or no time check
+            st[ST_PHASE] = phase
+            st[ST_FOLLOW_RUN] = 0.0
+        elif phase == old_phase:
+            st[ST_FOLLOW_RUN] = 0.0
+        else:  # drift moves the phase for good; a late frame or a burst does not
+            if phase == int(st[ST_FOLLOW_PHASE]):
+                st[ST_FOLLOW_RUN] += 1.0
+            else:
+                st[ST_FOLLOW_PHASE] = phase
+                st[ST_FOLLOW_RUN] = 1.0
+            if st[ST_FOLLOW_RUN] >= PHASE_FOLLOW_FRAMES:
+                st[ST_PHASE] = phase
+                st[ST_FOLLOW_RUN] = 0.0
     st[ST_LAST_TIME] = now_s
     st[ST_LAST_ARRIVAL] = stamp_s
     st[ST_FRESH] = 1.0

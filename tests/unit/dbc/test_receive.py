@@ -476,3 +476,33 @@ def test_own_ids_from_someone_else_are_a_stranger_at_once() -> None:
     spec = codec.message("TCU_Command")
     assert tcu.receive(spec.frame_id, _command(1000, 3), 1.0) is None
     assert tcu.counts.own_id == 1 and tcu.conflict_last_s == 1.0
+
+
+def test_a_late_frame_and_a_burst_do_not_walk_the_phase_off_the_senders_schedule() -> None:
+    # Recorded in a hil run (the TCU a new interpreter): one frame 6.5 ms late (its phase
+    # one frame off), then a stall holding three frames back, sent at once (phases 3, 2
+    # and 1 frames off). The phase held followed each accepted frame, 1 then 3 frames off,
+    # and every on-time frame after was 3 off it: stale for good (224 refused). Now it
+    # follows only a run of frames at one new phase (the clocks' drift).
+    plant, frame_id = _exclusive_plant()
+    for k in range(200):
+        assert plant.receive(frame_id, _command(1000, k), k * 0.01 + 0.002) is not None, k
+    plant.receive(frame_id, _command(1000, 200), 2.0085)
+    for k, stamp in ((201, 2.0365), (202, 2.0366), (203, 2.0368)):
+        plant.receive(frame_id, _command(1000, k), stamp)
+    refused = plant.counts.stale
+    for k in range(204, 500):
+        assert plant.receive(frame_id, _command(1000, k), k * 0.01 + 0.002) is not None, k
+    assert refused <= 1 and plant.counts.stale == refused, plant.counts
+    assert plant.slot("TCU_Command").phase == 0
+
+
+def test_the_phase_follows_a_clocks_drift() -> None:
+    # the sender's clock 0.5 % slow against the receiver's: the phase moves one frame
+    # every 200 frames, round the whole counter; every frame is taken
+    plant, frame_id = _exclusive_plant()
+    for k in range(3300):
+        stamp = k * 0.01005 + 0.002
+        assert plant.receive(frame_id, _command(1000, k), stamp) is not None, k
+    assert plant.counts.stale == 0 and plant.counts.rejected == 0
+    assert plant.slot("TCU_Command").phase == (3299 - round(3299 * 1.005 + 0.2)) % 16
