@@ -535,19 +535,11 @@ class Receiver:
         if slot is not None and not slot.secured and not is_extended and not is_remote:
             # a frame of an unsecured message (every tick's): length, CRC, unpack with
             # the range check, then the checks that keep state, in one compiled call
-            # (the values in scratch until accepted); stored as :meth:`_committed`
-            # stores it, here when there is nothing else to count (one call less)
+            # (the values in scratch until accepted)
             code, lost, stranger = receive_frame(
                 self._tx_i, slot.row, data, slot.scratch, slot.st,
                 now_s if arrival_s is None else arrival_s, now_s)
-            if code or lost or stranger:
-                return self._committed(slot, frame_id, now_s, code, lost, stranger, None)
-            slot.raw[:] = slot.scratch.tolist()
-            slot.last_time_s = now_s
-            slot.fresh = True
-            slot.received = True
-            self.counts.accepted += 1
-            return slot.spec
+            return self._committed(slot, frame_id, now_s, code, lost, stranger, None)
         if slot is None and self._auth_slot and frame_id in self._auth_slot \
                 and not is_extended and not is_remote:
             return self._authenticate(frame_id, data, now_s)

@@ -171,9 +171,9 @@ def test_hil_called_beside_another_thread_starts_new_interpreters(tmp_path: Path
         # this test is for, is recorded either way
         assert "DEGRADED with no fault asked" in done.stderr or "fell behind" in done.stderr, \
             done.stderr
+        counted = ("_deadline_misses", "_lost_frames", "tcu_rx_stale", "plant_rx_stale")
         traces = {k: v for k, v in summary.items()
-                  if (k.endswith("_deadline_misses") or k.endswith("_lost_frames")
-                      or k in ("tcu_rx_stale", "plant_rx_stale")) and v
-                  or k.endswith("_max_lateness_s") and v and v > 0.02}
+                  if (k.endswith(counted) and v)
+                  or (k.endswith("_max_lateness_s") and v is not None and v > 0.02)}
         assert traces, (done.stderr, {k: v for k, v in summary.items()
                                       if "late" in k or "miss" in k or "lost" in k})
