@@ -11,6 +11,7 @@ the two.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 from pathlib import Path
@@ -138,3 +139,31 @@ def jit(fn: Any = None, *, inline: bool = False) -> Any:
                   inline="always" if inline else "never")(fn)
     _KERNELS.append(kernel)
     return kernel
+
+
+def bound(kernel: Any, *fixed: Any, rest: tuple[Any, ...] = ()) -> Any:
+    """``kernel`` with its first arguments ``fixed`` bound: a callable of the others,
+    whose types are those of the examples ``rest``, for a call made every tick on
+    arrays made once (a node's layout, state, scratch).
+
+    Compiled, it is the kernel's machine code for exactly those types, called without
+    numba's dispatch (which types every argument on every call: 0.3-0.4 us a call
+    here, 5-10 % of a SIL tick over its ten calls, docs/BENCHMARKS.md). So the bound
+    arrays must not be replaced (only written in place), and each later argument must
+    have its example's type: a number converts as numba converts it, but an array or
+    a buffer of another type would be read as the example's, which the caller must
+    rule out (:meth:`dbc.receive.Receiver.receive` checks the type of its frames' data).
+    Interpreted (no numba, ``NUMBA_DISABLE_JIT=1``), or where numba's compiled
+    versions cannot be looked up, it is ``kernel`` itself with ``fixed`` bound."""
+    plain = functools.partial(kernel, *fixed)
+    if not COMPILED or not hasattr(kernel, "overloads"):
+        return plain
+    try:
+        from numba import typeof  # only with numba, once per binding
+
+        signature = tuple(typeof(a) for a in (*fixed, *rest))
+        kernel.compile(signature)  # compiled or loaded from the cache; not run
+        entry = kernel.overloads[signature].entry_point
+    except Exception:  # noqa: BLE001 - numba internals changed: its dispatch, as before
+        return plain
+    return functools.partial(entry, *fixed)

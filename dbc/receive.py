@@ -105,10 +105,11 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from cvtbase.jit import jit
+from cvtbase.jit import bound, jit
 from dbc.codec import Codec, MessageSpec
 from dbc.e2e import COUNTER_MODULO, MAX_COUNTER_JUMP
 from dbc.kernel import CHECK_CRC, CHECK_LENGTH, CHECK_RANGE, check_frame
@@ -277,6 +278,9 @@ class RxSlot:
     #: the last accepted complete freshness value (-1: none yet)
     last_fv: int = -1
     cycle_s: float = 0.1
+    #: :func:`receive_frame` bound to this slot: ``check(data, stamp_s, now_s)`` for a
+    #: frame whose data is a ``bytearray`` (:func:`cvtbase.jit.bind`)
+    check: Any = None
 
     @property
     def last_counter(self) -> int:
@@ -432,8 +436,8 @@ def commit_state(st: np.ndarray, counter: int, stamp_s: float, now_s: float
 
 
 @jit
-def receive_frame(tx_i: np.ndarray, row: int, data: np.ndarray, scratch: np.ndarray,
-                  st: np.ndarray, stamp_s: float, now_s: float) -> tuple[int, int, bool]:
+def receive_frame(tx_i: np.ndarray, row: int, scratch: np.ndarray, st: np.ndarray,
+                  data: np.ndarray, stamp_s: float, now_s: float) -> tuple[int, int, bool]:
     """One frame of an unsecured message through every check: length, CRC and range
     (:func:`dbc.kernel.check_frame`, the values into ``scratch``), then
     :func:`commit_state`.  Returns (0, a ``CHECK_*`` or a ``COMMIT_*`` rejection;
@@ -509,6 +513,9 @@ class Receiver:
                 raise ValueError(f"{node} does not receive frame 0x{frame_id:X}")
         self.last_reject: tuple[float, int, str] | None = None
         self._tx_i = codec.tx_i
+        for slot in self.slots.values():
+            slot.check = bound(receive_frame, self._tx_i, slot.row, slot.scratch, slot.st,
+                              rest=(bytearray(slot.spec.length), 0.0, 0.0))
 
     def _reject(self, reason: str, frame_id: int, now_s: float) -> None:
         setattr(self.counts, reason, getattr(self.counts, reason) + 1)
@@ -536,9 +543,12 @@ class Receiver:
             # a frame of an unsecured message (every tick's): length, CRC, unpack with
             # the range check, then the checks that keep state, in one compiled call
             # (the values in scratch until accepted)
-            code, lost, stranger = receive_frame(
-                self._tx_i, slot.row, data, slot.scratch, slot.st,
-                now_s if arrival_s is None else arrival_s, now_s)
+            stamp_s = now_s if arrival_s is None else arrival_s
+            if type(data) is bytearray:  # every node's frames, python-can's too
+                code, lost, stranger = slot.check(data, stamp_s, now_s)
+            else:  # bytes, a memoryview: numba's dispatch types it
+                code, lost, stranger = receive_frame(self._tx_i, slot.row, slot.scratch,
+                                                     slot.st, data, stamp_s, now_s)
             return self._committed(slot, frame_id, now_s, code, lost, stranger, None)
         if slot is None and self._auth_slot and frame_id in self._auth_slot \
                 and not is_extended and not is_remote:

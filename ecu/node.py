@@ -45,11 +45,13 @@ from typing import Any
 import can
 import numpy as np
 
-from cvtbase.jit import jit
+from cvtbase.jit import bound, jit
 from cvtbase.timing import CONTROL_PERIOD_MS, CONTROL_PERIOD_S
+from dbc import frames as dbc_frames
 from dbc import kernel as dbc_kernel
 from dbc.binding import bind, bind_message
 from dbc.codec import Codec, Packer
+from dbc.frames import FrameMaker
 from dbc.kernel import pack_physical
 from dbc.receive import Receiver
 from dbc.secoc import SecOc
@@ -184,8 +186,8 @@ class EcuNode:
         #: (``rx.own_id_first_s``), reported in TCU_Status.IdConflict from ...
         self.id_conflict_reported_s: float | None = None
         self._id_conflict = False
-        #: the class of the frames built (the SIL sets a cheaper-to-copy subclass)
-        self.frame_class: type[can.Message] = can.Message
+        #: builds the frames sent (:mod:`dbc.frames`; the SIL sets its own frame class)
+        self.make_frame: FrameMaker = dbc_frames.message
         # bus inputs: (live raw list, position) per signal, in the declared order
         inputs = bind(codec, INPUT_SIGNALS)
         self._input_sources = [(self.rx.raw(m), p)
@@ -234,6 +236,9 @@ class EcuNode:
         # first real-time cycle
         step_pack(self.core.mem.copy(), self.core.calv, self._tx_i, self._tx_f,
                   self._frames.copy(), 0)
+        #: :func:`step_pack` on this node's arrays (written in place, never replaced)
+        self._step_pack = bound(step_pack, self.core.mem, self.core.calv, self._tx_i,
+                               self._tx_f, self._frames, rest=(0,))
 
     def _slow_frame(self, name: str, signals: tuple[str, ...]) -> SlowFrame:
         """Frame id, packer, the positions of ``signals`` and the alive counter cell."""
@@ -292,12 +297,7 @@ class EcuNode:
         raws = [0] * len(positions)
         for p, v in zip(positions, values, strict=True):
             raws[p] = v
-        return self.frame_class(
-            timestamp=now_s,
-            arbitration_id=frame_id,
-            is_extended_id=False,
-            data=packer(*raws, counter[0]),
-        )
+        return self.make_frame(now_s, frame_id, False, packer(*raws, counter[0]))
 
     def _input_values(self, now_s: float) -> list[int]:
         """The step inputs at ``now_s``, in the declared order (:data:`ecu.layout.INPUTS`)."""
@@ -340,7 +340,7 @@ class EcuNode:
         # XCP commands first: a DOWNLOAD is in force in this step
         xcp_packets = xcp.serve() if xcp.pending else None
         core.write_inputs(self._input_values(now_s))
-        step_pack(core.mem, core.calv, self._tx_i, self._tx_f, self._frames, counter)
+        self._step_pack(counter)
         if xcp.daq_running:
             daq = xcp.sample()
             xcp_packets = daq if xcp_packets is None else xcp_packets + daq
@@ -358,24 +358,19 @@ class EcuNode:
         self._id_conflict = conflict
         if report_now and self.id_conflict_reported_s is None:
             self.id_conflict_reported_s = now_s
-        frame = self.frame_class
+        frame = self.make_frame
         v = self._frames_view
         command_id, target_id, request_id = self._frame_ids
         frames = [
-            frame(timestamp=now_s, arbitration_id=command_id, is_extended_id=False,
-                  data=bytearray(v[0:8])),
-            frame(timestamp=now_s, arbitration_id=target_id, is_extended_id=False,
-                  data=bytearray(v[8:16])),
-            frame(timestamp=now_s, arbitration_id=request_id, is_extended_id=False,
-                  data=bytearray(v[16:24])),
+            frame(now_s, command_id, False, bytearray(v[0:8])),
+            frame(now_s, target_id, False, bytearray(v[8:16])),
+            frame(now_s, request_id, False, bytearray(v[16:24])),
         ]
         if self.secoc is not None:  # each Secured PDU's authenticator, right after it
             auth_id, auth = self.secoc.sign(request_id, frames[2].data, now_s)
-            frames.insert(3, frame(timestamp=now_s, arbitration_id=auth_id,
-                                   is_extended_id=False, data=bytearray(auth)))
+            frames.insert(3, frame(now_s, auth_id, False, bytearray(auth)))
             auth_id, auth = self.secoc.sign(command_id, frames[0].data, now_s)
-            frames.insert(1, frame(timestamp=now_s, arbitration_id=auth_id,
-                                   is_extended_id=False, data=bytearray(auth)))
+            frames.insert(1, frame(now_s, auth_id, False, bytearray(auth)))
         # engine protection: a set-point outside the window, clamped, counts once the TCU
         # has been in RUN for a while (after a start or a DEGRADED spell the window
         # reopens at its rate, and a clamp then is that spell's fail-safe reaction,
@@ -410,12 +405,10 @@ class EcuNode:
         server = self.uds
         if not server.idle:
             for frame_id, data in server.poll(now_s):
-                frames.append(frame(timestamp=now_s, arbitration_id=frame_id,
-                                    is_extended_id=False, data=bytearray(data)))
+                frames.append(frame(now_s, frame_id, False, bytearray(data)))
         if xcp_packets:
             response_id = self._xcp_response_id
-            frames.extend(frame(timestamp=now_s, arbitration_id=response_id,
-                                is_extended_id=False, data=bytearray(packet))
+            frames.extend(frame(now_s, response_id, False, bytearray(packet))
                           for packet in xcp_packets)
         self.ticks += 1
         return frames

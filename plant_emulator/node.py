@@ -22,11 +22,13 @@ from __future__ import annotations
 import can
 import numpy as np
 
-from cvtbase.jit import jit
+from cvtbase.jit import bound, jit
 from cvtbase.timing import CONTROL_PERIOD_MS
+from dbc import frames as dbc_frames
 from dbc import kernel as dbc_kernel
 from dbc.binding import bind, bind_message
 from dbc.codec import Codec
+from dbc.frames import FrameMaker
 from dbc.receive import Receiver
 from dbc.secoc import SECURED, SecOc
 from plant_emulator.layout import S
@@ -114,13 +116,16 @@ class PlantNode:
         self._torque_scale = request.scales[0]
         self._request_slot = self.rx.slot("TCU_EngineRequest")
         self.tcu_requesting = False
-        #: the class of the frames built (the SIL sets a cheaper-to-copy subclass)
-        self.frame_class: type[can.Message] = can.Message
+        #: builds the frames sent (:mod:`dbc.frames`; the SIL sets its own frame class)
+        self.make_frame: FrameMaker = dbc_frames.message
         self._is_at = plant.transmission == "at"
         self._tx_i, self._tx_f = frame_layout(codec, self._is_at)
         row = self._tx_i.shape[0] - 1
         self._tx_i[row, FAST_COUNTER] = self._tx_i[row, SLOW_COUNTER] = -1
         self._out = np.zeros(24, dtype=np.uint8)
+        #: :func:`pack_frames` on the plant's state and this node's arrays
+        self._pack = bound(pack_frames, plant.state, self._tx_i, self._tx_f, self._out,
+                          rest=(False,))
         self._view = self._out.data
         specs = [codec.message(m) for m, _ in FRAMES]
         self._frames = tuple((spec.frame_id, 8 * i, 8 * i + spec.length)
@@ -198,11 +203,10 @@ class PlantNode:
         if slow:
             tx_i[row, SLOW_COUNTER] = max(tx_i[row, SLOW_COUNTER],
                                           tick_ms // self._slow_period_ms - 1)
-        pack_frames(self.plant.state, self._tx_i, self._tx_f, self._out, slow)
-        frame = self.frame_class
+        self._pack(slow)
+        frame = self.make_frame
         v = self._view
-        frames = [frame(timestamp=now_s, arbitration_id=frame_id, is_extended_id=False,
-                        data=bytearray(v[a:b]))
+        frames = [frame(now_s, frame_id, False, bytearray(v[a:b]))
                   for frame_id, a, b in self._frames[:3 if slow else 2]]
         secoc = self.secoc
         if secoc is None:
@@ -211,6 +215,5 @@ class PlantNode:
         for msg in frames:
             secured.append(msg)
             auth_id, auth = secoc.sign(msg.arbitration_id, msg.data, now_s)
-            secured.append(frame(timestamp=now_s, arbitration_id=auth_id, is_extended_id=False,
-                                 data=bytearray(auth)))
+            secured.append(frame(now_s, auth_id, False, bytearray(auth)))
         return secured

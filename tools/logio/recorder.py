@@ -139,6 +139,11 @@ class WriterRecorder(can.Listener):
             bitrate_switch=msg.bitrate_switch,
             error_state_indicator=msg.error_state_indicator))
 
+    def write_all(self, frames: list[can.Message]) -> None:
+        """:meth:`write_sent` for each of ``frames``, in order."""
+        for msg in frames:
+            self.write_sent(msg)
+
     def end_tick(self) -> None:
         pass
 
@@ -215,36 +220,38 @@ class CandumpRecorder(can.Listener):
         """
         self._sent.append(msg)
 
+    def write_all(self, frames: list[can.Message]) -> None:
+        """:meth:`write_sent` for each of ``frames``, in order."""
+        self._sent += frames
+
     def _format_sent(self) -> None:
         sent = self._sent
         self._sent = []
         lines = self._lines
         ids = self._ids
-        # the payloads of the tick in hex at once, then one slice per frame
-        hexes = b"".join([msg.data for msg in sent]).hex().upper()
-        end = 0
+        offset = self.offset
+        first = self._first_ts
         for msg in sent:
-            start = end
-            end += 2 * len(msg.data)
             if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:
                 heard = msg.__copy__()
                 heard.is_rx = True
                 heard.channel = self.channel
                 self.write(heard)
+                first = self._first_ts
                 continue
             self.frames += 1
             ts = msg.timestamp
             if ts is not None:
-                ts += self.offset
-            if self._first_ts is None:
-                self._first_ts = ts or self.offset
-                self.writer.last_timestamp = self._first_ts
-            if ts is None or ts < self._first_ts:
-                ts = self._first_ts  # as the writer clamps it
+                ts += offset
+            if first is None:
+                first = self._first_ts = ts or offset
+                self.writer.last_timestamp = first
+            if ts is None or ts < first:
+                ts = first  # as the writer clamps it
             if ts != self._prefix_ts:
                 self._prefix_ts = ts
                 self._prefix = f"({ts:f}) {self.channel}"
-            lines.append(f"{self._prefix}{ids[msg.arbitration_id]}{hexes[start:end]} R\n")
+            lines.append(f"{self._prefix}{ids[msg.arbitration_id]}{msg.data.hex().upper()} R\n")
 
     #: formatted lines kept before one write to the file (the SIL's ticks)
     BATCH_LINES = 2048

@@ -364,7 +364,7 @@ def run_sil(
     tester_bus = virtual_bus() if tester is not None else None
     # the log's time is simulated time from SIM_EPOCH_S (2000-01-01T00:00:00Z)
     recorder = open_recorder(log_path, SIM_EPOCH_S) if log_path is not None else None
-    tap = recorder.write_sent if recorder is not None else None
+    tap = recorder.write_all if recorder is not None else None
 
     n_samples = end_us // CONTROL_PERIOD_US + 1
     names = PLANT_COLUMNS + (TCU_COLUMNS if tcu is not None else ())
@@ -395,8 +395,8 @@ def run_sil(
     def transmit(send: Callable[[can.Message], None], frames: list[can.Message]) -> None:
         for msg in frames:
             send(msg)
-            if tap is not None:
-                tap(msg)
+        if tap is not None:
+            tap(frames)
 
     def deliver(recv: Callable[[float], can.Message | None],
                 receive: Callable[..., object], n: int) -> None:
@@ -409,9 +409,9 @@ def run_sil(
                     got.is_remote_frame)
     # the nodes build SilFrames (cheaper copies on the virtual bus), or LaneFrames
     frame_class: Any = LaneFrame if lockstep else SilFrame
-    plant_node.frame_class = frame_class
+    plant_node.make_frame = frame_class
     if tcu is not None:
-        tcu.frame_class = frame_class
+        tcu.make_frame = frame_class
     own = (lambda frames: frames) if lockstep else \
         (lambda frames: [as_sil_frame(m) for m in frames])
 
@@ -483,16 +483,14 @@ def run_sil(
         if frame_filter is not None:
             frames = frame_filter.process(frames, now_s)
         if tap is not None:
-            for msg in frames:
-                tap(msg)
+            tap(frames)
         if tcu_tick is not None:
             for msg in frames:
                 tcu_receive(msg.arbitration_id, msg.data, msg.timestamp, msg.is_extended_id,
                             msg.is_remote_frame)
             replies = tcu_tick(now_s)
             if tap is not None:
-                for msg in replies:
-                    tap(msg)
+                tap(replies)
             if recorder is not None:
                 recorder.end_tick()
             for msg in replies:

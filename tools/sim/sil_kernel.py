@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from cvtbase.jit import jit
+from cvtbase.jit import bound, jit
 from dbc.binding import bind
 from dbc.codec import Codec
 from ecu.layout import mem_offset
@@ -81,12 +81,14 @@ class Sampler:
         self.table = np.zeros((BLOCK_ROWS if writer is not None else 0, width))
         #: rows in the block not written yet
         self.rows = 0
+        #: :func:`sample_row` on these arrays: ``row(index, now_s)``
+        self._row = bound(sample_row, self.state, PLANT_SOURCES, self.tcu, self.tcu_sources,
+                         self.scales, self.table, rest=(0, 0.0))
 
     def sample(self, now_s: float) -> None:
         if self.rows == BLOCK_ROWS:
             self.flush()
-        sample_row(self.state, PLANT_SOURCES, self.tcu, self.tcu_sources, self.scales,
-                   self.table, self.rows, now_s)
+        self._row(self.rows, now_s)
         self.rows += 1
 
     def flush(self) -> None:
