@@ -233,15 +233,17 @@ ST_ON_SCHEDULE = 19     # ... with this many frames on the sender's schedule mea
 ST_VOTES = 20           # ... from the frames counted at each phase meanwhile (16 cells)
 ST_FOLLOW_PHASE = ST_VOTES + COUNTER_MODULO  # a phase near the one held, frames came at ...
 ST_FOLLOW_RUN = ST_FOLLOW_PHASE + 1          # ... this many in a row (PHASE_FOLLOW_FRAMES)
-ST_SIZE = ST_FOLLOW_RUN + 1
+ST_SINGLE_TIMEOUT = ST_FOLLOW_RUN + 1        # the message's single timeout (s; inputs_valid)
+ST_SIZE = ST_SINGLE_TIMEOUT + 1
 #: :func:`commit_state` / :func:`receive_frame` results beyond dbc.kernel's CHECK_*
 COMMIT_EARLY, COMMIT_STALE, COMMIT_COUNTER = 4, 5, 6
 _REASONS.update({COMMIT_EARLY: "early", COMMIT_STALE: "stale", COMMIT_COUNTER: "counter"})
 
 
-def slot_state(timeout_s: float, has_counter: bool, time_check: bool) -> np.ndarray:
-    """A message's state vector before its first frame."""
-    st = np.zeros(ST_SIZE)
+def slot_state(timeout_s: float, has_counter: bool, time_check: bool,
+               st: np.ndarray | None = None) -> np.ndarray:
+    """A message's state vector before its first frame (written into ``st`` if given)."""
+    st = np.zeros(ST_SIZE) if st is None else st
     st[ST_LAST_TIME] = st[ST_ACQUIRE_UNTIL] = st[ST_LAST_SEEN] = -np.inf
     st[ST_ACQUIRE_START] = -np.inf
     st[ST_LAST_ARRIVAL] = st[ST_EARLY_PREV] = -np.inf
@@ -249,9 +251,49 @@ def slot_state(timeout_s: float, has_counter: bool, time_check: bool) -> np.ndar
     st[ST_PREVIOUS_PHASE] = st[ST_BURST_COUNTER] = st[ST_FOLLOW_PHASE] = -1.0
     st[ST_SUSPECT_SINCE] = np.nan
     st[ST_TIMEOUT] = timeout_s
+    st[ST_SINGLE_TIMEOUT] = SINGLE_TIMEOUT_CYCLES / TIMEOUT_CYCLES * timeout_s
     st[ST_HAS_COUNTER] = float(has_counter)
     st[ST_TIME_CHECK] = float(time_check)
     return st
+
+
+# Supervision, on the state of every message of a node (one row each: Receiver.st),
+# the same code for every lane (Receiver's methods and the lock-step lane's kernel)
+
+@jit
+def supervise(st: np.ndarray, now_s: float) -> int:
+    """Advance every message to ``now_s``: a fresh one whose last accepted frame is
+    older than its timeout goes stale; returns how many went stale (each a
+    ``timeout``)."""
+    n = 0
+    for i in range(st.shape[0]):
+        if st[i, ST_FRESH] != 0.0 and now_s - st[i, ST_LAST_TIME] > st[i, ST_TIMEOUT]:
+            st[i, ST_FRESH] = 0.0
+            n += 1
+    return n
+
+
+@jit
+def inputs_valid_at(st: np.ndarray, required: np.ndarray, now_s: float) -> bool:
+    """The two-level validity of the ``required`` messages (rows of ``st``) at ``now_s``
+    (after :func:`supervise`): every one received and none older than its single
+    timeout, and at least one fresh (see the module doc); True without any."""
+    any_fresh = False
+    for k in range(required.shape[0]):
+        r = required[k]
+        # (never received: its last time is -inf, older than any timeout)
+        if now_s - st[r, ST_LAST_TIME] > st[r, ST_SINGLE_TIMEOUT]:
+            return False
+        if st[r, ST_FRESH] != 0.0:
+            any_fresh = True
+    return any_fresh or required.shape[0] == 0
+
+
+@jit
+def fresh_at(row: np.ndarray, now_s: float) -> bool:
+    """One message (its row of ``st``) fresh at ``now_s``: its last accepted frame at
+    most its timeout old, without :func:`supervise` having to run first."""
+    return row[ST_FRESH] != 0.0 and now_s - row[ST_LAST_TIME] <= row[ST_TIMEOUT]
 
 
 @dataclass
@@ -279,8 +321,10 @@ class RxSlot:
     last_fv: int = -1
     cycle_s: float = 0.1
     #: :func:`receive_frame` bound to this slot: ``check(data, stamp_s, now_s)`` for a
-    #: frame whose data is a ``bytearray`` (:func:`cvtbase.jit.bind`)
+    #: frame whose data is a ``bytearray`` (:func:`cvtbase.jit.bound`)
     check: Any = None
+    #: its row in the receiver's :attr:`Receiver.st` and :attr:`Receiver.scratch`
+    index: int = 0
 
     @property
     def last_counter(self) -> int:
@@ -478,23 +522,30 @@ class Receiver:
         self.slots: dict[int, RxSlot] = {}
         self.secoc = secoc
         auth_names = set(SECURED.values())
-        for spec in codec.by_id.values():
-            # the on-event frames without counter and CRC (the UDS frames, ISO-TP, and
-            # XCP's: docs/DIAGNOSTICS.md, docs/XCP.md) are no node's periodic input:
-            # the node's diagnostic server and XCP slave take them before this
-            if node in spec.receivers and spec.name not in auth_names and spec.protected:
-                cycle_s = (spec.cycle_time_ms or 100) / 1000.0
-                self.slots[spec.frame_id] = RxSlot(
-                    spec=spec,
-                    raw=[0] * len(spec.signals),
-                    timeout_s=TIMEOUT_CYCLES * cycle_s,
-                    single_timeout_s=SINGLE_TIMEOUT_CYCLES * cycle_s,
-                    row=codec.row[spec.frame_id],
-                    scratch=np.zeros(len(spec.signals), dtype=np.int64),
-                    st=slot_state(TIMEOUT_CYCLES * cycle_s, spec.counter is not None,
-                                  time_check),
-                    cycle_s=cycle_s,
-                )
+        # the on-event frames without counter and CRC (the UDS frames, ISO-TP, and
+        # XCP's: docs/DIAGNOSTICS.md, docs/XCP.md) are no node's periodic input:
+        # the node's diagnostic server and XCP slave take them before this
+        specs = [spec for spec in codec.by_id.values()
+                 if node in spec.receivers and spec.name not in auth_names and spec.protected]
+        #: every message's state (``ST_*``), a row each (``RxSlot.st`` is its row), and
+        #: the checked values before they are stored, a row each (``RxSlot.scratch``)
+        self.st = np.zeros((len(specs), ST_SIZE))
+        self.scratch = np.zeros((len(specs), max((len(s.signals) for s in specs), default=1)),
+                                dtype=np.int64)
+        for index, spec in enumerate(specs):
+            cycle_s = (spec.cycle_time_ms or 100) / 1000.0
+            self.slots[spec.frame_id] = RxSlot(
+                spec=spec,
+                raw=[0] * len(spec.signals),
+                timeout_s=TIMEOUT_CYCLES * cycle_s,
+                single_timeout_s=SINGLE_TIMEOUT_CYCLES * cycle_s,
+                row=codec.row[spec.frame_id],
+                scratch=self.scratch[index, :len(spec.signals)],
+                st=slot_state(TIMEOUT_CYCLES * cycle_s, spec.counter is not None,
+                              time_check, self.st[index]),
+                cycle_s=cycle_s,
+                index=index,
+            )
         #: SecOC: authenticator frame ID -> the slot of the message it secures
         self._auth_slot: dict[int, RxSlot] = {}
         if secoc is not None:
@@ -511,6 +562,11 @@ class Receiver:
         for frame_id in self.required:
             if frame_id not in self.slots:
                 raise ValueError(f"{node} does not receive frame 0x{frame_id:X}")
+        #: the required messages' rows of :attr:`st`
+        self.required_rows = np.array([self.slots[i].index for i in self.required],
+                                      dtype=np.int64)
+        self._supervise = bound(supervise, self.st, rest=(0.0,))
+        self._valid = bound(inputs_valid_at, self.st, self.required_rows, rest=(0.0,))
         self.last_reject: tuple[float, int, str] | None = None
         self._tx_i = codec.tx_i
         for slot in self.slots.values():
@@ -666,23 +722,39 @@ class Receiver:
         return slot.spec
 
     def update(self, now_s: float) -> None:
-        """Advance supervision to ``now_s``: count timeouts of stale messages (and with
-        SecOC drop the frames that waited too long for their authenticator)."""
+        """Advance supervision to ``now_s`` (:func:`supervise`): count timeouts of stale
+        messages (and with SecOC drop the frames that waited too long for their
+        authenticator)."""
+        if self._auth_slot:
+            for slot in self.slots.values():
+                if slot.pending:
+                    self._expire(slot, now_s)
+        timeouts = self._supervise(now_s)
+        if timeouts:
+            self.counts.timeouts += timeouts
+            self.sync_slots()
+
+    def sync_slots(self) -> None:
+        """The slots' Python fields (``fresh``, ``last_time_s``, ``received``) from
+        :attr:`st`, after code that changed only the state rows (supervision, the
+        lock-step lane's kernel)."""
         for slot in self.slots.values():
-            if slot.pending:
-                self._expire(slot, now_s)
-            if slot.fresh and now_s - slot.last_time_s > slot.timeout_s:
-                slot.fresh = False
-                slot.st[ST_FRESH] = 0.0
-                self.counts.timeouts += 1
+            st = slot.st
+            slot.fresh = bool(st[ST_FRESH] != 0.0)
+            slot.last_time_s = float(st[ST_LAST_TIME])
+            slot.received = slot.last_time_s > float("-inf")
 
     def slot(self, name: str) -> RxSlot:
         """The receive slot of a message (its ``raw`` values, ``fresh``, times)."""
         return self.slots[self.codec.message(name).frame_id]
 
     def is_fresh(self, name: str, now_s: float) -> bool:
-        slot = self.slots[self.codec.message(name).frame_id]
-        return slot.fresh and now_s - slot.last_time_s <= slot.timeout_s
+        """The message ``name`` fresh at ``now_s`` (:func:`fresh_at`)."""
+        return bool(fresh_at(self.slots[self.codec.message(name).frame_id].st, now_s))
+
+    def fresh_check(self, name: str) -> Any:
+        """``check(now_s)``: :meth:`is_fresh` for ``name``, bound (a node's every tick)."""
+        return bound(fresh_at, self.slot(name).st, rest=(0.0,))
 
     def all_fresh(self, now_s: float) -> bool:
         """True when every required message has arrived and is fresh at ``now_s``."""
@@ -693,16 +765,10 @@ class Receiver:
         return True
 
     def inputs_valid(self, now_s: float) -> bool:
-        """The two-level validity of the required inputs (see the module doc)."""
+        """The two-level validity of the required inputs (:func:`inputs_valid_at`;
+        see the module doc)."""
         self.update(now_s)
-        any_fresh = False
-        for frame_id in self.required:
-            slot = self.slots[frame_id]
-            if not slot.received or now_s - slot.last_time_s > slot.single_timeout_s:
-                return False
-            if slot.fresh:
-                any_fresh = True
-        return any_fresh or not self.required
+        return bool(self._valid(now_s))
 
     def raw(self, name: str) -> list[int]:
         """The last accepted raw values of a message (a live list, do not keep)."""

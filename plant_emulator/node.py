@@ -115,6 +115,9 @@ class PlantNode:
         self._torque_index, self._active_index = request.positions
         self._torque_scale = request.scales[0]
         self._request_slot = self.rx.slot("TCU_EngineRequest")
+        # Receiver.is_fresh of the two, bound (dbc.receive.fresh_at)
+        self._request_fresh = self.rx.fresh_check("TCU_EngineRequest")
+        self._command_fresh = self.rx.fresh_check("TCU_Command")
         self.tcu_requesting = False
         #: builds the frames sent (:mod:`dbc.frames`; the SIL sets its own frame class)
         self.make_frame: FrameMaker = dbc_frames.message
@@ -159,15 +162,14 @@ class PlantNode:
             self.untrusted_ticks += 1
             if self.untrusted_first_s is None:
                 self.untrusted_first_s = now_s
-        if (trusted and slot.fresh and now_s - slot.last_time_s <= slot.timeout_s
-                and slot.raw[self._active_index]):
+        if trusted and self._request_fresh(now_s) and slot.raw[self._active_index]:
             self.plant.torque_request_nm = slot.raw[self._torque_index] * self._torque_scale
             self.tcu_requesting = True
         else:
             self.plant.torque_request_nm = None
             self.tcu_requesting = False
-        slot = self._command_slot  # Receiver.is_fresh("TCU_Command"), without the lookups
-        if slot.fresh and now_s - slot.last_time_s <= slot.timeout_s:
+        slot = self._command_slot
+        if self._command_fresh(now_s):
             raw = slot.raw[self._ratio_index]
             self.plant.ratio_command = raw * self._ratio_scale
             self.plant.neutral_request = bool(slot.raw[self._neutral_index])

@@ -224,6 +224,16 @@ class CandumpRecorder(can.Listener):
         """:meth:`write_sent` for each of ``frames``, in order."""
         self._sent += frames
 
+    def write_text(self, lines: str, frames: int) -> None:
+        """``frames`` lines formatted elsewhere, as this class formats them (the
+        lock-step lane's kernel, :mod:`tools.sim.lockstep_kernel`), after the frames
+        kept so far."""
+        if self._sent:
+            self._format_sent()
+        self._lines.append(lines)
+        self.frames += frames
+        self._prefix_ts = -1.0  # (its prefix is made again for the next line)
+
     def _format_sent(self) -> None:
         sent = self._sent
         self._sent = []

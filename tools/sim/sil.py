@@ -78,9 +78,10 @@ from plant_emulator.params import VehicleParams
 from plant_emulator.plant import Plant
 from tools.logio import columns
 from tools.logio.column_file import ColumnWriter, Derived
-from tools.logio.recorder import SIM_EPOCH_S, open_recorder
+from tools.logio.recorder import SIM_EPOCH_S, CandumpRecorder, open_recorder
 from tools.sim.diag_script import DiagStep, DiagTester
 from tools.sim.lanes import BUS_LANES
+from tools.sim.lockstep_kernel import LockstepTicks
 from tools.sim.sil_kernel import Sampler
 from tools.version import project_version
 
@@ -266,6 +267,8 @@ class SilResult:
     extra: dict[str, float] = field(default_factory=dict)
     #: the scripted tester (its exchanges), None without a diagnostic script
     diag: Any = None
+    #: ticks the lock-step lane ran in its compiled call (:mod:`tools.sim.lockstep_kernel`)
+    compiled_ticks: int = 0
 
 
 def holds_over_ticks(driver: object) -> bool:
@@ -507,10 +510,34 @@ def run_sil(
     # (the cycle follower), else every step; then the plant steps to the next call
     steps_per_call = steps_per_tick if holds_over_ticks(driver) else 1
     drive = _driving(driver, plant)
+    # the lock-step lane with the plant and the TCU alone: its plain ticks in one
+    # compiled call (tools.sim.lockstep_kernel), the others in direct_tick
+    batch = None
+    if lockstep and tester is None and inject is None and frame_filter is None \
+            and monitor is None and tcu is not None and use_tcu \
+            and isinstance(driver, ArrayDriver) and steps_per_call == steps_per_tick \
+            and config.secoc_key is None and not config.bench_mode \
+            and (recorder is None or (type(recorder) is CandumpRecorder
+                                      and recorder.offset >= 2.0 ** 20)):
+        batch = LockstepTicks(plant_node, tcu, driver, sampler, recorder, steps_per_tick)
     try:
         t_us = 0
         tick(0)
         while t_us < end_us:
+            if batch is not None and end_us - t_us >= CONTROL_PERIOD_US:
+                limit = min((end_us - t_us) // CONTROL_PERIOD_US,
+                            progress_every - n_ticks % progress_every)
+                done = batch.run(t_us, limit)
+                if done:
+                    t_us += done * CONTROL_PERIOD_US
+                    n_ticks += done
+                    if n_ticks % progress_every == 0:
+                        interrupt.check()
+                        if progress is not None:
+                            progress(n_ticks / n_samples)
+                    if done == limit:
+                        continue
+                # the next tick is not a plain one: direct_tick's
             steps = min(steps_per_call, -(-(end_us - t_us) // dt_us))
             drive(t_us / 1e6, steps)
             t_us += steps * dt_us
@@ -543,6 +570,7 @@ def run_sil(
         plant_node=plant_node,
         frames_logged=recorder.frames if recorder is not None else 0,
         diag=tester,
+        compiled_ticks=batch.ticks_run if batch is not None else 0,
     )
 
 

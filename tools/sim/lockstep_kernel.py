@@ -1,0 +1,443 @@
+"""The lock-step lane's ticks in one compiled call (``--bus lockstep``, :mod:`tools.sim.sil`).
+
+:func:`run_ticks` runs whole 10 ms ticks one after another without returning to
+Python: the driver and the plant's steps, the plant's frames packed, the TCU's receive
+checks, its inputs and step with its frames packed, the plant's receive checks and
+inputs, the candump -L lines and the sample row.  Every algorithm in it is the one the
+python-can lane runs, called here: the driver and the physics
+(:func:`plant_emulator.drivers.drive_advance`), the packing and E2E
+(:func:`plant_emulator.node.pack_frames`, :func:`ecu.node.step_pack`), the receive checks
+and supervision (:func:`dbc.receive.receive_frame`, :func:`dbc.receive.supervise`,
+:func:`dbc.receive.inputs_valid_at`, :func:`dbc.receive.fresh_at`), the TCU's step
+(inside ``step_pack``) and the sample row (:func:`tools.sim.sil_kernel.sample_row`).
+What is here is the nodes' glue between them, as :class:`ecu.node.EcuNode.tick` and
+:class:`plant_emulator.node.PlantNode` do it, and the log line.
+
+It takes only *plain* ticks: every frame accepted with none lost and no stranger, no
+timeout, no change of the plausibility bits, and neither the TCU's 100 ms frames, the
+plant's status frame nor a DTC monitor period due.  Any other tick it does not take:
+it returns before it, or, when the tick turns out not plain half-way (a frame
+rejected), puts back every array the tick changed and returns before it.  The SIL
+then runs that tick in Python (:func:`tools.sim.sil.run_sil`'s ``direct_tick``), the
+same code as the python-can lane, and calls this again.  So the bytes are the same
+either way: ``tests/integration/test_bus_lanes.py`` and the golden scenarios check it.
+
+:class:`LockstepTicks` holds the arrays and copies the nodes' few Python fields to
+and from them around each call.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from cvtbase.jit import bound, jit
+from cvtbase.timing import CONTROL_PERIOD_S, CONTROL_PERIOD_US
+from dbc.binding import bind
+from dbc.receive import ST_LAST_TIME, fresh_at, inputs_valid_at, receive_frame, supervise
+from ecu import dtc as dtcm
+from ecu.core import RUN
+from ecu.layout import INPUT_SIGNALS, MEM, OUT
+from ecu.node import step_pack
+from plant_emulator.drivers import D_N_FULL, drive_advance
+from plant_emulator.layout import S
+from plant_emulator.node import FAST_COUNTER, pack_frames
+from tools.sim.sil_kernel import PLANT_SOURCES, sample_row
+
+# the glue's integer cells (``g``)
+G_FAST = 0           # EcuNode._fast_counter
+G_TICKS = 1          # EcuNode.ticks
+G_MONITOR_IN = 2     # EcuNode._monitor_in
+G_SLOW_EVERY = 3     # EcuNode._slow_every
+G_TESTED = 4         # EcuNode._protection_tested
+G_SEEN = 5           # EcuNode._protection_seen
+G_FORCE = 6          # EcuNode.force_mode
+G_PROBABILITY = 7    # EcuNode.probability_raw
+G_IMPLAUSIBLE = 8    # EcuNode._implausible
+G_T_ACCEPTED = 9     # frames accepted at the TCU (counts added after the call)
+G_T_IGNORED = 10     # ... ignored there
+G_P_ACCEPTED = 11    # ... accepted at the plant
+G_P_IGNORED = 12     # ... ignored there
+G_REQUESTING = 13    # PlantNode.tcu_requesting
+G_COMMANDING = 14    # PlantNode.tcu_commanding
+G_FRAMES = 15        # frames logged
+G_ROW = 16           # the sample block's next row
+G_POS = 17           # the log buffer's next byte
+G_SLOW_SENT = 18     # PlantNode._slow_sent
+G_STATE_TICKS = 19   # EcuNode.state_ticks (4 cells)
+G_SIZE = G_STATE_TICKS + 4
+# the glue's float cells (``gf``)
+GF_RUN_SINCE = 0     # EcuNode._run_since_s (NaN: None)
+GF_SIZE = 1
+#: a tick's log lines fit in this many bytes (5 frames of at most 60)
+TICK_LOG_BYTES = 320
+_HEX = np.frombuffer(b"0123456789ABCDEF", dtype=np.uint8).copy()
+
+
+@jit
+def put_seconds(buf: np.ndarray, pos: int, x: float) -> int:
+    """``f"{x:f}"`` for ``2**20 <= x < 2**52`` into ``buf`` at ``pos`` (returns the end):
+    the exact binary value rounded half to even to 6 decimals, as Python formats it.
+    From ``2**20`` on a double has at most 32 bits after the point, so the fraction
+    times ``2**32`` is an integer and times 10**6 still fits in 53 bits."""
+    whole = np.int64(np.floor(x))
+    frac = np.int64((x - whole) * 4294967296.0)  # exact (Sterbenz, a power of two)
+    scaled = frac * 1000000
+    micro = scaled >> 32
+    rest = scaled & 0xFFFFFFFF
+    if rest > 0x80000000 or (rest == 0x80000000 and micro & 1):
+        micro += 1
+    if micro == 1000000:
+        micro = np.int64(0)
+        whole += 1
+    digits = 1
+    top = np.int64(10)
+    while whole >= top:
+        digits += 1
+        top *= 10
+    for k in range(digits - 1, -1, -1):
+        buf[pos + k] = 48 + whole % 10
+        whole //= 10
+    pos += digits
+    buf[pos] = 46  # .
+    for k in range(6, 0, -1):
+        buf[pos + k] = 48 + micro % 10
+        micro //= 10
+    return pos + 7
+
+
+@jit
+def put_line(buf: np.ndarray, pos: int, ts: float, channel: np.ndarray, frame_id: int,
+             data: np.ndarray) -> int:
+    """One candump -L line of a standard-ID data frame received, as
+    :class:`tools.logio.recorder.CandumpRecorder` writes it: ``(TS) CHANNEL ID#DATA R``."""
+    buf[pos] = 40  # (
+    pos = put_seconds(buf, pos + 1, ts)
+    buf[pos] = 41  # )
+    buf[pos + 1] = 32
+    pos += 2
+    for k in range(channel.shape[0]):
+        buf[pos + k] = channel[k]
+    pos += channel.shape[0]
+    buf[pos] = 32
+    buf[pos + 1] = _HEX[(frame_id >> 8) & 0xF]
+    buf[pos + 2] = _HEX[(frame_id >> 4) & 0xF]
+    buf[pos + 3] = _HEX[frame_id & 0xF]
+    buf[pos + 4] = 35  # #
+    pos += 5
+    for k in range(data.shape[0]):
+        buf[pos] = _HEX[data[k] >> 4]
+        buf[pos + 1] = _HEX[data[k] & 0xF]
+        pos += 2
+    buf[pos] = 32
+    buf[pos + 1] = 82  # R
+    buf[pos + 2] = 10
+    return pos + 3
+
+
+@jit
+def run_ticks(
+        steps: int,
+        # the driver and the plant (drive_advance's arguments)
+        s: np.ndarray, k: np.ndarray, kind: int, c: np.ndarray, d: np.ndarray, ts: np.ndarray,
+        ys: np.ndarray, zs: np.ndarray, full_times: np.ndarray,
+        # the plant's frames (pack_frames) and where they go at the TCU
+        p_tx_i: np.ndarray, p_tx_f: np.ndarray, p_out: np.ndarray, p_frames: np.ndarray,
+        fast_ms: int, slow_ms: int, p_route: np.ndarray,
+        # the TCU: its memory, calibration, frames (step_pack), receiver
+        mem: np.ndarray, calv: np.ndarray, t_tx_i: np.ndarray, t_tx_f: np.ndarray,
+        t_out: np.ndarray, t_ids: np.ndarray, t_route: np.ndarray, codec_tx_i: np.ndarray,
+        t_st: np.ndarray, t_scratch: np.ndarray, t_rows: np.ndarray, t_lengths: np.ndarray,
+        required: np.ndarray, in_rows: np.ndarray, in_pos: np.ndarray,
+        # the plant's receiver and inputs
+        p_st: np.ndarray, p_scratch: np.ndarray, p_rows: np.ndarray, p_lengths: np.ndarray,
+        request_row: int, torque_pos: int, active_pos: int, torque_scale: float,
+        command_row: int, ratio_pos: int, neutral_pos: int, ratio_scale: float,
+        # the sample rows (sample_row) and the log
+        record: bool, tcu_sources: np.ndarray, scales: np.ndarray, table: np.ndarray,
+        log: bool, buf: np.ndarray, channel: np.ndarray, offset_s: float,
+        # the glue, and the copies a tick that is not plain is put back from
+        g: np.ndarray, gf: np.ndarray,
+        b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray, b_p_tx_i: np.ndarray,
+        b_t_st: np.ndarray, b_p_st: np.ndarray, b_t_scratch: np.ndarray,
+        b_p_scratch: np.ndarray, b_g: np.ndarray, b_gf: np.ndarray,
+        t_us: int, max_ticks: int) -> int:
+    """Up to ``max_ticks`` plain ticks after the one at ``t_us`` (each: the driver and
+    ``steps`` plant steps, then the tick); returns how many it ran."""
+    n_in = in_rows.shape[0]
+    state = 0
+    counter_row = p_tx_i.shape[0] - 1
+    for done in range(max_ticks):
+        start_us = t_us + done * CONTROL_PERIOD_US
+        now_us = start_us + CONTROL_PERIOD_US
+        tick_ms = now_us // 1000
+        # not taken here: the 100 ms frames, a DTC monitor period, more room needed
+        if tick_ms // slow_ms > g[G_SLOW_SENT] or g[G_TICKS] % g[G_SLOW_EVERY] == 0 \
+                or g[G_MONITOR_IN] == 1 or d[D_N_FULL] >= full_times.shape[0] \
+                or (record and g[G_ROW] >= table.shape[0]) \
+                or (log and g[G_POS] + TICK_LOG_BYTES > buf.shape[0]):
+            return done
+        b_s[:] = s
+        b_d[:] = d
+        b_mem[:] = mem
+        b_p_tx_i[:] = p_tx_i[counter_row]
+        b_t_st[:] = t_st
+        b_p_st[:] = p_st
+        b_t_scratch[:] = t_scratch
+        b_p_scratch[:] = p_scratch
+        b_g[:] = g
+        b_gf[:] = gf
+        plain = True
+        drive_advance(s, k, kind, c, d, ts, ys, zs, full_times, start_us / 1e6, steps)
+        now_s = now_us / 1e6
+        ts_log = now_s + offset_s
+        # the plant's fast frames (PlantNode.frames_due) to the TCU
+        p_tx_i[counter_row, FAST_COUNTER] = max(p_tx_i[counter_row, FAST_COUNTER],
+                                                tick_ms // fast_ms - 1)
+        pack_frames(s, p_tx_i, p_tx_f, p_out, False)
+        for f in range(2):
+            data = p_out[p_frames[f, 1]:p_frames[f, 2]]
+            if log:
+                g[G_POS] = put_line(buf, g[G_POS], ts_log, channel, p_frames[f, 0], data)
+                g[G_FRAMES] += 1
+            slot = p_route[f]
+            if slot < 0:
+                g[G_T_IGNORED] += 1
+                continue
+            code, lost, stranger = receive_frame(codec_tx_i, t_rows[slot],
+                                                 t_scratch[slot, :t_lengths[slot]],
+                                                 t_st[slot], data, now_s, now_s)
+            if code != 0 or lost != 0 or stranger:
+                plain = False
+                break
+            g[G_T_ACCEPTED] += 1
+        # the TCU's tick (EcuNode.tick): inputs, the step and its frames
+        if plain:
+            counter = max(g[G_FAST] + 1, np.int64(np.rint(now_s / CONTROL_PERIOD_S)))
+            g[G_FAST] = counter
+            if supervise(t_st, now_s) != 0:
+                plain = False
+        if plain:
+            for i in range(n_in):
+                mem[MEM.inputs + i] = t_scratch[in_rows[i], in_pos[i]]
+            mem[MEM.inputs + n_in] = 1 if inputs_valid_at(t_st, required, now_s) else 0
+            mem[MEM.inputs + n_in + 1] = g[G_FORCE]
+            mem[MEM.inputs + n_in + 2] = g[G_PROBABILITY]
+            mem[MEM.inputs + n_in + 3] = 0  # no limp-home request (no bench frame)
+            mem[MEM.inputs + n_in + 4] = 0  # no ID conflict
+            step_pack(mem, calv, t_tx_i, t_tx_f, t_out, counter)
+            state = mem[MEM.outputs + OUT.tcu_state]
+            g[G_STATE_TICKS + state] += 1
+            if mem[MEM.outputs + OUT.implausible] != g[G_IMPLAUSIBLE]:
+                plain = False
+        if plain:
+            if state == RUN:  # the engine-protection monitor's enable condition
+                if gf[GF_RUN_SINCE] != gf[GF_RUN_SINCE]:
+                    gf[GF_RUN_SINCE] = now_s
+                if now_s - gf[GF_RUN_SINCE] >= dtcm.PROTECTION_ENABLE_S:
+                    g[G_TESTED] = 1
+                    target = mem[MEM.outputs + OUT.target_ratio_raw]
+                    if target > mem[MEM.outputs + OUT.ratio_limit_max_raw] or \
+                            target < mem[MEM.outputs + OUT.ratio_limit_min_raw]:
+                        g[G_SEEN] = 1
+            else:
+                gf[GF_RUN_SINCE] = np.nan
+            g[G_MONITOR_IN] -= 1
+            g[G_TICKS] += 1
+            # its frames, logged, then to the plant
+            for f in range(3):
+                data = t_out[8 * f:8 * f + 8]
+                if log:
+                    g[G_POS] = put_line(buf, g[G_POS], ts_log, channel, t_ids[f], data)
+                    g[G_FRAMES] += 1
+            for f in range(3):
+                slot = t_route[f]
+                if slot < 0:
+                    g[G_P_IGNORED] += 1
+                    continue
+                code, lost, stranger = receive_frame(codec_tx_i, p_rows[slot],
+                                                     p_scratch[slot, :p_lengths[slot]],
+                                                     p_st[slot], t_out[8 * f:8 * f + 8],
+                                                     now_s, now_s)
+                if code != 0 or lost != 0 or stranger:
+                    plain = False
+                    break
+                g[G_P_ACCEPTED] += 1
+        if not plain:  # this tick is Python's: every array back as it was before it
+            s[:] = b_s
+            d[:] = b_d
+            mem[:] = b_mem
+            p_tx_i[counter_row] = b_p_tx_i
+            t_st[:] = b_t_st
+            p_st[:] = b_p_st
+            t_scratch[:] = b_t_scratch
+            p_scratch[:] = b_p_scratch
+            g[:] = b_g
+            gf[:] = b_gf
+            return done
+        # the plant takes the TCU's frames up (PlantNode.apply_inputs, trusted)
+        if fresh_at(p_st[request_row], now_s) and p_scratch[request_row, active_pos] != 0:
+            s[S.has_torque_request] = 1.0
+            s[S.torque_request_nm] = p_scratch[request_row, torque_pos] * torque_scale
+            g[G_REQUESTING] = 1
+        else:
+            s[S.has_torque_request] = 0.0
+            s[S.torque_request_nm] = 0.0
+            g[G_REQUESTING] = 0
+        if fresh_at(p_st[command_row], now_s):
+            s[S.has_ratio_command] = 1.0
+            s[S.ratio_command] = p_scratch[command_row, ratio_pos] * ratio_scale
+            s[S.neutral_request] = 1.0 if p_scratch[command_row, neutral_pos] != 0 else 0.0
+            g[G_COMMANDING] = 1
+        else:
+            s[S.has_ratio_command] = 0.0
+            s[S.ratio_command] = 0.0
+            s[S.neutral_request] = 0.0
+            g[G_COMMANDING] = 0
+        if record:
+            sample_row(s, PLANT_SOURCES, mem, tcu_sources, scales, table, g[G_ROW], now_s)
+            g[G_ROW] += 1
+    return max_ticks
+
+
+class LockstepTicks:
+    """:func:`run_ticks` on one SIL run's nodes: :meth:`run` copies the nodes' Python
+    fields in, runs the plain ticks, and copies them back (and the log's bytes out)."""
+
+    def __init__(self, plant_node: Any, tcu: Any, driver: Any, sampler: Any,
+                 recorder: Any, steps_per_tick: int) -> None:
+        self.plant_node, self.tcu, self.driver = plant_node, tcu, driver
+        self.sampler, self.recorder = sampler, recorder
+        self.steps = steps_per_tick
+        codec = tcu.codec
+        plant, t_rx, p_rx = plant_node.plant, tcu.rx, plant_node.rx
+        self.t_rx, self.p_rx = t_rx, p_rx
+        frames = np.array(plant_node._frames, dtype=np.int64)
+        self.p_route = self._route(p_rx, t_rx, frames[:, 0])
+        self.t_ids = np.array(tcu._frame_ids, dtype=np.int64)
+        self.t_route = self._route(t_rx, p_rx, self.t_ids)
+        self.t_slots = [s for s in t_rx.slots.values()]
+        self.p_slots = [s for s in p_rx.slots.values()]
+        inputs = bind(codec, INPUT_SIGNALS)
+        in_rows = np.array([t_rx.slot(m).index for m in inputs.messages], dtype=np.int64)
+        in_pos = np.array(inputs.positions, dtype=np.int64)
+        request, command = p_rx.slot("TCU_EngineRequest"), p_rx.slot("TCU_Command")
+        self.g = np.zeros(G_SIZE, dtype=np.int64)
+        self.gf = np.zeros(GF_SIZE)
+        self.buf = np.zeros(0 if recorder is None else 512 * TICK_LOG_BYTES, dtype=np.uint8)
+        channel = np.frombuffer(
+            (recorder.channel if recorder is not None else "").encode("ascii"), dtype=np.uint8)
+        d = driver
+        core = tcu.core
+        lengths = [np.array([len(s.spec.signals) for s in slots], dtype=np.int64)
+                   for slots in (self.t_slots, self.p_slots)]
+        rows = [np.array([s.row for s in slots], dtype=np.int64)
+                for slots in (self.t_slots, self.p_slots)]
+        arrays = (
+            plant.state, plant.data, d.kind, d.consts, d.state, d.ts, d.ys, d.zs)
+        self._fixed_head = arrays
+        self._fixed_tail = (
+            plant_node._tx_i, plant_node._tx_f, plant_node._out, frames,
+            plant_node._fast_period_ms, plant_node._slow_period_ms, self.p_route,
+            core.mem, core.calv, tcu._tx_i, tcu._tx_f, tcu._frames, self.t_ids, self.t_route,
+            codec.tx_i, t_rx.st, t_rx.scratch, rows[0], lengths[0], t_rx.required_rows,
+            in_rows, in_pos,
+            p_rx.st, p_rx.scratch, rows[1], lengths[1],
+            request.index, plant_node._torque_index, plant_node._active_index,
+            plant_node._torque_scale,
+            command.index, plant_node._ratio_index, plant_node._neutral_index,
+            plant_node._ratio_scale,
+            sampler.writer is not None, sampler.tcu_sources, sampler.scales, sampler.table,
+            recorder is not None, self.buf, channel,
+            recorder.offset if recorder is not None else 0.0,
+            self.g, self.gf,
+            plant.state.copy(), d.state.copy(), core.mem.copy(), plant_node._tx_i[-1].copy(),
+            t_rx.st.copy(), p_rx.st.copy(), t_rx.scratch.copy(), p_rx.scratch.copy(),
+            self.g.copy(), self.gf.copy())
+        self._call: Any = None
+        self._full_times: Any = None
+        #: ticks run by :func:`run_ticks` so far
+        self.ticks_run = 0
+
+    @staticmethod
+    def _route(sender_rx: Any, receiver_rx: Any, ids: np.ndarray) -> np.ndarray:
+        """Per frame: its slot's row at the receiver, or -1 where the receiver ignores it
+        (a DBC frame not addressed to it); ValueError for any other kind (not a plain
+        tick's)."""
+        route = []
+        for frame_id in ids.tolist():
+            slot = receiver_rx.slots.get(frame_id)
+            if slot is not None and not slot.secured:
+                route.append(slot.index)
+            elif slot is None and frame_id not in receiver_rx.own_ids \
+                    and frame_id in receiver_rx.codec.by_id:
+                route.append(-1)
+            else:
+                raise ValueError(f"frame 0x{frame_id:X}: not a plain tick's")
+        return np.array(route, dtype=np.int64)
+
+    def usable(self) -> bool:
+        """The nodes are in a state whose plain ticks :func:`run_ticks` takes: no
+        stranger or impostor seen, the TCU's diagnostic servers idle, no XCP."""
+        tcu, t_rx, p_rx = self.tcu, self.t_rx, self.p_rx
+        return (t_rx.conflict_last_s is None and t_rx.own_id_last_s is None
+                and p_rx.conflict_last_s is None and tcu.uds.idle
+                and not tcu.xcp.pending and not tcu.xcp.daq_running
+                and not tcu.bench_mode and tcu.secoc is None)
+
+    def run(self, t_us: int, max_ticks: int) -> int:
+        """Up to ``max_ticks`` plain ticks after the tick at ``t_us`` (done); how many ran."""
+        tcu, plant_node, g = self.tcu, self.plant_node, self.g
+        # (the kernel's own first test, without copying anything: the 100 ms frames or
+        # a monitor period due next)
+        if max_ticks <= 0 or tcu._monitor_in == 1 or tcu.ticks % tcu._slow_every == 0 \
+                or not self.usable():
+            return 0
+        d = self.driver
+        if self._full_times is not d.full_times:  # (the driver's reserve() grew it)
+            self._full_times = d.full_times
+            self._call = bound(run_ticks, self.steps, *self._fixed_head, d.full_times,
+                               *self._fixed_tail, rest=(0, 0))
+        g[:] = 0
+        g[G_FAST] = tcu._fast_counter
+        g[G_TICKS] = tcu.ticks
+        g[G_MONITOR_IN] = tcu._monitor_in
+        g[G_SLOW_EVERY] = tcu._slow_every
+        g[G_TESTED] = tcu._protection_tested
+        g[G_SEEN] = tcu._protection_seen
+        g[G_FORCE] = tcu.force_mode
+        g[G_PROBABILITY] = tcu.probability_raw
+        g[G_IMPLAUSIBLE] = tcu._implausible
+        g[G_ROW] = self.sampler.rows
+        g[G_SLOW_SENT] = plant_node._slow_sent
+        g[G_STATE_TICKS:G_STATE_TICKS + 4] = tcu.state_ticks
+        self.gf[GF_RUN_SINCE] = np.nan if tcu._run_since_s is None else tcu._run_since_s
+        done = self._call(t_us, max_ticks)
+        if done == 0:
+            return 0
+        self.ticks_run += done
+        tcu._fast_counter = int(g[G_FAST])
+        tcu.ticks = int(g[G_TICKS])
+        tcu._monitor_in = int(g[G_MONITOR_IN])
+        tcu._protection_tested = bool(g[G_TESTED])
+        tcu._protection_seen = bool(g[G_SEEN])
+        tcu.state_ticks[:] = g[G_STATE_TICKS:G_STATE_TICKS + 4].tolist()
+        run_since = float(self.gf[GF_RUN_SINCE])
+        tcu._run_since_s = None if run_since != run_since else run_since
+        self.sampler.rows = int(g[G_ROW])
+        plant_node.tcu_requesting = bool(g[G_REQUESTING])
+        plant_node.tcu_commanding = bool(g[G_COMMANDING])
+        for rx, slots, accepted, ignored in ((self.t_rx, self.t_slots, G_T_ACCEPTED, G_T_IGNORED),
+                                             (self.p_rx, self.p_slots, G_P_ACCEPTED, G_P_IGNORED)):
+            rx.counts.accepted += int(g[accepted])
+            rx.counts.ignored += int(g[ignored])
+            for slot in slots:
+                # the values of every message accepted in these ticks: its last frame's
+                if float(slot.st[ST_LAST_TIME]) != slot.last_time_s:
+                    slot.raw[:] = slot.scratch.tolist()
+            rx.sync_slots()
+        if self.recorder is not None and g[G_POS]:
+            self.recorder.write_text(self.buf[:g[G_POS]].tobytes().decode("ascii"),
+                                     int(g[G_FRAMES]))
+        return int(done)
