@@ -387,9 +387,7 @@ class EcuNode:
             self._run_since_s = None
         self._monitor_in -= 1
         if self._monitor_in == 0:
-            self._monitor_in = dtcm.MONITOR_TICKS
-            self.dtc.update(self._monitors(now_s, conflict))
-            self.dtc.maybe_save(now_s)
+            self.monitor_period(now_s, conflict)
         if self.ticks % self._slow_every == 0 or report_now:  # a conflict: at once
             c = self.rx.counts
             frames.append(self._slow_message(
@@ -417,6 +415,14 @@ class EcuNode:
     def uptime_s(self, now_s: float) -> float:
         """Time since this TCU started (or was last reset)."""
         return now_s - (now_s if self._start_s is None else self._start_s)
+
+    def monitor_period(self, now_s: float, conflict: bool) -> None:
+        """The end of a DTC monitor period (every ``MONITOR_TICKS`` ticks, after the
+        step): the monitors' results into the DTC memory, saved when due.  Nothing else
+        in the tick depends on it (the lock-step lane's kernel runs it after the tick)."""
+        self._monitor_in = dtcm.MONITOR_TICKS
+        self.dtc.update(self._monitors(now_s, conflict))
+        self.dtc.maybe_save(now_s)
 
     def _monitors(self, now_s: float, conflict: bool) -> dtcm.Monitors:
         """The DTC monitors' results over the last monitor period (:mod:`ecu.dtc`)."""

@@ -14,8 +14,10 @@ What is here is the nodes' glue between them, as :class:`ecu.node.EcuNode.tick` 
 :class:`plant_emulator.node.PlantNode` do it, and the log line.
 
 It takes only *plain* ticks: every frame accepted with none lost and no stranger, no
-timeout, no change of the plausibility bits, and neither the TCU's 100 ms frames, the
-plant's status frame nor a DTC monitor period due.  Any other tick it does not take:
+timeout, no change of the plausibility bits.  A tick that ends a DTC monitor period it
+runs, then returns: the SIL runs the period's end in Python
+(:meth:`ecu.node.EcuNode.monitor_period`, which nothing later in the tick depends on)
+and calls it again.  Any other tick it does not take:
 it returns before it, or, when the tick turns out not plain half-way (a frame
 rejected), puts back every array the tick changed and returns before it.  The SIL
 then runs that tick in Python (:func:`tools.sim.sil.run_sil`'s ``direct_tick``), the
@@ -35,14 +37,15 @@ import numpy as np
 from cvtbase.jit import bound, jit
 from cvtbase.timing import CONTROL_PERIOD_S, CONTROL_PERIOD_US
 from dbc.binding import bind
-from dbc.receive import ST_LAST_TIME, fresh_at, inputs_valid_at, receive_frame, supervise
+from dbc.kernel import pack_frame
+from dbc.receive import ST_FRESH, ST_LAST_TIME, fresh_at, inputs_valid_at, receive_frame, supervise
 from ecu import dtc as dtcm
 from ecu.core import RUN
 from ecu.layout import INPUT_SIGNALS, MEM, OUT
 from ecu.node import step_pack
 from plant_emulator.drivers import D_N_FULL, drive_advance
 from plant_emulator.layout import S
-from plant_emulator.node import FAST_COUNTER, pack_frames
+from plant_emulator.node import FAST_COUNTER, SLOW_COUNTER, pack_frames
 from tools.sim.sil_kernel import PLANT_SOURCES, sample_row
 
 # the glue's integer cells (``g``)
@@ -65,13 +68,20 @@ G_FRAMES = 15        # frames logged
 G_ROW = 16           # the sample block's next row
 G_POS = 17           # the log buffer's next byte
 G_SLOW_SENT = 18     # PlantNode._slow_sent
-G_STATE_TICKS = 19   # EcuNode.state_ticks (4 cells)
+G_STATUS_COUNTER = 19  # TCU_Status's alive counter (EcuNode._status)
+G_RXERR_COUNTER = 20   # TCU_RxErrors's (EcuNode._rx_errors)
+G_MONITOR_DUE = 21   # 1: the last tick ran ends a DTC monitor period (run after the call)
+G_STATE_TICKS = 22   # EcuNode.state_ticks (4 cells)
 G_SIZE = G_STATE_TICKS + 4
 # the glue's float cells (``gf``)
 GF_RUN_SINCE = 0     # EcuNode._run_since_s (NaN: None)
 GF_SIZE = 1
-#: a tick's log lines fit in this many bytes (5 frames of at most 60)
-TICK_LOG_BYTES = 320
+#: a tick's log lines fit in this many bytes (8 frames of at most 60)
+TICK_LOG_BYTES = 512
+#: the TCU's 100 ms frames' values (``slow``): TCU_Status's, then TCU_RxErrors's, in the
+#: order of ecu.node.STATUS and ecu.node.RX_ERRORS
+N_STATUS = 5
+N_SLOW_VALUES = 10
 _HEX = np.frombuffer(b"0123456789ABCDEF", dtype=np.uint8).copy()
 
 
@@ -137,6 +147,15 @@ def put_line(buf: np.ndarray, pos: int, ts: float, channel: np.ndarray, frame_id
 
 
 @jit
+def _tcu_frame(t_out: np.ndarray, slow_out: np.ndarray, slow_lengths: np.ndarray,
+               f: int) -> np.ndarray:
+    """The TCU's frame ``f`` of a tick: the step's three, then TCU_Status, TCU_RxErrors."""
+    if f < 3:
+        return t_out[8 * f:8 * f + 8]
+    return slow_out[8 * (f - 3):8 * (f - 3) + slow_lengths[f - 3]]
+
+
+@jit
 def run_ticks(
         steps: int,
         # the driver and the plant (drive_advance's arguments)
@@ -148,6 +167,9 @@ def run_ticks(
         # the TCU: its memory, calibration, frames (step_pack), receiver
         mem: np.ndarray, calv: np.ndarray, t_tx_i: np.ndarray, t_tx_f: np.ndarray,
         t_out: np.ndarray, t_ids: np.ndarray, t_route: np.ndarray, codec_tx_i: np.ndarray,
+        codec_tx_f: np.ndarray, slow_rows: np.ndarray, slow_lengths: np.ndarray,
+        status_pos: np.ndarray, rxerr_pos: np.ndarray, slow_values: np.ndarray,
+        status_values: np.ndarray, rxerr_values: np.ndarray, slow_out: np.ndarray,
         t_st: np.ndarray, t_scratch: np.ndarray, t_rows: np.ndarray, t_lengths: np.ndarray,
         required: np.ndarray, in_rows: np.ndarray, in_pos: np.ndarray,
         # the plant's receiver and inputs
@@ -164,39 +186,48 @@ def run_ticks(
         b_p_scratch: np.ndarray, b_g: np.ndarray, b_gf: np.ndarray,
         t_us: int, max_ticks: int) -> int:
     """Up to ``max_ticks`` plain ticks after the one at ``t_us`` (each: the driver and
-    ``steps`` plant steps, then the tick); returns how many it ran."""
+    ``steps`` plant steps, then the tick); returns how many it ran, or ``-n - 1`` when
+    tick ``n`` of the call was not plain: then every array is as it was at the call (the
+    caller runs the ``n`` plain ticks again, the same, then that one in Python)."""
     n_in = in_rows.shape[0]
-    state = 0
     counter_row = p_tx_i.shape[0] - 1
+    state = 0
+    # every array a tick changes, as at the call (a tick that is not plain puts them back)
+    b_s[:] = s
+    b_d[:] = d
+    b_mem[:] = mem
+    b_p_tx_i[:] = p_tx_i[counter_row]
+    b_t_st[:] = t_st
+    b_p_st[:] = p_st
+    b_t_scratch[:] = t_scratch
+    b_p_scratch[:] = p_scratch
+    b_g[:] = g
+    b_gf[:] = gf
     for done in range(max_ticks):
         start_us = t_us + done * CONTROL_PERIOD_US
         now_us = start_us + CONTROL_PERIOD_US
         tick_ms = now_us // 1000
-        # not taken here: the 100 ms frames, a DTC monitor period, more room needed
-        if tick_ms // slow_ms > g[G_SLOW_SENT] or g[G_TICKS] % g[G_SLOW_EVERY] == 0 \
-                or g[G_MONITOR_IN] == 1 or d[D_N_FULL] >= full_times.shape[0] \
+        # not taken here: more room needed first
+        if d[D_N_FULL] >= full_times.shape[0] \
                 or (record and g[G_ROW] >= table.shape[0]) \
                 or (log and g[G_POS] + TICK_LOG_BYTES > buf.shape[0]):
             return done
-        b_s[:] = s
-        b_d[:] = d
-        b_mem[:] = mem
-        b_p_tx_i[:] = p_tx_i[counter_row]
-        b_t_st[:] = t_st
-        b_p_st[:] = p_st
-        b_t_scratch[:] = t_scratch
-        b_p_scratch[:] = p_scratch
-        b_g[:] = g
-        b_gf[:] = gf
         plain = True
         drive_advance(s, k, kind, c, d, ts, ys, zs, full_times, start_us / 1e6, steps)
         now_s = now_us / 1e6
         ts_log = now_s + offset_s
-        # the plant's fast frames (PlantNode.frames_due) to the TCU
+        # the plant's frames (PlantNode.frames_due) to the TCU
+        slow_index = tick_ms // slow_ms
+        plant_slow = slow_index > g[G_SLOW_SENT]
+        if plant_slow:
+            g[G_SLOW_SENT] = slow_index
         p_tx_i[counter_row, FAST_COUNTER] = max(p_tx_i[counter_row, FAST_COUNTER],
                                                 tick_ms // fast_ms - 1)
-        pack_frames(s, p_tx_i, p_tx_f, p_out, False)
-        for f in range(2):
+        if plant_slow:
+            p_tx_i[counter_row, SLOW_COUNTER] = max(p_tx_i[counter_row, SLOW_COUNTER],
+                                                    slow_index - 1)
+        pack_frames(s, p_tx_i, p_tx_f, p_out, plant_slow)
+        for f in range(3 if plant_slow else 2):
             data = p_out[p_frames[f, 1]:p_frames[f, 2]]
             if log:
                 g[G_POS] = put_line(buf, g[G_POS], ts_log, channel, p_frames[f, 0], data)
@@ -244,27 +275,42 @@ def run_ticks(
             else:
                 gf[GF_RUN_SINCE] = np.nan
             g[G_MONITOR_IN] -= 1
+            if g[G_MONITOR_IN] == 0:
+                g[G_MONITOR_DUE] = 1  # (EcuNode.monitor_period after the call)
+            # the 100 ms frames (EcuNode._slow_message: the codec's raw packer)
+            n_tcu = 3
+            if g[G_TICKS] % g[G_SLOW_EVERY] == 0:
+                g[G_STATUS_COUNTER] += 1
+                g[G_RXERR_COUNTER] += 1
+                for i in range(N_STATUS):
+                    status_values[status_pos[i]] = slow_values[i]
+                    rxerr_values[rxerr_pos[i]] = slow_values[N_STATUS + i]
+                slow_out[:] = 0
+                pack_frame(codec_tx_i, codec_tx_f, slow_rows[0], status_values,
+                           g[G_STATUS_COUNTER], slow_out[0:slow_lengths[0]], False)
+                pack_frame(codec_tx_i, codec_tx_f, slow_rows[1], rxerr_values,
+                           g[G_RXERR_COUNTER], slow_out[8:8 + slow_lengths[1]], False)
+                n_tcu = 5
             g[G_TICKS] += 1
             # its frames, logged, then to the plant
-            for f in range(3):
-                data = t_out[8 * f:8 * f + 8]
-                if log:
-                    g[G_POS] = put_line(buf, g[G_POS], ts_log, channel, t_ids[f], data)
+            if log:
+                for f in range(n_tcu):
+                    g[G_POS] = put_line(buf, g[G_POS], ts_log, channel, t_ids[f],
+                                        _tcu_frame(t_out, slow_out, slow_lengths, f))
                     g[G_FRAMES] += 1
-            for f in range(3):
+            for f in range(n_tcu):
                 slot = t_route[f]
                 if slot < 0:
                     g[G_P_IGNORED] += 1
                     continue
-                code, lost, stranger = receive_frame(codec_tx_i, p_rows[slot],
-                                                     p_scratch[slot, :p_lengths[slot]],
-                                                     p_st[slot], t_out[8 * f:8 * f + 8],
-                                                     now_s, now_s)
+                code, lost, stranger = receive_frame(
+                    codec_tx_i, p_rows[slot], p_scratch[slot, :p_lengths[slot]], p_st[slot],
+                    _tcu_frame(t_out, slow_out, slow_lengths, f), now_s, now_s)
                 if code != 0 or lost != 0 or stranger:
                     plain = False
                     break
                 g[G_P_ACCEPTED] += 1
-        if not plain:  # this tick is Python's: every array back as it was before it
+        if not plain:  # this tick is Python's: every array back as it was at the call
             s[:] = b_s
             d[:] = b_d
             mem[:] = b_mem
@@ -275,7 +321,7 @@ def run_ticks(
             p_scratch[:] = b_p_scratch
             g[:] = b_g
             gf[:] = b_gf
-            return done
+            return -done - 1
         # the plant takes the TCU's frames up (PlantNode.apply_inputs, trusted)
         if fresh_at(p_st[request_row], now_s) and p_scratch[request_row, active_pos] != 0:
             s[S.has_torque_request] = 1.0
@@ -298,6 +344,8 @@ def run_ticks(
         if record:
             sample_row(s, PLANT_SOURCES, mem, tcu_sources, scales, table, g[G_ROW], now_s)
             g[G_ROW] += 1
+        if g[G_MONITOR_DUE]:
+            return done + 1
     return max_ticks
 
 
@@ -315,7 +363,9 @@ class LockstepTicks:
         self.t_rx, self.p_rx = t_rx, p_rx
         frames = np.array(plant_node._frames, dtype=np.int64)
         self.p_route = self._route(p_rx, t_rx, frames[:, 0])
-        self.t_ids = np.array(tcu._frame_ids, dtype=np.int64)
+        slow_specs = [codec.by_id[tcu._status[0]], codec.by_id[tcu._rx_errors[0]]]
+        self.t_ids = np.array([*tcu._frame_ids, *(spec.frame_id for spec in slow_specs)],
+                              dtype=np.int64)
         self.t_route = self._route(t_rx, p_rx, self.t_ids)
         self.t_slots = [s for s in t_rx.slots.values()]
         self.p_slots = [s for s in p_rx.slots.values()]
@@ -324,6 +374,7 @@ class LockstepTicks:
         in_pos = np.array(inputs.positions, dtype=np.int64)
         request, command = p_rx.slot("TCU_EngineRequest"), p_rx.slot("TCU_Command")
         self.g = np.zeros(G_SIZE, dtype=np.int64)
+        self.slow_values = np.zeros(N_SLOW_VALUES, dtype=np.int64)
         self.gf = np.zeros(GF_SIZE)
         self.buf = np.zeros(0 if recorder is None else 512 * TICK_LOG_BYTES, dtype=np.uint8)
         channel = np.frombuffer(
@@ -341,7 +392,14 @@ class LockstepTicks:
             plant_node._tx_i, plant_node._tx_f, plant_node._out, frames,
             plant_node._fast_period_ms, plant_node._slow_period_ms, self.p_route,
             core.mem, core.calv, tcu._tx_i, tcu._tx_f, tcu._frames, self.t_ids, self.t_route,
-            codec.tx_i, t_rx.st, t_rx.scratch, rows[0], lengths[0], t_rx.required_rows,
+            codec.tx_i, codec.tx_f,
+            np.array([codec.row[spec.frame_id] for spec in slow_specs], dtype=np.int64),
+            np.array([spec.length for spec in slow_specs], dtype=np.int64),
+            np.array(tcu._status[2], dtype=np.int64), np.array(tcu._rx_errors[2], dtype=np.int64),
+            self.slow_values,
+            np.zeros(len(slow_specs[0].signals)), np.zeros(len(slow_specs[1].signals)),
+            np.zeros(16, dtype=np.uint8),
+            t_rx.st, t_rx.scratch, rows[0], lengths[0], t_rx.required_rows,
             in_rows, in_pos,
             p_rx.st, p_rx.scratch, rows[1], lengths[1],
             request.index, plant_node._torque_index, plant_node._active_index,
@@ -389,55 +447,64 @@ class LockstepTicks:
     def run(self, t_us: int, max_ticks: int) -> int:
         """Up to ``max_ticks`` plain ticks after the tick at ``t_us`` (done); how many ran."""
         tcu, plant_node, g = self.tcu, self.plant_node, self.g
-        # (the kernel's own first test, without copying anything: the 100 ms frames or
-        # a monitor period due next)
-        if max_ticks <= 0 or tcu._monitor_in == 1 or tcu.ticks % tcu._slow_every == 0 \
-                or not self.usable():
+        if max_ticks <= 0 or not self.usable():
             return 0
         d = self.driver
         if self._full_times is not d.full_times:  # (the driver's reserve() grew it)
             self._full_times = d.full_times
             self._call = bound(run_ticks, self.steps, *self._fixed_head, d.full_times,
                                *self._fixed_tail, rest=(0, 0))
-        g[:] = 0
-        g[G_FAST] = tcu._fast_counter
-        g[G_TICKS] = tcu.ticks
-        g[G_MONITOR_IN] = tcu._monitor_in
-        g[G_SLOW_EVERY] = tcu._slow_every
-        g[G_TESTED] = tcu._protection_tested
-        g[G_SEEN] = tcu._protection_seen
-        g[G_FORCE] = tcu.force_mode
-        g[G_PROBABILITY] = tcu.probability_raw
-        g[G_IMPLAUSIBLE] = tcu._implausible
-        g[G_ROW] = self.sampler.rows
-        g[G_SLOW_SENT] = plant_node._slow_sent
-        g[G_STATE_TICKS:G_STATE_TICKS + 4] = tcu.state_ticks
+        # (every cell in one assignment: G_* in order; the per-call counts start at 0)
+        g[:] = (tcu._fast_counter, tcu.ticks, tcu._monitor_in, tcu._slow_every,
+                tcu._protection_tested, tcu._protection_seen, tcu.force_mode,
+                tcu.probability_raw, tcu._implausible, 0, 0, 0, 0, 0, 0, 0,
+                self.sampler.rows, 0, plant_node._slow_sent, tcu._status[3][0],
+                tcu._rx_errors[3][0], 0, *tcu.state_ticks)
+        c = self.t_rx.counts
+        self.slow_values[:] = (tcu.overruns, tcu.deadline_misses, c.timeouts,
+                               int(tcu.bench_mode), 0,  # (no ID conflict: usable())
+                               c.crc, c.counter + c.stale, c.length, c.range, c.unknown_id)
         self.gf[GF_RUN_SINCE] = np.nan if tcu._run_since_s is None else tcu._run_since_s
         done = self._call(t_us, max_ticks)
+        if done < 0:  # tick -done - 1 was not plain, and the call undone: the ones before it
+            done = -done - 1
+            if done and self._call(t_us, done) != done:
+                raise RuntimeError("the lock-step kernel ran the same ticks differently")
         if done == 0:
             return 0
         self.ticks_run += done
-        tcu._fast_counter = int(g[G_FAST])
-        tcu.ticks = int(g[G_TICKS])
-        tcu._monitor_in = int(g[G_MONITOR_IN])
-        tcu._protection_tested = bool(g[G_TESTED])
-        tcu._protection_seen = bool(g[G_SEEN])
-        tcu.state_ticks[:] = g[G_STATE_TICKS:G_STATE_TICKS + 4].tolist()
+        v = g.tolist()
+        tcu._fast_counter = v[G_FAST]
+        tcu.ticks = v[G_TICKS]
+        tcu._monitor_in = v[G_MONITOR_IN]
+        tcu._protection_tested = bool(v[G_TESTED])
+        tcu._protection_seen = bool(v[G_SEEN])
+        tcu.state_ticks[:] = v[G_STATE_TICKS:G_STATE_TICKS + 4]
+        tcu._status[3][0] = v[G_STATUS_COUNTER]
+        tcu._rx_errors[3][0] = v[G_RXERR_COUNTER]
+        plant_node._slow_sent = v[G_SLOW_SENT]
         run_since = float(self.gf[GF_RUN_SINCE])
         tcu._run_since_s = None if run_since != run_since else run_since
-        self.sampler.rows = int(g[G_ROW])
-        plant_node.tcu_requesting = bool(g[G_REQUESTING])
-        plant_node.tcu_commanding = bool(g[G_COMMANDING])
+        self.sampler.rows = v[G_ROW]
+        plant_node.tcu_requesting = bool(v[G_REQUESTING])
+        plant_node.tcu_commanding = bool(v[G_COMMANDING])
         for rx, slots, accepted, ignored in ((self.t_rx, self.t_slots, G_T_ACCEPTED, G_T_IGNORED),
                                              (self.p_rx, self.p_slots, G_P_ACCEPTED, G_P_IGNORED)):
-            rx.counts.accepted += int(g[accepted])
-            rx.counts.ignored += int(g[ignored])
-            for slot in slots:
-                # the values of every message accepted in these ticks: its last frame's
-                if float(slot.st[ST_LAST_TIME]) != slot.last_time_s:
+            rx.counts.accepted += v[accepted]
+            rx.counts.ignored += v[ignored]
+            last = rx.st[:, ST_LAST_TIME].tolist()
+            fresh = rx.st[:, ST_FRESH].tolist()
+            for slot in slots:  # the slots' Python fields (Receiver.sync_slots)
+                i = slot.index
+                if last[i] != slot.last_time_s:
+                    # accepted in these ticks: the values of its last frame
                     slot.raw[:] = slot.scratch.tolist()
-            rx.sync_slots()
-        if self.recorder is not None and g[G_POS]:
-            self.recorder.write_text(self.buf[:g[G_POS]].tobytes().decode("ascii"),
-                                     int(g[G_FRAMES]))
+                    slot.last_time_s = last[i]
+                    slot.received = True
+                slot.fresh = fresh[i] != 0.0
+        if self.recorder is not None and v[G_POS]:
+            self.recorder.write_text(self.buf[:v[G_POS]].tobytes().decode("ascii"),
+                                     v[G_FRAMES])
+        if v[G_MONITOR_DUE]:  # the last tick ended a monitor period: its end, as tick() does
+            tcu.monitor_period((t_us + done * CONTROL_PERIOD_US) / 1e6, False)
         return int(done)

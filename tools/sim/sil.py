@@ -535,8 +535,7 @@ def run_sil(
                         interrupt.check()
                         if progress is not None:
                             progress(n_ticks / n_samples)
-                    if done == limit:
-                        continue
+                    continue
                 # the next tick is not a plain one: direct_tick's
             steps = min(steps_per_call, -(-(end_us - t_us) // dt_us))
             drive(t_us / 1e6, steps)
