@@ -4,7 +4,8 @@ its parser.
 
 * ``virtual``: python-can's ``virtual`` bus (``cvtbench sim``'s default);
 * ``lockstep``: the frames handed from node to node directly, in the order the
-  virtual bus delivers them (``sweep``'s and ``study``'s default).
+  virtual bus delivers them, the plain ticks many at a time in one compiled call
+  (``sweep``'s and ``study``'s default).
 
 Both run the same nodes, checks and recorder: the same bytes either way.
 """

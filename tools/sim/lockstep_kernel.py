@@ -157,7 +157,7 @@ def _tcu_frame(t_out: np.ndarray, slow_out: np.ndarray, slow_lengths: np.ndarray
 
 @jit
 def run_ticks(
-        steps: int,
+        steps: int, step_us: int, per_call: int,
         # the driver and the plant (drive_advance's arguments)
         s: np.ndarray, k: np.ndarray, kind: int, c: np.ndarray, d: np.ndarray, ts: np.ndarray,
         ys: np.ndarray, zs: np.ndarray, full_times: np.ndarray,
@@ -186,7 +186,8 @@ def run_ticks(
         b_p_scratch: np.ndarray, b_g: np.ndarray, b_gf: np.ndarray,
         t_us: int, max_ticks: int) -> int:
     """Up to ``max_ticks`` plain ticks after the one at ``t_us`` (each: the driver and
-    ``steps`` plant steps, then the tick); returns how many it ran, or ``-n - 1`` when
+    ``steps`` plant steps of ``step_us``, the driver asked every ``per_call`` of them,
+    then the tick); returns how many it ran, or ``-n - 1`` when
     tick ``n`` of the call was not plain: then every array is as it was at the call (the
     caller runs the ``n`` plain ticks again, the same, then that one in Python)."""
     n_in = in_rows.shape[0]
@@ -208,12 +209,15 @@ def run_ticks(
         now_us = start_us + CONTROL_PERIOD_US
         tick_ms = now_us // 1000
         # not taken here: more room needed first
-        if d[D_N_FULL] >= full_times.shape[0] \
+        if d[D_N_FULL] + steps // per_call > full_times.shape[0] \
                 or (record and g[G_ROW] >= table.shape[0]) \
                 or (log and g[G_POS] + TICK_LOG_BYTES > buf.shape[0]):
             return done
         plain = True
-        drive_advance(s, k, kind, c, d, ts, ys, zs, full_times, start_us / 1e6, steps)
+        at_us = start_us  # the driver asked every per_call steps (Driver.drive)
+        while at_us < now_us:
+            drive_advance(s, k, kind, c, d, ts, ys, zs, full_times, at_us / 1e6, per_call)
+            at_us += per_call * step_us
         now_s = now_us / 1e6
         ts_log = now_s + offset_s
         # the plant's frames (PlantNode.frames_due) to the TCU
@@ -354,10 +358,12 @@ class LockstepTicks:
     fields in, runs the plain ticks, and copies them back (and the log's bytes out)."""
 
     def __init__(self, plant_node: Any, tcu: Any, driver: Any, sampler: Any,
-                 recorder: Any, steps_per_tick: int) -> None:
+                 recorder: Any, steps_per_tick: int, steps_per_call: int) -> None:
         self.plant_node, self.tcu, self.driver = plant_node, tcu, driver
         self.sampler, self.recorder = sampler, recorder
         self.steps = steps_per_tick
+        self.per_call = steps_per_call
+        self.step_us = CONTROL_PERIOD_US // steps_per_tick
         codec = tcu.codec
         plant, t_rx, p_rx = plant_node.plant, tcu.rx, plant_node.rx
         self.t_rx, self.p_rx = t_rx, p_rx
@@ -415,8 +421,9 @@ class LockstepTicks:
             self.g.copy(), self.gf.copy())
         self._call: Any = None
         self._full_times: Any = None
-        #: ticks run by :func:`run_ticks` so far
+        #: ticks run by :func:`run_ticks` so far, and calls it put back (a tick not plain)
         self.ticks_run = 0
+        self.calls_undone = 0
 
     @staticmethod
     def _route(sender_rx: Any, receiver_rx: Any, ids: np.ndarray) -> np.ndarray:
@@ -450,9 +457,13 @@ class LockstepTicks:
         if max_ticks <= 0 or not self.usable():
             return 0
         d = self.driver
+        calls = self.steps // self.per_call
+        if d.state[D_N_FULL] + calls > len(d.full_times):  # room for a tick's (Driver.drive)
+            d.reserve(calls)
         if self._full_times is not d.full_times:  # (the driver's reserve() grew it)
             self._full_times = d.full_times
-            self._call = bound(run_ticks, self.steps, *self._fixed_head, d.full_times,
+            self._call = bound(run_ticks, self.steps, self.step_us, self.per_call,
+                               *self._fixed_head, d.full_times,
                                *self._fixed_tail, rest=(0, 0))
         # (every cell in one assignment: G_* in order; the per-call counts start at 0)
         g[:] = (tcu._fast_counter, tcu.ticks, tcu._monitor_in, tcu._slow_every,
@@ -468,6 +479,7 @@ class LockstepTicks:
         done = self._call(t_us, max_ticks)
         if done < 0:  # tick -done - 1 was not plain, and the call undone: the ones before it
             done = -done - 1
+            self.calls_undone += 1
             if done and self._call(t_us, done) != done:
                 raise RuntimeError("the lock-step kernel ran the same ticks differently")
         if done == 0:

@@ -7,7 +7,10 @@ recorder, so the same inputs give the same bytes in both:
   frame queued for every receiver (its lock, queue and condition per frame);
 * ``lockstep`` (``sweep``'s and ``study``'s default, ``--bus lockstep``): the
   same frames handed straight from sender to receivers in send order
-  (:class:`LockstepBus`), as :class:`LaneFrame` (no ``can.Message`` per frame).
+  (:class:`LockstepBus`), as :class:`LaneFrame` (no ``can.Message`` per frame);
+  with the plant and the TCU alone on the bus, its plain ticks run many at a
+  time in one compiled call of the same kernels
+  (:mod:`tools.sim.lockstep_kernel`), the others in ``direct_tick``.
 
 Simulated time only: one loop advances an integer microsecond clock, steps
 the plant every ``dt`` and, at every 10 ms boundary, lets the plant send its
@@ -267,8 +270,10 @@ class SilResult:
     extra: dict[str, float] = field(default_factory=dict)
     #: the scripted tester (its exchanges), None without a diagnostic script
     diag: Any = None
-    #: ticks the lock-step lane ran in its compiled call (:mod:`tools.sim.lockstep_kernel`)
+    #: ticks the lock-step lane ran in its compiled call (:mod:`tools.sim.lockstep_kernel`),
+    #: and the calls it put back at a tick that was not plain (that tick: direct_tick's)
     compiled_ticks: int = 0
+    compiled_calls_undone: int = 0
 
 
 def holds_over_ticks(driver: object) -> bool:
@@ -515,11 +520,12 @@ def run_sil(
     batch = None
     if lockstep and tester is None and inject is None and frame_filter is None \
             and monitor is None and tcu is not None and use_tcu \
-            and isinstance(driver, ArrayDriver) and steps_per_call == steps_per_tick \
+            and isinstance(driver, ArrayDriver) \
             and config.secoc_key is None and not config.bench_mode \
             and (recorder is None or (type(recorder) is CandumpRecorder
                                       and recorder.offset >= 2.0 ** 20)):
-        batch = LockstepTicks(plant_node, tcu, driver, sampler, recorder, steps_per_tick)
+        batch = LockstepTicks(plant_node, tcu, driver, sampler, recorder, steps_per_tick,
+                              steps_per_call)
     try:
         t_us = 0
         tick(0)
@@ -570,6 +576,7 @@ def run_sil(
         frames_logged=recorder.frames if recorder is not None else 0,
         diag=tester,
         compiled_ticks=batch.ticks_run if batch is not None else 0,
+        compiled_calls_undone=batch.calls_undone if batch is not None else 0,
     )
 
 

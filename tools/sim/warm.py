@@ -35,6 +35,9 @@ from tools.report.progress import announce_compiling
 
 #: each group's work compiles one tree of kernels (see the module docstring)
 GROUPS = ("tcu", "plant")
+#: ... and after them, the lock-step lane's ticks (``tools.sim.lockstep_kernel``), which
+#: call both trees: compiled once they are in the cache, it compiles only its own code
+AFTER = ("lockstep",)
 
 
 def _compile_group(group: str) -> None:
@@ -42,6 +45,10 @@ def _compile_group(group: str) -> None:
         from ecu.node import EcuNode  # start-up: the kernels only in the compiling process
 
         EcuNode(default_codec(), load_calibration())  # compiles its step on scratch copies
+    elif group == "lockstep":
+        from tools.sim.simulate import simulate  # start-up: as EcuNode above
+
+        simulate(cycle="manhattan_bus", duration=1.0, bus="lockstep")
     elif group == "plant":
         from tools.sim.simulate import simulate  # start-up: as EcuNode above
 
@@ -49,7 +56,8 @@ def _compile_group(group: str) -> None:
         with tempfile.TemporaryDirectory() as scratch:  # signals.csv's writer too
             run.write(Path(scratch), plots=False, log=False)
     else:
-        raise ValueError(f"unknown kernel group {group!r}; expected one of {', '.join(GROUPS)}")
+        raise ValueError(f"unknown kernel group {group!r}; expected one of "
+                         f"{', '.join(GROUPS + AFTER)}")
 
 
 def _roots() -> tuple[Any, ...]:
@@ -60,8 +68,9 @@ def _roots() -> tuple[Any, ...]:
     from plant_emulator.node import pack_frames
     from plant_emulator.physics import steady_fuel_grid  # (the summary's static optimum)
     from tools.logio.csv_kernel import format_rows  # (signals.csv)
+    from tools.sim.lockstep_kernel import run_ticks  # (the lock-step lane)
 
-    return step_pack, drive_advance, pack_frames, steady_fuel_grid, format_rows
+    return step_pack, drive_advance, pack_frames, steady_fuel_grid, format_rows, run_ticks
 
 
 def kernels_missing() -> bool:
@@ -82,9 +91,19 @@ def warm_kernels(timeout_s: float = 600.0) -> float | None:
 def _compile_side_by_side(timeout_s: float = 600.0) -> float:
     """One process per group at once; the seconds it took (``RuntimeError`` as above)."""
     start = time.perf_counter()
+    failed = _compile_groups(GROUPS, timeout_s)
+    if not failed:
+        failed = _compile_groups(AFTER, timeout_s)
+    if failed:
+        raise RuntimeError("compiling the kernels failed: " + "; ".join(failed))
+    return time.perf_counter() - start
+
+
+def _compile_groups(groups: tuple[str, ...], timeout_s: float) -> list[str]:
+    """One process per group at once; what failed, one line each."""
     procs = {g: subprocess.Popen([sys.executable, "-m", "tools.sim.warm", "--group", g],
                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-             for g in GROUPS}
+             for g in groups}
     failed = []
     for group, proc in procs.items():
         try:
@@ -97,9 +116,7 @@ def _compile_side_by_side(timeout_s: float = 600.0) -> float:
         if proc.returncode != 0:
             last = (err.strip().splitlines() or ["no message"])[-1]
             failed.append(f"{group}: exit {proc.returncode}, {last}")
-    if failed:
-        raise RuntimeError("compiling the kernels failed: " + "; ".join(failed))
-    return time.perf_counter() - start
+    return failed
 
 
 def compile_ahead(quiet: bool = False) -> None:
@@ -121,7 +138,7 @@ def compile_ahead(quiet: bool = False) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m tools.sim.warm", description=__doc__.split(
         "\n\n")[0])
-    parser.add_argument("--group", choices=GROUPS,
+    parser.add_argument("--group", choices=GROUPS + AFTER,
                         help="compile this group here (default: every group, side by side)")
     args = parser.parse_args(argv)
     if args.group:

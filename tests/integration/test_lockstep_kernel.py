@@ -1,0 +1,109 @@
+"""The lock-step lane's compiled ticks (:mod:`tools.sim.lockstep_kernel`): its log lines
+are the recorder's, it takes every plain tick of a run, and a tick that is not plain is
+put back and run in Python with the same bytes as python-can's virtual bus gives."""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from dbc.receive import ST_LAST_COUNTER
+from ecu.calibration import load_calibration
+from ecu.node import EcuNode
+from plant_emulator.drivers import CycleFollower, PedalTrace
+from plant_emulator.params import load_vehicle_params
+from tools.logio.recorder import SIM_EPOCH_S
+from tools.sim import sil as sil_module
+from tools.sim.lockstep_kernel import put_seconds
+from tools.sim.scenario import builtin_cycles
+from tools.sim.sil import SilConfig, SilResult, run_sil
+
+
+def formatted(x: float) -> str:
+    buf = np.zeros(64, dtype=np.uint8)
+    end = put_seconds(buf, 0, x)
+    return buf[:end].tobytes().decode("ascii")
+
+
+def test_the_seconds_are_formatted_as_python_formats_them() -> None:
+    rng = random.Random(3)
+    values = [SIM_EPOCH_S + k / 1e6 * 10_000 for k in range(0, 200_000, 7)]  # a run's ticks
+    values += [rng.uniform(2.0 ** 20, 2.0 ** 40) for _ in range(20_000)]
+    values += [float(2 ** 20), 2.0 ** 40 - 0.4, 999_999.9999996 + 2 ** 20, SIM_EPOCH_S + 0.9999995]
+    # exact ties at the sixth decimal (x = n + m / 2**32 with m * 10**6 half-way): half
+    # to even, as Python's formatting rounds the exact binary value
+    ties = [n + m / 2.0 ** 32 for n in (2 ** 20, SIM_EPOCH_S)
+            for m in range(1 << 25, 1 << 32, 1 << 26)]
+    assert all((round((x % 1) * 2 ** 32) * 10 ** 6) % (1 << 32) == 1 << 31 for x in ties)
+    values += ties
+    wrong = [(x, formatted(x), f"{x:f}") for x in values if formatted(x) != f"{x:f}"]
+    assert not wrong, wrong[:5]
+
+
+def _run(bus: str, tmp_path: Path, driver: Any, duration_s: float,
+         progress: Any = None) -> tuple[SilResult, bytes]:
+    log = tmp_path / f"{bus}.log"
+    result = run_sil(load_vehicle_params(), driver, load_calibration(),
+                     SilConfig(duration_s=duration_s, bus=bus), log_path=log,
+                     progress=progress)
+    return result, log.read_bytes()
+
+
+def _columns(result: SilResult) -> dict[str, np.ndarray]:
+    return {name: np.asarray(result.columns[name]) for name in result.columns}
+
+
+def test_a_plain_run_is_compiled_from_its_second_tick_on(tmp_path: Path) -> None:
+    params = load_vehicle_params()
+    cycle = CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], params)
+    result, _ = _run("lockstep", tmp_path, cycle, 30.0)
+    assert result.compiled_ticks == 3000 and result.compiled_calls_undone == 0
+    # a driver asked every plant step (a pedal trace) too
+    pedal = PedalTrace(np.array([0.0, 2.0, 2.5, 8.0]), np.array([0.0, 10.0, 60.0, 60.0]))
+    result, _ = _run("lockstep", tmp_path, pedal, 8.0)
+    assert result.compiled_ticks == 800
+
+
+@pytest.mark.parametrize("bus", ["virtual", "lockstep"])
+def test_a_tick_that_is_not_plain_is_put_back_and_run_in_python(
+        bus: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """At three points of the run the TCU's receiver is made to see the plant's next
+    frame jump its counter (a rejected frame, frames lost): on the lock-step lane such a
+    tick is not plain, so the call is put back and that tick runs in Python. Both lanes
+    do the same at the same ticks (the progress calls), so their bytes must agree."""
+    nodes: list[EcuNode] = []
+
+    class Recorded(EcuNode):
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            nodes.append(self)
+
+    monkeypatch.setattr(sil_module, "EcuNode", Recorded)
+    calls = [0]
+
+    def progress(_fraction: float) -> None:
+        calls[0] += 1
+        if calls[0] in (5, 20, 47):
+            st = nodes[-1].rx.slot("PLANT_Driver").st
+            st[ST_LAST_COUNTER] = (st[ST_LAST_COUNTER] + 8) % 16
+
+    params = load_vehicle_params()
+    cycle = CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], params)
+    result, log = _run(bus, tmp_path, cycle, 20.0, progress)
+    assert result.tcu is not None and result.tcu.rx.counts.counter >= 3
+    other_bus = "virtual" if bus == "lockstep" else "lockstep"
+    nodes.clear()
+    calls[0] = 0
+    other, other_log = _run(other_bus, tmp_path, CycleFollower.from_csv(
+        builtin_cycles()["manhattan_bus"], params), 20.0, progress)
+    assert log == other_log
+    ours, theirs = _columns(result), _columns(other)
+    assert ours.keys() == theirs.keys()
+    assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
+    lockstep = result if bus == "lockstep" else other
+    assert lockstep.compiled_calls_undone >= 3
+    assert lockstep.compiled_ticks >= 2000 - 3 - 3
