@@ -69,9 +69,11 @@ def crc8(data: bytes | bytearray) -> int:
 
 
 def id_seed(frame_id: int) -> int:
-    """The CRC register after the 16-bit data ID (the same for every frame of an ID)."""
+    """The CRC register after the 16-bit data ID (the same for every frame of an ID):
+    :func:`crc_run`'s source run as Python on two bytes (a codec's start-up makes one per
+    message; the compiled kernel's first call would load it from numba's cache: 0.3 s)."""
     data = bytes([frame_id & 0xFF, (frame_id >> 8) & 0xFF])
-    return int(crc_run(CRC_TABLE_ARRAY, CRC_INIT, data, 0, 2))
+    return int(getattr(crc_run, "py_func", crc_run)(CRC_TABLE, CRC_INIT, data, 0, 2))
 
 
 def frame_crc(frame_id: int, payload: bytes | bytearray) -> int:

@@ -40,7 +40,8 @@ its receiver count (:meth:`EcuNode._monitors`).
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import can
 import numpy as np
@@ -96,6 +97,19 @@ RX_ERRORS = ("RxCrcErrorCount", "RxCounterErrorCount", "RxLengthErrorCount",
 AUTH_ERRORS = ("RxAuthMissingCount", "RxAuthMacCount", "RxAuthFreshnessCount")
 #: a slow frame: id, packer, positions of its signals (in the order above), counter cell
 SlowFrame = tuple[int, Packer, tuple[int, ...], list[int]]
+
+
+class MonitorSeen(NamedTuple):
+    """What the DTC monitors look at, as it was at a period's end
+    (:meth:`EcuNode.monitor_period`): the step's inputs and outputs, the last accepted
+    frame's time of each plant message (-inf: none yet), the engine-protection
+    monitor's tested and clamped flags of the period."""
+
+    inp: Any
+    out: Any
+    last_times: Sequence[float]
+    tested: bool
+    clamped: bool
 #: :meth:`EcuNode._input_values` lists the inputs as declared: the bus signals first,
 #: then these
 _NODE_INPUTS = ("inputs_valid", "force_mode", "probability_override_raw", "limp_home_request",
@@ -416,16 +430,29 @@ class EcuNode:
         """Time since this TCU started (or was last reset)."""
         return now_s - (now_s if self._start_s is None else self._start_s)
 
-    def monitor_period(self, now_s: float, conflict: bool) -> None:
+    def monitor_period(self, now_s: float, conflict: bool,
+                       seen: MonitorSeen | None = None) -> None:
         """The end of a DTC monitor period (every ``MONITOR_TICKS`` ticks, after the
         step): the monitors' results into the DTC memory, saved when due.  Nothing else
-        in the tick depends on it (the lock-step lane's kernel runs it after the tick)."""
-        self._monitor_in = dtcm.MONITOR_TICKS
-        self.dtc.update(self._monitors(now_s, conflict))
+        in a tick depends on it, so it may run later from ``seen``: what the monitors
+        look at, as it was at ``now_s`` (the lock-step lane's kernel records it and runs
+        its periods' ends after its call, in order; it keeps the period's count itself)."""
+        if seen is None:
+            self._monitor_in = dtcm.MONITOR_TICKS
+        self.dtc.update(self._monitors(now_s, conflict, seen))
         self.dtc.maybe_save(now_s)
 
-    def _monitors(self, now_s: float, conflict: bool) -> dtcm.Monitors:
-        """The DTC monitors' results over the last monitor period (:mod:`ecu.dtc`)."""
+    def _monitors(self, now_s: float, conflict: bool,
+                  seen: MonitorSeen | None = None) -> dtcm.Monitors:
+        """The DTC monitors' results over the last monitor period (:mod:`ecu.dtc`), from
+        the node as it is, or as ``seen`` recorded it (:meth:`monitor_period`)."""
+        if seen is None:
+            inp, out = self.core.inp, self.core.out
+            last_times: Sequence[float] = [slot.last_time_s for _, slot in self._timeout_slots]
+            tested, clamped = self._protection_tested, self._protection_seen
+            self._protection_seen = self._protection_tested = False
+        else:
+            inp, out, last_times, tested, clamped = seen
         c = self.rx.counts
         counts = (c.crc, c.counter + c.stale, c.length, c.range, c.auth_mac,
                   c.auth_freshness, c.auth_missing)
@@ -439,22 +466,21 @@ class EcuNode:
         if self.secoc is None:  # not tested without SecOC
             del failed["auth_mac"], failed["auth_freshness"], failed["auth_missing"]
         up = self.uptime_s(now_s)
-        for name, slot in self._timeout_slots:
-            if slot.received:
-                failed[f"timeout_{name}"] = now_s - slot.last_time_s > slot.timeout_s
+        for (name, slot), last_s in zip(self._timeout_slots, last_times, strict=True):
+            if last_s > float("-inf"):  # received (its last frame's time; -inf: never)
+                failed[f"timeout_{name}"] = now_s - last_s > slot.timeout_s
             elif up >= self.first_timeout_s:  # never received since the start: lost
                 failed[f"timeout_{name}"] = True
-        failed["id_conflict"] = conflict or bool(self.core.inp[IN.id_conflict])
-        bits = int(self.core.out[OUT.implausible])
+        failed["id_conflict"] = conflict or bool(inp[IN.id_conflict])
+        bits = int(out[OUT.implausible])
         for bit, name in enumerate(PLAUSIBILITY_NAMES):
             count = self.plausibility_counts[name]
             failed[f"implausible_{name}"] = bool(bits >> bit & 1) or \
                 count != self._last_plausible[name]
             self._last_plausible[name] = count
-        if self._protection_tested:  # else not tested this period (its enable condition)
-            failed["engine_protection"] = self._protection_seen
-        self._protection_seen = self._protection_tested = False
-        values = self.uds.live_values_at(now_s)
+        if tested:  # else not tested this period (its enable condition)
+            failed["engine_protection"] = clamped
+        values = self.uds.live_values_at(now_s, inp, out)
         snapshot = {name: values[name] for _, name, _ in dtcm.SNAPSHOT_DIDS}
         return dtcm.Monitors(failed=failed, snapshot=snapshot)
 

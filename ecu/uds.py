@@ -420,10 +420,12 @@ class UdsServer:
     def live_values(self) -> dict[str, int]:
         return self.live_values_at(self._now_s)
 
-    def live_values_at(self, now_s: float) -> dict[str, int]:
-        """The live values the DIDs and the DTC snapshot report, at ``now_s``."""
+    def live_values_at(self, now_s: float, inp: Any = None, out: Any = None) -> dict[str, int]:
+        """The live values the DIDs and the DTC snapshot report, at ``now_s``: from the
+        step's inputs and outputs now, or ``inp`` and ``out`` as they were then."""
         core = self.node.core
-        inp, out = core.inp, core.out
+        if inp is None or out is None:
+            inp, out = core.inp, core.out
         return {
             "engine_speed_raw": int(inp[IN.engine_speed_raw]),
             "actual_ratio_raw": int(inp[IN.actual_ratio_raw]),

@@ -14,10 +14,11 @@ What is here is the nodes' glue between them, as :class:`ecu.node.EcuNode.tick` 
 :class:`plant_emulator.node.PlantNode` do it, and the log line.
 
 It takes only *plain* ticks: every frame accepted with none lost and no stranger, no
-timeout, no change of the plausibility bits.  A tick that ends a DTC monitor period it
-runs, then returns: the SIL runs the period's end in Python
-(:meth:`ecu.node.EcuNode.monitor_period`, which nothing later in the tick depends on)
-and calls it again.  Any other tick it does not take:
+timeout, no change of the plausibility bits.  At a tick that ends a DTC monitor period
+it records what the monitors look at (the step's inputs and outputs, the plant
+messages' last times, the engine-protection flags); after the call the periods' ends
+run in Python from those records, in order (:meth:`ecu.node.EcuNode.monitor_period`:
+nothing else in a tick depends on them).  Any other tick it does not take:
 it returns before it, or, when the tick turns out not plain half-way (a frame
 rejected), puts back every array the tick changed and returns before it.  The SIL
 then runs that tick in Python (:func:`tools.sim.sil.run_sil`'s ``direct_tick``), the
@@ -42,7 +43,7 @@ from dbc.receive import ST_FRESH, ST_LAST_TIME, fresh_at, inputs_valid_at, recei
 from ecu import dtc as dtcm
 from ecu.core import RUN
 from ecu.layout import INPUT_SIGNALS, MEM, OUT
-from ecu.node import step_pack
+from ecu.node import MonitorSeen, step_pack
 from plant_emulator.drivers import D_N_FULL, drive_advance
 from plant_emulator.layout import S
 from plant_emulator.node import FAST_COUNTER, SLOW_COUNTER, pack_frames
@@ -70,12 +71,19 @@ G_POS = 17           # the log buffer's next byte
 G_SLOW_SENT = 18     # PlantNode._slow_sent
 G_STATUS_COUNTER = 19  # TCU_Status's alive counter (EcuNode._status)
 G_RXERR_COUNTER = 20   # TCU_RxErrors's (EcuNode._rx_errors)
-G_MONITOR_DUE = 21   # 1: the last tick ran ends a DTC monitor period (run after the call)
+G_N_MONITOR = 21     # monitor periods ended in this call (their rows of ``mon``)
 G_STATE_TICKS = 22   # EcuNode.state_ticks (4 cells)
 G_SIZE = G_STATE_TICKS + 4
 # the glue's float cells (``gf``)
 GF_RUN_SINCE = 0     # EcuNode._run_since_s (NaN: None)
 GF_SIZE = 1
+# a monitor period's row of ``mon``: its time, the engine-protection flags, the last
+# accepted frame's time of each plant message (EcuNode._timeout_slots), the step's inputs
+# and outputs (mem[MEM.inputs:MEM.target_history])
+MON_NOW, MON_TESTED, MON_CLAMPED, MON_LAST = 0, 1, 2, 3
+MON_MEM = MON_LAST + 3
+#: monitor periods a call records at most
+MONITOR_ROWS = 256
 #: a tick's log lines fit in this many bytes (8 frames of at most 60)
 TICK_LOG_BYTES = 512
 #: the TCU's 100 ms frames' values (``slow``): TCU_Status's, then TCU_RxErrors's, in the
@@ -118,18 +126,27 @@ def put_seconds(buf: np.ndarray, pos: int, x: float) -> int:
 
 
 @jit
-def put_line(buf: np.ndarray, pos: int, ts: float, channel: np.ndarray, frame_id: int,
-             data: np.ndarray) -> int:
-    """One candump -L line of a standard-ID data frame received, as
-    :class:`tools.logio.recorder.CandumpRecorder` writes it: ``(TS) CHANNEL ID#DATA R``."""
-    buf[pos] = 40  # (
-    pos = put_seconds(buf, pos + 1, ts)
-    buf[pos] = 41  # )
-    buf[pos + 1] = 32
+def put_prefix(out: np.ndarray, ts: float, channel: np.ndarray) -> int:
+    """A tick's lines' common start, ``(TS) CHANNEL``, into ``out``; its length."""
+    out[0] = 40  # (
+    pos = put_seconds(out, 1, ts)
+    out[pos] = 41  # )
+    out[pos + 1] = 32
     pos += 2
     for k in range(channel.shape[0]):
-        buf[pos + k] = channel[k]
-    pos += channel.shape[0]
+        out[pos + k] = channel[k]
+    return pos + channel.shape[0]
+
+
+@jit
+def put_line(buf: np.ndarray, pos: int, prefix: np.ndarray, n_prefix: int, frame_id: int,
+             data: np.ndarray) -> int:
+    """One candump -L line of a standard-ID data frame received, as
+    :class:`tools.logio.recorder.CandumpRecorder` writes it: ``(TS) CHANNEL ID#DATA R``
+    (``prefix[:n_prefix]`` the first two: :func:`put_prefix`)."""
+    for k in range(n_prefix):
+        buf[pos + k] = prefix[k]
+    pos += n_prefix
     buf[pos] = 32
     buf[pos + 1] = _HEX[(frame_id >> 8) & 0xF]
     buf[pos + 2] = _HEX[(frame_id >> 4) & 0xF]
@@ -178,9 +195,9 @@ def run_ticks(
         command_row: int, ratio_pos: int, neutral_pos: int, ratio_scale: float,
         # the sample rows (sample_row) and the log
         record: bool, tcu_sources: np.ndarray, scales: np.ndarray, table: np.ndarray,
-        log: bool, buf: np.ndarray, channel: np.ndarray, offset_s: float,
+        log: bool, buf: np.ndarray, channel: np.ndarray, offset_s: float, prefix: np.ndarray,
         # the glue, and the copies a tick that is not plain is put back from
-        g: np.ndarray, gf: np.ndarray,
+        g: np.ndarray, gf: np.ndarray, mon: np.ndarray, mon_rows: np.ndarray,
         b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray, b_p_tx_i: np.ndarray,
         b_t_st: np.ndarray, b_p_st: np.ndarray, b_t_scratch: np.ndarray,
         b_p_scratch: np.ndarray, b_g: np.ndarray, b_gf: np.ndarray,
@@ -211,7 +228,8 @@ def run_ticks(
         # not taken here: more room needed first
         if d[D_N_FULL] + steps // per_call > full_times.shape[0] \
                 or (record and g[G_ROW] >= table.shape[0]) \
-                or (log and g[G_POS] + TICK_LOG_BYTES > buf.shape[0]):
+                or (log and g[G_POS] + TICK_LOG_BYTES > buf.shape[0]) \
+                or (g[G_MONITOR_IN] == 1 and g[G_N_MONITOR] >= mon.shape[0]):
             return done
         plain = True
         at_us = start_us  # the driver asked every per_call steps (Driver.drive)
@@ -219,7 +237,7 @@ def run_ticks(
             drive_advance(s, k, kind, c, d, ts, ys, zs, full_times, at_us / 1e6, per_call)
             at_us += per_call * step_us
         now_s = now_us / 1e6
-        ts_log = now_s + offset_s
+        n_prefix = put_prefix(prefix, now_s + offset_s, channel) if log else 0
         # the plant's frames (PlantNode.frames_due) to the TCU
         slow_index = tick_ms // slow_ms
         plant_slow = slow_index > g[G_SLOW_SENT]
@@ -234,7 +252,7 @@ def run_ticks(
         for f in range(3 if plant_slow else 2):
             data = p_out[p_frames[f, 1]:p_frames[f, 2]]
             if log:
-                g[G_POS] = put_line(buf, g[G_POS], ts_log, channel, p_frames[f, 0], data)
+                g[G_POS] = put_line(buf, g[G_POS], prefix, n_prefix, p_frames[f, 0], data)
                 g[G_FRAMES] += 1
             slot = p_route[f]
             if slot < 0:
@@ -279,8 +297,19 @@ def run_ticks(
             else:
                 gf[GF_RUN_SINCE] = np.nan
             g[G_MONITOR_IN] -= 1
-            if g[G_MONITOR_IN] == 0:
-                g[G_MONITOR_DUE] = 1  # (EcuNode.monitor_period after the call)
+            if g[G_MONITOR_IN] == 0:  # a monitor period's end: what it looks at, recorded
+                row = mon[g[G_N_MONITOR]]  # (EcuNode.monitor_period after the call)
+                row[MON_NOW] = now_s
+                row[MON_TESTED] = g[G_TESTED]
+                row[MON_CLAMPED] = g[G_SEEN]
+                for j in range(mon_rows.shape[0]):
+                    row[MON_LAST + j] = t_st[mon_rows[j], ST_LAST_TIME]
+                for j in range(MEM.target_history - MEM.inputs):
+                    row[MON_MEM + j] = mem[MEM.inputs + j]
+                g[G_N_MONITOR] += 1
+                g[G_TESTED] = 0
+                g[G_SEEN] = 0
+                g[G_MONITOR_IN] = dtcm.MONITOR_TICKS
             # the 100 ms frames (EcuNode._slow_message: the codec's raw packer)
             n_tcu = 3
             if g[G_TICKS] % g[G_SLOW_EVERY] == 0:
@@ -299,7 +328,7 @@ def run_ticks(
             # its frames, logged, then to the plant
             if log:
                 for f in range(n_tcu):
-                    g[G_POS] = put_line(buf, g[G_POS], ts_log, channel, t_ids[f],
+                    g[G_POS] = put_line(buf, g[G_POS], prefix, n_prefix, t_ids[f],
                                         _tcu_frame(t_out, slow_out, slow_lengths, f))
                     g[G_FRAMES] += 1
             for f in range(n_tcu):
@@ -348,8 +377,6 @@ def run_ticks(
         if record:
             sample_row(s, PLANT_SOURCES, mem, tcu_sources, scales, table, g[G_ROW], now_s)
             g[G_ROW] += 1
-        if g[G_MONITOR_DUE]:
-            return done + 1
     return max_ticks
 
 
@@ -380,9 +407,12 @@ class LockstepTicks:
         in_pos = np.array(inputs.positions, dtype=np.int64)
         request, command = p_rx.slot("TCU_EngineRequest"), p_rx.slot("TCU_Command")
         self.g = np.zeros(G_SIZE, dtype=np.int64)
+        assert len(tcu._timeout_slots) == MON_MEM - MON_LAST
+        #: the monitor periods ended in a call (:data:`MON_NOW` ...)
+        self.mon = np.zeros((MONITOR_ROWS, MON_MEM + MEM.target_history - MEM.inputs))
         self.slow_values = np.zeros(N_SLOW_VALUES, dtype=np.int64)
         self.gf = np.zeros(GF_SIZE)
-        self.buf = np.zeros(0 if recorder is None else 512 * TICK_LOG_BYTES, dtype=np.uint8)
+        self.buf = np.zeros(0 if recorder is None else 2048 * TICK_LOG_BYTES, dtype=np.uint8)
         channel = np.frombuffer(
             (recorder.channel if recorder is not None else "").encode("ascii"), dtype=np.uint8)
         d = driver
@@ -414,8 +444,9 @@ class LockstepTicks:
             plant_node._ratio_scale,
             sampler.writer is not None, sampler.tcu_sources, sampler.scales, sampler.table,
             recorder is not None, self.buf, channel,
-            recorder.offset if recorder is not None else 0.0,
-            self.g, self.gf,
+            recorder.offset if recorder is not None else 0.0, np.zeros(128, dtype=np.uint8),
+            self.g, self.gf, self.mon,
+            np.array([slot.index for _, slot in tcu._timeout_slots], dtype=np.int64),
             plant.state.copy(), d.state.copy(), core.mem.copy(), plant_node._tx_i[-1].copy(),
             t_rx.st.copy(), p_rx.st.copy(), t_rx.scratch.copy(), p_rx.scratch.copy(),
             self.g.copy(), self.gf.copy())
@@ -517,6 +548,10 @@ class LockstepTicks:
         if self.recorder is not None and v[G_POS]:
             self.recorder.write_text(self.buf[:v[G_POS]].tobytes().decode("ascii"),
                                      v[G_FRAMES])
-        if v[G_MONITOR_DUE]:  # the last tick ended a monitor period: its end, as tick() does
-            tcu.monitor_period((t_us + done * CONTROL_PERIOD_US) / 1e6, False)
+        n_in = MEM.outputs - MEM.inputs
+        for row in self.mon[:v[G_N_MONITOR]].tolist():  # the periods ended, in order
+            cells = np.array(row[MON_MEM:], dtype=np.int64)
+            tcu.monitor_period(row[MON_NOW], False, MonitorSeen(
+                cells[:n_in], cells[n_in:], row[MON_LAST:MON_MEM],
+                bool(row[MON_TESTED]), bool(row[MON_CLAMPED])))
         return int(done)
