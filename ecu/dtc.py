@@ -190,6 +190,10 @@ class DtcMemory:
         self.records: dict[int, DtcRecord] = {spec.number: DtcRecord() for spec in DTCS}
         self.dirty = False
         self._saved_s: float | None = None
+        #: bumped by every change of the records; :meth:`update`'s last results that
+        #: changed nothing (with that version), or None
+        self._version = 0
+        self._settled: tuple[Any, ...] | None = None
 
     # -- the file --------------------------------------------------------------
     @classmethod
@@ -232,6 +236,7 @@ class DtcMemory:
                 spec = BY_NUMBER[number]
                 record.fdc = max(-spec.debounce_ticks, min(spec.debounce_ticks, record.fdc))
                 self.records[number] = record
+        self._version += 1
 
     def as_json(self) -> dict[str, Any]:
         return {
@@ -287,10 +292,17 @@ class DtcMemory:
             record.status = status
             self.records[number] = record
         self.dirty = True
+        self._version += 1
 
     # -- results ---------------------------------------------------------------
     def update(self, monitors: Monitors, ticks: int = MONITOR_TICKS) -> None:
-        """One monitor period's results (``ticks`` long): debounce and status."""
+        """One monitor period's results (``ticks`` long): debounce and status.  The same
+        results as a period that changed nothing, on the same records, change nothing
+        again: they are not gone through (most periods, once every count has settled)."""
+        key = (self._version, ticks, tuple(monitors.failed.items()))
+        if key == self._settled:
+            return
+        changed = False
         for spec in DTCS:
             failed = monitors.failed.get(spec.monitor)
             if failed is None:  # not tested this period (its monitor not ready)
@@ -303,6 +315,7 @@ class DtcMemory:
                 fdc = max(min(record.fdc, 0) - ticks, -limit)
             if fdc != record.fdc:
                 record.fdc = fdc
+                changed = True
             status = record.status
             if fdc >= limit and not status & TEST_FAILED or \
                     fdc >= limit and status & NOT_COMPLETED_THIS_CYCLE:
@@ -319,6 +332,12 @@ class DtcMemory:
             if status != record.status:
                 record.status = status
                 self.dirty = True
+                changed = True
+        if changed:
+            self._version += 1
+            self._settled = None
+        else:
+            self._settled = key
 
     def clear(self, group: int = 0xFFFFFF) -> bool:
         """ClearDiagnosticInformation: all DTCs (group 0xFFFFFF) or one number;
@@ -329,6 +348,7 @@ class DtcMemory:
         for number in numbers:
             self.records[number] = DtcRecord()
         self.dirty = True
+        self._version += 1
         return True
 
     def matching(self, mask: int) -> list[tuple[int, int]]:
