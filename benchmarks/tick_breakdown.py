@@ -32,6 +32,7 @@ import sys
 import time
 from collections import defaultdict
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -71,7 +72,108 @@ def main() -> int:
     args = parser.parse_args()
     for bus in (("virtual", "lockstep") if args.bus == "both" else (args.bus,)):
         breakdown(args.duration, bus)
+        if bus == "lockstep":
+            compiled_split(args.duration)
     return 0
+
+
+def compiled_split(duration_s: float, rounds: int = 3) -> None:
+    """The lock-step lane's tick, most of it one compiled call (tools/sim/lockstep_kernel),
+    which cProfile sees as one: split by running the loop with the bus log and the sample
+    rows each switched off (CPU time, best of ``rounds``), by timing the plant's 10 steps
+    and the TCU's step in compiled loops of their own on a run's state, and by timing
+    the DTC monitor periods' ends (Python, after each call)."""
+    import numba  # only here: the harness loops
+
+    from ecu import node as ecu_node
+    from ecu.node import step_pack
+    from plant_emulator.drivers import D_N_FULL, drive_advance
+
+    params = load_vehicle_params()
+    cal = load_calibration()
+    ticks = round(duration_s / 0.01)
+    log = Path("/tmp") / "cvtbench-tick-split.log"
+
+    def driver() -> CycleFollower:
+        return CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], params)
+
+    monitor_s = [0.0]
+    plain_monitor = ecu_node.EcuNode.monitor_period
+
+    def timed_monitor(self: Any, *args: Any) -> None:
+        t0 = time.process_time()
+        plain_monitor(self, *args)
+        monitor_s[0] += time.process_time() - t0
+
+    def loop(with_log: bool, with_rows: bool) -> float:
+        best = float("inf")
+        for _ in range(rounds):
+            config = SilConfig(duration_s=duration_s, bus="lockstep", record_signals=with_rows)
+            t0 = time.process_time()
+            result = run_sil(params, driver(), cal, config, log_path=log if with_log else None)
+            best = min(best, time.process_time() - t0)
+            assert result.compiled_ticks >= ticks - 30, result.compiled_ticks
+        return best / ticks * 1e6
+
+    run_sil(params, driver(), cal, SilConfig(duration_s=10.0, bus="lockstep"), log_path=log)
+    full = loop(True, True)
+    no_log = loop(False, True)
+    bare = loop(False, False)
+    ecu_node.EcuNode.monitor_period = timed_monitor  # type: ignore[method-assign]
+    try:
+        loop(False, False)
+    finally:
+        ecu_node.EcuNode.monitor_period = plain_monitor  # type: ignore[method-assign]
+    monitors = monitor_s[0] / rounds / ticks * 1e6
+    log.unlink(missing_ok=True)
+    # the plant's 10 steps and the TCU's step alone, compiled loops on a run's state
+    result = run_sil(params, driver(), cal, SilConfig(duration_s=60.0, bus="lockstep"))
+    plant, tcu = result.plant, result.tcu
+    assert tcu is not None
+    d = driver()
+    d.reserve(1000)
+
+    @numba.njit
+    def plant_loop(n: int, s: Any, k: Any, kind: int, c: Any, dd: Any, ts: Any, ys: Any,
+                   zs: Any, full: Any) -> None:
+        for i in range(n):
+            dd[D_N_FULL] = 0.0  # (room kept for its full-pedal times)
+            drive_advance(s, k, kind, c, dd, ts, ys, zs, full, 60.0 + 0.01 * (i % 100), 10)
+
+    @numba.njit
+    def tcu_loop(n: int, mem: Any, calv: Any, tx_i: Any, tx_f: Any, out: Any) -> None:
+        for i in range(n):
+            step_pack(mem, calv, tx_i, tx_f, out, 6000 + i)
+
+    def per_tick(fn: Any, *args: Any) -> float:
+        fn(10, *args)  # compiled
+        best = float("inf")
+        for _ in range(rounds):
+            t0 = time.process_time()
+            fn(ticks, *args)
+            best = min(best, time.process_time() - t0)
+        return best / ticks * 1e6
+
+    state = plant.state.copy()
+    plant_us = per_tick(plant_loop, state, plant.data, d.kind, d.consts, d.state.copy(), d.ts,
+                        d.ys, d.zs, d.full_times)
+    core = tcu.core
+    tcu_us = per_tick(tcu_loop, core.mem.copy(), core.calv, tcu._tx_i, tcu._tx_f,
+                      tcu._frames.copy())
+    rest = bare - plant_us - tcu_us - monitors
+    print(f"--bus lockstep, the compiled tick: manhattan_bus {duration_s:g} s simulated, "
+          f"{full:.2f} us CPU per tick with the bus log and sample rows ({1e4 / full:.0f}x "
+          "real time); split by switching parts off and timing parts alone:")
+    print(f"{'part':62s} {'us/tick':>8s}")
+    for name, us in (
+            ("the plant: driver and 10 physics steps (drive_advance alone)", plant_us),
+            ("the TCU step and its 3 frames packed (step_pack alone)", tcu_us),
+            ("frames packed and received, supervision, the nodes' glue (rest)", rest),
+            ("the DTC monitor periods' ends (Python, after each call)", monitors),
+            ("the sample rows (with them - without)", no_log - bare),
+            ("the bus log's lines (with it - without)", full - no_log)):
+        print(f"{name:62s} {us:8.2f}")
+    print(f"{'the tick':62s} {full:8.2f}\n")
 
 
 def breakdown(duration_s: float, bus: str) -> None:

@@ -557,8 +557,9 @@ def expand(choices: list[Choice], common: dict[str, Any]) -> list[dict[str, Any]
 
 #: simulated seconds per wall second of one worker, per lane, for the estimate of
 #: ``--dry-run``: constants measured on this project's machine (docs/BENCHMARKS.md,
-#: "Study throughput"), not on the machine that runs the estimate
-STUDY_RATE_SIM_S_PER_S = {"virtual": 100.0, "lockstep": 150.0}
+#: "Study throughput"; the lock-step lane's with its compiled ticks: "The lock-step
+#: lane in one compiled call"), not on the machine that runs the estimate
+STUDY_RATE_SIM_S_PER_S = {"virtual": 100.0, "lockstep": 500.0}
 #: wall seconds a case costs besides its runs (the same measurement)
 STUDY_CASE_OVERHEAD_S = 0.025
 
