@@ -241,8 +241,10 @@ _REASONS.update({COMMIT_EARLY: "early", COMMIT_STALE: "stale", COMMIT_COUNTER: "
 
 
 def slot_state(timeout_s: float, has_counter: bool, time_check: bool,
-               st: np.ndarray | None = None) -> np.ndarray:
-    """A message's state vector before its first frame (written into ``st`` if given)."""
+               st: np.ndarray | None = None,
+               single_timeout_s: float | None = None) -> np.ndarray:
+    """A message's state vector before its first frame (written into ``st`` if given);
+    ``single_timeout_s`` default ``SINGLE_TIMEOUT_CYCLES`` cycle times."""
     st = np.zeros(ST_SIZE) if st is None else st
     st[ST_LAST_TIME] = st[ST_ACQUIRE_UNTIL] = st[ST_LAST_SEEN] = -np.inf
     st[ST_ACQUIRE_START] = -np.inf
@@ -251,7 +253,8 @@ def slot_state(timeout_s: float, has_counter: bool, time_check: bool,
     st[ST_PREVIOUS_PHASE] = st[ST_BURST_COUNTER] = st[ST_FOLLOW_PHASE] = -1.0
     st[ST_SUSPECT_SINCE] = np.nan
     st[ST_TIMEOUT] = timeout_s
-    st[ST_SINGLE_TIMEOUT] = SINGLE_TIMEOUT_CYCLES / TIMEOUT_CYCLES * timeout_s
+    st[ST_SINGLE_TIMEOUT] = SINGLE_TIMEOUT_CYCLES / TIMEOUT_CYCLES * timeout_s \
+        if single_timeout_s is None else single_timeout_s
     st[ST_HAS_COUNTER] = float(has_counter)
     st[ST_TIME_CHECK] = float(time_check)
     return st
@@ -542,7 +545,7 @@ class Receiver:
                 row=codec.row[spec.frame_id],
                 scratch=self.scratch[index, :len(spec.signals)],
                 st=slot_state(TIMEOUT_CYCLES * cycle_s, spec.counter is not None,
-                              time_check, self.st[index]),
+                              time_check, self.st[index], SINGLE_TIMEOUT_CYCLES * cycle_s),
                 cycle_s=cycle_s,
                 index=index,
             )

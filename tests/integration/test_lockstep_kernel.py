@@ -18,7 +18,7 @@ from plant_emulator.drivers import CycleFollower, PedalTrace
 from plant_emulator.params import load_vehicle_params
 from tools.logio.recorder import SIM_EPOCH_S
 from tools.sim import sil as sil_module
-from tools.sim.lockstep_kernel import put_seconds
+from tools.sim.lockstep_kernel import LockstepTicks, put_seconds
 from tools.sim.scenario import builtin_cycles
 from tools.sim.sil import SilConfig, SilResult, run_sil
 
@@ -68,9 +68,18 @@ def test_a_plain_run_is_compiled_from_its_second_tick_on(tmp_path: Path) -> None
     assert result.compiled_ticks == 800
 
 
+def _cycle() -> CycleFollower:
+    return CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], load_vehicle_params())
+
+
+def _pedal() -> PedalTrace:  # asked every plant step: driven 1 ms at a time in Python
+    return PedalTrace(np.array([0.0, 2.0, 2.5, 20.0]), np.array([0.0, 10.0, 60.0, 35.0]))
+
+
 @pytest.mark.parametrize("bus", ["virtual", "lockstep"])
+@pytest.mark.parametrize("make_driver", [_cycle, _pedal], ids=["cycle", "pedal"])
 def test_a_tick_that_is_not_plain_is_put_back_and_run_in_python(
-        bus: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        bus: str, make_driver: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """At three points of the run the TCU's receiver is made to see the plant's next
     frame jump its counter (a rejected frame, frames lost): on the lock-step lane such a
     tick is not plain, so the call is put back and that tick runs in Python. Both lanes
@@ -91,15 +100,12 @@ def test_a_tick_that_is_not_plain_is_put_back_and_run_in_python(
             st = nodes[-1].rx.slot("PLANT_Driver").st
             st[ST_LAST_COUNTER] = (st[ST_LAST_COUNTER] + 8) % 16
 
-    params = load_vehicle_params()
-    cycle = CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], params)
-    result, log = _run(bus, tmp_path, cycle, 20.0, progress)
+    result, log = _run(bus, tmp_path, make_driver(), 20.0, progress)
     assert result.tcu is not None and result.tcu.rx.counts.counter >= 3
     other_bus = "virtual" if bus == "lockstep" else "lockstep"
     nodes.clear()
     calls[0] = 0
-    other, other_log = _run(other_bus, tmp_path, CycleFollower.from_csv(
-        builtin_cycles()["manhattan_bus"], params), 20.0, progress)
+    other, other_log = _run(other_bus, tmp_path, make_driver(), 20.0, progress)
     assert log == other_log
     ours, theirs = _columns(result), _columns(other)
     assert ours.keys() == theirs.keys()
@@ -107,3 +113,23 @@ def test_a_tick_that_is_not_plain_is_put_back_and_run_in_python(
     lockstep = result if bus == "lockstep" else other
     assert lockstep.compiled_calls_undone >= 3
     assert lockstep.compiled_ticks >= 2000 - 3 - 3
+
+
+def test_a_call_starts_only_at_a_tick(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Between two ticks (a driver asked every plant step, after a tick that was not
+    plain: run_sil drives it 1 ms at a time) no call may start: its ticks would fall
+    off the 10 ms grid."""
+    made: list[LockstepTicks] = []
+    plain_init = LockstepTicks.__init__
+
+    def recorded(self: LockstepTicks, *args: Any) -> None:
+        plain_init(self, *args)
+        made.append(self)
+
+    monkeypatch.setattr(LockstepTicks, "__init__", recorded)
+    _run("lockstep", tmp_path, _pedal(), 2.0)
+    ticks = made[-1]
+    before = ticks.ticks_run
+    assert ticks.run(2_000_000 + 1000, 5) == 0 and ticks.ticks_run == before
+    ticks.recorder = None  # (the run's log is closed: its lines stay in the buffer)
+    assert ticks.run(2_000_000, 5) == 5

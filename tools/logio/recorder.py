@@ -233,6 +233,7 @@ class CandumpRecorder(can.Listener):
         self._lines.append(lines)
         self.frames += frames
         self._prefix_ts = -1.0  # (its prefix is made again for the next line)
+        self.flush()  # (a call's lines, up to thousands of ticks': to the file at once)
 
     def _format_sent(self) -> None:
         sent = self._sent

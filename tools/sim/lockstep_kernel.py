@@ -485,8 +485,8 @@ class LockstepTicks:
     def run(self, t_us: int, max_ticks: int) -> int:
         """Up to ``max_ticks`` plain ticks after the tick at ``t_us`` (done); how many ran."""
         tcu, plant_node, g = self.tcu, self.plant_node, self.g
-        if max_ticks <= 0 or not self.usable():
-            return 0
+        if max_ticks <= 0 or t_us % CONTROL_PERIOD_US or not self.usable():
+            return 0  # (a call starts after a tick: a driver asked every step is between)
         d = self.driver
         calls = self.steps // self.per_call
         if d.state[D_N_FULL] + calls > len(d.full_times):  # room for a tick's (Driver.drive)

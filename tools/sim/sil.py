@@ -530,7 +530,9 @@ def run_sil(
         t_us = 0
         tick(0)
         while t_us < end_us:
-            if batch is not None and end_us - t_us >= CONTROL_PERIOD_US:
+            # (from a tick on: a driver asked every step is driven 1 ms at a time between)
+            if batch is not None and t_us % CONTROL_PERIOD_US == 0 \
+                    and end_us - t_us >= CONTROL_PERIOD_US:
                 limit = min((end_us - t_us) // CONTROL_PERIOD_US,
                             progress_every - n_ticks % progress_every)
                 done = batch.run(t_us, limit)
