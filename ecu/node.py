@@ -110,6 +110,8 @@ class MonitorSeen(NamedTuple):
     last_times: Sequence[float]
     tested: bool
     clamped: bool
+
+
 #: :meth:`EcuNode._input_values` lists the inputs as declared: the bus signals first,
 #: then these
 _NODE_INPUTS = ("inputs_valid", "force_mode", "probability_override_raw", "limp_home_request",

@@ -39,7 +39,7 @@ from cvtbase.jit import bound, jit
 from cvtbase.timing import CONTROL_PERIOD_S, CONTROL_PERIOD_US
 from dbc.binding import bind
 from dbc.kernel import pack_frame
-from dbc.receive import ST_FRESH, ST_LAST_TIME, fresh_at, inputs_valid_at, receive_frame, supervise
+from dbc.receive import ST_LAST_TIME, fresh_at, inputs_valid_at, receive_frame, supervise
 from ecu import dtc as dtcm
 from ecu.core import RUN
 from ecu.layout import INPUT_SIGNALS, MEM, OUT
@@ -400,8 +400,8 @@ class LockstepTicks:
         self.t_ids = np.array([*tcu._frame_ids, *(spec.frame_id for spec in slow_specs)],
                               dtype=np.int64)
         self.t_route = self._route(t_rx, p_rx, self.t_ids)
-        self.t_slots = [s for s in t_rx.slots.values()]
-        self.p_slots = [s for s in p_rx.slots.values()]
+        self.t_slots = list(t_rx.slots.values())
+        self.p_slots = list(p_rx.slots.values())
         inputs = bind(codec, INPUT_SIGNALS)
         in_rows = np.array([t_rx.slot(m).index for m in inputs.messages], dtype=np.int64)
         in_pos = np.array(inputs.positions, dtype=np.int64)
@@ -421,9 +421,7 @@ class LockstepTicks:
                    for slots in (self.t_slots, self.p_slots)]
         rows = [np.array([s.row for s in slots], dtype=np.int64)
                 for slots in (self.t_slots, self.p_slots)]
-        arrays = (
-            plant.state, plant.data, d.kind, d.consts, d.state, d.ts, d.ys, d.zs)
-        self._fixed_head = arrays
+        self._fixed_head = (plant.state, plant.data, d.kind, d.consts, d.state, d.ts, d.ys, d.zs)
         self._fixed_tail = (
             plant_node._tx_i, plant_node._tx_f, plant_node._out, frames,
             plant_node._fast_period_ms, plant_node._slow_period_ms, self.p_route,
@@ -536,15 +534,10 @@ class LockstepTicks:
             rx.counts.accepted += v[accepted]
             rx.counts.ignored += v[ignored]
             last = rx.st[:, ST_LAST_TIME].tolist()
-            fresh = rx.st[:, ST_FRESH].tolist()
-            for slot in slots:  # the slots' Python fields (Receiver.sync_slots)
-                i = slot.index
-                if last[i] != slot.last_time_s:
-                    # accepted in these ticks: the values of its last frame
+            for slot in slots:  # accepted in these ticks: the values of its last frame
+                if last[slot.index] != slot.last_time_s:
                     slot.raw[:] = slot.scratch.tolist()
-                    slot.last_time_s = last[i]
-                    slot.received = True
-                slot.fresh = fresh[i] != 0.0
+            rx.sync_slots()
         if self.recorder is not None and v[G_POS]:
             self.recorder.write_text(self.buf[:v[G_POS]].tobytes().decode("ascii"),
                                      v[G_FRAMES])
