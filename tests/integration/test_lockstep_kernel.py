@@ -133,3 +133,57 @@ def test_a_call_starts_only_at_a_tick(tmp_path: Path, monkeypatch: pytest.Monkey
     assert ticks.run(2_000_000 + 1000, 5) == 0 and ticks.ticks_run == before
     ticks.recorder = None  # (the run's log is closed: its lines stay in the buffer)
     assert ticks.run(2_000_000, 5) == 5
+
+
+#: every fault kind in a window of its own, 3 s apart: the ticks between run compiled
+SPREAD_FAULTS = ["drop@2-3:0.3", "delay@6-6.4:30", "crc@9-9.2", "counter@12-12.2",
+                 "range@15-15.2", "dlc@18-18.2", "babble@21-21.4:400", "silence@24-24.3",
+                 "value@27-27.4:OutputSpeed=0", "stuck@30-30.4:VehicleSpeed",
+                 "scale@33-33.4:EngineSpeed=0.6", "replay@36-36.4:1.0",
+                 "spoof@39-39.5:PLANT_Driver.PedalPosition=90"]
+
+
+def test_a_fault_filter_s_quiet_ticks_are_compiled(tmp_path: Path) -> None:
+    """With faults, the ticks when none is in reach run in the compiled call, the others
+    through the filter in Python: the bytes, the columns and the filter's counts are
+    the virtual lane's, and most ticks are compiled."""
+    from tools.sim.faults import parse_faults
+
+    runs = {}
+    for bus in ("virtual", "lockstep"):
+        injector = parse_faults(SPREAD_FAULTS, seed=5)
+        log = tmp_path / f"{bus}.log"
+        result = run_sil(load_vehicle_params(), _cycle(), load_calibration(),
+                         SilConfig(duration_s=42.0, bus=bus), log_path=log,
+                         frame_filter=injector)
+        assert injector is not None
+        runs[bus] = (result, log.read_bytes(), dict(injector.counts))
+    (virtual, v_log, v_counts), (lockstep, l_log, l_counts) = runs["virtual"], runs["lockstep"]
+    assert v_log == l_log
+    assert v_counts == l_counts and all(v_counts.values()), v_counts
+    ours, theirs = _columns(lockstep), _columns(virtual)
+    assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
+    # the spoof of a plant message leaves a second sender seen: no call after it
+    assert lockstep.compiled_ticks >= 3000, lockstep.compiled_ticks
+    assert virtual.compiled_ticks == 0
+
+
+@pytest.mark.parametrize("t_us", [0, 990_000, 1_990_000, 2_000_000, 2_010_000, 6_000_000])
+def test_quiet_ticks_end_before_a_fault_s_first_tick(t_us: int) -> None:
+    """:meth:`FaultInjector.quiet_ticks` counts the ticks before the first one at which
+    a fault is active, as ``Fault.active`` decides it; a replay fault's reach back is
+    kept from before its start, a delayed frame waiting stops every call."""
+    from tools.sim.faults import REPLAY_LEAD_S, parse_faults
+
+    injector = parse_faults(["crc@2-2.5", "replay@5-5.5:0.7"])
+    assert injector is not None
+    got = injector.quiet_ticks(t_us, 10_000, 10_000)
+    ticks = [(t_us + k * 10_000) / 1e6 for k in range(1, 10_001)]
+    reach = [(f.start_s - (0.7 + REPLAY_LEAD_S if f.kind == "replay" else 0.0), f.end_s)
+             for f in injector.faults]
+    first = next((k for k, now in enumerate(ticks) if any(a <= now < b for a, b in reach)),
+                 10_000)
+    assert got == first
+    assert injector.quiet_ticks(t_us, 10_000, 3) == min(first, 3)
+    injector._held.append((99.0, None))  # type: ignore[arg-type]
+    assert injector.quiet_ticks(t_us, 10_000, 10_000) == 0

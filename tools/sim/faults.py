@@ -232,6 +232,30 @@ def check_fault_bounds(text: str, kind: str, start_s: float, end_s: float,
         raise InputError(f"{where} {text!r}: delay over {MAX_DELAY_MS:g} ms")
 
 
+#: a replay fault's window for :meth:`FaultInjector.quiet_ticks` starts this much more
+#: than the longest reach back before its start (the frames kept are those of the
+#: last reach + 0.1 s: from here on the history is the same as a run's kept throughout)
+REPLAY_LEAD_S = 0.2
+
+
+def _ticks_before(t_us: int, period_us: int, begin_s: float, end_s: float, n: int) -> int:
+    """Of the ``n`` ticks after ``t_us``, how many come before the first one at a time
+    ``now_s`` with ``begin_s <= now_s < end_s`` (all ``n`` if none is)."""
+    def at(k: int) -> float:
+        return (t_us + k * period_us) / 1e6
+
+    if at(1) >= end_s:
+        return n
+    k = max(1, math.ceil((begin_s * 1e6 - t_us) / period_us))
+    while k > 1 and at(k - 1) >= begin_s:  # (the float comparisons decide, as in active())
+        k -= 1
+    while at(k) < begin_s:
+        k += 1
+    if k > n or at(k) >= end_s:
+        return n
+    return k - 1
+
+
 class FaultInjector:
     """A frame filter for :func:`tools.sim.sil.run_sil`."""
 
@@ -266,6 +290,28 @@ class FaultInjector:
             auth = SECURED.get(spec.name)
             self._spoofs.append((spec.frame_id, self.codec.message(auth).frame_id
                                  if auth else -1, raws))
+
+    def quiet_ticks(self, t_us: int, period_us: int, limit: int) -> int:
+        """How many of the ``limit`` ticks after the one at ``t_us`` (every ``period_us``)
+        this filter passes unchanged with nothing of its own to keep, so that the
+        lock-step lane's compiled call (:mod:`tools.sim.lockstep_kernel`) may run them
+        without it: none while a delayed frame waits; else the ticks before the first
+        one in a fault's window, a replay fault's window taken from
+        :data:`REPLAY_LEAD_S` more than the longest reach back before its start (the
+        plant frames it may replay are remembered from then on).  Each tick's time is
+        compared as :meth:`Fault.active` compares it."""
+        if self._held:
+            return 0
+        n = limit
+        for fault in self.faults:
+            lead = self._keep + REPLAY_LEAD_S if fault.kind == "replay" else 0.0
+            n = _ticks_before(t_us, period_us, fault.start_s - lead, fault.end_s, n)
+        return n
+
+    def passed(self, now_s: float) -> None:
+        """The ticks up to ``now_s`` went by without this filter (:meth:`quiet_ticks`):
+        what :meth:`process` keeps of a tick that changes nothing (its time)."""
+        self._last_s = now_s
 
     def _mutate(self, msg: can.Message, kind: str, fault_index: int) -> can.Message:
         spec = self.codec.by_id.get(msg.arbitration_id)

@@ -13,6 +13,11 @@ and supervision (:func:`dbc.receive.receive_frame`, :func:`dbc.receive.supervise
 What is here is the nodes' glue between them, as :class:`ecu.node.EcuNode.tick` and
 :class:`plant_emulator.node.PlantNode` do it, and the log line.
 
+With a fault filter it takes only the filter's quiet ticks, those before the next
+fault's window (:meth:`tools.sim.faults.FaultInjector.quiet_ticks`): the filter passes
+their frames unchanged and keeps nothing of them.  The ticks in a window go through the
+filter in Python (most of them are not plain anyway: a frame changed is rejected).
+
 It takes only *plain* ticks: every frame accepted with none lost and no stranger, no
 timeout, no change of the plausibility bits.  At a tick that ends a DTC monitor period
 it records what the monitors look at (the step's inputs and outputs, the plant

@@ -229,6 +229,11 @@ class FrameFilter(Protocol):
 
     def process(self, frames: list[can.Message], now_s: float) -> list[can.Message]: ...
 
+    # A filter that also has ``quiet_ticks(t_us, period_us, limit) -> n`` (how many
+    # of the next ticks it passes unchanged, keeping nothing) and ``passed(now_s)``
+    # (they went by without it) lets the lock-step lane run those ticks compiled
+    # (tools.sim.faults.FaultInjector).
+
 
 @dataclass
 class SilConfig:
@@ -518,7 +523,9 @@ def run_sil(
     # the lock-step lane with the plant and the TCU alone: its plain ticks in one
     # compiled call (tools.sim.lockstep_kernel), the others in direct_tick
     batch = None
-    if lockstep and tester is None and inject is None and frame_filter is None \
+    # a fault filter's quiet ticks (none of its faults in reach) go in the call too
+    quiet = getattr(frame_filter, "quiet_ticks", None)
+    if lockstep and tester is None and (frame_filter is None or quiet is not None) \
             and monitor is None and tcu is not None and use_tcu \
             and isinstance(driver, ArrayDriver) \
             and config.secoc_key is None and not config.bench_mode \
@@ -535,9 +542,13 @@ def run_sil(
                     and end_us - t_us >= CONTROL_PERIOD_US:
                 limit = min((end_us - t_us) // CONTROL_PERIOD_US,
                             progress_every - n_ticks % progress_every)
+                if quiet is not None:
+                    limit = quiet(t_us, CONTROL_PERIOD_US, limit)
                 done = batch.run(t_us, limit)
                 if done:
                     t_us += done * CONTROL_PERIOD_US
+                    if quiet is not None:
+                        frame_filter.passed(t_us / 1e6)  # type: ignore[union-attr]
                     n_ticks += done
                     if n_ticks % progress_every == 0:
                         interrupt.check()
