@@ -8,11 +8,15 @@ In one run, alternating the lanes round by round (``--repeat`` rounds, medians):
    --bus LANE`` as a new process (start-up, the warm-up run, summary, signals.csv,
    bus.log), wall s;
 
+3. the loop with faults (``--fault``, default :data:`FAULTS`: four windows over the
+   cycle): the lock-step lane runs the ticks out of the faults' reach compiled, the
+   others through the fault filter in Python;
+
 checks that both lanes wrote the same bus.log and signals.csv bytes, prints each
 figure, the lock-step lane's ratio to the virtual bus's, and the issue's targets
 (the loop at 1000x real time, the whole command 3x faster) as met or not.  Usage::
 
-    python benchmarks/lanes.py [--repeat 3] [--duration S]
+    python benchmarks/lanes.py [--repeat 3] [--duration S] [--fault KIND@START-END[:ARG] ...]
 """
 
 from __future__ import annotations
@@ -36,6 +40,8 @@ from tools.sim.scenario import builtin_cycles  # noqa: E402
 from tools.sim.sil import SilConfig, run_sil  # noqa: E402
 
 LANES = ("virtual", "lockstep")
+#: the faulted loop's faults (``--fault``)
+FAULTS = ("silence@100-101", "crc@300-302", "drop@500-520:0.2", "value@700-705:OutputSpeed=0")
 LOOP_TARGET_X = 1000.0
 WHOLE_TARGET_RATIO = 3.0
 
@@ -44,14 +50,19 @@ def digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def loop_rate(bus: str, duration_s: float | None, folder: Path) -> tuple[float, str]:
-    """(simulated s per wall s of the loop, bus.log's SHA-256)."""
+def loop_rate(bus: str, duration_s: float | None, folder: Path,
+              faults: tuple[str, ...] = ()) -> tuple[float, str]:
+    """(simulated s per wall s of the loop, bus.log's SHA-256), with ``faults`` if any."""
+    from tools.sim.faults import parse_faults
+
     params = load_vehicle_params()
     driver = CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], params)
     log = folder / f"loop-{bus}.log"
     config = SilConfig(duration_s=duration_s, bus=bus)
+    injector = parse_faults(list(faults), seed=1)
     start = time.perf_counter()
-    result = run_sil(params, driver, load_calibration(), config, log_path=log)
+    result = run_sil(params, driver, load_calibration(), config, log_path=log,
+                     frame_filter=injector)
     wall = time.perf_counter() - start
     simulated = float(result.columns["time_s"][-1])
     return simulated / wall, digest(log)
@@ -75,12 +86,16 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=3, help="rounds (default 3)")
     parser.add_argument("--duration", type=float, default=None,
                         help="simulated s (default: the whole cycle, 1089 s)")
+    parser.add_argument("--fault", action="append", default=None,
+                        help=f"a fault of the faulted loop (repeatable; default {' '.join(FAULTS)})")
     args = parser.parse_args()
+    faults = tuple(args.fault) if args.fault else FAULTS
     run_sil(load_vehicle_params(),  # the kernels loaded from numba's cache first
             CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], load_vehicle_params()),
             load_calibration(), SilConfig(duration_s=1.0))
     loops: dict[str, list[float]] = {lane: [] for lane in LANES}
     wholes: dict[str, list[float]] = {lane: [] for lane in LANES}
+    faulted: dict[str, list[float]] = {lane: [] for lane in LANES}
     logs: dict[str, set[str]] = {lane: set() for lane in LANES}
     files: dict[str, set[str]] = {lane: set() for lane in LANES}
     with tempfile.TemporaryDirectory(prefix="cvtbench-lanes-") as scratch:
@@ -94,11 +109,15 @@ def main() -> int:
                 wall, hashes = whole_command(lane, args.duration, folder)
                 wholes[lane].append(wall)
                 files[lane].add(" ".join(f"{k}={v}" for k, v in sorted(hashes.items())))
+                rate, log = loop_rate(lane, args.duration, folder, faults)
+                faulted[lane].append(rate)
+                logs[lane + " faulted"] = logs.get(lane + " faulted", set()) | {log}
             print(f"round {round_ + 1}: " + ", ".join(
-                f"{lane} loop {loops[lane][-1]:.0f}x, sim {wholes[lane][-1]:.2f} s"
-                for lane in LANES), flush=True)
+                f"{lane} loop {loops[lane][-1]:.0f}x, sim {wholes[lane][-1]:.2f} s, "
+                f"faulted loop {faulted[lane][-1]:.0f}x" for lane in LANES), flush=True)
     same = len(logs["virtual"] | logs["lockstep"]) == 1 and \
-        len(files["virtual"] | files["lockstep"]) == 1
+        len(files["virtual"] | files["lockstep"]) == 1 and \
+        len(logs["virtual faulted"] | logs["lockstep faulted"]) == 1
     loop = {lane: statistics.median(v) for lane, v in loops.items()}
     whole = {lane: statistics.median(v) for lane, v in wholes.items()}
     print(f"\nmanhattan_bus, {args.repeat} alternating rounds, medians:")
@@ -107,6 +126,9 @@ def main() -> int:
           f"{loop['lockstep'] / loop['virtual']:7.2f}")
     print(f"{'whole sim command (s)':24s} {whole['virtual']:10.2f} {whole['lockstep']:10.2f} "
           f"{whole['virtual'] / whole['lockstep']:7.2f}")
+    fault = {lane: statistics.median(v) for lane, v in faulted.items()}
+    print(f"{'loop with faults (x)':24s} {fault['virtual']:10.0f} {fault['lockstep']:10.0f} "
+          f"{fault['lockstep'] / fault['virtual']:7.2f}   ({' '.join(faults)})")
     print(f"bus.log and signals.csv the same bytes on both lanes: {'yes' if same else 'NO'}")
     print(f"targets: loop >= {LOOP_TARGET_X:.0f}x: "
           f"{'met' if loop['lockstep'] >= LOOP_TARGET_X else 'not met'} "
