@@ -608,7 +608,14 @@ class Receiver:
             else:  # bytes, a memoryview: numba's dispatch types it
                 code, lost, stranger = receive_frame(self._tx_i, slot.row, slot.scratch,
                                                      slot.st, data, stamp_s, now_s)
-            return self._committed(slot, frame_id, now_s, code, lost, stranger, None)
+            if code or lost or stranger:
+                return self._committed(slot, frame_id, now_s, code, lost, stranger, None)
+            # accepted, nothing else to count: _committed's last lines (every tick's case)
+            slot.raw[:] = slot.scratch.tolist()
+            slot.last_time_s = now_s
+            slot.fresh = slot.received = True
+            self.counts.accepted += 1
+            return slot.spec
         if slot is None and self._auth_slot and frame_id in self._auth_slot \
                 and not is_extended and not is_remote:
             return self._authenticate(frame_id, data, now_s)

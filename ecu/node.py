@@ -248,6 +248,9 @@ class EcuNode:
                             self._install_calibration, "cvtbench TCU")
         self._xcp_command_id = codec.message("XCP_Command").frame_id
         self._xcp_response_id = codec.message("XCP_Response").frame_id
+        #: the IDs :meth:`receive` hands to the UDS server or the XCP slave
+        self._routed = frozenset((uds.PHYSICAL_ID, uds.FUNCTIONAL_ID, self._xcp_command_id))
+        self._rx_receive = self.rx.receive
         # compile (or load from numba's cache) now, on scratch copies, not in the
         # first real-time cycle
         step_pack(self.core.mem.copy(), self.core.calv, self._tx_i, self._tx_f,
@@ -288,15 +291,14 @@ class EcuNode:
         """One received frame (:meth:`dbc.receive.Receiver.receive`'s arguments): the
         UDS request IDs to the diagnostic server, an XCP command to the slave, any
         other through the receive checks."""
-        if not is_extended and not is_remote:
-            if frame_id == uds.PHYSICAL_ID or frame_id == uds.FUNCTIONAL_ID:
-                self.diag_frames += 1
-                self.uds.on_frame(frame_id, data)
-                return
+        if frame_id in self._routed and not is_extended and not is_remote:
             if frame_id == self._xcp_command_id:
                 self.xcp.command(data)
                 return
-        self.rx.receive(frame_id, data, now_s, is_extended, is_remote, arrival_s)
+            self.diag_frames += 1
+            self.uds.on_frame(frame_id, data)
+            return
+        self._rx_receive(frame_id, data, now_s, is_extended, is_remote, arrival_s)
 
     def on_frame(self, msg: can.Message, now_s: float) -> None:
         # the bus's timestamp for the counter-against-time check (Receiver.receive);
@@ -360,8 +362,10 @@ class EcuNode:
         if xcp.daq_running:
             daq = xcp.sample()
             xcp_packets = daq if xcp_packets is None else xcp_packets + daq
-        self.state_ticks[core.out[OUT.tcu_state]] += 1
-        implausible = int(core.out[OUT.implausible])
+        out = core.out.tolist()  # (one read of the outputs looked at here)
+        state = out[OUT.tcu_state]
+        self.state_ticks[state] += 1
+        implausible = out[OUT.implausible]
         if implausible != self._implausible:
             rising = implausible & ~self._implausible
             for bit, name in enumerate(PLAUSIBILITY_NAMES):
@@ -391,13 +395,13 @@ class EcuNode:
         # has been in RUN for a while (after a start or a DEGRADED spell the window
         # reopens at its rate, and a clamp then is that spell's fail-safe reaction,
         # reported by the spell's own DTCs)
-        if core.out[OUT.tcu_state] == RUN:
+        if state == RUN:
             if self._run_since_s is None:
                 self._run_since_s = now_s
             if now_s - self._run_since_s >= dtcm.PROTECTION_ENABLE_S:
                 self._protection_tested = True
-                if core.out[OUT.target_ratio_raw] > core.out[OUT.ratio_limit_max_raw] or \
-                        core.out[OUT.target_ratio_raw] < core.out[OUT.ratio_limit_min_raw]:
+                target = out[OUT.target_ratio_raw]
+                if target > out[OUT.ratio_limit_max_raw] or target < out[OUT.ratio_limit_min_raw]:
                     self._protection_seen = True
         else:
             self._run_since_s = None

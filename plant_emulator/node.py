@@ -84,6 +84,30 @@ def pack_frames(s: np.ndarray, tx_i: np.ndarray, tx_f: np.ndarray, out: np.ndarr
         dbc_kernel.pack_physical(tx_i, tx_f, 2, s, counter, out[16:24])
 
 
+@jit
+def pack_due(s: np.ndarray, tx_i: np.ndarray, tx_f: np.ndarray, out: np.ndarray,
+             due: np.ndarray, fast_ms: int, slow_ms: int, tick_ms: int) -> int:
+    """The frames due at integer millisecond ``tick_ms`` packed into ``out``
+    (:func:`pack_frames`); how many: 0, the 2 fast frames, or 3 with the status frame.
+    ``due[0]`` is the slow period last sent (-1: none yet).  A slow frame is due at each
+    multiple of its period, or at the first tick after one that was skipped (a node
+    behind its schedule keeps its slow frames going); the alive counters count the
+    cycles since the start, so they move with time also across missed deadlines
+    (dbc.receive ``stale``)."""
+    if tick_ms % fast_ms:
+        return 0
+    slow_index = tick_ms // slow_ms
+    slow = slow_index > due[0]
+    if slow:
+        due[0] = slow_index
+    row = tx_i.shape[0] - 1
+    tx_i[row, FAST_COUNTER] = max(tx_i[row, FAST_COUNTER], tick_ms // fast_ms - 1)
+    if slow:
+        tx_i[row, SLOW_COUNTER] = max(tx_i[row, SLOW_COUNTER], tick_ms // slow_ms - 1)
+    pack_frames(s, tx_i, tx_f, out, slow)
+    return 3 if slow else 2
+
+
 class PlantNode:
     """Bus side of the plant emulator."""
 
@@ -126,17 +150,18 @@ class PlantNode:
         row = self._tx_i.shape[0] - 1
         self._tx_i[row, FAST_COUNTER] = self._tx_i[row, SLOW_COUNTER] = -1
         self._out = np.zeros(24, dtype=np.uint8)
-        #: :func:`pack_frames` on the plant's state and this node's arrays
-        self._pack = bound(pack_frames, plant.state, self._tx_i, self._tx_f, self._out,
-                          rest=(False,))
         self._view = self._out.data
         specs = [codec.message(m) for m, _ in FRAMES]
         self._frames = tuple((spec.frame_id, 8 * i, 8 * i + spec.length)
                              for i, spec in enumerate(specs))
         self._fast_period_ms = specs[0].cycle_time_ms or CONTROL_PERIOD_MS
         self._slow_period_ms = specs[2].cycle_time_ms or 100
-        #: the slow period last sent (-1: none yet)
-        self._slow_sent = -1
+        #: the slow period last sent (-1: none yet), :func:`pack_due`'s ``due``
+        self._due = np.full(1, -1, dtype=np.int64)
+        #: :func:`pack_due` on the plant's state and this node's arrays
+        self._pack_due = bound(pack_due, plant.state, self._tx_i, self._tx_f, self._out,
+                              self._due, self._fast_period_ms, self._slow_period_ms,
+                              rest=(0,))
         self.tcu_commanding = False
         #: (time_s, frame_id, reason) of the last rejected frame
         self.last_reject: tuple[float, int, str] | None = None
@@ -186,30 +211,25 @@ class PlantNode:
         row = self._tx_i.shape[0] - 1
         return int(self._tx_i[row, FAST_COUNTER]), int(self._tx_i[row, SLOW_COUNTER])
 
+    @property
+    def _slow_sent(self) -> int:
+        """The slow period last sent (-1: none yet)."""
+        return int(self._due[0])
+
+    @_slow_sent.setter
+    def _slow_sent(self, value: int) -> None:
+        self._due[0] = value
+
     def frames_due(self, tick_ms: int, now_s: float) -> list[can.Message]:
         """Frames due at integer millisecond ``tick_ms`` (a multiple of 10 for any),
-        packed from the plant's state (:data:`FRAMES`)."""
-        if tick_ms % self._fast_period_ms:
+        packed from the plant's state (:data:`FRAMES`, :func:`pack_due`)."""
+        n = self._pack_due(tick_ms)
+        if not n:
             return []
-        # a slow frame is due at each multiple of its period, or at the first tick after
-        # one that was skipped (a node behind its schedule keeps its slow frames going)
-        slow_index = tick_ms // self._slow_period_ms
-        slow = slow_index > self._slow_sent
-        if slow:
-            self._slow_sent = slow_index
-        # the alive counters count the cycles since the start: they move with time
-        # also across missed deadlines (dbc.receive ``stale``)
-        row = self._tx_i.shape[0] - 1
-        tx_i = self._tx_i
-        tx_i[row, FAST_COUNTER] = max(tx_i[row, FAST_COUNTER], tick_ms // self._fast_period_ms - 1)
-        if slow:
-            tx_i[row, SLOW_COUNTER] = max(tx_i[row, SLOW_COUNTER],
-                                          tick_ms // self._slow_period_ms - 1)
-        self._pack(slow)
         frame = self.make_frame
         v = self._view
         frames = [frame(now_s, frame_id, False, bytearray(v[a:b]))
-                  for frame_id, a, b in self._frames[:3 if slow else 2]]
+                  for frame_id, a, b in self._frames[:n]]
         secoc = self.secoc
         if secoc is None:
             return frames

@@ -6,7 +6,7 @@ checks, its inputs and step with its frames packed, the plant's receive checks a
 inputs, the candump -L lines and the sample row.  Every algorithm in it is the one the
 python-can lane runs, called here: the driver and the physics
 (:func:`plant_emulator.drivers.drive_advance`), the packing and E2E
-(:func:`plant_emulator.node.pack_frames`, :func:`ecu.node.step_pack`), the receive checks
+(:func:`plant_emulator.node.pack_due`, :func:`ecu.node.step_pack`), the receive checks
 and supervision (:func:`dbc.receive.receive_frame`, :func:`dbc.receive.supervise`,
 :func:`dbc.receive.inputs_valid_at`, :func:`dbc.receive.fresh_at`), the TCU's step
 (inside ``step_pack``) and the sample row (:func:`tools.sim.sil_kernel.sample_row`).
@@ -51,7 +51,7 @@ from ecu.layout import INPUT_SIGNALS, MEM, OUT
 from ecu.node import MonitorSeen, step_pack
 from plant_emulator.drivers import D_N_FULL, drive_advance
 from plant_emulator.layout import S
-from plant_emulator.node import FAST_COUNTER, SLOW_COUNTER, pack_frames
+from plant_emulator.node import pack_due
 from tools.sim.sil_kernel import PLANT_SOURCES, sample_row
 
 # the glue's integer cells (``g``)
@@ -183,7 +183,7 @@ def run_ticks(
         # the driver and the plant (drive_advance's arguments)
         s: np.ndarray, k: np.ndarray, kind: int, c: np.ndarray, d: np.ndarray, ts: np.ndarray,
         ys: np.ndarray, zs: np.ndarray, full_times: np.ndarray,
-        # the plant's frames (pack_frames) and where they go at the TCU
+        # the plant's frames (pack_due) and where they go at the TCU
         p_tx_i: np.ndarray, p_tx_f: np.ndarray, p_out: np.ndarray, p_frames: np.ndarray,
         fast_ms: int, slow_ms: int, p_route: np.ndarray,
         # the TCU: its memory, calibration, frames (step_pack), receiver
@@ -244,17 +244,9 @@ def run_ticks(
         now_s = now_us / 1e6
         n_prefix = put_prefix(prefix, now_s + offset_s, channel) if log else 0
         # the plant's frames (PlantNode.frames_due) to the TCU
-        slow_index = tick_ms // slow_ms
-        plant_slow = slow_index > g[G_SLOW_SENT]
-        if plant_slow:
-            g[G_SLOW_SENT] = slow_index
-        p_tx_i[counter_row, FAST_COUNTER] = max(p_tx_i[counter_row, FAST_COUNTER],
-                                                tick_ms // fast_ms - 1)
-        if plant_slow:
-            p_tx_i[counter_row, SLOW_COUNTER] = max(p_tx_i[counter_row, SLOW_COUNTER],
-                                                    slow_index - 1)
-        pack_frames(s, p_tx_i, p_tx_f, p_out, plant_slow)
-        for f in range(3 if plant_slow else 2):
+        n_plant = pack_due(s, p_tx_i, p_tx_f, p_out, g[G_SLOW_SENT:G_SLOW_SENT + 1], fast_ms,
+                           slow_ms, tick_ms)
+        for f in range(n_plant):
             data = p_out[p_frames[f, 1]:p_frames[f, 2]]
             if log:
                 g[G_POS] = put_line(buf, g[G_POS], prefix, n_prefix, p_frames[f, 0], data)
