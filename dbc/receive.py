@@ -302,7 +302,8 @@ def fresh_at(row: np.ndarray, now_s: float) -> bool:
 @dataclass
 class RxSlot:
     spec: MessageSpec
-    raw: list[int]
+    #: the last accepted raw values (its row of :attr:`Receiver.values`, live)
+    raw: np.ndarray
     timeout_s: float
     single_timeout_s: float
     #: the message's row in the codec's layout (:func:`dbc.kernel.check_frame`)
@@ -483,17 +484,22 @@ def commit_state(st: np.ndarray, counter: int, stamp_s: float, now_s: float
 
 
 @jit
-def receive_frame(tx_i: np.ndarray, row: int, scratch: np.ndarray, st: np.ndarray,
-                  data: np.ndarray, stamp_s: float, now_s: float) -> tuple[int, int, bool]:
+def receive_frame(tx_i: np.ndarray, row: int, scratch: np.ndarray, values: np.ndarray,
+                  st: np.ndarray, data: np.ndarray, stamp_s: float,
+                  now_s: float) -> tuple[int, int, bool]:
     """One frame of an unsecured message through every check: length, CRC and range
     (:func:`dbc.kernel.check_frame`, the values into ``scratch``), then
-    :func:`commit_state`.  Returns (0, a ``CHECK_*`` or a ``COMMIT_*`` rejection;
-    frames lost; a stranger seen)."""
+    :func:`commit_state`; accepted, its values into ``values`` (the slot's ``raw``).
+    Returns (0, a ``CHECK_*`` or a ``COMMIT_*`` rejection; frames lost; a stranger
+    seen)."""
     code = check_frame(tx_i, row, data, scratch, True)
     if code:
         return code, 0, False
     counter = data[1] & 0x0F if st[ST_HAS_COUNTER] != 0.0 else -1  # bits 8..11
-    return commit_state(st, counter, stamp_s, now_s)
+    result = commit_state(st, counter, stamp_s, now_s)
+    if result[0] == 0:
+        values[:] = scratch
+    return result
 
 
 class Receiver:
@@ -535,11 +541,14 @@ class Receiver:
         self.st = np.zeros((len(specs), ST_SIZE))
         self.scratch = np.zeros((len(specs), max((len(s.signals) for s in specs), default=1)),
                                 dtype=np.int64)
+        #: the last accepted values, a row each (``RxSlot.raw`` is its row): written by
+        #: :func:`receive_frame` as it accepts a frame
+        self.values = np.zeros_like(self.scratch)
         for index, spec in enumerate(specs):
             cycle_s = (spec.cycle_time_ms or 100) / 1000.0
             self.slots[spec.frame_id] = RxSlot(
                 spec=spec,
-                raw=[0] * len(spec.signals),
+                raw=self.values[index, :len(spec.signals)],
                 timeout_s=TIMEOUT_CYCLES * cycle_s,
                 single_timeout_s=SINGLE_TIMEOUT_CYCLES * cycle_s,
                 row=codec.row[spec.frame_id],
@@ -573,7 +582,8 @@ class Receiver:
         self.last_reject: tuple[float, int, str] | None = None
         self._tx_i = codec.tx_i
         for slot in self.slots.values():
-            slot.check = bound(receive_frame, self._tx_i, slot.row, slot.scratch, slot.st,
+            slot.check = bound(receive_frame, self._tx_i, slot.row, slot.scratch, slot.raw,
+                               slot.st,
                               rest=(bytearray(slot.spec.length), 0.0, 0.0))
 
     def _reject(self, reason: str, frame_id: int, now_s: float) -> None:
@@ -607,11 +617,11 @@ class Receiver:
                 code, lost, stranger = slot.check(data, stamp_s, now_s)
             else:  # bytes, a memoryview: numba's dispatch types it
                 code, lost, stranger = receive_frame(self._tx_i, slot.row, slot.scratch,
-                                                     slot.st, data, stamp_s, now_s)
+                                                     slot.raw, slot.st, data, stamp_s, now_s)
             if code or lost or stranger:
                 return self._committed(slot, frame_id, now_s, code, lost, stranger, None)
-            # accepted, nothing else to count: _committed's last lines (every tick's case)
-            slot.raw[:] = slot.scratch.tolist()
+            # accepted (its values stored), nothing else to count: _committed's last
+            # lines (every tick's case)
             slot.last_time_s = now_s
             slot.fresh = slot.received = True
             self.counts.accepted += 1
@@ -711,12 +721,14 @@ class Receiver:
         counter = data[1] & 0x0F if slot.spec.counter is not None else -1  # bits 8..11
         code, lost, stranger = commit_state(slot.st, counter,
                                             now_s if stamp_s is None else stamp_s, now_s)
-        return self._committed(slot, frame_id, now_s, code, lost, stranger, checked)
+        return self._committed(slot, frame_id, now_s, code, lost, stranger,
+                               slot.scratch.tolist() if checked is None else checked)
 
     def _committed(self, slot: RxSlot, frame_id: int, now_s: float, code: int, lost: int,
                    stranger: bool, checked: list[int] | None) -> MessageSpec | None:
         """The Python side of a frame the kernels checked: counts, a stranger's
-        times, and for an accepted frame its values and the slot's times."""
+        times, and for an accepted frame the slot's times and, ``checked`` given,
+        its values (else :func:`receive_frame` stored them)."""
         if lost:
             self.counts.lost_frames += lost
         if stranger:
@@ -724,7 +736,8 @@ class Receiver:
         if code:
             self._reject(_REASONS[code], frame_id, now_s)
             return None
-        slot.raw[:] = slot.scratch.tolist() if checked is None else checked
+        if checked is not None:
+            slot.raw[:] = checked
         slot.last_time_s = now_s
         slot.fresh = True
         slot.received = True
@@ -762,10 +775,6 @@ class Receiver:
         """The message ``name`` fresh at ``now_s`` (:func:`fresh_at`)."""
         return bool(fresh_at(self.slots[self.codec.message(name).frame_id].st, now_s))
 
-    def fresh_check(self, name: str) -> Any:
-        """``check(now_s)``: :meth:`is_fresh` for ``name``, bound (a node's every tick)."""
-        return bound(fresh_at, self.slot(name).st, rest=(0.0,))
-
     def all_fresh(self, now_s: float) -> bool:
         """True when every required message has arrived and is fresh at ``now_s``."""
         self.update(now_s)
@@ -780,6 +789,7 @@ class Receiver:
         self.update(now_s)
         return bool(self._valid(now_s))
 
-    def raw(self, name: str) -> list[int]:
-        """The last accepted raw values of a message (a live list, do not keep)."""
+    def raw(self, name: str) -> np.ndarray:
+        """The last accepted raw values of a message (its row of :attr:`values`,
+        live)."""
         return self.slots[self.codec.message(name).frame_id].raw

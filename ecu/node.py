@@ -54,7 +54,7 @@ from dbc.binding import bind, bind_message
 from dbc.codec import Codec, Packer
 from dbc.frames import FrameMaker
 from dbc.kernel import pack_physical
-from dbc.receive import Receiver
+from dbc.receive import Receiver, inputs_valid_at
 from dbc.secoc import SecOc
 from ecu import dtc as dtcm
 from ecu import uds
@@ -112,8 +112,7 @@ class MonitorSeen(NamedTuple):
     clamped: bool
 
 
-#: :meth:`EcuNode._input_values` lists the inputs as declared: the bus signals first,
-#: then these
+#: :func:`load_inputs` writes the inputs as declared: the bus signals first, then these
 _NODE_INPUTS = ("inputs_valid", "force_mode", "probability_override_raw", "limp_home_request",
                 "id_conflict")
 assert INPUT_SIGNAL_CELLS == tuple(range(len(INPUT_SIGNALS)))
@@ -129,6 +128,25 @@ def writable_cells() -> frozenset[int]:
     assert len(cells) == len(uds.WRITABLE), "every writable value is a cell the step reads"
     return frozenset(cells)
 assert IN._fields[len(INPUT_SIGNALS):] == _NODE_INPUTS
+
+
+@jit
+def load_inputs(mem: Any, values: Any, rows: Any, positions: Any, st: Any, required: Any,
+                now_s: float, force_mode: int, probability: int, limp: int,
+                conflict: bool) -> None:
+    """The step's inputs into ``mem`` in the declared order (:data:`ecu.layout.INPUTS`):
+    each bus signal's last accepted raw value (``values[rows[i], positions[i]]``, the
+    receiver's :attr:`dbc.receive.Receiver.values`), then the inputs' validity at
+    ``now_s`` (:func:`dbc.receive.inputs_valid_at` of the ``required`` rows of ``st``,
+    after supervision) and the node's own (:data:`_NODE_INPUTS`)."""
+    n = rows.shape[0]
+    for i in range(n):
+        mem[MEM.inputs + i] = values[rows[i], positions[i]]
+    mem[MEM.inputs + n] = 1 if inputs_valid_at(st, required, now_s) else 0
+    mem[MEM.inputs + n + 1] = force_mode
+    mem[MEM.inputs + n + 2] = probability
+    mem[MEM.inputs + n + 3] = limp
+    mem[MEM.inputs + n + 4] = 1 if conflict else 0
 
 
 @jit
@@ -204,10 +222,12 @@ class EcuNode:
         self._id_conflict = False
         #: builds the frames sent (:mod:`dbc.frames`; the SIL sets its own frame class)
         self.make_frame: FrameMaker = dbc_frames.message
-        # bus inputs: (live raw list, position) per signal, in the declared order
+        # bus inputs: (the receiver's row, position) per signal, in the declared order
         inputs = bind(codec, INPUT_SIGNALS)
-        self._input_sources = [(self.rx.raw(m), p)
-                               for m, p in zip(inputs.messages, inputs.positions, strict=True)]
+        #: the rows of :attr:`dbc.receive.Receiver.values` and positions of the bus inputs
+        self.input_rows = np.array([self.rx.slot(m).index for m in inputs.messages],
+                                   dtype=np.int64)
+        self.input_positions = np.array(inputs.positions, dtype=np.int64)
         self._bench_raw = self.rx.raw("TESTER_Bench")
         self._bench = bind_message(codec, "TESTER_Bench", BENCH).positions
         self._status = self._slow_frame("TCU_Status", STATUS)
@@ -258,6 +278,10 @@ class EcuNode:
         #: :func:`step_pack` on this node's arrays (written in place, never replaced)
         self._step_pack = bound(step_pack, self.core.mem, self.core.calv, self._tx_i,
                                self._tx_f, self._frames, rest=(0,))
+        #: :func:`load_inputs` on this node's memory and receiver
+        self._load_inputs = bound(load_inputs, self.core.mem, self.rx.values, self.input_rows,
+                                  self.input_positions, self.rx.st, self.rx.required_rows,
+                                  rest=(0.0, 0, 0, 0, False))
 
     def _slow_frame(self, name: str, signals: tuple[str, ...]) -> SlowFrame:
         """Frame id, packer, the positions of ``signals`` and the alive counter cell."""
@@ -317,10 +341,10 @@ class EcuNode:
             raws[p] = v
         return self.make_frame(now_s, frame_id, False, packer(*raws, counter[0]))
 
-    def _input_values(self, now_s: float) -> list[int]:
-        """The step inputs at ``now_s``, in the declared order (:data:`ecu.layout.INPUTS`)."""
-        valid = self.rx.inputs_valid(now_s)
-        values = [raw[p] for raw, p in self._input_sources]
+    def _write_inputs(self, now_s: float) -> None:
+        """The step's inputs at ``now_s`` into its memory (:func:`load_inputs`), after
+        the receiver's supervision to ``now_s``."""
+        self.rx.update(now_s)
         force_mode = self.force_mode
         probability = self.probability_raw
         limp = 0
@@ -340,8 +364,7 @@ class EcuNode:
                 probability = server.io_probability_raw
         last = self.rx.conflict_last_s
         conflict = last is not None and now_s - last <= ID_CONFLICT_HOLD_S
-        values += (valid, force_mode, probability, limp, conflict)
-        return values
+        self._load_inputs(now_s, force_mode, probability, limp, conflict)
 
     def tick(self, now_s: float) -> list[can.Message]:
         """One 10 ms cycle: inputs, step and both fast frames in one call, slow frames."""
@@ -357,7 +380,7 @@ class EcuNode:
         xcp = self.xcp
         # XCP commands first: a DOWNLOAD is in force in this step
         xcp_packets = xcp.serve() if xcp.pending else None
-        core.write_inputs(self._input_values(now_s))
+        self._write_inputs(now_s)
         self._step_pack(counter)
         if xcp.daq_running:
             daq = xcp.sample()

@@ -29,7 +29,7 @@ from dbc import kernel as dbc_kernel
 from dbc.binding import bind, bind_message
 from dbc.codec import Codec
 from dbc.frames import FrameMaker
-from dbc.receive import Receiver
+from dbc.receive import Receiver, fresh_at
 from dbc.secoc import SECURED, SecOc
 from plant_emulator.layout import S
 from plant_emulator.plant import Plant
@@ -108,6 +108,36 @@ def pack_due(s: np.ndarray, tx_i: np.ndarray, tx_f: np.ndarray, out: np.ndarray,
     return 3 if slow else 2
 
 
+@jit
+def take_up(s: np.ndarray, st: np.ndarray, values: np.ndarray, request_row: int,
+            torque_pos: int, active_pos: int, torque_scale: float, command_row: int,
+            ratio_pos: int, neutral_pos: int, ratio_scale: float, trusted: bool,
+            now_s: float) -> int:
+    """The TCU's last accepted frames into the plant's state at ``now_s`` (``values``
+    and ``st``: the plant receiver's :attr:`dbc.receive.Receiver.values` and ``st``):
+    a fresh, active engine request (only ``trusted``) to the engine, else its throttle
+    map; a fresh ratio command and its neutral request to the CVT, else its own map
+    with the forward clutch engaged.  Returns 1 (requesting) + 2 (commanding)."""
+    flags = 0
+    if trusted and fresh_at(st[request_row], now_s) and values[request_row, active_pos] != 0:
+        s[S.has_torque_request] = 1.0
+        s[S.torque_request_nm] = values[request_row, torque_pos] * torque_scale
+        flags = 1
+    else:
+        s[S.has_torque_request] = 0.0
+        s[S.torque_request_nm] = 0.0
+    if fresh_at(st[command_row], now_s):
+        s[S.has_ratio_command] = 1.0
+        s[S.ratio_command] = values[command_row, ratio_pos] * ratio_scale
+        s[S.neutral_request] = 1.0 if values[command_row, neutral_pos] != 0 else 0.0
+        flags += 2
+    else:
+        s[S.has_ratio_command] = 0.0
+        s[S.ratio_command] = 0.0
+        s[S.neutral_request] = 0.0
+    return flags
+
+
 class PlantNode:
     """Bus side of the plant emulator."""
 
@@ -139,9 +169,12 @@ class PlantNode:
         self._torque_index, self._active_index = request.positions
         self._torque_scale = request.scales[0]
         self._request_slot = self.rx.slot("TCU_EngineRequest")
-        # Receiver.is_fresh of the two, bound (dbc.receive.fresh_at)
-        self._request_fresh = self.rx.fresh_check("TCU_EngineRequest")
-        self._command_fresh = self.rx.fresh_check("TCU_Command")
+        #: :func:`take_up` on the plant's state and this node's receiver
+        self._take_up = bound(
+            take_up, plant.state, self.rx.st, self.rx.values, self._request_slot.index,
+            self._torque_index, self._active_index, self._torque_scale,
+            self._command_slot.index, self._ratio_index, self._neutral_index,
+            self._ratio_scale, rest=(True, 0.0))
         self.tcu_requesting = False
         #: builds the frames sent (:mod:`dbc.frames`; the SIL sets its own frame class)
         self.make_frame: FrameMaker = dbc_frames.message
@@ -180,29 +213,15 @@ class PlantNode:
         the freshest TCU frames (or none)."""
         if self._is_at or not self.use_tcu:
             return
-        slot = self._request_slot
         conflict_s = self.rx.conflict_last_s
         trusted = conflict_s is None or now_s - conflict_s > CONFLICT_HOLD_S
         if not trusted:  # the engine follows the pedal: never more than it asks
             self.untrusted_ticks += 1
             if self.untrusted_first_s is None:
                 self.untrusted_first_s = now_s
-        if trusted and self._request_fresh(now_s) and slot.raw[self._active_index]:
-            self.plant.torque_request_nm = slot.raw[self._torque_index] * self._torque_scale
-            self.tcu_requesting = True
-        else:
-            self.plant.torque_request_nm = None
-            self.tcu_requesting = False
-        slot = self._command_slot
-        if self._command_fresh(now_s):
-            raw = slot.raw[self._ratio_index]
-            self.plant.ratio_command = raw * self._ratio_scale
-            self.plant.neutral_request = bool(slot.raw[self._neutral_index])
-            self.tcu_commanding = True
-        else:  # no command: the CVT's own map, the forward clutch engaged
-            self.plant.ratio_command = None
-            self.plant.neutral_request = False
-            self.tcu_commanding = False
+        flags = self._take_up(trusted, now_s)
+        self.tcu_requesting = bool(flags & 1)
+        self.tcu_commanding = bool(flags & 2)
 
     # -- transmit ---------------------------------------------------------------
     @property

@@ -52,17 +52,22 @@ def test_a_bound_kernel_gives_what_numbas_dispatch_gives() -> None:
     st_b = st_a.copy()
     scratch_a = np.zeros(len(spec.signals), dtype=np.int64)
     scratch_b = scratch_a.copy()
-    call = cvtjit.bound(receive_frame, rx._tx_i, row, scratch_a, st_a,
+    values_a = np.zeros(len(spec.signals), dtype=np.int64)
+    values_b = values_a.copy()
+    call = cvtjit.bound(receive_frame, rx._tx_i, row, scratch_a, values_a, st_a,
                         rest=(bytearray(8), 0.0, 0.0))
     decisions = set()
     for now_s, frame_id, data in frames:
         if frame_id != spec.frame_id:
             continue
         got = call(data, now_s, now_s)
-        want = receive_frame(rx._tx_i, row, scratch_b, st_b, data, now_s, now_s)
+        want = receive_frame(rx._tx_i, row, scratch_b, values_b, st_b, data, now_s, now_s)
         assert got == want
         assert np.array_equal(st_a, st_b, equal_nan=True)
         assert np.array_equal(scratch_a, scratch_b)
+        assert np.array_equal(values_a, values_b)
+        if got[0] == 0:  # accepted: its values stored
+            assert np.array_equal(values_a, scratch_a)
         decisions.add(got[0])
     assert len(decisions) >= 3  # accepted, and at least two reasons to reject
 
@@ -79,7 +84,7 @@ def test_the_receive_path_decides_the_same_for_bytes_and_bytearrays() -> None:
     assert by_bytearray.counts == by_bytes.counts
     assert by_bytearray.counts.accepted > 0 and by_bytearray.counts.rejected > 0
     for frame_id, slot in by_bytearray.slots.items():
-        assert slot.raw == by_bytes.slots[frame_id].raw
+        assert slot.raw.tolist() == by_bytes.slots[frame_id].raw.tolist()
 
 
 def test_without_compiled_kernels_bound_is_the_function_with_its_arguments(

@@ -7,11 +7,11 @@ inputs, the candump -L lines and the sample row.  Every algorithm in it is the o
 python-can lane runs, called here: the driver and the physics
 (:func:`plant_emulator.drivers.drive_advance`), the packing and E2E
 (:func:`plant_emulator.node.pack_due`, :func:`ecu.node.step_pack`), the receive checks
-and supervision (:func:`dbc.receive.receive_frame`, :func:`dbc.receive.supervise`,
-:func:`dbc.receive.inputs_valid_at`, :func:`dbc.receive.fresh_at`), the TCU's step
-(inside ``step_pack``) and the sample row (:func:`tools.sim.sil_kernel.sample_row`).
-What is here is the nodes' glue between them, as :class:`ecu.node.EcuNode.tick` and
-:class:`plant_emulator.node.PlantNode` do it, and the log line.
+and supervision (:func:`dbc.receive.receive_frame`, :func:`dbc.receive.supervise`), the
+TCU's inputs (:func:`ecu.node.load_inputs`) and step (inside ``step_pack``), the plant's
+take-up of the TCU's frames (:func:`plant_emulator.node.take_up`) and the sample row
+(:func:`tools.sim.sil_kernel.sample_row`).  What is here is the rest of the nodes' glue
+between them, as :class:`ecu.node.EcuNode.tick` does it, and the log line.
 
 With a fault filter it takes only the filter's quiet ticks, those before the next
 fault's window (:meth:`tools.sim.faults.FaultInjector.quiet_ticks`): the filter passes
@@ -42,16 +42,14 @@ import numpy as np
 
 from cvtbase.jit import bound, jit
 from cvtbase.timing import CONTROL_PERIOD_S, CONTROL_PERIOD_US
-from dbc.binding import bind
 from dbc.kernel import pack_frame
-from dbc.receive import ST_LAST_TIME, fresh_at, inputs_valid_at, receive_frame, supervise
+from dbc.receive import ST_LAST_TIME, receive_frame, supervise
 from ecu import dtc as dtcm
 from ecu.core import RUN
-from ecu.layout import INPUT_SIGNALS, MEM, OUT
-from ecu.node import MonitorSeen, step_pack
+from ecu.layout import MEM, OUT
+from ecu.node import MonitorSeen, load_inputs, step_pack
 from plant_emulator.drivers import D_N_FULL, drive_advance
-from plant_emulator.layout import S
-from plant_emulator.node import pack_due
+from plant_emulator.node import pack_due, take_up
 from tools.sim.sil_kernel import PLANT_SOURCES, sample_row
 
 # the glue's integer cells (``g``)
@@ -192,10 +190,11 @@ def run_ticks(
         codec_tx_f: np.ndarray, slow_rows: np.ndarray, slow_lengths: np.ndarray,
         status_pos: np.ndarray, rxerr_pos: np.ndarray, slow_values: np.ndarray,
         status_values: np.ndarray, rxerr_values: np.ndarray, slow_out: np.ndarray,
-        t_st: np.ndarray, t_scratch: np.ndarray, t_rows: np.ndarray, t_lengths: np.ndarray,
-        required: np.ndarray, in_rows: np.ndarray, in_pos: np.ndarray,
+        t_st: np.ndarray, t_scratch: np.ndarray, t_values: np.ndarray, t_rows: np.ndarray,
+        t_lengths: np.ndarray, required: np.ndarray, in_rows: np.ndarray, in_pos: np.ndarray,
         # the plant's receiver and inputs
-        p_st: np.ndarray, p_scratch: np.ndarray, p_rows: np.ndarray, p_lengths: np.ndarray,
+        p_st: np.ndarray, p_scratch: np.ndarray, p_values: np.ndarray, p_rows: np.ndarray,
+        p_lengths: np.ndarray,
         request_row: int, torque_pos: int, active_pos: int, torque_scale: float,
         command_row: int, ratio_pos: int, neutral_pos: int, ratio_scale: float,
         # the sample rows (sample_row) and the log
@@ -205,14 +204,14 @@ def run_ticks(
         g: np.ndarray, gf: np.ndarray, mon: np.ndarray, mon_rows: np.ndarray,
         b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray, b_p_tx_i: np.ndarray,
         b_t_st: np.ndarray, b_p_st: np.ndarray, b_t_scratch: np.ndarray,
-        b_p_scratch: np.ndarray, b_g: np.ndarray, b_gf: np.ndarray,
+        b_p_scratch: np.ndarray, b_t_values: np.ndarray, b_p_values: np.ndarray,
+        b_g: np.ndarray, b_gf: np.ndarray,
         t_us: int, max_ticks: int) -> int:
     """Up to ``max_ticks`` plain ticks after the one at ``t_us`` (each: the driver and
     ``steps`` plant steps of ``step_us``, the driver asked every ``per_call`` of them,
     then the tick); returns how many it ran, or ``-n - 1`` when
     tick ``n`` of the call was not plain: then every array is as it was at the call (the
     caller runs the ``n`` plain ticks again, the same, then that one in Python)."""
-    n_in = in_rows.shape[0]
     counter_row = p_tx_i.shape[0] - 1
     state = 0
     # every array a tick changes, as at the call (a tick that is not plain puts them back)
@@ -224,6 +223,8 @@ def run_ticks(
     b_p_st[:] = p_st
     b_t_scratch[:] = t_scratch
     b_p_scratch[:] = p_scratch
+    b_t_values[:] = t_values
+    b_p_values[:] = p_values
     b_g[:] = g
     b_gf[:] = gf
     for done in range(max_ticks):
@@ -257,6 +258,7 @@ def run_ticks(
                 continue
             code, lost, stranger = receive_frame(codec_tx_i, t_rows[slot],
                                                  t_scratch[slot, :t_lengths[slot]],
+                                                 t_values[slot, :t_lengths[slot]],
                                                  t_st[slot], data, now_s, now_s)
             if code != 0 or lost != 0 or stranger:
                 plain = False
@@ -269,13 +271,9 @@ def run_ticks(
             if supervise(t_st, now_s) != 0:
                 plain = False
         if plain:
-            for i in range(n_in):
-                mem[MEM.inputs + i] = t_scratch[in_rows[i], in_pos[i]]
-            mem[MEM.inputs + n_in] = 1 if inputs_valid_at(t_st, required, now_s) else 0
-            mem[MEM.inputs + n_in + 1] = g[G_FORCE]
-            mem[MEM.inputs + n_in + 2] = g[G_PROBABILITY]
-            mem[MEM.inputs + n_in + 3] = 0  # no limp-home request (no bench frame)
-            mem[MEM.inputs + n_in + 4] = 0  # no ID conflict
+            # (no limp-home request: no bench frame; no ID conflict)
+            load_inputs(mem, t_values, in_rows, in_pos, t_st, required, now_s, g[G_FORCE],
+                        g[G_PROBABILITY], 0, False)
             step_pack(mem, calv, t_tx_i, t_tx_f, t_out, counter)
             state = mem[MEM.outputs + OUT.tcu_state]
             g[G_STATE_TICKS + state] += 1
@@ -334,7 +332,8 @@ def run_ticks(
                     g[G_P_IGNORED] += 1
                     continue
                 code, lost, stranger = receive_frame(
-                    codec_tx_i, p_rows[slot], p_scratch[slot, :p_lengths[slot]], p_st[slot],
+                    codec_tx_i, p_rows[slot], p_scratch[slot, :p_lengths[slot]],
+                    p_values[slot, :p_lengths[slot]], p_st[slot],
                     _tcu_frame(t_out, slow_out, slow_lengths, f), now_s, now_s)
                 if code != 0 or lost != 0 or stranger:
                     plain = False
@@ -349,28 +348,16 @@ def run_ticks(
             p_st[:] = b_p_st
             t_scratch[:] = b_t_scratch
             p_scratch[:] = b_p_scratch
+            t_values[:] = b_t_values
+            p_values[:] = b_p_values
             g[:] = b_g
             gf[:] = b_gf
             return -done - 1
         # the plant takes the TCU's frames up (PlantNode.apply_inputs, trusted)
-        if fresh_at(p_st[request_row], now_s) and p_scratch[request_row, active_pos] != 0:
-            s[S.has_torque_request] = 1.0
-            s[S.torque_request_nm] = p_scratch[request_row, torque_pos] * torque_scale
-            g[G_REQUESTING] = 1
-        else:
-            s[S.has_torque_request] = 0.0
-            s[S.torque_request_nm] = 0.0
-            g[G_REQUESTING] = 0
-        if fresh_at(p_st[command_row], now_s):
-            s[S.has_ratio_command] = 1.0
-            s[S.ratio_command] = p_scratch[command_row, ratio_pos] * ratio_scale
-            s[S.neutral_request] = 1.0 if p_scratch[command_row, neutral_pos] != 0 else 0.0
-            g[G_COMMANDING] = 1
-        else:
-            s[S.has_ratio_command] = 0.0
-            s[S.ratio_command] = 0.0
-            s[S.neutral_request] = 0.0
-            g[G_COMMANDING] = 0
+        flags = take_up(s, p_st, p_values, request_row, torque_pos, active_pos, torque_scale,
+                        command_row, ratio_pos, neutral_pos, ratio_scale, True, now_s)
+        g[G_REQUESTING] = flags & 1
+        g[G_COMMANDING] = flags >> 1
         if record:
             sample_row(s, PLANT_SOURCES, mem, tcu_sources, scales, table, g[G_ROW], now_s)
             g[G_ROW] += 1
@@ -399,9 +386,6 @@ class LockstepTicks:
         self.t_route = self._route(t_rx, p_rx, self.t_ids)
         self.t_slots = list(t_rx.slots.values())
         self.p_slots = list(p_rx.slots.values())
-        inputs = bind(codec, INPUT_SIGNALS)
-        in_rows = np.array([t_rx.slot(m).index for m in inputs.messages], dtype=np.int64)
-        in_pos = np.array(inputs.positions, dtype=np.int64)
         request, command = p_rx.slot("TCU_EngineRequest"), p_rx.slot("TCU_Command")
         self.g = np.zeros(G_SIZE, dtype=np.int64)
         assert len(tcu._timeout_slots) == MON_MEM - MON_LAST
@@ -430,9 +414,9 @@ class LockstepTicks:
             self.slow_values,
             np.zeros(len(slow_specs[0].signals)), np.zeros(len(slow_specs[1].signals)),
             np.zeros(16, dtype=np.uint8),
-            t_rx.st, t_rx.scratch, rows[0], lengths[0], t_rx.required_rows,
-            in_rows, in_pos,
-            p_rx.st, p_rx.scratch, rows[1], lengths[1],
+            t_rx.st, t_rx.scratch, t_rx.values, rows[0], lengths[0], t_rx.required_rows,
+            tcu.input_rows, tcu.input_positions,
+            p_rx.st, p_rx.scratch, p_rx.values, rows[1], lengths[1],
             request.index, plant_node._torque_index, plant_node._active_index,
             plant_node._torque_scale,
             command.index, plant_node._ratio_index, plant_node._neutral_index,
@@ -444,7 +428,7 @@ class LockstepTicks:
             np.array([slot.index for _, slot in tcu._timeout_slots], dtype=np.int64),
             plant.state.copy(), d.state.copy(), core.mem.copy(), plant_node._tx_i[-1].copy(),
             t_rx.st.copy(), p_rx.st.copy(), t_rx.scratch.copy(), p_rx.scratch.copy(),
-            self.g.copy(), self.gf.copy())
+            t_rx.values.copy(), p_rx.values.copy(), self.g.copy(), self.gf.copy())
         self._call: Any = None
         self._full_times: Any = None
         #: ticks run by :func:`run_ticks` so far, and calls it put back (a tick not plain)
@@ -526,14 +510,11 @@ class LockstepTicks:
         self.sampler.rows = v[G_ROW]
         plant_node.tcu_requesting = bool(v[G_REQUESTING])
         plant_node.tcu_commanding = bool(v[G_COMMANDING])
-        for rx, slots, accepted, ignored in ((self.t_rx, self.t_slots, G_T_ACCEPTED, G_T_IGNORED),
-                                             (self.p_rx, self.p_slots, G_P_ACCEPTED, G_P_IGNORED)):
+        # (the frames' values are in the receivers' values, which the slots' raw are)
+        for rx, accepted, ignored in ((self.t_rx, G_T_ACCEPTED, G_T_IGNORED),
+                                      (self.p_rx, G_P_ACCEPTED, G_P_IGNORED)):
             rx.counts.accepted += v[accepted]
             rx.counts.ignored += v[ignored]
-            last = rx.st[:, ST_LAST_TIME].tolist()
-            for slot in slots:  # accepted in these ticks: the values of its last frame
-                if last[slot.index] != slot.last_time_s:
-                    slot.raw[:] = slot.scratch.tolist()
             rx.sync_slots()
         if self.recorder is not None and v[G_POS]:
             self.recorder.write_text(self.buf[:v[G_POS]].tobytes().decode("ascii"),

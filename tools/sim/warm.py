@@ -64,13 +64,14 @@ def _roots() -> tuple[Any, ...]:
     """The root of each group's tree: the kernels the loop calls (their callees are
     compiled with them)."""
     # start-up: the kernels' modules only when the cache is checked, not for --help
-    from ecu.node import step_pack
-    from plant_emulator.node import pack_frames
+    from ecu.node import load_inputs, step_pack
+    from plant_emulator.node import pack_due, take_up
     from plant_emulator.physics import steady_fuel_grid  # (the summary's static optimum)
     from tools.logio.csv_kernel import format_rows  # (signals.csv)
     from tools.sim.lockstep_kernel import run_ticks  # (the lock-step lane)
 
-    return step_pack, drive_advance, pack_frames, steady_fuel_grid, format_rows, run_ticks
+    return (step_pack, load_inputs, drive_advance, pack_due, take_up, steady_fuel_grid,
+            format_rows, run_ticks)
 
 
 def kernels_missing() -> bool:

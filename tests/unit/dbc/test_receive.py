@@ -39,7 +39,7 @@ def _only(rx: Receiver, reason: str, n: int = 1) -> None:
 
 def test_good_frame_is_accepted_and_stored(rx: Receiver) -> None:
     assert rx.receive(0x110, _driver(0), 0.0) is not None
-    assert rx.raw("PLANT_Driver") == [200, 0, 1234]
+    assert rx.raw("PLANT_Driver").tolist() == [200, 0, 1234]
     assert rx.counts.accepted == 1
 
 
