@@ -295,6 +295,13 @@ class DtcMemory:
         self._version += 1
 
     # -- results ---------------------------------------------------------------
+    def repeats(self, ticks: int = MONITOR_TICKS) -> bool:
+        """Whether a period (``ticks`` long) whose results are the last period's (which
+        the caller knows) would change nothing: the memory settled on them (and nothing
+        changed it since).  Then :meth:`update` need not be given them."""
+        settled = self._settled
+        return settled is not None and settled[0] == self._version and settled[1] == ticks
+
     def update(self, monitors: Monitors, ticks: int = MONITOR_TICKS) -> None:
         """One monitor period's results (``ticks`` long): debounce and status.  The same
         results as a period that changed nothing, on the same records, change nothing

@@ -8,6 +8,7 @@ line; the others keep working.
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -200,6 +201,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         interrupt.reset()
         sys.unraisablehook = previous_hook
+        if _run_as_the_command():
+            # the process ends next, every output closed: its heap (numba's types, a
+            # run's objects) not gone through by the collector at exit, a quarter to
+            # half a second of a whole `cvtbench sim` (docs/BENCHMARKS.md)
+            gc.freeze()
 
 
 def _main(argv: list[str]) -> int:

@@ -187,3 +187,29 @@ def test_quiet_ticks_end_before_a_fault_s_first_tick(t_us: int) -> None:
     assert injector.quiet_ticks(t_us, 10_000, 3) == min(first, 3)
     injector._held.append((99.0, None))  # type: ignore[arg-type]
     assert injector.quiet_ticks(t_us, 10_000, 10_000) == 0
+
+
+def test_monitor_periods_skipped_after_a_call_are_those_that_change_nothing(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The periods a call's replay skips (from its third on, the same flags, a settled
+    DTC memory) leave the DTC memory as running every one does: faults confirm DTCs,
+    which then heal, between long plain stretches."""
+    from ecu import dtc as dtcm
+    from tools.sim.faults import parse_faults
+
+    def records(repeats: bool) -> tuple[Any, int]:
+        if not repeats:
+            monkeypatch.setattr(dtcm.DtcMemory, "repeats", lambda self, ticks=10: False)
+        injector = parse_faults(["silence@5-7", "crc@20-23", "value@40-44:OutputSpeed=0"])
+        result = run_sil(load_vehicle_params(), _cycle(), load_calibration(),
+                         SilConfig(duration_s=90.0, bus="lockstep"), frame_filter=injector)
+        monkeypatch.undo()
+        assert result.tcu is not None
+        memory = result.tcu.dtc
+        return ({n: (r.status, r.fdc, r.occurrences, r.ageing, r.snapshot)
+                 for n, r in memory.records.items()}, memory._version)
+
+    skipped, full = records(True), records(False)
+    assert skipped == full
+    confirmed = [n for n, r in skipped[0].items() if r[2] > 0]
+    assert len(confirmed) >= 2, skipped[0]

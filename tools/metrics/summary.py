@@ -36,6 +36,7 @@ from plant_emulator.run import RECOVERY_S, Trace
 from plant_emulator.run import summary as plant_summary
 from tools.logio.column_file import BLOCK_ROWS, ColumnFile
 from tools.logio.csv_kernel import CELL_BYTES, GENERAL, format_rows
+from tools.metrics.optimum_kernel import least_fuel
 from tools.metrics.tcu_metrics import tcu_metrics
 
 CSV_FORMATS = {
@@ -408,15 +409,6 @@ def _fuel_table(engine_params: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return speeds, table, full
 
 
-def _static_fuel(table: np.ndarray, row: np.ndarray, torque_nm: np.ndarray) -> np.ndarray:
-    """Fuel g/s from ``table`` at speed rows ``row`` and torques ``torque_nm`` (same
-    shape), linear in torque (clipped to the grid)."""
-    pos = np.clip(torque_nm / OPTIMUM_TORQUE_STEP_NM, 0.0, table.shape[1] - 1.0)
-    j = np.minimum(np.floor(pos).astype(np.int64), table.shape[1] - 2)
-    frac = pos - j
-    return table[row, j] * (1.0 - frac) + table[row, j + 1] * frac
-
-
 def static_optimum(columns: Mapping[str, np.ndarray], params: Any, transmission: str = "cvt",
                    fuel_g: float | None = None,
                    wheel_energy_kwh: float | None = None) -> dict[str, float]:
@@ -475,27 +467,12 @@ def static_optimum(columns: Mapping[str, np.ndarray], params: Any, transmission:
     locked = np.abs(n_e - columns["turbine_speed_rpm"]) < LOCKED_SLIP_RPM
     candidates = np.nonzero(locked & (power_w > 0.0) & (n_out > 0.0))[0]
     omega = speeds * (np.pi / 30.0)
-    all_rows = np.arange(speeds.size)
-    least = np.full(candidates.size, np.inf)
-    own = np.full(candidates.size, np.nan)
-    for lo in range(0, candidates.size, 4096):
-        k = candidates[lo:lo + 4096]
-        need = power_w[k, None] / (cvt.efficiency * omega[None, :]) + cvt.oil_pump_torque_nm
-        f = _static_fuel(table, np.broadcast_to(all_rows, need.shape), need)
-        ok = ((speeds[None, :] >= cvt.ratio_min * n_out[k, None] - 1e-9)
-              & (speeds[None, :] <= cvt.ratio_max * n_out[k, None] + 1e-9)
-              & (need <= full[None, :]))
-        least[lo:lo + k.size] = np.where(ok, f, np.inf).min(axis=1)
-        # the same power at the run's own engine speed (between two grid rows)
-        x = np.clip((n_e[k] - speeds[0]) / OPTIMUM_SPEED_STEP_RPM, 0.0, speeds.size - 1.0)
-        i = np.minimum(np.floor(x).astype(np.int64), speeds.size - 2)
-        w = x - i
-        need_own = power_w[k] / (cvt.efficiency * n_e[k] * (np.pi / 30.0)) \
-            + cvt.oil_pump_torque_nm
-        f_own = (_static_fuel(table, i, need_own) * (1.0 - w)
-                 + _static_fuel(table, i + 1, need_own) * w)
-        own[lo:lo + k.size] = np.where(need_own <= full[i] * (1.0 - w) + full[i + 1] * w,
-                                       f_own, np.nan)
+    least = np.empty(candidates.size)
+    own = np.empty(candidates.size)
+    least_fuel(table, speeds, full, omega, power_w.astype(float), n_out, n_e,
+               candidates.astype(np.int64), float(cvt.efficiency),
+               float(cvt.oil_pump_torque_nm), float(cvt.ratio_min), float(cvt.ratio_max),
+               OPTIMUM_TORQUE_STEP_NM, OPTIMUM_SPEED_STEP_RPM, least, own)
     served = np.isfinite(least)
     covered = candidates[served]
     best = least[served]

@@ -520,7 +520,20 @@ class LockstepTicks:
             self.recorder.write_text(self.buf[:v[G_POS]].tobytes().decode("ascii"),
                                      v[G_FRAMES])
         n_in = MEM.outputs - MEM.inputs
-        for row in self.mon[:v[G_N_MONITOR]].tolist():  # the periods ended, in order
+        dtc = tcu.dtc
+        last_flags = None
+        for k, row in enumerate(self.mon[:v[G_N_MONITOR]].tolist()):  # in order
+            # From a call's third period on, the monitors' results are the last
+            # period's but for the engine-protection flags: in plain ticks no count
+            # moves (the first period's deltas and plausibility counts are to the
+            # period before the call, the second's are none), no message times out, no
+            # ID conflict, the plausibility bits stay.  With the flags the same too, a
+            # DTC memory that settled on the last results takes nothing from them.
+            flags = (row[MON_TESTED], row[MON_CLAMPED])
+            if k >= 2 and flags == last_flags and dtc.repeats():
+                dtc.maybe_save(row[MON_NOW])
+                continue
+            last_flags = flags
             cells = np.array(row[MON_MEM:], dtype=np.int64)
             tcu.monitor_period(row[MON_NOW], False, MonitorSeen(
                 cells[:n_in], cells[n_in:], row[MON_LAST:MON_MEM],

@@ -68,10 +68,11 @@ def _roots() -> tuple[Any, ...]:
     from plant_emulator.node import pack_due, take_up
     from plant_emulator.physics import steady_fuel_grid  # (the summary's static optimum)
     from tools.logio.csv_kernel import format_rows  # (signals.csv)
+    from tools.metrics.optimum_kernel import least_fuel  # (the static optimum's search)
     from tools.sim.lockstep_kernel import run_ticks  # (the lock-step lane)
 
     return (step_pack, load_inputs, drive_advance, pack_due, take_up, steady_fuel_grid,
-            format_rows, run_ticks)
+            least_fuel, format_rows, run_ticks)
 
 
 def kernels_missing() -> bool:
