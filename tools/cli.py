@@ -63,6 +63,12 @@ SUBCOMMANDS: dict[str, str] = {
 #: MF4 support (:func:`cvtbase.startup.without_mf4`: ~0.7 s of every node's start)
 NO_LOG_FILES = frozenset({"ecu", "plant", "bus-server", "tester", "diag", "a2l"})
 
+#: the subcommands whose process ends with its heap frozen (:func:`main`): the offline
+#: ones, which end when their files are written; not the nodes, the bus server and hil,
+#: whose ends other processes wait on and time
+FROZEN_AT_EXIT = frozenset({"sim", "compare", "calibrate", "sweep", "study", "replay",
+                            "analyze", "paper", "a2l"})
+
 EXIT_USER_ERROR = 2
 #: OS errors that are the machine's state, not a bug: one line and exit 2
 DISK_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG)
@@ -201,7 +207,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         interrupt.reset()
         sys.unraisablehook = previous_hook
-        if _run_as_the_command():
+        if _run_as_the_command() and chosen_command(argv) in FROZEN_AT_EXIT:
             # the process ends next, every output closed: its heap (numba's types, a
             # run's objects) not gone through by the collector at exit, a quarter to
             # half a second of a whole `cvtbench sim` (docs/BENCHMARKS.md)
