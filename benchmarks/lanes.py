@@ -96,6 +96,7 @@ def main() -> int:
     loops: dict[str, list[float]] = {lane: [] for lane in LANES}
     wholes: dict[str, list[float]] = {lane: [] for lane in LANES}
     faulted: dict[str, list[float]] = {lane: [] for lane in LANES}
+    faulted_logs: dict[str, set[str]] = {lane: set() for lane in LANES}
     logs: dict[str, set[str]] = {lane: set() for lane in LANES}
     files: dict[str, set[str]] = {lane: set() for lane in LANES}
     with tempfile.TemporaryDirectory(prefix="cvtbench-lanes-") as scratch:
@@ -111,13 +112,13 @@ def main() -> int:
                 files[lane].add(" ".join(f"{k}={v}" for k, v in sorted(hashes.items())))
                 rate, log = loop_rate(lane, args.duration, folder, faults)
                 faulted[lane].append(rate)
-                logs[lane + " faulted"] = logs.get(lane + " faulted", set()) | {log}
+                faulted_logs[lane].add(log)
             print(f"round {round_ + 1}: " + ", ".join(
                 f"{lane} loop {loops[lane][-1]:.0f}x, sim {wholes[lane][-1]:.2f} s, "
                 f"faulted loop {faulted[lane][-1]:.0f}x" for lane in LANES), flush=True)
     same = len(logs["virtual"] | logs["lockstep"]) == 1 and \
         len(files["virtual"] | files["lockstep"]) == 1 and \
-        len(logs["virtual faulted"] | logs["lockstep faulted"]) == 1
+        len(faulted_logs["virtual"] | faulted_logs["lockstep"]) == 1
     loop = {lane: statistics.median(v) for lane, v in loops.items()}
     whole = {lane: statistics.median(v) for lane, v in wholes.items()}
     print(f"\nmanhattan_bus, {args.repeat} alternating rounds, medians:")

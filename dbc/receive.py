@@ -712,17 +712,16 @@ class Receiver:
             self.conflict_first_s = now_s
 
     def _commit(self, slot: RxSlot, frame_id: int, data: bytes | bytearray,
-                now_s: float, checked: list[int] | None = None,
+                now_s: float, checked: list[int],
                 stamp_s: float | None = None) -> MessageSpec | None:
-        """The checks that keep state (early, stale, counter: :func:`commit_state`),
-        then store the values checked (``checked``, else those in ``slot.scratch``);
-        ``stamp_s`` the bus's timestamp of the frame (default ``now_s``: see
-        :meth:`receive`)."""
+        """A secured frame its authenticator verified: the checks that keep state
+        (early, stale, counter: :func:`commit_state`), then store its values checked
+        (``checked``); ``stamp_s`` the bus's timestamp of the frame (default ``now_s``:
+        see :meth:`receive`)."""
         counter = data[1] & 0x0F if slot.spec.counter is not None else -1  # bits 8..11
         code, lost, stranger = commit_state(slot.st, counter,
                                             now_s if stamp_s is None else stamp_s, now_s)
-        return self._committed(slot, frame_id, now_s, code, lost, stranger,
-                               slot.scratch.tolist() if checked is None else checked)
+        return self._committed(slot, frame_id, now_s, code, lost, stranger, checked)
 
     def _committed(self, slot: RxSlot, frame_id: int, now_s: float, code: int, lost: int,
                    stranger: bool, checked: list[int] | None) -> MessageSpec | None:
