@@ -672,6 +672,21 @@ class Receiver:
                       now_s: float) -> MessageSpec | None:
         """An authenticator frame: verify the waiting frame it links to, accept that one."""
         slot = self._auth_slot[auth_id]
+        entry = self.authenticated(auth_id, data, now_s)
+        if entry is None:
+            return None
+        return self._commit(slot, slot.spec.frame_id, entry[1], entry[0], entry[4], entry[5])
+
+    def authenticated(self, auth_id: int, data: bytes | bytearray,
+                      now_s: float) -> list[Any] | None:
+        """An authenticator frame's checks (:meth:`_authenticate` before it commits):
+        the waiting frames expired, its fields read, the waiting frame it links to
+        verified, the rejections counted; the entry of the frame it verified, taken
+        off the waiting list and its freshness value kept (None: none).  The lock-step
+        lane's compiled ticks (:mod:`tools.sim.lockstep_kernel`) verify their
+        authenticators here after the call, the receive checks of the frame being
+        the kernel's."""
+        slot = self._auth_slot[auth_id]
         frame_id = slot.spec.frame_id
         self._expire(slot, now_s)
         secoc = self.secoc
@@ -693,7 +708,7 @@ class Receiver:
                     failed = pending.pop(0)[3]
                     self._reject("auth_mac" if failed else "auth_missing", frame_id, now_s)
                 slot.last_fv = fv
-                return self._commit(slot, frame_id, entry[1], entry[0], entry[4], entry[5])
+                return entry
             if code == VERIFY_FRESHNESS:
                 del pending[k]
                 self._reject("auth_freshness", frame_id, now_s)

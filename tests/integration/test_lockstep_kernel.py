@@ -168,6 +168,105 @@ def test_a_fault_filter_s_quiet_ticks_are_compiled(tmp_path: Path) -> None:
     assert virtual.compiled_ticks == 0
 
 
+KEY = bytes(range(16))
+
+
+def _both(tmp_path: Path, duration_s: float, **config: Any) -> dict[str, tuple[SilResult, bytes]]:
+    runs = {}
+    for bus in ("virtual", "lockstep"):
+        log = tmp_path / f"{bus}.log"
+        result = run_sil(load_vehicle_params(), _cycle(), load_calibration(),
+                         SilConfig(duration_s=duration_s, bus=bus, **config), log_path=log)
+        runs[bus] = (result, log.read_bytes())
+    (virtual, v_log), (lockstep, l_log) = runs["virtual"], runs["lockstep"]
+    assert v_log == l_log
+    ours, theirs = _columns(lockstep), _columns(virtual)
+    assert ours.keys() == theirs.keys()
+    assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
+    for node in ("tcu", "plant_node"):
+        assert getattr(virtual, node).rx.counts == getattr(lockstep, node).rx.counts
+    return runs
+
+
+def test_a_secoc_run_is_compiled_its_authenticators_signed_and_verified_after_each_call(
+        tmp_path: Path) -> None:
+    """With SecOC every tick is compiled but the first; each call's authenticators are
+    signed and verified after it by the nodes' own SecOC (the MAC is the cryptography
+    package's): the log (the authenticators' bytes too), the columns and the receive
+    counts are the virtual lane's, and the receivers accepted every freshness value the
+    senders sent."""
+    runs = _both(tmp_path, 30.0, secoc_key=KEY)
+    lockstep, log = runs["lockstep"]
+    assert lockstep.compiled_ticks == 3000 and lockstep.compiled_calls_undone == 0
+    assert lockstep.tcu is not None
+    # the plant's frames and the TCU's, each followed by its authenticator
+    lines = log.decode().splitlines()
+    codec = lockstep.tcu.codec
+    names = {codec.message(n).frame_id: n for n in
+             ("PLANT_Driver", "PLANT_DriverAuth", "TCU_Command", "TCU_CommandAuth")}
+    seen = [names.get(int(line.split()[2].split("#")[0], 16)) for line in lines]
+    assert seen.count("PLANT_DriverAuth") == seen.count("PLANT_Driver") == 3001
+    assert seen.count("TCU_CommandAuth") == seen.count("TCU_Command") == 3001
+    for rx, senders in ((lockstep.tcu.rx, lockstep.plant_node.secoc),
+                        (lockstep.plant_node.rx, lockstep.tcu.secoc)):
+        assert rx.counts.auth_missing == rx.counts.auth_mac == rx.counts.auth_freshness == 0
+        for frame_id, slot in rx.slots.items():
+            if slot.secured:
+                assert slot.last_fv == senders._tx_fv[frame_id] > 0
+                assert not slot.pending
+
+
+def test_an_authenticator_failing_after_a_call_puts_the_call_back(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Part-way through the run the plant signs with another key than the TCU's: from then
+    on every plant frame fails its authentication.  On the lock-step lane the check after
+    the next call fails, the call is put back (and the nodes' SecOC state with it) and the
+    run goes on in Python; both lanes give the same bytes and counts."""
+    from dbc import secoc as secoc_module
+
+    made: list[secoc_module.SecOc] = []
+
+    def recorded(key: bytes, codec: Any) -> secoc_module.SecOc:
+        made.append(secoc_module.SecOc(key, codec))
+        return made[-1]
+
+    monkeypatch.setattr(sil_module, "SecOc", recorded)
+    calls = [0]
+
+    def progress(_fraction: float) -> None:
+        calls[0] += 1
+        if calls[0] == 5:  # the plant's (made first) from now on with another key
+            made[-2]._base = secoc_module._cmac(bytes(16))
+
+    runs = {}
+    for bus in ("virtual", "lockstep"):
+        made.clear()
+        calls[0] = 0
+        log = tmp_path / f"{bus}.log"
+        result = run_sil(load_vehicle_params(), _cycle(), load_calibration(),
+                         SilConfig(duration_s=20.0, bus=bus, secoc_key=KEY), log_path=log,
+                         progress=progress)
+        runs[bus] = (result, log.read_bytes())
+    (virtual, v_log), (lockstep, l_log) = runs["virtual"], runs["lockstep"]
+    assert v_log == l_log
+    assert lockstep.tcu is not None and virtual.tcu is not None
+    assert lockstep.tcu.rx.counts == virtual.tcu.rx.counts
+    assert lockstep.tcu.rx.counts.auth_mac > 300
+    ours, theirs = _columns(lockstep), _columns(virtual)
+    assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
+    assert lockstep.compiled_calls_undone == 1
+    assert 0 < lockstep.compiled_ticks < 1000
+
+
+def test_a_bench_mode_run_is_compiled_while_no_bench_frame_is_fresh(tmp_path: Path) -> None:
+    """Bench mode with no tester: no TESTER_Bench frame arrives, TCU_Status says BenchMode,
+    and every tick but the first is compiled, with the virtual lane's bytes."""
+    runs = _both(tmp_path, 10.0, bench_mode=True)
+    lockstep, log = runs["lockstep"]
+    assert lockstep.compiled_ticks == 1000
+    assert lockstep.tcu is not None and lockstep.tcu.bench_mode
+
+
 @pytest.mark.parametrize("t_us", [0, 990_000, 1_990_000, 2_000_000, 2_010_000, 6_000_000])
 def test_quiet_ticks_end_before_a_fault_s_first_tick(t_us: int) -> None:
     """:meth:`FaultInjector.quiet_ticks` counts the ticks before the first one at which

@@ -13,6 +13,18 @@ take-up of the TCU's frames (:func:`plant_emulator.node.take_up`) and the sample
 (:func:`tools.sim.sil_kernel.sample_row`).  What is here is the rest of the nodes' glue
 between them, as :class:`ecu.node.EcuNode.tick` does it, and the log line.
 
+With SecOC (:mod:`dbc.secoc`) each secured frame's receive checks take it at once (the
+same :func:`dbc.receive.receive_frame`: its authenticator follows it with nothing
+between, so checking it then and committing it with the authenticator come to the
+same), and its authenticator frame is left for after the call: its log line with the
+data to come, and a row of what was sent.  After the call :meth:`LockstepTicks.run`
+signs each one with its sender's :class:`dbc.secoc.SecOc` and has the receiver verify
+it (:meth:`dbc.receive.Receiver.authenticated`), in send order, as the python-can lane
+does them (the MAC is the ``cryptography`` package's AES-CMAC, which a compiled call
+cannot run); the digits go into the lines.  One that fails puts the whole call back
+and the rest of the run goes on in Python.  In bench mode the calls start only while
+no bench frame is fresh (none arrives in them).
+
 With a fault filter it takes only the filter's quiet ticks, those before the next
 fault's window (:meth:`tools.sim.faults.FaultInjector.quiet_ticks`): the filter passes
 their frames unchanged and keeps nothing of them.  The ticks in a window go through the
@@ -36,6 +48,7 @@ and from them around each call.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -75,7 +88,9 @@ G_SLOW_SENT = 18     # PlantNode._slow_sent
 G_STATUS_COUNTER = 19  # TCU_Status's alive counter (EcuNode._status)
 G_RXERR_COUNTER = 20   # TCU_RxErrors's (EcuNode._rx_errors)
 G_N_MONITOR = 21     # monitor periods ended in this call (their rows of ``mon``)
-G_STATE_TICKS = 22   # EcuNode.state_ticks (4 cells)
+G_AUTHERR_COUNTER = 22  # TCU_AuthErrors's (EcuNode._auth_errors; SecOC)
+G_N_SIGNED = 23      # authenticators sent in this call (their rows of ``rec_*``; SecOC)
+G_STATE_TICKS = 24   # EcuNode.state_ticks (4 cells)
 G_SIZE = G_STATE_TICKS + 4
 # the glue's float cells (``gf``)
 GF_RUN_SINCE = 0     # EcuNode._run_since_s (NaN: None)
@@ -87,12 +102,20 @@ MON_NOW, MON_TESTED, MON_CLAMPED, MON_LAST = 0, 1, 2, 3
 MON_MEM = MON_LAST + 3
 #: monitor periods a call records at most
 MONITOR_ROWS = 256
-#: a tick's log lines fit in this many bytes (8 frames of at most 60)
-TICK_LOG_BYTES = 512
-#: the TCU's 100 ms frames' values (``slow``): TCU_Status's, then TCU_RxErrors's, in the
-#: order of ecu.node.STATUS and ecu.node.RX_ERRORS
+#: a tick sends at most this many frames (with SecOC: six of the plant's, eight of the TCU's);
+#: the log buffer keeps room for them, each a line of at most the prefix buffer's length
+TICK_LOG_FRAMES = 16
+#: the TCU's 100 ms frames' values (``slow``): TCU_Status's, TCU_RxErrors's, then (SecOC)
+#: TCU_AuthErrors's, in the order of ecu.node.STATUS, RX_ERRORS and AUTH_ERRORS
 N_STATUS = 5
-N_SLOW_VALUES = 10
+N_RXERR = 5
+N_SLOW_VALUES = 13
+#: a SecOC tick sends at most this many authenticators (three plant frames, two TCU's)
+TICK_SIGNED = 5
+#: an authenticator's row of ``rec_i``: who sent it (0 the plant, 1 the TCU), the
+#: Authentic PDU's ID, where its data's hex digits are in the log buffer (-1: no log),
+#: the Authentic PDU's length
+REC_SENDER, REC_ID, REC_POS, REC_LENGTH = 0, 1, 2, 3
 _HEX = np.frombuffer(b"0123456789ABCDEF", dtype=np.uint8).copy()
 
 
@@ -169,10 +192,61 @@ def put_line(buf: np.ndarray, pos: int, prefix: np.ndarray, n_prefix: int, frame
 @jit
 def _tcu_frame(t_out: np.ndarray, slow_out: np.ndarray, slow_lengths: np.ndarray,
                f: int) -> np.ndarray:
-    """The TCU's frame ``f`` of a tick: the step's three, then TCU_Status, TCU_RxErrors."""
+    """The TCU's frame ``f`` of a tick: the step's three, then TCU_Status, TCU_RxErrors
+    (and with SecOC TCU_AuthErrors)."""
     if f < 3:
         return t_out[8 * f:8 * f + 8]
     return slow_out[8 * (f - 3):8 * (f - 3) + slow_lengths[f - 3]]
+
+
+@jit
+def _authenticator(buf: np.ndarray, g: np.ndarray, log: bool, prefix: np.ndarray,
+                   n_prefix: int, auth_id: int, zeros: np.ndarray, rec_i: np.ndarray,
+                   rec_d: np.ndarray, rec_t: np.ndarray, sender: int, frame_id: int,
+                   data: np.ndarray, now_s: float) -> None:
+    """An Authentic PDU's authenticator frame (SecOC), right after it: its log line with
+    the data left for later, and a row of ``rec_*`` for :meth:`LockstepTicks.run` to sign
+    it and verify it after the call with the nodes' :class:`dbc.secoc.SecOc`, and to
+    write its data into the line (the MAC is the ``cryptography`` package's, which a
+    compiled call cannot run; nothing in a plain tick reads the authenticator's bytes
+    but the receiver's verification, which the row keeps)."""
+    n = g[G_N_SIGNED]
+    rec_i[n, REC_POS] = -1
+    if log:
+        rec_i[n, REC_POS] = g[G_POS] + n_prefix + 5  # after "(TS) CHANNEL ID#"
+        g[G_POS] = put_line(buf, g[G_POS], prefix, n_prefix, auth_id, zeros)
+        g[G_FRAMES] += 1
+    rec_i[n, REC_SENDER] = sender
+    rec_i[n, REC_ID] = frame_id
+    rec_i[n, REC_LENGTH] = data.shape[0]
+    rec_d[n, :data.shape[0]] = data
+    rec_t[n] = now_s
+    g[G_N_SIGNED] = n + 1
+
+
+@jit
+def put_back(s: np.ndarray, d: np.ndarray, mem: np.ndarray, p_tx_i: np.ndarray,
+             t_st: np.ndarray, p_st: np.ndarray, t_scratch: np.ndarray, p_scratch: np.ndarray,
+             t_values: np.ndarray, p_values: np.ndarray, g: np.ndarray, gf: np.ndarray,
+             b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray, b_p_tx_i: np.ndarray,
+             b_t_st: np.ndarray, b_p_st: np.ndarray, b_t_scratch: np.ndarray,
+             b_p_scratch: np.ndarray, b_t_values: np.ndarray, b_p_values: np.ndarray,
+             b_g: np.ndarray, b_gf: np.ndarray) -> None:
+    """Every array :func:`run_ticks` changes back as it was at its call (``b_*``, the
+    copies it took then): a tick that is not plain, or SecOC's check after the call
+    (:meth:`LockstepTicks.run`) failing."""
+    s[:] = b_s
+    d[:] = b_d
+    mem[:] = b_mem
+    p_tx_i[p_tx_i.shape[0] - 1] = b_p_tx_i  # (the alive counters' row)
+    t_st[:] = b_t_st
+    p_st[:] = b_p_st
+    t_scratch[:] = b_t_scratch
+    p_scratch[:] = b_p_scratch
+    t_values[:] = b_t_values
+    p_values[:] = b_p_values
+    g[:] = b_g
+    gf[:] = b_gf
 
 
 @jit
@@ -183,13 +257,15 @@ def run_ticks(
         ys: np.ndarray, zs: np.ndarray, full_times: np.ndarray,
         # the plant's frames (pack_due) and where they go at the TCU
         p_tx_i: np.ndarray, p_tx_f: np.ndarray, p_out: np.ndarray, p_frames: np.ndarray,
-        fast_ms: int, slow_ms: int, p_route: np.ndarray,
+        fast_ms: int, slow_ms: int, p_route: np.ndarray, p_auth: np.ndarray,
         # the TCU: its memory, calibration, frames (step_pack), receiver
         mem: np.ndarray, calv: np.ndarray, t_tx_i: np.ndarray, t_tx_f: np.ndarray,
-        t_out: np.ndarray, t_ids: np.ndarray, t_route: np.ndarray, codec_tx_i: np.ndarray,
+        t_out: np.ndarray, t_seq: np.ndarray, t_ids: np.ndarray, t_route: np.ndarray,
+        n_fast: int, codec_tx_i: np.ndarray,
         codec_tx_f: np.ndarray, slow_rows: np.ndarray, slow_lengths: np.ndarray,
-        status_pos: np.ndarray, rxerr_pos: np.ndarray, slow_values: np.ndarray,
-        status_values: np.ndarray, rxerr_values: np.ndarray, slow_out: np.ndarray,
+        status_pos: np.ndarray, rxerr_pos: np.ndarray, autherr_pos: np.ndarray,
+        slow_values: np.ndarray, status_values: np.ndarray, rxerr_values: np.ndarray,
+        autherr_values: np.ndarray, slow_out: np.ndarray,
         t_st: np.ndarray, t_scratch: np.ndarray, t_values: np.ndarray, t_rows: np.ndarray,
         t_lengths: np.ndarray, required: np.ndarray, in_rows: np.ndarray, in_pos: np.ndarray,
         # the plant's receiver and inputs
@@ -200,6 +276,8 @@ def run_ticks(
         # the sample rows (sample_row) and the log
         record: bool, tcu_sources: np.ndarray, scales: np.ndarray, table: np.ndarray,
         log: bool, buf: np.ndarray, channel: np.ndarray, offset_s: float, prefix: np.ndarray,
+        # SecOC: the authenticators sent, for the call's end (_authenticator)
+        sec: bool, zeros: np.ndarray, rec_i: np.ndarray, rec_d: np.ndarray, rec_t: np.ndarray,
         # the glue, and the copies a tick that is not plain is put back from
         g: np.ndarray, gf: np.ndarray, mon: np.ndarray, mon_rows: np.ndarray,
         b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray, b_p_tx_i: np.ndarray,
@@ -234,8 +312,9 @@ def run_ticks(
         # not taken here: more room needed first
         if d[D_N_FULL] + steps // per_call > full_times.shape[0] \
                 or (record and g[G_ROW] >= table.shape[0]) \
-                or (log and g[G_POS] + TICK_LOG_BYTES > buf.shape[0]) \
-                or (g[G_MONITOR_IN] == 1 and g[G_N_MONITOR] >= mon.shape[0]):
+                or (log and g[G_POS] + TICK_LOG_FRAMES * prefix.shape[0] > buf.shape[0]) \
+                or (g[G_MONITOR_IN] == 1 and g[G_N_MONITOR] >= mon.shape[0]) \
+                or (sec and g[G_N_SIGNED] + TICK_SIGNED > rec_t.shape[0]):
             return done
         plain = True
         at_us = start_us  # the driver asked every per_call steps (Driver.drive)
@@ -264,6 +343,11 @@ def run_ticks(
                 plain = False
                 break
             g[G_T_ACCEPTED] += 1
+            # (SecOC: the TCU's receive checks took the frame at once, as they take it
+            # with its authenticator right after it, nothing else between)
+            if sec:
+                _authenticator(buf, g, log, prefix, n_prefix, p_auth[f], zeros, rec_i, rec_d,
+                               rec_t, 0, p_frames[f, 0], data, now_s)
         # the TCU's tick (EcuNode.tick): inputs, the step and its frames
         if plain:
             counter = max(g[G_FAST] + 1, np.int64(np.rint(now_s / CONTROL_PERIOD_S)))
@@ -306,52 +390,66 @@ def run_ticks(
                 g[G_SEEN] = 0
                 g[G_MONITOR_IN] = dtcm.MONITOR_TICKS
             # the 100 ms frames (EcuNode._slow_message: the codec's raw packer)
-            n_tcu = 3
+            n_tcu = n_fast  # the step's frames (with SecOC each secured one's authenticator)
             if g[G_TICKS] % g[G_SLOW_EVERY] == 0:
                 g[G_STATUS_COUNTER] += 1
                 g[G_RXERR_COUNTER] += 1
                 for i in range(N_STATUS):
                     status_values[status_pos[i]] = slow_values[i]
+                for i in range(N_RXERR):
                     rxerr_values[rxerr_pos[i]] = slow_values[N_STATUS + i]
                 slow_out[:] = 0
                 pack_frame(codec_tx_i, codec_tx_f, slow_rows[0], status_values,
                            g[G_STATUS_COUNTER], slow_out[0:slow_lengths[0]], False)
                 pack_frame(codec_tx_i, codec_tx_f, slow_rows[1], rxerr_values,
                            g[G_RXERR_COUNTER], slow_out[8:8 + slow_lengths[1]], False)
-                n_tcu = 5
+                if slow_rows.shape[0] > 2:  # SecOC's TCU_AuthErrors
+                    g[G_AUTHERR_COUNTER] += 1
+                    for i in range(autherr_pos.shape[0]):
+                        autherr_values[autherr_pos[i]] = slow_values[N_STATUS + N_RXERR + i]
+                    pack_frame(codec_tx_i, codec_tx_f, slow_rows[2], autherr_values,
+                               g[G_AUTHERR_COUNTER], slow_out[16:16 + slow_lengths[2]], False)
+                n_tcu = t_seq.shape[0]
             g[G_TICKS] += 1
-            # its frames, logged, then to the plant
+            # its frames in their send order (t_seq: a frame of _tcu_frame, or -k - 1 the
+            # authenticator of step frame k), logged, then to the plant
             if log:
                 for f in range(n_tcu):
-                    g[G_POS] = put_line(buf, g[G_POS], prefix, n_prefix, t_ids[f],
-                                        _tcu_frame(t_out, slow_out, slow_lengths, f))
-                    g[G_FRAMES] += 1
+                    if t_seq[f] >= 0:
+                        g[G_POS] = put_line(buf, g[G_POS], prefix, n_prefix, t_ids[f],
+                                            _tcu_frame(t_out, slow_out, slow_lengths, t_seq[f]))
+                        g[G_FRAMES] += 1
+                    else:
+                        _authenticator(buf, g, log, prefix, n_prefix, t_ids[f], zeros, rec_i,
+                                       rec_d, rec_t, 1, t_ids[f - 1],
+                                       _tcu_frame(t_out, slow_out, slow_lengths, -t_seq[f] - 1),
+                                       now_s)
+            elif sec:
+                for f in range(n_tcu):
+                    if t_seq[f] < 0:
+                        _authenticator(buf, g, log, prefix, n_prefix, t_ids[f], zeros, rec_i,
+                                       rec_d, rec_t, 1, t_ids[f - 1],
+                                       _tcu_frame(t_out, slow_out, slow_lengths, -t_seq[f] - 1),
+                                       now_s)
             for f in range(n_tcu):
                 slot = t_route[f]
+                if slot == -2:  # an authenticator: its frame was taken at once (above)
+                    continue
                 if slot < 0:
                     g[G_P_IGNORED] += 1
                     continue
                 code, lost, stranger = receive_frame(
                     codec_tx_i, p_rows[slot], p_scratch[slot, :p_lengths[slot]],
                     p_values[slot, :p_lengths[slot]], p_st[slot],
-                    _tcu_frame(t_out, slow_out, slow_lengths, f), now_s, now_s)
+                    _tcu_frame(t_out, slow_out, slow_lengths, t_seq[f]), now_s, now_s)
                 if code != 0 or lost != 0 or stranger:
                     plain = False
                     break
                 g[G_P_ACCEPTED] += 1
         if not plain:  # this tick is Python's: every array back as it was at the call
-            s[:] = b_s
-            d[:] = b_d
-            mem[:] = b_mem
-            p_tx_i[counter_row] = b_p_tx_i
-            t_st[:] = b_t_st
-            p_st[:] = b_p_st
-            t_scratch[:] = b_t_scratch
-            p_scratch[:] = b_p_scratch
-            t_values[:] = b_t_values
-            p_values[:] = b_p_values
-            g[:] = b_g
-            gf[:] = b_gf
+            put_back(s, d, mem, p_tx_i, t_st, p_st, t_scratch, p_scratch, t_values, p_values,
+                     g, gf, b_s, b_d, b_mem, b_p_tx_i, b_t_st, b_p_st, b_t_scratch,
+                     b_p_scratch, b_t_values, b_p_values, b_g, b_gf)
             return -done - 1
         # the plant takes the TCU's frames up (PlantNode.apply_inputs, trusted)
         flags = take_up(s, p_st, p_values, request_row, torque_pos, active_pos, torque_scale,
@@ -380,10 +478,35 @@ class LockstepTicks:
         self.t_rx, self.p_rx = t_rx, p_rx
         frames = np.array(plant_node._frames, dtype=np.int64)
         self.p_route = self._route(p_rx, t_rx, frames[:, 0])
-        slow_specs = [codec.by_id[tcu._status[0]], codec.by_id[tcu._rx_errors[0]]]
-        self.t_ids = np.array([*tcu._frame_ids, *(spec.frame_id for spec in slow_specs)],
-                              dtype=np.int64)
-        self.t_route = self._route(t_rx, p_rx, self.t_ids)
+        #: SecOC: both nodes authenticate their frames (each its own freshness values)
+        self.sec = tcu.secoc is not None
+        if self.sec != (plant_node.secoc is not None) or (self.sec and (self.p_route < 0).any()):
+            raise ValueError("SecOC on one node only, or a secured frame the other ignores")
+        auth_of = tcu.secoc.auth_of if self.sec else {}
+        self.p_auth = np.array([auth_of[i].frame_id if i in auth_of else -1
+                                for i in frames[:, 0].tolist()], dtype=np.int64)
+        slow = [tcu._status, tcu._rx_errors] + ([tcu._auth_errors] if self.sec else [])
+        slow_specs = [codec.by_id[frame[0]] for frame in slow]
+        # the TCU's frames in their send order (EcuNode.tick): the step's, each secured one
+        # followed by its authenticator (-k - 1: step frame k's), then the 100 ms frames
+        seq: list[int] = []
+        ids: list[int] = []
+        for k, frame_id in enumerate(tcu._frame_ids):
+            seq.append(k)
+            ids.append(frame_id)
+            if frame_id in auth_of:
+                seq.append(-k - 1)
+                ids.append(auth_of[frame_id].frame_id)
+        self.n_fast = len(seq)
+        seq += [3 + j for j in range(len(slow_specs))]
+        ids += [spec.frame_id for spec in slow_specs]
+        self.t_seq = np.array(seq, dtype=np.int64)
+        self.t_ids = np.array(ids, dtype=np.int64)
+        # where each goes at the plant (-2: an authenticator, its frame taken at once)
+        routes = iter(self._route(t_rx, p_rx, np.array(
+            [i for code, i in zip(seq, ids, strict=True) if code >= 0], dtype=np.int64)).tolist())
+        self.t_route = np.array([-2 if code < 0 else next(routes) for code in seq],
+                                dtype=np.int64)
         self.t_slots = list(t_rx.slots.values())
         self.p_slots = list(p_rx.slots.values())
         request, command = p_rx.slot("TCU_EngineRequest"), p_rx.slot("TCU_Command")
@@ -393,27 +516,47 @@ class LockstepTicks:
         self.mon = np.zeros((MONITOR_ROWS, MON_MEM + MEM.target_history - MEM.inputs))
         self.slow_values = np.zeros(N_SLOW_VALUES, dtype=np.int64)
         self.gf = np.zeros(GF_SIZE)
-        self.buf = np.zeros(0 if recorder is None else 2048 * TICK_LOG_BYTES, dtype=np.uint8)
+        #: SecOC: the authenticators a call sent (_authenticator), signed after it
+        n_rec = 2048 * TICK_SIGNED if self.sec else 1
+        self.rec_i = np.zeros((n_rec, 4), dtype=np.int64)
+        self.rec_d = np.zeros((n_rec, 8), dtype=np.uint8)
+        self.rec_t = np.zeros(n_rec)
         channel = np.frombuffer(
             (recorder.channel if recorder is not None else "").encode("ascii"), dtype=np.uint8)
+        # a line's room: "(TS) " (TS from 2**20 s on: at most 16 + 7 digits), the channel,
+        # " ID#", 8 bytes' digits, " R\n"
+        line = 26 + channel.shape[0] + 5 + 16 + 3
+        self.buf = np.zeros(0 if recorder is None else 2048 * TICK_LOG_FRAMES * line,
+                            dtype=np.uint8)
         d = driver
         core = tcu.core
         lengths = [np.array([len(s.spec.signals) for s in slots], dtype=np.int64)
                    for slots in (self.t_slots, self.p_slots)]
         rows = [np.array([s.row for s in slots], dtype=np.int64)
                 for slots in (self.t_slots, self.p_slots)]
+        #: the arrays run_ticks changes, and its copies of them as at its call
+        self._changed = (plant.state, d.state, core.mem, plant_node._tx_i, t_rx.st, p_rx.st,
+                         t_rx.scratch, p_rx.scratch, t_rx.values, p_rx.values, self.g, self.gf)
+        self._backups = (plant.state.copy(), d.state.copy(), core.mem.copy(),
+                         plant_node._tx_i[-1].copy(), t_rx.st.copy(), p_rx.st.copy(),
+                         t_rx.scratch.copy(), p_rx.scratch.copy(), t_rx.values.copy(),
+                         p_rx.values.copy(), self.g.copy(), self.gf.copy())
+        #: SecOC's check after a call failed once (the rest of the run in Python)
+        self.sec_failed = False
         self._fixed_head = (plant.state, plant.data, d.kind, d.consts, d.state, d.ts, d.ys, d.zs)
         self._fixed_tail = (
             plant_node._tx_i, plant_node._tx_f, plant_node._out, frames,
-            plant_node._fast_period_ms, plant_node._slow_period_ms, self.p_route,
-            core.mem, core.calv, tcu._tx_i, tcu._tx_f, tcu._frames, self.t_ids, self.t_route,
-            codec.tx_i, codec.tx_f,
+            plant_node._fast_period_ms, plant_node._slow_period_ms, self.p_route, self.p_auth,
+            core.mem, core.calv, tcu._tx_i, tcu._tx_f, tcu._frames, self.t_seq, self.t_ids,
+            self.t_route, self.n_fast, codec.tx_i, codec.tx_f,
             np.array([codec.row[spec.frame_id] for spec in slow_specs], dtype=np.int64),
             np.array([spec.length for spec in slow_specs], dtype=np.int64),
-            np.array(tcu._status[2], dtype=np.int64), np.array(tcu._rx_errors[2], dtype=np.int64),
+            *(np.array(frame[2], dtype=np.int64) for frame in slow),
+            *(() if self.sec else (np.zeros(0, dtype=np.int64),)),
             self.slow_values,
-            np.zeros(len(slow_specs[0].signals)), np.zeros(len(slow_specs[1].signals)),
-            np.zeros(16, dtype=np.uint8),
+            *(np.zeros(len(spec.signals)) for spec in slow_specs),
+            *(() if self.sec else (np.zeros(1),)),
+            np.zeros(24, dtype=np.uint8),
             t_rx.st, t_rx.scratch, t_rx.values, rows[0], lengths[0], t_rx.required_rows,
             tcu.input_rows, tcu.input_positions,
             p_rx.st, p_rx.scratch, p_rx.values, rows[1], lengths[1],
@@ -423,12 +566,11 @@ class LockstepTicks:
             plant_node._ratio_scale,
             sampler.writer is not None, sampler.tcu_sources, sampler.scales, sampler.table,
             recorder is not None, self.buf, channel,
-            recorder.offset if recorder is not None else 0.0, np.zeros(128, dtype=np.uint8),
+            recorder.offset if recorder is not None else 0.0, np.zeros(line, dtype=np.uint8),
+            self.sec, np.zeros(8, dtype=np.uint8), self.rec_i, self.rec_d, self.rec_t,
             self.g, self.gf, self.mon,
             np.array([slot.index for _, slot in tcu._timeout_slots], dtype=np.int64),
-            plant.state.copy(), d.state.copy(), core.mem.copy(), plant_node._tx_i[-1].copy(),
-            t_rx.st.copy(), p_rx.st.copy(), t_rx.scratch.copy(), p_rx.scratch.copy(),
-            t_rx.values.copy(), p_rx.values.copy(), self.g.copy(), self.gf.copy())
+            *self._backups)
         self._call: Any = None
         self._full_times: Any = None
         #: ticks run by :func:`run_ticks` so far, and calls it put back (a tick not plain)
@@ -443,7 +585,7 @@ class LockstepTicks:
         route = []
         for frame_id in ids.tolist():
             slot = receiver_rx.slots.get(frame_id)
-            if slot is not None and not slot.secured:
+            if slot is not None:  # (a secured one's authenticator right after it)
                 route.append(slot.index)
             elif slot is None and frame_id not in receiver_rx.own_ids \
                     and frame_id in receiver_rx.codec.by_id:
@@ -452,19 +594,67 @@ class LockstepTicks:
                 raise ValueError(f"frame 0x{frame_id:X}: not a plain tick's")
         return np.array(route, dtype=np.int64)
 
-    def usable(self) -> bool:
-        """The nodes are in a state whose plain ticks :func:`run_ticks` takes: no
-        stranger or impostor seen, the TCU's diagnostic servers idle, no XCP."""
+    def usable(self, now_s: float) -> bool:
+        """The nodes are in a state whose plain ticks :func:`run_ticks` takes from
+        ``now_s`` on: no stranger or impostor seen, the TCU's diagnostic servers idle,
+        no XCP; in bench mode no bench frame fresh (none arrives in a plain tick, so
+        none is until the call ends); with SecOC no frame waiting for its
+        authenticator."""
         tcu, t_rx, p_rx = self.tcu, self.t_rx, self.p_rx
         return (t_rx.conflict_last_s is None and t_rx.own_id_last_s is None
                 and p_rx.conflict_last_s is None and tcu.uds.idle
                 and not tcu.xcp.pending and not tcu.xcp.daq_running
-                and not tcu.bench_mode and tcu.secoc is None)
+                and not (tcu.bench_mode and t_rx.is_fresh("TESTER_Bench", now_s))
+                and not (self.sec and (self.sec_failed or any(
+                    slot.pending for rx in (t_rx, p_rx) for slot in rx.slots.values()))))
+
+    def _sign(self, n: int) -> bool:
+        """SecOC after a call: the ``n`` authenticators it sent, in send order, signed by
+        their sender's :class:`dbc.secoc.SecOc` (:meth:`~dbc.secoc.SecOc.sign`, the
+        python-can lane's call) and verified by the receiver as it verifies them there
+        (:meth:`dbc.receive.Receiver.authenticated`, its Authentic PDU waiting for it, as
+        the kernel's receive checks took it); their data into their log lines.  False
+        when one fails (its receiver rejects it: not a plain tick, the nodes' keys
+        differ), with the nodes' SecOC state as it was (the caller puts the call back)."""
+        ends = ((self.plant_node.secoc, self.t_rx), (self.tcu.secoc, self.p_rx))
+        # what the signing and verifying change, to put back if one fails
+        sent = [dict(secoc._tx_fv) for secoc, _ in ends]
+        secured = [slot for _, rx in ends for slot in rx.slots.values() if slot.secured]
+        accepted_fv = [slot.last_fv for slot in secured]
+        rejected = [(replace(rx.counts), rx.last_reject) for _, rx in ends]
+        data = self.rec_d[:n].tobytes()
+        written: list[bytes] = []
+        at: list[int] = []
+        for k, (sender, frame_id, pos, length), now_s in zip(
+                range(n), self.rec_i[:n].tolist(), self.rec_t[:n].tolist(), strict=True):
+            payload = data[8 * k:8 * k + length]
+            secoc, rx = ends[sender]
+            auth_id, auth = secoc.sign(frame_id, payload, now_s)
+            slot = rx.slots[frame_id]
+            entry = [now_s, payload, payload[1] & 0x0F, False, None, now_s]
+            slot.pending.append(entry)
+            if rx.authenticated(auth_id, auth, now_s) is not entry or slot.pending:
+                for (secoc, rx), fvs, (counts, last) in zip(ends, sent, rejected, strict=True):
+                    secoc._tx_fv = fvs
+                    vars(rx.counts).update(vars(counts))
+                    rx.last_reject = last
+                for slot, fv in zip(secured, accepted_fv, strict=True):
+                    slot.last_fv = fv
+                    slot.pending.clear()
+                return False
+            if pos >= 0:
+                written.append(auth)
+                at.append(pos)
+        if at:  # each one's 16 hex digits into its line
+            digits = np.frombuffer(b"".join(written).hex().upper().encode("ascii"),
+                                   dtype=np.uint8).reshape(len(at), 16)
+            self.buf[np.array(at)[:, None] + np.arange(16)] = digits
+        return True
 
     def run(self, t_us: int, max_ticks: int) -> int:
         """Up to ``max_ticks`` plain ticks after the tick at ``t_us`` (done); how many ran."""
         tcu, plant_node, g = self.tcu, self.plant_node, self.g
-        if max_ticks <= 0 or t_us % CONTROL_PERIOD_US or not self.usable():
+        if max_ticks <= 0 or t_us % CONTROL_PERIOD_US or not self.usable(t_us / 1e6):
             return 0  # (a call starts after a tick: a driver asked every step is between)
         d = self.driver
         calls = self.steps // self.per_call
@@ -480,11 +670,13 @@ class LockstepTicks:
                 tcu._protection_tested, tcu._protection_seen, tcu.force_mode,
                 tcu.probability_raw, tcu._implausible, 0, 0, 0, 0, 0, 0, 0,
                 self.sampler.rows, 0, plant_node._slow_sent, tcu._status[3][0],
-                tcu._rx_errors[3][0], 0, *tcu.state_ticks)
+                tcu._rx_errors[3][0], 0,
+                tcu._auth_errors[3][0] if self.sec else 0, 0, *tcu.state_ticks)
         c = self.t_rx.counts
         self.slow_values[:] = (tcu.overruns, tcu.deadline_misses, c.timeouts,
                                int(tcu.bench_mode), 0,  # (no ID conflict: usable())
-                               c.crc, c.counter + c.stale, c.length, c.range, c.unknown_id)
+                               c.crc, c.counter + c.stale, c.length, c.range, c.unknown_id,
+                               c.auth_missing, c.auth_mac, c.auth_freshness)
         self.gf[GF_RUN_SINCE] = np.nan if tcu._run_since_s is None else tcu._run_since_s
         done = self._call(t_us, max_ticks)
         if done < 0:  # tick -done - 1 was not plain, and the call undone: the ones before it
@@ -493,6 +685,11 @@ class LockstepTicks:
             if done and self._call(t_us, done) != done:
                 raise RuntimeError("the lock-step kernel ran the same ticks differently")
         if done == 0:
+            return 0
+        if self.sec and not self._sign(int(g[G_N_SIGNED])):
+            put_back(*self._changed, *self._backups)
+            self.sec_failed = True
+            self.calls_undone += 1
             return 0
         self.ticks_run += done
         v = g.tolist()
@@ -504,6 +701,8 @@ class LockstepTicks:
         tcu.state_ticks[:] = v[G_STATE_TICKS:G_STATE_TICKS + 4]
         tcu._status[3][0] = v[G_STATUS_COUNTER]
         tcu._rx_errors[3][0] = v[G_RXERR_COUNTER]
+        if self.sec:
+            tcu._auth_errors[3][0] = v[G_AUTHERR_COUNTER]
         plant_node._slow_sent = v[G_SLOW_SENT]
         run_since = float(self.gf[GF_RUN_SINCE])
         tcu._run_since_s = None if run_since != run_since else run_since

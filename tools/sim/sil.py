@@ -528,7 +528,6 @@ def run_sil(
     if lockstep and tester is None and (frame_filter is None or quiet is not None) \
             and monitor is None and tcu is not None and use_tcu \
             and isinstance(driver, ArrayDriver) \
-            and config.secoc_key is None and not config.bench_mode \
             and (recorder is None or (type(recorder) is CandumpRecorder
                                       and recorder.offset >= 2.0 ** 20)):
         batch = LockstepTicks(plant_node, tcu, driver, sampler, recorder, steps_per_tick,
