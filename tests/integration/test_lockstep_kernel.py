@@ -267,6 +267,69 @@ def test_a_bench_mode_run_is_compiled_while_no_bench_frame_is_fresh(tmp_path: Pa
     assert lockstep.tcu is not None and lockstep.tcu.bench_mode
 
 
+DIAG_SCRIPT = """\
+0.5   22 F1 90
+1.0   10 03
+1.2   27 01
+1.3   27 02 KEY
+1.5   2F 01 03 03 02
+9.0   19 02 08
+15.0  3E 80
+21.5  22 01 03
+"""
+
+
+def _testers(tmp_path: Path) -> dict[str, dict[str, Any]]:
+    from tools.sim.diag_script import read_diag_script
+
+    script = tmp_path / "diag.txt"
+    script.write_text(DIAG_SCRIPT)
+
+    def session(client: Any, tester: Any) -> None:
+        client.read_data_by_identifier(0xF190)
+        tester.sleep(6.0)
+        client.change_session(3)
+        client.unlock_security_access(1)
+        tester.sleep(8.0)
+        client.tester_present()
+
+    return {"script": {"diag_script": read_diag_script(script)},
+            "udsoncan": {"uds_session": session, "uds_session_start_s": 2.0}}
+
+
+@pytest.mark.parametrize("kind", ["script", "udsoncan"])
+def test_a_tester_s_quiet_ticks_are_compiled(kind: str, tmp_path: Path) -> None:
+    """With a tester on the bus, the ticks while it waits (for its next request's time, an
+    unanswered request's timeout, the end of its session's sleep) and the TCU's
+    diagnostic server is idle (the default session again after S3) run in the compiled
+    call; the exchanges, the bytes and the columns are the virtual lane's."""
+    runs = _both(tmp_path, 30.0, **_testers(tmp_path)[kind])
+    (virtual, _), (lockstep, _) = runs["virtual"], runs["lockstep"]
+    exchanges = [[(e.time_s, e.request, e.response) for e in r.diag.exchanges]
+                 for r in (virtual, lockstep)]
+    assert exchanges[0] == exchanges[1]
+    assert sum(1 for *_, response in exchanges[0] if response) >= 5  # (3E 80: none)
+    # (the extended session's S3 and the requests' own ticks in Python)
+    assert 1800 <= lockstep.compiled_ticks < 3000, lockstep.compiled_ticks
+
+
+def test_a_scripted_tester_s_quiet_ticks_end_before_its_next_step() -> None:
+    """The tick a step is due at is not quiet (poll sends it then), nor any while the
+    layer is busy; an unanswered request keeps the tester waiting until P2* ran out."""
+    from tools.sim.diag_script import DiagStep, DiagTester
+
+    tester = DiagTester((DiagStep(1.0, bytes.fromhex("22F190"), False),))
+    assert tester.quiet_ticks(0, 10_000, 1000) == 99      # ticks 0.01 .. 0.99
+    assert tester.quiet_ticks(0, 10_000, 50) == 50
+    assert tester.quiet_ticks(990_000, 10_000, 1000) == 0  # the next tick is 1.00
+    assert tester.poll(1.0)  # the request's single frame
+    assert tester._open is not None
+    # its frame sent, the layer idle again: waiting until 1.0 + 6 s has passed
+    assert tester.quiet_ticks(1_000_000, 10_000, 10_000) == 600
+    tester._rx.append(object())  # type: ignore[arg-type]  # a frame heard: not quiet
+    assert tester.quiet_ticks(1_000_000, 10_000, 10_000) == 0
+
+
 @pytest.mark.parametrize("t_us", [0, 990_000, 1_990_000, 2_000_000, 2_010_000, 6_000_000])
 def test_quiet_ticks_end_before_a_fault_s_first_tick(t_us: int) -> None:
     """:meth:`FaultInjector.quiet_ticks` counts the ticks before the first one at which

@@ -20,6 +20,7 @@ response pending (0x7F xx 0x78) is not final.
 from __future__ import annotations
 
 import csv
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -118,6 +119,23 @@ class SimTesterNode:
     def write_csv(self, path: str | Path) -> None:
         write_exchanges_csv(self.exchanges, path)
 
+    def layer_idle(self) -> bool:
+        """Nothing in the tester's transport layer: no frame heard waiting, no message
+        being sent or received, none received waiting to be read."""
+        layer = self.layer
+        return (not self._rx and not layer.available()
+                and layer.rx_state == uds.TransportLayerLogic.RxState.IDLE
+                and layer.tx_state == uds.TransportLayerLogic.TxState.IDLE)
+
+
+def ticks_before(t_us: int, period_us: int, limit: int, due: Callable[[float], bool]) -> int:
+    """How many of the ``limit`` ticks after the one at ``t_us`` come before the first
+    at which ``due(now_s)`` holds (``now_s`` as the loop computes it), ``limit`` if none."""
+    for k in range(1, limit + 1):
+        if due((t_us + k * period_us) / 1e6):
+            return k - 1
+    return limit
+
 
 class DiagTester(SimTesterNode):
     """The scripted tester (see the module's text)."""
@@ -127,6 +145,24 @@ class DiagTester(SimTesterNode):
         self._steps = list(steps)
         self._open: DiagExchange | None = None
         self._seed = b"\0\0\0\0"
+
+    def quiet_ticks(self, t_us: int, period_us: int, limit: int) -> int:
+        """The ticks after the one at ``t_us`` (at most ``limit``) at which :meth:`poll`
+        would send nothing and change nothing but its clock, with no frame reaching the
+        tester: before its next step is due and before an unanswered request's time
+        runs out (0 with its layer busy).  The lock-step lane's compiled call runs them
+        (:mod:`tools.sim.lockstep_kernel`) with the TCU's diagnostic server idle, so no
+        response can come then."""
+        if not self.layer_idle():
+            return 0
+        opened = self._open
+        if opened is not None:  # waiting for a response: the next step only after it
+            return ticks_before(t_us, period_us, limit,
+                                lambda now_s: now_s - opened.time_s > 6.0)
+        if not self._steps:
+            return limit
+        time_s = self._steps[0].time_s
+        return ticks_before(t_us, period_us, limit, lambda now_s: time_s <= now_s + 1e-9)
 
     def poll(self, now_s: float) -> list[can.Message]:
         """The tester's frames at ``now_s``."""

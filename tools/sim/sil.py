@@ -521,11 +521,15 @@ def run_sil(
     steps_per_call = steps_per_tick if holds_over_ticks(driver) else 1
     drive = _driving(driver, plant)
     # the lock-step lane with the plant and the TCU alone: its plain ticks in one
-    # compiled call (tools.sim.lockstep_kernel), the others in direct_tick
+    # compiled call (tools.sim.lockstep_kernel), the others in direct_tick (tick with a
+    # tester)
     batch = None
-    # a fault filter's quiet ticks (none of its faults in reach) go in the call too
+    # a fault filter's quiet ticks (none of its faults in reach) go in the call too, and
+    # a tester's (it sends nothing, nothing for it comes)
     quiet = getattr(frame_filter, "quiet_ticks", None)
-    if lockstep and tester is None and (frame_filter is None or quiet is not None) \
+    tester_quiet = getattr(tester, "quiet_ticks", None)
+    if lockstep and (tester is None or tester_quiet is not None) \
+            and (frame_filter is None or quiet is not None) \
             and monitor is None and tcu is not None and use_tcu \
             and isinstance(driver, ArrayDriver) \
             and (recorder is None or (type(recorder) is CandumpRecorder
@@ -543,6 +547,8 @@ def run_sil(
                             progress_every - n_ticks % progress_every)
                 if quiet is not None:
                     limit = quiet(t_us, CONTROL_PERIOD_US, limit)
+                if tester_quiet is not None and limit:
+                    limit = tester_quiet(t_us, CONTROL_PERIOD_US, limit)
                 done = batch.run(t_us, limit)
                 if done:
                     t_us += done * CONTROL_PERIOD_US

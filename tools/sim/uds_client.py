@@ -28,7 +28,7 @@ from udsoncan.client import Client
 from udsoncan.connections import BaseConnection
 from udsoncan.exceptions import TimeoutException
 
-from tools.sim.diag_script import DiagExchange, SimTesterNode
+from tools.sim.diag_script import DiagExchange, SimTesterNode, ticks_before
 from tools.sim.uds_config import client_config
 
 #: a tester session: called with the client (opened) and the tester (its sleep)
@@ -166,6 +166,25 @@ class LockstepTester(SimTesterNode):
         if self.error is not None:
             error, self.error = self.error, None
             raise error
+
+    def quiet_ticks(self, t_us: int, period_us: int, limit: int) -> int:
+        """The ticks after the one at ``t_us`` (at most ``limit``) at which :meth:`poll`
+        would send nothing, hand no turn to the session and change nothing but its clock,
+        with no frame reaching the tester: before the session starts or its wait ends
+        (0 with its layer busy or a response waiting; ``limit`` once it ended).  The
+        lock-step lane's compiled call runs them (:mod:`tools.sim.lockstep_kernel`)
+        with the TCU's diagnostic server idle, so no response can come then."""
+        if not self.layer_idle() or self.responses:
+            return 0
+        if self._thread is None:
+            start_s = self.start_s
+            return ticks_before(t_us, period_us, limit, lambda now_s: now_s + 1e-9 >= start_s)
+        if self._done:
+            return limit
+        until_s = self._wait_until_s
+        if until_s is None:
+            return 0
+        return ticks_before(t_us, period_us, limit, lambda now_s: now_s + 1e-9 >= until_s)
 
     def poll(self, now_s: float) -> list[can.Message]:
         """The tester's frames at ``now_s`` (the session runs here when its wait is over)."""
