@@ -11,6 +11,9 @@ In one run, alternating the lanes round by round (``--repeat`` rounds, medians):
 3. the loop with faults (``--fault``, default :data:`FAULTS`: four windows over the
    cycle): the lock-step lane runs the ticks out of the faults' reach compiled, the
    others through the fault filter in Python;
+4. with SecOC (a key of :data:`KEY`), the loop and the whole command: the lock-step
+   lane's calls leave the authenticators to after them, signed and verified there by
+   the nodes' SecOC (the ``cryptography`` package's AES-CMAC, as on the virtual bus);
 
 checks that both lanes wrote the same bus.log and signals.csv bytes, prints each
 figure, the lock-step lane's ratio to the virtual bus's, and the issue's targets
@@ -42,6 +45,8 @@ from tools.sim.sil import SilConfig, run_sil  # noqa: E402
 LANES = ("virtual", "lockstep")
 #: the faulted loop's faults (``--fault``)
 FAULTS = ("silence@100-101", "crc@300-302", "drop@500-520:0.2", "value@700-705:OutputSpeed=0")
+#: the SecOC runs' key
+KEY = bytes(range(16))
 LOOP_TARGET_X = 1000.0
 WHOLE_TARGET_RATIO = 3.0
 
@@ -51,14 +56,15 @@ def digest(path: Path) -> str:
 
 
 def loop_rate(bus: str, duration_s: float | None, folder: Path,
-              faults: tuple[str, ...] = ()) -> tuple[float, str]:
-    """(simulated s per wall s of the loop, bus.log's SHA-256), with ``faults`` if any."""
+              faults: tuple[str, ...] = (), secoc: bool = False) -> tuple[float, str]:
+    """(simulated s per wall s of the loop, bus.log's SHA-256), with ``faults`` if any,
+    with SecOC if ``secoc``."""
     from tools.sim.faults import parse_faults
 
     params = load_vehicle_params()
     driver = CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], params)
     log = folder / f"loop-{bus}.log"
-    config = SilConfig(duration_s=duration_s, bus=bus)
+    config = SilConfig(duration_s=duration_s, bus=bus, secoc_key=KEY if secoc else None)
     injector = parse_faults(list(faults), seed=1)
     start = time.perf_counter()
     result = run_sil(params, driver, load_calibration(), config, log_path=log,
@@ -68,11 +74,13 @@ def loop_rate(bus: str, duration_s: float | None, folder: Path,
     return simulated / wall, digest(log)
 
 
-def whole_command(bus: str, duration_s: float | None, folder: Path) -> tuple[float, dict[str, str]]:
-    """(wall s of ``cvtbench sim``, {file: SHA-256} of bus.log and signals.csv)."""
+def whole_command(bus: str, duration_s: float | None, folder: Path,
+                  *extra: str) -> tuple[float, dict[str, str]]:
+    """(wall s of ``cvtbench sim`` with ``extra`` arguments, {file: SHA-256} of bus.log
+    and signals.csv)."""
     out = folder / f"sim-{bus}"
     args = [sys.executable, "-m", "tools.cli", "sim", "--out", str(out), "--cycle",
-            "manhattan_bus", "--no-plots", "--quiet", "--bus", bus]
+            "manhattan_bus", "--no-plots", "--quiet", "--bus", bus, *extra]
     if duration_s is not None:
         args += ["--duration", f"{duration_s:g}"]
     start = time.perf_counter()
@@ -97,10 +105,16 @@ def main() -> int:
     wholes: dict[str, list[float]] = {lane: [] for lane in LANES}
     faulted: dict[str, list[float]] = {lane: [] for lane in LANES}
     faulted_logs: dict[str, set[str]] = {lane: set() for lane in LANES}
+    secured: dict[str, list[float]] = {lane: [] for lane in LANES}
+    secured_wholes: dict[str, list[float]] = {lane: [] for lane in LANES}
+    secured_logs: dict[str, set[str]] = {lane: set() for lane in LANES}
+    secured_files: dict[str, set[str]] = {lane: set() for lane in LANES}
     logs: dict[str, set[str]] = {lane: set() for lane in LANES}
     files: dict[str, set[str]] = {lane: set() for lane in LANES}
     with tempfile.TemporaryDirectory(prefix="cvtbench-lanes-") as scratch:
         folder = Path(scratch)
+        key = folder / "secoc.key"
+        key.write_bytes(KEY)
         for round_ in range(args.repeat):
             order = LANES if round_ % 2 == 0 else LANES[::-1]
             for lane in order:
@@ -113,12 +127,22 @@ def main() -> int:
                 rate, log = loop_rate(lane, args.duration, folder, faults)
                 faulted[lane].append(rate)
                 faulted_logs[lane].add(log)
+                rate, log = loop_rate(lane, args.duration, folder, secoc=True)
+                secured[lane].append(rate)
+                secured_logs[lane].add(log)
+                wall, hashes = whole_command(lane, args.duration, folder,
+                                             "--secoc-key", str(key))
+                secured_wholes[lane].append(wall)
+                secured_files[lane].add(" ".join(f"{k}={v}" for k, v in sorted(hashes.items())))
             print(f"round {round_ + 1}: " + ", ".join(
                 f"{lane} loop {loops[lane][-1]:.0f}x, sim {wholes[lane][-1]:.2f} s, "
-                f"faulted loop {faulted[lane][-1]:.0f}x" for lane in LANES), flush=True)
+                f"faulted loop {faulted[lane][-1]:.0f}x, SecOC loop {secured[lane][-1]:.0f}x, "
+                f"SecOC sim {secured_wholes[lane][-1]:.2f} s" for lane in LANES), flush=True)
     same = len(logs["virtual"] | logs["lockstep"]) == 1 and \
         len(files["virtual"] | files["lockstep"]) == 1 and \
-        len(faulted_logs["virtual"] | faulted_logs["lockstep"]) == 1
+        len(faulted_logs["virtual"] | faulted_logs["lockstep"]) == 1 and \
+        len(secured_logs["virtual"] | secured_logs["lockstep"]) == 1 and \
+        len(secured_files["virtual"] | secured_files["lockstep"]) == 1
     loop = {lane: statistics.median(v) for lane, v in loops.items()}
     whole = {lane: statistics.median(v) for lane, v in wholes.items()}
     print(f"\nmanhattan_bus, {args.repeat} alternating rounds, medians:")
@@ -130,6 +154,12 @@ def main() -> int:
     fault = {lane: statistics.median(v) for lane, v in faulted.items()}
     print(f"{'loop with faults (x)':24s} {fault['virtual']:10.0f} {fault['lockstep']:10.0f} "
           f"{fault['lockstep'] / fault['virtual']:7.2f}   ({' '.join(faults)})")
+    sec = {lane: statistics.median(v) for lane, v in secured.items()}
+    print(f"{'loop with SecOC (x)':24s} {sec['virtual']:10.0f} {sec['lockstep']:10.0f} "
+          f"{sec['lockstep'] / sec['virtual']:7.2f}")
+    sec_whole = {lane: statistics.median(v) for lane, v in secured_wholes.items()}
+    print(f"{'whole sim, SecOC (s)':24s} {sec_whole['virtual']:10.2f} "
+          f"{sec_whole['lockstep']:10.2f} {sec_whole['virtual'] / sec_whole['lockstep']:7.2f}")
     print(f"bus.log and signals.csv the same bytes on both lanes: {'yes' if same else 'NO'}")
     print(f"targets: loop >= {LOOP_TARGET_X:.0f}x: "
           f"{'met' if loop['lockstep'] >= LOOP_TARGET_X else 'not met'} "
