@@ -14,6 +14,8 @@ In one run, alternating the lanes round by round (``--repeat`` rounds, medians):
 4. with SecOC (a key of :data:`KEY`), the loop and the whole command: the lock-step
    lane's calls leave the authenticators to after them, signed and verified there by
    the nodes' SecOC (the ``cryptography`` package's AES-CMAC, as on the virtual bus);
+5. the loop of the plant alone (no TCU: a sweep's baseline case), the lock-step lane's
+   ``PlantTicks``;
 
 checks that both lanes wrote the same bus.log and signals.csv bytes, prints each
 figure, the lock-step lane's ratio to the virtual bus's, and the issue's targets
@@ -56,18 +58,20 @@ def digest(path: Path) -> str:
 
 
 def loop_rate(bus: str, duration_s: float | None, folder: Path,
-              faults: tuple[str, ...] = (), secoc: bool = False) -> tuple[float, str]:
+              faults: tuple[str, ...] = (), secoc: bool = False,
+              tcu: bool = True) -> tuple[float, str]:
     """(simulated s per wall s of the loop, bus.log's SHA-256), with ``faults`` if any,
-    with SecOC if ``secoc``."""
+    with SecOC if ``secoc``, without a TCU unless ``tcu``."""
     from tools.sim.faults import parse_faults
 
     params = load_vehicle_params()
     driver = CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], params)
     log = folder / f"loop-{bus}.log"
-    config = SilConfig(duration_s=duration_s, bus=bus, secoc_key=KEY if secoc else None)
+    config = SilConfig(duration_s=duration_s, bus=bus, secoc_key=KEY if secoc else None,
+                       use_tcu=tcu)
     injector = parse_faults(list(faults), seed=1)
     start = time.perf_counter()
-    result = run_sil(params, driver, load_calibration(), config, log_path=log,
+    result = run_sil(params, driver, load_calibration() if tcu else None, config, log_path=log,
                      frame_filter=injector)
     wall = time.perf_counter() - start
     simulated = float(result.columns["time_s"][-1])
@@ -109,6 +113,8 @@ def main() -> int:
     secured_wholes: dict[str, list[float]] = {lane: [] for lane in LANES}
     secured_logs: dict[str, set[str]] = {lane: set() for lane in LANES}
     secured_files: dict[str, set[str]] = {lane: set() for lane in LANES}
+    alone: dict[str, list[float]] = {lane: [] for lane in LANES}
+    alone_logs: dict[str, set[str]] = {lane: set() for lane in LANES}
     logs: dict[str, set[str]] = {lane: set() for lane in LANES}
     files: dict[str, set[str]] = {lane: set() for lane in LANES}
     with tempfile.TemporaryDirectory(prefix="cvtbench-lanes-") as scratch:
@@ -133,16 +139,21 @@ def main() -> int:
                 wall, hashes = whole_command(lane, args.duration, folder,
                                              "--secoc-key", str(key))
                 secured_wholes[lane].append(wall)
+                rate, log = loop_rate(lane, args.duration, folder, tcu=False)
+                alone[lane].append(rate)
+                alone_logs[lane].add(log)
                 secured_files[lane].add(" ".join(f"{k}={v}" for k, v in sorted(hashes.items())))
             print(f"round {round_ + 1}: " + ", ".join(
                 f"{lane} loop {loops[lane][-1]:.0f}x, sim {wholes[lane][-1]:.2f} s, "
                 f"faulted loop {faulted[lane][-1]:.0f}x, SecOC loop {secured[lane][-1]:.0f}x, "
-                f"SecOC sim {secured_wholes[lane][-1]:.2f} s" for lane in LANES), flush=True)
+                f"SecOC sim {secured_wholes[lane][-1]:.2f} s, plant alone {alone[lane][-1]:.0f}x"
+                for lane in LANES), flush=True)
     same = len(logs["virtual"] | logs["lockstep"]) == 1 and \
         len(files["virtual"] | files["lockstep"]) == 1 and \
         len(faulted_logs["virtual"] | faulted_logs["lockstep"]) == 1 and \
         len(secured_logs["virtual"] | secured_logs["lockstep"]) == 1 and \
-        len(secured_files["virtual"] | secured_files["lockstep"]) == 1
+        len(secured_files["virtual"] | secured_files["lockstep"]) == 1 and \
+        len(alone_logs["virtual"] | alone_logs["lockstep"]) == 1
     loop = {lane: statistics.median(v) for lane, v in loops.items()}
     whole = {lane: statistics.median(v) for lane, v in wholes.items()}
     print(f"\nmanhattan_bus, {args.repeat} alternating rounds, medians:")
@@ -160,6 +171,9 @@ def main() -> int:
     sec_whole = {lane: statistics.median(v) for lane, v in secured_wholes.items()}
     print(f"{'whole sim, SecOC (s)':24s} {sec_whole['virtual']:10.2f} "
           f"{sec_whole['lockstep']:10.2f} {sec_whole['virtual'] / sec_whole['lockstep']:7.2f}")
+    plant = {lane: statistics.median(v) for lane, v in alone.items()}
+    print(f"{'loop, plant alone (x)':24s} {plant['virtual']:10.0f} {plant['lockstep']:10.0f} "
+          f"{plant['lockstep'] / plant['virtual']:7.2f}   (no TCU)")
     print(f"bus.log and signals.csv the same bytes on both lanes: {'yes' if same else 'NO'}")
     print(f"targets: loop >= {LOOP_TARGET_X:.0f}x: "
           f"{'met' if loop['lockstep'] >= LOOP_TARGET_X else 'not met'} "

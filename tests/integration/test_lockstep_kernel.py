@@ -184,7 +184,8 @@ def _both(tmp_path: Path, duration_s: float, **config: Any) -> dict[str, tuple[S
     assert ours.keys() == theirs.keys()
     assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
     for node in ("tcu", "plant_node"):
-        assert getattr(virtual, node).rx.counts == getattr(lockstep, node).rx.counts
+        if getattr(virtual, node) is not None:
+            assert getattr(virtual, node).rx.counts == getattr(lockstep, node).rx.counts
     return runs
 
 
@@ -311,6 +312,30 @@ def test_a_tester_s_quiet_ticks_are_compiled(kind: str, tmp_path: Path) -> None:
     assert sum(1 for *_, response in exchanges[0] if response) >= 5  # (3E 80: none)
     # (the extended session's S3 and the requests' own ticks in Python)
     assert 1800 <= lockstep.compiled_ticks < 3000, lockstep.compiled_ticks
+
+
+@pytest.mark.parametrize("config", [{"use_tcu": False}, {"transmission": "at"}],
+                         ids=["no_tcu", "at"])
+def test_the_plant_alone_is_compiled_from_its_second_tick_on(
+        config: dict[str, Any], tmp_path: Path) -> None:
+    """No TCU on the bus (the CVT on its own map, the automatic): every tick but the first
+    runs in the plant's compiled call (:class:`tools.sim.lockstep_kernel.PlantTicks`),
+    with the virtual lane's bytes and columns; with a fault, its quiet ticks."""
+    runs = _both(tmp_path, 30.0, **config)
+    lockstep, log = runs["lockstep"]
+    assert lockstep.tcu is None and lockstep.compiled_ticks == 3000
+    assert log.count(b"\n") > 6000
+    from tools.sim.faults import parse_faults
+
+    results = {}
+    for bus in ("virtual", "lockstep"):
+        path = tmp_path / f"{bus}-faulted.log"
+        result = run_sil(load_vehicle_params(), _cycle(), None,
+                         SilConfig(duration_s=30.0, bus=bus, **config), log_path=path,
+                         frame_filter=parse_faults(["crc@10-12", "drop@20-22:0.5"], seed=3))
+        results[bus] = (result, path.read_bytes())
+    assert results["virtual"][1] == results["lockstep"][1]
+    assert 2500 <= results["lockstep"][0].compiled_ticks < 3000
 
 
 def test_a_scripted_tester_s_quiet_ticks_end_before_its_next_step() -> None:

@@ -25,6 +25,11 @@ cannot run); the digits go into the lines.  One that fails puts the whole call b
 and the rest of the run goes on in Python.  In bench mode the calls start only while
 no bench frame is fresh (none arrives in them).
 
+With no TCU on the bus (``--no-tcu``, the automatic: a sweep's and a study's baseline
+cases) :func:`run_plant_ticks` and :class:`PlantTicks` run the plant's ticks alone:
+the driver, the physics, its frames packed and logged, the sample row; nobody receives
+the frames, so every tick is plain.
+
 With a fault filter it takes only the filter's quiet ticks, those before the next
 fault's window (:meth:`tools.sim.faults.FaultInjector.quiet_ticks`): the filter passes
 their frames unchanged and keeps nothing of them.  The ticks in a window go through the
@@ -738,3 +743,105 @@ class LockstepTicks:
                 cells[:n_in], cells[n_in:], row[MON_LAST:MON_MEM],
                 bool(row[MON_TESTED]), bool(row[MON_CLAMPED])))
         return int(done)
+
+
+@jit
+def run_plant_ticks(
+        steps: int, step_us: int, per_call: int,
+        s: np.ndarray, k: np.ndarray, kind: int, c: np.ndarray, d: np.ndarray, ts: np.ndarray,
+        ys: np.ndarray, zs: np.ndarray, full_times: np.ndarray,
+        p_tx_i: np.ndarray, p_tx_f: np.ndarray, p_out: np.ndarray, p_frames: np.ndarray,
+        fast_ms: int, slow_ms: int,
+        record: bool, tcu_mem: np.ndarray, tcu_sources: np.ndarray, scales: np.ndarray,
+        table: np.ndarray,
+        log: bool, buf: np.ndarray, channel: np.ndarray, offset_s: float, prefix: np.ndarray,
+        g: np.ndarray, t_us: int, max_ticks: int) -> int:
+    """:func:`run_ticks` for the plant alone on the bus (no TCU: the CVT on its own map,
+    the automatic): up to ``max_ticks`` ticks after the one at ``t_us``, each the driver
+    and the plant's steps, its frames packed (:func:`plant_emulator.node.pack_due`) and
+    logged, the sample row; how many ran.  Nobody receives the frames, so every tick is
+    plain."""
+    for done in range(max_ticks):
+        start_us = t_us + done * CONTROL_PERIOD_US
+        now_us = start_us + CONTROL_PERIOD_US
+        if d[D_N_FULL] + steps // per_call > full_times.shape[0] \
+                or (record and g[G_ROW] >= table.shape[0]) \
+                or (log and g[G_POS] + TICK_LOG_FRAMES * prefix.shape[0] > buf.shape[0]):
+            return done
+        at_us = start_us
+        while at_us < now_us:
+            drive_advance(s, k, kind, c, d, ts, ys, zs, full_times, at_us / 1e6, per_call)
+            at_us += per_call * step_us
+        now_s = now_us / 1e6
+        n_plant = pack_due(s, p_tx_i, p_tx_f, p_out, g[G_SLOW_SENT:G_SLOW_SENT + 1], fast_ms,
+                           slow_ms, now_us // 1000)
+        if log:
+            n_prefix = put_prefix(prefix, now_s + offset_s, channel)
+            for f in range(n_plant):
+                g[G_POS] = put_line(buf, g[G_POS], prefix, n_prefix, p_frames[f, 0],
+                                    p_out[p_frames[f, 1]:p_frames[f, 2]])
+                g[G_FRAMES] += 1
+        if record:
+            sample_row(s, PLANT_SOURCES, tcu_mem, tcu_sources, scales, table, g[G_ROW], now_s)
+            g[G_ROW] += 1
+    return max_ticks
+
+
+class PlantTicks:
+    """:func:`run_plant_ticks` on one SIL run's plant node (no TCU), as
+    :class:`LockstepTicks` runs :func:`run_ticks`."""
+
+    def __init__(self, plant_node: Any, driver: Any, sampler: Any, recorder: Any,
+                 steps_per_tick: int, steps_per_call: int) -> None:
+        self.plant_node, self.driver = plant_node, driver
+        self.sampler, self.recorder = sampler, recorder
+        self.steps = steps_per_tick
+        self.per_call = steps_per_call
+        self.step_us = CONTROL_PERIOD_US // steps_per_tick
+        self.g = np.zeros(G_SIZE, dtype=np.int64)
+        channel = np.frombuffer(
+            (recorder.channel if recorder is not None else "").encode("ascii"), dtype=np.uint8)
+        line = 26 + channel.shape[0] + 5 + 16 + 3  # (LockstepTicks: a line's room)
+        self.buf = np.zeros(0 if recorder is None else 2048 * TICK_LOG_FRAMES * line,
+                            dtype=np.uint8)
+        plant, d = plant_node.plant, driver
+        self._fixed_head = (plant.state, plant.data, d.kind, d.consts, d.state, d.ts, d.ys, d.zs)
+        self._fixed_tail = (
+            plant_node._tx_i, plant_node._tx_f, plant_node._out,
+            np.array(plant_node._frames, dtype=np.int64),
+            plant_node._fast_period_ms, plant_node._slow_period_ms,
+            sampler.writer is not None, sampler.tcu, sampler.tcu_sources, sampler.scales,
+            sampler.table, recorder is not None, self.buf, channel,
+            recorder.offset if recorder is not None else 0.0, np.zeros(line, dtype=np.uint8),
+            self.g)
+        self._call: Any = None
+        self._full_times: Any = None
+        self.ticks_run = 0
+        self.calls_undone = 0  # (none: every tick is plain)
+
+    def run(self, t_us: int, max_ticks: int) -> int:
+        """Up to ``max_ticks`` ticks after the tick at ``t_us``; how many ran."""
+        if max_ticks <= 0 or t_us % CONTROL_PERIOD_US:
+            return 0
+        d, g, plant_node = self.driver, self.g, self.plant_node
+        calls = self.steps // self.per_call
+        if d.state[D_N_FULL] + calls > len(d.full_times):
+            d.reserve(calls)
+        if self._full_times is not d.full_times:
+            self._full_times = d.full_times
+            self._call = bound(run_plant_ticks, self.steps, self.step_us, self.per_call,
+                               *self._fixed_head, d.full_times, *self._fixed_tail, rest=(0, 0))
+        g[:] = 0
+        g[G_ROW] = self.sampler.rows
+        g[G_SLOW_SENT] = plant_node._slow_sent
+        done = int(self._call(t_us, max_ticks))
+        if done == 0:
+            return 0
+        self.ticks_run += done
+        v = g.tolist()
+        self.sampler.rows = v[G_ROW]
+        plant_node._slow_sent = v[G_SLOW_SENT]
+        if self.recorder is not None and v[G_POS]:
+            self.recorder.write_text(self.buf[:v[G_POS]].tobytes().decode("ascii"),
+                                     v[G_FRAMES])
+        return done

@@ -84,7 +84,7 @@ from tools.logio.column_file import ColumnWriter, Derived
 from tools.logio.recorder import SIM_EPOCH_S, CandumpRecorder, open_recorder
 from tools.sim.diag_script import DiagStep, DiagTester
 from tools.sim.lanes import BUS_LANES
-from tools.sim.lockstep_kernel import LockstepTicks
+from tools.sim.lockstep_kernel import LockstepTicks, PlantTicks
 from tools.sim.sil_kernel import Sampler
 from tools.version import project_version
 
@@ -523,7 +523,7 @@ def run_sil(
     # the lock-step lane with the plant and the TCU alone: its plain ticks in one
     # compiled call (tools.sim.lockstep_kernel), the others in direct_tick (tick with a
     # tester)
-    batch = None
+    batch: LockstepTicks | PlantTicks | None = None
     # a fault filter's quiet ticks (none of its faults in reach) go in the call too, and
     # a tester's (it sends nothing, nothing for it comes)
     quiet = getattr(frame_filter, "quiet_ticks", None)
@@ -536,6 +536,14 @@ def run_sil(
                                       and recorder.offset >= 2.0 ** 20)):
         batch = LockstepTicks(plant_node, tcu, driver, sampler, recorder, steps_per_tick,
                               steps_per_call)
+    elif lockstep and tester is None and tcu is None and config.secoc_key is None \
+            and (frame_filter is None or quiet is not None) \
+            and monitor is None and isinstance(driver, ArrayDriver) \
+            and (recorder is None or (type(recorder) is CandumpRecorder
+                                      and recorder.offset >= 2.0 ** 20)):
+        # the plant alone (no TCU, the automatic): every tick plain
+        batch = PlantTicks(plant_node, driver, sampler, recorder, steps_per_tick,
+                           steps_per_call)
     try:
         t_us = 0
         tick(0)

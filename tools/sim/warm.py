@@ -49,6 +49,7 @@ def _compile_group(group: str) -> None:
         from tools.sim.simulate import simulate  # start-up: as EcuNode above
 
         simulate(cycle="manhattan_bus", duration=1.0, bus="lockstep")
+        simulate(cycle="manhattan_bus", tcu=False, duration=1.0, bus="lockstep")  # plant alone
     elif group == "plant":
         from tools.sim.simulate import simulate  # start-up: as EcuNode above
 
@@ -69,10 +70,10 @@ def _roots() -> tuple[Any, ...]:
     from plant_emulator.physics import steady_fuel_grid  # (the summary's static optimum)
     from tools.logio.csv_kernel import format_rows  # (signals.csv)
     from tools.metrics.optimum_kernel import least_fuel  # (the static optimum's search)
-    from tools.sim.lockstep_kernel import run_ticks  # (the lock-step lane)
+    from tools.sim.lockstep_kernel import run_plant_ticks, run_ticks  # (the lock-step lane)
 
     return (step_pack, load_inputs, drive_advance, pack_due, take_up, steady_fuel_grid,
-            least_fuel, format_rows, run_ticks)
+            least_fuel, format_rows, run_ticks, run_plant_ticks)
 
 
 def kernels_missing() -> bool:
