@@ -163,8 +163,8 @@ def test_a_fault_filter_s_quiet_ticks_are_compiled(tmp_path: Path) -> None:
     assert v_counts == l_counts and all(v_counts.values()), v_counts
     ours, theirs = _columns(lockstep), _columns(virtual)
     assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
-    # the spoof of a plant message leaves a second sender seen: no call after it
-    assert lockstep.compiled_ticks >= 3000, lockstep.compiled_ticks
+    # (calls again after the spoof of a plant message, its second sender's hold passed)
+    assert lockstep.compiled_ticks >= 3400, lockstep.compiled_ticks
     assert virtual.compiled_ticks == 0
 
 
@@ -336,6 +336,36 @@ def test_the_plant_alone_is_compiled_from_its_second_tick_on(
         results[bus] = (result, path.read_bytes())
     assert results["virtual"][1] == results["lockstep"][1]
     assert 2500 <= results["lockstep"][0].compiled_ticks < 3000
+
+
+@pytest.mark.parametrize("spoof", [
+    "spoof@3-3.5:PLANT_Driver.PedalPosition=90",
+    "spoof@3-3.5:TCU_EngineRequest.EngineTorqueRequest=800,EngineRequestActive=1"],
+    ids=["plant_message", "tcu_message"])
+def test_calls_start_again_once_a_stranger_is_no_longer_held_against_anyone(
+        spoof: str, tmp_path: Path) -> None:
+    """A spoofer's frames make a node see a second sender: the TCU DEGRADED with an ID
+    conflict, the plant trusting no engine request, each for a second after the last
+    one. Once that has passed the ticks are plain again and compiled; the bytes and the
+    columns are the virtual lane's all along."""
+    from tools.sim.faults import parse_faults
+
+    runs = {}
+    for bus in ("virtual", "lockstep"):
+        log = tmp_path / f"{bus}.log"
+        result = run_sil(load_vehicle_params(), _cycle(), load_calibration(),
+                         SilConfig(duration_s=20.0, bus=bus), log_path=log,
+                         frame_filter=parse_faults([spoof], seed=2))
+        runs[bus] = (result, log.read_bytes())
+    (virtual, v_log), (lockstep, l_log) = runs["virtual"], runs["lockstep"]
+    assert v_log == l_log
+    ours, theirs = _columns(lockstep), _columns(virtual)
+    assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
+    seen = (lockstep.tcu.rx.conflict_last_s if spoof.startswith("spoof@3-3.5:PLANT")
+            else lockstep.plant_node.rx.conflict_last_s)  # type: ignore[union-attr]
+    assert seen is not None and 3.0 <= seen <= 3.6
+    # the 15 s after the hold (from about 4.5 s on) compiled, most of the rest too
+    assert lockstep.compiled_ticks >= 1500 + 250, lockstep.compiled_ticks
 
 
 def test_a_scripted_tester_s_quiet_ticks_end_before_its_next_step() -> None:

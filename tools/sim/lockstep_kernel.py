@@ -65,9 +65,9 @@ from dbc.receive import ST_LAST_TIME, receive_frame, supervise
 from ecu import dtc as dtcm
 from ecu.core import RUN
 from ecu.layout import MEM, OUT
-from ecu.node import MonitorSeen, load_inputs, step_pack
+from ecu.node import ID_CONFLICT_HOLD_S, MonitorSeen, load_inputs, step_pack
 from plant_emulator.drivers import D_N_FULL, drive_advance
-from plant_emulator.node import pack_due, take_up
+from plant_emulator.node import CONFLICT_HOLD_S, pack_due, take_up
 from tools.sim.sil_kernel import PLANT_SOURCES, sample_row
 
 # the glue's integer cells (``g``)
@@ -599,15 +599,20 @@ class LockstepTicks:
                 raise ValueError(f"frame 0x{frame_id:X}: not a plain tick's")
         return np.array(route, dtype=np.int64)
 
-    def usable(self, now_s: float) -> bool:
-        """The nodes are in a state whose plain ticks :func:`run_ticks` takes from
-        ``now_s`` on: no stranger or impostor seen, the TCU's diagnostic servers idle,
-        no XCP; in bench mode no bench frame fresh (none arrives in a plain tick, so
-        none is until the call ends); with SecOC no frame waiting for its
-        authenticator."""
+    def usable(self, t_us: int) -> bool:
+        """The nodes are in a state whose plain ticks :func:`run_ticks` takes after the
+        tick at ``t_us``: a stranger or an impostor seen no longer held against anyone
+        at the next tick (the TCU's ID conflict, the plant's distrust: both end with
+        time, and a plain tick sees none), the TCU's diagnostic servers idle, no XCP;
+        in bench mode no bench frame fresh (none arrives in a plain tick, so none is
+        until the call ends); with SecOC no frame waiting for its authenticator."""
         tcu, t_rx, p_rx = self.tcu, self.t_rx, self.p_rx
-        return (t_rx.conflict_last_s is None and t_rx.own_id_last_s is None
-                and p_rx.conflict_last_s is None and tcu.uds.idle
+        now_s = (t_us + CONTROL_PERIOD_US) / 1e6  # (as the SIL's loop computes it)
+        return (all(last is None or now_s - last > ID_CONFLICT_HOLD_S  # (EcuNode's test)
+                    for last in (t_rx.conflict_last_s, t_rx.own_id_last_s))
+                and (p_rx.conflict_last_s is None  # (PlantNode.apply_inputs's test)
+                     or now_s - p_rx.conflict_last_s > CONFLICT_HOLD_S)
+                and tcu.uds.idle
                 and not tcu.xcp.pending and not tcu.xcp.daq_running
                 and not (tcu.bench_mode and t_rx.is_fresh("TESTER_Bench", now_s))
                 and not (self.sec and (self.sec_failed or any(
@@ -659,7 +664,7 @@ class LockstepTicks:
     def run(self, t_us: int, max_ticks: int) -> int:
         """Up to ``max_ticks`` plain ticks after the tick at ``t_us`` (done); how many ran."""
         tcu, plant_node, g = self.tcu, self.plant_node, self.g
-        if max_ticks <= 0 or t_us % CONTROL_PERIOD_US or not self.usable(t_us / 1e6):
+        if max_ticks <= 0 or t_us % CONTROL_PERIOD_US or not self.usable(t_us):
             return 0  # (a call starts after a tick: a driver asked every step is between)
         d = self.driver
         calls = self.steps // self.per_call
@@ -703,6 +708,7 @@ class LockstepTicks:
         tcu._monitor_in = v[G_MONITOR_IN]
         tcu._protection_tested = bool(v[G_TESTED])
         tcu._protection_seen = bool(v[G_SEEN])
+        tcu._id_conflict = False  # (none in the call's ticks: usable())
         tcu.state_ticks[:] = v[G_STATE_TICKS:G_STATE_TICKS + 4]
         tcu._status[3][0] = v[G_STATUS_COUNTER]
         tcu._rx_errors[3][0] = v[G_RXERR_COUNTER]
