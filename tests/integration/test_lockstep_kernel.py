@@ -171,10 +171,11 @@ def test_a_fault_filter_s_quiet_ticks_are_compiled(tmp_path: Path) -> None:
 KEY = bytes(range(16))
 
 
-def _both(tmp_path: Path, duration_s: float, **config: Any) -> dict[str, tuple[SilResult, bytes]]:
+def _both(tmp_path: Path, duration_s: float, suffix: str = "log",
+          **config: Any) -> dict[str, tuple[SilResult, bytes]]:
     runs = {}
     for bus in ("virtual", "lockstep"):
-        log = tmp_path / f"{bus}.log"
+        log = tmp_path / f"{bus}.{suffix}"
         result = run_sil(load_vehicle_params(), _cycle(), load_calibration(),
                          SilConfig(duration_s=duration_s, bus=bus, **config), log_path=log)
         runs[bus] = (result, log.read_bytes())
@@ -366,6 +367,20 @@ def test_calls_start_again_once_a_stranger_is_no_longer_held_against_anyone(
     assert seen is not None and 3.0 <= seen <= 3.6
     # the 15 s after the hold (from about 4.5 s on) compiled, most of the rest too
     assert lockstep.compiled_ticks >= 1500 + 250, lockstep.compiled_ticks
+
+
+@pytest.mark.parametrize("suffix", ["asc", "blf"])
+@pytest.mark.parametrize("secoc", [False, True], ids=["plain", "secoc"])
+def test_a_python_can_writer_s_log_is_compiled_too(suffix: str, secoc: bool,
+                                                   tmp_path: Path) -> None:
+    """With a python-can writer's log (asc, blf) the call keeps the frames it sent and
+    hands them to the recorder after it, as the node would have sent them (with SecOC
+    their authenticators' bytes put in after signing): the file is the virtual lane's,
+    and every tick but the first is compiled."""
+    runs = _both(tmp_path, 10.0, suffix, **({"secoc_key": KEY} if secoc else {}))
+    lockstep, log = runs["lockstep"]
+    assert lockstep.compiled_ticks == 1000 and len(log) > 10_000
+    assert lockstep.frames_logged == runs["virtual"][0].frames_logged > 5000
 
 
 def test_a_scripted_tester_s_quiet_ticks_end_before_its_next_step() -> None:

@@ -13,6 +13,11 @@ take-up of the TCU's frames (:func:`plant_emulator.node.take_up`) and the sample
 (:func:`tools.sim.sil_kernel.sample_row`).  What is here is the rest of the nodes' glue
 between them, as :class:`ecu.node.EcuNode.tick` does it, and the log line.
 
+The log is written in the call too: candump -L lines (:func:`put_line`), or for a
+python-can writer's log (asc, blf, ...) each frame's row, handed to the recorder after
+the call as the frame the node would have sent, in send order (:class:`CallLog`): the
+writer is python-can's on both lanes.
+
 With SecOC (:mod:`dbc.secoc`) each secured frame's receive checks take it at once (the
 same :func:`dbc.receive.receive_frame`: its authenticator follows it with nothing
 between, so checking it then and committing it with the authenticator come to the
@@ -205,22 +210,45 @@ def _tcu_frame(t_out: np.ndarray, slow_out: np.ndarray, slow_lengths: np.ndarray
 
 
 @jit
-def _authenticator(buf: np.ndarray, g: np.ndarray, log: bool, prefix: np.ndarray,
-                   n_prefix: int, auth_id: int, zeros: np.ndarray, rec_i: np.ndarray,
+def log_frame(buf: np.ndarray, g: np.ndarray, lines: bool, prefix: np.ndarray, n_prefix: int,
+              lf_i: np.ndarray, lf_d: np.ndarray, lf_t: np.ndarray, frame_id: int,
+              data: np.ndarray, now_s: float) -> int:
+    """One frame sent at ``now_s`` into the log: its candump -L line into ``buf``
+    (``lines``: :func:`put_line`), else its row of ``lf_*`` (ID and length, data, time),
+    which :meth:`LockstepTicks.run` hands to the recorder's python-can writer after the
+    call (``G_POS``: the buffer's next byte, or the next row).  Returns where its data
+    go: the line's first hex digit, or the row."""
+    at = g[G_POS]
+    if lines:
+        g[G_POS] = put_line(buf, at, prefix, n_prefix, frame_id, data)
+        at += n_prefix + 5  # after "(TS) CHANNEL ID#"
+    else:
+        lf_i[at, 0] = frame_id
+        lf_i[at, 1] = data.shape[0]
+        lf_d[at, :data.shape[0]] = data
+        lf_t[at] = now_s
+        g[G_POS] = at + 1
+    g[G_FRAMES] += 1
+    return at
+
+
+@jit
+def _authenticator(buf: np.ndarray, g: np.ndarray, log: bool, lines: bool,
+                   prefix: np.ndarray, n_prefix: int, lf_i: np.ndarray, lf_d: np.ndarray,
+                   lf_t: np.ndarray, auth_id: int, zeros: np.ndarray, rec_i: np.ndarray,
                    rec_d: np.ndarray, rec_t: np.ndarray, sender: int, frame_id: int,
                    data: np.ndarray, now_s: float) -> None:
     """An Authentic PDU's authenticator frame (SecOC), right after it: its log line with
     the data left for later, and a row of ``rec_*`` for :meth:`LockstepTicks.run` to sign
     it and verify it after the call with the nodes' :class:`dbc.secoc.SecOc`, and to
-    write its data into the line (the MAC is the ``cryptography`` package's, which a
+    write its data into the line or the log's row (the MAC is the ``cryptography`` package's, which a
     compiled call cannot run; nothing in a plain tick reads the authenticator's bytes
     but the receiver's verification, which the row keeps)."""
     n = g[G_N_SIGNED]
     rec_i[n, REC_POS] = -1
     if log:
-        rec_i[n, REC_POS] = g[G_POS] + n_prefix + 5  # after "(TS) CHANNEL ID#"
-        g[G_POS] = put_line(buf, g[G_POS], prefix, n_prefix, auth_id, zeros)
-        g[G_FRAMES] += 1
+        rec_i[n, REC_POS] = log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t,
+                                      auth_id, zeros, now_s)
     rec_i[n, REC_SENDER] = sender
     rec_i[n, REC_ID] = frame_id
     rec_i[n, REC_LENGTH] = data.shape[0]
@@ -281,6 +309,7 @@ def run_ticks(
         # the sample rows (sample_row) and the log
         record: bool, tcu_sources: np.ndarray, scales: np.ndarray, table: np.ndarray,
         log: bool, buf: np.ndarray, channel: np.ndarray, offset_s: float, prefix: np.ndarray,
+        lines: bool, lf_i: np.ndarray, lf_d: np.ndarray, lf_t: np.ndarray,
         # SecOC: the authenticators sent, for the call's end (_authenticator)
         sec: bool, zeros: np.ndarray, rec_i: np.ndarray, rec_d: np.ndarray, rec_t: np.ndarray,
         # the glue, and the copies a tick that is not plain is put back from
@@ -317,7 +346,8 @@ def run_ticks(
         # not taken here: more room needed first
         if d[D_N_FULL] + steps // per_call > full_times.shape[0] \
                 or (record and g[G_ROW] >= table.shape[0]) \
-                or (log and g[G_POS] + TICK_LOG_FRAMES * prefix.shape[0] > buf.shape[0]) \
+                or (log and lines and g[G_POS] + TICK_LOG_FRAMES * prefix.shape[0] > buf.shape[0]) \
+                or (log and not lines and g[G_POS] + TICK_LOG_FRAMES > lf_t.shape[0]) \
                 or (g[G_MONITOR_IN] == 1 and g[G_N_MONITOR] >= mon.shape[0]) \
                 or (sec and g[G_N_SIGNED] + TICK_SIGNED > rec_t.shape[0]):
             return done
@@ -327,15 +357,15 @@ def run_ticks(
             drive_advance(s, k, kind, c, d, ts, ys, zs, full_times, at_us / 1e6, per_call)
             at_us += per_call * step_us
         now_s = now_us / 1e6
-        n_prefix = put_prefix(prefix, now_s + offset_s, channel) if log else 0
+        n_prefix = put_prefix(prefix, now_s + offset_s, channel) if log and lines else 0
         # the plant's frames (PlantNode.frames_due) to the TCU
         n_plant = pack_due(s, p_tx_i, p_tx_f, p_out, g[G_SLOW_SENT:G_SLOW_SENT + 1], fast_ms,
                            slow_ms, tick_ms)
         for f in range(n_plant):
             data = p_out[p_frames[f, 1]:p_frames[f, 2]]
             if log:
-                g[G_POS] = put_line(buf, g[G_POS], prefix, n_prefix, p_frames[f, 0], data)
-                g[G_FRAMES] += 1
+                log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t, p_frames[f, 0],
+                          data, now_s)
             slot = p_route[f]
             if slot < 0:
                 g[G_T_IGNORED] += 1
@@ -351,8 +381,9 @@ def run_ticks(
             # (SecOC: the TCU's receive checks took the frame at once, as they take it
             # with its authenticator right after it, nothing else between)
             if sec:
-                _authenticator(buf, g, log, prefix, n_prefix, p_auth[f], zeros, rec_i, rec_d,
-                               rec_t, 0, p_frames[f, 0], data, now_s)
+                _authenticator(buf, g, log, lines, prefix, n_prefix, lf_i, lf_d, lf_t,
+                               p_auth[f], zeros, rec_i, rec_d, rec_t, 0, p_frames[f, 0], data,
+                               now_s)
         # the TCU's tick (EcuNode.tick): inputs, the step and its frames
         if plain:
             counter = max(g[G_FAST] + 1, np.int64(np.rint(now_s / CONTROL_PERIOD_S)))
@@ -421,19 +452,18 @@ def run_ticks(
             if log:
                 for f in range(n_tcu):
                     if t_seq[f] >= 0:
-                        g[G_POS] = put_line(buf, g[G_POS], prefix, n_prefix, t_ids[f],
-                                            _tcu_frame(t_out, slow_out, slow_lengths, t_seq[f]))
-                        g[G_FRAMES] += 1
+                        log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t, t_ids[f],
+                                  _tcu_frame(t_out, slow_out, slow_lengths, t_seq[f]), now_s)
                     else:
-                        _authenticator(buf, g, log, prefix, n_prefix, t_ids[f], zeros, rec_i,
-                                       rec_d, rec_t, 1, t_ids[f - 1],
+                        _authenticator(buf, g, log, lines, prefix, n_prefix, lf_i, lf_d, lf_t,
+                                       t_ids[f], zeros, rec_i, rec_d, rec_t, 1, t_ids[f - 1],
                                        _tcu_frame(t_out, slow_out, slow_lengths, -t_seq[f] - 1),
                                        now_s)
             elif sec:
                 for f in range(n_tcu):
                     if t_seq[f] < 0:
-                        _authenticator(buf, g, log, prefix, n_prefix, t_ids[f], zeros, rec_i,
-                                       rec_d, rec_t, 1, t_ids[f - 1],
+                        _authenticator(buf, g, log, lines, prefix, n_prefix, lf_i, lf_d, lf_t,
+                                       t_ids[f], zeros, rec_i, rec_d, rec_t, 1, t_ids[f - 1],
                                        _tcu_frame(t_out, slow_out, slow_lengths, -t_seq[f] - 1),
                                        now_s)
             for f in range(n_tcu):
@@ -465,6 +495,63 @@ def run_ticks(
             sample_row(s, PLANT_SOURCES, mem, tcu_sources, scales, table, g[G_ROW], now_s)
             g[G_ROW] += 1
     return max_ticks
+
+
+class CallLog:
+    """A call's log (:func:`log_frame`): with a :class:`tools.logio.recorder.CandumpRecorder`
+    the candump -L lines, in a byte buffer (written as text after the call); with a
+    :class:`~tools.logio.recorder.WriterRecorder` (python-can's writers: asc, blf, ...)
+    the frames' rows, each handed to the recorder after the call as the frame the node
+    would have sent (``make_frame``), in send order, as the python-can lane taps them."""
+
+    #: ticks a call logs at most (then it returns, and is called again)
+    TICKS = 2048
+
+    def __init__(self, recorder: Any, make_frame: Any) -> None:
+        self.recorder, self.make_frame = recorder, make_frame
+        self.lines = recorder is None or hasattr(recorder, "write_text")
+        channel = np.frombuffer(
+            (getattr(recorder, "channel", "") if recorder is not None else "").encode("ascii"),
+            dtype=np.uint8)
+        # a line's room: "(TS) " (TS from 2**20 s on: at most 16 + 7 digits), the channel,
+        # " ID#", 8 bytes' digits, " R\n"
+        line = 26 + channel.shape[0] + 5 + 16 + 3
+        on = recorder is not None
+        self.buf = np.zeros(self.TICKS * TICK_LOG_FRAMES * line if on and self.lines else 0,
+                            dtype=np.uint8)
+        rows = self.TICKS * TICK_LOG_FRAMES if on and not self.lines else 1
+        self.lf_i = np.zeros((rows, 2), dtype=np.int64)
+        self.lf_d = np.zeros((rows, 8), dtype=np.uint8)
+        self.lf_t = np.zeros(rows)
+        #: the kernels' log arguments (``log`` ... ``lf_t``)
+        self.args = (on, self.buf, channel, recorder.offset if on else 0.0,
+                     np.zeros(line, dtype=np.uint8), self.lines, self.lf_i, self.lf_d,
+                     self.lf_t)
+
+    def put_data(self, at: list[int], data: list[bytes]) -> None:
+        """Frames' 8 bytes (SecOC's authenticators) where :func:`log_frame` left them."""
+        if not at:
+            return
+        if self.lines:  # each one's 16 hex digits into its line
+            digits = np.frombuffer(b"".join(data).hex().upper().encode("ascii"),
+                                   dtype=np.uint8).reshape(len(at), 16)
+            self.buf[np.array(at)[:, None] + np.arange(16)] = digits
+        else:
+            self.lf_d[np.array(at)] = np.frombuffer(b"".join(data), dtype=np.uint8
+                                                    ).reshape(len(at), 8)
+
+    def write(self, end: int, frames: int) -> None:
+        """The call's log to the recorder (``end``: ``G_POS`` after the call)."""
+        if self.recorder is None or not end:
+            return
+        if self.lines:
+            self.recorder.write_text(self.buf[:end].tobytes().decode("ascii"), frames)
+            return
+        make, data = self.make_frame, self.lf_d[:end].tobytes()
+        self.recorder.write_all([
+            make(now_s, frame_id, False, bytearray(data[8 * k:8 * k + length]))
+            for k, (frame_id, length), now_s in zip(range(end), self.lf_i[:end].tolist(),
+                                                    self.lf_t[:end].tolist(), strict=True)])
 
 
 class LockstepTicks:
@@ -526,13 +613,7 @@ class LockstepTicks:
         self.rec_i = np.zeros((n_rec, 4), dtype=np.int64)
         self.rec_d = np.zeros((n_rec, 8), dtype=np.uint8)
         self.rec_t = np.zeros(n_rec)
-        channel = np.frombuffer(
-            (recorder.channel if recorder is not None else "").encode("ascii"), dtype=np.uint8)
-        # a line's room: "(TS) " (TS from 2**20 s on: at most 16 + 7 digits), the channel,
-        # " ID#", 8 bytes' digits, " R\n"
-        line = 26 + channel.shape[0] + 5 + 16 + 3
-        self.buf = np.zeros(0 if recorder is None else 2048 * TICK_LOG_FRAMES * line,
-                            dtype=np.uint8)
+        self.log = CallLog(recorder, plant_node.make_frame)
         d = driver
         core = tcu.core
         lengths = [np.array([len(s.spec.signals) for s in slots], dtype=np.int64)
@@ -570,8 +651,7 @@ class LockstepTicks:
             command.index, plant_node._ratio_index, plant_node._neutral_index,
             plant_node._ratio_scale,
             sampler.writer is not None, sampler.tcu_sources, sampler.scales, sampler.table,
-            recorder is not None, self.buf, channel,
-            recorder.offset if recorder is not None else 0.0, np.zeros(line, dtype=np.uint8),
+            *self.log.args,
             self.sec, np.zeros(8, dtype=np.uint8), self.rec_i, self.rec_d, self.rec_t,
             self.g, self.gf, self.mon,
             np.array([slot.index for _, slot in tcu._timeout_slots], dtype=np.int64),
@@ -655,10 +735,7 @@ class LockstepTicks:
             if pos >= 0:
                 written.append(auth)
                 at.append(pos)
-        if at:  # each one's 16 hex digits into its line
-            digits = np.frombuffer(b"".join(written).hex().upper().encode("ascii"),
-                                   dtype=np.uint8).reshape(len(at), 16)
-            self.buf[np.array(at)[:, None] + np.arange(16)] = digits
+        self.log.put_data(at, written)
         return True
 
     def run(self, t_us: int, max_ticks: int) -> int:
@@ -726,9 +803,7 @@ class LockstepTicks:
             rx.counts.accepted += v[accepted]
             rx.counts.ignored += v[ignored]
             rx.sync_slots()
-        if self.recorder is not None and v[G_POS]:
-            self.recorder.write_text(self.buf[:v[G_POS]].tobytes().decode("ascii"),
-                                     v[G_FRAMES])
+        self.log.write(v[G_POS], v[G_FRAMES])
         n_in = MEM.outputs - MEM.inputs
         dtc = tcu.dtc
         last_flags = None
@@ -761,6 +836,7 @@ def run_plant_ticks(
         record: bool, tcu_mem: np.ndarray, tcu_sources: np.ndarray, scales: np.ndarray,
         table: np.ndarray,
         log: bool, buf: np.ndarray, channel: np.ndarray, offset_s: float, prefix: np.ndarray,
+        lines: bool, lf_i: np.ndarray, lf_d: np.ndarray, lf_t: np.ndarray,
         g: np.ndarray, t_us: int, max_ticks: int) -> int:
     """:func:`run_ticks` for the plant alone on the bus (no TCU: the CVT on its own map,
     the automatic): up to ``max_ticks`` ticks after the one at ``t_us``, each the driver
@@ -772,7 +848,8 @@ def run_plant_ticks(
         now_us = start_us + CONTROL_PERIOD_US
         if d[D_N_FULL] + steps // per_call > full_times.shape[0] \
                 or (record and g[G_ROW] >= table.shape[0]) \
-                or (log and g[G_POS] + TICK_LOG_FRAMES * prefix.shape[0] > buf.shape[0]):
+                or (log and lines and g[G_POS] + TICK_LOG_FRAMES * prefix.shape[0] > buf.shape[0]) \
+                or (log and not lines and g[G_POS] + TICK_LOG_FRAMES > lf_t.shape[0]):
             return done
         at_us = start_us
         while at_us < now_us:
@@ -782,11 +859,10 @@ def run_plant_ticks(
         n_plant = pack_due(s, p_tx_i, p_tx_f, p_out, g[G_SLOW_SENT:G_SLOW_SENT + 1], fast_ms,
                            slow_ms, now_us // 1000)
         if log:
-            n_prefix = put_prefix(prefix, now_s + offset_s, channel)
+            n_prefix = put_prefix(prefix, now_s + offset_s, channel) if lines else 0
             for f in range(n_plant):
-                g[G_POS] = put_line(buf, g[G_POS], prefix, n_prefix, p_frames[f, 0],
-                                    p_out[p_frames[f, 1]:p_frames[f, 2]])
-                g[G_FRAMES] += 1
+                log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t, p_frames[f, 0],
+                          p_out[p_frames[f, 1]:p_frames[f, 2]], now_s)
         if record:
             sample_row(s, PLANT_SOURCES, tcu_mem, tcu_sources, scales, table, g[G_ROW], now_s)
             g[G_ROW] += 1
@@ -805,11 +881,7 @@ class PlantTicks:
         self.per_call = steps_per_call
         self.step_us = CONTROL_PERIOD_US // steps_per_tick
         self.g = np.zeros(G_SIZE, dtype=np.int64)
-        channel = np.frombuffer(
-            (recorder.channel if recorder is not None else "").encode("ascii"), dtype=np.uint8)
-        line = 26 + channel.shape[0] + 5 + 16 + 3  # (LockstepTicks: a line's room)
-        self.buf = np.zeros(0 if recorder is None else 2048 * TICK_LOG_FRAMES * line,
-                            dtype=np.uint8)
+        self.log = CallLog(recorder, plant_node.make_frame)
         plant, d = plant_node.plant, driver
         self._fixed_head = (plant.state, plant.data, d.kind, d.consts, d.state, d.ts, d.ys, d.zs)
         self._fixed_tail = (
@@ -817,9 +889,7 @@ class PlantTicks:
             np.array(plant_node._frames, dtype=np.int64),
             plant_node._fast_period_ms, plant_node._slow_period_ms,
             sampler.writer is not None, sampler.tcu, sampler.tcu_sources, sampler.scales,
-            sampler.table, recorder is not None, self.buf, channel,
-            recorder.offset if recorder is not None else 0.0, np.zeros(line, dtype=np.uint8),
-            self.g)
+            sampler.table, *self.log.args, self.g)
         self._call: Any = None
         self._full_times: Any = None
         self.ticks_run = 0
@@ -847,7 +917,5 @@ class PlantTicks:
         v = g.tolist()
         self.sampler.rows = v[G_ROW]
         plant_node._slow_sent = v[G_SLOW_SENT]
-        if self.recorder is not None and v[G_POS]:
-            self.recorder.write_text(self.buf[:v[G_POS]].tobytes().decode("ascii"),
-                                     v[G_FRAMES])
+        self.log.write(v[G_POS], v[G_FRAMES])
         return done

@@ -81,7 +81,7 @@ from plant_emulator.params import VehicleParams
 from plant_emulator.plant import Plant
 from tools.logio import columns
 from tools.logio.column_file import ColumnWriter, Derived
-from tools.logio.recorder import SIM_EPOCH_S, CandumpRecorder, open_recorder
+from tools.logio.recorder import SIM_EPOCH_S, CandumpRecorder, WriterRecorder, open_recorder
 from tools.sim.diag_script import DiagStep, DiagTester
 from tools.sim.lanes import BUS_LANES
 from tools.sim.lockstep_kernel import LockstepTicks, PlantTicks
@@ -528,19 +528,19 @@ def run_sil(
     # a tester's (it sends nothing, nothing for it comes)
     quiet = getattr(frame_filter, "quiet_ticks", None)
     tester_quiet = getattr(tester, "quiet_ticks", None)
+    # the call logs candump -L lines itself (from 2**20 s on: put_seconds), or hands a
+    # python-can writer's recorder the frames after it (lockstep_kernel.CallLog)
+    loggable = recorder is None or type(recorder) is WriterRecorder \
+        or (type(recorder) is CandumpRecorder and recorder.offset >= 2.0 ** 20)
     if lockstep and (tester is None or tester_quiet is not None) \
             and (frame_filter is None or quiet is not None) \
             and monitor is None and tcu is not None and use_tcu \
-            and isinstance(driver, ArrayDriver) \
-            and (recorder is None or (type(recorder) is CandumpRecorder
-                                      and recorder.offset >= 2.0 ** 20)):
+            and isinstance(driver, ArrayDriver) and loggable:
         batch = LockstepTicks(plant_node, tcu, driver, sampler, recorder, steps_per_tick,
                               steps_per_call)
     elif lockstep and tester is None and tcu is None and config.secoc_key is None \
             and (frame_filter is None or quiet is not None) \
-            and monitor is None and isinstance(driver, ArrayDriver) \
-            and (recorder is None or (type(recorder) is CandumpRecorder
-                                      and recorder.offset >= 2.0 ** 20)):
+            and monitor is None and isinstance(driver, ArrayDriver) and loggable:
         # the plant alone (no TCU, the automatic): every tick plain
         batch = PlantTicks(plant_node, driver, sampler, recorder, steps_per_tick,
                            steps_per_call)
