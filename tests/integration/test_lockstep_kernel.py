@@ -131,7 +131,7 @@ def test_a_call_starts_only_at_a_tick(tmp_path: Path, monkeypatch: pytest.Monkey
     ticks = made[-1]
     before = ticks.ticks_run
     assert ticks.run(2_000_000 + 1000, 5) == 0 and ticks.ticks_run == before
-    ticks.recorder = None  # (the run's log is closed: its lines stay in the buffer)
+    ticks.log.recorder = None  # (the run's log is closed: its lines stay in the buffer)
     assert ticks.run(2_000_000, 5) == 5
 
 

@@ -561,7 +561,7 @@ class LockstepTicks:
     def __init__(self, plant_node: Any, tcu: Any, driver: Any, sampler: Any,
                  recorder: Any, steps_per_tick: int, steps_per_call: int) -> None:
         self.plant_node, self.tcu, self.driver = plant_node, tcu, driver
-        self.sampler, self.recorder = sampler, recorder
+        self.sampler = sampler
         self.steps = steps_per_tick
         self.per_call = steps_per_call
         self.step_us = CONTROL_PERIOD_US // steps_per_tick
@@ -876,7 +876,7 @@ class PlantTicks:
     def __init__(self, plant_node: Any, driver: Any, sampler: Any, recorder: Any,
                  steps_per_tick: int, steps_per_call: int) -> None:
         self.plant_node, self.driver = plant_node, driver
-        self.sampler, self.recorder = sampler, recorder
+        self.sampler = sampler
         self.steps = steps_per_tick
         self.per_call = steps_per_call
         self.step_us = CONTROL_PERIOD_US // steps_per_tick
