@@ -74,7 +74,54 @@ def main() -> int:
         breakdown(args.duration, bus)
         if bus == "lockstep":
             compiled_split(args.duration)
+            secoc_split(args.duration)
     return 0
+
+
+def secoc_split(duration_s: float, rounds: int = 3) -> None:
+    """The lock-step lane with SecOC (no profiler; the best of ``rounds``): the whole
+    tick, and of it the authenticators signed and verified after each call
+    (``LockstepTicks._sign``: the ``cryptography`` package's AES-CMAC and ``SecOc``'s
+    Python), the rest being the compiled call and its glue."""
+    from tools.sim import lockstep_kernel
+
+    plain_sign = lockstep_kernel.LockstepTicks._sign
+    spent = [0.0]
+
+    def timed_sign(self: Any, n: int) -> bool:
+        start = time.perf_counter()
+        ok = plain_sign(self, n)
+        spent[0] += time.perf_counter() - start
+        return ok
+
+    params = load_vehicle_params()
+    best: tuple[float, float] | None = None
+    lockstep_kernel.LockstepTicks._sign = timed_sign  # type: ignore[method-assign]
+    try:
+        for _ in range(rounds):
+            spent[0] = 0.0
+            driver = CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], params)
+            start = time.perf_counter()
+            result = run_sil(params, driver, load_calibration(),
+                             SilConfig(duration_s=duration_s, bus="lockstep",
+                                       secoc_key=bytes(range(16))))
+            wall = time.perf_counter() - start
+            if best is None or wall < best[0]:
+                best = (wall, spent[0])
+    finally:
+        lockstep_kernel.LockstepTicks._sign = plain_sign  # type: ignore[method-assign]
+    assert best is not None
+    ticks = len(result.columns["time_s"])
+    wall, signing = best
+    print(f"--bus lockstep with SecOC: manhattan_bus {duration_s:g} s simulated, {ticks} ticks "
+          f"({result.compiled_ticks} compiled), the best of {rounds}, "
+          f"{duration_s / wall:.0f}x real time")
+    print(f"{'part':62s} {'us/tick':>8s}")
+    print(f"{'the authenticators signed and verified after each call':62s} "
+          f"{signing / ticks * 1e6:8.2f}")
+    print(f"{'the rest (the compiled call, its glue, the loop)':62s} "
+          f"{(wall - signing) / ticks * 1e6:8.2f}")
+    print(f"{'the tick':62s} {wall / ticks * 1e6:8.2f}\n")
 
 
 def compiled_split(duration_s: float, rounds: int = 3) -> None:
@@ -119,7 +166,7 @@ def compiled_split(duration_s: float, rounds: int = 3) -> None:
     full = loop(True, True)
     no_log = loop(False, True)
     bare = loop(False, False)
-    ecu_node.EcuNode.monitor_period = timed_monitor  # type: ignore[method-assign]
+    ecu_node.EcuNode.monitor_period = timed_monitor  # type: ignore[method-assign,assignment]
     try:
         loop(False, False)
     finally:
