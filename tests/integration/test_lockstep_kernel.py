@@ -339,6 +339,36 @@ def test_the_plant_alone_is_compiled_from_its_second_tick_on(
     assert 2500 <= results["lockstep"][0].compiled_ticks < 3000
 
 
+def test_loss_faults_are_applied_in_the_compiled_call(tmp_path: Path) -> None:
+    """Silence and drop windows (overlapping, a drop of every fifth frame for 10 s) run
+    in the compiled call: the frames taken are the filter's, lost at the TCU as on the
+    virtual bus; the filter's draws taken ahead are put back, so a babble fault after
+    them draws the same frames. The bytes, the columns, the receive counts and the
+    filter's counts are the virtual lane's; only the ticks around the babble and a
+    silence's timeouts run in Python."""
+    from tools.sim.faults import parse_faults
+
+    faults = ["drop@2-12:0.2", "silence@6-6.3", "drop@11-14:0.5", "babble@16-16.3:300"]
+    runs = {}
+    for bus in ("virtual", "lockstep"):
+        injector = parse_faults(faults, seed=11)
+        log = tmp_path / f"{bus}.log"
+        result = run_sil(load_vehicle_params(), _cycle(), load_calibration(),
+                         SilConfig(duration_s=20.0, bus=bus), log_path=log,
+                         frame_filter=injector)
+        assert injector is not None
+        runs[bus] = (result, log.read_bytes(), dict(injector.counts))
+    (virtual, v_log, v_counts), (lockstep, l_log, l_counts) = runs["virtual"], runs["lockstep"]
+    assert v_log == l_log and v_counts == l_counts
+    assert v_counts["drop"] > 400 and v_counts["silence"] >= 50 and v_counts["babble"] > 50
+    assert lockstep.tcu is not None and virtual.tcu is not None
+    assert lockstep.tcu.rx.counts == virtual.tcu.rx.counts
+    assert lockstep.tcu.rx.counts.lost_frames > 300
+    ours, theirs = _columns(lockstep), _columns(virtual)
+    assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
+    assert lockstep.compiled_ticks >= 1850, lockstep.compiled_ticks
+
+
 @pytest.mark.parametrize("spoof", [
     "spoof@3-3.5:PLANT_Driver.PedalPosition=90",
     "spoof@3-3.5:TCU_EngineRequest.EngineTorqueRequest=800,EngineRequestActive=1"],

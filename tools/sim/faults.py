@@ -56,6 +56,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import can
+import numpy as np
 
 from cvtbase.bounds import MAX_DURATION_S, MAX_FRAME_RATE_HZ
 from cvtbase.errors import InputError
@@ -236,6 +237,11 @@ def check_fault_bounds(text: str, kind: str, start_s: float, end_s: float,
 #: than the longest reach back before its start (the frames kept are those of the
 #: last reach + 0.1 s: from here on the history is the same as a run's kept throughout)
 REPLAY_LEAD_S = 0.2
+#: the kinds that only take frames off the bus (silence, drop): the lock-step lane's
+#: compiled call applies them itself (:meth:`FaultInjector.loss_ticks`)
+LOSS_KINDS = ("silence", "drop")
+#: the plant sends at most this many frames a tick (without SecOC)
+FRAMES_PER_TICK = 3
 
 
 def _ticks_before(t_us: int, period_us: int, begin_s: float, end_s: float, n: int) -> int:
@@ -263,6 +269,7 @@ class FaultInjector:
         self.faults = faults
         self.codec = codec or default_codec()
         self.rng = random.Random(seed)
+        self._before_draws = self.rng.getstate()  # (take_draws)
         self._held: list[tuple[float, can.Message]] = []
         self._frozen: dict[tuple[int, int], int] = {}
         self._babble_credit = 0.0
@@ -307,6 +314,55 @@ class FaultInjector:
             lead = self._keep + REPLAY_LEAD_S if fault.kind == "replay" else 0.0
             n = _ticks_before(t_us, period_us, fault.start_s - lead, fault.end_s, n)
         return n
+
+    def loss_ticks(self, t_us: int, period_us: int, limit: int) -> int:
+        """:meth:`quiet_ticks` with the loss kinds (:data:`LOSS_KINDS`) left out: the
+        ticks before the first one in the reach of a fault of another kind.  The
+        lock-step lane's compiled call runs those ticks with this filter's loss faults
+        applied in it (:func:`tools.sim.lockstep_kernel.lost_in_filter`, their draws
+        :meth:`take_draws`)."""
+        if self._held:
+            return 0
+        n = limit
+        for fault in self.faults:
+            if fault.kind in LOSS_KINDS:
+                continue
+            lead = self._keep + REPLAY_LEAD_S if fault.kind == "replay" else 0.0
+            n = _ticks_before(t_us, period_us, fault.start_s - lead, fault.end_s, n)
+        return n
+
+    def loss_table(self) -> tuple[np.ndarray, np.ndarray]:
+        """The faults in order for the compiled call: (their kind's code, -1 for a kind
+        not of :data:`LOSS_KINDS`), (their start, end and argument, s and fraction)."""
+        kinds = np.array([LOSS_KINDS.index(f.kind) if f.kind in LOSS_KINDS else -1
+                          for f in self.faults], dtype=np.int64)
+        times = np.array([(f.start_s, f.end_s, f.arg or 0.0) for f in self.faults],
+                         dtype=np.float64).reshape(len(self.faults), 3)
+        return kinds, times
+
+    def take_draws(self, out: np.ndarray, t_us: int, period_us: int, n: int) -> int:
+        """Draws of this filter's random generator for the ``n`` ticks after ``t_us``,
+        into ``out`` (as many as a ``drop`` fault in their time may take: one per frame
+        per fault; 0 when none is), taken ahead: :meth:`drew` puts the generator where
+        taking only the ones used leaves it."""
+        self._before_draws = self.rng.getstate()
+        first_s, last_s = (t_us + period_us) / 1e6, (t_us + n * period_us) / 1e6
+        drops = sum(1 for f in self.faults if f.kind == "drop"
+                    and f.start_s <= last_s and first_s < f.end_s)
+        count = min(out.shape[0], drops * n * FRAMES_PER_TICK)
+        draw = self.rng.random
+        out[:count] = [draw() for _ in range(count)]
+        return count
+
+    def drew(self, used: int, dropped: np.ndarray) -> None:
+        """After the compiled call (:meth:`take_draws`): the generator as if only the
+        ``used`` draws had been taken, each fault's ``dropped`` frames counted."""
+        self.rng.setstate(self._before_draws)
+        draw = self.rng.random
+        for _ in range(used):
+            draw()
+        for fault, n in zip(self.faults, dropped.tolist(), strict=True):
+            self.counts[fault.kind] += n
 
     def passed(self, now_s: float) -> None:
         """The ticks up to ``now_s`` went by without this filter (:meth:`quiet_ticks`):

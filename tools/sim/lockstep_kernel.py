@@ -73,6 +73,7 @@ from ecu.layout import MEM, OUT
 from ecu.node import ID_CONFLICT_HOLD_S, MonitorSeen, load_inputs, step_pack
 from plant_emulator.drivers import D_N_FULL, drive_advance
 from plant_emulator.node import CONFLICT_HOLD_S, pack_due, take_up
+from tools.sim.faults import FRAMES_PER_TICK
 from tools.sim.sil_kernel import PLANT_SOURCES, sample_row
 
 # the glue's integer cells (``g``)
@@ -100,7 +101,10 @@ G_RXERR_COUNTER = 20   # TCU_RxErrors's (EcuNode._rx_errors)
 G_N_MONITOR = 21     # monitor periods ended in this call (their rows of ``mon``)
 G_AUTHERR_COUNTER = 22  # TCU_AuthErrors's (EcuNode._auth_errors; SecOC)
 G_N_SIGNED = 23      # authenticators sent in this call (their rows of ``rec_*``; SecOC)
-G_STATE_TICKS = 24   # EcuNode.state_ticks (4 cells)
+G_T_LOST = 24        # frames lost at the TCU (a loss fault's: counts added after the call)
+G_N_DRAWS = 25       # the fault filter's draws taken ahead for this call (``draws``)
+G_DRAWS = 26         # ... and used
+G_STATE_TICKS = 27   # EcuNode.state_ticks (4 cells)
 G_SIZE = G_STATE_TICKS + 4
 # the glue's float cells (``gf``)
 GF_RUN_SINCE = 0     # EcuNode._run_since_s (NaN: None)
@@ -112,6 +116,9 @@ MON_NOW, MON_TESTED, MON_CLAMPED, MON_LAST = 0, 1, 2, 3
 MON_MEM = MON_LAST + 3
 #: monitor periods a call records at most
 MONITOR_ROWS = 256
+#: a call with the fault filter's loss faults runs at most this many ticks (their draws
+#: taken ahead for them)
+LOSS_CALL_TICKS = 2048
 #: a tick sends at most this many frames (with SecOC: six of the plant's, eight of the TCU's);
 #: the log buffer keeps room for them, each a line of at most the prefix buffer's length
 TICK_LOG_FRAMES = 16
@@ -197,6 +204,36 @@ def put_line(buf: np.ndarray, pos: int, prefix: np.ndarray, n_prefix: int, frame
     buf[pos + 1] = 82  # R
     buf[pos + 2] = 10
     return pos + 3
+
+
+@jit
+def lost_in_filter(kinds: np.ndarray, times: np.ndarray, draws: np.ndarray, g: np.ndarray,
+                   dropped: np.ndarray, now_s: float) -> int:
+    """The fault filter's loss faults on one plant frame sent at ``now_s``, in the
+    filter's order, as :meth:`tools.sim.faults.FaultInjector.process` applies them
+    (``kinds``: :meth:`~tools.sim.faults.FaultInjector.loss_table`'s codes; ``times``:
+    start, end, argument): ``silence`` takes the frame, ``drop`` takes it when its
+    next draw is below its fraction.  Returns 1 taken (counted in ``dropped``), 0
+    passed on, -1 not a tick for this call (a fault of another kind active, the draws
+    taken ahead run out).  ``tests/equivalence/test_fault_loss.py`` holds it to
+    ``process``."""
+    for j in range(kinds.shape[0]):
+        if not (times[j, 0] <= now_s < times[j, 1]):  # (Fault.active)
+            continue
+        kind = kinds[j]
+        if kind == 0:  # silence
+            dropped[j] += 1
+            return 1
+        if kind != 1:
+            return -1
+        if g[G_DRAWS] >= g[G_N_DRAWS]:
+            return -1
+        draw = draws[g[G_DRAWS]]
+        g[G_DRAWS] += 1
+        if draw < times[j, 2]:
+            dropped[j] += 1
+            return 1
+    return 0
 
 
 @jit
@@ -312,6 +349,8 @@ def run_ticks(
         lines: bool, lf_i: np.ndarray, lf_d: np.ndarray, lf_t: np.ndarray,
         # SecOC: the authenticators sent, for the call's end (_authenticator)
         sec: bool, zeros: np.ndarray, rec_i: np.ndarray, rec_d: np.ndarray, rec_t: np.ndarray,
+        # the fault filter's loss faults (lost_in_filter)
+        f_kinds: np.ndarray, f_times: np.ndarray, draws: np.ndarray, f_dropped: np.ndarray,
         # the glue, and the copies a tick that is not plain is put back from
         g: np.ndarray, gf: np.ndarray, mon: np.ndarray, mon_rows: np.ndarray,
         b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray, b_p_tx_i: np.ndarray,
@@ -363,6 +402,13 @@ def run_ticks(
                            slow_ms, tick_ms)
         for f in range(n_plant):
             data = p_out[p_frames[f, 1]:p_frames[f, 2]]
+            if f_kinds.shape[0]:  # the fault filter (a frame it takes is not on the bus)
+                taken = lost_in_filter(f_kinds, f_times, draws, g, f_dropped, now_s)
+                if taken < 0:
+                    plain = False
+                    break
+                if taken:
+                    continue
             if log:
                 log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t, p_frames[f, 0],
                           data, now_s)
@@ -374,10 +420,11 @@ def run_ticks(
                                                  t_scratch[slot, :t_lengths[slot]],
                                                  t_values[slot, :t_lengths[slot]],
                                                  t_st[slot], data, now_s, now_s)
-            if code != 0 or lost != 0 or stranger:
+            if code != 0 or stranger or (lost != 0 and f_kinds.shape[0] == 0):
                 plain = False
                 break
             g[G_T_ACCEPTED] += 1
+            g[G_T_LOST] += lost  # (frames a loss fault took: Receiver._committed's count)
             # (SecOC: the TCU's receive checks took the frame at once, as they take it
             # with its authenticator right after it, nothing else between)
             if sec:
@@ -559,7 +606,8 @@ class LockstepTicks:
     fields in, runs the plain ticks, and copies them back (and the log's bytes out)."""
 
     def __init__(self, plant_node: Any, tcu: Any, driver: Any, sampler: Any,
-                 recorder: Any, steps_per_tick: int, steps_per_call: int) -> None:
+                 recorder: Any, steps_per_tick: int, steps_per_call: int,
+                 frame_filter: Any = None) -> None:
         self.plant_node, self.tcu, self.driver = plant_node, tcu, driver
         self.sampler = sampler
         self.steps = steps_per_tick
@@ -608,6 +656,17 @@ class LockstepTicks:
         self.mon = np.zeros((MONITOR_ROWS, MON_MEM + MEM.target_history - MEM.inputs))
         self.slow_values = np.zeros(N_SLOW_VALUES, dtype=np.int64)
         self.gf = np.zeros(GF_SIZE)
+        #: the fault filter whose loss faults the calls apply (lost_in_filter; not with
+        #: SecOC: an authenticator's frame may be taken), None: none
+        self.losses = frame_filter if frame_filter is not None and not self.sec \
+            and hasattr(frame_filter, "loss_table") else None
+        table: tuple[np.ndarray, np.ndarray] = (
+            self.losses.loss_table() if self.losses is not None
+            else (np.zeros(0, dtype=np.int64), np.zeros((0, 3))))
+        self.f_kinds, self.f_times = table
+        self.f_dropped = np.zeros(self.f_kinds.shape[0], dtype=np.int64)
+        n_drop = int((self.f_kinds == 1).sum())
+        self.draws = np.zeros(max(1, n_drop * FRAMES_PER_TICK * LOSS_CALL_TICKS))
         #: SecOC: the authenticators a call sent (_authenticator), signed after it
         n_rec = 2048 * TICK_SIGNED if self.sec else 1
         self.rec_i = np.zeros((n_rec, 4), dtype=np.int64)
@@ -653,6 +712,7 @@ class LockstepTicks:
             sampler.writer is not None, sampler.tcu_sources, sampler.scales, sampler.table,
             *self.log.args,
             self.sec, np.zeros(8, dtype=np.uint8), self.rec_i, self.rec_d, self.rec_t,
+            self.f_kinds, self.f_times, self.draws, self.f_dropped,
             self.g, self.gf, self.mon,
             np.array([slot.index for _, slot in tcu._timeout_slots], dtype=np.int64),
             *self._backups)
@@ -758,7 +818,11 @@ class LockstepTicks:
                 tcu.probability_raw, tcu._implausible, 0, 0, 0, 0, 0, 0, 0,
                 self.sampler.rows, 0, plant_node._slow_sent, tcu._status[3][0],
                 tcu._rx_errors[3][0], 0,
-                tcu._auth_errors[3][0] if self.sec else 0, 0, *tcu.state_ticks)
+                tcu._auth_errors[3][0] if self.sec else 0, 0, 0, 0, 0, *tcu.state_ticks)
+        losses = self.losses
+        if losses is not None:  # the filter's draws this call may take, taken ahead
+            g[G_N_DRAWS] = losses.take_draws(self.draws, t_us, CONTROL_PERIOD_US, max_ticks)
+            self.f_dropped[:] = 0
         c = self.t_rx.counts
         self.slow_values[:] = (tcu.overruns, tcu.deadline_misses, c.timeouts,
                                int(tcu.bench_mode), 0,  # (no ID conflict: usable())
@@ -769,8 +833,12 @@ class LockstepTicks:
         if done < 0:  # tick -done - 1 was not plain, and the call undone: the ones before it
             done = -done - 1
             self.calls_undone += 1
+            self.f_dropped[:] = 0
             if done and self._call(t_us, done) != done:
                 raise RuntimeError("the lock-step kernel ran the same ticks differently")
+        if losses is not None:  # the generator where the draws used leave it
+            losses.drew(int(g[G_DRAWS]) if done else 0, self.f_dropped if done else
+                        np.zeros_like(self.f_dropped))
         if done == 0:
             return 0
         if self.sec and not self._sign(int(g[G_N_SIGNED])):
@@ -798,6 +866,7 @@ class LockstepTicks:
         plant_node.tcu_requesting = bool(v[G_REQUESTING])
         plant_node.tcu_commanding = bool(v[G_COMMANDING])
         # (the frames' values are in the receivers' values, which the slots' raw are)
+        self.t_rx.counts.lost_frames += v[G_T_LOST]
         for rx, accepted, ignored in ((self.t_rx, G_T_ACCEPTED, G_T_IGNORED),
                                       (self.p_rx, G_P_ACCEPTED, G_P_IGNORED)):
             rx.counts.accepted += v[accepted]

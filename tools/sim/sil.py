@@ -84,7 +84,7 @@ from tools.logio.column_file import ColumnWriter, Derived
 from tools.logio.recorder import SIM_EPOCH_S, CandumpRecorder, WriterRecorder, open_recorder
 from tools.sim.diag_script import DiagStep, DiagTester
 from tools.sim.lanes import BUS_LANES
-from tools.sim.lockstep_kernel import LockstepTicks, PlantTicks
+from tools.sim.lockstep_kernel import LOSS_CALL_TICKS, LockstepTicks, PlantTicks
 from tools.sim.sil_kernel import Sampler
 from tools.version import project_version
 
@@ -537,7 +537,14 @@ def run_sil(
             and monitor is None and tcu is not None and use_tcu \
             and isinstance(driver, ArrayDriver) and loggable:
         batch = LockstepTicks(plant_node, tcu, driver, sampler, recorder, steps_per_tick,
-                              steps_per_call)
+                              steps_per_call, frame_filter)
+        if batch.losses is not None:
+            # the call applies the filter's loss faults itself: it runs up to the reach of
+            # a fault of another kind
+            loss_ticks = batch.losses.loss_ticks
+
+            def quiet(t_us: int, period_us: int, limit: int) -> int:  # noqa: F811
+                return loss_ticks(t_us, period_us, min(limit, LOSS_CALL_TICKS))
     elif lockstep and tester is None and tcu is None and config.secoc_key is None \
             and (frame_filter is None or quiet is not None) \
             and monitor is None and isinstance(driver, ArrayDriver) and loggable:
