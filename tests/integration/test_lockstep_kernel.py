@@ -333,10 +333,13 @@ def test_the_plant_alone_is_compiled_from_its_second_tick_on(
         path = tmp_path / f"{bus}-faulted.log"
         result = run_sil(load_vehicle_params(), _cycle(), None,
                          SilConfig(duration_s=30.0, bus=bus, **config), log_path=path,
-                         frame_filter=parse_faults(["crc@10-12", "drop@20-22:0.5"], seed=3))
+                         frame_filter=parse_faults(["crc@10-12", "drop@20-22:0.5",
+                                                    "silence@25-26", "babble@28-28.5:200"],
+                                                   seed=3))
         results[bus] = (result, path.read_bytes())
     assert results["virtual"][1] == results["lockstep"][1]
-    assert 2500 <= results["lockstep"][0].compiled_ticks < 3000
+    # (the loss faults' windows compiled too; the crc's and the babble's in Python)
+    assert 2700 <= results["lockstep"][0].compiled_ticks <= 3000 - 200 - 50
 
 
 def test_loss_faults_are_applied_in_the_compiled_call(tmp_path: Path) -> None:

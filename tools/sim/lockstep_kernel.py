@@ -544,6 +544,18 @@ def run_ticks(
     return max_ticks
 
 
+def _loss_faults(frame_filter: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
+    """(the filter whose loss faults a call applies, or None; their codes and times,
+    :meth:`~tools.sim.faults.FaultInjector.loss_table`; the buffer of its draws taken
+    ahead, room for a call of :data:`LOSS_CALL_TICKS` ticks)."""
+    if frame_filter is None or not hasattr(frame_filter, "loss_table"):
+        return None, np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(1)
+    kinds, times = frame_filter.loss_table()
+    n_drop = int((kinds == 1).sum())
+    return frame_filter, kinds, times, np.zeros(max(1, n_drop * FRAMES_PER_TICK
+                                                    * LOSS_CALL_TICKS))
+
+
 class CallLog:
     """A call's log (:func:`log_frame`): with a :class:`tools.logio.recorder.CandumpRecorder`
     the candump -L lines, in a byte buffer (written as text after the call); with a
@@ -658,15 +670,9 @@ class LockstepTicks:
         self.gf = np.zeros(GF_SIZE)
         #: the fault filter whose loss faults the calls apply (lost_in_filter; not with
         #: SecOC: an authenticator's frame may be taken), None: none
-        self.losses = frame_filter if frame_filter is not None and not self.sec \
-            and hasattr(frame_filter, "loss_table") else None
-        table: tuple[np.ndarray, np.ndarray] = (
-            self.losses.loss_table() if self.losses is not None
-            else (np.zeros(0, dtype=np.int64), np.zeros((0, 3))))
-        self.f_kinds, self.f_times = table
+        self.losses, self.f_kinds, self.f_times, self.draws = _loss_faults(
+            None if self.sec else frame_filter)
         self.f_dropped = np.zeros(self.f_kinds.shape[0], dtype=np.int64)
-        n_drop = int((self.f_kinds == 1).sum())
-        self.draws = np.zeros(max(1, n_drop * FRAMES_PER_TICK * LOSS_CALL_TICKS))
         #: SecOC: the authenticators a call sent (_authenticator), signed after it
         n_rec = 2048 * TICK_SIGNED if self.sec else 1
         self.rec_i = np.zeros((n_rec, 4), dtype=np.int64)
@@ -906,12 +912,16 @@ def run_plant_ticks(
         table: np.ndarray,
         log: bool, buf: np.ndarray, channel: np.ndarray, offset_s: float, prefix: np.ndarray,
         lines: bool, lf_i: np.ndarray, lf_d: np.ndarray, lf_t: np.ndarray,
+        f_kinds: np.ndarray, f_times: np.ndarray, draws: np.ndarray, f_dropped: np.ndarray,
         g: np.ndarray, t_us: int, max_ticks: int) -> int:
     """:func:`run_ticks` for the plant alone on the bus (no TCU: the CVT on its own map,
     the automatic): up to ``max_ticks`` ticks after the one at ``t_us``, each the driver
-    and the plant's steps, its frames packed (:func:`plant_emulator.node.pack_due`) and
-    logged, the sample row; how many ran.  Nobody receives the frames, so every tick is
-    plain."""
+    and the plant's steps, its frames packed (:func:`plant_emulator.node.pack_due`),
+    through the fault filter's loss faults (:func:`lost_in_filter`) and logged, the
+    sample row; how many ran.  Nobody receives the frames, so every tick is plain (the
+    caller keeps the filter's other faults out of the call and takes enough draws
+    ahead: a tick :func:`lost_in_filter` refuses sets ``G_N_DRAWS`` to -1 and ends the
+    call, which the caller reports as the error it is)."""
     for done in range(max_ticks):
         start_us = t_us + done * CONTROL_PERIOD_US
         now_us = start_us + CONTROL_PERIOD_US
@@ -927,9 +937,16 @@ def run_plant_ticks(
         now_s = now_us / 1e6
         n_plant = pack_due(s, p_tx_i, p_tx_f, p_out, g[G_SLOW_SENT:G_SLOW_SENT + 1], fast_ms,
                            slow_ms, now_us // 1000)
-        if log:
-            n_prefix = put_prefix(prefix, now_s + offset_s, channel) if lines else 0
-            for f in range(n_plant):
+        n_prefix = put_prefix(prefix, now_s + offset_s, channel) if log and lines else 0
+        for f in range(n_plant):
+            if f_kinds.shape[0]:  # the fault filter (a frame it takes is not on the bus)
+                taken = lost_in_filter(f_kinds, f_times, draws, g, f_dropped, now_s)
+                if taken < 0:
+                    g[G_N_DRAWS] = -1
+                    return done
+                if taken:
+                    continue
+            if log:
                 log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t, p_frames[f, 0],
                           p_out[p_frames[f, 1]:p_frames[f, 2]], now_s)
         if record:
@@ -943,7 +960,7 @@ class PlantTicks:
     :class:`LockstepTicks` runs :func:`run_ticks`."""
 
     def __init__(self, plant_node: Any, driver: Any, sampler: Any, recorder: Any,
-                 steps_per_tick: int, steps_per_call: int) -> None:
+                 steps_per_tick: int, steps_per_call: int, frame_filter: Any = None) -> None:
         self.plant_node, self.driver = plant_node, driver
         self.sampler = sampler
         self.steps = steps_per_tick
@@ -951,6 +968,9 @@ class PlantTicks:
         self.step_us = CONTROL_PERIOD_US // steps_per_tick
         self.g = np.zeros(G_SIZE, dtype=np.int64)
         self.log = CallLog(recorder, plant_node.make_frame)
+        assert len(plant_node._frames) <= FRAMES_PER_TICK  # (the draws taken ahead)
+        self.losses, self.f_kinds, self.f_times, self.draws = _loss_faults(frame_filter)
+        self.f_dropped = np.zeros(self.f_kinds.shape[0], dtype=np.int64)
         plant, d = plant_node.plant, driver
         self._fixed_head = (plant.state, plant.data, d.kind, d.consts, d.state, d.ts, d.ys, d.zs)
         self._fixed_tail = (
@@ -958,7 +978,8 @@ class PlantTicks:
             np.array(plant_node._frames, dtype=np.int64),
             plant_node._fast_period_ms, plant_node._slow_period_ms,
             sampler.writer is not None, sampler.tcu, sampler.tcu_sources, sampler.scales,
-            sampler.table, *self.log.args, self.g)
+            sampler.table, *self.log.args, self.f_kinds, self.f_times, self.draws,
+            self.f_dropped, self.g)
         self._call: Any = None
         self._full_times: Any = None
         self.ticks_run = 0
@@ -979,7 +1000,15 @@ class PlantTicks:
         g[:] = 0
         g[G_ROW] = self.sampler.rows
         g[G_SLOW_SENT] = plant_node._slow_sent
+        losses = self.losses
+        if losses is not None:  # the filter's draws this call may take, taken ahead
+            g[G_N_DRAWS] = losses.take_draws(self.draws, t_us, CONTROL_PERIOD_US, max_ticks)
+            self.f_dropped[:] = 0
         done = int(self._call(t_us, max_ticks))
+        if g[G_N_DRAWS] < 0:
+            raise RuntimeError("the plant's compiled call met a fault it does not apply")
+        if losses is not None:  # the generator where the draws used leave it
+            losses.drew(int(g[G_DRAWS]), self.f_dropped)
         if done == 0:
             return 0
         self.ticks_run += done

@@ -538,19 +538,19 @@ def run_sil(
             and isinstance(driver, ArrayDriver) and loggable:
         batch = LockstepTicks(plant_node, tcu, driver, sampler, recorder, steps_per_tick,
                               steps_per_call, frame_filter)
-        if batch.losses is not None:
-            # the call applies the filter's loss faults itself: it runs up to the reach of
-            # a fault of another kind
-            loss_ticks = batch.losses.loss_ticks
-
-            def quiet(t_us: int, period_us: int, limit: int) -> int:  # noqa: F811
-                return loss_ticks(t_us, period_us, min(limit, LOSS_CALL_TICKS))
     elif lockstep and tester is None and tcu is None and config.secoc_key is None \
             and (frame_filter is None or quiet is not None) \
             and monitor is None and isinstance(driver, ArrayDriver) and loggable:
         # the plant alone (no TCU, the automatic): every tick plain
         batch = PlantTicks(plant_node, driver, sampler, recorder, steps_per_tick,
-                           steps_per_call)
+                           steps_per_call, frame_filter)
+    if batch is not None and batch.losses is not None:
+        # the call applies the filter's loss faults itself: it runs up to the reach of a
+        # fault of another kind
+        loss_ticks = batch.losses.loss_ticks
+
+        def quiet(t_us: int, period_us: int, limit: int) -> int:  # noqa: F811
+            return loss_ticks(t_us, period_us, min(limit, LOSS_CALL_TICKS))
     try:
         t_us = 0
         tick(0)
