@@ -35,6 +35,13 @@ cases) :func:`run_plant_ticks` and :class:`PlantTicks` run the plant's ticks alo
 the driver, the physics, its frames packed and logged, the sample row; nobody receives
 the frames, so every tick is plain.
 
+With a fault filter that has loss faults (``silence``, ``drop``) a call applies them
+itself (:func:`lost_in_filter`, the filter's own draws taken ahead and put back to those
+used: :meth:`tools.sim.faults.FaultInjector.take_draws` and ``drew``), up to the reach
+of a fault of another kind (``loss_ticks``); the frames they take are lost at the TCU
+and counted there as in Python.  A timeout or a change of the plausibility bits that
+the loss brings still makes the tick not plain.
+
 With a fault filter it takes only the filter's quiet ticks, those before the next
 fault's window (:meth:`tools.sim.faults.FaultInjector.quiet_ticks`): the filter passes
 their frames unchanged and keeps nothing of them.  The ticks in a window go through the
