@@ -147,22 +147,10 @@ def test_a_fault_filter_s_quiet_ticks_are_compiled(tmp_path: Path) -> None:
     """With faults, the ticks when none is in reach run in the compiled call, the others
     through the filter in Python: the bytes, the columns and the filter's counts are
     the virtual lane's, and most ticks are compiled."""
-    from tools.sim.faults import parse_faults
-
-    runs = {}
-    for bus in ("virtual", "lockstep"):
-        injector = parse_faults(SPREAD_FAULTS, seed=5)
-        log = tmp_path / f"{bus}.log"
-        result = run_sil(load_vehicle_params(), _cycle(), load_calibration(),
-                         SilConfig(duration_s=42.0, bus=bus), log_path=log,
-                         frame_filter=injector)
-        assert injector is not None
-        runs[bus] = (result, log.read_bytes(), dict(injector.counts))
-    (virtual, v_log, v_counts), (lockstep, l_log, l_counts) = runs["virtual"], runs["lockstep"]
-    assert v_log == l_log
-    assert v_counts == l_counts and all(v_counts.values()), v_counts
-    ours, theirs = _columns(lockstep), _columns(virtual)
-    assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
+    counts: dict[str, int] = {}
+    runs = _both(tmp_path, 42.0, faults=SPREAD_FAULTS, seed=5, counts=counts)
+    assert all(counts.values()), counts
+    (virtual, _), (lockstep, _) = runs["virtual"], runs["lockstep"]
     # (calls again after the spoof of a plant message, its second sender's hold passed)
     assert lockstep.compiled_ticks >= 3400, lockstep.compiled_ticks
     assert virtual.compiled_ticks == 0
@@ -172,15 +160,29 @@ KEY = bytes(range(16))
 
 
 def _both(tmp_path: Path, duration_s: float, suffix: str = "log",
+          faults: list[str] | None = None, seed: int = 1,
+          counts: dict[str, int] | None = None,
           **config: Any) -> dict[str, tuple[SilResult, bytes]]:
+    """The same run on both lanes (with ``faults``, each its own filter of ``seed``):
+    the logs, the columns, the receive counts and the filters' counts (into ``counts``
+    if given) must agree; each lane's (result, log bytes)."""
+    from tools.sim.faults import parse_faults
+
     runs = {}
+    filtered: dict[str, dict[str, int]] = {}
     for bus in ("virtual", "lockstep"):
         log = tmp_path / f"{bus}.{suffix}"
+        injector = parse_faults(faults, seed=seed) if faults else None
         result = run_sil(load_vehicle_params(), _cycle(), load_calibration(),
-                         SilConfig(duration_s=duration_s, bus=bus, **config), log_path=log)
+                         SilConfig(duration_s=duration_s, bus=bus, **config), log_path=log,
+                         frame_filter=injector)
         runs[bus] = (result, log.read_bytes())
+        filtered[bus] = dict(injector.counts) if injector is not None else {}
     (virtual, v_log), (lockstep, l_log) = runs["virtual"], runs["lockstep"]
     assert v_log == l_log
+    assert filtered["virtual"] == filtered["lockstep"]
+    if counts is not None:
+        counts.update(filtered["lockstep"])
     ours, theirs = _columns(lockstep), _columns(virtual)
     assert ours.keys() == theirs.keys()
     assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
@@ -212,6 +214,7 @@ def test_a_secoc_run_is_compiled_its_authenticators_signed_and_verified_after_ea
     for rx, senders in ((lockstep.tcu.rx, lockstep.plant_node.secoc),
                         (lockstep.plant_node.rx, lockstep.tcu.secoc)):
         assert rx.counts.auth_missing == rx.counts.auth_mac == rx.counts.auth_freshness == 0
+        assert senders is not None
         for frame_id, slot in rx.slots.items():
             if slot.secured:
                 assert slot.last_fv == senders._tx_fv[frame_id] > 0
@@ -326,20 +329,11 @@ def test_the_plant_alone_is_compiled_from_its_second_tick_on(
     lockstep, log = runs["lockstep"]
     assert lockstep.tcu is None and lockstep.compiled_ticks == 3000
     assert log.count(b"\n") > 6000
-    from tools.sim.faults import parse_faults
-
-    results = {}
-    for bus in ("virtual", "lockstep"):
-        path = tmp_path / f"{bus}-faulted.log"
-        result = run_sil(load_vehicle_params(), _cycle(), None,
-                         SilConfig(duration_s=30.0, bus=bus, **config), log_path=path,
-                         frame_filter=parse_faults(["crc@10-12", "drop@20-22:0.5",
-                                                    "silence@25-26", "babble@28-28.5:200"],
-                                                   seed=3))
-        results[bus] = (result, path.read_bytes())
-    assert results["virtual"][1] == results["lockstep"][1]
+    faulted = _both(tmp_path, 30.0, faults=[
+        "crc@10-12", "drop@20-22:0.5", "silence@25-26", "babble@28-28.5:200"], seed=3,
+        **config)
     # (the loss faults' windows compiled too; the crc's and the babble's in Python)
-    assert 2700 <= results["lockstep"][0].compiled_ticks <= 3000 - 200 - 50
+    assert 2700 <= faulted["lockstep"][0].compiled_ticks <= 3000 - 200 - 50
 
 
 def test_loss_faults_are_applied_in_the_compiled_call(tmp_path: Path) -> None:
@@ -349,26 +343,12 @@ def test_loss_faults_are_applied_in_the_compiled_call(tmp_path: Path) -> None:
     them draws the same frames. The bytes, the columns, the receive counts and the
     filter's counts are the virtual lane's; only the ticks around the babble and a
     silence's timeouts run in Python."""
-    from tools.sim.faults import parse_faults
-
-    faults = ["drop@2-12:0.2", "silence@6-6.3", "drop@11-14:0.5", "babble@16-16.3:300"]
-    runs = {}
-    for bus in ("virtual", "lockstep"):
-        injector = parse_faults(faults, seed=11)
-        log = tmp_path / f"{bus}.log"
-        result = run_sil(load_vehicle_params(), _cycle(), load_calibration(),
-                         SilConfig(duration_s=20.0, bus=bus), log_path=log,
-                         frame_filter=injector)
-        assert injector is not None
-        runs[bus] = (result, log.read_bytes(), dict(injector.counts))
-    (virtual, v_log, v_counts), (lockstep, l_log, l_counts) = runs["virtual"], runs["lockstep"]
-    assert v_log == l_log and v_counts == l_counts
-    assert v_counts["drop"] > 400 and v_counts["silence"] >= 50 and v_counts["babble"] > 50
-    assert lockstep.tcu is not None and virtual.tcu is not None
-    assert lockstep.tcu.rx.counts == virtual.tcu.rx.counts
-    assert lockstep.tcu.rx.counts.lost_frames > 300
-    ours, theirs = _columns(lockstep), _columns(virtual)
-    assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
+    counts: dict[str, int] = {}
+    runs = _both(tmp_path, 20.0, faults=["drop@2-12:0.2", "silence@6-6.3", "drop@11-14:0.5",
+                                         "babble@16-16.3:300"], seed=11, counts=counts)
+    assert counts["drop"] > 400 and counts["silence"] >= 50 and counts["babble"] > 50
+    lockstep, _ = runs["lockstep"]
+    assert lockstep.tcu is not None and lockstep.tcu.rx.counts.lost_frames > 300
     assert lockstep.compiled_ticks >= 1850, lockstep.compiled_ticks
 
 
@@ -382,21 +362,11 @@ def test_calls_start_again_once_a_stranger_is_no_longer_held_against_anyone(
     conflict, the plant trusting no engine request, each for a second after the last
     one. Once that has passed the ticks are plain again and compiled; the bytes and the
     columns are the virtual lane's all along."""
-    from tools.sim.faults import parse_faults
-
-    runs = {}
-    for bus in ("virtual", "lockstep"):
-        log = tmp_path / f"{bus}.log"
-        result = run_sil(load_vehicle_params(), _cycle(), load_calibration(),
-                         SilConfig(duration_s=20.0, bus=bus), log_path=log,
-                         frame_filter=parse_faults([spoof], seed=2))
-        runs[bus] = (result, log.read_bytes())
-    (virtual, v_log), (lockstep, l_log) = runs["virtual"], runs["lockstep"]
-    assert v_log == l_log
-    ours, theirs = _columns(lockstep), _columns(virtual)
-    assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
+    runs = _both(tmp_path, 20.0, faults=[spoof], seed=2)
+    lockstep, _ = runs["lockstep"]
+    assert lockstep.tcu is not None
     seen = (lockstep.tcu.rx.conflict_last_s if spoof.startswith("spoof@3-3.5:PLANT")
-            else lockstep.plant_node.rx.conflict_last_s)  # type: ignore[union-attr]
+            else lockstep.plant_node.rx.conflict_last_s)
     assert seen is not None and 3.0 <= seen <= 3.6
     # the 15 s after the hold (from about 4.5 s on) compiled, most of the rest too
     assert lockstep.compiled_ticks >= 1500 + 250, lockstep.compiled_ticks
@@ -410,7 +380,8 @@ def test_a_python_can_writer_s_log_is_compiled_too(suffix: str, secoc: bool,
     hands them to the recorder after it, as the node would have sent them (with SecOC
     their authenticators' bytes put in after signing): the file is the virtual lane's,
     and every tick but the first is compiled."""
-    runs = _both(tmp_path, 10.0, suffix, **({"secoc_key": KEY} if secoc else {}))
+    config: dict[str, Any] = {"secoc_key": KEY} if secoc else {}
+    runs = _both(tmp_path, 10.0, suffix, **config)
     lockstep, log = runs["lockstep"]
     assert lockstep.compiled_ticks == 1000 and len(log) > 10_000
     assert lockstep.frames_logged == runs["virtual"][0].frames_logged > 5000
