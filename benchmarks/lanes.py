@@ -34,6 +34,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -105,75 +106,57 @@ def main() -> int:
     run_sil(load_vehicle_params(),  # the kernels loaded from numba's cache first
             CycleFollower.from_csv(builtin_cycles()["manhattan_bus"], load_vehicle_params()),
             load_calibration(), SilConfig(duration_s=1.0))
-    loops: dict[str, list[float]] = {lane: [] for lane in LANES}
-    wholes: dict[str, list[float]] = {lane: [] for lane in LANES}
-    faulted: dict[str, list[float]] = {lane: [] for lane in LANES}
-    faulted_logs: dict[str, set[str]] = {lane: set() for lane in LANES}
-    secured: dict[str, list[float]] = {lane: [] for lane in LANES}
-    secured_wholes: dict[str, list[float]] = {lane: [] for lane in LANES}
-    secured_logs: dict[str, set[str]] = {lane: set() for lane in LANES}
-    secured_files: dict[str, set[str]] = {lane: set() for lane in LANES}
-    alone: dict[str, list[float]] = {lane: [] for lane in LANES}
-    alone_logs: dict[str, set[str]] = {lane: set() for lane in LANES}
-    logs: dict[str, set[str]] = {lane: set() for lane in LANES}
-    files: dict[str, set[str]] = {lane: set() for lane in LANES}
-    with tempfile.TemporaryDirectory(prefix="cvtbench-lanes-") as scratch:
-        folder = Path(scratch)
-        key = folder / "secoc.key"
-        key.write_bytes(KEY)
+    scratch = tempfile.TemporaryDirectory(prefix="cvtbench-lanes-")
+    folder = Path(scratch.name)
+    key = folder / "secoc.key"
+    key.write_bytes(KEY)
+    # (short name in a round's line, label in the table, a loop or the whole command,
+    #  its arguments, a note after the row)
+    measures: tuple[tuple[str, str, bool, dict[str, Any] | tuple[str, ...], str], ...] = (
+        ("loop", "loop (x real time)", True, {}, ""),
+        ("sim", "whole sim command (s)", False, (), ""),
+        ("faulted loop", "loop with faults (x)", True, {"faults": faults},
+         f"   ({' '.join(faults)})"),
+        ("SecOC loop", "loop with SecOC (x)", True, {"secoc": True}, ""),
+        ("SecOC sim", "whole sim, SecOC (s)", False, ("--secoc-key", str(key)), ""),
+        ("plant alone", "loop, plant alone (x)", True, {"tcu": False}, "   (no TCU)"),
+    )
+    figures: dict[str, dict[str, list[float]]] = {
+        m[0]: {lane: [] for lane in LANES} for m in measures}
+    digests: dict[str, set[str]] = {m[0]: set() for m in measures}  # (both lanes': one)
+    with scratch:
         for round_ in range(args.repeat):
             order = LANES if round_ % 2 == 0 else LANES[::-1]
             for lane in order:
-                rate, log = loop_rate(lane, args.duration, folder)
-                loops[lane].append(rate)
-                logs[lane].add(log)
-                wall, hashes = whole_command(lane, args.duration, folder)
-                wholes[lane].append(wall)
-                files[lane].add(" ".join(f"{k}={v}" for k, v in sorted(hashes.items())))
-                rate, log = loop_rate(lane, args.duration, folder, faults)
-                faulted[lane].append(rate)
-                faulted_logs[lane].add(log)
-                rate, log = loop_rate(lane, args.duration, folder, secoc=True)
-                secured[lane].append(rate)
-                secured_logs[lane].add(log)
-                wall, hashes = whole_command(lane, args.duration, folder,
-                                             "--secoc-key", str(key))
-                secured_wholes[lane].append(wall)
-                rate, log = loop_rate(lane, args.duration, folder, tcu=False)
-                alone[lane].append(rate)
-                alone_logs[lane].add(log)
-                secured_files[lane].add(" ".join(f"{k}={v}" for k, v in sorted(hashes.items())))
+                for name, _, is_loop, how, _ in measures:
+                    if is_loop:
+                        assert isinstance(how, dict)
+                        value, fingerprint = loop_rate(lane, args.duration, folder, **how)
+                    else:
+                        assert isinstance(how, tuple)
+                        value, hashes = whole_command(lane, args.duration, folder, *how)
+                        fingerprint = " ".join(f"{k}={v}" for k, v in sorted(hashes.items()))
+                    figures[name][lane].append(value)
+                    digests[name].add(fingerprint)
             print(f"round {round_ + 1}: " + ", ".join(
-                f"{lane} loop {loops[lane][-1]:.0f}x, sim {wholes[lane][-1]:.2f} s, "
-                f"faulted loop {faulted[lane][-1]:.0f}x, SecOC loop {secured[lane][-1]:.0f}x, "
-                f"SecOC sim {secured_wholes[lane][-1]:.2f} s, plant alone {alone[lane][-1]:.0f}x"
+                f"{lane} " + ", ".join(
+                    f"{name} {figures[name][lane][-1]:.0f}x" if is_loop
+                    else f"{name} {figures[name][lane][-1]:.2f} s"
+                    for name, _, is_loop, _, _ in measures)
                 for lane in LANES), flush=True)
-    same = len(logs["virtual"] | logs["lockstep"]) == 1 and \
-        len(files["virtual"] | files["lockstep"]) == 1 and \
-        len(faulted_logs["virtual"] | faulted_logs["lockstep"]) == 1 and \
-        len(secured_logs["virtual"] | secured_logs["lockstep"]) == 1 and \
-        len(secured_files["virtual"] | secured_files["lockstep"]) == 1 and \
-        len(alone_logs["virtual"] | alone_logs["lockstep"]) == 1
-    loop = {lane: statistics.median(v) for lane, v in loops.items()}
-    whole = {lane: statistics.median(v) for lane, v in wholes.items()}
+    same = all(len(d) == 1 for d in digests.values())
+    medians = {name: {lane: statistics.median(v) for lane, v in by_lane.items()}
+               for name, by_lane in figures.items()}
     print(f"\nmanhattan_bus, {args.repeat} alternating rounds, medians:")
     print(f"{'':24s} {'virtual':>10s} {'lockstep':>10s} {'ratio':>7s}")
-    print(f"{'loop (x real time)':24s} {loop['virtual']:10.0f} {loop['lockstep']:10.0f} "
-          f"{loop['lockstep'] / loop['virtual']:7.2f}")
-    print(f"{'whole sim command (s)':24s} {whole['virtual']:10.2f} {whole['lockstep']:10.2f} "
-          f"{whole['virtual'] / whole['lockstep']:7.2f}")
-    fault = {lane: statistics.median(v) for lane, v in faulted.items()}
-    print(f"{'loop with faults (x)':24s} {fault['virtual']:10.0f} {fault['lockstep']:10.0f} "
-          f"{fault['lockstep'] / fault['virtual']:7.2f}   ({' '.join(faults)})")
-    sec = {lane: statistics.median(v) for lane, v in secured.items()}
-    print(f"{'loop with SecOC (x)':24s} {sec['virtual']:10.0f} {sec['lockstep']:10.0f} "
-          f"{sec['lockstep'] / sec['virtual']:7.2f}")
-    sec_whole = {lane: statistics.median(v) for lane, v in secured_wholes.items()}
-    print(f"{'whole sim, SecOC (s)':24s} {sec_whole['virtual']:10.2f} "
-          f"{sec_whole['lockstep']:10.2f} {sec_whole['virtual'] / sec_whole['lockstep']:7.2f}")
-    plant = {lane: statistics.median(v) for lane, v in alone.items()}
-    print(f"{'loop, plant alone (x)':24s} {plant['virtual']:10.0f} {plant['lockstep']:10.0f} "
-          f"{plant['lockstep'] / plant['virtual']:7.2f}   (no TCU)")
+    for name, label, is_loop, _, note in measures:
+        m = medians[name]
+        # (a loop's rate: lock-step over virtual; a command's seconds: virtual over it)
+        ratio = m["lockstep"] / m["virtual"] if is_loop else m["virtual"] / m["lockstep"]
+        digits = 0 if is_loop else 2
+        print(f"{label:24s} {m['virtual']:10.{digits}f} {m['lockstep']:10.{digits}f} "
+              f"{ratio:7.2f}{note}")
+    loop, whole = medians["loop"], medians["sim"]
     print(f"bus.log and signals.csv the same bytes on both lanes: {'yes' if same else 'NO'}")
     print(f"targets: loop >= {LOOP_TARGET_X:.0f}x: "
           f"{'met' if loop['lockstep'] >= LOOP_TARGET_X else 'not met'} "
