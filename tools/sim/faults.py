@@ -307,13 +307,7 @@ class FaultInjector:
         :data:`REPLAY_LEAD_S` more than the longest reach back before its start (the
         plant frames it may replay are remembered from then on).  Each tick's time is
         compared as :meth:`Fault.active` compares it."""
-        if self._held:
-            return 0
-        n = limit
-        for fault in self.faults:
-            lead = self._keep + REPLAY_LEAD_S if fault.kind == "replay" else 0.0
-            n = _ticks_before(t_us, period_us, fault.start_s - lead, fault.end_s, n)
-        return n
+        return self._out_of_reach(t_us, period_us, limit, ())
 
     def loss_ticks(self, t_us: int, period_us: int, limit: int) -> int:
         """:meth:`quiet_ticks` with the loss kinds (:data:`LOSS_KINDS`) left out: the
@@ -321,11 +315,17 @@ class FaultInjector:
         lock-step lane's compiled call runs those ticks with this filter's loss faults
         applied in it (:func:`tools.sim.lockstep_kernel.lost_in_filter`, their draws
         :meth:`take_draws`)."""
+        return self._out_of_reach(t_us, period_us, limit, LOSS_KINDS)
+
+    def _out_of_reach(self, t_us: int, period_us: int, limit: int,
+                      left_out: tuple[str, ...]) -> int:
+        """Of the ``limit`` ticks after ``t_us``, those before the first one in the reach
+        of a fault whose kind is not in ``left_out`` (0 while a delayed frame waits)."""
         if self._held:
             return 0
         n = limit
         for fault in self.faults:
-            if fault.kind in LOSS_KINDS:
+            if fault.kind in left_out:
                 continue
             lead = self._keep + REPLAY_LEAD_S if fault.kind == "replay" else 0.0
             n = _ticks_before(t_us, period_us, fault.start_s - lead, fault.end_s, n)

@@ -551,16 +551,42 @@ def run_ticks(
     return max_ticks
 
 
-def _loss_faults(frame_filter: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
-    """(the filter whose loss faults a call applies, or None; their codes and times,
-    :meth:`~tools.sim.faults.FaultInjector.loss_table`; the buffer of its draws taken
-    ahead, room for a call of :data:`LOSS_CALL_TICKS` ticks)."""
-    if frame_filter is None or not hasattr(frame_filter, "loss_table"):
-        return None, np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(1)
-    kinds, times = frame_filter.loss_table()
-    n_drop = int((kinds == 1).sum())
-    return frame_filter, kinds, times, np.zeros(max(1, n_drop * FRAMES_PER_TICK
-                                                    * LOSS_CALL_TICKS))
+class CallLosses:
+    """A call's share of the fault filter's loss faults (:func:`lost_in_filter`): their
+    codes and times (:meth:`~tools.sim.faults.FaultInjector.loss_table`), the filter's
+    draws taken ahead (room for :data:`LOSS_CALL_TICKS` ticks) and the frames each
+    fault took; ``filter`` None: none (no filter, or SecOC's runs)."""
+
+    def __init__(self, frame_filter: Any) -> None:
+        self.filter = frame_filter if hasattr(frame_filter, "loss_table") else None
+        if self.filter is None:
+            kinds, times = np.zeros(0, dtype=np.int64), np.zeros((0, 3))
+        else:
+            kinds, times = self.filter.loss_table()
+        n_drop = int((kinds == 1).sum())
+        self.draws = np.zeros(max(1, n_drop * FRAMES_PER_TICK * LOSS_CALL_TICKS))
+        self.dropped = np.zeros(kinds.shape[0], dtype=np.int64)
+        #: the kernels' arguments (``f_kinds`` ... ``f_dropped``)
+        self.args = (kinds, times, self.draws, self.dropped)
+
+    def take(self, g: np.ndarray, t_us: int, max_ticks: int) -> int:
+        """Before a call of up to ``max_ticks`` ticks after ``t_us``: its draws taken
+        ahead (``G_N_DRAWS``), the counts at 0; the ticks it may run (the draws' room)."""
+        if self.filter is None:
+            return max_ticks
+        max_ticks = min(max_ticks, LOSS_CALL_TICKS)
+        g[G_N_DRAWS] = self.filter.take_draws(self.draws, t_us, CONTROL_PERIOD_US, max_ticks)
+        self.dropped[:] = 0
+        return max_ticks
+
+    def put(self, g: np.ndarray, done: int) -> None:
+        """After the call (``done`` ticks kept): the filter's generator where the draws
+        used leave it, the frames taken counted."""
+        if self.filter is not None:
+            if not done:
+                g[G_DRAWS] = 0
+                self.dropped[:] = 0
+            self.filter.drew(int(g[G_DRAWS]), self.dropped)
 
 
 class CallLog:
@@ -675,11 +701,11 @@ class LockstepTicks:
         self.mon = np.zeros((MONITOR_ROWS, MON_MEM + MEM.target_history - MEM.inputs))
         self.slow_values = np.zeros(N_SLOW_VALUES, dtype=np.int64)
         self.gf = np.zeros(GF_SIZE)
-        #: the fault filter whose loss faults the calls apply (lost_in_filter; not with
-        #: SecOC: an authenticator's frame may be taken), None: none
-        self.losses, self.f_kinds, self.f_times, self.draws = _loss_faults(
-            None if self.sec else frame_filter)
-        self.f_dropped = np.zeros(self.f_kinds.shape[0], dtype=np.int64)
+        # the fault filter's loss faults in the calls (not with SecOC: a loss may take an
+        # authenticator's frame)
+        self.loss = CallLosses(None if self.sec else frame_filter)
+        #: the filter whose loss faults the calls apply, None: none
+        self.losses = self.loss.filter
         #: SecOC: the authenticators a call sent (_authenticator), signed after it
         n_rec = 2048 * TICK_SIGNED if self.sec else 1
         self.rec_i = np.zeros((n_rec, 4), dtype=np.int64)
@@ -725,7 +751,7 @@ class LockstepTicks:
             sampler.writer is not None, sampler.tcu_sources, sampler.scales, sampler.table,
             *self.log.args,
             self.sec, np.zeros(8, dtype=np.uint8), self.rec_i, self.rec_d, self.rec_t,
-            self.f_kinds, self.f_times, self.draws, self.f_dropped,
+            *self.loss.args,
             self.g, self.gf, self.mon,
             np.array([slot.index for _, slot in tcu._timeout_slots], dtype=np.int64),
             *self._backups)
@@ -832,10 +858,7 @@ class LockstepTicks:
                 self.sampler.rows, 0, plant_node._slow_sent, tcu._status[3][0],
                 tcu._rx_errors[3][0], 0,
                 tcu._auth_errors[3][0] if self.sec else 0, 0, 0, 0, 0, *tcu.state_ticks)
-        losses = self.losses
-        if losses is not None:  # the filter's draws this call may take, taken ahead
-            g[G_N_DRAWS] = losses.take_draws(self.draws, t_us, CONTROL_PERIOD_US, max_ticks)
-            self.f_dropped[:] = 0
+        max_ticks = self.loss.take(g, t_us, max_ticks)
         c = self.t_rx.counts
         self.slow_values[:] = (tcu.overruns, tcu.deadline_misses, c.timeouts,
                                int(tcu.bench_mode), 0,  # (no ID conflict: usable())
@@ -846,12 +869,10 @@ class LockstepTicks:
         if done < 0:  # tick -done - 1 was not plain, and the call undone: the ones before it
             done = -done - 1
             self.calls_undone += 1
-            self.f_dropped[:] = 0
+            self.loss.dropped[:] = 0  # (counted again by the same ticks)
             if done and self._call(t_us, done) != done:
                 raise RuntimeError("the lock-step kernel ran the same ticks differently")
-        if losses is not None:  # the generator where the draws used leave it
-            losses.drew(int(g[G_DRAWS]) if done else 0, self.f_dropped if done else
-                        np.zeros_like(self.f_dropped))
+        self.loss.put(g, done)
         if done == 0:
             return 0
         if self.sec and not self._sign(int(g[G_N_SIGNED])):
@@ -976,8 +997,9 @@ class PlantTicks:
         self.g = np.zeros(G_SIZE, dtype=np.int64)
         self.log = CallLog(recorder, plant_node.make_frame)
         assert len(plant_node._frames) <= FRAMES_PER_TICK  # (the draws taken ahead)
-        self.losses, self.f_kinds, self.f_times, self.draws = _loss_faults(frame_filter)
-        self.f_dropped = np.zeros(self.f_kinds.shape[0], dtype=np.int64)
+        self.loss = CallLosses(frame_filter)
+        #: the filter whose loss faults the calls apply, None: none
+        self.losses = self.loss.filter
         plant, d = plant_node.plant, driver
         self._fixed_head = (plant.state, plant.data, d.kind, d.consts, d.state, d.ts, d.ys, d.zs)
         self._fixed_tail = (
@@ -985,8 +1007,7 @@ class PlantTicks:
             np.array(plant_node._frames, dtype=np.int64),
             plant_node._fast_period_ms, plant_node._slow_period_ms,
             sampler.writer is not None, sampler.tcu, sampler.tcu_sources, sampler.scales,
-            sampler.table, *self.log.args, self.f_kinds, self.f_times, self.draws,
-            self.f_dropped, self.g)
+            sampler.table, *self.log.args, *self.loss.args, self.g)
         self._call: Any = None
         self._full_times: Any = None
         self.ticks_run = 0
@@ -1007,15 +1028,11 @@ class PlantTicks:
         g[:] = 0
         g[G_ROW] = self.sampler.rows
         g[G_SLOW_SENT] = plant_node._slow_sent
-        losses = self.losses
-        if losses is not None:  # the filter's draws this call may take, taken ahead
-            g[G_N_DRAWS] = losses.take_draws(self.draws, t_us, CONTROL_PERIOD_US, max_ticks)
-            self.f_dropped[:] = 0
+        max_ticks = self.loss.take(g, t_us, max_ticks)
         done = int(self._call(t_us, max_ticks))
         if g[G_N_DRAWS] < 0:
             raise RuntimeError("the plant's compiled call met a fault it does not apply")
-        if losses is not None:  # the generator where the draws used leave it
-            losses.drew(int(g[G_DRAWS]), self.f_dropped)
+        self.loss.put(g, done)
         if done == 0:
             return 0
         self.ticks_run += done

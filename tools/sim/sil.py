@@ -84,7 +84,7 @@ from tools.logio.column_file import ColumnWriter, Derived
 from tools.logio.recorder import SIM_EPOCH_S, CandumpRecorder, WriterRecorder, open_recorder
 from tools.sim.diag_script import DiagStep, DiagTester
 from tools.sim.lanes import BUS_LANES
-from tools.sim.lockstep_kernel import LOSS_CALL_TICKS, LockstepTicks, PlantTicks
+from tools.sim.lockstep_kernel import LockstepTicks, PlantTicks
 from tools.sim.sil_kernel import Sampler
 from tools.version import project_version
 
@@ -547,10 +547,7 @@ def run_sil(
     if batch is not None and batch.losses is not None:
         # the call applies the filter's loss faults itself: it runs up to the reach of a
         # fault of another kind
-        loss_ticks = batch.losses.loss_ticks
-
-        def quiet(t_us: int, period_us: int, limit: int) -> int:  # noqa: F811
-            return loss_ticks(t_us, period_us, min(limit, LOSS_CALL_TICKS))
+        quiet = batch.losses.loss_ticks
     try:
         t_us = 0
         tick(0)
