@@ -238,6 +238,9 @@ ST_SIZE = ST_SINGLE_TIMEOUT + 1
 #: :func:`commit_state` / :func:`receive_frame` results beyond dbc.kernel's CHECK_*
 COMMIT_EARLY, COMMIT_STALE, COMMIT_COUNTER = 4, 5, 6
 _REASONS.update({COMMIT_EARLY: "early", COMMIT_STALE: "stale", COMMIT_COUNTER: "counter"})
+#: :func:`receive_frame`'s rejection codes and their reasons (the lock-step lane's
+#: kernel counts its rejections by code: :mod:`tools.sim.lockstep_kernel`)
+REJECT_CODES: dict[int, str] = _REASONS
 
 
 def slot_state(timeout_s: float, has_counter: bool, time_check: bool,

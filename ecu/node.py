@@ -110,6 +110,11 @@ class MonitorSeen(NamedTuple):
     last_times: Sequence[float]
     tested: bool
     clamped: bool
+    #: the receiver's counts the monitors look at (:meth:`EcuNode.monitor_counts`'s
+    #: order) and the plausibility faults counted (:data:`ecu.core.PLAUSIBILITY_NAMES`'
+    #: order), as they were then (None: as they are now)
+    counts: tuple[int, ...] | None = None
+    plausible: tuple[int, ...] | None = None
 
 
 #: :func:`load_inputs` writes the inputs as declared: the bus signals first, then these
@@ -481,10 +486,8 @@ class EcuNode:
             tested, clamped = self._protection_tested, self._protection_seen
             self._protection_seen = self._protection_tested = False
         else:
-            inp, out, last_times, tested, clamped = seen
-        c = self.rx.counts
-        counts = (c.crc, c.counter + c.stale, c.length, c.range, c.auth_mac,
-                  c.auth_freshness, c.auth_missing)
+            inp, out, last_times, tested, clamped = seen[:5]
+        counts = self.monitor_counts() if seen is None or seen.counts is None else seen.counts
         last = self._last_counts if self._last_counts is not None else counts
         self._last_counts = counts
         failed: dict[str, bool] = {}
@@ -503,7 +506,8 @@ class EcuNode:
         failed["id_conflict"] = conflict or bool(inp[IN.id_conflict])
         bits = int(out[OUT.implausible])
         for bit, name in enumerate(PLAUSIBILITY_NAMES):
-            count = self.plausibility_counts[name]
+            count = self.plausibility_counts[name] if seen is None or seen.plausible is None \
+                else seen.plausible[bit]
             failed[f"implausible_{name}"] = bool(bits >> bit & 1) or \
                 count != self._last_plausible[name]
             self._last_plausible[name] = count
@@ -512,6 +516,13 @@ class EcuNode:
         values = self.uds.live_values_at(now_s, inp, out)
         snapshot = {name: values[name] for _, name, _ in dtcm.SNAPSHOT_DIDS}
         return dtcm.Monitors(failed=failed, snapshot=snapshot)
+
+    def monitor_counts(self) -> tuple[int, ...]:
+        """The receiver's counts the DTC monitors look at, now: CRC, alive counter (a
+        stale frame is one), length, range, and SecOC's MAC, freshness and missing."""
+        c = self.rx.counts
+        return (c.crc, c.counter + c.stale, c.length, c.range, c.auth_mac, c.auth_freshness,
+                c.auth_missing)
 
     def set_calibration(self, cal: Calibration) -> None:
         """A new calibration from a diagnostic write: only cells of

@@ -15,6 +15,7 @@ from dbc.receive import ST_LAST_COUNTER
 from ecu.calibration import load_calibration
 from ecu.node import EcuNode
 from plant_emulator.drivers import CycleFollower, PedalTrace
+from plant_emulator.node import PlantNode
 from plant_emulator.params import load_vehicle_params
 from tools.logio.recorder import SIM_EPOCH_S
 from tools.sim import sil as sil_module
@@ -78,41 +79,52 @@ def _pedal() -> PedalTrace:  # asked every plant step: driven 1 ms at a time in 
 
 @pytest.mark.parametrize("bus", ["virtual", "lockstep"])
 @pytest.mark.parametrize("make_driver", [_cycle, _pedal], ids=["cycle", "pedal"])
+@pytest.mark.parametrize("receiver", ["plant", "tcu"])
 def test_a_tick_that_is_not_plain_is_put_back_and_run_in_python(
-        bus: str, make_driver: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """At three points of the run the TCU's receiver is made to see the plant's next
-    frame jump its counter (a rejected frame, frames lost): on the lock-step lane such a
-    tick is not plain, so the call is put back and that tick runs in Python. Both lanes
-    do the same at the same ticks (the progress calls), so their bytes must agree."""
-    nodes: list[EcuNode] = []
+        receiver: str, bus: str, make_driver: Any, tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """At three points of the run a receiver is made to see the other node's next frame
+    jump its counter (a rejected frame). At the TCU the compiled call counts
+    it as the receiver does; at the plant such a tick is not plain, so the call is put
+    back and that tick runs in Python. Both lanes do the same at the same ticks (the
+    progress calls), so their bytes and counts must agree."""
+    nodes: list[Any] = []
+    node_class = PlantNode if receiver == "plant" else EcuNode
+    message = "TCU_Command" if receiver == "plant" else "PLANT_Driver"
 
-    class Recorded(EcuNode):
+    class Recorded(node_class):  # type: ignore[misc, valid-type]
         def __init__(self, *args: Any, **kwargs: Any) -> None:
             super().__init__(*args, **kwargs)
             nodes.append(self)
 
-    monkeypatch.setattr(sil_module, "EcuNode", Recorded)
+    monkeypatch.setattr(sil_module, node_class.__name__, Recorded)
     calls = [0]
 
     def progress(_fraction: float) -> None:
         calls[0] += 1
         if calls[0] in (5, 20, 47):
-            st = nodes[-1].rx.slot("PLANT_Driver").st
+            st = nodes[-1].rx.slot(message).st
             st[ST_LAST_COUNTER] = (st[ST_LAST_COUNTER] + 8) % 16
 
     result, log = _run(bus, tmp_path, make_driver(), 20.0, progress)
-    assert result.tcu is not None and result.tcu.rx.counts.counter >= 3
+    counts = nodes[-1].rx.counts
+    assert counts.counter >= 3
     other_bus = "virtual" if bus == "lockstep" else "lockstep"
     nodes.clear()
     calls[0] = 0
     other, other_log = _run(other_bus, tmp_path, make_driver(), 20.0, progress)
+    assert nodes[-1].rx.counts == counts
     assert log == other_log
     ours, theirs = _columns(result), _columns(other)
     assert ours.keys() == theirs.keys()
     assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
     lockstep = result if bus == "lockstep" else other
-    assert lockstep.compiled_calls_undone >= 3
-    assert lockstep.compiled_ticks >= 2000 - 3 - 3
+    if receiver == "plant":
+        assert lockstep.compiled_calls_undone >= 3
+        assert lockstep.compiled_ticks >= 2000 - 3 - 3
+    else:
+        assert lockstep.compiled_calls_undone == 0
+        assert lockstep.compiled_ticks >= 2000 - 3  # (a pedal trace's first ticks)
 
 
 def test_a_call_starts_only_at_a_tick(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

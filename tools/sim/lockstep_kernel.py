@@ -39,20 +39,24 @@ With a fault filter that has loss faults (``silence``, ``drop``) a call applies 
 itself (:func:`lost_in_filter`, the filter's own draws taken ahead and put back to those
 used: :meth:`tools.sim.faults.FaultInjector.take_draws` and ``drew``), up to the reach
 of a fault of another kind (``loss_ticks``); the frames they take are lost at the TCU
-and counted there as in Python.  A timeout or a change of the plausibility bits that
-the loss brings still makes the tick not plain.
+and counted there as in Python.
 
 With a fault filter it takes only the filter's quiet ticks, those before the next
 fault's window (:meth:`tools.sim.faults.FaultInjector.quiet_ticks`): the filter passes
 their frames unchanged and keeps nothing of them.  The ticks in a window go through the
-filter in Python (most of them are not plain anyway: a frame changed is rejected).
+filter in Python.
 
-It takes only *plain* ticks: every frame accepted with none lost and no stranger, no
-timeout, no change of the plausibility bits.  At a tick that ends a DTC monitor period
-it records what the monitors look at (the step's inputs and outputs, the plant
-messages' last times, the engine-protection flags); after the call the periods' ends
-run in Python from those records, in order (:meth:`ecu.node.EcuNode.monitor_period`:
-nothing else in a tick depends on them).  Any other tick it does not take:
+It takes only *plain* ticks: no stranger on the bus, every frame of the TCU's accepted
+at the plant, and with SecOC every plant frame accepted at the TCU.  The TCU's
+rejections of plant frames (by :func:`dbc.receive.receive_frame`'s code, the last one's
+time, ID and reason), the frames lost, its messages' timeouts and the plausibility faults
+as they come on are counted in the call, as :class:`dbc.receive.Receiver` and
+:meth:`ecu.node.EcuNode.tick` count them, and ``TCU_Status`` and ``TCU_RxErrors`` carry
+the counts.  At a tick that ends a DTC monitor period it records what the monitors look
+at (the step's inputs and outputs, the plant messages' last times, the engine-protection
+flags, the counts so far); after the call the periods' ends run in Python from those
+records, in order (:meth:`ecu.node.EcuNode.monitor_period`: nothing else in a tick
+depends on them).  Any other tick it does not take:
 it returns before it, or, when the tick turns out not plain half-way (a frame
 rejected), puts back every array the tick changed and returns before it.  The SIL
 then runs that tick in Python (:func:`tools.sim.sil.run_sil`'s ``direct_tick``), the
@@ -73,11 +77,19 @@ import numpy as np
 from cvtbase.jit import bound, jit
 from cvtbase.timing import CONTROL_PERIOD_S, CONTROL_PERIOD_US
 from dbc.kernel import pack_frame
-from dbc.receive import ST_LAST_TIME, receive_frame, supervise
+from dbc.receive import REJECT_CODES, ST_LAST_TIME, receive_frame, supervise
 from ecu import dtc as dtcm
-from ecu.core import RUN
+from ecu.core import PLAUSIBILITY_NAMES, RUN
 from ecu.layout import MEM, OUT
-from ecu.node import ID_CONFLICT_HOLD_S, MonitorSeen, load_inputs, step_pack
+from ecu.node import (
+    AUTH_ERRORS,
+    ID_CONFLICT_HOLD_S,
+    RX_ERRORS,
+    STATUS,
+    MonitorSeen,
+    load_inputs,
+    step_pack,
+)
 from plant_emulator.drivers import D_N_FULL, drive_advance
 from plant_emulator.node import CONFLICT_HOLD_S, pack_due, take_up
 from tools.sim.faults import FRAMES_PER_TICK
@@ -112,15 +124,28 @@ G_T_LOST = 24        # frames lost at the TCU (a loss fault's: counts added afte
 G_N_DRAWS = 25       # the fault filter's draws taken ahead for this call (``draws``)
 G_DRAWS = 26         # ... and used
 G_STATE_TICKS = 27   # EcuNode.state_ticks (4 cells)
-G_SIZE = G_STATE_TICKS + 4
+#: frames the TCU's receive checks rejected in this call, by receive_frame's code
+#: (dbc.receive.REJECT_CODES; cell 0 unused)
+G_REJECTED = G_STATE_TICKS + 4
+N_CODES = 7
+G_TIMEOUTS = G_REJECTED + N_CODES  # the TCU's messages timed out in this call
+G_LAST_REJECT_ID = G_TIMEOUTS + 1    # the last rejected frame's ID ...
+G_LAST_REJECT_CODE = G_TIMEOUTS + 2  # ... and code (0: none in this call)
+G_PLAUSIBLE = G_TIMEOUTS + 3  # plausibility faults counted in this call (a cell each)
+G_SIZE = G_PLAUSIBLE + len(PLAUSIBILITY_NAMES)
 # the glue's float cells (``gf``)
 GF_RUN_SINCE = 0     # EcuNode._run_since_s (NaN: None)
-GF_SIZE = 1
+GF_LAST_REJECT_S = 1  # the last rejected frame's time
+GF_SIZE = 2
 # a monitor period's row of ``mon``: its time, the engine-protection flags, the last
 # accepted frame's time of each plant message (EcuNode._timeout_slots), the step's inputs
 # and outputs (mem[MEM.inputs:MEM.target_history])
 MON_NOW, MON_TESTED, MON_CLAMPED, MON_LAST = 0, 1, 2, 3
 MON_MEM = MON_LAST + 3
+#: ... then the call's rejections, timeouts and plausibility faults so far (``g``'s cells
+#: from G_REJECTED to G_SIZE)
+MON_COUNTS = MON_MEM + MEM.target_history - MEM.inputs
+MON_SIZE = MON_COUNTS + G_SIZE - G_REJECTED
 #: monitor periods a call records at most
 MONITOR_ROWS = 256
 #: a call with the fault filter's loss faults runs at most this many ticks (their draws
@@ -244,6 +269,17 @@ def lost_in_filter(kinds: np.ndarray, times: np.ndarray, draws: np.ndarray, g: n
 
 
 @jit
+def _slow_value(slow_values: np.ndarray, slow_adds: np.ndarray, g: np.ndarray, i: int) -> int:
+    """The TCU's 100 ms frames' value ``i`` now: as it was at the call (``slow_values``),
+    plus the call's counts it adds up (``slow_adds[i]``: cells of ``g``, -1 none)."""
+    value = slow_values[i]
+    for j in range(slow_adds.shape[1]):
+        if slow_adds[i, j] >= 0:
+            value += g[slow_adds[i, j]]
+    return value
+
+
+@jit
 def _tcu_frame(t_out: np.ndarray, slow_out: np.ndarray, slow_lengths: np.ndarray,
                f: int) -> np.ndarray:
     """The TCU's frame ``f`` of a tick: the step's three, then TCU_Status, TCU_RxErrors
@@ -341,7 +377,8 @@ def run_ticks(
         n_fast: int, codec_tx_i: np.ndarray,
         codec_tx_f: np.ndarray, slow_rows: np.ndarray, slow_lengths: np.ndarray,
         status_pos: np.ndarray, rxerr_pos: np.ndarray, autherr_pos: np.ndarray,
-        slow_values: np.ndarray, status_values: np.ndarray, rxerr_values: np.ndarray,
+        slow_values: np.ndarray, slow_adds: np.ndarray, status_values: np.ndarray,
+        rxerr_values: np.ndarray,
         autherr_values: np.ndarray, slow_out: np.ndarray,
         t_st: np.ndarray, t_scratch: np.ndarray, t_values: np.ndarray, t_rows: np.ndarray,
         t_lengths: np.ndarray, required: np.ndarray, in_rows: np.ndarray, in_pos: np.ndarray,
@@ -427,11 +464,17 @@ def run_ticks(
                                                  t_scratch[slot, :t_lengths[slot]],
                                                  t_values[slot, :t_lengths[slot]],
                                                  t_st[slot], data, now_s, now_s)
-            if code != 0 or stranger or (lost != 0 and f_kinds.shape[0] == 0):
+            if stranger or (code != 0 and sec):  # (SecOC: its authenticator is missing then)
                 plain = False
                 break
+            g[G_T_LOST] += lost  # (Receiver._committed's counts)
+            if code != 0:
+                g[G_REJECTED + code] += 1
+                g[G_LAST_REJECT_ID] = p_frames[f, 0]
+                g[G_LAST_REJECT_CODE] = code
+                gf[GF_LAST_REJECT_S] = now_s
+                continue
             g[G_T_ACCEPTED] += 1
-            g[G_T_LOST] += lost  # (frames a loss fault took: Receiver._committed's count)
             # (SecOC: the TCU's receive checks took the frame at once, as they take it
             # with its authenticator right after it, nothing else between)
             if sec:
@@ -442,8 +485,7 @@ def run_ticks(
         if plain:
             counter = max(g[G_FAST] + 1, np.int64(np.rint(now_s / CONTROL_PERIOD_S)))
             g[G_FAST] = counter
-            if supervise(t_st, now_s) != 0:
-                plain = False
+            g[G_TIMEOUTS] += supervise(t_st, now_s)  # (Receiver.update)
         if plain:
             # (no limp-home request: no bench frame; no ID conflict)
             load_inputs(mem, t_values, in_rows, in_pos, t_st, required, now_s, g[G_FORCE],
@@ -451,8 +493,13 @@ def run_ticks(
             step_pack(mem, calv, t_tx_i, t_tx_f, t_out, counter)
             state = mem[MEM.outputs + OUT.tcu_state]
             g[G_STATE_TICKS + state] += 1
-            if mem[MEM.outputs + OUT.implausible] != g[G_IMPLAUSIBLE]:
-                plain = False
+            implausible = mem[MEM.outputs + OUT.implausible]
+            if implausible != g[G_IMPLAUSIBLE]:  # the faults counted as they come on
+                rising = implausible & ~g[G_IMPLAUSIBLE]
+                for bit in range(len(PLAUSIBILITY_NAMES)):
+                    if rising >> bit & 1:
+                        g[G_PLAUSIBLE + bit] += 1
+                g[G_IMPLAUSIBLE] = implausible
         if plain:
             if state == RUN:  # the engine-protection monitor's enable condition
                 if gf[GF_RUN_SINCE] != gf[GF_RUN_SINCE]:
@@ -475,6 +522,8 @@ def run_ticks(
                     row[MON_LAST + j] = t_st[mon_rows[j], ST_LAST_TIME]
                 for j in range(MEM.target_history - MEM.inputs):
                     row[MON_MEM + j] = mem[MEM.inputs + j]
+                for j in range(G_SIZE - G_REJECTED):
+                    row[MON_COUNTS + j] = g[G_REJECTED + j]
                 g[G_N_MONITOR] += 1
                 g[G_TESTED] = 0
                 g[G_SEEN] = 0
@@ -485,9 +534,10 @@ def run_ticks(
                 g[G_STATUS_COUNTER] += 1
                 g[G_RXERR_COUNTER] += 1
                 for i in range(N_STATUS):
-                    status_values[status_pos[i]] = slow_values[i]
+                    status_values[status_pos[i]] = _slow_value(slow_values, slow_adds, g, i)
                 for i in range(N_RXERR):
-                    rxerr_values[rxerr_pos[i]] = slow_values[N_STATUS + i]
+                    rxerr_values[rxerr_pos[i]] = _slow_value(slow_values, slow_adds, g,
+                                                             N_STATUS + i)
                 slow_out[:] = 0
                 pack_frame(codec_tx_i, codec_tx_f, slow_rows[0], status_values,
                            g[G_STATUS_COUNTER], slow_out[0:slow_lengths[0]], False)
@@ -698,8 +748,19 @@ class LockstepTicks:
         self.g = np.zeros(G_SIZE, dtype=np.int64)
         assert len(tcu._timeout_slots) == MON_MEM - MON_LAST
         #: the monitor periods ended in a call (:data:`MON_NOW` ...)
-        self.mon = np.zeros((MONITOR_ROWS, MON_MEM + MEM.target_history - MEM.inputs))
+        self.mon = np.zeros((MONITOR_ROWS, MON_SIZE))
         self.slow_values = np.zeros(N_SLOW_VALUES, dtype=np.int64)
+        #: the call's counts each 100 ms value adds up (_slow_value)
+        self.slow_adds = np.full((N_SLOW_VALUES, 2), -1, dtype=np.int64)
+        code_of = {reason: code for code, reason in REJECT_CODES.items()}
+        adds = {"RxTimeoutCount": (G_TIMEOUTS,), "RxCrcErrorCount": (code_of["crc"],),
+                # (a stale frame is an alive-counter error: EcuNode.tick)
+                "RxCounterErrorCount": (code_of["counter"], code_of["stale"]),
+                "RxLengthErrorCount": (code_of["length"],),
+                "RxRangeErrorCount": (code_of["range"],)}
+        for i, name in enumerate(STATUS + RX_ERRORS + AUTH_ERRORS):
+            for j, cell in enumerate(adds.get(name, ())):
+                self.slow_adds[i, j] = cell if cell == G_TIMEOUTS else G_REJECTED + cell
         self.gf = np.zeros(GF_SIZE)
         # the fault filter's loss faults in the calls (not with SecOC: a loss may take an
         # authenticator's frame)
@@ -737,7 +798,7 @@ class LockstepTicks:
             np.array([spec.length for spec in slow_specs], dtype=np.int64),
             *(np.array(frame[2], dtype=np.int64) for frame in slow),
             *(() if self.sec else (np.zeros(0, dtype=np.int64),)),
-            self.slow_values,
+            self.slow_values, self.slow_adds,
             *(np.zeros(len(spec.signals)) for spec in slow_specs),
             *(() if self.sec else (np.zeros(1),)),
             np.zeros(24, dtype=np.uint8),
@@ -837,6 +898,60 @@ class LockstepTicks:
         self.log.put_data(at, written)
         return True
 
+    def _monitor_periods(self, n: int, counts: tuple[int, ...],
+                         plausible: list[int]) -> None:
+        """The ``n`` monitor periods a call ended, in order, from what it recorded
+        (``counts``, ``plausible``: the TCU's monitor counts and plausibility counts at
+        the call's start; each row has the call's own since).  A period whose results
+        are the last period's, on a DTC memory that settled on them, changes nothing
+        and is not gone through (:meth:`ecu.dtc.DtcMemory.repeats`): from a call's third
+        period on, one with the same engine-protection flags, timeouts and plausibility
+        bits as the period before, where neither saw a count move (the monitors look at
+        the counts' moves: a period's first is to the one before the call), and every
+        plant message received (one never received fails by the TCU's time up)."""
+        if not n:
+            return
+        tcu, dtc = self.tcu, self.tcu.dtc
+        rows = self.mon[:n]
+        n_in = MEM.outputs - MEM.inputs
+        code_of = {reason: code for code, reason in REJECT_CODES.items()}
+        # each period's monitor counts (EcuNode.monitor_counts' order) and plausibility
+        # counts: the call's start's plus the call's own
+        adds = rows[:, MON_COUNTS:]
+        cells = [[code_of["crc"]], [code_of["counter"], code_of["stale"]],
+                 [code_of["length"]], [code_of["range"]], [], [], []]
+        seen_counts = np.array(counts, dtype=np.int64) + np.stack(
+            [adds[:, cell].sum(axis=1) if cell else np.zeros(n) for cell in cells],
+            axis=1).astype(np.int64)
+        at = G_PLAUSIBLE - G_REJECTED
+        seen_plausible = np.array(plausible, dtype=np.int64) \
+            + adds[:, at:at + len(PLAUSIBILITY_NAMES)].astype(np.int64)
+        moved = np.ones(n, dtype=bool)  # a count moved in the period (the first: unknown)
+        moved[1:] = (np.diff(seen_counts, axis=0) != 0).any(axis=1) \
+            | (np.diff(seen_plausible, axis=0) != 0).any(axis=1)
+        last = rows[:, MON_LAST:MON_MEM]
+        timeout_s = np.array([slot.timeout_s for _, slot in tcu._timeout_slots])
+        # what else the monitors look at: the flags, each message timed out (none
+        # never received), the plausibility bits
+        key = np.concatenate([
+            rows[:, [MON_TESTED, MON_CLAMPED]],
+            rows[:, MON_NOW:MON_NOW + 1] - last > timeout_s,
+            np.isneginf(last),
+            rows[:, MON_MEM + n_in + OUT.implausible:MON_MEM + n_in + OUT.implausible + 1]],
+            axis=1)
+        same = np.zeros(n, dtype=bool)
+        same[2:] = ~moved[2:] & ~moved[1:-1] & (key[2:] == key[1:-1]).all(axis=1) \
+            & ~np.isneginf(last[2:]).any(axis=1)
+        for k, row in enumerate(rows.tolist()):  # in order
+            if same[k] and dtc.repeats():
+                dtc.maybe_save(row[MON_NOW])
+                continue
+            mem = np.array(row[MON_MEM:MON_COUNTS], dtype=np.int64)
+            tcu.monitor_period(row[MON_NOW], False, MonitorSeen(
+                mem[:n_in], mem[n_in:], row[MON_LAST:MON_MEM],
+                bool(row[MON_TESTED]), bool(row[MON_CLAMPED]),
+                tuple(seen_counts[k].tolist()), tuple(seen_plausible[k].tolist())))
+
     def run(self, t_us: int, max_ticks: int) -> int:
         """Up to ``max_ticks`` plain ticks after the tick at ``t_us`` (done); how many ran."""
         tcu, plant_node, g = self.tcu, self.plant_node, self.g
@@ -857,7 +972,8 @@ class LockstepTicks:
                 tcu.probability_raw, tcu._implausible, 0, 0, 0, 0, 0, 0, 0,
                 self.sampler.rows, 0, plant_node._slow_sent, tcu._status[3][0],
                 tcu._rx_errors[3][0], 0,
-                tcu._auth_errors[3][0] if self.sec else 0, 0, 0, 0, 0, *tcu.state_ticks)
+                tcu._auth_errors[3][0] if self.sec else 0, 0, 0, 0, 0, *tcu.state_ticks,
+                *[0] * (G_SIZE - G_REJECTED))
         max_ticks = self.loss.take(g, t_us, max_ticks)
         c = self.t_rx.counts
         self.slow_values[:] = (tcu.overruns, tcu.deadline_misses, c.timeouts,
@@ -900,32 +1016,27 @@ class LockstepTicks:
         plant_node.tcu_requesting = bool(v[G_REQUESTING])
         plant_node.tcu_commanding = bool(v[G_COMMANDING])
         # (the frames' values are in the receivers' values, which the slots' raw are)
-        self.t_rx.counts.lost_frames += v[G_T_LOST]
+        counts = self.t_rx.counts
+        before = tcu.monitor_counts()
+        plausible_before = list(tcu.plausibility_counts.values())
+        counts.lost_frames += v[G_T_LOST]
+        counts.timeouts += v[G_TIMEOUTS]
+        for code, reason in REJECT_CODES.items():  # (Receiver._reject's counts)
+            if v[G_REJECTED + code]:
+                setattr(counts, reason, getattr(counts, reason) + v[G_REJECTED + code])
+        if v[G_LAST_REJECT_CODE]:
+            self.t_rx.last_reject = (float(self.gf[GF_LAST_REJECT_S]), v[G_LAST_REJECT_ID],
+                                     REJECT_CODES[v[G_LAST_REJECT_CODE]])
+        tcu._implausible = v[G_IMPLAUSIBLE]
+        for bit, name in enumerate(PLAUSIBILITY_NAMES):
+            tcu.plausibility_counts[name] += v[G_PLAUSIBLE + bit]
         for rx, accepted, ignored in ((self.t_rx, G_T_ACCEPTED, G_T_IGNORED),
                                       (self.p_rx, G_P_ACCEPTED, G_P_IGNORED)):
             rx.counts.accepted += v[accepted]
             rx.counts.ignored += v[ignored]
             rx.sync_slots()
         self.log.write(v[G_POS], v[G_FRAMES])
-        n_in = MEM.outputs - MEM.inputs
-        dtc = tcu.dtc
-        last_flags = None
-        for k, row in enumerate(self.mon[:v[G_N_MONITOR]].tolist()):  # in order
-            # From a call's third period on, the monitors' results are the last
-            # period's but for the engine-protection flags: in plain ticks no count
-            # moves (the first period's deltas and plausibility counts are to the
-            # period before the call, the second's are none), no message times out, no
-            # ID conflict, the plausibility bits stay.  With the flags the same too, a
-            # DTC memory that settled on the last results takes nothing from them.
-            flags = (row[MON_TESTED], row[MON_CLAMPED])
-            if k >= 2 and flags == last_flags and dtc.repeats():
-                dtc.maybe_save(row[MON_NOW])
-                continue
-            last_flags = flags
-            cells = np.array(row[MON_MEM:], dtype=np.int64)
-            tcu.monitor_period(row[MON_NOW], False, MonitorSeen(
-                cells[:n_in], cells[n_in:], row[MON_LAST:MON_MEM],
-                bool(row[MON_TESTED]), bool(row[MON_CLAMPED])))
+        self._monitor_periods(int(v[G_N_MONITOR]), before, plausible_before)
         return int(done)
 
 
