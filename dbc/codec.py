@@ -26,7 +26,6 @@ import numpy as np
 
 from dbc import kernel as _frame
 from dbc import load_database
-from dbc.e2e import COUNTER_MODULO, frame_crc
 from dbc.kernel import CHECK_CRC, CHECK_LENGTH, CHECK_OK, CHECK_RANGE  # noqa: F401 (re-exported)
 
 Packer = Callable[..., bytes]
@@ -248,35 +247,26 @@ class Codec:
         return fn
 
     # -- editing packed frames (fault injection, tests) ---------------------------
-    @staticmethod
-    def seal(spec: MessageSpec, payload: bytearray) -> None:
+    # (dbc.kernel's editing kernels, which the lock-step lane's fault filter runs too)
+    def _edit(self, spec: MessageSpec, payload: bytearray) -> tuple[int, np.ndarray]:
+        return self.row[spec.frame_id], np.frombuffer(payload, dtype=np.uint8)
+
+    def seal(self, spec: MessageSpec, payload: bytearray) -> None:
         """Recompute the CRC of an edited payload in place (fault injection, tests)."""
-        if spec.crc is not None:
-            payload[0] = frame_crc(spec.frame_id, payload)
+        _frame.seal_frame(self.tx_i, *self._edit(spec, payload))
 
-    @staticmethod
-    def corrupt_crc(spec: MessageSpec, payload: bytearray) -> None:
+    def corrupt_crc(self, spec: MessageSpec, payload: bytearray) -> None:
         """Invert the CRC byte in place: a frame that must fail its check."""
-        if spec.crc is not None:
-            payload[spec.crc.start // 8] ^= spec.crc.mask
+        _frame.corrupt_crc(self.tx_i, *self._edit(spec, payload))
 
-    @classmethod
-    def with_counter(cls, spec: MessageSpec, payload: bytearray, counter: int) -> None:
+    def with_counter(self, spec: MessageSpec, payload: bytearray, counter: int) -> None:
         """Set the alive counter in place and re-seal the CRC."""
-        if spec.counter is not None:
-            cls._set_bits(payload, spec.counter, counter % COUNTER_MODULO)
-            cls.seal(spec, payload)
+        _frame.set_counter(self.tx_i, *self._edit(spec, payload), counter)
 
-    @classmethod
-    def with_raw(cls, spec: MessageSpec, payload: bytearray, signal: str, raw: int) -> None:
+    def with_raw(self, spec: MessageSpec, payload: bytearray, signal: str, raw: int) -> None:
         """Set one signal's raw bits in place (no range check) and re-seal the CRC."""
-        cls._set_bits(payload, spec.signals[spec.index(signal)], raw)
-        cls.seal(spec, payload)
-
-    @staticmethod
-    def _set_bits(payload: bytearray, sig: SignalSpec, raw: int) -> None:
-        _frame.put_bits(np.frombuffer(payload, dtype=np.uint8), sig.start, sig.length,
-                        int(raw) & sig.mask)
+        m, data = self._edit(spec, payload)
+        _frame.set_signal_raw(self.tx_i, m, spec.index(signal), data, int(raw))
 
     # -- unpacking ------------------------------------------------------------
     def unpack_raw(self, spec: MessageSpec, data: bytes | bytearray) -> list[int]:

@@ -184,10 +184,7 @@ def check_frame(tx_i: np.ndarray, m: int, data: np.ndarray, out: np.ndarray,
                 return CHECK_CRC
     for i in range(tx_i[m, TM_N_SIGNALS]):
         o = N_TM + i * N_TS
-        length = tx_i[m, o + TS_LENGTH]
-        raw = get_bits(data, tx_i[m, o + TS_START], length)
-        if tx_i[m, o + TS_SIGNED] and raw >> (length - 1):
-            raw -= np.int64(1) << length
+        raw = signal_raw(tx_i, m, i, data)
         if checks and (raw < tx_i[m, o + TS_LO] or raw > tx_i[m, o + TS_HI]):
             return CHECK_RANGE
         out[i] = raw
@@ -210,3 +207,59 @@ def pack_physical(tx_i: np.ndarray, tx_f: np.ndarray, m: int, values: np.ndarray
     (for compiled callers: the TCU and plant kernels)."""
     pack_frame(tx_i, tx_f, m, values, counter, out, True)
 
+
+
+# -- editing packed frames (fault injection, tests): the codec's and the fault filter's
+
+@jit
+def seal_frame(tx_i: np.ndarray, m: int, data: np.ndarray) -> None:
+    """Message ``m``'s CRC byte of an edited frame ``data`` recomputed over its bytes
+    (none without a CRC)."""
+    if tx_i[m, TM_HAS_CRC]:
+        data[0] = crc_run(tx_i[tx_i.shape[0] - 1], tx_i[m, TM_SEED], data, 1,
+                          len(data)) ^ CRC_XOR_OUT
+
+
+@jit
+def corrupt_crc(tx_i: np.ndarray, m: int, data: np.ndarray) -> None:
+    """Message ``m``'s CRC byte of ``data`` inverted: a frame that fails its check."""
+    if tx_i[m, TM_HAS_CRC]:
+        data[0] ^= 0xFF
+
+
+@jit
+def counter_of(tx_i: np.ndarray, m: int, data: np.ndarray) -> int:
+    """The alive counter of message ``m``'s frame ``data`` (-1: it has none)."""
+    if not tx_i[m, TM_HAS_COUNTER]:
+        return -1
+    return get_bits(data, COUNTER_START, COUNTER_LENGTH)
+
+
+@jit
+def set_counter(tx_i: np.ndarray, m: int, data: np.ndarray, counter: int) -> None:
+    """Message ``m``'s frame ``data`` with the alive counter ``counter`` (mod 16), its CRC
+    recomputed (unchanged without a counter)."""
+    if tx_i[m, TM_HAS_COUNTER]:
+        put_bits(data, COUNTER_START, COUNTER_LENGTH, counter % COUNTER_MODULO)
+        seal_frame(tx_i, m, data)
+
+
+@jit
+def signal_raw(tx_i: np.ndarray, m: int, i: int, data: np.ndarray) -> int:
+    """Signal ``i`` of message ``m``'s frame ``data``, raw, unchecked (as
+    :func:`check_frame` unpacks it: missing bytes read as 0)."""
+    o = N_TM + i * N_TS
+    length = tx_i[m, o + TS_LENGTH]
+    raw = get_bits(data, tx_i[m, o + TS_START], length)
+    if tx_i[m, o + TS_SIGNED] and raw >> (length - 1):
+        raw -= np.int64(1) << length
+    return raw
+
+
+@jit
+def set_signal_raw(tx_i: np.ndarray, m: int, i: int, data: np.ndarray, raw: int) -> None:
+    """Signal ``i`` of message ``m``'s frame ``data`` set to ``raw``'s low bits (no range
+    check), its CRC recomputed."""
+    o = N_TM + i * N_TS
+    put_bits(data, tx_i[m, o + TS_START], tx_i[m, o + TS_LENGTH], raw)
+    seal_frame(tx_i, m, data)

@@ -344,8 +344,8 @@ def test_the_plant_alone_is_compiled_from_its_second_tick_on(
     faulted = _both(tmp_path, 30.0, faults=[
         "crc@10-12", "drop@20-22:0.5", "silence@25-26", "babble@28-28.5:200"], seed=3,
         **config)
-    # (the loss faults' windows compiled too; the crc's and the babble's in Python)
-    assert 2700 <= faulted["lockstep"][0].compiled_ticks <= 3000 - 200 - 50
+    # (the crc's and the loss faults' windows compiled too; the babble's 50 ticks in Python)
+    assert faulted["lockstep"][0].compiled_ticks == 3000 - 50
 
 
 def test_loss_faults_are_applied_in_the_compiled_call(tmp_path: Path) -> None:

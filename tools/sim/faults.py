@@ -60,7 +60,24 @@ import numpy as np
 
 from cvtbase.bounds import MAX_DURATION_S, MAX_FRAME_RATE_HZ
 from cvtbase.errors import InputError
+from cvtbase.jit import jit
 from dbc.codec import Codec, default_codec
+from dbc.kernel import (
+    N_TF,
+    N_TM,
+    N_TS,
+    TF_OFFSET,
+    TF_SCALE,
+    TS_HI,
+    TS_LO,
+    TS_MASK,
+    corrupt_crc,
+    counter_of,
+    set_counter,
+    set_signal_raw,
+    signal_raw,
+    to_raw,
+)
 
 KINDS_WITH_ARG = {"drop": float, "delay": float, "babble": float, "value": str, "stuck": str,
                   "scale": str, "replay": float, "spoof": float}
@@ -75,6 +92,73 @@ _SYNTAX = re.compile(r"^([a-z]+)@([0-9.]+)-([0-9.]+)(?::(.+))?$")
 RANGE_TARGETS = {"PLANT_Driver": "PedalPosition", "PLANT_Powertrain": "ActualRatio"}
 #: IDs used by ``babble``: none of them in the DBC
 BABBLE_IDS = (0x000, 0x001, 0x010, 0x05F, 0x09F, 0x200, 0x7FF)
+#: each kind's code in the compiled calls (its place in KINDS)
+(K_SILENCE, K_DROP, K_DELAY, K_CRC, K_COUNTER, K_RANGE, K_DLC, K_BABBLE, K_VALUE, K_STUCK,
+ K_SCALE, K_REPLAY, K_SPOOF) = range(len(KINDS))
+#: the kinds that change a frame where it is (:func:`mutate_frame`)
+MUTATE_KINDS = ("crc", "counter", "range", "dlc", "value", "stuck", "scale")
+#: a fault's row of :attr:`FaultInjector.targets`: the codec's row of the message whose
+#: signal it sets (value, stuck, scale; -1 other kinds), the signal's place in it, and
+#: ``value``'s raw value
+FT_ROW, FT_SIGNAL, FT_RAW = 0, 1, 2
+
+
+@jit
+def mutate_frame(kind: int, j: int, tx_i: np.ndarray, tx_f: np.ndarray,
+                 range_signal: np.ndarray, targets: np.ndarray, state: np.ndarray,
+                 factor: float, m: int, data: np.ndarray, n: int) -> tuple[int, bool]:
+    """Fault ``j`` (of ``kind``, a :data:`MUTATE_KINDS` code) on a frame of the codec's
+    message row ``m``, its ``data[:n]`` changed in place (``data`` has room for 8 bytes):
+    its new length, and whether the fault changed it (counted).  The one implementation
+    of these kinds, for both lanes (:meth:`FaultInjector._mutate` and the lock-step
+    lane's compiled call).
+
+    ``crc`` inverts the CRC byte; ``counter`` freezes the alive counter at the first
+    frame's (``state[j, m]``, -1: none yet) and reseals the CRC; ``range`` sets the
+    message's :data:`RANGE_TARGETS` signal (``range_signal[m]``, -1: none) to all ones,
+    above its maximum; ``dlc`` cuts the frame to 4 bytes; ``value``, ``stuck`` and
+    ``scale`` set their signal (``targets[j]``) to the value, to the first frame's
+    (``state[j, -1]``, with ``state[j, -2]`` 1 once taken), or to the physical value
+    times ``factor``, rounded half to even and saturated as :meth:`dbc.codec.SignalSpec.to_raw`
+    does, each resealed."""
+    frame = data[:n]
+    if kind == K_CRC:
+        corrupt_crc(tx_i, m, frame)
+        return n, True
+    if kind == K_COUNTER:
+        if state[j, m] < 0:
+            state[j, m] = counter_of(tx_i, m, frame)
+        set_counter(tx_i, m, frame, state[j, m])
+        return n, True
+    if kind == K_RANGE:
+        i = range_signal[m]
+        if i < 0:
+            return n, False
+        set_signal_raw(tx_i, m, i, frame, tx_i[m, N_TM + i * N_TS + TS_MASK])
+        return n, True
+    if kind == K_DLC:
+        return min(n, 4), True
+    if kind == K_VALUE or kind == K_STUCK or kind == K_SCALE:
+        if targets[j, FT_ROW] != m:
+            return n, False
+        i = targets[j, FT_SIGNAL]
+        if kind == K_VALUE:
+            raw = targets[j, FT_RAW]
+        elif kind == K_SCALE:
+            o = N_TM + i * N_TS
+            scale = tx_f[m, i * N_TF + TF_SCALE]
+            offset = tx_f[m, i * N_TF + TF_OFFSET]
+            physical = signal_raw(tx_i, m, i, frame) * scale + offset  # (SignalSpec's)
+            raw = to_raw((physical * factor - offset) / scale, tx_i[m, o + TS_LO],
+                         tx_i[m, o + TS_HI])
+        else:
+            if state[j, state.shape[1] - 2] == 0:
+                state[j, state.shape[1] - 2] = 1
+                state[j, state.shape[1] - 1] = signal_raw(tx_i, m, i, frame)
+            raw = state[j, state.shape[1] - 1]
+        set_signal_raw(tx_i, m, i, frame, raw)
+        return n, True
+    return n, False
 
 
 @dataclass(frozen=True)
@@ -237,9 +321,11 @@ def check_fault_bounds(text: str, kind: str, start_s: float, end_s: float,
 #: than the longest reach back before its start (the frames kept are those of the
 #: last reach + 0.1 s: from here on the history is the same as a run's kept throughout)
 REPLAY_LEAD_S = 0.2
-#: the kinds that only take frames off the bus (silence, drop): the lock-step lane's
-#: compiled call applies them itself (:meth:`FaultInjector.loss_ticks`)
+#: the kinds that only take frames off the bus (silence, drop) ...
 LOSS_KINDS = ("silence", "drop")
+#: ... and with those that change a frame where it is, the kinds the lock-step lane's
+#: compiled call applies itself (:meth:`FaultInjector.call_ticks`)
+CALL_KINDS = LOSS_KINDS + MUTATE_KINDS
 #: the plant sends at most this many frames a tick (without SecOC)
 FRAMES_PER_TICK = 3
 
@@ -271,14 +357,36 @@ class FaultInjector:
         self.rng = random.Random(seed)
         self._before_draws = self.rng.getstate()  # (take_draws)
         self._held: list[tuple[float, can.Message]] = []
-        self._frozen: dict[tuple[int, int], int] = {}
         self._babble_credit = 0.0
         self._last_s: float | None = None
         self.counts = {kind: 0 for kind in KINDS}
         #: replay: the plant frames sent, per ID, oldest first (10 ms each)
         self._history: dict[int, deque[tuple[float, bytes]]] = {}
         self._keep = max((f.arg or 0.0 for f in faults if f.kind == "replay"), default=0.0)
-        self._stuck: dict[int, int] = {}
+        codec = self.codec
+        #: the faults for the compiled calls (:func:`mutate_frame`, the lock-step lane's):
+        #: each one's kind's code, its start, end and argument, its target (``FT_*``)
+        self.kinds = np.array([KINDS.index(f.kind) for f in faults], dtype=np.int64)
+        self.times = np.array([(f.start_s, f.end_s, f.arg or 0.0) for f in faults],
+                              dtype=np.float64).reshape(len(faults), 3)
+        self.targets = np.full((len(faults), 3), -1, dtype=np.int64)
+        for j, fault in enumerate(faults):
+            if fault.kind in ("value", "stuck", "scale"):
+                message, _, name = (fault.signal or "").partition(".")
+                spec = codec.message(message)
+                i = spec.index(name)
+                raw = spec.signals[i].to_raw(fault.arg or 0.0) if fault.kind == "value" else 0
+                self.targets[j] = (codec.row[spec.frame_id], i, raw)
+        #: per codec row, the signal ``range`` sets (-1: none)
+        self.range_signal = np.full(len(codec.row), -1, dtype=np.int64)
+        for name, signal in RANGE_TARGETS.items():
+            spec = codec.message(name)
+            self.range_signal[codec.row[spec.frame_id]] = spec.index(signal)
+        #: what the faults keep: per codec row the frozen counter (``counter``; -1: none
+        #: yet), then ``stuck``'s value taken (1) and the value
+        self.state = np.full((len(faults), len(codec.row) + 2), -1, dtype=np.int64)
+        self.state[:, -2:] = 0
+        self._frame = np.zeros(8, dtype=np.uint8)  # (a frame being changed)
         #: spoof: per fault, (message, its authenticator's ID or -1, {position: raw})
         self._spoofs: list[tuple[int, int, dict[int, int]]] = []
         #: the plant frames last put on the bus (a spoofed plant message follows them)
@@ -309,13 +417,13 @@ class FaultInjector:
         compared as :meth:`Fault.active` compares it."""
         return self._out_of_reach(t_us, period_us, limit, ())
 
-    def loss_ticks(self, t_us: int, period_us: int, limit: int) -> int:
-        """:meth:`quiet_ticks` with the loss kinds (:data:`LOSS_KINDS`) left out: the
-        ticks before the first one in the reach of a fault of another kind.  The
-        lock-step lane's compiled call runs those ticks with this filter's loss faults
-        applied in it (:func:`tools.sim.lockstep_kernel.lost_in_filter`, their draws
-        :meth:`take_draws`)."""
-        return self._out_of_reach(t_us, period_us, limit, LOSS_KINDS)
+    def call_ticks(self, t_us: int, period_us: int, limit: int) -> int:
+        """:meth:`quiet_ticks` with the kinds of :data:`CALL_KINDS` left out: the ticks
+        before the first one in the reach of a fault of another kind.  The lock-step
+        lane's compiled call runs those ticks with this filter's faults applied in it
+        (:func:`tools.sim.lockstep_kernel.filter_frame`: the same :func:`mutate_frame`,
+        the same state, the draws :meth:`take_draws`)."""
+        return self._out_of_reach(t_us, period_us, limit, CALL_KINDS)
 
     def _out_of_reach(self, t_us: int, period_us: int, limit: int,
                       left_out: tuple[str, ...]) -> int:
@@ -331,15 +439,6 @@ class FaultInjector:
             n = _ticks_before(t_us, period_us, fault.start_s - lead, fault.end_s, n)
         return n
 
-    def loss_table(self) -> tuple[np.ndarray, np.ndarray]:
-        """The faults in order for the compiled call: (their kind's code, -1 for a kind
-        not of :data:`LOSS_KINDS`), (their start, end and argument, s and fraction)."""
-        kinds = np.array([LOSS_KINDS.index(f.kind) if f.kind in LOSS_KINDS else -1
-                          for f in self.faults], dtype=np.int64)
-        times = np.array([(f.start_s, f.end_s, f.arg or 0.0) for f in self.faults],
-                         dtype=np.float64).reshape(len(self.faults), 3)
-        return kinds, times
-
     def take_draws(self, out: np.ndarray, t_us: int, period_us: int, n: int) -> int:
         """Draws of this filter's random generator for the ``n`` ticks after ``t_us``,
         into ``out`` (as many as a ``drop`` fault in their time may take: one per frame
@@ -354,14 +453,15 @@ class FaultInjector:
         out[:count] = [draw() for _ in range(count)]
         return count
 
-    def drew(self, used: int, dropped: np.ndarray) -> None:
+    def drew(self, used: int, hits: np.ndarray) -> None:
         """After the compiled call (:meth:`take_draws`): the generator as if only the
-        ``used`` draws had been taken, each fault's ``dropped`` frames counted."""
+        ``used`` draws had been taken, the frames each fault took or changed (``hits``)
+        counted."""
         self.rng.setstate(self._before_draws)
         draw = self.rng.random
         for _ in range(used):
             draw()
-        for fault, n in zip(self.faults, dropped.tolist(), strict=True):
+        for fault, n in zip(self.faults, hits.tolist(), strict=True):
             self.counts[fault.kind] += n
 
     def passed(self, now_s: float) -> None:
@@ -370,42 +470,24 @@ class FaultInjector:
         self._last_s = now_s
 
     def _mutate(self, msg: can.Message, kind: str, fault_index: int) -> can.Message:
-        spec = self.codec.by_id.get(msg.arbitration_id)
-        data = bytearray(msg.data)
-        if spec is None:
+        m = self.codec.row.get(msg.arbitration_id)
+        if m is None:
             return msg
-        if kind == "crc":
-            self.codec.corrupt_crc(spec, data)
-        elif kind == "counter":
-            key = (fault_index, msg.arbitration_id)
-            frozen = self._frozen.setdefault(key, self.codec.counter_of(spec, data))
-            self.codec.with_counter(spec, data, frozen)
-        elif kind == "range" and spec.name in RANGE_TARGETS:
-            sig = spec.signals[spec.index(RANGE_TARGETS[spec.name])]
-            self.codec.with_raw(spec, data, sig.name, sig.mask)  # all ones: above the maximum
-        elif kind == "dlc":
-            data = data[:4]
-        elif kind in ("value", "stuck", "scale"):
-            fault = self.faults[fault_index]
-            message, _, name = (fault.signal or "").partition(".")
-            if spec.name != message:
-                return msg
-            sig = spec.signals[spec.index(name)]
-            if kind == "value":
-                raw = sig.to_raw(fault.arg or 0.0)
-            elif kind == "scale":
-                current = self.codec.unpack_raw(spec, data)[spec.index(name)]
-                raw = sig.to_raw(sig.to_physical(current) * (fault.arg or 0.0))
-            else:
-                current = self.codec.unpack_raw(spec, data)[spec.index(name)]
-                raw = self._stuck.setdefault(fault_index, current)
-            self.codec.with_raw(spec, data, name, raw)
-        elif kind == "replay":
+        if kind == "replay":
             old = self._replayed(msg.arbitration_id, msg.timestamp - (
                 self.faults[fault_index].arg or 0.0))
             if old is None:
                 return msg
-            data = bytearray(old)
+            data = old
+        elif kind in MUTATE_KINDS:
+            frame, n = self._frame, len(msg.data)
+            frame[:n] = msg.data
+            n, changed = mutate_frame(self.kinds[fault_index], fault_index, self.codec.tx_i,
+                                      self.codec.tx_f, self.range_signal, self.targets,
+                                      self.state, self.times[fault_index, 2], m, frame, n)
+            if not changed:
+                return msg
+            data = frame[:n].tobytes()
         else:
             return msg
         self.counts[kind] += 1
@@ -413,7 +495,7 @@ class FaultInjector:
             timestamp=msg.timestamp,
             arbitration_id=msg.arbitration_id,
             is_extended_id=msg.is_extended_id,
-            data=bytes(data),
+            data=data,
         )
 
     def _replayed(self, frame_id: int, then_s: float) -> bytes | None:

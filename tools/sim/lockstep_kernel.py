@@ -35,16 +35,20 @@ cases) :func:`run_plant_ticks` and :class:`PlantTicks` run the plant's ticks alo
 the driver, the physics, its frames packed and logged, the sample row; nobody receives
 the frames, so every tick is plain.
 
-With a fault filter that has loss faults (``silence``, ``drop``) a call applies them
-itself (:func:`lost_in_filter`, the filter's own draws taken ahead and put back to those
-used: :meth:`tools.sim.faults.FaultInjector.take_draws` and ``drew``), up to the reach
-of a fault of another kind (``loss_ticks``); the frames they take are lost at the TCU
-and counted there as in Python.
+With a fault filter a call applies the faults that take frames off the bus or change
+them where they are (``silence``, ``drop``, ``crc``, ``counter``, ``range``, ``dlc``,
+``value``, ``stuck``, ``scale``: :data:`tools.sim.faults.CALL_KINDS`) itself
+(:func:`filter_frame`: the frames changed by the filter's own
+:func:`tools.sim.faults.mutate_frame` on its own state, its draws taken ahead and put
+back to those used: :meth:`tools.sim.faults.FaultInjector.take_draws` and ``drew``), up
+to the reach of a fault of another kind (``call_ticks``); the frames they take are
+lost at the TCU, those they change are checked there, as in Python.
 
-With a fault filter it takes only the filter's quiet ticks, those before the next
-fault's window (:meth:`tools.sim.faults.FaultInjector.quiet_ticks`): the filter passes
-their frames unchanged and keeps nothing of them.  The ticks in a window go through the
-filter in Python.
+The windows of the other kinds (``delay``, ``babble``, ``replay``, ``spoof``: held
+frames, history, frames added), and with SecOC every fault's window, go through the
+filter in Python: there a call runs only the filter's quiet ticks, those before the next
+such window (:meth:`tools.sim.faults.FaultInjector.quiet_ticks`), in which the filter
+passes the frames unchanged and keeps nothing of them.
 
 It takes only *plain* ticks: no stranger on the bus, every frame of the TCU's accepted
 at the plant, and with SecOC every plant frame accepted at the TCU.  The TCU's
@@ -92,7 +96,16 @@ from ecu.node import (
 )
 from plant_emulator.drivers import D_N_FULL, drive_advance
 from plant_emulator.node import CONFLICT_HOLD_S, pack_due, take_up
-from tools.sim.faults import FRAMES_PER_TICK
+from tools.sim.faults import (
+    FRAMES_PER_TICK,
+    K_CRC,
+    K_DLC,
+    K_DROP,
+    K_SCALE,
+    K_SILENCE,
+    K_VALUE,
+    mutate_frame,
+)
 from tools.sim.sil_kernel import PLANT_SOURCES, sample_row
 
 # the glue's integer cells (``g``)
@@ -148,9 +161,9 @@ MON_COUNTS = MON_MEM + MEM.target_history - MEM.inputs
 MON_SIZE = MON_COUNTS + G_SIZE - G_REJECTED
 #: monitor periods a call records at most
 MONITOR_ROWS = 256
-#: a call with the fault filter's loss faults runs at most this many ticks (their draws
-#: taken ahead for them)
-LOSS_CALL_TICKS = 2048
+#: a call with the fault filter's faults runs at most this many ticks (the draws taken
+#: ahead for them)
+FAULT_CALL_TICKS = 2048
 #: a tick sends at most this many frames (with SecOC: six of the plant's, eight of the TCU's);
 #: the log buffer keeps room for them, each a line of at most the prefix buffer's length
 TICK_LOG_FRAMES = 16
@@ -238,34 +251,51 @@ def put_line(buf: np.ndarray, pos: int, prefix: np.ndarray, n_prefix: int, frame
     return pos + 3
 
 
+#: :func:`filter_frame`'s results beside a frame's length: taken off the bus, and not a
+#: tick for this call
+TAKEN, REFUSED = -2, -1
+
+
 @jit
-def lost_in_filter(kinds: np.ndarray, times: np.ndarray, draws: np.ndarray, g: np.ndarray,
-                   dropped: np.ndarray, now_s: float) -> int:
-    """The fault filter's loss faults on one plant frame sent at ``now_s``, in the
-    filter's order, as :meth:`tools.sim.faults.FaultInjector.process` applies them
-    (``kinds``: :meth:`~tools.sim.faults.FaultInjector.loss_table`'s codes; ``times``:
-    start, end, argument): ``silence`` takes the frame, ``drop`` takes it when its
-    next draw is below its fraction.  Returns 1 taken (counted in ``dropped``), 0
-    passed on, -1 not a tick for this call (a fault of another kind active, the draws
-    taken ahead run out).  ``tests/equivalence/test_fault_loss.py`` holds it to
-    ``process``."""
+def filter_frame(kinds: np.ndarray, times: np.ndarray, targets: np.ndarray,
+                 range_signal: np.ndarray, state: np.ndarray, tx_i: np.ndarray,
+                 tx_f: np.ndarray, draws: np.ndarray, g: np.ndarray, hits: np.ndarray,
+                 m: int, data: np.ndarray, n: int, now_s: float) -> int:
+    """The fault filter's faults on one plant frame sent at ``now_s`` (the filter's codec's
+    message row ``m``, ``data[:n]``, room for 8 bytes), in the filter's order, as
+    :meth:`tools.sim.faults.FaultInjector.process` applies them (the filter's tables:
+    ``kinds`` ... ``state``, :class:`~tools.sim.faults.FaultInjector`'s): ``silence``
+    takes the frame, ``drop`` takes it when its next draw is below its fraction, the
+    kinds of :data:`tools.sim.faults.MUTATE_KINDS` change it in place
+    (:func:`tools.sim.faults.mutate_frame`, the filter's own).  Each frame taken or
+    changed is counted in ``hits``.  Returns the frame's length after them,
+    :data:`TAKEN`, or :data:`REFUSED`: not a tick for this call (a fault of another kind
+    active, the draws taken ahead run out).  ``tests/equivalence/test_fault_loss.py``
+    holds it to ``process``."""
     for j in range(kinds.shape[0]):
         if not (times[j, 0] <= now_s < times[j, 1]):  # (Fault.active)
             continue
         kind = kinds[j]
-        if kind == 0:  # silence
-            dropped[j] += 1
-            return 1
-        if kind != 1:
-            return -1
-        if g[G_DRAWS] >= g[G_N_DRAWS]:
-            return -1
-        draw = draws[g[G_DRAWS]]
-        g[G_DRAWS] += 1
-        if draw < times[j, 2]:
-            dropped[j] += 1
-            return 1
-    return 0
+        if kind == K_SILENCE:
+            hits[j] += 1
+            return TAKEN
+        if kind == K_DROP:
+            if g[G_DRAWS] >= g[G_N_DRAWS]:
+                return REFUSED
+            draw = draws[g[G_DRAWS]]
+            g[G_DRAWS] += 1
+            if draw < times[j, 2]:
+                hits[j] += 1
+                return TAKEN
+            continue
+        if K_CRC <= kind <= K_DLC or K_VALUE <= kind <= K_SCALE:
+            n, changed = mutate_frame(kind, j, tx_i, tx_f, range_signal, targets, state,
+                                      times[j, 2], m, data, n)
+            if changed:
+                hits[j] += 1
+            continue
+        return REFUSED
+    return n
 
 
 @jit
@@ -341,10 +371,11 @@ def _authenticator(buf: np.ndarray, g: np.ndarray, log: bool, lines: bool,
 def put_back(s: np.ndarray, d: np.ndarray, mem: np.ndarray, p_tx_i: np.ndarray,
              t_st: np.ndarray, p_st: np.ndarray, t_scratch: np.ndarray, p_scratch: np.ndarray,
              t_values: np.ndarray, p_values: np.ndarray, g: np.ndarray, gf: np.ndarray,
-             b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray, b_p_tx_i: np.ndarray,
-             b_t_st: np.ndarray, b_p_st: np.ndarray, b_t_scratch: np.ndarray,
-             b_p_scratch: np.ndarray, b_t_values: np.ndarray, b_p_values: np.ndarray,
-             b_g: np.ndarray, b_gf: np.ndarray) -> None:
+             f_state: np.ndarray, b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray,
+             b_p_tx_i: np.ndarray, b_t_st: np.ndarray, b_p_st: np.ndarray,
+             b_t_scratch: np.ndarray, b_p_scratch: np.ndarray, b_t_values: np.ndarray,
+             b_p_values: np.ndarray, b_g: np.ndarray, b_gf: np.ndarray,
+             b_f_state: np.ndarray) -> None:
     """Every array :func:`run_ticks` changes back as it was at its call (``b_*``, the
     copies it took then): a tick that is not plain, or SecOC's check after the call
     (:meth:`LockstepTicks.run`) failing."""
@@ -360,6 +391,7 @@ def put_back(s: np.ndarray, d: np.ndarray, mem: np.ndarray, p_tx_i: np.ndarray,
     p_values[:] = b_p_values
     g[:] = b_g
     gf[:] = b_gf
+    f_state[:] = b_f_state
 
 
 @jit
@@ -393,14 +425,16 @@ def run_ticks(
         lines: bool, lf_i: np.ndarray, lf_d: np.ndarray, lf_t: np.ndarray,
         # SecOC: the authenticators sent, for the call's end (_authenticator)
         sec: bool, zeros: np.ndarray, rec_i: np.ndarray, rec_d: np.ndarray, rec_t: np.ndarray,
-        # the fault filter's loss faults (lost_in_filter)
-        f_kinds: np.ndarray, f_times: np.ndarray, draws: np.ndarray, f_dropped: np.ndarray,
+        # the fault filter's faults (filter_frame: CallFaults.args)
+        f_kinds: np.ndarray, f_times: np.ndarray, f_targets: np.ndarray,
+        f_range: np.ndarray, f_state: np.ndarray, f_tx_i: np.ndarray, f_tx_f: np.ndarray,
+        p_frow: np.ndarray, draws: np.ndarray, f_hits: np.ndarray, f_data: np.ndarray,
         # the glue, and the copies a tick that is not plain is put back from
         g: np.ndarray, gf: np.ndarray, mon: np.ndarray, mon_rows: np.ndarray,
         b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray, b_p_tx_i: np.ndarray,
         b_t_st: np.ndarray, b_p_st: np.ndarray, b_t_scratch: np.ndarray,
         b_p_scratch: np.ndarray, b_t_values: np.ndarray, b_p_values: np.ndarray,
-        b_g: np.ndarray, b_gf: np.ndarray,
+        b_g: np.ndarray, b_gf: np.ndarray, b_f_state: np.ndarray,
         t_us: int, max_ticks: int) -> int:
     """Up to ``max_ticks`` plain ticks after the one at ``t_us`` (each: the driver and
     ``steps`` plant steps of ``step_us``, the driver asked every ``per_call`` of them,
@@ -422,6 +456,7 @@ def run_ticks(
     b_p_values[:] = p_values
     b_g[:] = g
     b_gf[:] = gf
+    b_f_state[:] = f_state
     for done in range(max_ticks):
         start_us = t_us + done * CONTROL_PERIOD_US
         now_us = start_us + CONTROL_PERIOD_US
@@ -447,12 +482,16 @@ def run_ticks(
         for f in range(n_plant):
             data = p_out[p_frames[f, 1]:p_frames[f, 2]]
             if f_kinds.shape[0]:  # the fault filter (a frame it takes is not on the bus)
-                taken = lost_in_filter(f_kinds, f_times, draws, g, f_dropped, now_s)
-                if taken < 0:
+                n = data.shape[0]
+                f_data[:n] = data
+                n = filter_frame(f_kinds, f_times, f_targets, f_range, f_state, f_tx_i,
+                                 f_tx_f, draws, g, f_hits, p_frow[f], f_data, n, now_s)
+                if n == REFUSED:
                     plain = False
                     break
-                if taken:
+                if n == TAKEN:
                     continue
+                data = f_data[:n]
             if log:
                 log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t, p_frames[f, 0],
                           data, now_s)
@@ -587,8 +626,8 @@ def run_ticks(
                 g[G_P_ACCEPTED] += 1
         if not plain:  # this tick is Python's: every array back as it was at the call
             put_back(s, d, mem, p_tx_i, t_st, p_st, t_scratch, p_scratch, t_values, p_values,
-                     g, gf, b_s, b_d, b_mem, b_p_tx_i, b_t_st, b_p_st, b_t_scratch,
-                     b_p_scratch, b_t_values, b_p_values, b_g, b_gf)
+                     g, gf, f_state, b_s, b_d, b_mem, b_p_tx_i, b_t_st, b_p_st, b_t_scratch,
+                     b_p_scratch, b_t_values, b_p_values, b_g, b_gf, b_f_state)
             return -done - 1
         # the plant takes the TCU's frames up (PlantNode.apply_inputs, trusted)
         flags = take_up(s, p_st, p_values, request_row, torque_pos, active_pos, torque_scale,
@@ -601,42 +640,54 @@ def run_ticks(
     return max_ticks
 
 
-class CallLosses:
-    """A call's share of the fault filter's loss faults (:func:`lost_in_filter`): their
-    codes and times (:meth:`~tools.sim.faults.FaultInjector.loss_table`), the filter's
-    draws taken ahead (room for :data:`LOSS_CALL_TICKS` ticks) and the frames each
-    fault took; ``filter`` None: none (no filter, or SecOC's runs)."""
+class CallFaults:
+    """A call's share of the fault filter (:func:`filter_frame`): the filter's tables and
+    the state its faults keep (:class:`~tools.sim.faults.FaultInjector`'s own arrays), its
+    codec's row of each plant frame, the filter's draws taken ahead (room for
+    :data:`FAULT_CALL_TICKS` ticks) and the frames each fault took or changed;
+    ``filter`` None: none (no filter, or SecOC's runs)."""
 
-    def __init__(self, frame_filter: Any) -> None:
-        self.filter = frame_filter if hasattr(frame_filter, "loss_table") else None
-        if self.filter is None:
+    def __init__(self, frame_filter: Any, frame_ids: list[int]) -> None:
+        self.filter = frame_filter if hasattr(frame_filter, "call_ticks") else None
+        f = self.filter
+        if f is None:
             kinds, times = np.zeros(0, dtype=np.int64), np.zeros((0, 3))
+            targets, ranges = np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int64)
+            state = np.zeros((0, 2), dtype=np.int64)
+            tx_i, tx_f = np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1))
+            rows = np.zeros(len(frame_ids), dtype=np.int64)
         else:
-            kinds, times = self.filter.loss_table()
-        n_drop = int((kinds == 1).sum())
-        self.draws = np.zeros(max(1, n_drop * FRAMES_PER_TICK * LOSS_CALL_TICKS))
-        self.dropped = np.zeros(kinds.shape[0], dtype=np.int64)
-        #: the kernels' arguments (``f_kinds`` ... ``f_dropped``)
-        self.args = (kinds, times, self.draws, self.dropped)
+            kinds, times, targets, ranges, state = (f.kinds, f.times, f.targets,
+                                                    f.range_signal, f.state)
+            tx_i, tx_f = f.codec.tx_i, f.codec.tx_f
+            rows = np.array([f.codec.row[i] for i in frame_ids], dtype=np.int64)
+        n_drop = int((kinds == K_DROP).sum())
+        self.draws = np.zeros(max(1, n_drop * FRAMES_PER_TICK * FAULT_CALL_TICKS))
+        self.hits = np.zeros(kinds.shape[0], dtype=np.int64)
+        #: the state the faults keep (the filter's, changed in the call)
+        self.state = state
+        #: the kernels' arguments (``f_kinds`` ... ``f_data``)
+        self.args = (kinds, times, targets, ranges, state, tx_i, tx_f, rows, self.draws,
+                     self.hits, np.zeros(8, dtype=np.uint8))
 
     def take(self, g: np.ndarray, t_us: int, max_ticks: int) -> int:
         """Before a call of up to ``max_ticks`` ticks after ``t_us``: its draws taken
         ahead (``G_N_DRAWS``), the counts at 0; the ticks it may run (the draws' room)."""
         if self.filter is None:
             return max_ticks
-        max_ticks = min(max_ticks, LOSS_CALL_TICKS)
+        max_ticks = min(max_ticks, FAULT_CALL_TICKS)
         g[G_N_DRAWS] = self.filter.take_draws(self.draws, t_us, CONTROL_PERIOD_US, max_ticks)
-        self.dropped[:] = 0
+        self.hits[:] = 0
         return max_ticks
 
     def put(self, g: np.ndarray, done: int) -> None:
         """After the call (``done`` ticks kept): the filter's generator where the draws
-        used leave it, the frames taken counted."""
+        used leave it, the frames taken or changed counted."""
         if self.filter is not None:
             if not done:
                 g[G_DRAWS] = 0
-                self.dropped[:] = 0
-            self.filter.drew(int(g[G_DRAWS]), self.dropped)
+                self.hits[:] = 0
+            self.filter.drew(int(g[G_DRAWS]), self.hits)
 
 
 class CallLog:
@@ -762,11 +813,11 @@ class LockstepTicks:
             for j, cell in enumerate(adds.get(name, ())):
                 self.slow_adds[i, j] = cell if cell == G_TIMEOUTS else G_REJECTED + cell
         self.gf = np.zeros(GF_SIZE)
-        # the fault filter's loss faults in the calls (not with SecOC: a loss may take an
-        # authenticator's frame)
-        self.loss = CallLosses(None if self.sec else frame_filter)
-        #: the filter whose loss faults the calls apply, None: none
-        self.losses = self.loss.filter
+        # the fault filter's faults in the calls (not with SecOC: a loss may take an
+        # authenticator's frame, a frame changed leaves its authenticator unmatched)
+        self.faults = CallFaults(None if self.sec else frame_filter, frames[:, 0].tolist())
+        #: the filter whose faults the calls apply, None: none
+        self.fault_filter = self.faults.filter
         #: SecOC: the authenticators a call sent (_authenticator), signed after it
         n_rec = 2048 * TICK_SIGNED if self.sec else 1
         self.rec_i = np.zeros((n_rec, 4), dtype=np.int64)
@@ -781,11 +832,13 @@ class LockstepTicks:
                 for slots in (self.t_slots, self.p_slots)]
         #: the arrays run_ticks changes, and its copies of them as at its call
         self._changed = (plant.state, d.state, core.mem, plant_node._tx_i, t_rx.st, p_rx.st,
-                         t_rx.scratch, p_rx.scratch, t_rx.values, p_rx.values, self.g, self.gf)
+                         t_rx.scratch, p_rx.scratch, t_rx.values, p_rx.values, self.g, self.gf,
+                         self.faults.state)
         self._backups = (plant.state.copy(), d.state.copy(), core.mem.copy(),
                          plant_node._tx_i[-1].copy(), t_rx.st.copy(), p_rx.st.copy(),
                          t_rx.scratch.copy(), p_rx.scratch.copy(), t_rx.values.copy(),
-                         p_rx.values.copy(), self.g.copy(), self.gf.copy())
+                         p_rx.values.copy(), self.g.copy(), self.gf.copy(),
+                         self.faults.state.copy())
         #: SecOC's check after a call failed once (the rest of the run in Python)
         self.sec_failed = False
         self._fixed_head = (plant.state, plant.data, d.kind, d.consts, d.state, d.ts, d.ys, d.zs)
@@ -812,7 +865,7 @@ class LockstepTicks:
             sampler.writer is not None, sampler.tcu_sources, sampler.scales, sampler.table,
             *self.log.args,
             self.sec, np.zeros(8, dtype=np.uint8), self.rec_i, self.rec_d, self.rec_t,
-            *self.loss.args,
+            *self.faults.args,
             self.g, self.gf, self.mon,
             np.array([slot.index for _, slot in tcu._timeout_slots], dtype=np.int64),
             *self._backups)
@@ -974,7 +1027,7 @@ class LockstepTicks:
                 tcu._rx_errors[3][0], 0,
                 tcu._auth_errors[3][0] if self.sec else 0, 0, 0, 0, 0, *tcu.state_ticks,
                 *[0] * (G_SIZE - G_REJECTED))
-        max_ticks = self.loss.take(g, t_us, max_ticks)
+        max_ticks = self.faults.take(g, t_us, max_ticks)
         c = self.t_rx.counts
         self.slow_values[:] = (tcu.overruns, tcu.deadline_misses, c.timeouts,
                                int(tcu.bench_mode), 0,  # (no ID conflict: usable())
@@ -985,10 +1038,10 @@ class LockstepTicks:
         if done < 0:  # tick -done - 1 was not plain, and the call undone: the ones before it
             done = -done - 1
             self.calls_undone += 1
-            self.loss.dropped[:] = 0  # (counted again by the same ticks)
+            self.faults.hits[:] = 0  # (counted again by the same ticks)
             if done and self._call(t_us, done) != done:
                 raise RuntimeError("the lock-step kernel ran the same ticks differently")
-        self.loss.put(g, done)
+        self.faults.put(g, done)
         if done == 0:
             return 0
         if self.sec and not self._sign(int(g[G_N_SIGNED])):
@@ -1051,15 +1104,17 @@ def run_plant_ticks(
         table: np.ndarray,
         log: bool, buf: np.ndarray, channel: np.ndarray, offset_s: float, prefix: np.ndarray,
         lines: bool, lf_i: np.ndarray, lf_d: np.ndarray, lf_t: np.ndarray,
-        f_kinds: np.ndarray, f_times: np.ndarray, draws: np.ndarray, f_dropped: np.ndarray,
+        f_kinds: np.ndarray, f_times: np.ndarray, f_targets: np.ndarray,
+        f_range: np.ndarray, f_state: np.ndarray, f_tx_i: np.ndarray, f_tx_f: np.ndarray,
+        p_frow: np.ndarray, draws: np.ndarray, f_hits: np.ndarray, f_data: np.ndarray,
         g: np.ndarray, t_us: int, max_ticks: int) -> int:
     """:func:`run_ticks` for the plant alone on the bus (no TCU: the CVT on its own map,
     the automatic): up to ``max_ticks`` ticks after the one at ``t_us``, each the driver
     and the plant's steps, its frames packed (:func:`plant_emulator.node.pack_due`),
-    through the fault filter's loss faults (:func:`lost_in_filter`) and logged, the
+    through the fault filter's faults (:func:`filter_frame`) and logged, the
     sample row; how many ran.  Nobody receives the frames, so every tick is plain (the
     caller keeps the filter's other faults out of the call and takes enough draws
-    ahead: a tick :func:`lost_in_filter` refuses sets ``G_N_DRAWS`` to -1 and ends the
+    ahead: a tick :func:`filter_frame` refuses sets ``G_N_DRAWS`` to -1 and ends the
     call, which the caller reports as the error it is)."""
     for done in range(max_ticks):
         start_us = t_us + done * CONTROL_PERIOD_US
@@ -1078,16 +1133,21 @@ def run_plant_ticks(
                            slow_ms, now_us // 1000)
         n_prefix = put_prefix(prefix, now_s + offset_s, channel) if log and lines else 0
         for f in range(n_plant):
+            data = p_out[p_frames[f, 1]:p_frames[f, 2]]
             if f_kinds.shape[0]:  # the fault filter (a frame it takes is not on the bus)
-                taken = lost_in_filter(f_kinds, f_times, draws, g, f_dropped, now_s)
-                if taken < 0:
+                n = data.shape[0]
+                f_data[:n] = data
+                n = filter_frame(f_kinds, f_times, f_targets, f_range, f_state, f_tx_i,
+                                 f_tx_f, draws, g, f_hits, p_frow[f], f_data, n, now_s)
+                if n == REFUSED:
                     g[G_N_DRAWS] = -1
                     return done
-                if taken:
+                if n == TAKEN:
                     continue
+                data = f_data[:n]
             if log:
                 log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t, p_frames[f, 0],
-                          p_out[p_frames[f, 1]:p_frames[f, 2]], now_s)
+                          data, now_s)
         if record:
             sample_row(s, PLANT_SOURCES, tcu_mem, tcu_sources, scales, table, g[G_ROW], now_s)
             g[G_ROW] += 1
@@ -1108,9 +1168,9 @@ class PlantTicks:
         self.g = np.zeros(G_SIZE, dtype=np.int64)
         self.log = CallLog(recorder, plant_node.make_frame)
         assert len(plant_node._frames) <= FRAMES_PER_TICK  # (the draws taken ahead)
-        self.loss = CallLosses(frame_filter)
-        #: the filter whose loss faults the calls apply, None: none
-        self.losses = self.loss.filter
+        self.faults = CallFaults(frame_filter, [i for i, *_ in plant_node._frames])
+        #: the filter whose faults the calls apply, None: none
+        self.fault_filter = self.faults.filter
         plant, d = plant_node.plant, driver
         self._fixed_head = (plant.state, plant.data, d.kind, d.consts, d.state, d.ts, d.ys, d.zs)
         self._fixed_tail = (
@@ -1118,7 +1178,7 @@ class PlantTicks:
             np.array(plant_node._frames, dtype=np.int64),
             plant_node._fast_period_ms, plant_node._slow_period_ms,
             sampler.writer is not None, sampler.tcu, sampler.tcu_sources, sampler.scales,
-            sampler.table, *self.log.args, *self.loss.args, self.g)
+            sampler.table, *self.log.args, *self.faults.args, self.g)
         self._call: Any = None
         self._full_times: Any = None
         self.ticks_run = 0
@@ -1139,11 +1199,11 @@ class PlantTicks:
         g[:] = 0
         g[G_ROW] = self.sampler.rows
         g[G_SLOW_SENT] = plant_node._slow_sent
-        max_ticks = self.loss.take(g, t_us, max_ticks)
+        max_ticks = self.faults.take(g, t_us, max_ticks)
         done = int(self._call(t_us, max_ticks))
         if g[G_N_DRAWS] < 0:
             raise RuntimeError("the plant's compiled call met a fault it does not apply")
-        self.loss.put(g, done)
+        self.faults.put(g, done)
         if done == 0:
             return 0
         self.ticks_run += done

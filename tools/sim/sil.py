@@ -544,10 +544,10 @@ def run_sil(
         # the plant alone (no TCU, the automatic): every tick plain
         batch = PlantTicks(plant_node, driver, sampler, recorder, steps_per_tick,
                            steps_per_call, frame_filter)
-    if batch is not None and batch.losses is not None:
-        # the call applies the filter's loss faults itself: it runs up to the reach of a
-        # fault of another kind
-        quiet = batch.losses.loss_ticks
+    if batch is not None and batch.fault_filter is not None:
+        # the call applies the filter's faults of CALL_KINDS itself: it runs up to the
+        # reach of a fault of another kind
+        quiet = batch.fault_filter.call_ticks
     try:
         t_us = 0
         tick(0)

@@ -56,9 +56,25 @@ def _compile_group(group: str) -> None:
         run = simulate(cycle="manhattan_bus", tcu=False, duration=1.0)
         with tempfile.TemporaryDirectory() as scratch:  # signals.csv's writer too
             run.write(Path(scratch), plots=False, log=False)
+        _change_a_frame()
     else:
         raise ValueError(f"unknown kernel group {group!r}; expected one of "
                          f"{', '.join(GROUPS + AFTER)}")
+
+
+def _change_a_frame() -> None:
+    """The fault filter's frame changes as the python-can lane calls them
+    (:func:`tools.sim.faults.mutate_frame` from Python)."""
+    import can  # start-up: as EcuNode above
+
+    from tools.sim.faults import parse_faults  # start-up: as EcuNode above
+
+    codec = default_codec()
+    spec = codec.message("PLANT_Driver")
+    injector = parse_faults(["crc@0-1"])
+    assert injector is not None
+    injector.process([can.Message(arbitration_id=spec.frame_id, is_extended_id=False,
+                                  data=codec.pack_raw(spec, [0] * len(spec.signals)))], 0.5)
 
 
 def _roots() -> tuple[Any, ...]:
@@ -70,10 +86,11 @@ def _roots() -> tuple[Any, ...]:
     from plant_emulator.physics import steady_fuel_grid  # (the summary's static optimum)
     from tools.logio.csv_kernel import format_rows  # (signals.csv)
     from tools.metrics.optimum_kernel import least_fuel  # (the static optimum's search)
+    from tools.sim.faults import mutate_frame  # (the fault filter's, from Python)
     from tools.sim.lockstep_kernel import run_plant_ticks, run_ticks  # (the lock-step lane)
 
     return (step_pack, load_inputs, drive_advance, pack_due, take_up, steady_fuel_grid,
-            least_fuel, format_rows, run_ticks, run_plant_ticks)
+            least_fuel, format_rows, mutate_frame, run_ticks, run_plant_ticks)
 
 
 def kernels_missing() -> bool:
