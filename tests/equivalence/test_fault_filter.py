@@ -1,29 +1,32 @@
-"""The lock-step lane's fault filter (:func:`tools.sim.lockstep_kernel.filter_frame`)
-takes and changes the frames :meth:`tools.sim.faults.FaultInjector.process` takes and
-changes: faults of every kind the compiled call applies (``silence``, ``drop`` and the
-kinds that change a frame where it is) in random orders, windows and arguments,
-overlapping, over the plant's frames (random values and counters) at random times.  The
-filter's own draws (taken ahead by :meth:`~FaultInjector.take_draws`, put back by
-:meth:`~FaultInjector.drew`) decide the drops of both, and the state the faults keep
-(a frozen counter, a stuck value) is the filter's own, shared by both."""
+"""The fault filter's one implementation (:func:`tools.sim.fault_kernel.filter_tick`,
+which :meth:`tools.sim.faults.FaultInjector.process` and the lock-step lane's compiled
+call both run) against a plain-Python reference of its rules kept here: the filter as
+it was written in Python before it was compiled (its ``process``, word for word but for
+the names), on Python's own ``random.Random``.  Faults of every kind but ``spoof`` (a
+third sender's, not the filter's) in random orders, windows and arguments, overlapping,
+over the plant's frames (random values and counters) at random times; the frames out,
+their order, the counts and the generator's state must agree.  And the filter's
+Mersenne Twister draws what ``random.Random`` draws."""
 
 from __future__ import annotations
 
 import random
+from collections import deque
 
 import can
 import numpy as np
 import pytest
 
-from dbc.codec import default_codec
-from tools.sim.faults import CALL_KINDS, FaultInjector, parse_faults
-from tools.sim.lockstep_kernel import (
-    G_DRAWS,
-    G_N_DRAWS,
-    G_SIZE,
-    REFUSED,
-    TAKEN,
-    filter_frame,
+from dbc.codec import Codec, default_codec
+from tools.sim.fault_kernel import mt_below, mt_bits, mt_random
+from tools.sim.faults import (
+    BABBLE_IDS,
+    CALL_KINDS,
+    KINDS,
+    RANGE_TARGETS,
+    Fault,
+    FaultInjector,
+    parse_faults,
 )
 
 PLANT = ("PLANT_Driver", "PLANT_Powertrain", "PLANT_Status")
@@ -32,15 +35,138 @@ SIGNALS = (("PLANT_Driver.VehicleSpeed", 42.5), ("OutputSpeed", 1234.0),
            ("PLANT_Status.EngineTorque", -120.0), ("PLANT_Status.FuelRate", 3.3))
 
 
+class ReferenceFilter:
+    """The fault filter's rules in plain Python (the reference the compiled one is held to)."""
+
+    def __init__(self, faults: list[Fault], seed: int, codec: Codec) -> None:
+        self.faults, self.codec = faults, codec
+        self.rng = random.Random(seed)
+        self.counts = dict.fromkeys(KINDS, 0)
+        self._held: list[tuple[float, can.Message]] = []
+        self._frozen: dict[tuple[int, int], int] = {}
+        self._stuck: dict[int, int] = {}
+        self._babble_credit = 0.0
+        self._last_s: float | None = None
+        self._history: dict[int, deque[tuple[float, bytes]]] = {}
+        self._keep = max((f.arg or 0.0 for f in faults if f.kind == "replay"), default=0.0)
+
+    def _mutate(self, msg: can.Message, kind: str, index: int) -> can.Message:
+        spec = self.codec.by_id.get(msg.arbitration_id)
+        data = bytearray(msg.data)
+        if spec is None:
+            return msg
+        if kind == "crc":
+            self.codec.corrupt_crc(spec, data)
+        elif kind == "counter":
+            frozen = self._frozen.setdefault((index, msg.arbitration_id),
+                                             self.codec.counter_of(spec, data))
+            self.codec.with_counter(spec, data, frozen)
+        elif kind == "range" and spec.name in RANGE_TARGETS:
+            sig = spec.signals[spec.index(RANGE_TARGETS[spec.name])]
+            self.codec.with_raw(spec, data, sig.name, sig.mask)
+        elif kind == "dlc":
+            data = data[:4]
+        elif kind in ("value", "stuck", "scale"):
+            fault = self.faults[index]
+            message, _, name = (fault.signal or "").partition(".")
+            if spec.name != message:
+                return msg
+            sig = spec.signals[spec.index(name)]
+            if kind == "value":
+                raw = sig.to_raw(fault.arg or 0.0)
+            elif kind == "scale":
+                current = self.codec.unpack_raw(spec, data)[spec.index(name)]
+                raw = sig.to_raw(sig.to_physical(current) * (fault.arg or 0.0))
+            else:
+                current = self.codec.unpack_raw(spec, data)[spec.index(name)]
+                raw = self._stuck.setdefault(index, current)
+            self.codec.with_raw(spec, data, name, raw)
+        elif kind == "replay":
+            old = self._replayed(msg.arbitration_id,
+                                 msg.timestamp - (self.faults[index].arg or 0.0))
+            if old is None:
+                return msg
+            data = bytearray(old)
+        else:
+            return msg
+        self.counts[kind] += 1
+        return can.Message(timestamp=msg.timestamp, arbitration_id=msg.arbitration_id,
+                           is_extended_id=msg.is_extended_id, data=bytes(data))
+
+    def _replayed(self, frame_id: int, then_s: float) -> bytes | None:
+        found = None
+        for t, data in self._history.get(frame_id, ()):
+            if t > then_s + 1e-9:
+                break
+            found = data
+        return found
+
+    def process(self, frames: list[can.Message], now_s: float) -> list[can.Message]:
+        dt_s = 0.0 if self._last_s is None else now_s - self._last_s
+        self._last_s = now_s
+        if self._keep > 0.0:
+            for msg in frames:
+                history = self._history.setdefault(msg.arbitration_id, deque())
+                history.append((now_s, bytes(msg.data)))
+                while history and history[0][0] < now_s - self._keep - 0.1:
+                    history.popleft()
+        out: list[can.Message] = []
+        keep = []
+        for due_s, msg in self._held:
+            if due_s <= now_s + 1e-9:
+                msg.timestamp = now_s
+                out.append(msg)
+            else:
+                keep.append((due_s, msg))
+        self._held = keep
+        for msg in frames:
+            dropped = False
+            for index, fault in enumerate(self.faults):
+                if not fault.active(now_s):
+                    continue
+                if fault.kind == "silence":
+                    dropped = True
+                elif fault.kind == "drop" and self.rng.random() < (fault.arg or 0.0):
+                    dropped = True
+                elif fault.kind == "delay":
+                    self._held.append((now_s + (fault.arg or 0.0) / 1000.0, msg))
+                    dropped = True
+                else:
+                    msg = self._mutate(msg, fault.kind, index)
+                if dropped:
+                    self.counts[fault.kind] += 1
+                    break
+            if not dropped:
+                out.append(msg)
+        for fault in self.faults:
+            if fault.kind == "babble" and fault.active(now_s):
+                self._babble_credit += (fault.arg or 0.0) * dt_s
+                while self._babble_credit >= 1.0:
+                    self._babble_credit -= 1.0
+                    self.counts["babble"] += 1
+                    length = self.rng.randint(0, 8)
+                    out.insert(0, can.Message(
+                        timestamp=now_s, arbitration_id=self.rng.choice(BABBLE_IDS),
+                        is_extended_id=False,
+                        data=bytes(self.rng.getrandbits(8) for _ in range(length))))
+        return out
+
+
 def _faults(rng: random.Random) -> list[str]:
     texts = []
     for _ in range(rng.randint(1, 5)):
-        start = round(rng.uniform(0.0, 2.0), 2)
+        start = round(rng.uniform(0.3, 2.0), 2)
         window = f"{start:g}-{round(start + rng.uniform(0.01, 1.5), 2):g}"
         kind = rng.choice(CALL_KINDS)
         signal, value = rng.choice(SIGNALS)
         if kind == "drop":
             texts.append(f"drop@{window}:{rng.choice([0.0, 0.05, 0.5, 0.9, 1.0]):g}")
+        elif kind == "delay":
+            texts.append(f"delay@{window}:{rng.choice([5, 10, 30, 250]):g}")
+        elif kind == "babble":
+            texts.append(f"babble@{window}:{rng.choice([30, 250, 1000, 5000]):g}")
+        elif kind == "replay":
+            texts.append(f"replay@{window}:{rng.choice([0.05, 0.2, 0.3]):g}")
         elif kind == "value":
             texts.append(f"value@{window}:{signal}={value:g}")
         elif kind == "stuck":
@@ -59,58 +185,47 @@ def _frame(rng: random.Random, now_s: float) -> can.Message:
     for sig in spec.signals:
         lo, hi = sorted((sig.to_physical(sig.raw_min), sig.to_physical(sig.raw_max)))
         values[sig.name] = rng.uniform(lo, hi)
-    data = codec.pack_physical(spec, values, rng.randrange(16))
-    return can.Message(arbitration_id=spec.frame_id, data=data, timestamp=now_s,
-                       is_extended_id=False)
+    return can.Message(arbitration_id=spec.frame_id, timestamp=now_s, is_extended_id=False,
+                       data=codec.pack_physical(spec, values, rng.randrange(16)))
 
 
-@pytest.mark.parametrize("case", range(60))
-def test_the_compiled_filter_takes_and_changes_what_the_filter_does(case: int) -> None:
+def _key(msg: can.Message) -> tuple[int, bytes, float]:
+    return msg.arbitration_id, bytes(msg.data), msg.timestamp
+
+
+@pytest.mark.parametrize("case", range(80))
+def test_the_filter_does_what_its_python_reference_does(case: int) -> None:
     rng = random.Random(case)
     texts = _faults(rng)
-    reference, compiled = parse_faults(texts, seed=case), parse_faults(texts, seed=case)
-    assert isinstance(reference, FaultInjector) and isinstance(compiled, FaultInjector)
-    codec = compiled.codec
-    draws = np.zeros(10_000)
-    g = np.zeros(G_SIZE, dtype=np.int64)
-    g[G_N_DRAWS] = compiled.take_draws(draws, 0, 10_000, 300)
-    hits = np.zeros(len(texts), dtype=np.int64)
-    data = np.zeros(8, dtype=np.uint8)
-    for tick in range(1, 301):  # 3 s of ticks, a random number of frames each
+    compiled = parse_faults(texts, seed=case)
+    assert isinstance(compiled, FaultInjector)
+    reference = ReferenceFilter(compiled.faults, case, compiled.codec)
+    assert compiled.rng_state() == reference.rng.getstate()
+    for tick in range(1, 401):  # 4 s of ticks, a random number of frames each
         now_s = tick * 10_000 / 1e6
         frames = [_frame(rng, now_s) for _ in range(rng.randint(0, 3))]
-        kept = [bytes(m.data) for m in reference.process(frames, now_s)]
-        ours = []
-        for msg in frames:
-            n = len(msg.data)
-            data[:n] = msg.data
-            n = filter_frame(compiled.kinds, compiled.times, compiled.targets,
-                             compiled.range_signal, compiled.state, codec.tx_i, codec.tx_f,
-                             draws, g, hits, codec.row[msg.arbitration_id], data, n, now_s)
-            assert n != REFUSED
-            if n != TAKEN:
-                ours.append(data[:n].tobytes())
-        assert ours == kept, (texts, now_s)
-    compiled.drew(int(g[G_DRAWS]), hits)
+        theirs = [_key(m) for m in reference.process(list(frames), now_s)]
+        ours = [_key(m) for m in compiled.process(frames, now_s)]
+        assert ours == theirs, (texts, now_s)
     assert compiled.counts == reference.counts
-    assert compiled.rng.getstate() == reference.rng.getstate()  # (the draws put back)
-    assert np.array_equal(compiled.state, reference.state)
+    assert compiled.rng_state() == reference.rng.getstate()
+    assert sum(compiled.counts.values()) > 0 or not any(
+        f.kind != "drop" for f in compiled.faults), texts
 
 
-def test_another_kind_active_or_the_draws_run_out_is_not_for_the_call() -> None:
-    injector = parse_faults(["drop@0-1:0.5", "delay@0.5-0.7:20", "babble@0.7-1:100"], seed=1)
-    assert isinstance(injector, FaultInjector)
-    codec = injector.codec
-    m = codec.row[codec.message("PLANT_Driver").frame_id]
-    tables = (injector.kinds, injector.times, injector.targets, injector.range_signal,
-              injector.state, codec.tx_i, codec.tx_f)
-    g = np.zeros(G_SIZE, dtype=np.int64)
-    hits = np.zeros(3, dtype=np.int64)
-    data = np.zeros(8, dtype=np.uint8)
-    assert filter_frame(*tables, np.zeros(1), g, hits, m, data, 8, 0.1) == REFUSED  # no draw
-    g[G_N_DRAWS] = 1
-    assert filter_frame(*tables, np.full(1, 0.9), g, hits, m, data, 8, 0.1) == 8  # 0.9 >= 0.5
-    for now_s in (0.6, 0.8):  # a delay active; a babble (adds frames: not for the call)
-        g[:] = 0
-        g[G_N_DRAWS] = 1
-        assert filter_frame(*tables, np.full(1, 0.9), g, hits, m, data, 8, now_s) == REFUSED
+@pytest.mark.parametrize("seed", [0, 1, 7, 12345, 2 ** 40 + 3])
+def test_the_generator_draws_what_python_s_draws(seed: int) -> None:
+    python = random.Random(seed)
+    ours = np.array(python.getstate()[1], dtype=np.int64)
+    for k in range(3000):  # across several of the generator's 624-word refills
+        what = k % 4
+        if what == 0:
+            assert mt_random(ours) == python.random()
+        elif what == 1:
+            bits = 1 + k % 32
+            assert mt_bits(ours, bits) == python.getrandbits(bits)
+        elif what == 2:
+            assert mt_below(ours, 9) == python.randint(0, 8)
+        else:
+            assert BABBLE_IDS[mt_below(ours, len(BABBLE_IDS))] == python.choice(BABBLE_IDS)
+    assert tuple(ours.tolist()) == python.getstate()[1]

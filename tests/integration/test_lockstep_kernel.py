@@ -19,6 +19,7 @@ from plant_emulator.node import PlantNode
 from plant_emulator.params import load_vehicle_params
 from tools.logio.recorder import SIM_EPOCH_S
 from tools.sim import sil as sil_module
+from tools.sim.fault_kernel import I_HELD
 from tools.sim.lockstep_kernel import LockstepTicks, put_seconds
 from tools.sim.scenario import builtin_cycles
 from tools.sim.sil import SilConfig, SilResult, run_sil
@@ -344,8 +345,8 @@ def test_the_plant_alone_is_compiled_from_its_second_tick_on(
     faulted = _both(tmp_path, 30.0, faults=[
         "crc@10-12", "drop@20-22:0.5", "silence@25-26", "babble@28-28.5:200"], seed=3,
         **config)
-    # (the crc's and the loss faults' windows compiled too; the babble's 50 ticks in Python)
-    assert faulted["lockstep"][0].compiled_ticks == 3000 - 50
+    # (the faults' windows compiled too)
+    assert faulted["lockstep"][0].compiled_ticks == 3000
 
 
 def test_loss_faults_are_applied_in_the_compiled_call(tmp_path: Path) -> None:
@@ -433,8 +434,9 @@ def test_quiet_ticks_end_before_a_fault_s_first_tick(t_us: int) -> None:
                  10_000)
     assert got == first
     assert injector.quiet_ticks(t_us, 10_000, 3) == min(first, 3)
-    injector._held.append((99.0, None))  # type: ignore[arg-type]
+    injector.ints[I_HELD] = 1  # (a frame held back by a delay)
     assert injector.quiet_ticks(t_us, 10_000, 10_000) == 0
+    assert injector.call_ticks(t_us, 10_000, 10_000) == 10_000  # (the call holds it too)
 
 
 def test_monitor_periods_skipped_after_a_call_are_those_that_change_nothing(

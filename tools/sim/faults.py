@@ -52,32 +52,18 @@ from __future__ import annotations
 import math
 import random
 import re
-from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import can
 import numpy as np
 
 from cvtbase.bounds import MAX_DURATION_S, MAX_FRAME_RATE_HZ
 from cvtbase.errors import InputError
-from cvtbase.jit import jit
+from cvtbase.jit import bound
 from dbc.codec import Codec, default_codec
-from dbc.kernel import (
-    N_TF,
-    N_TM,
-    N_TS,
-    TF_OFFSET,
-    TF_SCALE,
-    TS_HI,
-    TS_LO,
-    TS_MASK,
-    corrupt_crc,
-    counter_of,
-    set_counter,
-    set_signal_raw,
-    signal_raw,
-    to_raw,
-)
+from tools.sim import fault_kernel
+from tools.sim.fault_kernel import FT_ROW, I_HELD, MT_N, N_FLOATS, N_INTS, filter_room, filter_tick
 
 KINDS_WITH_ARG = {"drop": float, "delay": float, "babble": float, "value": str, "stuck": str,
                   "scale": str, "replay": float, "spoof": float}
@@ -92,73 +78,10 @@ _SYNTAX = re.compile(r"^([a-z]+)@([0-9.]+)-([0-9.]+)(?::(.+))?$")
 RANGE_TARGETS = {"PLANT_Driver": "PedalPosition", "PLANT_Powertrain": "ActualRatio"}
 #: IDs used by ``babble``: none of them in the DBC
 BABBLE_IDS = (0x000, 0x001, 0x010, 0x05F, 0x09F, 0x200, 0x7FF)
-#: each kind's code in the compiled calls (its place in KINDS)
-(K_SILENCE, K_DROP, K_DELAY, K_CRC, K_COUNTER, K_RANGE, K_DLC, K_BABBLE, K_VALUE, K_STUCK,
- K_SCALE, K_REPLAY, K_SPOOF) = range(len(KINDS))
-#: the kinds that change a frame where it is (:func:`mutate_frame`)
+#: the kinds that change a frame where it is (:func:`tools.sim.fault_kernel.mutate_frame`)
 MUTATE_KINDS = ("crc", "counter", "range", "dlc", "value", "stuck", "scale")
-#: a fault's row of :attr:`FaultInjector.targets`: the codec's row of the message whose
-#: signal it sets (value, stuck, scale; -1 other kinds), the signal's place in it, and
-#: ``value``'s raw value
-FT_ROW, FT_SIGNAL, FT_RAW = 0, 1, 2
-
-
-@jit
-def mutate_frame(kind: int, j: int, tx_i: np.ndarray, tx_f: np.ndarray,
-                 range_signal: np.ndarray, targets: np.ndarray, state: np.ndarray,
-                 factor: float, m: int, data: np.ndarray, n: int) -> tuple[int, bool]:
-    """Fault ``j`` (of ``kind``, a :data:`MUTATE_KINDS` code) on a frame of the codec's
-    message row ``m``, its ``data[:n]`` changed in place (``data`` has room for 8 bytes):
-    its new length, and whether the fault changed it (counted).  The one implementation
-    of these kinds, for both lanes (:meth:`FaultInjector._mutate` and the lock-step
-    lane's compiled call).
-
-    ``crc`` inverts the CRC byte; ``counter`` freezes the alive counter at the first
-    frame's (``state[j, m]``, -1: none yet) and reseals the CRC; ``range`` sets the
-    message's :data:`RANGE_TARGETS` signal (``range_signal[m]``, -1: none) to all ones,
-    above its maximum; ``dlc`` cuts the frame to 4 bytes; ``value``, ``stuck`` and
-    ``scale`` set their signal (``targets[j]``) to the value, to the first frame's
-    (``state[j, -1]``, with ``state[j, -2]`` 1 once taken), or to the physical value
-    times ``factor``, rounded half to even and saturated as :meth:`dbc.codec.SignalSpec.to_raw`
-    does, each resealed."""
-    frame = data[:n]
-    if kind == K_CRC:
-        corrupt_crc(tx_i, m, frame)
-        return n, True
-    if kind == K_COUNTER:
-        if state[j, m] < 0:
-            state[j, m] = counter_of(tx_i, m, frame)
-        set_counter(tx_i, m, frame, state[j, m])
-        return n, True
-    if kind == K_RANGE:
-        i = range_signal[m]
-        if i < 0:
-            return n, False
-        set_signal_raw(tx_i, m, i, frame, tx_i[m, N_TM + i * N_TS + TS_MASK])
-        return n, True
-    if kind == K_DLC:
-        return min(n, 4), True
-    if kind == K_VALUE or kind == K_STUCK or kind == K_SCALE:
-        if targets[j, FT_ROW] != m:
-            return n, False
-        i = targets[j, FT_SIGNAL]
-        if kind == K_VALUE:
-            raw = targets[j, FT_RAW]
-        elif kind == K_SCALE:
-            o = N_TM + i * N_TS
-            scale = tx_f[m, i * N_TF + TF_SCALE]
-            offset = tx_f[m, i * N_TF + TF_OFFSET]
-            physical = signal_raw(tx_i, m, i, frame) * scale + offset  # (SignalSpec's)
-            raw = to_raw((physical * factor - offset) / scale, tx_i[m, o + TS_LO],
-                         tx_i[m, o + TS_HI])
-        else:
-            if state[j, state.shape[1] - 2] == 0:
-                state[j, state.shape[1] - 2] = 1
-                state[j, state.shape[1] - 1] = signal_raw(tx_i, m, i, frame)
-            raw = state[j, state.shape[1] - 1]
-        set_signal_raw(tx_i, m, i, frame, raw)
-        return n, True
-    return n, False
+assert BABBLE_IDS == tuple(fault_kernel.BABBLE_IDS.tolist())
+assert KINDS.index("babble") == fault_kernel.K_BABBLE and KINDS.index("spoof") == fault_kernel.K_SPOOF
 
 
 @dataclass(frozen=True)
@@ -321,13 +244,9 @@ def check_fault_bounds(text: str, kind: str, start_s: float, end_s: float,
 #: than the longest reach back before its start (the frames kept are those of the
 #: last reach + 0.1 s: from here on the history is the same as a run's kept throughout)
 REPLAY_LEAD_S = 0.2
-#: the kinds that only take frames off the bus (silence, drop) ...
-LOSS_KINDS = ("silence", "drop")
-#: ... and with those that change a frame where it is, the kinds the lock-step lane's
-#: compiled call applies itself (:meth:`FaultInjector.call_ticks`)
-CALL_KINDS = LOSS_KINDS + MUTATE_KINDS
-#: the plant sends at most this many frames a tick (without SecOC)
-FRAMES_PER_TICK = 3
+#: the kinds the lock-step lane's compiled call applies itself (every kind but spoof's
+#: third sender: :meth:`FaultInjector.call_ticks`)
+CALL_KINDS = tuple(kind for kind in KINDS if kind != "spoof")
 
 
 def _ticks_before(t_us: int, period_us: int, begin_s: float, end_s: float, n: int) -> int:
@@ -349,27 +268,35 @@ def _ticks_before(t_us: int, period_us: int, begin_s: float, end_s: float, n: in
 
 
 class FaultInjector:
-    """A frame filter for :func:`tools.sim.sil.run_sil`."""
+    """A frame filter for :func:`tools.sim.sil.run_sil`: :meth:`process` puts a tick's
+    plant frames through the faults (:func:`tools.sim.fault_kernel.filter_tick`, on this
+    filter's arrays, as the lock-step lane's compiled call does), :meth:`inject` adds a
+    spoofing third sender's frames."""
+
+    # the arrays of tools.sim.fault_kernel's module doc (made by _arrays)
+    held_t: np.ndarray
+    held_i: np.ndarray
+    held_d: np.ndarray
+    hist_t: np.ndarray
+    hist_d: np.ndarray
+    hist_i: np.ndarray
+    in_i: np.ndarray
+    in_d: np.ndarray
+    in_t: np.ndarray
+    out_i: np.ndarray
+    out_d: np.ndarray
 
     def __init__(self, faults: list[Fault], seed: int = 1, codec: Codec | None = None) -> None:
         self.faults = faults
-        self.codec = codec or default_codec()
-        self.rng = random.Random(seed)
-        self._before_draws = self.rng.getstate()  # (take_draws)
-        self._held: list[tuple[float, can.Message]] = []
-        self._babble_credit = 0.0
-        self._last_s: float | None = None
+        self.codec = codec = codec or default_codec()
         self.counts = {kind: 0 for kind in KINDS}
-        #: replay: the plant frames sent, per ID, oldest first (10 ms each)
-        self._history: dict[int, deque[tuple[float, bytes]]] = {}
-        self._keep = max((f.arg or 0.0 for f in faults if f.kind == "replay"), default=0.0)
-        codec = self.codec
-        #: the faults for the compiled calls (:func:`mutate_frame`, the lock-step lane's):
-        #: each one's kind's code, its start, end and argument, its target (``FT_*``)
+        n = len(faults)
+        #: the faults (fault_kernel's module doc): each one's kind's code, its start, end
+        #: and argument, its target
         self.kinds = np.array([KINDS.index(f.kind) for f in faults], dtype=np.int64)
         self.times = np.array([(f.start_s, f.end_s, f.arg or 0.0) for f in faults],
-                              dtype=np.float64).reshape(len(faults), 3)
-        self.targets = np.full((len(faults), 3), -1, dtype=np.int64)
+                              dtype=np.float64).reshape(n, 3)
+        self.targets = np.full((n, 3), -1, dtype=np.int64)
         for j, fault in enumerate(faults):
             if fault.kind in ("value", "stuck", "scale"):
                 message, _, name = (fault.signal or "").partition(".")
@@ -377,6 +304,7 @@ class FaultInjector:
                 i = spec.index(name)
                 raw = spec.signals[i].to_raw(fault.arg or 0.0) if fault.kind == "value" else 0
                 self.targets[j] = (codec.row[spec.frame_id], i, raw)
+        assert FT_ROW == 0
         #: per codec row, the signal ``range`` sets (-1: none)
         self.range_signal = np.full(len(codec.row), -1, dtype=np.int64)
         for name, signal in RANGE_TARGETS.items():
@@ -384,9 +312,23 @@ class FaultInjector:
             self.range_signal[codec.row[spec.frame_id]] = spec.index(signal)
         #: what the faults keep: per codec row the frozen counter (``counter``; -1: none
         #: yet), then ``stuck``'s value taken (1) and the value
-        self.state = np.full((len(faults), len(codec.row) + 2), -1, dtype=np.int64)
+        self.state = np.full((n, len(codec.row) + 2), -1, dtype=np.int64)
         self.state[:, -2:] = 0
-        self._frame = np.zeros(8, dtype=np.uint8)  # (a frame being changed)
+        #: the generator (random.Random(seed)'s state: fault_kernel.mt_next)
+        self.mt = np.array(random.Random(seed).getstate()[1], dtype=np.int64)
+        assert self.mt.shape == (MT_N + 1,)
+        self.fs = np.zeros(N_FLOATS)
+        self.fs[fault_kernel.F_LAST] = np.nan
+        self.ints = np.zeros(N_INTS, dtype=np.int64)
+        #: replay: how long the frames sent are kept (the longest reach back)
+        self._keep = max((f.arg or 0.0 for f in faults if f.kind == "replay"), default=0.0)
+        self.hits = np.zeros(n, dtype=np.int64)
+        # the held frames', the history's and a tick's frames' arrays (grown as needed:
+        # _room), and the kernels bound to them (at the first tick: _bind)
+        delays = [f.arg or 0.0 for f in faults if f.kind == "delay"]
+        self._arrays(held=max(1, sum(8 * (math.ceil(ms / 10.0) + 2) for ms in delays)),
+                     kept=math.ceil((self._keep + 0.1) / 0.01) + 8 if self._keep else 1,
+                     frames=16, out=256)
         #: spoof: per fault, (message, its authenticator's ID or -1, {position: raw})
         self._spoofs: list[tuple[int, int, dict[int, int]]] = []
         #: the plant frames last put on the bus (a spoofed plant message follows them)
@@ -406,31 +348,78 @@ class FaultInjector:
             self._spoofs.append((spec.frame_id, self.codec.message(auth).frame_id
                                  if auth else -1, raws))
 
+    def _arrays(self, held: int, kept: int, frames: int, out: int) -> None:
+        """The arrays of fault_kernel's module doc with room for ``held`` frames held back,
+        ``kept`` per message in the history, ``frames`` a tick in and ``out`` out, what
+        they hold kept; :attr:`version` counts each new set (the lock-step lane binds them)."""
+        old = getattr(self, "version", None)
+        rows = len(self.codec.row)
+        held_t, held_i, held_d = np.zeros(held), np.zeros((held, 2), dtype=np.int64), \
+            np.zeros((held, 8), dtype=np.uint8)
+        hist_t, hist_d = np.zeros((rows, kept)), np.zeros((rows, kept, 9), dtype=np.uint8)
+        hist_i = np.zeros((rows, 2), dtype=np.int64)
+        if old is not None:  # what is kept, kept: the held frames, each ring oldest first
+            n_held = int(self.ints[I_HELD])
+            held_t[:n_held], held_i[:n_held], held_d[:n_held] = \
+                self.held_t[:n_held], self.held_i[:n_held], self.held_d[:n_held]
+            cap = self.hist_t.shape[1]
+            for row, (first, count) in enumerate(self.hist_i.tolist()):
+                at = (first + np.arange(count)) % cap
+                hist_t[row, :count], hist_d[row, :count] = self.hist_t[row, at], \
+                    self.hist_d[row, at]
+                hist_i[row] = (0, count)
+        self.held_t, self.held_i, self.held_d = held_t, held_i, held_d
+        self.hist_t, self.hist_d, self.hist_i = hist_t, hist_d, hist_i
+        self.in_i, self.in_d, self.in_t = np.zeros((frames, 3), dtype=np.int64), \
+            np.zeros((frames, 8), dtype=np.uint8), np.zeros(frames)
+        self.out_i, self.out_d = np.zeros((out, 3), dtype=np.int64), \
+            np.zeros((out, 8), dtype=np.uint8)
+        self.version = getattr(self, "version", -1) + 1
+        self._tick: Any = None
+        self._room: Any = None
+
+    def tables(self) -> tuple[Any, ...]:
+        """:func:`tools.sim.fault_kernel.filter_tick`'s arguments up to ``hits`` (the
+        faults, the codec, the state): the lock-step lane's call takes them too."""
+        return (self.kinds, self.times, self.targets, self.range_signal, self.state,
+                self.codec.tx_i, self.codec.tx_f, self._keep, self.mt, self.fs, self.ints,
+                self.held_t, self.held_i, self.held_d, self.hist_t, self.hist_d, self.hist_i,
+                self.hits)
+
+    def kept(self) -> tuple[np.ndarray, ...]:
+        """The arrays :func:`~tools.sim.fault_kernel.filter_tick` changes but for the
+        history's rings (only appended to: their indexes are among these), to put back."""
+        return (self.state, self.mt, self.fs, self.ints, self.held_t, self.held_i,
+                self.held_d, self.hist_i, self.hits)
+
+    def rng_state(self) -> tuple[int, tuple[int, ...], None]:
+        """The generator's state as ``random.Random.getstate`` gives it."""
+        return (3, tuple(self.mt.tolist()), None)
+
     def quiet_ticks(self, t_us: int, period_us: int, limit: int) -> int:
         """How many of the ``limit`` ticks after the one at ``t_us`` (every ``period_us``)
         this filter passes unchanged with nothing of its own to keep, so that the
         lock-step lane's compiled call (:mod:`tools.sim.lockstep_kernel`) may run them
-        without it: none while a delayed frame waits; else the ticks before the first
-        one in a fault's window, a replay fault's window taken from
+        without it (with SecOC): none while a delayed frame waits; else the ticks before
+        the first one in a fault's window, a replay fault's window taken from
         :data:`REPLAY_LEAD_S` more than the longest reach back before its start (the
         plant frames it may replay are remembered from then on).  Each tick's time is
         compared as :meth:`Fault.active` compares it."""
+        if self.ints[I_HELD]:
+            return 0
         return self._out_of_reach(t_us, period_us, limit, ())
 
     def call_ticks(self, t_us: int, period_us: int, limit: int) -> int:
         """:meth:`quiet_ticks` with the kinds of :data:`CALL_KINDS` left out: the ticks
-        before the first one in the reach of a fault of another kind.  The lock-step
-        lane's compiled call runs those ticks with this filter's faults applied in it
-        (:func:`tools.sim.lockstep_kernel.filter_frame`: the same :func:`mutate_frame`,
-        the same state, the draws :meth:`take_draws`)."""
+        before the first one in the reach of a fault of another kind (``spoof``).  The
+        lock-step lane's compiled call runs those ticks through this filter itself
+        (:func:`tools.sim.fault_kernel.filter_tick` on these arrays)."""
         return self._out_of_reach(t_us, period_us, limit, CALL_KINDS)
 
     def _out_of_reach(self, t_us: int, period_us: int, limit: int,
                       left_out: tuple[str, ...]) -> int:
         """Of the ``limit`` ticks after ``t_us``, those before the first one in the reach
-        of a fault whose kind is not in ``left_out`` (0 while a delayed frame waits)."""
-        if self._held:
-            return 0
+        of a fault whose kind is not in ``left_out``."""
         n = limit
         for fault in self.faults:
             if fault.kind in left_out:
@@ -439,83 +428,18 @@ class FaultInjector:
             n = _ticks_before(t_us, period_us, fault.start_s - lead, fault.end_s, n)
         return n
 
-    def take_draws(self, out: np.ndarray, t_us: int, period_us: int, n: int) -> int:
-        """Draws of this filter's random generator for the ``n`` ticks after ``t_us``,
-        into ``out`` (as many as a ``drop`` fault in their time may take: one per frame
-        per fault; 0 when none is), taken ahead: :meth:`drew` puts the generator where
-        taking only the ones used leaves it."""
-        self._before_draws = self.rng.getstate()
-        first_s, last_s = (t_us + period_us) / 1e6, (t_us + n * period_us) / 1e6
-        drops = sum(1 for f in self.faults if f.kind == "drop"
-                    and f.start_s <= last_s and first_s < f.end_s)
-        count = min(out.shape[0], drops * n * FRAMES_PER_TICK)
-        draw = self.rng.random
-        out[:count] = [draw() for _ in range(count)]
-        return count
-
-    def drew(self, used: int, hits: np.ndarray) -> None:
-        """After the compiled call (:meth:`take_draws`): the generator as if only the
-        ``used`` draws had been taken, the frames each fault took or changed (``hits``)
-        counted."""
-        self.rng.setstate(self._before_draws)
-        draw = self.rng.random
-        for _ in range(used):
-            draw()
-        for fault, n in zip(self.faults, hits.tolist(), strict=True):
-            self.counts[fault.kind] += n
+    def count_hits(self) -> None:
+        """The frames each fault took, changed or added since the last count, counted by
+        kind (:attr:`counts`)."""
+        for fault, n in zip(self.faults, self.hits.tolist(), strict=True):
+            if n:
+                self.counts[fault.kind] += n
+        self.hits[:] = 0
 
     def passed(self, now_s: float) -> None:
-        """The ticks up to ``now_s`` went by without this filter (:meth:`quiet_ticks`):
-        what :meth:`process` keeps of a tick that changes nothing (its time)."""
-        self._last_s = now_s
-
-    def _mutate(self, msg: can.Message, kind: str, fault_index: int) -> can.Message:
-        m = self.codec.row.get(msg.arbitration_id)
-        if m is None:
-            return msg
-        if kind == "replay":
-            old = self._replayed(msg.arbitration_id, msg.timestamp - (
-                self.faults[fault_index].arg or 0.0))
-            if old is None:
-                return msg
-            data = old
-        elif kind in MUTATE_KINDS:
-            frame, n = self._frame, len(msg.data)
-            frame[:n] = msg.data
-            n, changed = mutate_frame(self.kinds[fault_index], fault_index, self.codec.tx_i,
-                                      self.codec.tx_f, self.range_signal, self.targets,
-                                      self.state, self.times[fault_index, 2], m, frame, n)
-            if not changed:
-                return msg
-            data = frame[:n].tobytes()
-        else:
-            return msg
-        self.counts[kind] += 1
-        return can.Message(
-            timestamp=msg.timestamp,
-            arbitration_id=msg.arbitration_id,
-            is_extended_id=msg.is_extended_id,
-            data=data,
-        )
-
-    def _replayed(self, frame_id: int, then_s: float) -> bytes | None:
-        """The frame of this ID sent at ``then_s`` (the last one at or before it)."""
-        history = self._history.get(frame_id)
-        if not history:
-            return None
-        found = None
-        for t, data in history:
-            if t > then_s + 1e-9:
-                break
-            found = data
-        return found
-
-    def _remember(self, frames: list[can.Message], now_s: float) -> None:
-        for msg in frames:
-            history = self._history.setdefault(msg.arbitration_id, deque())
-            history.append((now_s, bytes(msg.data)))
-            while history and history[0][0] < now_s - self._keep - 0.1:
-                history.popleft()
+        """The ticks up to ``now_s`` went by without :meth:`process`: what it keeps of a
+        tick (its time)."""
+        self.fs[fault_kernel.F_LAST] = now_s
 
     def inject(self, sent: list[can.Message], now_s: float) -> list[can.Message]:
         """Frames a third node puts on the bus after the TCU sent ``sent`` (and the plant
@@ -543,58 +467,53 @@ class FaultInjector:
         return out
 
     def process(self, frames: list[can.Message], now_s: float) -> list[can.Message]:
-        dt_s = 0.0 if self._last_s is None else now_s - self._last_s
-        self._last_s = now_s
-        if self._keep > 0.0:
-            self._remember(frames, now_s)
+        """The frames of the tick at ``now_s`` through the faults
+        (:func:`tools.sim.fault_kernel.filter_tick`): what goes on the bus, a frame passed
+        unchanged as it came, one changed as a new frame with its timestamp, one held
+        back, replayed or added at ``now_s``."""
+        n_in = len(frames)
+        if n_in > self.in_t.shape[0]:
+            self._arrays(self.held_t.shape[0], self.hist_t.shape[1], 2 * n_in,
+                         self.out_i.shape[0])
+        if self._tick is None:
+            self._bind()
+        while self._room(n_in, self.out_i.shape[0], now_s) < 0:  # (rare: more room)
+            self._arrays(2 * self.held_t.shape[0], 2 * self.hist_t.shape[1],
+                         self.in_t.shape[0], 2 * self.out_i.shape[0])
+            self._bind()
+        in_i, in_d, in_t, row = self.in_i, self.in_d, self.in_t, self.codec.row.get
+        for k, msg in enumerate(frames):
+            data = msg.data
+            if len(data) > 8:
+                raise ValueError("the fault filter takes classic frames (up to 8 bytes)")
+            in_i[k, 0], in_i[k, 1], in_i[k, 2] = msg.arbitration_id, len(data), \
+                row(msg.arbitration_id, -1)
+            in_d[k, :len(data)] = data
+            in_t[k] = msg.timestamp
+        n_out = self._tick(n_in, now_s)
+        self.count_hits()
         out: list[can.Message] = []
-        # frames held back by ``delay`` whose time has come go first
-        if self._held:
-            keep = []
-            for due_s, msg in self._held:
-                if due_s <= now_s + 1e-9:
-                    msg.timestamp = now_s
-                    out.append(msg)
-                else:
-                    keep.append((due_s, msg))
-            self._held = keep
-        for msg in frames:
-            dropped = False
-            for index, fault in enumerate(self.faults):
-                if not fault.active(now_s):
-                    continue
-                if fault.kind == "silence":
-                    dropped = True
-                elif fault.kind == "drop" and self.rng.random() < (fault.arg or 0.0):
-                    dropped = True
-                elif fault.kind == "delay":
-                    self._held.append((now_s + (fault.arg or 0.0) / 1000.0, msg))
-                    dropped = True
-                else:
-                    msg = self._mutate(msg, fault.kind, index)
-                if dropped:
-                    self.counts[fault.kind] += 1
-                    break
-            if not dropped:
-                out.append(msg)
+        payload = self.out_d[:n_out].tobytes()
+        for k, (frame_id, n, source) in enumerate(self.out_i[:n_out].tolist()):
+            if source >= 0:  # passed unchanged
+                out.append(frames[source])
+                continue
+            was = frames[-source - 2] if source <= -2 else None  # changed, else new
+            out.append(can.Message(
+                timestamp=now_s if was is None else was.timestamp, arbitration_id=frame_id,
+                is_extended_id=False if was is None else was.is_extended_id,
+                data=payload[8 * k:8 * k + n]))
         self._plant_sent = out
-        for fault in self.faults:
-            if fault.kind == "babble" and fault.active(now_s):
-                self._babble_credit += (fault.arg or 0.0) * dt_s
-                while self._babble_credit >= 1.0:
-                    self._babble_credit -= 1.0
-                    self.counts["babble"] += 1
-                    length = self.rng.randint(0, 8)
-                    out.insert(
-                        0,
-                        can.Message(
-                            timestamp=now_s,
-                            arbitration_id=self.rng.choice(BABBLE_IDS),
-                            is_extended_id=False,
-                            data=bytes(self.rng.getrandbits(8) for _ in range(length)),
-                        ),
-                    )
         return out
+
+    def _bind(self) -> None:
+        """:func:`~tools.sim.fault_kernel.filter_tick` and ``filter_room`` bound to this
+        filter's arrays (called every tick: no dispatch, :func:`cvtbase.jit.bound`)."""
+        self._tick = bound(filter_tick, *self.tables(), self.in_i, self.in_d, self.in_t,
+                           self.out_i, self.out_d, rest=(0, 0.0))
+        self._room = bound(filter_room, self.kinds, self.times, self._keep, self.fs,
+                           self.ints, self.held_t, self.hist_t, self.hist_i, self.hits,
+                           rest=(0, 0, 0.0))
 
 
 #: at most this many faults in one run: each is looked at for every frame of every tick

@@ -35,20 +35,16 @@ cases) :func:`run_plant_ticks` and :class:`PlantTicks` run the plant's ticks alo
 the driver, the physics, its frames packed and logged, the sample row; nobody receives
 the frames, so every tick is plain.
 
-With a fault filter a call applies the faults that take frames off the bus or change
-them where they are (``silence``, ``drop``, ``crc``, ``counter``, ``range``, ``dlc``,
-``value``, ``stuck``, ``scale``: :data:`tools.sim.faults.CALL_KINDS`) itself
-(:func:`filter_frame`: the frames changed by the filter's own
-:func:`tools.sim.faults.mutate_frame` on its own state, its draws taken ahead and put
-back to those used: :meth:`tools.sim.faults.FaultInjector.take_draws` and ``drew``), up
-to the reach of a fault of another kind (``call_ticks``); the frames they take are
-lost at the TCU, those they change are checked there, as in Python.
-
-The windows of the other kinds (``delay``, ``babble``, ``replay``, ``spoof``: held
-frames, history, frames added), and with SecOC every fault's window, go through the
-filter in Python: there a call runs only the filter's quiet ticks, those before the next
-such window (:meth:`tools.sim.faults.FaultInjector.quiet_ticks`), in which the filter
-passes the frames unchanged and keeps nothing of them.
+With a fault filter (:class:`tools.sim.faults.FaultInjector`) a call puts the plant's
+frames through it itself: :func:`tools.sim.fault_kernel.filter_tick` on the filter's own
+arrays, the code its ``process`` runs on the python-can lane, for every kind but
+``spoof`` (a third sender: the calls run up to its reach, ``call_ticks``).  Its draws
+are Python's Mersenne Twister on the filter's generator state, so both lanes draw the
+same.  The frames it takes are lost at the TCU, those it changes or adds (``babble``'s)
+are checked there, as in Python.  With SecOC a call runs only the filter's quiet ticks,
+those before the next fault's window (:meth:`tools.sim.faults.FaultInjector.quiet_ticks`),
+in which the filter passes the frames unchanged and keeps nothing of them; the windows
+go through the filter in Python.
 
 It takes only *plain* ticks: no stranger on the bus, every frame of the TCU's accepted
 at the plant, and with SecOC every plant frame accepted at the TCU.  The TCU's
@@ -96,16 +92,7 @@ from ecu.node import (
 )
 from plant_emulator.drivers import D_N_FULL, drive_advance
 from plant_emulator.node import CONFLICT_HOLD_S, pack_due, take_up
-from tools.sim.faults import (
-    FRAMES_PER_TICK,
-    K_CRC,
-    K_DLC,
-    K_DROP,
-    K_SCALE,
-    K_SILENCE,
-    K_VALUE,
-    mutate_frame,
-)
+from tools.sim.fault_kernel import filter_room, filter_tick
 from tools.sim.sil_kernel import PLANT_SOURCES, sample_row
 
 # the glue's integer cells (``g``)
@@ -133,14 +120,13 @@ G_RXERR_COUNTER = 20   # TCU_RxErrors's (EcuNode._rx_errors)
 G_N_MONITOR = 21     # monitor periods ended in this call (their rows of ``mon``)
 G_AUTHERR_COUNTER = 22  # TCU_AuthErrors's (EcuNode._auth_errors; SecOC)
 G_N_SIGNED = 23      # authenticators sent in this call (their rows of ``rec_*``; SecOC)
-G_T_LOST = 24        # frames lost at the TCU (a loss fault's: counts added after the call)
-G_N_DRAWS = 25       # the fault filter's draws taken ahead for this call (``draws``)
-G_DRAWS = 26         # ... and used
-G_STATE_TICKS = 27   # EcuNode.state_ticks (4 cells)
+G_T_LOST = 24        # frames lost at the TCU (counts added after the call)
+G_STATE_TICKS = 25   # EcuNode.state_ticks (4 cells)
 #: frames the TCU's receive checks rejected in this call, by receive_frame's code
-#: (dbc.receive.REJECT_CODES; cell 0 unused)
+#: (dbc.receive.REJECT_CODES; cell 0 unused), then those of an ID not in the DBC
 G_REJECTED = G_STATE_TICKS + 4
-N_CODES = 7
+CODE_UNKNOWN_ID = 7
+N_CODES = 8
 G_TIMEOUTS = G_REJECTED + N_CODES  # the TCU's messages timed out in this call
 G_LAST_REJECT_ID = G_TIMEOUTS + 1    # the last rejected frame's ID ...
 G_LAST_REJECT_CODE = G_TIMEOUTS + 2  # ... and code (0: none in this call)
@@ -161,9 +147,6 @@ MON_COUNTS = MON_MEM + MEM.target_history - MEM.inputs
 MON_SIZE = MON_COUNTS + G_SIZE - G_REJECTED
 #: monitor periods a call records at most
 MONITOR_ROWS = 256
-#: a call with the fault filter's faults runs at most this many ticks (the draws taken
-#: ahead for them)
-FAULT_CALL_TICKS = 2048
 #: a tick sends at most this many frames (with SecOC: six of the plant's, eight of the TCU's);
 #: the log buffer keeps room for them, each a line of at most the prefix buffer's length
 TICK_LOG_FRAMES = 16
@@ -251,51 +234,11 @@ def put_line(buf: np.ndarray, pos: int, prefix: np.ndarray, n_prefix: int, frame
     return pos + 3
 
 
-#: :func:`filter_frame`'s results beside a frame's length: taken off the bus, and not a
-#: tick for this call
-TAKEN, REFUSED = -2, -1
-
-
-@jit
-def filter_frame(kinds: np.ndarray, times: np.ndarray, targets: np.ndarray,
-                 range_signal: np.ndarray, state: np.ndarray, tx_i: np.ndarray,
-                 tx_f: np.ndarray, draws: np.ndarray, g: np.ndarray, hits: np.ndarray,
-                 m: int, data: np.ndarray, n: int, now_s: float) -> int:
-    """The fault filter's faults on one plant frame sent at ``now_s`` (the filter's codec's
-    message row ``m``, ``data[:n]``, room for 8 bytes), in the filter's order, as
-    :meth:`tools.sim.faults.FaultInjector.process` applies them (the filter's tables:
-    ``kinds`` ... ``state``, :class:`~tools.sim.faults.FaultInjector`'s): ``silence``
-    takes the frame, ``drop`` takes it when its next draw is below its fraction, the
-    kinds of :data:`tools.sim.faults.MUTATE_KINDS` change it in place
-    (:func:`tools.sim.faults.mutate_frame`, the filter's own).  Each frame taken or
-    changed is counted in ``hits``.  Returns the frame's length after them,
-    :data:`TAKEN`, or :data:`REFUSED`: not a tick for this call (a fault of another kind
-    active, the draws taken ahead run out).  ``tests/equivalence/test_fault_loss.py``
-    holds it to ``process``."""
-    for j in range(kinds.shape[0]):
-        if not (times[j, 0] <= now_s < times[j, 1]):  # (Fault.active)
-            continue
-        kind = kinds[j]
-        if kind == K_SILENCE:
-            hits[j] += 1
-            return TAKEN
-        if kind == K_DROP:
-            if g[G_DRAWS] >= g[G_N_DRAWS]:
-                return REFUSED
-            draw = draws[g[G_DRAWS]]
-            g[G_DRAWS] += 1
-            if draw < times[j, 2]:
-                hits[j] += 1
-                return TAKEN
-            continue
-        if K_CRC <= kind <= K_DLC or K_VALUE <= kind <= K_SCALE:
-            n, changed = mutate_frame(kind, j, tx_i, tx_f, range_signal, targets, state,
-                                      times[j, 2], m, data, n)
-            if changed:
-                hits[j] += 1
-            continue
-        return REFUSED
-    return n
+#: the rejections a call counts, by their cell's code
+CALL_CODES = {**REJECT_CODES, CODE_UNKNOWN_ID: "unknown_id"}
+#: a frame's place at the TCU by its ID (:meth:`LockstepTicks._routes`, a filter's
+#: frames): beside its slot, -1 ignored (a DBC frame for someone else), ...
+ROUTE_IGNORED, ROUTE_UNKNOWN, ROUTE_NOT_PLAIN = -1, -3, -4  # ... not in the DBC, not a call's
 
 
 @jit
@@ -368,14 +311,57 @@ def _authenticator(buf: np.ndarray, g: np.ndarray, log: bool, lines: bool,
 
 
 @jit
+def _filter_room(kinds: np.ndarray, times: np.ndarray, keep_s: float, fs: np.ndarray,
+                 ints: np.ndarray, held_t: np.ndarray, hist_t: np.ndarray,
+                 hist_i: np.ndarray, hits: np.ndarray, n_plant: int, out_i: np.ndarray,
+                 log: bool, lines: bool, g: np.ndarray, prefix: np.ndarray, buf: np.ndarray,
+                 lf_t: np.ndarray, now_s: float) -> bool:
+    """Room for the tick at ``now_s`` in the fault filter's arrays
+    (:func:`tools.sim.fault_kernel.filter_room`) and in the log for the frames it holds
+    back and adds (up to ``n_plant`` of the plant's)."""
+    extra = filter_room(kinds, times, keep_s, fs, ints, held_t, hist_t, hist_i, hits,
+                        n_plant, out_i.shape[0], now_s)
+    if extra < 0:
+        return False
+    if log and lines:
+        return g[G_POS] + (TICK_LOG_FRAMES + extra) * prefix.shape[0] <= buf.shape[0]
+    return not log or g[G_POS] + TICK_LOG_FRAMES + extra <= lf_t.shape[0]
+
+
+@jit
+def _filtered(kinds: np.ndarray, times: np.ndarray, targets: np.ndarray,
+              range_signal: np.ndarray, state: np.ndarray, tx_i: np.ndarray,
+              tx_f: np.ndarray, keep_s: float, mt: np.ndarray, fs: np.ndarray,
+              ints: np.ndarray, held_t: np.ndarray, held_i: np.ndarray, held_d: np.ndarray,
+              hist_t: np.ndarray, hist_d: np.ndarray, hist_i: np.ndarray, hits: np.ndarray,
+              in_i: np.ndarray, in_d: np.ndarray, in_t: np.ndarray, out_i: np.ndarray,
+              out_d: np.ndarray, p_frames: np.ndarray, p_frow: np.ndarray, p_out: np.ndarray,
+              n_plant: int, now_s: float) -> int:
+    """The plant's ``n_plant`` frames of the tick (``p_frames``' rows of ``p_out``, each one's
+    row in the filter's codec ``p_frow``) through the fault filter
+    (:func:`tools.sim.fault_kernel.filter_tick` on the filter's arrays, as
+    :meth:`tools.sim.faults.FaultInjector.process` puts them): into ``out_i``, ``out_d``;
+    how many."""
+    for f in range(n_plant):
+        n = p_frames[f, 2] - p_frames[f, 1]
+        in_i[f, 0] = p_frames[f, 0]
+        in_i[f, 1] = n
+        in_i[f, 2] = p_frow[f]
+        in_d[f, :n] = p_out[p_frames[f, 1]:p_frames[f, 2]]
+        in_t[f] = now_s
+    return filter_tick(kinds, times, targets, range_signal, state, tx_i, tx_f, keep_s, mt, fs,
+                       ints, held_t, held_i, held_d, hist_t, hist_d, hist_i, hits, in_i, in_d,
+                       in_t, out_i, out_d, n_plant, now_s)
+
+
+@jit
 def put_back(s: np.ndarray, d: np.ndarray, mem: np.ndarray, p_tx_i: np.ndarray,
              t_st: np.ndarray, p_st: np.ndarray, t_scratch: np.ndarray, p_scratch: np.ndarray,
              t_values: np.ndarray, p_values: np.ndarray, g: np.ndarray, gf: np.ndarray,
-             f_state: np.ndarray, b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray,
-             b_p_tx_i: np.ndarray, b_t_st: np.ndarray, b_p_st: np.ndarray,
-             b_t_scratch: np.ndarray, b_p_scratch: np.ndarray, b_t_values: np.ndarray,
-             b_p_values: np.ndarray, b_g: np.ndarray, b_gf: np.ndarray,
-             b_f_state: np.ndarray) -> None:
+             b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray, b_p_tx_i: np.ndarray,
+             b_t_st: np.ndarray, b_p_st: np.ndarray, b_t_scratch: np.ndarray,
+             b_p_scratch: np.ndarray, b_t_values: np.ndarray, b_p_values: np.ndarray,
+             b_g: np.ndarray, b_gf: np.ndarray) -> None:
     """Every array :func:`run_ticks` changes back as it was at its call (``b_*``, the
     copies it took then): a tick that is not plain, or SecOC's check after the call
     (:meth:`LockstepTicks.run`) failing."""
@@ -391,7 +377,6 @@ def put_back(s: np.ndarray, d: np.ndarray, mem: np.ndarray, p_tx_i: np.ndarray,
     p_values[:] = b_p_values
     g[:] = b_g
     gf[:] = b_gf
-    f_state[:] = b_f_state
 
 
 @jit
@@ -425,16 +410,20 @@ def run_ticks(
         lines: bool, lf_i: np.ndarray, lf_d: np.ndarray, lf_t: np.ndarray,
         # SecOC: the authenticators sent, for the call's end (_authenticator)
         sec: bool, zeros: np.ndarray, rec_i: np.ndarray, rec_d: np.ndarray, rec_t: np.ndarray,
-        # the fault filter's faults (filter_frame: CallFaults.args)
+        # the fault filter (filter_tick's arrays: CallFaults.args) and the TCU's routes
         f_kinds: np.ndarray, f_times: np.ndarray, f_targets: np.ndarray,
         f_range: np.ndarray, f_state: np.ndarray, f_tx_i: np.ndarray, f_tx_f: np.ndarray,
-        p_frow: np.ndarray, draws: np.ndarray, f_hits: np.ndarray, f_data: np.ndarray,
+        f_keep: float, f_mt: np.ndarray, f_fs: np.ndarray, f_ints: np.ndarray,
+        f_held_t: np.ndarray, f_held_i: np.ndarray, f_held_d: np.ndarray,
+        f_hist_t: np.ndarray, f_hist_d: np.ndarray, f_hist_i: np.ndarray, f_hits: np.ndarray,
+        f_in_i: np.ndarray, f_in_d: np.ndarray, f_in_t: np.ndarray, f_out_i: np.ndarray,
+        f_out_d: np.ndarray, p_frow: np.ndarray, t_route_id: np.ndarray,
         # the glue, and the copies a tick that is not plain is put back from
         g: np.ndarray, gf: np.ndarray, mon: np.ndarray, mon_rows: np.ndarray,
         b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray, b_p_tx_i: np.ndarray,
         b_t_st: np.ndarray, b_p_st: np.ndarray, b_t_scratch: np.ndarray,
         b_p_scratch: np.ndarray, b_t_values: np.ndarray, b_p_values: np.ndarray,
-        b_g: np.ndarray, b_gf: np.ndarray, b_f_state: np.ndarray,
+        b_g: np.ndarray, b_gf: np.ndarray,
         t_us: int, max_ticks: int) -> int:
     """Up to ``max_ticks`` plain ticks after the one at ``t_us`` (each: the driver and
     ``steps`` plant steps of ``step_us``, the driver asked every ``per_call`` of them,
@@ -456,7 +445,6 @@ def run_ticks(
     b_p_values[:] = p_values
     b_g[:] = g
     b_gf[:] = gf
-    b_f_state[:] = f_state
     for done in range(max_ticks):
         start_us = t_us + done * CONTROL_PERIOD_US
         now_us = start_us + CONTROL_PERIOD_US
@@ -469,6 +457,12 @@ def run_ticks(
                 or (g[G_MONITOR_IN] == 1 and g[G_N_MONITOR] >= mon.shape[0]) \
                 or (sec and g[G_N_SIGNED] + TICK_SIGNED > rec_t.shape[0]):
             return done
+        filtering = f_kinds.shape[0] > 0
+        if filtering and not _filter_room(f_kinds, f_times, f_keep, f_fs, f_ints, f_held_t,
+                                          f_hist_t, f_hist_i, f_hits, p_frames.shape[0],
+                                          f_out_i, log, lines, g, prefix, buf, lf_t,
+                                          now_us / 1e6):
+            return done
         plain = True
         at_us = start_us  # the driver asked every per_call steps (Driver.drive)
         while at_us < now_us:
@@ -479,26 +473,37 @@ def run_ticks(
         # the plant's frames (PlantNode.frames_due) to the TCU
         n_plant = pack_due(s, p_tx_i, p_tx_f, p_out, g[G_SLOW_SENT:G_SLOW_SENT + 1], fast_ms,
                            slow_ms, tick_ms)
-        for f in range(n_plant):
-            data = p_out[p_frames[f, 1]:p_frames[f, 2]]
-            if f_kinds.shape[0]:  # the fault filter (a frame it takes is not on the bus)
-                n = data.shape[0]
-                f_data[:n] = data
-                n = filter_frame(f_kinds, f_times, f_targets, f_range, f_state, f_tx_i,
-                                 f_tx_f, draws, g, f_hits, p_frow[f], f_data, n, now_s)
-                if n == REFUSED:
-                    plain = False
-                    break
-                if n == TAKEN:
-                    continue
-                data = f_data[:n]
+        n_frames = n_plant
+        if filtering:  # through the fault filter (FaultInjector.process's)
+            n_frames = _filtered(f_kinds, f_times, f_targets, f_range, f_state, f_tx_i,
+                                 f_tx_f, f_keep, f_mt, f_fs, f_ints, f_held_t, f_held_i,
+                                 f_held_d, f_hist_t, f_hist_d, f_hist_i, f_hits, f_in_i,
+                                 f_in_d, f_in_t, f_out_i, f_out_d, p_frames, p_frow, p_out,
+                                 n_plant, now_s)
+        for f in range(n_frames):
+            if filtering:
+                frame_id = f_out_i[f, 0]
+                data = f_out_d[f, :f_out_i[f, 1]]
+                slot = t_route_id[frame_id]
+            else:
+                frame_id = p_frames[f, 0]
+                data = p_out[p_frames[f, 1]:p_frames[f, 2]]
+                slot = p_route[f]
             if log:
-                log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t, p_frames[f, 0],
-                          data, now_s)
-            slot = p_route[f]
-            if slot < 0:
+                log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t, frame_id, data,
+                          now_s)
+            if slot == ROUTE_IGNORED:
                 g[G_T_IGNORED] += 1
                 continue
+            if slot == ROUTE_UNKNOWN:  # (Receiver.receive's unknown_id)
+                g[G_REJECTED + CODE_UNKNOWN_ID] += 1
+                g[G_LAST_REJECT_ID] = frame_id
+                g[G_LAST_REJECT_CODE] = CODE_UNKNOWN_ID
+                gf[GF_LAST_REJECT_S] = now_s
+                continue
+            if slot < 0:
+                plain = False
+                break
             code, lost, stranger = receive_frame(codec_tx_i, t_rows[slot],
                                                  t_scratch[slot, :t_lengths[slot]],
                                                  t_values[slot, :t_lengths[slot]],
@@ -509,7 +514,7 @@ def run_ticks(
             g[G_T_LOST] += lost  # (Receiver._committed's counts)
             if code != 0:
                 g[G_REJECTED + code] += 1
-                g[G_LAST_REJECT_ID] = p_frames[f, 0]
+                g[G_LAST_REJECT_ID] = frame_id
                 g[G_LAST_REJECT_CODE] = code
                 gf[GF_LAST_REJECT_S] = now_s
                 continue
@@ -626,8 +631,8 @@ def run_ticks(
                 g[G_P_ACCEPTED] += 1
         if not plain:  # this tick is Python's: every array back as it was at the call
             put_back(s, d, mem, p_tx_i, t_st, p_st, t_scratch, p_scratch, t_values, p_values,
-                     g, gf, f_state, b_s, b_d, b_mem, b_p_tx_i, b_t_st, b_p_st, b_t_scratch,
-                     b_p_scratch, b_t_values, b_p_values, b_g, b_gf, b_f_state)
+                     g, gf, b_s, b_d, b_mem, b_p_tx_i, b_t_st, b_p_st, b_t_scratch,
+                     b_p_scratch, b_t_values, b_p_values, b_g, b_gf)
             return -done - 1
         # the plant takes the TCU's frames up (PlantNode.apply_inputs, trusted)
         flags = take_up(s, p_st, p_values, request_row, torque_pos, active_pos, torque_scale,
@@ -641,53 +646,67 @@ def run_ticks(
 
 
 class CallFaults:
-    """A call's share of the fault filter (:func:`filter_frame`): the filter's tables and
-    the state its faults keep (:class:`~tools.sim.faults.FaultInjector`'s own arrays), its
-    codec's row of each plant frame, the filter's draws taken ahead (room for
-    :data:`FAULT_CALL_TICKS` ticks) and the frames each fault took or changed;
-    ``filter`` None: none (no filter, or SecOC's runs)."""
+    """A call's share of the fault filter: its arrays (the kernels' ``f_*`` arguments:
+    :meth:`tools.sim.faults.FaultInjector.tables`, the same the filter's own ``process``
+    runs on), its codec's row of each plant frame, and copies of what a call changes,
+    to put back a call that is undone; ``filter`` None: none (no filter, or SecOC's runs).
+    The filter's arrays are made anew when it needs more room (``version``): the calls
+    are bound again then."""
 
     def __init__(self, frame_filter: Any, frame_ids: list[int]) -> None:
         self.filter = frame_filter if hasattr(frame_filter, "call_ticks") else None
+        self.frame_ids = frame_ids
+        self.version = -1
+        self.args: tuple[Any, ...] = ()
+        self._kept: tuple[np.ndarray, ...] = ()
+        self._copies: tuple[np.ndarray, ...] = ()
+        self.bind()
+
+    def bind(self) -> bool:
+        """The arguments from the filter's arrays as they are now; whether they changed."""
         f = self.filter
         if f is None:
-            kinds, times = np.zeros(0, dtype=np.int64), np.zeros((0, 3))
-            targets, ranges = np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int64)
-            state = np.zeros((0, 2), dtype=np.int64)
-            tx_i, tx_f = np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1))
-            rows = np.zeros(len(frame_ids), dtype=np.int64)
+            if self.args:
+                return False
+            z_i, z_f = np.zeros((0, 3), dtype=np.int64), np.zeros((0, 3))
+            table: tuple[Any, ...] = (
+                np.zeros(0, dtype=np.int64), z_f, z_i, np.zeros(1, dtype=np.int64),
+                np.zeros((0, 3), dtype=np.int64), np.zeros((1, 1), dtype=np.int64),
+                np.zeros((1, 1)), 0.0, np.zeros(625, dtype=np.int64), np.zeros(2),
+                np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros((1, 2), dtype=np.int64),
+                np.zeros((1, 8), dtype=np.uint8), np.zeros((1, 1)),
+                np.zeros((1, 1, 9), dtype=np.uint8), np.zeros((1, 2), dtype=np.int64),
+                np.zeros(0, dtype=np.int64))
+            frames: tuple[Any, ...] = (z_i, np.zeros((0, 8), dtype=np.uint8), np.zeros(0),
+                                       z_i, np.zeros((0, 8), dtype=np.uint8))
+            rows = np.zeros(len(self.frame_ids), dtype=np.int64)
         else:
-            kinds, times, targets, ranges, state = (f.kinds, f.times, f.targets,
-                                                    f.range_signal, f.state)
-            tx_i, tx_f = f.codec.tx_i, f.codec.tx_f
-            rows = np.array([f.codec.row[i] for i in frame_ids], dtype=np.int64)
-        n_drop = int((kinds == K_DROP).sum())
-        self.draws = np.zeros(max(1, n_drop * FRAMES_PER_TICK * FAULT_CALL_TICKS))
-        self.hits = np.zeros(kinds.shape[0], dtype=np.int64)
-        #: the state the faults keep (the filter's, changed in the call)
-        self.state = state
-        #: the kernels' arguments (``f_kinds`` ... ``f_data``)
-        self.args = (kinds, times, targets, ranges, state, tx_i, tx_f, rows, self.draws,
-                     self.hits, np.zeros(8, dtype=np.uint8))
+            if f.version == self.version:
+                return False
+            self.version = f.version
+            table = f.tables()
+            frames = (f.in_i, f.in_d, f.in_t, f.out_i, f.out_d)
+            rows = np.array([f.codec.row[i] for i in self.frame_ids], dtype=np.int64)
+            self._kept = f.kept()
+            self._copies = tuple(a.copy() for a in self._kept)
+        self.args = (*table, *frames, rows)
+        return True
 
-    def take(self, g: np.ndarray, t_us: int, max_ticks: int) -> int:
-        """Before a call of up to ``max_ticks`` ticks after ``t_us``: its draws taken
-        ahead (``G_N_DRAWS``), the counts at 0; the ticks it may run (the draws' room)."""
-        if self.filter is None:
-            return max_ticks
-        max_ticks = min(max_ticks, FAULT_CALL_TICKS)
-        g[G_N_DRAWS] = self.filter.take_draws(self.draws, t_us, CONTROL_PERIOD_US, max_ticks)
-        self.hits[:] = 0
-        return max_ticks
+    def take(self) -> None:
+        """Before a call: what it may change, copied."""
+        for kept, copy in zip(self._kept, self._copies, strict=True):
+            np.copyto(copy, kept)
 
-    def put(self, g: np.ndarray, done: int) -> None:
-        """After the call (``done`` ticks kept): the filter's generator where the draws
-        used leave it, the frames taken or changed counted."""
+    def undo(self) -> None:
+        """A call undone: what it changed, back as it was at its start (the history's
+        rings were only appended to: their indexes are among these)."""
+        for kept, copy in zip(self._kept, self._copies, strict=True):
+            np.copyto(kept, copy)
+
+    def put(self) -> None:
+        """After the call: the frames each fault took, changed or added, counted."""
         if self.filter is not None:
-            if not done:
-                g[G_DRAWS] = 0
-                self.hits[:] = 0
-            self.filter.drew(int(g[G_DRAWS]), self.hits)
+            self.filter.count_hits()
 
 
 class CallLog:
@@ -803,8 +822,9 @@ class LockstepTicks:
         self.slow_values = np.zeros(N_SLOW_VALUES, dtype=np.int64)
         #: the call's counts each 100 ms value adds up (_slow_value)
         self.slow_adds = np.full((N_SLOW_VALUES, 2), -1, dtype=np.int64)
-        code_of = {reason: code for code, reason in REJECT_CODES.items()}
+        code_of = {reason: code for code, reason in CALL_CODES.items()}
         adds = {"RxTimeoutCount": (G_TIMEOUTS,), "RxCrcErrorCount": (code_of["crc"],),
+                "RxUnknownIdCount": (code_of["unknown_id"],),
                 # (a stale frame is an alive-counter error: EcuNode.tick)
                 "RxCounterErrorCount": (code_of["counter"], code_of["stale"]),
                 "RxLengthErrorCount": (code_of["length"],),
@@ -832,13 +852,11 @@ class LockstepTicks:
                 for slots in (self.t_slots, self.p_slots)]
         #: the arrays run_ticks changes, and its copies of them as at its call
         self._changed = (plant.state, d.state, core.mem, plant_node._tx_i, t_rx.st, p_rx.st,
-                         t_rx.scratch, p_rx.scratch, t_rx.values, p_rx.values, self.g, self.gf,
-                         self.faults.state)
+                         t_rx.scratch, p_rx.scratch, t_rx.values, p_rx.values, self.g, self.gf)
         self._backups = (plant.state.copy(), d.state.copy(), core.mem.copy(),
                          plant_node._tx_i[-1].copy(), t_rx.st.copy(), p_rx.st.copy(),
                          t_rx.scratch.copy(), p_rx.scratch.copy(), t_rx.values.copy(),
-                         p_rx.values.copy(), self.g.copy(), self.gf.copy(),
-                         self.faults.state.copy())
+                         p_rx.values.copy(), self.g.copy(), self.gf.copy())
         #: SecOC's check after a call failed once (the rest of the run in Python)
         self.sec_failed = False
         self._fixed_head = (plant.state, plant.data, d.kind, d.consts, d.state, d.ts, d.ys, d.zs)
@@ -864,8 +882,10 @@ class LockstepTicks:
             plant_node._ratio_scale,
             sampler.writer is not None, sampler.tcu_sources, sampler.scales, sampler.table,
             *self.log.args,
-            self.sec, np.zeros(8, dtype=np.uint8), self.rec_i, self.rec_d, self.rec_t,
-            *self.faults.args,
+            self.sec, np.zeros(8, dtype=np.uint8), self.rec_i, self.rec_d, self.rec_t)
+        #: ... the fault filter's arguments between (CallFaults.args, then t_route_id) ...
+        self.t_route_id = self._routes(tcu)
+        self._fixed_end = (
             self.g, self.gf, self.mon,
             np.array([slot.index for _, slot in tcu._timeout_slots], dtype=np.int64),
             *self._backups)
@@ -874,6 +894,23 @@ class LockstepTicks:
         #: ticks run by :func:`run_ticks` so far, and calls it put back (a tick not plain)
         self.ticks_run = 0
         self.calls_undone = 0
+
+    @staticmethod
+    def _routes(tcu: Any) -> np.ndarray:
+        """Each 11-bit ID's place at the TCU, for the fault filter's frames: its slot's
+        row, :data:`ROUTE_IGNORED` (a DBC frame not addressed to it),
+        :data:`ROUTE_UNKNOWN` (not in the DBC: rejected as ``unknown_id``), or
+        :data:`ROUTE_NOT_PLAIN` (its own IDs from someone else, the diagnostic servers'
+        IDs: not a plain tick's)."""
+        rx = tcu.rx
+        route = np.full(2048, ROUTE_UNKNOWN, dtype=np.int64)
+        for frame_id in rx.codec.by_id:
+            route[frame_id] = ROUTE_IGNORED
+        for frame_id in (*rx.own_ids, *tcu._routed, *getattr(rx, "_auth_slot", {})):
+            route[frame_id] = ROUTE_NOT_PLAIN
+        for frame_id, slot in rx.slots.items():
+            route[frame_id] = slot.index
+        return route
 
     @staticmethod
     def _route(sender_rx: Any, receiver_rx: Any, ids: np.ndarray) -> np.ndarray:
@@ -967,7 +1004,7 @@ class LockstepTicks:
         tcu, dtc = self.tcu, self.tcu.dtc
         rows = self.mon[:n]
         n_in = MEM.outputs - MEM.inputs
-        code_of = {reason: code for code, reason in REJECT_CODES.items()}
+        code_of = {reason: code for code, reason in CALL_CODES.items()}
         # each period's monitor counts (EcuNode.monitor_counts' order) and plausibility
         # counts: the call's start's plus the call's own
         adds = rows[:, MON_COUNTS:]
@@ -1014,20 +1051,22 @@ class LockstepTicks:
         calls = self.steps // self.per_call
         if d.state[D_N_FULL] + calls > len(d.full_times):  # room for a tick's (Driver.drive)
             d.reserve(calls)
-        if self._full_times is not d.full_times:  # (the driver's reserve() grew it)
+        # (the driver's reserve() grew its array, the filter needed more room)
+        if self.faults.bind() or self._full_times is not d.full_times:
             self._full_times = d.full_times
             self._call = bound(run_ticks, self.steps, self.step_us, self.per_call,
-                               *self._fixed_head, d.full_times,
-                               *self._fixed_tail, rest=(0, 0))
+                               *self._fixed_head, d.full_times, *self._fixed_tail,
+                               *self.faults.args, self.t_route_id, *self._fixed_end,
+                               rest=(0, 0))
         # (every cell in one assignment: G_* in order; the per-call counts start at 0)
         g[:] = (tcu._fast_counter, tcu.ticks, tcu._monitor_in, tcu._slow_every,
                 tcu._protection_tested, tcu._protection_seen, tcu.force_mode,
                 tcu.probability_raw, tcu._implausible, 0, 0, 0, 0, 0, 0, 0,
                 self.sampler.rows, 0, plant_node._slow_sent, tcu._status[3][0],
                 tcu._rx_errors[3][0], 0,
-                tcu._auth_errors[3][0] if self.sec else 0, 0, 0, 0, 0, *tcu.state_ticks,
+                tcu._auth_errors[3][0] if self.sec else 0, 0, 0, *tcu.state_ticks,
                 *[0] * (G_SIZE - G_REJECTED))
-        max_ticks = self.faults.take(g, t_us, max_ticks)
+        self.faults.take()
         c = self.t_rx.counts
         self.slow_values[:] = (tcu.overruns, tcu.deadline_misses, c.timeouts,
                                int(tcu.bench_mode), 0,  # (no ID conflict: usable())
@@ -1038,10 +1077,10 @@ class LockstepTicks:
         if done < 0:  # tick -done - 1 was not plain, and the call undone: the ones before it
             done = -done - 1
             self.calls_undone += 1
-            self.faults.hits[:] = 0  # (counted again by the same ticks)
+            self.faults.undo()  # (the same ticks again)
             if done and self._call(t_us, done) != done:
                 raise RuntimeError("the lock-step kernel ran the same ticks differently")
-        self.faults.put(g, done)
+        self.faults.put()
         if done == 0:
             return 0
         if self.sec and not self._sign(int(g[G_N_SIGNED])):
@@ -1074,12 +1113,12 @@ class LockstepTicks:
         plausible_before = list(tcu.plausibility_counts.values())
         counts.lost_frames += v[G_T_LOST]
         counts.timeouts += v[G_TIMEOUTS]
-        for code, reason in REJECT_CODES.items():  # (Receiver._reject's counts)
+        for code, reason in CALL_CODES.items():  # (Receiver._reject's counts)
             if v[G_REJECTED + code]:
                 setattr(counts, reason, getattr(counts, reason) + v[G_REJECTED + code])
         if v[G_LAST_REJECT_CODE]:
             self.t_rx.last_reject = (float(self.gf[GF_LAST_REJECT_S]), v[G_LAST_REJECT_ID],
-                                     REJECT_CODES[v[G_LAST_REJECT_CODE]])
+                                     CALL_CODES[v[G_LAST_REJECT_CODE]])
         tcu._implausible = v[G_IMPLAUSIBLE]
         for bit, name in enumerate(PLAUSIBILITY_NAMES):
             tcu.plausibility_counts[name] += v[G_PLAUSIBLE + bit]
@@ -1106,16 +1145,19 @@ def run_plant_ticks(
         lines: bool, lf_i: np.ndarray, lf_d: np.ndarray, lf_t: np.ndarray,
         f_kinds: np.ndarray, f_times: np.ndarray, f_targets: np.ndarray,
         f_range: np.ndarray, f_state: np.ndarray, f_tx_i: np.ndarray, f_tx_f: np.ndarray,
-        p_frow: np.ndarray, draws: np.ndarray, f_hits: np.ndarray, f_data: np.ndarray,
+        f_keep: float, f_mt: np.ndarray, f_fs: np.ndarray, f_ints: np.ndarray,
+        f_held_t: np.ndarray, f_held_i: np.ndarray, f_held_d: np.ndarray,
+        f_hist_t: np.ndarray, f_hist_d: np.ndarray, f_hist_i: np.ndarray, f_hits: np.ndarray,
+        f_in_i: np.ndarray, f_in_d: np.ndarray, f_in_t: np.ndarray, f_out_i: np.ndarray,
+        f_out_d: np.ndarray, p_frow: np.ndarray,
         g: np.ndarray, t_us: int, max_ticks: int) -> int:
     """:func:`run_ticks` for the plant alone on the bus (no TCU: the CVT on its own map,
     the automatic): up to ``max_ticks`` ticks after the one at ``t_us``, each the driver
     and the plant's steps, its frames packed (:func:`plant_emulator.node.pack_due`),
-    through the fault filter's faults (:func:`filter_frame`) and logged, the
-    sample row; how many ran.  Nobody receives the frames, so every tick is plain (the
-    caller keeps the filter's other faults out of the call and takes enough draws
-    ahead: a tick :func:`filter_frame` refuses sets ``G_N_DRAWS`` to -1 and ends the
-    call, which the caller reports as the error it is)."""
+    through the fault filter (:func:`tools.sim.fault_kernel.filter_tick`) and logged,
+    the sample row; how many ran.  Nobody receives the frames, so every tick is plain
+    (the caller keeps spoof's windows out of the call; a tick for which the filter's
+    arrays have no room ends it, and runs in Python, which makes more)."""
     for done in range(max_ticks):
         start_us = t_us + done * CONTROL_PERIOD_US
         now_us = start_us + CONTROL_PERIOD_US
@@ -1123,6 +1165,12 @@ def run_plant_ticks(
                 or (record and g[G_ROW] >= table.shape[0]) \
                 or (log and lines and g[G_POS] + TICK_LOG_FRAMES * prefix.shape[0] > buf.shape[0]) \
                 or (log and not lines and g[G_POS] + TICK_LOG_FRAMES > lf_t.shape[0]):
+            return done
+        filtering = f_kinds.shape[0] > 0
+        if filtering and not _filter_room(f_kinds, f_times, f_keep, f_fs, f_ints, f_held_t,
+                                          f_hist_t, f_hist_i, f_hits, p_frames.shape[0],
+                                          f_out_i, log, lines, g, prefix, buf, lf_t,
+                                          now_us / 1e6):
             return done
         at_us = start_us
         while at_us < now_us:
@@ -1132,22 +1180,20 @@ def run_plant_ticks(
         n_plant = pack_due(s, p_tx_i, p_tx_f, p_out, g[G_SLOW_SENT:G_SLOW_SENT + 1], fast_ms,
                            slow_ms, now_us // 1000)
         n_prefix = put_prefix(prefix, now_s + offset_s, channel) if log and lines else 0
-        for f in range(n_plant):
-            data = p_out[p_frames[f, 1]:p_frames[f, 2]]
-            if f_kinds.shape[0]:  # the fault filter (a frame it takes is not on the bus)
-                n = data.shape[0]
-                f_data[:n] = data
-                n = filter_frame(f_kinds, f_times, f_targets, f_range, f_state, f_tx_i,
-                                 f_tx_f, draws, g, f_hits, p_frow[f], f_data, n, now_s)
-                if n == REFUSED:
-                    g[G_N_DRAWS] = -1
-                    return done
-                if n == TAKEN:
-                    continue
-                data = f_data[:n]
+        if filtering:  # through the fault filter, logged
+            n_frames = _filtered(f_kinds, f_times, f_targets, f_range, f_state, f_tx_i,
+                                 f_tx_f, f_keep, f_mt, f_fs, f_ints, f_held_t, f_held_i,
+                                 f_held_d, f_hist_t, f_hist_d, f_hist_i, f_hits, f_in_i,
+                                 f_in_d, f_in_t, f_out_i, f_out_d, p_frames, p_frow, p_out,
+                                 n_plant, now_s)
             if log:
+                for f in range(n_frames):
+                    log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t,
+                              f_out_i[f, 0], f_out_d[f, :f_out_i[f, 1]], now_s)
+        elif log:
+            for f in range(n_plant):
                 log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t, p_frames[f, 0],
-                          data, now_s)
+                          p_out[p_frames[f, 1]:p_frames[f, 2]], now_s)
         if record:
             sample_row(s, PLANT_SOURCES, tcu_mem, tcu_sources, scales, table, g[G_ROW], now_s)
             g[G_ROW] += 1
@@ -1167,7 +1213,6 @@ class PlantTicks:
         self.step_us = CONTROL_PERIOD_US // steps_per_tick
         self.g = np.zeros(G_SIZE, dtype=np.int64)
         self.log = CallLog(recorder, plant_node.make_frame)
-        assert len(plant_node._frames) <= FRAMES_PER_TICK  # (the draws taken ahead)
         self.faults = CallFaults(frame_filter, [i for i, *_ in plant_node._frames])
         #: the filter whose faults the calls apply, None: none
         self.fault_filter = self.faults.filter
@@ -1178,7 +1223,7 @@ class PlantTicks:
             np.array(plant_node._frames, dtype=np.int64),
             plant_node._fast_period_ms, plant_node._slow_period_ms,
             sampler.writer is not None, sampler.tcu, sampler.tcu_sources, sampler.scales,
-            sampler.table, *self.log.args, *self.faults.args, self.g)
+            sampler.table, *self.log.args)
         self._call: Any = None
         self._full_times: Any = None
         self.ticks_run = 0
@@ -1192,18 +1237,16 @@ class PlantTicks:
         calls = self.steps // self.per_call
         if d.state[D_N_FULL] + calls > len(d.full_times):
             d.reserve(calls)
-        if self._full_times is not d.full_times:
+        if self.faults.bind() or self._full_times is not d.full_times:
             self._full_times = d.full_times
             self._call = bound(run_plant_ticks, self.steps, self.step_us, self.per_call,
-                               *self._fixed_head, d.full_times, *self._fixed_tail, rest=(0, 0))
+                               *self._fixed_head, d.full_times, *self._fixed_tail,
+                               *self.faults.args, self.g, rest=(0, 0))
         g[:] = 0
         g[G_ROW] = self.sampler.rows
         g[G_SLOW_SENT] = plant_node._slow_sent
-        max_ticks = self.faults.take(g, t_us, max_ticks)
         done = int(self._call(t_us, max_ticks))
-        if g[G_N_DRAWS] < 0:
-            raise RuntimeError("the plant's compiled call met a fault it does not apply")
-        self.faults.put(g, done)
+        self.faults.put()
         if done == 0:
             return 0
         self.ticks_run += done

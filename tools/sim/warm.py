@@ -63,8 +63,8 @@ def _compile_group(group: str) -> None:
 
 
 def _change_a_frame() -> None:
-    """The fault filter's frame changes as the python-can lane calls them
-    (:func:`tools.sim.faults.mutate_frame` from Python)."""
+    """The fault filter as the python-can lane calls it (its ``process``:
+    :func:`tools.sim.fault_kernel.filter_tick` from Python)."""
     import can  # start-up: as EcuNode above
 
     from tools.sim.faults import parse_faults  # start-up: as EcuNode above
@@ -86,11 +86,11 @@ def _roots() -> tuple[Any, ...]:
     from plant_emulator.physics import steady_fuel_grid  # (the summary's static optimum)
     from tools.logio.csv_kernel import format_rows  # (signals.csv)
     from tools.metrics.optimum_kernel import least_fuel  # (the static optimum's search)
-    from tools.sim.faults import mutate_frame  # (the fault filter's, from Python)
+    from tools.sim.fault_kernel import filter_room, filter_tick  # (the fault filter's)
     from tools.sim.lockstep_kernel import run_plant_ticks, run_ticks  # (the lock-step lane)
 
     return (step_pack, load_inputs, drive_advance, pack_due, take_up, steady_fuel_grid,
-            least_fuel, format_rows, mutate_frame, run_ticks, run_plant_ticks)
+            least_fuel, format_rows, filter_tick, filter_room, run_ticks, run_plant_ticks)
 
 
 def kernels_missing() -> bool:
