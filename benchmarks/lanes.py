@@ -8,9 +8,10 @@ In one run, alternating the lanes round by round (``--repeat`` rounds, medians):
    --bus LANE`` as a new process (start-up, the warm-up run, summary, signals.csv,
    bus.log), wall s;
 
-3. the loop with faults (``--fault``, default :data:`FAULTS`: four windows over the
-   cycle): the lock-step lane runs the ticks out of the faults' reach compiled, the
-   others through the fault filter in Python;
+3. the loop with faults (``--fault``, default :data:`FAULTS`: a window of each kind
+   but spoof over the cycle): the lock-step lane runs them through the fault filter in
+   its compiled call (:func:`tools.sim.fault_kernel.filter_tick`, which the virtual
+   bus's filter runs too);
 4. with SecOC (a key of :data:`KEY`), the loop and the whole command: the lock-step
    lane's calls leave the authenticators to after them, signed and verified there by
    the nodes' SecOC (the ``cryptography`` package's AES-CMAC, as on the virtual bus);
@@ -47,7 +48,10 @@ from tools.sim.sil import SilConfig, run_sil  # noqa: E402
 
 LANES = ("virtual", "lockstep")
 #: the faulted loop's faults (``--fault``)
-FAULTS = ("silence@100-101", "crc@300-302", "drop@500-520:0.2", "value@700-705:OutputSpeed=0")
+FAULTS = ("drop@100-400:0.05", "crc@500-510", "counter@520-530", "range@540-550",
+          "dlc@560-570", "delay@580-590:30", "babble@600-610:500", "silence@620-622",
+          "value@700-720:OutputSpeed=0", "stuck@730-750:VehicleSpeed",
+          "scale@760-780:EngineSpeed=0.6", "replay@800-810:1.0")
 #: the SecOC runs' key
 KEY = bytes(range(16))
 LOOP_TARGET_X = 1000.0
