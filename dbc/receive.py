@@ -302,6 +302,31 @@ def fresh_at(row: np.ndarray, now_s: float) -> bool:
     return row[ST_FRESH] != 0.0 and now_s - row[ST_LAST_TIME] <= row[ST_TIMEOUT]
 
 
+# A receiver's strangers (Receiver.conflicts, NaN: never): a frame with one of the node's
+# own IDs from someone else (``own_id``), first and last seen; a second sender of an
+# exclusive message (``early``'s evidence), first and last; either of them
+CF_OWN_FIRST, CF_OWN_LAST, CF_EARLY_FIRST, CF_EARLY_LAST, CF_FIRST, CF_LAST = range(6)
+N_CF = 6
+
+
+@jit
+def note_stranger(cf: np.ndarray, own: bool, now_s: float) -> None:
+    """A stranger seen at ``now_s`` (a frame with one of the node's own IDs, ``own``, or
+    a second sender's evidence): its kind's first and last time, and either's."""
+    first = CF_OWN_FIRST if own else CF_EARLY_FIRST
+    if cf[first] != cf[first]:
+        cf[first] = now_s
+    cf[first + 1] = now_s
+    if cf[CF_FIRST] != cf[CF_FIRST]:
+        cf[CF_FIRST] = now_s
+    cf[CF_LAST] = now_s
+
+
+def _seen(cf: np.ndarray, cell: int) -> float | None:
+    value = float(cf[cell])
+    return None if value != value else value
+
+
 @dataclass
 class RxSlot:
     spec: MessageSpec
@@ -520,17 +545,9 @@ class Receiver:
         #: IDs of the messages this node sends: received, they are an impostor's
         self.own_ids = frozenset(spec.frame_id for spec in codec.by_id.values()
                                  if node in spec.senders)
-        #: when the last frame with one of :attr:`own_ids` arrived (None: never)
-        self.own_id_last_s: float | None = None
-        self.own_id_first_s: float | None = None
-        #: when the last second sender of an exclusive message was seen (``early``)
-        self.early_last_s: float | None = None
-        self.early_first_s: float | None = None
-        #: a stranger on the bus: a frame with this node's own ID from someone else
-        #: (``own_id``) or a second sender of an exclusive message (``early``), first
-        #: and last seen (None: never)
-        self.conflict_first_s: float | None = None
-        self.conflict_last_s: float | None = None
+        #: the strangers seen (``CF_*``, :func:`note_stranger`; the lock-step lane's
+        #: kernel writes them too): read as :attr:`own_id_last_s` ... :attr:`conflict_last_s`
+        self.conflicts = np.full(N_CF, np.nan)
         self.slots: dict[int, RxSlot] = {}
         self.secoc = secoc
         auth_names = set(SECURED.values())
@@ -589,6 +606,37 @@ class Receiver:
                                slot.st,
                               rest=(bytearray(slot.spec.length), 0.0, 0.0))
 
+    @property
+    def own_id_first_s(self) -> float | None:
+        """When the first frame with one of :attr:`own_ids` arrived (None: never)."""
+        return _seen(self.conflicts, CF_OWN_FIRST)
+
+    @property
+    def own_id_last_s(self) -> float | None:
+        """When the last frame with one of :attr:`own_ids` arrived (None: never)."""
+        return _seen(self.conflicts, CF_OWN_LAST)
+
+    @property
+    def early_first_s(self) -> float | None:
+        """When a second sender of an exclusive message was first seen (``early``)."""
+        return _seen(self.conflicts, CF_EARLY_FIRST)
+
+    @property
+    def early_last_s(self) -> float | None:
+        """... and last seen (None: never)."""
+        return _seen(self.conflicts, CF_EARLY_LAST)
+
+    @property
+    def conflict_first_s(self) -> float | None:
+        """A stranger on the bus (a frame with this node's own ID from someone else, or a
+        second sender of an exclusive message): first seen (None: never) ..."""
+        return _seen(self.conflicts, CF_FIRST)
+
+    @property
+    def conflict_last_s(self) -> float | None:
+        """... and last seen."""
+        return _seen(self.conflicts, CF_LAST)
+
     def _reject(self, reason: str, frame_id: int, now_s: float) -> None:
         setattr(self.counts, reason, getattr(self.counts, reason) + 1)
         self.last_reject = (now_s, frame_id, reason)
@@ -634,11 +682,7 @@ class Receiver:
             return self._authenticate(frame_id, data, now_s)
         if slot is None or is_extended or is_remote:
             if not is_extended and not is_remote and frame_id in self.own_ids:
-                self.own_id_last_s = self.conflict_last_s = now_s
-                if self.own_id_first_s is None:
-                    self.own_id_first_s = now_s
-                if self.conflict_first_s is None:
-                    self.conflict_first_s = now_s
+                note_stranger(self.conflicts, True, now_s)
                 self._reject("own_id", frame_id, now_s)
                 return None
             if not is_extended and not is_remote and frame_id in self.codec.by_id:
@@ -723,11 +767,7 @@ class Receiver:
 
     def _stranger(self, now_s: float) -> None:
         """A second sender of an exclusive message (:func:`commit_state`'s evidence)."""
-        self.early_last_s = self.conflict_last_s = now_s
-        if self.early_first_s is None:
-            self.early_first_s = now_s
-        if self.conflict_first_s is None:
-            self.conflict_first_s = now_s
+        note_stranger(self.conflicts, False, now_s)
 
     def _commit(self, slot: RxSlot, frame_id: int, data: bytes | bytearray,
                 now_s: float, checked: list[int],

@@ -1,10 +1,10 @@
 """The fault filter's one implementation, compiled: what a tick's plant frames go through.
 
-:func:`filter_tick` is :class:`tools.sim.faults.FaultInjector`'s ``process`` for every
-kind but ``spoof`` (a third sender's frames, :meth:`~tools.sim.faults.FaultInjector.inject`):
-the python-can lane calls it from ``process`` on the injector's arrays, and the
-lock-step lane's compiled call (:mod:`tools.sim.lockstep_kernel`) calls it in its ticks
-on the same arrays.  So a fault's frames, its counts and the state it keeps are the
+:func:`filter_tick` is :class:`tools.sim.faults.FaultInjector`'s ``process`` (every kind
+but ``spoof``), :func:`spoof_tick` its ``inject`` (a third sender's frames): the
+python-can lane calls them from those methods on the injector's arrays, and the
+lock-step lane's compiled call (:mod:`tools.sim.lockstep_kernel`) calls them in its
+ticks on the same arrays.  So a fault's frames, its counts and the state it keeps are the
 same on both lanes by construction.
 
 Its random draws are Python's own: :func:`mt_next` is CPython's Mersenne Twister
@@ -42,11 +42,14 @@ from dbc.kernel import (
     N_TS,
     TF_OFFSET,
     TF_SCALE,
+    TM_LENGTH,
+    TM_N_SIGNALS,
     TS_HI,
     TS_LO,
     TS_MASK,
     corrupt_crc,
     counter_of,
+    pack_frame,
     set_counter,
     set_signal_raw,
     signal_raw,
@@ -67,6 +70,9 @@ F_LAST, F_CREDIT = 0, 1
 N_FLOATS = 2
 #: IDs used by ``babble``: none of them in the DBC (tools.sim.faults.BABBLE_IDS)
 BABBLE_IDS = np.array([0x000, 0x001, 0x010, 0x05F, 0x09F, 0x200, 0x7FF], dtype=np.int64)
+#: ``spoof_raw``: a signal the spoof leaves as the genuine frame has it
+_LEFT = np.iinfo(np.int64).min
+LEFT = _LEFT
 #: the generator's words, and the index of the next one (random.Random.getstate's)
 MT_N = 624
 _MT_M = 397
@@ -347,4 +353,46 @@ def filter_tick(kinds: np.ndarray, times: np.ndarray, targets: np.ndarray,
         out_i[k, 2] = -1
         for b in range(length):
             out_d[k, b] = mt_bits(mt, 8)
+    return n_out
+
+
+@jit
+def spoof_tick(kinds: np.ndarray, times: np.ndarray, spoof_i: np.ndarray,
+               spoof_raw: np.ndarray, tx_i: np.ndarray, tx_f: np.ndarray, rows: np.ndarray,
+               hits: np.ndarray, src_i: np.ndarray, src_d: np.ndarray, n_src: int,
+               out_i: np.ndarray, out_d: np.ndarray, values: np.ndarray,
+               now_s: float) -> int:
+    """The third sender's frames of the tick at ``now_s`` (``spoof``), after the plant's
+    frames put on the bus and the TCU's (``src_i``: ID and length, ``src_d``, ``n_src``
+    of them, in that order): for each active spoof fault in order (``spoof_i``: its
+    message's ID, its authenticator's or -1; ``spoof_raw[j, i]``: signal ``i``'s raw value
+    to set, or the int64 minimum: left), a frame right after each genuine one of its
+    message (the genuine signals with the fault's set, counted) or of its authenticator,
+    with the genuine counter + 1 and a valid CRC (:func:`dbc.kernel.pack_frame` of the
+    raw values; ``rows``: each ID's codec row).  Into ``out_i`` (ID, length), ``out_d``;
+    returns how many (room for ``n_src`` per fault: the caller's)."""
+    n_out = 0
+    for j in range(kinds.shape[0]):
+        if kinds[j] != K_SPOOF or not _active(times, j, now_s):
+            continue
+        for f in range(n_src):
+            frame_id = src_i[f, 0]
+            if frame_id != spoof_i[j, 0] and frame_id != spoof_i[j, 1]:
+                continue
+            m = rows[frame_id]
+            data = src_d[f, :src_i[f, 1]]
+            n_signals = tx_i[m, TM_N_SIGNALS]
+            for i in range(n_signals):
+                values[i] = signal_raw(tx_i, m, i, data)
+            if frame_id == spoof_i[j, 0]:
+                for i in range(n_signals):
+                    if spoof_raw[j, i] != _LEFT:
+                        values[i] = spoof_raw[j, i]
+                hits[j] += 1
+            length = tx_i[m, TM_LENGTH]
+            pack_frame(tx_i, tx_f, m, values, counter_of(tx_i, m, data) + 1,
+                       out_d[n_out, :length], False)
+            out_i[n_out, 0] = frame_id
+            out_i[n_out, 1] = length
+            n_out += 1
     return n_out

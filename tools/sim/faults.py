@@ -63,7 +63,16 @@ from cvtbase.errors import InputError
 from cvtbase.jit import bound
 from dbc.codec import Codec, default_codec
 from tools.sim import fault_kernel
-from tools.sim.fault_kernel import FT_ROW, I_HELD, MT_N, N_FLOATS, N_INTS, filter_room, filter_tick
+from tools.sim.fault_kernel import (
+    FT_ROW,
+    I_HELD,
+    MT_N,
+    N_FLOATS,
+    N_INTS,
+    filter_room,
+    filter_tick,
+    spoof_tick,
+)
 
 KINDS_WITH_ARG = {"drop": float, "delay": float, "babble": float, "value": str, "stuck": str,
                   "scale": str, "replay": float, "spoof": float}
@@ -329,24 +338,29 @@ class FaultInjector:
         self._arrays(held=max(1, sum(8 * (math.ceil(ms / 10.0) + 2) for ms in delays)),
                      kept=math.ceil((self._keep + 0.1) / 0.01) + 8 if self._keep else 1,
                      frames=16, out=256)
-        #: spoof: per fault, (message, its authenticator's ID or -1, {position: raw})
-        self._spoofs: list[tuple[int, int, dict[int, int]]] = []
-        #: the plant frames last put on the bus (a spoofed plant message follows them)
-        self._plant_sent: list[can.Message] = []
+        #: spoof: per fault its message's ID and its authenticator's (-1: none, or not a
+        #: spoof), and each signal's raw value to set (fault_kernel.LEFT: left)
+        self.spoof_i = np.full((n, 2), -1, dtype=np.int64)
+        self.spoof_raw = np.full((n, max(len(spec.signals) for spec in codec.by_id.values())),
+                                 fault_kernel.LEFT, dtype=np.int64)
+        #: each 11-bit ID's codec row (-1: not in the DBC)
+        self.id_rows = np.full(2048, -1, dtype=np.int64)
+        for frame_id, m in codec.row.items():
+            if frame_id < 2048:
+                self.id_rows[frame_id] = m
         from dbc.secoc import SECURED  # start-up: not for `import cvtbench`
 
-        for fault in faults:
+        for j, fault in enumerate(faults):
             if fault.kind != "spoof" or not fault.spoof:
-                self._spoofs.append((-1, -1, {}))
                 continue
             spec = self.codec.message(fault.spoof[0][0].partition(".")[0])
-            raws = {}
             for name, x in fault.spoof:
                 i = spec.index(name.partition(".")[2])
-                raws[i] = spec.signals[i].to_raw(x)
+                self.spoof_raw[j, i] = spec.signals[i].to_raw(x)
             auth = SECURED.get(spec.name)
-            self._spoofs.append((spec.frame_id, self.codec.message(auth).frame_id
-                                 if auth else -1, raws))
+            self.spoof_i[j] = (spec.frame_id, self.codec.message(auth).frame_id if auth else -1)
+        #: the plant frames last put on the bus (a spoofed plant message follows them)
+        self._plant_sent: list[can.Message] = []
 
     def _arrays(self, held: int, kept: int, frames: int, out: int) -> None:
         """The arrays of fault_kernel's module doc with room for ``held`` frames held back,
@@ -445,26 +459,25 @@ class FaultInjector:
         """Frames a third node puts on the bus after the TCU sent ``sent`` (and the plant
         its frames of the tick): ``spoof``, a frame of its message right after each
         genuine one, the genuine signals with the fault's set, the genuine counter + 1,
-        the CRC valid (and after the genuine authenticator, a forged one)."""
-        out: list[can.Message] = []
-        for index, fault in enumerate(self.faults):
-            if fault.kind != "spoof" or not fault.active(now_s):
-                continue
-            frame_id, auth_id, raws = self._spoofs[index]
-            for msg in (*self._plant_sent, *sent):
-                if msg.arbitration_id not in (frame_id, auth_id):
-                    continue
-                spec = self.codec.by_id[msg.arbitration_id]
-                values = self.codec.unpack_raw(spec, msg.data)
-                if msg.arbitration_id == frame_id:
-                    for i, raw in raws.items():
-                        values[i] = raw
-                    self.counts["spoof"] += 1
-                counter = self.codec.counter_of(spec, msg.data) + 1
-                out.append(can.Message(
-                    timestamp=now_s, arbitration_id=msg.arbitration_id, is_extended_id=False,
-                    data=self.codec.pack_raw(spec, values, counter)))
-        return out
+        the CRC valid (and after the genuine authenticator, a forged one):
+        :func:`tools.sim.fault_kernel.spoof_tick`."""
+        if not any(f.kind == "spoof" and f.active(now_s) for f in self.faults):
+            return []
+        source = [m for m in (*self._plant_sent, *sent) if m.arbitration_id < 2048]
+        n = len(source)
+        src_i, src_d = np.zeros((n, 2), dtype=np.int64), np.zeros((n, 64), dtype=np.uint8)
+        for k, msg in enumerate(source):
+            src_i[k] = (msg.arbitration_id, len(msg.data))
+            src_d[k, :len(msg.data)] = msg.data
+        out_i = np.zeros((n * len(self.faults), 2), dtype=np.int64)
+        out_d = np.zeros((n * len(self.faults), 64), dtype=np.uint8)
+        n_out = spoof_tick(self.kinds, self.times, self.spoof_i, self.spoof_raw,
+                           self.codec.tx_i, self.codec.tx_f, self.id_rows, self.hits, src_i,
+                           src_d, n, out_i, out_d, np.zeros(self.spoof_raw.shape[1]), now_s)
+        self.count_hits()
+        return [can.Message(timestamp=now_s, arbitration_id=frame_id, is_extended_id=False,
+                            data=out_d[k, :length].tobytes())
+                for k, (frame_id, length) in enumerate(out_i[:n_out].tolist())]
 
     def process(self, frames: list[can.Message], now_s: float) -> list[can.Message]:
         """The frames of the tick at ``now_s`` through the faults
