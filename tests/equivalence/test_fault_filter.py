@@ -101,6 +101,28 @@ class ReferenceFilter:
             found = data
         return found
 
+    def inject(self, plant_sent: list[can.Message], sent: list[can.Message],
+               now_s: float) -> list[can.Message]:
+        out: list[can.Message] = []
+        for fault in self.faults:
+            if fault.kind != "spoof" or not fault.active(now_s):
+                continue
+            spec = self.codec.message(fault.spoof[0][0].partition(".")[0])
+            raws = {spec.index(name.partition(".")[2]): spec.signals[
+                spec.index(name.partition(".")[2])].to_raw(x) for name, x in fault.spoof}
+            for msg in (*plant_sent, *sent):
+                if msg.arbitration_id != spec.frame_id:
+                    continue
+                values = self.codec.unpack_raw(spec, msg.data)
+                for i, raw in raws.items():
+                    values[i] = raw
+                self.counts["spoof"] += 1
+                counter = self.codec.counter_of(spec, msg.data) + 1
+                out.append(can.Message(timestamp=now_s, arbitration_id=msg.arbitration_id,
+                                       is_extended_id=False,
+                                       data=self.codec.pack_raw(spec, values, counter)))
+        return out
+
     def process(self, frames: list[can.Message], now_s: float) -> list[can.Message]:
         dt_s = 0.0 if self._last_s is None else now_s - self._last_s
         self._last_s = now_s
@@ -157,7 +179,7 @@ def _faults(rng: random.Random) -> list[str]:
     for _ in range(rng.randint(1, 5)):
         start = round(rng.uniform(0.3, 2.0), 2)
         window = f"{start:g}-{round(start + rng.uniform(0.01, 1.5), 2):g}"
-        kind = rng.choice(CALL_KINDS)
+        kind = rng.choice([k for k in CALL_KINDS if k != "spoof"])  # (inject's: below)
         signal, value = rng.choice(SIGNALS)
         if kind == "drop":
             texts.append(f"drop@{window}:{rng.choice([0.0, 0.05, 0.5, 0.9, 1.0]):g}")
@@ -229,3 +251,42 @@ def test_the_generator_draws_what_python_s_draws(seed: int) -> None:
         else:
             assert BABBLE_IDS[mt_below(ours, len(BABBLE_IDS))] == python.choice(BABBLE_IDS)
     assert tuple(ours.tolist()) == python.getstate()[1]
+
+
+#: spoofs of plant and TCU messages, their signals at values in range
+SPOOFS = ("PLANT_Driver.PedalPosition=90", "PLANT_Powertrain.OutputSpeed=0,EngineSpeed=3000",
+          "TCU_Command.RatioCommand=0.5", "TCU_EngineRequest.EngineTorqueRequest=800,"
+          "EngineRequestActive=1", "PLANT_Status.FuelRate=0")
+
+
+@pytest.mark.parametrize("case", range(20))
+def test_the_third_sender_sends_what_its_python_reference_sends(case: int) -> None:
+    """``spoof`` (:func:`tools.sim.fault_kernel.spoof_tick`, :meth:`FaultInjector.inject`)
+    against the reference's: overlapping spoofs of plant and TCU messages after the
+    plant's frames (through a drop and a crc fault) and the TCU's."""
+    rng = random.Random(100 + case)
+    texts = ["drop@0.5-1.5:0.3", "crc@1-1.2"]
+    for _ in range(rng.randint(1, 3)):
+        start = round(rng.uniform(0.0, 2.0), 2)
+        texts.append(f"spoof@{start:g}-{start + rng.uniform(0.05, 1.5):.2f}:"
+                     f"{rng.choice(SPOOFS)}")
+    compiled = parse_faults(texts, seed=case)
+    assert isinstance(compiled, FaultInjector)
+    reference = ReferenceFilter(compiled.faults, case, compiled.codec)
+    codec = compiled.codec
+    for tick in range(1, 301):
+        now_s = tick * 10_000 / 1e6
+        frames = [_frame(rng, now_s) for _ in range(rng.randint(0, 3))]
+        plant_sent = reference.process(list(frames), now_s)
+        assert [_key(m) for m in compiled.process(frames, now_s)] == \
+            [_key(m) for m in plant_sent]
+        sent = []
+        for name in ("TCU_Command", "TCU_Target", "TCU_EngineRequest"):
+            spec = codec.message(name)
+            values = [rng.randint(sig.raw_min, sig.raw_max) for sig in spec.signals]
+            sent.append(can.Message(arbitration_id=spec.frame_id, timestamp=now_s,
+                                    is_extended_id=False,
+                                    data=codec.pack_raw(spec, values, tick)))
+        assert [_key(m) for m in compiled.inject(sent, now_s)] == \
+            [_key(m) for m in reference.inject(plant_sent, sent, now_s)], (texts, now_s)
+    assert compiled.counts == reference.counts and compiled.counts["spoof"] > 0

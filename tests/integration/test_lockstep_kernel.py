@@ -47,10 +47,10 @@ def test_the_seconds_are_formatted_as_python_formats_them() -> None:
 
 
 def _run(bus: str, tmp_path: Path, driver: Any, duration_s: float,
-         progress: Any = None) -> tuple[SilResult, bytes]:
+         progress: Any = None, **config: Any) -> tuple[SilResult, bytes]:
     log = tmp_path / f"{bus}.log"
     result = run_sil(load_vehicle_params(), driver, load_calibration(),
-                     SilConfig(duration_s=duration_s, bus=bus), log_path=log,
+                     SilConfig(duration_s=duration_s, bus=bus, **config), log_path=log,
                      progress=progress)
     return result, log.read_bytes()
 
@@ -80,15 +80,17 @@ def _pedal() -> PedalTrace:  # asked every plant step: driven 1 ms at a time in 
 
 @pytest.mark.parametrize("bus", ["virtual", "lockstep"])
 @pytest.mark.parametrize("make_driver", [_cycle, _pedal], ids=["cycle", "pedal"])
-@pytest.mark.parametrize("receiver", ["plant", "tcu"])
+@pytest.mark.parametrize("receiver", ["plant", "tcu", "tcu_secoc"])
 def test_a_tick_that_is_not_plain_is_put_back_and_run_in_python(
         receiver: str, bus: str, make_driver: Any, tmp_path: Path,
         monkeypatch: pytest.MonkeyPatch) -> None:
     """At three points of the run a receiver is made to see the other node's next frame
-    jump its counter (a rejected frame). At the TCU the compiled call counts
-    it as the receiver does; at the plant such a tick is not plain, so the call is put
-    back and that tick runs in Python. Both lanes do the same at the same ticks (the
-    progress calls), so their bytes and counts must agree."""
+    jump its counter (a rejected frame). The compiled call counts it as the receiver
+    does; with SecOC such a tick at the TCU is not plain (the frame's authenticator is
+    then missing), so the call is put back and that tick runs in Python. Both lanes do
+    the same at the same ticks (the progress calls), so their bytes and counts must
+    agree."""
+    config = {"secoc_key": KEY} if receiver == "tcu_secoc" else {}
     nodes: list[Any] = []
     node_class = PlantNode if receiver == "plant" else EcuNode
     message = "TCU_Command" if receiver == "plant" else "PLANT_Driver"
@@ -107,22 +109,22 @@ def test_a_tick_that_is_not_plain_is_put_back_and_run_in_python(
             st = nodes[-1].rx.slot(message).st
             st[ST_LAST_COUNTER] = (st[ST_LAST_COUNTER] + 8) % 16
 
-    result, log = _run(bus, tmp_path, make_driver(), 20.0, progress)
+    result, log = _run(bus, tmp_path, make_driver(), 20.0, progress, **config)
     counts = nodes[-1].rx.counts
     assert counts.counter >= 3
     other_bus = "virtual" if bus == "lockstep" else "lockstep"
     nodes.clear()
     calls[0] = 0
-    other, other_log = _run(other_bus, tmp_path, make_driver(), 20.0, progress)
+    other, other_log = _run(other_bus, tmp_path, make_driver(), 20.0, progress, **config)
     assert nodes[-1].rx.counts == counts
     assert log == other_log
     ours, theirs = _columns(result), _columns(other)
     assert ours.keys() == theirs.keys()
     assert all(np.array_equal(ours[k], theirs[k], equal_nan=True) for k in ours)
     lockstep = result if bus == "lockstep" else other
-    if receiver == "plant":
+    if config:  # (the frames after a jump come at another phase: stale, for a while)
         assert lockstep.compiled_calls_undone >= 3
-        assert lockstep.compiled_ticks >= 2000 - 3 - 3
+        assert lockstep.compiled_ticks >= 1500
     else:
         assert lockstep.compiled_calls_undone == 0
         assert lockstep.compiled_ticks >= 2000 - 3  # (a pedal trace's first ticks)
@@ -369,20 +371,31 @@ def test_loss_faults_are_applied_in_the_compiled_call(tmp_path: Path) -> None:
     "spoof@3-3.5:PLANT_Driver.PedalPosition=90",
     "spoof@3-3.5:TCU_EngineRequest.EngineTorqueRequest=800,EngineRequestActive=1"],
     ids=["plant_message", "tcu_message"])
-def test_calls_start_again_once_a_stranger_is_no_longer_held_against_anyone(
+def test_a_spoofer_s_ticks_are_compiled_and_so_are_the_nodes_holds_after_it(
         spoof: str, tmp_path: Path) -> None:
     """A spoofer's frames make a node see a second sender: the TCU DEGRADED with an ID
     conflict, the plant trusting no engine request, each for a second after the last
-    one. Once that has passed the ticks are plain again and compiled; the bytes and the
-    columns are the virtual lane's all along."""
+    one. Every tick is compiled, the third sender's frames too (spoof_tick), and the
+    nodes' strangers, holds, reports and counts are the virtual lane's, as are the
+    bytes and the columns."""
     runs = _both(tmp_path, 20.0, faults=[spoof], seed=2)
     lockstep, _ = runs["lockstep"]
     assert lockstep.tcu is not None
     seen = (lockstep.tcu.rx.conflict_last_s if spoof.startswith("spoof@3-3.5:PLANT")
             else lockstep.plant_node.rx.conflict_last_s)
     assert seen is not None and 3.0 <= seen <= 3.6
-    # the 15 s after the hold (from about 4.5 s on) compiled, most of the rest too
-    assert lockstep.compiled_ticks >= 1500 + 250, lockstep.compiled_ticks
+    virtual, _ = runs["virtual"]
+
+    def seen_by(run: SilResult) -> tuple[Any, ...]:
+        assert run.tcu is not None
+        return (run.tcu.id_conflict_reported_s, run.plant_node.untrusted_ticks,
+                run.plant_node.untrusted_first_s,
+                *((rx.own_id_first_s, rx.own_id_last_s, rx.early_first_s, rx.early_last_s,
+                   rx.conflict_first_s, rx.conflict_last_s, rx.last_reject)
+                  for rx in (run.tcu.rx, run.plant_node.rx)))
+
+    assert seen_by(lockstep) == seen_by(virtual)
+    assert lockstep.compiled_ticks == 2000 and lockstep.compiled_calls_undone == 0
 
 
 @pytest.mark.parametrize("suffix", ["asc", "blf"])

@@ -357,6 +357,16 @@ def filter_tick(kinds: np.ndarray, times: np.ndarray, targets: np.ndarray,
 
 
 @jit
+def spoof_bound(kinds: np.ndarray, times: np.ndarray, n_src: int, now_s: float) -> int:
+    """At most how many frames :func:`spoof_tick` puts out at ``now_s`` after ``n_src``."""
+    n = 0
+    for j in range(kinds.shape[0]):
+        if kinds[j] == K_SPOOF and _active(times, j, now_s):
+            n += n_src
+    return n
+
+
+@jit
 def spoof_tick(kinds: np.ndarray, times: np.ndarray, spoof_i: np.ndarray,
                spoof_raw: np.ndarray, tx_i: np.ndarray, tx_f: np.ndarray, rows: np.ndarray,
                hits: np.ndarray, src_i: np.ndarray, src_d: np.ndarray, n_src: int,

@@ -253,9 +253,9 @@ def check_fault_bounds(text: str, kind: str, start_s: float, end_s: float,
 #: than the longest reach back before its start (the frames kept are those of the
 #: last reach + 0.1 s: from here on the history is the same as a run's kept throughout)
 REPLAY_LEAD_S = 0.2
-#: the kinds the lock-step lane's compiled call applies itself (every kind but spoof's
-#: third sender: :meth:`FaultInjector.call_ticks`)
-CALL_KINDS = tuple(kind for kind in KINDS if kind != "spoof")
+#: the kinds the lock-step lane's compiled call applies itself (:meth:`FaultInjector.call_ticks`):
+#: every one
+CALL_KINDS = KINDS
 
 
 def _ticks_before(t_us: int, period_us: int, begin_s: float, end_s: float, n: int) -> int:
@@ -294,6 +294,11 @@ class FaultInjector:
     in_t: np.ndarray
     out_i: np.ndarray
     out_d: np.ndarray
+    src_i: np.ndarray
+    src_d: np.ndarray
+    sp_i: np.ndarray
+    sp_d: np.ndarray
+    values: np.ndarray
 
     def __init__(self, faults: list[Fault], seed: int = 1, codec: Codec | None = None) -> None:
         self.faults = faults
@@ -332,12 +337,6 @@ class FaultInjector:
         #: replay: how long the frames sent are kept (the longest reach back)
         self._keep = max((f.arg or 0.0 for f in faults if f.kind == "replay"), default=0.0)
         self.hits = np.zeros(n, dtype=np.int64)
-        # the held frames', the history's and a tick's frames' arrays (grown as needed:
-        # _room), and the kernels bound to them (at the first tick: _bind)
-        delays = [f.arg or 0.0 for f in faults if f.kind == "delay"]
-        self._arrays(held=max(1, sum(8 * (math.ceil(ms / 10.0) + 2) for ms in delays)),
-                     kept=math.ceil((self._keep + 0.1) / 0.01) + 8 if self._keep else 1,
-                     frames=16, out=256)
         #: spoof: per fault its message's ID and its authenticator's (-1: none, or not a
         #: spoof), and each signal's raw value to set (fault_kernel.LEFT: left)
         self.spoof_i = np.full((n, 2), -1, dtype=np.int64)
@@ -361,6 +360,12 @@ class FaultInjector:
             self.spoof_i[j] = (spec.frame_id, self.codec.message(auth).frame_id if auth else -1)
         #: the plant frames last put on the bus (a spoofed plant message follows them)
         self._plant_sent: list[can.Message] = []
+        # the held frames', the history's and a tick's frames' arrays (grown as needed:
+        # _room), and the kernels bound to them (at the first tick: _bind)
+        delays = [f.arg or 0.0 for f in faults if f.kind == "delay"]
+        self._arrays(held=max(1, sum(8 * (math.ceil(ms / 10.0) + 2) for ms in delays)),
+                     kept=math.ceil((self._keep + 0.1) / 0.01) + 8 if self._keep else 1,
+                     frames=16, out=256)
 
     def _arrays(self, held: int, kept: int, frames: int, out: int) -> None:
         """The arrays of fault_kernel's module doc with room for ``held`` frames held back,
@@ -388,6 +393,13 @@ class FaultInjector:
             np.zeros((frames, 8), dtype=np.uint8), np.zeros(frames)
         self.out_i, self.out_d = np.zeros((out, 3), dtype=np.int64), \
             np.zeros((out, 8), dtype=np.uint8)
+        # the lock-step lane's third sender (spoof_tick): a tick's frames sent, its own
+        spoofs = max(1, sum(1 for f in self.faults if f.kind == "spoof"))
+        self.src_i, self.src_d = np.zeros((out + 16, 2), dtype=np.int64), \
+            np.zeros((out + 16, 8), dtype=np.uint8)
+        self.sp_i, self.sp_d = np.zeros((spoofs * (out + 16), 2), dtype=np.int64), \
+            np.zeros((spoofs * (out + 16), 8), dtype=np.uint8)
+        self.values = np.zeros(self.spoof_raw.shape[1])
         self.version = getattr(self, "version", -1) + 1
         self._tick: Any = None
         self._room: Any = None
@@ -425,9 +437,10 @@ class FaultInjector:
 
     def call_ticks(self, t_us: int, period_us: int, limit: int) -> int:
         """:meth:`quiet_ticks` with the kinds of :data:`CALL_KINDS` left out: the ticks
-        before the first one in the reach of a fault of another kind (``spoof``).  The
-        lock-step lane's compiled call runs those ticks through this filter itself
-        (:func:`tools.sim.fault_kernel.filter_tick` on these arrays)."""
+        before the first one in the reach of a fault of another kind (none now: all
+        ``limit``).  The lock-step lane's compiled call runs those ticks through this
+        filter itself (:func:`tools.sim.fault_kernel.filter_tick` and ``spoof_tick`` on
+        these arrays)."""
         return self._out_of_reach(t_us, period_us, limit, CALL_KINDS)
 
     def _out_of_reach(self, t_us: int, period_us: int, limit: int,

@@ -37,22 +37,26 @@ the frames, so every tick is plain.
 
 With a fault filter (:class:`tools.sim.faults.FaultInjector`) a call puts the plant's
 frames through it itself: :func:`tools.sim.fault_kernel.filter_tick` on the filter's own
-arrays, the code its ``process`` runs on the python-can lane, for every kind but
-``spoof`` (a third sender: the calls run up to its reach, ``call_ticks``).  Its draws
-are Python's Mersenne Twister on the filter's generator state, so both lanes draw the
-same.  The frames it takes are lost at the TCU, those it changes or adds (``babble``'s)
-are checked there, as in Python.  With SecOC a call runs only the filter's quiet ticks,
+arrays, the code its ``process`` runs on the python-can lane; and a spoofer's frames
+after the TCU's (:func:`tools.sim.fault_kernel.spoof_tick`, its ``inject``'s), which
+reach the plant, then the TCU.  Its draws are Python's Mersenne Twister on the filter's
+generator state, so both lanes draw the same.  The frames it takes are lost at the TCU,
+those it changes or adds (``babble``'s, a spoofer's) are checked there, as in Python:
+a frame with a node's own ID or a second sender's evidence is a stranger
+(:func:`dbc.receive.note_stranger` on the receiver's ``conflicts``), and the TCU's ID
+conflict (its input, ``TCU_Status`` at once, the report's time) and the plant's distrust
+follow from those times as :class:`ecu.node.EcuNode` and
+:class:`plant_emulator.node.PlantNode` decide them.  With SecOC a call runs only the filter's quiet ticks,
 those before the next fault's window (:meth:`tools.sim.faults.FaultInjector.quiet_ticks`),
 in which the filter passes the frames unchanged and keeps nothing of them; the windows
 go through the filter in Python.
 
-It takes only *plain* ticks: no stranger on the bus, every frame of the TCU's accepted
-at the plant, and with SecOC every plant frame accepted at the TCU.  The TCU's
-rejections of plant frames (by :func:`dbc.receive.receive_frame`'s code, the last one's
-time, ID and reason), the frames lost, its messages' timeouts and the plausibility faults
-as they come on are counted in the call, as :class:`dbc.receive.Receiver` and
-:meth:`ecu.node.EcuNode.tick` count them, and ``TCU_Status`` and ``TCU_RxErrors`` carry
-the counts.  At a tick that ends a DTC monitor period it records what the monitors look
+It takes only *plain* ticks: no frame for the TCU's diagnostic servers, and with SecOC
+every frame accepted.  Each receiver's rejections (by :func:`dbc.receive.receive_frame`'s
+code, an unknown ID, its own ID; the last one's time, ID and reason: :func:`take_frame`),
+the frames lost, the TCU's timeouts and its plausibility faults as they come on are
+counted in the call, as :class:`dbc.receive.Receiver` and :meth:`ecu.node.EcuNode.tick`
+count them, and ``TCU_Status`` and ``TCU_RxErrors`` carry the counts.  At a tick that ends a DTC monitor period it records what the monitors look
 at (the step's inputs and outputs, the plant messages' last times, the engine-protection
 flags, the counts so far); after the call the periods' ends run in Python from those
 records, in order (:meth:`ecu.node.EcuNode.monitor_period`: nothing else in a tick
@@ -77,10 +81,18 @@ import numpy as np
 from cvtbase.jit import bound, jit
 from cvtbase.timing import CONTROL_PERIOD_S, CONTROL_PERIOD_US
 from dbc.kernel import pack_frame
-from dbc.receive import REJECT_CODES, ST_LAST_TIME, receive_frame, supervise
+from dbc.receive import (
+    CF_LAST,
+    CF_OWN_LAST,
+    REJECT_CODES,
+    ST_LAST_TIME,
+    note_stranger,
+    receive_frame,
+    supervise,
+)
 from ecu import dtc as dtcm
 from ecu.core import PLAUSIBILITY_NAMES, RUN
-from ecu.layout import MEM, OUT
+from ecu.layout import IN, MEM, OUT
 from ecu.node import (
     AUTH_ERRORS,
     ID_CONFLICT_HOLD_S,
@@ -92,7 +104,7 @@ from ecu.node import (
 )
 from plant_emulator.drivers import D_N_FULL, drive_advance
 from plant_emulator.node import CONFLICT_HOLD_S, pack_due, take_up
-from tools.sim.fault_kernel import filter_room, filter_tick
+from tools.sim.fault_kernel import filter_room, filter_tick, spoof_bound, spoof_tick
 from tools.sim.sil_kernel import PLANT_SOURCES, sample_row
 
 # the glue's integer cells (``g``)
@@ -105,46 +117,53 @@ G_SEEN = 5           # EcuNode._protection_seen
 G_FORCE = 6          # EcuNode.force_mode
 G_PROBABILITY = 7    # EcuNode.probability_raw
 G_IMPLAUSIBLE = 8    # EcuNode._implausible
-G_T_ACCEPTED = 9     # frames accepted at the TCU (counts added after the call)
-G_T_IGNORED = 10     # ... ignored there
-G_P_ACCEPTED = 11    # ... accepted at the plant
-G_P_IGNORED = 12     # ... ignored there
-G_REQUESTING = 13    # PlantNode.tcu_requesting
-G_COMMANDING = 14    # PlantNode.tcu_commanding
-G_FRAMES = 15        # frames logged
-G_ROW = 16           # the sample block's next row
-G_POS = 17           # the log buffer's next byte
-G_SLOW_SENT = 18     # PlantNode._slow_sent
-G_STATUS_COUNTER = 19  # TCU_Status's alive counter (EcuNode._status)
-G_RXERR_COUNTER = 20   # TCU_RxErrors's (EcuNode._rx_errors)
-G_N_MONITOR = 21     # monitor periods ended in this call (their rows of ``mon``)
-G_AUTHERR_COUNTER = 22  # TCU_AuthErrors's (EcuNode._auth_errors; SecOC)
-G_N_SIGNED = 23      # authenticators sent in this call (their rows of ``rec_*``; SecOC)
-G_T_LOST = 24        # frames lost at the TCU (counts added after the call)
-G_STATE_TICKS = 25   # EcuNode.state_ticks (4 cells)
-#: frames the TCU's receive checks rejected in this call, by receive_frame's code
-#: (dbc.receive.REJECT_CODES; cell 0 unused), then those of an ID not in the DBC
-G_REJECTED = G_STATE_TICKS + 4
-CODE_UNKNOWN_ID = 7
-N_CODES = 8
-G_TIMEOUTS = G_REJECTED + N_CODES  # the TCU's messages timed out in this call
-G_LAST_REJECT_ID = G_TIMEOUTS + 1    # the last rejected frame's ID ...
-G_LAST_REJECT_CODE = G_TIMEOUTS + 2  # ... and code (0: none in this call)
-G_PLAUSIBLE = G_TIMEOUTS + 3  # plausibility faults counted in this call (a cell each)
-G_SIZE = G_PLAUSIBLE + len(PLAUSIBILITY_NAMES)
+G_REQUESTING = 9     # PlantNode.tcu_requesting
+G_COMMANDING = 10    # PlantNode.tcu_commanding
+G_FRAMES = 11        # frames logged
+G_ROW = 12           # the sample block's next row
+G_POS = 13           # the log buffer's next byte
+G_SLOW_SENT = 14     # PlantNode._slow_sent
+G_STATUS_COUNTER = 15  # TCU_Status's alive counter (EcuNode._status)
+G_RXERR_COUNTER = 16   # TCU_RxErrors's (EcuNode._rx_errors)
+G_N_MONITOR = 17     # monitor periods ended in this call (their rows of ``mon``)
+G_AUTHERR_COUNTER = 18  # TCU_AuthErrors's (EcuNode._auth_errors; SecOC)
+G_N_SIGNED = 19      # authenticators sent in this call (their rows of ``rec_*``; SecOC)
+G_STATE_TICKS = 20   # EcuNode.state_ticks (4 cells)
+G_TIMEOUTS = 24      # the TCU's messages timed out in this call
+G_PLAUSIBLE = 25     # plausibility faults counted in this call (a cell each) ...
+G_ID_CONFLICT = G_PLAUSIBLE + len(PLAUSIBILITY_NAMES)  # EcuNode._id_conflict
+G_CONFLICT_NOW = G_ID_CONFLICT + 1  # this tick's own-ID conflict (TCU_Status.IdConflict)
+G_UNTRUSTED = G_CONFLICT_NOW + 1    # the plant's ticks untrusted in this call
+#: each receiver's counts in this call (added after it), a block each: the TCU's, the
+#: plant's; in a block the frames accepted, ignored, lost, the last rejected one's ID
+#: and code (0: none), then the frames rejected by code (:data:`CALL_CODES`)
+RX_ACCEPTED, RX_IGNORED, RX_LOST, RX_LAST_ID, RX_LAST_CODE, RX_REJECTED = range(6)
+CODE_UNKNOWN_ID, CODE_OWN_ID = 7, 8  # (beside receive_frame's codes 1..6)
+N_CODES = 9
+RX_SIZE = RX_REJECTED + N_CODES
+G_T_RX = G_UNTRUSTED + 1
+G_P_RX = G_T_RX + RX_SIZE
+G_SIZE = G_P_RX + RX_SIZE
+#: the TCU's block's rejections by code
+G_REJECTED = G_T_RX + RX_REJECTED
 # the glue's float cells (``gf``)
 GF_RUN_SINCE = 0     # EcuNode._run_since_s (NaN: None)
-GF_LAST_REJECT_S = 1  # the last rejected frame's time
-GF_SIZE = 2
+GF_T_LAST_REJECT = 1  # the TCU's last rejected frame's time, the plant's
+GF_P_LAST_REJECT = 2
+GF_REPORTED = 3      # EcuNode.id_conflict_reported_s (NaN: None)
+GF_UNTRUSTED_FIRST = 4  # PlantNode.untrusted_first_s (NaN: None)
+GF_SIZE = 5
 # a monitor period's row of ``mon``: its time, the engine-protection flags, the last
 # accepted frame's time of each plant message (EcuNode._timeout_slots), the step's inputs
 # and outputs (mem[MEM.inputs:MEM.target_history])
 MON_NOW, MON_TESTED, MON_CLAMPED, MON_LAST = 0, 1, 2, 3
 MON_MEM = MON_LAST + 3
-#: ... then the call's rejections, timeouts and plausibility faults so far (``g``'s cells
-#: from G_REJECTED to G_SIZE)
+#: ... then the call's rejections at the TCU by code and plausibility faults so far, and
+#: the TCU's own-ID conflict then (EcuNode.monitor_period's ``conflict``)
 MON_COUNTS = MON_MEM + MEM.target_history - MEM.inputs
-MON_SIZE = MON_COUNTS + G_SIZE - G_REJECTED
+MON_PLAUSIBLE = MON_COUNTS + N_CODES
+MON_CONFLICT = MON_PLAUSIBLE + len(PLAUSIBILITY_NAMES)
+MON_SIZE = MON_CONFLICT + 1
 #: monitor periods a call records at most
 MONITOR_ROWS = 256
 #: a tick sends at most this many frames (with SecOC: six of the plant's, eight of the TCU's);
@@ -235,10 +254,11 @@ def put_line(buf: np.ndarray, pos: int, prefix: np.ndarray, n_prefix: int, frame
 
 
 #: the rejections a call counts, by their cell's code
-CALL_CODES = {**REJECT_CODES, CODE_UNKNOWN_ID: "unknown_id"}
-#: a frame's place at the TCU by its ID (:meth:`LockstepTicks._routes`, a filter's
-#: frames): beside its slot, -1 ignored (a DBC frame for someone else), ...
-ROUTE_IGNORED, ROUTE_UNKNOWN, ROUTE_NOT_PLAIN = -1, -3, -4  # ... not in the DBC, not a call's
+CALL_CODES = {**REJECT_CODES, CODE_UNKNOWN_ID: "unknown_id", CODE_OWN_ID: "own_id"}
+#: a frame's place at a node by its ID (:meth:`LockstepTicks._routes`): beside its slot,
+#: ignored (a DBC frame for someone else), not in the DBC, one of the node's own IDs
+#: (from someone else), not a call's (the TCU's diagnostic servers', SecOC's)
+ROUTE_IGNORED, ROUTE_UNKNOWN, ROUTE_OWN, ROUTE_NOT_PLAIN = -1, -3, -5, -4
 
 
 @jit
@@ -314,15 +334,20 @@ def _authenticator(buf: np.ndarray, g: np.ndarray, log: bool, lines: bool,
 def _filter_room(kinds: np.ndarray, times: np.ndarray, keep_s: float, fs: np.ndarray,
                  ints: np.ndarray, held_t: np.ndarray, hist_t: np.ndarray,
                  hist_i: np.ndarray, hits: np.ndarray, n_plant: int, out_i: np.ndarray,
-                 log: bool, lines: bool, g: np.ndarray, prefix: np.ndarray, buf: np.ndarray,
-                 lf_t: np.ndarray, now_s: float) -> bool:
+                 sp_i: np.ndarray, log: bool, lines: bool, g: np.ndarray, prefix: np.ndarray,
+                 buf: np.ndarray, lf_t: np.ndarray, now_s: float) -> bool:
     """Room for the tick at ``now_s`` in the fault filter's arrays
-    (:func:`tools.sim.fault_kernel.filter_room`) and in the log for the frames it holds
-    back and adds (up to ``n_plant`` of the plant's)."""
+    (:func:`tools.sim.fault_kernel.filter_room`; a third sender's,
+    :func:`~tools.sim.fault_kernel.spoof_bound`) and in the log for the frames it holds
+    back and adds (up to ``n_plant`` of the plant's, the TCU's)."""
     extra = filter_room(kinds, times, keep_s, fs, ints, held_t, hist_t, hist_i, hits,
                         n_plant, out_i.shape[0], now_s)
     if extra < 0:
         return False
+    spoofed = spoof_bound(kinds, times, n_plant + extra + TICK_LOG_FRAMES, now_s)
+    if spoofed > sp_i.shape[0]:
+        return False
+    extra += spoofed
     if log and lines:
         return g[G_POS] + (TICK_LOG_FRAMES + extra) * prefix.shape[0] <= buf.shape[0]
     return not log or g[G_POS] + TICK_LOG_FRAMES + extra <= lf_t.shape[0]
@@ -354,14 +379,107 @@ def _filtered(kinds: np.ndarray, times: np.ndarray, targets: np.ndarray,
                        in_t, out_i, out_d, n_plant, now_s)
 
 
+#: :func:`take_frame`'s results: not a call's frame, accepted, ignored, rejected
+NOT_PLAIN, TOOK, IGNORED, REJECTED = -1, 0, 1, 2
+
+
+@jit
+def _rejected(g: np.ndarray, gf: np.ndarray, base: int, gf_last: int, code: int,
+              frame_id: int, now_s: float) -> None:
+    """A frame rejected by ``code`` (:data:`CALL_CODES`), counted in ``g``'s receiver block
+    at ``base``, the last one's ID, code and time kept (Receiver._reject's)."""
+    g[base + RX_REJECTED + code] += 1
+    g[base + RX_LAST_ID] = frame_id
+    g[base + RX_LAST_CODE] = code
+    gf[gf_last] = now_s
+
+
+@jit
+def take_frame(tx_i: np.ndarray, rows: np.ndarray, lengths: np.ndarray,
+               scratch: np.ndarray, values: np.ndarray, st: np.ndarray, route: np.ndarray,
+               cf: np.ndarray, g: np.ndarray, gf: np.ndarray, base: int, gf_last: int,
+               frame_id: int, data: np.ndarray, now_s: float) -> int:
+    """One frame through a node's receive checks, as :meth:`dbc.receive.Receiver.receive`
+    takes it (its slots' arrays; ``route``: the node's place of each ID,
+    :meth:`LockstepTicks._routes`): a DBC frame for someone else ignored, one with the
+    node's own ID or not in the DBC rejected (the first a stranger,
+    :func:`dbc.receive.note_stranger` on ``cf``), a frame of one of its messages through
+    :func:`dbc.receive.receive_frame` (frames lost, a second sender's evidence, a
+    rejection); counted in ``g``'s receiver block at ``base``.  Returns :data:`TOOK`
+    (accepted), :data:`IGNORED`, :data:`REJECTED` or :data:`NOT_PLAIN` (the diagnostic
+    servers' IDs, SecOC's: not a call's)."""
+    slot = route[frame_id]
+    if slot == ROUTE_IGNORED:
+        g[base + RX_IGNORED] += 1
+        return IGNORED
+    if slot == ROUTE_OWN:
+        note_stranger(cf, True, now_s)
+        _rejected(g, gf, base, gf_last, CODE_OWN_ID, frame_id, now_s)
+        return REJECTED
+    if slot == ROUTE_UNKNOWN:
+        _rejected(g, gf, base, gf_last, CODE_UNKNOWN_ID, frame_id, now_s)
+        return REJECTED
+    if slot < 0:
+        return NOT_PLAIN
+    code, lost, stranger = receive_frame(tx_i, rows[slot], scratch[slot, :lengths[slot]],
+                                         values[slot, :lengths[slot]], st[slot], data, now_s,
+                                         now_s)
+    g[base + RX_LOST] += lost  # (Receiver._committed's)
+    if stranger:
+        note_stranger(cf, False, now_s)
+    if code != 0:
+        _rejected(g, gf, base, gf_last, code, frame_id, now_s)
+        return REJECTED
+    g[base + RX_ACCEPTED] += 1
+    return TOOK
+
+
+@jit
+def _held(cf: np.ndarray, cell: int, now_s: float, hold_s: float) -> bool:
+    """A stranger (``cf``'s ``cell``) seen at most ``hold_s`` before ``now_s``: still held
+    against it (EcuNode's ID conflict, PlantNode's distrust)."""
+    last = cf[cell]
+    return last == last and now_s - last <= hold_s
+
+
+@jit
+def _spoofed(kinds: np.ndarray, times: np.ndarray, spoof_i: np.ndarray,
+             spoof_raw: np.ndarray, tx_i: np.ndarray, tx_f: np.ndarray, id_rows: np.ndarray,
+             hits: np.ndarray, out_i: np.ndarray, out_d: np.ndarray, n_plant: int,
+             t_ids: np.ndarray, t_seq: np.ndarray, t_out: np.ndarray, slow_out: np.ndarray,
+             slow_lengths: np.ndarray, n_tcu: int, src_i: np.ndarray, src_d: np.ndarray,
+             sp_i: np.ndarray, sp_d: np.ndarray, values: np.ndarray, now_s: float) -> int:
+    """The third sender's frames of the tick (:func:`tools.sim.fault_kernel.spoof_tick`,
+    as :meth:`tools.sim.faults.FaultInjector.inject` makes them) after the plant's frames
+    put on the bus (``out_*``, ``n_plant``) and the TCU's (``n_tcu`` of ``t_seq``), into
+    ``sp_i``, ``sp_d``; how many."""
+    n = 0
+    for f in range(n_plant):
+        src_i[n, 0] = out_i[f, 0]
+        src_i[n, 1] = out_i[f, 1]
+        src_d[n, :out_i[f, 1]] = out_d[f, :out_i[f, 1]]
+        n += 1
+    for f in range(n_tcu):
+        data = _tcu_frame(t_out, slow_out, slow_lengths, t_seq[f]) if t_seq[f] >= 0 \
+            else t_out[0:0]  # (an authenticator: no SecOC in a call with faults)
+        src_i[n, 0] = t_ids[f]
+        src_i[n, 1] = data.shape[0]
+        src_d[n, :data.shape[0]] = data
+        n += 1
+    return spoof_tick(kinds, times, spoof_i, spoof_raw, tx_i, tx_f, id_rows, hits, src_i,
+                      src_d, n, sp_i, sp_d, values, now_s)
+
+
 @jit
 def put_back(s: np.ndarray, d: np.ndarray, mem: np.ndarray, p_tx_i: np.ndarray,
              t_st: np.ndarray, p_st: np.ndarray, t_scratch: np.ndarray, p_scratch: np.ndarray,
              t_values: np.ndarray, p_values: np.ndarray, g: np.ndarray, gf: np.ndarray,
+             t_cf: np.ndarray, p_cf: np.ndarray,
              b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray, b_p_tx_i: np.ndarray,
              b_t_st: np.ndarray, b_p_st: np.ndarray, b_t_scratch: np.ndarray,
              b_p_scratch: np.ndarray, b_t_values: np.ndarray, b_p_values: np.ndarray,
-             b_g: np.ndarray, b_gf: np.ndarray) -> None:
+             b_g: np.ndarray, b_gf: np.ndarray, b_t_cf: np.ndarray,
+             b_p_cf: np.ndarray) -> None:
     """Every array :func:`run_ticks` changes back as it was at its call (``b_*``, the
     copies it took then): a tick that is not plain, or SecOC's check after the call
     (:meth:`LockstepTicks.run`) failing."""
@@ -377,6 +495,8 @@ def put_back(s: np.ndarray, d: np.ndarray, mem: np.ndarray, p_tx_i: np.ndarray,
     p_values[:] = b_p_values
     g[:] = b_g
     gf[:] = b_gf
+    t_cf[:] = b_t_cf
+    p_cf[:] = b_p_cf
 
 
 @jit
@@ -417,13 +537,17 @@ def run_ticks(
         f_held_t: np.ndarray, f_held_i: np.ndarray, f_held_d: np.ndarray,
         f_hist_t: np.ndarray, f_hist_d: np.ndarray, f_hist_i: np.ndarray, f_hits: np.ndarray,
         f_in_i: np.ndarray, f_in_d: np.ndarray, f_in_t: np.ndarray, f_out_i: np.ndarray,
-        f_out_d: np.ndarray, p_frow: np.ndarray, t_route_id: np.ndarray,
+        f_out_d: np.ndarray, f_spoof_i: np.ndarray, f_spoof_raw: np.ndarray,
+        f_id_rows: np.ndarray, f_src_i: np.ndarray, f_src_d: np.ndarray, f_sp_i: np.ndarray,
+        f_sp_d: np.ndarray, f_values: np.ndarray, p_frow: np.ndarray,
+        # each node's routes by ID and its strangers (Receiver.conflicts)
+        t_route_id: np.ndarray, p_route_id: np.ndarray, t_cf: np.ndarray, p_cf: np.ndarray,
         # the glue, and the copies a tick that is not plain is put back from
         g: np.ndarray, gf: np.ndarray, mon: np.ndarray, mon_rows: np.ndarray,
         b_s: np.ndarray, b_d: np.ndarray, b_mem: np.ndarray, b_p_tx_i: np.ndarray,
         b_t_st: np.ndarray, b_p_st: np.ndarray, b_t_scratch: np.ndarray,
         b_p_scratch: np.ndarray, b_t_values: np.ndarray, b_p_values: np.ndarray,
-        b_g: np.ndarray, b_gf: np.ndarray,
+        b_g: np.ndarray, b_gf: np.ndarray, b_t_cf: np.ndarray, b_p_cf: np.ndarray,
         t_us: int, max_ticks: int) -> int:
     """Up to ``max_ticks`` plain ticks after the one at ``t_us`` (each: the driver and
     ``steps`` plant steps of ``step_us``, the driver asked every ``per_call`` of them,
@@ -445,6 +569,8 @@ def run_ticks(
     b_p_values[:] = p_values
     b_g[:] = g
     b_gf[:] = gf
+    b_t_cf[:] = t_cf
+    b_p_cf[:] = p_cf
     for done in range(max_ticks):
         start_us = t_us + done * CONTROL_PERIOD_US
         now_us = start_us + CONTROL_PERIOD_US
@@ -460,7 +586,7 @@ def run_ticks(
         filtering = f_kinds.shape[0] > 0
         if filtering and not _filter_room(f_kinds, f_times, f_keep, f_fs, f_ints, f_held_t,
                                           f_hist_t, f_hist_i, f_hits, p_frames.shape[0],
-                                          f_out_i, log, lines, g, prefix, buf, lf_t,
+                                          f_out_i, f_sp_i, log, lines, g, prefix, buf, lf_t,
                                           now_us / 1e6):
             return done
         plain = True
@@ -484,43 +610,21 @@ def run_ticks(
             if filtering:
                 frame_id = f_out_i[f, 0]
                 data = f_out_d[f, :f_out_i[f, 1]]
-                slot = t_route_id[frame_id]
             else:
                 frame_id = p_frames[f, 0]
                 data = p_out[p_frames[f, 1]:p_frames[f, 2]]
-                slot = p_route[f]
             if log:
                 log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t, frame_id, data,
                           now_s)
-            if slot == ROUTE_IGNORED:
-                g[G_T_IGNORED] += 1
-                continue
-            if slot == ROUTE_UNKNOWN:  # (Receiver.receive's unknown_id)
-                g[G_REJECTED + CODE_UNKNOWN_ID] += 1
-                g[G_LAST_REJECT_ID] = frame_id
-                g[G_LAST_REJECT_CODE] = CODE_UNKNOWN_ID
-                gf[GF_LAST_REJECT_S] = now_s
-                continue
-            if slot < 0:
-                plain = False
-                break
-            code, lost, stranger = receive_frame(codec_tx_i, t_rows[slot],
-                                                 t_scratch[slot, :t_lengths[slot]],
-                                                 t_values[slot, :t_lengths[slot]],
-                                                 t_st[slot], data, now_s, now_s)
-            if stranger or (code != 0 and sec):  # (SecOC: its authenticator is missing then)
-                plain = False
-                break
-            g[G_T_LOST] += lost  # (Receiver._committed's counts)
-            if code != 0:
-                g[G_REJECTED + code] += 1
-                g[G_LAST_REJECT_ID] = frame_id
-                g[G_LAST_REJECT_CODE] = code
-                gf[GF_LAST_REJECT_S] = now_s
-                continue
-            g[G_T_ACCEPTED] += 1
+            got = take_frame(codec_tx_i, t_rows, t_lengths, t_scratch, t_values, t_st,
+                             t_route_id, t_cf, g, gf, G_T_RX, GF_T_LAST_REJECT, frame_id,
+                             data, now_s)
             # (SecOC: the TCU's receive checks took the frame at once, as they take it
-            # with its authenticator right after it, nothing else between)
+            # with its authenticator right after it, nothing else between; not one they
+            # reject: its authenticator is missing then)
+            if got < 0 or (sec and got == REJECTED):
+                plain = False
+                break
             if sec:
                 _authenticator(buf, g, log, lines, prefix, n_prefix, lf_i, lf_d, lf_t,
                                p_auth[f], zeros, rec_i, rec_d, rec_t, 0, p_frames[f, 0], data,
@@ -530,10 +634,9 @@ def run_ticks(
             counter = max(g[G_FAST] + 1, np.int64(np.rint(now_s / CONTROL_PERIOD_S)))
             g[G_FAST] = counter
             g[G_TIMEOUTS] += supervise(t_st, now_s)  # (Receiver.update)
-        if plain:
-            # (no limp-home request: no bench frame; no ID conflict)
+            # (no limp-home request: no bench frame) a stranger seen lately
             load_inputs(mem, t_values, in_rows, in_pos, t_st, required, now_s, g[G_FORCE],
-                        g[G_PROBABILITY], 0, False)
+                        g[G_PROBABILITY], 0, _held(t_cf, CF_LAST, now_s, ID_CONFLICT_HOLD_S))
             step_pack(mem, calv, t_tx_i, t_tx_f, t_out, counter)
             state = mem[MEM.outputs + OUT.tcu_state]
             g[G_STATE_TICKS + state] += 1
@@ -544,7 +647,13 @@ def run_ticks(
                     if rising >> bit & 1:
                         g[G_PLAUSIBLE + bit] += 1
                 g[G_IMPLAUSIBLE] = implausible
-        if plain:
+            # a frame with one of its own IDs from someone else lately: reported at once
+            conflict = _held(t_cf, CF_OWN_LAST, now_s, ID_CONFLICT_HOLD_S)
+            report_now = conflict and g[G_ID_CONFLICT] == 0
+            g[G_ID_CONFLICT] = 1 if conflict else 0
+            g[G_CONFLICT_NOW] = g[G_ID_CONFLICT]
+            if report_now and gf[GF_REPORTED] != gf[GF_REPORTED]:
+                gf[GF_REPORTED] = now_s
             if state == RUN:  # the engine-protection monitor's enable condition
                 if gf[GF_RUN_SINCE] != gf[GF_RUN_SINCE]:
                     gf[GF_RUN_SINCE] = now_s
@@ -566,15 +675,19 @@ def run_ticks(
                     row[MON_LAST + j] = t_st[mon_rows[j], ST_LAST_TIME]
                 for j in range(MEM.target_history - MEM.inputs):
                     row[MON_MEM + j] = mem[MEM.inputs + j]
-                for j in range(G_SIZE - G_REJECTED):
+                for j in range(N_CODES):
                     row[MON_COUNTS + j] = g[G_REJECTED + j]
+                for j in range(len(PLAUSIBILITY_NAMES)):
+                    row[MON_PLAUSIBLE + j] = g[G_PLAUSIBLE + j]
+                row[MON_CONFLICT] = g[G_ID_CONFLICT]
                 g[G_N_MONITOR] += 1
                 g[G_TESTED] = 0
                 g[G_SEEN] = 0
                 g[G_MONITOR_IN] = dtcm.MONITOR_TICKS
-            # the 100 ms frames (EcuNode._slow_message: the codec's raw packer)
+            # the 100 ms frames (EcuNode._slow_message: the codec's raw packer), at once
+            # with a conflict
             n_tcu = n_fast  # the step's frames (with SecOC each secured one's authenticator)
-            if g[G_TICKS] % g[G_SLOW_EVERY] == 0:
+            if g[G_TICKS] % g[G_SLOW_EVERY] == 0 or report_now:
                 g[G_STATUS_COUNTER] += 1
                 g[G_RXERR_COUNTER] += 1
                 for i in range(N_STATUS):
@@ -614,35 +727,68 @@ def run_ticks(
                                        t_ids[f], zeros, rec_i, rec_d, rec_t, 1, t_ids[f - 1],
                                        _tcu_frame(t_out, slow_out, slow_lengths, -t_seq[f] - 1),
                                        now_s)
+            # a third sender's frames (the filter's spoof faults: FaultInjector.inject's)
+            n_spoof = 0
+            if filtering:
+                n_spoof = _spoofed(f_kinds, f_times, f_spoof_i, f_spoof_raw, f_tx_i, f_tx_f,
+                                   f_id_rows, f_hits, f_out_i, f_out_d, n_frames, t_ids, t_seq,
+                                   t_out, slow_out, slow_lengths, n_tcu, f_src_i, f_src_d,
+                                   f_sp_i, f_sp_d, f_values, now_s)
+                if log:
+                    for f in range(n_spoof):
+                        log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t,
+                                  f_sp_i[f, 0], f_sp_d[f, :f_sp_i[f, 1]], now_s)
             for f in range(n_tcu):
-                slot = t_route[f]
-                if slot == -2:  # an authenticator: its frame was taken at once (above)
+                if t_route[f] == -2:  # an authenticator: its frame was taken at once (above)
                     continue
-                if slot < 0:
-                    g[G_P_IGNORED] += 1
-                    continue
-                code, lost, stranger = receive_frame(
-                    codec_tx_i, p_rows[slot], p_scratch[slot, :p_lengths[slot]],
-                    p_values[slot, :p_lengths[slot]], p_st[slot],
-                    _tcu_frame(t_out, slow_out, slow_lengths, t_seq[f]), now_s, now_s)
-                if code != 0 or lost != 0 or stranger:
+                got = take_frame(codec_tx_i, p_rows, p_lengths, p_scratch, p_values, p_st,
+                                 p_route_id, p_cf, g, gf, G_P_RX, GF_P_LAST_REJECT, t_ids[f],
+                                 _tcu_frame(t_out, slow_out, slow_lengths, t_seq[f]), now_s)
+                if got < 0 or (sec and got == REJECTED):
                     plain = False
                     break
-                g[G_P_ACCEPTED] += 1
+            # the third sender's frames reach the plant, then the TCU
+            for f in range(n_spoof):
+                data = f_sp_d[f, :f_sp_i[f, 1]]
+                if take_frame(codec_tx_i, p_rows, p_lengths, p_scratch, p_values, p_st,
+                              p_route_id, p_cf, g, gf, G_P_RX, GF_P_LAST_REJECT, f_sp_i[f, 0],
+                              data, now_s) < 0:
+                    plain = False
+            for f in range(n_spoof):
+                data = f_sp_d[f, :f_sp_i[f, 1]]
+                if take_frame(codec_tx_i, t_rows, t_lengths, t_scratch, t_values, t_st,
+                              t_route_id, t_cf, g, gf, G_T_RX, GF_T_LAST_REJECT, f_sp_i[f, 0],
+                              data, now_s) < 0:
+                    plain = False
         if not plain:  # this tick is Python's: every array back as it was at the call
             put_back(s, d, mem, p_tx_i, t_st, p_st, t_scratch, p_scratch, t_values, p_values,
-                     g, gf, b_s, b_d, b_mem, b_p_tx_i, b_t_st, b_p_st, b_t_scratch,
-                     b_p_scratch, b_t_values, b_p_values, b_g, b_gf)
+                     g, gf, t_cf, p_cf, b_s, b_d, b_mem, b_p_tx_i, b_t_st, b_p_st,
+                     b_t_scratch, b_p_scratch, b_t_values, b_p_values, b_g, b_gf, b_t_cf,
+                     b_p_cf)
             return -done - 1
-        # the plant takes the TCU's frames up (PlantNode.apply_inputs, trusted)
+        # the plant takes the TCU's frames up (PlantNode.apply_inputs: not trusted while
+        # a stranger was seen lately)
+        trusted = not _held(p_cf, CF_LAST, now_s, CONFLICT_HOLD_S)
+        if not trusted:
+            g[G_UNTRUSTED] += 1
+            if gf[GF_UNTRUSTED_FIRST] != gf[GF_UNTRUSTED_FIRST]:
+                gf[GF_UNTRUSTED_FIRST] = now_s
         flags = take_up(s, p_st, p_values, request_row, torque_pos, active_pos, torque_scale,
-                        command_row, ratio_pos, neutral_pos, ratio_scale, True, now_s)
+                        command_row, ratio_pos, neutral_pos, ratio_scale, trusted, now_s)
         g[G_REQUESTING] = flags & 1
         g[G_COMMANDING] = flags >> 1
         if record:
             sample_row(s, PLANT_SOURCES, mem, tcu_sources, scales, table, g[G_ROW], now_s)
             g[G_ROW] += 1
     return max_ticks
+
+
+def _nan(value: float | None) -> float:
+    return np.nan if value is None else value
+
+
+def _none(value: float) -> float | None:
+    return None if value != value else float(value)
 
 
 class CallFaults:
@@ -677,15 +823,19 @@ class CallFaults:
                 np.zeros((1, 8), dtype=np.uint8), np.zeros((1, 1)),
                 np.zeros((1, 1, 9), dtype=np.uint8), np.zeros((1, 2), dtype=np.int64),
                 np.zeros(0, dtype=np.int64))
-            frames: tuple[Any, ...] = (z_i, np.zeros((0, 8), dtype=np.uint8), np.zeros(0),
-                                       z_i, np.zeros((0, 8), dtype=np.uint8))
+            z_2, z_d = np.zeros((0, 2), dtype=np.int64), np.zeros((0, 8), dtype=np.uint8)
+            frames: tuple[Any, ...] = (z_i, z_d, np.zeros(0), z_i, z_d, z_2,
+                                       np.zeros((0, 1), dtype=np.int64),
+                                       np.zeros(1, dtype=np.int64), z_2, z_d, z_2, z_d,
+                                       np.zeros(1))
             rows = np.zeros(len(self.frame_ids), dtype=np.int64)
         else:
             if f.version == self.version:
                 return False
             self.version = f.version
             table = f.tables()
-            frames = (f.in_i, f.in_d, f.in_t, f.out_i, f.out_d)
+            frames = (f.in_i, f.in_d, f.in_t, f.out_i, f.out_d, f.spoof_i, f.spoof_raw,
+                      f.id_rows, f.src_i, f.src_d, f.sp_i, f.sp_d, f.values)
             rows = np.array([f.codec.row[i] for i in self.frame_ids], dtype=np.int64)
             self._kept = f.kept()
             self._copies = tuple(a.copy() for a in self._kept)
@@ -822,16 +972,15 @@ class LockstepTicks:
         self.slow_values = np.zeros(N_SLOW_VALUES, dtype=np.int64)
         #: the call's counts each 100 ms value adds up (_slow_value)
         self.slow_adds = np.full((N_SLOW_VALUES, 2), -1, dtype=np.int64)
-        code_of = {reason: code for code, reason in CALL_CODES.items()}
-        adds = {"RxTimeoutCount": (G_TIMEOUTS,), "RxCrcErrorCount": (code_of["crc"],),
-                "RxUnknownIdCount": (code_of["unknown_id"],),
+        at = {reason: G_REJECTED + code for code, reason in CALL_CODES.items()}
+        adds = {"RxTimeoutCount": (G_TIMEOUTS,), "IdConflict": (G_CONFLICT_NOW,),
+                "RxCrcErrorCount": (at["crc"],), "RxUnknownIdCount": (at["unknown_id"],),
                 # (a stale frame is an alive-counter error: EcuNode.tick)
-                "RxCounterErrorCount": (code_of["counter"], code_of["stale"]),
-                "RxLengthErrorCount": (code_of["length"],),
-                "RxRangeErrorCount": (code_of["range"],)}
+                "RxCounterErrorCount": (at["counter"], at["stale"]),
+                "RxLengthErrorCount": (at["length"],), "RxRangeErrorCount": (at["range"],)}
         for i, name in enumerate(STATUS + RX_ERRORS + AUTH_ERRORS):
             for j, cell in enumerate(adds.get(name, ())):
-                self.slow_adds[i, j] = cell if cell == G_TIMEOUTS else G_REJECTED + cell
+                self.slow_adds[i, j] = cell
         self.gf = np.zeros(GF_SIZE)
         # the fault filter's faults in the calls (not with SecOC: a loss may take an
         # authenticator's frame, a frame changed leaves its authenticator unmatched)
@@ -852,11 +1001,13 @@ class LockstepTicks:
                 for slots in (self.t_slots, self.p_slots)]
         #: the arrays run_ticks changes, and its copies of them as at its call
         self._changed = (plant.state, d.state, core.mem, plant_node._tx_i, t_rx.st, p_rx.st,
-                         t_rx.scratch, p_rx.scratch, t_rx.values, p_rx.values, self.g, self.gf)
+                         t_rx.scratch, p_rx.scratch, t_rx.values, p_rx.values, self.g, self.gf,
+                         t_rx.conflicts, p_rx.conflicts)
         self._backups = (plant.state.copy(), d.state.copy(), core.mem.copy(),
                          plant_node._tx_i[-1].copy(), t_rx.st.copy(), p_rx.st.copy(),
                          t_rx.scratch.copy(), p_rx.scratch.copy(), t_rx.values.copy(),
-                         p_rx.values.copy(), self.g.copy(), self.gf.copy())
+                         p_rx.values.copy(), self.g.copy(), self.gf.copy(),
+                         t_rx.conflicts.copy(), p_rx.conflicts.copy())
         #: SecOC's check after a call failed once (the rest of the run in Python)
         self.sec_failed = False
         self._fixed_head = (plant.state, plant.data, d.kind, d.consts, d.state, d.ts, d.ys, d.zs)
@@ -883,8 +1034,10 @@ class LockstepTicks:
             sampler.writer is not None, sampler.tcu_sources, sampler.scales, sampler.table,
             *self.log.args,
             self.sec, np.zeros(8, dtype=np.uint8), self.rec_i, self.rec_d, self.rec_t)
-        #: ... the fault filter's arguments between (CallFaults.args, then t_route_id) ...
-        self.t_route_id = self._routes(tcu)
+        #: ... the fault filter's arguments between (CallFaults.args), then each node's
+        #: routes by ID and strangers ...
+        self._routes_cf = (self._routes(t_rx, tcu._routed), self._routes(p_rx, ()),
+                           t_rx.conflicts, p_rx.conflicts)
         self._fixed_end = (
             self.g, self.gf, self.mon,
             np.array([slot.index for _, slot in tcu._timeout_slots], dtype=np.int64),
@@ -896,17 +1049,19 @@ class LockstepTicks:
         self.calls_undone = 0
 
     @staticmethod
-    def _routes(tcu: Any) -> np.ndarray:
-        """Each 11-bit ID's place at the TCU, for the fault filter's frames: its slot's
-        row, :data:`ROUTE_IGNORED` (a DBC frame not addressed to it),
-        :data:`ROUTE_UNKNOWN` (not in the DBC: rejected as ``unknown_id``), or
-        :data:`ROUTE_NOT_PLAIN` (its own IDs from someone else, the diagnostic servers'
-        IDs: not a plain tick's)."""
-        rx = tcu.rx
+    def _routes(rx: Any, routed: Any) -> np.ndarray:
+        """Each 11-bit ID's place at a node (its receiver ``rx``; ``routed``: the IDs it
+        hands to its diagnostic servers before the receiver): its slot's row,
+        :data:`ROUTE_IGNORED` (a DBC frame not addressed to it), :data:`ROUTE_UNKNOWN`
+        (not in the DBC: ``unknown_id``), :data:`ROUTE_OWN` (one of its own IDs, from
+        someone else: ``own_id``), or :data:`ROUTE_NOT_PLAIN` (the servers' IDs, SecOC's
+        authenticators: not a call's)."""
         route = np.full(2048, ROUTE_UNKNOWN, dtype=np.int64)
         for frame_id in rx.codec.by_id:
             route[frame_id] = ROUTE_IGNORED
-        for frame_id in (*rx.own_ids, *tcu._routed, *getattr(rx, "_auth_slot", {})):
+        for frame_id in rx.own_ids:
+            route[frame_id] = ROUTE_OWN
+        for frame_id in (*routed, *rx._auth_slot):
             route[frame_id] = ROUTE_NOT_PLAIN
         for frame_id, slot in rx.slots.items():
             route[frame_id] = slot.index
@@ -931,18 +1086,12 @@ class LockstepTicks:
 
     def usable(self, t_us: int) -> bool:
         """The nodes are in a state whose plain ticks :func:`run_ticks` takes after the
-        tick at ``t_us``: a stranger or an impostor seen no longer held against anyone
-        at the next tick (the TCU's ID conflict, the plant's distrust: both end with
-        time, and a plain tick sees none), the TCU's diagnostic servers idle, no XCP;
-        in bench mode no bench frame fresh (none arrives in a plain tick, so none is
-        until the call ends); with SecOC no frame waiting for its authenticator."""
+        tick at ``t_us``: the TCU's diagnostic servers idle, no XCP; in bench mode no
+        bench frame fresh (none arrives in a plain tick, so none is until the call ends);
+        with SecOC no frame waiting for its authenticator."""
         tcu, t_rx, p_rx = self.tcu, self.t_rx, self.p_rx
         now_s = (t_us + CONTROL_PERIOD_US) / 1e6  # (as the SIL's loop computes it)
-        return (all(last is None or now_s - last > ID_CONFLICT_HOLD_S  # (EcuNode's test)
-                    for last in (t_rx.conflict_last_s, t_rx.own_id_last_s))
-                and (p_rx.conflict_last_s is None  # (PlantNode.apply_inputs's test)
-                     or now_s - p_rx.conflict_last_s > CONFLICT_HOLD_S)
-                and tcu.uds.idle
+        return (tcu.uds.idle
                 and not tcu.xcp.pending and not tcu.xcp.daq_running
                 and not (tcu.bench_mode and t_rx.is_fresh("TESTER_Bench", now_s))
                 and not (self.sec and (self.sec_failed or any(
@@ -1007,24 +1156,24 @@ class LockstepTicks:
         code_of = {reason: code for code, reason in CALL_CODES.items()}
         # each period's monitor counts (EcuNode.monitor_counts' order) and plausibility
         # counts: the call's start's plus the call's own
-        adds = rows[:, MON_COUNTS:]
+        adds = rows[:, MON_COUNTS:MON_COUNTS + N_CODES]
         cells = [[code_of["crc"]], [code_of["counter"], code_of["stale"]],
                  [code_of["length"]], [code_of["range"]], [], [], []]
         seen_counts = np.array(counts, dtype=np.int64) + np.stack(
             [adds[:, cell].sum(axis=1) if cell else np.zeros(n) for cell in cells],
             axis=1).astype(np.int64)
-        at = G_PLAUSIBLE - G_REJECTED
         seen_plausible = np.array(plausible, dtype=np.int64) \
-            + adds[:, at:at + len(PLAUSIBILITY_NAMES)].astype(np.int64)
+            + rows[:, MON_PLAUSIBLE:MON_CONFLICT].astype(np.int64)
         moved = np.ones(n, dtype=bool)  # a count moved in the period (the first: unknown)
         moved[1:] = (np.diff(seen_counts, axis=0) != 0).any(axis=1) \
             | (np.diff(seen_plausible, axis=0) != 0).any(axis=1)
         last = rows[:, MON_LAST:MON_MEM]
         timeout_s = np.array([slot.timeout_s for _, slot in tcu._timeout_slots])
-        # what else the monitors look at: the flags, each message timed out (none
-        # never received), the plausibility bits
+        # what else the monitors look at: the flags, the ID conflict (the node's, the
+        # step's input), each message timed out (none never received), the plausibility
+        # bits
         key = np.concatenate([
-            rows[:, [MON_TESTED, MON_CLAMPED]],
+            rows[:, [MON_TESTED, MON_CLAMPED, MON_CONFLICT, MON_MEM + IN.id_conflict]],
             rows[:, MON_NOW:MON_NOW + 1] - last > timeout_s,
             np.isneginf(last),
             rows[:, MON_MEM + n_in + OUT.implausible:MON_MEM + n_in + OUT.implausible + 1]],
@@ -1037,7 +1186,7 @@ class LockstepTicks:
                 dtc.maybe_save(row[MON_NOW])
                 continue
             mem = np.array(row[MON_MEM:MON_COUNTS], dtype=np.int64)
-            tcu.monitor_period(row[MON_NOW], False, MonitorSeen(
+            tcu.monitor_period(row[MON_NOW], bool(row[MON_CONFLICT]), MonitorSeen(
                 mem[:n_in], mem[n_in:], row[MON_LAST:MON_MEM],
                 bool(row[MON_TESTED]), bool(row[MON_CLAMPED]),
                 tuple(seen_counts[k].tolist()), tuple(seen_plausible[k].tolist())))
@@ -1056,23 +1205,30 @@ class LockstepTicks:
             self._full_times = d.full_times
             self._call = bound(run_ticks, self.steps, self.step_us, self.per_call,
                                *self._fixed_head, d.full_times, *self._fixed_tail,
-                               *self.faults.args, self.t_route_id, *self._fixed_end,
+                               *self.faults.args, *self._routes_cf, *self._fixed_end,
                                rest=(0, 0))
-        # (every cell in one assignment: G_* in order; the per-call counts start at 0)
-        g[:] = (tcu._fast_counter, tcu.ticks, tcu._monitor_in, tcu._slow_every,
-                tcu._protection_tested, tcu._protection_seen, tcu.force_mode,
-                tcu.probability_raw, tcu._implausible, 0, 0, 0, 0, 0, 0, 0,
-                self.sampler.rows, 0, plant_node._slow_sent, tcu._status[3][0],
-                tcu._rx_errors[3][0], 0,
-                tcu._auth_errors[3][0] if self.sec else 0, 0, 0, *tcu.state_ticks,
-                *[0] * (G_SIZE - G_REJECTED))
+        # (the per-call counts start at 0)
+        g[:] = 0
+        g[G_FAST], g[G_TICKS], g[G_MONITOR_IN], g[G_SLOW_EVERY] = \
+            tcu._fast_counter, tcu.ticks, tcu._monitor_in, tcu._slow_every
+        g[G_TESTED], g[G_SEEN] = tcu._protection_tested, tcu._protection_seen
+        g[G_FORCE], g[G_PROBABILITY] = tcu.force_mode, tcu.probability_raw
+        g[G_IMPLAUSIBLE], g[G_ID_CONFLICT] = tcu._implausible, tcu._id_conflict
+        g[G_ROW], g[G_SLOW_SENT] = self.sampler.rows, plant_node._slow_sent
+        g[G_STATUS_COUNTER], g[G_RXERR_COUNTER] = tcu._status[3][0], tcu._rx_errors[3][0]
+        g[G_AUTHERR_COUNTER] = tcu._auth_errors[3][0] if self.sec else 0
+        g[G_STATE_TICKS:G_STATE_TICKS + 4] = tcu.state_ticks
         self.faults.take()
         c = self.t_rx.counts
         self.slow_values[:] = (tcu.overruns, tcu.deadline_misses, c.timeouts,
-                               int(tcu.bench_mode), 0,  # (no ID conflict: usable())
+                               int(tcu.bench_mode), 0,  # (the conflict: G_CONFLICT_NOW)
                                c.crc, c.counter + c.stale, c.length, c.range, c.unknown_id,
                                c.auth_missing, c.auth_mac, c.auth_freshness)
-        self.gf[GF_RUN_SINCE] = np.nan if tcu._run_since_s is None else tcu._run_since_s
+        gf = self.gf
+        gf[:] = 0.0
+        gf[GF_RUN_SINCE] = _nan(tcu._run_since_s)
+        gf[GF_REPORTED] = _nan(tcu.id_conflict_reported_s)
+        gf[GF_UNTRUSTED_FIRST] = _nan(plant_node.untrusted_first_s)
         done = self._call(t_us, max_ticks)
         if done < 0:  # tick -done - 1 was not plain, and the call undone: the ones before it
             done = -done - 1
@@ -1095,38 +1251,41 @@ class LockstepTicks:
         tcu._monitor_in = v[G_MONITOR_IN]
         tcu._protection_tested = bool(v[G_TESTED])
         tcu._protection_seen = bool(v[G_SEEN])
-        tcu._id_conflict = False  # (none in the call's ticks: usable())
+        tcu._id_conflict = bool(v[G_ID_CONFLICT])
+        tcu.id_conflict_reported_s = _none(gf[GF_REPORTED])
+        plant_node.untrusted_ticks += v[G_UNTRUSTED]
+        plant_node.untrusted_first_s = _none(gf[GF_UNTRUSTED_FIRST])
         tcu.state_ticks[:] = v[G_STATE_TICKS:G_STATE_TICKS + 4]
         tcu._status[3][0] = v[G_STATUS_COUNTER]
         tcu._rx_errors[3][0] = v[G_RXERR_COUNTER]
         if self.sec:
             tcu._auth_errors[3][0] = v[G_AUTHERR_COUNTER]
         plant_node._slow_sent = v[G_SLOW_SENT]
-        run_since = float(self.gf[GF_RUN_SINCE])
-        tcu._run_since_s = None if run_since != run_since else run_since
+        tcu._run_since_s = _none(gf[GF_RUN_SINCE])
         self.sampler.rows = v[G_ROW]
         plant_node.tcu_requesting = bool(v[G_REQUESTING])
         plant_node.tcu_commanding = bool(v[G_COMMANDING])
         # (the frames' values are in the receivers' values, which the slots' raw are)
-        counts = self.t_rx.counts
         before = tcu.monitor_counts()
         plausible_before = list(tcu.plausibility_counts.values())
-        counts.lost_frames += v[G_T_LOST]
-        counts.timeouts += v[G_TIMEOUTS]
-        for code, reason in CALL_CODES.items():  # (Receiver._reject's counts)
-            if v[G_REJECTED + code]:
-                setattr(counts, reason, getattr(counts, reason) + v[G_REJECTED + code])
-        if v[G_LAST_REJECT_CODE]:
-            self.t_rx.last_reject = (float(self.gf[GF_LAST_REJECT_S]), v[G_LAST_REJECT_ID],
-                                     CALL_CODES[v[G_LAST_REJECT_CODE]])
+        self.t_rx.counts.timeouts += v[G_TIMEOUTS]
+        for rx, base, last in ((self.t_rx, G_T_RX, GF_T_LAST_REJECT),
+                               (self.p_rx, G_P_RX, GF_P_LAST_REJECT)):
+            counts = rx.counts  # (Receiver._reject's and _committed's counts)
+            counts.accepted += v[base + RX_ACCEPTED]
+            counts.ignored += v[base + RX_IGNORED]
+            counts.lost_frames += v[base + RX_LOST]
+            for code, reason in CALL_CODES.items():
+                if v[base + RX_REJECTED + code]:
+                    setattr(counts, reason,
+                            getattr(counts, reason) + v[base + RX_REJECTED + code])
+            if v[base + RX_LAST_CODE]:
+                rx.last_reject = (float(gf[last]), v[base + RX_LAST_ID],
+                                  CALL_CODES[v[base + RX_LAST_CODE]])
+            rx.sync_slots()
         tcu._implausible = v[G_IMPLAUSIBLE]
         for bit, name in enumerate(PLAUSIBILITY_NAMES):
             tcu.plausibility_counts[name] += v[G_PLAUSIBLE + bit]
-        for rx, accepted, ignored in ((self.t_rx, G_T_ACCEPTED, G_T_IGNORED),
-                                      (self.p_rx, G_P_ACCEPTED, G_P_IGNORED)):
-            rx.counts.accepted += v[accepted]
-            rx.counts.ignored += v[ignored]
-            rx.sync_slots()
         self.log.write(v[G_POS], v[G_FRAMES])
         self._monitor_periods(int(v[G_N_MONITOR]), before, plausible_before)
         return int(done)
@@ -1149,7 +1308,9 @@ def run_plant_ticks(
         f_held_t: np.ndarray, f_held_i: np.ndarray, f_held_d: np.ndarray,
         f_hist_t: np.ndarray, f_hist_d: np.ndarray, f_hist_i: np.ndarray, f_hits: np.ndarray,
         f_in_i: np.ndarray, f_in_d: np.ndarray, f_in_t: np.ndarray, f_out_i: np.ndarray,
-        f_out_d: np.ndarray, p_frow: np.ndarray,
+        f_out_d: np.ndarray, f_spoof_i: np.ndarray, f_spoof_raw: np.ndarray,
+        f_id_rows: np.ndarray, f_src_i: np.ndarray, f_src_d: np.ndarray, f_sp_i: np.ndarray,
+        f_sp_d: np.ndarray, f_values: np.ndarray, p_frow: np.ndarray,
         g: np.ndarray, t_us: int, max_ticks: int) -> int:
     """:func:`run_ticks` for the plant alone on the bus (no TCU: the CVT on its own map,
     the automatic): up to ``max_ticks`` ticks after the one at ``t_us``, each the driver
@@ -1169,7 +1330,7 @@ def run_plant_ticks(
         filtering = f_kinds.shape[0] > 0
         if filtering and not _filter_room(f_kinds, f_times, f_keep, f_fs, f_ints, f_held_t,
                                           f_hist_t, f_hist_i, f_hits, p_frames.shape[0],
-                                          f_out_i, log, lines, g, prefix, buf, lf_t,
+                                          f_out_i, f_sp_i, log, lines, g, prefix, buf, lf_t,
                                           now_us / 1e6):
             return done
         at_us = start_us

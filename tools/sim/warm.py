@@ -63,34 +63,42 @@ def _compile_group(group: str) -> None:
 
 
 def _change_a_frame() -> None:
-    """The fault filter as the python-can lane calls it (its ``process``:
-    :func:`tools.sim.fault_kernel.filter_tick` from Python)."""
+    """The fault filter as the python-can lane calls it (its ``process`` and ``inject``:
+    :func:`tools.sim.fault_kernel.filter_tick` and ``spoof_tick`` from Python), and a
+    receiver's note of a stranger (:func:`dbc.receive.note_stranger`)."""
     import can  # start-up: as EcuNode above
+    import numpy as np  # start-up: as EcuNode above
 
+    from dbc.receive import N_CF, note_stranger  # start-up: as EcuNode above
     from tools.sim.faults import parse_faults  # start-up: as EcuNode above
 
     codec = default_codec()
     spec = codec.message("PLANT_Driver")
-    injector = parse_faults(["crc@0-1"])
+    injector = parse_faults(["crc@0-1", "spoof@0-1:PLANT_Driver.PedalPosition=1"])
     assert injector is not None
-    injector.process([can.Message(arbitration_id=spec.frame_id, is_extended_id=False,
-                                  data=codec.pack_raw(spec, [0] * len(spec.signals)))], 0.5)
+    sent = injector.process([can.Message(arbitration_id=spec.frame_id, is_extended_id=False,
+                                         data=codec.pack_raw(spec, [0] * len(spec.signals)))],
+                            0.5)
+    injector.inject(sent, 0.5)  # (spoof_tick)
+    note_stranger(np.full(N_CF, np.nan), True, 0.5)  # (a receiver's stranger)
 
 
 def _roots() -> tuple[Any, ...]:
     """The root of each group's tree: the kernels the loop calls (their callees are
     compiled with them)."""
     # start-up: the kernels' modules only when the cache is checked, not for --help
+    from dbc.receive import note_stranger  # (a receiver's stranger, from Python)
     from ecu.node import load_inputs, step_pack
     from plant_emulator.node import pack_due, take_up
     from plant_emulator.physics import steady_fuel_grid  # (the summary's static optimum)
     from tools.logio.csv_kernel import format_rows  # (signals.csv)
     from tools.metrics.optimum_kernel import least_fuel  # (the static optimum's search)
-    from tools.sim.fault_kernel import filter_room, filter_tick  # (the fault filter's)
+    from tools.sim.fault_kernel import filter_room, filter_tick, spoof_tick  # (the filter's)
     from tools.sim.lockstep_kernel import run_plant_ticks, run_ticks  # (the lock-step lane)
 
     return (step_pack, load_inputs, drive_advance, pack_due, take_up, steady_fuel_grid,
-            least_fuel, format_rows, filter_tick, filter_room, run_ticks, run_plant_ticks)
+            least_fuel, format_rows, filter_tick, filter_room, spoof_tick, note_stranger,
+            run_ticks, run_plant_ticks)
 
 
 def kernels_missing() -> bool:
