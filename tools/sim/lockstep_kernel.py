@@ -395,6 +395,38 @@ def _rejected(g: np.ndarray, gf: np.ndarray, base: int, gf_last: int, code: int,
 
 
 @jit
+def _routed(g: np.ndarray, gf: np.ndarray, base: int, gf_last: int, cf: np.ndarray,
+            slot: int, frame_id: int, now_s: float) -> int:
+    """:func:`take_frame` of a frame of none of the node's messages (``slot`` < 0)."""
+    if slot == ROUTE_IGNORED:
+        g[base + RX_IGNORED] += 1
+        return IGNORED
+    if slot == ROUTE_OWN:
+        note_stranger(cf, True, now_s)
+        _rejected(g, gf, base, gf_last, CODE_OWN_ID, frame_id, now_s)
+        return REJECTED
+    if slot == ROUTE_UNKNOWN:
+        _rejected(g, gf, base, gf_last, CODE_UNKNOWN_ID, frame_id, now_s)
+        return REJECTED
+    return NOT_PLAIN
+
+
+@jit
+def _took(g: np.ndarray, gf: np.ndarray, base: int, gf_last: int, cf: np.ndarray,
+          code: int, lost: int, stranger: bool, frame_id: int, now_s: float) -> int:
+    """:func:`take_frame` after :func:`dbc.receive.receive_frame` gave ``code``, ``lost``,
+    ``stranger`` (Receiver._committed's counts)."""
+    g[base + RX_LOST] += lost
+    if stranger:
+        note_stranger(cf, False, now_s)
+    if code != 0:
+        _rejected(g, gf, base, gf_last, code, frame_id, now_s)
+        return REJECTED
+    g[base + RX_ACCEPTED] += 1
+    return TOOK
+
+
+@jit
 def take_frame(tx_i: np.ndarray, rows: np.ndarray, lengths: np.ndarray,
                scratch: np.ndarray, values: np.ndarray, st: np.ndarray, route: np.ndarray,
                cf: np.ndarray, g: np.ndarray, gf: np.ndarray, base: int, gf_last: int,
@@ -407,31 +439,18 @@ def take_frame(tx_i: np.ndarray, rows: np.ndarray, lengths: np.ndarray,
     :func:`dbc.receive.receive_frame` (frames lost, a second sender's evidence, a
     rejection); counted in ``g``'s receiver block at ``base``.  Returns :data:`TOOK`
     (accepted), :data:`IGNORED`, :data:`REJECTED` or :data:`NOT_PLAIN` (the diagnostic
-    servers' IDs, SecOC's: not a call's)."""
+    servers' IDs, SecOC's: not a call's).  (:func:`run_ticks` has its lines inline for
+    the frames of every tick: a call with this many arrays costs.)"""
     slot = route[frame_id]
-    if slot == ROUTE_IGNORED:
-        g[base + RX_IGNORED] += 1
-        return IGNORED
-    if slot == ROUTE_OWN:
-        note_stranger(cf, True, now_s)
-        _rejected(g, gf, base, gf_last, CODE_OWN_ID, frame_id, now_s)
-        return REJECTED
-    if slot == ROUTE_UNKNOWN:
-        _rejected(g, gf, base, gf_last, CODE_UNKNOWN_ID, frame_id, now_s)
-        return REJECTED
     if slot < 0:
-        return NOT_PLAIN
+        return _routed(g, gf, base, gf_last, cf, slot, frame_id, now_s)
     code, lost, stranger = receive_frame(tx_i, rows[slot], scratch[slot, :lengths[slot]],
                                          values[slot, :lengths[slot]], st[slot], data, now_s,
                                          now_s)
-    g[base + RX_LOST] += lost  # (Receiver._committed's)
-    if stranger:
-        note_stranger(cf, False, now_s)
-    if code != 0:
-        _rejected(g, gf, base, gf_last, code, frame_id, now_s)
-        return REJECTED
-    g[base + RX_ACCEPTED] += 1
-    return TOOK
+    if code == 0 and lost == 0 and not stranger:
+        g[base + RX_ACCEPTED] += 1
+        return TOOK
+    return _took(g, gf, base, gf_last, cf, code, lost, stranger, frame_id, now_s)
 
 
 @jit
@@ -616,9 +635,19 @@ def run_ticks(
             if log:
                 log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t, frame_id, data,
                           now_s)
-            got = take_frame(codec_tx_i, t_rows, t_lengths, t_scratch, t_values, t_st,
-                             t_route_id, t_cf, g, gf, G_T_RX, GF_T_LAST_REJECT, frame_id,
-                             data, now_s)
+            slot = t_route_id[frame_id]  # (take_frame's, inline)
+            if slot < 0:
+                got = _routed(g, gf, G_T_RX, GF_T_LAST_REJECT, t_cf, slot, frame_id, now_s)
+            else:
+                code, lost, stranger = receive_frame(
+                    codec_tx_i, t_rows[slot], t_scratch[slot, :t_lengths[slot]],
+                    t_values[slot, :t_lengths[slot]], t_st[slot], data, now_s, now_s)
+                got = TOOK
+                if code == 0 and lost == 0 and not stranger:
+                    g[G_T_RX + RX_ACCEPTED] += 1
+                else:
+                    got = _took(g, gf, G_T_RX, GF_T_LAST_REJECT, t_cf, code, lost, stranger,
+                                frame_id, now_s)
             # (SecOC: the TCU's receive checks took the frame at once, as they take it
             # with its authenticator right after it, nothing else between; not one they
             # reject: its authenticator is missing then)
@@ -741,9 +770,20 @@ def run_ticks(
             for f in range(n_tcu):
                 if t_route[f] == -2:  # an authenticator: its frame was taken at once (above)
                     continue
-                got = take_frame(codec_tx_i, p_rows, p_lengths, p_scratch, p_values, p_st,
-                                 p_route_id, p_cf, g, gf, G_P_RX, GF_P_LAST_REJECT, t_ids[f],
-                                 _tcu_frame(t_out, slow_out, slow_lengths, t_seq[f]), now_s)
+                slot = p_route_id[t_ids[f]]  # (take_frame's, inline)
+                if slot < 0:
+                    got = _routed(g, gf, G_P_RX, GF_P_LAST_REJECT, p_cf, slot, t_ids[f], now_s)
+                else:
+                    code, lost, stranger = receive_frame(
+                        codec_tx_i, p_rows[slot], p_scratch[slot, :p_lengths[slot]],
+                        p_values[slot, :p_lengths[slot]], p_st[slot],
+                        _tcu_frame(t_out, slow_out, slow_lengths, t_seq[f]), now_s, now_s)
+                    got = TOOK
+                    if code == 0 and lost == 0 and not stranger:
+                        g[G_P_RX + RX_ACCEPTED] += 1
+                    else:
+                        got = _took(g, gf, G_P_RX, GF_P_LAST_REJECT, p_cf, code, lost,
+                                    stranger, t_ids[f], now_s)
                 if got < 0 or (sec and got == REJECTED):
                     plain = False
                     break
