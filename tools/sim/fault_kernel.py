@@ -209,6 +209,20 @@ def _babble_owed(kinds: np.ndarray, times: np.ndarray, fs: np.ndarray, dt_s: flo
 
 
 @jit
+def filter_idle(kinds: np.ndarray, times: np.ndarray, keep_s: float, fs: np.ndarray,
+                ints: np.ndarray, now_s: float) -> bool:
+    """Whether :func:`filter_tick` at ``now_s`` would pass every frame as it came and add
+    none, keeping nothing but the tick's time (no fault active, no frame held back, no
+    history kept); the caller then keeps the tick's time (``fs[F_LAST]``) instead."""
+    if ints[I_HELD] or keep_s > 0.0:
+        return False
+    for j in range(kinds.shape[0]):
+        if _active(times, j, now_s):
+            return False
+    return True
+
+
+@jit
 def filter_room(kinds: np.ndarray, times: np.ndarray, keep_s: float, fs: np.ndarray,
                 ints: np.ndarray, held_t: np.ndarray, hist_t: np.ndarray,
                 hist_i: np.ndarray, hits: np.ndarray, n_in: int, out_rows: int,

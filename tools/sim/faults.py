@@ -69,6 +69,7 @@ from tools.sim.fault_kernel import (
     MT_N,
     N_FLOATS,
     N_INTS,
+    filter_idle,
     filter_room,
     filter_tick,
     spoof_tick,
@@ -363,7 +364,7 @@ class FaultInjector:
         # the held frames', the history's and a tick's frames' arrays (grown as needed:
         # _room), and the kernels bound to them (at the first tick: _bind)
         delays = [f.arg or 0.0 for f in faults if f.kind == "delay"]
-        self._arrays(held=max(1, sum(8 * (math.ceil(ms / 10.0) + 2) for ms in delays)),
+        self._arrays(held=max(16, sum(8 * (math.ceil(ms / 10.0) + 2) for ms in delays)),
                      kept=math.ceil((self._keep + 0.1) / 0.01) + 8 if self._keep else 1,
                      frames=16, out=256)
 
@@ -403,6 +404,7 @@ class FaultInjector:
         self.version = getattr(self, "version", -1) + 1
         self._tick: Any = None
         self._room: Any = None
+        self._idle: Any = None
 
     def tables(self) -> tuple[Any, ...]:
         """:func:`tools.sim.fault_kernel.filter_tick`'s arguments up to ``hits`` (the
@@ -497,6 +499,12 @@ class FaultInjector:
         (:func:`tools.sim.fault_kernel.filter_tick`): what goes on the bus, a frame passed
         unchanged as it came, one changed as a new frame with its timestamp, one held
         back, replayed or added at ``now_s``."""
+        if self._tick is None:
+            self._bind()
+        if self._idle(now_s):  # (nothing to do: as it would pass them)
+            self.fs[fault_kernel.F_LAST] = now_s
+            self._plant_sent = list(frames)
+            return list(frames)
         n_in = len(frames)
         if n_in > self.in_t.shape[0]:
             self._arrays(self.held_t.shape[0], self.hist_t.shape[1], 2 * n_in,
@@ -540,6 +548,8 @@ class FaultInjector:
         self._room = bound(filter_room, self.kinds, self.times, self._keep, self.fs,
                            self.ints, self.held_t, self.hist_t, self.hist_i, self.hits,
                            rest=(0, 0, 0.0))
+        self._idle = bound(filter_idle, self.kinds, self.times, self._keep, self.fs,
+                           self.ints, rest=(0.0,))
 
 
 #: at most this many faults in one run: each is looked at for every frame of every tick

@@ -104,7 +104,14 @@ from ecu.node import (
 )
 from plant_emulator.drivers import D_N_FULL, drive_advance
 from plant_emulator.node import CONFLICT_HOLD_S, pack_due, take_up
-from tools.sim.fault_kernel import filter_room, filter_tick, spoof_bound, spoof_tick
+from tools.sim.fault_kernel import (
+    F_LAST,
+    filter_idle,
+    filter_room,
+    filter_tick,
+    spoof_bound,
+    spoof_tick,
+)
 from tools.sim.sil_kernel import PLANT_SOURCES, sample_row
 
 # the glue's integer cells (``g``)
@@ -602,11 +609,14 @@ def run_ticks(
                 or (g[G_MONITOR_IN] == 1 and g[G_N_MONITOR] >= mon.shape[0]) \
                 or (sec and g[G_N_SIGNED] + TICK_SIGNED > rec_t.shape[0]):
             return done
-        filtering = f_kinds.shape[0] > 0
-        if filtering and not _filter_room(f_kinds, f_times, f_keep, f_fs, f_ints, f_held_t,
-                                          f_hist_t, f_hist_i, f_hits, p_frames.shape[0],
-                                          f_out_i, f_sp_i, log, lines, g, prefix, buf, lf_t,
-                                          now_us / 1e6):
+        # the fault filter (FaultInjector.process's), but where it would pass the frames
+        # as they come; room for its frames first
+        through = f_kinds.shape[0] > 0 and not filter_idle(f_kinds, f_times, f_keep, f_fs,
+                                                            f_ints, now_us / 1e6)
+        if through and not _filter_room(f_kinds, f_times, f_keep, f_fs, f_ints, f_held_t,
+                                        f_hist_t, f_hist_i, f_hits, p_frames.shape[0],
+                                        f_out_i, f_sp_i, log, lines, g, prefix, buf, lf_t,
+                                        now_us / 1e6):
             return done
         plain = True
         at_us = start_us  # the driver asked every per_call steps (Driver.drive)
@@ -619,14 +629,16 @@ def run_ticks(
         n_plant = pack_due(s, p_tx_i, p_tx_f, p_out, g[G_SLOW_SENT:G_SLOW_SENT + 1], fast_ms,
                            slow_ms, tick_ms)
         n_frames = n_plant
-        if filtering:  # through the fault filter (FaultInjector.process's)
+        if through:
             n_frames = _filtered(f_kinds, f_times, f_targets, f_range, f_state, f_tx_i,
                                  f_tx_f, f_keep, f_mt, f_fs, f_ints, f_held_t, f_held_i,
                                  f_held_d, f_hist_t, f_hist_d, f_hist_i, f_hits, f_in_i,
                                  f_in_d, f_in_t, f_out_i, f_out_d, p_frames, p_frow, p_out,
                                  n_plant, now_s)
+        elif f_kinds.shape[0]:
+            f_fs[F_LAST] = now_s  # (the filter idle: filter_idle)
         for f in range(n_frames):
-            if filtering:
+            if through:
                 frame_id = f_out_i[f, 0]
                 data = f_out_d[f, :f_out_i[f, 1]]
             else:
@@ -758,7 +770,7 @@ def run_ticks(
                                        now_s)
             # a third sender's frames (the filter's spoof faults: FaultInjector.inject's)
             n_spoof = 0
-            if filtering:
+            if through:
                 n_spoof = _spoofed(f_kinds, f_times, f_spoof_i, f_spoof_raw, f_tx_i, f_tx_f,
                                    f_id_rows, f_hits, f_out_i, f_out_d, n_frames, t_ids, t_seq,
                                    t_out, slow_out, slow_lengths, n_tcu, f_src_i, f_src_d,
@@ -1367,11 +1379,14 @@ def run_plant_ticks(
                 or (log and lines and g[G_POS] + TICK_LOG_FRAMES * prefix.shape[0] > buf.shape[0]) \
                 or (log and not lines and g[G_POS] + TICK_LOG_FRAMES > lf_t.shape[0]):
             return done
-        filtering = f_kinds.shape[0] > 0
-        if filtering and not _filter_room(f_kinds, f_times, f_keep, f_fs, f_ints, f_held_t,
-                                          f_hist_t, f_hist_i, f_hits, p_frames.shape[0],
-                                          f_out_i, f_sp_i, log, lines, g, prefix, buf, lf_t,
-                                          now_us / 1e6):
+        # the fault filter (FaultInjector.process's), but where it would pass the frames
+        # as they come; room for its frames first
+        through = f_kinds.shape[0] > 0 and not filter_idle(f_kinds, f_times, f_keep, f_fs,
+                                                            f_ints, now_us / 1e6)
+        if through and not _filter_room(f_kinds, f_times, f_keep, f_fs, f_ints, f_held_t,
+                                        f_hist_t, f_hist_i, f_hits, p_frames.shape[0],
+                                        f_out_i, f_sp_i, log, lines, g, prefix, buf, lf_t,
+                                        now_us / 1e6):
             return done
         at_us = start_us
         while at_us < now_us:
@@ -1381,7 +1396,7 @@ def run_plant_ticks(
         n_plant = pack_due(s, p_tx_i, p_tx_f, p_out, g[G_SLOW_SENT:G_SLOW_SENT + 1], fast_ms,
                            slow_ms, now_us // 1000)
         n_prefix = put_prefix(prefix, now_s + offset_s, channel) if log and lines else 0
-        if filtering:  # through the fault filter, logged
+        if through:  # through the fault filter, logged
             n_frames = _filtered(f_kinds, f_times, f_targets, f_range, f_state, f_tx_i,
                                  f_tx_f, f_keep, f_mt, f_fs, f_ints, f_held_t, f_held_i,
                                  f_held_d, f_hist_t, f_hist_d, f_hist_i, f_hits, f_in_i,
@@ -1391,10 +1406,13 @@ def run_plant_ticks(
                 for f in range(n_frames):
                     log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t,
                               f_out_i[f, 0], f_out_d[f, :f_out_i[f, 1]], now_s)
-        elif log:
-            for f in range(n_plant):
-                log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t, p_frames[f, 0],
-                          p_out[p_frames[f, 1]:p_frames[f, 2]], now_s)
+        else:
+            if f_kinds.shape[0]:
+                f_fs[F_LAST] = now_s  # (the filter idle: filter_idle)
+            if log:
+                for f in range(n_plant):
+                    log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t,
+                              p_frames[f, 0], p_out[p_frames[f, 1]:p_frames[f, 2]], now_s)
         if record:
             sample_row(s, PLANT_SOURCES, tcu_mem, tcu_sources, scales, table, g[G_ROW], now_s)
             g[G_ROW] += 1

@@ -93,11 +93,17 @@ def _roots() -> tuple[Any, ...]:
     from plant_emulator.physics import steady_fuel_grid  # (the summary's static optimum)
     from tools.logio.csv_kernel import format_rows  # (signals.csv)
     from tools.metrics.optimum_kernel import least_fuel  # (the static optimum's search)
-    from tools.sim.fault_kernel import filter_room, filter_tick, spoof_tick  # (the filter's)
+    from tools.sim.fault_kernel import (  # (the fault filter's)
+        filter_idle,
+        filter_room,
+        filter_tick,
+        spoof_tick,
+    )
     from tools.sim.lockstep_kernel import run_plant_ticks, run_ticks  # (the lock-step lane)
 
     return (step_pack, load_inputs, drive_advance, pack_due, take_up, steady_fuel_grid,
-            least_fuel, format_rows, filter_tick, filter_room, spoof_tick, note_stranger,
+            least_fuel, format_rows, filter_tick, filter_room, filter_idle, spoof_tick,
+            note_stranger,
             run_ticks, run_plant_ticks)
 
 
