@@ -54,7 +54,7 @@ from dbc.binding import bind, bind_message
 from dbc.codec import Codec, Packer
 from dbc.frames import FrameMaker
 from dbc.kernel import pack_physical
-from dbc.receive import Receiver, inputs_valid_at
+from dbc.receive import CF_LAST, CF_OWN_LAST, Receiver, inputs_valid_at
 from dbc.secoc import SecOc
 from ecu import dtc as dtcm
 from ecu import uds
@@ -276,6 +276,7 @@ class EcuNode:
         #: the IDs :meth:`receive` hands to the UDS server or the XCP slave
         self._routed = frozenset((uds.PHYSICAL_ID, uds.FUNCTIONAL_ID, self._xcp_command_id))
         self._rx_receive = self.rx.receive
+        self._conflicts = self.rx.conflicts  # (read every tick)
         # compile (or load from numba's cache) now, on scratch copies, not in the
         # first real-time cycle
         step_pack(self.core.mem.copy(), self.core.calv, self._tx_i, self._tx_f,
@@ -367,8 +368,8 @@ class EcuNode:
                 force_mode = server.io_force_mode
             if server.io_probability_raw is not None:
                 probability = server.io_probability_raw
-        last = self.rx.conflict_last_s
-        conflict = last is not None and now_s - last <= ID_CONFLICT_HOLD_S
+        # a stranger seen lately (the receiver's conflicts: NaN never, and so not held)
+        conflict = now_s - self._conflicts.item(CF_LAST) <= ID_CONFLICT_HOLD_S
         self._load_inputs(now_s, force_mode, probability, limp, conflict)
 
     def tick(self, now_s: float) -> list[can.Message]:
@@ -400,8 +401,7 @@ class EcuNode:
                 if rising >> bit & 1:
                     self.plausibility_counts[name] += 1
             self._implausible = implausible
-        last_own = self.rx.own_id_last_s
-        conflict = last_own is not None and now_s - last_own <= ID_CONFLICT_HOLD_S
+        conflict = now_s - self._conflicts.item(CF_OWN_LAST) <= ID_CONFLICT_HOLD_S  # (NaN: no)
         report_now = conflict and not self._id_conflict
         self._id_conflict = conflict
         if report_now and self.id_conflict_reported_s is None:

@@ -29,7 +29,7 @@ from dbc import kernel as dbc_kernel
 from dbc.binding import bind, bind_message
 from dbc.codec import Codec
 from dbc.frames import FrameMaker
-from dbc.receive import Receiver, fresh_at
+from dbc.receive import CF_LAST, Receiver, fresh_at
 from dbc.secoc import SECURED, SecOc
 from plant_emulator.layout import S
 from plant_emulator.plant import Plant
@@ -213,8 +213,8 @@ class PlantNode:
         the freshest TCU frames (or none)."""
         if self._is_at or not self.use_tcu:
             return
-        conflict_s = self.rx.conflict_last_s
-        trusted = conflict_s is None or now_s - conflict_s > CONFLICT_HOLD_S
+        # (the receiver's last stranger: NaN never, and then trusted)
+        trusted = not now_s - self.rx.conflicts.item(CF_LAST) <= CONFLICT_HOLD_S
         if not trusted:  # the engine follows the pedal: never more than it asks
             self.untrusted_ticks += 1
             if self.untrusted_first_s is None:
