@@ -46,10 +46,11 @@ a frame with a node's own ID or a second sender's evidence is a stranger
 (:func:`dbc.receive.note_stranger` on the receiver's ``conflicts``), and the TCU's ID
 conflict (its input, ``TCU_Status`` at once, the report's time) and the plant's distrust
 follow from those times as :class:`ecu.node.EcuNode` and
-:class:`plant_emulator.node.PlantNode` decide them.  With SecOC a call runs only the filter's quiet ticks,
-those before the next fault's window (:meth:`tools.sim.faults.FaultInjector.quiet_ticks`),
-in which the filter passes the frames unchanged and keeps nothing of them; the windows
-go through the filter in Python.
+:class:`plant_emulator.node.PlantNode` decide them.  With SecOC a call runs only the
+filter's quiet ticks, those before the next fault's window
+(:meth:`tools.sim.faults.FaultInjector.quiet_ticks`), in which the filter passes the
+frames unchanged and keeps nothing of them; the windows go through the filter in Python
+(a receiver's decision there depends on a MAC, computed after the call).
 
 It takes only *plain* ticks: no frame for the TCU's diagnostic servers, and with SecOC
 every frame accepted.  Each receiver's rejections (by :func:`dbc.receive.receive_frame`'s

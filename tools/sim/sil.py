@@ -524,8 +524,9 @@ def run_sil(
     # compiled call (tools.sim.lockstep_kernel), the others in direct_tick (tick with a
     # tester)
     batch: LockstepTicks | PlantTicks | None = None
-    # a fault filter's quiet ticks (none of its faults in reach) go in the call too, and
-    # a tester's (it sends nothing, nothing for it comes)
+    # a fault filter's quiet ticks (none of its faults in reach) go in the call too (with
+    # SecOC; else the call runs the filter itself: below), and a tester's (it sends
+    # nothing, nothing for it comes)
     quiet = getattr(frame_filter, "quiet_ticks", None)
     tester_quiet = getattr(tester, "quiet_ticks", None)
     # the call logs candump -L lines itself (from 2**20 s on: put_seconds), or hands a
