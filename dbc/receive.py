@@ -548,6 +548,9 @@ class Receiver:
         #: the strangers seen (``CF_*``, :func:`note_stranger`; the lock-step lane's
         #: kernel writes them too): read as :attr:`own_id_last_s` ... :attr:`conflict_last_s`
         self.conflicts = np.full(N_CF, np.nan)
+        # (its compiled note loaded now, on a scratch copy, not at a real-time node's first
+        # stranger)
+        note_stranger(self.conflicts.copy(), True, 0.0)
         self.slots: dict[int, RxSlot] = {}
         self.secoc = secoc
         auth_names = set(SECURED.values())

@@ -61,6 +61,8 @@ def run(args: argparse.Namespace) -> int:
 
     check_faults(args.fault)
     injector = parse_faults(args.fault, seed=args.seed, where="--fault")
+    if injector is not None:
+        injector.prepare()  # its kernels now, not in the first real-time tick
 
     params = load_vehicle(args)
     driver, _ = load_driver(args, params)

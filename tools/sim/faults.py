@@ -540,6 +540,16 @@ class FaultInjector:
         self._plant_sent = out
         return out
 
+    def prepare(self) -> None:
+        """Load (or compile) the filter's kernels now, not at the first tick of a real-time
+        loop (``cvtbench plant``): :meth:`process`'s bound kernels, :meth:`inject`'s."""
+        if self._tick is None:
+            self._bind()
+        spoof_tick(self.kinds, self.times, self.spoof_i, self.spoof_raw, self.codec.tx_i,
+                   self.codec.tx_f, self.id_rows, self.hits, np.zeros((0, 2), dtype=np.int64),
+                   np.zeros((0, 64), dtype=np.uint8), 0, np.zeros((0, 2), dtype=np.int64),
+                   np.zeros((0, 64), dtype=np.uint8), np.zeros(self.spoof_raw.shape[1]), -1.0)
+
     def _bind(self) -> None:
         """:func:`~tools.sim.fault_kernel.filter_tick` and ``filter_room`` bound to this
         filter's arrays (called every tick: no dispatch, :func:`cvtbase.jit.bound`)."""
