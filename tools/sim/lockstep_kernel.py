@@ -534,10 +534,10 @@ def run_ticks(
         ys: np.ndarray, zs: np.ndarray, full_times: np.ndarray,
         # the plant's frames (pack_due) and where they go at the TCU
         p_tx_i: np.ndarray, p_tx_f: np.ndarray, p_out: np.ndarray, p_frames: np.ndarray,
-        fast_ms: int, slow_ms: int, p_route: np.ndarray, p_auth: np.ndarray,
+        fast_ms: int, slow_ms: int, p_auth: np.ndarray,
         # the TCU: its memory, calibration, frames (step_pack), receiver
         mem: np.ndarray, calv: np.ndarray, t_tx_i: np.ndarray, t_tx_f: np.ndarray,
-        t_out: np.ndarray, t_seq: np.ndarray, t_ids: np.ndarray, t_route: np.ndarray,
+        t_out: np.ndarray, t_seq: np.ndarray, t_ids: np.ndarray,
         n_fast: int, codec_tx_i: np.ndarray,
         codec_tx_f: np.ndarray, slow_rows: np.ndarray, slow_lengths: np.ndarray,
         status_pos: np.ndarray, rxerr_pos: np.ndarray, autherr_pos: np.ndarray,
@@ -781,7 +781,7 @@ def run_ticks(
                         log_frame(buf, g, lines, prefix, n_prefix, lf_i, lf_d, lf_t,
                                   f_sp_i[f, 0], f_sp_d[f, :f_sp_i[f, 1]], now_s)
             for f in range(n_tcu):
-                if t_route[f] == -2:  # an authenticator: its frame was taken at once (above)
+                if t_seq[f] < 0:  # an authenticator: its frame was taken at once (above)
                     continue
                 slot = p_route_id[t_ids[f]]  # (take_frame's, inline)
                 if slot < 0:
@@ -985,10 +985,10 @@ class LockstepTicks:
         plant, t_rx, p_rx = plant_node.plant, tcu.rx, plant_node.rx
         self.t_rx, self.p_rx = t_rx, p_rx
         frames = np.array(plant_node._frames, dtype=np.int64)
-        self.p_route = self._route(p_rx, t_rx, frames[:, 0])
+        t_routes = self._routes(t_rx, tcu._routed)
         #: SecOC: both nodes authenticate their frames (each its own freshness values)
         self.sec = tcu.secoc is not None
-        if self.sec != (plant_node.secoc is not None) or (self.sec and (self.p_route < 0).any()):
+        if self.sec != (plant_node.secoc is not None) or (self.sec and (t_routes[frames[:, 0]] < 0).any()):
             raise ValueError("SecOC on one node only, or a secured frame the other ignores")
         auth_of = tcu.secoc.auth_of if self.sec else {}
         self.p_auth = np.array([auth_of[i].frame_id if i in auth_of else -1
@@ -1010,11 +1010,6 @@ class LockstepTicks:
         ids += [spec.frame_id for spec in slow_specs]
         self.t_seq = np.array(seq, dtype=np.int64)
         self.t_ids = np.array(ids, dtype=np.int64)
-        # where each goes at the plant (-2: an authenticator, its frame taken at once)
-        routes = iter(self._route(t_rx, p_rx, np.array(
-            [i for code, i in zip(seq, ids, strict=True) if code >= 0], dtype=np.int64)).tolist())
-        self.t_route = np.array([-2 if code < 0 else next(routes) for code in seq],
-                                dtype=np.int64)
         self.t_slots = list(t_rx.slots.values())
         self.p_slots = list(p_rx.slots.values())
         request, command = p_rx.slot("TCU_EngineRequest"), p_rx.slot("TCU_Command")
@@ -1066,9 +1061,9 @@ class LockstepTicks:
         self._fixed_head = (plant.state, plant.data, d.kind, d.consts, d.state, d.ts, d.ys, d.zs)
         self._fixed_tail = (
             plant_node._tx_i, plant_node._tx_f, plant_node._out, frames,
-            plant_node._fast_period_ms, plant_node._slow_period_ms, self.p_route, self.p_auth,
+            plant_node._fast_period_ms, plant_node._slow_period_ms, self.p_auth,
             core.mem, core.calv, tcu._tx_i, tcu._tx_f, tcu._frames, self.t_seq, self.t_ids,
-            self.t_route, self.n_fast, codec.tx_i, codec.tx_f,
+            self.n_fast, codec.tx_i, codec.tx_f,
             np.array([codec.row[spec.frame_id] for spec in slow_specs], dtype=np.int64),
             np.array([spec.length for spec in slow_specs], dtype=np.int64),
             *(np.array(frame[2], dtype=np.int64) for frame in slow),
@@ -1089,7 +1084,7 @@ class LockstepTicks:
             self.sec, np.zeros(8, dtype=np.uint8), self.rec_i, self.rec_d, self.rec_t)
         #: ... the fault filter's arguments between (CallFaults.args), then each node's
         #: routes by ID and strangers ...
-        self._routes_cf = (self._routes(t_rx, tcu._routed), self._routes(p_rx, ()),
+        self._routes_cf = (t_routes, self._routes(p_rx, ()),
                            t_rx.conflicts, p_rx.conflicts)
         self._fixed_end = (
             self.g, self.gf, self.mon,
@@ -1119,23 +1114,6 @@ class LockstepTicks:
         for frame_id, slot in rx.slots.items():
             route[frame_id] = slot.index
         return route
-
-    @staticmethod
-    def _route(sender_rx: Any, receiver_rx: Any, ids: np.ndarray) -> np.ndarray:
-        """Per frame: its slot's row at the receiver, or -1 where the receiver ignores it
-        (a DBC frame not addressed to it); ValueError for any other kind (not a plain
-        tick's)."""
-        route = []
-        for frame_id in ids.tolist():
-            slot = receiver_rx.slots.get(frame_id)
-            if slot is not None:  # (a secured one's authenticator right after it)
-                route.append(slot.index)
-            elif slot is None and frame_id not in receiver_rx.own_ids \
-                    and frame_id in receiver_rx.codec.by_id:
-                route.append(-1)
-            else:
-                raise ValueError(f"frame 0x{frame_id:X}: not a plain tick's")
-        return np.array(route, dtype=np.int64)
 
     def usable(self, t_us: int) -> bool:
         """The nodes are in a state whose plain ticks :func:`run_ticks` takes after the
