@@ -17,6 +17,7 @@ import pytest
 from dbc.codec import default_codec
 from tests.conftest import machine
 from tests.flat import nested_values
+from tests.timed import attempts
 from tools.logio.logs import read_log
 
 pytestmark = pytest.mark.realtime
@@ -72,65 +73,42 @@ def _log_is_complete(path: Path) -> np.ndarray:
     return frames.arbitration_id
 
 
-#: a gap this long on every message at once is the host stopping all processes
-HOST_STALL_S = 0.020
-ATTEMPTS = 3
-
-
-def host_stalls(log: Path) -> list[float]:
-    """Times at which every periodic 10 ms message of the log had a gap over
-    HOST_STALL_S at once: the whole machine (a VM's host) stopped, not one of
-    our processes, which run on separate cores at real-time priority."""
-    frames, _ = read_log(log)
-    gaps = []
-    for frame_id in (0x110, 0x111, 0xA0, 0xA1):
-        t = frames.timestamp_s[frames.arbitration_id == frame_id]
-        d = np.diff(t)
-        gaps.append([(a, a + g) for a, g in zip(t[:-1], d, strict=True) if g > HOST_STALL_S])
-    stalls = []
-    for start, end in gaps[0]:
-        if all(any(s < end and start < e for s, e in other) for other in gaps[1:]):
-            stalls.append(float(start))
-    return stalls
-
-
 @pytest.fixture(scope="module")
 def hil_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One 20 s HIL run. A run with deadline misses is repeated (up to 3 runs in
-    all) only when every message stalled at the same moment: that is the host,
-    not our timing; a miss without such a stall fails at once."""
-    for attempt in range(1, ATTEMPTS + 1):
+    """One 20 s HIL run, which the tests below judge. A run that failed (hil's exit
+    code), missed a deadline or lost a cycle is run again (up to tests.timed.ATTEMPTS
+    runs) only when the host paused a CPU meanwhile (tools.rt.hostwatch): a failure
+    with no such pause is the tests' to report at once."""
+
+    def run(attempt: int) -> tuple[Path, int, str]:
         out = tmp_path_factory.mktemp(f"hil{attempt}")
         with machine(exclusive=True):
             proc = _hil(out, "--duration", str(RUN_S), "--cycle", "manhattan_bus")
-            stdout, stderr = proc.communicate(timeout=RUN_S + 90)
-        assert proc.returncode == 0, stderr
+            _, stderr = proc.communicate(timeout=RUN_S + 90)
+        return out, proc.returncode, stderr
+
+    def judge(result: tuple[Path, int, str]) -> str | None:
+        out, code, stderr = result
+        if code != 0:
+            return f"exit code {code}: {stderr.strip().splitlines()[-1:]}"
         summary = json.loads((out / "summary.json").read_text())
-        if summary["tcu_deadline_misses"] == 0:
-            return out
-        stalls = host_stalls(out / "bus.log")
-        if not stalls:
-            return out  # misses of our own making: the tests below report them
-        print(f"hil run {attempt}: {summary['tcu_deadline_misses']} deadline misses during "
-              f"host-wide stalls at {stalls}; running again")
+        if summary["tcu_deadline_misses"]:
+            return f"{summary['tcu_deadline_misses']} deadline misses"
+        if max(summary[f"timing_{name}_p99_jitter_ms"]
+               for name in ("TCU_Command", "PLANT_Driver")) >= 10.0:
+            return "a p99 period error of a cycle or more"
+        return None
+
+    out, code, stderr = attempts(run, judge)
+    assert code == 0, stderr
     return out
 
 
-def test_host_stall_detector_sees_a_common_gap_only(tmp_path: Path) -> None:
-    lines = []
-    for k in range(300):
-        t = k * 0.01 + (0.05 if k >= 150 else 0.0)  # every message stops 50 ms at 1.5 s
-        for frame_id in ("110", "111", "0A0", "0A1"):
-            lines.append(f"({t:.6f}) vcan0 {frame_id}#0000000000000000")
-    log = tmp_path / "stall.log"
-    log.write_text("\n".join(lines) + "\n")
-    assert host_stalls(log) == [pytest.approx(1.49)]
-    lines = [line for line in lines if " 0A0#" not in line or float(line[1:9]) < 1.0
-             or float(line[1:9]) > 1.2]  # only the TCU stops (0.2 s gap at 1 s)
-    log.write_text("\n".join(lines) + "\n")
-    assert host_stalls(log) == [pytest.approx(1.49)]
+#: the tests of the module's one run: that run is judged, and run again, by its fixture
+of_the_run = pytest.mark.flaky(reruns=0)
 
 
+@of_the_run
 def test_hil_writes_log_signals_and_summary(hil_run: Path) -> None:
     for name in ("bus.log", "signals.csv", "summary.json"):
         assert (hil_run / name).is_file(), name
@@ -151,6 +129,7 @@ def test_hil_writes_log_signals_and_summary(hil_run: Path) -> None:
     assert summary["run_calibration_yaml_sha256"] == hashlib.sha256(cal).hexdigest()
 
 
+@of_the_run
 def test_a_run_to_its_end_is_not_interrupted_in_any_file(hil_run: Path) -> None:
     """One notion of "interrupted" (Ctrl-C or SIGTERM cut the run): hil ends its
     nodes with their end-of-run request, not with SIGINT."""
@@ -160,6 +139,7 @@ def test_a_run_to_its_end_is_not_interrupted_in_any_file(hil_run: Path) -> None:
         assert json.loads((hil_run / name).read_text())["interrupted"] is False, name
 
 
+@of_the_run
 def test_hil_draws_the_plots_sim_draws_from_its_recording(hil_run: Path) -> None:
     """overview.png, tracking.png and engine_map.png, as sim writes them, drawn from
     the signals decoded from hil's own bus.log (docs/OUTPUTS.md)."""
@@ -171,6 +151,7 @@ def test_hil_draws_the_plots_sim_draws_from_its_recording(hil_run: Path) -> None
         assert name in listed, name
 
 
+@of_the_run
 def test_hil_tcu_stays_in_run_after_start_up_without_deadline_misses(hil_run: Path) -> None:
     summary = json.loads((hil_run / "summary.json").read_text())
     assert summary["tcu_deadline_misses"] == 0
@@ -192,6 +173,7 @@ def test_hil_tcu_stays_in_run_after_start_up_without_deadline_misses(hil_run: Pa
     assert plant.min() - times[0] < 10.0  # the plant up within 10 s of the TCU
 
 
+@of_the_run
 def test_hil_tcu_frames_keep_their_cycle_time(hil_run: Path) -> None:
     """The 10 ms frames keep their period (median) and no cycle is lost (p99 period
     error under a cycle). The p99 figure itself is printed here and measured by
@@ -239,6 +221,7 @@ def test_sigterm_stops_everything_and_leaves_a_closed_log(tmp_path: Path, whole_
     assert not list(tmp_path.glob("*.png"))
 
 
+@of_the_run
 def test_hil_tcu_reports_its_loop_timing_in_tcu_status(hil_run: Path) -> None:
     summary = json.loads((hil_run / "summary.json").read_text())
     frames, _ = read_log(hil_run / "bus.log")

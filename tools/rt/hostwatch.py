@@ -1,0 +1,234 @@
+"""A watch on the machine itself: did the host (a VM's hypervisor, the kernel) stop a CPU
+for longer than a node's cycle while real-time nodes ran?
+
+One watcher process per usable CPU, pinned to it, on SCHED_FIFO above every node
+(:data:`WATCH_PRIORITY`; the nodes run at 10, hil at 11). It wakes every
+:data:`PERIOD_S` and notes each wake-up later than :data:`NOTE_LATE_S`. Nothing of ours
+can delay it: on its CPU it preempts every node and tool, and it does no work. So a
+late wake-up is time the CPU was taken from the whole machine (a VM's vCPU not run by
+its host: the ``steal`` column of /proc/stat), or a kernel section that does not yield.
+A node's deadline miss or an input timeout at the same moment is the host's doing, not
+the node's.
+
+The tests of wall-clock timing run a watch beside the processes they time
+(:class:`HostWatch`) and run a timing check again only when the host paused a CPU
+during it (tests/system/timed.py); ``python -m tools.rt.hostwatch --seconds S`` watches
+for S seconds and prints what it saw.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+
+#: above every node and hil (10 and 11 by default): nothing of ours preempts it
+WATCH_PRIORITY = 90
+#: how often each watcher wakes (s)
+PERIOD_S = 0.002
+#: a wake-up this late is noted (s)
+NOTE_LATE_S = 0.005
+#: a pause this long (s) costs a 10 ms node two cycles: deadline misses, and its
+#: frames bunched after the gap (a counter early against time, an input near its
+#: 45 ms timeout)
+PAUSE_S = 0.020
+
+
+@dataclass(frozen=True)
+class Pause:
+    """A wake-up of the watcher on ``cpu`` ``late_s`` late, at wall time ``wall_s``."""
+
+    cpu: int
+    wall_s: float
+    late_s: float
+
+
+def steal_ticks() -> int | None:
+    """The machine's stolen time so far, in USER_HZ ticks (/proc/stat; None elsewhere)."""
+    try:
+        with open("/proc/stat") as handle:
+            fields = handle.readline().split()
+        return int(fields[8])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def watch(cpu: int, path: Path, seconds: float | None) -> None:
+    """Wake every PERIOD_S on ``cpu`` and append ``cpu wall late`` for each wake-up later
+    than NOTE_LATE_S to ``path``, until SIGTERM, ``seconds`` or the parent's end."""
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when it ends
+    os.sched_setaffinity(0, {cpu})
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(WATCH_PRIORITY))
+    parent = os.getppid()
+    with path.open("a", buffering=1) as out:
+        out.write(f"# cpu {cpu} watching\n")
+        start = next_s = time.monotonic()
+        k = 0
+        while not stop:
+            next_s += PERIOD_S
+            wait = next_s - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            late = time.monotonic() - next_s
+            if late > NOTE_LATE_S:
+                out.write(f"{cpu} {time.time() - late:.6f} {late:.6f}\n")
+                next_s = time.monotonic()  # from now on: one pause noted once
+            k += 1
+            if k % 250 == 0 and (os.getppid() != parent
+                                 or (seconds is not None and next_s - start > seconds)):
+                break
+
+
+class HostWatch:
+    """A watcher on every usable CPU while the ``with`` block runs (none where real-time
+    scheduling or CPU pinning is refused: :attr:`problem` says why).
+
+    :meth:`pauses` are the CPUs' pauses so far; :meth:`summary` a line for a report."""
+
+    def __init__(self) -> None:
+        self.problem: str | None = None
+        self._procs: list[subprocess.Popen[bytes]] = []
+        self._dir = Path(tempfile.mkdtemp(prefix="cvtbench-hostwatch-"))
+        self._path = self._dir / "pauses.txt"
+        self._steal0: int | None = None
+        self._steal1: int | None = None
+        self._t0 = self._t1 = 0.0
+        #: what the watchers noted, read at the stop (None: still watching)
+        self._seen: str | None = None
+
+    def __enter__(self) -> HostWatch:
+        self._t0 = time.monotonic()
+        self._steal0 = steal_ticks()
+        if not hasattr(os, "sched_setaffinity"):
+            self.problem = "no CPU pinning on this system"
+            return self
+        for cpu in sorted(os.sched_getaffinity(0)):
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "tools.rt.hostwatch", "--cpu", str(cpu),
+                 "--file", str(self._path)],
+                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            self._procs.append(proc)
+        # each says it is watching (or fails: no real-time scheduling)
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end:
+            if any(p.poll() is not None for p in self._procs):
+                err = b"".join(p.stderr.read() if p.stderr and p.poll() is not None else b""
+                               for p in self._procs).decode(errors="replace").strip()
+                self.problem = err.splitlines()[-1] if err else "a watcher ended at its start"
+                self._stop()
+                return self
+            if self._path.exists() and self._path.read_text().count("watching") \
+                    >= len(self._procs):
+                return self
+            time.sleep(0.02)
+        self.problem = "the watchers did not start within 10 s"
+        self._stop()
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.stop()
+
+    def stop(self) -> None:
+        """End the watch (what it saw stays readable; once)."""
+        if self._t1:
+            return
+        self._t1 = time.monotonic()
+        self._steal1 = steal_ticks()
+        self._stop()
+        try:
+            self._seen = self._path.read_text() if self._path.exists() else ""
+            self._path.unlink(missing_ok=True)
+            self._dir.rmdir()
+        except OSError:
+            pass
+
+    def _stop(self) -> None:
+        for proc in self._procs:
+            if proc.poll() is None:
+                proc.terminate()
+        for proc in self._procs:
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            if proc.stderr:
+                proc.stderr.close()
+        self._procs = []
+
+    def pids(self) -> list[int]:
+        """The watchers' process IDs, one per CPU in CPU order (none once stopped)."""
+        return [proc.pid for proc in self._procs]
+
+    def pauses(self, at_least_s: float = PAUSE_S) -> list[Pause]:
+        """Every CPU's pauses of ``at_least_s`` or more so far, in time order."""
+        if self._seen is not None:
+            seen = self._seen
+        else:
+            seen = self._path.read_text() if self._path.exists() else ""
+        out = []
+        for line in seen.splitlines():
+            if line.startswith("#") or not line.strip():
+                continue
+            cpu, wall, late = line.split()
+            if float(late) >= at_least_s:
+                out.append(Pause(int(cpu), float(wall), float(late)))
+        return sorted(out, key=lambda p: p.wall_s)
+
+    def summary(self) -> str:
+        """One line: the pauses of a cycle or more, the longest, the time stolen."""
+        if self.problem:
+            return f"no watch on the host ({self.problem})"
+        pauses = self.pauses()
+        steal1 = self._steal1 if self._t1 else steal_ticks()
+        t1 = self._t1 or time.monotonic()
+        steal = ("" if self._steal0 is None or steal1 is None else
+                 f"; {(steal1 - self._steal0) * 10} ms of CPU time stolen by the host "
+                 f"in {t1 - self._t0:.0f} s")
+        if not pauses:
+            return f"the host paused no CPU for {PAUSE_S * 1e3:.0f} ms or more{steal}"
+        longest = max(p.late_s for p in pauses)
+        return (f"the host paused a CPU {len(pauses)} times for {PAUSE_S * 1e3:.0f} ms or "
+                f"more (the longest {longest * 1e3:.0f} ms){steal}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m tools.rt.hostwatch",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("--cpu", type=int, help="(a watcher: the CPU it watches)")
+    parser.add_argument("--file", help="(a watcher: where it notes its pauses)")
+    parser.add_argument("--seconds", type=float, default=10.0,
+                        help="watch every CPU this long and print what was seen")
+    args = parser.parse_args(argv)
+    if args.cpu is not None:
+        try:
+            watch(args.cpu, Path(args.file), None)
+        except PermissionError:
+            print("no permission for real-time scheduling (needs root or CAP_SYS_NICE)",
+                  file=sys.stderr)
+            return 1
+        except OSError as exc:
+            print(f"watching CPU {args.cpu} refused ({exc.strerror})", file=sys.stderr)
+            return 1
+        return 0
+    with HostWatch() as host:
+        if host.problem is None:
+            time.sleep(args.seconds)
+    print(host.summary())
+    for pause in host.pauses():
+        print(f"  cpu {pause.cpu} at {pause.wall_s:.3f}: {pause.late_s * 1e3:.1f} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
