@@ -116,52 +116,9 @@ def machine(exclusive: bool) -> Iterator[None]:
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def _realtime(item: pytest.Item) -> bool:
-    return item.get_closest_marker("realtime") is not None
-
-
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Every wall-clock test is run again (up to tests.timed.ATTEMPTS in all) when it
-    failed while the host paused a CPU: pytest-rerunfailures with that condition."""
-    from tests.timed import ATTEMPTS, host_paused
-
-    for item in items:
-        if _realtime(item) and item.get_closest_marker("flaky") is None:
-            item.add_marker(pytest.mark.flaky(reruns=ATTEMPTS - 1, condition=host_paused(item)))
-
-
-@pytest.hookimpl(tryfirst=True)
-def pytest_runtest_setup(item: pytest.Item) -> None:
-    """A wall-clock test's watch on the host starts before its fixtures (a module's timed
-    run among them) and ends after their teardown."""
-    if _realtime(item):
-        from tests.timed import start_watch
-
-        start_watch(item)
-
-
-@pytest.hookimpl(wrapper=True)
-def pytest_runtest_teardown(item: pytest.Item, nextitem: pytest.Item | None) -> Any:
-    try:
-        return (yield)
-    finally:
-        if _realtime(item):
-            from tests.timed import stop_watch
-
-            stop_watch(item)
-
-
-@pytest.hookimpl(wrapper=True)
-def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Any:
-    """A failed wall-clock test's report says what the host did meanwhile."""
-    report = yield
-    if report.failed and _realtime(item):
-        from tests.timed import WATCH
-
-        host = item.stash.get(WATCH, None)
-        if host is not None:
-            report.sections.append(("host watch", host.summary()))
-    return report
+#: tests.timed: a wall-clock test that failed while the host paused a CPU is run again;
+#: pytester: tests/system/test_timed_rerun.py runs a pytest session of its own
+pytest_plugins = ["tests.timed", "pytester"]
 
 
 @pytest.fixture(autouse=True)

@@ -116,6 +116,10 @@ def test_hil_writes_log_signals_and_summary(hil_run: Path) -> None:
     assert nested_values(summary) == {}  # flat, SPEC contract 3
     assert summary["hil_interface"] == "remote"
     assert summary["hil_channel"].startswith("ws://127.0.0.1:")
+    # what the host did meanwhile (a watcher on each of the 2 CPUs here)
+    assert summary["host_watch"] == "watched"
+    assert summary["host_pauses"] >= 0 and summary["host_pause_max_ms"] >= 0.0
+    assert (summary["host_pauses"] == 0) == (summary["host_pause_max_ms"] < 20.0)
     assert summary["duration_s"] > RUN_S - 3
     assert summary["distance_km"] > 0.01
     # the run describes itself like a sim run: run_* keys and the TCU's calibration

@@ -46,6 +46,7 @@ from tools.logio.recorder import log_name
 from tools.report.outputs import OutputDir, write_json
 from tools.report.plots_style import RunInfo
 from tools.report.run_plots import write_run_plots
+from tools.rt.hostwatch import HostWatch
 from tools.rt.procs import (
     START_TIMEOUT_S,
     Child,
@@ -317,6 +318,10 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
     #: seconds from the start of the run to each child's ready line
     ready_after: dict[str, float] = {}
     t_start = time.monotonic()
+    wall_begin: float | None = None
+    # a watcher on each CPU above every node: did the host pause a CPU during the run
+    # (tools/rt/hostwatch.py)? Not on one CPU (an emulated guest: its cost is a node's)
+    host = HostWatch().start() if usable_cpus() >= 2 else None
     with OutputDir(setup.out) as out:
         own = OwnPriority(0)  # raised once every child is started (below)
         work = out.path("")
@@ -433,6 +438,8 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                         and not outcome.interrupted and not signals.requested())
                 stop(child, end_signal=END_OF_RUN_SIGNAL if ends else None)
             own.restore()  # the summary below at normal priority
+            if host is not None:
+                host.stop()
             ready_after["stopped"] = round(time.monotonic() - t_start, 3)
             for child in children:
                 child.stderr_path.unlink(missing_ok=True)
@@ -483,8 +490,15 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
                 summary[f"{name}_fault_{kind}_frames"] = n
         if "tcu_deadline_misses" in summary:
             summary["deadline_misses"] = summary["tcu_deadline_misses"]
+        if host is None:
+            summary["host_watch"] = "one CPU: not watched"
+        else:
+            summary.update(host.keys(wall_begin or 0.0, run_wall_end or time.time()))
         if outcome.problem is None and not outcome.interrupted and run_wall_end is not None:
             outcome.problem = run_problem(summary, run_wall_end, run_wall_s, setup.faults)
+            if outcome.problem is not None and summary.get("host_pauses") and host is not None:
+                outcome.problem += (f"; meanwhile {host.summary(wall_begin or 0.0, run_wall_end)}"
+                                    " (a loaded machine or its VM's host, not the nodes)")
         summary["hil_problem"] = outcome.problem
         write_json(out.path("summary.json"), summary)
         if setup.plots and columns:

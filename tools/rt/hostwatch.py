@@ -106,6 +106,10 @@ class HostWatch:
         self._seen: str | None = None
 
     def __enter__(self) -> HostWatch:
+        return self.start()
+
+    def start(self) -> HostWatch:
+        """Start a watcher on every usable CPU and wait (up to 10 s) until each watches."""
         self._t0 = time.monotonic()
         self._steal0 = steal_ticks()
         if not hasattr(os, "sched_setaffinity"):
@@ -115,7 +119,8 @@ class HostWatch:
             proc = subprocess.Popen(
                 [sys.executable, "-m", "tools.rt.hostwatch", "--cpu", str(cpu),
                  "--file", str(self._path)],
-                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                start_new_session=True)  # (a terminal's Ctrl-C is not theirs: see stop)
             self._procs.append(proc)
         # each says it is watching (or fails: no real-time scheduling)
         end = time.monotonic() + 10.0
@@ -170,8 +175,10 @@ class HostWatch:
         """The watchers' process IDs, one per CPU in CPU order (none once stopped)."""
         return [proc.pid for proc in self._procs]
 
-    def pauses(self, at_least_s: float = PAUSE_S) -> list[Pause]:
-        """Every CPU's pauses of ``at_least_s`` or more so far, in time order."""
+    def pauses(self, at_least_s: float = PAUSE_S, since_wall_s: float = 0.0,
+               until_wall_s: float = float("inf")) -> list[Pause]:
+        """Every CPU's pauses of ``at_least_s`` or more so far (that began between the two
+        wall-clock times), in time order."""
         if self._seen is not None:
             seen = self._seen
         else:
@@ -181,25 +188,46 @@ class HostWatch:
             if line.startswith("#") or not line.strip():
                 continue
             cpu, wall, late = line.split()
-            if float(late) >= at_least_s:
+            if float(late) >= at_least_s and since_wall_s <= float(wall) <= until_wall_s:
                 out.append(Pause(int(cpu), float(wall), float(late)))
         return sorted(out, key=lambda p: p.wall_s)
 
-    def summary(self) -> str:
-        """One line: the pauses of a cycle or more, the longest, the time stolen."""
+    def steal_ms(self) -> int | None:
+        """CPU time the host took from this machine (all CPUs) since the start (ms; None
+        where /proc/stat has no steal column)."""
+        steal1 = self._steal1 if self._t1 else steal_ticks()
+        if self._steal0 is None or steal1 is None:
+            return None
+        return (steal1 - self._steal0) * 10
+
+    def summary(self, since_wall_s: float = 0.0, until_wall_s: float = float("inf")) -> str:
+        """One line: the pauses of PAUSE_S or more (between the two wall-clock times), the
+        longest, the time stolen since the start."""
         if self.problem:
             return f"no watch on the host ({self.problem})"
-        pauses = self.pauses()
-        steal1 = self._steal1 if self._t1 else steal_ticks()
-        t1 = self._t1 or time.monotonic()
-        steal = ("" if self._steal0 is None or steal1 is None else
-                 f"; {(steal1 - self._steal0) * 10} ms of CPU time stolen by the host "
-                 f"in {t1 - self._t0:.0f} s")
+        pauses = self.pauses(PAUSE_S, since_wall_s, until_wall_s)
+        stolen = self.steal_ms()
+        span = (self._t1 or time.monotonic()) - self._t0
+        steal = "" if stolen is None else \
+            f"; {stolen} ms of CPU time stolen by the host in {span:.0f} s"
         if not pauses:
             return f"the host paused no CPU for {PAUSE_S * 1e3:.0f} ms or more{steal}"
         longest = max(p.late_s for p in pauses)
-        return (f"the host paused a CPU {len(pauses)} times for {PAUSE_S * 1e3:.0f} ms or "
-                f"more (the longest {longest * 1e3:.0f} ms){steal}")
+        times = "once" if len(pauses) == 1 else f"{len(pauses)} times"
+        return (f"the host paused a CPU {times} for {PAUSE_S * 1e3:.0f} ms or more "
+                f"(the longest {longest * 1e3:.0f} ms){steal}")
+
+    def keys(self, since_wall_s: float = 0.0, until_wall_s: float = float("inf")
+             ) -> dict[str, object]:
+        """summary.json's ``host_*`` keys (``cvtbench hil``, docs/OUTPUTS.md)."""
+        if self.problem:
+            return {"host_watch": self.problem}
+        pauses = self.pauses(PAUSE_S, since_wall_s, until_wall_s)
+        return {"host_watch": "watched",
+                "host_pauses": len(pauses),
+                "host_pause_max_ms": round(max((p.late_s for p in pauses), default=0.0) * 1e3,
+                                           1),
+                "host_steal_ms": self.steal_ms()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -208,7 +236,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cpu", type=int, help="(a watcher: the CPU it watches)")
     parser.add_argument("--file", help="(a watcher: where it notes its pauses)")
     parser.add_argument("--seconds", type=float, default=10.0,
-                        help="watch every CPU this long and print what was seen")
+                        help="watch every CPU this long (at most, with --until-quiet) and "
+                             "print what was seen")
+    parser.add_argument("--until-quiet", type=float, metavar="S",
+                        help="stop once S seconds went by with no pause of 20 ms or more "
+                             "(.ci/run, before the wall-clock tests)")
     args = parser.parse_args(argv)
     if args.cpu is not None:
         try:
@@ -222,8 +254,18 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         return 0
     with HostWatch() as host:
-        if host.problem is None:
-            time.sleep(args.seconds)
+        start = quiet_since = time.time()
+        while host.problem is None and time.time() - start < args.seconds:
+            time.sleep(0.25)
+            pauses = host.pauses()
+            if pauses:
+                quiet_since = max(quiet_since, pauses[-1].wall_s + pauses[-1].late_s)
+            if args.until_quiet is not None and time.time() - quiet_since >= args.until_quiet:
+                break
+    if args.until_quiet is not None and host.problem is None:
+        quiet = time.time() - quiet_since >= args.until_quiet
+        print(f"{'quiet' if quiet else 'not quiet'} for {args.until_quiet:g} s after "
+              f"{time.time() - start:.0f} s of watching")
     print(host.summary())
     for pause in host.pauses():
         print(f"  cpu {pause.cpu} at {pause.wall_s:.3f}: {pause.late_s * 1e3:.1f} ms")

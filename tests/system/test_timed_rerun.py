@@ -1,0 +1,72 @@
+"""The rule for wall-clock tests (tests/timed.py), in a pytest run of its own: a test
+that failed while the host paused a CPU is run again; one that failed with no pause
+fails at once, run once."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.realtime
+
+ROOT = Path(__file__).resolve().parents[2]
+
+TESTS = '''
+import os, signal, time
+from pathlib import Path
+import pytest
+from tests.timed import WATCH
+
+pytestmark = pytest.mark.realtime
+
+def runs(name):
+    path = Path(name)
+    n = int(path.read_text()) if path.exists() else 0
+    path.write_text(str(n + 1))
+    return n + 1
+
+def test_failed_while_paused(request):
+    if runs("paused.txt") == 1:
+        pid = request.node.stash[WATCH].pids()[0]
+        os.kill(pid, signal.SIGSTOP)  # the host takes the CPU from the watcher: 60 ms
+        time.sleep(0.060)
+        os.kill(pid, signal.SIGCONT)
+        time.sleep(0.050)
+        assert False, "late"
+
+def test_failed_with_no_pause():
+    runs("plain.txt")
+    assert False, "our own"
+
+@pytest.mark.flaky(reruns=0)
+def test_opted_out_paused(request):
+    runs("opted.txt")
+    pid = request.node.stash[WATCH].pids()[0]
+    os.kill(pid, signal.SIGSTOP)
+    time.sleep(0.060)
+    os.kill(pid, signal.SIGCONT)
+    time.sleep(0.050)
+    assert False, "judged elsewhere"
+'''
+
+
+@pytest.mark.flaky(reruns=0)  # (its own judge)
+def test_a_failure_during_a_host_pause_runs_again_and_others_do_not(
+        pytester: pytest.Pytester, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PYTHONPATH", str(ROOT))
+    pytester.makeini("[pytest]\nmarkers =\n    realtime: wall-clock\n")
+    pytester.makepyfile(test_rule=TESTS)
+    result = pytester.runpytest_subprocess("-p", "tests.timed", "-p", "no:cacheprovider",
+                                           "-m", "realtime", "-rA")
+    outcomes = result.parseoutcomes()
+    assert (outcomes.get("passed"), outcomes.get("failed"), outcomes.get("rerun")) == (1, 2, 1), \
+        result.stdout.str()
+    assert (pytester.path / "paused.txt").read_text() == "2"
+    assert (pytester.path / "plain.txt").read_text() == "1"
+    assert (pytester.path / "opted.txt").read_text() == "1"
+    out = result.stdout.str()
+    assert "test_failed_while_paused: failed (AssertionError: ['late" in out, out
+    assert "while the host paused a CPU once for 20 ms or more" in out, out
+    # a failed test's report says what the host did meanwhile
+    assert "host watch" in out and "the host paused no CPU for 20 ms or more" in out, out
