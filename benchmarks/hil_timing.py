@@ -7,7 +7,8 @@ idle machine, once with a CPU-burning process pinned to the last core
 latest).  From each recorded DIR/bus.log prints, per DBC message, the count,
 the median period and the p99 period error (|interval - GenMsgCycleTime|,
 :func:`tools.analysis.timing.message_timing`), and from DIR/summary.json the TCU's
-overruns and deadline misses.  Usage::
+overruns and deadline misses, and what the host did meanwhile (its pauses of a CPU and
+the CPU time it stole, ``host_*``).  Usage::
 
     /tmp/venv/bin/python benchmarks/hil_timing.py [--duration 60] [--keep DIR]
 """
@@ -59,6 +60,10 @@ def report(label: str, out: Path, summary: dict[str, object]) -> None:
     print(f"{label}: tcu_overruns {summary.get('tcu_overruns')}, "
           f"tcu_deadline_misses {summary.get('tcu_deadline_misses')}, "
           f"plant_overruns {summary.get('plant_overruns')}, problem {summary.get('hil_problem')}")
+    # what the host did meanwhile (tools/rt/hostwatch.py: a watcher per CPU above the nodes)
+    print(f"  host: {summary.get('host_pauses')} pauses of a CPU for 20 ms or more (the "
+          f"longest {summary.get('host_pause_max_ms')} ms), {summary.get('host_steal_ms')} ms "
+          f"of CPU time stolen ({summary.get('host_watch')})")
     log = out / "bus.log"
     if not log.exists():
         print("  no bus.log")

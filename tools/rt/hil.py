@@ -496,9 +496,9 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
             summary.update(host.keys(wall_begin or 0.0, run_wall_end or time.time()))
         if outcome.problem is None and not outcome.interrupted and run_wall_end is not None:
             outcome.problem = run_problem(summary, run_wall_end, run_wall_s, setup.faults)
-            if outcome.problem is not None and summary.get("host_pauses") and host is not None:
-                outcome.problem += (f"; meanwhile {host.summary(wall_begin or 0.0, run_wall_end)}"
-                                    " (a loaded machine or its VM's host, not the nodes)")
+            if outcome.problem is not None and host is not None:
+                outcome.problem = with_host(outcome.problem, summary,
+                                            host.summary(wall_begin or 0.0, run_wall_end))
         summary["hil_problem"] = outcome.problem
         write_json(out.path("summary.json"), summary)
         if setup.plots and columns:
@@ -542,6 +542,14 @@ def run_problem(summary: dict[str, Any], run_wall_end: float, run_wall_s: float,
         return (f"the TCU spent {degraded * 10} ms DEGRADED with no fault asked: its inputs "
                 "were stale or missing on the bus (frames lost or late)")
     return None
+
+
+def with_host(problem: str, summary: dict[str, Any], host_line: str) -> str:
+    """``problem`` (a run's timing failure), and what the host did meanwhile when it
+    paused a CPU during the run (``host_line``: :meth:`HostWatch.summary`)."""
+    if not summary.get("host_pauses"):
+        return problem
+    return f"{problem}; meanwhile {host_line} (a loaded machine or its VM's host, not the nodes)"
 
 
 def _died(children: list[Child]) -> str | None:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tools.rt.hil import run_problem, start_hint
+from tools.rt.hil import run_problem, start_hint, with_host
 
 END = 1_798_000_100.0  # the wall clock (epoch seconds) at the run's end
 RUN_S = 100.0
@@ -45,3 +45,15 @@ def test_the_start_hint_names_the_timeout_and_the_causes() -> None:
 def test_a_log_on_another_clock_is_not_compared_with_the_wall_clock() -> None:
     summary = {"log_start_time_s": 0.0, "duration_s": 10.0}  # simulated time
     assert run_problem(summary, END, RUN_S, []) is None
+
+
+def test_a_timing_failure_while_the_host_paused_says_so() -> None:
+    problem = run_problem(_summary(tcu_ticks_DEGRADED=97), END, RUN_S, [])
+    assert problem is not None
+    line = "the host paused a CPU 17 times for 20 ms or more (the longest 40 ms)"
+    told = with_host(problem, {"host_pauses": 17}, line)
+    assert told.startswith(problem) and f"meanwhile {line}" in told
+    assert "not the nodes" in told
+    # no pause (or no watch): the problem as it was
+    assert with_host(problem, {"host_pauses": 0}, line) == problem
+    assert with_host(problem, {"host_watch": "one CPU: not watched"}, line) == problem
