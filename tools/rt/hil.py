@@ -319,9 +319,7 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
     ready_after: dict[str, float] = {}
     t_start = time.monotonic()
     wall_begin: float | None = None
-    # a watcher on each CPU above every node: did the host pause a CPU during the run
-    # (tools/rt/hostwatch.py)? Not on one CPU (an emulated guest: its cost is a node's)
-    host = HostWatch().start() if usable_cpus() >= 2 else None
+    host: HostWatch | None = None
     with OutputDir(setup.out) as out:
         own = OwnPriority(0)  # raised once every child is started (below)
         work = out.path("")
@@ -329,6 +327,12 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         # made before any child runs: reading the DBC is work hil should not do later
         log_tail = LogTail(log_path) if setup.log_format == "log" else None
         try:
+            # a watcher on each CPU above every node: did the host pause a CPU during the
+            # run (tools/rt/hostwatch.py)? Not on one CPU (an emulated guest: there its
+            # cost would be a node's). Stopped with the children, whatever ends the run
+            if usable_cpus() >= 2:
+                host = HostWatch()
+                host.start()
             if fork:
                 from tools.rt.preload import preload_nodes  # start-up: when hil starts nodes
 
