@@ -62,7 +62,9 @@ def report(label: str, out: Path, summary: dict[str, object]) -> None:
           f"plant_overruns {summary.get('plant_overruns')}, problem {summary.get('hil_problem')}")
     # what the host did meanwhile (tools/rt/hostwatch.py: a watcher per CPU above the nodes)
     print(f"  host: {summary.get('host_pauses')} pauses of a CPU for 20 ms or more (the "
-          f"longest {summary.get('host_pause_max_ms')} ms), {summary.get('host_steal_ms')} ms "
+          f"longest {summary.get('host_pause_max_ms')} ms; "
+          f"{summary.get('host_pauses_without_steal')} more not the host's), "
+          f"{summary.get('host_steal_ms')} ms "
           f"of CPU time stolen ({summary.get('host_watch')})")
     log = out / "bus.log"
     if not log.exists():

@@ -74,11 +74,12 @@ def _log_is_complete(path: Path) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def hil_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One 20 s HIL run, which the tests below judge. A run that failed (hil's exit
-    code), missed a deadline or lost a cycle is run again (up to tests.timed.ATTEMPTS
-    runs) only when the host paused a CPU meanwhile (tools.rt.hostwatch): a failure
-    with no such pause is the tests' to report at once."""
+def hil_run(tmp_path_factory: pytest.TempPathFactory, pytestconfig: pytest.Config) -> Path:
+    """One 20 s HIL run, which the tests below judge. A run that failed on its timing
+    (hil's exit code for a node behind its schedule or the TCU DEGRADED), missed a
+    deadline or lost a cycle is run again (up to tests.timed.ATTEMPTS runs) only when
+    hil's own watch saw the host pause a CPU during it (summary.json's ``host_pauses``):
+    any other failure, or one with no such pause, is the tests' to report at once."""
 
     def run(attempt: int) -> tuple[Path, int, str]:
         out = tmp_path_factory.mktemp(f"hil{attempt}")
@@ -90,7 +91,8 @@ def hil_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     def judge(result: tuple[Path, int, str]) -> str | None:
         out, code, stderr = result
         if code != 0:
-            return f"exit code {code}: {stderr.strip().splitlines()[-1:]}"
+            timing = "fell behind" in stderr or "DEGRADED with no fault asked" in stderr
+            return f"exit code {code}: {stderr.strip().splitlines()[-1:]}" if timing else None
         summary = json.loads((out / "summary.json").read_text())
         if summary["tcu_deadline_misses"]:
             return f"{summary['tcu_deadline_misses']} deadline misses"
@@ -99,7 +101,11 @@ def hil_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
             return "a p99 period error of a cycle or more"
         return None
 
-    out, code, stderr = attempts(run, judge)
+    def host_paused(result: tuple[Path, int, str]) -> bool:
+        summary = result[0] / "summary.json"
+        return summary.exists() and bool(json.loads(summary.read_text()).get("host_pauses"))
+
+    out, code, stderr = attempts(pytestconfig, run, judge, host_paused)
     assert code == 0, stderr
     return out
 
@@ -117,9 +123,11 @@ def test_hil_writes_log_signals_and_summary(hil_run: Path) -> None:
     assert summary["hil_interface"] == "remote"
     assert summary["hil_channel"].startswith("ws://127.0.0.1:")
     # what the host did meanwhile (a watcher on each of the 2 CPUs here)
-    assert summary["host_watch"] == "watched"
-    assert summary["host_pauses"] >= 0 and summary["host_pause_max_ms"] >= 0.0
-    assert (summary["host_pauses"] == 0) == (summary["host_pause_max_ms"] < 20.0)
+    if summary["host_watch"] != "watched":  # (only where real-time scheduling is refused)
+        assert summary["host_watch"].startswith("no permission"), summary["host_watch"]
+    else:
+        assert summary["host_pauses"] >= 0 and summary["host_pauses_without_steal"] >= 0
+        assert (summary["host_pauses"] == 0) == (summary["host_pause_max_ms"] < 20.0)
     assert summary["duration_s"] > RUN_S - 3
     assert summary["distance_km"] > 0.01
     # the run describes itself like a sim run: run_* keys and the TCU's calibration

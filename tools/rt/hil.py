@@ -329,8 +329,9 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         try:
             # a watcher on each CPU above every node: did the host pause a CPU during the
             # run (tools/rt/hostwatch.py)? Not on one CPU (an emulated guest: there its
-            # cost would be a node's). Stopped with the children, whatever ends the run
-            if usable_cpus() >= 2:
+            # cost would be a node's), nor with --rt-priority 0 (normal scheduling asked).
+            # Stopped with the children, whatever ends the run
+            if usable_cpus() >= 2 and priority > 0:
                 host = HostWatch()
                 host.start()
             if fork:
@@ -431,22 +432,24 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         except RuntimeError as exc:
             outcome.problem = str(exc)
         finally:
-            if setup.progress is not None:
-                setup.progress.close()  # its line ends before anything else is said
-            # signals are only counted from here on: each child is stopped and reaped.
-            # A run not interrupted ends its nodes with their end-of-run request (their
-            # stats then say "interrupted": false, as the summary does); an interrupted
-            # one, or a node not yet ready (no handler for the request yet), with SIGINT
-            for child in sorted(children, key=lambda c: STOP_ORDER.get(c.name, 9)):
-                ends = (child.name in NODES and child.name in ready_after
-                        and not outcome.interrupted and not signals.requested())
-                stop(child, end_signal=END_OF_RUN_SIGNAL if ends else None)
-            own.restore()  # the summary below at normal priority
-            if host is not None:
-                host.stop()
-            ready_after["stopped"] = round(time.monotonic() - t_start, 3)
-            for child in children:
-                child.stderr_path.unlink(missing_ok=True)
+            try:
+                if setup.progress is not None:
+                    setup.progress.close()  # its line ends before anything else is said
+                # signals are only counted from here on: each child is stopped and reaped.
+                # A run not interrupted ends its nodes with their end-of-run request (their
+                # stats then say "interrupted": false, as the summary does); an interrupted
+                # one, or a node not yet ready (no handler for the request yet), with SIGINT
+                for child in sorted(children, key=lambda c: STOP_ORDER.get(c.name, 9)):
+                    ends = (child.name in NODES and child.name in ready_after
+                            and not outcome.interrupted and not signals.requested())
+                    stop(child, end_signal=END_OF_RUN_SIGNAL if ends else None)
+                own.restore()  # the summary below at normal priority
+                ready_after["stopped"] = round(time.monotonic() - t_start, 3)
+                for child in children:
+                    child.stderr_path.unlink(missing_ok=True)
+            finally:
+                if host is not None:
+                    host.stop()
         summary, columns, empty = summarise_recording(out, log_path)
         if empty and outcome.problem is None and not outcome.interrupted:
             outcome.problem = (f"nothing was recorded: no frame reached the recorder on "
@@ -495,7 +498,8 @@ def _run_hil(setup: HilSetup, signals: StopSignals) -> HilOutcome:
         if "tcu_deadline_misses" in summary:
             summary["deadline_misses"] = summary["tcu_deadline_misses"]
         if host is None:
-            summary["host_watch"] = "one CPU: not watched"
+            summary["host_watch"] = ("--rt-priority 0: not watched" if priority <= 0
+                                     else "one CPU: not watched")
         else:
             summary.update(host.keys(wall_begin or 0.0, run_wall_end or time.time()))
         if outcome.problem is None and not outcome.interrupted and run_wall_end is not None:
@@ -551,7 +555,8 @@ def run_problem(summary: dict[str, Any], run_wall_end: float, run_wall_s: float,
 def with_host(problem: str, summary: dict[str, Any], host_line: str) -> str:
     """``problem`` (a run's timing failure), and what the host did meanwhile when it
     paused a CPU during the run (``host_line``: :meth:`HostWatch.summary`)."""
-    if not summary.get("host_pauses"):
+    timing = "fell behind" in problem or "DEGRADED with no fault asked" in problem
+    if not summary.get("host_pauses") or not timing:
         return problem
     return f"{problem}; meanwhile {host_line} (a loaded machine or its VM's host, not the nodes)"
 

@@ -1,19 +1,21 @@
-"""A watch on the machine itself: did the host (a VM's hypervisor, the kernel) stop a CPU
-for longer than a node's cycle while real-time nodes ran?
+"""A watch on the machine itself: did the host (a VM's hypervisor) stop a CPU for longer
+than a node's cycle while real-time nodes ran?
 
 One watcher process per usable CPU, pinned to it, on SCHED_FIFO above every node
 (:data:`WATCH_PRIORITY`; the nodes run at 10, hil at 11). It wakes every
-:data:`PERIOD_S` and notes each wake-up later than :data:`NOTE_LATE_S`. Nothing of ours
-can delay it: on its CPU it preempts every node and tool, and it does no work. So a
-late wake-up is time the CPU was taken from the whole machine (a VM's vCPU not run by
-its host: the ``steal`` column of /proc/stat), or a kernel section that does not yield.
-A node's deadline miss or an input timeout at the same moment is the host's doing, not
-the node's.
+:data:`PERIOD_S` and notes each wake-up later than :data:`NOTE_LATE_S`, with the CPU
+time /proc/stat counts as stolen from its CPU meanwhile (the ``steal`` column: time a
+VM's vCPU was runnable but not run by its host). A late wake-up with that much stolen
+(half of the pause or more) is the host's pause: no process of ours, and no kernel
+section of the guest, was running on that CPU for that time. A late wake-up without it is noted too, but it is not
+called the host's: a kernel section that does not yield, or (where the kernel throttles
+real-time tasks, ``sched_rt_runtime_us`` below its period) a node that never blocks
+holding its CPU's real-time share, the watcher's with it.
 
-The tests of wall-clock timing run a watch beside the processes they time
-(:class:`HostWatch`) and run a timing check again only when the host paused a CPU
-during it (tests/system/timed.py); ``python -m tools.rt.hostwatch --seconds S`` watches
-for S seconds and prints what it saw.
+``cvtbench hil`` watches its run so (summary.json's ``host_*`` keys), and the tests of
+wall-clock timing run a check again only when it failed while the host paused a CPU
+(tests/timed.py). ``python -m tools.rt.hostwatch --seconds S`` watches for S seconds
+and prints what it saw.
 """
 
 from __future__ import annotations
@@ -41,13 +43,26 @@ NOTE_LATE_S = 0.005
 PAUSE_S = 0.020
 
 
+#: a pause is the host's when at least half of it, and at least this much (s), of its
+#: CPU's time was stolen meanwhile (/proc/stat counts in 10 ms ticks, read 10 ms before
+#: the pause at most: a tick either way)
+STOLEN_S = 0.010
+
+
 @dataclass(frozen=True)
 class Pause:
-    """A wake-up of the watcher on ``cpu`` ``late_s`` late, at wall time ``wall_s``."""
+    """A wake-up of the watcher on ``cpu`` ``late_s`` late, at wall time ``wall_s``, with
+    ``stolen_s`` of that CPU's time stolen by the host since shortly before it."""
 
     cpu: int
     wall_s: float
     late_s: float
+    stolen_s: float
+
+    @property
+    def hosts(self) -> bool:
+        """The host's pause: half of it or more stolen from its CPU (:data:`STOLEN_S`)."""
+        return self.stolen_s >= max(STOLEN_S, self.late_s / 2)
 
 
 def steal_ticks() -> int | None:
@@ -60,18 +75,37 @@ def steal_ticks() -> int | None:
         return None
 
 
-def watch(cpu: int, path: Path, seconds: float | None) -> None:
-    """Wake every PERIOD_S on ``cpu`` and append ``cpu wall late`` for each wake-up later
-    than NOTE_LATE_S to ``path``, until SIGTERM, ``seconds`` or the parent's end."""
+def cpu_steal_ticks(fd: int, cpu: int) -> int:
+    """CPU ``cpu``'s stolen time so far (USER_HZ ticks) from /proc/stat, opened as ``fd``
+    (0 where it has no such line or column)."""
+    os.lseek(fd, 0, os.SEEK_SET)
+    text = os.read(fd, 65536)
+    key = f"cpu{cpu} ".encode()
+    at = text.find(key)
+    if at < 0:
+        return 0
+    fields = text[at:text.find(b"\n", at)].split()
+    return int(fields[8]) if len(fields) > 8 else 0
+
+
+def watch(cpu: int, path: Path, parent: int) -> None:
+    """Wake every PERIOD_S on ``cpu`` and append ``cpu wall late stolen`` for each wake-up
+    later than NOTE_LATE_S to ``path``, until SIGTERM or the end of ``parent``."""
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when it ends
+    if os.getppid() != parent:
+        return  # (the parent ended while this one started)
     os.sched_setaffinity(0, {cpu})
     os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(WATCH_PRIORITY))
-    parent = os.getppid()
+    try:
+        stat = os.open("/proc/stat", os.O_RDONLY)
+    except OSError:
+        stat = -1
+    base = cpu_steal_ticks(stat, cpu) if stat >= 0 else 0
     with path.open("a", buffering=1) as out:
         out.write(f"# cpu {cpu} watching\n")
-        start = next_s = time.monotonic()
+        next_s = time.monotonic()
         k = 0
         while not stop:
             next_s += PERIOD_S
@@ -79,12 +113,15 @@ def watch(cpu: int, path: Path, seconds: float | None) -> None:
             if wait > 0:
                 time.sleep(wait)
             late = time.monotonic() - next_s
-            if late > NOTE_LATE_S:
-                out.write(f"{cpu} {time.time() - late:.6f} {late:.6f}\n")
-                next_s = time.monotonic()  # from now on: one pause noted once
             k += 1
-            if k % 250 == 0 and (os.getppid() != parent
-                                 or (seconds is not None and next_s - start > seconds)):
+            if late > NOTE_LATE_S:
+                now = cpu_steal_ticks(stat, cpu) if stat >= 0 else 0
+                out.write(f"{cpu} {time.time() - late:.6f} {late:.6f} {(now - base) / 100:.2f}\n")
+                base = now
+                next_s = time.monotonic()  # from now on: one pause noted once
+            elif k % 5 == 0 and stat >= 0:  # the stolen time 10 ms ago at most
+                base = cpu_steal_ticks(stat, cpu)
+            if k % 250 == 0 and os.getppid() != parent:
                 break
 
 
@@ -115,13 +152,20 @@ class HostWatch:
         if not hasattr(os, "sched_setaffinity"):
             self.problem = "no CPU pinning on this system"
             return self
-        for cpu in sorted(os.sched_getaffinity(0)):
-            proc = subprocess.Popen(
-                [sys.executable, "-m", "tools.rt.hostwatch", "--cpu", str(cpu),
-                 "--file", str(self._path)],
-                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                start_new_session=True)  # (a terminal's Ctrl-C is not theirs: see stop)
-            self._procs.append(proc)
+        try:
+            for cpu in sorted(os.sched_getaffinity(0)):
+                proc = subprocess.Popen(
+                    [sys.executable, "-m", "tools.rt.hostwatch", "--cpu", str(cpu),
+                     "--file", str(self._path), "--parent", str(os.getpid())],
+                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                    start_new_session=True)  # (a terminal's Ctrl-C is not theirs)
+                self._procs.append(proc)
+            return self._started()
+        except BaseException:
+            self._stop()  # (interrupted while they start: none is left running)
+            raise
+
+    def _started(self) -> HostWatch:
         # each says it is watching (or fails: no real-time scheduling)
         end = time.monotonic() + 10.0
         while time.monotonic() < end:
@@ -161,6 +205,8 @@ class HostWatch:
         for proc in self._procs:
             if proc.poll() is None:
                 proc.terminate()
+            elif self.problem is None and self._t1:
+                self.problem = f"a watcher ended during the watch (exit code {proc.returncode})"
         for proc in self._procs:
             try:
                 proc.wait(timeout=5)
@@ -176,9 +222,10 @@ class HostWatch:
         return [proc.pid for proc in self._procs]
 
     def pauses(self, at_least_s: float = PAUSE_S, since_wall_s: float = 0.0,
-               until_wall_s: float = float("inf")) -> list[Pause]:
+               until_wall_s: float = float("inf"), hosts: bool | None = True) -> list[Pause]:
         """Every CPU's pauses of ``at_least_s`` or more so far (that began between the two
-        wall-clock times), in time order."""
+        wall-clock times), in time order: the host's (``hosts``), the others (False), or
+        all (None)."""
         if self._seen is not None:
             seen = self._seen
         else:
@@ -187,9 +234,11 @@ class HostWatch:
         for line in seen.splitlines():
             if line.startswith("#") or not line.strip():
                 continue
-            cpu, wall, late = line.split()
-            if float(late) >= at_least_s and since_wall_s <= float(wall) <= until_wall_s:
-                out.append(Pause(int(cpu), float(wall), float(late)))
+            cpu, wall, late, stolen = line.split()
+            pause = Pause(int(cpu), float(wall), float(late), float(stolen))
+            if (pause.late_s >= at_least_s and since_wall_s <= pause.wall_s <= until_wall_s
+                    and (hosts is None or pause.hosts == hosts)):
+                out.append(pause)
         return sorted(out, key=lambda p: p.wall_s)
 
     def steal_ms(self) -> int | None:
@@ -206,16 +255,19 @@ class HostWatch:
         if self.problem:
             return f"no watch on the host ({self.problem})"
         pauses = self.pauses(PAUSE_S, since_wall_s, until_wall_s)
+        others = self.pauses(PAUSE_S, since_wall_s, until_wall_s, hosts=False)
         stolen = self.steal_ms()
         span = (self._t1 or time.monotonic()) - self._t0
         steal = "" if stolen is None else \
             f"; {stolen} ms of CPU time stolen by the host in {span:.0f} s"
+        other = "" if not others else \
+            f"; {len(others)} more with no time stolen (not the host's)"
         if not pauses:
-            return f"the host paused no CPU for {PAUSE_S * 1e3:.0f} ms or more{steal}"
+            return f"the host paused no CPU for {PAUSE_S * 1e3:.0f} ms or more{other}{steal}"
         longest = max(p.late_s for p in pauses)
         times = "once" if len(pauses) == 1 else f"{len(pauses)} times"
         return (f"the host paused a CPU {times} for {PAUSE_S * 1e3:.0f} ms or more "
-                f"(the longest {longest * 1e3:.0f} ms){steal}")
+                f"(the longest {longest * 1e3:.0f} ms){other}{steal}")
 
     def keys(self, since_wall_s: float = 0.0, until_wall_s: float = float("inf")
              ) -> dict[str, object]:
@@ -223,8 +275,10 @@ class HostWatch:
         if self.problem:
             return {"host_watch": self.problem}
         pauses = self.pauses(PAUSE_S, since_wall_s, until_wall_s)
+        others = self.pauses(PAUSE_S, since_wall_s, until_wall_s, hosts=False)
         return {"host_watch": "watched",
                 "host_pauses": len(pauses),
+                "host_pauses_without_steal": len(others),
                 "host_pause_max_ms": round(max((p.late_s for p in pauses), default=0.0) * 1e3,
                                            1),
                 "host_steal_ms": self.steal_ms()}
@@ -235,6 +289,7 @@ def main(argv: list[str] | None = None) -> int:
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("--cpu", type=int, help="(a watcher: the CPU it watches)")
     parser.add_argument("--file", help="(a watcher: where it notes its pauses)")
+    parser.add_argument("--parent", type=int, help="(a watcher: it ends with this process)")
     parser.add_argument("--seconds", type=float, default=10.0,
                         help="watch every CPU this long (at most, with --until-quiet) and "
                              "print what was seen")
@@ -244,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.cpu is not None:
         try:
-            watch(args.cpu, Path(args.file), None)
+            watch(args.cpu, Path(args.file), args.parent or os.getppid())
         except PermissionError:
             print("no permission for real-time scheduling (needs root or CAP_SYS_NICE)",
                   file=sys.stderr)
@@ -267,8 +322,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{'quiet' if quiet else 'not quiet'} for {args.until_quiet:g} s after "
               f"{time.time() - start:.0f} s of watching")
     print(host.summary())
-    for pause in host.pauses():
-        print(f"  cpu {pause.cpu} at {pause.wall_s:.3f}: {pause.late_s * 1e3:.1f} ms")
+    for pause in host.pauses(hosts=None):
+        print(f"  cpu {pause.cpu} at {pause.wall_s:.3f}: {pause.late_s * 1e3:.1f} ms late, "
+              f"{pause.stolen_s * 1e3:.0f} ms stolen{'' if pause.hosts else ' (not the host)'}")
     return 0
 
 

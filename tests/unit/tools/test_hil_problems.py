@@ -57,3 +57,6 @@ def test_a_timing_failure_while_the_host_paused_says_so() -> None:
     # no pause (or no watch): the problem as it was
     assert with_host(problem, {"host_pauses": 0}, line) == problem
     assert with_host(problem, {"host_watch": "one CPU: not watched"}, line) == problem
+    # a failure not of timing is not the host's, pause or none
+    stopped = run_problem(_summary(END - 7.0), END, RUN_S, [])
+    assert stopped is not None and with_host(stopped, {"host_pauses": 17}, line) == stopped
