@@ -26,13 +26,16 @@ def runs(name):
     path.write_text(str(n + 1))
     return n + 1
 
+def hold_the_watcher(request):
+    pid = request.node.stash[WATCH].pids()[0]
+    os.kill(pid, signal.SIGSTOP)  # as the host would take its CPU: 60 ms
+    time.sleep(0.060)
+    os.kill(pid, signal.SIGCONT)
+    time.sleep(0.050)
+
 def test_failed_while_paused(request):
     if runs("paused.txt") == 1:
-        pid = request.node.stash[WATCH].pids()[0]
-        os.kill(pid, signal.SIGSTOP)  # the host takes the CPU from the watcher: 60 ms
-        time.sleep(0.060)
-        os.kill(pid, signal.SIGCONT)
-        time.sleep(0.050)
+        hold_the_watcher(request)
         assert False, "late"
 
 def test_failed_with_no_pause():
@@ -41,21 +44,13 @@ def test_failed_with_no_pause():
 
 def test_always_failed_while_paused(request):
     runs("always.txt")
-    pid = request.node.stash[WATCH].pids()[0]
-    os.kill(pid, signal.SIGSTOP)
-    time.sleep(0.060)
-    os.kill(pid, signal.SIGCONT)
-    time.sleep(0.050)
+    hold_the_watcher(request)
     assert False, "every run"
 
 @pytest.mark.flaky(reruns=0)
 def test_opted_out_paused(request):
     runs("opted.txt")
-    pid = request.node.stash[WATCH].pids()[0]
-    os.kill(pid, signal.SIGSTOP)
-    time.sleep(0.060)
-    os.kill(pid, signal.SIGCONT)
-    time.sleep(0.050)
+    hold_the_watcher(request)
     assert False, "judged elsewhere"
 '''
 
